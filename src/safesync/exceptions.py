@@ -1,0 +1,60 @@
+"""Exception hierarchy of safesync.
+
+Every error raised on purpose by safesync derives from :class:`SafesyncError`. Errors caused by
+bad input (a file, a key, a value given by the user) also derive from :class:`ValueError`, so
+callers that only know the standard library can still catch them.
+"""
+
+from __future__ import annotations
+
+
+class SafesyncError(Exception):
+    """Base class of every error raised on purpose by safesync."""
+
+
+class InputError(SafesyncError, ValueError):
+    """Bad input: a file, key or value given by the user is missing or invalid."""
+
+
+class RobotModelError(InputError):
+    """A robot description (URDF, robot file, model name) cannot be used."""
+
+
+class UrdfNotFoundError(RobotModelError):
+    """The URDF file (or example-robot-data name) does not exist."""
+
+
+class UrdfParseError(RobotModelError):
+    """The URDF does not parse."""
+
+
+class InvalidInertiaError(RobotModelError):
+    """A link has a non-positive mass or a non positive definite inertia tensor."""
+
+
+class UnknownFrameError(RobotModelError):
+    """The requested task frame does not exist in the model."""
+
+
+class UnknownJointError(RobotModelError):
+    """A joint named in the input (e.g. a joint to lock) does not exist in the model."""
+
+
+class TaskDimensionError(RobotModelError):
+    """The number of actuated degrees of freedom differs from the task-space dimension."""
+
+
+class UnsupportedJointError(RobotModelError):
+    """The model has a joint type the structural regressors do not support."""
+
+
+class ConfigError(InputError):
+    """An experiment or robot YAML file is invalid (names the file, key and line)."""
+
+
+class RuntimeFault(SafesyncError):
+    """A fault detected while running the controller or the simulation."""
+
+
+class BarrierViolation(RuntimeFault):
+    """A synchronization error reached or left its barrier bound |e_i| < k_m,i."""
