@@ -1,0 +1,349 @@
+"""Compiled (numba) kernels of the structural regressors.
+
+These functions see only the *structure* of the arm: joint parents, the fixed rotation of each
+joint origin, joint axes, which offset slot is expressed in which frame, and the table of lumped
+parameters. They never see a length, offset, mass or inertia. Python wrappers with docstrings
+live in :mod:`safesync.model.kinematic_regressor` and :mod:`safesync.model.dynamic_regressor`;
+the notation follows ``docs/regressors.md``:
+
+* joint ``i`` of the chain has world rotation ``R_i``, world axis ``z_i``, world angular velocity
+  ``w_i = w_parent + z_i v_i`` and angular acceleration ``wd_i = wd_parent + z_i a_i +
+  w_parent x z_i v_i``;
+* offset slot ``s`` is the component ``c_s`` of a constant translation expressed in the frame of
+  joint ``f_s``; its world direction is ``b_s = R_{f_s} e_{c_s}``, with ``db_s/dt = w_{f_s} x b_s``
+  and ``d2b_s/dt2 = beta_s = wd_{f_s} x b_s + w_{f_s} x (w_{f_s} x b_s)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+# Lumped dynamic parameter kinds (column 0 of the parameter table).
+KIND_INERTIA = 0  # body k, inertia component c (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint origin
+KIND_FIRST_MOMENT = 1  # body k, first moment m c_c (joint frame)
+KIND_FIRST_MOMENT_OFFSET = 2  # body k, first moment component c times offset slot s
+KIND_MASS_OFFSET = 3  # body k, mass times offset slot s
+KIND_MASS_OFFSET_OFFSET = 4  # body k, mass times offset slots s and t (s <= t)
+KIND_VISCOUS = 5  # joint k, viscous friction coefficient
+KIND_COULOMB = 6  # joint k, Coulomb friction level (smooth: tanh(v / epsilon))
+KIND_ARMATURE = 7  # joint k, rotor armature (reflected inertia)
+
+# Inertia basis: (row, column) of the non-zero entries of E_c, for c = Ixx, Ixy, Iyy, Ixz, Iyz, Izz.
+INERTIA_ENTRIES = np.array([[0, 0], [0, 1], [1, 1], [0, 2], [1, 2], [2, 2]], dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, inline="always")
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True, inline="always")
+def _triple(z, b, f):
+    """z . (b x f)."""
+    return (
+        z[0] * (b[1] * f[2] - b[2] * f[1])
+        + z[1] * (b[2] * f[0] - b[0] * f[2])
+        + z[2] * (b[0] * f[1] - b[1] * f[0])
+    )
+
+
+@njit(cache=True)
+def chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z):
+    """World rotations ``R`` (n, 3, 3) and world joint axes ``z`` (n, 3) at configuration ``q``."""
+    n = parent.shape[0]
+    local = np.empty((3, 3))
+    base = np.empty((3, 3))
+    for i in range(n):
+        if continuous[i]:
+            c = q[idx_q[i]]
+            s = q[idx_q[i] + 1]
+        else:
+            c = np.cos(q[idx_q[i]])
+            s = np.sin(q[idx_q[i]])
+        x, y, w = axis[i, 0], axis[i, 1], axis[i, 2]
+        t = 1.0 - c
+        # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
+        local[0, 0] = c + t * x * x
+        local[0, 1] = t * x * y - s * w
+        local[0, 2] = t * x * w + s * y
+        local[1, 0] = t * x * y + s * w
+        local[1, 1] = c + t * y * y
+        local[1, 2] = t * y * w - s * x
+        local[2, 0] = t * x * w - s * y
+        local[2, 1] = t * y * w + s * x
+        local[2, 2] = c + t * w * w
+        p = parent[i]
+        for r in range(3):
+            for k in range(3):
+                if p < 0:
+                    base[r, k] = fixed_rotation[i, r, k]
+                else:
+                    acc = 0.0
+                    for m in range(3):
+                        acc += R[p, r, m] * fixed_rotation[i, m, k]
+                    base[r, k] = acc
+        for r in range(3):
+            for k in range(3):
+                R[i, r, k] = base[r, 0] * local[0, k] + base[r, 1] * local[1, k] + base[r, 2] * local[2, k]
+            z[i, r] = base[r, 0] * x + base[r, 1] * y + base[r, 2] * w
+
+
+@njit(cache=True)
+def chain_rates(v, a, parent, z, w, wd):
+    """World angular velocities ``w`` and accelerations ``wd`` (n, 3) of every joint frame."""
+    n = parent.shape[0]
+    tmp = np.empty(3)
+    for i in range(n):
+        p = parent[i]
+        if p < 0:
+            for r in range(3):
+                w[i, r] = z[i, r] * v[i]
+                wd[i, r] = z[i, r] * a[i]
+        else:
+            _cross(w[p], z[i], tmp)
+            for r in range(3):
+                w[i, r] = w[p, r] + z[i, r] * v[i]
+                wd[i, r] = wd[p, r] + z[i, r] * a[i] + tmp[r] * v[i]
+
+
+@njit(cache=True)
+def kinematic_regressor_kernel(q, v, idx_q, continuous, parent, fixed_rotation, axis, slot_frame,
+                               slot_component, rows, out):
+    """W_j(q, v): column s = rows of (w_{f_s} x b_s). ``out`` has shape (len(rows), S)."""
+    n = parent.shape[0]
+    R = np.empty((n, 3, 3))
+    z = np.empty((n, 3))
+    w = np.empty((n, 3))
+    wd = np.empty((n, 3))
+    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
+    chain_rates(v, v, parent, z, w, wd)
+    b = np.empty(3)
+    col = np.empty(3)
+    for s in range(slot_frame.shape[0]):
+        f = slot_frame[s]
+        for r in range(3):
+            b[r] = R[f, r, slot_component[s]]
+        _cross(w[f], b, col)
+        for r in range(rows.shape[0]):
+            out[r, s] = col[rows[r]]
+
+
+@njit(cache=True)
+def jacobian_estimate_kernel(q, v, zeta, zeta_rate, idx_q, continuous, parent, fixed_rotation, axis,
+                             support, slot_frame, slot_component, rows, jac, jac_rate, with_rate):
+    """J-hat(q, zeta) and, when ``with_rate``, its time derivative along (v, zeta_rate).
+
+    Column i of J-hat is z_i x r_i with r_i = sum over slots s moved by joint i of zeta_s b_s, so
+    that J-hat v = W_j(q, v) zeta. Its derivative is (w_i x z_i) x r_i + z_i x dr_i/dt with
+    dr_i/dt = sum zeta_s (w_{f_s} x b_s) + zeta_rate_s b_s.
+    """
+    n = parent.shape[0]
+    R = np.empty((n, 3, 3))
+    z = np.empty((n, 3))
+    w = np.empty((n, 3))
+    wd = np.empty((n, 3))
+    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
+    if with_rate:
+        chain_rates(v, v, parent, z, w, wd)
+    r_i = np.empty(3)
+    rd_i = np.empty(3)
+    b = np.empty(3)
+    db = np.empty(3)
+    col = np.empty(3)
+    zd = np.empty(3)
+    tmp = np.empty(3)
+    for i in range(n):
+        for k in range(3):
+            r_i[k] = 0.0
+            rd_i[k] = 0.0
+        for s in range(slot_frame.shape[0]):
+            f = slot_frame[s]
+            if not support[f, i]:
+                continue
+            for k in range(3):
+                b[k] = R[f, k, slot_component[s]]
+                r_i[k] += zeta[s] * b[k]
+            if with_rate:
+                _cross(w[f], b, db)
+                for k in range(3):
+                    rd_i[k] += zeta[s] * db[k] + zeta_rate[s] * b[k]
+        _cross(z[i], r_i, col)
+        for r in range(rows.shape[0]):
+            jac[r, i] = col[rows[r]]
+        if with_rate:
+            _cross(w[i], z[i], zd)
+            _cross(zd, r_i, col)
+            _cross(z[i], rd_i, tmp)
+            for r in range(rows.shape[0]):
+                jac_rate[r, i] = col[rows[r]] + tmp[rows[r]]
+
+
+@njit(cache=True)
+def _lumped_torques(R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table,
+                    sign, out):
+    """Adds sign * (columns of the lumped Newton-Euler torque regressor) to ``out`` (n, P).
+
+    Body k (moved by joint k) with mass m, first moment h and inertia I about its joint origin,
+    both in the joint frame, exerts on joint i in its support the torque
+    z_i . (n_k + (p_k - p_i) x f_k), where a_k = sum_s d_s beta_s - g is the origin acceleration,
+    f_k = m a_k + wd_k x h_w + w_k x (w_k x h_w), n_k = I_w wd_k + w_k x I_w w_k + h_w x a_k and
+    p_k - p_i = sum over the offset slots between joints i and k of d_s b_s. Each lumped product
+    (I_c, h_c, h_c d_s, m d_s, m d_s d_t) gets the coefficient that multiplies it.
+    """
+    n = z.shape[0]
+    u = np.empty(3)
+    f_c = np.empty(3)
+    tmp = np.empty(3)
+    tmp2 = np.empty(3)
+    bs = np.empty(3)
+    bt = np.empty(3)
+    beta_s = np.empty(3)
+    beta_t = np.empty(3)
+    wb = np.empty(3)
+    wdb = np.empty(3)
+    Ew = np.empty(3)
+    Ewd = np.empty(3)
+    nb = np.empty(3)
+    minus_g = np.empty(3)
+    for r in range(3):
+        minus_g[r] = -gravity[r]
+    for p in range(table.shape[0]):
+        kind = table[p, 0]
+        k = table[p, 1]
+        c = table[p, 2]
+        s = table[p, 3]
+        t = table[p, 4]
+        if kind >= KIND_VISCOUS:
+            continue
+        if kind == KIND_INERTIA:
+            for r in range(3):
+                wb[r] = R[k, 0, r] * w[k, 0] + R[k, 1, r] * w[k, 1] + R[k, 2, r] * w[k, 2]
+                wdb[r] = R[k, 0, r] * wd[k, 0] + R[k, 1, r] * wd[k, 1] + R[k, 2, r] * wd[k, 2]
+            ea = INERTIA_ENTRIES[c, 0]
+            eb = INERTIA_ENTRIES[c, 1]
+            for r in range(3):
+                Ew[r] = 0.0
+                Ewd[r] = 0.0
+            Ew[ea] += wb[eb]
+            Ewd[ea] += wdb[eb]
+            if ea != eb:
+                Ew[eb] += wb[ea]
+                Ewd[eb] += wdb[ea]
+            _cross(wb, Ew, nb)
+            for r in range(3):
+                nb[r] += Ewd[r]
+            for i in range(n):
+                if support[k, i]:
+                    # (R_k^T z_i) . n_b
+                    acc = 0.0
+                    for r in range(3):
+                        acc += (R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]) * nb[r]
+                    out[i, p] += sign * acc
+            continue
+        if kind == KIND_FIRST_MOMENT:
+            for r in range(3):
+                u[r] = R[k, r, c]
+            _cross(u, minus_g, tmp)
+            for i in range(n):
+                if support[k, i]:
+                    out[i, p] += sign * _dot(z[i], tmp)
+            continue
+        # kinds with at least one offset slot s
+        fs = slot_frame[s]
+        js = slot_joint[s]
+        for r in range(3):
+            bs[r] = R[fs, r, slot_component[s]]
+        _cross(w[fs], bs, tmp)
+        _cross(w[fs], tmp, tmp2)
+        _cross(wd[fs], bs, tmp)
+        for r in range(3):
+            beta_s[r] = tmp[r] + tmp2[r]
+        if kind == KIND_FIRST_MOMENT_OFFSET:
+            for r in range(3):
+                u[r] = R[k, r, c]
+            _cross(wd[k], u, f_c)
+            _cross(w[k], u, tmp)
+            _cross(w[k], tmp, tmp2)
+            for r in range(3):
+                f_c[r] += tmp2[r]
+            _cross(u, beta_s, tmp)
+            for i in range(n):
+                if support[k, i]:
+                    acc = _dot(z[i], tmp)
+                    if not support[i, js]:
+                        acc += _triple(z[i], bs, f_c)
+                    out[i, p] += sign * acc
+        elif kind == KIND_MASS_OFFSET:
+            for i in range(n):
+                if support[k, i] and not support[i, js]:
+                    out[i, p] += sign * _triple(z[i], bs, minus_g)
+        else:  # KIND_MASS_OFFSET_OFFSET
+            ft = slot_frame[t]
+            jt = slot_joint[t]
+            for r in range(3):
+                bt[r] = R[ft, r, slot_component[t]]
+            _cross(w[ft], bt, tmp)
+            _cross(w[ft], tmp, tmp2)
+            _cross(wd[ft], bt, tmp)
+            for r in range(3):
+                beta_t[r] = tmp[r] + tmp2[r]
+            for i in range(n):
+                if not support[k, i]:
+                    continue
+                acc = 0.0
+                if not support[i, js]:
+                    acc += _triple(z[i], bs, beta_t)
+                if s != t and not support[i, jt]:
+                    acc += _triple(z[i], bt, beta_s)
+                out[i, p] += sign * acc
+
+
+@njit(cache=True)
+def slotine_li_regressor_kernel(q, v, vr, ar, gravity, idx_q, continuous, parent, fixed_rotation,
+                                axis, support, slot_frame, slot_component, slot_joint, table,
+                                coulomb_smoothing, out):
+    """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(v) + G (Christoffel C).
+
+    The Newton-Euler regressor Y(q, v, a, g) = M a + h(q, v) + G is evaluated twice and
+    polarized: h((v + vr)/2) - h((v - vr)/2) = C(q, v) vr for the Christoffel-consistent C, so
+    W_y = Y(q, (v + vr)/2, ar, g) - Y(q, (v - vr)/2, 0, 0) + friction and armature columns.
+    """
+    n = parent.shape[0]
+    R = np.empty((n, 3, 3))
+    z = np.empty((n, 3))
+    w = np.empty((n, 3))
+    wd = np.empty((n, 3))
+    half_sum = np.empty(n)
+    half_diff = np.empty(n)
+    zeros = np.zeros(n)
+    zero_g = np.zeros(3)
+    for i in range(n):
+        half_sum[i] = 0.5 * (v[i] + vr[i])
+        half_diff[i] = 0.5 * (v[i] - vr[i])
+    for i in range(out.shape[0]):
+        for p in range(out.shape[1]):
+            out[i, p] = 0.0
+    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
+    chain_rates(half_sum, ar, parent, z, w, wd)
+    _lumped_torques(R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table,
+                    1.0, out)
+    chain_rates(half_diff, zeros, parent, z, w, wd)
+    _lumped_torques(R, z, w, wd, zero_g, support, slot_frame, slot_component, slot_joint, table,
+                    -1.0, out)
+    for p in range(table.shape[0]):
+        kind = table[p, 0]
+        k = table[p, 1]
+        if kind == KIND_VISCOUS:
+            out[k, p] = v[k]
+        elif kind == KIND_COULOMB:
+            out[k, p] = np.tanh(v[k] / coulomb_smoothing)
+        elif kind == KIND_ARMATURE:
+            out[k, p] = ar[k]

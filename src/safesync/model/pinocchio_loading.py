@@ -1,0 +1,281 @@
+"""Building the true Pinocchio model of a robot description, with validation.
+
+The result is a :class:`LoadedModel`: the reduced (joints locked) Pinocchio model, its gravity
+set from the description, a task-point frame ``safesync_task_point`` added at the requested
+frame plus offset, and the friction coefficients read from the URDF ``<dynamics>`` tags (or the
+override). Pinocchio's ``rnea``/``aba`` ignore ``model.damping``/``model.friction``, so friction
+is carried separately and added by the plant and the regressor alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from safesync.exceptions import (
+    InvalidInertiaError,
+    RobotModelError,
+    TaskDimensionError,
+    UnknownFrameError,
+    UnknownJointError,
+    UrdfNotFoundError,
+    UrdfParseError,
+)
+from safesync.model.robot_description import RobotDescription
+
+TASK_POINT_FRAME = "safesync_task_point"
+DEFAULT_COULOMB_SMOOTHING = 0.01
+"""Default velocity scale epsilon [rad/s] of the smooth Coulomb model f_c tanh(v / epsilon)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadedModel:
+    """A validated Pinocchio model with its task point and friction.
+
+    Attributes:
+        model: Reduced Pinocchio model (gravity set, task-point frame added). Treat as read-only.
+        urdf_path: The URDF it was built from.
+        task_frame_id: Id of the ``safesync_task_point`` frame.
+        task_parent_frame: Name of the frame the task point was attached to.
+        task_axes: Indices of the world axes forming the task space.
+        viscous: Viscous friction coefficients [N m s/rad], shape (nv,).
+        coulomb: Coulomb friction levels [N m], shape (nv,).
+        coulomb_smoothing: Smooth-Coulomb velocity scale [rad/s].
+        link_names: Name of the link (body) carried by each joint, index 1..njoints-1 (0: universe).
+    """
+
+    model: pin.Model
+    urdf_path: str
+    task_frame_id: int
+    task_parent_frame: str
+    task_axes: tuple[int, ...]
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    coulomb_smoothing: float
+    link_names: tuple[str, ...]
+
+
+def urdf_path_of(description: RobotDescription) -> Path:
+    """The URDF file of a description (resolving example-robot-data names)."""
+    if description.source_kind == "urdf":
+        path = Path(description.source)
+        if not path.is_file():
+            raise UrdfNotFoundError(f"URDF file not found: {path}")
+        return path
+    try:
+        from example_robot_data.robots_loader import ROBOTS  # type: ignore[import-untyped]
+    except ImportError as exc:  # pragma: no cover - dependency is declared
+        raise RobotModelError("example-robot-data is not installed") from exc
+    name = description.source
+    if name not in ROBOTS:
+        raise UrdfNotFoundError(
+            f"unknown robot {name!r}: not a file and not an example-robot-data model; "
+            f"known models: {', '.join(sorted(ROBOTS))}"
+        )
+    loader = ROBOTS[name]()
+    return Path(loader.df_path)
+
+
+def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
+    """Parses the URDF with Pinocchio, and reads ``<dynamics>`` per joint name with ElementTree."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise UrdfParseError(f"{path}: not valid XML: {exc}") from exc
+    if root.tag != "robot":
+        raise UrdfParseError(f"{path}: root element is <{root.tag}>, expected <robot>")
+    dynamics: dict[str, tuple[float, float]] = {}
+    for joint in root.iter("joint"):
+        dyn = joint.find("dynamics")
+        if dyn is not None:
+            try:
+                dynamics[joint.get("name", "")] = (
+                    float(dyn.get("damping", 0.0)),
+                    float(dyn.get("friction", 0.0)),
+                )
+            except ValueError as exc:
+                raise UrdfParseError(
+                    f"{path}: joint {joint.get('name')!r}: <dynamics> values must be numbers"
+                ) from exc
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        mass = inertial.find("mass")
+        try:
+            value = float(mass.get("value")) if mass is not None else 0.0
+        except (TypeError, ValueError) as exc:
+            raise UrdfParseError(f"{path}: link {link.get('name')!r}: mass is not a number") from exc
+        tensor = inertial.find("inertia")
+        if tensor is None:
+            raise InvalidInertiaError(f"{path}: link {link.get('name')!r}: <inertial> has no <inertia>")
+        try:
+            i = {k: float(tensor.get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        except ValueError as exc:
+            raise UrdfParseError(f"{path}: link {link.get('name')!r}: inertia is not numeric") from exc
+        if value < 0.0 or not np.isfinite(value):
+            raise InvalidInertiaError(
+                f"{path}: link {link.get('name')!r} has non-positive mass {value} "
+                "(use mass > 0, or omit <inertial> for a massless frame)"
+            )
+        if value == 0.0:
+            if any(i.values()):
+                raise InvalidInertiaError(
+                    f"{path}: link {link.get('name')!r} has mass 0 but a non-zero inertia tensor"
+                )
+            continue  # a massless link (a frame); a moving body of zero mass is caught after merging
+        matrix = np.array(
+            [[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]]
+        )
+        eig = np.linalg.eigvalsh(matrix) if np.all(np.isfinite(matrix)) else np.array([np.nan])
+        if not np.all(np.isfinite(eig)) or eig.min() <= 0.0:
+            raise InvalidInertiaError(
+                f"{path}: link {link.get('name')!r} has an inertia tensor that is not positive "
+                f"definite: ixx={i['ixx']}, ixy={i['ixy']}, ixz={i['ixz']}, iyy={i['iyy']}, "
+                f"iyz={i['iyz']}, izz={i['izz']} (eigenvalues {np.array2string(eig, precision=4)})"
+            )
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise UrdfParseError(f"{path}: Pinocchio cannot build a model: {exc}") from exc
+    return model, dynamics
+
+
+def _validate_inertias(model: pin.Model, path: Path) -> None:
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        if not inertia.mass > 0.0:
+            raise InvalidInertiaError(
+                f"{path}: the body moved by joint {model.names[j]!r} has non-positive mass "
+                f"{inertia.mass}"
+            )
+        eig = np.linalg.eigvalsh(inertia.inertia)
+        if not np.all(np.isfinite(eig)) or eig.min() <= 0.0:
+            raise InvalidInertiaError(
+                f"{path}: the body moved by joint {model.names[j]!r} has a rotational inertia that "
+                f"is not positive definite (eigenvalues {np.array2string(eig, precision=4)})"
+            )
+
+
+def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
+    if not locked:
+        return model
+    names = list(model.names)
+    ids = []
+    reference = pin.neutral(model)
+    for name, value in locked.items():
+        if name not in names or name == "universe":
+            raise UnknownJointError(
+                f"{path}: cannot lock joint {name!r}: no such joint; joints: "
+                f"{', '.join(n for n in names if n != 'universe')}"
+            )
+        jid = names.index(name)
+        ids.append(jid)
+        if value is not None:
+            joint = model.joints[jid]
+            if joint.nq == 1:
+                reference[joint.idx_q] = value
+            elif joint.nq == 2 and joint.nv == 1:
+                reference[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
+            else:
+                raise UnknownJointError(
+                    f"{path}: joint {name!r} has {joint.nq} configuration variables; "
+                    "only 1-DoF joints can be locked at a given value (use null for neutral)"
+                )
+    return pin.buildReducedModel(model, sorted(ids), reference)
+
+
+def _link_names(model: pin.Model) -> tuple[str, ...]:
+    names = ["universe"]
+    for j in range(1, model.njoints):
+        body = [
+            f.name
+            for f in model.frames
+            if f.type == pin.FrameType.BODY and f.parentJoint == j
+        ]
+        names.append(body[0] if body else model.names[j])
+    return tuple(names)
+
+
+def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
+    """Builds and validates the true model of a robot description.
+
+    Args:
+        description: What to load and how to define its task space.
+
+    Returns:
+        The loaded model.
+
+    Raises:
+        UrdfNotFoundError: Missing file or unknown model name.
+        UrdfParseError: The URDF does not parse.
+        InvalidInertiaError: A link with mass <= 0 or a non positive definite inertia.
+        UnknownJointError: A joint to lock does not exist.
+        UnknownFrameError: The task frame does not exist (the message lists those that do).
+        TaskDimensionError: The DoF count differs from the number of task axes.
+    """
+    path = urdf_path_of(description)
+    model, dynamics = _parse_urdf(path)
+    model = _lock_joints(model, dict(description.locked_joints), path)
+    _validate_inertias(model, path)
+    model.gravity = pin.Motion(np.array(description.gravity, dtype=float), np.zeros(3))
+
+    frame_names = [f.name for f in model.frames]
+    parent_name = description.task_frame or frame_names[-1]
+    if parent_name not in frame_names:
+        raise UnknownFrameError(
+            f"{path}: task frame {parent_name!r} does not exist; frames: {', '.join(frame_names)}"
+        )
+    parent_id = model.getFrameId(parent_name)
+    parent = model.frames[parent_id]
+    offset = pin.SE3(np.eye(3), np.array(description.task_offset, dtype=float))
+    task_frame = pin.Frame(
+        TASK_POINT_FRAME,
+        parent.parentJoint,
+        parent_id,
+        parent.placement * offset,
+        pin.FrameType.OP_FRAME,
+    )
+    task_frame_id = model.addFrame(task_frame, False)
+
+    axes = description.task_axis_indices
+    if model.nv != len(axes):
+        raise TaskDimensionError(
+            f"{path}: the model has {model.nv} degrees of freedom (joints: "
+            f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
+            f"dimension {len(axes)}; lock joints or choose task axes so that they match"
+        )
+
+    viscous = np.zeros(model.nv)
+    coulomb = np.zeros(model.nv)
+    for j in range(1, model.njoints):
+        damping, friction = dynamics.get(model.names[j], (0.0, 0.0))
+        viscous[model.joints[j].idx_v] = damping
+        coulomb[model.joints[j].idx_v] = friction
+    override = description.friction
+    for name, values, target in (
+        ("viscous", override.viscous, viscous),
+        ("coulomb", override.coulomb, coulomb),
+    ):
+        if values is not None:
+            if len(values) != model.nv:
+                raise RobotModelError(
+                    f"friction.{name}: expected {model.nv} values (one per joint), got {len(values)}"
+                )
+            target[:] = values
+    smoothing = override.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
+    return LoadedModel(
+        model=model,
+        urdf_path=str(path),
+        task_frame_id=task_frame_id,
+        task_parent_frame=parent_name,
+        task_axes=axes,
+        viscous=viscous,
+        coulomb=coulomb,
+        coulomb_smoothing=float(smoothing),
+        link_names=_link_names(model),
+    )
