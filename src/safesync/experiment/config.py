@@ -1,0 +1,1480 @@
+"""Experiment configuration: the schema of one run's YAML file, validated before anything runs.
+
+A run is described by one YAML file (see ``configs/``). :func:`load_experiment` reads it,
+applies ``--set key.path=value`` overrides, validates *everything* and returns a frozen
+:class:`ExperimentConfig`. Every problem found is reported at once, in one
+:class:`~safesync.exceptions.ConfigError` whose message lists one problem per line as
+``file:line: dotted.key: rule, got value`` (the list is also in ``error.problems``).
+
+The schema is declarative: each section is a table of :class:`_Field` specs (name, checker,
+default) plus a few cross-field checks, so adding a key means adding one row.
+
+Units: lengths in m, angles in rad, times in s, rates in Hz.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import numbers
+import re
+from collections.abc import Callable, Hashable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from safesync.exceptions import ConfigError
+from safesync.experiment.yaml_source import (
+    KeyPath,
+    YamlDocument,
+    config_error,
+    format_key_path,
+    load_yaml,
+    load_yaml_string,
+)
+
+__all__ = [
+    "BoundsConfig",
+    "ControllerConfig",
+    "DelayConfig",
+    "ExperimentConfig",
+    "FrictionConfig",
+    "HumanCircle",
+    "HumanConfig",
+    "HumanEllipse",
+    "HumanLissajous",
+    "HumanPaperCircle",
+    "HumanRecorded",
+    "IclConfig",
+    "InitialConfig",
+    "InverseConfig",
+    "OutputConfig",
+    "RobotConfig",
+    "SimulationConfig",
+    "experiment_from_dict",
+    "experiment_from_document",
+    "load_experiment",
+]
+
+Vector = tuple[float, ...]
+Gain = float | tuple[float, ...]
+
+#: Relative tolerance of the check "plant_rate is an integer multiple of control_rate".
+RATE_RATIO_TOLERANCE = 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# Configuration dataclasses (what other modules use)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FrictionConfig:
+    """Joint friction override (replaces the URDF ``<dynamics>`` values).
+
+    Attributes:
+        viscous: Viscous coefficients, one per unlocked joint [N m s/rad], >= 0; None = URDF.
+        coulomb: Coulomb friction torques, one per unlocked joint [N m], >= 0; None = URDF.
+        coulomb_smoothing: Velocity scale of the smoothed sign() [rad/s], > 0; None = the
+            model's default.
+    """
+
+    viscous: Vector | None = None
+    coulomb: Vector | None = None
+    coulomb_smoothing: float | None = None
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Which robot to control; every optional field overrides the robot file.
+
+    Attributes:
+        file: The string written in the config: a robot file (``*.yaml``), a URDF
+            (``*.urdf``) or an example-robot-data name (e.g. ``ur5``).
+        file_path: Absolute path of the robot file / URDF (resolved relative to the config
+            file); None for an example-robot-data name.
+        task_frame: Name of the controlled frame; None = robot file.
+        task_offset: Point offset in the task frame [m] (3 numbers); None = robot file.
+        task_axes: Controlled world axes, an ordered subset of ``"xyz"``; None = robot file.
+        lock: Joint name -> locked value [rad] (None = the model's neutral value); None = robot
+            file.
+        gravity: Gravity in the world frame [m/s^2] (3 numbers); None = robot file.
+        friction: Friction override; None = robot file / URDF.
+    """
+
+    file: str
+    file_path: Path | None
+    task_frame: str | None = None
+    task_offset: Vector | None = None
+    task_axes: str | None = None
+    lock: dict[str, float | None] | None = None
+    gravity: Vector | None = None
+    friction: FrictionConfig | None = None
+
+    @property
+    def kind(self) -> Literal["robot_file", "urdf", "example_robot_data"]:
+        """What ``file`` names: ``"robot_file"``, ``"urdf"`` or ``"example_robot_data"``."""
+        return _robot_kind(self.file)  # type: ignore[return-value]
+
+    @property
+    def task_dim(self) -> int | None:
+        """Task-space dimension when ``task_axes`` is given here, else None (robot file)."""
+        return None if self.task_axes is None else len(self.task_axes)
+
+
+@dataclass(frozen=True)
+class HumanCircle:
+    """Human hand on a circle: ``center + radius (cos, sin)(w t + phase)`` in axes ``plane``.
+
+    Attributes:
+        center: Circle center [m] (2 or 3 numbers, task-space dimension).
+        radius: Radius [m], > 0.
+        angular_frequency: w [rad/s] (sign = direction).
+        phase: Phase at t = 0 [rad].
+        plane: Indices of the two center components the circle moves in (distinct).
+    """
+
+    center: Vector
+    radius: float
+    angular_frequency: float
+    phase: float = 0.0
+    plane: tuple[int, int] = (0, 1)
+    source: Literal["circle"] = "circle"
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the generated trajectory."""
+        return len(self.center)
+
+
+@dataclass(frozen=True)
+class HumanEllipse:
+    """Human hand on an ellipse with semi-axes ``semi_axes`` in the axes ``plane``.
+
+    Attributes:
+        center: Ellipse center [m] (2 or 3 numbers).
+        semi_axes: The two semi-axes [m], > 0, along ``plane[0]`` and ``plane[1]``.
+        angular_frequency: [rad/s].
+        phase: Phase at t = 0 [rad].
+        plane: Indices of the two center components the ellipse moves in (distinct).
+    """
+
+    center: Vector
+    semi_axes: tuple[float, float]
+    angular_frequency: float
+    phase: float = 0.0
+    plane: tuple[int, int] = (0, 1)
+    source: Literal["ellipse"] = "ellipse"
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the generated trajectory."""
+        return len(self.center)
+
+
+@dataclass(frozen=True)
+class HumanLissajous:
+    """Human hand on a Lissajous curve ``center_i + amplitude_i sin(w_i t + phase_i)``.
+
+    Attributes:
+        center: [m], amplitude: [m], angular_frequency: [rad/s], phase: [rad]; vectors of the
+            same length (2 or 3).
+    """
+
+    center: Vector
+    amplitude: Vector
+    angular_frequency: Vector
+    phase: Vector
+    source: Literal["lissajous"] = "lissajous"
+
+    @property
+    def dim(self) -> int:
+        """Dimension of the generated trajectory."""
+        return len(self.center)
+
+
+@dataclass(frozen=True)
+class HumanRecorded:
+    """A recorded human trajectory read from a file.
+
+    Attributes:
+        path: The string written in the config.
+        file_path: Absolute path (resolved relative to the config file).
+        smoothing: Smoothing parameter lam [s^3] of the derivative-estimating spline, > 0;
+            None = the recorded-trajectory loader's default.
+    """
+
+    path: str
+    file_path: Path
+    smoothing: float | None = None
+    source: Literal["recorded"] = "recorded"
+
+
+@dataclass(frozen=True)
+class HumanPaperCircle:
+    """The human trajectory of the paper's simulation (Section IV); no parameters."""
+
+    source: Literal["paper_circle"] = "paper_circle"
+
+
+HumanConfig = HumanCircle | HumanEllipse | HumanLissajous | HumanRecorded | HumanPaperCircle
+
+
+@dataclass(frozen=True)
+class DelayConfig:
+    """The time delay of the human information.
+
+    Attributes:
+        T: Delay [s], >= 0.
+        before_first_sample: What the robot sees for t < T: ``"hold"`` (the initial human
+            position) or ``"first_sample"``.
+        sample_rate: Rate the human is sampled at [Hz], > 0; None = the control rate.
+    """
+
+    T: float
+    before_first_sample: Literal["hold", "first_sample"] = "hold"
+    sample_rate: float | None = None
+
+
+@dataclass(frozen=True)
+class InverseConfig:
+    """Singularity-robust inverse of the estimated Jacobian J-hat.
+
+    Attributes:
+        method: ``"damped"`` (damped least squares, damping ramped in below ``threshold``,
+            Nakamura-Hanafusa style) or ``"exact"``.
+        damping: Maximum damping lambda_max, >= 0.
+        threshold: sigma_min below which the damping ramps in, > 0.
+    """
+
+    method: Literal["damped", "exact"] = "damped"
+    damping: float = 0.01
+    threshold: float = 0.05
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains of the adaptive BLF controller.
+
+    Attributes:
+        k_r: Gain k_r, > 0.
+        k_phi: Gain k_phi, >= 0.
+        k1: Gain k1, > 0.
+        k: ICL gain, >= 0.
+        Gamma1: Kinematic adaptation gain, > 0: a float (times identity) or a tuple
+            (diagonal; its length is checked against the model later).
+        Gamma2: Dynamic adaptation gain, same form.
+        alpha: Sigma-modification gain, >= 0.
+        inverse: Inverse of J-hat.
+        qddot_r: How the reference joint acceleration is computed: ``"analytic"`` or
+            ``"finite_difference"``.
+    """
+
+    k_r: float
+    k_phi: float
+    k1: float
+    k: float
+    Gamma1: Gain
+    Gamma2: Gain
+    alpha: float
+    inverse: InverseConfig = InverseConfig()
+    qddot_r: Literal["analytic", "finite_difference"] = "analytic"
+
+
+@dataclass(frozen=True)
+class IclConfig:
+    """Integral concurrent learning history stack.
+
+    Attributes:
+        N: Number of stored data points, >= 1.
+        window: Integration window Delta t [s], > 0.
+        min_increment: Minimum information increment for a new point to be stored, >= 0.
+    """
+
+    N: int
+    window: float
+    min_increment: float = 1e-12
+
+
+@dataclass(frozen=True)
+class BoundsConfig:
+    """Barrier bounds |e_i| < k_m,i on the synchronization error.
+
+    Given either as the human bounds ``human`` (k_h) and robot bounds ``robot`` (with
+    ``k_m = robot - human``), or directly as ``k_m``; ``k_m`` is always the resolved value.
+
+    Attributes:
+        k_m: Resolved error bounds [m], > 0, one per task axis.
+        human: Human bounds k_h [m] when given in that form, else None.
+        robot: Robot bounds [m] when given in that form, else None.
+    """
+
+    k_m: Vector
+    human: Vector | None = None
+    robot: Vector | None = None
+
+    @property
+    def k_h(self) -> Vector | None:
+        """Alias of ``human``."""
+        return self.human
+
+
+@dataclass(frozen=True)
+class InitialConfig:
+    """Initial state of the robot and of the parameter estimates.
+
+    Exactly one of ``p`` and ``q`` is given. Lengths are checked against the model later.
+
+    Attributes:
+        zeta_j: Initial kinematic parameter estimate.
+        zeta_y: Initial dynamic parameter estimate.
+        p: Task-space start [m] (solved by IK), or None.
+        q: Joint-space start [rad], or None.
+        qdot: Initial joint velocities [rad/s]; None = zeros.
+        ik_branch: IK branch for ``p``: ``"elbow_up"``, ``"elbow_down"`` or ``"nearest"``.
+        ik_seed: Seed joint angles [rad] of the ``nearest`` branch, or None.
+        zeta_y_convention: Parameterization ``zeta_y`` is written in: ``"base"`` or
+            ``"paper_2link"``.
+    """
+
+    zeta_j: Vector
+    zeta_y: Vector
+    p: Vector | None = None
+    q: Vector | None = None
+    qdot: Vector | None = None
+    ik_branch: Literal["elbow_up", "elbow_down", "nearest"] = "elbow_up"
+    ik_seed: Vector | None = None
+    zeta_y_convention: Literal["base", "paper_2link"] = "base"
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Simulation length, rates and integrator.
+
+    Attributes:
+        duration: Simulated time [s], > 0.
+        plant_rate: Plant integration rate [Hz], > 0, an integer multiple of control_rate.
+        control_rate: Controller rate [Hz], > 0.
+        integrator: ``"rk4"`` (fixed step at plant_rate) or ``"scipy"`` (adaptive).
+        rtol: Relative tolerance of the scipy integrator, > 0.
+        atol: Absolute tolerance of the scipy integrator, > 0.
+    """
+
+    duration: float
+    plant_rate: float = 1000.0
+    control_rate: float = 100.0
+    integrator: Literal["rk4", "scipy"] = "rk4"
+    rtol: float = 1e-9
+    atol: float = 1e-11
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per control step, ``plant_rate / control_rate`` (an integer)."""
+        return round(self.plant_rate / self.control_rate)
+
+    @property
+    def plant_dt(self) -> float:
+        """Plant step [s]."""
+        return 1.0 / self.plant_rate
+
+    @property
+    def control_dt(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """Where and what to write.
+
+    Attributes:
+        dir: Output directory as written; None = ``runs/<name>`` (see
+            :attr:`ExperimentConfig.output_dir`).
+        plots: Whether to write plots.
+        overwrite: Whether an existing output directory may be overwritten.
+    """
+
+    dir: str | None = None
+    plots: bool = True
+    overwrite: bool = False
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One validated experiment (one run).
+
+    Attributes:
+        name: Name of the run (also the default output folder name).
+        robot, human, delay, controller, icl, bounds, initial, simulation, output: Sections.
+        seed: Random seed, >= 0.
+        source_path: Absolute path of the config file; None when built from a dict.
+    """
+
+    name: str
+    robot: RobotConfig
+    human: HumanConfig
+    delay: DelayConfig
+    controller: ControllerConfig
+    icl: IclConfig
+    bounds: BoundsConfig
+    initial: InitialConfig
+    simulation: SimulationConfig
+    seed: int = 0
+    output: OutputConfig = OutputConfig()
+    source_path: Path | None = field(default=None, compare=False)
+
+    @property
+    def output_dir(self) -> Path:
+        """``output.dir`` if given, else ``runs/<name>`` (relative to the working directory)."""
+        return Path(self.output.dir) if self.output.dir is not None else Path("runs") / self.name
+
+    def to_dict(self) -> dict[str, Any]:
+        """The configuration as plain data (dicts, lists, str, float, int, bool, None).
+
+        File paths are written as absolute paths, so the result can be saved anywhere (e.g.
+        as the resolved config of a run) and loaded again with :func:`experiment_from_dict`
+        or :func:`load_experiment` to the same configuration. Bounds keep the form they were
+        given in.
+        """
+        return _EXPERIMENT.dump(self)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation machinery
+# ---------------------------------------------------------------------------------------------
+
+
+class _Invalid:
+    """Marker of a value that failed validation (its problem is already reported)."""
+
+    def __repr__(self) -> str:
+        return "<invalid>"
+
+
+INVALID: Any = _Invalid()
+_REQUIRED: Any = object()
+_FROM_EMPTY: Any = object()  # default = the section built from an empty mapping
+
+
+def _ok(*values: Any) -> bool:
+    return all(v is not INVALID for v in values)
+
+
+def _fmt_number(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else repr(float(x))
+
+
+def _describe(value: Any) -> str:
+    """How a value is shown in messages: ``the string '0.1'``, ``-1.0``, ``null``."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, str):
+        return f"the string {_short(repr(value))}"
+    if type(value) in (int, float):
+        return repr(value)
+    if isinstance(value, numbers.Integral):
+        return repr(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    if isinstance(value, Mapping):
+        return f"a mapping {_short(repr(dict(value)))}"
+    if isinstance(value, list | tuple):
+        return f"a list {_short(repr(list(value)))}"
+    return f"a {type(value).__name__} {_short(repr(value))}"
+
+
+def _short(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+class _Context:
+    """Collects problems and knows where each key path came from (file line or --set)."""
+
+    def __init__(
+        self,
+        name: str,
+        line_of: Callable[[KeyPath], int | None],
+        base_dir: Path,
+        check_files: bool,
+    ) -> None:
+        self.name = name
+        self.line_of = line_of
+        self.base_dir = base_dir
+        self.check_files = check_files
+        self.origins: dict[KeyPath, tuple[str, KeyPath, int]] = {}
+        self._problems: list[tuple[tuple[int, float], str]] = []
+
+    def report(self, path: KeyPath, message: str) -> None:
+        """Record a problem at ``path`` (a dotted key is prefixed when ``path`` is not root)."""
+        origin = self._origin(path)
+        if origin is not None:
+            text, override_path, index = origin
+            location = f"--set {text}"
+            show_path = path != override_path and bool(path)
+            order: tuple[int, float] = (1, index)
+        else:
+            line = self._line(path)
+            location = self.name if line is None else f"{self.name}:{line}"
+            show_path = bool(path)
+            order = (0, math.inf if line is None else line)
+        prefix = f"{location}: {format_key_path(path)}" if show_path else location
+        self._problems.append((order, f"{prefix}: {message}"))
+
+    def report_raw(self, order_index: int, message: str) -> None:
+        """Record a problem that is already fully formatted (e.g. a bad --set argument)."""
+        self._problems.append(((1, order_index), message))
+
+    @property
+    def problems(self) -> list[str]:
+        """All problems, file ones in line order first, then --set ones in argument order."""
+        return [message for _, message in sorted(self._problems, key=lambda item: item[0])]
+
+    def _origin(self, path: KeyPath) -> tuple[str, KeyPath, int] | None:
+        for n in range(len(path), -1, -1):
+            origin = self.origins.get(path[:n])
+            if origin is not None:
+                return origin
+        return None
+
+    def _line(self, path: KeyPath) -> int | None:
+        for n in range(len(path), -1, -1):
+            line = self.line_of(path[:n])
+            if line is not None:
+                return line
+        return None
+
+
+class _Checker:
+    """Validates and converts one value; reports problems and returns INVALID on failure."""
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:  # pragma: no cover
+        raise NotImplementedError
+
+    def dump(self, value: Any) -> Any:
+        """Plain-data form of a validated value."""
+        return value
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class _Number(_Checker):
+    """A finite real number, optionally bounded below (``> lo`` if strict, else ``>= lo``)."""
+
+    lo: float | None = None
+    strict: bool = False
+
+    def rule(self) -> str:
+        if self.lo is None:
+            return "a finite number"
+        return f"a finite number {'>' if self.strict else '>='} {_fmt_number(self.lo)}"
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if not _is_real(value):
+            ctx.report(path, f"expected a number, got {_describe(value)}")
+            return INVALID
+        try:
+            number = float(value)
+        except (OverflowError, ValueError):
+            number = math.inf
+        below = self.lo is not None and (number <= self.lo if self.strict else number < self.lo)
+        if not math.isfinite(number) or below:
+            ctx.report(path, f"must be {self.rule()}, got {_describe(value)}")
+            return INVALID
+        return number
+
+
+@dataclass(frozen=True)
+class _Integer(_Checker):
+    """An integer (an integral float such as ``25.0`` is accepted), optionally ``>= lo``."""
+
+    lo: int | None = None
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        rule = "an integer" if self.lo is None else f"an integer >= {self.lo}"
+        integral = isinstance(value, numbers.Integral) or (
+            _is_real(value) and math.isfinite(float(value)) and float(value).is_integer()
+        )
+        if integral and not isinstance(value, bool):
+            number = int(value)
+        elif _is_real(value):
+            ctx.report(path, f"must be {rule}, got {_describe(value)}")
+            return INVALID
+        else:
+            ctx.report(path, f"expected an integer, got {_describe(value)}")
+            return INVALID
+        if self.lo is not None and number < self.lo:
+            ctx.report(path, f"must be {rule}, got {_describe(value)}")
+            return INVALID
+        return number
+
+
+@dataclass(frozen=True)
+class _Text(_Checker):
+    """A non-empty string, optionally matching ``pattern`` (described by ``rule``)."""
+
+    pattern: str | None = None
+    rule: str = "a non-empty string"
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if not isinstance(value, str):
+            ctx.report(path, f"expected a string, got {_describe(value)}")
+            return INVALID
+        if not value.strip() or (
+            self.pattern is not None and re.fullmatch(self.pattern, value) is None
+        ):
+            ctx.report(path, f"must be {self.rule}, got {_describe(value)}")
+            return INVALID
+        return value
+
+
+@dataclass(frozen=True)
+class _Flag(_Checker):
+    """A boolean (``true``/``false``)."""
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if not isinstance(value, bool):
+            ctx.report(path, f"expected true or false, got {_describe(value)}")
+            return INVALID
+        return value
+
+
+@dataclass(frozen=True)
+class _Choice(_Checker):
+    """One string out of ``options``."""
+
+    options: tuple[str, ...]
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if isinstance(value, str) and value in self.options:
+            return value
+        message = f"must be one of {', '.join(self.options)}; got {_describe(value)}"
+        if isinstance(value, str):
+            message += _suggestion(value, self.options)
+        ctx.report(path, message)
+        return INVALID
+
+
+@dataclass(frozen=True)
+class _Vector(_Checker):
+    """A list of elements (numbers by default) of a given length (or one of ``lengths``)."""
+
+    element: _Checker = _Number()
+    lengths: tuple[int, ...] | None = None
+    what: str = "numbers"
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if hasattr(value, "tolist") and not isinstance(value, str | bytes):  # numpy arrays
+            value = value.tolist()
+        count = "" if self.lengths is None else " or ".join(map(str, self.lengths)) + " "
+        if not isinstance(value, list | tuple):
+            ctx.report(path, f"expected a list of {count}{self.what}, got {_describe(value)}")
+            return INVALID
+        if self.lengths is not None and len(value) not in self.lengths:
+            ctx.report(
+                path, f"must have {count.strip()} elements, got {len(value)}: {_describe(value)}"
+            )
+            return INVALID
+        if not value:
+            ctx.report(path, f"must be a non-empty list of {self.what}, got an empty list")
+            return INVALID
+        items = tuple(self.element.check(v, ctx, (*path, i)) for i, v in enumerate(value))
+        return items if _ok(*items) else INVALID
+
+    def dump(self, value: Any) -> Any:
+        return [self.element.dump(v) for v in value]
+
+
+@dataclass(frozen=True)
+class _ScalarOrVector(_Checker):
+    """A number (times identity) or a list of numbers (a diagonal)."""
+
+    element: _Number
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if isinstance(value, list | tuple) or (hasattr(value, "tolist") and not _is_real(value)):
+            return _Vector(self.element).check(value, ctx, path)
+        if not _is_real(value):
+            ctx.report(path, f"expected a number or a list of numbers, got {_describe(value)}")
+            return INVALID
+        return self.element.check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return list(value) if isinstance(value, tuple) else value
+
+
+@dataclass(frozen=True)
+class _Nullable(_Checker):
+    """``null`` or a value accepted by ``inner``."""
+
+    inner: _Checker
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        return None if value is None else self.inner.check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return None if value is None else self.inner.dump(value)
+
+
+@dataclass(frozen=True)
+class _MappingOf(_Checker):
+    """A mapping from names (non-empty strings) to values accepted by ``value``."""
+
+    value: _Checker
+    what: str = "names"
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if not isinstance(value, Mapping):
+            ctx.report(path, f"expected a mapping of {self.what}, got {_describe(value)}")
+            return INVALID
+        result: dict[str, Any] = {}
+        for key, item in value.items():
+            if not isinstance(key, str) or not key.strip():
+                ctx.report((*path, key), f"{self.what} must be non-empty strings, got {key!r}")
+                result[str(key)] = INVALID
+                continue
+            result[key] = self.value.check(item, ctx, (*path, key))
+        return result if _ok(*result.values()) else INVALID
+
+    def dump(self, value: Any) -> Any:
+        return {k: self.value.dump(v) for k, v in value.items()}
+
+
+@dataclass(frozen=True)
+class _Field:
+    """One key of a section.
+
+    Attributes:
+        name: The key (also the dataclass attribute).
+        checker: Validator / converter of the value.
+        default: Value when the key is absent; ``_REQUIRED`` if it must be given;
+            ``_FROM_EMPTY`` to build the (sub)section from an empty mapping.
+        dump: Custom plain-data form, given the whole section object (None = checker.dump).
+    """
+
+    name: str
+    checker: _Checker
+    default: Any = _REQUIRED
+    dump: Callable[[Any], Any] | None = None
+
+
+# A cross-field check: (values by field name, the raw mapping, ctx, section path). It may add
+# derived entries to ``values`` (passed to the dataclass) or set entries to INVALID.
+_Check = Callable[[dict[str, Any], Mapping[Hashable, Any], _Context, KeyPath], None]
+
+
+@dataclass(frozen=True)
+class _Section(_Checker):
+    """A mapping with a fixed set of keys, built into the dataclass ``cls``."""
+
+    cls: type
+    fields: tuple[_Field, ...]
+    checks: tuple[_Check, ...] = ()
+    note: str = ""
+
+    def keys(self) -> list[str]:
+        return [f.name for f in self.fields]
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        where = f"{format_key_path(path)}{self.note}" if path else "the top level"
+        if value is None and all(f.default is not _REQUIRED for f in self.fields):
+            value = {}
+        if not isinstance(value, Mapping):
+            ctx.report(
+                path,
+                f"expected a mapping with keys {', '.join(self.keys())}, got {_describe(value)}",
+            )
+            return INVALID
+        known = {f.name: f for f in self.fields}
+        valid = True
+        for key in value:
+            if key not in known:
+                valid = False
+                label = f"in {where}" if path else "at the top level"
+                ctx.report(
+                    (*path, key),
+                    f"unknown key {key!r} {label}; valid: {', '.join(self.keys())}"
+                    + _suggestion(str(key), self.keys()),
+                )
+        values: dict[str, Any] = {}
+        for f in self.fields:
+            key_path = (*path, f.name)
+            if f.name in value:
+                values[f.name] = f.checker.check(value[f.name], ctx, key_path)
+            elif f.default is _REQUIRED:
+                label = f"in {where}" if path else "at the top level"
+                ctx.report(path, f"missing required key {f.name!r} {label}")
+                values[f.name] = INVALID
+            elif f.default is _FROM_EMPTY:
+                values[f.name] = f.checker.check({}, ctx, key_path)
+            else:
+                values[f.name] = f.default
+        for check in self.checks:
+            check(values, value, ctx, path)
+        if not valid or not _ok(*values.values()):
+            return INVALID
+        return self.cls(**values)
+
+    def dump(self, value: Any) -> Any:
+        return {
+            f.name: f.dump(value) if f.dump is not None else f.checker.dump(getattr(value, f.name))
+            for f in self.fields
+        }
+
+
+@dataclass(frozen=True)
+class _Tagged(_Checker):
+    """A mapping whose ``tag`` key selects one of several sections (e.g. ``human.source``)."""
+
+    tag: str
+    variants: Mapping[str, _Section]
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        where = format_key_path(path)
+        if not isinstance(value, Mapping):
+            ctx.report(path, f"expected a mapping with a {self.tag!r} key, got {_describe(value)}")
+            return INVALID
+        if self.tag not in value:
+            ctx.report(
+                path,
+                f"missing required key {self.tag!r} in {where} (one of {', '.join(self.variants)})",
+            )
+            return INVALID
+        kind = _Choice(tuple(self.variants)).check(value[self.tag], ctx, (*path, self.tag))
+        if kind is INVALID:
+            return INVALID
+        return self.variants[kind].check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return self.variants[value.source].dump(value)
+
+
+def _suggestion(word: str, options: Sequence[str]) -> str:
+    match = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    if not match:
+        lowered = {o.lower(): o for o in options}
+        match = [lowered[word.lower()]] if word.lower() in lowered else []
+    return f"; did you mean {match[0]!r}?" if match else ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Cross-field checks
+# ---------------------------------------------------------------------------------------------
+
+
+def _robot_kind(file: str) -> str:
+    lowered = file.lower()
+    if lowered.endswith((".yaml", ".yml")):
+        return "robot_file"
+    if lowered.endswith(".urdf"):
+        return "urdf"
+    return "example_robot_data"
+
+
+_ERD_NAME = re.compile(r"[A-Za-z0-9_\-]+")
+
+
+def _resolve(ctx: _Context, text: str) -> Path:
+    return (ctx.base_dir / Path(text).expanduser()).resolve()
+
+
+def _check_file(ctx: _Context, path: KeyPath, text: str, resolved: Path) -> bool:
+    if ctx.check_files and not resolved.is_file():
+        relative = "" if Path(text).is_absolute() else ", relative to the config file"
+        ctx.report(path, f"file not found: {resolved} (from {text!r}{relative})")
+        return False
+    return True
+
+
+def _check_robot_file(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    file = values["file"]
+    values["file_path"] = None
+    if file is INVALID:
+        values["file_path"] = INVALID
+        return
+    kind = _robot_kind(file)
+    if kind == "example_robot_data":
+        if _ERD_NAME.fullmatch(file) is None:
+            ctx.report(
+                (*path, "file"),
+                "must be a robot file (.yaml), a URDF (.urdf) or an example-robot-data name "
+                f"(letters, digits, '_', '-'), got {_describe(file)}",
+            )
+            values["file"] = INVALID
+        return
+    resolved = _resolve(ctx, file)
+    values["file_path"] = resolved if _check_file(ctx, (*path, "file"), file, resolved) else INVALID
+
+
+def _check_recorded_path(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    text = values["path"]
+    if text is INVALID:
+        values["file_path"] = INVALID
+        return
+    resolved = _resolve(ctx, text)
+    values["file_path"] = resolved if _check_file(ctx, (*path, "path"), text, resolved) else INVALID
+
+
+def _check_plane(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    plane, center = values["plane"], values["center"]
+    if not _ok(plane):
+        return
+    if plane[0] == plane[1]:
+        ctx.report((*path, "plane"), f"must be two distinct axis indices, got {list(plane)}")
+        values["plane"] = INVALID
+    elif _ok(center) and max(plane) >= len(center):
+        ctx.report(
+            (*path, "plane"),
+            f"axis indices must be < {len(center)} (the length of center), got {list(plane)}",
+        )
+        values["plane"] = INVALID
+
+
+def _same_lengths(*names: str) -> _Check:
+    """Check that the vector fields ``names`` (those given and valid) have equal lengths."""
+
+    def check(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+        given = [(n, values[n]) for n in names if _ok(values[n]) and values[n] is not None]
+        if not given:
+            return
+        ref_name, ref = given[0]
+        for name, vector in given[1:]:
+            if len(vector) != len(ref):
+                ctx.report(
+                    (*path, name),
+                    f"must have the same length as {format_key_path((*path, ref_name))} "
+                    f"({len(ref)}), got {len(vector)}",
+                )
+                values[name] = INVALID
+
+    return check
+
+
+def _check_bounds(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    human, robot, k_m = (raw.get(k) for k in ("human", "robot", "k_m"))
+    pair_given = human is not None or robot is not None
+    if pair_given and k_m is not None:
+        ctx.report((*path, "k_m"), "give either human and robot, or k_m, not both")
+        values["k_m"] = INVALID
+        return
+    if not pair_given and k_m is None:
+        ctx.report(path, "missing the bounds: give human and robot, or k_m")
+        values["k_m"] = INVALID
+        return
+    if k_m is not None:
+        return
+    for name, given in (("human", human), ("robot", robot)):
+        if given is None:
+            other = "robot" if name == "human" else "human"
+            ctx.report(path, f"missing required key {name!r} in bounds (given with {other!r})")
+            values["k_m"] = INVALID
+    if not _ok(values["human"], values["robot"], values["k_m"]):
+        values["k_m"] = INVALID
+        return
+    h, r = values["human"], values["robot"]
+    bad = [i for i in range(len(r)) if not r[i] > h[i]]
+    if bad:
+        detail = ", ".join(
+            f"robot[{i}]={_fmt_number(r[i])} <= human[{i}]={_fmt_number(h[i])}" for i in bad
+        )
+        ctx.report(
+            (*path, "robot"),
+            f"must be > bounds.human elementwise (k_m = robot - human must be > 0), got {detail}",
+        )
+        values["k_m"] = INVALID
+        return
+    values["k_m"] = tuple(ri - hi for ri, hi in zip(r, h, strict=True))
+
+
+def _check_initial(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    p_given, q_given = raw.get("p") is not None, raw.get("q") is not None
+    if p_given == q_given:
+        message = "give exactly one of p (task space) and q (joint space)"
+        ctx.report(path, message + (", not both" if p_given else ""))
+        values["p"] = INVALID
+        return
+    if q_given:
+        for name in ("ik_branch", "ik_seed"):
+            if raw.get(name) is not None:
+                ctx.report((*path, name), "is used only with p (the start is given as q)")
+                values[name] = INVALID
+        if (
+            _ok(values["q"], values["qdot"])
+            and values["qdot"] is not None
+            and (len(values["qdot"]) != len(values["q"]))
+        ):
+            ctx.report(
+                (*path, "qdot"),
+                f"must have the same length as initial.q ({len(values['q'])}), "
+                f"got {len(values['qdot'])}",
+            )
+            values["qdot"] = INVALID
+    elif raw.get("ik_seed") is not None and values["ik_branch"] not in ("nearest", INVALID):
+        ctx.report(
+            (*path, "ik_seed"),
+            f"is used only with ik_branch: nearest (ik_branch is {values['ik_branch']!r})",
+        )
+        values["ik_seed"] = INVALID
+
+
+def _check_rates(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    plant, control = values["plant_rate"], values["control_rate"]
+    if not _ok(plant, control):
+        return
+    ratio = plant / control
+    nearest = round(ratio)
+    if nearest < 1 or abs(ratio - nearest) > RATE_RATIO_TOLERANCE * max(1.0, ratio):
+        ctx.report(
+            (*path, "plant_rate"),
+            "must be an integer multiple of simulation.control_rate "
+            f"({_fmt_number(control)} Hz), got {_fmt_number(plant)} Hz "
+            f"(ratio {ratio:.6g})",
+        )
+        values["plant_rate"] = INVALID
+
+
+def _check_name(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    name = values["name"]
+    if _ok(name) and ("/" in name or "\\" in name or name.strip() in (".", "..")):
+        ctx.report(("name",), f"must be usable as a folder name (no '/' or '\\'), got {name!r}")
+        values["name"] = INVALID
+
+
+def _check_task_dimension(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    """Task-space vectors agree with the task dimension (robot.task_axes, else bounds)."""
+    robot, bounds, human, initial = (values[k] for k in ("robot", "bounds", "human", "initial"))
+    if _ok(robot) and robot.task_axes is not None:
+        dim = robot.task_dim
+        source = f"the task dimension, from robot.task_axes {robot.task_axes!r}"
+        if _ok(bounds):
+            for name in ("human", "robot", "k_m"):
+                vector = getattr(bounds, name)
+                if name == "k_m" and bounds.human is not None:
+                    continue
+                if vector is not None and len(vector) != dim:
+                    ctx.report(
+                        ("bounds", name), f"must have {dim} elements ({source}), got {len(vector)}"
+                    )
+                    values["bounds"] = INVALID
+    elif _ok(bounds):
+        dim, source = len(bounds.k_m), "the task dimension, from the length of the bounds"
+    else:
+        return
+    if (
+        _ok(human)
+        and isinstance(human, HumanCircle | HumanEllipse | HumanLissajous)
+        and (human.dim != dim)
+    ):
+        ctx.report(("human", "center"), f"must have {dim} elements ({source}), got {human.dim}")
+        values["human"] = INVALID
+    if _ok(initial) and initial.p is not None and len(initial.p) != dim:
+        ctx.report(("initial", "p"), f"must have {dim} elements ({source}), got {len(initial.p)}")
+        values["initial"] = INVALID
+
+
+# ---------------------------------------------------------------------------------------------
+# The schema
+# ---------------------------------------------------------------------------------------------
+
+_POS = _Number(0.0, strict=True)  # > 0
+_NONNEG = _Number(0.0)  # >= 0
+_ANY = _Number()  # finite
+_VEC = _Vector()
+_VEC3 = _Vector(lengths=(3,))
+_TASK_VEC = _Vector(lengths=(2, 3))
+_PLANE = _Vector(_Integer(0), lengths=(2,), what="axis indices")
+
+
+def _file_dump(attr: str, resolved_attr: str) -> Callable[[Any], Any]:
+    def dump(obj: Any) -> Any:
+        resolved = getattr(obj, resolved_attr)
+        return str(resolved) if resolved is not None else getattr(obj, attr)
+
+    return dump
+
+
+_FRICTION = _Section(
+    FrictionConfig,
+    (
+        _Field("viscous", _Nullable(_Vector(_NONNEG)), None),
+        _Field("coulomb", _Nullable(_Vector(_NONNEG)), None),
+        _Field("coulomb_smoothing", _Nullable(_POS), None),
+    ),
+)
+
+_ROBOT = _Section(
+    RobotConfig,
+    (
+        _Field("file", _Text(), dump=_file_dump("file", "file_path")),
+        _Field("task_frame", _Nullable(_Text()), None),
+        _Field("task_offset", _Nullable(_VEC3), None),
+        _Field(
+            "task_axes",
+            _Nullable(
+                _Text(
+                    r"x?y?z?",
+                    "a non-empty subset of 'xyz' in that order without repeats (e.g. xy, yz, xyz)",
+                )
+            ),
+            None,
+        ),
+        _Field("lock", _Nullable(_MappingOf(_Nullable(_ANY), "joint names")), None),
+        _Field("gravity", _Nullable(_VEC3), None),
+        _Field("friction", _Nullable(_FRICTION), None),
+    ),
+    checks=(_check_robot_file,),
+)
+
+
+def _human(cls: type, source: str, fields: tuple[_Field, ...], *checks: _Check) -> _Section:
+    tag = _Field("source", _Choice((source,)))
+    return _Section(cls, (tag, *fields), checks, note=f" (source: {source})")
+
+
+_HUMAN = _Tagged(
+    "source",
+    {
+        "circle": _human(
+            HumanCircle,
+            "circle",
+            (
+                _Field("center", _TASK_VEC),
+                _Field("radius", _POS),
+                _Field("angular_frequency", _ANY),
+                _Field("phase", _ANY, 0.0),
+                _Field("plane", _PLANE, (0, 1)),
+            ),
+            _check_plane,
+        ),
+        "ellipse": _human(
+            HumanEllipse,
+            "ellipse",
+            (
+                _Field("center", _TASK_VEC),
+                _Field("semi_axes", _Vector(_POS, lengths=(2,))),
+                _Field("angular_frequency", _ANY),
+                _Field("phase", _ANY, 0.0),
+                _Field("plane", _PLANE, (0, 1)),
+            ),
+            _check_plane,
+        ),
+        "lissajous": _human(
+            HumanLissajous,
+            "lissajous",
+            (
+                _Field("center", _TASK_VEC),
+                _Field("amplitude", _TASK_VEC),
+                _Field("angular_frequency", _TASK_VEC),
+                _Field("phase", _TASK_VEC),
+            ),
+            _same_lengths("center", "amplitude", "angular_frequency", "phase"),
+        ),
+        "recorded": _human(
+            HumanRecorded,
+            "recorded",
+            (
+                _Field("path", _Text(), dump=_file_dump("path", "file_path")),
+                _Field("smoothing", _Nullable(_POS), None),
+            ),
+            _check_recorded_path,
+        ),
+        "paper_circle": _human(HumanPaperCircle, "paper_circle", ()),
+    },
+)
+
+_DELAY = _Section(
+    DelayConfig,
+    (
+        _Field("T", _NONNEG),
+        _Field("before_first_sample", _Choice(("hold", "first_sample")), "hold"),
+        _Field("sample_rate", _Nullable(_POS), None),
+    ),
+)
+
+_INVERSE = _Section(
+    InverseConfig,
+    (
+        _Field("method", _Choice(("damped", "exact")), "damped"),
+        _Field("damping", _NONNEG, 0.01),
+        _Field("threshold", _POS, 0.05),
+    ),
+)
+
+_CONTROLLER = _Section(
+    ControllerConfig,
+    (
+        _Field("k_r", _POS),
+        _Field("k_phi", _NONNEG),
+        _Field("k1", _POS),
+        _Field("k", _NONNEG),
+        _Field("Gamma1", _ScalarOrVector(_POS)),
+        _Field("Gamma2", _ScalarOrVector(_POS)),
+        _Field("alpha", _NONNEG),
+        _Field("inverse", _INVERSE, _FROM_EMPTY),
+        _Field("qddot_r", _Choice(("analytic", "finite_difference")), "analytic"),
+    ),
+)
+
+_ICL = _Section(
+    IclConfig,
+    (
+        _Field("N", _Integer(1)),
+        _Field("window", _POS),
+        _Field("min_increment", _NONNEG, 1e-12),
+    ),
+)
+
+_BOUNDS = _Section(
+    BoundsConfig,
+    (
+        _Field("human", _Nullable(_Vector(_POS)), None),
+        _Field("robot", _Nullable(_Vector(_POS)), None),
+        _Field(
+            "k_m",
+            _Nullable(_Vector(_POS)),
+            None,
+            dump=lambda b: None if b.human is not None else list(b.k_m),
+        ),
+    ),
+    checks=(_same_lengths("human", "robot"), _check_bounds),
+)
+
+_INITIAL = _Section(
+    InitialConfig,
+    (
+        _Field("p", _Nullable(_VEC), None),
+        _Field("ik_branch", _Choice(("elbow_up", "elbow_down", "nearest")), "elbow_up"),
+        _Field("ik_seed", _Nullable(_VEC), None),
+        _Field("q", _Nullable(_VEC), None),
+        _Field("qdot", _Nullable(_VEC), None),
+        _Field("zeta_j", _VEC),
+        _Field("zeta_y", _VEC),
+        _Field("zeta_y_convention", _Choice(("base", "paper_2link")), "base"),
+    ),
+    checks=(_check_initial,),
+)
+
+_SIMULATION = _Section(
+    SimulationConfig,
+    (
+        _Field("duration", _POS),
+        _Field("plant_rate", _POS, 1000.0),
+        _Field("control_rate", _POS, 100.0),
+        _Field("integrator", _Choice(("rk4", "scipy")), "rk4"),
+        _Field("rtol", _POS, 1e-9),
+        _Field("atol", _POS, 1e-11),
+    ),
+    checks=(_check_rates,),
+)
+
+_OUTPUT = _Section(
+    OutputConfig,
+    (
+        _Field("dir", _Nullable(_Text()), None),
+        _Field("plots", _Flag(), True),
+        _Field("overwrite", _Flag(), False),
+    ),
+)
+
+_EXPERIMENT = _Section(
+    ExperimentConfig,
+    (
+        _Field("name", _Text()),
+        _Field("seed", _Integer(0), 0),
+        _Field("robot", _ROBOT),
+        _Field("human", _HUMAN),
+        _Field("delay", _DELAY),
+        _Field("controller", _CONTROLLER),
+        _Field("icl", _ICL),
+        _Field("bounds", _BOUNDS),
+        _Field("initial", _INITIAL),
+        _Field("simulation", _SIMULATION),
+        _Field("output", _OUTPUT, _FROM_EMPTY),
+    ),
+    checks=(_check_name, _check_task_dimension),
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# Overrides (--set key.path=value)
+# ---------------------------------------------------------------------------------------------
+
+
+def _apply_overrides(data: Any, overrides: Sequence[str], ctx: _Context) -> Any:
+    """Apply ``key.path=value`` overrides to a deep copy of ``data``; report bad ones."""
+    if isinstance(overrides, str | bytes):
+        raise TypeError("overrides must be a sequence of 'key.path=value' strings, not a string")
+    for index, text in enumerate(overrides):
+        if not isinstance(text, str):
+            raise TypeError(f"override {index} must be a str, got {type(text).__name__}")
+        key_text, sep, value_text = text.partition("=")
+        segments = [s.strip() for s in key_text.split(".")]
+        if not sep or not any(segments) or not all(segments):
+            ctx.report_raw(
+                index, f"--set {text}: expected key.path=value (e.g. controller.k_r=0.5)"
+            )
+            continue
+        try:
+            value = load_yaml_string(value_text, name=f"--set {text}").data
+        except ConfigError as exc:
+            # A one-line value has no useful line number: "--set k=[1:1: ..." -> "--set k=[1: ..."
+            line_prefix = re.compile(re.escape(f"--set {text}") + r":1:")
+            for problem in getattr(exc, "problems", [str(exc)]):
+                ctx.report_raw(index, line_prefix.sub(f"--set {text}:", problem, count=1))
+            continue
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            ctx.report_raw(index, f"--set {text}: the config's top level is not a mapping")
+            continue
+        _set_path(data, segments, value, text, index, ctx)
+    return data
+
+
+def _set_path(
+    data: dict, segments: list[str], value: Any, text: str, index: int, ctx: _Context
+) -> None:
+    node: Any = data
+    path: KeyPath = ()
+    planned: list[KeyPath] = []
+    steps: list[tuple[Any, Hashable]] = []
+    for position, segment in enumerate(segments):
+        last = position == len(segments) - 1
+        if isinstance(node, dict):
+            key: Hashable = segment
+            path = (*path, key)
+            steps.append((node, key))
+            if last:
+                break
+            child = node.get(key)
+            if child is None:
+                planned.append(path)
+                child = {}
+                node[key] = child
+            node = child
+        elif isinstance(node, list):
+            if not segment.isdigit() or int(segment) >= len(node):
+                where = format_key_path(path)
+                ctx.report_raw(
+                    index,
+                    f"--set {text}: {where} is a list of {len(node)} elements; "
+                    f"{segment!r} is not an index in 0..{len(node) - 1}",
+                )
+                return
+            key = int(segment)
+            path = (*path, key)
+            steps.append((node, key))
+            if last:
+                break
+            node = node[key]
+        else:
+            ctx.report_raw(
+                index,
+                f"--set {text}: cannot set {segment!r}: {format_key_path(path)} holds "
+                f"{_describe(node)}, not a mapping",
+            )
+            return
+    container, key = steps[-1]
+    container[key] = value
+    full_path = path
+    for created in planned:
+        ctx.origins[created] = (text, full_path, index)
+    ctx.origins[full_path] = (text, full_path, index)
+
+
+# ---------------------------------------------------------------------------------------------
+# Public API
+# ---------------------------------------------------------------------------------------------
+
+
+def _validate(data: Any, ctx: _Context, overrides: Sequence[str]) -> ExperimentConfig:
+    data = _apply_overrides(copy.deepcopy(data), overrides, ctx)
+    config = _EXPERIMENT.check(data, ctx, ())
+    problems = ctx.problems
+    if problems:
+        raise config_error(problems)
+    return config
+
+
+def experiment_from_document(
+    document: YamlDocument, overrides: Sequence[str] = (), *, check_files: bool = True
+) -> ExperimentConfig:
+    """Validate a loaded YAML document into an :class:`ExperimentConfig`.
+
+    Args:
+        document: From :func:`~safesync.experiment.yaml_source.load_yaml`.
+        overrides: ``key.path=value`` strings applied in order before validation; the value
+            is parsed as YAML (``controller.k_r=0.5``, ``initial.zeta_j=[0.85,1.3]``,
+            ``output.dir=null``); a list element can be addressed by index
+            (``initial.zeta_j.1=1.3``).
+        check_files: Whether referenced files (robot file / URDF, recorded trajectory) must
+            exist.
+
+    Returns:
+        The validated configuration.
+
+    Raises:
+        ConfigError: Listing every problem found (also in its ``problems`` attribute).
+    """
+    if document.path is not None:
+        source = Path(document.path).absolute()
+        base_dir = source.parent
+    else:
+        source, base_dir = None, Path.cwd()
+    ctx = _Context(document.name, document.line_of, base_dir, check_files)
+    config = _validate(document.data, ctx, overrides)
+    return replace(config, source_path=source)
+
+
+def load_experiment(
+    path: str | Path, overrides: Sequence[str] = (), *, check_files: bool = True
+) -> ExperimentConfig:
+    """Load, override and validate one experiment YAML file.
+
+    Args:
+        path: The experiment file; relative paths inside it are resolved relative to it.
+        overrides: ``key.path=value`` strings (see :func:`experiment_from_document`).
+        check_files: Whether referenced files must exist.
+
+    Returns:
+        The validated configuration, with ``source_path`` set.
+
+    Raises:
+        ConfigError: If the file cannot be read or parsed, has duplicate keys, or fails
+            validation; messages read ``file:line: dotted.key: rule, got value``.
+    """
+    return experiment_from_document(load_yaml(path), overrides, check_files=check_files)
+
+
+def experiment_from_dict(
+    data: Mapping[str, Any],
+    source: str = "<dict>",
+    *,
+    overrides: Sequence[str] = (),
+    base_dir: str | Path | None = None,
+    check_files: bool = True,
+) -> ExperimentConfig:
+    """Validate plain data (e.g. :meth:`ExperimentConfig.to_dict` output) into a config.
+
+    Args:
+        data: The configuration as a mapping, same schema as the YAML file.
+        source: Name used in messages instead of a file name.
+        overrides: ``key.path=value`` strings applied before validation.
+        base_dir: Directory relative file paths are resolved against (default: the working
+            directory).
+        check_files: Whether referenced files must exist.
+
+    Returns:
+        The validated configuration (``source_path`` None).
+
+    Raises:
+        ConfigError: Listing every problem found.
+    """
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    ctx = _Context(source, lambda _path: None, base.absolute(), check_files)
+    return _validate(data, ctx, overrides)
