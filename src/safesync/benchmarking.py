@@ -1,0 +1,101 @@
+"""Closed-loop benchmark: a scenario's wall time against the floor any simulator of it pays.
+
+The *plant floor* of a run is the time of the bare Pinocchio calls that any simulator of this
+plant must make, measured in the same process right after the run: four ``aba`` per RK4 step
+plus one frame Jacobian (FK + J) per control step. The ratio wall / floor says how much the
+rest (controller, delay line, recording, Python) costs on top.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from safesync.experiment.assembly import assemble
+from safesync.experiment.config import load_experiment
+from safesync.simulation.closed_loop import simulate
+
+
+class ScenarioTiming(NamedTuple):
+    """Timing of one scenario.
+
+    Attributes:
+        name: Experiment name.
+        dof: Degrees of freedom.
+        simulated_s: Simulated time [s].
+        wall_s: Wall time of the closed loop [s].
+        floor_s: Plant floor [s] (see module docstring).
+        ratio: wall_s / floor_s.
+        controller_step_us: Median controller step [us].
+        completed: Whether the run reached its end.
+    """
+
+    name: str
+    dof: int
+    simulated_s: float
+    wall_s: float
+    floor_s: float
+    ratio: float
+    controller_step_us: float
+    completed: bool
+
+
+class _TimedController:
+    """Delegates to a controller and records the duration of each ``step``."""
+
+    def __init__(self, controller) -> None:
+        self._controller = controller
+        self.durations_ns: list[int] = []
+
+    def __getattr__(self, name):
+        return getattr(self._controller, name)
+
+    def step(self, measurement):
+        start = time.perf_counter_ns()
+        out = self._controller.step(measurement)
+        self.durations_ns.append(time.perf_counter_ns() - start)
+        return out
+
+
+def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
+    """Times 4 ``aba`` per plant step and one FK+J per control step over the recorded states."""
+    plant = parts.robot.plant
+    model, data = plant.model, plant.data
+    per_control = parts.simulation.plant_steps_per_control
+    frame = plant.task_frame_id
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    qs, vs, taus = series["q"], series["qdot"], series["tau"]
+    start = time.perf_counter()
+    for k in range(qs.shape[0] - 1):
+        q, v, tau = qs[k], vs[k], taus[k]
+        pin.computeFrameJacobian(model, data, q, frame, lwa)
+        for _ in range(per_control):
+            pin.aba(model, data, q, v, tau)
+            pin.aba(model, data, q, v, tau)
+            pin.aba(model, data, q, v, tau)
+            pin.aba(model, data, q, v, tau)
+    return time.perf_counter() - start
+
+
+def time_scenario(config_path: Path | str, overrides: tuple[str, ...] = ()) -> ScenarioTiming:
+    """Runs a scenario without writing files and measures it."""
+    config = load_experiment(config_path, overrides)
+    parts = assemble(config)
+    timed = _TimedController(parts.controller)
+    result = simulate(parts.robot.plant, timed, parts.human, parts.delayed_human,
+                      parts.initial_state, parts.simulation)
+    floor = plant_floor_s(parts, result.series)
+    return ScenarioTiming(
+        name=config.name,
+        dof=parts.robot.dof,
+        simulated_s=float(result.series["t"][-1]) if result.series["t"].size else 0.0,
+        wall_s=result.wall_s,
+        floor_s=floor,
+        ratio=result.wall_s / floor if floor > 0 else float("nan"),
+        controller_step_us=float(np.median(timed.durations_ns)) / 1000.0,
+        completed=result.completed,
+    )

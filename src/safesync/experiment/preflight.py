@@ -1,0 +1,187 @@
+"""Preflight of an experiment: will the reference be feasible for this robot?
+
+Uses the true model (the user checking their own robot), never the controller:
+
+* **start inside the bounds** — |e_p,i(0)| < k_m,i and |e_pT,i(0)| < k_m,i; the barrier is
+  undefined otherwise, so a run is refused;
+* **human bounds** — |p_h,i(t)| < k_h,i (the paper's Assumption 2), when k_h is given;
+* **reachability** — inverse kinematics by continuation along p_h(t) (damped Newton from the
+  previous solution, restarts on failure); a point whose best residual exceeds
+  ``reach_tolerance`` is outside the workspace; the unreachable intervals are reported with
+  their worst distance;
+* **conditioning** — sigma_min and the condition number of J_p along the IK solution; points
+  with sigma_min below ``singular_threshold`` are flagged as near-singular.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+
+from safesync.experiment.assembly import ExperimentParts, start_errors
+
+REACH_TOLERANCE_M = 1e-4
+"""IK residual [m] above which a reference point counts as unreachable."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Interval:
+    """A time interval [s] with the worst value of a quantity inside it."""
+
+    start_s: float
+    end_s: float
+    worst: float
+
+
+@dataclasses.dataclass(frozen=True)
+class PreflightReport:
+    """Result of :func:`preflight`.
+
+    Attributes:
+        start_error: e_p(0) [m].
+        start_error_delayed: e_pT(0) [m].
+        start_inside_bounds: Both start errors strictly inside k_m.
+        human_within_bounds: |p_h| < k_h throughout (None when k_h is not given).
+        human_bound_ratio: max over time of |p_h,i| / k_h,i per axis (None without k_h).
+        unreachable_fraction: Fraction of reference samples outside the workspace.
+        unreachable_intervals: Where, with the worst distance to the workspace [m].
+        sigma_min_min: Smallest sigma_min(J_p) along the reference [m/rad].
+        condition_max: Largest condition number of J_p along the reference.
+        near_singular_intervals: Where sigma_min < threshold, with the smallest sigma_min.
+        samples: Number of reference samples checked.
+    """
+
+    start_error: list[float]
+    start_error_delayed: list[float]
+    start_inside_bounds: bool
+    human_within_bounds: bool | None
+    human_bound_ratio: list[float] | None
+    unreachable_fraction: float
+    unreachable_intervals: list[Interval]
+    sigma_min_min: float
+    condition_max: float
+    near_singular_intervals: list[Interval]
+    samples: int
+
+    @property
+    def warnings(self) -> list[str]:
+        """Readable warnings (empty when everything is fine)."""
+        out = []
+        if not self.start_inside_bounds:
+            out.append(
+                f"the start error e_p(0) = {self.start_error}, e_pT(0) = "
+                f"{self.start_error_delayed} is not inside the bounds: the run is refused"
+            )
+        if self.human_within_bounds is False:
+            ratio = ", ".join(f"{r:.4f}" for r in self.human_bound_ratio or [])
+            out.append(
+                "the human trajectory reaches or leaves its bounds k_h (Assumption 2 asks "
+                f"|p_h,i| < k_h,i): max |p_h,i| / k_h,i = [{ratio}]"
+            )
+        for iv in self.unreachable_intervals:
+            out.append(
+                f"reference unreachable for t in [{iv.start_s:.2f}, {iv.end_s:.2f}] s "
+                f"(up to {iv.worst:.4f} m outside the workspace)"
+            )
+        for iv in self.near_singular_intervals:
+            out.append(
+                f"near-singular Jacobian for t in [{iv.start_s:.2f}, {iv.end_s:.2f}] s "
+                f"(sigma_min down to {iv.worst:.4f} m/rad)"
+            )
+        return out
+
+
+def _intervals(t: np.ndarray, flags: np.ndarray, values: np.ndarray, worst) -> list[Interval]:
+    out = []
+    k = 0
+    while k < flags.size:
+        if flags[k]:
+            j = k
+            while j + 1 < flags.size and flags[j + 1]:
+                j += 1
+            out.append(Interval(float(t[k]), float(t[j]), float(worst(values[k : j + 1]))))
+            k = j + 1
+        else:
+            k += 1
+    return out
+
+
+def _solve(plant, target, q, iterations=60):
+    best_q, best = q, np.inf
+    for _ in range(iterations):
+        p, J = plant.task_kinematics(q)
+        error = target - p
+        norm = float(np.linalg.norm(error))
+        if norm < best:
+            best_q, best = q, norm
+        if norm < 1e-10:
+            break
+        step = np.linalg.solve(J.T @ J + 1e-4 * np.eye(J.shape[1]), J.T @ error)
+        q = pin.integrate(plant.model, q, step)
+    return best_q, best
+
+
+def preflight(
+    parts: ExperimentParts,
+    bounds: np.ndarray,
+    human_bounds: np.ndarray | None,
+    sample_rate_hz: float = 20.0,
+    singular_threshold: float = 0.05,
+    seed: int = 0,
+) -> PreflightReport:
+    """Checks the reference against the robot before anything runs.
+
+    Args:
+        parts: The assembled experiment.
+        bounds: k_m [m].
+        human_bounds: k_h [m] or None.
+        sample_rate_hz: Reference samples per second checked.
+        singular_threshold: sigma_min [m/rad] below which J_p counts as near-singular.
+        seed: Seed of the IK restarts.
+    """
+    plant = parts.robot.plant
+    state = parts.initial_state
+    e0, eT0 = start_errors(parts)
+    inside = bool(np.all(np.abs(e0) < bounds) and np.all(np.abs(eT0) < bounds))
+    duration = parts.simulation.duration_s
+    t = np.linspace(0.0, duration, int(duration * sample_rate_hz) + 1)
+    rng = np.random.default_rng(seed)
+    q = state.q.copy()
+    residual = np.zeros(t.size)
+    sigma = np.zeros(t.size)
+    condition = np.zeros(t.size)
+    human_peak = np.zeros(bounds.size)
+    for k, tk in enumerate(t):
+        target = parts.human.sample(float(tk)).position
+        human_peak = np.maximum(human_peak, np.abs(target))
+        q_new, res = _solve(plant, target, q)
+        attempts = 0
+        while res > REACH_TOLERANCE_M and attempts < 4:
+            start = pin.integrate(plant.model, pin.neutral(plant.model),
+                                  rng.uniform(-np.pi, np.pi, plant.nv))
+            q_try, res_try = _solve(plant, target, start)
+            if res_try < res:
+                q_new, res = q_try, res_try
+            attempts += 1
+        q = q_new
+        residual[k] = res
+        s = np.linalg.svd(plant.task_kinematics(q).jacobian, compute_uv=False)
+        sigma[k] = s[-1]
+        condition[k] = s[0] / s[-1] if s[-1] > 0 else np.inf
+    unreachable = residual > REACH_TOLERANCE_M
+    singular = (sigma < singular_threshold) & ~unreachable
+    return PreflightReport(
+        start_error=e0.tolist(),
+        start_error_delayed=np.asarray(eT0).tolist(),
+        start_inside_bounds=inside,
+        human_within_bounds=None if human_bounds is None else bool(np.all(human_peak < human_bounds)),
+        human_bound_ratio=None if human_bounds is None else (human_peak / human_bounds).tolist(),
+        unreachable_fraction=float(np.mean(unreachable)),
+        unreachable_intervals=_intervals(t, unreachable, residual, np.max),
+        sigma_min_min=float(sigma.min()),
+        condition_max=float(condition.max()),
+        near_singular_intervals=_intervals(t, singular, sigma, np.min),
+        samples=int(t.size),
+    )

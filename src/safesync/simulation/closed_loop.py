@@ -1,0 +1,222 @@
+"""The closed loop: true plant, delayed human, controller, on an integer tick time base.
+
+Time is ``t_k = k / control_rate`` for integer k (no accumulated floating-point drift). At each
+control tick the simulator measures q, qdot and p(q) from the plant, takes the delayed human
+sample p_h(t_k - T) from the delay source, asks the controller for a torque and holds it over
+``plant_rate / control_rate`` plant steps. Everything the summary and plots need is recorded at
+the control rate into preallocated arrays, so a run that faults or is interrupted still returns
+its data up to that moment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import traceback
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.control.synchronization_controller import Measurement, SynchronizationController
+from safesync.exceptions import InputError, RuntimeFault
+from safesync.human.delay_line import DelayedSource
+from safesync.human.trajectory import HumanTrajectory
+from safesync.model.plant import RigidBodyPlant
+from safesync.simulation.integrators import PlantState, rk4_hold, scipy_hold
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationSettings:
+    """Time base of a run.
+
+    Attributes:
+        duration_s: Simulated time [s].
+        plant_rate_hz: Plant integration rate [Hz] (RK4 step = 1 / plant_rate).
+        control_rate_hz: Control rate [Hz]; plant_rate must be an integer multiple of it.
+        integrator: ``"rk4"`` or ``"scipy"``.
+        rtol: Relative tolerance of the scipy integrator.
+        atol: Absolute tolerance of the scipy integrator.
+    """
+
+    duration_s: float
+    plant_rate_hz: float = 1000.0
+    control_rate_hz: float = 100.0
+    integrator: str = "rk4"
+    rtol: float = 1e-9
+    atol: float = 1e-11
+
+    def __post_init__(self) -> None:
+        ratio = self.plant_rate_hz / self.control_rate_hz
+        if self.duration_s <= 0 or self.control_rate_hz <= 0 or self.plant_rate_hz <= 0:
+            raise InputError("simulation: duration and rates must be > 0")
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise InputError(
+                f"simulation: plant_rate ({self.plant_rate_hz} Hz) must be an integer multiple "
+                f"of control_rate ({self.control_rate_hz} Hz)"
+            )
+        if self.integrator not in ("rk4", "scipy"):
+            raise InputError(f"simulation.integrator: must be 'rk4' or 'scipy', got {self.integrator!r}")
+
+    @property
+    def plant_steps_per_control(self) -> int:
+        """Plant steps per control period."""
+        return int(round(self.plant_rate_hz / self.control_rate_hz))
+
+    @property
+    def control_steps(self) -> int:
+        """Number of control periods in the run."""
+        return int(math.floor(self.duration_s * self.control_rate_hz + 1e-9))
+
+    @property
+    def control_period_s(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate_hz
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultRecord:
+    """Why and when a run stopped early.
+
+    Attributes:
+        kind: Exception class name (e.g. ``BarrierViolation``) or ``interrupted``.
+        reason: Human-readable message.
+        time_s: Simulated time of the fault [s].
+        traceback: Python traceback text for unexpected errors (a bug), else None.
+    """
+
+    kind: str
+    reason: str
+    time_s: float
+    traceback: str | None = None
+
+
+SERIES = (
+    ("t", None), ("q", "nq"), ("qdot", "n"), ("tau", "n"), ("p", "m"), ("p_h", "m"),
+    ("p_hT", "m"), ("e_p", "m"), ("e_pT", "m"), ("eta", "n"), ("zeta_j", "m1"), ("zeta_y", "m2"),
+    ("lambda_min", None), ("sigma_min", None), ("damping_sq", None), ("barrier_value", None),
+    ("barrier_margin", None), ("stack_size", None),
+)
+"""Recorded time series: name and width (None: scalar)."""
+
+
+class TimeSeriesRecorder:
+    """Preallocated control-rate time series.
+
+    Args:
+        capacity: Maximum number of samples.
+        sizes: Width of each named dimension (``n``, ``nq``, ``m``, ``m1``, ``m2``).
+    """
+
+    def __init__(self, capacity: int, sizes: dict[str, int]) -> None:
+        self.count = 0
+        self.arrays = {
+            name: np.full((capacity,) if width is None else (capacity, sizes[width]), np.nan)
+            for name, width in SERIES
+        }
+
+    def record(self, **values: object) -> None:
+        """Appends one sample (every series must be given)."""
+        k = self.count
+        for name, value in values.items():
+            self.arrays[name][k] = value
+        self.count = k + 1
+
+    def series(self) -> dict[str, np.ndarray]:
+        """The recorded part of every series (copies)."""
+        return {name: array[: self.count].copy() for name, array in self.arrays.items()}
+
+
+class SimulationResult(NamedTuple):
+    """Outcome of :func:`simulate`.
+
+    Attributes:
+        series: Recorded time series (up to the fault, if any).
+        completed: True when the run reached its duration.
+        fault: The fault that stopped it, or None.
+        wall_s: Wall-clock time of the loop [s].
+        final_state: Plant state at the end.
+    """
+
+    series: dict[str, np.ndarray]
+    completed: bool
+    fault: FaultRecord | None
+    wall_s: float
+    final_state: PlantState
+
+
+def simulate(
+    plant: RigidBodyPlant,
+    controller: SynchronizationController,
+    human: HumanTrajectory,
+    delayed_human: DelayedSource,
+    initial_state: PlantState,
+    settings: SimulationSettings,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimulationResult:
+    """Runs the closed loop.
+
+    Args:
+        plant: The true plant.
+        controller: The controller (its state is advanced in place).
+        human: The true (undelayed) human trajectory, used only to log e_p.
+        delayed_human: What reaches the controller: p_h(t - T).
+        initial_state: q(0), qdot(0).
+        settings: Time base and integrator.
+        progress: Optional callback(step, total) called every control step.
+
+    Returns:
+        The result; faults (barrier violation, non-finite state), Ctrl-C and unexpected errors
+        end the run early with the data recorded so far and the reason.
+    """
+    n = plant.nv
+    m = len(plant.task_axes)
+    total = settings.control_steps
+    recorder = TimeSeriesRecorder(
+        total + 1,
+        {"n": n, "nq": plant.nq, "m": m, "m1": controller.kinematic.size, "m2": controller.dynamic.size},
+    )
+    state = PlantState(np.array(initial_state.q, dtype=float), np.array(initial_state.v, dtype=float))
+    h = 1.0 / settings.plant_rate_hz
+    per_control = settings.plant_steps_per_control
+    period = settings.control_period_s
+    fault: FaultRecord | None = None
+    start = time.perf_counter()
+    k = 0
+    t = 0.0
+    try:
+        for k in range(total + 1):
+            t = k / settings.control_rate_hz
+            p = plant.task_position(state.q)
+            delayed = delayed_human.delayed(t)
+            truth = human.sample(t)
+            zeta_j = controller.state.zeta_j.copy()
+            zeta_y = controller.state.zeta_y.copy()
+            output = controller.step(Measurement(t, state.q, state.v, p, delayed))
+            d = output.diagnostics
+            recorder.record(
+                t=t, q=state.q, qdot=state.v, tau=output.torque, p=p, p_h=truth.position,
+                p_hT=delayed.position, e_p=truth.position - p, e_pT=d.error_delayed, eta=d.eta,
+                zeta_j=zeta_j, zeta_y=zeta_y, lambda_min=d.min_eigenvalue, sigma_min=d.sigma_min,
+                damping_sq=d.damping_squared, barrier_value=d.barrier_value,
+                barrier_margin=d.barrier_margin, stack_size=d.stack_size,
+            )
+            if progress is not None:
+                progress(k, total)
+            if k == total:
+                break
+            if settings.integrator == "rk4":
+                state = rk4_hold(plant, state, output.torque, h, per_control)
+            else:
+                state = scipy_hold(plant, state, output.torque, period, settings.rtol, settings.atol)
+            if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.v))):
+                raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
+    except RuntimeFault as exc:
+        fault = FaultRecord(type(exc).__name__, str(exc), t)
+    except KeyboardInterrupt:
+        fault = FaultRecord("interrupted", "interrupted by the user (Ctrl-C)", t)
+    except Exception as exc:  # a bug: keep the data and the reason, never lose the run
+        fault = FaultRecord(type(exc).__name__, f"unexpected error: {exc}", t, traceback.format_exc())
+    wall = time.perf_counter() - start
+    return SimulationResult(recorder.series(), fault is None, fault, wall, state)
