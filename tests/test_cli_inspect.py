@@ -1,4 +1,4 @@
-"""``safesync inspect``: run in-process through the dispatcher ``safesync.cli.main.main``.
+"""``safesync inspect``: run in-process through the dispatcher ``safesync.cli.app.main``.
 
 The exported regressors are checked against quantities recomputed here with Pinocchio
 directly (a model built from the URDF by this test, not safesync's plant): W_j[k] zeta_j must be
@@ -20,7 +20,7 @@ from example_robot_data import robots_loader
 from safesync.cli import inspect_command
 from safesync.model import identities
 
-cli_main = importlib.import_module("safesync.cli.main")  # the package re-exports main() itself
+cli_main = importlib.import_module("safesync.cli.app")
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = ROOT / "robots"

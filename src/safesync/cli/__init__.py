@@ -1,5 +1,5 @@
 """Command-line interface: ``safesync inspect | run | check | bench``."""
 
-from safesync.cli.main import main
+from safesync.cli.app import main
 
 __all__ = ["main"]
