@@ -1,0 +1,272 @@
+"""The ICL history stack: N recorded pairs (Y_i, U_i) and the information they carry.
+
+The kinematic update law (paper eq. ICLUpdateLaw) uses
+
+    sum_{i=1}^{N} Y_i^T (U_i - Y_i zeta_hat) = b - S zeta_hat,
+    S = sum_i Y_i^T Y_i  (information matrix),  b = sum_i Y_i^T U_i  (information vector),
+
+and its convergence needs lambda_min(S) >= lambda_m > 0 (finite excitation, Assumption 4).
+The stack keeps at most N pairs. While it is not full every offered pair is appended. Once
+full, a new pair replaces the stored pair whose replacement maximizes lambda_min(S), and only if
+that increases lambda_min by more than the gain threshold delta below (singular-value-maximizing
+replacement, Chowdhary & Johnson 2011). Hence lambda_min(S) never decreases once the stack is
+full.
+
+Gain threshold. delta = min_relative_gain * max(lambda_min(S), 0) + a rounding floor
+16 (N + cols) eps (trace(S) + ||Y||_F^2), which bounds the rounding of the summed S and of
+``eigvalsh``: a replacement must gain more than that. The relative part
+(default 1e-6) stops the stack from churning for gains nobody can measure; the rounding floor
+guarantees that the lambda_min recomputed from the freshly summed S after a replacement is still
+larger than before, despite rounding.
+
+Cheap skip. Replacing G_j = Y_j^T Y_j by G = Y^T Y increases lambda_min by at most
+lambda_max(G) <= ||Y||_F^2, because lambda_min(S - G_j) <= lambda_min(S) (G_j is PSD) and
+lambda_min(A + G) <= lambda_min(A) + lambda_max(G) (Weyl). So when ||Y||_F^2 <= delta (a
+"tiny" pair, e.g. taken while the robot is at rest) no replacement can be accepted and the
+candidate search is skipped. The skip is therefore exact, never loses a useful pair.
+
+Otherwise the N candidates S - G_j + G are evaluated by one batched ``eigvalsh`` of N
+cols x cols matrices: cheap for the cols = 2..10 of kinematic parameter vectors.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.exceptions import InputError
+
+DEFAULT_MIN_RELATIVE_GAIN = 1e-6
+"""Default relative lambda_min gain a replacement must exceed (module docstring)."""
+
+_ROUNDING_FLOOR_FACTOR = 16.0 * np.finfo(np.float64).eps
+
+
+class StackUpdate(NamedTuple):
+    """What :meth:`HistoryStack.offer` did with a pair.
+
+    Attributes:
+        accepted: Whether the pair was stored (appended or replacing an entry).
+        replaced_index: Index of the replaced entry, ``None`` for an append or a rejection.
+        min_eigenvalue_before: lambda_min(S) before the offer [units of Y^2].
+        min_eigenvalue_after: lambda_min(S) after the offer [units of Y^2].
+    """
+
+    accepted: bool
+    replaced_index: int | None
+    min_eigenvalue_before: float
+    min_eigenvalue_after: float
+
+
+class StackEntry(NamedTuple):
+    """A stored pair.
+
+    Attributes:
+        Y: The integrated regressor, shape (rows, cols).
+        U: The position difference, shape (rows,) [m].
+    """
+
+    Y: np.ndarray
+    U: np.ndarray
+
+
+def _positive_integer(value: object, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InputError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+class HistoryStack:
+    """Up to ``capacity`` ICL pairs with S = sum Y_i^T Y_i and b = sum Y_i^T U_i maintained.
+
+    Pairs may have different row counts (only Y^T Y and Y^T U enter S and b); the column count
+    is fixed. Stored pairs are copies, read-only.
+    """
+
+    def __init__(
+        self,
+        capacity: int,
+        cols: int,
+        *,
+        min_relative_gain: float = DEFAULT_MIN_RELATIVE_GAIN,
+    ) -> None:
+        """Creates an empty stack.
+
+        Args:
+            capacity: N, the most pairs kept (the paper uses N = 25).
+            cols: m_1, the number of parameters (columns of every Y).
+            min_relative_gain: Relative increase of lambda_min(S) a replacement must exceed,
+                >= 0 (see the module docstring).
+
+        Raises:
+            InputError: If ``capacity`` or ``cols`` is not a positive integer or
+                ``min_relative_gain`` is negative or not finite.
+        """
+        self._capacity = _positive_integer(capacity, "capacity")
+        self._cols = _positive_integer(cols, "cols")
+        if isinstance(min_relative_gain, bool) or not isinstance(
+            min_relative_gain, (int, float, np.integer, np.floating)
+        ):
+            raise InputError(f"min_relative_gain must be a number >= 0, got {min_relative_gain!r}")
+        if not (math.isfinite(float(min_relative_gain)) and min_relative_gain >= 0.0):
+            raise InputError(f"min_relative_gain must be a number >= 0, got {min_relative_gain!r}")
+        self._min_relative_gain = float(min_relative_gain)
+        self._grams = np.zeros((self._capacity, self._cols, self._cols))
+        self._moments = np.zeros((self._capacity, self._cols))
+        self._candidates = np.empty((self._capacity, self._cols, self._cols))
+        self._information_matrix = np.zeros((self._cols, self._cols))
+        self._information_vector = np.zeros(self._cols)
+        self._entries: list[StackEntry] = []
+        self._min_eigenvalue = 0.0
+
+    @property
+    def capacity(self) -> int:
+        """N, the most pairs kept."""
+        return self._capacity
+
+    @property
+    def cols(self) -> int:
+        """m_1, the parameter count."""
+        return self._cols
+
+    @property
+    def size(self) -> int:
+        """Number of stored pairs."""
+        return len(self._entries)
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    @property
+    def is_full(self) -> bool:
+        """Whether ``size == capacity``."""
+        return len(self._entries) == self._capacity
+
+    @property
+    def min_relative_gain(self) -> float:
+        """Relative lambda_min gain a replacement must exceed."""
+        return self._min_relative_gain
+
+    @property
+    def information_matrix(self) -> np.ndarray:
+        """S = sum_i Y_i^T Y_i, shape (cols, cols), symmetric PSD (a copy)."""
+        return self._information_matrix.copy()
+
+    @property
+    def information_vector(self) -> np.ndarray:
+        """b = sum_i Y_i^T U_i, shape (cols,) (a copy)."""
+        return self._information_vector.copy()
+
+    @property
+    def min_eigenvalue(self) -> float:
+        """lambda_min(S) (0 for an empty stack); Assumption 4 asks for lambda_min >= lambda_m."""
+        return self._min_eigenvalue
+
+    @property
+    def entries(self) -> tuple[StackEntry, ...]:
+        """The stored pairs, in slot order (``replaced_index`` refers to this order)."""
+        return tuple(self._entries)
+
+    def reset(self) -> None:
+        """Removes every pair."""
+        self._entries.clear()
+        self._grams.fill(0.0)
+        self._moments.fill(0.0)
+        self._information_matrix.fill(0.0)
+        self._information_vector.fill(0.0)
+        self._min_eigenvalue = 0.0
+
+    def concurrent_learning_term(self, zeta_hat: object) -> np.ndarray:
+        """sum_i Y_i^T (U_i - Y_i zeta_hat) = b - S zeta_hat.
+
+        Args:
+            zeta_hat: Parameter estimate, shape (cols,).
+
+        Returns:
+            The ICL term of the update law, shape (cols,) (0 for an empty stack).
+
+        Raises:
+            InputError: On a wrong shape or a NaN/inf entry.
+        """
+        estimate = np.asarray(zeta_hat, dtype=np.float64)
+        if estimate.shape != (self._cols,):
+            raise InputError(
+                f"zeta_hat must have shape ({self._cols},), got shape {estimate.shape}"
+            )
+        if not np.isfinite(estimate).all():
+            raise InputError(f"zeta_hat must be finite, got {estimate.tolist()}")
+        return self._information_vector - self._information_matrix @ estimate
+
+    def _gain_threshold(self, new_trace: float) -> float:
+        """delta for a new pair with trace(Y^T Y) = ``new_trace`` (module docstring)."""
+        scale = float(np.trace(self._information_matrix)) + new_trace  # >= ||S - G_j + G||_2
+        floor = _ROUNDING_FLOOR_FACTOR * (self._capacity + self._cols) * scale
+        return self._min_relative_gain * max(self._min_eigenvalue, 0.0) + floor
+
+    def _refresh(self) -> None:
+        size = len(self._entries)
+        np.sum(self._grams[:size], axis=0, out=self._information_matrix)
+        np.sum(self._moments[:size], axis=0, out=self._information_vector)
+        self._min_eigenvalue = float(np.linalg.eigvalsh(self._information_matrix)[0])
+
+    def offer(self, Y: object, U: object) -> StackUpdate:
+        """Offers a pair (Y, U); appends it, lets it replace an entry, or rejects it.
+
+        Args:
+            Y: Integrated regressor, shape (rows, cols).
+            U: Position difference, shape (rows,) [m].
+
+        Returns:
+            What happened, with lambda_min(S) before and after.
+
+        Raises:
+            InputError: On wrong shapes or NaN/inf entries.
+        """
+        regressor = np.array(Y, dtype=np.float64)
+        difference = np.array(U, dtype=np.float64)
+        if regressor.ndim != 2 or regressor.shape[1] != self._cols or regressor.shape[0] == 0:
+            raise InputError(f"Y must have shape (rows, {self._cols}), got shape {regressor.shape}")
+        if difference.shape != (regressor.shape[0],):
+            raise InputError(
+                f"U must have shape ({regressor.shape[0]},) to match Y, got {difference.shape}"
+            )
+        if not (np.isfinite(regressor).all() and np.isfinite(difference).all()):
+            raise InputError(
+                f"Y and U must be finite, got Y = {regressor.tolist()}, U = {difference.tolist()}"
+            )
+        gram = regressor.T @ regressor
+        gram = 0.5 * (gram + gram.T)  # exactly symmetric, so S is too
+        moment = regressor.T @ difference
+        before = self._min_eigenvalue
+        regressor.setflags(write=False)
+        difference.setflags(write=False)
+        size = len(self._entries)
+        if size < self._capacity:
+            self._grams[size] = gram
+            self._moments[size] = moment
+            self._entries.append(StackEntry(regressor, difference))
+            self._refresh()
+            return StackUpdate(True, None, before, self._min_eigenvalue)
+        new_trace = float(np.trace(gram))  # = ||Y||_F^2, bounds any gain of lambda_min
+        threshold = self._gain_threshold(new_trace)
+        if new_trace <= threshold:  # a tiny pair: no replacement can pass, skip the search
+            return StackUpdate(False, None, before, before)
+        candidates = np.subtract(self._information_matrix, self._grams, out=self._candidates)
+        candidates += gram
+        candidate_minima = np.linalg.eigvalsh(candidates)[:, 0]
+        best = int(np.argmax(candidate_minima))
+        if not candidate_minima[best] - before > threshold:
+            return StackUpdate(False, None, before, before)
+        self._grams[best] = gram
+        self._moments[best] = moment
+        self._entries[best] = StackEntry(regressor, difference)
+        self._refresh()
+        return StackUpdate(True, best, before, self._min_eigenvalue)
+
+    def __repr__(self) -> str:
+        return (
+            f"HistoryStack(capacity={self._capacity}, cols={self._cols}, size={self.size}, "
+            f"min_eigenvalue={self._min_eigenvalue!r})"
+        )
