@@ -79,7 +79,12 @@ def _joint_angle_strategy(model: pin.Model, joint_id: int) -> st.SearchStrategy[
     hi = float(model.upperPositionLimit[jm.idx_q])
     if jm.nq == 2 or not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > 4 * math.pi:
         lo, hi = -2 * math.pi, 2 * math.pi
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    # yourdfpy's update_cfg ignores a change smaller than its EQUALITY_TOLERANCE (1e-8) from the
+    # current value, so an angle of 1e-8 stays 0 there: keep drawn angles away from (0, 1e-6).
+    return st.one_of(
+        st.just(0.0),
+        st.floats(lo, hi, allow_nan=False, allow_infinity=False).filter(lambda x: abs(x) > 1e-6),
+    )
 
 
 def _configs(model: pin.Model, values: dict[str, float], ydf: yourdfpy.URDF):

@@ -23,7 +23,11 @@ the current kinematic estimate implies (documented in ``docs/deviations.md``).
 
 The update laws are integrated once per control period: zeta_y by explicit Euler, zeta_j
 semi-implicitly, (I + dt k Gamma1 S) zeta_j+ = zeta_j + dt Gamma1 (-W_j^T phi e + k b), which is
-the exact fixed point of the ICL term and stays stable whatever k lambda_max(S) dt is.
+stable whatever k lambda_max(S) dt is. The ICL window takes (p, W_j) every step; once per window
+the pair (Y, U) is offered to the history stack, and S, b take effect from the next step.
+
+The per-step arithmetic runs in one compiled call (:mod:`safesync.control.step_kernel`); this
+class holds the state, validates the settings and turns status codes into typed faults.
 
 The controller never reads the plant or any true parameter: it is built from the structural
 regressors and its own estimates only.
@@ -36,16 +40,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.control.barrier import (
-    barrier_gain,
-    barrier_lyapunov,
-    barrier_margin,
-    barrier_term_jacobian_diagonal,
-)
-from safesync.control.damped_inverse import InverseSettings, robust_inverse
+from safesync.control import step_kernel
+from safesync.control.damped_inverse import InverseSettings
 from safesync.control.history_stack import HistoryStack
-from safesync.control.integral_window import IntegralWindow
-from safesync.exceptions import InputError, RuntimeFault
+from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
@@ -169,19 +167,23 @@ class ControllerState:
     """The controller's explicit, mutable state.
 
     Attributes:
-        zeta_j: Kinematic estimate zeta_j-hat [m].
-        zeta_y: Dynamic estimate zeta_y-hat.
+        zeta_j: Kinematic estimate zeta_j-hat [m], shape (m_1,).
+        zeta_y: Dynamic estimate zeta_y-hat, shape (m_2,).
         steps: Control steps taken.
-        previous_qdot_r: qdot_r of the previous step (finite-difference mode), or None.
-        window: The ICL sliding window (U, Y).
-        stack: The ICL history stack.
+        previous_qdot_r: qdot_r of the previous step (used by the finite-difference mode).
+        window_regressors: ICL ring buffer of the last L + 1 W_j samples, (L + 1, m, m_1).
+        window_positions: ICL ring buffer of the last L + 1 positions, (L + 1, m).
+        window_count: Pushes into the ring so far, shape (1,) (int).
+        stack: The ICL history stack (S = sum Y^T Y, b = sum Y^T U).
     """
 
     zeta_j: np.ndarray
     zeta_y: np.ndarray
     steps: int
-    previous_qdot_r: np.ndarray | None
-    window: IntegralWindow
+    previous_qdot_r: np.ndarray
+    window_regressors: np.ndarray
+    window_positions: np.ndarray
+    window_count: np.ndarray
     stack: HistoryStack
 
 
@@ -222,30 +224,54 @@ class SynchronizationController:
             array = np.asarray(value, dtype=float)
             if array.shape != (size,) or not np.all(np.isfinite(array)):
                 raise InputError(
-                    f"{name}: expected {size} finite numbers for this robot, got {np.asarray(value).tolist()}"
+                    f"{name}: expected {size} finite numbers for this robot, got "
+                    f"{np.asarray(value).tolist()}"
                 )
+        if np.any(np.asarray(settings.bounds) <= 0):
+            raise InputError(f"bounds.k_m: must be > 0, got {np.asarray(settings.bounds).tolist()}")
         if settings.reference_acceleration not in ("analytic", "finite_difference"):
             raise InputError(
                 "controller.qddot_r: must be 'analytic' or 'finite_difference', got "
                 f"{settings.reference_acceleration!r}"
             )
-        self._bounds = np.asarray(settings.bounds, dtype=float)
-        self._gamma_j = np.asarray(gains.gamma_kinematic, dtype=float)
-        self._gamma_y = np.asarray(gains.gamma_dynamic, dtype=float)
+        self._bounds = np.array(settings.bounds, dtype=float)
+        self._gamma_j = np.array(gains.gamma_kinematic, dtype=float)
+        self._gamma_y = np.array(gains.gamma_dynamic, dtype=float)
         self._zeta_j0 = np.array(zeta_j0, dtype=float)
         self._zeta_y0 = np.array(zeta_y0, dtype=float)
+        self._scalars = np.zeros(step_kernel.SCALAR_SETTINGS)
+        self._scalars[step_kernel.K_R] = gains.k_r
+        self._scalars[step_kernel.K_PHI] = gains.k_phi
+        self._scalars[step_kernel.K1] = gains.k1
+        self._scalars[step_kernel.K_ICL] = gains.k_icl
+        self._scalars[step_kernel.SIGMA] = gains.sigma
+        self._scalars[step_kernel.DT] = settings.control_period_s
+        self._scalars[step_kernel.DAMPING] = settings.inverse.damping
+        self._scalars[step_kernel.THRESHOLD] = settings.inverse.threshold
+        self._scalars[step_kernel.DAMPED] = float(settings.inverse.method == "damped")
+        self._scalars[step_kernel.ANALYTIC] = float(settings.reference_acceleration == "analytic")
+        self._structure_arrays = kinematic.kernel_arrays + dynamic.kernel_arrays
+        self._information_matrix = np.zeros((kinematic.size, kinematic.size))
+        self._information_vector = np.zeros(kinematic.size)
+        rows = len(kinematic.task_axes)
+        self._Y = np.zeros((rows, kinematic.size))
+        self._U = np.zeros(rows)
+        self._report = np.zeros(step_kernel.REPORT_SIZE)
         self.state = self._initial_state()
 
     def _initial_state(self) -> ControllerState:
         rows = len(self.kinematic.task_axes)
+        slots = self.settings.window_steps + 1
+        self._information_matrix[:] = 0.0
+        self._information_vector[:] = 0.0
         return ControllerState(
             zeta_j=self._zeta_j0.copy(),
             zeta_y=self._zeta_y0.copy(),
             steps=0,
-            previous_qdot_r=None,
-            window=IntegralWindow(
-                self.settings.window_steps, self.settings.control_period_s, rows, self.kinematic.size
-            ),
+            previous_qdot_r=np.zeros(self.kinematic.structure.dof),
+            window_regressors=np.zeros((slots, rows, self.kinematic.size)),
+            window_positions=np.zeros((slots, rows)),
+            window_count=np.zeros(1, dtype=np.int64),
             stack=HistoryStack(self.settings.stack_size, self.kinematic.size),
         )
 
@@ -253,85 +279,73 @@ class SynchronizationController:
         """Returns to the initial estimates with an empty ICL window and stack."""
         self.state = self._initial_state()
 
-    def step(self, measurement: Measurement) -> ControlOutput:
+    def step(self, measurement: Measurement, adapt: bool = True) -> ControlOutput:
         """One control step: torque from the measurement, then the estimates are updated.
 
         Args:
             measurement: Time, joint state, measured task position and delayed human sample.
+            adapt: Integrate the update laws (False freezes zeta_j and zeta_y for this step,
+                e.g. while the torque saturates; the ICL window still records data).
 
         Returns:
             The torque [N m] and the step diagnostics.
 
         Raises:
-            BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there).
-            RuntimeFault: A non-finite torque or estimate.
+            BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there); the state is
+                left unchanged.
+            RuntimeFault: A non-finite torque or update rate; the estimates are left unchanged.
         """
-        s = self.settings
-        gains = s.gains
         state = self.state
-        dt = s.control_period_s
-        q, qdot, p = measurement.q, measurement.qdot, measurement.position
+        n = self.kinematic.structure.dof
+        rows = self._U.shape[0]
+        torque = np.empty(n)
+        error = np.empty(rows)
+        eta = np.empty(n)
+        qdot_r = np.empty(n)
+        qddot_r = np.empty(n)
+        zeta_j_rate = np.empty(self.kinematic.size)
+        zeta_y_rate = np.empty(self.dynamic.size)
+        scalars = self._scalars
+        scalars[step_kernel.ADAPT] = 1.0 if adapt else 0.0
+        scalars[step_kernel.HAS_PREVIOUS] = 1.0 if state.steps > 0 else 0.0
         human = measurement.human
-
-        error = human.position - p
-        phi = barrier_gain(error, self._bounds)  # raises BarrierViolation outside the domain
-        phi_error = phi * error
-
-        # ICL data: sliding-window integrals, offered to the stack once per full window.
-        W_j = self.kinematic.regressor(q, qdot)
-        icl_sample = state.window.push(p, W_j)
-        if icl_sample is not None and (state.steps + 1) % s.window_steps == 0:
-            state.stack.offer(icl_sample.Y, icl_sample.U)
-
-        gradient_j = -(W_j.T @ phi_error)
-        concurrent = state.stack.concurrent_learning_term(state.zeta_j)
-        zeta_j_rate = self._gamma_j * (gradient_j + gains.k_icl * concurrent)
-
-        estimate = self.kinematic.jacobian_and_rate(q, qdot, state.zeta_j, zeta_j_rate)
-        inverse = robust_inverse(estimate.jacobian, estimate.rate, s.inverse)
-        task_velocity_reference = human.velocity + gains.k1 * phi_error
-        qdot_r = inverse.inverse @ task_velocity_reference
-        if s.reference_acceleration == "analytic":
-            error_rate = human.velocity - estimate.jacobian @ qdot
-            phi_error_rate = barrier_term_jacobian_diagonal(error, self._bounds) * error_rate
-            qddot_r = inverse.rate @ task_velocity_reference + inverse.inverse @ (
-                human.acceleration + gains.k1 * phi_error_rate
+        status = step_kernel.controller_step_kernel(
+            np.asarray(measurement.q, dtype=float), np.asarray(measurement.qdot, dtype=float),
+            np.asarray(measurement.position, dtype=float), np.asarray(human.position, dtype=float),
+            np.asarray(human.velocity, dtype=float), np.asarray(human.acceleration, dtype=float),
+            *self._structure_arrays, self._bounds, self._gamma_j, self._gamma_y, scalars,
+            state.zeta_j, state.zeta_y, self._information_matrix, self._information_vector,
+            state.previous_qdot_r, state.window_regressors, state.window_positions,
+            state.window_count, torque, error, eta, qdot_r, qddot_r, zeta_j_rate, zeta_y_rate,
+            self._report, self._Y, self._U,
+        )
+        report = self._report
+        if status == step_kernel.STATUS_BARRIER:
+            axis = int(report[step_kernel.R_VIOLATED_AXIS])
+            raise BarrierViolation(
+                f"barrier violated at t = {measurement.time:.4f} s on axis {axis}: "
+                f"|e_pT| = {abs(error[axis]):.6g} m >= k_m = {self._bounds[axis]:.6g} m "
+                f"(e_pT = {np.array2string(error[: axis + 1], precision=6)} ...)"
             )
-        elif state.previous_qdot_r is None:
-            qddot_r = np.zeros_like(qdot_r)
-        else:
-            qddot_r = (qdot_r - state.previous_qdot_r) / dt
-        eta = qdot_r - qdot
-
-        W_y = self.dynamic.regressor(q, qdot, qdot_r, qddot_r)
-        torque = W_y @ state.zeta_y + gains.k_r * eta + gains.k_phi * (estimate.jacobian.T @ phi_error)
-        zeta_y_rate = self._gamma_y * (W_y.T @ eta - gains.sigma * state.zeta_y)
-
-        if not (np.all(np.isfinite(torque)) and np.all(np.isfinite(zeta_y_rate))
-                and np.all(np.isfinite(zeta_j_rate))):
+        if status == step_kernel.STATUS_NON_FINITE:
             raise RuntimeFault(
                 f"non-finite controller output at t = {measurement.time:.4f} s "
-                f"(sigma_min of J-hat = {inverse.sigma_min:.3e})"
+                f"(sigma_min of J-hat = {report[step_kernel.R_SIGMA_MIN]:.3e})"
             )
-
-        # Integrate the update laws over one control period.
-        state.zeta_y = state.zeta_y + dt * zeta_y_rate
-        S = state.stack.information_matrix
-        rhs = state.zeta_j + dt * self._gamma_j * (gradient_j + gains.k_icl * state.stack.information_vector)
-        lhs = np.eye(self.kinematic.size) + dt * gains.k_icl * (self._gamma_j[:, None] * S)
-        state.zeta_j = np.linalg.solve(lhs, rhs)
-        state.previous_qdot_r = qdot_r
         state.steps += 1
-
+        if report[step_kernel.R_ICL_READY] > 0.5 and state.steps % self.settings.window_steps == 0:
+            if state.stack.offer(self._Y, self._U).accepted:
+                self._information_matrix[:] = state.stack.information_matrix
+                self._information_vector[:] = state.stack.information_vector
         diagnostics = StepDiagnostics(
             error_delayed=error,
-            barrier_value=barrier_lyapunov(error, self._bounds),
-            barrier_margin=barrier_margin(error, self._bounds),
+            barrier_value=float(report[step_kernel.R_BARRIER_VALUE]),
+            barrier_margin=float(report[step_kernel.R_MARGIN]),
             eta=eta,
             qdot_r=qdot_r,
             qddot_r=qddot_r,
-            sigma_min=inverse.sigma_min,
-            damping_squared=inverse.damping_squared,
+            sigma_min=float(report[step_kernel.R_SIGMA_MIN]),
+            damping_squared=float(report[step_kernel.R_DAMPING_SQ]),
             zeta_j_rate=zeta_j_rate,
             zeta_y_rate=zeta_y_rate,
             min_eigenvalue=state.stack.min_eigenvalue,

@@ -201,6 +201,13 @@ class DynamicRegressor:
         )
 
     @property
+    def kernel_arrays(self) -> tuple[object, ...]:
+        """Arguments of the compiled W_y kernel after the structure's chain arrays:
+        (gravity, slot_frame, slot_component, slot_joint, parameter_table, coulomb_smoothing)."""
+        return (self.gravity, self._slot_frame, self._slot_component, self._slot_joint,
+                self._kept_rows, self.coulomb_smoothing)
+
+    @property
     def size(self) -> int:
         """Number of dynamic base parameters m_2."""
         return self.base.size

@@ -114,6 +114,15 @@ class KinematicRegressor:
         )
 
     @property
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """Structure arrays of the compiled kernels, in their argument order after the state:
+        (idx_q, continuous, parent, fixed_rotation, axis, support, slot_frame, slot_component,
+        rows). For callers that fuse W_j / J-hat into their own numba code."""
+        s = self.structure
+        return (s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, s.support,
+                self._slot_frame, self._slot_component, self._rows)
+
+    @property
     def size(self) -> int:
         """Number of kinematic base parameters m_1."""
         return self.base.size
