@@ -360,21 +360,10 @@ def test_ur5_unlocked_is_a_dimension_error() -> None:
 
 
 # --------------------------------------------------------------------------------------
-# Known defects (see the reasons): input that is not rejected cleanly
+# Input that was once not rejected cleanly (regressions)
 # --------------------------------------------------------------------------------------
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=np.linalg.LinAlgError,
-    reason=(
-        "BUG: load_robot(lock={...: nan}) is not validated (robot_model.py:141 passes the mapping "
-        "through; only load_robot_file checks finiteness), pinocchio_loading.py:181 puts NaN into "
-        "the buildReducedModel reference, and _validate_inertias (pinocchio_loading.py:156) calls "
-        "np.linalg.eigvalsh on the NaN inertia before its isfinite check, raising a raw "
-        "numpy.linalg.LinAlgError('Eigenvalues did not converge') instead of a RobotModelError"
-    ),
-)
 @pytest.mark.parametrize("value", [float("nan"), float("inf")])
 def test_lock_at_non_finite_value_is_rejected(value: float) -> None:
     lock = {"wrist_1_joint": value, "wrist_2_joint": 0.0, "wrist_3_joint": 0.0}
@@ -382,15 +371,6 @@ def test_lock_at_non_finite_value_is_rejected(value: float) -> None:
         load_robot("ur5", lock=lock, task_axes="xyz", task_frame="tool0")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "BUG: a negative URDF <dynamics damping> is accepted silently (pinocchio_loading.py:97 "
-        "reads it without a sign check) and gives an energy-injecting viscous friction "
-        "f_v = -0.05, whereas the friction override rejects negative values "
-        "(robot_description.py:136: 'expected finite numbers >= 0')"
-    ),
-)
 def test_negative_urdf_damping_is_rejected(tmp_path: Path) -> None:
     path = tmp_path / "negative_damping.urdf"
     path.write_text(ARM.format(**(GOOD | {"dynamics": '<dynamics damping="-0.05"/>'})))

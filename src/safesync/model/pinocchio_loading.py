@@ -93,14 +93,18 @@ def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
         dyn = joint.find("dynamics")
         if dyn is not None:
             try:
-                dynamics[joint.get("name", "")] = (
-                    float(dyn.get("damping", 0.0)),
-                    float(dyn.get("friction", 0.0)),
-                )
+                values = (float(dyn.get("damping", 0.0)), float(dyn.get("friction", 0.0)))
             except ValueError as exc:
                 raise UrdfParseError(
                     f"{path}: joint {joint.get('name')!r}: <dynamics> values must be numbers"
                 ) from exc
+            if not all(np.isfinite(v) and v >= 0.0 for v in values):
+                raise UrdfParseError(
+                    f"{path}: joint {joint.get('name')!r}: <dynamics damping={values[0]} "
+                    f"friction={values[1]}> must be finite and >= 0 (negative friction injects "
+                    "energy)"
+                )
+            dynamics[joint.get("name", "")] = values
     for link in root.iter("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -153,7 +157,8 @@ def _validate_inertias(model: pin.Model, path: Path) -> None:
                 f"{path}: the body moved by joint {model.names[j]!r} has non-positive mass "
                 f"{inertia.mass}"
             )
-        eig = np.linalg.eigvalsh(inertia.inertia)
+        tensor = np.asarray(inertia.inertia)
+        eig = np.linalg.eigvalsh(tensor) if np.all(np.isfinite(tensor)) else np.array([np.nan])
         if not np.all(np.isfinite(eig)) or eig.min() <= 0.0:
             raise InvalidInertiaError(
                 f"{path}: the body moved by joint {model.names[j]!r} has a rotational inertia that "
@@ -175,6 +180,15 @@ def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
             )
         jid = names.index(name)
         ids.append(jid)
+        if value is not None and (
+            isinstance(value, bool)
+            or not isinstance(value, int | float | np.floating)
+            or not np.isfinite(value)
+        ):
+            raise UnknownJointError(
+                f"{path}: cannot lock joint {name!r} at {value!r}: expected a finite angle [rad] "
+                "or None for the neutral value"
+            )
         if value is not None:
             joint = model.joints[jid]
             if joint.nq == 1:
