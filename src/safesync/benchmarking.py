@@ -86,8 +86,14 @@ def time_scenario(config_path: Path | str, overrides: tuple[str, ...] = ()) -> S
     config = load_experiment(config_path, overrides)
     parts = assemble(config)
     timed = _TimedController(parts.controller)
-    result = simulate(parts.robot.plant, timed, parts.human, parts.delayed_human,
-                      parts.initial_state, parts.simulation)
+    result = simulate(
+        parts.robot.plant,
+        timed,
+        parts.human,
+        parts.delayed_human,
+        parts.initial_state,
+        parts.simulation,
+    )
     floor = plant_floor_s(parts, result.series)
     return ScenarioTiming(
         name=config.name,

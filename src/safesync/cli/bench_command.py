@@ -13,9 +13,15 @@ DEFAULT_SCENARIOS = (Path("configs/paper_planar2dof_tuned.yaml"), Path("configs/
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync bench``."""
-    parser.add_argument("--config", dest="configs", action="append", type=Path, default=None,
-                        help="scenario config (repeatable); default: the tuned paper scenario "
-                        "and the 3-DoF UR5 scenario in ./configs")
+    parser.add_argument(
+        "--config",
+        dest="configs",
+        action="append",
+        type=Path,
+        default=None,
+        help="scenario config (repeatable); default: the tuned paper scenario "
+        "and the 3-DoF UR5 scenario in ./configs",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -23,15 +29,34 @@ def execute(args: argparse.Namespace) -> int:
     """Runs each scenario once and prints wall time, floor, ratio and controller step."""
     timings = [time_scenario(path) for path in (args.configs or DEFAULT_SCENARIOS)]
     if args.json:
-        print(json.dumps({"scenarios": [
-            {"name": t.name, "dof": t.dof, "wall_s": t.wall_s, "floor_s": t.floor_s,
-             "ratio": t.ratio, "controller_step_us": t.controller_step_us,
-             "simulated_s": t.simulated_s, "completed": t.completed}
-            for t in timings]}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "scenarios": [
+                        {
+                            "name": t.name,
+                            "dof": t.dof,
+                            "wall_s": t.wall_s,
+                            "floor_s": t.floor_s,
+                            "ratio": t.ratio,
+                            "controller_step_us": t.controller_step_us,
+                            "simulated_s": t.simulated_s,
+                            "completed": t.completed,
+                        }
+                        for t in timings
+                    ]
+                },
+                indent=2,
+            )
+        )
         return 0
-    print(f"{'scenario':32s} {'dof':>3s} {'sim [s]':>8s} {'wall [s]':>9s} {'floor [s]':>9s} "
-          f"{'ratio':>6s} {'ctrl step [us]':>14s}")
+    print(
+        f"{'scenario':32s} {'dof':>3s} {'sim [s]':>8s} {'wall [s]':>9s} {'floor [s]':>9s} "
+        f"{'ratio':>6s} {'ctrl step [us]':>14s}"
+    )
     for t in timings:
-        print(f"{t.name:32s} {t.dof:3d} {t.simulated_s:8.1f} {t.wall_s:9.3f} {t.floor_s:9.3f} "
-              f"{t.ratio:6.2f} {t.controller_step_us:14.1f}")
+        print(
+            f"{t.name:32s} {t.dof:3d} {t.simulated_s:8.1f} {t.wall_s:9.3f} {t.floor_s:9.3f} "
+            f"{t.ratio:6.2f} {t.controller_step_us:14.1f}"
+        )
     return 0

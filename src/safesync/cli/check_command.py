@@ -31,13 +31,23 @@ from safesync.experiment.preflight import preflight
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync check``."""
     parser.add_argument("config", help="experiment YAML file")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY.PATH=VALUE", help="override a config value")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a config value",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--strict", action="store_true", help="exit 1 on any warning")
     parser.add_argument("--rate", type=float, default=20.0, help="reference samples per second")
-    parser.add_argument("--singular-threshold", type=float, default=0.05,
-                        help="sigma_min [m/rad] below which J_p counts as near-singular")
+    parser.add_argument(
+        "--singular-threshold",
+        type=float,
+        default=0.05,
+        help="sigma_min [m/rad] below which J_p counts as near-singular",
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -47,9 +57,14 @@ def execute(args: argparse.Namespace) -> int:
     config = load_experiment(args.config, args.overrides)
     robot = build_robot(config.robot)
     human = build_human(config.human)
-    parts = ExperimentParts(robot, human, build_delayed_source(config, human),
-                            build_controller(config, robot), initial_plant_state(config, robot),
-                            simulation_settings(config))
+    parts = ExperimentParts(
+        robot,
+        human,
+        build_delayed_source(config, human),
+        build_controller(config, robot),
+        initial_plant_state(config, robot),
+        simulation_settings(config),
+    )
     bounds = np.array(config.bounds.k_m, dtype=float)
     human_bounds = None if config.bounds.human is None else np.array(config.bounds.human)
     report = preflight(parts, bounds, human_bounds, args.rate, args.singular_threshold, config.seed)
@@ -60,13 +75,22 @@ def execute(args: argparse.Namespace) -> int:
         data["refused"] = not report.start_inside_bounds
         print(json.dumps(data, indent=2))
     else:
-        print(f"experiment {config.name}: robot {robot.loaded.urdf_path}, task axes {robot.task_axes}")
-        print(f"  start error e_p(0) = {np.round(report.start_error, 6).tolist()} m, "
-              f"e_pT(0) = {np.round(report.start_error_delayed, 6).tolist()} m, k_m = {np.round(bounds, 6).tolist()} m")
-        print(f"  reference samples checked: {report.samples}; unreachable fraction "
-              f"{report.unreachable_fraction:.3f}")
-        print(f"  Jacobian along the reference: min sigma_min {report.sigma_min_min:.4f} m/rad, "
-              f"max condition number {report.condition_max:.1f}")
+        print(
+            f"experiment {config.name}: robot {robot.loaded.urdf_path}, task axes {robot.task_axes}"
+        )
+        print(
+            f"  start error e_p(0) = {np.round(report.start_error, 6).tolist()} m, "
+            f"e_pT(0) = {np.round(report.start_error_delayed, 6).tolist()} m, "
+            f"k_m = {np.round(bounds, 6).tolist()} m"
+        )
+        print(
+            f"  reference samples checked: {report.samples}; unreachable fraction "
+            f"{report.unreachable_fraction:.3f}"
+        )
+        print(
+            f"  Jacobian along the reference: min sigma_min {report.sigma_min_min:.4f} m/rad, "
+            f"max condition number {report.condition_max:.1f}"
+        )
         for line in warnings:
             print(f"  WARN {line}")
         if not warnings:

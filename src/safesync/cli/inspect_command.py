@@ -375,8 +375,10 @@ def format_report(report: dict[str, object]) -> str:
     if report["passed"]:
         lines.append(f"all {len(names)} identities PASS")
     else:
-        lines.append(f"{len(report['failed'])} of {len(names)} identities FAIL: "
-                     + ", ".join(report["failed"]))
+        lines.append(
+            f"{len(report['failed'])} of {len(names)} identities FAIL: "
+            + ", ".join(report["failed"])
+        )
     if report["export"]:
         lines.append(f"exported {report['samples']} states to {report['export']}")
     return "\n".join(lines)
@@ -421,7 +423,13 @@ def execute(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise InputError(f"--export: cannot write {str(export)!r}: {exc}") from exc
     report = build_report(
-        robot, str(args.robot), extent, results, samples, seed, bool(args.estimate_all),
+        robot,
+        str(args.robot),
+        extent,
+        results,
+        samples,
+        seed,
+        bool(args.estimate_all),
         None if export is None else str(export),
     )
     if args.json:

@@ -18,12 +18,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync run``."""
     parser.add_argument("config", help="experiment YAML file")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY.PATH=VALUE", help="override a config value (YAML syntax)")
-    parser.add_argument("--overwrite", action="store_true", default=None,
-                        help="allow writing into an existing non-empty run folder")
-    parser.add_argument("--no-plots", dest="plots", action="store_false", default=None,
-                        help="skip the figures")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a config value (YAML syntax)",
+    )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        default=None,
+        help="allow writing into an existing non-empty run folder",
+    )
+    parser.add_argument(
+        "--no-plots", dest="plots", action="store_false", default=None, help="skip the figures"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -31,11 +42,22 @@ def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
     config = load_experiment(args.config, args.overrides)
     progress = None if args.quiet else TextProgress(config.name)
-    outcome = run_experiment(config, args.out, overwrite=args.overwrite, progress=progress,
-                             plots=args.plots)
+    outcome = run_experiment(
+        config, args.out, overwrite=args.overwrite, progress=progress, plots=args.plots
+    )
     s = outcome.summary
-    keys = ("completed", "fault", "max_abs_ep_over_km", "rms_ep_last10s", "rms_epT_last10s",
-            "zeta_j_final", "zeta_j_true", "zeta_j_max_rel_err", "wall_s", "realtime_factor")
+    keys = (
+        "completed",
+        "fault",
+        "max_abs_ep_over_km",
+        "rms_ep_last10s",
+        "rms_epT_last10s",
+        "zeta_j_final",
+        "zeta_j_true",
+        "zeta_j_max_rel_err",
+        "wall_s",
+        "realtime_factor",
+    )
     print(f"run folder: {outcome.folder}")
     print(json.dumps({k: s[k] for k in keys}, indent=2))
     if s["fault"] is not None and s["fault"]["kind"] == "interrupted":

@@ -70,7 +70,9 @@ class RobustInverse(NamedTuple):
     damping_squared: float
 
 
-def robust_inverse(jacobian: np.ndarray, jacobian_rate: np.ndarray, settings: InverseSettings) -> RobustInverse:
+def robust_inverse(
+    jacobian: np.ndarray, jacobian_rate: np.ndarray, settings: InverseSettings
+) -> RobustInverse:
     """Computes J# and d/dt J# for a square J-hat.
 
     Args:
@@ -89,7 +91,9 @@ def robust_inverse(jacobian: np.ndarray, jacobian_rate: np.ndarray, settings: In
         ratio = sigma_min / settings.threshold
         damping_sq = settings.damping**2 * (1.0 - ratio * ratio)
         sigma_rate = float(U[:, -1] @ jacobian_rate @ Vt[-1])
-        damping_sq_rate = -2.0 * settings.damping**2 * sigma_min * sigma_rate / settings.threshold**2
+        damping_sq_rate = (
+            -2.0 * settings.damping**2 * sigma_min * sigma_rate / settings.threshold**2
+        )
     if damping_sq == 0.0:
         inverse = (Vt.T / sigma) @ U.T
         rate = -inverse @ jacobian_rate @ inverse

@@ -30,7 +30,9 @@ STATUS_BARRIER = 1
 STATUS_NON_FINITE = 2
 
 # Indices into the ``scalars`` settings vector.
-K_R, K_PHI, K1, K_ICL, SIGMA, DT, DAMPING, THRESHOLD, DAMPED, ANALYTIC, ADAPT, HAS_PREVIOUS = range(12)
+K_R, K_PHI, K1, K_ICL, SIGMA, DT, DAMPING, THRESHOLD, DAMPED, ANALYTIC, ADAPT, HAS_PREVIOUS = range(
+    12
+)
 SCALAR_SETTINGS = 12
 
 # Indices into the ``report`` output vector.
@@ -39,8 +41,9 @@ REPORT_SIZE = 6
 
 
 @njit(cache=True)
-def window_push(position, regressor, window_regressors, window_positions, window_count, step_s,
-                Y, U):
+def window_push(
+    position, regressor, window_regressors, window_positions, window_count, step_s, Y, U
+):
     """Pushes (p, W_j) into the ICL ring buffer and forms U and Y (trapezoidal rule).
 
     The ring holds the last L + 1 samples (L = window steps); ``window_count[0]`` counts pushes.
@@ -70,13 +73,49 @@ def window_push(position, regressor, window_regressors, window_positions, window
 
 @njit(cache=True)
 def controller_step_kernel(
-    q, qdot, position, human_position, human_velocity, human_acceleration,
-    idx_q, continuous, parent, fixed_rotation, axis, support, kin_slot_frame, kin_slot_component,
-    rows, gravity, dyn_slot_frame, dyn_slot_component, dyn_slot_joint, dyn_table,
-    coulomb_smoothing, bounds, gamma_j, gamma_y, scalars,
-    zeta_j, zeta_y, information_matrix, information_vector, previous_qdot_r,
-    window_regressors, window_positions, window_count,
-    torque, error, eta, qdot_r, qddot_r, zeta_j_rate, zeta_y_rate, report, Y, U,
+    q,
+    qdot,
+    position,
+    human_position,
+    human_velocity,
+    human_acceleration,
+    idx_q,
+    continuous,
+    parent,
+    fixed_rotation,
+    axis,
+    support,
+    kin_slot_frame,
+    kin_slot_component,
+    rows,
+    gravity,
+    dyn_slot_frame,
+    dyn_slot_component,
+    dyn_slot_joint,
+    dyn_table,
+    coulomb_smoothing,
+    bounds,
+    gamma_j,
+    gamma_y,
+    scalars,
+    zeta_j,
+    zeta_y,
+    information_matrix,
+    information_vector,
+    previous_qdot_r,
+    window_regressors,
+    window_positions,
+    window_count,
+    torque,
+    error,
+    eta,
+    qdot_r,
+    qddot_r,
+    zeta_j_rate,
+    zeta_y_rate,
+    report,
+    Y,
+    U,
 ):
     """One control step; see the module docstring. Outputs are written in place."""
     n = qdot.shape[0]
@@ -108,8 +147,19 @@ def controller_step_kernel(
 
     # Kinematic regressor and ICL data.
     W_j = np.empty((n, m1))
-    kinematic_regressor_kernel(q, qdot, idx_q, continuous, parent, fixed_rotation, axis,
-                               kin_slot_frame, kin_slot_component, rows, W_j)
+    kinematic_regressor_kernel(
+        q,
+        qdot,
+        idx_q,
+        continuous,
+        parent,
+        fixed_rotation,
+        axis,
+        kin_slot_frame,
+        kin_slot_component,
+        rows,
+        W_j,
+    )
     ready = window_push(position, W_j, window_regressors, window_positions, window_count, dt, Y, U)
     report[R_ICL_READY] = 1.0 if ready else 0.0
 
@@ -128,9 +178,24 @@ def controller_step_kernel(
     # J-hat, its derivative and the singularity-robust inverse.
     J = np.empty((n, n))
     J_rate = np.empty((n, n))
-    jacobian_estimate_kernel(q, qdot, zeta_j, zeta_j_rate, idx_q, continuous, parent,
-                             fixed_rotation, axis, support, kin_slot_frame, kin_slot_component,
-                             rows, J, J_rate, True)
+    jacobian_estimate_kernel(
+        q,
+        qdot,
+        zeta_j,
+        zeta_j_rate,
+        idx_q,
+        continuous,
+        parent,
+        fixed_rotation,
+        axis,
+        support,
+        kin_slot_frame,
+        kin_slot_component,
+        rows,
+        J,
+        J_rate,
+        True,
+    )
     left, sigma, right_t = np.linalg.svd(J)
     sigma_min = sigma[n - 1]
     report[R_SIGMA_MIN] = sigma_min
@@ -143,7 +208,9 @@ def controller_step_kernel(
         damping_sq = damping * damping * (1.0 - r * r)
         left_min = np.ascontiguousarray(left[:, n - 1])
         sigma_rate = left_min @ (J_rate @ np.ascontiguousarray(right_t[n - 1]))
-        damping_sq_rate = -2.0 * damping * damping * sigma_min * sigma_rate / (threshold * threshold)
+        damping_sq_rate = (
+            -2.0 * damping * damping * sigma_min * sigma_rate / (threshold * threshold)
+        )
     report[R_DAMPING_SQ] = damping_sq
     if damping_sq == 0.0:
         inverse = (right_t.T / sigma) @ left.T
@@ -165,7 +232,9 @@ def controller_step_kernel(
         task_velocity = J @ qdot
         u_rate = np.empty(n)
         for i in range(n):
-            u_rate[i] = human_acceleration[i] + k1 * d_phi_e[i] * (human_velocity[i] - task_velocity[i])
+            u_rate[i] = human_acceleration[i] + k1 * d_phi_e[i] * (
+                human_velocity[i] - task_velocity[i]
+            )
         qddot_r[:] = inverse_rate @ u + inverse @ u_rate
     elif scalars[HAS_PREVIOUS] > 0.5:
         for i in range(n):
@@ -177,9 +246,25 @@ def controller_step_kernel(
 
     # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
     W_y = np.empty((n, m2))
-    slotine_li_regressor_kernel(q, qdot, qdot_r, qddot_r, gravity, idx_q, continuous, parent,
-                                fixed_rotation, axis, support, dyn_slot_frame, dyn_slot_component,
-                                dyn_slot_joint, dyn_table, coulomb_smoothing, W_y)
+    slotine_li_regressor_kernel(
+        q,
+        qdot,
+        qdot_r,
+        qddot_r,
+        gravity,
+        idx_q,
+        continuous,
+        parent,
+        fixed_rotation,
+        axis,
+        support,
+        dyn_slot_frame,
+        dyn_slot_component,
+        dyn_slot_joint,
+        dyn_table,
+        coulomb_smoothing,
+        W_y,
+    )
     finite = True
     for i in range(n):
         t = scalars[K_R] * eta[i]
@@ -210,7 +295,9 @@ def controller_step_kernel(
             for b in range(m1):
                 lhs[a, b] = dt * scalars[K_ICL] * gamma_j[a] * information_matrix[a, b]
             lhs[a, a] += 1.0
-            rhs[a] = zeta_j[a] + dt * gamma_j[a] * (gradient_j[a] + scalars[K_ICL] * information_vector[a])
+            rhs[a] = zeta_j[a] + dt * gamma_j[a] * (
+                gradient_j[a] + scalars[K_ICL] * information_vector[a]
+            )
         zeta_j[:] = np.linalg.solve(lhs, rhs)
     previous_qdot_r[:] = qdot_r
     return STATUS_OK

@@ -4,7 +4,7 @@ Per control step, from a measurement (t, q, qdot, p) and the delayed human sampl
 (p_h, pdot_h, pddot_h at t - T):
 
 ====================  ======================================================================
-delayed error         e_pT = p_h(t - T) - p(t)                                  eq. (pos_coord_err_T)
+delayed error         e_pT = p_h(t - T) - p(t)                                eq. (pos_coord_err_T)
 barrier gain          phi(e) = diag(1 / (k_m,i^2 - e_i^2))                      eq. (phi)
 reference velocity    qdot_r = J-hat# (pdot_hT + k1 phi(e_pT) e_pT)
 auxiliary error       eta_T = qdot_r - qdot                                     eq. (eta_T)
@@ -310,14 +310,35 @@ class SynchronizationController:
         scalars[step_kernel.HAS_PREVIOUS] = 1.0 if state.steps > 0 else 0.0
         human = measurement.human
         status = step_kernel.controller_step_kernel(
-            np.asarray(measurement.q, dtype=float), np.asarray(measurement.qdot, dtype=float),
-            np.asarray(measurement.position, dtype=float), np.asarray(human.position, dtype=float),
-            np.asarray(human.velocity, dtype=float), np.asarray(human.acceleration, dtype=float),
-            *self._structure_arrays, self._bounds, self._gamma_j, self._gamma_y, scalars,
-            state.zeta_j, state.zeta_y, self._information_matrix, self._information_vector,
-            state.previous_qdot_r, state.window_regressors, state.window_positions,
-            state.window_count, torque, error, eta, qdot_r, qddot_r, zeta_j_rate, zeta_y_rate,
-            self._report, self._Y, self._U,
+            np.asarray(measurement.q, dtype=float),
+            np.asarray(measurement.qdot, dtype=float),
+            np.asarray(measurement.position, dtype=float),
+            np.asarray(human.position, dtype=float),
+            np.asarray(human.velocity, dtype=float),
+            np.asarray(human.acceleration, dtype=float),
+            *self._structure_arrays,
+            self._bounds,
+            self._gamma_j,
+            self._gamma_y,
+            scalars,
+            state.zeta_j,
+            state.zeta_y,
+            self._information_matrix,
+            self._information_vector,
+            state.previous_qdot_r,
+            state.window_regressors,
+            state.window_positions,
+            state.window_count,
+            torque,
+            error,
+            eta,
+            qdot_r,
+            qddot_r,
+            zeta_j_rate,
+            zeta_y_rate,
+            self._report,
+            self._Y,
+            self._U,
         )
         report = self._report
         if status == step_kernel.STATUS_BARRIER:
@@ -333,10 +354,11 @@ class SynchronizationController:
                 f"(sigma_min of J-hat = {report[step_kernel.R_SIGMA_MIN]:.3e})"
             )
         state.steps += 1
-        if report[step_kernel.R_ICL_READY] > 0.5 and state.steps % self.settings.window_steps == 0:
-            if state.stack.offer(self._Y, self._U).accepted:
-                self._information_matrix[:] = state.stack.information_matrix
-                self._information_vector[:] = state.stack.information_vector
+        window_done = state.steps % self.settings.window_steps == 0
+        ready = report[step_kernel.R_ICL_READY] > 0.5 and window_done
+        if ready and state.stack.offer(self._Y, self._U).accepted:
+            self._information_matrix[:] = state.stack.information_matrix
+            self._information_vector[:] = state.stack.information_vector
         diagnostics = StepDiagnostics(
             error_delayed=error,
             barrier_value=float(report[step_kernel.R_BARRIER_VALUE]),

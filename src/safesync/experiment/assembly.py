@@ -60,13 +60,17 @@ def build_human(config: HumanConfig) -> HumanTrajectory:
     if config.source == "paper_circle":
         return paper_circle()
     if config.source == "circle":
-        return circle(config.center, config.radius, config.angular_frequency, config.phase, config.plane)
+        return circle(
+            config.center, config.radius, config.angular_frequency, config.phase, config.plane
+        )
     if config.source == "ellipse":
-        return ellipse(config.center, config.semi_axes, config.angular_frequency, config.phase,
-                       config.plane)
+        return ellipse(
+            config.center, config.semi_axes, config.angular_frequency, config.phase, config.plane
+        )
     if config.source == "lissajous":
-        return LissajousTrajectory(config.center, config.amplitude, config.angular_frequency,
-                                   config.phase)
+        return LissajousTrajectory(
+            config.center, config.amplitude, config.angular_frequency, config.phase
+        )
     if config.source == "recorded":
         lam = DEFAULT_SMOOTHING_LAM if config.smoothing is None else config.smoothing
         return RecordedTrajectory.from_csv(config.file_path, lam=lam)
@@ -82,7 +86,9 @@ def build_delayed_source(config: ExperimentConfig, human: HumanTrajectory) -> De
 def _diagonal(value: float | tuple[float, ...], size: int, key: str) -> np.ndarray:
     if isinstance(value, tuple):
         if len(value) != size:
-            raise InputError(f"{key}: expected {size} diagonal entries for this robot, got {len(value)}")
+            raise InputError(
+                f"{key}: expected {size} diagonal entries for this robot, got {len(value)}"
+            )
         return np.array(value, dtype=float)
     return float(value) * np.ones(size)
 
@@ -92,7 +98,9 @@ def initial_dynamic_estimate(config: ExperimentConfig, robot: RobotModel) -> np.
     values = np.array(config.initial.zeta_y, dtype=float)
     if config.initial.zeta_y_convention == "paper_2link":
         if values.size != 7:
-            raise InputError(f"initial.zeta_y: the paper_2link convention needs 7 values, got {values.size}")
+            raise InputError(
+                f"initial.zeta_y: the paper_2link convention needs 7 values, got {values.size}"
+            )
         return two_link_to_base_matrix(robot.dynamic) @ values
     if values.size != robot.dynamic.size:
         raise InputError(
@@ -160,7 +168,9 @@ def initial_plant_state(config: ExperimentConfig, robot: RobotModel) -> PlantSta
 def simulation_settings(config: ExperimentConfig) -> SimulationSettings:
     """The time base of a config."""
     s = config.simulation
-    return SimulationSettings(s.duration, s.plant_rate, s.control_rate, s.integrator, s.rtol, s.atol)
+    return SimulationSettings(
+        s.duration, s.plant_rate, s.control_rate, s.integrator, s.rtol, s.atol
+    )
 
 
 class ExperimentParts(NamedTuple):
@@ -181,8 +191,9 @@ def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
     """
     p0 = parts.robot.plant.task_position(parts.initial_state.q)
     source = parts.delayed_human
-    fresh = DelayedSource(parts.human, source.delay_s, source.sample_period_s,
-                          source.delay_line.before_first_sample)
+    fresh = DelayedSource(
+        parts.human, source.delay_s, source.sample_period_s, source.delay_line.before_first_sample
+    )
     return parts.human.sample(0.0).position - p0, fresh.delayed(0.0).position - p0
 
 

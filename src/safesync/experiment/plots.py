@@ -103,7 +103,7 @@ def plot_kinematic_estimates(series, zeta_j_true, names, path: Path) -> None:
     """Each kinematic base parameter estimate against its true value."""
     fig, ax = plt.subplots(figsize=(7, 3))
     for i, name in enumerate(names):
-        line, = ax.plot(series["t"], series["zeta_j"][:, i], label=name)
+        (line,) = ax.plot(series["t"], series["zeta_j"][:, i], label=name)
         ax.axhline(zeta_j_true[i], color=line.get_color(), ls="--", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\hat\zeta_j$ [m]")
@@ -125,8 +125,9 @@ def plot_excitation(series, path: Path) -> None:
     _save(fig, path)
 
 
-def write_figures(folder: Path, series, bounds, axes_names, joint_names, zeta_j_true, zeta_y_true,
-                  zeta_j_names) -> list[str]:
+def write_figures(
+    folder: Path, series, bounds, axes_names, joint_names, zeta_j_true, zeta_y_true, zeta_j_names
+) -> list[str]:
     """Writes every figure into ``folder``; returns the file names."""
     folder.mkdir(parents=True, exist_ok=True)
     if series["t"].size < 2:

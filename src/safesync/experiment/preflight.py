@@ -159,8 +159,9 @@ def preflight(
         q_new, res = _solve(plant, target, q)
         attempts = 0
         while res > REACH_TOLERANCE_M and attempts < 4:
-            start = pin.integrate(plant.model, pin.neutral(plant.model),
-                                  rng.uniform(-np.pi, np.pi, plant.nv))
+            start = pin.integrate(
+                plant.model, pin.neutral(plant.model), rng.uniform(-np.pi, np.pi, plant.nv)
+            )
             q_try, res_try = _solve(plant, target, start)
             if res_try < res:
                 q_new, res = q_try, res_try
@@ -176,7 +177,9 @@ def preflight(
         start_error=e0.tolist(),
         start_error_delayed=np.asarray(eT0).tolist(),
         start_inside_bounds=inside,
-        human_within_bounds=None if human_bounds is None else bool(np.all(human_peak < human_bounds)),
+        human_within_bounds=None
+        if human_bounds is None
+        else bool(np.all(human_peak < human_bounds)),
         human_bound_ratio=None if human_bounds is None else (human_peak / human_bounds).tolist(),
         unreachable_fraction=float(np.mean(unreachable)),
         unreachable_intervals=_intervals(t, unreachable, residual, np.max),

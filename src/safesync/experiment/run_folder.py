@@ -117,6 +117,7 @@ def prepare_run_folder(path: Path, *, explicit: bool, overwrite: bool) -> Path:
     Raises:
         InputError: The folder exists, is not empty, and overwriting was not asked for.
     """
+
     def busy(p: Path) -> bool:
         return p.exists() and (not p.is_dir() or any(p.iterdir()))
 

@@ -103,13 +103,24 @@ def run_experiment(
     write_yaml(folder / "config.resolved.yaml", config.to_dict())
     robot = parts.robot
     result = simulate(
-        robot.plant, parts.controller, parts.human, parts.delayed_human, parts.initial_state,
-        parts.simulation, progress,
+        robot.plant,
+        parts.controller,
+        parts.human,
+        parts.delayed_human,
+        parts.initial_state,
+        parts.simulation,
+        progress,
     )
     bounds = np.array(config.bounds.k_m, dtype=float)
     names = {"zeta_j": robot.kinematic.names, "zeta_y": robot.dynamic.names}
-    summary = summarize(result, bounds, robot.kinematic.zeta_true, robot.dynamic.zeta_true,
-                        config.simulation.duration, names)
+    summary = summarize(
+        result,
+        bounds,
+        robot.kinematic.zeta_true,
+        robot.dynamic.zeta_true,
+        config.simulation.duration,
+        names,
+    )
     summary["name"] = config.name
     summary["robot"] = robot.loaded.urdf_path
     summary["task_axes"] = robot.task_axes
@@ -119,8 +130,14 @@ def run_experiment(
         write_text(folder / "error.txt", result.fault.traceback)
     if config.output.plots if plots is None else plots:
         summary["figures"] = write_figures(
-            folder / "figures", result.series, bounds, robot.task_axes, robot.structure.joint_names,
-            robot.kinematic.zeta_true, robot.dynamic.zeta_true, robot.kinematic.names,
+            folder / "figures",
+            result.series,
+            bounds,
+            robot.task_axes,
+            robot.structure.joint_names,
+            robot.kinematic.zeta_true,
+            robot.dynamic.zeta_true,
+            robot.kinematic.names,
         )
     write_json(folder / "summary.json", summary)
     return RunOutcome(folder, summary, result)

@@ -50,7 +50,11 @@ def summarize(
         rel = np.abs(zeta_j_final - zeta_j_true) / np.abs(zeta_j_true)
     fault = None
     if result.fault is not None:
-        fault = {"kind": result.fault.kind, "reason": result.fault.reason, "time_s": result.fault.time_s}
+        fault = {
+            "kind": result.fault.kind,
+            "reason": result.fault.reason,
+            "time_s": result.fault.time_s,
+        }
     return {
         "completed": bool(result.completed),
         "fault": fault,

@@ -90,7 +90,8 @@ def reduce_to_base(stacked: np.ndarray, full_names: tuple[str, ...]) -> BasePara
         misfit = np.abs(W_kept @ K - stacked[:, dropped_idx]).max()
         if misfit > 1e-6 * scale:
             raise SafesyncError(
-                f"base-parameter reduction failed: dependent columns reproduced only to {misfit:.2e}"
+                "base-parameter reduction failed: dependent columns reproduced only to "
+                f"{misfit:.2e}"
             )
         K[np.abs(K) < 1e-9] = 0.0
         # Snap coefficients that are integers up to round-off (typical for sums of products).
@@ -111,7 +112,9 @@ def reduce_to_base(stacked: np.ndarray, full_names: tuple[str, ...]) -> BasePara
             elif coefficient == -1.0:
                 terms.append(f"- {full_names[d]}")
             else:
-                terms.append(f"{'+' if coefficient > 0 else '-'} {abs(coefficient):.6g}*{full_names[d]}")
+                terms.append(
+                    f"{'+' if coefficient > 0 else '-'} {abs(coefficient):.6g}*{full_names[d]}"
+                )
         names.append(" ".join(terms))
     return BaseParameters(
         full_names=tuple(full_names),

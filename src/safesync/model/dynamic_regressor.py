@@ -101,11 +101,17 @@ def build_lumped_table(
         for a, s in enumerate(own):
             for t in own[a:]:
                 label = f"{slots[s].name}^2" if s == t else f"{slots[s].name}*{slots[t].name}"
-                add((kernels.KIND_MASS_OFFSET_OFFSET, k, 0, s, t), f"{link}.m*{label}", mass * d[s] * d[t])
+                add(
+                    (kernels.KIND_MASS_OFFSET_OFFSET, k, 0, s, t),
+                    f"{link}.m*{label}",
+                    mass * d[s] * d[t],
+                )
     for k in range(n):
         joint = structure.joint_names[k]
         add((kernels.KIND_VISCOUS, k, 0, 0, 0), f"{joint}.viscous", geometry.viscous[k])
-    use_coulomb = coulomb if coulomb is not None else (estimate_all or bool(np.any(geometry.coulomb)))
+    use_coulomb = (
+        coulomb if coulomb is not None else (estimate_all or bool(np.any(geometry.coulomb)))
+    )
     if use_coulomb:
         for k in range(n):
             row = (kernels.KIND_COULOMB, k, 0, 0, 0)
@@ -113,7 +119,11 @@ def build_lumped_table(
             names.append(f"{structure.joint_names[k]}.coulomb")
             values.append(float(geometry.coulomb[k]))
     for k in range(n):
-        add((kernels.KIND_ARMATURE, k, 0, 0, 0), f"{structure.joint_names[k]}.armature", geometry.armature[k])
+        add(
+            (kernels.KIND_ARMATURE, k, 0, 0, 0),
+            f"{structure.joint_names[k]}.armature",
+            geometry.armature[k],
+        )
     return LumpedParameterTable(
         rows=np.array(rows, dtype=np.int64).reshape(-1, 5),
         names=tuple(names),
@@ -181,9 +191,23 @@ class DynamicRegressor:
         for k in range(samples):
             v, vr, ar = rng.standard_normal((3, n))
             kernels.slotine_li_regressor_kernel(
-                qs[k], v, vr, ar, gravity, structure.idx_q, structure.continuous, structure.parent,
-                structure.fixed_rotation, structure.axis, structure.support, slot_frame,
-                slot_component, slot_joint, table.rows, coulomb_smoothing, block,
+                qs[k],
+                v,
+                vr,
+                ar,
+                gravity,
+                structure.idx_q,
+                structure.continuous,
+                structure.parent,
+                structure.fixed_rotation,
+                structure.axis,
+                structure.support,
+                slot_frame,
+                slot_component,
+                slot_joint,
+                table.rows,
+                coulomb_smoothing,
+                block,
             )
             stacked[k * n : (k + 1) * n] = block
         base = reduce_to_base(stacked, table.names)
@@ -204,8 +228,14 @@ class DynamicRegressor:
     def kernel_arrays(self) -> tuple[object, ...]:
         """Arguments of the compiled W_y kernel after the structure's chain arrays:
         (gravity, slot_frame, slot_component, slot_joint, parameter_table, coulomb_smoothing)."""
-        return (self.gravity, self._slot_frame, self._slot_component, self._slot_joint,
-                self._kept_rows, self.coulomb_smoothing)
+        return (
+            self.gravity,
+            self._slot_frame,
+            self._slot_component,
+            self._slot_joint,
+            self._kept_rows,
+            self.coulomb_smoothing,
+        )
 
     @property
     def size(self) -> int:
@@ -239,9 +269,21 @@ class DynamicRegressor:
         """Same as :meth:`regressor`, writing into a preallocated (n, m_2) float array."""
         s = self.structure
         kernels.slotine_li_regressor_kernel(
-            np.asarray(q, dtype=float), np.asarray(qdot, dtype=float),
-            np.asarray(qdot_r, dtype=float), np.asarray(qddot_r, dtype=float), self.gravity,
-            s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, s.support,
-            self._slot_frame, self._slot_component, self._slot_joint, self._kept_rows,
-            self.coulomb_smoothing, out,
+            np.asarray(q, dtype=float),
+            np.asarray(qdot, dtype=float),
+            np.asarray(qdot_r, dtype=float),
+            np.asarray(qddot_r, dtype=float),
+            self.gravity,
+            s.idx_q,
+            s.continuous,
+            s.parent,
+            s.fixed_rotation,
+            s.axis,
+            s.support,
+            self._slot_frame,
+            self._slot_component,
+            self._slot_joint,
+            self._kept_rows,
+            self.coulomb_smoothing,
+            out,
         )

@@ -350,9 +350,23 @@ def _check_base_reproduces_full(robot, states, rng):
     residuals = []
     for q, v, vr, ar in zip(*states, strict=True):
         slotine_li_regressor_kernel(
-            np.asarray(q, dtype=float), v, vr, ar, dyn.gravity, s.idx_q, s.continuous, s.parent,
-            s.fixed_rotation, s.axis, s.support, slot_frame, slot_component, slot_joint, rows,
-            dyn.coulomb_smoothing, full,
+            np.asarray(q, dtype=float),
+            v,
+            vr,
+            ar,
+            dyn.gravity,
+            s.idx_q,
+            s.continuous,
+            s.parent,
+            s.fixed_rotation,
+            s.axis,
+            s.support,
+            slot_frame,
+            slot_component,
+            slot_joint,
+            rows,
+            dyn.coulomb_smoothing,
+            full,
         )
         expected = full @ table.true_values
         got = dyn.regressor(q, v, vr, ar) @ dyn.zeta_true
@@ -399,6 +413,7 @@ def check_identities(
         worst = float(np.max(residuals))  # propagates NaN
         tolerance = float(TOLERANCES[name])
         passed = bool(np.isfinite(worst) and worst <= tolerance and condition)
-        results.append(IdentityResult(name, worst if np.isfinite(worst) else float("nan"),
-                                      tolerance, passed))
+        results.append(
+            IdentityResult(name, worst if np.isfinite(worst) else float("nan"), tolerance, passed)
+        )
     return tuple(results)

@@ -20,7 +20,9 @@ import numpy as np
 from numba import njit
 
 # Lumped dynamic parameter kinds (column 0 of the parameter table).
-KIND_INERTIA = 0  # body k, inertia component c (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint origin
+KIND_INERTIA = (
+    0  # body k, inertia component c (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint origin
+)
 KIND_FIRST_MOMENT = 1  # body k, first moment m c_c (joint frame)
 KIND_FIRST_MOMENT_OFFSET = 2  # body k, first moment component c times offset slot s
 KIND_MASS_OFFSET = 3  # body k, mass times offset slot s
@@ -92,7 +94,9 @@ def chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z):
                     base[r, k] = acc
         for r in range(3):
             for k in range(3):
-                R[i, r, k] = base[r, 0] * local[0, k] + base[r, 1] * local[1, k] + base[r, 2] * local[2, k]
+                R[i, r, k] = (
+                    base[r, 0] * local[0, k] + base[r, 1] * local[1, k] + base[r, 2] * local[2, k]
+                )
             z[i, r] = base[r, 0] * x + base[r, 1] * y + base[r, 2] * w
 
 
@@ -115,8 +119,9 @@ def chain_rates(v, a, parent, z, w, wd):
 
 
 @njit(cache=True)
-def kinematic_regressor_kernel(q, v, idx_q, continuous, parent, fixed_rotation, axis, slot_frame,
-                               slot_component, rows, out):
+def kinematic_regressor_kernel(
+    q, v, idx_q, continuous, parent, fixed_rotation, axis, slot_frame, slot_component, rows, out
+):
     """W_j(q, v): column s = rows of (w_{f_s} x b_s). ``out`` has shape (len(rows), S)."""
     n = parent.shape[0]
     R = np.empty((n, 3, 3))
@@ -137,8 +142,24 @@ def kinematic_regressor_kernel(q, v, idx_q, continuous, parent, fixed_rotation, 
 
 
 @njit(cache=True)
-def jacobian_estimate_kernel(q, v, zeta, zeta_rate, idx_q, continuous, parent, fixed_rotation, axis,
-                             support, slot_frame, slot_component, rows, jac, jac_rate, with_rate):
+def jacobian_estimate_kernel(
+    q,
+    v,
+    zeta,
+    zeta_rate,
+    idx_q,
+    continuous,
+    parent,
+    fixed_rotation,
+    axis,
+    support,
+    slot_frame,
+    slot_component,
+    rows,
+    jac,
+    jac_rate,
+    with_rate,
+):
     """J-hat(q, zeta) and, when ``with_rate``, its time derivative along (v, zeta_rate).
 
     Column i of J-hat is z_i x r_i with r_i = sum over slots s moved by joint i of zeta_s b_s, so
@@ -187,8 +208,9 @@ def jacobian_estimate_kernel(q, v, zeta, zeta_rate, idx_q, continuous, parent, f
 
 
 @njit(cache=True)
-def _lumped_torques(R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table,
-                    sign, out):
+def _lumped_torques(
+    R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, sign, out
+):
     """Adds sign * (columns of the lumped Newton-Euler torque regressor) to ``out`` (n, P).
 
     Body k (moved by joint k) with mass m, first moment h and inertia I about its joint origin,
@@ -245,7 +267,9 @@ def _lumped_torques(R, z, w, wd, gravity, support, slot_frame, slot_component, s
                     # (R_k^T z_i) . n_b
                     acc = 0.0
                     for r in range(3):
-                        acc += (R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]) * nb[r]
+                        acc += (
+                            R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]
+                        ) * nb[r]
                     out[i, p] += sign * acc
             continue
         if kind == KIND_FIRST_MOMENT:
@@ -307,9 +331,25 @@ def _lumped_torques(R, z, w, wd, gravity, support, slot_frame, slot_component, s
 
 
 @njit(cache=True)
-def slotine_li_regressor_kernel(q, v, vr, ar, gravity, idx_q, continuous, parent, fixed_rotation,
-                                axis, support, slot_frame, slot_component, slot_joint, table,
-                                coulomb_smoothing, out):
+def slotine_li_regressor_kernel(
+    q,
+    v,
+    vr,
+    ar,
+    gravity,
+    idx_q,
+    continuous,
+    parent,
+    fixed_rotation,
+    axis,
+    support,
+    slot_frame,
+    slot_component,
+    slot_joint,
+    table,
+    coulomb_smoothing,
+    out,
+):
     """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(v) + G (Christoffel C).
 
     The Newton-Euler regressor Y(q, v, a, g) = M a + h(q, v) + G is evaluated twice and
@@ -333,11 +373,13 @@ def slotine_li_regressor_kernel(q, v, vr, ar, gravity, idx_q, continuous, parent
             out[i, p] = 0.0
     chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
     chain_rates(half_sum, ar, parent, z, w, wd)
-    _lumped_torques(R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table,
-                    1.0, out)
+    _lumped_torques(
+        R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, 1.0, out
+    )
     chain_rates(half_diff, zeros, parent, z, w, wd)
-    _lumped_torques(R, z, w, wd, zero_g, support, slot_frame, slot_component, slot_joint, table,
-                    -1.0, out)
+    _lumped_torques(
+        R, z, w, wd, zero_g, support, slot_frame, slot_component, slot_joint, table, -1.0, out
+    )
     for p in range(table.shape[0]):
         kind = table[p, 0]
         k = table[p, 1]

@@ -96,8 +96,17 @@ class KinematicRegressor:
         block = np.zeros((rows.size, len(slots)))
         for k in range(samples):
             kinematic_regressor_kernel(
-                qs[k], vs[k], structure.idx_q, structure.continuous, structure.parent,
-                structure.fixed_rotation, structure.axis, slot_frame, slot_component, rows, block,
+                qs[k],
+                vs[k],
+                structure.idx_q,
+                structure.continuous,
+                structure.parent,
+                structure.fixed_rotation,
+                structure.axis,
+                slot_frame,
+                slot_component,
+                rows,
+                block,
             )
             stacked[k * rows.size : (k + 1) * rows.size] = block
         base = reduce_to_base(stacked, tuple(s.name for s in slots))
@@ -119,8 +128,17 @@ class KinematicRegressor:
         (idx_q, continuous, parent, fixed_rotation, axis, support, slot_frame, slot_component,
         rows). For callers that fuse W_j / J-hat into their own numba code."""
         s = self.structure
-        return (s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, s.support,
-                self._slot_frame, self._slot_component, self._rows)
+        return (
+            s.idx_q,
+            s.continuous,
+            s.parent,
+            s.fixed_rotation,
+            s.axis,
+            s.support,
+            self._slot_frame,
+            self._slot_component,
+            self._rows,
+        )
 
     @property
     def size(self) -> int:
@@ -145,8 +163,16 @@ class KinematicRegressor:
         out = np.empty((self._rows.size, self.size))
         s = self.structure
         kinematic_regressor_kernel(
-            np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), s.idx_q, s.continuous,
-            s.parent, s.fixed_rotation, s.axis, self._slot_frame, self._slot_component, self._rows,
+            np.asarray(q, dtype=float),
+            np.asarray(qdot, dtype=float),
+            s.idx_q,
+            s.continuous,
+            s.parent,
+            s.fixed_rotation,
+            s.axis,
+            self._slot_frame,
+            self._slot_component,
+            self._rows,
             out,
         )
         return out
@@ -187,8 +213,20 @@ class KinematicRegressor:
     def _jacobian_kernel(self, q, qdot, zeta, zeta_rate, jac, rate, with_rate):
         s = self.structure
         jacobian_estimate_kernel(
-            np.asarray(q, dtype=float), np.asarray(qdot, dtype=float),
-            np.asarray(zeta, dtype=float), np.asarray(zeta_rate, dtype=float), s.idx_q,
-            s.continuous, s.parent, s.fixed_rotation, s.axis, s.support, self._slot_frame,
-            self._slot_component, self._rows, jac, rate, with_rate,
+            np.asarray(q, dtype=float),
+            np.asarray(qdot, dtype=float),
+            np.asarray(zeta, dtype=float),
+            np.asarray(zeta_rate, dtype=float),
+            s.idx_q,
+            s.continuous,
+            s.parent,
+            s.fixed_rotation,
+            s.axis,
+            s.support,
+            self._slot_frame,
+            self._slot_component,
+            self._rows,
+            jac,
+            rate,
+            with_rate,
         )

@@ -113,14 +113,20 @@ def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
         try:
             value = float(mass.get("value")) if mass is not None else 0.0
         except (TypeError, ValueError) as exc:
-            raise UrdfParseError(f"{path}: link {link.get('name')!r}: mass is not a number") from exc
+            raise UrdfParseError(
+                f"{path}: link {link.get('name')!r}: mass is not a number"
+            ) from exc
         tensor = inertial.find("inertia")
         if tensor is None:
-            raise InvalidInertiaError(f"{path}: link {link.get('name')!r}: <inertial> has no <inertia>")
+            raise InvalidInertiaError(
+                f"{path}: link {link.get('name')!r}: <inertial> has no <inertia>"
+            )
         try:
             i = {k: float(tensor.get(k, 0.0)) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
         except ValueError as exc:
-            raise UrdfParseError(f"{path}: link {link.get('name')!r}: inertia is not numeric") from exc
+            raise UrdfParseError(
+                f"{path}: link {link.get('name')!r}: inertia is not numeric"
+            ) from exc
         if value < 0.0 or not np.isfinite(value):
             raise InvalidInertiaError(
                 f"{path}: link {link.get('name')!r} has non-positive mass {value} "
@@ -131,9 +137,14 @@ def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
                 raise InvalidInertiaError(
                     f"{path}: link {link.get('name')!r} has mass 0 but a non-zero inertia tensor"
                 )
-            continue  # a massless link (a frame); a moving body of zero mass is caught after merging
+            # A massless link (a frame); a moving body of zero mass is caught after merging.
+            continue
         matrix = np.array(
-            [[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]]
+            [
+                [i["ixx"], i["ixy"], i["ixz"]],
+                [i["ixy"], i["iyy"], i["iyz"]],
+                [i["ixz"], i["iyz"], i["izz"]],
+            ]
         )
         eig = np.linalg.eigvalsh(matrix) if np.all(np.isfinite(matrix)) else np.array([np.nan])
         if not np.all(np.isfinite(eig)) or eig.min() <= 0.0:
@@ -206,11 +217,7 @@ def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
 def _link_names(model: pin.Model) -> tuple[str, ...]:
     names = ["universe"]
     for j in range(1, model.njoints):
-        body = [
-            f.name
-            for f in model.frames
-            if f.type == pin.FrameType.BODY and f.parentJoint == j
-        ]
+        body = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == j]
         names.append(body[0] if body else model.names[j])
     return tuple(names)
 
@@ -278,7 +285,8 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         if values is not None:
             if len(values) != model.nv:
                 raise RobotModelError(
-                    f"friction.{name}: expected {model.nv} values (one per joint), got {len(values)}"
+                    f"friction.{name}: expected {model.nv} values (one per joint), "
+                    f"got {len(values)}"
                 )
             target[:] = values
     smoothing = override.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING

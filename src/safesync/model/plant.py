@@ -75,7 +75,9 @@ class RigidBodyPlant:
     def task_position_3d(self, q: np.ndarray) -> np.ndarray:
         """The task point in 3-D world coordinates [m] (all three axes)."""
         pin.forwardKinematics(self.model, self.data, q)
-        return pin.updateFramePlacement(self.model, self.data, self.task_frame_id).translation.copy()
+        return pin.updateFramePlacement(
+            self.model, self.data, self.task_frame_id
+        ).translation.copy()
 
     def task_kinematics(self, q: np.ndarray) -> TaskKinematics:
         """p(q) and J_p(q) (``LOCAL_WORLD_ALIGNED`` linear rows) on the task axes."""

@@ -215,7 +215,9 @@ def load_robot_file(path: Path) -> RobotDescription:
         raise ConfigError(f"{file}: task: expected a mapping with keys {list(TASK_KEYS)}")
     unknown = set(task) - set(TASK_KEYS)
     if unknown:
-        raise ConfigError(f"{file}: task: unknown key(s) {sorted(unknown)}; valid: {list(TASK_KEYS)}")
+        raise ConfigError(
+            f"{file}: task: unknown key(s) {sorted(unknown)}; valid: {list(TASK_KEYS)}"
+        )
     lock = data.get("lock") or {}
     if isinstance(lock, Sequence) and not isinstance(lock, str):
         lock = {str(name): None for name in lock}
@@ -223,7 +225,9 @@ def load_robot_file(path: Path) -> RobotDescription:
         raise ConfigError(f"{file}: lock: expected a mapping joint name -> angle or null")
     for name, angle in lock.items():
         if angle is not None and (
-            isinstance(angle, bool) or not isinstance(angle, int | float) or not math.isfinite(angle)
+            isinstance(angle, bool)
+            or not isinstance(angle, int | float)
+            or not math.isfinite(angle)
         ):
             raise ConfigError(f"{file}: lock.{name}: expected a finite angle [rad] or null")
     try:

@@ -155,7 +155,9 @@ def extract_structure(loaded: LoadedModel) -> tuple[ChainStructure, TrueGeometry
     task_frame = model.frames[loaded.task_frame_id]
     task_joint = task_frame.parentJoint - 1
     if task_joint < 0 or not np.all(support[task_joint]):
-        moving = [model.names[i + 1] for i in range(n) if task_joint >= 0 and support[task_joint, i]]
+        moving = [
+            model.names[i + 1] for i in range(n) if task_joint >= 0 and support[task_joint, i]
+        ]
         raise TaskDimensionError(
             f"{loaded.urdf_path}: not every joint moves the task point (frame "
             f"{loaded.task_parent_frame!r}); joints that do: {moving}; lock the others"
@@ -167,9 +169,7 @@ def extract_structure(loaded: LoadedModel) -> tuple[ChainStructure, TrueGeometry
         for c in range(3):
             joint_slots.append(OffsetSlot(f"{model.names[j + 1]}.{AXIS_NAMES[c]}", parent[j], c, j))
             joint_values.append(translation[c])
-    task_slots = tuple(
-        OffsetSlot(f"task.{AXIS_NAMES[c]}", task_joint, c, n) for c in range(3)
-    )
+    task_slots = tuple(OffsetSlot(f"task.{AXIS_NAMES[c]}", task_joint, c, n) for c in range(3))
     structure = ChainStructure(
         joint_names=tuple(model.names[1:]),
         link_names=tuple(loaded.link_names[1:]),
@@ -196,8 +196,10 @@ def extract_structure(loaded: LoadedModel) -> tuple[ChainStructure, TrueGeometry
     return structure, geometry
 
 
-def random_configurations(structure: ChainStructure, count: int, rng: np.random.Generator) -> np.ndarray:
-    """Random configurations in Pinocchio's layout, angles uniform in [-pi, pi), shape (count, nq)."""
+def random_configurations(
+    structure: ChainStructure, count: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Random configurations (count, nq) in Pinocchio's layout, angles uniform in [-pi, pi)."""
     angles = rng.uniform(-np.pi, np.pi, size=(count, structure.dof))
     q = np.zeros((count, structure.nq))
     for i in range(structure.dof):

@@ -19,11 +19,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.control.synchronization_controller import Measurement, SynchronizationController
+from safesync.control.synchronization_controller import SynchronizationController
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.delay_line import DelayedSource
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
+from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
 from safesync.simulation.integrators import PlantState, rk4_hold, scipy_hold
 
 
@@ -57,7 +58,9 @@ class SimulationSettings:
                 f"of control_rate ({self.control_rate_hz} Hz)"
             )
         if self.integrator not in ("rk4", "scipy"):
-            raise InputError(f"simulation.integrator: must be 'rk4' or 'scipy', got {self.integrator!r}")
+            raise InputError(
+                f"simulation.integrator: must be 'rk4' or 'scipy', got {self.integrator!r}"
+            )
 
     @property
     def plant_steps_per_control(self) -> int:
@@ -92,13 +95,8 @@ class FaultRecord:
     traceback: str | None = None
 
 
-SERIES = (
-    ("t", None), ("q", "nq"), ("qdot", "n"), ("tau", "n"), ("p", "m"), ("p_h", "m"),
-    ("p_hT", "m"), ("e_p", "m"), ("e_pT", "m"), ("eta", "n"), ("zeta_j", "m1"), ("zeta_y", "m2"),
-    ("lambda_min", None), ("sigma_min", None), ("damping_sq", None), ("barrier_value", None),
-    ("barrier_margin", None), ("stack_size", None),
-)
-"""Recorded time series: name and width (None: scalar)."""
+BASE_SERIES = ("t", "q", "qdot", "tau", "p", "p_h", "e_p")
+"""Series recorded by the simulator itself; a control loop adds its own (``ControlLoop.series``)."""
 
 
 class TimeSeriesRecorder:
@@ -106,21 +104,22 @@ class TimeSeriesRecorder:
 
     Args:
         capacity: Maximum number of samples.
-        sizes: Width of each named dimension (``n``, ``nq``, ``m``, ``m1``, ``m2``).
+        widths: Name -> width of each series (None: scalar).
     """
 
-    def __init__(self, capacity: int, sizes: dict[str, int]) -> None:
+    def __init__(self, capacity: int, widths: dict[str, int | None]) -> None:
         self.count = 0
         self.arrays = {
-            name: np.full((capacity,) if width is None else (capacity, sizes[width]), np.nan)
-            for name, width in SERIES
+            name: np.full((capacity,) if width is None else (capacity, width), np.nan)
+            for name, width in widths.items()
         }
 
-    def record(self, **values: object) -> None:
-        """Appends one sample (every series must be given)."""
+    def record(self, values: dict[str, object]) -> None:
+        """Appends one sample (series not given stay NaN)."""
         k = self.count
+        arrays = self.arrays
         for name, value in values.items():
-            self.arrays[name][k] = value
+            arrays[name][k] = value
         self.count = k + 1
 
     def series(self) -> dict[str, np.ndarray]:
@@ -155,7 +154,7 @@ def simulate(
     settings: SimulationSettings,
     progress: Callable[[int, int], None] | None = None,
 ) -> SimulationResult:
-    """Runs the closed loop.
+    """Runs the paper's closed loop: the controller gets p_h(t - T) every tick.
 
     Args:
         plant: The true plant.
@@ -167,49 +166,81 @@ def simulate(
         progress: Optional callback(step, total) called every control step.
 
     Returns:
+        The result (see :func:`run_closed_loop`).
+    """
+    return run_closed_loop(
+        plant, IdealDelayLoop(controller, delayed_human), human, initial_state, settings, progress
+    )
+
+
+def run_closed_loop(
+    plant: RigidBodyPlant,
+    loop: ControlLoop,
+    human: HumanTrajectory,
+    initial_state: PlantState,
+    settings: SimulationSettings,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimulationResult:
+    """Runs plant and control loop on the integer tick time base.
+
+    Args:
+        plant: The true plant.
+        loop: What computes the torque at each control tick.
+        human: The true (undelayed) human trajectory, used only to log e_p = p_h(t) - p(t).
+        initial_state: q(0), qdot(0).
+        settings: Time base and integrator.
+        progress: Optional callback(step, total) called every control step.
+
+    Returns:
         The result; faults (barrier violation, non-finite state), Ctrl-C and unexpected errors
         end the run early with the data recorded so far and the reason.
     """
     n = plant.nv
     m = len(plant.task_axes)
     total = settings.control_steps
-    recorder = TimeSeriesRecorder(
-        total + 1,
-        {"n": n, "nq": plant.nq, "m": m, "m1": controller.kinematic.size, "m2": controller.dynamic.size},
+    widths: dict[str, int | None] = {
+        "t": None,
+        "q": plant.nq,
+        "qdot": n,
+        "tau": n,
+        "p": m,
+        "p_h": m,
+        "e_p": m,
+    }
+    widths.update(dict(loop.series))
+    recorder = TimeSeriesRecorder(total + 1, widths)
+    state = PlantState(
+        np.array(initial_state.q, dtype=float), np.array(initial_state.v, dtype=float)
     )
-    state = PlantState(np.array(initial_state.q, dtype=float), np.array(initial_state.v, dtype=float))
     h = 1.0 / settings.plant_rate_hz
     per_control = settings.plant_steps_per_control
     period = settings.control_period_s
     fault: FaultRecord | None = None
     start = time.perf_counter()
-    k = 0
     t = 0.0
     try:
         for k in range(total + 1):
             t = k / settings.control_rate_hz
             p = plant.task_position(state.q)
-            delayed = delayed_human.delayed(t)
             truth = human.sample(t)
-            zeta_j = controller.state.zeta_j.copy()
-            zeta_y = controller.state.zeta_y.copy()
-            output = controller.step(Measurement(t, state.q, state.v, p, delayed))
-            d = output.diagnostics
-            recorder.record(
-                t=t, q=state.q, qdot=state.v, tau=output.torque, p=p, p_h=truth.position,
-                p_hT=delayed.position, e_p=truth.position - p, e_pT=d.error_delayed, eta=d.eta,
-                zeta_j=zeta_j, zeta_y=zeta_y, lambda_min=d.min_eigenvalue, sigma_min=d.sigma_min,
-                damping_sq=d.damping_squared, barrier_value=d.barrier_value,
-                barrier_margin=d.barrier_margin, stack_size=d.stack_size,
-            )
+            out = loop.step(t, state.q, state.v, p)
+            values = out.values
+            values["t"] = t
+            values["q"] = state.q
+            values["qdot"] = state.v
+            values["tau"] = out.torque
+            values["p"] = p
+            values["p_h"] = truth.position
+            values["e_p"] = truth.position - p
+            recorder.record(values)
             if progress is not None:
                 progress(k, total)
             if k == total:
                 break
             if settings.integrator == "rk4":
-                state = rk4_hold(plant, state, output.torque, h, per_control)
+                state = rk4_hold(plant, state, out.torque, h, per_control)
             else:
-                state = scipy_hold(plant, state, output.torque, period, settings.rtol, settings.atol)
+                state = scipy_hold(plant, state, out.torque, period, settings.rtol, settings.atol)
             if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.v))):
                 raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
     except RuntimeFault as exc:
@@ -217,6 +248,8 @@ def simulate(
     except KeyboardInterrupt:
         fault = FaultRecord("interrupted", "interrupted by the user (Ctrl-C)", t)
     except Exception as exc:  # a bug: keep the data and the reason, never lose the run
-        fault = FaultRecord(type(exc).__name__, f"unexpected error: {exc}", t, traceback.format_exc())
+        fault = FaultRecord(
+            type(exc).__name__, f"unexpected error: {exc}", t, traceback.format_exc()
+        )
     wall = time.perf_counter() - start
     return SimulationResult(recorder.series(), fault is None, fault, wall, state)

@@ -75,8 +75,10 @@ def solve_initial_configuration(
         q0 = pin.integrate(plant.model, q0, np.asarray(seed_configuration, dtype=float))
         starts.append(q0)
     neutral = pin.neutral(plant.model)
-    starts += [pin.integrate(plant.model, neutral, rng.uniform(-np.pi, np.pi, plant.nv))
-               for _ in range(attempts)]
+    starts += [
+        pin.integrate(plant.model, neutral, rng.uniform(-np.pi, np.pi, plant.nv))
+        for _ in range(attempts)
+    ]
     solutions = []
     for start in starts:
         q, ok = _newton(plant, target, start)
@@ -90,7 +92,10 @@ def solve_initial_configuration(
         )
     if branch == "nearest":
         reference = starts[0] if seed_configuration is not None else pin.neutral(plant.model)
-        return min(solutions, key=lambda q: float(np.linalg.norm(pin.difference(plant.model, reference, q))))
+        return min(
+            solutions,
+            key=lambda q: float(np.linalg.norm(pin.difference(plant.model, reference, q))),
+        )
     heights = [_elbow_height(plant, q) for q in solutions]
     index = int(np.argmax(heights) if branch == "elbow_up" else np.argmin(heights))
     return solutions[index]

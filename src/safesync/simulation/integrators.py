@@ -68,8 +68,9 @@ def _rk4_advance(stage, acceleration, work, h, smoothing):
         work[_TAUS, i] = work[_TAU, i] - friction
 
 
-def rk4_hold(plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, step_s: float,
-             steps: int) -> PlantState:
+def rk4_hold(
+    plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, step_s: float, steps: int
+) -> PlantState:
     """Integrates ``steps`` RK4 steps of length ``step_s`` [s] with constant ``torque`` [N m].
 
     Each step costs four ``pinocchio.aba`` calls; the small-vector arithmetic between them is
@@ -113,8 +114,9 @@ def rk4_hold(plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, step_
     return PlantState(work[_Q].copy(), work[_V].copy())
 
 
-def _rk4_hold_manifold(plant: RigidBodyPlant, state: PlantState, torque: np.ndarray,
-                       step_s: float, steps: int) -> PlantState:
+def _rk4_hold_manifold(
+    plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, step_s: float, steps: int
+) -> PlantState:
     """RK4 with stage configurations on the configuration manifold (continuous joints)."""
     model = plant.model
     q, v = state.q, state.v
@@ -136,8 +138,14 @@ def _rk4_hold_manifold(plant: RigidBodyPlant, state: PlantState, torque: np.ndar
     return PlantState(q, v)
 
 
-def scipy_hold(plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, duration_s: float,
-               rtol: float, atol: float) -> PlantState:
+def scipy_hold(
+    plant: RigidBodyPlant,
+    state: PlantState,
+    torque: np.ndarray,
+    duration_s: float,
+    rtol: float,
+    atol: float,
+) -> PlantState:
     """Integrates over ``duration_s`` with ``solve_ivp`` (DOP853) and constant ``torque``.
 
     Raises:
@@ -153,7 +161,13 @@ def scipy_hold(plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, dur
     def rhs(_t, y):
         return np.concatenate([y[n:], plant.forward_dynamics(y[:n], y[n:], torque)])
 
-    solution = solve_ivp(rhs, (0.0, duration_s), np.concatenate([state.q, state.v]),
-                         method="DOP853", rtol=rtol, atol=atol)
+    solution = solve_ivp(
+        rhs,
+        (0.0, duration_s),
+        np.concatenate([state.q, state.v]),
+        method="DOP853",
+        rtol=rtol,
+        atol=atol,
+    )
     y = solution.y[:, -1]
     return PlantState(y[:n].copy(), y[n:].copy())

@@ -1,0 +1,108 @@
+"""What happens at a control tick between the plant's measurement and the torque.
+
+A :class:`ControlLoop` receives (t, q, qdot, p) at every control tick and returns the torque
+plus the values it wants recorded. The simulator (:func:`safesync.simulation.closed_loop.
+run_closed_loop`) is the same for every loop; loops differ in how the human reaches the
+controller:
+
+* :class:`IdealDelayLoop` — the paper's setting: the controller gets p_h(t - T) from an
+  interpolating delay line, every tick, exactly.
+* a supervised loop (lossy, jittery channel with a safety supervisor) plugs in the same way.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.control.synchronization_controller import Measurement, SynchronizationController
+from safesync.human.delay_line import DelayedSource
+
+
+class LoopStep(NamedTuple):
+    """Result of one control tick.
+
+    Attributes:
+        torque: Torque to hold until the next tick [N m].
+        values: Recorded values, keyed by the names of :attr:`ControlLoop.series`.
+    """
+
+    torque: np.ndarray
+    values: dict[str, object]
+
+
+class ControlLoop(abc.ABC):
+    """One control tick: measurement in, torque out."""
+
+    @property
+    @abc.abstractmethod
+    def series(self) -> tuple[tuple[str, int | None], ...]:
+        """Names and widths (None: scalar) of the values this loop records each tick."""
+
+    @abc.abstractmethod
+    def step(self, t: float, q: np.ndarray, qdot: np.ndarray, position: np.ndarray) -> LoopStep:
+        """Computes the torque at time t [s] from q, qdot and the measured task position [m].
+
+        Raises:
+            RuntimeFault: A fault that must stop the run (e.g. a barrier violation).
+        """
+
+
+class IdealDelayLoop(ControlLoop):
+    """The paper's setting: the delayed human sample reaches the controller every tick.
+
+    Args:
+        controller: The synchronization controller (its state advances in place).
+        delayed_human: Source of p_h(t - T), pdot_h(t - T), pddot_h(t - T).
+    """
+
+    def __init__(self, controller: SynchronizationController, delayed_human: DelayedSource) -> None:
+        self.controller = controller
+        self.delayed_human = delayed_human
+        n = controller.kinematic.structure.dof
+        m = len(controller.kinematic.task_axes)
+        self._series = (
+            ("p_hT", m),
+            ("e_pT", m),
+            ("eta", n),
+            ("zeta_j", controller.kinematic.size),
+            ("zeta_y", controller.dynamic.size),
+            ("lambda_min", None),
+            ("sigma_min", None),
+            ("damping_sq", None),
+            ("barrier_value", None),
+            ("barrier_margin", None),
+            ("stack_size", None),
+        )
+
+    @property
+    def series(self) -> tuple[tuple[str, int | None], ...]:
+        """p_hT, e_pT, eta, the estimates (before the step), and the step diagnostics."""
+        return self._series
+
+    def step(self, t: float, q: np.ndarray, qdot: np.ndarray, position: np.ndarray) -> LoopStep:
+        """Steps the controller on the delayed human sample."""
+        delayed = self.delayed_human.delayed(t)
+        state = self.controller.state
+        zeta_j = state.zeta_j.copy()
+        zeta_y = state.zeta_y.copy()
+        out = self.controller.step(Measurement(t, q, qdot, position, delayed))
+        d = out.diagnostics
+        return LoopStep(
+            out.torque,
+            {
+                "p_hT": delayed.position,
+                "e_pT": d.error_delayed,
+                "eta": d.eta,
+                "zeta_j": zeta_j,
+                "zeta_y": zeta_y,
+                "lambda_min": d.min_eigenvalue,
+                "sigma_min": d.sigma_min,
+                "damping_sq": d.damping_squared,
+                "barrier_value": d.barrier_value,
+                "barrier_margin": d.barrier_margin,
+                "stack_size": d.stack_size,
+            },
+        )
