@@ -279,6 +279,19 @@ class SynchronizationController:
         """Returns to the initial estimates with an empty ICL window and stack."""
         self.state = self._initial_state()
 
+    def reset_transients(self) -> None:
+        """Forgets everything that integrates over time except the estimates and the stack.
+
+        Empties the ICL window (so no U, Y spans a pause) and the previous reference velocity.
+        Used when resuming after a stop: no wound-up integrator, no lunge.
+        """
+        state = self.state
+        state.window_count[0] = 0
+        state.window_regressors[:] = 0.0
+        state.window_positions[:] = 0.0
+        state.previous_qdot_r[:] = 0.0
+        state.steps = 0
+
     def step(self, measurement: Measurement, adapt: bool = True) -> ControlOutput:
         """One control step: torque from the measurement, then the estimates are updated.
 
