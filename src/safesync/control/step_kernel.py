@@ -20,9 +20,12 @@ import numpy as np
 from numba import njit
 
 from safesync.model.kernels import (
-    jacobian_estimate_kernel,
-    kinematic_regressor_kernel,
-    slotine_li_regressor_kernel,
+    SCRATCH_ROWS,
+    chain_rates,
+    chain_rotations,
+    jacobian_from_chain,
+    kinematic_columns_from_chain,
+    slotine_li_from_chain,
 )
 
 STATUS_OK = 0
@@ -71,62 +74,101 @@ def window_push(
     return True
 
 
+@njit(cache=True, inline="always")
+def _matmul(A, B, out):
+    """out = A @ B for small matrices (no allocation)."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
+
+
+@njit(cache=True, inline="always")
+def _matvec(A, x, out):
+    """out = A @ x (no allocation)."""
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for k in range(A.shape[1]):
+            acc += A[i, k] * x[k]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _solve_in_place(A, b):
+    """Solves A x = b by Gaussian elimination with partial pivoting; x overwrites b, A is lost."""
+    n = b.shape[0]
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if p != c:
+            for k in range(n):
+                A[c, k], A[p, k] = A[p, k], A[c, k]
+            b[c], b[p] = b[p], b[c]
+        for r in range(c + 1, n):
+            f = A[r, c] / A[c, c]
+            for k in range(c, n):
+                A[r, k] -= f * A[c, k]
+            b[r] -= f * b[c]
+    for c in range(n - 1, -1, -1):
+        acc = b[c]
+        for k in range(c + 1, n):
+            acc -= A[c, k] * b[k]
+        b[c] = acc / A[c, c]
+
+
 @njit(cache=True)
 def controller_step_kernel(
-    q,
-    qdot,
-    position,
-    human_position,
-    human_velocity,
-    human_acceleration,
-    idx_q,
-    continuous,
-    parent,
-    fixed_rotation,
-    axis,
-    support,
-    kin_slot_frame,
-    kin_slot_component,
-    rows,
-    gravity,
-    dyn_slot_frame,
-    dyn_slot_component,
-    dyn_slot_joint,
-    dyn_table,
-    coulomb_smoothing,
-    bounds,
-    gamma_j,
-    gamma_y,
-    scalars,
-    zeta_j,
-    zeta_y,
-    information_matrix,
-    information_vector,
-    previous_qdot_r,
-    window_regressors,
-    window_positions,
-    window_count,
-    torque,
-    error,
-    eta,
-    qdot_r,
-    qddot_r,
-    zeta_j_rate,
-    zeta_y_rate,
-    report,
-    Y,
-    U,
-):
+    q, qdot, position, human_position, human_velocity, human_acceleration,
+    idx_q, continuous, parent, fixed_rotation, axis, support, kin_slot_frame, kin_slot_component,
+    rows, gravity, dyn_slot_frame, dyn_slot_component, dyn_slot_joint, dyn_table,
+    coulomb_smoothing, bounds, gamma_j, gamma_y, scalars,
+    zeta_j, zeta_y, information_matrix, information_vector, previous_qdot_r,
+    window_regressors, window_positions, window_count,
+    torque, error, eta, qdot_r, qddot_r, zeta_j_rate, zeta_y_rate, report, Y, U,
+):  # fmt: skip
     """One control step; see the module docstring. Outputs are written in place."""
     n = qdot.shape[0]
     m1 = zeta_j.shape[0]
     m2 = zeta_y.shape[0]
     k1 = scalars[K1]
     dt = scalars[DT]
+    # One workspace for every intermediate (no allocation further down).
+    vectors = np.empty((8, n))
+    phi_e, d_phi_e, u, u_rate, task_velocity, sigma_vec, tmp_n, _ = (
+        vectors[0],
+        vectors[1],
+        vectors[2],
+        vectors[3],
+        vectors[4],
+        vectors[5],
+        vectors[6],
+        vectors[7],
+    )
+    matrices = np.empty((8, n, n))
+    J, J_rate, inverse, inverse_rate, A_inv, A_rate, tmp_nn, tmp_nn2 = (
+        matrices[0],
+        matrices[1],
+        matrices[2],
+        matrices[3],
+        matrices[4],
+        matrices[5],
+        matrices[6],
+        matrices[7],
+    )
+    R = np.empty((n, 3, 3))
+    chain = np.empty((4, n, 3))
+    z, w, wd, w_scratch = chain[0], chain[1], chain[2], chain[3]
+    scratch = np.empty((SCRATCH_ROWS, 3))
+    half = np.empty((3, n))
+    W_j = np.empty((n, m1))
+    W_y = np.empty((n, m2))
+    gradient_j = np.empty(m1)
 
     # Delayed error and barrier terms, eqs. (pos_coord_err_T), (phi), (BLF).
-    phi_e = np.empty(n)
-    d_phi_e = np.empty(n)
     value = 0.0
     margin = 1.0
     for i in range(n):
@@ -145,26 +187,14 @@ def controller_step_kernel(
     report[R_BARRIER_VALUE] = value
     report[R_MARGIN] = margin
 
-    # Kinematic regressor and ICL data.
-    W_j = np.empty((n, m1))
-    kinematic_regressor_kernel(
-        q,
-        qdot,
-        idx_q,
-        continuous,
-        parent,
-        fixed_rotation,
-        axis,
-        kin_slot_frame,
-        kin_slot_component,
-        rows,
-        W_j,
-    )
+    # The chain at (q, qdot), computed once for W_j, J-hat and its rate.
+    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
+    chain_rates(qdot, qdot, parent, z, w, w_scratch)
+    kinematic_columns_from_chain(R, w, kin_slot_frame, kin_slot_component, rows, W_j)
     ready = window_push(position, W_j, window_regressors, window_positions, window_count, dt, Y, U)
     report[R_ICL_READY] = 1.0 if ready else 0.0
 
     # ICL rate, eq. (ICLUpdateLaw).
-    gradient_j = np.empty(m1)
     for a in range(m1):
         g = 0.0
         for i in range(n):
@@ -176,18 +206,12 @@ def controller_step_kernel(
         zeta_j_rate[a] = gamma_j[a] * (g + scalars[K_ICL] * c)
 
     # J-hat, its derivative and the singularity-robust inverse.
-    J = np.empty((n, n))
-    J_rate = np.empty((n, n))
-    jacobian_estimate_kernel(
-        q,
-        qdot,
+    jacobian_from_chain(
+        R,
+        z,
+        w,
         zeta_j,
         zeta_j_rate,
-        idx_q,
-        continuous,
-        parent,
-        fixed_rotation,
-        axis,
         support,
         kin_slot_frame,
         kin_slot_component,
@@ -195,6 +219,7 @@ def controller_step_kernel(
         J,
         J_rate,
         True,
+        scratch,
     )
     left, sigma, right_t = np.linalg.svd(J)
     sigma_min = sigma[n - 1]
@@ -206,57 +231,85 @@ def controller_step_kernel(
         damping = scalars[DAMPING]
         r = sigma_min / threshold
         damping_sq = damping * damping * (1.0 - r * r)
-        left_min = np.ascontiguousarray(left[:, n - 1])
-        sigma_rate = left_min @ (J_rate @ np.ascontiguousarray(right_t[n - 1]))
+        sigma_rate = 0.0  # u_min^T Jdot v_min
+        for i in range(n):
+            for j in range(n):
+                sigma_rate += left[i, n - 1] * J_rate[i, j] * right_t[n - 1, j]
         damping_sq_rate = (
             -2.0 * damping * damping * sigma_min * sigma_rate / (threshold * threshold)
         )
     report[R_DAMPING_SQ] = damping_sq
     if damping_sq == 0.0:
-        inverse = (right_t.T / sigma) @ left.T
-        inverse_rate = -(inverse @ J_rate @ inverse)
-    else:
-        A_inv = (right_t.T / (sigma * sigma + damping_sq)) @ right_t
-        inverse = A_inv @ J.T
-        A_rate = J_rate.T @ J + J.T @ J_rate
+        for i in range(n):  # J^-1 = V diag(1 / sigma) U^T
+            for j in range(n):
+                acc = 0.0
+                for k in range(n):
+                    acc += right_t[k, i] * left[j, k] / sigma[k]
+                inverse[i, j] = acc
+        _matmul(inverse, J_rate, tmp_nn)  # d/dt J^-1 = -J^-1 Jdot J^-1
+        _matmul(tmp_nn, inverse, inverse_rate)
         for i in range(n):
-            A_rate[i, i] += damping_sq_rate
-        inverse_rate = A_inv @ (J_rate.T - A_rate @ inverse)
+            for j in range(n):
+                inverse_rate[i, j] = -inverse_rate[i, j]
+    else:
+        for i in range(n):
+            sigma_vec[i] = 1.0 / (sigma[i] * sigma[i] + damping_sq)
+        for i in range(n):  # A^-1 = V diag(1 / (sigma^2 + lambda^2)) V^T
+            for j in range(n):
+                acc = 0.0
+                for k in range(n):
+                    acc += right_t[k, i] * sigma_vec[k] * right_t[k, j]
+                A_inv[i, j] = acc
+        for i in range(n):  # J# = A^-1 J^T
+            for j in range(n):
+                acc = 0.0
+                for k in range(n):
+                    acc += A_inv[i, k] * J[j, k]
+                inverse[i, j] = acc
+        for i in range(n):  # Adot = Jdot^T J + J^T Jdot + d(lambda^2)/dt I
+            for j in range(n):
+                acc = 0.0
+                for k in range(n):
+                    acc += J_rate[k, i] * J[k, j] + J[k, i] * J_rate[k, j]
+                A_rate[i, j] = acc + (damping_sq_rate if i == j else 0.0)
+        _matmul(A_rate, inverse, tmp_nn)
+        for i in range(n):  # Jdot^T - Adot J#
+            for j in range(n):
+                tmp_nn2[i, j] = J_rate[j, i] - tmp_nn[i, j]
+        _matmul(A_inv, tmp_nn2, inverse_rate)  # d/dt J# = A^-1 (Jdot^T - Adot J#)
 
     # Reference velocity and acceleration, auxiliary error, eq. (eta_T).
-    u = np.empty(n)
     for i in range(n):
         u[i] = human_velocity[i] + k1 * phi_e[i]
-    qdot_r[:] = inverse @ u
+    _matvec(inverse, u, qdot_r)
     if scalars[ANALYTIC] > 0.5:
-        task_velocity = J @ qdot
-        u_rate = np.empty(n)
+        _matvec(J, qdot, task_velocity)
         for i in range(n):
             u_rate[i] = human_acceleration[i] + k1 * d_phi_e[i] * (
                 human_velocity[i] - task_velocity[i]
             )
-        qddot_r[:] = inverse_rate @ u + inverse @ u_rate
+        _matvec(inverse_rate, u, qddot_r)
+        _matvec(inverse, u_rate, tmp_n)
+        for i in range(n):
+            qddot_r[i] += tmp_n[i]
     elif scalars[HAS_PREVIOUS] > 0.5:
         for i in range(n):
             qddot_r[i] = (qdot_r[i] - previous_qdot_r[i]) / dt
     else:
-        qddot_r[:] = 0.0
+        for i in range(n):
+            qddot_r[i] = 0.0
     for i in range(n):
         eta[i] = qdot_r[i] - qdot[i]
 
     # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
-    W_y = np.empty((n, m2))
-    slotine_li_regressor_kernel(
-        q,
+    slotine_li_from_chain(
+        R,
+        z,
         qdot,
         qdot_r,
         qddot_r,
         gravity,
-        idx_q,
-        continuous,
         parent,
-        fixed_rotation,
-        axis,
         support,
         dyn_slot_frame,
         dyn_slot_component,
@@ -264,6 +317,10 @@ def controller_step_kernel(
         dyn_table,
         coulomb_smoothing,
         W_y,
+        w,
+        wd,
+        half,
+        scratch,
     )
     finite = True
     for i in range(n):
@@ -275,10 +332,10 @@ def controller_step_kernel(
         torque[i] = t
         finite = finite and np.isfinite(t)
     for a in range(m2):
-        s = -scalars[SIGMA] * zeta_y[a]
+        acc = -scalars[SIGMA] * zeta_y[a]
         for i in range(n):
-            s += W_y[i, a] * eta[i]
-        zeta_y_rate[a] = gamma_y[a] * s
+            acc += W_y[i, a] * eta[i]
+        zeta_y_rate[a] = gamma_y[a] * acc
         finite = finite and np.isfinite(zeta_y_rate[a])
     for a in range(m1):
         finite = finite and np.isfinite(zeta_j_rate[a])
@@ -298,6 +355,9 @@ def controller_step_kernel(
             rhs[a] = zeta_j[a] + dt * gamma_j[a] * (
                 gradient_j[a] + scalars[K_ICL] * information_vector[a]
             )
-        zeta_j[:] = np.linalg.solve(lhs, rhs)
-    previous_qdot_r[:] = qdot_r
+        _solve_in_place(lhs, rhs)
+        for a in range(m1):
+            zeta_j[a] = rhs[a]
+    for i in range(n):
+        previous_qdot_r[i] = qdot_r[i]
     return STATUS_OK

@@ -49,6 +49,13 @@ from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
 
 
+def _float_array(value: object) -> np.ndarray:
+    """The value as a contiguous float64 array, without a copy when it already is one."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous:
+        return value
+    return np.ascontiguousarray(value, dtype=np.float64)
+
+
 @dataclasses.dataclass(frozen=True)
 class ControllerGains:
     """Gains of the torque law and the update laws (paper Section III-C).
@@ -323,12 +330,12 @@ class SynchronizationController:
         scalars[step_kernel.HAS_PREVIOUS] = 1.0 if state.steps > 0 else 0.0
         human = measurement.human
         status = step_kernel.controller_step_kernel(
-            np.asarray(measurement.q, dtype=float),
-            np.asarray(measurement.qdot, dtype=float),
-            np.asarray(measurement.position, dtype=float),
-            np.asarray(human.position, dtype=float),
-            np.asarray(human.velocity, dtype=float),
-            np.asarray(human.acceleration, dtype=float),
+            _float_array(measurement.q),
+            _float_array(measurement.qdot),
+            _float_array(measurement.position),
+            _float_array(human.position),
+            _float_array(human.velocity),
+            _float_array(human.acceleration),
             *self._structure_arrays,
             self._bounds,
             self._gamma_j,

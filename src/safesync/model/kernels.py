@@ -12,6 +12,11 @@ the notation follows ``docs/regressors.md``:
 * offset slot ``s`` is the component ``c_s`` of a constant translation expressed in the frame of
   joint ``f_s``; its world direction is ``b_s = R_{f_s} e_{c_s}``, with ``db_s/dt = w_{f_s} x b_s``
   and ``d2b_s/dt2 = beta_s = wd_{f_s} x b_s + w_{f_s} x (w_{f_s} x b_s)``.
+
+The ``*_from_chain`` functions take the chain quantities (R, z, w, wd) already computed, so a
+caller that needs several regressors at one state (the controller step) computes the chain once.
+They allocate nothing: scratch vectors are rows of a ``scratch`` array of shape
+(``SCRATCH_ROWS``, 3). The public ``*_kernel`` functions allocate their workspace and call them.
 """
 
 from __future__ import annotations
@@ -20,9 +25,7 @@ import numpy as np
 from numba import njit
 
 # Lumped dynamic parameter kinds (column 0 of the parameter table).
-KIND_INERTIA = (
-    0  # body k, inertia component c (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint origin
-)
+KIND_INERTIA = 0  # body k, inertia component c (Ixx, Ixy, Iyy, Ixz, Iyz, Izz), joint origin
 KIND_FIRST_MOMENT = 1  # body k, first moment m c_c (joint frame)
 KIND_FIRST_MOMENT_OFFSET = 2  # body k, first moment component c times offset slot s
 KIND_MASS_OFFSET = 3  # body k, mass times offset slot s
@@ -33,6 +36,10 @@ KIND_ARMATURE = 7  # joint k, rotor armature (reflected inertia)
 
 # Inertia basis: (row, column) of the non-zero entries of E_c, for c = Ixx, Ixy, Iyy, Ixz, Iyz, Izz.
 INERTIA_ENTRIES = np.array([[0, 0], [0, 1], [1, 1], [0, 2], [1, 2], [2, 2]], dtype=np.int64)
+
+
+SCRATCH_ROWS = 16
+"""Rows of the (SCRATCH_ROWS, 3) scratch array the ``*_from_chain`` functions use."""
 
 
 @njit(cache=True, inline="always")
@@ -61,8 +68,6 @@ def _triple(z, b, f):
 def chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z):
     """World rotations ``R`` (n, 3, 3) and world joint axes ``z`` (n, 3) at configuration ``q``."""
     n = parent.shape[0]
-    local = np.empty((3, 3))
-    base = np.empty((3, 3))
     for i in range(n):
         if continuous[i]:
             c = q[idx_q[i]]
@@ -72,39 +77,48 @@ def chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z):
             s = np.sin(q[idx_q[i]])
         x, y, w = axis[i, 0], axis[i, 1], axis[i, 2]
         t = 1.0 - c
-        # Rodrigues: R = c I + s [a]x + (1 - c) a a^T
-        local[0, 0] = c + t * x * x
-        local[0, 1] = t * x * y - s * w
-        local[0, 2] = t * x * w + s * y
-        local[1, 0] = t * x * y + s * w
-        local[1, 1] = c + t * y * y
-        local[1, 2] = t * y * w - s * x
-        local[2, 0] = t * x * w - s * y
-        local[2, 1] = t * y * w + s * x
-        local[2, 2] = c + t * w * w
+        # Rodrigues: Rot = c I + s [a]x + (1 - c) a a^T
+        l00 = c + t * x * x
+        l01 = t * x * y - s * w
+        l02 = t * x * w + s * y
+        l10 = t * x * y + s * w
+        l11 = c + t * y * y
+        l12 = t * y * w - s * x
+        l20 = t * x * w - s * y
+        l21 = t * y * w + s * x
+        l22 = c + t * w * w
         p = parent[i]
         for r in range(3):
-            for k in range(3):
-                if p < 0:
-                    base[r, k] = fixed_rotation[i, r, k]
-                else:
-                    acc = 0.0
-                    for m in range(3):
-                        acc += R[p, r, m] * fixed_rotation[i, m, k]
-                    base[r, k] = acc
-        for r in range(3):
-            for k in range(3):
-                R[i, r, k] = (
-                    base[r, 0] * local[0, k] + base[r, 1] * local[1, k] + base[r, 2] * local[2, k]
-                )
-            z[i, r] = base[r, 0] * x + base[r, 1] * y + base[r, 2] * w
+            if p < 0:
+                b0 = fixed_rotation[i, r, 0]
+                b1 = fixed_rotation[i, r, 1]
+                b2 = fixed_rotation[i, r, 2]
+            else:
+                b0 = (
+                    R[p, r, 0] * fixed_rotation[i, 0, 0]
+                    + R[p, r, 1] * fixed_rotation[i, 1, 0]
+                    + R[p, r, 2] * fixed_rotation[i, 2, 0]
+                )  # noqa: E501
+                b1 = (
+                    R[p, r, 0] * fixed_rotation[i, 0, 1]
+                    + R[p, r, 1] * fixed_rotation[i, 1, 1]
+                    + R[p, r, 2] * fixed_rotation[i, 2, 1]
+                )  # noqa: E501
+                b2 = (
+                    R[p, r, 0] * fixed_rotation[i, 0, 2]
+                    + R[p, r, 1] * fixed_rotation[i, 1, 2]
+                    + R[p, r, 2] * fixed_rotation[i, 2, 2]
+                )  # noqa: E501
+            R[i, r, 0] = b0 * l00 + b1 * l10 + b2 * l20
+            R[i, r, 1] = b0 * l01 + b1 * l11 + b2 * l21
+            R[i, r, 2] = b0 * l02 + b1 * l12 + b2 * l22
+            z[i, r] = b0 * x + b1 * y + b2 * w
 
 
 @njit(cache=True)
 def chain_rates(v, a, parent, z, w, wd):
     """World angular velocities ``w`` and accelerations ``wd`` (n, 3) of every joint frame."""
     n = parent.shape[0]
-    tmp = np.empty(3)
     for i in range(n):
         p = parent[i]
         if p < 0:
@@ -112,46 +126,39 @@ def chain_rates(v, a, parent, z, w, wd):
                 w[i, r] = z[i, r] * v[i]
                 wd[i, r] = z[i, r] * a[i]
         else:
-            _cross(w[p], z[i], tmp)
-            for r in range(3):
-                w[i, r] = w[p, r] + z[i, r] * v[i]
-                wd[i, r] = wd[p, r] + z[i, r] * a[i] + tmp[r] * v[i]
+            c0 = w[p, 1] * z[i, 2] - w[p, 2] * z[i, 1]
+            c1 = w[p, 2] * z[i, 0] - w[p, 0] * z[i, 2]
+            c2 = w[p, 0] * z[i, 1] - w[p, 1] * z[i, 0]
+            w[i, 0] = w[p, 0] + z[i, 0] * v[i]
+            w[i, 1] = w[p, 1] + z[i, 1] * v[i]
+            w[i, 2] = w[p, 2] + z[i, 2] * v[i]
+            wd[i, 0] = wd[p, 0] + z[i, 0] * a[i] + c0 * v[i]
+            wd[i, 1] = wd[p, 1] + z[i, 1] * a[i] + c1 * v[i]
+            wd[i, 2] = wd[p, 2] + z[i, 2] * a[i] + c2 * v[i]
 
 
 @njit(cache=True)
-def kinematic_regressor_kernel(
-    q, v, idx_q, continuous, parent, fixed_rotation, axis, slot_frame, slot_component, rows, out
-):
-    """W_j(q, v): column s = rows of (w_{f_s} x b_s). ``out`` has shape (len(rows), S)."""
-    n = parent.shape[0]
-    R = np.empty((n, 3, 3))
-    z = np.empty((n, 3))
-    w = np.empty((n, 3))
-    wd = np.empty((n, 3))
-    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
-    chain_rates(v, v, parent, z, w, wd)
-    b = np.empty(3)
-    col = np.empty(3)
+def kinematic_columns_from_chain(R, w, slot_frame, slot_component, rows, out):
+    """W_j from the chain: column s = rows of (w_{f_s} x b_s), b_s = R_{f_s} e_{c_s}."""
     for s in range(slot_frame.shape[0]):
         f = slot_frame[s]
-        for r in range(3):
-            b[r] = R[f, r, slot_component[s]]
-        _cross(w[f], b, col)
+        c = slot_component[s]
+        b0, b1, b2 = R[f, 0, c], R[f, 1, c], R[f, 2, c]
+        col0 = w[f, 1] * b2 - w[f, 2] * b1
+        col1 = w[f, 2] * b0 - w[f, 0] * b2
+        col2 = w[f, 0] * b1 - w[f, 1] * b0
         for r in range(rows.shape[0]):
-            out[r, s] = col[rows[r]]
+            k = rows[r]
+            out[r, s] = col0 if k == 0 else (col1 if k == 1 else col2)
 
 
 @njit(cache=True)
-def jacobian_estimate_kernel(
-    q,
-    v,
+def jacobian_from_chain(
+    R,
+    z,
+    w,
     zeta,
     zeta_rate,
-    idx_q,
-    continuous,
-    parent,
-    fixed_rotation,
-    axis,
     support,
     slot_frame,
     slot_component,
@@ -159,28 +166,20 @@ def jacobian_estimate_kernel(
     jac,
     jac_rate,
     with_rate,
+    scratch,
 ):
     """J-hat(q, zeta) and, when ``with_rate``, its time derivative along (v, zeta_rate).
 
     Column i of J-hat is z_i x r_i with r_i = sum over slots s moved by joint i of zeta_s b_s, so
     that J-hat v = W_j(q, v) zeta. Its derivative is (w_i x z_i) x r_i + z_i x dr_i/dt with
-    dr_i/dt = sum zeta_s (w_{f_s} x b_s) + zeta_rate_s b_s.
+    dr_i/dt = sum zeta_s (w_{f_s} x b_s) + zeta_rate_s b_s. ``w`` is only read with ``with_rate``.
     """
-    n = parent.shape[0]
-    R = np.empty((n, 3, 3))
-    z = np.empty((n, 3))
-    w = np.empty((n, 3))
-    wd = np.empty((n, 3))
-    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
-    if with_rate:
-        chain_rates(v, v, parent, z, w, wd)
-    r_i = np.empty(3)
-    rd_i = np.empty(3)
-    b = np.empty(3)
-    db = np.empty(3)
-    col = np.empty(3)
-    zd = np.empty(3)
-    tmp = np.empty(3)
+    n = z.shape[0]
+    r_i = scratch[0]
+    rd_i = scratch[1]
+    col = scratch[2]
+    zd = scratch[3]
+    tmp = scratch[4]
     for i in range(n):
         for k in range(3):
             r_i[k] = 0.0
@@ -189,13 +188,15 @@ def jacobian_estimate_kernel(
             f = slot_frame[s]
             if not support[f, i]:
                 continue
-            for k in range(3):
-                b[k] = R[f, k, slot_component[s]]
-                r_i[k] += zeta[s] * b[k]
+            c = slot_component[s]
+            b0, b1, b2 = R[f, 0, c], R[f, 1, c], R[f, 2, c]
+            r_i[0] += zeta[s] * b0
+            r_i[1] += zeta[s] * b1
+            r_i[2] += zeta[s] * b2
             if with_rate:
-                _cross(w[f], b, db)
-                for k in range(3):
-                    rd_i[k] += zeta[s] * db[k] + zeta_rate[s] * b[k]
+                rd_i[0] += zeta[s] * (w[f, 1] * b2 - w[f, 2] * b1) + zeta_rate[s] * b0
+                rd_i[1] += zeta[s] * (w[f, 2] * b0 - w[f, 0] * b2) + zeta_rate[s] * b1
+                rd_i[2] += zeta[s] * (w[f, 0] * b1 - w[f, 1] * b0) + zeta_rate[s] * b2
         _cross(z[i], r_i, col)
         for r in range(rows.shape[0]):
             jac[r, i] = col[rows[r]]
@@ -209,7 +210,7 @@ def jacobian_estimate_kernel(
 
 @njit(cache=True)
 def _lumped_torques(
-    R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, sign, out
+    R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, sign, out, scratch
 ):
     """Adds sign * (columns of the lumped Newton-Euler torque regressor) to ``out`` (n, P).
 
@@ -221,20 +222,20 @@ def _lumped_torques(
     (I_c, h_c, h_c d_s, m d_s, m d_s d_t) gets the coefficient that multiplies it.
     """
     n = z.shape[0]
-    u = np.empty(3)
-    f_c = np.empty(3)
-    tmp = np.empty(3)
-    tmp2 = np.empty(3)
-    bs = np.empty(3)
-    bt = np.empty(3)
-    beta_s = np.empty(3)
-    beta_t = np.empty(3)
-    wb = np.empty(3)
-    wdb = np.empty(3)
-    Ew = np.empty(3)
-    Ewd = np.empty(3)
-    nb = np.empty(3)
-    minus_g = np.empty(3)
+    u = scratch[0]
+    f_c = scratch[1]
+    tmp = scratch[2]
+    tmp2 = scratch[3]
+    bs = scratch[4]
+    bt = scratch[5]
+    beta_s = scratch[6]
+    beta_t = scratch[7]
+    wb = scratch[8]
+    wdb = scratch[9]
+    Ew = scratch[10]
+    Ewd = scratch[11]
+    nb = scratch[12]
+    minus_g = scratch[13]
     for r in range(3):
         minus_g[r] = -gravity[r]
     for p in range(table.shape[0]):
@@ -269,7 +270,7 @@ def _lumped_torques(
                     for r in range(3):
                         acc += (
                             R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]
-                        ) * nb[r]
+                        ) * nb[r]  # noqa: E501
                     out[i, p] += sign * acc
             continue
         if kind == KIND_FIRST_MOMENT:
@@ -331,6 +332,151 @@ def _lumped_torques(
 
 
 @njit(cache=True)
+def slotine_li_from_chain(
+    R,
+    z,
+    v,
+    vr,
+    ar,
+    gravity,
+    parent,
+    support,
+    slot_frame,
+    slot_component,
+    slot_joint,
+    table,
+    coulomb_smoothing,
+    out,
+    w,
+    wd,
+    half,
+    scratch,
+):
+    """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(v) + G (Christoffel C).
+
+    The Newton-Euler regressor Y(q, v, a, g) = M a + h(q, v) + G is evaluated twice and
+    polarized: h((v + vr)/2) - h((v - vr)/2) = C(q, v) vr for the Christoffel-consistent C, so
+    W_y = Y(q, (v + vr)/2, ar, g) - Y(q, (v - vr)/2, 0, 0) + friction and armature columns.
+    ``w``, ``wd`` (n, 3) and ``half`` (3, n) are work arrays; R, z come from chain_rotations.
+    """
+    n = parent.shape[0]
+    half_sum = half[0]
+    half_diff = half[1]
+    zeros = half[2]
+    for i in range(n):
+        half_sum[i] = 0.5 * (v[i] + vr[i])
+        half_diff[i] = 0.5 * (v[i] - vr[i])
+        zeros[i] = 0.0
+    zero_g = scratch[15]
+    zero_g[0] = 0.0
+    zero_g[1] = 0.0
+    zero_g[2] = 0.0
+    for i in range(out.shape[0]):
+        for p in range(out.shape[1]):
+            out[i, p] = 0.0
+    chain_rates(half_sum, ar, parent, z, w, wd)
+    _lumped_torques(
+        R,
+        z,
+        w,
+        wd,
+        gravity,
+        support,
+        slot_frame,
+        slot_component,
+        slot_joint,
+        table,
+        1.0,
+        out,
+        scratch,
+    )
+    chain_rates(half_diff, zeros, parent, z, w, wd)
+    _lumped_torques(
+        R,
+        z,
+        w,
+        wd,
+        zero_g,
+        support,
+        slot_frame,
+        slot_component,
+        slot_joint,
+        table,
+        -1.0,
+        out,
+        scratch,
+    )
+    for p in range(table.shape[0]):
+        kind = table[p, 0]
+        k = table[p, 1]
+        if kind == KIND_VISCOUS:
+            out[k, p] = v[k]
+        elif kind == KIND_COULOMB:
+            out[k, p] = np.tanh(v[k] / coulomb_smoothing)
+        elif kind == KIND_ARMATURE:
+            out[k, p] = ar[k]
+
+
+@njit(cache=True)
+def kinematic_regressor_kernel(
+    q, v, idx_q, continuous, parent, fixed_rotation, axis, slot_frame, slot_component, rows, out
+):
+    """W_j(q, v): column s = rows of (w_{f_s} x b_s). ``out`` has shape (len(rows), S)."""
+    n = parent.shape[0]
+    R = np.empty((n, 3, 3))
+    z = np.empty((n, 3))
+    rates = np.empty((2, n, 3))
+    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
+    chain_rates(v, v, parent, z, rates[0], rates[1])
+    kinematic_columns_from_chain(R, rates[0], slot_frame, slot_component, rows, out)
+
+
+@njit(cache=True)
+def jacobian_estimate_kernel(
+    q,
+    v,
+    zeta,
+    zeta_rate,
+    idx_q,
+    continuous,
+    parent,
+    fixed_rotation,
+    axis,
+    support,
+    slot_frame,
+    slot_component,
+    rows,
+    jac,
+    jac_rate,
+    with_rate,
+):
+    """J-hat(q, zeta) and optionally its rate; see :func:`jacobian_from_chain`."""
+    n = parent.shape[0]
+    R = np.empty((n, 3, 3))
+    z = np.empty((n, 3))
+    rates = np.zeros((2, n, 3))
+    scratch = np.empty((SCRATCH_ROWS, 3))
+    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
+    if with_rate:
+        chain_rates(v, v, parent, z, rates[0], rates[1])
+    jacobian_from_chain(
+        R,
+        z,
+        rates[0],
+        zeta,
+        zeta_rate,
+        support,
+        slot_frame,
+        slot_component,
+        rows,
+        jac,
+        jac_rate,
+        with_rate,
+        scratch,
+    )
+
+
+@njit(cache=True)
 def slotine_li_regressor_kernel(
     q,
     v,
@@ -350,42 +496,31 @@ def slotine_li_regressor_kernel(
     coulomb_smoothing,
     out,
 ):
-    """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(v) + G (Christoffel C).
-
-    The Newton-Euler regressor Y(q, v, a, g) = M a + h(q, v) + G is evaluated twice and
-    polarized: h((v + vr)/2) - h((v - vr)/2) = C(q, v) vr for the Christoffel-consistent C, so
-    W_y = Y(q, (v + vr)/2, ar, g) - Y(q, (v - vr)/2, 0, 0) + friction and armature columns.
-    """
+    """W_y(q, v, vr, ar); see :func:`slotine_li_from_chain`."""
     n = parent.shape[0]
     R = np.empty((n, 3, 3))
     z = np.empty((n, 3))
-    w = np.empty((n, 3))
-    wd = np.empty((n, 3))
-    half_sum = np.empty(n)
-    half_diff = np.empty(n)
-    zeros = np.zeros(n)
-    zero_g = np.zeros(3)
-    for i in range(n):
-        half_sum[i] = 0.5 * (v[i] + vr[i])
-        half_diff[i] = 0.5 * (v[i] - vr[i])
-    for i in range(out.shape[0]):
-        for p in range(out.shape[1]):
-            out[i, p] = 0.0
+    rates = np.empty((2, n, 3))
+    half = np.empty((3, n))
+    scratch = np.empty((SCRATCH_ROWS, 3))
     chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
-    chain_rates(half_sum, ar, parent, z, w, wd)
-    _lumped_torques(
-        R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, 1.0, out
+    slotine_li_from_chain(
+        R,
+        z,
+        v,
+        vr,
+        ar,
+        gravity,
+        parent,
+        support,
+        slot_frame,
+        slot_component,
+        slot_joint,
+        table,
+        coulomb_smoothing,
+        out,
+        rates[0],
+        rates[1],
+        half,
+        scratch,
     )
-    chain_rates(half_diff, zeros, parent, z, w, wd)
-    _lumped_torques(
-        R, z, w, wd, zero_g, support, slot_frame, slot_component, slot_joint, table, -1.0, out
-    )
-    for p in range(table.shape[0]):
-        kind = table[p, 0]
-        k = table[p, 1]
-        if kind == KIND_VISCOUS:
-            out[k, p] = v[k]
-        elif kind == KIND_COULOMB:
-            out[k, p] = np.tanh(v[k] / coulomb_smoothing)
-        elif kind == KIND_ARMATURE:
-            out[k, p] = ar[k]
