@@ -19,6 +19,7 @@ import dataclasses
 
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import least_squares
 
 from safesync.experiment.assembly import ExperimentParts, start_errors
 
@@ -109,6 +110,9 @@ def _intervals(t: np.ndarray, flags: np.ndarray, values: np.ndarray, worst) -> l
 
 
 def _solve(plant, target, q, iterations=60):
+    """IK by damped Newton; when the target is not met, the closest reachable point is found by
+    a Levenberg-Marquardt least-squares polish (Newton stalls near the workspace boundary, where
+    the Jacobian is singular), so the reported residual is the distance to the workspace."""
     best_q, best = q, np.inf
     for _ in range(iterations):
         p, J = plant.task_kinematics(q)
@@ -117,9 +121,26 @@ def _solve(plant, target, q, iterations=60):
         if norm < best:
             best_q, best = q, norm
         if norm < 1e-10:
-            break
+            return best_q, best
         step = np.linalg.solve(J.T @ J + 1e-4 * np.eye(J.shape[1]), J.T @ error)
         q = pin.integrate(plant.model, q, step)
+    if best > REACH_TOLERANCE_M:
+        model = plant.model
+        base = best_q
+
+        def residual(dq):
+            return plant.task_position(pin.integrate(model, base, dq)) - target
+
+        def jacobian(dq):
+            qq = pin.integrate(model, base, dq)
+            return plant.task_kinematics(qq).jacobian @ pin.dIntegrate(model, base, dq, pin.ARG1)
+
+        fit = least_squares(residual, np.zeros(model.nv), jac=jacobian, method="lm",
+                            xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400)
+        polished = pin.integrate(model, base, fit.x)
+        distance = float(np.linalg.norm(plant.task_position(polished) - target))
+        if distance < best:
+            best_q, best = polished, distance
     return best_q, best
 
 
