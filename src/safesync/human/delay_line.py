@@ -191,6 +191,12 @@ class DelayLine:
         position = checked_vector(sample.position, "sample.position", self._dimension)
         velocity = checked_vector(sample.velocity, "sample.velocity", self._dimension)
         acceleration = checked_vector(sample.acceleration, "sample.acceleration", self._dimension)
+        self._push_checked(time, position, velocity, acceleration)
+
+    def _push_checked(
+        self, time: float, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray
+    ) -> None:
+        """:meth:`push` after validation (also the path of trusted, already valid sources)."""
         slots = self._times.shape[0]
         if self._count:
             newest = float(self._times[(self._head + self._count - 1) % slots])
@@ -209,7 +215,9 @@ class DelayLine:
         else:
             self._head = 0
         if self._first is None:
-            self._first = HumanSample(time, position, velocity, acceleration)  # fresh arrays
+            self._first = HumanSample(
+                time, position.copy(), velocity.copy(), acceleration.copy()
+            )
         slot = (self._head + self._count) % slots
         self._times[slot] = time
         self._positions[slot] = position
@@ -447,7 +455,12 @@ class DelayedSource:
         tau = time - self._line.delay_s
         last_needed = max(math.floor(tau / self._sample_period_s) + 1, self._first_tick)
         while self._next_tick <= last_needed:
-            self._line.push(self._trajectory.sample(self.tick_time(self._next_tick)))
+            # The trajectory's samples are valid by construction (finite, right shape, ticks
+            # strictly increasing): skip the per-sample validation of the public push.
+            sample = self._trajectory.sample(self.tick_time(self._next_tick))
+            self._line._push_checked(
+                sample.time, sample.position, sample.velocity, sample.acceleration
+            )
             self._next_tick += 1
         return self._line._at(tau)
 
