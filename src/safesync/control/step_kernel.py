@@ -172,8 +172,9 @@ def controller_step_kernel(
     value = 0.0
     margin = 1.0
     for i in range(n):
-        e = human_position[i] - position[i]
-        error[i] = e
+        error[i] = human_position[i] - position[i]
+    for i in range(n):
+        e = error[i]
         k = bounds[i]
         if not abs(e) < k:
             report[R_VIOLATED_AXIS] = i

@@ -366,7 +366,7 @@ class SynchronizationController:
             raise BarrierViolation(
                 f"barrier violated at t = {measurement.time:.4f} s on axis {axis}: "
                 f"|e_pT| = {abs(error[axis]):.6g} m >= k_m = {self._bounds[axis]:.6g} m "
-                f"(e_pT = {np.array2string(error[: axis + 1], precision=6)} ...)"
+                f"(e_pT = {np.array2string(error, precision=6)} m)"
             )
         if status == step_kernel.STATUS_NON_FINITE:
             raise RuntimeFault(

@@ -1,0 +1,463 @@
+"""The receiving gate: validated, monotone human samples for the controller.
+
+Human measurements (:class:`~safesync.human.messages.HumanMessage`) come from an untrusted
+network: late, out of order, duplicated, lost or corrupted. A :class:`SampleGate` runs in the
+controller's process; per control tick it takes the messages that arrived (:meth:`receive`) and
+answers the delayed human state p_h(t - T) for the configured delay T (:meth:`reference`).
+
+Rules of :meth:`SampleGate.receive`, per message in arrival order (the first rule that applies):
+
+1. malformed (not a message, a stamp that is not a real number, an array that is not numeric or
+   not of shape (n,)): rejected, counted in ``rejected_shape``;
+2. a stamp or an array value that is NaN or +-inf: rejected, ``rejected_non_finite``;
+3. a stamp later than ``now_s`` (when given; a sender clock ahead, a corrupted stamp):
+   rejected, ``rejected_future``, since one such stamp would otherwise make every true sample
+   stale;
+4. a stamp <= the newest stamp already accepted (within the stamp tolerance 1e-12 relative), or
+   <= the ``after_time_s`` of the last :meth:`SampleGate.clear`: stale, ``rejected_stale``. This
+   removes duplicates and late (reordered) messages: the gate never uses a sample older than one
+   it already used, so the newest accepted stamp never decreases;
+5. otherwise accepted and stored by stamp in a :class:`~safesync.human.delay_line.DelayLine`.
+
+Missing derivatives are estimated by backward differences of the accepted samples (a message
+without velocity: v_k = (p_k - p_{k-1}) / (t_k - t_{k-1}) with the previously accepted sample;
+without acceleration: a_k = (v_k - v_{k-1}) / (t_k - t_{k-1})). The first sample (after
+construction or :meth:`SampleGate.clear`) gets zero velocity; an acceleration is only estimated
+from two informative velocities (sent, or estimated by a difference), so the zero placeholder of
+the first sample never produces a spurious v/dt spike: it gets zero acceleration. Differences
+amplify position noise (velocity by sqrt(2) sigma / dt, acceleration by about 2 sigma / dt^2): with
+noisy positions, send filtered derivatives. An estimate that overflows is counted as non-finite.
+
+:meth:`SampleGate.reference` at time t with tau = t - T:
+
+* before any accepted sample: ``sample = None``, ``fresh = False``, ``age_s = inf``;
+* fresh (the newest accepted stamp >= tau): the delay line's answer, i.e. the cubic Hermite
+  interpolation between the accepted samples bracketing tau, bit for bit the stored sample at a
+  stamp, or the delay line's ``before_first_sample`` policy before the first stamp;
+* not fresh (the data ends before tau): the newest accepted sample held (its position, zero
+  velocity and acceleration, ``time == tau``), or with ``extrapolate=True`` extrapolated at
+  constant velocity, p_n + v_n (tau - t_n) with velocity v_n and zero acceleration. The gate
+  does not limit the extrapolation time: callers stop after a bounded hold (``age_s``).
+
+``age_s = t - t_n`` is the age of the newest accepted sample on the sender's clock; it includes
+the delay, so :meth:`SampleGate.age_exceeded` against ``max_age_s`` (>= T) flags data that stopped
+coming. Per message the cost is a few vector checks and one ring-buffer push; per reference one
+binary search and one interpolation; both O(1) amortized, no allocation beyond the returned
+arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.exceptions import InputError
+from safesync.human.delay_line import DelayLine
+from safesync.human.messages import HumanMessage
+from safesync.human.trajectory import HumanSample, checked_time, stamp_tolerance
+
+_OK = 0
+_NON_FINITE = 1
+_SHAPE = 2  # dominates _NON_FINITE when a message has both faults
+
+
+class ReceiveReport(NamedTuple):
+    """What one :meth:`SampleGate.receive` call did with its messages.
+
+    Attributes:
+        accepted: Messages accepted and stored.
+        rejected_non_finite: Messages with a NaN/inf stamp, position, velocity or acceleration.
+        rejected_shape: Malformed messages (wrong type or shape).
+        rejected_stale: Messages not newer than the newest accepted stamp (duplicates,
+            reordered or replayed messages) or than the last ``clear`` time.
+        rejected_future: Messages stamped after ``now_s`` (0 when ``now_s`` is not given).
+        newest_stamp_s: The newest accepted stamp after the call [s] (``None`` if none).
+    """
+
+    accepted: int
+    rejected_non_finite: int
+    rejected_shape: int
+    rejected_stale: int
+    rejected_future: int
+    newest_stamp_s: float | None
+
+    @property
+    def rejected(self) -> int:
+        """All rejected messages of the call."""
+        return (
+            self.rejected_non_finite
+            + self.rejected_shape
+            + self.rejected_stale
+            + self.rejected_future
+        )
+
+
+class GateReference(NamedTuple):
+    """The delayed human state the controller should use at time t.
+
+    Attributes:
+        sample: The human state at tau = t - T (``time`` is tau, or the stored stamp at a
+            stamp), finite; ``None`` before any sample was accepted (since construction or the
+            last ``clear``).
+        fresh: Whether the newest accepted stamp is >= tau: the sample is data (interpolated or
+            stored), not a hold or an extrapolation.
+        age_s: t - newest accepted stamp [s] (``inf`` before any sample).
+        newest_stamp_s: The newest accepted stamp [s] (``None`` before any sample).
+    """
+
+    sample: HumanSample | None
+    fresh: bool
+    age_s: float
+    newest_stamp_s: float | None
+
+
+def _vector(value: object, dimension: int) -> tuple[np.ndarray | None, int]:
+    """The value as a float64 (n,) array and a status code (no copy when it already is one)."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        array = value
+    else:
+        if isinstance(value, np.ndarray) and value.dtype.kind not in "fiu":
+            return None, _SHAPE
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            return None, _SHAPE
+    if array.shape != (dimension,):
+        return None, _SHAPE
+    if not all(map(math.isfinite, array.tolist())):  # 5x faster than np.isfinite for n <= 6
+        return None, _NON_FINITE
+    return array, _OK
+
+
+def _positive_duration(value: object, name: str, allow_infinite: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{name} must be a number of seconds, got {value!r}")
+    result = float(value)
+    if math.isnan(result) or result <= 0.0 or (math.isinf(result) and not allow_infinite):
+        bound = "> 0 (inf allowed)" if allow_infinite else "finite and > 0"
+        raise InputError(f"{name} must be {bound} [s], got {value!r}")
+    return result
+
+
+class SampleGate:
+    """Validates incoming human messages and serves p_h(t - T) from the accepted ones.
+
+    See the module docstring for the acceptance rules, the derivative estimates and the
+    reference semantics. Counters are cumulative since construction (``clear`` keeps them).
+    """
+
+    def __init__(
+        self,
+        dimension: int,
+        delay_s: float,
+        max_age_s: float,
+        capacity_s: float = 2.0,
+        before_first_sample: str = "hold",
+        extrapolate: bool = False,
+    ) -> None:
+        """Creates an empty gate.
+
+        Args:
+            dimension: Task-space dimension n >= 1.
+            delay_s: The configured delay T >= 0 [s] the controller assumes (may differ from
+                the channel's true delay).
+            max_age_s: The largest acceptable sample age [s], >= ``delay_s`` and > 0
+                (``inf`` disables the check); see :meth:`age_exceeded`.
+            capacity_s: History kept behind the newest accepted stamp [s], >= ``delay_s``.
+            before_first_sample: The delay line's policy for tau before the first accepted
+                stamp, ``"hold"`` (first position at rest) or ``"first_sample"``.
+            extrapolate: When the data ends before tau, extrapolate the newest sample at
+                constant velocity instead of holding it.
+
+        Raises:
+            InputError: On a bad dimension, delay, age limit, capacity or policy.
+        """
+        self._line = DelayLine(delay_s, dimension, capacity_s, before_first_sample)
+        self._dimension = self._line.dimension
+        self._delay_s = self._line.delay_s
+        max_age = _positive_duration(max_age_s, "max_age_s", allow_infinite=True)
+        if max_age < self._delay_s:
+            raise InputError(
+                f"max_age_s = {max_age_s!r} s must be >= delay_s = {delay_s!r} s: a sample's "
+                "age includes the delay, so a smaller limit faults on every sample"
+            )
+        self._max_age_s = max_age
+        if not isinstance(extrapolate, (bool, np.bool_)):
+            raise InputError(f"extrapolate must be a bool, got {extrapolate!r}")
+        self._extrapolate = bool(extrapolate)
+        self._zeros = np.zeros(self._dimension)
+        self._zeros.flags.writeable = False
+        self._threshold: float | None = None
+        self._forget()
+        self._accepted = 0
+        self._rejected_non_finite = 0
+        self._rejected_shape = 0
+        self._rejected_stale = 0
+        self._rejected_future = 0
+
+    def _forget(self) -> None:
+        self._line.reset()
+        self._newest: float | None = None
+        self._last_position: np.ndarray | None = None
+        self._last_velocity: np.ndarray | None = None
+        self._last_velocity_informative = False
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def dimension(self) -> int:
+        """Task-space dimension n."""
+        return self._dimension
+
+    @property
+    def delay_s(self) -> float:
+        """The configured delay T [s]."""
+        return self._delay_s
+
+    @property
+    def max_age_s(self) -> float:
+        """The age limit [s] of :meth:`age_exceeded`."""
+        return self._max_age_s
+
+    @property
+    def capacity_s(self) -> float:
+        """History kept behind the newest accepted stamp [s]."""
+        return self._line.capacity_s
+
+    @property
+    def before_first_sample(self) -> str:
+        """The delay line's pre-data policy."""
+        return self._line.before_first_sample
+
+    @property
+    def extrapolate(self) -> bool:
+        """Whether a missing tail is extrapolated (else held)."""
+        return self._extrapolate
+
+    @property
+    def newest_stamp_s(self) -> float | None:
+        """The newest accepted stamp [s] since construction or the last clear (or ``None``)."""
+        return self._newest
+
+    @property
+    def stale_threshold_s(self) -> float | None:
+        """Stamps <= this [s] are rejected as stale (``None``: nothing accepted or cleared)."""
+        return self._threshold
+
+    @property
+    def size(self) -> int:
+        """Accepted samples currently retained."""
+        return self._line.size
+
+    @property
+    def accepted(self) -> int:
+        """Messages accepted since construction."""
+        return self._accepted
+
+    @property
+    def rejected_non_finite(self) -> int:
+        """Messages rejected for a NaN/inf value since construction."""
+        return self._rejected_non_finite
+
+    @property
+    def rejected_shape(self) -> int:
+        """Malformed messages rejected since construction."""
+        return self._rejected_shape
+
+    @property
+    def rejected_stale(self) -> int:
+        """Stale (duplicate, reordered, replayed) messages rejected since construction."""
+        return self._rejected_stale
+
+    @property
+    def rejected_future(self) -> int:
+        """Messages stamped after ``now_s`` rejected since construction."""
+        return self._rejected_future
+
+    # ------------------------------------------------------------------ receiving
+
+    def _classify(self, message: object) -> tuple[int, tuple | None]:
+        """Status code and (stamp, p, v, a) of a message (v, a may be ``None``)."""
+        try:
+            stamp = message.stamp_s  # type: ignore[attr-defined]
+            position = message.position  # type: ignore[attr-defined]
+            velocity = message.velocity  # type: ignore[attr-defined]
+            acceleration = message.acceleration  # type: ignore[attr-defined]
+        except AttributeError:
+            return _SHAPE, None
+        if isinstance(stamp, bool) or not isinstance(stamp, (int, float, np.integer, np.floating)):
+            return _SHAPE, None
+        dimension = self._dimension
+        position, worst = _vector(position, dimension)
+        if velocity is not None:
+            velocity, status = _vector(velocity, dimension)
+            worst = max(worst, status)
+        if acceleration is not None:
+            acceleration, status = _vector(acceleration, dimension)
+            worst = max(worst, status)
+        if worst != _OK:
+            return worst, None
+        stamp = float(stamp)
+        if not math.isfinite(stamp):
+            return _NON_FINITE, None
+        return _OK, (stamp, position, velocity, acceleration)
+
+    def receive(
+        self, messages: Sequence[HumanMessage], now_s: float | None = None
+    ) -> ReceiveReport:
+        """Validates the messages in arrival order and stores the accepted ones.
+
+        Args:
+            messages: The messages that arrived since the previous call, in arrival order.
+            now_s: The receiver's current time [s] on the sender's clock (the simulation time);
+                when given, messages stamped later (beyond the stamp tolerance) are rejected as
+                ``rejected_future``. Pass it whenever the clocks are shared.
+
+        Returns:
+            The per-call counts (see :class:`ReceiveReport`).
+
+        Raises:
+            InputError: If ``now_s`` is given and not a finite number.
+        """
+        now = None if now_s is None else checked_time(now_s, "now_s")
+        future_limit = None if now is None else now + stamp_tolerance(now)
+        accepted = non_finite = shape = stale = future = 0
+        for message in messages:
+            status, fields = self._classify(message)
+            if status == _SHAPE:
+                shape += 1
+                continue
+            if status == _NON_FINITE:
+                non_finite += 1
+                continue
+            stamp, position, velocity, acceleration = fields
+            if future_limit is not None and stamp > future_limit:
+                future += 1
+                continue
+            threshold = self._threshold
+            if threshold is not None and stamp <= threshold + stamp_tolerance(threshold):
+                stale += 1
+                continue
+            if not self._store(stamp, position, velocity, acceleration):
+                non_finite += 1
+                continue
+            accepted += 1
+        self._accepted += accepted
+        self._rejected_non_finite += non_finite
+        self._rejected_shape += shape
+        self._rejected_stale += stale
+        self._rejected_future += future
+        return ReceiveReport(accepted, non_finite, shape, stale, future, self._newest)
+
+    def _store(
+        self,
+        stamp: float,
+        position: np.ndarray,
+        velocity: np.ndarray | None,
+        acceleration: np.ndarray | None,
+    ) -> bool:
+        """Completes the derivatives and pushes the sample; False if an estimate overflowed."""
+        previous = self._newest
+        velocity_informative = True
+        if velocity is None:
+            if previous is None:
+                velocity = self._zeros
+                velocity_informative = False
+            else:
+                velocity = (position - self._last_position) / (stamp - previous)
+                if not all(map(math.isfinite, velocity.tolist())):
+                    return False
+        if acceleration is None:
+            if previous is None or not (velocity_informative and self._last_velocity_informative):
+                acceleration = self._zeros
+            else:
+                acceleration = (velocity - self._last_velocity) / (stamp - previous)
+                if not all(map(math.isfinite, acceleration.tolist())):
+                    return False
+        # Validated above (shape, finite, stamp newer than the newest): the trusted push path.
+        self._line._push_checked(stamp, position, velocity, acceleration)
+        self._newest = stamp
+        self._threshold = stamp
+        self._last_position = position.copy()
+        self._last_velocity = velocity.copy()
+        self._last_velocity_informative = velocity_informative
+        return True
+
+    def clear(self, after_time_s: float) -> None:
+        """Forgets every stored sample; afterwards stamps <= ``after_time_s`` are stale.
+
+        For a re-arm after a stop: no queued sample is replayed, the first sample accepted
+        afterwards starts a new history (zero derivative estimates, the delay line's
+        pre-data policy). The stale threshold never moves back: it becomes the larger of
+        ``after_time_s`` and the newest stamp accepted so far. Counters are kept.
+
+        Args:
+            after_time_s: Stamps at or before this time [s] are rejected from now on.
+
+        Raises:
+            InputError: If ``after_time_s`` is not finite.
+        """
+        after = checked_time(after_time_s, "after_time_s")
+        threshold = self._threshold
+        self._threshold = after if threshold is None else max(threshold, after)
+        self._forget()
+
+    # ------------------------------------------------------------------ serving
+
+    def reference(self, t: float) -> GateReference:
+        """The human state the controller should use at time t (see the module docstring).
+
+        Args:
+            t: Current time t [s].
+
+        Returns:
+            The sample at tau = t - T with its freshness and age.
+
+        Raises:
+            InputError: If ``t`` is not finite.
+        """
+        time = checked_time(t)
+        newest = self._newest
+        if newest is None:
+            return GateReference(None, False, math.inf, None)
+        tau = time - self._delay_s
+        age = time - newest
+        line = self._line
+        if tau <= newest + stamp_tolerance(newest):
+            try:
+                return GateReference(line.at(tau), True, age, newest)
+            except InputError:
+                # tau older than the retained history: only after stamps far ahead of t (a
+                # sender clock ahead; pass now_s to receive) or a query back in time. That data
+                # is gone: hold the oldest retained position and report it as not fresh.
+                oldest = line.at(line.oldest_time)
+                zeros = np.zeros(self._dimension)
+                held = HumanSample(tau, oldest.position, zeros, zeros.copy())
+                return GateReference(held, False, age, newest)
+        if self._extrapolate:
+            velocity = self._last_velocity
+            position = velocity * (tau - newest)
+            position += self._last_position
+            if np.isfinite(position).all():
+                return GateReference(
+                    HumanSample(tau, position, velocity.copy(), np.zeros(self._dimension)),
+                    False,
+                    age,
+                    newest,
+                )
+        return GateReference(line.at(tau), False, age, newest)
+
+    def age_exceeded(self, reference: GateReference) -> bool:
+        """Whether a reference's sample age is beyond ``max_age_s`` (always true without data)."""
+        return reference.age_s > self._max_age_s
+
+    def __repr__(self) -> str:
+        return (
+            f"SampleGate(dimension={self._dimension}, delay_s={self._delay_s!r}, "
+            f"max_age_s={self._max_age_s!r}, capacity_s={self.capacity_s!r}, "
+            f"before_first_sample={self.before_first_sample!r}, "
+            f"extrapolate={self._extrapolate!r})"
+        )

@@ -1,0 +1,160 @@
+"""The last line before the motors: per-joint torque limits and a torque-rate limit.
+
+Every torque a supervised loop sends goes through one :class:`TorqueGuard`:
+
+1. a non-finite entry (a fault upstream, which the caller reports) is replaced by the previous
+   guarded torque of that joint (0 before the first command), so the guard itself never emits
+   NaN or inf;
+2. the command is clipped to the per-joint limits |tau_i| <= tau_max,i (URDF effort limits by
+   default, see :func:`effort_limits`);
+3. the change from the previous guarded torque is clipped to the rate limit,
+   |tau_k,i - tau_k-1,i| <= rate * dt (libfranka limits the commanded torque rate to
+   1000 N m/s the same way).
+
+Because the previous torque is inside the limits and step 3 moves towards a target inside
+them, the output is always inside the limits. The very first command has no predecessor and is
+only clipped (pass ``initial_torque`` to rate-limit it against a known torque instead).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.exceptions import InputError
+
+
+class GuardedTorque(NamedTuple):
+    """Result of :meth:`TorqueGuard.apply`.
+
+    Attributes:
+        torque: The torque to apply [N m], finite and inside the limits.
+        saturated: Per joint: the command exceeded its magnitude limit.
+        rate_limited: Per joint: the change was clipped by the rate limit.
+        non_finite: Per joint: the command was NaN or inf (replaced by the previous torque).
+    """
+
+    torque: np.ndarray
+    saturated: np.ndarray
+    rate_limited: np.ndarray
+    non_finite: np.ndarray
+
+    @property
+    def limited(self) -> bool:
+        """Whether the applied torque differs from the command on any joint."""
+        return bool(self.saturated.any() or self.rate_limited.any() or self.non_finite.any())
+
+
+def effort_limits(model: object) -> np.ndarray:
+    """Per-joint torque limits [N m] from a Pinocchio model's ``effortLimit`` (URDF effort).
+
+    Raises:
+        InputError: A limit that is missing (0, negative or non-finite): a joint without an
+            effort limit cannot be guarded; give ``safety.torque_limits`` instead.
+    """
+    limits = np.array(model.effortLimit, dtype=float).copy()
+    bad = [i for i, x in enumerate(limits) if not (math.isfinite(x) and x > 0)]
+    if bad:
+        raise InputError(
+            f"the robot has no usable effort limit on joint(s) {bad} (URDF <limit effort=...> is "
+            f"{limits.tolist()}); give safety.torque_limits"
+        )
+    return limits
+
+
+def checked_limits(limits: object, size: int) -> np.ndarray:
+    """``limits`` as ``size`` finite positive numbers (one per joint) [N m].
+
+    Raises:
+        InputError: Wrong length, non-finite or non-positive entries.
+    """
+    array = np.array(limits, dtype=float).reshape(-1)
+    if array.size == 1 and size > 1:
+        array = np.full(size, float(array[0]))
+    if array.shape != (size,) or not np.all(np.isfinite(array)) or np.any(array <= 0):
+        raise InputError(
+            f"safety.torque_limits: expected {size} finite numbers > 0 (one per joint), got "
+            f"{np.asarray(limits).tolist()}"
+        )
+    return array
+
+
+class TorqueGuard:
+    """Clips torques to per-joint limits and to a rate limit per control period.
+
+    Args:
+        limits: Per-joint magnitude limits [N m], shape (n,), each > 0.
+        rate_limit: Maximum torque rate [N m/s] (> 0), or None for no rate limit.
+        period_s: Control period dt [s] (> 0); the per-step change is bounded by rate * dt.
+        initial_torque: Torque the first command is rate-limited against; None = the first
+            command is only clipped.
+
+    Raises:
+        InputError: Invalid limits, rate or period.
+    """
+
+    def __init__(
+        self,
+        limits: np.ndarray,
+        rate_limit: float | None,
+        period_s: float,
+        initial_torque: np.ndarray | None = None,
+    ) -> None:
+        self.limits = checked_limits(limits, np.asarray(limits).reshape(-1).size)
+        if rate_limit is not None and not (math.isfinite(rate_limit) and rate_limit > 0):
+            raise InputError(f"safety.torque_rate_limit: must be > 0 or null, got {rate_limit!r}")
+        if not (math.isfinite(period_s) and period_s > 0):
+            raise InputError(f"control period must be > 0, got {period_s!r}")
+        self.rate_limit = None if rate_limit is None else float(rate_limit)
+        self.period_s = float(period_s)
+        self.max_step = math.inf if rate_limit is None else float(rate_limit) * float(period_s)
+        self._previous: np.ndarray | None = None
+        self.reset(initial_torque)
+
+    @property
+    def previous(self) -> np.ndarray | None:
+        """The last guarded torque (a copy), or None before the first command."""
+        return None if self._previous is None else self._previous.copy()
+
+    def reset(self, torque: np.ndarray | None = None) -> None:
+        """Forgets the previous torque, or sets it (clipped to the limits, non-finite -> 0)."""
+        if torque is None:
+            self._previous = None
+            return
+        value = np.array(torque, dtype=float).reshape(-1)
+        if value.shape != self.limits.shape:
+            raise InputError(f"torque: expected {self.limits.size} values, got {value.size}")
+        value[~np.isfinite(value)] = 0.0
+        self._previous = np.clip(value, -self.limits, self.limits)
+
+    def apply(self, torque: np.ndarray) -> GuardedTorque:
+        """Guards one command; the result becomes the previous torque of the next call.
+
+        Args:
+            torque: The command [N m], shape (n,); may hold NaN or inf.
+
+        Returns:
+            The guarded torque and which joints were clipped, rate-limited or non-finite.
+        """
+        command = np.array(torque, dtype=float).reshape(-1)
+        if command.shape != self.limits.shape:
+            raise InputError(f"torque: expected {self.limits.size} values, got {command.size}")
+        previous = self._previous
+        non_finite = ~np.isfinite(command)
+        if non_finite.any():
+            command[non_finite] = 0.0 if previous is None else previous[non_finite]
+        limits = self.limits
+        saturated = np.abs(command) > limits
+        target = np.clip(command, -limits, limits)
+        if previous is None or self.max_step == math.inf:
+            rate_limited = np.zeros(limits.shape, dtype=bool)
+            out = target
+        else:
+            change = target - previous
+            rate_limited = np.abs(change) > self.max_step
+            out = previous + np.clip(change, -self.max_step, self.max_step)
+            np.clip(out, -limits, limits, out=out)  # rounding only: previous is inside
+        self._previous = out.copy()
+        return GuardedTorque(out, saturated, rate_limited, non_finite)
