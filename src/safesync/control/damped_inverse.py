@@ -5,17 +5,20 @@ leaves the workspace once a cycle and J-hat becomes singular there, so safesync 
 J-hat^{-1} by damped least squares (Nakamura & Hanafusa 1986; Maciejewski & Klein 1988):
 
     J# = (J^T J + lambda^2 I)^{-1} J^T,
-    lambda^2 = lambda_max^2 (1 - (sigma_min / epsilon)^2)   if sigma_min < epsilon, else 0,
+    lambda^2 = lambda_max^2 (1 - (sigma_min / epsilon)^2)^2   if sigma_min < epsilon, else 0,
 
 so J# equals J^{-1} exactly away from singularities (sigma_min >= epsilon) and stays bounded
-(||J#|| <= 1 / (2 lambda)) near them. This is a deliberate deviation, configurable
+(||J#|| <= 1 / (2 lambda)) near them. The squared ramp makes lambda^2 continuously
+differentiable in sigma_min (slope 0 at epsilon), so d/dt J#, and with it qddot_r and the torque,
+stay continuous when sigma_min crosses epsilon; the plain ramp (1 - r^2) would make them jump. This is a deliberate deviation, configurable
 (``controller.inverse``), documented in ``docs/deviations.md``.
 
 For qddot_r the controller needs d/dt J#. With A = J^T J + lambda^2 I,
 
     d/dt J# = A^{-1} (Jdot^T - Adot J#),  Adot = Jdot^T J + J^T Jdot + d(lambda^2)/dt I,
 
-and d(lambda^2)/dt = -2 lambda_max^2 sigma_min sigmadot_min / epsilon^2 inside the damping zone,
+and d(lambda^2)/dt = -4 lambda_max^2 (1 - r^2) r sigmadot_min / epsilon (r = sigma_min / epsilon)
+inside the damping zone,
 with sigmadot_min = u_min^T Jdot v_min (the derivative of a simple singular value).
 """
 
@@ -89,11 +92,10 @@ def robust_inverse(
     damping_sq_rate = 0.0
     if settings.method == "damped" and sigma_min < settings.threshold:
         ratio = sigma_min / settings.threshold
-        damping_sq = settings.damping**2 * (1.0 - ratio * ratio)
+        gap = 1.0 - ratio * ratio
+        damping_sq = settings.damping**2 * gap * gap
         sigma_rate = float(U[:, -1] @ jacobian_rate @ Vt[-1])
-        damping_sq_rate = (
-            -2.0 * settings.damping**2 * sigma_min * sigma_rate / settings.threshold**2
-        )
+        damping_sq_rate = -4.0 * settings.damping**2 * gap * ratio * sigma_rate / settings.threshold
     if damping_sq == 0.0:
         inverse = (Vt.T / sigma) @ U.T
         rate = -inverse @ jacobian_rate @ inverse

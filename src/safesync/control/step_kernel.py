@@ -231,14 +231,13 @@ def controller_step_kernel(
     if scalars[DAMPED] > 0.5 and sigma_min < threshold:
         damping = scalars[DAMPING]
         r = sigma_min / threshold
-        damping_sq = damping * damping * (1.0 - r * r)
+        gap = 1.0 - r * r
+        damping_sq = damping * damping * gap * gap  # C1 ramp: see control/damped_inverse.py
         sigma_rate = 0.0  # u_min^T Jdot v_min
         for i in range(n):
             for j in range(n):
                 sigma_rate += left[i, n - 1] * J_rate[i, j] * right_t[n - 1, j]
-        damping_sq_rate = (
-            -2.0 * damping * damping * sigma_min * sigma_rate / (threshold * threshold)
-        )
+        damping_sq_rate = -4.0 * damping * damping * gap * r * sigma_rate / threshold
     report[R_DAMPING_SQ] = damping_sq
     if damping_sq == 0.0:
         for i in range(n):  # J^-1 = V diag(1 / sigma) U^T
