@@ -305,13 +305,17 @@ def test_torque_with_true_dynamics_is_inverse_dynamics_plus_feedback(robots, nam
 # --------------------------------------------------------------------------- qddot_r
 
 
+def damping_schedule(sigma_min: float, inverse: InverseSettings) -> float:
+    """lambda^2 = lambda_max^2 (1 - (sigma_min / eps)^2)^2 below eps, else 0 (the documented
+    schedule of control/damped_inverse.py: continuously differentiable at eps)."""
+    if inverse.method != "damped" or sigma_min >= inverse.threshold:
+        return 0.0
+    return inverse.damping**2 * (1.0 - (sigma_min / inverse.threshold) ** 2) ** 2
+
+
 def damped_pinv(J, inverse: InverseSettings):
     """J# of damped least squares, recomputed from the formula of docs/deviations.md."""
-    sigma = np.linalg.svd(J, compute_uv=False)
-    s = sigma[-1]
-    lam2 = 0.0
-    if inverse.method == "damped" and s < inverse.threshold:
-        lam2 = inverse.damping**2 * (1.0 - (s / inverse.threshold) ** 2)
+    lam2 = damping_schedule(np.linalg.svd(J, compute_uv=False)[-1], inverse)
     if lam2 == 0.0:
         return np.linalg.inv(J)
     return np.linalg.solve(J.T @ J + lam2 * np.eye(J.shape[1]), J.T)
@@ -475,11 +479,12 @@ def test_damped_inverse_is_the_exact_inverse_away_from_singularities(data):
 @HYP
 @given(jacobian_case("inside"))
 def test_damped_inverse_is_bounded_near_singularities(data):
-    """Inside the zone lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2) and the singular values of
-    J# are s_i / (s_i^2 + lambda^2) <= 1 / (2 lambda) (closed forms from the construction)."""
+    """Inside the zone lambda^2 follows the documented schedule and the singular values of J# are
+    s_i / (s_i^2 + lambda^2) <= 1 / (2 lambda) (closed forms from the construction)."""
     J0, J1, inverse, s = data
     out = robust_inverse(J0, J1, inverse)
-    lam2 = inverse.damping**2 * (1.0 - (s[-1] / inverse.threshold) ** 2)
+    lam2 = damping_schedule(s[-1], inverse)
+    assert lam2 > 0.0
     assert out.damping_squared == pytest.approx(lam2, rel=1e-9)
     norm = np.linalg.norm(out.inverse, 2)
     assert norm == pytest.approx(np.max(s / (s**2 + lam2)), rel=1e-9)
@@ -558,18 +563,15 @@ def test_barrier_violation_when_the_delayed_error_reaches_the_bound(planar, axis
                                 HumanSample(0.0, e, np.zeros(2), np.zeros(2))))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="lambda^2 = lambda_max^2 (1 - (sigma_min/eps)^2) has slope -2 lambda_max^2/eps at "
-    "sigma_min = eps, not 0, so d/dt J# (and qddot_r, and the M qddot_r feed-forward torque) "
-    "jumps when sigma_min crosses the threshold: for lambda_max = 0.2, eps = 0.3, "
-    "J = diag(1, s), Jdot = diag(0, 1): -1.235 just below vs -11.11 just above "
-    "(control/damped_inverse.py and the same ramp in control/step_kernel.py)",
-)
 def test_damped_inverse_rate_is_continuous_across_the_threshold():
+    """d/dt J# (hence qddot_r and the M qddot_r feed-forward) must not jump when sigma_min crosses
+    eps. With the plain ramp lambda^2 = lambda_max^2 (1 - r^2) it did (-1.235 just below vs
+    -11.11 just above for these numbers); fixed in 9e5bc08 by squaring the ramp."""
     inverse = InverseSettings("damped", 0.2, 0.3)
     J1 = np.diag([0.0, 1.0])
     below = robust_inverse(np.diag([1.0, 0.3 - 1e-9]), J1, inverse)
     above = robust_inverse(np.diag([1.0, 0.3 + 1e-9]), J1, inverse)
     np.testing.assert_allclose(below.inverse, above.inverse, rtol=1e-6)  # J# itself is continuous
-    np.testing.assert_allclose(below.rate, above.rate, rtol=1e-3)
+    # 2e-9 apart in sigma_min: a continuous rate moves by O(1e-9) of its size, a jump by O(1).
+    scale = np.linalg.norm(above.rate)
+    np.testing.assert_allclose(below.rate, above.rate, rtol=0, atol=1e-6 * scale)
