@@ -86,8 +86,8 @@ def _validated_inputs(error: object, bound: object) -> tuple[np.ndarray, np.ndar
 
 def _violation(axis: int, e: np.ndarray, k: np.ndarray, detail: str = "") -> BarrierViolation:
     return BarrierViolation(
-        f"barrier violated on axis {axis}: |e_{axis}| = {abs(e[axis])!r} m >= "
-        f"k_m,{axis} = {k[axis]!r} m (error = {e.tolist()} m){detail}"
+        f"barrier violated on axis {axis}: |e_{axis}| = {float(abs(e[axis]))!r} m >= "
+        f"k_m,{axis} = {float(k[axis])!r} m (error = {e.tolist()} m){detail}"
     )
 
 

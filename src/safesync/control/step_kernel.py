@@ -192,8 +192,6 @@ def controller_step_kernel(
     chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
     chain_rates(qdot, qdot, parent, z, w, w_scratch)
     kinematic_columns_from_chain(R, w, kin_slot_frame, kin_slot_component, rows, W_j)
-    ready = window_push(position, W_j, window_regressors, window_positions, window_count, dt, Y, U)
-    report[R_ICL_READY] = 1.0 if ready else 0.0
 
     # ICL rate, eq. (ICLUpdateLaw).
     for a in range(m1):
@@ -341,6 +339,10 @@ def controller_step_kernel(
         finite = finite and np.isfinite(zeta_j_rate[a])
     if not finite:
         return STATUS_NON_FINITE
+
+    # ICL data (after the checks: a rejected step leaves the window untouched too).
+    ready = window_push(position, W_j, window_regressors, window_positions, window_count, dt, Y, U)
+    report[R_ICL_READY] = 1.0 if ready else 0.0
 
     # Integrate the update laws over one period (explicit for zeta_y, semi-implicit for zeta_j).
     if scalars[ADAPT] > 0.5:
