@@ -1,0 +1,531 @@
+"""A simulated sensor and network channel between the human and the controller.
+
+In a real set-up the human hand is estimated by cameras and sent over a network: the
+measurements arrive late, late by varying amounts, out of order, twice, sometimes not at all and
+sometimes corrupted. :class:`SimulatedChannel` reproduces this from a true
+:class:`~safesync.human.trajectory.HumanTrajectory` for simulation and fault injection, as
+configured by :class:`ChannelSettings`.
+
+The model, per sensor sample k (an integer tick):
+
+* stamp t_k = k / sensor_rate_hz (computed as ``k / rate``, never accumulated), k = 0, 1, ...;
+* loss: none, Bernoulli (each sample lost with ``loss_probability``) or Gilbert-Elliott (a
+  two-state Markov chain good/bad, starting good; sample k is lost with ``ge_loss_good`` or
+  ``ge_loss_bad`` depending on the state at k, then the state moves with ``ge_p_good_to_bad`` /
+  ``ge_p_bad_to_good``; with ``ge_loss_good = 0`` and ``ge_loss_bad = 1`` the loss bursts are
+  geometric with mean length 1 / ``ge_p_bad_to_good``);
+* content: position p_h(t_k) plus Gaussian noise N(0, noise_std_m^2) per component (velocity
+  and acceleration, when ``include_derivatives``, are the trajectory's exact values, without
+  noise); with ``corrupt_probability`` one component of the position (chosen uniformly) is
+  replaced by NaN, +inf or -inf (equally likely);
+* arrival time: (t_k + delay_s) + jitter, with jitter 0 (``"none"``), uniform in
+  [jitter_low_s, jitter_high_s] or jitter_shift_s + Gamma(jitter_shape, jitter_scale_s);
+* reordering: with ``reorder_probability`` the message gets ``reorder_extra_delay_s`` more, so
+  the messages sent during that time overtake it (the counter counts messages delayed so,
+  whether or not one actually overtook them);
+* duplication: with ``duplicate_probability`` a second copy of the same message (same content)
+  is sent, with its own jitter draw and no reorder extra delay;
+* outage: a message whose arrival time lies in [outage_start_s, outage_end_s) is dropped.
+
+Randomness: one generator ``np.random.default_rng(seed)`` spawns one child stream per concern
+(loss, jitter, duplication, reordering, noise, corruption); each stream is drawn in blocks of
+:data:`BLOCK_SAMPLES` samples in sample order, the same numbers whether the sample is used or
+not. The deliveries are hence a function of (trajectory, settings, seed) only, bit for bit,
+independent of how the time axis is cut into windows; and changing one fault model (say, the
+loss probability) leaves the draws of the others unchanged (common random numbers).
+
+Cost: a sample is generated (one trajectory evaluation, one heap push) only once it can arrive by
+the window being asked for, so the pending buffer holds the messages in flight (about
+sensor_rate_hz times the spread of the delay) and ``deliveries`` is O(1) amortized per message
+(O(log pending) for the heap).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.exceptions import InputError
+from safesync.human.messages import HumanMessage
+from safesync.human.trajectory import HumanTrajectory, checked_time, stamp_tolerance
+
+JITTER_MODELS = ("none", "uniform", "gamma")
+"""Valid values of :attr:`ChannelSettings.jitter`."""
+
+LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
+"""Valid values of :attr:`ChannelSettings.loss`."""
+
+BLOCK_SAMPLES = 256
+"""Samples per block of random draws (part of the reproducibility contract: do not change)."""
+
+_CORRUPT_VALUES = (math.nan, math.inf, -math.inf)
+
+
+def _real(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"ChannelSettings.{name} must be a real number, got {value!r}")
+    result = float(value)
+    if not math.isfinite(result):
+        raise InputError(f"ChannelSettings.{name} must be finite, got {value!r}")
+    return result
+
+
+def _non_negative(value: object, name: str) -> float:
+    result = _real(value, name)
+    if result < 0.0:
+        raise InputError(f"ChannelSettings.{name} must be >= 0, got {value!r}")
+    return result
+
+
+def _probability(value: object, name: str) -> float:
+    result = _real(value, name)
+    if not 0.0 <= result <= 1.0:
+        raise InputError(f"ChannelSettings.{name} must be a probability in [0, 1], got {value!r}")
+    return result
+
+
+@dataclasses.dataclass(frozen=True)
+class ChannelSettings:
+    """Configuration of a :class:`SimulatedChannel` (see the module docstring for the model).
+
+    Numbers are normalized to ``float`` on construction. Parameters of a model that is not
+    selected (e.g. ``jitter_low_s`` with ``jitter="none"``) are validated but unused.
+
+    Attributes:
+        sensor_rate_hz: Human samples per second (> 0) [Hz]; may be lower than the control rate.
+        delay_s: The true constant part of the delay (>= 0) [s].
+        jitter: Extra random delay model: ``"none"``, ``"uniform"`` or ``"gamma"``.
+        jitter_low_s: Lower bound of the uniform extra delay (>= 0) [s].
+        jitter_high_s: Upper bound of the uniform extra delay (>= jitter_low_s) [s].
+        jitter_shape: Shape k (> 0) of the shifted Gamma extra delay.
+        jitter_scale_s: Scale theta (>= 0) of the shifted Gamma extra delay [s]; mean k theta.
+        jitter_shift_s: Shift (>= 0) of the shifted Gamma extra delay [s].
+        loss: Loss model: ``"none"``, ``"bernoulli"`` or ``"gilbert_elliott"``.
+        loss_probability: Bernoulli loss probability per sample, in [0, 1].
+        ge_p_good_to_bad: Gilbert-Elliott transition probability good -> bad per sample.
+        ge_p_bad_to_good: Gilbert-Elliott transition probability bad -> good per sample.
+        ge_loss_good: Loss probability in the good state.
+        ge_loss_bad: Loss probability in the bad state.
+        duplicate_probability: Probability that a sample is sent twice.
+        reorder_probability: Probability that a message is held back by
+            ``reorder_extra_delay_s``.
+        reorder_extra_delay_s: Extra delay (>= 0) of a reordered message [s].
+        noise_std_m: Standard deviation (>= 0) of the Gaussian position noise per component [m].
+        include_derivatives: Send the trajectory's velocity and acceleration; otherwise the
+            messages carry positions only (``velocity = acceleration = None``).
+        corrupt_probability: Probability that one position component is NaN or +-inf.
+        outage_start_s: Start of an outage [s] (``None``: no outage); set with
+            ``outage_end_s``.
+        outage_end_s: End (exclusive, >= outage_start_s) of the outage [s].
+    """
+
+    sensor_rate_hz: float
+    delay_s: float
+    jitter: str = "none"
+    jitter_low_s: float = 0.0
+    jitter_high_s: float = 0.0
+    jitter_shape: float = 2.0
+    jitter_scale_s: float = 0.0
+    jitter_shift_s: float = 0.0
+    loss: str = "none"
+    loss_probability: float = 0.0
+    ge_p_good_to_bad: float = 0.0
+    ge_p_bad_to_good: float = 1.0
+    ge_loss_good: float = 0.0
+    ge_loss_bad: float = 1.0
+    duplicate_probability: float = 0.0
+    reorder_probability: float = 0.0
+    reorder_extra_delay_s: float = 0.0
+    noise_std_m: float = 0.0
+    include_derivatives: bool = True
+    corrupt_probability: float = 0.0
+    outage_start_s: float | None = None
+    outage_end_s: float | None = None
+
+    def __post_init__(self) -> None:
+        """Validates and normalizes every field.
+
+        Raises:
+            InputError: Naming the first invalid field.
+        """
+        set_field = object.__setattr__
+        rate = _real(self.sensor_rate_hz, "sensor_rate_hz")
+        if rate <= 0.0:
+            raise InputError(f"ChannelSettings.sensor_rate_hz must be > 0, got {rate!r}")
+        set_field(self, "sensor_rate_hz", rate)
+        for name in (
+            "delay_s",
+            "jitter_low_s",
+            "jitter_high_s",
+            "jitter_scale_s",
+            "jitter_shift_s",
+            "reorder_extra_delay_s",
+            "noise_std_m",
+        ):
+            set_field(self, name, _non_negative(getattr(self, name), name))
+        if self.jitter_high_s < self.jitter_low_s:
+            raise InputError(
+                f"ChannelSettings.jitter_high_s = {self.jitter_high_s!r} must be >= "
+                f"jitter_low_s = {self.jitter_low_s!r}"
+            )
+        shape = _real(self.jitter_shape, "jitter_shape")
+        if shape <= 0.0:
+            raise InputError(f"ChannelSettings.jitter_shape must be > 0, got {shape!r}")
+        set_field(self, "jitter_shape", shape)
+        for name in (
+            "loss_probability",
+            "ge_p_good_to_bad",
+            "ge_p_bad_to_good",
+            "ge_loss_good",
+            "ge_loss_bad",
+            "duplicate_probability",
+            "reorder_probability",
+            "corrupt_probability",
+        ):
+            set_field(self, name, _probability(getattr(self, name), name))
+        if self.jitter not in JITTER_MODELS:
+            raise InputError(
+                f"ChannelSettings.jitter must be one of {JITTER_MODELS}, got {self.jitter!r}"
+            )
+        if self.loss not in LOSS_MODELS:
+            raise InputError(
+                f"ChannelSettings.loss must be one of {LOSS_MODELS}, got {self.loss!r}"
+            )
+        if not isinstance(self.include_derivatives, (bool, np.bool_)):
+            raise InputError(
+                "ChannelSettings.include_derivatives must be a bool, got "
+                f"{self.include_derivatives!r}"
+            )
+        set_field(self, "include_derivatives", bool(self.include_derivatives))
+        if (self.outage_start_s is None) != (self.outage_end_s is None):
+            missing = "outage_end_s" if self.outage_end_s is None else "outage_start_s"
+            raise InputError(
+                "ChannelSettings.outage_start_s and outage_end_s must be set together "
+                f"({missing} is missing)"
+            )
+        if self.outage_start_s is not None:
+            start = _real(self.outage_start_s, "outage_start_s")
+            end = _real(self.outage_end_s, "outage_end_s")
+            if end < start:
+                raise InputError(
+                    f"ChannelSettings.outage_end_s = {end!r} must be >= outage_start_s = {start!r}"
+                )
+            set_field(self, "outage_start_s", start)
+            set_field(self, "outage_end_s", end)
+
+    @property
+    def min_extra_delay_s(self) -> float:
+        """Smallest possible jitter [s]: 0, ``jitter_low_s`` or ``jitter_shift_s``."""
+        if self.jitter == "uniform":
+            return self.jitter_low_s
+        if self.jitter == "gamma":
+            return self.jitter_shift_s
+        return 0.0
+
+
+class Delivery(NamedTuple):
+    """A delivered message with its arrival time.
+
+    Attributes:
+        arrival_s: Arrival time [s] (stamp + delay + jitter, + the reorder extra delay).
+        message: The message.
+    """
+
+    arrival_s: float
+    message: HumanMessage
+
+
+class SimulatedChannel:
+    """Sensor samples of a trajectory delivered through a lossy, jittery network.
+
+    Call :meth:`deliveries` once per control tick with consecutive windows
+    (t_prev, t]; each message is delivered at most once, in the first window containing its
+    arrival time. Counters are cumulative over the samples generated so far (a sample is
+    generated once it can arrive by the latest window end asked for).
+    """
+
+    def __init__(self, trajectory: HumanTrajectory, settings: ChannelSettings, seed: int) -> None:
+        """Creates the channel; no sample is generated yet.
+
+        Args:
+            trajectory: The true human trajectory p_h(t).
+            settings: The channel model.
+            seed: Seed (an integer >= 0) of ``np.random.default_rng``.
+
+        Raises:
+            InputError: On a wrong type or a negative seed.
+        """
+        if not isinstance(trajectory, HumanTrajectory):
+            raise InputError(f"trajectory must be a HumanTrajectory, got {trajectory!r}")
+        if not isinstance(settings, ChannelSettings):
+            raise InputError(f"settings must be a ChannelSettings, got {settings!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+        self._trajectory = trajectory
+        self._settings = settings
+        self._seed = int(seed)
+        self._dimension = trajectory.dimension
+        (
+            self._loss_rng,
+            self._jitter_rng,
+            self._duplicate_rng,
+            self._reorder_rng,
+            self._noise_rng,
+            self._corrupt_rng,
+        ) = np.random.default_rng(self._seed).spawn(6)
+        self._rate = settings.sensor_rate_hz
+        self._min_extra = settings.min_extra_delay_s
+        self._next_tick = 0
+        self._block_index = BLOCK_SAMPLES  # forces a block draw on the first sample
+        self._bad_state = False
+        self._pending: list[tuple[float, float, int, HumanMessage]] = []
+        self._sequence = 0
+        self._last_to = -math.inf
+        self._sent = 0
+        self._lost = 0
+        self._duplicated = 0
+        self._reordered = 0
+        self._corrupted = 0
+        self._delivered = 0
+        self._missed = 0
+        self._outage_dropped = 0
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def trajectory(self) -> HumanTrajectory:
+        """The true human trajectory."""
+        return self._trajectory
+
+    @property
+    def settings(self) -> ChannelSettings:
+        """The channel model."""
+        return self._settings
+
+    @property
+    def seed(self) -> int:
+        """The seed of the random streams."""
+        return self._seed
+
+    @property
+    def sent(self) -> int:
+        """Sensor samples generated so far (lost ones included; duplicates not)."""
+        return self._sent
+
+    @property
+    def lost(self) -> int:
+        """Samples dropped by the loss model."""
+        return self._lost
+
+    @property
+    def duplicated(self) -> int:
+        """Samples sent twice (extra copies)."""
+        return self._duplicated
+
+    @property
+    def reordered(self) -> int:
+        """Messages held back by ``reorder_extra_delay_s``."""
+        return self._reordered
+
+    @property
+    def corrupted(self) -> int:
+        """Samples whose position got a NaN or inf component."""
+        return self._corrupted
+
+    @property
+    def delivered(self) -> int:
+        """Messages returned by :meth:`deliveries` so far (duplicates included)."""
+        return self._delivered
+
+    @property
+    def missed(self) -> int:
+        """Messages never delivered because they arrived at or before a window's start."""
+        return self._missed
+
+    @property
+    def outage_dropped(self) -> int:
+        """Messages dropped because they arrived during the outage."""
+        return self._outage_dropped
+
+    @property
+    def pending(self) -> int:
+        """Messages in flight (generated, not yet delivered or dropped)."""
+        return len(self._pending)
+
+    # ------------------------------------------------------------------ generation
+
+    def _draw_block(self) -> None:
+        size = BLOCK_SAMPLES
+        settings = self._settings
+        self._loss_draws = self._loss_rng.random(size).tolist()
+        self._transition_draws = self._loss_rng.random(size).tolist()
+        if settings.jitter == "uniform":
+            spread = settings.jitter_high_s - settings.jitter_low_s
+            jitter = settings.jitter_low_s + spread * self._jitter_rng.random(2 * size)
+            self._jitter_draws = jitter.tolist()
+        elif settings.jitter == "gamma":
+            gamma = self._jitter_rng.standard_gamma(settings.jitter_shape, 2 * size)
+            self._jitter_draws = (
+                settings.jitter_shift_s + settings.jitter_scale_s * gamma
+            ).tolist()
+        else:
+            self._jitter_draws = [0.0] * (2 * size)
+        self._duplicate_draws = self._duplicate_rng.random(size).tolist()
+        self._reorder_draws = self._reorder_rng.random(size).tolist()
+        noise = self._noise_rng.standard_normal((size, self._dimension))
+        noise *= settings.noise_std_m
+        self._noise_draws = noise
+        self._corrupt_draws = self._corrupt_rng.random((size, 3)).tolist()
+        self._block_index = 0
+
+    def _is_lost(self, index: int) -> bool:
+        settings = self._settings
+        if settings.loss == "bernoulli":
+            return self._loss_draws[index] < settings.loss_probability
+        if settings.loss == "gilbert_elliott":
+            bad = self._bad_state
+            lost = self._loss_draws[index] < (
+                settings.ge_loss_bad if bad else settings.ge_loss_good
+            )
+            if bad:
+                self._bad_state = not self._transition_draws[index] < settings.ge_p_bad_to_good
+            else:
+                self._bad_state = self._transition_draws[index] < settings.ge_p_good_to_bad
+            return lost
+        return False
+
+    def _push(self, arrival: float, stamp: float, message: HumanMessage) -> None:
+        heapq.heappush(self._pending, (arrival, stamp, self._sequence, message))
+        self._sequence += 1
+
+    def _emit_next(self) -> None:
+        """Generates sensor sample ``self._next_tick`` and queues its message(s)."""
+        if self._block_index == BLOCK_SAMPLES:
+            self._draw_block()
+        index = self._block_index
+        self._block_index += 1
+        stamp = self._next_tick / self._rate
+        self._next_tick += 1
+        self._sent += 1
+        if self._is_lost(index):
+            self._lost += 1
+            return
+        settings = self._settings
+        sample = self._trajectory.sample(stamp)
+        position = sample.position
+        if settings.noise_std_m > 0.0:
+            position = position + self._noise_draws[index]
+        corrupt_draw, kind_draw, component_draw = self._corrupt_draws[index]
+        if corrupt_draw < settings.corrupt_probability:
+            component = min(int(component_draw * self._dimension), self._dimension - 1)
+            position[component] = _CORRUPT_VALUES[min(int(kind_draw * 3.0), 2)]
+            self._corrupted += 1
+        position.flags.writeable = False
+        if settings.include_derivatives:
+            velocity = sample.velocity
+            acceleration = sample.acceleration
+            velocity.flags.writeable = False
+            acceleration.flags.writeable = False
+            message = HumanMessage(stamp, position, velocity, acceleration)
+        else:
+            message = HumanMessage(stamp, position)
+        nominal = stamp + settings.delay_s
+        arrival = nominal + self._jitter_draws[2 * index]
+        if self._reorder_draws[index] < settings.reorder_probability:
+            arrival += settings.reorder_extra_delay_s
+            self._reordered += 1
+        self._push(arrival, stamp, message)
+        if self._duplicate_draws[index] < settings.duplicate_probability:
+            self._duplicated += 1
+            self._push(nominal + self._jitter_draws[2 * index + 1], stamp, message)
+
+    # ------------------------------------------------------------------ delivery
+
+    def deliveries(self, t_from: float, t_to: float) -> list[HumanMessage]:
+        """The messages arriving in the window (t_from, t_to], in arrival order.
+
+        Arrival ties are broken by stamp, then by send order (a duplicate after its original).
+        A time within the stamp tolerance (1e-12 relative, see
+        :func:`safesync.human.trajectory.stamp_tolerance`) of a window end counts as that end,
+        so a message due exactly at a control tick is not lost to a rounding of the sum
+        stamp + delay. Messages in flight that arrived at or before ``t_from`` (a window that
+        skipped time) are dropped and counted in :attr:`missed`; messages arriving during the
+        outage are dropped and counted in :attr:`outage_dropped`.
+
+        The returned messages hold read-only arrays (a duplicate shares its original's arrays).
+
+        Args:
+            t_from: Window start [s] (exclusive), normally the previous call's ``t_to``;
+                ``-inf`` for the first window (with zero delay, sample 0 arrives at t = 0,
+                which the window (0, t_to] excludes).
+            t_to: Window end [s] (inclusive), >= ``t_from`` and >= the previous call's
+                ``t_to``.
+
+        Returns:
+            The delivered messages (possibly none).
+
+        Raises:
+            InputError: On a non-finite time, ``t_to < t_from``, or ``t_to`` before the previous
+                call's ``t_to`` (time going backwards).
+        """
+        return self._collect(t_from, t_to, timed=False)
+
+    def timed_deliveries(self, t_from: float, t_to: float) -> list[Delivery]:
+        """:meth:`deliveries` with each message's arrival time (for logs and tests).
+
+        Args:
+            t_from: Window start [s] (exclusive).
+            t_to: Window end [s] (inclusive).
+
+        Returns:
+            The delivered messages with their arrival times, in arrival order.
+
+        Raises:
+            InputError: As :meth:`deliveries`.
+        """
+        return self._collect(t_from, t_to, timed=True)
+
+    def _collect(self, t_from: float, t_to: float, timed: bool) -> list:
+        start = -math.inf if t_from == -math.inf else checked_time(t_from, "t_from")
+        end = checked_time(t_to, "t_to")
+        if end < start:
+            raise InputError(f"t_to = {t_to!r} s must be >= t_from = {t_from!r} s")
+        if end < self._last_to:
+            raise InputError(
+                f"t_to = {t_to!r} s is before the previous window end {self._last_to!r} s: "
+                "windows must advance in time"
+            )
+        self._last_to = end
+        horizon = end + stamp_tolerance(end)
+        floor = start if start == -math.inf else start + stamp_tolerance(start)
+        min_latency = self._settings.delay_s
+        min_extra = self._min_extra
+        rate = self._rate
+        # Same association as the arrival (t_k + delay) + jitter, and jitter >= min_extra, so
+        # no sample left ungenerated can arrive by the horizon.
+        while (self._next_tick / rate + min_latency) + min_extra <= horizon:
+            self._emit_next()
+        pending = self._pending
+        delivered: list = []
+        settings = self._settings
+        outage = settings.outage_start_s is not None
+        while pending and pending[0][0] <= horizon:
+            arrival, _, _, message = heapq.heappop(pending)
+            if outage and settings.outage_start_s <= arrival < settings.outage_end_s:
+                self._outage_dropped += 1
+            elif arrival <= floor:
+                self._missed += 1
+            else:
+                delivered.append(Delivery(arrival, message) if timed else message)
+        self._delivered += len(delivered)
+        return delivered
+
+    def __repr__(self) -> str:
+        return (
+            f"SimulatedChannel(trajectory={self._trajectory!r}, settings={self._settings!r}, "
+            f"seed={self._seed})"
+        )
