@@ -81,8 +81,28 @@ def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
     return time.perf_counter() - start
 
 
-def time_scenario(config_path: Path | str, overrides: tuple[str, ...] = ()) -> ScenarioTiming:
-    """Runs a scenario without writing files and measures it."""
+def time_scenario(
+    config_path: Path | str, overrides: tuple[str, ...] = (), repeat: int = 1
+) -> ScenarioTiming:
+    """Runs a scenario ``repeat`` times without writing files; medians of each measure.
+
+    Wall time and floor are measured in the same repetition, so their ratio is taken per
+    repetition before the median (machines here are noisy).
+    """
+    runs = [_time_once(config_path, overrides) for _ in range(max(1, repeat))]
+    if len(runs) == 1:
+        return runs[0]
+    first = runs[0]
+    return first._replace(
+        wall_s=float(np.median([r.wall_s for r in runs])),
+        floor_s=float(np.median([r.floor_s for r in runs])),
+        ratio=float(np.median([r.ratio for r in runs])),
+        controller_step_us=float(np.median([r.controller_step_us for r in runs])),
+        completed=all(r.completed for r in runs),
+    )
+
+
+def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioTiming:
     config = load_experiment(config_path, overrides)
     parts = assemble(config)
     timed = _TimedController(parts.controller)

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from safesync.benchmarking import time_scenario
+from safesync.exceptions import InputError
 
 DEFAULT_SCENARIOS = (Path("configs/paper_planar2dof_tuned.yaml"), Path("configs/ur5_3dof.yaml"))
 
@@ -23,11 +24,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "and the 3-DoF UR5 scenario in ./configs",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--repeat", type=int, default=3, help="runs per scenario; medians are reported (default 3)"
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
     """Runs each scenario once and prints wall time, floor, ratio and controller step."""
-    timings = [time_scenario(path) for path in (args.configs or DEFAULT_SCENARIOS)]
+    if args.repeat < 1:
+        raise InputError(f"--repeat: must be >= 1, got {args.repeat}")
+    timings = [
+        time_scenario(path, repeat=args.repeat) for path in (args.configs or DEFAULT_SCENARIOS)
+    ]
     if args.json:
         print(
             json.dumps(
