@@ -1,0 +1,44 @@
+"""``safesync bench`` and the closed-loop timing: structure of the result, never a speed target
+(speed targets live in benchmarks/ and docs/performance.md)."""
+
+from __future__ import annotations
+
+import importlib
+import json
+from pathlib import Path
+
+import yaml
+
+from safesync.benchmarking import time_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+app = importlib.import_module("safesync.cli.app")
+
+
+def test_time_scenario_reports_consistent_numbers():
+    timing = time_scenario(ROOT / "configs/planar_2dof_ellipse.yaml", ("simulation.duration=1",))
+    assert timing.completed
+    assert timing.dof == 2
+    assert timing.simulated_s == 1.0
+    assert timing.wall_s > 0 and timing.floor_s > 0 and timing.controller_step_us > 0
+    assert timing.ratio == timing.wall_s / timing.floor_s
+
+
+def test_bench_cli_json(tmp_path, capsys):
+    config = yaml.safe_load((ROOT / "configs/ur5_3dof.yaml").read_text())
+    config["robot"]["file"] = str(ROOT / "robots/ur5_3dof.yaml")
+    config["simulation"]["duration"] = 0.5
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(config))
+    status = app.main(["bench", "--json", "--repeat", "2", "--config", str(path)])
+    assert status == 0
+    data = json.loads(capsys.readouterr().out)
+    (scenario,) = data["scenarios"]
+    assert set(scenario) >= {"name", "dof", "wall_s", "floor_s", "ratio", "controller_step_us"}
+    assert scenario["name"] == "ur5_3dof" and scenario["dof"] == 3
+    assert scenario["ratio"] > 0
+
+
+def test_bench_rejects_a_bad_repeat(capsys):
+    assert app.main(["bench", "--repeat", "0"]) == 2
+    assert "--repeat" in capsys.readouterr().err
