@@ -748,3 +748,128 @@ def test_any_override_string_loads_or_raises_config_error(workspace: Path, overr
         assert error.problems
     else:
         assert isinstance(cfg, ExperimentConfig)
+
+
+# --------------------------------------------------------------------------- channel and safety
+
+SUPERVISED = FULL + """\
+channel:
+  sensor_rate_hz: 50
+  delay_s: 0.4
+  jitter: gamma
+  jitter_shape: 2.0
+  jitter_scale_s: 0.01
+  jitter_shift_s: 0.005
+  loss: gilbert_elliott
+  ge_p_good_to_bad: 0.01
+  ge_p_bad_to_good: 0.2
+  duplicate_probability: 0.1
+  reorder_probability: 0.05
+  reorder_extra_delay_s: 0.03
+  noise_std_m: 1e-3
+  include_derivatives: false
+  corrupt_probability: 0.01
+  outage_start_s: 10.0
+  outage_end_s: 12.5
+  seed: 7
+safety:
+  max_hold: 10
+  max_age_s: 0.7
+  extrapolate: true
+  torque_limits: [40, 30]
+  torque_rate_limit: 500
+  barrier_margin_stop: 0.05
+  stop_kp: [40.0, 20.0]
+  stop_kd: 2.0
+  projection:
+    zeta_j: {lower: [0.1, 0.1], upper: [2.0, null]}
+  rearm_at: [13.0, 20.0]
+"""
+
+
+def test_channel_and_safety_sections_load(workspace: Path) -> None:
+    cfg = load_experiment(write(workspace, SUPERVISED))
+    assert cfg.supervised
+    c, s = cfg.channel, cfg.safety
+    assert c.sensor_rate_hz == 50.0 and c.delay_s == 0.4 and c.jitter == "gamma"
+    assert c.noise_std_m == 0.001 and isinstance(c.noise_std_m, float)  # 1e-3 is a float
+    assert c.include_derivatives is False and c.seed == 7
+    assert (c.outage_start_s, c.outage_end_s) == (10.0, 12.5)
+    assert s.max_hold == 10 and s.torque_limits == (40.0, 30.0) and s.stop_kd == 2.0
+    assert s.projection.zeta_j.upper == (2.0, None) and s.projection.zeta_y is None
+    assert s.rearm_at == (13.0, 20.0)
+    again = experiment_from_dict(cfg.to_dict())
+    assert again.channel == c and again.safety == s
+
+
+def test_channel_and_safety_are_optional_with_defaults(workspace: Path) -> None:
+    cfg = load_experiment(write(workspace, FULL))
+    assert cfg.channel is None and cfg.safety is None and not cfg.supervised
+    assert cfg.to_dict()["channel"] is None
+    cfg = load_experiment(write(workspace, FULL + "safety: {}\nchannel: {}\n"))
+    assert cfg.safety.max_hold == 20 and cfg.safety.max_age_s is None
+    assert cfg.safety.torque_rate_limit == 1000.0 and cfg.safety.barrier_margin_stop == 0.02
+    assert cfg.channel.delay_s is None and cfg.channel.loss == "none"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "expected"),
+    [
+        ("  delay_s: 0.4", "  delay_s: -0.1", "channel.delay_s", ">= 0, got -0.1"),
+        ("  noise_std_m: 1e-3", "  noise_std_m: '1e-3'", "channel.noise_std_m",
+         "expected a number, got the string '1e-3'"),
+        ("  ge_p_bad_to_good: 0.2", "  ge_p_bad_to_good: 1.5", "channel.ge_p_bad_to_good",
+         "<= 1, got 1.5"),
+        ("  jitter: gamma", "  jitter: normal", "channel.jitter", "one of none, uniform, gamma"),
+        ("  jitter_shape: 2.0", "  jitter_shape: 0", "channel.jitter_shape", "> 0, got 0"),
+        ("  outage_end_s: 12.5", "  outage_end_s: 9.0", "channel.outage_end_s",
+         ">= channel.outage_start_s (10)"),
+        ("  include_derivatives: false", "  include_derivatives: 0", "channel.include_derivatives",
+         "expected true or false"),
+        ("  seed: 7", "  seed: -1", "channel.seed", ">= 0"),
+        ("  max_hold: 10", "  max_hold: 2.5", "safety.max_hold", "an integer >= 0, got 2.5"),
+        ("  max_age_s: 0.7", "  max_age_s: 0.3", "safety.max_age_s", ">= delay.T (0.45 s)"),
+        ("  torque_rate_limit: 500", "  torque_rate_limit: -5", "safety.torque_rate_limit",
+         "> 0, got -5"),
+        ("  barrier_margin_stop: 0.05", "  barrier_margin_stop: 1", "safety.barrier_margin_stop",
+         "< 1, got 1"),
+        ("  stop_kd: 2.0", "  stop_kd: .nan", "safety.stop_kd", "a finite number >= 0"),
+        ("  stop_kp: [40.0, 20.0]", "  stop_kp: [40.0, -1]", "safety.stop_kp[1]", ">= 0"),
+        ("  torque_limits: [40, 30]", "  torque_limits: [40, 0]", "safety.torque_limits[1]",
+         "> 0, got 0"),
+        ("zeta_j: {lower: [0.1, 0.1], upper: [2.0, null]}",
+         "zeta_j: {lower: [0.1, 0.1], upper: [0.05, null]}", "safety.projection.zeta_j.upper",
+         "lower[0]=0.1 > upper[0]=0.05"),
+        ("  rearm_at: [13.0, 20.0]", "  rearm_at: [20.0, 13.0]", "safety.rearm_at",
+         "increasing order"),
+    ],
+)
+def test_channel_and_safety_errors_name_file_line_and_key(
+    workspace: Path, old: str, new: str, key: str, expected: str
+) -> None:
+    text = edit(SUPERVISED, old, new)
+    path = write(workspace, text)
+    message = single_problem(path)
+    assert_at(message, path, line_no(text, new), key)
+    assert expected in message
+
+
+def test_channel_and_safety_unknown_and_duplicate_keys(workspace: Path) -> None:
+    text = edit(SUPERVISED, "  max_hold: 10\n", "  max_hold: 10\n  max_holds: 3\n")
+    path = write(workspace, text)
+    message = single_problem(path)
+    assert_at(message, path, line_no(text, "max_holds:"), "safety.max_holds")
+    assert "did you mean 'max_hold'?" in message
+    text = edit(SUPERVISED, "  loss: gilbert_elliott\n", "  loss: gilbert_elliott\n  loss: none\n")
+    path = write(workspace, text)
+    message = single_problem(path)
+    assert "duplicate key 'loss'" in message
+    assert_at(message, path, line_no(text, "  loss: none"), "channel.loss")
+
+
+def test_outage_needs_both_ends(workspace: Path) -> None:
+    text = edit(SUPERVISED, "  outage_end_s: 12.5\n", "")
+    path = write(workspace, text)
+    message = single_problem(path)
+    assert_at(message, path, line_no(text, "outage_start_s"), "channel.outage_start_s")
+    assert "needs outage_end_s too" in message

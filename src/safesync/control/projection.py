@@ -29,9 +29,7 @@ class ParameterBox(NamedTuple):
     upper: np.ndarray
 
     @classmethod
-    def from_lists(
-        cls, lower: object, upper: object, size: int, name: str = "box"
-    ) -> ParameterBox:
+    def from_lists(cls, lower: object, upper: object, size: int, name: str = "box") -> ParameterBox:
         """Builds a box from lists (None entries = unbounded), checking sizes and order.
 
         Raises:

@@ -103,6 +103,7 @@ class TorqueGuard:
         initial_torque: np.ndarray | None = None,
     ) -> None:
         self.limits = checked_limits(limits, np.asarray(limits).reshape(-1).size)
+        self._lower = -self.limits
         if rate_limit is not None and not (math.isfinite(rate_limit) and rate_limit > 0):
             raise InputError(f"safety.torque_rate_limit: must be > 0 or null, got {rate_limit!r}")
         if not (math.isfinite(period_s) and period_s > 0):
@@ -145,16 +146,19 @@ class TorqueGuard:
         non_finite = ~np.isfinite(command)
         if non_finite.any():
             command[non_finite] = 0.0 if previous is None else previous[non_finite]
-        limits = self.limits
+        limits, lower = self.limits, self._lower
         saturated = np.abs(command) > limits
-        target = np.clip(command, -limits, limits)
+        target = np.minimum(np.maximum(command, lower), limits)
         if previous is None or self.max_step == math.inf:
             rate_limited = np.zeros(limits.shape, dtype=bool)
             out = target
         else:
             change = target - previous
             rate_limited = np.abs(change) > self.max_step
-            out = previous + np.clip(change, -self.max_step, self.max_step)
-            np.clip(out, -limits, limits, out=out)  # rounding only: previous is inside
+            np.maximum(change, -self.max_step, out=change)
+            np.minimum(change, self.max_step, out=change)
+            out = previous + change
+            np.maximum(out, lower, out=out)  # rounding only: previous is inside
+            np.minimum(out, limits, out=out)
         self._previous = out.copy()
         return GuardedTorque(out, saturated, rate_limited, non_finite)

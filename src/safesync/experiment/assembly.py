@@ -1,8 +1,8 @@
 """From a validated experiment config to the objects of a run.
 
 Each function builds one thing from one config section: the robot, the human trajectory, the
-delayed source, the controller, the initial plant state. The runner composes them; a user's own
-script can call them individually.
+delayed source, the controller, the initial plant state, the control loop. The runner composes
+them; a user's own script can call them individually.
 """
 
 from __future__ import annotations
@@ -13,6 +13,13 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.control.damped_inverse import InverseSettings
+from safesync.control.projection import ParameterBox
+from safesync.control.sample_gate import SampleGate
+from safesync.control.supervisor import (
+    SafetySettings,
+    SafetySupervisor,
+    resolve_torque_limits,
+)
 from safesync.control.synchronization_controller import (
     ControllerGains,
     ControllerSettings,
@@ -21,14 +28,17 @@ from safesync.control.synchronization_controller import (
 from safesync.exceptions import InputError
 from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
+from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.delay_line import DelayedSource
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.model.two_link_convention import two_link_to_base_matrix
 from safesync.simulation.closed_loop import SimulationSettings
+from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
 from safesync.simulation.initial_conditions import solve_initial_configuration
 from safesync.simulation.integrators import PlantState
+from safesync.simulation.supervised_loop import SupervisedLoop
 
 
 def build_robot(config: RobotConfig) -> RobotModel:
@@ -230,3 +240,110 @@ def assemble(config: ExperimentConfig) -> ExperimentParts:
             "run is refused (move initial.p / initial.q, or widen the bounds)"
         )
     return parts
+
+
+# ---------------------------------------------------------------------------------------------
+# The control loop: ideal delay, or channel + gate + supervisor
+# ---------------------------------------------------------------------------------------------
+
+#: History a supervised loop's gate keeps behind its newest sample: at least this [s].
+GATE_MIN_CAPACITY_S = 2.0
+
+
+def channel_settings(config: ExperimentConfig) -> ChannelSettings:
+    """The channel of a config; without a ``channel`` section the ideal one (delay T, every
+    sample, at ``delay.sample_rate`` or the control rate)."""
+    rate = config.delay.sample_rate or config.simulation.control_rate
+    c = config.channel
+    if c is None:
+        return ChannelSettings(sensor_rate_hz=rate, delay_s=config.delay.T)
+    return ChannelSettings(
+        sensor_rate_hz=rate if c.sensor_rate_hz is None else c.sensor_rate_hz,
+        delay_s=config.delay.T if c.delay_s is None else c.delay_s,
+        jitter=c.jitter,
+        jitter_low_s=c.jitter_low_s,
+        jitter_high_s=c.jitter_high_s,
+        jitter_shape=c.jitter_shape,
+        jitter_scale_s=c.jitter_scale_s,
+        jitter_shift_s=c.jitter_shift_s,
+        loss=c.loss,
+        loss_probability=c.loss_probability,
+        ge_p_good_to_bad=c.ge_p_good_to_bad,
+        ge_p_bad_to_good=c.ge_p_bad_to_good,
+        ge_loss_good=c.ge_loss_good,
+        ge_loss_bad=c.ge_loss_bad,
+        duplicate_probability=c.duplicate_probability,
+        reorder_probability=c.reorder_probability,
+        reorder_extra_delay_s=c.reorder_extra_delay_s,
+        noise_std_m=c.noise_std_m,
+        include_derivatives=c.include_derivatives,
+        corrupt_probability=c.corrupt_probability,
+        outage_start_s=c.outage_start_s,
+        outage_end_s=c.outage_end_s,
+    )
+
+
+def safety_settings(config: ExperimentConfig, robot: RobotModel) -> SafetySettings:
+    """The supervisor settings of a config (defaults without a ``safety`` section); the
+    projection boxes are checked against the robot's parameter counts."""
+    s = config.safety
+    if s is None:
+        return SafetySettings()
+    boxes: dict[str, ParameterBox | None] = {"zeta_j": None, "zeta_y": None}
+    if s.projection is not None:
+        for name, size in (("zeta_j", robot.kinematic.size), ("zeta_y", robot.dynamic.size)):
+            box = getattr(s.projection, name)
+            if box is not None:
+                boxes[name] = ParameterBox.from_lists(
+                    box.lower, box.upper, size, f"safety.projection.{name}"
+                )
+    return SafetySettings(
+        max_hold=s.max_hold,
+        max_age_s=s.max_age_s,
+        extrapolate=s.extrapolate,
+        torque_limits=s.torque_limits,
+        torque_rate_limit=s.torque_rate_limit,
+        barrier_margin_stop=s.barrier_margin_stop,
+        stop_kp=s.stop_kp,
+        stop_kd=s.stop_kd,
+        zeta_j_box=boxes["zeta_j"],
+        zeta_y_box=boxes["zeta_y"],
+    )
+
+
+def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> SupervisedLoop:
+    """Channel, sample gate and safety supervisor around ``parts.controller``.
+
+    Raises:
+        InputError: Torque limits, projection boxes or initial estimates that do not fit the
+            robot (before anything runs).
+    """
+    robot = parts.robot
+    settings = safety_settings(config, robot)
+    delay = config.delay.T
+    gate = SampleGate(
+        robot.dof,
+        delay,
+        settings.resolved_max_age_s(delay),
+        capacity_s=max(GATE_MIN_CAPACITY_S, 2.0 * delay + 1.0),
+        before_first_sample=config.delay.before_first_sample,
+        extrapolate=settings.extrapolate,
+    )
+    limits = resolve_torque_limits(settings, robot.plant.model.effortLimit)
+    supervisor = SafetySupervisor(parts.controller, gate, settings, limits)
+    seed = config.seed
+    if config.channel is not None and config.channel.seed is not None:
+        seed = config.channel.seed
+    channel = SimulatedChannel(parts.human, channel_settings(config), seed)
+    rearm = (
+        () if config.safety is None or config.safety.rearm_at is None else config.safety.rearm_at
+    )
+    return SupervisedLoop(supervisor, channel, rearm)
+
+
+def build_control_loop(config: ExperimentConfig, parts: ExperimentParts) -> ControlLoop:
+    """The loop of a run: the paper's ideal delay loop without ``channel``/``safety`` sections,
+    else the supervised loop (:func:`build_supervised_loop`)."""
+    if not config.supervised:
+        return IdealDelayLoop(parts.controller, parts.delayed_human)
+    return build_supervised_loop(config, parts)

@@ -36,6 +36,7 @@ from safesync.experiment.yaml_source import (
 
 __all__ = [
     "BoundsConfig",
+    "ChannelConfig",
     "ControllerConfig",
     "DelayConfig",
     "ExperimentConfig",
@@ -50,7 +51,10 @@ __all__ = [
     "InitialConfig",
     "InverseConfig",
     "OutputConfig",
+    "ProjectionBoxConfig",
+    "ProjectionConfig",
     "RobotConfig",
+    "SafetyConfig",
     "SimulationConfig",
     "experiment_from_dict",
     "experiment_from_document",
@@ -401,12 +405,136 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class ChannelConfig:
+    """The simulated measurement channel between the human and the controller (optional).
+
+    When the section is present, the run uses the supervised loop: the human reaches the
+    controller as timestamped messages through this channel, a sample gate and the safety
+    supervisor (:mod:`safesync.simulation.supervised_loop`). Without it (and without
+    ``safety``) the controller gets p_h(t - T) exactly, every tick (the paper's setting). The
+    keys are the fields of :class:`safesync.human.channel.ChannelSettings`, which documents the
+    model; ``delay.T`` stays the delay the *controller assumes*, ``delay_s`` is the channel's
+    true delay.
+
+    Attributes:
+        sensor_rate_hz: Human samples per second [Hz], > 0; None = ``delay.sample_rate`` or the
+            control rate.
+        delay_s: True constant delay [s], >= 0; None = ``delay.T``.
+        jitter: ``"none"``, ``"uniform"`` or ``"gamma"`` (shifted Gamma).
+        jitter_low_s, jitter_high_s: Uniform jitter bounds [s], 0 <= low <= high.
+        jitter_shape: Gamma shape k, > 0.
+        jitter_scale_s: Gamma scale theta [s], >= 0.
+        jitter_shift_s: Gamma shift [s], >= 0.
+        loss: ``"none"``, ``"bernoulli"`` or ``"gilbert_elliott"``.
+        loss_probability: Bernoulli loss probability, in [0, 1].
+        ge_p_good_to_bad, ge_p_bad_to_good, ge_loss_good, ge_loss_bad: Gilbert-Elliott
+            probabilities, in [0, 1].
+        duplicate_probability: Probability a sample is sent twice, in [0, 1].
+        reorder_probability: Probability a message is held back, in [0, 1].
+        reorder_extra_delay_s: Extra delay of a held-back message [s], >= 0.
+        noise_std_m: Position noise standard deviation [m], >= 0.
+        include_derivatives: Send velocity and acceleration (else positions only).
+        corrupt_probability: Probability a position component is NaN or +-inf, in [0, 1].
+        outage_start_s, outage_end_s: An outage [start, end) of arrivals [s]; both or neither.
+        seed: Seed of the channel's random streams; None = the experiment's ``seed``.
+    """
+
+    sensor_rate_hz: float | None = None
+    delay_s: float | None = None
+    jitter: Literal["none", "uniform", "gamma"] = "none"
+    jitter_low_s: float = 0.0
+    jitter_high_s: float = 0.0
+    jitter_shape: float = 2.0
+    jitter_scale_s: float = 0.0
+    jitter_shift_s: float = 0.0
+    loss: Literal["none", "bernoulli", "gilbert_elliott"] = "none"
+    loss_probability: float = 0.0
+    ge_p_good_to_bad: float = 0.0
+    ge_p_bad_to_good: float = 1.0
+    ge_loss_good: float = 0.0
+    ge_loss_bad: float = 1.0
+    duplicate_probability: float = 0.0
+    reorder_probability: float = 0.0
+    reorder_extra_delay_s: float = 0.0
+    noise_std_m: float = 0.0
+    include_derivatives: bool = True
+    corrupt_probability: float = 0.0
+    outage_start_s: float | None = None
+    outage_end_s: float | None = None
+    seed: int | None = None
+
+
+@dataclass(frozen=True)
+class ProjectionBoxConfig:
+    """A box lower <= zeta <= upper for one estimate (lengths are checked against the model).
+
+    Attributes:
+        lower: Lower bounds, one per base parameter (null entries: unbounded); None = none.
+        upper: Upper bounds, same form.
+    """
+
+    lower: tuple[float | None, ...] | None = None
+    upper: tuple[float | None, ...] | None = None
+
+
+@dataclass(frozen=True)
+class ProjectionConfig:
+    """Optional projection of the estimates onto boxes after each adaptive step.
+
+    Attributes:
+        zeta_j: Box of zeta_j-hat [m] (base parameters, the order of ``zeta_j_names``), or None.
+        zeta_y: Box of zeta_y-hat in safesync's base parameters (``zeta_y_names``), or None.
+    """
+
+    zeta_j: ProjectionBoxConfig | None = None
+    zeta_y: ProjectionBoxConfig | None = None
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """The safety supervisor (optional; its presence selects the supervised loop).
+
+    See :class:`safesync.control.supervisor.SafetySettings` for the semantics.
+
+    Attributes:
+        max_hold: Control periods a missing sample may be held before the controlled stop,
+            an integer >= 0.
+        max_age_s: Largest sample age t - stamp [s], >= ``delay.T``; None = T + 0.2 s.
+        extrapolate: Extrapolate missing samples at constant velocity instead of holding them.
+        torque_limits: Per-joint torque limits [N m] (> 0; a number or one per joint); None =
+            the URDF effort limits.
+        torque_rate_limit: Torque-rate limit [N m/s], > 0; null = no rate limit.
+        barrier_margin_stop: Stop when min_i (1 - |e_pT,i| / k_m,i) falls below this, in
+            [0, 1).
+        stop_kp: Position gain of the controlled stop [N m/rad], >= 0 (number or per joint).
+        stop_kd: Damping gain of the controlled stop [N m s/rad], >= 0 (number or per joint).
+        projection: Boxes for the estimates, or None.
+        rearm_at: Times [s] at which a stopped supervisor is re-armed (the operator's explicit
+            re-arm, scheduled); None = never.
+    """
+
+    max_hold: int = 20
+    max_age_s: float | None = None
+    extrapolate: bool = False
+    torque_limits: Gain | None = None
+    torque_rate_limit: float | None = 1000.0
+    barrier_margin_stop: float = 0.02
+    stop_kp: Gain = 50.0
+    stop_kd: Gain = 3.0
+    projection: ProjectionConfig | None = None
+    rearm_at: Vector | None = None
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     """One validated experiment (one run).
 
     Attributes:
         name: Name of the run (also the default output folder name).
         robot, human, delay, controller, icl, bounds, initial, simulation, output: Sections.
+        channel: The simulated measurement channel, or None (the ideal delay of the paper).
+        safety: The safety supervisor settings, or None. With neither ``channel`` nor
+            ``safety`` the run uses the ideal delay loop; with either, the supervised loop.
         seed: Random seed, >= 0.
         source_path: Absolute path of the config file; None when built from a dict.
     """
@@ -422,7 +550,14 @@ class ExperimentConfig:
     simulation: SimulationConfig
     seed: int = 0
     output: OutputConfig = OutputConfig()
+    channel: ChannelConfig | None = None
+    safety: SafetyConfig | None = None
     source_path: Path | None = field(default=None, compare=False)
+
+    @property
+    def supervised(self) -> bool:
+        """Whether the run uses the supervised loop (a ``channel`` or ``safety`` section)."""
+        return self.channel is not None or self.safety is not None
 
     @property
     def output_dir(self) -> Path:
@@ -568,11 +703,18 @@ class _Number(_Checker):
 
     lo: float | None = None
     strict: bool = False
+    hi: float | None = None
+    hi_strict: bool = False
 
     def rule(self) -> str:
-        if self.lo is None:
+        parts = []
+        if self.lo is not None:
+            parts.append(f"{'>' if self.strict else '>='} {_fmt_number(self.lo)}")
+        if self.hi is not None:
+            parts.append(f"{'<' if self.hi_strict else '<='} {_fmt_number(self.hi)}")
+        if not parts:
             return "a finite number"
-        return f"a finite number {'>' if self.strict else '>='} {_fmt_number(self.lo)}"
+        return "a finite number " + " and ".join(parts)
 
     def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
         if not _is_real(value):
@@ -583,7 +725,8 @@ class _Number(_Checker):
         except (OverflowError, ValueError):
             number = math.inf
         below = self.lo is not None and (number <= self.lo if self.strict else number < self.lo)
-        if not math.isfinite(number) or below:
+        above = self.hi is not None and (number >= self.hi if self.hi_strict else number > self.hi)
+        if not math.isfinite(number) or below or above:
             ctx.report(path, f"must be {self.rule()}, got {_describe(value)}")
             return INVALID
         return number
@@ -1077,6 +1220,76 @@ def _check_task_dimension(values: dict, raw: Mapping, ctx: _Context, path: KeyPa
         values["initial"] = INVALID
 
 
+def _check_channel(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    low, high = values["jitter_low_s"], values["jitter_high_s"]
+    if _ok(low, high) and high < low:
+        ctx.report(
+            (*path, "jitter_high_s"),
+            f"must be >= channel.jitter_low_s ({_fmt_number(low)}), got {_fmt_number(high)}",
+        )
+        values["jitter_high_s"] = INVALID
+    start, end = values["outage_start_s"], values["outage_end_s"]
+    if not _ok(start, end):
+        return
+    if (start is None) != (end is None):
+        missing = "outage_end_s" if end is None else "outage_start_s"
+        given = "outage_start_s" if end is None else "outage_end_s"
+        ctx.report((*path, given), f"needs {missing} too (an outage is [start, end))")
+        values[given] = INVALID
+    elif start is not None and end < start:
+        ctx.report(
+            (*path, "outage_end_s"),
+            f"must be >= channel.outage_start_s ({_fmt_number(start)}), got {_fmt_number(end)}",
+        )
+        values["outage_end_s"] = INVALID
+
+
+def _check_box(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    lower, upper = values["lower"], values["upper"]
+    if not _ok(lower, upper) or lower is None or upper is None:
+        return
+    if len(lower) != len(upper):
+        ctx.report(
+            (*path, "upper"),
+            f"must have the same length as {format_key_path((*path, 'lower'))} ({len(lower)}), "
+            f"got {len(upper)}",
+        )
+        values["upper"] = INVALID
+        return
+    bad = [
+        i
+        for i, (lo, hi) in enumerate(zip(lower, upper, strict=True))
+        if lo is not None and hi is not None and lo > hi
+    ]
+    if bad:
+        detail = ", ".join(
+            f"lower[{i}]={_fmt_number(lower[i])} > upper[{i}]={_fmt_number(upper[i])}" for i in bad
+        )
+        ctx.report((*path, "upper"), f"must be >= lower elementwise, got {detail}")
+        values["upper"] = INVALID
+
+
+def _check_rearm(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    times = values["rearm_at"]
+    if _ok(times) and times is not None and list(times) != sorted(times):
+        ctx.report((*path, "rearm_at"), f"must be in increasing order, got {list(times)}")
+        values["rearm_at"] = INVALID
+
+
+def _check_supervision(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    """safety.max_age_s >= delay.T (a sample's age includes the delay)."""
+    delay, safety = values["delay"], values["safety"]
+    if not _ok(delay, safety) or safety is None or safety.max_age_s is None:
+        return
+    if safety.max_age_s < delay.T:
+        ctx.report(
+            ("safety", "max_age_s"),
+            f"must be >= delay.T ({_fmt_number(delay.T)} s): a sample's age includes the "
+            f"delay, got {_fmt_number(safety.max_age_s)}",
+        )
+        values["safety"] = INVALID
+
+
 # ---------------------------------------------------------------------------------------------
 # The schema
 # ---------------------------------------------------------------------------------------------
@@ -1281,6 +1494,72 @@ _OUTPUT = _Section(
     ),
 )
 
+_PROBABILITY = _Number(0.0, hi=1.0)
+
+_CHANNEL = _Section(
+    ChannelConfig,
+    (
+        _Field("sensor_rate_hz", _Nullable(_POS), None),
+        _Field("delay_s", _Nullable(_NONNEG), None),
+        _Field("jitter", _Choice(("none", "uniform", "gamma")), "none"),
+        _Field("jitter_low_s", _NONNEG, 0.0),
+        _Field("jitter_high_s", _NONNEG, 0.0),
+        _Field("jitter_shape", _POS, 2.0),
+        _Field("jitter_scale_s", _NONNEG, 0.0),
+        _Field("jitter_shift_s", _NONNEG, 0.0),
+        _Field("loss", _Choice(("none", "bernoulli", "gilbert_elliott")), "none"),
+        _Field("loss_probability", _PROBABILITY, 0.0),
+        _Field("ge_p_good_to_bad", _PROBABILITY, 0.0),
+        _Field("ge_p_bad_to_good", _PROBABILITY, 1.0),
+        _Field("ge_loss_good", _PROBABILITY, 0.0),
+        _Field("ge_loss_bad", _PROBABILITY, 1.0),
+        _Field("duplicate_probability", _PROBABILITY, 0.0),
+        _Field("reorder_probability", _PROBABILITY, 0.0),
+        _Field("reorder_extra_delay_s", _NONNEG, 0.0),
+        _Field("noise_std_m", _NONNEG, 0.0),
+        _Field("include_derivatives", _Flag(), True),
+        _Field("corrupt_probability", _PROBABILITY, 0.0),
+        _Field("outage_start_s", _Nullable(_ANY), None),
+        _Field("outage_end_s", _Nullable(_ANY), None),
+        _Field("seed", _Nullable(_Integer(0)), None),
+    ),
+    checks=(_check_channel,),
+)
+
+_BOX = _Section(
+    ProjectionBoxConfig,
+    (
+        _Field("lower", _Nullable(_Vector(_Nullable(_ANY), what="numbers or nulls")), None),
+        _Field("upper", _Nullable(_Vector(_Nullable(_ANY), what="numbers or nulls")), None),
+    ),
+    checks=(_check_box,),
+)
+
+_PROJECTION = _Section(
+    ProjectionConfig,
+    (
+        _Field("zeta_j", _Nullable(_BOX), None),
+        _Field("zeta_y", _Nullable(_BOX), None),
+    ),
+)
+
+_SAFETY = _Section(
+    SafetyConfig,
+    (
+        _Field("max_hold", _Integer(0), 20),
+        _Field("max_age_s", _Nullable(_POS), None),
+        _Field("extrapolate", _Flag(), False),
+        _Field("torque_limits", _Nullable(_ScalarOrVector(_POS)), None),
+        _Field("torque_rate_limit", _Nullable(_POS), 1000.0),
+        _Field("barrier_margin_stop", _Number(0.0, hi=1.0, hi_strict=True), 0.02),
+        _Field("stop_kp", _ScalarOrVector(_NONNEG), 50.0),
+        _Field("stop_kd", _ScalarOrVector(_NONNEG), 3.0),
+        _Field("projection", _Nullable(_PROJECTION), None),
+        _Field("rearm_at", _Nullable(_Vector(_NONNEG)), None),
+    ),
+    checks=(_check_rearm,),
+)
+
 _EXPERIMENT = _Section(
     ExperimentConfig,
     (
@@ -1295,8 +1574,10 @@ _EXPERIMENT = _Section(
         _Field("initial", _INITIAL),
         _Field("simulation", _SIMULATION),
         _Field("output", _OUTPUT, _FROM_EMPTY),
+        _Field("channel", _Nullable(_CHANNEL), None),
+        _Field("safety", _Nullable(_SAFETY), None),
     ),
-    checks=(_check_name, _check_task_dimension),
+    checks=(_check_name, _check_task_dimension, _check_supervision),
 )
 
 

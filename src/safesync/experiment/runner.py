@@ -5,6 +5,13 @@ The folder holds ``config.resolved.yaml`` (the validated config with every defau
 e_p, e_pT, eta, zeta_j, zeta_y, lambda_min, sigma_min, damping_sq, barrier_value,
 barrier_margin, stack_size), ``summary.json`` and ``figures/``. A run that faults, raises or is
 interrupted still writes its series up to that moment and a summary naming the fault.
+
+A config with a ``channel`` or ``safety`` section runs the supervised loop
+(:class:`~safesync.simulation.supervised_loop.SupervisedLoop`); its series add mode,
+tau_unguarded, saturated, adapted, sample_age, used_stamp, messages and ``count_*`` counters,
+and the summary adds ``faults``, ``counters``, ``mode_fractions`` and ``channel``. A controlled
+stop does not end the simulation (the stop is simulated to the end) but makes the run not
+``completed`` and names the first stop in ``fault``.
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.experiment.assembly import assemble
+from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.plots import write_figures
 from safesync.experiment.run_folder import (
@@ -29,7 +36,8 @@ from safesync.experiment.run_folder import (
     write_yaml,
 )
 from safesync.experiment.summary import summarize
-from safesync.simulation.closed_loop import SimulationResult, simulate
+from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
+from safesync.simulation.supervised_loop import SupervisedLoop
 
 
 class RunOutcome(NamedTuple):
@@ -94,6 +102,7 @@ def run_experiment(
         created; faults during the run are reported in the summary.
     """
     parts = assemble(config)
+    loop = build_control_loop(config, parts)
     explicit = out is not None or config.output.dir is not None
     folder = prepare_run_folder(
         Path(out) if out is not None else config.output_dir,
@@ -102,15 +111,10 @@ def run_experiment(
     )
     write_yaml(folder / "config.resolved.yaml", config.to_dict())
     robot = parts.robot
-    result = simulate(
-        robot.plant,
-        parts.controller,
-        parts.human,
-        parts.delayed_human,
-        parts.initial_state,
-        parts.simulation,
-        progress,
+    result = run_closed_loop(
+        robot.plant, loop, parts.human, parts.initial_state, parts.simulation, progress
     )
+    supervision = loop.report() if isinstance(loop, SupervisedLoop) else None
     bounds = np.array(config.bounds.k_m, dtype=float)
     names = {"zeta_j": robot.kinematic.names, "zeta_y": robot.dynamic.names}
     summary = summarize(
@@ -120,6 +124,7 @@ def run_experiment(
         robot.dynamic.zeta_true,
         config.simulation.duration,
         names,
+        supervision,
     )
     summary["name"] = config.name
     summary["robot"] = robot.loaded.urdf_path

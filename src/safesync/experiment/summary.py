@@ -6,6 +6,15 @@
 * ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s (or the whole
   run if shorter), the ultimate bound of e_p and the convergence of e_pT.
 * ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end.
+
+Supervised runs (a ``channel`` or ``safety`` section) add ``faults`` (every controlled stop:
+kind, reason, time_s), ``final_mode``, ``counters`` (the supervisor's, see
+:class:`safesync.control.supervisor.SupervisorCounters`), ``mode_fractions`` (share of control
+steps running / holding / stopped) and ``channel`` (sent, lost, duplicated, ... messages). A
+stop makes ``completed`` false and names the first stop in ``fault`` (when the simulation
+itself did not fault); ``reached_duration`` says whether the simulation ran to its end. The
+controller's diagnostics are NaN on the steps it did not run (stopped): the statistics below
+skip them.
 """
 
 from __future__ import annotations
@@ -16,9 +25,14 @@ from safesync.simulation.closed_loop import SimulationResult
 
 
 def _rms(errors: np.ndarray) -> float | None:
+    errors = errors[np.all(np.isfinite(errors), axis=1)] if errors.ndim == 2 else errors
     if errors.size == 0:
         return None
     return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
+
+
+def _finite(values: np.ndarray) -> np.ndarray:
+    return values[np.isfinite(values)]
 
 
 def summarize(
@@ -28,6 +42,7 @@ def summarize(
     zeta_y_true: np.ndarray,
     duration_s: float,
     names: dict[str, tuple[str, ...]],
+    supervision: dict[str, object] | None = None,
 ) -> dict[str, object]:
     """Builds the summary dictionary of a run.
 
@@ -38,6 +53,7 @@ def summarize(
         zeta_y_true: True dynamic base parameters (evaluation only).
         duration_s: Requested duration [s].
         names: ``zeta_j`` and ``zeta_y`` parameter names.
+        supervision: ``SupervisedLoop.report()`` of a supervised run, else None.
     """
     s = result.series
     t = s["t"]
@@ -55,7 +71,10 @@ def summarize(
             "reason": result.fault.reason,
             "time_s": result.fault.time_s,
         }
-    return {
+    lambda_min = _finite(s["lambda_min"])
+    sigma_min = _finite(s["sigma_min"])
+    damping = _finite(s["damping_sq"])
+    summary: dict[str, object] = {
         "completed": bool(result.completed),
         "fault": fault,
         "duration_s": duration_s,
@@ -72,10 +91,18 @@ def summarize(
         "zeta_y_names": list(names["zeta_y"]),
         "zeta_y_final": zeta_y_final.tolist(),
         "zeta_y_true": zeta_y_true.tolist(),
-        "lambda_min_final": float(s["lambda_min"][-1]) if t.size else None,
-        "sigma_min_min": float(np.min(s["sigma_min"])) if t.size else None,
-        "damped_fraction": float(np.mean(s["damping_sq"] > 0)) if t.size else None,
+        "lambda_min_final": float(lambda_min[-1]) if lambda_min.size else None,
+        "sigma_min_min": float(np.min(sigma_min)) if sigma_min.size else None,
+        "damped_fraction": float(np.mean(damping > 0)) if damping.size else None,
         "max_abs_tau": np.max(np.abs(s["tau"]), axis=0).tolist() if t.size else None,
         "wall_s": result.wall_s,
         "realtime_factor": simulated / result.wall_s if result.wall_s > 0 else None,
     }
+    if supervision is not None:
+        faults = list(supervision["faults"])  # type: ignore[arg-type]
+        summary["reached_duration"] = bool(result.completed)
+        summary["completed"] = bool(result.completed) and not faults
+        if fault is None and faults:
+            summary["fault"] = dict(faults[0])
+        summary.update(supervision)
+    return summary

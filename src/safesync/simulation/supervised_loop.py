@@ -1,0 +1,196 @@
+"""The supervised control loop: a simulated measurement channel and the safety supervisor.
+
+:class:`SupervisedLoop` is a :class:`~safesync.simulation.control_loops.ControlLoop`: at each
+control tick t it pulls the human messages that arrived in (t_prev, t] from the channel
+(:class:`~safesync.human.channel.SimulatedChannel`, or any object with the same
+``deliveries``), steps the :class:`~safesync.control.supervisor.SafetySupervisor` and records
+what happened.
+
+A controlled stop does **not** end the simulation: the supervisor keeps holding the arm with
+its bounded stop torque and the plant keeps being integrated to the configured duration, so the
+time series show the whole stop (that it settles, that the torque stays finite and bounded) and
+any scheduled re-arm. The fault is in the series (``mode`` = 2 from then on), in
+:attr:`SupervisedLoop.faults` and in the run summary. Only faults of the simulation itself
+(non-finite plant state, an unexpected error, Ctrl-C) end a run early, as for every loop.
+
+Re-arming is an operator action; in simulation it is scheduled with ``rearm_times``: at the
+first tick at or after each time, a stopped supervisor is re-armed (a running one ignores it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from safesync.control.supervisor import Mode, SafetySupervisor
+from safesync.simulation.control_loops import ControlLoop, LoopStep
+
+#: Cumulative counters recorded as time series (``count_<name>``).
+RECORDED_COUNTERS = (
+    "accepted",
+    "rejected_non_finite",
+    "rejected_shape",
+    "rejected_stale",
+    "rejected_future",
+    "holding_steps",
+    "stops",
+    "rearms",
+    "saturated_steps",
+    "rate_limited_steps",
+    "frozen_adaptive_steps",
+    "singular_steps",
+)
+
+
+class SupervisedLoop(ControlLoop):
+    """Channel -> gate -> supervisor -> guarded torque, every control tick.
+
+    Args:
+        supervisor: The safety supervisor (its gate receives the messages).
+        channel: Source of the messages: ``deliveries(t_from, t_to)`` returns the messages
+            arriving in (t_from, t_to].
+        rearm_times: Times [s] at which a stopped supervisor is re-armed (sorted on use).
+
+    Attributes:
+        delivered: Messages handed to the supervisor so far.
+    """
+
+    def __init__(
+        self,
+        supervisor: SafetySupervisor,
+        channel: object,
+        rearm_times: Sequence[float] = (),
+    ) -> None:
+        self.supervisor = supervisor
+        self.channel = channel
+        self.rearm_times = sorted(float(x) for x in rearm_times)
+        self._next_rearm = 0
+        self.rearm_refusals: list[str] = []
+        self.delivered = 0
+        self._t_prev: float | None = None
+        controller = supervisor.controller
+        n = controller.kinematic.structure.dof
+        m = len(controller.kinematic.task_axes)
+        self._series = (
+            ("p_hT", m),
+            ("e_pT", m),
+            ("eta", n),
+            ("zeta_j", controller.kinematic.size),
+            ("zeta_y", controller.dynamic.size),
+            ("lambda_min", None),
+            ("sigma_min", None),
+            ("damping_sq", None),
+            ("barrier_value", None),
+            ("barrier_margin", None),
+            ("stack_size", None),
+            ("mode", None),
+            ("tau_unguarded", n),
+            ("saturated", None),
+            ("adapted", None),
+            ("sample_age", None),
+            ("used_stamp", None),
+            ("messages", None),
+            *((f"count_{name}", None) for name in RECORDED_COUNTERS),
+        )
+        self.mode_steps = {mode: 0 for mode in Mode}
+
+    @property
+    def series(self) -> tuple[tuple[str, int | None], ...]:
+        """The ideal loop's series plus mode, unguarded torque, sample age and counters.
+
+        ``p_hT`` is the reference the controller used (NaN while stopped), ``e_pT`` = p_hT - p,
+        the diagnostics are NaN on steps where the controller did not run, ``saturated`` is the
+        number of joints at a limit (magnitude or rate), ``adapted`` 1 when the estimates were
+        updated, ``used_stamp`` the newest stamp behind the reference (NaN before data),
+        ``messages`` the number delivered this tick.
+        """
+        return self._series
+
+    @property
+    def faults(self) -> list:
+        """Every fault the supervisor stopped on (FaultRecord: kind, reason, time_s)."""
+        return list(self.supervisor.faults)
+
+    def step(self, t: float, q: np.ndarray, qdot: np.ndarray, position: np.ndarray) -> LoopStep:
+        """Delivers the messages of (t_prev, t], re-arms if scheduled, steps the supervisor."""
+        supervisor = self.supervisor
+        t_prev = t - supervisor.period_s if self._t_prev is None else self._t_prev
+        self._t_prev = t
+        messages = self.channel.deliveries(t_prev, t)  # type: ignore[attr-defined]
+        self.delivered += len(messages)
+        times = self.rearm_times
+        while self._next_rearm < len(times) and times[self._next_rearm] <= t + 1e-12:
+            self._next_rearm += 1
+            if supervisor.mode == Mode.STOPPED and not supervisor.armed:
+                try:
+                    supervisor.rearm(t)
+                except Exception as exc:  # refused: keep the stop, note why
+                    self.rearm_refusals.append(f"t = {t:.4f} s: {exc}")
+        zeta_j = supervisor.controller.state.zeta_j.copy()
+        zeta_y = supervisor.controller.state.zeta_y.copy()
+        out = supervisor.step(t, q, qdot, position, messages)
+        self.mode_steps[out.mode] += 1
+        guard = out.guard
+        values: dict[str, object] = {
+            "zeta_j": zeta_j,
+            "zeta_y": zeta_y,
+            "mode": int(out.mode),
+            "tau_unguarded": out.unguarded_torque,
+            "saturated": int(np.count_nonzero(guard.saturated | guard.rate_limited)),
+            "adapted": 1.0 if out.adapted else 0.0,
+            "sample_age": out.sample_age_s,
+            "used_stamp": np.nan if out.used_stamp_s is None else out.used_stamp_s,
+            "messages": len(messages),
+        }
+        if out.reference is not None:
+            values["p_hT"] = out.reference.position
+            values["e_pT"] = out.reference.position - position
+        d = out.diagnostics
+        if d is not None:
+            values["eta"] = d.eta
+            values["lambda_min"] = d.min_eigenvalue
+            values["sigma_min"] = d.sigma_min
+            values["damping_sq"] = d.damping_squared
+            values["barrier_value"] = d.barrier_value
+            values["barrier_margin"] = d.barrier_margin
+            values["stack_size"] = d.stack_size
+        counters = out.counters
+        for name in RECORDED_COUNTERS:
+            values[f"count_{name}"] = getattr(counters, name)
+        return LoopStep(out.torque, values)
+
+    def report(self) -> dict[str, object]:
+        """What the run summary needs: faults, counters, mode fractions, channel counters."""
+        supervisor = self.supervisor
+        total = sum(self.mode_steps.values())
+        fractions = {
+            mode.name.lower(): (self.mode_steps[mode] / total if total else 0.0) for mode in Mode
+        }
+        channel = {}
+        for name in (
+            "sent",
+            "lost",
+            "duplicated",
+            "reordered",
+            "corrupted",
+            "delivered",
+            "missed",
+            "outage_dropped",
+        ):
+            value = getattr(self.channel, name, None)
+            if value is not None:
+                channel[name] = int(value)
+        return {
+            "faults": [
+                {"kind": f.kind, "reason": f.reason, "time_s": f.time_s} for f in supervisor.faults
+            ],
+            "final_mode": supervisor.mode.name.lower(),
+            "counters": supervisor.counters.as_dict(),
+            "mode_fractions": fractions,
+            "channel": channel,
+            "rearm_refusals": list(self.rearm_refusals),
+            "torque_limits": supervisor.guard.limits.tolist(),
+            "torque_rate_limit": supervisor.guard.rate_limit,
+            "max_age_s": supervisor.max_age_s,
+        }
