@@ -589,3 +589,22 @@ def test_a_config_without_channel_or_safety_keeps_the_ideal_loop():
 
 def test_message_type_is_the_helpers_namedtuple():
     assert HumanMessage(0.0, np.zeros(2)).velocity is None
+
+
+def test_an_interrupted_supervised_run_still_writes_its_series_and_summary(tmp_path):
+    import json
+
+    def progress(step: int, total: int) -> None:
+        if step == 150:
+            raise KeyboardInterrupt
+
+    cfg = load_experiment(
+        TUNED, ["simulation.duration=4", "channel.loss=bernoulli", "channel.loss_probability=0.2"]
+    )
+    outcome = run_experiment(cfg, tmp_path / "interrupted", progress=progress, plots=False)
+    summary = json.loads((outcome.folder / "summary.json").read_text())
+    assert summary["completed"] is False and summary["reached_duration"] is False
+    assert summary["fault"]["kind"] == "interrupted" and summary["faults"] == []
+    assert summary["counters"]["steps"] == 151
+    series = np.load(outcome.folder / "timeseries.npz")
+    assert series["t"].shape == (151,) and np.all(np.isfinite(series["tau"]))
