@@ -163,12 +163,6 @@ def test_history_stack_min_eigenvalue_never_decreases_once_full():
     assert np.all(np.diff(s["lambda_min"][: first + 1]) >= 0.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="icl.min_increment is validated (experiment/config.py IclConfig) but never reaches the "
-    "controller: assembly.build_controller does not pass it, the HistoryStack keeps its default "
-    "min_relative_gain = 1e-6, so even min_increment = 1e9 leaves every replacement in place",
-)
 def test_icl_min_increment_reaches_the_history_stack():
     """A pair must bring at least min_increment of information to be stored: with a huge value
     no replacement can pass once the stack is full, so lambda_min stays constant."""

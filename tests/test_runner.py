@@ -118,13 +118,6 @@ def test_resolved_config_loads_back_to_the_same_configuration(tuned_run):
     assert dataclasses.replace(again, robot=same_text) == cfg
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ExperimentConfig equality compares RobotConfig.file, the robot path as written "
-    "('../robots/planar_2dof.yaml'), while config.resolved.yaml stores the absolute path, so the "
-    "reloaded config is never == the original for a relative robot path (config.py, to_dict / "
-    "RobotConfig.file)",
-)
 def test_resolved_config_is_equal_to_the_original(tuned_run):
     cfg, outcome = tuned_run
     assert load_experiment(outcome.folder / "config.resolved.yaml") == cfg
@@ -155,12 +148,6 @@ def test_existing_non_empty_out_folder_is_refused_and_untouched(tmp_path: Path):
     assert (folder / "keep.txt").read_text() == "precious"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="with overwrite the folder is reused as is: summary['figures'] is a glob of "
-    "figures/*.png (experiment/plots.py write_figures), so a stale figure of an earlier run is "
-    "listed as this run's, and a stale error.txt stays next to a clean summary",
-)
 def test_overwrite_lists_only_this_runs_figures(tmp_path: Path):
     folder = tmp_path / "reused"
     (folder / "figures").mkdir(parents=True)

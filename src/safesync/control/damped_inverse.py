@@ -10,8 +10,9 @@ J-hat^{-1} by damped least squares (Nakamura & Hanafusa 1986; Maciejewski & Klei
 so J# equals J^{-1} exactly away from singularities (sigma_min >= epsilon) and stays bounded
 (||J#|| <= 1 / (2 lambda)) near them. The squared ramp makes lambda^2 continuously
 differentiable in sigma_min (slope 0 at epsilon), so d/dt J#, and with it qddot_r and the torque,
-stay continuous when sigma_min crosses epsilon; the plain ramp (1 - r^2) would make them jump. This is a deliberate deviation, configurable
-(``controller.inverse``), documented in ``docs/deviations.md``.
+stay continuous when sigma_min crosses epsilon; the plain ramp (1 - r^2) would make them jump.
+This is a deliberate deviation, configurable (``controller.inverse``), documented in
+``docs/deviations.md``.
 
 For qddot_r the controller needs d/dt J#. With A = J^T J + lambda^2 I,
 

@@ -42,7 +42,7 @@ import numpy as np
 
 from safesync.control import step_kernel
 from safesync.control.damped_inverse import InverseSettings
-from safesync.control.history_stack import HistoryStack
+from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN, HistoryStack
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.model.dynamic_regressor import DynamicRegressor
@@ -91,6 +91,7 @@ class ControllerSettings:
         icl_window_s: Delta t, the ICL integration window [s]; a multiple of the period.
         inverse: How J-hat is inverted.
         reference_acceleration: ``"analytic"`` (default) or ``"finite_difference"`` of qdot_r.
+        stack_min_relative_gain: Relative increase of lambda_min a replacement must bring.
     """
 
     gains: ControllerGains
@@ -100,6 +101,7 @@ class ControllerSettings:
     icl_window_s: float = 0.2
     inverse: InverseSettings = InverseSettings()
     reference_acceleration: str = "analytic"
+    stack_min_relative_gain: float = DEFAULT_MIN_RELATIVE_GAIN
 
     @property
     def window_steps(self) -> int:
@@ -279,7 +281,11 @@ class SynchronizationController:
             window_regressors=np.zeros((slots, rows, self.kinematic.size)),
             window_positions=np.zeros((slots, rows)),
             window_count=np.zeros(1, dtype=np.int64),
-            stack=HistoryStack(self.settings.stack_size, self.kinematic.size),
+            stack=HistoryStack(
+                self.settings.stack_size,
+                self.kinematic.size,
+                min_relative_gain=self.settings.stack_min_relative_gain,
+            ),
         )
 
     def reset(self) -> None:

@@ -137,6 +137,7 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
         bounds=np.array(config.bounds.k_m, dtype=float),
         control_period_s=1.0 / config.simulation.control_rate,
         stack_size=config.icl.N,
+        stack_min_relative_gain=config.icl.min_increment,
         icl_window_s=config.icl.window,
         inverse=InverseSettings(c.inverse.method, c.inverse.damping, c.inverse.threshold),
         reference_acceleration=c.qddot_r,

@@ -107,14 +107,21 @@ class RobotConfig:
         friction: Friction override; None = robot file / URDF.
     """
 
-    file: str
-    file_path: Path | None
+    file: str = field(compare=False)
+    file_path: Path | None = field(compare=False)
     task_frame: str | None = None
     task_offset: Vector | None = None
     task_axes: str | None = None
     lock: dict[str, float | None] | None = None
     gravity: Vector | None = None
     friction: FrictionConfig | None = None
+    source_key: str = field(init=False, repr=False, default="")
+    """What equality compares: the resolved path, or the model name (not the text as written,
+    so a config reloaded from its run folder, with absolute paths, equals the original)."""
+
+    def __post_init__(self) -> None:
+        key = str(self.file_path) if self.file_path is not None else str(self.file)
+        object.__setattr__(self, "source_key", key)
 
     @property
     def kind(self) -> Literal["robot_file", "urdf", "example_robot_data"]:
@@ -209,7 +216,7 @@ class HumanRecorded:
             None = the recorded-trajectory loader's default.
     """
 
-    path: str
+    path: str = field(compare=False)
     file_path: Path
     smoothing: float | None = None
     source: Literal["recorded"] = "recorded"
@@ -293,12 +300,14 @@ class IclConfig:
     Attributes:
         N: Number of stored data points, >= 1.
         window: Integration window Delta t [s], > 0.
-        min_increment: Minimum information increment for a new point to be stored, >= 0.
+        min_increment: Relative increase of lambda_min(sum Y^T Y) a new point must bring to
+            replace a stored one once the stack is full, >= 0 (the history stack's
+            ``min_relative_gain``).
     """
 
     N: int
     window: float
-    min_increment: float = 1e-12
+    min_increment: float = 1e-6
 
 
 @dataclass(frozen=True)
@@ -1438,7 +1447,7 @@ _ICL = _Section(
     (
         _Field("N", _Integer(1)),
         _Field("window", _POS),
-        _Field("min_increment", _NONNEG, 1e-12),
+        _Field("min_increment", _NONNEG, 1e-6),
     ),
 )
 

@@ -20,6 +20,16 @@ import numpy as np  # noqa: E402
 
 from safesync.experiment.run_folder import _atomic_write  # noqa: E402
 
+FIGURES = (
+    "fig1a_errors.png",
+    "fig1b_estimate_norms.png",
+    "task_path.png",
+    "torques.png",
+    "zeta_j.png",
+    "excitation.png",
+)
+"""The figures a run writes, in ``figures/``."""
+
 
 def _save(fig, path: Path) -> None:
     fig.tight_layout()
@@ -138,4 +148,4 @@ def write_figures(
     plot_torques(series, joint_names, folder / "torques.png")
     plot_kinematic_estimates(series, zeta_j_true, zeta_j_names, folder / "zeta_j.png")
     plot_excitation(series, folder / "excitation.png")
-    return sorted(p.name for p in folder.glob("*.png"))
+    return list(FIGURES)

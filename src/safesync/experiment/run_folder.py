@@ -102,6 +102,27 @@ def _finite(data: object) -> object:
     return data
 
 
+RUN_ARTIFACTS = (
+    "config.resolved.yaml",
+    "timeseries.npz",
+    "timeseries.csv",
+    "summary.json",
+    "error.txt",
+)
+"""Files a run writes at the top of its folder (figures go to ``figures/*.png``)."""
+
+
+def _remove_previous_artifacts(folder: Path) -> None:
+    """Removes what an earlier run wrote (and only that), so nothing stale stays beside the new
+    run's files; the user's own files in the folder are left alone."""
+    for name in RUN_ARTIFACTS:
+        (folder / name).unlink(missing_ok=True)
+    figures = folder / "figures"
+    if figures.is_dir():
+        for png in figures.glob("*.png"):
+            png.unlink()
+
+
 def prepare_run_folder(path: Path, *, explicit: bool, overwrite: bool) -> Path:
     """Chooses and creates the run folder.
 
@@ -109,7 +130,8 @@ def prepare_run_folder(path: Path, *, explicit: bool, overwrite: bool) -> Path:
         path: Requested folder.
         explicit: True when the user named it (``--out``); then an existing non-empty folder is
             an error unless ``overwrite``. Otherwise a numbered sibling is used.
-        overwrite: Allow writing into an existing folder.
+        overwrite: Allow writing into an existing folder; what an earlier run wrote there
+            (``RUN_ARTIFACTS`` and ``figures/*.png``) is removed first.
 
     Returns:
         The folder, created.
@@ -121,6 +143,8 @@ def prepare_run_folder(path: Path, *, explicit: bool, overwrite: bool) -> Path:
     def busy(p: Path) -> bool:
         return p.exists() and (not p.is_dir() or any(p.iterdir()))
 
+    if busy(path) and overwrite and path.is_dir():
+        _remove_previous_artifacts(path)
     if busy(path) and not overwrite:
         if explicit:
             raise InputError(
