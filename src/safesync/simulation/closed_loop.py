@@ -241,7 +241,7 @@ def run_closed_loop(
                 state = rk4_hold(plant, state, out.torque, h, per_control)
             else:
                 state = scipy_hold(plant, state, out.torque, period, settings.rtol, settings.atol)
-            if not (np.all(np.isfinite(state.q)) and np.all(np.isfinite(state.v))):
+            if not (np.isfinite(state.q).all() and np.isfinite(state.v).all()):
                 raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
     except RuntimeFault as exc:
         fault = FaultRecord(type(exc).__name__, str(exc), t)
