@@ -266,6 +266,7 @@ class SynchronizationController:
         self._Y = np.zeros((rows, kinematic.size))
         self._U = np.zeros(rows)
         self._report = np.zeros(step_kernel.REPORT_SIZE)
+        self._sizes = (n, kinematic.size, dynamic.size)
         self.state = self._initial_state()
 
     def _initial_state(self) -> ControllerState:
@@ -322,15 +323,14 @@ class SynchronizationController:
             RuntimeFault: A non-finite torque or update rate; the estimates are left unchanged.
         """
         state = self.state
-        n = self.kinematic.structure.dof
-        rows = self._U.shape[0]
+        n, m1, m2 = self._sizes
         torque = np.empty(n)
-        error = np.empty(rows)
+        error = np.empty(n)
         eta = np.empty(n)
         qdot_r = np.empty(n)
         qddot_r = np.empty(n)
-        zeta_j_rate = np.empty(self.kinematic.size)
-        zeta_y_rate = np.empty(self.dynamic.size)
+        zeta_j_rate = np.empty(m1)
+        zeta_y_rate = np.empty(m2)
         scalars = self._scalars
         scalars[step_kernel.ADAPT] = 1.0 if adapt else 0.0
         scalars[step_kernel.HAS_PREVIOUS] = 1.0 if state.steps > 0 else 0.0

@@ -77,7 +77,7 @@ def urdf_path_of(description: RobotDescription) -> Path:
             f"known models: {', '.join(sorted(ROBOTS))}"
         )
     loader = ROBOTS[name]()
-    return Path(loader.df_path)
+    return Path(loader.df_path).resolve()
 
 
 def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
