@@ -17,8 +17,47 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.control.synchronization_controller import Measurement, SynchronizationController
+from safesync.control.synchronization_controller import (
+    Measurement,
+    StepDiagnostics,
+    SynchronizationController,
+)
 from safesync.human.delay_line import DelayedSource
+
+
+def controller_series(controller: SynchronizationController) -> tuple[tuple[str, int | None], ...]:
+    """The series every loop around a synchronization controller records: the reference used
+    (p_hT), e_pT, eta, the estimates before the step, and the step diagnostics."""
+    n = controller.kinematic.structure.dof
+    m = len(controller.kinematic.task_axes)
+    return (
+        ("p_hT", m),
+        ("e_pT", m),
+        ("eta", n),
+        ("zeta_j", controller.kinematic.size),
+        ("zeta_y", controller.dynamic.size),
+        ("lambda_min", None),
+        ("sigma_min", None),
+        ("damping_sq", None),
+        ("barrier_value", None),
+        ("barrier_margin", None),
+        ("stack_size", None),
+    )
+
+
+def diagnostics_values(diagnostics: StepDiagnostics) -> dict[str, object]:
+    """The recorded values of one controller step's diagnostics (see :func:`controller_series`)."""
+    d = diagnostics
+    return {
+        "e_pT": d.error_delayed,
+        "eta": d.eta,
+        "lambda_min": d.min_eigenvalue,
+        "sigma_min": d.sigma_min,
+        "damping_sq": d.damping_squared,
+        "barrier_value": d.barrier_value,
+        "barrier_margin": d.barrier_margin,
+        "stack_size": d.stack_size,
+    }
 
 
 class LoopStep(NamedTuple):
@@ -61,21 +100,7 @@ class IdealDelayLoop(ControlLoop):
     def __init__(self, controller: SynchronizationController, delayed_human: DelayedSource) -> None:
         self.controller = controller
         self.delayed_human = delayed_human
-        n = controller.kinematic.structure.dof
-        m = len(controller.kinematic.task_axes)
-        self._series = (
-            ("p_hT", m),
-            ("e_pT", m),
-            ("eta", n),
-            ("zeta_j", controller.kinematic.size),
-            ("zeta_y", controller.dynamic.size),
-            ("lambda_min", None),
-            ("sigma_min", None),
-            ("damping_sq", None),
-            ("barrier_value", None),
-            ("barrier_margin", None),
-            ("stack_size", None),
-        )
+        self._series = controller_series(controller)
 
     @property
     def series(self) -> tuple[tuple[str, int | None], ...]:
@@ -89,20 +114,8 @@ class IdealDelayLoop(ControlLoop):
         zeta_j = state.zeta_j.copy()
         zeta_y = state.zeta_y.copy()
         out = self.controller.step(Measurement(t, q, qdot, position, delayed))
-        d = out.diagnostics
-        return LoopStep(
-            out.torque,
-            {
-                "p_hT": delayed.position,
-                "e_pT": d.error_delayed,
-                "eta": d.eta,
-                "zeta_j": zeta_j,
-                "zeta_y": zeta_y,
-                "lambda_min": d.min_eigenvalue,
-                "sigma_min": d.sigma_min,
-                "damping_sq": d.damping_squared,
-                "barrier_value": d.barrier_value,
-                "barrier_margin": d.barrier_margin,
-                "stack_size": d.stack_size,
-            },
-        )
+        values = diagnostics_values(out.diagnostics)
+        values["p_hT"] = delayed.position
+        values["zeta_j"] = zeta_j
+        values["zeta_y"] = zeta_y
+        return LoopStep(out.torque, values)

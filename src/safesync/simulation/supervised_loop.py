@@ -24,7 +24,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from safesync.control.supervisor import Mode, SafetySupervisor
-from safesync.simulation.control_loops import ControlLoop, LoopStep
+from safesync.simulation.control_loops import (
+    ControlLoop,
+    LoopStep,
+    controller_series,
+    diagnostics_values,
+)
 
 #: Cumulative counters recorded as time series (``count_<name>``).
 RECORDED_COUNTERS = (
@@ -71,19 +76,8 @@ class SupervisedLoop(ControlLoop):
         self._t_prev: float | None = None
         controller = supervisor.controller
         n = controller.kinematic.structure.dof
-        m = len(controller.kinematic.task_axes)
         self._series = (
-            ("p_hT", m),
-            ("e_pT", m),
-            ("eta", n),
-            ("zeta_j", controller.kinematic.size),
-            ("zeta_y", controller.dynamic.size),
-            ("lambda_min", None),
-            ("sigma_min", None),
-            ("damping_sq", None),
-            ("barrier_value", None),
-            ("barrier_margin", None),
-            ("stack_size", None),
+            *controller_series(controller),
             ("mode", None),
             ("tau_unguarded", n),
             ("saturated", None),
@@ -146,15 +140,8 @@ class SupervisedLoop(ControlLoop):
         if out.reference is not None:
             values["p_hT"] = out.reference.position
             values["e_pT"] = out.reference.position - position
-        d = out.diagnostics
-        if d is not None:
-            values["eta"] = d.eta
-            values["lambda_min"] = d.min_eigenvalue
-            values["sigma_min"] = d.sigma_min
-            values["damping_sq"] = d.damping_squared
-            values["barrier_value"] = d.barrier_value
-            values["barrier_margin"] = d.barrier_margin
-            values["stack_size"] = d.stack_size
+        if out.diagnostics is not None:
+            values.update(diagnostics_values(out.diagnostics))
         counters = out.counters
         for name in RECORDED_COUNTERS:
             values[f"count_{name}"] = getattr(counters, name)
