@@ -211,21 +211,12 @@ class KinematicRegressor:
         return JacobianEstimate(jac, rate)
 
     def _jacobian_kernel(self, q, qdot, zeta, zeta_rate, jac, rate, with_rate):
-        s = self.structure
         jacobian_estimate_kernel(
             np.asarray(q, dtype=float),
             np.asarray(qdot, dtype=float),
             np.asarray(zeta, dtype=float),
             np.asarray(zeta_rate, dtype=float),
-            s.idx_q,
-            s.continuous,
-            s.parent,
-            s.fixed_rotation,
-            s.axis,
-            s.support,
-            self._slot_frame,
-            self._slot_component,
-            self._rows,
+            *self.kernel_arrays,
             jac,
             rate,
             with_rate,
