@@ -1,0 +1,50 @@
+"""Closed-loop benchmark: wall time against the plant floor, and the controller step.
+
+Usage: ``python benchmarks/bench_closed_loop.py [--repeat 5] [--json]`` (run from the repository
+root). Prints the markdown table of ``docs/performance.md`` ("Closed loop"): for each scenario the
+median over the repetitions of the wall time, the plant floor measured in the same process (4
+``pin.aba`` per RK4 step plus one frame Jacobian per control step), their ratio (taken per
+repetition) and the median controller step. Targets (issue 3): wall <= 2 x floor; controller
+step <= 15 us (2-DoF) and <= 30 us (3-DoF).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from safesync.benchmarking import time_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = (
+    "configs/paper_planar2dof_tuned.yaml",
+    "configs/ur5_3dof.yaml",
+    "configs/spatial_3dof_lissajous.yaml",
+    "configs/paper_planar2dof_tuned_channel.yaml",
+)
+STEP_TARGET_US = {2: 15.0, 3: 30.0}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5, help="repetitions per scenario")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    args = parser.parse_args()
+    timings = [time_scenario(ROOT / path, repeat=args.repeat) for path in SCENARIOS]
+    if args.json:
+        print(json.dumps([t._asdict() for t in timings], indent=2))
+        return 0
+    print("| scenario | dof | simulated [s] | wall [s] | floor [s] | wall / floor | "
+          "controller step [µs] | step target met | 2x floor met |")
+    print("|---|---:|---:|---:|---:|---:|---:|---|---|")
+    for t in timings:
+        step_ok = t.controller_step_us <= STEP_TARGET_US.get(t.dof, float("inf"))
+        print(f"| {t.name} | {t.dof} | {t.simulated_s:.0f} | {t.wall_s:.3f} | {t.floor_s:.3f} | "
+              f"{t.ratio:.2f} | {t.controller_step_us:.1f} | {'yes' if step_ok else 'no'} | "
+              f"{'yes' if t.ratio <= 2.0 else 'no'} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
