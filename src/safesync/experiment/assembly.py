@@ -7,6 +7,7 @@ them; a user's own script can call them individually.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import numpy as np
@@ -258,29 +259,16 @@ def channel_settings(config: ExperimentConfig) -> ChannelSettings:
     c = config.channel
     if c is None:
         return ChannelSettings(sensor_rate_hz=rate, delay_s=config.delay.T)
+    # Every channel field of the config carries over by name (the config adds only ``seed``).
+    values = {
+        f.name: getattr(c, f.name)
+        for f in dataclasses.fields(ChannelSettings)
+        if f.name not in ("sensor_rate_hz", "delay_s")
+    }
     return ChannelSettings(
         sensor_rate_hz=rate if c.sensor_rate_hz is None else c.sensor_rate_hz,
         delay_s=config.delay.T if c.delay_s is None else c.delay_s,
-        jitter=c.jitter,
-        jitter_low_s=c.jitter_low_s,
-        jitter_high_s=c.jitter_high_s,
-        jitter_shape=c.jitter_shape,
-        jitter_scale_s=c.jitter_scale_s,
-        jitter_shift_s=c.jitter_shift_s,
-        loss=c.loss,
-        loss_probability=c.loss_probability,
-        ge_p_good_to_bad=c.ge_p_good_to_bad,
-        ge_p_bad_to_good=c.ge_p_bad_to_good,
-        ge_loss_good=c.ge_loss_good,
-        ge_loss_bad=c.ge_loss_bad,
-        duplicate_probability=c.duplicate_probability,
-        reorder_probability=c.reorder_probability,
-        reorder_extra_delay_s=c.reorder_extra_delay_s,
-        noise_std_m=c.noise_std_m,
-        include_derivatives=c.include_derivatives,
-        corrupt_probability=c.corrupt_probability,
-        outage_start_s=c.outage_start_s,
-        outage_end_s=c.outage_end_s,
+        **values,
     )
 
 
