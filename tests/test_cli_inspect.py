@@ -82,7 +82,7 @@ def test_planar_json(capsys):
     assert len(report["zeta_y"]["names"]) == 7
     assert set(report["identities"]) == set(identities.IDENTITY_NAMES)
     assert all(r <= identities.TOLERANCES[n] for n, r in report["identities"].items())
-    assert report["robot"]["robot_file"] == PLANAR
+    assert Path(report["robot"]["robot_file"]) == Path(PLANAR).resolve()
     extent = report["reachable_extent"]
     assert set(extent["axes"]) == {"x", "y"}
     lo, hi = extent["distance_from_first_joint"]
@@ -168,7 +168,7 @@ def test_bare_robot_name_is_found_in_robots_folder(capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     status, report = run_json(capsys, "planar_2dof", "--samples", "3")
     assert status == 0
-    assert report["robot"]["robot_file"] == PLANAR
+    assert Path(report["robot"]["robot_file"]) == Path(PLANAR).resolve()
 
 
 # --------------------------------------------------------------------------------------------
