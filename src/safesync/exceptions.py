@@ -52,6 +52,16 @@ class ConfigError(InputError):
     """An experiment or robot YAML file is invalid (names the file, key and line)."""
 
 
+class OutputPathError(InputError):
+    """The output folder cannot be used: it names a file, lies under a file, is not writable,
+    is held by a live run, or is not empty (without ``--overwrite``)."""
+
+
+class OutputWriteError(SafesyncError):
+    """Writing a file of the run folder failed (disk full, file-size limit, I/O error); the
+    message names the file. What was written before it (``summary.json`` first) is kept."""
+
+
 class RuntimeFault(SafesyncError):
     """A fault detected while running the controller or the simulation."""
 

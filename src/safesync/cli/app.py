@@ -2,7 +2,9 @@
 
 Each sub-command module exposes ``add_arguments(parser)`` and ``execute(args) -> int``. Errors
 derived from :class:`safesync.exceptions.InputError` are printed as one clear line and give exit
-status 2, never a traceback.
+status 2, never a traceback; a failed write of an output file
+(:class:`~safesync.exceptions.OutputWriteError`) gives one line and status 3; an interruption
+(SIGINT, or SIGTERM/SIGHUP during a run) gives one line and 128 + the signal number.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from safesync.exceptions import InputError
+from safesync.exceptions import InputError, OutputWriteError
 
 COMMANDS = {
     "inspect": ("safesync.cli.inspect_command", "Inspect a robot model and check its identities."),
@@ -46,6 +48,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"safesync {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OutputWriteError as exc:
+        print(f"safesync {args.command}: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt as exc:
+        status = int(getattr(exc, "exit_status", 130))
+        print(f"safesync {args.command}: {exc or 'interrupted'}", file=sys.stderr)
+        return status
 
 
 if __name__ == "__main__":  # pragma: no cover

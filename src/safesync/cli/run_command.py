@@ -1,7 +1,9 @@
 """``safesync run CONFIG [--out DIR] [--set key.path=value ...] [--overwrite] [--no-plots]``.
 
 Exit status: 0 when the run completed, 1 when it stopped on a fault (the summary says why),
-130 when interrupted, 2 on invalid input (nothing is run).
+2 on invalid input or an unusable output folder (nothing is run), 3 when a file of the run
+folder could not be written (disk full; ``summary.json`` is written first), and 128 + the
+signal number when interrupted: 130 SIGINT, 143 SIGTERM, 129 SIGHUP (the summary names it).
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ def execute(args: argparse.Namespace) -> int:
     )
     print(f"run folder: {outcome.folder}")
     print(json.dumps({k: s[k] for k in keys}, indent=2))
-    if s["fault"] is not None and s["fault"]["kind"] == "interrupted":
-        return 130
+    interruption = s.get("interruption")
+    if interruption is not None:
+        return int(interruption["exit_status"])  # type: ignore[index]
     return 0 if s["completed"] else 1

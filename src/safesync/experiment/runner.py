@@ -3,8 +3,10 @@
 The folder holds ``config.resolved.yaml`` (the validated config with every default filled in),
 ``timeseries.npz`` and ``timeseries.csv`` (control-rate series: t, q, qdot, tau, p, p_h, p_hT,
 e_p, e_pT, eta, zeta_j, zeta_y, lambda_min, sigma_min, damping_sq, barrier_value,
-barrier_margin, stack_size), ``summary.json`` and ``figures/``. A run that faults, raises or is
-interrupted still writes its series up to that moment and a summary naming the fault.
+barrier_margin, stack_size), ``summary.json``, ``figures/`` and ``manifest.json`` (every file
+the run created; see :mod:`~safesync.experiment.run_folder`). A run that faults, raises or is
+interrupted (SIGINT, SIGTERM, SIGHUP) still writes its series up to that moment and a summary
+naming the fault and, in ``interruption``, the signal and the stage it arrived in.
 
 A config with a ``channel`` or ``safety`` section runs the supervised loop
 (:class:`~safesync.simulation.supervised_loop.SupervisedLoop`); its series add mode,
@@ -16,6 +18,7 @@ stop does not end the simulation (the stop is simulated to the end) but makes th
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from collections.abc import Callable
@@ -24,19 +27,20 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.experiment.assembly import assemble, build_control_loop
+from safesync.exceptions import OutputWriteError
+from safesync.experiment.assembly import ExperimentParts, assemble, build_control_loop
 from safesync.experiment.config import ExperimentConfig
-from safesync.experiment.plots import write_figures
+from safesync.experiment.interruption import InterruptionGuard, interruption_record
+from safesync.experiment.plots import FIGURES, write_figures
 from safesync.experiment.run_folder import (
-    prepare_run_folder,
-    write_csv,
-    write_json,
-    write_npz,
-    write_text,
-    write_yaml,
+    FIGURES_DIR,
+    RunFolder,
+    check_output_location,
+    claim_run_folder,
 )
 from safesync.experiment.summary import summarize
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
+from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
 
 
@@ -90,36 +94,97 @@ def run_experiment(
 ) -> RunOutcome:
     """Runs an experiment and writes its folder.
 
+    Order of writing: ``config.resolved.yaml`` before the simulation; then ``summary.json``
+    (small, first, so a disk that fills still leaves it), the series and ``error.txt``; the
+    figures last, after which ``summary.json`` is rewritten with their names. SIGINT, SIGTERM
+    and SIGHUP (see :mod:`~safesync.experiment.interruption`) end the simulation with the data
+    recorded so far; a signal while the summary and series are written is held until they are
+    complete; a signal during the figures stops them. Either way ``summary.json`` names the
+    signal and the stage in ``interruption``, and an interrupted run writes no figures.
+
     Args:
         config: The validated experiment.
         out: Run folder (default: ``output.dir`` or ``runs/<name>``).
-        overwrite: Allow an existing non-empty folder (default: ``output.overwrite``).
+        overwrite: Allow an existing non-empty folder (default: ``output.overwrite``); only
+            the files its previous run's manifest lists are removed.
         progress: Progress callback(step, total), e.g. :class:`TextProgress`.
         plots: Write figures (default: ``output.plots``).
 
     Returns:
-        The outcome. Input errors (robot, trajectory, initial state) raise before the folder is
-        created; faults during the run are reported in the summary.
+        The outcome. Input errors (robot, trajectory, initial state, an unusable output
+        folder) raise before the folder is created; faults during the run are reported in the
+        summary.
+
+    Raises:
+        InputError: Bad input (nothing is run, no folder is created).
+        OutputPathError: The run folder cannot be used or is held by a live run.
+        OutputWriteError: A file could not be written (disk full); ``summary.json`` was
+            written first if it fit.
+        RunInterrupted: A signal arrived after the folder was claimed but before the
+            simulation started (the folder then holds a summary naming it).
     """
-    parts = assemble(config)
-    loop = build_control_loop(config, parts)
+    requested = Path(out) if out is not None else config.output_dir
     explicit = out is not None or config.output.dir is not None
-    folder = prepare_run_folder(
-        Path(out) if out is not None else config.output_dir,
-        explicit=explicit,
-        overwrite=config.output.overwrite if overwrite is None else overwrite,
-    )
-    write_yaml(folder / "config.resolved.yaml", config.to_dict())
+    check_output_location(requested)  # a bad --out is refused before the expensive assembly
+    with InterruptionGuard() as guard:
+        parts = assemble(config)
+        loop = build_control_loop(config, parts)
+        with claim_run_folder(
+            requested,
+            explicit=explicit,
+            overwrite=config.output.overwrite if overwrite is None else overwrite,
+        ) as folder:
+            return _run_into(folder, config, parts, loop, guard, progress, plots)
+
+
+def _run_into(
+    folder: RunFolder,
+    config: ExperimentConfig,
+    parts: ExperimentParts,
+    loop: ControlLoop,
+    guard: InterruptionGuard,
+    progress: Callable[[int, int], None] | None,
+    plots: bool | None,
+) -> RunOutcome:
     robot = parts.robot
-    result = run_closed_loop(
-        robot.plant, loop, parts.human, parts.initial_state, parts.simulation, progress
-    )
+    try:
+        folder.write_yaml("config.resolved.yaml", config.to_dict())
+        result = run_closed_loop(
+            robot.plant, loop, parts.human, parts.initial_state, parts.simulation, progress
+        )
+    except KeyboardInterrupt as exc:  # before the loop's own handler took over
+        record = interruption_record(getattr(exc, "signal_number", None), "setup")
+        with guard.deferred(), contextlib.suppress(OutputWriteError):
+            folder.write_json(
+                "summary.json",
+                {"name": config.name, "completed": False, "fault": None, "interruption": record},
+            )
+        raise
+    with guard.deferred():
+        summary = _summarize(config, parts, loop, result)
+        interrupted = result.fault is not None and result.fault.kind == "interrupted"
+        summary["interruption"] = (
+            interruption_record(guard.received, "simulation") if interrupted else None
+        )
+        _write_results(folder, summary, result)
+    pending = guard.take_pending()
+    if pending is not None and summary["interruption"] is None:
+        summary["interruption"] = interruption_record(pending, "writing")
+        _rewrite_summary(folder, summary, guard)
+    if (config.output.plots if plots is None else plots) and summary["interruption"] is None:
+        _write_figures(folder, summary, result, config, parts, guard)
+    return RunOutcome(folder.path, summary, result)
+
+
+def _summarize(
+    config: ExperimentConfig, parts: ExperimentParts, loop: ControlLoop, result: SimulationResult
+) -> dict[str, object]:
+    robot = parts.robot
     supervision = loop.report() if isinstance(loop, SupervisedLoop) else None
-    bounds = np.array(config.bounds.k_m, dtype=float)
     names = {"zeta_j": robot.kinematic.names, "zeta_y": robot.dynamic.names}
     summary = summarize(
         result,
-        bounds,
+        np.array(config.bounds.k_m, dtype=float),
         robot.kinematic.zeta_true,
         robot.dynamic.zeta_true,
         config.simulation.duration,
@@ -129,20 +194,68 @@ def run_experiment(
     summary["name"] = config.name
     summary["robot"] = robot.loaded.urdf_path
     summary["task_axes"] = robot.task_axes
-    write_npz(folder / "timeseries.npz", result.series)
-    write_csv(folder / "timeseries.csv", result.series)
-    if result.fault is not None and result.fault.traceback:
-        write_text(folder / "error.txt", result.fault.traceback)
-    if config.output.plots if plots is None else plots:
-        summary["figures"] = write_figures(
-            folder / "figures",
+    return summary
+
+
+def _write_results(folder: RunFolder, summary: dict[str, object], result: SimulationResult) -> None:
+    """summary.json first (small), then the series and error.txt; a failed write is named in
+    the summary (if that still fits) and raised."""
+    folder.write_json("summary.json", summary)
+    try:
+        folder.write_npz("timeseries.npz", result.series)
+        folder.write_csv("timeseries.csv", result.series)
+        if result.fault is not None and result.fault.traceback:
+            folder.write_text("error.txt", result.fault.traceback)
+    except OutputWriteError as exc:
+        summary["output_error"] = str(exc)
+        with contextlib.suppress(OutputWriteError):
+            folder.write_json("summary.json", summary)
+        raise
+
+
+def _rewrite_summary(
+    folder: RunFolder, summary: dict[str, object], guard: InterruptionGuard
+) -> None:
+    with guard.deferred():
+        folder.write_json("summary.json", summary)
+
+
+def _write_figures(
+    folder: RunFolder,
+    summary: dict[str, object],
+    result: SimulationResult,
+    config: ExperimentConfig,
+    parts: ExperimentParts,
+    guard: InterruptionGuard,
+) -> None:
+    """The figures, last; a signal stops them and is named in the summary."""
+    robot = parts.robot
+    folder.declare(f"{FIGURES_DIR}/{name}" for name in FIGURES)
+    try:
+        written = write_figures(
+            folder.path / FIGURES_DIR,
             result.series,
-            bounds,
+            np.array(config.bounds.k_m, dtype=float),
             robot.task_axes,
             robot.structure.joint_names,
             robot.kinematic.zeta_true,
             robot.dynamic.zeta_true,
             robot.kinematic.names,
         )
-    write_json(folder / "summary.json", summary)
-    return RunOutcome(folder, summary, result)
+    except KeyboardInterrupt as exc:
+        summary["interruption"] = interruption_record(
+            getattr(exc, "signal_number", None), "figures"
+        )
+    except OutputWriteError as exc:
+        summary["output_error"] = str(exc)
+        with contextlib.suppress(OutputWriteError):
+            _rewrite_summary(folder, summary, guard)
+        raise
+    else:
+        folder.declare(f"{FIGURES_DIR}/{name}" for name in written)
+        summary["figures"] = written
+    _rewrite_summary(folder, summary, guard)
+    pending = guard.take_pending()
+    if pending is not None and summary["interruption"] is None:
+        summary["interruption"] = interruption_record(pending, "writing")
+        _rewrite_summary(folder, summary, guard)

@@ -245,8 +245,8 @@ def run_closed_loop(
                 raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
     except RuntimeFault as exc:
         fault = FaultRecord(type(exc).__name__, str(exc), t)
-    except KeyboardInterrupt:
-        fault = FaultRecord("interrupted", "interrupted by the user (Ctrl-C)", t)
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP under the runner's guard
+        fault = FaultRecord("interrupted", str(exc) or "interrupted by the user (Ctrl-C)", t)
     except Exception as exc:  # a bug: keep the data and the reason, never lose the run
         fault = FaultRecord(
             type(exc).__name__, f"unexpected error: {exc}", t, traceback.format_exc()

@@ -1,0 +1,111 @@
+"""Interruption by a signal: SIGINT (Ctrl-C), SIGTERM (``kill``, ``timeout``, a batch
+scheduler, ``docker stop``) and SIGHUP (a closed terminal) all end a run the same way.
+
+Inside :class:`InterruptionGuard` each of the three signals raises :class:`RunInterrupted`
+(a :class:`KeyboardInterrupt`, so every ``except KeyboardInterrupt`` that keeps data keeps it for
+all three), except within :meth:`InterruptionGuard.deferred`, where the signal is only noted and
+the block (writing the summary and the series) finishes first. The exit status of an
+interrupted run is the shell's convention 128 + signal number: 130, 143, 129.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from types import FrameType
+
+HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""The signals that interrupt a run instead of killing it."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run was interrupted by a signal.
+
+    Attributes:
+        signal_number: The signal (``signal.SIGTERM``, ...).
+    """
+
+    def __init__(self, signal_number: int) -> None:
+        self.signal_number = int(signal_number)
+        super().__init__(f"interrupted by {signal_name(signal_number)}")
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal number (130 SIGINT, 143 SIGTERM, 129 SIGHUP)."""
+        return 128 + self.signal_number
+
+
+def signal_name(signal_number: int) -> str:
+    """``SIGTERM`` for 15, and so on."""
+    try:
+        return signal.Signals(signal_number).name
+    except ValueError:
+        return f"signal {signal_number}"
+
+
+def interruption_record(signal_number: int | None, during: str) -> dict[str, object]:
+    """The ``interruption`` entry of ``summary.json``.
+
+    Args:
+        signal_number: The signal received; None for a plain :class:`KeyboardInterrupt`
+            (counted as SIGINT, which is what Python raises it for).
+        during: ``simulation``, ``writing`` or ``figures``.
+    """
+    number = int(signal.SIGINT if signal_number is None else signal_number)
+    return {
+        "signal": signal_name(number),
+        "signal_number": number,
+        "during": during,
+        "exit_status": 128 + number,
+    }
+
+
+class InterruptionGuard:
+    """Turns SIGINT, SIGTERM and SIGHUP into :class:`RunInterrupted` while active.
+
+    Handlers are installed on entry and the previous ones restored on exit; outside the main
+    thread (where Python cannot install handlers) the guard does nothing.
+
+    Attributes:
+        received: The last signal received while active, or None.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._deferring = False
+        self._pending: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> InterruptionGuard:
+        if threading.current_thread() is threading.main_thread():
+            for number in HANDLED_SIGNALS:
+                self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)  # type: ignore[arg-type]
+        self._previous.clear()
+
+    def _handle(self, number: int, frame: FrameType | None) -> None:
+        self.received = number
+        if self._deferring:
+            self._pending = number
+            return
+        raise RunInterrupted(number)
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """A block that a signal does not cut short; see :meth:`take_pending` afterwards."""
+        self._deferring = True
+        try:
+            yield
+        finally:
+            self._deferring = False
+
+    def take_pending(self) -> int | None:
+        """The signal received during the last :meth:`deferred` block (then forgotten)."""
+        number, self._pending = self._pending, None
+        return number
