@@ -21,6 +21,10 @@ COMMANDS = {
     "run": ("safesync.cli.run_command", "Run one experiment (YAML) and write a run folder."),
     "check": ("safesync.cli.check_command", "Preflight an experiment without running it."),
     "bench": ("safesync.cli.bench_command", "Benchmark the paper and a 3-DoF scenario."),
+    "animate": (
+        "safesync.cli.animate_command",
+        "Animate a run: GIF/MP4 (matplotlib) or an offline HTML replay (meshcat).",
+    ),
 }
 
 

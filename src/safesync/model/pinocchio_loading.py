@@ -177,9 +177,20 @@ def _validate_inertias(model: pin.Model, path: Path) -> None:
             )
 
 
-def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
-    if not locked:
-        return model
+def locked_joint_reference(
+    model: pin.Model, locked: dict, path: Path
+) -> tuple[list[int], np.ndarray]:
+    """The joints to lock and the configuration they are locked at.
+
+    Args:
+        model: The full model parsed from the URDF.
+        locked: Joint name -> angle [rad] (None: the neutral value).
+        path: The URDF (for messages).
+
+    Returns:
+        The sorted joint ids and the reference configuration q_ref (shape (model.nq,)) to pass
+        to ``pin.buildReducedModel`` (for the kinematic model and its geometry models alike).
+    """
     names = list(model.names)
     ids = []
     reference = pin.neutral(model)
@@ -211,7 +222,14 @@ def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
                     f"{path}: joint {name!r} has {joint.nq} configuration variables; "
                     "only 1-DoF joints can be locked at a given value (use null for neutral)"
                 )
-    return pin.buildReducedModel(model, sorted(ids), reference)
+    return sorted(ids), reference
+
+
+def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
+    if not locked:
+        return model
+    ids, reference = locked_joint_reference(model, locked, path)
+    return pin.buildReducedModel(model, ids, reference)
 
 
 def _link_names(model: pin.Model) -> tuple[str, ...]:

@@ -1,0 +1,229 @@
+"""A finished run, read back for replay: the frames an animation shows.
+
+A run folder (``safesync run``) holds the resolved config and the control-rate series. A
+:class:`RunReplay` picks the samples an animation at ``fps`` frames per second of playback and
+``speed`` simulated seconds per playback second shows, and rebuilds the robot (the true model:
+a replay shows what the plant did) so the arm can be drawn at every frame.
+
+Geometry of the drawing, per frame k:
+
+* the arm as a chain of points: the origin of every joint frame ``oMi[j]`` (j = 1 .. njoints-1)
+  and the task point, in world coordinates [m];
+* the human ``p_h(t_k)``, the delayed reference ``p_h(t_k - T)`` that the controller sees, and the
+  robot's task point ``p(t_k)`` on the task axes [m];
+* the barrier's box around the delayed reference: ``|e_pT,i| = |p_hT,i - p_i| < k_m,i``, so the
+  task point must stay inside ``p_hT +- k_m`` (one half-width per task axis).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from safesync.exceptions import InputError
+from safesync.model.robot_model import RobotModel
+
+RESOLVED_CONFIG = "config.resolved.yaml"
+SERIES_FILE = "timeseries.npz"
+SUMMARY_FILE = "summary.json"
+
+
+class RunFolderError(InputError):
+    """A run folder cannot be replayed (missing or incomplete files)."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RunReplay:
+    """The frames of a run to animate.
+
+    Attributes:
+        name: The run's name (``name:`` of its config).
+        robot: The robot (true model) the run simulated.
+        delay_s: The delay T [s].
+        bounds: k_m per task axis [m], shape (m,).
+        time_s: Simulated time of each frame [s], shape (F,).
+        q: Joint configuration of each frame, shape (F, nq).
+        robot_position: Task point p(t) on the task axes [m], shape (F, m).
+        human_position: The human p_h(t) [m], shape (F, m).
+        delayed_reference: The delayed human p_h(t - T) that the controller used [m], (F, m).
+        fault: ``summary.json``'s fault (kind, reason, time_s) or None.
+        frame_rate: Playback frames per second.
+    """
+
+    name: str
+    robot: RobotModel
+    delay_s: float
+    bounds: np.ndarray
+    time_s: np.ndarray
+    q: np.ndarray
+    robot_position: np.ndarray
+    human_position: np.ndarray
+    delayed_reference: np.ndarray
+    fault: dict | None
+    frame_rate: float
+
+    @property
+    def frames(self) -> int:
+        """Number of frames F."""
+        return int(self.time_s.size)
+
+    @property
+    def task_axes(self) -> str:
+        """Task axes, e.g. ``"xy"``."""
+        return self.robot.task_axes
+
+    @property
+    def axis_indices(self) -> tuple[int, ...]:
+        """World indices (0 = x, 1 = y, 2 = z) of the task axes."""
+        return self.robot.loaded.task_axes
+
+    def bound_ratio(self) -> np.ndarray:
+        """|e_pT,i| / k_m,i at every frame, shape (F, m): below 1 means inside the box."""
+        return np.abs(self.delayed_reference - self.robot_position) / self.bounds
+
+    def chain_points(self) -> np.ndarray:
+        """The arm drawn as a chain of points, shape (F, njoints, 3) [m, world frame].
+
+        Point 0 is the first joint's origin, then one per further joint, and the task point
+        last (computed with Pinocchio's forward kinematics on the true model).
+        """
+        model = self.robot.plant.model
+        data = model.createData()
+        frame_id = self.robot.loaded.task_frame_id
+        points = np.empty((self.frames, model.njoints, 3))
+        for k, q in enumerate(self.q):
+            pin.forwardKinematics(model, data, q)
+            for j in range(1, model.njoints):
+                points[k, j - 1] = data.oMi[j].translation
+            points[k, -1] = pin.updateFramePlacement(model, data, frame_id).translation
+        return points
+
+    def world_points(self, task_points: np.ndarray, chain: np.ndarray) -> np.ndarray:
+        """Task-axis points lifted to 3-D world points: the task axes from ``task_points``
+        (F, m), the other world axes from the robot's task point in ``chain`` (F, njoints, 3)."""
+        world = chain[:, -1, :].copy()
+        world[:, list(self.axis_indices)] = task_points
+        return world
+
+
+def frame_indices(time_s: np.ndarray, frame_rate: float, speed: float) -> np.ndarray:
+    """Indices of the recorded samples shown by an animation.
+
+    Frame k shows simulated time ``t_0 + k speed / frame_rate`` (the nearest recorded sample at
+    or before it), up to the last sample, which is always shown (it is where a fault happened).
+
+    Args:
+        time_s: Recorded times [s], increasing, shape (N,).
+        frame_rate: Playback frames per second (> 0).
+        speed: Simulated seconds per playback second (> 0).
+
+    Returns:
+        Increasing sample indices, shape (F,), F >= 1.
+    """
+    if time_s.size == 0:
+        raise RunFolderError("the run recorded no samples; nothing to animate")
+    step = speed / frame_rate
+    targets = np.arange(time_s[0], time_s[-1] + 1e-12, step)
+    indices = np.searchsorted(time_s, targets + 1e-9, side="right") - 1
+    indices = np.unique(np.clip(indices, 0, time_s.size - 1))
+    if indices[-1] != time_s.size - 1:
+        indices = np.append(indices, time_s.size - 1)
+    return indices
+
+
+def load_replay(
+    run_dir: Path | str,
+    *,
+    frame_rate: float = 20.0,
+    speed: float = 1.0,
+    start_s: float | None = None,
+    end_s: float | None = None,
+) -> RunReplay:
+    """Reads a run folder and selects the frames of its animation.
+
+    Args:
+        run_dir: A folder written by ``safesync run``.
+        frame_rate: Playback frames per second (> 0).
+        speed: Simulated seconds per playback second (> 0): 2 plays twice as fast.
+        start_s: First simulated time shown [s] (default: the start).
+        end_s: Last simulated time shown [s] (default: the end of the recording).
+
+    Returns:
+        The replay.
+
+    Raises:
+        RunFolderError: The folder or its files are missing, or the time window is empty.
+        InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
+    """
+    from safesync.experiment.assembly import build_robot
+    from safesync.experiment.config import load_experiment
+
+    for key, value in (("frame rate", frame_rate), ("speed", speed)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"animate: the {key} must be a finite number > 0, got {value}")
+    folder = Path(run_dir)
+    if not folder.is_dir():
+        raise RunFolderError(f"{folder}: not a run folder (no such directory)")
+    for name in (RESOLVED_CONFIG, SERIES_FILE):
+        if not (folder / name).is_file():
+            raise RunFolderError(
+                f"{folder}: no {name}; a run folder written by `safesync run` holds "
+                f"{RESOLVED_CONFIG}, {SERIES_FILE} and {SUMMARY_FILE}"
+            )
+    config = load_experiment(folder / RESOLVED_CONFIG)
+    robot = build_robot(config.robot)
+    with np.load(folder / SERIES_FILE) as archive:
+        missing = [k for k in ("t", "q", "p", "p_h", "p_hT") if k not in archive.files]
+        if missing:
+            raise RunFolderError(f"{folder / SERIES_FILE}: missing series {', '.join(missing)}")
+        series = {k: np.asarray(archive[k]) for k in ("t", "q", "p", "p_h", "p_hT")}
+    t = series["t"]
+    keep = np.ones(t.size, dtype=bool)
+    if start_s is not None:
+        keep &= t >= start_s - 1e-9
+    if end_s is not None:
+        keep &= t <= end_s + 1e-9
+    if not keep.any():
+        raise RunFolderError(
+            f"{folder}: no recorded sample between {start_s} s and {end_s} s "
+            f"(the run covers {t[0] if t.size else 0.0:.3f} .. {t[-1] if t.size else 0.0:.3f} s)"
+        )
+    window = np.flatnonzero(keep)
+    chosen = window[frame_indices(t[window], frame_rate, speed)]
+    fault = None
+    summary_path = folder / SUMMARY_FILE
+    if summary_path.is_file():
+        fault = json.loads(summary_path.read_text()).get("fault")
+    # The delayed reference is NaN on ticks a supervised run did not control (stopped): keep it
+    # drawn at its last known value so the box does not vanish.
+    delayed = _hold_last_finite(series["p_hT"])
+    return RunReplay(
+        name=config.name,
+        robot=robot,
+        delay_s=float(config.delay.T),
+        bounds=np.array(config.bounds.k_m, dtype=float),
+        time_s=t[chosen],
+        q=series["q"][chosen],
+        robot_position=series["p"][chosen],
+        human_position=series["p_h"][chosen],
+        delayed_reference=delayed[chosen],
+        fault=fault,
+        frame_rate=float(frame_rate),
+    )
+
+
+def _hold_last_finite(values: np.ndarray) -> np.ndarray:
+    """Rows with a non-finite entry replaced by the last finite row before them."""
+    out = values.copy()
+    good = np.all(np.isfinite(values), axis=1)
+    if not good.any():
+        return out
+    index = np.where(good, np.arange(values.shape[0]), 0)
+    np.maximum.accumulate(index, out=index)
+    first = int(np.argmax(good))
+    index[:first] = first
+    return out[index]
