@@ -15,15 +15,7 @@ import json
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.experiment.assembly import (
-    ExperimentParts,
-    build_controller,
-    build_delayed_source,
-    build_human,
-    build_robot,
-    initial_plant_state,
-    simulation_settings,
-)
+from safesync.experiment.assembly import assemble_parts
 from safesync.experiment.config import load_experiment
 from safesync.experiment.preflight import preflight
 
@@ -55,16 +47,8 @@ def execute(args: argparse.Namespace) -> int:
     if not args.rate > 0:
         raise InputError(f"--rate: must be > 0, got {args.rate}")
     config = load_experiment(args.config, args.overrides)
-    robot = build_robot(config.robot)
-    human = build_human(config.human)
-    parts = ExperimentParts(
-        robot,
-        human,
-        build_delayed_source(config, human),
-        build_controller(config, robot),
-        initial_plant_state(config, robot),
-        simulation_settings(config),
-    )
+    parts = assemble_parts(config)
+    robot = parts.robot
     bounds = np.array(config.bounds.k_m, dtype=float)
     human_bounds = None if config.bounds.human is None else np.array(config.bounds.human)
     report = preflight(parts, bounds, human_bounds, args.rate, args.singular_threshold, config.seed)

@@ -26,19 +26,30 @@ from safesync.control.synchronization_controller import (
     ControllerSettings,
     SynchronizationController,
 )
+from safesync.control.gain_design import DesignedGains, design_gains, path_samples
 from safesync.exceptions import InputError
 from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
+from safesync.experiment.initial_estimates import resolve_initial_vector
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.delay_line import DelayedSource
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
 from safesync.human.trajectory import HumanTrajectory
+from safesync.model.nominal import (
+    NominalModel,
+    PerturbationSpec,
+    nominal_description,
+    nominal_from_description,
+    perturbed_nominal,
+)
+from safesync.model.robot_description import resolve_robot
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.model.two_link_convention import two_link_to_base_matrix
 from safesync.simulation.closed_loop import SimulationSettings
 from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
 from safesync.simulation.initial_conditions import solve_initial_configuration
 from safesync.simulation.integrators import PlantState
+from safesync.simulation.reference_ik import follow_reference
 from safesync.simulation.supervised_loop import SupervisedLoop
 
 
@@ -64,6 +75,106 @@ def build_robot(config: RobotConfig) -> RobotModel:
         gravity=config.gravity,
         friction=friction,
     )
+
+
+def build_nominal(config: ExperimentConfig, robot: RobotModel) -> NominalModel | None:
+    """The nominal model of ``robot.nominal`` (None when the section is absent).
+
+    Raises:
+        RobotModelError: A nominal file of a different structure (the message says how).
+    """
+    nominal = config.robot.nominal
+    if nominal is None:
+        return None
+    if nominal.file is not None:
+        source = str(nominal.file_path) if nominal.file_path is not None else nominal.file
+        description = nominal_description(robot, resolve_robot(source))
+        return nominal_from_description(robot, description)
+    spec = PerturbationSpec(scale=dict(nominal.scale or {}), spread=dict(nominal.spread or {}))
+    return perturbed_nominal(robot, spec, config.seed if nominal.seed is None else nominal.seed)
+
+
+#: Spacing [s] of the nominal reference motion the gain design evaluates (at most; finer for
+#: short ICL windows, so that every window has at least this many samples).
+DESIGN_SAMPLE_S = 0.02
+DESIGN_SAMPLES_PER_WINDOW = 5
+
+
+def design_controller_gains(
+    config: ExperimentConfig,
+    robot: RobotModel,
+    nominal: NominalModel,
+    human: HumanTrajectory,
+    initial_state: PlantState,
+) -> DesignedGains:
+    """The gains of :func:`safesync.control.gain_design.design_gains` for this experiment: the
+    nominal model along its own inverse kinematics of the reference p_h(t), from q(0)."""
+    sample_dt = min(DESIGN_SAMPLE_S, config.icl.window / DESIGN_SAMPLES_PER_WINDOW)
+    duration = config.simulation.duration
+    t = np.arange(0.0, duration + 0.5 * sample_dt, sample_dt)
+    motion = follow_reference(nominal.plant, human, t, initial_state.q, config.seed, restarts=0)
+    plant = nominal.plant
+    samples = path_samples(
+        plant.mass_matrix,
+        lambda q: plant.task_kinematics(q).jacobian,
+        robot.kinematic.regressor,
+        robot.dynamic.regressor,
+        motion.q,
+        motion.qdot,
+        motion.qddot,
+    )
+    return design_gains(
+        samples,
+        np.array(config.bounds.k_m, dtype=float),
+        config.simulation.control_dt,
+        duration,
+        config.icl.window,
+        config.icl.N,
+        sample_dt,
+    )
+
+
+def resolve_config(
+    config: ExperimentConfig,
+    robot: RobotModel,
+    nominal: NominalModel | None,
+    human: HumanTrajectory,
+    initial_state: PlantState,
+) -> tuple[ExperimentConfig, DesignedGains | None]:
+    """The config with every ``auto`` gain designed and every initial estimate as a list.
+
+    This is what ``config.resolved.yaml`` records: numbers only, so the run can be repeated
+    without the nominal model.
+    """
+    designed = None
+    controller = config.controller
+    if controller.auto_gains:
+        if nominal is None:  # pragma: no cover - the config refuses it
+            raise InputError("controller: 'auto' gains need robot.nominal")
+        designed = design_controller_gains(config, robot, nominal, human, initial_state)
+        values = designed.as_config()
+        controller = dataclasses.replace(
+            controller,
+            gains=None,
+            **{name: values[name] for name in controller.auto_gains},
+        )
+    initial = config.initial
+    zeta_j = resolve_initial_vector(
+        initial.zeta_j,
+        robot.kinematic.names,
+        None if nominal is None else nominal.zeta_j,
+        "initial.zeta_j",
+    )
+    initial = dataclasses.replace(initial, zeta_j=tuple(zeta_j.tolist()))
+    if initial.zeta_y_convention == "base":
+        zeta_y = resolve_initial_vector(
+            initial.zeta_y,
+            robot.dynamic.names,
+            None if nominal is None else nominal.zeta_y,
+            "initial.zeta_y",
+        )
+        initial = dataclasses.replace(initial, zeta_y=tuple(zeta_y.tolist()))
+    return dataclasses.replace(config, controller=controller, initial=initial), designed
 
 
 def build_human(config: HumanConfig) -> HumanTrajectory:
@@ -105,25 +216,28 @@ def _diagonal(value: float | tuple[float, ...], size: int, key: str) -> np.ndarr
 
 
 def initial_dynamic_estimate(config: ExperimentConfig, robot: RobotModel) -> np.ndarray:
-    """zeta_y-hat(0) in safesync's base order (converted from the paper's 2-link order if asked)."""
-    values = np.array(config.initial.zeta_y, dtype=float)
+    """zeta_y-hat(0) in safesync's base order (converted from the paper's 2-link order if asked).
+
+    ``config`` is resolved (:func:`resolve_config`): the estimate is a list or one number."""
     if config.initial.zeta_y_convention == "paper_2link":
+        values = np.array(config.initial.zeta_y, dtype=float).reshape(-1)
         if values.size != 7:
             raise InputError(
                 f"initial.zeta_y: the paper_2link convention needs 7 values, got {values.size}"
             )
         return two_link_to_base_matrix(robot.dynamic) @ values
-    if values.size != robot.dynamic.size:
-        raise InputError(
-            f"initial.zeta_y: this robot has {robot.dynamic.size} dynamic base parameters "
-            f"({', '.join(robot.dynamic.names)}), got {values.size} values"
-        )
-    return values
+    return resolve_initial_vector(config.initial.zeta_y, robot.dynamic.names, None, "initial.zeta_y")
 
 
 def build_controller(config: ExperimentConfig, robot: RobotModel) -> SynchronizationController:
-    """The synchronization controller of a config, with its initial estimates."""
+    """The synchronization controller of a resolved config (:func:`resolve_config`: no ``auto``
+    gain, no ``nominal`` estimate), with its initial estimates."""
     c = config.controller
+    if c.auto_gains:
+        raise InputError(
+            f"controller: {', '.join(c.auto_gains)} still 'auto'; resolve the config first "
+            "(safesync.experiment.assembly.resolve_config)"
+        )
     gains = ControllerGains(
         k_r=c.k_r,
         k_phi=c.k_phi,
@@ -143,12 +257,9 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
         inverse=InverseSettings(c.inverse.method, c.inverse.damping, c.inverse.threshold),
         reference_acceleration=c.qddot_r,
     )
-    zeta_j0 = np.array(config.initial.zeta_j, dtype=float)
-    if zeta_j0.size != robot.kinematic.size:
-        raise InputError(
-            f"initial.zeta_j: this robot has {robot.kinematic.size} kinematic base parameters "
-            f"({', '.join(robot.kinematic.names)}), got {zeta_j0.size} values"
-        )
+    zeta_j0 = resolve_initial_vector(
+        config.initial.zeta_j, robot.kinematic.names, None, "initial.zeta_j"
+    )
     return SynchronizationController(
         robot.kinematic, robot.dynamic, settings, zeta_j0, initial_dynamic_estimate(config, robot)
     )
@@ -186,7 +297,12 @@ def simulation_settings(config: ExperimentConfig) -> SimulationSettings:
 
 
 class ExperimentParts(NamedTuple):
-    """Every object of a run."""
+    """Every object of a run.
+
+    ``config`` is the resolved config (designed gains and initial estimates as numbers: what
+    ``config.resolved.yaml`` records), ``nominal`` the nominal model and ``designed_gains`` what
+    the gain design chose (None without ``auto`` gains).
+    """
 
     robot: RobotModel
     human: HumanTrajectory
@@ -194,6 +310,9 @@ class ExperimentParts(NamedTuple):
     controller: SynchronizationController
     initial_state: PlantState
     simulation: SimulationSettings
+    config: ExperimentConfig | None = None
+    nominal: NominalModel | None = None
+    designed_gains: DesignedGains | None = None
 
 
 def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
@@ -209,6 +328,32 @@ def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
     return parts.human.sample(0.0).position - p0, fresh.delayed(0.0).position - p0
 
 
+def assemble_parts(config: ExperimentConfig) -> ExperimentParts:
+    """Builds every object of a run (nominal model, gain design, controller) without the start
+    checks of :func:`assemble` (the preflight reports those instead of refusing)."""
+    robot = build_robot(config.robot)
+    nominal = build_nominal(config, robot)
+    human = build_human(config.human)
+    if human.dimension != robot.dof:
+        raise InputError(
+            f"human: the trajectory has dimension {human.dimension} but the task space "
+            f"{robot.task_axes!r} has dimension {robot.dof}"
+        )
+    initial_state = initial_plant_state(config, robot)
+    resolved, designed = resolve_config(config, robot, nominal, human, initial_state)
+    return ExperimentParts(
+        robot=robot,
+        human=human,
+        delayed_human=build_delayed_source(resolved, human),
+        controller=build_controller(resolved, robot),
+        initial_state=initial_state,
+        simulation=simulation_settings(resolved),
+        config=resolved,
+        nominal=nominal,
+        designed_gains=designed,
+    )
+
+
 def assemble(config: ExperimentConfig) -> ExperimentParts:
     """Builds every object of a run from its config.
 
@@ -216,21 +361,8 @@ def assemble(config: ExperimentConfig) -> ExperimentParts:
         InputError: Any invalid combination, including a start outside the barrier bounds
             (|e_pT,i(0)| >= k_m,i), where the BLF is undefined: such a run is refused.
     """
-    robot = build_robot(config.robot)
-    human = build_human(config.human)
-    if human.dimension != robot.dof:
-        raise InputError(
-            f"human: the trajectory has dimension {human.dimension} but the task space "
-            f"{robot.task_axes!r} has dimension {robot.dof}"
-        )
-    parts = ExperimentParts(
-        robot=robot,
-        human=human,
-        delayed_human=build_delayed_source(config, human),
-        controller=build_controller(config, robot),
-        initial_state=initial_plant_state(config, robot),
-        simulation=simulation_settings(config),
-    )
+    parts = assemble_parts(config)
+    robot = parts.robot
     bounds = np.array(config.bounds.k_m, dtype=float)
     if bounds.size != robot.dof:
         raise InputError(f"bounds: expected {robot.dof} bounds for task axes {robot.task_axes!r}")

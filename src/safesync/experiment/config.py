@@ -50,6 +50,7 @@ __all__ = [
     "IclConfig",
     "InitialConfig",
     "InverseConfig",
+    "NominalConfig",
     "OutputConfig",
     "ProjectionBoxConfig",
     "ProjectionConfig",
@@ -63,6 +64,14 @@ __all__ = [
 
 Vector = tuple[float, ...]
 Gain = float | tuple[float, ...]
+AUTO = "auto"
+"""A gain written as ``auto``: designed from the nominal model (:mod:`safesync.control.gain_design`)."""
+NOMINAL = "nominal"
+"""An initial estimate written as ``nominal``: the nominal model's parameters."""
+InitialVector = Vector | float | dict[str, float] | str
+"""An initial estimate as written: a list (base order), one number (broadcast), a mapping by
+parameter name, or ``nominal``; resolved against the robot by
+:func:`safesync.experiment.initial_estimates.resolve_initial_vector`."""
 
 #: Relative tolerance of the check "plant_rate is an integer multiple of control_rate".
 RATE_RATIO_TOLERANCE = 1e-9
@@ -90,6 +99,36 @@ class FrictionConfig:
 
 
 @dataclass(frozen=True)
+class NominalConfig:
+    """The nominal model (what the engineer has instead of the truth); see
+    :mod:`safesync.model.nominal`.
+
+    Exactly one of ``file`` and a perturbation (``spread`` and/or ``scale``) is given.
+
+    Attributes:
+        file: Another robot file (``*.yaml``), URDF or example-robot-data name of the same
+            structure; a URDF takes the true robot's task, locks and gravity.
+        file_path: Its absolute path (None for an example-robot-data name or a perturbation).
+        spread: Relative spread x per quantity (mass, inertia, com, length, friction): each
+            body / joint draws a factor uniformly in [1 - x, 1 + x]; one number = the same x for
+            mass, inertia, com and length.
+        scale: Fixed factor per quantity (> 0).
+        seed: Seed of the random factors; None = the experiment's ``seed``.
+    """
+
+    file: str | None = field(default=None, compare=False)
+    file_path: Path | None = field(default=None, compare=False)
+    spread: dict[str, float] | None = None
+    scale: dict[str, float] | None = None
+    seed: int | None = None
+    source_key: str | None = field(init=False, repr=False, default=None)
+
+    def __post_init__(self) -> None:
+        key = str(self.file_path) if self.file_path is not None else self.file
+        object.__setattr__(self, "source_key", key)
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """Which robot to control; every optional field overrides the robot file.
 
@@ -105,6 +144,8 @@ class RobotConfig:
             file.
         gravity: Gravity in the world frame [m/s^2] (3 numbers); None = robot file.
         friction: Friction override; None = robot file / URDF.
+        nominal: The nominal model, or None (then ``initial.*: nominal`` and ``auto`` gains are
+            refused).
     """
 
     file: str = field(compare=False)
@@ -115,6 +156,7 @@ class RobotConfig:
     lock: dict[str, float | None] | None = None
     gravity: Vector | None = None
     friction: FrictionConfig | None = None
+    nominal: NominalConfig | None = None
     source_key: str = field(init=False, repr=False, default="")
     """What equality compares: the resolved path, or the model name (not the text as written,
     so a config reloaded from its run folder, with absolute paths, equals the original)."""
@@ -268,7 +310,12 @@ class InverseConfig:
 class ControllerConfig:
     """Gains of the adaptive BLF controller.
 
+    Each gain is a number or ``"auto"`` (designed from the nominal model, the control rate and
+    the bounds by :func:`safesync.control.gain_design.design_gains`); ``gains: auto`` makes
+    every gain that is not written ``auto``.
+
     Attributes:
+        gains: ``"auto"`` or None (every gain must then be given).
         k_r: Gain k_r, > 0.
         k_phi: Gain k_phi, >= 0.
         k1: Gain k1, > 0.
@@ -282,15 +329,25 @@ class ControllerConfig:
             ``"finite_difference"``.
     """
 
-    k_r: float
-    k_phi: float
-    k1: float
-    k: float
-    Gamma1: Gain
-    Gamma2: Gain
-    alpha: float
+    k_r: float | str
+    k_phi: float | str
+    k1: float | str
+    k: float | str
+    Gamma1: Gain | str
+    Gamma2: Gain | str
+    alpha: float | str
     inverse: InverseConfig = InverseConfig()
     qddot_r: Literal["analytic", "finite_difference"] = "analytic"
+    gains: str | None = None
+
+    @property
+    def auto_gains(self) -> tuple[str, ...]:
+        """Names of the gains to design (written ``auto``)."""
+        return tuple(name for name in GAIN_KEYS if getattr(self, name) == AUTO)
+
+
+GAIN_KEYS = ("k_r", "k_phi", "k1", "k", "Gamma1", "Gamma2", "alpha")
+"""The controller keys that ``gains: auto`` designs."""
 
 
 @dataclass(frozen=True)
@@ -337,11 +394,14 @@ class BoundsConfig:
 class InitialConfig:
     """Initial state of the robot and of the parameter estimates.
 
-    Exactly one of ``p`` and ``q`` is given. Lengths are checked against the model later.
+    Exactly one of ``p`` and ``q`` is given. Lengths and names are checked against the model
+    later (:mod:`safesync.experiment.initial_estimates`).
 
     Attributes:
-        zeta_j: Initial kinematic parameter estimate.
-        zeta_y: Initial dynamic parameter estimate.
+        zeta_j: Initial kinematic parameter estimate: a list in base order, one number for every
+            parameter, a mapping parameter name -> value (names as ``safesync inspect`` prints
+            them), or ``"nominal"`` (the nominal model's values).
+        zeta_y: Initial dynamic parameter estimate, same forms.
         p: Task-space start [m] (solved by IK), or None.
         q: Joint-space start [rad], or None.
         qdot: Initial joint velocities [rad/s]; None = zeros.
@@ -351,8 +411,8 @@ class InitialConfig:
             ``"paper_2link"``.
     """
 
-    zeta_j: Vector
-    zeta_y: Vector
+    zeta_j: InitialVector
+    zeta_y: InitialVector
     p: Vector | None = None
     q: Vector | None = None
     qdot: Vector | None = None
@@ -861,6 +921,24 @@ class _ScalarOrVector(_Checker):
 
 
 @dataclass(frozen=True)
+class _ScalarOrMapping(_Checker):
+    """A number (for every name) or a mapping name -> number."""
+
+    element: _Number
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if isinstance(value, Mapping):
+            return _MappingOf(self.element, "names").check(value, ctx, path)
+        if not _is_real(value):
+            ctx.report(path, f"expected a number or a mapping name -> number, got {_describe(value)}")
+            return INVALID
+        return self.element.check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return dict(value) if isinstance(value, Mapping) else value
+
+
+@dataclass(frozen=True)
 class _Nullable(_Checker):
     """``null`` or a value accepted by ``inner``."""
 
@@ -1004,6 +1082,56 @@ class _Tagged(_Checker):
 
     def dump(self, value: Any) -> Any:
         return self.variants[value.source].dump(value)
+
+
+@dataclass(frozen=True)
+class _AutoOr(_Checker):
+    """The word ``auto`` or a value accepted by ``inner``."""
+
+    inner: _Checker
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if value == AUTO:
+            return AUTO
+        if isinstance(value, str):
+            ctx.report(path, f"must be a number or 'auto', got {_describe(value)}")
+            return INVALID
+        return self.inner.check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return value if value == AUTO else self.inner.dump(value)
+
+
+@dataclass(frozen=True)
+class _InitialVector(_Checker):
+    """An initial estimate: a list of numbers, one number, a mapping name -> number, or
+    ``nominal``."""
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if value == NOMINAL:
+            return NOMINAL
+        if isinstance(value, Mapping):
+            if not value:
+                ctx.report(path, "must name at least one parameter, got an empty mapping")
+                return INVALID
+            return _MappingOf(_ANY, "parameter names").check(value, ctx, path)
+        if _is_real(value):
+            return _ANY.check(value, ctx, path)
+        if isinstance(value, str):
+            ctx.report(
+                path,
+                f"must be a list of numbers, one number, a mapping parameter name -> number, or "
+                f"'nominal'; got {_describe(value)}",
+            )
+            return INVALID
+        return _VEC.check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        if isinstance(value, tuple):
+            return list(value)
+        if isinstance(value, Mapping):
+            return dict(value)
+        return value
 
 
 def _suggestion(word: str, options: Sequence[str]) -> str:
@@ -1174,6 +1302,116 @@ def _check_initial(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> 
         values["ik_seed"] = INVALID
 
 
+def _check_nominal(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    """Exactly one of a file and a perturbation; the file resolved like ``robot.file``."""
+    file, spread, scale = values["file"], values["spread"], values["scale"]
+    values["file_path"] = None
+    if not _ok(file, spread, scale):
+        return
+    perturbed = spread is not None or scale is not None
+    if (file is not None) == perturbed:
+        ctx.report(
+            path,
+            "give exactly one of file (another robot file / URDF of the same structure) and a "
+            "perturbation of the true robot (spread and/or scale), e.g. {spread: 0.1}",
+        )
+        values["file"] = INVALID
+        return
+    if file is not None:
+        if values["seed"] is not None:
+            ctx.report((*path, "seed"), "is used only with a perturbation (spread / scale)")
+            values["seed"] = INVALID
+        if _robot_kind(file) != "example_robot_data":
+            resolved = _resolve(ctx, file)
+            ok = _check_file(ctx, (*path, "file"), file, resolved)
+            values["file_path"] = resolved if ok else INVALID
+        return
+    if isinstance(spread, float):
+        values["spread"] = {q: spread for q in _RIGID_BODY_QUANTITIES}
+        spread = values["spread"]
+    for name, table, rule in (
+        ("spread", spread, lambda x: 0.0 <= x < 1.0),
+        ("scale", scale, lambda x: x > 0.0),
+    ):
+        for quantity, number in (table or {}).items():
+            if quantity not in _PERTURBED_QUANTITIES:
+                ctx.report(
+                    (*path, name, quantity),
+                    f"unknown quantity {quantity!r}; valid: {', '.join(_PERTURBED_QUANTITIES)}"
+                    + _suggestion(quantity, _PERTURBED_QUANTITIES),
+                )
+                values[name] = INVALID
+            elif not rule(number):
+                what = "in [0, 1) (0.1 = +-10 %)" if name == "spread" else "> 0"
+                ctx.report((*path, name, quantity), f"must be {what}, got {_describe(number)}")
+                values[name] = INVALID
+    both = sorted(set(spread or {}) & set(scale or {}))
+    if both:
+        ctx.report((*path, "scale"), f"{both} given both in spread and in scale; give one")
+        values["scale"] = INVALID
+
+
+def _check_gains(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    """``gains: auto`` fills every gain not given; without it every gain must be given."""
+    auto = values["gains"] == AUTO
+    for name in GAIN_KEYS:
+        if values[name] is None:
+            if auto:
+                values[name] = AUTO
+            else:
+                ctx.report(
+                    path,
+                    f"missing required key {name!r} in controller (give a number or 'auto', or "
+                    "set controller.gains: auto)",
+                )
+                values[name] = INVALID
+
+
+def _check_nominal_needed(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    """``nominal`` initial estimates and ``auto`` gains need ``robot.nominal``; missing initial
+    estimates default to ``nominal`` when it is given."""
+    robot, initial, controller = values["robot"], values["initial"], values["controller"]
+    if not _ok(robot, initial):
+        return
+    has_nominal = robot.nominal is not None
+    changes = {}
+    for name in ("zeta_j", "zeta_y"):
+        value = getattr(initial, name)
+        if value is None and has_nominal:
+            changes[name] = NOMINAL
+        elif value is None:
+            ctx.report(
+                ("initial",),
+                f"missing required key {name!r} in initial (give the values, or robot.nominal, "
+                "whose parameters are then the default)",
+            )
+            values["initial"] = INVALID
+        elif value == NOMINAL and not has_nominal:
+            ctx.report(
+                ("initial", name),
+                "'nominal' needs a nominal model: give robot.nominal (e.g. {spread: 0.1}, a "
+                "+-10 % perturbation of the robot, or file: <manufacturer URDF>)",
+            )
+            values["initial"] = INVALID
+        elif isinstance(value, Mapping) or value == NOMINAL:
+            if initial.zeta_y_convention != "base" and name == "zeta_y":
+                ctx.report(
+                    ("initial", "zeta_y_convention"),
+                    "paper_2link applies to a list of 7 values only; with a mapping or "
+                    "'nominal' use base",
+                )
+                values["initial"] = INVALID
+    if changes and _ok(values["initial"]):
+        values["initial"] = replace(initial, **changes)
+    if _ok(controller) and controller.auto_gains and not has_nominal:
+        ctx.report(
+            ("controller", controller.auto_gains[0]),
+            f"'auto' ({', '.join(controller.auto_gains)}) is designed from a nominal model: give "
+            "robot.nominal (e.g. {spread: 0.1} or file: <manufacturer URDF>), or numbers",
+        )
+        values["controller"] = INVALID
+
+
 def _check_rates(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
     plant, control = values["plant_rate"], values["control_rate"]
     if not _ok(plant, control):
@@ -1320,6 +1558,24 @@ def _file_dump(attr: str, resolved_attr: str) -> Callable[[Any], Any]:
     return dump
 
 
+_PERTURBED_QUANTITIES = ("mass", "inertia", "com", "length", "friction")
+_RIGID_BODY_QUANTITIES = ("mass", "inertia", "com", "length")
+
+_NOMINAL_SECTION = _Section(
+    NominalConfig,
+    (
+        _Field("file", _Nullable(_Text()), None, dump=_file_dump("file", "file_path")),
+        _Field(
+            "spread",
+            _Nullable(_ScalarOrMapping(_ANY)),
+            None,
+        ),
+        _Field("scale", _Nullable(_MappingOf(_ANY, "quantities")), None),
+        _Field("seed", _Nullable(_Integer(0)), None),
+    ),
+    checks=(_check_nominal,),
+)
+
 _FRICTION = _Section(
     FrictionConfig,
     (
@@ -1348,6 +1604,7 @@ _ROBOT = _Section(
         _Field("lock", _Nullable(_MappingOf(_Nullable(_ANY), "joint names")), None),
         _Field("gravity", _Nullable(_VEC3), None),
         _Field("friction", _Nullable(_FRICTION), None),
+        _Field("nominal", _Nullable(_NOMINAL_SECTION), None),
     ),
     checks=(_check_robot_file,),
 )
@@ -1430,16 +1687,18 @@ _INVERSE = _Section(
 _CONTROLLER = _Section(
     ControllerConfig,
     (
-        _Field("k_r", _POS),
-        _Field("k_phi", _NONNEG),
-        _Field("k1", _POS),
-        _Field("k", _NONNEG),
-        _Field("Gamma1", _ScalarOrVector(_POS)),
-        _Field("Gamma2", _ScalarOrVector(_POS)),
-        _Field("alpha", _NONNEG),
+        _Field("gains", _Nullable(_Choice((AUTO,))), None),
+        _Field("k_r", _Nullable(_AutoOr(_POS)), None),
+        _Field("k_phi", _Nullable(_AutoOr(_NONNEG)), None),
+        _Field("k1", _Nullable(_AutoOr(_POS)), None),
+        _Field("k", _Nullable(_AutoOr(_NONNEG)), None),
+        _Field("Gamma1", _Nullable(_AutoOr(_ScalarOrVector(_POS))), None),
+        _Field("Gamma2", _Nullable(_AutoOr(_ScalarOrVector(_POS))), None),
+        _Field("alpha", _Nullable(_AutoOr(_NONNEG)), None),
         _Field("inverse", _INVERSE, _FROM_EMPTY),
         _Field("qddot_r", _Choice(("analytic", "finite_difference")), "analytic"),
     ),
+    checks=(_check_gains,),
 )
 
 _ICL = _Section(
@@ -1474,8 +1733,8 @@ _INITIAL = _Section(
         _Field("ik_seed", _Nullable(_VEC), None),
         _Field("q", _Nullable(_VEC), None),
         _Field("qdot", _Nullable(_VEC), None),
-        _Field("zeta_j", _VEC),
-        _Field("zeta_y", _VEC),
+        _Field("zeta_j", _Nullable(_InitialVector()), None),
+        _Field("zeta_y", _Nullable(_InitialVector()), None),
         _Field("zeta_y_convention", _Choice(("base", "paper_2link")), "base"),
     ),
     checks=(_check_initial,),
@@ -1586,7 +1845,7 @@ _EXPERIMENT = _Section(
         _Field("channel", _Nullable(_CHANNEL), None),
         _Field("safety", _Nullable(_SAFETY), None),
     ),
-    checks=(_check_name, _check_task_dimension, _check_supervision),
+    checks=(_check_name, _check_task_dimension, _check_supervision, _check_nominal_needed),
 )
 
 

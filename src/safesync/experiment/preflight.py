@@ -18,13 +18,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pinocchio as pin
-from scipy.optimize import least_squares
 
 from safesync.experiment.assembly import ExperimentParts, start_errors
-
-REACH_TOLERANCE_M = 1e-4
-"""IK residual [m] above which a reference point counts as unreachable."""
+from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,41 +105,6 @@ def _intervals(t: np.ndarray, flags: np.ndarray, values: np.ndarray, worst) -> l
     return out
 
 
-def _solve(plant, target, q, iterations=60):
-    """IK by damped Newton; when the target is not met, the closest reachable point is found by
-    a Levenberg-Marquardt least-squares polish (Newton stalls near the workspace boundary, where
-    the Jacobian is singular), so the reported residual is the distance to the workspace."""
-    best_q, best = q, np.inf
-    for _ in range(iterations):
-        p, J = plant.task_kinematics(q)
-        error = target - p
-        norm = float(np.linalg.norm(error))
-        if norm < best:
-            best_q, best = q, norm
-        if norm < 1e-10:
-            return best_q, best
-        step = np.linalg.solve(J.T @ J + 1e-4 * np.eye(J.shape[1]), J.T @ error)
-        q = pin.integrate(plant.model, q, step)
-    if best > REACH_TOLERANCE_M:
-        model = plant.model
-        base = best_q
-
-        def residual(dq):
-            return plant.task_position(pin.integrate(model, base, dq)) - target
-
-        def jacobian(dq):
-            qq = pin.integrate(model, base, dq)
-            return plant.task_kinematics(qq).jacobian @ pin.dIntegrate(model, base, dq, pin.ARG1)
-
-        fit = least_squares(residual, np.zeros(model.nv), jac=jacobian, method="lm",
-                            xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400)
-        polished = pin.integrate(model, base, fit.x)
-        distance = float(np.linalg.norm(plant.task_position(polished) - target))
-        if distance < best:
-            best_q, best = polished, distance
-    return best_q, best
-
-
 def preflight(
     parts: ExperimentParts,
     bounds: np.ndarray,
@@ -168,28 +129,14 @@ def preflight(
     inside = bool(np.all(np.abs(e0) < bounds) and np.all(np.abs(eT0) < bounds))
     duration = parts.simulation.duration_s
     t = np.linspace(0.0, duration, int(duration * sample_rate_hz) + 1)
-    rng = np.random.default_rng(seed)
-    q = state.q.copy()
-    residual = np.zeros(t.size)
+    motion = follow_reference(plant, parts.human, t, state.q, seed)
+    residual = motion.residual
     sigma = np.zeros(t.size)
     condition = np.zeros(t.size)
     human_peak = np.zeros(bounds.size)
     for k, tk in enumerate(t):
-        target = parts.human.sample(float(tk)).position
-        human_peak = np.maximum(human_peak, np.abs(target))
-        q_new, res = _solve(plant, target, q)
-        attempts = 0
-        while res > REACH_TOLERANCE_M and attempts < 4:
-            start = pin.integrate(
-                plant.model, pin.neutral(plant.model), rng.uniform(-np.pi, np.pi, plant.nv)
-            )
-            q_try, res_try = _solve(plant, target, start)
-            if res_try < res:
-                q_new, res = q_try, res_try
-            attempts += 1
-        q = q_new
-        residual[k] = res
-        s = np.linalg.svd(plant.task_kinematics(q).jacobian, compute_uv=False)
+        human_peak = np.maximum(human_peak, np.abs(parts.human.sample(float(tk)).position))
+        s = np.linalg.svd(plant.task_kinematics(motion.q[k]).jacobian, compute_uv=False)
         sigma[k] = s[-1]
         condition[k] = s[0] / s[-1] if s[-1] > 0 else np.inf
     unreachable = residual > REACH_TOLERANCE_M

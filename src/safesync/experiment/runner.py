@@ -19,6 +19,7 @@ stop does not end the simulation (the stop is simulated to the end) but makes th
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import sys
 import time
 from collections.abc import Callable
@@ -128,6 +129,7 @@ def run_experiment(
     check_output_location(requested)  # a bad --out is refused before the expensive assembly
     with InterruptionGuard() as guard:
         parts = assemble(config)
+        config = parts.config if parts.config is not None else config
         loop = build_control_loop(config, parts)
         with claim_run_folder(
             requested,
@@ -194,6 +196,8 @@ def _summarize(
     summary["name"] = config.name
     summary["robot"] = robot.loaded.urdf_path
     summary["task_axes"] = robot.task_axes
+    if parts.designed_gains is not None:
+        summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
     return summary
 
 

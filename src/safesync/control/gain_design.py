@@ -1,0 +1,312 @@
+"""Gains that fit the robot: k_r, k_phi, k1, k, Gamma1, Gamma2 and alpha from a nominal model.
+
+The rule (``controller.gains: auto``; every number below is a named constant of this module):
+
+1. **Velocity loop, sampled-data limit.** Near e = 0 the torque acts on eta = qdot_r - qdot like
+   a damper k_r on the inertia M(q): with a zero-order hold at period dt the loop
+   M (eta+ - eta) / dt = -k_r eta is stable only for k_r dt / lambda_min(M) < 2. The design takes
+
+       k_r = VELOCITY_LOOP_RATIO * min_q lambda_min(M-hat(q)) / dt,
+
+   the minimum over the nominal inverse kinematics of the reference path, so the discrete loop
+   is a factor 2 / VELOCITY_LOOP_RATIO inside its limit on the nominal model (and still inside
+   it when the true inertia is smaller by the nominal model's error).
+2. **Task loop, inside the velocity loop and the control rate.** qdot_r carries k1 phi(e) e;
+   near e = 0, phi e ~ e / k_m^2, so the task error closes at the rate omega_e = k1 / k_m^2.
+   It must not be faster than the velocity loop of the slowest mode,
+   omega_v = k_r / max_q lambda_max(M-hat) (the cascade's linearization then has damping ratio
+   sqrt(omega_v / omega_e) / 2 >= 1/2), nor than TASK_BANDWIDTH_PERIODS / dt:
+
+       k1 = min(omega_v, TASK_BANDWIDTH_PERIODS / dt) * min_i k_m,i^2.
+
+3. **Barrier term.** k_phi J-hat^T phi e adds the stiffness k_phi ||J-hat||^2 D(e) with
+   D(e) = (k_m^2 + e^2) / (k_m^2 - e^2)^2. The design makes it a fraction BARRIER_SHARE of the
+   velocity-loop stiffness k_r k1 / k_m^2 at e = 0:
+
+       k_phi = BARRIER_SHARE * k_r * k1 / max_q ||J-hat(q)||^2,
+
+   within a budget: at |e| = BARRIER_CHECK_FRACTION k_m the total joint stiffness
+   K = (k_r k1 + k_phi ||J-hat||^2) D(e) must keep K dt^2 / lambda_min(M-hat) <= STIFFNESS_LIMIT
+   (the undamped zero-order-hold oscillator diverges at 4); k1 takes at most half of that
+   budget, k_phi at most the rest. :func:`sampled_data_margins` computes the two ratios, and the
+   preflight applies the same test with the true plant.
+4. **Dynamic adaptation, a critically damped integral action.** zeta_y' = Gamma2 W_y^T eta
+   acts on the torque like an integral gain W_y Gamma2 W_y^T on eta; the PI velocity loop
+   M s^2 + k_r s + K_I is critically damped at K_I = k_r^2 / (4 lambda_max(M)). With a scalar
+   Gamma2 and the NORM_PERCENTILE-th percentile of ||W_y||^2 along the reference (at qdot = qdot_r, qddot_r from the IK):
+
+       Gamma2 = INTEGRAL_SHARE * k_r^2 / (4 max lambda_max(M-hat) max ||W_y||_2^2).
+
+5. **Kinematic adaptation (ICL).** The history stack holds N windows of the path; its
+   information S = sum Y_i^T Y_i is estimated as N times the mean Y^T Y of the windows of the
+   nominal reference motion. The gradient term -Gamma1 W_j^T phi e is integrated explicitly;
+   Gamma1 keeps dt Gamma1 ||W_j||^2 / min k_m^2 <= GRADIENT_STEP (the same percentile of
+   ||W_j||; and Gamma1 <= 1). Once the stack is full, the ICL term pulls zeta_j-hat to the
+   data's solution at the rate k Gamma1 lambda_min(S); at equilibrium the gradient term's bias
+   on zeta_j-hat is about ||W_j^T phi e|| / (k lambda_min(S)), so the rule makes the ICL term
+   fast, with the time constant tau = ICL_TIME_CONSTANT_PERIODS dt (the semi-implicit update is
+   stable for any k):
+
+       k = 1 / (tau Gamma1 lambda_min(S_estimate)).
+
+6. **Leak.** alpha keeps the sigma-modification leak alpha Gamma2 at LEAK_RATE [1/s].
+
+A rule that cannot be applied (a reference that does not excite zeta_j, a singular M-hat) raises
+:class:`~safesync.exceptions.InputError` naming the key to give by hand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.exceptions import InputError
+
+VELOCITY_LOOP_RATIO = 0.5
+"""k_r dt / min lambda_min(M-hat): a quarter of the zero-order-hold limit 2."""
+TASK_BANDWIDTH_PERIODS = 0.1
+"""Largest omega_e dt: the task error closes in no less than ten control periods."""
+BARRIER_SHARE = 0.5
+"""Barrier stiffness at e = 0 as a share of k_r k1 / k_m^2."""
+BARRIER_CHECK_FRACTION = 0.5
+"""|e| / k_m at which the sampled-data stiffness test is applied."""
+STIFFNESS_LIMIT = 1.0
+"""Largest K dt^2 / lambda_min(M) accepted (the undamped ZOH oscillator diverges at 4)."""
+INTEGRAL_SHARE = 1.0
+"""K_I as a share of its critically damped value k_r^2 / (4 lambda_max)."""
+GRADIENT_STEP = 0.01
+"""Largest dt Gamma1 ||W_j||^2 / k_m^2 of the explicit gradient step."""
+ICL_TIME_CONSTANT_PERIODS = 10.0
+"""Time constant of the ICL term in control periods (the semi-implicit update is stable for
+any k; a fast ICL term keeps the gradient term's bias on zeta_j small)."""
+NORM_PERCENTILE = 90.0
+"""Percentile of ||W_y|| and ||W_j|| along the path used as "the largest" (robust to the
+finite-difference spikes of an IK that changes branch)."""
+LEAK_RATE = 1e-3
+"""alpha Gamma2 [1/s]: the paper's leak (alpha = 0.002, Gamma2 = 0.5)."""
+
+
+class PathSample(NamedTuple):
+    """The nominal model along the reference path, at one instant.
+
+    Attributes:
+        mass_matrix: M-hat(q), (n, n) [kg m^2].
+        jacobian: J-hat(q), (m, n) [m/rad].
+        kinematic_regressor: W_j(q, qdot), (m, m_1) [rad/s], at the reference joint velocity.
+        dynamic_regressor_norm: ||W_y(q, qdot, qdot, qddot)||_2 [N m per unit parameter].
+    """
+
+    mass_matrix: np.ndarray
+    jacobian: np.ndarray
+    kinematic_regressor: np.ndarray
+    dynamic_regressor_norm: float
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignedGains:
+    """The gains of the rule with the numbers they came from.
+
+    Attributes:
+        k_r: [N m s/rad]. k_phi: barrier gain. k1: [m^2/s]. k: ICL gain. Gamma1, Gamma2:
+            scalar adaptation gains. alpha: sigma-modification.
+        lambda_min: min over the path of lambda_min(M-hat) [kg m^2].
+        lambda_max: max over the path of lambda_max(M-hat) [kg m^2].
+        jacobian_norm_max: max ||J-hat||_2 [m/rad].
+        icl_lambda_min: lambda_min of the estimated history-stack information.
+    """
+
+    k_r: float
+    k_phi: float
+    k1: float
+    k: float
+    Gamma1: float
+    Gamma2: float
+    alpha: float
+    lambda_min: float
+    lambda_max: float
+    jacobian_norm_max: float
+    icl_lambda_min: float
+
+    def as_config(self) -> dict[str, float]:
+        """The gains under their config keys (``controller.*``)."""
+        return {
+            "k_r": self.k_r,
+            "k_phi": self.k_phi,
+            "k1": self.k1,
+            "k": self.k,
+            "Gamma1": self.Gamma1,
+            "Gamma2": self.Gamma2,
+            "alpha": self.alpha,
+        }
+
+
+class StiffnessMargins(NamedTuple):
+    """Sampled-data numbers of the velocity and barrier terms at one inertia.
+
+    Attributes:
+        damping_ratio: k_r dt / lambda_min(M) (the ZOH loop diverges at 2).
+        stiffness_ratio: K dt^2 / lambda_min(M) with K = (k_r k1 + k_phi ||J||^2) D(e) at
+            |e| = BARRIER_CHECK_FRACTION k_m (diverges near 4).
+    """
+
+    damping_ratio: float
+    stiffness_ratio: float
+
+
+def barrier_slope(error: float, bound: float) -> float:
+    """D(e) = d(phi(e) e)/de = (k_m^2 + e^2) / (k_m^2 - e^2)^2 [1/m^2], |e| < k_m."""
+    return (bound**2 + error**2) / (bound**2 - error**2) ** 2
+
+
+def sampled_data_margins(
+    k_r: float,
+    k1: float,
+    k_phi: float,
+    lambda_min: float,
+    jacobian_norm: float,
+    bound_min: float,
+    dt: float,
+) -> StiffnessMargins:
+    """The two sampled-data ratios of the rule (see the module docstring, steps 1 and 3).
+
+    Args:
+        k_r: Velocity gain [N m s/rad].
+        k1: Task gain [m^2/s].
+        k_phi: Barrier gain.
+        lambda_min: Smallest eigenvalue of the inertia [kg m^2].
+        jacobian_norm: ||J||_2 [m/rad].
+        bound_min: min_i k_m,i [m].
+        dt: Control period [s].
+    """
+    slope = barrier_slope(BARRIER_CHECK_FRACTION * bound_min, bound_min)
+    stiffness = (k_r * k1 + k_phi * jacobian_norm**2) * slope
+    return StiffnessMargins(k_r * dt / lambda_min, stiffness * dt**2 / lambda_min)
+
+
+def icl_information(
+    kinematic_regressors: np.ndarray, dt: float, window_steps: int, stack_size: int
+) -> np.ndarray:
+    """Estimated history-stack information S = N mean(Y^T Y) over the path's windows.
+
+    Args:
+        kinematic_regressors: W_j along the path at period dt, (K, m, m_1) [rad/s].
+        dt: Sample period [s].
+        window_steps: Samples per ICL window.
+        stack_size: N.
+
+    Returns:
+        S, (m_1, m_1) [rad^2].
+    """
+    count = kinematic_regressors.shape[0] // window_steps
+    if count == 0:
+        return np.zeros((kinematic_regressors.shape[2],) * 2)
+    windows = kinematic_regressors[: count * window_steps].reshape(
+        count, window_steps, *kinematic_regressors.shape[1:]
+    )
+    Y = windows.sum(axis=1) * dt
+    return stack_size * np.einsum("kij,kil->jl", Y, Y) / count
+
+
+def design_gains(
+    samples: list[PathSample],
+    bounds: np.ndarray,
+    dt: float,
+    duration_s: float,
+    icl_window_s: float,
+    stack_size: int,
+    sample_dt: float,
+) -> DesignedGains:
+    """Applies the rule of this module.
+
+    Args:
+        samples: The nominal model along the reference path, every ``sample_dt`` seconds.
+        bounds: k_m [m].
+        dt: Control period [s].
+        duration_s: Run length [s].
+        icl_window_s: ICL window [s].
+        stack_size: History stack size N.
+        sample_dt: Spacing of ``samples`` [s].
+
+    Raises:
+        InputError: When a rule cannot be applied (the message names the key to set by hand).
+    """
+    eig = np.array([np.linalg.eigvalsh(s.mass_matrix)[[0, -1]] for s in samples])
+    lambda_min, lambda_max = float(eig[:, 0].min()), float(eig[:, 1].max())
+    if not lambda_min > 0:
+        raise InputError(
+            "controller.k_r: 'auto' needs a positive definite nominal inertia along the path, got "
+            f"lambda_min(M-hat) = {lambda_min:.3g}; give controller.k_r"
+        )
+    bound_min = float(np.min(bounds))
+    k_r = VELOCITY_LOOP_RATIO * lambda_min / dt
+    omega_v = k_r / lambda_max
+    k1 = min(omega_v, TASK_BANDWIDTH_PERIODS / dt) * bound_min**2
+    jac_norm = max(float(np.linalg.norm(s.jacobian, 2)) for s in samples)
+    slope = barrier_slope(BARRIER_CHECK_FRACTION * bound_min, bound_min)
+    allowed = STIFFNESS_LIMIT * lambda_min / (dt**2 * slope)
+    k1 = min(k1, 0.5 * allowed / k_r)
+    k_phi = min(BARRIER_SHARE * k_r * k1, allowed - k_r * k1) / jac_norm**2
+    wy = float(np.percentile([s.dynamic_regressor_norm for s in samples], NORM_PERCENTILE))
+    gamma2 = INTEGRAL_SHARE * k_r**2 / (4.0 * lambda_max * max(wy, 1e-12) ** 2)
+    wj = np.array([s.kinematic_regressor for s in samples])
+    wj_norm = float(np.percentile([np.linalg.norm(w, 2) for w in wj], NORM_PERCENTILE))
+    gamma1 = min(1.0, GRADIENT_STEP * bound_min**2 / (dt * max(wj_norm, 1e-12) ** 2))
+    window_steps = max(1, int(round(icl_window_s / sample_dt)))
+    information = icl_information(wj, sample_dt, window_steps, stack_size)
+    icl_lambda = float(np.linalg.eigvalsh(information)[0]) if information.size else 0.0
+    scale = float(np.trace(information)) if information.size else 0.0
+    if not icl_lambda > 1e-9 * max(scale, 1e-300):
+        raise InputError(
+            "controller.k: 'auto' needs a reference path that excites every kinematic parameter "
+            f"(estimated lambda_min of the history stack {icl_lambda:.3g}); give controller.k "
+            "and controller.Gamma1, or a human path that moves every joint"
+        )
+    tau = ICL_TIME_CONSTANT_PERIODS * dt
+    k = 1.0 / (tau * gamma1 * icl_lambda)
+    return DesignedGains(
+        k_r=float(k_r),
+        k_phi=float(k_phi),
+        k1=float(k1),
+        k=float(k),
+        Gamma1=float(gamma1),
+        Gamma2=float(gamma2),
+        alpha=float(LEAK_RATE / gamma2),
+        lambda_min=lambda_min,
+        lambda_max=lambda_max,
+        jacobian_norm_max=jac_norm,
+        icl_lambda_min=icl_lambda,
+    )
+
+
+def path_samples(
+    mass_matrix: Callable[[np.ndarray], np.ndarray],
+    jacobian: Callable[[np.ndarray], np.ndarray],
+    kinematic_regressor: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    dynamic_regressor: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+    configurations: np.ndarray,
+    velocities: np.ndarray,
+    accelerations: np.ndarray,
+) -> list[PathSample]:
+    """The nominal model evaluated along a joint path (q_k, qdot_k, qddot_k).
+
+    Args:
+        mass_matrix: q -> M-hat(q).
+        jacobian: q -> J-hat(q) on the task axes.
+        kinematic_regressor: (q, qdot) -> W_j.
+        dynamic_regressor: (q, qdot, qdot_r, qddot_r) -> W_y.
+        configurations: (K, nq). velocities, accelerations: (K, n).
+    """
+    out = []
+    for q, v, a in zip(configurations, velocities, accelerations, strict=True):
+        out.append(
+            PathSample(
+                mass_matrix(q),
+                jacobian(q),
+                kinematic_regressor(q, v),
+                float(np.linalg.norm(dynamic_regressor(q, v, v, a), 2)),
+            )
+        )
+    return out

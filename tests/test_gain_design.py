@@ -1,0 +1,102 @@
+"""Gain design (``controller.gains: auto``): the rule's pieces against independent computations,
+and the paper arm's run with designed gains against the tuned config's claims."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safesync.control import gain_design
+from safesync.exceptions import InputError
+from safesync.experiment.assembly import assemble
+from safesync.experiment.config import load_experiment
+from safesync.experiment.runner import run_experiment
+
+ROOT = Path(__file__).resolve().parents[1]
+TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
+ELLIPSE = ROOT / "configs" / "planar_2dof_ellipse.yaml"
+AUTO = [
+    "robot.nominal={spread: 0.1}",
+    "controller.gains=auto",
+    *(f"controller.{g}=auto" for g in ("k_r", "k_phi", "k1", "k", "Gamma1", "Gamma2", "alpha")),
+]
+
+
+@settings(max_examples=30, deadline=None)
+@given(bound=st.floats(0.05, 2.0), fraction=st.floats(-0.95, 0.95))
+def test_barrier_slope_is_the_derivative_of_phi_e(bound, fraction):
+    e = fraction * bound
+    h = 1e-7 * bound
+
+    def phi_e(x):
+        return x / (bound**2 - x**2)
+
+    numeric = (phi_e(e + h) - phi_e(e - h)) / (2 * h)
+    assert gain_design.barrier_slope(e, bound) == pytest.approx(numeric, rel=1e-5)
+
+
+def test_icl_information_is_n_times_the_mean_window_information():
+    rng = np.random.default_rng(0)
+    W = rng.standard_normal((40, 2, 3))
+    dt, steps, N = 0.01, 8, 25
+    S = gain_design.icl_information(W, dt, steps, N)
+    windows = [W[i * steps : (i + 1) * steps].sum(axis=0) * dt for i in range(5)]
+    expected = N * sum(Y.T @ Y for Y in windows) / 5
+    np.testing.assert_allclose(S, expected, rtol=1e-12)
+
+
+def test_zoh_velocity_loop_limit_is_ratio_two():
+    """The discrete damper v+ = v - (k_r dt / lambda) v diverges beyond ratio 2: the reason for
+    VELOCITY_LOOP_RATIO (checked on the iteration itself, not on the formula)."""
+    for ratio, stable in ((gain_design.VELOCITY_LOOP_RATIO, True), (1.99, True), (2.01, False)):
+        v = 1.0
+        for _ in range(2000):
+            v -= ratio * v
+        assert (abs(v) < 1.0) is stable
+
+
+def test_designed_paper_arm_gains_follow_the_rule():
+    parts = assemble(load_experiment(TUNED, AUTO))
+    gains = parts.designed_gains
+    config = parts.config
+    dt = 1.0 / 100.0
+    assert gains.k_r * dt / gains.lambda_min == pytest.approx(gain_design.VELOCITY_LOOP_RATIO)
+    # lambda_min(M-hat) of the nominal model along the path is not below its minimum over q2,
+    # which for the 2-link arm depends on q2 only (closed form over a grid, Pinocchio's CRBA).
+    plant = parts.nominal.plant
+    grid = [np.linalg.eigvalsh(plant.mass_matrix(np.array([0.0, q2])))[0]
+            for q2 in np.linspace(-np.pi, np.pi, 721)]
+    assert gains.lambda_min >= min(grid) - 1e-12
+    margins = gain_design.sampled_data_margins(
+        gains.k_r, gains.k1, gains.k_phi, gains.lambda_min, gains.jacobian_norm_max, 0.4, dt
+    )
+    assert margins.stiffness_ratio <= gain_design.STIFFNESS_LIMIT + 1e-12
+    assert config.controller.k_r == gains.k_r and config.controller.gains is None
+
+
+def test_auto_on_the_paper_arm_does_at_least_as_well_as_the_tuned_config(tmp_path):
+    """Issue 7: no violation, RMS e_pT over the last 10 s <= 0.047 m, zeta_j within 1 %."""
+    outcome = run_experiment(load_experiment(TUNED, AUTO), tmp_path / "auto", plots=False)
+    s = outcome.summary
+    assert s["completed"]
+    assert max(s["max_abs_ep_over_km"]) < 1.0
+    assert s["rms_epT_last10s"] <= 0.047
+    assert s["zeta_j_max_rel_err"] < 0.01
+    resolved = load_experiment(tmp_path / "auto" / "config.resolved.yaml")
+    assert resolved.controller.auto_gains == ()
+    assert resolved.controller.k_r == pytest.approx(s["designed_gains"]["k_r"])
+
+
+def test_auto_without_excitation_names_the_key(tmp_path):
+    still = [
+        "human={source: lissajous, center: [0.9, 0.4], amplitude: [0.0, 0.0], "
+        "angular_frequency: [0.5, 0.5], phase: [0.0, 0.0]}",
+        "initial.p=[0.9, 0.4]",
+        "simulation.duration=2.0",
+    ]
+    with pytest.raises(InputError, match="controller.k: 'auto' needs a reference path that excites"):
+        assemble(load_experiment(ELLIPSE, AUTO + still))
