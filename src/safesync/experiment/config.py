@@ -1094,7 +1094,11 @@ class _AutoOr(_Checker):
         if value == AUTO:
             return AUTO
         if isinstance(value, str):
-            ctx.report(path, f"must be a number or 'auto', got {_describe(value)}")
+            ctx.report(
+                path,
+                f"expected a number, got {_describe(value)} (or 'auto': designed from "
+                "robot.nominal)",
+            )
             return INVALID
         return self.inner.check(value, ctx, path)
 
@@ -1687,16 +1691,16 @@ _INVERSE = _Section(
 _CONTROLLER = _Section(
     ControllerConfig,
     (
-        _Field("gains", _Nullable(_Choice((AUTO,))), None),
-        _Field("k_r", _Nullable(_AutoOr(_POS)), None),
-        _Field("k_phi", _Nullable(_AutoOr(_NONNEG)), None),
-        _Field("k1", _Nullable(_AutoOr(_POS)), None),
-        _Field("k", _Nullable(_AutoOr(_NONNEG)), None),
-        _Field("Gamma1", _Nullable(_AutoOr(_ScalarOrVector(_POS))), None),
-        _Field("Gamma2", _Nullable(_AutoOr(_ScalarOrVector(_POS))), None),
-        _Field("alpha", _Nullable(_AutoOr(_NONNEG)), None),
+        _Field("k_r", _AutoOr(_POS), None),
+        _Field("k_phi", _AutoOr(_NONNEG), None),
+        _Field("k1", _AutoOr(_POS), None),
+        _Field("k", _AutoOr(_NONNEG), None),
+        _Field("Gamma1", _AutoOr(_ScalarOrVector(_POS)), None),
+        _Field("Gamma2", _AutoOr(_ScalarOrVector(_POS)), None),
+        _Field("alpha", _AutoOr(_NONNEG), None),
         _Field("inverse", _INVERSE, _FROM_EMPTY),
         _Field("qddot_r", _Choice(("analytic", "finite_difference")), "analytic"),
+        _Field("gains", _Nullable(_Choice((AUTO,))), None),
     ),
     checks=(_check_gains,),
 )
