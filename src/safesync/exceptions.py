@@ -68,3 +68,10 @@ class RuntimeFault(SafesyncError):
 
 class BarrierViolation(RuntimeFault):
     """A synchronization error reached or left its barrier bound |e_i| < k_m,i."""
+
+
+class MeasurementError(RuntimeFault, ValueError):
+    """A measurement given to the controller has a wrong type, shape or dtype, a non-finite
+    value, a time that does not increase, or a human sample stamped after it. The message
+    names the field; the controller state is unchanged. A :class:`RuntimeFault`, so a
+    supervisor that catches controller faults stops safely on it."""

@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.exceptions import InputError
+from safesync import setting_rules
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,14 +48,7 @@ class InverseSettings:
     threshold: float = 0.05
 
     def __post_init__(self) -> None:
-        if self.method not in ("damped", "exact"):
-            raise InputError(
-                f"controller.inverse.method: must be 'damped' or 'exact', got {self.method!r}"
-            )
-        if not (np.isfinite(self.damping) and self.damping >= 0.0):
-            raise InputError(f"controller.inverse.damping: must be >= 0, got {self.damping!r}")
-        if not (np.isfinite(self.threshold) and self.threshold > 0.0):
-            raise InputError(f"controller.inverse.threshold: must be > 0, got {self.threshold!r}")
+        setting_rules.check_inverse_settings(self)
 
 
 class RobustInverse(NamedTuple):

@@ -73,6 +73,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from safesync import setting_rules
 from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.control.synchronization_controller import (
     Measurement,
@@ -165,17 +166,7 @@ class SafetySettings:
     zeta_y_box: ParameterBox | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.max_hold, bool) or not isinstance(self.max_hold, int | np.integer):
-            raise InputError(f"safety.max_hold: must be an integer >= 0, got {self.max_hold!r}")
-        if self.max_hold < 0:
-            raise InputError(f"safety.max_hold: must be an integer >= 0, got {self.max_hold!r}")
-        if self.max_age_s is not None and not (
-            isinstance(self.max_age_s, int | float) and self.max_age_s > 0
-        ):
-            raise InputError(f"safety.max_age_s: must be > 0 or None, got {self.max_age_s!r}")
-        margin = self.barrier_margin_stop
-        if not (isinstance(margin, int | float) and 0.0 <= margin < 1.0):
-            raise InputError(f"safety.barrier_margin_stop: must be in [0, 1), got {margin!r}")
+        setting_rules.check_safety_settings(self)
 
     def resolved_max_age_s(self, delay_s: float) -> float:
         """``max_age_s``, or T + 0.2 s when not given."""

@@ -40,20 +40,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.control import step_kernel
+from safesync import setting_rules
+from safesync.control import step_kernel, validation
 from safesync.control.damped_inverse import InverseSettings
 from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN, HistoryStack
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
-
-
-def _float_array(value: object) -> np.ndarray:
-    """The value as a contiguous float64 array, without a copy when it already is one."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.flags.c_contiguous:
-        return value
-    return np.ascontiguousarray(value, dtype=np.float64)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +71,9 @@ class ControllerGains:
     gamma_kinematic: np.ndarray
     gamma_dynamic: np.ndarray
     sigma: float
+
+    def __post_init__(self) -> None:
+        setting_rules.check_gains(self)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,6 +99,9 @@ class ControllerSettings:
     inverse: InverseSettings = InverseSettings()
     reference_acceleration: str = "analytic"
     stack_min_relative_gain: float = DEFAULT_MIN_RELATIVE_GAIN
+
+    def __post_init__(self) -> None:
+        setting_rules.check_controller_settings(self)
 
     @property
     def window_steps(self) -> int:
@@ -184,6 +184,8 @@ class ControllerState:
         window_positions: ICL ring buffer of the last L + 1 positions, (L + 1, m).
         window_count: Pushes into the ring so far, shape (1,) (int).
         stack: The ICL history stack (S = sum Y^T Y, b = sum Y^T U).
+        last_time: Time of the last accepted step [s] (-inf before the first); a measurement
+            must come after it.
     """
 
     zeta_j: np.ndarray
@@ -194,6 +196,7 @@ class ControllerState:
     window_positions: np.ndarray
     window_count: np.ndarray
     stack: HistoryStack
+    last_time: float = -np.inf
 
 
 class SynchronizationController:
@@ -267,6 +270,7 @@ class SynchronizationController:
         self._U = np.zeros(rows)
         self._report = np.zeros(step_kernel.REPORT_SIZE)
         self._sizes = (n, kinematic.size, dynamic.size)
+        self._layout = validation.MeasurementLayout(kinematic.structure.nq, n, rows)
         self.state = self._initial_state()
 
     def _initial_state(self) -> ControllerState:
@@ -321,8 +325,12 @@ class SynchronizationController:
             BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there); the state is
                 left unchanged.
             RuntimeFault: A non-finite torque or update rate; the estimates are left unchanged.
+            MeasurementError: A wrong type, shape or dtype, a non-finite value, a time that
+                does not increase or a human stamp after it (a RuntimeFault); the state is
+                left unchanged and nothing compiled is called.
         """
         state = self.state
+        checked = validation.check_measurement(measurement, self._layout, state.last_time)
         n, m1, m2 = self._sizes
         torque = np.empty(n)
         error = np.empty(n)
@@ -334,14 +342,13 @@ class SynchronizationController:
         scalars = self._scalars
         scalars[step_kernel.ADAPT] = 1.0 if adapt else 0.0
         scalars[step_kernel.HAS_PREVIOUS] = 1.0 if state.steps > 0 else 0.0
-        human = measurement.human
         status = step_kernel.controller_step_kernel(
-            _float_array(measurement.q),
-            _float_array(measurement.qdot),
-            _float_array(measurement.position),
-            _float_array(human.position),
-            _float_array(human.velocity),
-            _float_array(human.acceleration),
+            checked.q,
+            checked.qdot,
+            checked.position,
+            checked.human_position,
+            checked.human_velocity,
+            checked.human_acceleration,
             *self._structure_arrays,
             self._bounds,
             self._gamma_j,
@@ -380,6 +387,7 @@ class SynchronizationController:
                 f"(sigma_min of J-hat = {report[step_kernel.R_SIGMA_MIN]:.3e})"
             )
         state.steps += 1
+        state.last_time = checked.time
         window_done = state.steps % self.settings.window_steps == 0
         ready = report[step_kernel.R_ICL_READY] > 0.5 and window_done
         if ready and state.stack.offer(self._Y, self._U).accepted:

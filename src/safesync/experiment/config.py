@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from safesync import setting_rules as rules
 from safesync.exceptions import ConfigError
 from safesync.experiment.yaml_source import (
     KeyPath,
@@ -33,6 +34,7 @@ from safesync.experiment.yaml_source import (
     load_yaml,
     load_yaml_string,
 )
+from safesync.rules import IntegerRule, NumberRule, format_number, is_real
 
 __all__ = [
     "BoundsConfig",
@@ -665,8 +667,7 @@ def _ok(*values: Any) -> bool:
     return all(v is not INVALID for v in values)
 
 
-def _fmt_number(x: float) -> str:
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else repr(float(x))
+_fmt_number = format_number
 
 
 def _describe(value: Any) -> str:
@@ -762,28 +763,37 @@ class _Checker:
         return value
 
 
-def _is_real(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+_is_real = is_real
 
 
 @dataclass(frozen=True)
 class _Number(_Checker):
-    """A finite real number, optionally bounded below (``> lo`` if strict, else ``>= lo``)."""
+    """A finite real number, optionally bounded below (``> lo`` if strict, else ``>= lo``).
+
+    The rule itself is a :class:`~safesync.rules.NumberRule` (``use``, or one built from the
+    bounds), the same object the API's settings dataclasses check with.
+    """
 
     lo: float | None = None
     strict: bool = False
     hi: float | None = None
     hi_strict: bool = False
+    use: NumberRule | None = None
+
+    @classmethod
+    def of(cls, rule: NumberRule) -> _Number:
+        """The checker of a shared rule."""
+        return cls(use=rule)
+
+    @property
+    def number_rule(self) -> NumberRule:
+        """The rule applied."""
+        if self.use is not None:
+            return self.use
+        return NumberRule(self.lo, self.strict, self.hi, self.hi_strict)
 
     def rule(self) -> str:
-        parts = []
-        if self.lo is not None:
-            parts.append(f"{'>' if self.strict else '>='} {_fmt_number(self.lo)}")
-        if self.hi is not None:
-            parts.append(f"{'<' if self.hi_strict else '<='} {_fmt_number(self.hi)}")
-        if not parts:
-            return "a finite number"
-        return "a finite number " + " and ".join(parts)
+        return self.number_rule.describe()
 
     def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
         if not _is_real(value):
@@ -793,9 +803,7 @@ class _Number(_Checker):
             number = float(value)
         except (OverflowError, ValueError):
             number = math.inf
-        below = self.lo is not None and (number <= self.lo if self.strict else number < self.lo)
-        above = self.hi is not None and (number >= self.hi if self.hi_strict else number > self.hi)
-        if not math.isfinite(number) or below or above:
+        if not self.number_rule.accepts(number):
             ctx.report(path, f"must be {self.rule()}, got {_describe(value)}")
             return INVALID
         return number
@@ -803,16 +811,21 @@ class _Number(_Checker):
 
 @dataclass(frozen=True)
 class _Integer(_Checker):
-    """An integer (an integral float such as ``25.0`` is accepted), optionally ``>= lo``."""
+    """An integer (an integral float such as ``25.0`` is accepted), optionally ``>= lo``; the
+    rule is a :class:`~safesync.rules.IntegerRule` (``use``, or one built from ``lo``)."""
 
     lo: int | None = None
+    use: IntegerRule | None = None
+
+    @classmethod
+    def of(cls, rule: IntegerRule) -> _Integer:
+        """The checker of a shared rule."""
+        return cls(use=rule)
 
     def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
-        rule = "an integer" if self.lo is None else f"an integer >= {self.lo}"
-        integral = isinstance(value, numbers.Integral) or (
-            _is_real(value) and math.isfinite(float(value)) and float(value).is_integer()
-        )
-        if integral and not isinstance(value, bool):
+        integer_rule = self.use if self.use is not None else IntegerRule(self.lo)
+        rule = integer_rule.describe()
+        if integer_rule.integral(value):
             number = int(value)
         elif _is_real(value):
             ctx.report(path, f"must be {rule}, got {_describe(value)}")
@@ -820,7 +833,7 @@ class _Integer(_Checker):
         else:
             ctx.report(path, f"expected an integer, got {_describe(value)}")
             return INVALID
-        if self.lo is not None and number < self.lo:
+        if not integer_rule.accepts(number):
             ctx.report(path, f"must be {rule}, got {_describe(value)}")
             return INVALID
         return number
@@ -1683,21 +1696,21 @@ _INVERSE = _Section(
     InverseConfig,
     (
         _Field("method", _Choice(("damped", "exact")), "damped"),
-        _Field("damping", _NONNEG, 0.01),
-        _Field("threshold", _POS, 0.05),
+        _Field("damping", _Number.of(rules.DAMPING), 0.01),
+        _Field("threshold", _Number.of(rules.THRESHOLD), 0.05),
     ),
 )
 
 _CONTROLLER = _Section(
     ControllerConfig,
     (
-        _Field("k_r", _AutoOr(_POS), None),
-        _Field("k_phi", _AutoOr(_NONNEG), None),
-        _Field("k1", _AutoOr(_POS), None),
-        _Field("k", _AutoOr(_NONNEG), None),
-        _Field("Gamma1", _AutoOr(_ScalarOrVector(_POS)), None),
-        _Field("Gamma2", _AutoOr(_ScalarOrVector(_POS)), None),
-        _Field("alpha", _AutoOr(_NONNEG), None),
+        _Field("k_r", _AutoOr(_Number.of(rules.K_R)), None),
+        _Field("k_phi", _AutoOr(_Number.of(rules.K_PHI)), None),
+        _Field("k1", _AutoOr(_Number.of(rules.K1)), None),
+        _Field("k", _AutoOr(_Number.of(rules.K_ICL)), None),
+        _Field("Gamma1", _AutoOr(_ScalarOrVector(_Number.of(rules.GAMMA))), None),
+        _Field("Gamma2", _AutoOr(_ScalarOrVector(_Number.of(rules.GAMMA))), None),
+        _Field("alpha", _AutoOr(_Number.of(rules.SIGMA)), None),
         _Field("inverse", _INVERSE, _FROM_EMPTY),
         _Field("qddot_r", _Choice(("analytic", "finite_difference")), "analytic"),
         _Field("gains", _Nullable(_Choice((AUTO,))), None),
@@ -1708,9 +1721,9 @@ _CONTROLLER = _Section(
 _ICL = _Section(
     IclConfig,
     (
-        _Field("N", _Integer(1)),
-        _Field("window", _POS),
-        _Field("min_increment", _NONNEG, 1e-6),
+        _Field("N", _Integer.of(rules.STACK_SIZE)),
+        _Field("window", _Number.of(rules.ICL_WINDOW)),
+        _Field("min_increment", _Number.of(rules.STACK_MIN_GAIN), 1e-6),
     ),
 )
 
@@ -1721,7 +1734,7 @@ _BOUNDS = _Section(
         _Field("robot", _Nullable(_Vector(_POS)), None),
         _Field(
             "k_m",
-            _Nullable(_Vector(_POS)),
+            _Nullable(_Vector(_Number.of(rules.BOUND))),
             None,
             dump=lambda b: None if b.human is not None else list(b.k_m),
         ),
@@ -1818,14 +1831,14 @@ _PROJECTION = _Section(
 _SAFETY = _Section(
     SafetyConfig,
     (
-        _Field("max_hold", _Integer(0), 20),
-        _Field("max_age_s", _Nullable(_POS), None),
+        _Field("max_hold", _Integer.of(rules.MAX_HOLD), 20),
+        _Field("max_age_s", _Nullable(_Number.of(rules.MAX_AGE)), None),
         _Field("extrapolate", _Flag(), False),
-        _Field("torque_limits", _Nullable(_ScalarOrVector(_POS)), None),
-        _Field("torque_rate_limit", _Nullable(_POS), 1000.0),
-        _Field("barrier_margin_stop", _Number(0.0, hi=1.0, hi_strict=True), 0.02),
-        _Field("stop_kp", _ScalarOrVector(_NONNEG), 50.0),
-        _Field("stop_kd", _ScalarOrVector(_NONNEG), 3.0),
+        _Field("torque_limits", _Nullable(_ScalarOrVector(_Number.of(rules.TORQUE_LIMIT))), None),
+        _Field("torque_rate_limit", _Nullable(_Number.of(rules.TORQUE_RATE_LIMIT)), 1000.0),
+        _Field("barrier_margin_stop", _Number.of(rules.BARRIER_MARGIN_STOP), 0.02),
+        _Field("stop_kp", _ScalarOrVector(_Number.of(rules.STOP_GAIN)), 50.0),
+        _Field("stop_kd", _ScalarOrVector(_Number.of(rules.STOP_GAIN)), 3.0),
         _Field("projection", _Nullable(_PROJECTION), None),
         _Field("rearm_at", _Nullable(_Vector(_NONNEG)), None),
     ),

@@ -1,0 +1,174 @@
+"""The rules of the controller's and the supervisor's settings: one definition each.
+
+Each setting of the controller, the inverse and the supervisor has one rule object here (see
+:mod:`safesync.rules`). The settings dataclasses (``ControllerGains``, ``ControllerSettings``,
+``InverseSettings``, ``SafetySettings``) check their fields with it in ``__post_init__``
+(``check_*`` below); the experiment schema (:mod:`safesync.experiment.config`) validates the
+YAML keys with the same objects. ``ControllerGains(k_r=-1, k_phi=nan, ...)`` is therefore
+refused with the rule the YAML states. This module imports nothing heavy (no numba, no
+Pinocchio), so the config loader can use it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from safesync.exceptions import InputError
+from safesync.rules import (
+    NON_NEGATIVE,
+    OPEN_FRACTION,
+    POSITIVE,
+    IntegerRule,
+    NumberRule,
+    is_real,
+    shown,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from safesync.control.damped_inverse import InverseSettings
+    from safesync.control.supervisor import SafetySettings
+    from safesync.control.synchronization_controller import ControllerGains, ControllerSettings
+
+# --------------------------------------------------------------------------- setting rules
+
+K_R = POSITIVE
+"""k_r, the auxiliary-error gain [N m s/rad]: > 0."""
+K_PHI = NON_NEGATIVE
+"""k_phi, the barrier feedback gain: >= 0."""
+K1 = POSITIVE
+"""k_1, the task-space error gain [m^2/s]: > 0."""
+K_ICL = NON_NEGATIVE
+"""k, the ICL gain: >= 0."""
+GAMMA = POSITIVE
+"""Each diagonal entry of Gamma_1 and Gamma_2: > 0."""
+SIGMA = NON_NEGATIVE
+"""alpha, the sigma-modification of the dynamic update: >= 0."""
+BOUND = POSITIVE
+"""Each barrier bound k_m,i [m]: > 0."""
+CONTROL_PERIOD = NumberRule(0.0, strict=True, hi=1.0, unit="s")
+"""The control period dt [s]: > 0 and <= 1 s (a control rate of at least 1 Hz)."""
+STACK_SIZE = IntegerRule(1, 10_000)
+"""N, the ICL history stack capacity: 1 ... 10 000 entries."""
+ICL_WINDOW = NumberRule(0.0, strict=True, hi=60.0, unit="s")
+"""Delta t, the ICL window [s]: > 0 and <= 60 s."""
+MAX_WINDOW_STEPS = 100_000
+"""Largest ICL window in control periods (its ring buffer holds that many W_j)."""
+STACK_MIN_GAIN = NON_NEGATIVE
+"""Relative lambda_min increase a stack replacement must bring: >= 0."""
+DAMPING = NON_NEGATIVE
+"""lambda_max of the damped inverse [m/rad]: >= 0."""
+THRESHOLD = POSITIVE
+"""epsilon of the damped inverse [m/rad]: > 0."""
+REFERENCE_ACCELERATIONS = ("analytic", "finite_difference")
+"""The ways qddot_r is computed."""
+INVERSE_METHODS = ("damped", "exact")
+"""The ways J-hat is inverted."""
+
+MAX_HOLD = IntegerRule(0)
+"""Consecutive held periods before a stop: an integer >= 0."""
+MAX_AGE = POSITIVE
+"""Largest sample age [s]: > 0."""
+TORQUE_LIMIT = POSITIVE
+"""Each torque limit [N m]: > 0."""
+TORQUE_RATE_LIMIT = POSITIVE
+"""The torque-rate limit [N m/s]: > 0."""
+BARRIER_MARGIN_STOP = OPEN_FRACTION
+"""The barrier margin that triggers a stop: in [0, 1)."""
+STOP_GAIN = NON_NEGATIVE
+"""Each gain of the controlled stop: >= 0."""
+
+
+def check_choice(value: object, options: tuple[str, ...], key: str) -> str:
+    """``value`` if it is one of ``options``.
+
+    Raises:
+        InputError: ``key: must be one of a, b; got 'c'``.
+    """
+    if not isinstance(value, str) or value not in options:
+        raise InputError(f"{key}: must be one of {', '.join(options)}; got {shown(value)}")
+    return value
+
+
+def check_scalar_or_each(rule: NumberRule, value: object, key: str) -> None:
+    """A number or a sequence of numbers, every one satisfying ``rule``."""
+    if is_real(value):
+        rule.check(value, key)
+    else:
+        rule.check_each(value, key)
+
+
+# --------------------------------------------------------------------------- settings objects
+
+
+def check_gains(gains: ControllerGains) -> None:
+    """The rules of :class:`~safesync.control.synchronization_controller.ControllerGains`.
+
+    Raises:
+        InputError: ``ControllerGains.k_r: must be a finite number > 0, got -1``.
+    """
+    g = gains
+    K_R.check(g.k_r, "ControllerGains.k_r")
+    K_PHI.check(g.k_phi, "ControllerGains.k_phi")
+    K1.check(g.k1, "ControllerGains.k1")
+    K_ICL.check(g.k_icl, "ControllerGains.k_icl")
+    GAMMA.check_each(g.gamma_kinematic, "ControllerGains.gamma_kinematic")
+    GAMMA.check_each(g.gamma_dynamic, "ControllerGains.gamma_dynamic")
+    SIGMA.check(g.sigma, "ControllerGains.sigma")
+
+
+def check_controller_settings(settings: ControllerSettings) -> None:
+    """The rules of :class:`~safesync.control.synchronization_controller.ControllerSettings`.
+
+    Raises:
+        InputError: Naming the field and its rule.
+    """
+    s = settings
+    BOUND.check_each(s.bounds, "ControllerSettings.bounds")
+    period = CONTROL_PERIOD.check(s.control_period_s, "ControllerSettings.control_period_s")
+    STACK_SIZE.check(s.stack_size, "ControllerSettings.stack_size")
+    window = ICL_WINDOW.check(s.icl_window_s, "ControllerSettings.icl_window_s")
+    check_window_steps(window, period, "ControllerSettings.icl_window_s")
+    check_choice(
+        s.reference_acceleration,
+        REFERENCE_ACCELERATIONS,
+        "ControllerSettings.reference_acceleration",
+    )
+    STACK_MIN_GAIN.check(s.stack_min_relative_gain, "ControllerSettings.stack_min_relative_gain")
+
+
+def check_window_steps(window_s: float, period_s: float, key: str) -> int:
+    """The ICL window in control periods, at most :data:`MAX_WINDOW_STEPS`.
+
+    Raises:
+        InputError: The window spans more periods than that.
+    """
+    steps = max(1, int(round(window_s / period_s)))
+    if steps > MAX_WINDOW_STEPS:
+        raise InputError(
+            f"{key}: the ICL window of {window_s:g} s spans {steps} control periods; at most "
+            f"{MAX_WINDOW_STEPS} are allowed (its ring buffer holds one W_j per period)"
+        )
+    return steps
+
+
+def check_inverse_settings(settings: InverseSettings) -> None:
+    """The rules of :class:`~safesync.control.damped_inverse.InverseSettings`."""
+    s = settings
+    check_choice(s.method, INVERSE_METHODS, "controller.inverse.method")
+    DAMPING.check(s.damping, "controller.inverse.damping")
+    THRESHOLD.check(s.threshold, "controller.inverse.threshold")
+
+
+def check_safety_settings(settings: SafetySettings) -> None:
+    """The rules of :class:`~safesync.control.supervisor.SafetySettings`."""
+    s = settings
+    MAX_HOLD.check(s.max_hold, "safety.max_hold")
+    if s.max_age_s is not None:
+        MAX_AGE.check(s.max_age_s, "safety.max_age_s")
+    if s.torque_limits is not None:
+        check_scalar_or_each(TORQUE_LIMIT, s.torque_limits, "safety.torque_limits")
+    if s.torque_rate_limit is not None:
+        TORQUE_RATE_LIMIT.check(s.torque_rate_limit, "safety.torque_rate_limit")
+    BARRIER_MARGIN_STOP.check(s.barrier_margin_stop, "safety.barrier_margin_stop")
+    check_scalar_or_each(STOP_GAIN, s.stop_kp, "safety.stop_kp")
+    check_scalar_or_each(STOP_GAIN, s.stop_kd, "safety.stop_kd")

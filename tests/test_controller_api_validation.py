@@ -1,0 +1,235 @@
+"""The controller API validates what it is given: settings with the YAML's own rules, and
+every measurement (type, shape, dtype, finiteness, time order) before anything compiled runs,
+leaving the state unchanged on a refusal."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safesync import setting_rules
+from safesync.control.damped_inverse import InverseSettings
+from safesync.control.supervisor import SafetySettings
+from safesync.control.synchronization_controller import (
+    ControllerGains,
+    ControllerSettings,
+    Measurement,
+    SynchronizationController,
+)
+from safesync.exceptions import (
+    ConfigError,
+    InputError,
+    MeasurementError,
+    RuntimeFault,
+    SafesyncError,
+)
+from safesync.experiment.config import load_experiment
+from safesync.human import HumanSample
+from safesync.model import load_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANAR = ROOT / "robots" / "planar_2dof.yaml"
+TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
+DT = 0.01
+Q = np.array([0.4, 1.1])
+QDOT = np.array([0.3, -0.5])
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return load_robot(PLANAR)
+
+
+def gains(**change):
+    values = dict(k_r=0.7, k_phi=1.3, k1=0.8, k_icl=100.0, gamma_kinematic=np.ones(2),
+                  gamma_dynamic=np.ones(7), sigma=0.05)
+    return ControllerGains(**(values | change))
+
+
+def make_controller(planar):
+    s = ControllerSettings(gains=gains(), bounds=np.array([0.4, 1.4]), control_period_s=DT)
+    return SynchronizationController(planar.kinematic, planar.dynamic, s, np.array([0.5, 0.25]),
+                                     0.6 * planar.dynamic.zeta_true)
+
+
+def good_measurement(planar, t=0.0):
+    p = planar.plant.task_position(Q)
+    human = HumanSample(t, p + np.array([0.05, -0.03]), np.array([0.1, 0.0]), np.zeros(2))
+    return Measurement(t, Q.copy(), QDOT.copy(), p, human)
+
+
+def state_snapshot(controller):
+    s = controller.state
+    return (s.zeta_j.copy(), s.zeta_y.copy(), s.steps, s.last_time, s.previous_qdot_r.copy(),
+            s.window_regressors.copy(), s.window_positions.copy(), s.window_count.copy(),
+            s.stack.size)
+
+
+def assert_same_state(before, after):
+    for a, b in zip(before, after, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+# --------------------------------------------------------------------------- settings
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "rule", "yaml_key", "yaml_value"),
+    [
+        ({"k_r": -1.0}, "k_r", setting_rules.K_R, "controller.k_r", "-1"),
+        ({"k_phi": math.nan}, "k_phi", setting_rules.K_PHI, "controller.k_phi", ".nan"),
+        ({"k1": 0.0}, "k1", setting_rules.K1, "controller.k1", "0"),
+        ({"sigma": -0.1}, "sigma", setting_rules.SIGMA, "controller.alpha", "-0.1"),
+        ({"k_icl": math.inf}, "k_icl", setting_rules.K_ICL, "controller.k", ".inf"),
+    ],
+)
+def test_gains_are_refused_by_the_api_with_the_rule_the_yaml_states(
+    change, field, rule, yaml_key, yaml_value
+):
+    """The same rule object decides, so both messages carry the same rule text."""
+    with pytest.raises(InputError) as api:
+        gains(**change)
+    assert f"ControllerGains.{field}: must be {rule.describe()}" in str(api.value)
+    with pytest.raises(ConfigError) as yaml_error:
+        load_experiment(TUNED, [f"{yaml_key}={yaml_value}"])
+    assert f"{yaml_key}={yaml_value}: must be {rule.describe()}" in str(yaml_error.value)
+
+
+def test_settings_objects_enforce_their_rules():
+    with pytest.raises(InputError, match=r"gamma_kinematic\[1\]: must be a finite number > 0"):
+        gains(gamma_kinematic=np.array([1.0, -2.0]))
+    with pytest.raises(InputError, match="ControllerSettings.bounds"):
+        ControllerSettings(gains=gains(), bounds=np.array([0.4, 0.0]), control_period_s=DT)
+    with pytest.raises(InputError, match="stack_size: must be an integer >= 1 and <= 10000"):
+        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=DT,
+                           stack_size=10**9)
+    with pytest.raises(InputError, match="icl_window_s"):
+        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=DT,
+                           icl_window_s=1e9)
+    with pytest.raises(InputError, match="control_period_s"):
+        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=math.nan)
+    with pytest.raises(InputError, match="reference_acceleration: must be one of"):
+        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=DT,
+                           reference_acceleration="guess")
+    with pytest.raises(InputError, match="inverse.damping"):
+        InverseSettings("damped", -0.1, 0.05)
+    with pytest.raises(InputError, match="safety.stop_kp"):
+        SafetySettings(stop_kp=(40.0, -1.0))
+    with pytest.raises(InputError, match="safety.torque_rate_limit"):
+        SafetySettings(torque_rate_limit=math.nan)
+    with pytest.raises(InputError, match="safety.max_hold"):
+        SafetySettings(max_hold=True)
+
+
+# --------------------------------------------------------------------------- measurements
+
+
+def bad_measurements(planar):
+    """(description, measurement, field named in the message)."""
+    good = good_measurement(planar, t=1.0)
+    h = good.human
+    return [
+        ("1-element qdot", good._replace(qdot=np.array([0.3])), "qdot"),
+        ("1-element q", good._replace(q=np.array([0.4])), "q"),
+        ("short p", good._replace(position=np.array([0.5])), "position"),
+        ("2x2 q", good._replace(q=np.eye(2)), "q"),
+        ("complex qdot", good._replace(qdot=QDOT.astype(complex)), "qdot"),
+        ("string q", good._replace(q="0.4, 1.1"), "q"),
+        ("object q", good._replace(q=np.array([0.4, None], dtype=object)), "q"),
+        ("NaN q", good._replace(q=np.array([np.nan, 1.1])), "q"),
+        ("inf qdot", good._replace(qdot=np.array([0.0, np.inf])), "qdot"),
+        ("NaN human velocity", good._replace(human=h._replace(velocity=np.array([np.nan, 0]))),
+         "human.velocity"),
+        ("short human acceleration", good._replace(human=h._replace(acceleration=np.zeros(1))),
+         "human.acceleration"),
+        ("NaN time", good._replace(time=math.nan), "time"),
+        ("string time", good._replace(time="1.0"), "time"),
+        ("time not after the last step", good._replace(time=0.0), "time"),
+        ("time equal to the last step", good._replace(time=0.5), "time"),
+        ("human stamp in the future", good._replace(human=h._replace(time=1.5)), "human.time"),
+        ("NaN human stamp", good._replace(human=h._replace(time=math.nan)), "human.time"),
+        ("not a measurement", (1.0, Q, QDOT), "measurement"),
+        ("human not a sample", good._replace(human=np.zeros(2)), "measurement"),
+    ]
+
+
+def test_every_bad_measurement_is_a_typed_error_naming_the_field_and_changes_nothing(planar):
+    controller = make_controller(planar)
+    controller.step(good_measurement(planar, t=0.0))
+    controller.step(good_measurement(planar, t=0.5))
+    for description, measurement, field in bad_measurements(planar):
+        before = state_snapshot(controller)
+        with pytest.raises(MeasurementError) as info:
+            controller.step(measurement)
+        assert isinstance(info.value, RuntimeFault) and isinstance(info.value, ValueError)
+        assert f"measurement {field}" in str(info.value) or field == "measurement", description
+        assert "np.float64" not in str(info.value)
+        assert_same_state(before, state_snapshot(controller))
+    # The controller still works afterwards, and gives the torque a fresh copy gives.
+    fresh = make_controller(planar)
+    fresh.step(good_measurement(planar, t=0.0))
+    fresh.step(good_measurement(planar, t=0.5))
+    np.testing.assert_array_equal(controller.step(good_measurement(planar, t=1.0)).torque,
+                                  fresh.step(good_measurement(planar, t=1.0)).torque)
+
+
+def test_lists_and_integer_arrays_are_accepted_as_numbers(planar):
+    as_float = make_controller(planar).step(good_measurement(planar)).torque
+    m = good_measurement(planar)
+    as_list = make_controller(planar).step(m._replace(q=Q.tolist(), qdot=QDOT.tolist())).torque
+    np.testing.assert_array_equal(as_float, as_list)
+    zero = make_controller(planar).step(m._replace(qdot=np.zeros(2, dtype=np.int64))).torque
+    assert np.isfinite(zero).all()
+
+
+def test_reset_forgets_the_last_time(planar):
+    controller = make_controller(planar)
+    controller.step(good_measurement(planar, t=2.0))
+    controller.reset()
+    controller.step(good_measurement(planar, t=0.0))  # allowed again after a reset
+
+
+arrays = st.one_of(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=0, max_size=4)
+    .map(np.array),
+    st.lists(st.floats(-2.0, 2.0), min_size=2, max_size=2).map(np.array),
+    st.integers(0, 3).map(lambda n: np.zeros((n, 2))),
+    st.sampled_from([None, "x", 1.0, [[1.0, 2.0]], np.array([1 + 2j, 0j])]),
+)
+times = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([None, "t"]))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(t=times, stamp=times, q=arrays, qdot=arrays, p=arrays, ph=arrays, vh=arrays, ah=arrays)
+def test_any_measurement_gives_a_typed_error_or_a_finite_torque(planar, t, stamp, q, qdot, p,
+                                                                 ph, vh, ah):
+    """Random shapes, dtypes and values for every field: never a crash, never a non-finite
+    torque, and the state unchanged whenever the step is refused."""
+    controller = make_controller(planar)
+    controller.step(good_measurement(planar, t=0.0))
+    before = state_snapshot(controller)
+    measurement = Measurement(t, q, qdot, p, HumanSample(stamp, ph, vh, ah))
+    try:
+        out = controller.step(measurement)
+    except SafesyncError:
+        assert_same_state(before, state_snapshot(controller))
+    else:
+        assert np.isfinite(out.torque).all() and out.torque.shape == (2,)
+
+
+def test_a_supervisor_stops_on_a_bad_measurement_instead_of_crashing(planar):
+    """MeasurementError is a RuntimeFault: code that catches controller faults (like the
+    supervisor) handles it as one."""
+    controller = make_controller(planar)
+    bad = good_measurement(planar)._replace(qdot=np.array([1.0]))
+    with pytest.raises(RuntimeFault):
+        controller.step(bad)
+    assert dataclasses.is_dataclass(controller.state)
+    copy.deepcopy(controller.state)  # the state is intact and usable
