@@ -77,8 +77,8 @@ class HumanPredictor(abc.ABC):
         """The predicted state at ``delayed.time + horizon_s`` from the newest delayed sample
         (a stateful predictor also learns from it; samples must come in time order)."""
 
-    def reset(self) -> None:
-        """Forgets everything learned (a stateless predictor has nothing to forget)."""
+    def reset(self) -> None:  # noqa: B027 - a stateless predictor has nothing to forget
+        """Forgets everything learned."""
 
 
 class TaylorPredictor(HumanPredictor):
