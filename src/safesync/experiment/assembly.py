@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.control.damped_inverse import InverseSettings
+from safesync.control.gain_design import DesignedGains, design_gains, path_samples
 from safesync.control.projection import ParameterBox
 from safesync.control.sample_gate import SampleGate
 from safesync.control.supervisor import (
@@ -26,13 +27,19 @@ from safesync.control.synchronization_controller import (
     ControllerSettings,
     SynchronizationController,
 )
-from safesync.control.gain_design import DesignedGains, design_gains, path_samples
 from safesync.exceptions import InputError
 from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
 from safesync.experiment.initial_estimates import resolve_initial_vector
+from safesync.experiment.variants import VARIANTS
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.delay_line import DelayedSource
+from safesync.human.prediction import (
+    HumanPredictor,
+    KalmanPredictor,
+    PredictionClamp,
+    TaylorPredictor,
+)
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.nominal import (
@@ -229,27 +236,53 @@ def initial_dynamic_estimate(config: ExperimentConfig, robot: RobotModel) -> np.
     return resolve_initial_vector(config.initial.zeta_y, robot.dynamic.names, None, "initial.zeta_y")
 
 
+def prediction_clamp(config: ExperimentConfig) -> PredictionClamp | None:
+    """The clamp of the ``predictive`` variant (delta = max_shift k_m), else None."""
+    if not VARIANTS[config.controller.variant].prediction:
+        return None
+    bounds = np.array(config.bounds.k_m, dtype=float)
+    return PredictionClamp.from_fraction(bounds, config.controller.prediction.max_shift)
+
+
+def build_predictor(config: ExperimentConfig) -> HumanPredictor | None:
+    """The human-state predictor of the ``predictive`` variant (horizon delay.T), else None."""
+    if not VARIANTS[config.controller.variant].prediction:
+        return None
+    p = config.controller.prediction
+    if p.method == "kalman":
+        return KalmanPredictor(config.delay.T, p.jerk_psd, p.position_std)
+    return TaylorPredictor(config.delay.T)
+
+
 def build_controller(config: ExperimentConfig, robot: RobotModel) -> SynchronizationController:
     """The synchronization controller of a resolved config (:func:`resolve_config`: no ``auto``
-    gain, no ``nominal`` estimate), with its initial estimates."""
+    gain, no ``nominal`` estimate), with its initial estimates, after the switches of
+    ``controller.variant`` (:mod:`safesync.experiment.variants`)."""
     c = config.controller
     if c.auto_gains:
         raise InputError(
             f"controller: {', '.join(c.auto_gains)} still 'auto'; resolve the config first "
             "(safesync.experiment.assembly.resolve_config)"
         )
+    variant = VARIANTS[c.variant]
+    gamma_kinematic = _diagonal(c.Gamma1, robot.kinematic.size, "controller.Gamma1")
+    gamma_dynamic = _diagonal(c.Gamma2, robot.dynamic.size, "controller.Gamma2")
+    if not variant.adaptation:
+        gamma_kinematic, gamma_dynamic = 0.0 * gamma_kinematic, 0.0 * gamma_dynamic
     gains = ControllerGains(
         k_r=c.k_r,
         k_phi=c.k_phi,
         k1=c.k1,
-        k_icl=c.k,
-        gamma_kinematic=_diagonal(c.Gamma1, robot.kinematic.size, "controller.Gamma1"),
-        gamma_dynamic=_diagonal(c.Gamma2, robot.dynamic.size, "controller.Gamma2"),
+        k_icl=c.k if variant.concurrent_learning else 0.0,
+        gamma_kinematic=gamma_kinematic,
+        gamma_dynamic=gamma_dynamic,
         sigma=c.alpha,
     )
+    bounds = np.array(config.bounds.k_m, dtype=float)
+    clamp = prediction_clamp(config)
     settings = ControllerSettings(
         gains=gains,
-        bounds=np.array(config.bounds.k_m, dtype=float),
+        bounds=bounds if clamp is None else clamp.tightened_bounds(bounds),
         control_period_s=1.0 / config.simulation.control_rate,
         stack_size=config.icl.N,
         stack_min_relative_gain=config.icl.min_increment,
@@ -260,9 +293,11 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
     zeta_j0 = resolve_initial_vector(
         config.initial.zeta_j, robot.kinematic.names, None, "initial.zeta_j"
     )
-    return SynchronizationController(
-        robot.kinematic, robot.dynamic, settings, zeta_j0, initial_dynamic_estimate(config, robot)
-    )
+    zeta_y0 = initial_dynamic_estimate(config, robot)
+    if variant.true_estimates:  # the ideal reference: numbers from the true geometry
+        zeta_j0 = np.array(robot.kinematic.zeta_true, dtype=float)
+        zeta_y0 = np.array(robot.dynamic.zeta_true, dtype=float)
+    return SynchronizationController(robot.kinematic, robot.dynamic, settings, zeta_j0, zeta_y0)
 
 
 def initial_plant_state(config: ExperimentConfig, robot: RobotModel) -> PlantState:
@@ -466,5 +501,10 @@ def build_control_loop(config: ExperimentConfig, parts: ExperimentParts) -> Cont
     """The loop of a run: the paper's ideal delay loop without ``channel``/``safety`` sections,
     else the supervised loop (:func:`build_supervised_loop`)."""
     if not config.supervised:
-        return IdealDelayLoop(parts.controller, parts.delayed_human)
+        return IdealDelayLoop(
+            parts.controller,
+            parts.delayed_human,
+            predictor=build_predictor(config),
+            clamp=prediction_clamp(config),
+        )
     return build_supervised_loop(config, parts)

@@ -26,6 +26,7 @@ from typing import Any, Literal
 
 from safesync import setting_rules as rules
 from safesync.exceptions import ConfigError
+from safesync.experiment.variants import PREDICTION_METHODS, VARIANTS
 from safesync.experiment.yaml_source import (
     KeyPath,
     YamlDocument,
@@ -54,6 +55,7 @@ __all__ = [
     "InverseConfig",
     "NominalConfig",
     "OutputConfig",
+    "PredictionConfig",
     "ProjectionBoxConfig",
     "ProjectionConfig",
     "RobotConfig",
@@ -309,6 +311,27 @@ class InverseConfig:
 
 
 @dataclass(frozen=True)
+class PredictionConfig:
+    """How the ``predictive`` variant predicts the current human state (see
+    :mod:`safesync.human.prediction`; unused by the other variants).
+
+    Attributes:
+        method: ``"taylor"`` (second-order extrapolation of the delayed sample) or
+            ``"kalman"`` (constant-acceleration Kalman filter on the delayed positions).
+        max_shift: delta as a fraction of k_m, in [0, 1): the prediction moves at most
+            delta_i from the delayed sample, and the barrier acts on the predicted error with
+            the bound k_m - delta (so |e_pT,i| < k_m,i still holds).
+        jerk_psd: Kalman: white-jerk spectral density q [m^2/s^5], >= 0.
+        position_std: Kalman: position noise standard deviation [m], > 0.
+    """
+
+    method: Literal["taylor", "kalman"] = "taylor"
+    max_shift: float = 0.25
+    jerk_psd: float = 0.01
+    position_std: float = 0.001
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Gains of the adaptive BLF controller.
 
@@ -329,6 +352,9 @@ class ControllerConfig:
         inverse: Inverse of J-hat.
         qddot_r: How the reference joint acceleration is computed: ``"analytic"`` or
             ``"finite_difference"``.
+        variant: ``paper``, ``no_icl``, ``known_model`` or ``predictive``
+            (:data:`safesync.experiment.variants.VARIANTS`).
+        prediction: Settings of the ``predictive`` variant.
     """
 
     k_r: float | str
@@ -341,6 +367,8 @@ class ControllerConfig:
     inverse: InverseConfig = InverseConfig()
     qddot_r: Literal["analytic", "finite_difference"] = "analytic"
     gains: str | None = None
+    variant: str = "paper"
+    prediction: PredictionConfig = PredictionConfig()
 
     @property
     def auto_gains(self) -> tuple[str, ...]:
@@ -1541,8 +1569,19 @@ def _check_rearm(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> No
 
 
 def _check_supervision(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
-    """safety.max_age_s >= delay.T (a sample's age includes the delay)."""
-    delay, safety = values["delay"], values["safety"]
+    """safety.max_age_s >= delay.T (a sample's age includes the delay); the predictive variant
+    runs in the ideal delay loop only (the supervised loop's gate has no predictor yet)."""
+    delay, safety, controller = values["delay"], values["safety"], values["controller"]
+    supervised = values["channel"] is not None or safety is not None
+    if _ok(controller) and supervised and controller.variant == "predictive":
+        ctx.report(
+            ("controller", "variant"),
+            "the predictive variant runs without a channel or safety section (the supervised "
+            "loop has no predictor); valid with channel/safety: "
+            + ", ".join(v for v in VARIANTS if v != "predictive")
+            + ", got 'predictive'",
+        )
+        values["controller"] = INVALID
     if not _ok(delay, safety) or safety is None or safety.max_age_s is None:
         return
     if safety.max_age_s < delay.T:
@@ -1701,6 +1740,16 @@ _INVERSE = _Section(
     ),
 )
 
+_PREDICTION = _Section(
+    PredictionConfig,
+    (
+        _Field("method", _Choice(PREDICTION_METHODS), "taylor"),
+        _Field("max_shift", _Number(0.0, hi=1.0, hi_strict=True), 0.25),
+        _Field("jerk_psd", _NONNEG, 0.01),
+        _Field("position_std", _POS, 0.001),
+    ),
+)
+
 _CONTROLLER = _Section(
     ControllerConfig,
     (
@@ -1714,6 +1763,8 @@ _CONTROLLER = _Section(
         _Field("inverse", _INVERSE, _FROM_EMPTY),
         _Field("qddot_r", _Choice(("analytic", "finite_difference")), "analytic"),
         _Field("gains", _Nullable(_Choice((AUTO,))), None),
+        _Field("variant", _Choice(tuple(VARIANTS)), "paper"),
+        _Field("prediction", _PREDICTION, _FROM_EMPTY),
     ),
     checks=(_check_gains,),
 )

@@ -22,7 +22,9 @@ from safesync.control.synchronization_controller import (
     StepDiagnostics,
     SynchronizationController,
 )
+from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayedSource
+from safesync.human.prediction import HumanPredictor, PredictionClamp
 
 
 def controller_series(controller: SynchronizationController) -> tuple[tuple[str, int | None], ...]:
@@ -92,15 +94,35 @@ class ControlLoop(abc.ABC):
 class IdealDelayLoop(ControlLoop):
     """The paper's setting: the delayed human sample reaches the controller every tick.
 
+    With a predictor (the ``predictive`` variant) the controller follows the clamped prediction
+    of the current human state instead (:mod:`safesync.human.prediction`); the recorded
+    ``p_hT`` and ``e_pT`` stay the measured delayed sample and error, and ``p_pred`` records
+    what the controller followed.
+
     Args:
-        controller: The synchronization controller (its state advances in place).
+        controller: The synchronization controller (its state advances in place); with a
+            predictor its bounds must be the tightened k_m - delta.
         delayed_human: Source of p_h(t - T), pdot_h(t - T), pddot_h(t - T).
+        predictor: Predicts the state T after each delayed sample, or None (the paper).
+        clamp: The prediction clamp (required with a predictor).
     """
 
-    def __init__(self, controller: SynchronizationController, delayed_human: DelayedSource) -> None:
+    def __init__(
+        self,
+        controller: SynchronizationController,
+        delayed_human: DelayedSource,
+        predictor: HumanPredictor | None = None,
+        clamp: PredictionClamp | None = None,
+    ) -> None:
+        if (predictor is None) != (clamp is None):
+            raise InputError("IdealDelayLoop: a predictor needs a clamp and a clamp a predictor")
         self.controller = controller
         self.delayed_human = delayed_human
+        self.predictor = predictor
+        self.clamp = clamp
         self._series = controller_series(controller)
+        if predictor is not None:
+            self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
 
     @property
     def series(self) -> tuple[tuple[str, int | None], ...]:
@@ -113,8 +135,14 @@ class IdealDelayLoop(ControlLoop):
         state = self.controller.state
         zeta_j = state.zeta_j.copy()
         zeta_y = state.zeta_y.copy()
-        out = self.controller.step(Measurement(t, q, qdot, position, delayed))
+        reference = delayed
+        if self.predictor is not None:
+            reference = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
+        out = self.controller.step(Measurement(t, q, qdot, position, reference))
         values = diagnostics_values(out.diagnostics)
+        if self.predictor is not None:
+            values["p_pred"] = reference.position
+            values["e_pT"] = delayed.position - position  # the measured delayed error
         values["p_hT"] = delayed.position
         values["zeta_j"] = zeta_j
         values["zeta_y"] = zeta_y
