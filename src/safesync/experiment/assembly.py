@@ -265,17 +265,13 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
             "(safesync.experiment.assembly.resolve_config)"
         )
     variant = VARIANTS[c.variant]
-    gamma_kinematic = _diagonal(c.Gamma1, robot.kinematic.size, "controller.Gamma1")
-    gamma_dynamic = _diagonal(c.Gamma2, robot.dynamic.size, "controller.Gamma2")
-    if not variant.adaptation:
-        gamma_kinematic, gamma_dynamic = 0.0 * gamma_kinematic, 0.0 * gamma_dynamic
     gains = ControllerGains(
         k_r=c.k_r,
         k_phi=c.k_phi,
         k1=c.k1,
         k_icl=c.k if variant.concurrent_learning else 0.0,
-        gamma_kinematic=gamma_kinematic,
-        gamma_dynamic=gamma_dynamic,
+        gamma_kinematic=_diagonal(c.Gamma1, robot.kinematic.size, "controller.Gamma1"),
+        gamma_dynamic=_diagonal(c.Gamma2, robot.dynamic.size, "controller.Gamma2"),
         sigma=c.alpha,
     )
     bounds = np.array(config.bounds.k_m, dtype=float)
@@ -506,5 +502,6 @@ def build_control_loop(config: ExperimentConfig, parts: ExperimentParts) -> Cont
             parts.delayed_human,
             predictor=build_predictor(config),
             clamp=prediction_clamp(config),
+            adapt=VARIANTS[config.controller.variant].adaptation,
         )
     return build_supervised_loop(config, parts)

@@ -1569,17 +1569,18 @@ def _check_rearm(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> No
 
 
 def _check_supervision(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
-    """safety.max_age_s >= delay.T (a sample's age includes the delay); the predictive variant
-    runs in the ideal delay loop only (the supervised loop's gate has no predictor yet)."""
+    """safety.max_age_s >= delay.T (a sample's age includes the delay); the predictive and
+    known_model variants run in the ideal delay loop only (the supervised loop has no predictor
+    and its supervisor decides adaptation step by step)."""
     delay, safety, controller = values["delay"], values["safety"], values["controller"]
     supervised = values["channel"] is not None or safety is not None
-    if _ok(controller) and supervised and controller.variant == "predictive":
+    if _ok(controller) and supervised and VARIANTS[controller.variant].ideal_loop_only:
         ctx.report(
             ("controller", "variant"),
-            "the predictive variant runs without a channel or safety section (the supervised "
-            "loop has no predictor); valid with channel/safety: "
-            + ", ".join(v for v in VARIANTS if v != "predictive")
-            + ", got 'predictive'",
+            f"the {controller.variant} variant runs without a channel or safety section; "
+            "valid with channel/safety: "
+            + ", ".join(name for name, v in VARIANTS.items() if not v.ideal_loop_only)
+            + f", got {controller.variant!r}",
         )
         values["controller"] = INVALID
     if not _ok(delay, safety) or safety is None or safety.max_age_s is None:

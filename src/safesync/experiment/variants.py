@@ -9,7 +9,7 @@ assembled, so every variant runs the same compiled step:
 ``no_icl``       the kinematic update without the concurrent-learning term: k = 0 in
                  zeta_j' = Gamma1 (-W_j^T phi e + k (b - S zeta_j)).
 ``known_model``  the ideal reference: zeta_j-hat(0), zeta_y-hat(0) = the true zeta_j, zeta_y and
-                 no adaptation (Gamma1 = Gamma2 = 0, k = 0: both updates are identically zero).
+                 no adaptation (every step with ``adapt=False``: neither update is integrated).
 ``predictive``   the paper's controller following a prediction of the *current* human state
                  (:mod:`safesync.human.prediction`) instead of the delayed sample, with its
                  barrier on the predicted error and the bound tightened to k_m - delta, delta
@@ -34,7 +34,7 @@ class ControllerVariant:
         name: The ``controller.variant`` value.
         summary: One line for tables and ``--help``.
         concurrent_learning: Keep the ICL term (False: k = 0).
-        adaptation: Integrate the update laws (False: Gamma1 = Gamma2 = 0 and k = 0).
+        adaptation: Integrate the update laws (False: every step runs with ``adapt=False``).
         true_estimates: Start from the true zeta_j, zeta_y (read from the robot's true
             geometry when the run is assembled; the controller still sees only numbers).
         prediction: Follow the predicted current human state (``controller.prediction``).
@@ -46,6 +46,12 @@ class ControllerVariant:
     adaptation: bool = True
     true_estimates: bool = False
     prediction: bool = False
+
+    @property
+    def ideal_loop_only(self) -> bool:
+        """Runs in the ideal delay loop only: the supervised loop has no predictor, and its
+        supervisor decides adaptation step by step."""
+        return self.prediction or not self.adaptation
 
 
 VARIANTS: dict[str, ControllerVariant] = {

@@ -105,6 +105,8 @@ class IdealDelayLoop(ControlLoop):
         delayed_human: Source of p_h(t - T), pdot_h(t - T), pddot_h(t - T).
         predictor: Predicts the state T after each delayed sample, or None (the paper).
         clamp: The prediction clamp (required with a predictor).
+        adapt: Integrate the update laws at every step (False: the estimates never move, the
+            ``known_model`` variant; see ``SynchronizationController.step``).
     """
 
     def __init__(
@@ -113,6 +115,7 @@ class IdealDelayLoop(ControlLoop):
         delayed_human: DelayedSource,
         predictor: HumanPredictor | None = None,
         clamp: PredictionClamp | None = None,
+        adapt: bool = True,
     ) -> None:
         if (predictor is None) != (clamp is None):
             raise InputError("IdealDelayLoop: a predictor needs a clamp and a clamp a predictor")
@@ -120,6 +123,7 @@ class IdealDelayLoop(ControlLoop):
         self.delayed_human = delayed_human
         self.predictor = predictor
         self.clamp = clamp
+        self.adapt = bool(adapt)
         self._series = controller_series(controller)
         if predictor is not None:
             self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
@@ -138,7 +142,7 @@ class IdealDelayLoop(ControlLoop):
         reference = delayed
         if self.predictor is not None:
             reference = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
-        out = self.controller.step(Measurement(t, q, qdot, position, reference))
+        out = self.controller.step(Measurement(t, q, qdot, position, reference), self.adapt)
         values = diagnostics_values(out.diagnostics)
         if self.predictor is not None:
             values["p_pred"] = reference.position
