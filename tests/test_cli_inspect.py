@@ -17,7 +17,7 @@ import pinocchio as pin
 import pytest
 from example_robot_data import robots_loader
 
-from safesync.cli import inspect_command
+import safesync.model
 from safesync.model import identities
 
 cli_main = importlib.import_module("safesync.cli.app")
@@ -291,14 +291,14 @@ def test_bad_input_exits_2(capsys, argv, expected):
 
 
 def test_wrong_zeta_y_fails_the_dynamic_identities(capsys, monkeypatch):
-    real_load = inspect_command.load_robot
+    real_load = safesync.model.load_robot
 
     def load_with_wrong_zeta_y(*args, **kwargs):
         robot = real_load(*args, **kwargs)
         wrong = dataclasses.replace(robot.dynamic, zeta_true=robot.dynamic.zeta_true * 1.1)
         return dataclasses.replace(robot, dynamic=wrong)
 
-    monkeypatch.setattr(inspect_command, "load_robot", load_with_wrong_zeta_y)
+    monkeypatch.setattr(safesync.model, "load_robot", load_with_wrong_zeta_y)
     status, report = run_json(capsys, PLANAR, "--samples", "10")
     assert status == 1
     assert report["passed"] is False

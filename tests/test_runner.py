@@ -218,14 +218,17 @@ def test_cli_exit_code_130_when_interrupted(tmp_path: Path, monkeypatch):
     run_command = importlib.import_module("safesync.cli.run_command")
 
     class Interrupting:
-        def __init__(self, label: str) -> None:
+        def __init__(self, label: str, control_dt: float) -> None:
             self.label = label
+
+        def close(self) -> None:
+            pass
 
         def __call__(self, step: int, total: int) -> None:
             if step == 20:
                 raise KeyboardInterrupt
 
-    monkeypatch.setattr(run_command, "TextProgress", Interrupting)
+    monkeypatch.setattr(run_command, "ProgressBar", Interrupting)
     out = tmp_path / "ctrl-c"
     assert cli(["run", str(TUNED), "--out", str(out), "--set", "simulation.duration=2",
                 "--no-plots"]) == 130

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from safesync.benchmarking import time_scenario
 from safesync.exceptions import InputError
 
-DEFAULT_SCENARIOS = (Path("configs/paper_planar2dof_tuned.yaml"), Path("configs/ur5_3dof.yaml"))
+DEFAULT_SCENARIOS = ("paper_planar2dof_tuned", "ur5_3dof")
+"""Shipped experiments timed when no ``--config`` is given (found from any folder)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,10 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--config",
         dest="configs",
         action="append",
-        type=Path,
         default=None,
-        help="scenario config (repeatable); default: the tuned paper scenario "
-        "and the 3-DoF UR5 scenario in ./configs",
+        help="scenario config file or shipped experiment name (repeatable); default: "
+        + " and ".join(DEFAULT_SCENARIOS),
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
@@ -31,11 +29,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     """Runs each scenario once and prints wall time, floor, ratio and controller step."""
+    import logging
+
+    from safesync.benchmarking import time_scenario
+
     if args.repeat < 1:
         raise InputError(f"--repeat: must be >= 1, got {args.repeat}")
-    timings = [
-        time_scenario(path, repeat=args.repeat) for path in (args.configs or DEFAULT_SCENARIOS)
-    ]
+    log = logging.getLogger("safesync.bench")
+    timings = []
+    for config in args.configs or DEFAULT_SCENARIOS:
+        log.info(
+            "timing %s: %d run(s) and the plant floor (the first run compiles the kernels)",
+            config,
+            args.repeat,
+        )
+        timings.append(time_scenario(config, repeat=args.repeat))
     if args.json:
         print(
             json.dumps(

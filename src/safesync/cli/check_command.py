@@ -12,17 +12,14 @@ import argparse
 import dataclasses
 import json
 
-import numpy as np
-
 from safesync.exceptions import InputError
-from safesync.experiment.assembly import assemble_parts
-from safesync.experiment.config import load_experiment
-from safesync.experiment.preflight import preflight
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync check``."""
-    parser.add_argument("config", help="experiment YAML file")
+    parser.add_argument(
+        "config", help="experiment YAML file, or the name of a shipped one (safesync list)"
+    )
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -44,6 +41,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     """Runs the preflight and prints its report."""
+    import numpy as np
+
+    from safesync.experiment.assembly import assemble_parts
+    from safesync.experiment.config import load_experiment
+    from safesync.experiment.preflight import preflight
+
     if not args.rate > 0:
         raise InputError(f"--rate: must be > 0, got {args.rate}")
     config = load_experiment(args.config, args.overrides)

@@ -20,21 +20,15 @@ import math
 import os
 import tempfile
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from safesync.exceptions import InputError
-from safesync.model import RobotModel, load_robot
-from safesync.model import kernels as _kernels
-from safesync.model.identities import (
-    IdentityResult,
-    ReachableExtent,
-    SampledStates,
-    check_identities,
-    reachable_extent,
-    sample_states,
-)
-from safesync.model.robot_description import validate_task_axes
+
+if TYPE_CHECKING:  # imported inside the functions, so that ``safesync inspect --help`` is fast
+    import numpy as np
+
+    from safesync.model import RobotModel
+    from safesync.model.identities import IdentityResult, ReachableExtent, SampledStates
 
 DEFAULT_SAMPLES = 200
 DEFAULT_SEED = 0
@@ -160,6 +154,8 @@ def _export_path(text: str) -> Path:
 
 def export_arrays(robot: RobotModel, states: SampledStates) -> dict[str, np.ndarray]:
     """The arrays written by ``--export``: states, W_j and W_y stacked over the samples, etc."""
+    import numpy as np
+
     kin, dyn = robot.kinematic, robot.dynamic
     count = states.q.shape[0]
     W_j = np.empty((count, len(kin.task_axes), kin.size))
@@ -192,6 +188,8 @@ def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
     Readers never see a partial file: the temporary file is moved over ``path`` with
     ``os.replace`` only once it is complete.
     """
+    import numpy as np
+
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -225,6 +223,10 @@ def _json_float(x: float) -> float | None:
 
 
 def _has_coulomb_columns(robot: RobotModel) -> bool:
+    import numpy as np
+
+    from safesync.model import kernels as _kernels
+
     return bool(np.any(robot.dynamic.table.rows[:, 0] == _kernels.KIND_COULOMB))
 
 
@@ -390,6 +392,10 @@ def format_report(report: dict[str, object]) -> str:
 
 def execute(args: argparse.Namespace) -> int:
     """Runs ``safesync inspect``; returns 0 when every identity passes, 1 otherwise."""
+    from safesync.model import load_robot
+    from safesync.model.identities import check_identities, reachable_extent, sample_states
+    from safesync.model.robot_description import validate_task_axes
+
     samples = parse_int(args.samples, "--samples", 1)
     seed = parse_int(args.seed, "--seed", 0)
     task_offset = gravity = lock = task_axes = export = None

@@ -1,9 +1,10 @@
 """``safesync run CONFIG [--out DIR] [--set key.path=value ...] [--overwrite] [--no-plots]``.
 
-Exit status: 0 when the run completed, 1 when it stopped on a fault (the summary says why),
-2 on invalid input or an unusable output folder (nothing is run), 3 when a file of the run
-folder could not be written (disk full; ``summary.json`` is written first), and 128 + the
-signal number when interrupted: 130 SIGINT, 143 SIGTERM, 129 SIGHUP (the summary names it).
+CONFIG is an experiment file or the name of a shipped experiment (``safesync list``). Exit
+status: 0 when the run completed, 1 when it stopped on a fault (the summary says why), 2 on invalid
+input or an unusable output folder (nothing is run), 3 when a file of the run folder could not be
+written (disk full; ``summary.json`` is written first), and 128 + the signal number when
+interrupted: 130 SIGINT, 143 SIGTERM, 129 SIGHUP (the summary names it).
 """
 
 from __future__ import annotations
@@ -12,13 +13,14 @@ import argparse
 import json
 from pathlib import Path
 
-from safesync.experiment.config import load_experiment
-from safesync.experiment.runner import TextProgress, run_experiment
+from safesync.cli.progress import ProgressBar
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync run``."""
-    parser.add_argument("config", help="experiment YAML file")
+    parser.add_argument(
+        "config", help="experiment YAML file, or the name of a shipped one (safesync list)"
+    )
     parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
     parser.add_argument(
         "--set",
@@ -37,16 +39,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-plots", dest="plots", action="store_false", default=None, help="skip the figures"
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
+    from safesync.experiment.config import load_experiment
+    from safesync.experiment.runner import run_experiment
+
     config = load_experiment(args.config, args.overrides)
-    progress = None if args.quiet else TextProgress(config.name)
-    outcome = run_experiment(
-        config, args.out, overwrite=args.overwrite, progress=progress, plots=args.plots
-    )
+    progress = None if args.quiet else ProgressBar(config.name, config.simulation.control_dt)
+    try:
+        outcome = run_experiment(
+            config, args.out, overwrite=args.overwrite, progress=progress, plots=args.plots
+        )
+    finally:
+        if progress is not None:
+            progress.close()
     s = outcome.summary
     keys = (
         "completed",

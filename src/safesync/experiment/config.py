@@ -36,6 +36,7 @@ from safesync.experiment.yaml_source import (
     load_yaml_string,
 )
 from safesync.rules import IntegerRule, NumberRule, format_number, is_real
+from safesync.shipped import experiment_path
 
 __all__ = [
     "BoundsConfig",
@@ -2055,7 +2056,9 @@ def load_experiment(
     """Load, override and validate one experiment YAML file.
 
     Args:
-        path: The experiment file; relative paths inside it are resolved relative to it.
+        path: The experiment file (relative paths inside it are resolved relative to it), or
+            the name of a shipped experiment (``paper_planar2dof_tuned``, see
+            :func:`safesync.shipped.experiment_path`).
         overrides: ``key.path=value`` strings (see :func:`experiment_from_document`).
         check_files: Whether referenced files must exist.
 
@@ -2066,7 +2069,9 @@ def load_experiment(
         ConfigError: If the file cannot be read or parsed, has duplicate keys, or fails
             validation; messages read ``file:line: dotted.key: rule, got value``.
     """
-    return experiment_from_document(load_yaml(path), overrides, check_files=check_files)
+    return experiment_from_document(
+        load_yaml(experiment_path(path)), overrides, check_files=check_files
+    )
 
 
 def experiment_from_dict(

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import sys
+import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -44,6 +44,8 @@ from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
 
+log = logging.getLogger(__name__)
+
 
 class RunOutcome(NamedTuple):
     """What a run produced.
@@ -57,32 +59,6 @@ class RunOutcome(NamedTuple):
     folder: Path
     summary: dict[str, object]
     result: SimulationResult
-
-
-class TextProgress:
-    """A dependency-free progress bar on stderr (a line per 10 % when not a terminal)."""
-
-    def __init__(self, label: str, stream=sys.stderr) -> None:
-        self.label = label
-        self.stream = stream
-        self.tty = stream.isatty()
-        self.last = -1
-        self.start = time.perf_counter()
-
-    def __call__(self, step: int, total: int) -> None:
-        fraction = step / max(total, 1)
-        percent = int(100 * fraction)
-        if self.tty:
-            if percent != self.last:
-                bar = "#" * (percent // 4)
-                self.stream.write(f"\r{self.label} [{bar:<25}] {percent:3d}%")
-                if step >= total:
-                    self.stream.write(f"  {time.perf_counter() - self.start:.1f} s\n")
-                self.stream.flush()
-        elif percent // 10 != self.last // 10 or step >= total:
-            self.stream.write(f"{self.label}: {percent}%\n")
-            self.stream.flush()
-        self.last = percent
 
 
 def run_experiment(
@@ -108,7 +84,9 @@ def run_experiment(
         out: Run folder (default: ``output.dir`` or ``runs/<name>``).
         overwrite: Allow an existing non-empty folder (default: ``output.overwrite``); only
             the files its previous run's manifest lists are removed.
-        progress: Progress callback(step, total), e.g. :class:`TextProgress`.
+        progress: Progress callback(step, total), e.g.
+            :class:`safesync.cli.progress.ProgressBar`; its ``close()``, if it has one, is
+            called when the simulation ends.
         plots: Write figures (default: ``output.plots``).
 
     Returns:
@@ -128,9 +106,16 @@ def run_experiment(
     explicit = out is not None or config.output.dir is not None
     check_output_location(requested)  # a bad --out is refused before the expensive assembly
     with InterruptionGuard() as guard:
+        started = time.perf_counter()
+        log.info(
+            "%s: assembling the robot model and the controller "
+            "(the first run on this machine compiles the numba kernels, about 15 s)",
+            config.name,
+        )
         parts = assemble(config)
         config = parts.config if parts.config is not None else config
         loop = build_control_loop(config, parts)
+        log.info("%s: assembled in %.1f s", config.name, time.perf_counter() - started)
         with claim_run_folder(
             requested,
             explicit=explicit,
@@ -151,9 +136,20 @@ def _run_into(
     robot = parts.robot
     try:
         folder.write_yaml("config.resolved.yaml", config.to_dict())
-        result = run_closed_loop(
-            robot.plant, loop, parts.human, parts.initial_state, parts.simulation, progress
+        log.info(
+            "%s: simulating %.1f s at %.0f Hz control / %.0f Hz plant",
+            config.name,
+            config.simulation.duration,
+            config.simulation.control_rate,
+            config.simulation.plant_rate,
         )
+        try:
+            result = run_closed_loop(
+                robot.plant, loop, parts.human, parts.initial_state, parts.simulation, progress
+            )
+        finally:
+            if hasattr(progress, "close"):  # a progress bar ends with the simulation
+                progress.close()
     except KeyboardInterrupt as exc:  # before the loop's own handler took over
         record = interruption_record(getattr(exc, "signal_number", None), "setup")
         with guard.deferred(), contextlib.suppress(OutputWriteError):
@@ -162,6 +158,15 @@ def _run_into(
                 {"name": config.name, "completed": False, "fault": None, "interruption": record},
             )
         raise
+    if result.fault is not None:
+        log.warning(
+            "%s: stopped at t = %.3f s: %s (%s)",
+            config.name,
+            result.fault.time_s,
+            result.fault.kind,
+            result.fault.reason,
+        )
+    log.info("%s: writing the summary and the series to %s", config.name, folder.path)
     with guard.deferred():
         summary = _summarize(config, parts, loop, result)
         interrupted = result.fault is not None and result.fault.kind == "interrupted"
@@ -174,7 +179,9 @@ def _run_into(
         summary["interruption"] = interruption_record(pending, "writing")
         _rewrite_summary(folder, summary, guard)
     if (config.output.plots if plots is None else plots) and summary["interruption"] is None:
+        log.info("%s: plotting the figures", config.name)
         _write_figures(folder, summary, result, config, parts, guard)
+    log.info("%s: done, results in %s", config.name, folder.path)
     return RunOutcome(folder.path, summary, result)
 
 

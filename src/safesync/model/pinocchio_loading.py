@@ -26,6 +26,7 @@ from safesync.exceptions import (
     UrdfParseError,
 )
 from safesync.model.robot_description import RobotDescription
+from safesync.shipped import shipped_robots
 
 TASK_POINT_FRAME = "safesync_task_point"
 DEFAULT_COULOMB_SMOOTHING = 0.01
@@ -73,8 +74,9 @@ def urdf_path_of(description: RobotDescription) -> Path:
     name = description.source
     if name not in ROBOTS:
         raise UrdfNotFoundError(
-            f"unknown robot {name!r}: not a file and not an example-robot-data model; "
-            f"known models: {', '.join(sorted(ROBOTS))}"
+            f"unknown robot {name!r}: not a file, not a shipped robot "
+            f"({', '.join(item.name for item in shipped_robots())}) and not an "
+            f"example-robot-data model; known models: {', '.join(sorted(ROBOTS))}"
         )
     loader = ROBOTS[name]()
     return Path(loader.df_path).resolve()

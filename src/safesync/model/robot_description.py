@@ -22,6 +22,7 @@ from pathlib import Path
 import yaml
 
 from safesync.exceptions import ConfigError, RobotModelError, UrdfNotFoundError
+from safesync.shipped import shipped_robot_path
 
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 """Gravity used when neither the robot file nor the caller gives one [m/s^2], world frame."""
@@ -252,7 +253,8 @@ def resolve_robot(robot: str | Path, search_dirs: Sequence[Path] = ()) -> RobotD
 
     ROBOT is a robot file (``.yaml``/``.yml``), a URDF path (``.urdf``), or an
     example-robot-data model name (e.g. ``ur5``). A bare name that matches
-    ``<dir>/<name>.yaml`` in one of ``search_dirs`` is taken as that robot file.
+    ``<dir>/<name>.yaml`` in one of ``search_dirs`` is taken as that robot file, else a shipped
+    robot of that name (``planar_2dof``, :func:`safesync.shipped.shipped_robot_path`).
 
     Args:
         robot: The argument.
@@ -277,4 +279,7 @@ def resolve_robot(robot: str | Path, search_dirs: Sequence[Path] = ()) -> RobotD
         candidate = folder / f"{text}.yaml"
         if candidate.is_file():
             return load_robot_file(candidate.resolve())
+    shipped = shipped_robot_path(text)
+    if shipped is not None:
+        return load_robot_file(shipped.resolve())
     return RobotDescription(source=text, source_kind="example_robot_data")
