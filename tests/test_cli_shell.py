@@ -171,5 +171,6 @@ def test_a_run_announces_its_stages(tmp_path, caplog):
         logging.getLogger("safesync").propagate = True
         run_experiment(config, tmp_path / "r", plots=True)
     text = caplog.text
-    for stage in ("assembling", "simulating", "writing the series", "plotting", "done"):
+    for stage in ("assembling", "simulating", "writing the summary and the series", "plotting",
+                  "done"):
         assert stage in text

@@ -9,6 +9,7 @@ import contextlib
 import importlib
 import json
 import os
+import re
 import resource
 import signal
 import stat
@@ -61,7 +62,7 @@ def wait_until_in_the_loop(process: subprocess.Popen, timeout: float = 120.0) ->
     assert process.stderr is not None
     while time.monotonic() < deadline:
         line = process.stderr.readline()
-        if line.rstrip().endswith(": 10%"):
+        if re.search(r": simulating +10%", line):  # safesync.cli.progress.ProgressBar
             return
         if not line and process.poll() is not None:
             raise AssertionError(f"process ended with {process.returncode} before its loop")
