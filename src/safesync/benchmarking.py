@@ -54,9 +54,9 @@ class _TimedController:
     def __getattr__(self, name):
         return getattr(self._controller, name)
 
-    def step(self, measurement):
+    def step(self, measurement, *args, **kwargs):
         start = time.perf_counter_ns()
-        out = self._controller.step(measurement)
+        out = self._controller.step(measurement, *args, **kwargs)
         self.durations_ns.append(time.perf_counter_ns() - start)
         return out
 
