@@ -214,7 +214,7 @@ def test_controller_does_not_read_the_true_parameters(planar):
     """Replacing every true value stored next to the regressors by NaN changes nothing, bitwise."""
     measurements = measurement_sequence(planar)
     controller, reference = drive(planar.kinematic, planar.dynamic, measurements)
-    assert controller.state.stack.size >= 2  # the ICL term was exercised, not only the gradient
+    assert controller.state.stack_size[0] >= 2  # the ICL term was exercised, not only the gradient
     kinematic = dataclasses.replace(
         planar.kinematic, zeta_true=np.full_like(planar.kinematic.zeta_true, np.nan)
     )
@@ -398,7 +398,7 @@ def test_dynamic_update_law_is_one_explicit_euler_step(robots, name):
     np.testing.assert_allclose(controller.state.zeta_j - CASES[name]["zeta_j"],
                                expected["zeta_j_next"] - CASES[name]["zeta_j"],
                                rtol=1e-10, atol=1e-15)
-    assert controller.state.steps == 1
+    assert controller.state.steps[0] == 1
 
 
 def test_sigma_modification_alone_decays_geometrically(planar):
@@ -545,7 +545,7 @@ def test_barrier_violation_when_the_delayed_error_reaches_the_bound(planar, axis
     for k in range(3):  # a few normal steps first, so the state is not the initial one
         controller.step(Measurement(k * DT, case["q"], case["qdot"], p, trajectory.sample(k * DT)))
     before = (controller.state.zeta_j.copy(), controller.state.zeta_y.copy(),
-              controller.state.steps, controller.state.stack.size)
+              int(controller.state.steps[0]), int(controller.state.stack_size[0]))
     origin = np.zeros(2)  # p = 0 so that e = p_h exactly
     e = np.zeros(2)
     e[axis] = sign * factor * case["bounds"][axis]
@@ -556,7 +556,7 @@ def test_barrier_violation_when_the_delayed_error_reaches_the_bound(planar, axis
     assert str(axis) in str(info.value)
     np.testing.assert_array_equal(controller.state.zeta_j, before[0])
     np.testing.assert_array_equal(controller.state.zeta_y, before[1])
-    assert (controller.state.steps, controller.state.stack.size) == before[2:]
+    assert (int(controller.state.steps[0]), int(controller.state.stack_size[0])) == before[2:]
     # Just inside the bound the same step goes through.
     e[axis] = sign * np.nextafter(case["bounds"][axis], 0.0)
     controller.step(Measurement(3 * DT, case["q"], case["qdot"], origin,

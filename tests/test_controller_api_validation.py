@@ -66,10 +66,7 @@ def good_measurement(planar, t=0.0):
 
 
 def state_snapshot(controller):
-    s = controller.state
-    return (s.zeta_j.copy(), s.zeta_y.copy(), s.steps, s.last_time, s.previous_qdot_r.copy(),
-            s.window_regressors.copy(), s.window_positions.copy(), s.window_count.copy(),
-            s.stack.size)
+    return tuple(controller.state.copy())  # every array of the explicit state, copied
 
 
 def assert_same_state(before, after):

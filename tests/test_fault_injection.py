@@ -465,14 +465,14 @@ def test_o_approaching_the_barrier_is_a_typed_fault_and_a_stop(monkeypatch):
     # A BarrierViolation raised by the controller itself is caught the same way.
     cfg, parts, loop = build(("channel.delay_s=0.45",))
     controller = loop.supervisor.controller
-    real_step = controller.step
+    real_compute = controller.compute  # the supervisor computes, guards, then commits
 
-    def step(measurement, adapt=True):
+    def compute(measurement):
         if measurement.time >= 1.0:
             raise BarrierViolation("barrier violated (injected)")
-        return real_step(measurement, adapt)
+        return real_compute(measurement)
 
-    monkeypatch.setattr(controller, "step", step)
+    monkeypatch.setattr(controller, "compute", compute)
     injected = simulate(cfg, parts, loop)
     assert [f.kind for f in injected.faults] == ["BarrierViolation"]
     assert injected.faults[0].time_s == pytest.approx(1.0)

@@ -14,10 +14,14 @@ bound as any |e_i| -> k_m,i, which is what keeps the error inside Z.
 Numerics: k^2 - e^2 is evaluated as (k - |e|)(k + |e|), accurate to a few ulps even next to
 the bound (no cancellation), and V_1 uses log1p(-r^2) for r = |e|/k <= 1/2 and
 log((k - |e|)/k) + log1p(r) above, so it keeps full relative accuracy both for tiny and for
-near-bound errors. Every function raises :class:`~safesync.exceptions.BarrierViolation`
-instead of returning a meaningless number (a log of a non-positive value, a division by zero)
-when some |e_i| >= k_m,i; non-finite inputs and bounds <= 0 raise
-:class:`~safesync.exceptions.InputError`.
+near-bound errors (``docs/deviations.md``, "V_1 near the bound").
+
+One body: :func:`barrier_terms` (compiled) computes every barrier quantity and is what the
+control step (:mod:`safesync.control.step_kernel`) calls; the Python functions below validate
+their inputs, call it and turn its violated axis into an exception. Every Python function
+raises :class:`~safesync.exceptions.BarrierViolation` instead of returning a meaningless number
+(a log of a non-positive value, a division by zero) when some |e_i| >= k_m,i; non-finite inputs
+and bounds <= 0 raise :class:`~safesync.exceptions.InputError`.
 """
 
 from __future__ import annotations
@@ -25,8 +29,69 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from safesync.exceptions import BarrierViolation, InputError
+
+
+@njit(cache=True, inline="always")
+def lyapunov_term(magnitude, bound):
+    """V_1,i = -1/2 log(1 - r^2), r = |e_i| / k_m,i < 1 (one axis of eq. BLF) [-].
+
+    Away from the bound (r <= 1/2): log1p(-r^2), accurate to a few ulps relative even for tiny
+    r. Near it: log((k - |e|)/k) + log1p(r), because k - |e| is exact there (Sterbenz) while
+    1 - r^2 would cancel and r itself could round to 1.
+
+    Args:
+        magnitude: |e_i| [m], < bound.
+        bound: k_m,i > 0 [m].
+    """
+    ratio = magnitude / bound
+    if ratio <= 0.5:
+        return -0.5 * np.log1p(-ratio * ratio)
+    return -0.5 * (np.log((bound - magnitude) / bound) + np.log1p(ratio))
+
+
+@njit(cache=True, inline="always")
+def margin_value(error, bound):
+    """min_i (1 - |e_i| / k_m,i), capped at 1 [-]: <= 0 outside the safe set, no exception."""
+    margin = 1.0
+    for i in range(error.shape[0]):
+        margin = min(margin, 1.0 - abs(error[i]) / bound[i])
+    return margin
+
+
+@njit(cache=True)
+def barrier_terms(error, bound, gain, term, term_slope):
+    """Every barrier quantity at e (eqs. phi and BLF), in one pass over the axes.
+
+    Args:
+        error: e, shape (n,) [m].
+        bound: k_m, shape (n,), each > 0 [m].
+        gain: Out, phi_i = 1 / (k_m,i^2 - e_i^2), shape (n,) [1/m^2].
+        term: Out, (phi e)_i = e_i / (k_m,i^2 - e_i^2), shape (n,) [1/m].
+        term_slope: Out, d(phi_i e_i)/de_i = (k_m,i^2 + e_i^2) / (k_m,i^2 - e_i^2)^2 [1/m^2].
+
+    Returns:
+        (violated_axis, V_1, margin): violated_axis is -1 inside the safe set, else the first
+        axis with |e_i| >= k_m,i (or k_m,i^2 - e_i^2 underflowing to 0), and then V_1, the
+        margin and the outputs of later axes are not computed. margin = min_i (1 - |e_i|/k_m,i).
+    """
+    value = 0.0
+    for i in range(error.shape[0]):
+        e = error[i]
+        k = bound[i]
+        magnitude = abs(e)
+        if not magnitude < k:
+            return i, np.nan, np.nan
+        gap = (k - magnitude) * (k + magnitude)  # k^2 - e^2 without cancellation
+        if not gap > 0.0:  # underflow: only for bounds below ~1e-154 m
+            return i, np.nan, np.nan
+        gain[i] = 1.0 / gap
+        term[i] = e / gap
+        term_slope[i] = (k * k + e * e) / (gap * gap)
+        value += lyapunov_term(magnitude, k)
+    return -1, value, margin_value(error, bound)
 
 
 class BarrierEvaluation(NamedTuple):
@@ -47,14 +112,6 @@ class BarrierEvaluation(NamedTuple):
     margin: float
 
 
-class _Checked(NamedTuple):
-    error: np.ndarray
-    bound: np.ndarray
-    magnitude: np.ndarray
-    gap: np.ndarray  # k - |e| > 0
-    denominator: np.ndarray  # (k - |e|)(k + |e|) = k^2 - e^2 > 0
-
-
 def _as_vector(value: object, name: str) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=np.float64)
@@ -64,7 +121,7 @@ def _as_vector(value: object, name: str) -> np.ndarray:
 
 
 def _validated_inputs(error: object, bound: object) -> tuple[np.ndarray, np.ndarray]:
-    """Checks shapes and values of (e, k_m) without the barrier test."""
+    """Checks shapes and values of (e, k_m) without the barrier test; float64 C arrays."""
     e = _as_vector(error, "error")
     if e.ndim != 1 or e.shape[0] == 0:
         raise InputError(f"error must be a non-empty vector of shape (n,) [m], got shape {e.shape}")
@@ -81,59 +138,24 @@ def _validated_inputs(error: object, bound: object) -> tuple[np.ndarray, np.ndar
     if not (np.isfinite(k).all() and (k > 0.0).all()):
         axis = int(np.flatnonzero(~(np.isfinite(k) & (k > 0.0)))[0])
         raise InputError(f"bound[{axis}] (k_m,{axis}) must be finite and > 0, got {k[axis]!r} m")
-    return e, k
+    return np.ascontiguousarray(e), np.ascontiguousarray(k)
 
 
-def _violation(axis: int, e: np.ndarray, k: np.ndarray, detail: str = "") -> BarrierViolation:
-    return BarrierViolation(
-        f"barrier violated on axis {axis}: |e_{axis}| = {float(abs(e[axis]))!r} m >= "
-        f"k_m,{axis} = {float(k[axis])!r} m (error = {e.tolist()} m){detail}"
-    )
-
-
-def _checked(error: object, bound: object) -> _Checked:
-    # Fast path for the control loop: a float64 vector error and a matching bound vector. One
-    # test covers everything: 0 < (k - |e|)(k + |e|) < inf fails for a NaN/inf error or bound,
-    # a bound <= 0 and |e| >= k; the slow path below then says which.
-    if (
-        type(error) is np.ndarray
-        and type(bound) is np.ndarray
-        and error.dtype == np.float64
-        and bound.dtype == np.float64
-        and error.ndim == 1
-        and error.shape == bound.shape
-        and error.shape[0] > 0
-    ):
-        magnitude = np.abs(error)
-        gap = bound - magnitude
-        denominator = gap * (bound + magnitude)
-        if ((denominator > 0.0) & (denominator < np.inf)).all() and np.isfinite(bound).all():
-            return _Checked(error, bound, magnitude, gap, denominator)
+def _evaluated(error: object, bound: object) -> BarrierEvaluation:
+    """Validates (e, k_m), runs :func:`barrier_terms` and raises on a violation."""
     e, k = _validated_inputs(error, bound)
-    magnitude = np.abs(e)
-    gap = k - magnitude
-    if not (gap > 0.0).all():
-        raise _violation(int(np.flatnonzero(~(gap > 0.0))[0]), e, k)
-    denominator = gap * (k + magnitude)
-    if not (denominator > 0.0).all():  # underflow: only for bounds below ~1e-154 m
-        axis = int(np.flatnonzero(~(denominator > 0.0))[0])
-        raise _violation(axis, e, k, "; k_m^2 - e^2 underflows, numerically at the bound")
-    return _Checked(e, k, magnitude, gap, denominator)
-
-
-def _lyapunov(checked: _Checked) -> float:
-    # V_i = -1/2 log(1 - r^2), r = |e|/k. Away from the bound (r <= 1/2): log1p(-r^2), accurate
-    # to a few ulps relative even for tiny r. Near it: log((k - |e|)/k) + log1p(r), because
-    # k - |e| is exact there (Sterbenz) while 1 - r^2 would cancel and r itself could round to 1.
-    ratio = checked.magnitude / checked.bound
-    near_zero = ratio <= 0.5
-    if near_zero.all():  # the usual case in a working controller
-        ratio *= ratio
-        return float(-0.5 * np.log1p(-ratio, out=ratio).sum())
-    terms = np.log1p(-np.where(near_zero, ratio * ratio, 0.0))
-    terms += np.log(np.where(near_zero, 1.0, checked.gap / checked.bound))
-    terms += np.log1p(np.where(near_zero, 0.0, ratio))
-    return float(-0.5 * terms.sum())
+    gain = np.empty_like(e)
+    term = np.empty_like(e)
+    slope = np.empty_like(e)
+    axis, value, margin = barrier_terms(e, k, gain, term, slope)
+    if axis >= 0:
+        underflow = abs(e[axis]) < k[axis]
+        detail = "; k_m^2 - e^2 underflows, numerically at the bound" if underflow else ""
+        raise BarrierViolation(
+            f"barrier violated on axis {axis}: |e_{axis}| = {float(abs(e[axis]))!r} m >= "
+            f"k_m,{axis} = {float(k[axis])!r} m (error = {e.tolist()} m){detail}"
+        )
+    return BarrierEvaluation(gain, term, slope, float(value), float(margin))
 
 
 def barrier_gain(error: object, bound: object) -> np.ndarray:
@@ -150,7 +172,7 @@ def barrier_gain(error: object, bound: object) -> np.ndarray:
         InputError: On bad shapes, non-finite values or a bound <= 0.
         BarrierViolation: If some |e_i| >= k_m,i.
     """
-    return 1.0 / _checked(error, bound).denominator
+    return _evaluated(error, bound).gain
 
 
 def barrier_lyapunov(error: object, bound: object) -> float:
@@ -167,7 +189,7 @@ def barrier_lyapunov(error: object, bound: object) -> float:
         InputError: On bad shapes, non-finite values or a bound <= 0.
         BarrierViolation: If some |e_i| >= k_m,i.
     """
-    return _lyapunov(_checked(error, bound))
+    return _evaluated(error, bound).lyapunov
 
 
 def barrier_term(error: object, bound: object) -> np.ndarray:
@@ -184,8 +206,7 @@ def barrier_term(error: object, bound: object) -> np.ndarray:
         InputError: On bad shapes, non-finite values or a bound <= 0.
         BarrierViolation: If some |e_i| >= k_m,i.
     """
-    checked = _checked(error, bound)
-    return checked.error / checked.denominator
+    return _evaluated(error, bound).term
 
 
 def barrier_term_jacobian_diagonal(error: object, bound: object) -> np.ndarray:
@@ -204,9 +225,7 @@ def barrier_term_jacobian_diagonal(error: object, bound: object) -> np.ndarray:
         InputError: On bad shapes, non-finite values or a bound <= 0.
         BarrierViolation: If some |e_i| >= k_m,i.
     """
-    checked = _checked(error, bound)
-    gain = 1.0 / checked.denominator
-    return (checked.bound * checked.bound + checked.error * checked.error) * gain * gain
+    return _evaluated(error, bound).term_jacobian_diagonal
 
 
 def barrier_margin(error: object, bound: object, *, raise_on_violation: bool = True) -> float:
@@ -226,10 +245,9 @@ def barrier_margin(error: object, bound: object, *, raise_on_violation: bool = T
         BarrierViolation: If some |e_i| >= k_m,i and ``raise_on_violation``.
     """
     if raise_on_violation:
-        checked = _checked(error, bound)
-        return float((checked.gap / checked.bound).min())
+        return _evaluated(error, bound).margin
     e, k = _validated_inputs(error, bound)
-    return float(((k - np.abs(e)) / k).min())
+    return float(margin_value(e, k))
 
 
 def evaluate_barrier(error: object, bound: object) -> BarrierEvaluation:
@@ -246,14 +264,4 @@ def evaluate_barrier(error: object, bound: object) -> BarrierEvaluation:
         InputError: On bad shapes, non-finite values or a bound <= 0.
         BarrierViolation: If some |e_i| >= k_m,i.
     """
-    checked = _checked(error, bound)
-    gain = 1.0 / checked.denominator
-    term = checked.error / checked.denominator
-    jacobian = (checked.bound * checked.bound + checked.error * checked.error) * gain * gain
-    return BarrierEvaluation(
-        gain=gain,
-        term=term,
-        term_jacobian_diagonal=jacobian,
-        lyapunov=_lyapunov(checked),
-        margin=float((checked.gap / checked.bound).min()),
-    )
+    return _evaluated(error, bound)

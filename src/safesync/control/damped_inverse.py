@@ -21,6 +21,11 @@ For qddot_r the controller needs d/dt J#. With A = J^T J + lambda^2 I,
 and d(lambda^2)/dt = -4 lambda_max^2 (1 - r^2) r sigmadot_min / epsilon (r = sigma_min / epsilon)
 inside the damping zone,
 with sigmadot_min = u_min^T Jdot v_min (the derivative of a simple singular value).
+
+One body: :func:`damped_inverse` (compiled, allocation-free apart from the SVD) is what the
+control step calls; :func:`robust_inverse` validates and wraps it for Python callers. Both
+inverses are formed from the SVD J = U diag(sigma) V^T: J^-1 = V diag(1/sigma) U^T and
+A^-1 = V diag(1/(sigma^2 + lambda^2)) V^T.
 """
 
 from __future__ import annotations
@@ -29,8 +34,11 @@ import dataclasses
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from safesync import setting_rules
+from safesync.control.linear_algebra import matmul_into
+from safesync.exceptions import InputError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,10 +75,84 @@ class RobustInverse(NamedTuple):
     damping_squared: float
 
 
+@njit(cache=True)
+def damped_inverse(jacobian, jacobian_rate, damped, damping, threshold, inverse, inverse_rate):
+    """J# and d/dt J# of a square J-hat (module docstring), written into the two outputs.
+
+    Args:
+        jacobian: J-hat, shape (n, n) [m/rad].
+        jacobian_rate: d/dt J-hat, shape (n, n) [m/(rad s)].
+        damped: True for the singularity-robust inverse, False for the exact inverse.
+        damping: lambda_max [m/rad].
+        threshold: epsilon > 0 [m/rad].
+        inverse: Out, J#, shape (n, n) [rad/m].
+        inverse_rate: Out, d/dt J#, shape (n, n) [rad/(m s)].
+
+    Returns:
+        (sigma_min [m/rad], lambda^2 [m^2/rad^2]); lambda^2 = 0 means the exact inverse.
+    """
+    n = jacobian.shape[0]
+    left, sigma, right_t = np.linalg.svd(jacobian)
+    sigma_min = sigma[n - 1]
+    damping_sq = 0.0
+    damping_sq_rate = 0.0
+    if damped and sigma_min < threshold:
+        r = sigma_min / threshold
+        gap = 1.0 - r * r
+        damping_sq = damping * damping * gap * gap  # the C1 ramp of the module docstring
+        sigma_rate = 0.0  # u_min^T Jdot v_min
+        for i in range(n):
+            for j in range(n):
+                sigma_rate += left[i, n - 1] * jacobian_rate[i, j] * right_t[n - 1, j]
+        damping_sq_rate = -4.0 * damping * damping * gap * r * sigma_rate / threshold
+    work = np.empty((4, n, n))
+    A_inv, A_rate, tmp, tmp2 = work[0], work[1], work[2], work[3]
+    if damping_sq == 0.0:
+        for i in range(n):  # J^-1 = V diag(1 / sigma) U^T
+            for j in range(n):
+                acc = 0.0
+                for k in range(n):
+                    acc += right_t[k, i] * left[j, k] / sigma[k]
+                inverse[i, j] = acc
+        matmul_into(inverse, jacobian_rate, tmp)  # d/dt J^-1 = -J^-1 Jdot J^-1
+        matmul_into(tmp, inverse, inverse_rate)
+        for i in range(n):
+            for j in range(n):
+                inverse_rate[i, j] = -inverse_rate[i, j]
+        return sigma_min, damping_sq
+    weights = np.empty(n)
+    for i in range(n):
+        weights[i] = 1.0 / (sigma[i] * sigma[i] + damping_sq)
+    for i in range(n):  # A^-1 = V diag(1 / (sigma^2 + lambda^2)) V^T
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += right_t[k, i] * weights[k] * right_t[k, j]
+            A_inv[i, j] = acc
+    for i in range(n):  # J# = A^-1 J^T
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += A_inv[i, k] * jacobian[j, k]
+            inverse[i, j] = acc
+    for i in range(n):  # Adot = Jdot^T J + J^T Jdot + d(lambda^2)/dt I
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += jacobian_rate[k, i] * jacobian[k, j] + jacobian[k, i] * jacobian_rate[k, j]
+            A_rate[i, j] = acc + (damping_sq_rate if i == j else 0.0)
+    matmul_into(A_rate, inverse, tmp)
+    for i in range(n):  # Jdot^T - Adot J#
+        for j in range(n):
+            tmp2[i, j] = jacobian_rate[j, i] - tmp[i, j]
+    matmul_into(A_inv, tmp2, inverse_rate)  # d/dt J# = A^-1 (Jdot^T - Adot J#)
+    return sigma_min, damping_sq
+
+
 def robust_inverse(
     jacobian: np.ndarray, jacobian_rate: np.ndarray, settings: InverseSettings
 ) -> RobustInverse:
-    """Computes J# and d/dt J# for a square J-hat.
+    """Computes J# and d/dt J# for a square J-hat (the compiled :func:`damped_inverse`).
 
     Args:
         jacobian: J-hat, shape (n, n) [m/rad].
@@ -79,25 +161,28 @@ def robust_inverse(
 
     Returns:
         The inverse, its rate, sigma_min and lambda^2.
+
+    Raises:
+        InputError: If the matrices are not square, of equal shape and finite.
     """
-    U, sigma, Vt = np.linalg.svd(jacobian)
-    sigma_min = float(sigma[-1])
-    damping_sq = 0.0
-    damping_sq_rate = 0.0
-    if settings.method == "damped" and sigma_min < settings.threshold:
-        ratio = sigma_min / settings.threshold
-        gap = 1.0 - ratio * ratio
-        damping_sq = settings.damping**2 * gap * gap
-        sigma_rate = float(U[:, -1] @ jacobian_rate @ Vt[-1])
-        damping_sq_rate = -4.0 * settings.damping**2 * gap * ratio * sigma_rate / settings.threshold
-    if damping_sq == 0.0:
-        inverse = (Vt.T / sigma) @ U.T
-        rate = -inverse @ jacobian_rate @ inverse
-        return RobustInverse(inverse, rate, sigma_min, 0.0)
-    n = jacobian.shape[1]
-    JtJ = jacobian.T @ jacobian
-    A = JtJ + damping_sq * np.eye(n)
-    inverse = np.linalg.solve(A, jacobian.T)
-    A_rate = jacobian_rate.T @ jacobian + jacobian.T @ jacobian_rate + damping_sq_rate * np.eye(n)
-    rate = np.linalg.solve(A, jacobian_rate.T - A_rate @ inverse)
-    return RobustInverse(inverse, rate, sigma_min, damping_sq)
+    J = np.ascontiguousarray(jacobian, dtype=np.float64)
+    J_rate = np.ascontiguousarray(jacobian_rate, dtype=np.float64)
+    if J.ndim != 2 or J.shape[0] != J.shape[1] or J.shape[0] == 0 or J_rate.shape != J.shape:
+        raise InputError(
+            f"jacobian and jacobian_rate must be square matrices of one shape, got {J.shape} "
+            f"and {J_rate.shape}"
+        )
+    if not (np.isfinite(J).all() and np.isfinite(J_rate).all()):
+        raise InputError(f"jacobian and jacobian_rate must be finite, got {J.tolist()}")
+    inverse = np.empty_like(J)
+    rate = np.empty_like(J)
+    sigma_min, damping_sq = damped_inverse(
+        J,
+        J_rate,
+        settings.method == "damped",
+        float(settings.damping),
+        float(settings.threshold),
+        inverse,
+        rate,
+    )
+    return RobustInverse(inverse, rate, float(sigma_min), float(damping_sq))

@@ -25,8 +25,13 @@ lambda_min(A + G) <= lambda_min(A) + lambda_max(G) (Weyl). So when ||Y||_F^2 <= 
 "tiny" pair, e.g. taken while the robot is at rest) no replacement can be accepted and the
 candidate search is skipped. The skip is therefore exact, never loses a useful pair.
 
-Otherwise the N candidates S - G_j + G are evaluated by one batched ``eigvalsh`` of N
-cols x cols matrices: cheap for the cols = 2..10 of kinematic parameter vectors.
+Otherwise the N candidates S - G_j + G are evaluated by N ``eigvalsh`` of cols x cols
+matrices: cheap for the cols = 2..10 of kinematic parameter vectors.
+
+One body: :func:`stack_offer` and :func:`concurrent_learning_term` (compiled) are what the
+control step calls, on the stack arrays of the controller's state
+(:class:`safesync.control.step_kernel.ControllerState`); :class:`HistoryStack` validates and
+wraps them for Python callers, on its own arrays, and keeps copies of the stored pairs.
 """
 
 from __future__ import annotations
@@ -35,13 +40,133 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from safesync.exceptions import InputError
 
 DEFAULT_MIN_RELATIVE_GAIN = 1e-6
 """Default relative lambda_min gain a replacement must exceed (module docstring)."""
 
-_ROUNDING_FLOOR_FACTOR = 16.0 * np.finfo(np.float64).eps
+ROUNDING_FLOOR_FACTOR = 16.0 * np.finfo(np.float64).eps
+"""16 eps: the rounding floor of the gain threshold is this x (N + cols) x the scale."""
+
+
+@njit(cache=True)
+def concurrent_learning_term(information_matrix, information_vector, zeta_hat, out):
+    """out = sum_i Y_i^T (U_i - Y_i zeta_hat) = b - S zeta_hat (the ICL sum of eq. ICLUpdateLaw).
+
+    Args:
+        information_matrix: S, shape (cols, cols).
+        information_vector: b, shape (cols,).
+        zeta_hat: The estimate, shape (cols,).
+        out: Out, shape (cols,).
+    """
+    cols = information_vector.shape[0]
+    for a in range(cols):
+        c = information_vector[a]
+        for b in range(cols):
+            c -= information_matrix[a, b] * zeta_hat[b]
+        out[a] = c
+
+
+@njit(cache=True)
+def _refresh(grams, moments, size, information_matrix, information_vector):
+    """S = sum of the first ``size`` grams, b = sum of the moments; returns lambda_min(S)."""
+    cols = information_vector.shape[0]
+    for r in range(cols):
+        acc = 0.0
+        for j in range(size):
+            acc += moments[j, r]
+        information_vector[r] = acc
+        for c in range(cols):
+            acc = 0.0
+            for j in range(size):
+                acc += grams[j, r, c]
+            information_matrix[r, c] = acc
+    return np.linalg.eigvalsh(information_matrix)[0]
+
+
+@njit(cache=True)
+def stack_offer(
+    Y,
+    U,
+    grams,
+    moments,
+    information_matrix,
+    information_vector,
+    size,
+    min_eigenvalue,
+    min_relative_gain,
+):
+    """Offers the pair (Y, U) to the stack held in the arrays (module docstring).
+
+    Args:
+        Y: Integrated regressor, shape (rows, cols).
+        U: Position difference, shape (rows,) [m].
+        grams: Y_i^T Y_i of the stored pairs, (N, cols, cols) (in/out).
+        moments: Y_i^T U_i of the stored pairs, (N, cols) (in/out).
+        information_matrix: S (in/out).
+        information_vector: b (in/out).
+        size: Stored pairs, int64 array (1,) (in/out).
+        min_eigenvalue: lambda_min(S), float array (1,) (in/out).
+        min_relative_gain: Relative lambda_min gain a replacement must exceed, >= 0.
+
+    Returns:
+        The slot written (an append or a replacement), or -1 when the pair was rejected.
+    """
+    capacity, cols = moments.shape
+    gram = np.empty((cols, cols))
+    for a in range(cols):
+        for b in range(cols):
+            acc = 0.0
+            for r in range(Y.shape[0]):
+                acc += Y[r, a] * Y[r, b]
+            gram[a, b] = acc
+    for a in range(cols):  # exactly symmetric, so S is too
+        for b in range(a, cols):
+            value = 0.5 * (gram[a, b] + gram[b, a])
+            gram[a, b] = value
+            gram[b, a] = value
+    moment = np.empty(cols)
+    for a in range(cols):
+        acc = 0.0
+        for r in range(Y.shape[0]):
+            acc += Y[r, a] * U[r]
+        moment[a] = acc
+    before = min_eigenvalue[0]
+    stored = size[0]
+    if stored < capacity:
+        slot = stored
+    else:
+        new_trace = 0.0  # = ||Y||_F^2, bounds any gain of lambda_min
+        scale = 0.0  # trace(S) + ||Y||_F^2 >= ||S - G_j + G||_2
+        for a in range(cols):
+            new_trace += gram[a, a]
+            scale += information_matrix[a, a]
+        scale += new_trace
+        floor = ROUNDING_FLOOR_FACTOR * (capacity + cols) * scale
+        threshold = min_relative_gain * max(before, 0.0) + floor
+        if new_trace <= threshold:  # a tiny pair: no replacement can pass, skip the search
+            return -1
+        candidate = np.empty((cols, cols))
+        slot = -1
+        best = -np.inf
+        for j in range(capacity):
+            for a in range(cols):
+                for b in range(cols):
+                    candidate[a, b] = information_matrix[a, b] - grams[j, a, b] + gram[a, b]
+            value = np.linalg.eigvalsh(candidate)[0]
+            if value > best:
+                best = value
+                slot = j
+        if not best - before > threshold:
+            return -1
+    grams[slot] = gram
+    moments[slot] = moment
+    if stored < capacity:
+        size[0] = stored + 1
+    min_eigenvalue[0] = _refresh(grams, moments, size[0], information_matrix, information_vector)
+    return slot
 
 
 class StackUpdate(NamedTuple):
@@ -115,11 +240,11 @@ class HistoryStack:
         self._min_relative_gain = float(min_relative_gain)
         self._grams = np.zeros((self._capacity, self._cols, self._cols))
         self._moments = np.zeros((self._capacity, self._cols))
-        self._candidates = np.empty((self._capacity, self._cols, self._cols))
         self._information_matrix = np.zeros((self._cols, self._cols))
         self._information_vector = np.zeros(self._cols)
+        self._size = np.zeros(1, dtype=np.int64)
+        self._min_eigenvalue = np.zeros(1)
         self._entries: list[StackEntry] = []
-        self._min_eigenvalue = 0.0
 
     @property
     def capacity(self) -> int:
@@ -162,7 +287,7 @@ class HistoryStack:
     @property
     def min_eigenvalue(self) -> float:
         """lambda_min(S) (0 for an empty stack); Assumption 4 asks for lambda_min >= lambda_m."""
-        return self._min_eigenvalue
+        return float(self._min_eigenvalue[0])
 
     @property
     def entries(self) -> tuple[StackEntry, ...]:
@@ -176,7 +301,8 @@ class HistoryStack:
         self._moments.fill(0.0)
         self._information_matrix.fill(0.0)
         self._information_vector.fill(0.0)
-        self._min_eigenvalue = 0.0
+        self._size[0] = 0
+        self._min_eigenvalue[0] = 0.0
 
     def concurrent_learning_term(self, zeta_hat: object) -> np.ndarray:
         """sum_i Y_i^T (U_i - Y_i zeta_hat) = b - S zeta_hat.
@@ -197,19 +323,11 @@ class HistoryStack:
             )
         if not np.isfinite(estimate).all():
             raise InputError(f"zeta_hat must be finite, got {estimate.tolist()}")
-        return self._information_vector - self._information_matrix @ estimate
-
-    def _gain_threshold(self, new_trace: float) -> float:
-        """delta for a new pair with trace(Y^T Y) = ``new_trace`` (module docstring)."""
-        scale = float(np.trace(self._information_matrix)) + new_trace  # >= ||S - G_j + G||_2
-        floor = _ROUNDING_FLOOR_FACTOR * (self._capacity + self._cols) * scale
-        return self._min_relative_gain * max(self._min_eigenvalue, 0.0) + floor
-
-    def _refresh(self) -> None:
-        size = len(self._entries)
-        np.sum(self._grams[:size], axis=0, out=self._information_matrix)
-        np.sum(self._moments[:size], axis=0, out=self._information_vector)
-        self._min_eigenvalue = float(np.linalg.eigvalsh(self._information_matrix)[0])
+        out = np.empty(self._cols)
+        concurrent_learning_term(
+            self._information_matrix, self._information_vector, np.ascontiguousarray(estimate), out
+        )
+        return out
 
     def offer(self, Y: object, U: object) -> StackUpdate:
         """Offers a pair (Y, U); appends it, lets it replace an entry, or rejects it.
@@ -224,8 +342,8 @@ class HistoryStack:
         Raises:
             InputError: On wrong shapes or NaN/inf entries.
         """
-        regressor = np.array(Y, dtype=np.float64)
-        difference = np.array(U, dtype=np.float64)
+        regressor = np.array(Y, dtype=np.float64, order="C")
+        difference = np.array(U, dtype=np.float64, order="C")
         if regressor.ndim != 2 or regressor.shape[1] != self._cols or regressor.shape[0] == 0:
             raise InputError(f"Y must have shape (rows, {self._cols}), got shape {regressor.shape}")
         if difference.shape != (regressor.shape[0],):
@@ -236,37 +354,31 @@ class HistoryStack:
             raise InputError(
                 f"Y and U must be finite, got Y = {regressor.tolist()}, U = {difference.tolist()}"
             )
-        gram = regressor.T @ regressor
-        gram = 0.5 * (gram + gram.T)  # exactly symmetric, so S is too
-        moment = regressor.T @ difference
-        before = self._min_eigenvalue
+        before = self.min_eigenvalue
+        slot = stack_offer(
+            regressor,
+            difference,
+            self._grams,
+            self._moments,
+            self._information_matrix,
+            self._information_vector,
+            self._size,
+            self._min_eigenvalue,
+            self._min_relative_gain,
+        )
+        if slot < 0:
+            return StackUpdate(False, None, before, before)
         regressor.setflags(write=False)
         difference.setflags(write=False)
-        size = len(self._entries)
-        if size < self._capacity:
-            self._grams[size] = gram
-            self._moments[size] = moment
-            self._entries.append(StackEntry(regressor, difference))
-            self._refresh()
-            return StackUpdate(True, None, before, self._min_eigenvalue)
-        new_trace = float(np.trace(gram))  # = ||Y||_F^2, bounds any gain of lambda_min
-        threshold = self._gain_threshold(new_trace)
-        if new_trace <= threshold:  # a tiny pair: no replacement can pass, skip the search
-            return StackUpdate(False, None, before, before)
-        candidates = np.subtract(self._information_matrix, self._grams, out=self._candidates)
-        candidates += gram
-        candidate_minima = np.linalg.eigvalsh(candidates)[:, 0]
-        best = int(np.argmax(candidate_minima))
-        if not candidate_minima[best] - before > threshold:
-            return StackUpdate(False, None, before, before)
-        self._grams[best] = gram
-        self._moments[best] = moment
-        self._entries[best] = StackEntry(regressor, difference)
-        self._refresh()
-        return StackUpdate(True, best, before, self._min_eigenvalue)
+        entry = StackEntry(regressor, difference)
+        if slot == len(self._entries):
+            self._entries.append(entry)
+            return StackUpdate(True, None, before, self.min_eigenvalue)
+        self._entries[slot] = entry
+        return StackUpdate(True, int(slot), before, self.min_eigenvalue)
 
     def __repr__(self) -> str:
         return (
             f"HistoryStack(capacity={self._capacity}, cols={self._cols}, size={self.size}, "
-            f"min_eigenvalue={self._min_eigenvalue!r})"
+            f"min_eigenvalue={self.min_eigenvalue!r})"
         )

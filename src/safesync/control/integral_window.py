@@ -16,9 +16,13 @@ O(h^2) (error <= Delta t h^2 / 12 max|d^2 W/dt^2 zeta_j|), not exactly: the resi
 U - Y zeta_j acts as a small, step-dependent bias in the ICL term. Before the window is full
 the integral starts at the first sample, the paper's max(t - Delta t, 0).
 
-Each push is O(1): the window sum sum W is a running sum over a ring buffer (one add, one
-subtract), recomputed from the stored samples every ``window_steps`` pushes so that the
-rounding of the add/subtract pairs cannot accumulate.
+The samples live in a ring buffer of the last window_steps + 1 pairs. Each push sums the held
+regressors afresh, oldest first (O(window_steps rows cols), a few hundred flops for the
+paper's 20-step window): no running sum, so no rounding can accumulate over a long run.
+
+One body: :func:`window_push` (compiled) is what the control step calls, on the ring arrays of
+the controller's state (:class:`safesync.control.step_kernel.ControllerState`);
+:class:`IntegralWindow` validates and wraps it for Python callers, on its own ring arrays.
 """
 
 from __future__ import annotations
@@ -27,8 +31,49 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from safesync.exceptions import InputError
+
+
+@njit(cache=True)
+def window_push(
+    position, regressor, window_regressors, window_positions, window_count, step_s, Y, U
+):
+    """Pushes (p, W_j) into the ICL ring buffer and forms U and Y (trapezoidal rule).
+
+    Args:
+        position: p(t_k), shape (rows,) [m].
+        regressor: W_j(t_k), shape (rows, cols).
+        window_regressors: Ring of the last L + 1 regressors, (L + 1, rows, cols) (in/out).
+        window_positions: Ring of the last L + 1 positions, (L + 1, rows) [m] (in/out).
+        window_count: Pushes so far, int64 array of shape (1,) (in/out).
+        step_s: Control step h [s].
+        Y: Out, h (sum of the held samples - (oldest + newest) / 2), shape (rows, cols).
+        U: Out, p_newest - p_oldest, shape (rows,) [m].
+
+    Returns:
+        True once two samples are held (Y and U written), False after the first push.
+    """
+    slots = window_positions.shape[0]
+    head = window_count[0] % slots
+    window_positions[head] = position
+    window_regressors[head] = regressor
+    window_count[0] += 1
+    held = min(window_count[0], slots)
+    if held < 2:
+        return False
+    oldest = (window_count[0] - held) % slots
+    rows, cols = Y.shape
+    for r in range(rows):
+        U[r] = position[r] - window_positions[oldest, r]
+        for c in range(cols):
+            acc = 0.0
+            for k in range(held):
+                acc += window_regressors[(oldest + k) % slots, r, c]
+            acc -= 0.5 * (window_regressors[oldest, r, c] + regressor[r, c])
+            Y[r, c] = step_s * acc
+    return True
 
 
 class IclSample(NamedTuple):
@@ -83,10 +128,7 @@ class IntegralWindow:
         slots = self._window_steps + 1
         self._positions = np.zeros((slots, self._rows))
         self._regressors = np.zeros((slots, self._rows, self._cols))
-        self._running_sum = np.zeros((self._rows, self._cols))
-        self._newest = -1
-        self._count = 0
-        self._pushes_since_recompute = 0
+        self._count = np.zeros(1, dtype=np.int64)
 
     @property
     def window_steps(self) -> int:
@@ -116,14 +158,11 @@ class IntegralWindow:
     @property
     def is_full(self) -> bool:
         """Whether the window spans the full Delta t."""
-        return self._count == self._window_steps + 1
+        return int(self._count[0]) >= self._window_steps + 1
 
     def reset(self) -> None:
         """Forgets every sample (the next push starts a new window at max(t - Delta t, 0))."""
-        self._running_sum.fill(0.0)
-        self._newest = -1
-        self._count = 0
-        self._pushes_since_recompute = 0
+        self._count[0] = 0
 
     def push(self, position: object, regressor: object) -> IclSample | None:
         """Adds the samples of one control step and returns the current pair.
@@ -153,30 +192,22 @@ class IntegralWindow:
                 f"position and regressor must be finite, got position {p.tolist()} and "
                 f"regressor {w.tolist()}"
             )
-        slots = self._window_steps + 1
-        slot = (self._newest + 1) % slots
-        if self._count == slots:
-            self._running_sum -= self._regressors[slot]  # the oldest sample leaves the window
-        else:
-            self._count += 1
-        self._positions[slot] = p
-        self._regressors[slot] = w
-        self._newest = slot
-        self._pushes_since_recompute += 1
-        if self._pushes_since_recompute >= self._window_steps:
-            np.sum(self._regressors[: self._count], axis=0, out=self._running_sum)
-            self._pushes_since_recompute = 0
-        else:
-            self._running_sum += w
-        if self._count < 2:
+        Y = np.empty((self._rows, self._cols))
+        U = np.empty(self._rows)
+        ready = window_push(
+            np.ascontiguousarray(p),
+            np.ascontiguousarray(w),
+            self._regressors,
+            self._positions,
+            self._count,
+            self._step_s,
+            Y,
+            U,
+        )
+        if not ready:
             return None
-        oldest = (slot - self._count + 1) % slots
-        U = self._positions[slot] - self._positions[oldest]
-        Y = np.add(self._regressors[oldest], self._regressors[slot])
-        Y *= -0.5
-        Y += self._running_sum
-        Y *= self._step_s
-        return IclSample(U, Y, (self._count - 1) * self._step_s)
+        held = min(int(self._count[0]), self._window_steps + 1)
+        return IclSample(U, Y, (held - 1) * self._step_s)
 
     def __repr__(self) -> str:
         return (

@@ -1,24 +1,68 @@
-"""The compiled arithmetic of one control step (numba), called by
-:class:`safesync.control.synchronization_controller.SynchronizationController`.
+"""The compiled control step: the composition of the paper's laws, on typed records (numba).
 
-One kernel call does the whole per-step arithmetic of paper Section III on small arrays: the
-barrier terms, W_j, the ICL window, the update rates, J-hat and its derivative, the
-singularity-robust inverse, qdot_r and qddot_r, W_y and the torque, and the integration of the
-update laws. It mirrors, equation by equation, the readable reference functions
-(:mod:`safesync.control.barrier`, :mod:`safesync.control.integral_window`,
-:mod:`safesync.control.damped_inverse`), against which it is tested. Keeping the small-array
-work in one compiled call is what makes the controller step a few microseconds instead of
-hundreds (numpy's per-call overhead on 2x2 arrays dominates otherwise).
+One control step of paper Section III is the composition, in this order, of
 
-Status codes returned: ``STATUS_OK``, ``STATUS_BARRIER`` (some |e_i| >= k_m,i; nothing is
-updated), ``STATUS_NON_FINITE`` (a non-finite torque or rate; nothing is updated).
+=====================  ==========================================  ============================
+delayed error, barrier  e_pT = p_hT - p; phi, phi e, D, V_1, margin  ``barrier.barrier_terms``
+chain, W_j              joint frames at (q, qdot), W_j(q, qdot)     ``model.kernels``
+kinematic rate          zeta_j' (ICL)                               ``update_laws.kinematic_rate``
+J-hat and its rate      along (qdot, zeta_j')                       ``model.kernels``
+robust inverse          J#, d/dt J#                                 ``damped_inverse``
+reference motion        qdot_r, qddot_r, eta_T                      ``torque_law``
+W_yT, torque            tau                                         ``torque_law.control_torque``
+dynamic rate            zeta_y'                                     ``update_laws.dynamic_rate``
+=====================  ==========================================  ============================
+
+(:func:`compute_step`, which changes no state), then the commit (:func:`commit_step`): the ICL
+window push (``integral_window.window_push``), the integration of the update laws when
+adapting (``update_laws.integrate_dynamic``, ``update_laws.integrate_kinematic``), the step
+counter, and once per window the offer of (Y, U) to the history stack
+(``history_stack.stack_offer``). :func:`controller_step` is the two in one compiled call. No
+law has a body here: each lives once, in the module named, and its Python wrapper
+(``Barrier`` functions, ``robust_inverse``, ``IntegralWindow``, ``HistoryStack``) calls the same
+compiled function.
+
+Records. Every input travels as a :class:`typing.NamedTuple` of arrays and scalars
+(:class:`StepInputs`, :class:`StepStructure`, :class:`StepSettings`, :class:`ControllerState`,
+:class:`StepOutputs`). Chosen over numba structured records (their subarray shapes would be part
+of the dtype, so every robot would compile its own kernels) and jitclasses (not cacheable, and
+boxed objects are opaque to numpy): named tuples are read by field name in Python and in numba
+alike, their field types do not depend on the robot (one compiled signature for every arm),
+adding a gain adds a field instead of shifting an index, and a controller variant is a field of
+:class:`StepSettings` (a flag read by this same code path), not a copy of it.
+
+Batches. Every array of :class:`ControllerState` (and of the other records) can be stacked
+with a leading dimension K for K controllers in lockstep; a batched engine calls the composition
+for controller k on the views ``ControllerState(*(field[k] for field in batch))`` inside its own
+compiled loop (numba builds such a named tuple of views without copying), for example
+
+    for k in range(K):
+        report = controller_step(StepInputs(*(f[k] for f in inputs)), structure,
+                                 settings, ControllerState(*(f[k] for f in states)),
+                                 StepOutputs(*(f[k] for f in outputs)), adapt[k])
+
+Status codes: ``STATUS_OK``, ``STATUS_BARRIER`` (some |e_i| >= k_m,i; nothing is changed),
+``STATUS_NON_FINITE`` (a non-finite torque or rate; nothing is changed).
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
+from safesync.control.barrier import barrier_terms
+from safesync.control.damped_inverse import damped_inverse
+from safesync.control.history_stack import stack_offer
+from safesync.control.integral_window import window_push
+from safesync.control.torque_law import control_torque, reference_acceleration, reference_velocity
+from safesync.control.update_laws import (
+    dynamic_rate,
+    integrate_dynamic,
+    integrate_kinematic,
+    kinematic_rate,
+)
 from safesync.model.kernels import (
     SCRATCH_ROWS,
     chain_rates,
@@ -32,334 +76,387 @@ STATUS_OK = 0
 STATUS_BARRIER = 1
 STATUS_NON_FINITE = 2
 
-# Indices into the ``scalars`` settings vector.
-K_R, K_PHI, K1, K_ICL, SIGMA, DT, DAMPING, THRESHOLD, DAMPED, ANALYTIC, ADAPT, HAS_PREVIOUS = range(
-    12
-)
-SCALAR_SETTINGS = 12
-
-# Indices into the ``report`` output vector.
-R_BARRIER_VALUE, R_MARGIN, R_SIGMA_MIN, R_DAMPING_SQ, R_VIOLATED_AXIS, R_ICL_READY = range(6)
-REPORT_SIZE = 6
+NO_OFFER = -2
+"""What :func:`commit_step` returns when no (Y, U) pair was due for the history stack."""
 
 
-@njit(cache=True)
-def window_push(
-    position, regressor, window_regressors, window_positions, window_count, step_s, Y, U
-):
-    """Pushes (p, W_j) into the ICL ring buffer and forms U and Y (trapezoidal rule).
+class StepInputs(NamedTuple):
+    """The measurement of one step (all float64, C-contiguous).
 
-    The ring holds the last L + 1 samples (L = window steps); ``window_count[0]`` counts pushes.
-    Returns True once two samples exist: U = p_newest - p_oldest and
-    Y = h (sum of samples - (first + last) / 2) over the samples held.
+    Attributes:
+        q: Joint configuration (Pinocchio layout), shape (nq,).
+        qdot: Joint velocity [rad/s], shape (n,).
+        position: Measured task position p(t) [m], shape (n,).
+        human_position: p_h(t - T) [m].
+        human_velocity: pdot_h(t - T) [m/s].
+        human_acceleration: pddot_h(t - T) [m/s^2].
     """
-    slots = window_positions.shape[0]
-    head = window_count[0] % slots
-    window_positions[head] = position
-    window_regressors[head] = regressor
-    window_count[0] += 1
-    held = min(window_count[0], slots)
-    if held < 2:
-        return False
-    oldest = (window_count[0] - held) % slots
-    rows, cols = Y.shape
-    for r in range(rows):
-        U[r] = position[r] - window_positions[oldest, r]
-        for c in range(cols):
-            acc = 0.0
-            for k in range(held):
-                acc += window_regressors[(oldest + k) % slots, r, c]
-            acc -= 0.5 * (window_regressors[oldest, r, c] + regressor[r, c])
-            Y[r, c] = step_s * acc
-    return True
+
+    q: np.ndarray
+    qdot: np.ndarray
+    position: np.ndarray
+    human_position: np.ndarray
+    human_velocity: np.ndarray
+    human_acceleration: np.ndarray
 
 
-@njit(cache=True, inline="always")
-def _matmul(A, B, out):
-    """out = A @ B for small matrices (no allocation)."""
-    for i in range(A.shape[0]):
-        for j in range(B.shape[1]):
-            acc = 0.0
-            for k in range(A.shape[1]):
-                acc += A[i, k] * B[k, j]
-            out[i, j] = acc
+class StepStructure(NamedTuple):
+    """The robot's structure as the compiled regressors read it (no length, mass or inertia).
+
+    Attributes are the arrays of :attr:`KinematicRegressor.kernel_arrays` followed by those of
+    :attr:`DynamicRegressor.kernel_arrays`, see :mod:`safesync.model.kernels`.
+    """
+
+    idx_q: np.ndarray
+    continuous: np.ndarray
+    parent: np.ndarray
+    fixed_rotation: np.ndarray
+    axis: np.ndarray
+    support: np.ndarray
+    kinematic_slot_frame: np.ndarray
+    kinematic_slot_component: np.ndarray
+    task_rows: np.ndarray
+    gravity: np.ndarray
+    dynamic_slot_frame: np.ndarray
+    dynamic_slot_component: np.ndarray
+    dynamic_slot_joint: np.ndarray
+    dynamic_parameter_rows: np.ndarray
+    coulomb_smoothing: float
+
+    @classmethod
+    def from_regressors(cls, kinematic, dynamic) -> StepStructure:
+        """The record of a kinematic and a dynamic regressor of the same structure."""
+        return cls(*kinematic.kernel_arrays, *dynamic.kernel_arrays)
 
 
-@njit(cache=True, inline="always")
-def _matvec(A, x, out):
-    """out = A @ x (no allocation)."""
-    for i in range(A.shape[0]):
-        acc = 0.0
-        for k in range(A.shape[1]):
-            acc += A[i, k] * x[k]
-        out[i] = acc
+class StepSettings(NamedTuple):
+    """Gains and settings of the step (see ``ControllerSettings`` for their meaning and units).
+
+    Attributes:
+        bounds: k_m [m], (n,).
+        gamma_kinematic: Diagonal of Gamma_1, (m_1,).
+        gamma_dynamic: Diagonal of Gamma_2, (m_2,).
+        k_r: Auxiliary-error gain [N m s/rad].
+        k_phi: Barrier feedback gain.
+        k1: Task-space error gain [m^2/s].
+        k_icl: ICL gain k.
+        sigma: Sigma-modification alpha.
+        period_s: Control period dt [s].
+        damped: Singularity-robust inverse (True) or exact inverse (False).
+        damping: lambda_max [m/rad].
+        threshold: epsilon [m/rad].
+        analytic_acceleration: qddot_r analytic (True) or finite difference of qdot_r (False).
+        window_steps: Control steps per ICL window.
+        stack_min_relative_gain: Relative lambda_min gain a stack replacement must exceed.
+    """
+
+    bounds: np.ndarray
+    gamma_kinematic: np.ndarray
+    gamma_dynamic: np.ndarray
+    k_r: float
+    k_phi: float
+    k1: float
+    k_icl: float
+    sigma: float
+    period_s: float
+    damped: bool
+    damping: float
+    threshold: float
+    analytic_acceleration: bool
+    window_steps: int
+    stack_min_relative_gain: float
+
+
+class ControllerState(NamedTuple):
+    """Everything the controller remembers between steps (the arrays' contents change).
+
+    Attributes:
+        zeta_j: Kinematic estimate zeta_j-hat [m], (m_1,).
+        zeta_y: Dynamic estimate zeta_y-hat, (m_2,).
+        previous_qdot_r: qdot_r of the previous step [rad/s] (finite-difference mode), (n,).
+        steps: Control steps committed since the start or the last transient reset, int64 (1,).
+        window_regressors: ICL ring of the last L + 1 W_j samples, (L + 1, rows, m_1).
+        window_positions: ICL ring of the last L + 1 positions [m], (L + 1, rows).
+        window_count: Pushes into the ring, int64 (1,).
+        window_integral: Y, the integral of W_j over the current window, (rows, m_1).
+        window_difference: U = p_newest - p_oldest of the current window [m], (rows,).
+        stack_grams: Y_i^T Y_i of the stored pairs, (N, m_1, m_1).
+        stack_moments: Y_i^T U_i of the stored pairs, (N, m_1).
+        information_matrix: S = sum Y_i^T Y_i, (m_1, m_1).
+        information_vector: b = sum Y_i^T U_i, (m_1,).
+        stack_size: Stored pairs, int64 (1,).
+        min_eigenvalue: lambda_min(S), (1,).
+        last_time: Time of the last committed step [s], (1,) (-inf before the first); a
+            measurement must come after it.
+    """
+
+    zeta_j: np.ndarray
+    zeta_y: np.ndarray
+    previous_qdot_r: np.ndarray
+    steps: np.ndarray
+    window_regressors: np.ndarray
+    window_positions: np.ndarray
+    window_count: np.ndarray
+    window_integral: np.ndarray
+    window_difference: np.ndarray
+    stack_grams: np.ndarray
+    stack_moments: np.ndarray
+    information_matrix: np.ndarray
+    information_vector: np.ndarray
+    stack_size: np.ndarray
+    min_eigenvalue: np.ndarray
+    last_time: np.ndarray
+
+    @classmethod
+    def initial(
+        cls,
+        zeta_j: np.ndarray,
+        zeta_y: np.ndarray,
+        dof: int,
+        rows: int,
+        window_steps: int,
+        stack_capacity: int,
+    ) -> ControllerState:
+        """A fresh state: the given estimates (copied), empty ICL window and history stack."""
+        m1 = int(np.size(zeta_j))
+        return cls(
+            zeta_j=np.array(zeta_j, dtype=np.float64),
+            zeta_y=np.array(zeta_y, dtype=np.float64),
+            previous_qdot_r=np.zeros(dof),
+            steps=np.zeros(1, dtype=np.int64),
+            window_regressors=np.zeros((window_steps + 1, rows, m1)),
+            window_positions=np.zeros((window_steps + 1, rows)),
+            window_count=np.zeros(1, dtype=np.int64),
+            window_integral=np.zeros((rows, m1)),
+            window_difference=np.zeros(rows),
+            stack_grams=np.zeros((stack_capacity, m1, m1)),
+            stack_moments=np.zeros((stack_capacity, m1)),
+            information_matrix=np.zeros((m1, m1)),
+            information_vector=np.zeros(m1),
+            stack_size=np.zeros(1, dtype=np.int64),
+            min_eigenvalue=np.zeros(1),
+            last_time=np.full(1, -np.inf),
+        )
+
+    def copy(self) -> ControllerState:
+        """A deep copy (every array copied)."""
+        return ControllerState(*(np.array(field) for field in self))
+
+
+class StepOutputs(NamedTuple):
+    """What :func:`compute_step` writes (and :func:`commit_step` reads back).
+
+    Attributes:
+        torque: tau [N m], (n,).
+        error: e_pT [m], (n,).
+        eta: eta_T [rad/s], (n,).
+        qdot_r: Reference velocity [rad/s], (n,).
+        qddot_r: Reference acceleration [rad/s^2], (n,).
+        zeta_j_rate: d zeta_j / dt, (m_1,).
+        zeta_y_rate: d zeta_y / dt, (m_2,).
+        kinematic_gradient: -W_j^T phi e_pT, (m_1,).
+        kinematic_regressor: W_j(q, qdot), (rows, m_1).
+    """
+
+    torque: np.ndarray
+    error: np.ndarray
+    eta: np.ndarray
+    qdot_r: np.ndarray
+    qddot_r: np.ndarray
+    zeta_j_rate: np.ndarray
+    zeta_y_rate: np.ndarray
+    kinematic_gradient: np.ndarray
+    kinematic_regressor: np.ndarray
+
+    @classmethod
+    def empty(cls, dof: int, rows: int, m1: int, m2: int) -> StepOutputs:
+        """Uninitialized outputs for one step."""
+        return cls(
+            np.empty(dof), np.empty(rows), np.empty(dof), np.empty(dof), np.empty(dof),
+            np.empty(m1), np.empty(m2), np.empty(m1), np.empty((rows, m1)),
+        )  # fmt: skip
+
+
+class StepReport(NamedTuple):
+    """The scalars of one :func:`compute_step`.
+
+    Attributes:
+        status: ``STATUS_OK``, ``STATUS_BARRIER`` or ``STATUS_NON_FINITE``.
+        violated_axis: The first axis with |e_i| >= k_m,i (-1 if none).
+        barrier_value: V_1(e_pT).
+        barrier_margin: min_i (1 - |e_i| / k_m,i).
+        sigma_min: Smallest singular value of J-hat [m/rad] (NaN if not reached).
+        damping_squared: lambda^2 of the robust inverse (0: exact inverse).
+    """
+
+    status: int
+    violated_axis: int
+    barrier_value: float
+    barrier_margin: float
+    sigma_min: float
+    damping_squared: float
 
 
 @njit(cache=True)
-def _solve_in_place(A, b):
-    """Solves A x = b by Gaussian elimination with partial pivoting; x overwrites b, A is lost."""
-    n = b.shape[0]
-    for c in range(n):
-        p = c
-        for r in range(c + 1, n):
-            if abs(A[r, c]) > abs(A[p, c]):
-                p = r
-        if p != c:
-            for k in range(n):
-                A[c, k], A[p, k] = A[p, k], A[c, k]
-            b[c], b[p] = b[p], b[c]
-        for r in range(c + 1, n):
-            f = A[r, c] / A[c, c]
-            for k in range(c, n):
-                A[r, k] -= f * A[c, k]
-            b[r] -= f * b[c]
-    for c in range(n - 1, -1, -1):
-        acc = b[c]
-        for k in range(c + 1, n):
-            acc -= A[c, k] * b[k]
-        b[c] = acc / A[c, c]
+def compute_step(inputs, structure, settings, state, out):
+    """The command of one step from the measurement and the state; changes no state.
 
+    Args:
+        inputs: :class:`StepInputs`.
+        structure: :class:`StepStructure`.
+        settings: :class:`StepSettings`.
+        state: :class:`ControllerState` (read only).
+        out: :class:`StepOutputs` (written).
 
-@njit(cache=True)
-def controller_step_kernel(
-    q, qdot, position, human_position, human_velocity, human_acceleration,
-    idx_q, continuous, parent, fixed_rotation, axis, support, kin_slot_frame, kin_slot_component,
-    rows, gravity, dyn_slot_frame, dyn_slot_component, dyn_slot_joint, dyn_table,
-    coulomb_smoothing, bounds, gamma_j, gamma_y, scalars,
-    zeta_j, zeta_y, information_matrix, information_vector, previous_qdot_r,
-    window_regressors, window_positions, window_count,
-    torque, error, eta, qdot_r, qddot_r, zeta_j_rate, zeta_y_rate, report, Y, U,
-):  # fmt: skip
-    """One control step; see the module docstring. Outputs are written in place."""
-    n = qdot.shape[0]
-    m1 = zeta_j.shape[0]
-    m2 = zeta_y.shape[0]
-    k1 = scalars[K1]
-    dt = scalars[DT]
-    # One workspace for every intermediate (no allocation further down).
-    vectors = np.empty((8, n))
-    phi_e, d_phi_e, u, u_rate, task_velocity, sigma_vec, tmp_n, _ = (
-        vectors[0],
-        vectors[1],
-        vectors[2],
-        vectors[3],
-        vectors[4],
-        vectors[5],
-        vectors[6],
-        vectors[7],
-    )
-    matrices = np.empty((8, n, n))
-    J, J_rate, inverse, inverse_rate, A_inv, A_rate, tmp_nn, tmp_nn2 = (
-        matrices[0],
-        matrices[1],
-        matrices[2],
-        matrices[3],
-        matrices[4],
-        matrices[5],
-        matrices[6],
-        matrices[7],
-    )
+    Returns:
+        The :class:`StepReport`.
+    """
+    n = inputs.qdot.shape[0]
+    m1 = state.zeta_j.shape[0]
+    s = structure
+    qdot = inputs.qdot
+    error = out.error
+    for i in range(n):
+        error[i] = inputs.human_position[i] - inputs.position[i]
+
+    # Barrier terms, eqs. (phi), (BLF).
+    vectors = np.empty((3, n))
+    gain, term, slope = vectors[0], vectors[1], vectors[2]
+    axis, value, margin = barrier_terms(error, settings.bounds, gain, term, slope)
+    if axis >= 0:
+        return StepReport(STATUS_BARRIER, axis, value, margin, np.nan, 0.0)
+
+    # The chain at (q, qdot), computed once for W_j, J-hat and its rate, and W_y.
     R = np.empty((n, 3, 3))
     chain = np.empty((4, n, 3))
     z, w, wd, w_scratch = chain[0], chain[1], chain[2], chain[3]
     scratch = np.empty((SCRATCH_ROWS, 3))
-    half = np.empty((3, n))
-    W_j = np.empty((n, m1))
-    W_y = np.empty((n, m2))
-    gradient_j = np.empty(m1)
-
-    # Delayed error and barrier terms, eqs. (pos_coord_err_T), (phi), (BLF).
-    value = 0.0
-    margin = 1.0
-    for i in range(n):
-        error[i] = human_position[i] - position[i]
-    for i in range(n):
-        e = error[i]
-        k = bounds[i]
-        if not abs(e) < k:
-            report[R_VIOLATED_AXIS] = i
-            return STATUS_BARRIER
-        gap = (k - abs(e)) * (k + abs(e))  # k^2 - e^2 without cancellation
-        phi_e[i] = e / gap
-        d_phi_e[i] = (k * k + e * e) / (gap * gap)
-        ratio = e / k
-        value -= 0.5 * np.log1p(-ratio * ratio)
-        margin = min(margin, 1.0 - abs(e) / k)
-    report[R_BARRIER_VALUE] = value
-    report[R_MARGIN] = margin
-
-    # The chain at (q, qdot), computed once for W_j, J-hat and its rate.
-    chain_rotations(q, idx_q, continuous, parent, fixed_rotation, axis, R, z)
-    chain_rates(qdot, qdot, parent, z, w, w_scratch)
-    kinematic_columns_from_chain(R, w, kin_slot_frame, kin_slot_component, rows, W_j)
+    chain_rotations(inputs.q, s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, R, z)
+    chain_rates(qdot, qdot, s.parent, z, w, w_scratch)
+    W_j = out.kinematic_regressor
+    kinematic_columns_from_chain(
+        R, w, s.kinematic_slot_frame, s.kinematic_slot_component, s.task_rows, W_j
+    )
 
     # ICL rate, eq. (ICLUpdateLaw).
-    for a in range(m1):
-        g = 0.0
-        for i in range(n):
-            g -= W_j[i, a] * phi_e[i]
-        gradient_j[a] = g
-        c = information_vector[a]
-        for b in range(m1):
-            c -= information_matrix[a, b] * zeta_j[b]
-        zeta_j_rate[a] = gamma_j[a] * (g + scalars[K_ICL] * c)
+    icl_term = np.empty(m1)
+    kinematic_rate(
+        W_j, term, state.information_matrix, state.information_vector, state.zeta_j,
+        settings.gamma_kinematic, settings.k_icl, out.kinematic_gradient, icl_term,
+        out.zeta_j_rate,
+    )  # fmt: skip
 
-    # J-hat, its derivative and the singularity-robust inverse.
+    # J-hat, its derivative along (qdot, zeta_j') and the singularity-robust inverse.
+    matrices = np.empty((4, n, n))
+    J, J_rate, inverse, inverse_rate = matrices[0], matrices[1], matrices[2], matrices[3]
     jacobian_from_chain(
-        R,
-        z,
-        w,
-        zeta_j,
-        zeta_j_rate,
-        support,
-        kin_slot_frame,
-        kin_slot_component,
-        rows,
-        J,
-        J_rate,
-        True,
-        scratch,
+        R, z, w, state.zeta_j, out.zeta_j_rate, s.support, s.kinematic_slot_frame,
+        s.kinematic_slot_component, s.task_rows, J, J_rate, True, scratch,
+    )  # fmt: skip
+    sigma_min, damping_sq = damped_inverse(
+        J, J_rate, settings.damped, settings.damping, settings.threshold, inverse, inverse_rate
     )
-    left, sigma, right_t = np.linalg.svd(J)
-    sigma_min = sigma[n - 1]
-    report[R_SIGMA_MIN] = sigma_min
-    damping_sq = 0.0
-    damping_sq_rate = 0.0
-    threshold = scalars[THRESHOLD]
-    if scalars[DAMPED] > 0.5 and sigma_min < threshold:
-        damping = scalars[DAMPING]
-        r = sigma_min / threshold
-        gap = 1.0 - r * r
-        damping_sq = damping * damping * gap * gap  # C1 ramp: see control/damped_inverse.py
-        sigma_rate = 0.0  # u_min^T Jdot v_min
-        for i in range(n):
-            for j in range(n):
-                sigma_rate += left[i, n - 1] * J_rate[i, j] * right_t[n - 1, j]
-        damping_sq_rate = -4.0 * damping * damping * gap * r * sigma_rate / threshold
-    report[R_DAMPING_SQ] = damping_sq
-    if damping_sq == 0.0:
-        for i in range(n):  # J^-1 = V diag(1 / sigma) U^T
-            for j in range(n):
-                acc = 0.0
-                for k in range(n):
-                    acc += right_t[k, i] * left[j, k] / sigma[k]
-                inverse[i, j] = acc
-        _matmul(inverse, J_rate, tmp_nn)  # d/dt J^-1 = -J^-1 Jdot J^-1
-        _matmul(tmp_nn, inverse, inverse_rate)
-        for i in range(n):
-            for j in range(n):
-                inverse_rate[i, j] = -inverse_rate[i, j]
-    else:
-        for i in range(n):
-            sigma_vec[i] = 1.0 / (sigma[i] * sigma[i] + damping_sq)
-        for i in range(n):  # A^-1 = V diag(1 / (sigma^2 + lambda^2)) V^T
-            for j in range(n):
-                acc = 0.0
-                for k in range(n):
-                    acc += right_t[k, i] * sigma_vec[k] * right_t[k, j]
-                A_inv[i, j] = acc
-        for i in range(n):  # J# = A^-1 J^T
-            for j in range(n):
-                acc = 0.0
-                for k in range(n):
-                    acc += A_inv[i, k] * J[j, k]
-                inverse[i, j] = acc
-        for i in range(n):  # Adot = Jdot^T J + J^T Jdot + d(lambda^2)/dt I
-            for j in range(n):
-                acc = 0.0
-                for k in range(n):
-                    acc += J_rate[k, i] * J[k, j] + J[k, i] * J_rate[k, j]
-                A_rate[i, j] = acc + (damping_sq_rate if i == j else 0.0)
-        _matmul(A_rate, inverse, tmp_nn)
-        for i in range(n):  # Jdot^T - Adot J#
-            for j in range(n):
-                tmp_nn2[i, j] = J_rate[j, i] - tmp_nn[i, j]
-        _matmul(A_inv, tmp_nn2, inverse_rate)  # d/dt J# = A^-1 (Jdot^T - Adot J#)
 
     # Reference velocity and acceleration, auxiliary error, eq. (eta_T).
-    for i in range(n):
-        u[i] = human_velocity[i] + k1 * phi_e[i]
-    _matvec(inverse, u, qdot_r)
-    if scalars[ANALYTIC] > 0.5:
-        _matvec(J, qdot, task_velocity)
+    u = np.empty(n)
+    qdot_r = out.qdot_r
+    qddot_r = out.qddot_r
+    reference_velocity(inverse, inputs.human_velocity, term, settings.k1, u, qdot_r)
+    if settings.analytic_acceleration:
+        reference_acceleration(
+            J, inverse, inverse_rate, qdot, inputs.human_velocity, inputs.human_acceleration,
+            slope, u, settings.k1, qddot_r,
+        )  # fmt: skip
+    elif state.steps[0] > 0:
         for i in range(n):
-            u_rate[i] = human_acceleration[i] + k1 * d_phi_e[i] * (
-                human_velocity[i] - task_velocity[i]
-            )
-        _matvec(inverse_rate, u, qddot_r)
-        _matvec(inverse, u_rate, tmp_n)
-        for i in range(n):
-            qddot_r[i] += tmp_n[i]
-    elif scalars[HAS_PREVIOUS] > 0.5:
-        for i in range(n):
-            qddot_r[i] = (qdot_r[i] - previous_qdot_r[i]) / dt
+            qddot_r[i] = (qdot_r[i] - state.previous_qdot_r[i]) / settings.period_s
     else:
         for i in range(n):
             qddot_r[i] = 0.0
     for i in range(n):
-        eta[i] = qdot_r[i] - qdot[i]
+        out.eta[i] = qdot_r[i] - qdot[i]
 
     # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
+    W_y = np.empty((n, state.zeta_y.shape[0]))
+    half = np.empty((3, n))
     slotine_li_from_chain(
-        R,
-        z,
-        qdot,
-        qdot_r,
-        qddot_r,
-        gravity,
-        parent,
-        support,
-        dyn_slot_frame,
-        dyn_slot_component,
-        dyn_slot_joint,
-        dyn_table,
-        coulomb_smoothing,
-        W_y,
-        w,
-        wd,
-        half,
-        scratch,
+        R, z, qdot, qdot_r, qddot_r, s.gravity, s.parent, s.support, s.dynamic_slot_frame,
+        s.dynamic_slot_component, s.dynamic_slot_joint, s.dynamic_parameter_rows,
+        s.coulomb_smoothing, W_y, w, wd, half, scratch,
+    )  # fmt: skip
+    finite = control_torque(
+        W_y, state.zeta_y, out.eta, J, term, settings.k_r, settings.k_phi, out.torque
     )
-    finite = True
-    for i in range(n):
-        t = scalars[K_R] * eta[i]
-        for a in range(m2):
-            t += W_y[i, a] * zeta_y[a]
-        for j in range(n):
-            t += scalars[K_PHI] * J[j, i] * phi_e[j]
-        torque[i] = t
-        finite = finite and np.isfinite(t)
-    for a in range(m2):
-        acc = -scalars[SIGMA] * zeta_y[a]
-        for i in range(n):
-            acc += W_y[i, a] * eta[i]
-        zeta_y_rate[a] = gamma_y[a] * acc
-        finite = finite and np.isfinite(zeta_y_rate[a])
+    dynamic_rate(
+        W_y, out.eta, state.zeta_y, settings.gamma_dynamic, settings.sigma, out.zeta_y_rate
+    )
+    for a in range(out.zeta_y_rate.shape[0]):
+        finite = finite and np.isfinite(out.zeta_y_rate[a])
     for a in range(m1):
-        finite = finite and np.isfinite(zeta_j_rate[a])
-    if not finite:
-        return STATUS_NON_FINITE
+        finite = finite and np.isfinite(out.zeta_j_rate[a])
+    status = STATUS_OK if finite else STATUS_NON_FINITE
+    return StepReport(status, -1, value, margin, sigma_min, damping_sq)
 
-    # ICL data (after the checks: a rejected step leaves the window untouched too).
-    ready = window_push(position, W_j, window_regressors, window_positions, window_count, dt, Y, U)
-    report[R_ICL_READY] = 1.0 if ready else 0.0
 
-    # Integrate the update laws over one period (explicit for zeta_y, semi-implicit for zeta_j).
-    if scalars[ADAPT] > 0.5:
-        for a in range(m2):
-            zeta_y[a] += dt * zeta_y_rate[a]
-        lhs = np.empty((m1, m1))
-        rhs = np.empty(m1)
-        for a in range(m1):
-            for b in range(m1):
-                lhs[a, b] = dt * scalars[K_ICL] * gamma_j[a] * information_matrix[a, b]
-            lhs[a, a] += 1.0
-            rhs[a] = zeta_j[a] + dt * gamma_j[a] * (
-                gradient_j[a] + scalars[K_ICL] * information_vector[a]
-            )
-        _solve_in_place(lhs, rhs)
-        for a in range(m1):
-            zeta_j[a] = rhs[a]
-    for i in range(n):
-        previous_qdot_r[i] = qdot_r[i]
-    return STATUS_OK
+@njit(cache=True)
+def commit_step(adapt, position, settings, state, out):
+    """Commits a computed step (``STATUS_OK``) to the state.
+
+    Pushes (p, W_j) into the ICL window, integrates the update laws over one period when
+    ``adapt`` (otherwise the estimates stay as they are), stores qdot_r, counts the step and,
+    once per window, offers the window's (Y, U) to the history stack (S and b then take effect
+    from the next step).
+
+    Args:
+        adapt: Integrate the update laws.
+        position: The measured task position p of the step [m] (``StepInputs.position``).
+        settings: :class:`StepSettings`.
+        state: :class:`ControllerState` (updated in place).
+        out: The :class:`StepOutputs` of the :func:`compute_step` being committed.
+
+    Returns:
+        The stack slot written by the offer, -1 if the offered pair was rejected, ``NO_OFFER``
+        if no pair was due this step.
+    """
+    ready = window_push(
+        position, out.kinematic_regressor, state.window_regressors, state.window_positions,
+        state.window_count, settings.period_s, state.window_integral, state.window_difference,
+    )  # fmt: skip
+    if adapt:
+        integrate_dynamic(state.zeta_y, out.zeta_y_rate, settings.period_s)
+        integrate_kinematic(
+            state.zeta_j, out.kinematic_gradient, state.information_matrix,
+            state.information_vector, settings.gamma_kinematic, settings.k_icl, settings.period_s,
+        )  # fmt: skip
+    for i in range(out.qdot_r.shape[0]):
+        state.previous_qdot_r[i] = out.qdot_r[i]
+    state.steps[0] += 1
+    if not (ready and state.steps[0] % settings.window_steps == 0):
+        return NO_OFFER
+    return stack_offer(
+        state.window_integral, state.window_difference, state.stack_grams, state.stack_moments,
+        state.information_matrix, state.information_vector, state.stack_size,
+        state.min_eigenvalue, settings.stack_min_relative_gain,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def controller_step(inputs, structure, settings, state, out, adapt):
+    """:func:`compute_step`, then :func:`commit_step` if the step is ``STATUS_OK``.
+
+    Returns:
+        The :class:`StepReport` of the computation.
+    """
+    report = compute_step(inputs, structure, settings, state, out)
+    if report.status == STATUS_OK:
+        commit_step(adapt, inputs.position, settings, state, out)
+    return report
+
+
+def reset_transients(state: ControllerState) -> None:
+    """Empties the ICL window and forgets qdot_r and the step count (keeps estimates, stack)."""
+    state.window_count[0] = 0
+    state.window_regressors[:] = 0.0
+    state.window_positions[:] = 0.0
+    state.previous_qdot_r[:] = 0.0
+    state.steps[0] = 0

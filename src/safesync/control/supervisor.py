@@ -44,11 +44,12 @@ Faults, each a stop (their ``kind`` is the class name of the typed exceptions be
 * ``BarrierViolation`` / ``RuntimeFault``: raised by the controller itself (it leaves its state
   unchanged), caught and turned into a stop.
 
-Anti-windup: adaptation is on only while RUNNING. When the guard limits the torque of an
-adaptive step (magnitude or rate, on any joint), that step's update of zeta_j and zeta_y is
-undone, which by the controller's contract (``adapt`` only gates the integration of the two
-update laws) is exactly the step with ``adapt=False``: the estimates never integrate while the
-applied torque differs from the commanded one. The optional box projection
+Anti-windup: adaptation is on only while RUNNING. The supervisor asks the controller for its
+command (``compute``, which changes no state), guards it, then commits the step
+(``commit(adapt)``): when the guard limits the torque of an adaptive step (magnitude or rate,
+on any joint), the step is committed with ``adapt=False`` (``adapt`` only gates the integration
+of the two update laws), so the estimates never integrate while the applied torque differs from
+the commanded one. The optional box projection
 (:class:`~safesync.control.projection.EstimateProjection`) runs after each kept adaptive step.
 
 Resuming: only through an explicit :meth:`SafetySupervisor.rearm` *and* fresh data. ``rearm(t)``
@@ -605,14 +606,12 @@ class SafetySupervisor:
             )
             return self._stopped_step(t, q, qdot, age, False)
 
-        # The controller step (adaptation only while running), then the guard.
+        # The controller's command (adaptation only while running), the guard, then the commit:
+        # an adaptive step whose torque the guard limited commits without adapting.
         adapt = mode == Mode.RUNNING
-        state = self.controller.state
-        if adapt:
-            zeta_j_before = state.zeta_j.copy()
-            zeta_y_before = state.zeta_y.copy()
+        controller = self.controller
         try:
-            out = self.controller.step(Measurement(t, q, qdot, position, sample), adapt=adapt)
+            out = controller.compute(Measurement(t, q, qdot, position, sample))
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
             self._enter_stop(t, exc)
             return self._stopped_step(t, q, qdot, age, False)
@@ -621,14 +620,18 @@ class SafetySupervisor:
         c = self.counters
         if out.diagnostics.damping_squared > 0.0:
             c.singular_steps += 1
-        adapted = adapt
-        if adapt and guarded.limited:
-            state.zeta_j[:] = zeta_j_before
-            state.zeta_y[:] = zeta_y_before
+        adapted = adapt and not guarded.limited
+        if adapt and not adapted:
             c.frozen_adaptive_steps += 1
-            adapted = False
-        elif adapt and self.projection.active and self.projection.apply(state.zeta_j, state.zeta_y):
+        commit = controller.commit(
+            adapted, projection=self.projection if self.projection.active else None
+        )
+        if commit.projected:
             c.projections += 1
+        state = controller.state
+        diagnostics = out.diagnostics._replace(
+            min_eigenvalue=float(state.min_eigenvalue[0]), stack_size=int(state.stack_size[0])
+        )
         if not startup and reference.newest_stamp_s is not None:
             self._last_used_stamp = float(reference.newest_stamp_s)
         c.steps += 1
@@ -636,7 +639,7 @@ class SafetySupervisor:
             mode,
             guarded,
             out.torque,
-            out.diagnostics,
+            diagnostics,
             sample,
             adapted,
             age,

@@ -26,8 +26,15 @@ semi-implicitly, (I + dt k Gamma1 S) zeta_j+ = zeta_j + dt Gamma1 (-W_j^T phi e 
 stable whatever k lambda_max(S) dt is. The ICL window takes (p, W_j) every step; once per window
 the pair (Y, U) is offered to the history stack, and S, b take effect from the next step.
 
-The per-step arithmetic runs in one compiled call (:mod:`safesync.control.step_kernel`); this
-class holds the state, validates the settings and turns status codes into typed faults.
+The per-step arithmetic is the compiled composition of :mod:`safesync.control.step_kernel`
+(each law lives once, in its own module). The controller's whole memory is one explicit
+:class:`~safesync.control.step_kernel.ControllerState` (estimates, previous qdot_r, step count,
+ICL window, history stack). A step is two phases: :meth:`SynchronizationController.compute`
+gives the command and changes nothing; :meth:`SynchronizationController.commit` then applies
+the step (window, update laws when ``adapt``, stack), so a caller that rejects or limits the
+command (anti-windup) commits with ``adapt=False`` instead of undoing anything from outside.
+:meth:`SynchronizationController.step` is both in one compiled call. This class validates the
+settings and turns status codes into typed faults.
 
 The controller never reads the plant or any true parameter: it is built from the structural
 regressors and its own estimates only.
@@ -41,13 +48,33 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync import setting_rules
+from safesync.compiled import entry_point
 from safesync.control import step_kernel, validation
 from safesync.control.damped_inverse import InverseSettings
-from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN, HistoryStack
+from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN
+from safesync.control.step_kernel import (
+    ControllerState,
+    StepInputs,
+    StepOutputs,
+    StepReport,
+    StepSettings,
+    StepStructure,
+)
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
+
+__all__ = [
+    "CommitReport",
+    "ControlOutput",
+    "ControllerGains",
+    "ControllerSettings",
+    "ControllerState",
+    "Measurement",
+    "StepDiagnostics",
+    "SynchronizationController",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,8 +168,9 @@ class StepDiagnostics(NamedTuple):
         damping_squared: lambda^2 of the robust inverse (0: exact inverse).
         zeta_j_rate: d zeta_j / dt.
         zeta_y_rate: d zeta_y / dt.
-        min_eigenvalue: lambda_min(sum Y_i^T Y_i) of the history stack (Assumption 4).
-        stack_size: Entries in the history stack.
+        min_eigenvalue: lambda_min(sum Y_i^T Y_i) of the history stack (Assumption 4), after
+            the step's commit (from :meth:`SynchronizationController.compute` alone: before it).
+        stack_size: Entries in the history stack (after the commit, as ``min_eigenvalue``).
     """
 
     error_delayed: np.ndarray
@@ -171,32 +199,18 @@ class ControlOutput(NamedTuple):
     diagnostics: StepDiagnostics
 
 
-@dataclasses.dataclass
-class ControllerState:
-    """The controller's explicit, mutable state.
+class CommitReport(NamedTuple):
+    """What :meth:`SynchronizationController.commit` did.
 
     Attributes:
-        zeta_j: Kinematic estimate zeta_j-hat [m], shape (m_1,).
-        zeta_y: Dynamic estimate zeta_y-hat, shape (m_2,).
-        steps: Control steps taken.
-        previous_qdot_r: qdot_r of the previous step (used by the finite-difference mode).
-        window_regressors: ICL ring buffer of the last L + 1 W_j samples, (L + 1, m, m_1).
-        window_positions: ICL ring buffer of the last L + 1 positions, (L + 1, m).
-        window_count: Pushes into the ring so far, shape (1,) (int).
-        stack: The ICL history stack (S = sum Y^T Y, b = sum Y^T U).
-        last_time: Time of the last accepted step [s] (-inf before the first); a measurement
-            must come after it.
+        adapted: Whether the update laws were integrated.
+        projected: Whether the projection changed an estimate.
+        stack_updated: Whether a (Y, U) pair was stored in the history stack.
     """
 
-    zeta_j: np.ndarray
-    zeta_y: np.ndarray
-    steps: int
-    previous_qdot_r: np.ndarray
-    window_regressors: np.ndarray
-    window_positions: np.ndarray
-    window_count: np.ndarray
-    stack: HistoryStack
-    last_time: float = -np.inf
+    adapted: bool
+    projected: bool
+    stack_updated: bool
 
 
 class SynchronizationController:
@@ -247,55 +261,75 @@ class SynchronizationController:
                 f"{settings.reference_acceleration!r}"
             )
         self._bounds = np.array(settings.bounds, dtype=float)
-        self._gamma_j = np.array(gains.gamma_kinematic, dtype=float)
-        self._gamma_y = np.array(gains.gamma_dynamic, dtype=float)
         self._zeta_j0 = np.array(zeta_j0, dtype=float)
         self._zeta_y0 = np.array(zeta_y0, dtype=float)
-        self._scalars = np.zeros(step_kernel.SCALAR_SETTINGS)
-        self._scalars[step_kernel.K_R] = gains.k_r
-        self._scalars[step_kernel.K_PHI] = gains.k_phi
-        self._scalars[step_kernel.K1] = gains.k1
-        self._scalars[step_kernel.K_ICL] = gains.k_icl
-        self._scalars[step_kernel.SIGMA] = gains.sigma
-        self._scalars[step_kernel.DT] = settings.control_period_s
-        self._scalars[step_kernel.DAMPING] = settings.inverse.damping
-        self._scalars[step_kernel.THRESHOLD] = settings.inverse.threshold
-        self._scalars[step_kernel.DAMPED] = float(settings.inverse.method == "damped")
-        self._scalars[step_kernel.ANALYTIC] = float(settings.reference_acceleration == "analytic")
-        self._structure_arrays = kinematic.kernel_arrays + dynamic.kernel_arrays
-        self._information_matrix = np.zeros((kinematic.size, kinematic.size))
-        self._information_vector = np.zeros(kinematic.size)
+        self._step_settings = StepSettings(
+            bounds=self._bounds,
+            gamma_kinematic=np.array(gains.gamma_kinematic, dtype=float),
+            gamma_dynamic=np.array(gains.gamma_dynamic, dtype=float),
+            k_r=float(gains.k_r),
+            k_phi=float(gains.k_phi),
+            k1=float(gains.k1),
+            k_icl=float(gains.k_icl),
+            sigma=float(gains.sigma),
+            period_s=float(settings.control_period_s),
+            damped=settings.inverse.method == "damped",
+            damping=float(settings.inverse.damping),
+            threshold=float(settings.inverse.threshold),
+            analytic_acceleration=settings.reference_acceleration == "analytic",
+            window_steps=int(settings.window_steps),
+            stack_min_relative_gain=float(settings.stack_min_relative_gain),
+        )
+        self._structure = StepStructure.from_regressors(kinematic, dynamic)
         rows = len(kinematic.task_axes)
-        self._Y = np.zeros((rows, kinematic.size))
-        self._U = np.zeros(rows)
-        self._report = np.zeros(step_kernel.REPORT_SIZE)
-        self._sizes = (n, kinematic.size, dynamic.size)
+        self._sizes = (n, rows, kinematic.size, dynamic.size)
         self._layout = validation.MeasurementLayout(kinematic.structure.nq, n, rows)
         self.state = self._initial_state()
+        self._pending: tuple[float, StepInputs, StepOutputs] | None = None
+        example = self._new_outputs()
+        inputs = StepInputs(np.zeros(kinematic.structure.nq), *(np.zeros(n) for _ in range(5)))
+        self._compute_step = entry_point(
+            step_kernel.compute_step,
+            inputs, self._structure, self._step_settings, self.state, example,
+        )  # fmt: skip
+        self._commit_step = entry_point(
+            step_kernel.commit_step, True, inputs.position, self._step_settings, self.state,
+            example,
+        )  # fmt: skip
+        self._controller_step = entry_point(
+            step_kernel.controller_step,
+            inputs, self._structure, self._step_settings, self.state, example, True,
+        )  # fmt: skip
+
+    @property
+    def step_settings(self) -> StepSettings:
+        """The settings record the compiled step reads."""
+        return self._step_settings
+
+    @property
+    def step_structure(self) -> StepStructure:
+        """The structure record the compiled step reads."""
+        return self._structure
 
     def _initial_state(self) -> ControllerState:
-        rows = len(self.kinematic.task_axes)
-        slots = self.settings.window_steps + 1
-        self._information_matrix[:] = 0.0
-        self._information_vector[:] = 0.0
-        return ControllerState(
-            zeta_j=self._zeta_j0.copy(),
-            zeta_y=self._zeta_y0.copy(),
-            steps=0,
-            previous_qdot_r=np.zeros(self.kinematic.structure.dof),
-            window_regressors=np.zeros((slots, rows, self.kinematic.size)),
-            window_positions=np.zeros((slots, rows)),
-            window_count=np.zeros(1, dtype=np.int64),
-            stack=HistoryStack(
-                self.settings.stack_size,
-                self.kinematic.size,
-                min_relative_gain=self.settings.stack_min_relative_gain,
-            ),
+        n, rows, _, _ = self._sizes
+        return ControllerState.initial(
+            self._zeta_j0,
+            self._zeta_y0,
+            n,
+            rows,
+            self.settings.window_steps,
+            self.settings.stack_size,
         )
+
+    def _new_outputs(self) -> StepOutputs:
+        n, rows, m1, m2 = self._sizes
+        return StepOutputs.empty(n, rows, m1, m2)
 
     def reset(self) -> None:
         """Returns to the initial estimates with an empty ICL window and stack."""
         self.state = self._initial_state()
+        self._pending = None
 
     def reset_transients(self) -> None:
         """Forgets everything that integrates over time except the estimates and the stack.
@@ -303,108 +337,140 @@ class SynchronizationController:
         Empties the ICL window (so no U, Y spans a pause) and the previous reference velocity.
         Used when resuming after a stop: no wound-up integrator, no lunge.
         """
-        state = self.state
-        state.window_count[0] = 0
-        state.window_regressors[:] = 0.0
-        state.window_positions[:] = 0.0
-        state.previous_qdot_r[:] = 0.0
-        state.steps = 0
+        step_kernel.reset_transients(self.state)
+        self._pending = None
 
-    def step(self, measurement: Measurement, adapt: bool = True) -> ControlOutput:
-        """One control step: torque from the measurement, then the estimates are updated.
-
-        Args:
-            measurement: Time, joint state, measured task position and delayed human sample.
-            adapt: Integrate the update laws (False freezes zeta_j and zeta_y for this step,
-                e.g. while the torque saturates; the ICL window still records data).
-
-        Returns:
-            The torque [N m] and the step diagnostics.
-
-        Raises:
-            BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there); the state is
-                left unchanged.
-            RuntimeFault: A non-finite torque or update rate; the estimates are left unchanged.
-            MeasurementError: A wrong type, shape or dtype, a non-finite value, a time that
-                does not increase or a human stamp after it (a RuntimeFault); the state is
-                left unchanged and nothing compiled is called.
-        """
-        state = self.state
-        checked = validation.check_measurement(measurement, self._layout, state.last_time)
-        n, m1, m2 = self._sizes
-        torque = np.empty(n)
-        error = np.empty(n)
-        eta = np.empty(n)
-        qdot_r = np.empty(n)
-        qddot_r = np.empty(n)
-        zeta_j_rate = np.empty(m1)
-        zeta_y_rate = np.empty(m2)
-        scalars = self._scalars
-        scalars[step_kernel.ADAPT] = 1.0 if adapt else 0.0
-        scalars[step_kernel.HAS_PREVIOUS] = 1.0 if state.steps > 0 else 0.0
-        status = step_kernel.controller_step_kernel(
+    def _step_inputs(self, measurement: Measurement) -> StepInputs:
+        """The measurement, checked (:func:`safesync.control.validation.check_measurement`), as
+        the compiled step's record: float64, C-contiguous, 1-D arrays of the robot's sizes (the
+        precondition of the compiled entry points)."""
+        checked = validation.check_measurement(measurement, self._layout, self.state.last_time[0])
+        return StepInputs(
             checked.q,
             checked.qdot,
             checked.position,
             checked.human_position,
             checked.human_velocity,
             checked.human_acceleration,
-            *self._structure_arrays,
-            self._bounds,
-            self._gamma_j,
-            self._gamma_y,
-            scalars,
-            state.zeta_j,
-            state.zeta_y,
-            self._information_matrix,
-            self._information_vector,
-            state.previous_qdot_r,
-            state.window_regressors,
-            state.window_positions,
-            state.window_count,
-            torque,
-            error,
-            eta,
-            qdot_r,
-            qddot_r,
-            zeta_j_rate,
-            zeta_y_rate,
-            self._report,
-            self._Y,
-            self._U,
         )
-        report = self._report
-        if status == step_kernel.STATUS_BARRIER:
-            axis = int(report[step_kernel.R_VIOLATED_AXIS])
+
+    def _checked(self, measurement: Measurement, report: StepReport, out: StepOutputs) -> None:
+        """Raises the typed fault of a failed computation (nothing was changed)."""
+        if report.status == step_kernel.STATUS_BARRIER:
+            axis = int(report.violated_axis)
+            error = out.error
             raise BarrierViolation(
                 f"barrier violated at t = {measurement.time:.4f} s on axis {axis}: "
                 f"|e_pT| = {abs(error[axis]):.6g} m >= k_m = {self._bounds[axis]:.6g} m "
                 f"(e_pT = {np.array2string(error, precision=6)} m)"
             )
-        if status == step_kernel.STATUS_NON_FINITE:
+        if report.status == step_kernel.STATUS_NON_FINITE:
             raise RuntimeFault(
                 f"non-finite controller output at t = {measurement.time:.4f} s "
-                f"(sigma_min of J-hat = {report[step_kernel.R_SIGMA_MIN]:.3e})"
+                f"(sigma_min of J-hat = {report.sigma_min:.3e})"
             )
-        state.steps += 1
-        state.last_time = checked.time
-        window_done = state.steps % self.settings.window_steps == 0
-        ready = report[step_kernel.R_ICL_READY] > 0.5 and window_done
-        if ready and state.stack.offer(self._Y, self._U).accepted:
-            self._information_matrix[:] = state.stack.information_matrix
-            self._information_vector[:] = state.stack.information_vector
+
+    def _output(self, report: StepReport, out: StepOutputs) -> ControlOutput:
+        state = self.state
         diagnostics = StepDiagnostics(
-            error_delayed=error,
-            barrier_value=float(report[step_kernel.R_BARRIER_VALUE]),
-            barrier_margin=float(report[step_kernel.R_MARGIN]),
-            eta=eta,
-            qdot_r=qdot_r,
-            qddot_r=qddot_r,
-            sigma_min=float(report[step_kernel.R_SIGMA_MIN]),
-            damping_squared=float(report[step_kernel.R_DAMPING_SQ]),
-            zeta_j_rate=zeta_j_rate,
-            zeta_y_rate=zeta_y_rate,
-            min_eigenvalue=state.stack.min_eigenvalue,
-            stack_size=state.stack.size,
+            error_delayed=out.error,
+            barrier_value=float(report.barrier_value),
+            barrier_margin=float(report.barrier_margin),
+            eta=out.eta,
+            qdot_r=out.qdot_r,
+            qddot_r=out.qddot_r,
+            sigma_min=float(report.sigma_min),
+            damping_squared=float(report.damping_squared),
+            zeta_j_rate=out.zeta_j_rate,
+            zeta_y_rate=out.zeta_y_rate,
+            min_eigenvalue=float(state.min_eigenvalue[0]),
+            stack_size=int(state.stack_size[0]),
         )
-        return ControlOutput(torque, diagnostics)
+        return ControlOutput(out.torque, diagnostics)
+
+    def compute(self, measurement: Measurement) -> ControlOutput:
+        """The torque of one step from the measurement; the state is not changed.
+
+        The step is pending until :meth:`commit` (a new ``compute`` replaces it).
+
+        Args:
+            measurement: Time, joint state, measured task position and delayed human sample.
+
+        Returns:
+            The torque [N m] and the step diagnostics (the stack's before the commit).
+
+        Raises:
+            MeasurementError: A wrong type, shape or dtype, a non-finite value, a time that
+                does not come after the last committed step or a human stamp after it (a
+                RuntimeFault); nothing compiled is called.
+            BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there).
+            RuntimeFault: A non-finite torque or update rate.
+        """
+        self._pending = None
+        inputs = self._step_inputs(measurement)
+        out = self._new_outputs()
+        report = StepReport(
+            *self._compute_step(inputs, self._structure, self._step_settings, self.state, out)
+        )
+        self._checked(measurement, report, out)
+        self._pending = (float(measurement.time), inputs, out)
+        return self._output(report, out)
+
+    def commit(self, adapt: bool = True, projection: object | None = None) -> CommitReport:
+        """Applies the step of the last :meth:`compute` to the state.
+
+        Pushes (p, W_j) into the ICL window, integrates the update laws over one period when
+        ``adapt``, stores qdot_r, counts the step and once per window offers (Y, U) to the
+        history stack.
+
+        Args:
+            adapt: Integrate the update laws (False freezes zeta_j and zeta_y for this step,
+                e.g. while the torque saturates; the ICL window still records data).
+            projection: Optional object with ``apply(zeta_j, zeta_y) -> bool`` (an
+                :class:`~safesync.control.projection.EstimateProjection`), applied to the new
+                estimates after an adaptive commit.
+
+        Returns:
+            What was done.
+
+        Raises:
+            InputError: No computed step is pending.
+        """
+        if self._pending is None:
+            raise InputError("commit: no computed step is pending (call compute first)")
+        time, inputs, out = self._pending
+        self._pending = None
+        slot = self._commit_step(bool(adapt), inputs.position, self._step_settings, self.state, out)
+        self.state.last_time[0] = time
+        projected = False
+        if adapt and projection is not None:
+            projected = bool(projection.apply(self.state.zeta_j, self.state.zeta_y))  # type: ignore[attr-defined]
+        return CommitReport(bool(adapt), projected, slot >= 0)
+
+    def step(self, measurement: Measurement, adapt: bool = True) -> ControlOutput:
+        """One control step: :meth:`compute` and :meth:`commit` in one compiled call.
+
+        Args:
+            measurement: Time, joint state, measured task position and delayed human sample.
+            adapt: Integrate the update laws (see :meth:`commit`).
+
+        Returns:
+            The torque [N m] and the step diagnostics (the stack's after the commit).
+
+        Raises:
+            MeasurementError: As for :meth:`compute`; the state is left unchanged.
+            BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there); the state is
+                left unchanged.
+            RuntimeFault: A non-finite torque or update rate; the state is left unchanged.
+        """
+        self._pending = None
+        inputs = self._step_inputs(measurement)
+        out = self._new_outputs()
+        report = StepReport(
+            *self._controller_step(
+                inputs, self._structure, self._step_settings, self.state, out, bool(adapt)
+            )
+        )
+        self._checked(measurement, report, out)
+        self.state.last_time[0] = float(measurement.time)
+        return self._output(report, out)
