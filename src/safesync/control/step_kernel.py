@@ -309,7 +309,9 @@ def compute_step(inputs, structure, settings, state, out):
         out: :class:`StepOutputs` (written).
 
     Returns:
-        The :class:`StepReport`.
+        The fields of a :class:`StepReport`, as a plain tuple: a plain tuple is boxed without
+        running Python code, so a signal handler that raises (``SIGTERM`` in the runner)
+        cannot interrupt the boxing (the named tuple's constructor is Python code).
     """
     n = inputs.qdot.shape[0]
     m1 = state.zeta_j.shape[0]
@@ -324,7 +326,7 @@ def compute_step(inputs, structure, settings, state, out):
     gain, term, slope = vectors[0], vectors[1], vectors[2]
     axis, value, margin = barrier_terms(error, settings.bounds, gain, term, slope)
     if axis >= 0:
-        return StepReport(STATUS_BARRIER, axis, value, margin, np.nan, 0.0)
+        return (STATUS_BARRIER, axis, value, margin, np.nan, 0.0)
 
     # The chain at (q, qdot), computed once for W_j, J-hat and its rate, and W_y.
     R = np.empty((n, 3, 3))
@@ -395,7 +397,7 @@ def compute_step(inputs, structure, settings, state, out):
     for a in range(m1):
         finite = finite and np.isfinite(out.zeta_j_rate[a])
     status = STATUS_OK if finite else STATUS_NON_FINITE
-    return StepReport(status, -1, value, margin, sigma_min, damping_sq)
+    return (status, -1, value, margin, sigma_min, damping_sq)
 
 
 @njit(cache=True)
@@ -445,10 +447,11 @@ def controller_step(inputs, structure, settings, state, out, adapt):
     """:func:`compute_step`, then :func:`commit_step` if the step is ``STATUS_OK``.
 
     Returns:
-        The :class:`StepReport` of the computation.
+        The fields of the computation's :class:`StepReport` (a plain tuple, see
+        :func:`compute_step`).
     """
     report = compute_step(inputs, structure, settings, state, out)
-    if report.status == STATUS_OK:
+    if report[0] == STATUS_OK:
         commit_step(adapt, inputs.position, settings, state, out)
     return report
 
