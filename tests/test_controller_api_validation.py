@@ -5,7 +5,6 @@ leaving the state unchanged on a refusal."""
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from safesync.control.supervisor import SafetySettings
 from safesync.control.synchronization_controller import (
     ControllerGains,
     ControllerSettings,
+    ControllerState,
     Measurement,
     SynchronizationController,
 )
@@ -228,5 +228,5 @@ def test_a_supervisor_stops_on_a_bad_measurement_instead_of_crashing(planar):
     bad = good_measurement(planar)._replace(qdot=np.array([1.0]))
     with pytest.raises(RuntimeFault):
         controller.step(bad)
-    assert dataclasses.is_dataclass(controller.state)
+    assert isinstance(controller.state, ControllerState)
     copy.deepcopy(controller.state)  # the state is intact and usable

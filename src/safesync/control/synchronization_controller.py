@@ -344,7 +344,8 @@ class SynchronizationController:
         """The measurement, checked (:func:`safesync.control.validation.check_measurement`), as
         the compiled step's record: float64, C-contiguous, 1-D arrays of the robot's sizes (the
         precondition of the compiled entry points)."""
-        checked = validation.check_measurement(measurement, self._layout, self.state.last_time[0])
+        last_time = float(self.state.last_time[0])
+        checked = validation.check_measurement(measurement, self._layout, last_time)
         return StepInputs(
             checked.q,
             checked.qdot,
