@@ -129,7 +129,8 @@ def test_sigint_sigterm_sighup_in_the_loop_keep_series_and_summary(tmp_path: Pat
         assert leftovers(out) == []
         manifest = json.loads((out / MANIFEST_NAME).read_text())
         assert set(manifest["files"]) == {
-            "config.resolved.yaml", "summary.json", "timeseries.npz", "timeseries.csv"}
+            "config.resolved.yaml", "summary.json", "timeseries.npz", "timeseries.parquet",
+            "timeseries.csv"}
 
 
 def _send_during(monkeypatch, function_name: str, sig: signal.Signals) -> None:

@@ -57,8 +57,8 @@ def test_run_folder_holds_every_artifact(tuned_run):
     cfg, outcome = tuned_run
     folder = outcome.folder
     names = {p.name for p in folder.iterdir()}
-    assert {"config.resolved.yaml", "timeseries.npz", "timeseries.csv", "summary.json",
-            "figures"} <= names
+    assert {"config.resolved.yaml", "timeseries.npz", "timeseries.csv", "timeseries.parquet",
+            "summary.json", "figures"} <= names
     assert not any(name.endswith(".tmp") for name in names)  # atomic writes left no debris
     figures = {p.name for p in (folder / "figures").iterdir()}
     assert figures >= FIGURES
@@ -77,7 +77,7 @@ def test_timeseries_has_every_series_at_the_control_rate(tuned_run):
     np.testing.assert_allclose(series["t"], np.arange(steps) / cfg.simulation.control_rate,
                                rtol=0, atol=1e-12)
     header = (outcome.folder / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert header[0] == "t" and "e_p[0]" in header and "zeta_y[6]" in header
+    assert header[0] == "t" and "e_p.x" in header and "zeta_y.joint2.viscous" in header
     assert len((outcome.folder / "timeseries.csv").read_text().splitlines()) == steps + 1
 
 
@@ -112,6 +112,9 @@ def test_resolved_config_loads_back_to_the_same_configuration(tuned_run):
     data, and equal once the robot file is compared by the path it resolves to."""
     cfg, outcome = tuned_run
     again = load_experiment(outcome.folder / "config.resolved.yaml")
+    # it records the folder the run really wrote to; everything else is the config as run
+    assert again.output.dir == str(outcome.folder.resolve())
+    again = dataclasses.replace(again, output=cfg.output)
     assert again.to_dict() == cfg.to_dict()
     assert again.robot.file_path == cfg.robot.file_path
     same_text = dataclasses.replace(again.robot, file=cfg.robot.file)
@@ -120,7 +123,9 @@ def test_resolved_config_loads_back_to_the_same_configuration(tuned_run):
 
 def test_resolved_config_is_equal_to_the_original(tuned_run):
     cfg, outcome = tuned_run
-    assert load_experiment(outcome.folder / "config.resolved.yaml") == cfg
+    again = load_experiment(outcome.folder / "config.resolved.yaml")
+    assert again.output.dir == str(outcome.folder.resolve())  # the folder it really wrote to
+    assert dataclasses.replace(again, output=cfg.output) == cfg
 
 
 # --------------------------------------------------------------------------- refusals

@@ -7,3 +7,14 @@ law learns the dynamic ones, for any fully actuated arm described by a URDF.
 """
 
 __version__ = "0.1.0"
+
+__all__ = ["__version__", "load_run"]
+
+
+def __getattr__(name: str):
+    """``safesync.load_run`` without importing numpy at ``import safesync`` (PEP 562)."""
+    if name == "load_run":
+        from safesync.experiment.series_format import load_run
+
+        return load_run
+    raise AttributeError(f"module 'safesync' has no attribute {name!r}")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import datetime
 import logging
 import time
 from collections.abc import Callable
@@ -33,11 +34,18 @@ from safesync.experiment.assembly import ExperimentParts, assemble, build_contro
 from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
 from safesync.experiment.plots import FIGURES, write_figures
+from safesync.experiment.provenance import provenance, resolved_config_document
 from safesync.experiment.run_folder import (
     FIGURES_DIR,
     RunFolder,
     check_output_location,
     claim_run_folder,
+)
+from safesync.experiment.series_format import (
+    SERIES_FILES,
+    ColumnNames,
+    series_table,
+    write_series,
 )
 from safesync.experiment.summary import summarize
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
@@ -105,6 +113,7 @@ def run_experiment(
     requested = Path(out) if out is not None else config.output_dir
     explicit = out is not None or config.output.dir is not None
     check_output_location(requested)  # a bad --out is refused before the expensive assembly
+    started_utc = datetime.datetime.now(datetime.UTC)
     with InterruptionGuard() as guard:
         started = time.perf_counter()
         log.info(
@@ -121,7 +130,7 @@ def run_experiment(
             explicit=explicit,
             overwrite=config.output.overwrite if overwrite is None else overwrite,
         ) as folder:
-            return _run_into(folder, config, parts, loop, guard, progress, plots)
+            return _run_into(folder, config, parts, loop, guard, progress, plots, started_utc)
 
 
 def _run_into(
@@ -132,10 +141,12 @@ def _run_into(
     guard: InterruptionGuard,
     progress: Callable[[int, int], None] | None,
     plots: bool | None,
+    started_utc: datetime.datetime,
 ) -> RunOutcome:
     robot = parts.robot
+    document = config.to_dict()
     try:
-        folder.write_yaml("config.resolved.yaml", config.to_dict())
+        folder.write_yaml("config.resolved.yaml", resolved_config_document(document, folder.path))
         log.info(
             "%s: simulating %.1f s at %.0f Hz control / %.0f Hz plant",
             config.name,
@@ -169,11 +180,12 @@ def _run_into(
     log.info("%s: writing the summary and the series to %s", config.name, folder.path)
     with guard.deferred():
         summary = _summarize(config, parts, loop, result)
+        summary["provenance"] = provenance(document, started_utc)
         interrupted = result.fault is not None and result.fault.kind == "interrupted"
         summary["interruption"] = (
             interruption_record(guard.received, "simulation") if interrupted else None
         )
-        _write_results(folder, summary, result)
+        _write_results(folder, summary, result, column_names(parts))
     pending = guard.take_pending()
     if pending is not None and summary["interruption"] is None:
         summary["interruption"] = interruption_record(pending, "writing")
@@ -208,13 +220,28 @@ def _summarize(
     return summary
 
 
-def _write_results(folder: RunFolder, summary: dict[str, object], result: SimulationResult) -> None:
-    """summary.json first (small), then the series and error.txt; a failed write is named in
-    the summary (if that still fits) and raised."""
+def column_names(parts: ExperimentParts) -> ColumnNames:
+    """What the components of a run's series are called (joints, axes, parameters)."""
+    robot = parts.robot
+    return ColumnNames(
+        robot.structure.joint_names, robot.task_axes, robot.kinematic.names, robot.dynamic.names
+    )
+
+
+def _write_results(
+    folder: RunFolder, summary: dict[str, object], result: SimulationResult, names: ColumnNames
+) -> None:
+    """summary.json first (small, with the column units), then the series (NPZ, Parquet, CSV)
+    and error.txt; a failed write is named in the summary (if that still fits) and raised."""
+    table = series_table(result.series, names)
+    summary["series"] = {
+        "files": list(SERIES_FILES),
+        "rows": int(result.series["t"].size),
+        "units": table.units,
+    }
     folder.write_json("summary.json", summary)
     try:
-        folder.write_npz("timeseries.npz", result.series)
-        folder.write_csv("timeseries.csv", result.series)
+        write_series(folder, result.series, table)
         if result.fault is not None and result.fault.traceback:
             folder.write_text("error.txt", result.fault.traceback)
     except OutputWriteError as exc:

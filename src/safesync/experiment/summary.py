@@ -3,8 +3,8 @@
 * ``max_abs_ep_over_km``: max over time of |e_p,i(t)| / k_m,i per axis, with the *true*
   (undelayed) error e_p = p_h(t) - p(t): below 1 means the safety bound held (Section III's
   objective e_p in Z).
-* ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s (or the whole
-  run if shorter), the ultimate bound of e_p and the convergence of e_pT.
+* ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the requested
+  duration (or the whole run if shorter); null when the run stopped before reaching that window, the ultimate bound of e_p and the convergence of e_pT.
 * ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end.
 
 Supervised runs (a ``channel`` or ``safety`` section) add ``faults`` (every controlled stop:
@@ -22,6 +22,12 @@ from __future__ import annotations
 import numpy as np
 
 from safesync.simulation.closed_loop import SimulationResult
+
+LAST_WINDOW_S = 10.0
+"""Length of the window of the ``*_last10s`` metrics [s]."""
+
+END_TOLERANCE_S = 1e-6
+"""A run whose last sample is this close to the requested duration reached its end [s]."""
 
 
 def _rms(errors: np.ndarray) -> float | None:
@@ -58,7 +64,10 @@ def summarize(
     s = result.series
     t = s["t"]
     simulated = float(t[-1]) if t.size else 0.0
-    last = t >= simulated - 10.0 if t.size else np.zeros(0, dtype=bool)
+    # The "last 10 s" window is the end of the *requested* run: a run that stopped before
+    # reaching it has no value there (null), not a number over some other window.
+    reached_end = simulated >= duration_s - END_TOLERANCE_S
+    last = t >= duration_s - LAST_WINDOW_S if reached_end else np.zeros(t.size, dtype=bool)
     zeta_j_final = s["zeta_j"][-1] if t.size else np.full(zeta_j_true.shape, np.nan)
     zeta_y_final = s["zeta_y"][-1] if t.size else np.full(zeta_y_true.shape, np.nan)
     ratio = np.max(np.abs(s["e_p"]) / bounds, axis=0) if t.size else np.full(bounds.shape, np.nan)

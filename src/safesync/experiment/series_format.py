@@ -1,0 +1,351 @@
+"""The recorded series of a run as named, unit-carrying columns: Parquet, CSV and NPZ.
+
+The closed loops record arrays by series name (``q`` of shape (steps, n), ``t`` of shape
+(steps,), ...). This module gives every column a name a reader understands and its unit, and
+writes them:
+
+* ``timeseries.parquet``: one column per scalar, named ``<series>.<component>``: joints for the
+  joint-space series (``q.shoulder_lift_joint``), axes for the task-space ones (``e_pT.x``),
+  parameter names for the estimates (``zeta_j.joint2.x``); the unit of each column is in its
+  field metadata (``unit``) and in the schema metadata (``safesync.units``, JSON);
+* ``timeseries.csv``: the same columns and names (a plain header line); the units are in
+  ``summary.json`` under ``series.units``;
+* ``timeseries.npz``: the arrays as recorded (one array per series, lossless, what numpy users
+  load).
+
+Units come from :data:`SERIES_UNITS`; a series not listed there (a new recorder value) is still
+written, with index components (``name.0``) and an empty unit. The units of the dynamic base
+parameters follow from their names (``link2.m*joint2.x^2`` is kg m^2), see :func:`parameter_unit`.
+
+:func:`load_run` reads a run folder back: series (a pandas DataFrame, or a dict of numpy arrays
+without pandas), the summary, the resolved config and the units.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+
+from safesync.exceptions import InputError
+
+__all__ = [
+    "SERIES_FILES",
+    "SERIES_UNITS",
+    "ColumnNames",
+    "RunData",
+    "SeriesTable",
+    "load_run",
+    "parameter_unit",
+    "series_table",
+]
+
+Components = Literal["joint", "task", "zeta_j", "zeta_y", "index"]
+
+SERIES_UNITS: dict[str, tuple[str, Components]] = {
+    "t": ("s", "index"),
+    "q": ("rad", "joint"),
+    "qdot": ("rad/s", "joint"),
+    "tau": ("N m", "joint"),
+    "tau_unguarded": ("N m", "joint"),
+    "eta": ("rad/s", "joint"),
+    "p": ("m", "task"),
+    "p_h": ("m", "task"),
+    "p_hT": ("m", "task"),
+    "e_p": ("m", "task"),
+    "e_pT": ("m", "task"),
+    "zeta_j": ("m", "zeta_j"),
+    "zeta_y": ("", "zeta_y"),  # per parameter, from its name
+    "lambda_min": ("1", "index"),  # Y = integral of W_j over the window is dimensionless
+    "sigma_min": ("m/rad", "index"),
+    "damping_sq": ("m^2/rad^2", "index"),
+    "barrier_value": ("1", "index"),
+    "barrier_margin": ("m", "index"),
+    "stack_size": ("1", "index"),
+    "mode": ("1", "index"),
+    "saturated": ("1", "index"),
+    "adapted": ("1", "index"),
+    "sample_age": ("s", "index"),
+    "used_stamp": ("s", "index"),
+    "messages": ("1", "index"),
+}
+"""Series name -> (unit, what its components are named after). ``count_*`` counters are "1"."""
+
+_FACTOR_UNITS = {
+    "m": (1, 0),  # mass: (kg exponent, m exponent)
+    "mc_x": (1, 1),
+    "mc_y": (1, 1),
+    "mc_z": (1, 1),
+    "x": (0, 1),
+    "y": (0, 1),
+    "z": (0, 1),
+}
+
+
+def parameter_unit(name: str) -> str:
+    """The SI unit of a base parameter from its name, or "" when the name says nothing.
+
+    A name is a sum of products of symbols ``<body>.<quantity>`` (optionally ``^k``): ``m`` is a
+    mass [kg], ``mc_x`` a first moment [kg m], ``Ixx``..``Izz`` an inertia [kg m^2], ``x``/``y``/
+    ``z`` a joint offset [m], ``viscous`` [N m s/rad], ``coulomb`` [N m]. The first term decides
+    (every term of a base parameter has the same unit).
+
+    Args:
+        name: E.g. ``"link1.Izz + link2.m*joint2.x^2"``.
+    """
+    term = re.split(r"\s[+-]\s", name.strip())[0].lstrip("-").strip()
+    if term.endswith(".viscous"):
+        return "N m s/rad"
+    if term.endswith(".coulomb"):
+        return "N m"
+    kg = metre = 0
+    for factor in term.split("*"):
+        symbol, _, power = factor.strip().partition("^")
+        if re.fullmatch(r"[0-9.]+", symbol):  # a numeric coefficient: no unit
+            continue
+        quantity = symbol.rsplit(".", 1)[-1]
+        exponent = int(power) if power.isdigit() else 1
+        if re.fullmatch(r"I[xyz]{2}", quantity):
+            unit = (1, 2)
+        elif quantity in _FACTOR_UNITS:
+            unit = _FACTOR_UNITS[quantity]
+        else:
+            return ""
+        kg += exponent * unit[0]
+        metre += exponent * unit[1]
+    parts = [("kg", kg), ("m", metre)]
+    text = " ".join(base if power == 1 else f"{base}^{power}" for base, power in parts if power)
+    return text or "1"
+
+
+class ColumnNames(NamedTuple):
+    """What the components of the series are called.
+
+    Attributes:
+        joints: Joint names (unlocked joints, in the order of q's velocity components).
+        task_axes: Controlled axes, e.g. ``"xy"``.
+        zeta_j: Kinematic base parameter names.
+        zeta_y: Dynamic base parameter names.
+    """
+
+    joints: Sequence[str]
+    task_axes: str
+    zeta_j: Sequence[str]
+    zeta_y: Sequence[str]
+
+
+class SeriesTable(NamedTuple):
+    """The series flattened into named columns.
+
+    Attributes:
+        names: Column names, in order (``t`` first when recorded).
+        columns: One 1-D array per column.
+        units: Column name -> unit ("" when unknown).
+    """
+
+    names: list[str]
+    columns: list[np.ndarray]
+    units: dict[str, str]
+
+
+def _labels(series: str, width: int, kind: Components, names: ColumnNames) -> list[str]:
+    by_kind = {
+        "joint": list(names.joints),
+        "task": list(names.task_axes),
+        "zeta_j": list(names.zeta_j),
+        "zeta_y": list(names.zeta_y),
+    }
+    labels = by_kind.get(kind, [])
+    if len(labels) != width:  # e.g. nq != nv for a continuous joint: plain indices
+        labels = [str(i) for i in range(width)]
+    return labels
+
+
+def series_table(series: Mapping[str, np.ndarray], names: ColumnNames) -> SeriesTable:
+    """Flattens recorded series into named columns with units.
+
+    Args:
+        series: Series name -> array of shape (steps,) or (steps, width).
+        names: Joint, axis and parameter names.
+
+    Returns:
+        The columns; a (steps,) series keeps its name, a (steps, width) one becomes
+        ``<series>.<label>`` for each component.
+    """
+    column_names: list[str] = []
+    columns: list[np.ndarray] = []
+    units: dict[str, str] = {}
+    for key, array in series.items():
+        array = np.asarray(array)
+        unit, kind = SERIES_UNITS.get(key, ("1" if key.startswith("count_") else "", "index"))
+        if array.ndim == 1:
+            column_names.append(key)
+            columns.append(array)
+            units[key] = unit
+            continue
+        flat = array.reshape(array.shape[0], -1)
+        for i, label in enumerate(_labels(key, flat.shape[1], kind, names)):
+            column = f"{key}.{label}"
+            column_names.append(column)
+            columns.append(flat[:, i])
+            units[column] = parameter_unit(label) if kind == "zeta_y" else unit
+    return SeriesTable(column_names, columns, units)
+
+
+def _arrow_table(table: SeriesTable):
+    import pyarrow as pa
+
+    fields = [
+        pa.field(name, pa.from_numpy_dtype(column.dtype), metadata={"unit": table.units[name]})
+        for name, column in zip(table.names, table.columns, strict=True)
+    ]
+    schema = pa.schema(fields, metadata={"safesync.units": json.dumps(table.units)})
+    return pa.Table.from_arrays([pa.array(column) for column in table.columns], schema=schema)
+
+
+def parquet_bytes(table: SeriesTable) -> bytes:
+    """The columns as a Parquet file (zstd), units in the field and schema metadata."""
+    import pyarrow.parquet as pq
+
+    buffer = io.BytesIO()
+    pq.write_table(_arrow_table(table), buffer, compression="zstd")
+    return buffer.getvalue()
+
+
+def csv_bytes(table: SeriesTable) -> bytes:
+    """The columns as CSV: a header of the column names (quoted only where the CSV rules need
+    it), shortest round-trip floats."""
+    import pyarrow.csv as pc
+
+    header = io.StringIO()
+    csv.writer(header, lineterminator="\n").writerow(table.names)
+    buffer = io.BytesIO()
+    buffer.write(header.getvalue().encode())
+    pc.write_csv(_arrow_table(table), buffer, pc.WriteOptions(include_header=False))
+    return buffer.getvalue()
+
+
+SERIES_FILES = ("timeseries.npz", "timeseries.parquet", "timeseries.csv")
+"""The files :func:`write_series` writes into a run folder."""
+
+
+def write_series(folder, series: Mapping[str, np.ndarray], table: SeriesTable) -> None:
+    """Writes ``timeseries.npz``, ``timeseries.parquet`` and ``timeseries.csv`` into a run folder.
+
+    Args:
+        folder: A :class:`~safesync.experiment.run_folder.RunFolder` (atomic, manifest-listed
+            writes).
+        series: The recorded series (for the NPZ, as recorded).
+        table: The same series as named columns, from :func:`series_table`.
+    """
+    folder.write_npz("timeseries.npz", dict(series))
+    parquet = parquet_bytes(table)
+    folder.write("timeseries.parquet", lambda handle: handle.write(parquet))
+    text = csv_bytes(table)
+    folder.write("timeseries.csv", lambda handle: handle.write(text))
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading a run back
+# ---------------------------------------------------------------------------------------------
+
+
+class RunData(NamedTuple):
+    """A run folder, loaded.
+
+    Attributes:
+        folder: The run folder.
+        series: The columns: a pandas DataFrame (when pandas is installed and asked for), or a
+            dict column name -> 1-D numpy array.
+        summary: ``summary.json``.
+        config: ``config.resolved.yaml`` as plain data (None when absent).
+        units: Column name -> unit.
+    """
+
+    folder: Path
+    series: Any
+    summary: dict[str, Any]
+    config: dict[str, Any] | None
+    units: dict[str, str]
+
+    def vector(self, name: str) -> np.ndarray:
+        """The columns of one recorded series stacked again: ``run.vector("q")`` is (steps, n)."""
+        columns = [c for c in self.series if c == name or c.startswith(f"{name}.")]
+        if not columns:
+            raise KeyError(f"no series {name!r} in {self.folder}")
+        stacked = np.column_stack([np.asarray(self.series[c]) for c in columns])
+        return stacked[:, 0] if columns == [name] else stacked
+
+
+def _read_columns(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    parquet, csv, npz = (folder / f"timeseries.{ext}" for ext in ("parquet", "csv", "npz"))
+    if parquet.is_file() or csv.is_file():
+        if parquet.is_file():
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(parquet)
+        else:
+            import pyarrow.csv as pc
+
+            table = pc.read_csv(csv)
+        units = {
+            field.name: (field.metadata or {}).get(b"unit", b"").decode() for field in table.schema
+        }
+        columns = {name: table.column(name).to_numpy() for name in table.column_names}
+        return columns, units
+    if npz.is_file():
+        with np.load(npz) as archive:
+            return {name: archive[name] for name in archive.files}, {}
+    raise InputError(
+        f"{folder}: no timeseries.parquet, timeseries.csv or timeseries.npz; is it a run folder?"
+    )
+
+
+def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
+    """Loads a run folder written by ``safesync run``.
+
+    Args:
+        path: The run folder (or any file in it).
+        frame: Return the series as a pandas DataFrame (True), as a dict of numpy arrays
+            (False), or a DataFrame when pandas is installed (None, the default).
+
+    Returns:
+        The series, summary, resolved config and units. Units missing from the series file
+        (a CSV) are taken from ``summary.json`` (``series.units``).
+
+    Raises:
+        InputError: ``path`` is not a run folder.
+    """
+    folder = Path(path)
+    if folder.is_file():
+        folder = folder.parent
+    summary_path = folder / "summary.json"
+    if not summary_path.is_file():
+        raise InputError(f"{folder}: no summary.json; is it a run folder written by safesync run?")
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    columns, units = _read_columns(folder)
+    recorded_units = (summary.get("series") or {}).get("units") or {}
+    units = {name: units.get(name) or recorded_units.get(name, "") for name in columns}
+    config = None
+    config_path = folder / "config.resolved.yaml"
+    if config_path.is_file():
+        import yaml
+
+        config = yaml.safe_load(config_path.read_text(encoding="utf-8"))
+    series: Any = columns
+    if frame or frame is None:
+        try:
+            import pandas as pd
+        except ImportError:
+            if frame:
+                raise
+        else:
+            series = pd.DataFrame(columns)
+            series.attrs["units"] = units
+    return RunData(folder, series, summary, config, units)
