@@ -67,7 +67,8 @@ def test_ur5_columns_carry_its_joint_names():
     series = {"t": np.arange(steps, dtype=float), "q": np.zeros((steps, 3)),
               "zeta_j": np.zeros((steps, robot.kinematic.size)), "extra": np.zeros((steps, 2))}
     table = series_table(series, names)
-    assert table.names[:4] == ["t", "q.shoulder_pan_joint", "q.shoulder_lift_joint", "q.elbow_joint"]
+    assert table.names[:4] == [
+        "t", "q.shoulder_pan_joint", "q.shoulder_lift_joint", "q.elbow_joint"]
     assert [n for n in table.names if n.startswith("zeta_j.")] == [
         f"zeta_j.{name}" for name in robot.kinematic.names]
     assert table.names[-2:] == ["extra.0", "extra.1"] and table.units["extra.0"] == ""

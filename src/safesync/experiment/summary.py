@@ -3,8 +3,9 @@
 * ``max_abs_ep_over_km``: max over time of |e_p,i(t)| / k_m,i per axis, with the *true*
   (undelayed) error e_p = p_h(t) - p(t): below 1 means the safety bound held (Section III's
   objective e_p in Z).
-* ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the requested
-  duration (or the whole run if shorter); null when the run stopped before reaching that window, the ultimate bound of e_p and the convergence of e_pT.
+* ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the
+  requested duration (or the whole run if shorter), the ultimate bound of e_p and the convergence
+  of e_pT; null when the run stopped before reaching that window.
 * ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end.
 
 Supervised runs (a ``channel`` or ``safety`` section) add ``faults`` (every controlled stop:
