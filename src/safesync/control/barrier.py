@@ -54,10 +54,16 @@ def lyapunov_term(magnitude, bound):
 
 @njit(cache=True, inline="always")
 def margin_value(error, bound):
-    """min_i (1 - |e_i| / k_m,i), capped at 1 [-]: <= 0 outside the safe set, no exception."""
+    """min_i (1 - |e_i| / k_m,i), capped at 1 [-]: <= 0 outside the safe set, no exception.
+
+    NaN if any e_i or k_m,i is NaN (so that a ``margin >= limit`` test fails on it).
+    """
     margin = 1.0
     for i in range(error.shape[0]):
-        margin = min(margin, 1.0 - abs(error[i]) / bound[i])
+        value = 1.0 - abs(error[i]) / bound[i]
+        if value != value:
+            return np.nan
+        margin = min(margin, value)
     return margin
 
 

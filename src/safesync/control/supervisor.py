@@ -75,6 +75,7 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync import setting_rules
+from safesync.control.barrier import margin_value
 from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.control.synchronization_controller import (
     Measurement,
@@ -591,11 +592,11 @@ class SafetySupervisor:
             return self._stopped_step(t, q, qdot, age, False)
 
         # The BLF is only evaluated well inside its domain: stop before the bound.
-        error = sample.position - position
-        with np.errstate(invalid="ignore", divide="ignore"):
-            margin = float(np.min(1.0 - np.abs(error) / self.bounds))
+        error = np.ascontiguousarray(sample.position - position, dtype=np.float64)
+        margin = float(margin_value(error, self.bounds))
         if not margin >= self.settings.barrier_margin_stop:
-            axis = int(np.argmin(1.0 - np.abs(error) / self.bounds))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                axis = int(np.argmax(np.abs(error) / self.bounds))
             self._enter_stop(
                 t,
                 BarrierMarginFault(
