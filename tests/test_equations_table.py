@@ -83,12 +83,19 @@ def entry_point_attributes(owner: type) -> dict[str, object]:
         return {}
     aliases = {}
     for node in ast.walk(ast.parse(textwrap.dedent(inspect.getsource(init)))):
-        if (isinstance(node, ast.Assign) and isinstance(node.value, ast.Call)
-                and isinstance(node.value.func, ast.Name) and node.value.func.id == "entry_point"
-                and node.value.args):
+        if (
+            isinstance(node, ast.Assign)
+            and isinstance(node.value, ast.Call)
+            and isinstance(node.value.func, ast.Name)
+            and node.value.func.id == "entry_point"
+            and node.value.args
+        ):
             target, first = node.targets[0], node.value.args[0]
-            if (isinstance(target, ast.Attribute) and isinstance(first, ast.Attribute)
-                    and isinstance(first.value, ast.Name)):
+            if (
+                isinstance(target, ast.Attribute)
+                and isinstance(first, ast.Attribute)
+                and isinstance(first.value, ast.Name)
+            ):
                 module = init.__globals__[first.value.id]
                 aliases[target.attr] = getattr(module, first.attr)
     return aliases
@@ -118,7 +125,9 @@ def callees(function, owner: type | None) -> list[tuple[object, type | None]]:
                         found.append((alias, None))
                 elif base in namespace and hasattr(namespace[base], target.attr):
                     value = namespace[base]
-                    found.append((getattr(value, target.attr), value if inspect.isclass(value) else None))
+                    found.append(
+                        (getattr(value, target.attr), value if inspect.isclass(value) else None)
+                    )
     return found
 
 
@@ -176,15 +185,25 @@ def test_the_table_names_every_compiled_law_of_the_step():
     """Conversely, every compiled function of the control laws that the step runs is in the
     table (nothing runs that the theory page does not show)."""
     named = {id(python_function(resolve(n))) for row in table_rows() for n in dotted_names(row[2])}
-    law_modules = ("barrier", "damped_inverse", "torque_law", "update_laws", "integral_window",
-                   "history_stack")
+    law_modules = (
+        "barrier",
+        "damped_inverse",
+        "torque_law",
+        "update_laws",
+        "integral_window",
+        "history_stack",
+    )
     missing = []
     for module_name in law_modules:
         module = importlib.import_module(f"safesync.control.{module_name}")
         for attribute, value in vars(module).items():
             function = python_function(value)
-            if (function is not None and function.__module__ == module.__name__
-                    and not attribute.startswith("_") and id(function) in STEP
-                    and id(function) not in named):
+            if (
+                function is not None
+                and function.__module__ == module.__name__
+                and not attribute.startswith("_")
+                and id(function) in STEP
+                and id(function) not in named
+            ):
                 missing.append(f"control.{module_name}.{attribute}")
     assert not missing, missing
