@@ -94,7 +94,7 @@ def test_bad_urdf_through_robot_file(file: str, error: type, tmp_path: Path) -> 
 def test_messages_explain_the_inertia_problem() -> None:
     with pytest.raises(InvalidInertiaError, match=r"-1"):
         load_robot(BAD / "negative_mass.urdf", task_axes="x")
-    with pytest.raises(InvalidInertiaError, match=r"positive definite"):
+    with pytest.raises(InvalidInertiaError, match=r"not positive semi-definite"):
         load_robot(BAD / "non_pd_inertia.urdf", task_axes="x")
     with pytest.raises(InvalidInertiaError, match=r"mass"):
         load_robot(BAD / "zero_mass.urdf", task_axes="x")
@@ -169,8 +169,8 @@ GENERATED = [
         InvalidInertiaError,
     ),
     (
-        "semidefinite_inertia",
-        {"inertia": '<inertia ixx="0" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/>'},
+        "triangle_violating_inertia",
+        {"inertia": '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.05"/>'},
         InvalidInertiaError,
     ),
     ("text_damping", {"dynamics": '<dynamics damping="lots"/>'}, UrdfParseError),

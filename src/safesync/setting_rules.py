@@ -172,3 +172,45 @@ def check_safety_settings(settings: SafetySettings) -> None:
     BARRIER_MARGIN_STOP.check(s.barrier_margin_stop, "safety.barrier_margin_stop")
     check_scalar_or_each(STOP_GAIN, s.stop_kp, "safety.stop_kp")
     check_scalar_or_each(STOP_GAIN, s.stop_kd, "safety.stop_kd")
+
+
+# --------------------------------------------------------------------------- resource bounds
+# Every rate, size and duration of a run has an upper bound, checked before anything is
+# allocated (docs/reliability.md); the memory a run needs is estimated by
+# safesync.experiment.resources with the robot's sizes.
+
+PLANT_RATE = NumberRule(0.0, strict=True, hi=1e6, unit="Hz")
+"""simulation.plant_rate [Hz]: > 0 and <= 1 MHz."""
+CONTROL_RATE = NumberRule(0.0, strict=True, hi=1e5, unit="Hz")
+"""simulation.control_rate [Hz]: > 0 and <= 100 kHz."""
+DURATION = NumberRule(0.0, strict=True, hi=1e8, unit="s")
+"""simulation.duration [s]: > 0 and <= 1e8 s (the step count is bounded too)."""
+SAMPLE_RATE = NumberRule(0.0, strict=True, hi=1e5, unit="Hz")
+"""delay.sample_rate and channel.sensor_rate_hz [Hz]: > 0 and <= 100 kHz."""
+DELAY = NumberRule(0.0, hi=1e4, unit="s")
+"""delay.T and channel.delay_s [s]: >= 0 and <= 10 000 s."""
+MAX_PLANT_STEPS = 10**9
+"""The largest number of plant steps (duration x plant_rate) a run may take."""
+
+
+def check_step_count(duration_s: float, plant_rate_hz: float) -> int:
+    """The plant steps of a run, at most :data:`MAX_PLANT_STEPS`.
+
+    Raises:
+        InputError: ``simulation.duration: the run would take ... plant steps ...``.
+    """
+    steps = duration_s * plant_rate_hz
+    if steps > MAX_PLANT_STEPS:
+        raise InputError(step_count_problem(duration_s, plant_rate_hz))
+    return int(steps)
+
+
+def step_count_problem(duration_s: float, plant_rate_hz: float) -> str:
+    """The message of a run with too many plant steps (names the keys to change)."""
+    steps = duration_s * plant_rate_hz
+    return (
+        f"simulation.duration: the run would take {steps:.3g} plant steps "
+        f"(duration {duration_s:g} s x plant_rate {plant_rate_hz:g} Hz), more than the "
+        f"{MAX_PLANT_STEPS:.0e} allowed (at about 1-5 us per step: {steps * 3e-6 / 3600:.3g} h "
+        "or more); shorten simulation.duration or lower simulation.plant_rate"
+    )

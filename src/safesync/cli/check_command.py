@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 
 from safesync.exceptions import InputError
+
+MAX_PREFLIGHT_SAMPLES = 10**6
+"""The most reference samples a preflight checks (each is one inverse kinematics solve)."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -46,21 +48,32 @@ def execute(args: argparse.Namespace) -> int:
     from safesync.experiment.assembly import assemble_parts
     from safesync.experiment.config import load_experiment
     from safesync.experiment.preflight import preflight
+    from safesync.experiment.run_folder import json_text
+    from safesync.rules import NumberRule
 
-    if not args.rate > 0:
-        raise InputError(f"--rate: must be > 0, got {args.rate}")
+    preflight_rate = NumberRule(0.0, strict=True, hi=1000.0, unit="Hz")  # samples per second
+    singular_threshold = NumberRule(0.0, strict=True)  # [m/rad]
+    rate = preflight_rate.check(args.rate, "--rate")
+    threshold = singular_threshold.check(args.singular_threshold, "--singular-threshold")
     config = load_experiment(args.config, args.overrides)
+    samples = config.simulation.duration * rate + 1
+    if samples > MAX_PREFLIGHT_SAMPLES:
+        raise InputError(
+            f"--rate: {rate:g} Hz over simulation.duration = {config.simulation.duration:g} s is "
+            f"{samples:.3g} reference samples, more than {MAX_PREFLIGHT_SAMPLES:.0e}; lower --rate "
+            "or check a shorter duration (--set simulation.duration=...)"
+        )
     parts = assemble_parts(config)
     robot = parts.robot
     bounds = np.array(config.bounds.k_m, dtype=float)
     human_bounds = None if config.bounds.human is None else np.array(config.bounds.human)
-    report = preflight(parts, bounds, human_bounds, args.rate, args.singular_threshold, config.seed)
+    report = preflight(parts, bounds, human_bounds, rate, threshold, config.seed)
     warnings = report.warnings
     if args.json:
         data = dataclasses.asdict(report)
         data["warnings"] = warnings
         data["refused"] = not report.start_inside_bounds
-        print(json.dumps(data, indent=2))
+        print(json_text(data), end="")  # NaN and inf as null: valid JSON
     else:
         print(
             f"experiment {config.name}: robot {robot.loaded.urdf_path}, task axes {robot.task_axes}"

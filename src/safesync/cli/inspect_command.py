@@ -128,15 +128,22 @@ def parse_lock(text: str) -> dict[str, float | None]:
     return lock
 
 
-def parse_int(text: str, flag: str, minimum: int) -> int:
-    """Parses an integer >= ``minimum``; raises :class:`InputError` naming ``flag`` otherwise."""
+def parse_int(text: str, flag: str, minimum: int, maximum: int | None = None) -> int:
+    """Parses an integer in [minimum, maximum]; raises :class:`InputError` naming ``flag``."""
+    from safesync.rules import IntegerRule
+
     try:
         value = int(str(text).strip())
     except ValueError:
         value = None
-    if value is None or value < minimum:
-        raise InputError(f"{flag}: expected an integer >= {minimum}, got {text!r}")
+    rule = IntegerRule(minimum, maximum)
+    if value is None or not rule.accepts(value):
+        raise InputError(f"{flag}: expected {rule.describe()}, got {text!r}")
     return value
+
+
+MAX_SAMPLES = 100_000
+"""The largest ``--samples`` (the stacked regressors of 10^5 states take about 0.1-1 GB)."""
 
 
 def _export_path(text: str) -> Path:
@@ -396,7 +403,7 @@ def execute(args: argparse.Namespace) -> int:
     from safesync.model.identities import check_identities, reachable_extent, sample_states
     from safesync.model.robot_description import validate_task_axes
 
-    samples = parse_int(args.samples, "--samples", 1)
+    samples = parse_int(args.samples, "--samples", 1, MAX_SAMPLES)
     seed = parse_int(args.seed, "--seed", 0)
     task_offset = gravity = lock = task_axes = export = None
     if args.task_offset is not None:

@@ -30,6 +30,7 @@ from safesync.control.synchronization_controller import (
 from safesync.exceptions import InputError
 from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
 from safesync.experiment.initial_estimates import resolve_initial_vector
+from safesync.experiment.located_errors import located_in
 from safesync.experiment.variants import VARIANTS
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
 from safesync.human.channel import ChannelSettings, SimulatedChannel
@@ -359,6 +360,7 @@ def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
     return parts.human.sample(0.0).position - p0, fresh.delayed(0.0).position - p0
 
 
+@located_in
 def assemble_parts(config: ExperimentConfig) -> ExperimentParts:
     """Builds every object of a run (nominal model, gain design, controller) without the start
     checks of :func:`assemble` (the preflight reports those instead of refusing)."""
@@ -385,22 +387,29 @@ def assemble_parts(config: ExperimentConfig) -> ExperimentParts:
     )
 
 
+@located_in
 def assemble(config: ExperimentConfig) -> ExperimentParts:
     """Builds every object of a run from its config.
 
     Raises:
         InputError: Any invalid combination, including a start outside the barrier bounds
-            (|e_pT,i(0)| >= k_m,i), where the BLF is undefined: such a run is refused.
+            (|e_pT,i(0)| >= k_m,i), where the BLF is undefined: such a run is refused. The
+            message names the config file, line and key (:mod:`.located_errors`).
     """
     parts = assemble_parts(config)
     robot = parts.robot
     bounds = np.array(config.bounds.k_m, dtype=float)
     if bounds.size != robot.dof:
-        raise InputError(f"bounds: expected {robot.dof} bounds for task axes {robot.task_axes!r}")
+        key = "bounds.k_m" if config.bounds.human is None else "bounds.human"
+        raise InputError(
+            f"{key}: expected {robot.dof} bounds for task axes {robot.task_axes!r}, got "
+            f"{bounds.size}"
+        )
     _, delayed_error = start_errors(parts)
     if np.any(np.abs(delayed_error) >= bounds):
+        key = "initial.q" if config.initial.q is not None else "initial.p"
         raise InputError(
-            f"initial: the start error e_pT(0) = {np.round(delayed_error, 6).tolist()} m is not "
+            f"{key}: the start error e_pT(0) = {np.round(delayed_error, 6).tolist()} m is not "
             f"inside the bounds k_m = {bounds.tolist()} m; the barrier is undefined there, so the "
             "run is refused (move initial.p / initial.q, or widen the bounds)"
         )
@@ -493,6 +502,7 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
     return SupervisedLoop(supervisor, channel, rearm)
 
 
+@located_in
 def build_control_loop(config: ExperimentConfig, parts: ExperimentParts) -> ControlLoop:
     """The loop of a run: the paper's ideal delay loop without ``channel``/``safety`` sections,
     else the supervised loop (:func:`build_supervised_loop`)."""

@@ -637,6 +637,9 @@ class ExperimentConfig:
             ``safety`` the run uses the ideal delay loop; with either, the supervised loop.
         seed: Random seed, >= 0.
         source_path: Absolute path of the config file; None when built from a dict.
+        source_name: The config file as the user named it (in messages).
+        key_lines: Line of each key path in the file (see :meth:`locate`).
+        key_overrides: The ``--set`` argument that set each key path.
     """
 
     name: str
@@ -653,6 +656,28 @@ class ExperimentConfig:
     channel: ChannelConfig | None = None
     safety: SafetyConfig | None = None
     source_path: Path | None = field(default=None, compare=False)
+    source_name: str = field(default="<config>", compare=False, repr=False)
+    key_lines: Mapping[KeyPath, int] = field(default_factory=dict, compare=False, repr=False)
+    key_overrides: Mapping[KeyPath, str] = field(default_factory=dict, compare=False, repr=False)
+
+    def locate(self, path: KeyPath, message: str) -> str:
+        """A problem found after validation (e.g. while the run is assembled), located like
+        the validator's: ``file:line: dotted.key: message`` or ``--set k=v: message``.
+
+        Args:
+            path: The key path, e.g. ``("initial", "zeta_j")``.
+            message: What is wrong.
+        """
+        for n in range(len(path), 0, -1):
+            text = self.key_overrides.get(path[:n])
+            if text is not None:
+                key = f": {format_key_path(path)}" if n != len(path) else ""
+                return f"--set {text}{key}: {message}"
+        for n in range(len(path), 0, -1):
+            line = self.key_lines.get(path[:n])
+            if line is not None:
+                return f"{self.source_name}:{line}: {format_key_path(path)}: {message}"
+        return f"{self.source_name}: {format_key_path(path)}: {message}"
 
     @property
     def supervised(self) -> bool:
@@ -743,6 +768,11 @@ class _Context:
 
     def report(self, path: KeyPath, message: str) -> None:
         """Record a problem at ``path`` (a dotted key is prefixed when ``path`` is not root)."""
+        order, prefix = self.locate(path)
+        self._problems.append((order, f"{prefix}: {message}"))
+
+    def locate(self, path: KeyPath) -> tuple[tuple[int, float], str]:
+        """(sort order, ``file:line: key`` or ``--set text`` prefix) of a key path."""
         origin = self._origin(path)
         if origin is not None:
             text, override_path, index = origin
@@ -754,8 +784,7 @@ class _Context:
             location = self.name if line is None else f"{self.name}:{line}"
             show_path = bool(path)
             order = (0, math.inf if line is None else line)
-        prefix = f"{location}: {format_key_path(path)}" if show_path else location
-        self._problems.append((order, f"{prefix}: {message}"))
+        return order, f"{location}: {format_key_path(path)}" if show_path else location
 
     def report_raw(self, order_index: int, message: str) -> None:
         """Record a problem that is already fully formatted (e.g. a bad --set argument)."""
@@ -1462,6 +1491,12 @@ def _check_rates(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> No
     plant, control = values["plant_rate"], values["control_rate"]
     if not _ok(plant, control):
         return
+    duration = values["duration"]
+    if _ok(duration) and duration * plant > rules.MAX_PLANT_STEPS:
+        message = rules.step_count_problem(duration, plant)
+        ctx.report((*path, "duration"), message.split(": ", 1)[1])
+        values["duration"] = INVALID
+        return
     ratio = plant / control
     nearest = round(ratio)
     if nearest < 1 or abs(ratio - nearest) > RATE_RATIO_TOLERANCE * max(1.0, ratio):
@@ -1501,6 +1536,7 @@ def _check_task_dimension(values: dict, raw: Mapping, ctx: _Context, path: KeyPa
         dim, source = len(bounds.k_m), "the task dimension, from the length of the bounds"
     else:
         return
+    disagree = []
     if (
         _ok(human)
         and isinstance(human, HumanCircle | HumanEllipse | HumanLissajous)
@@ -1508,9 +1544,18 @@ def _check_task_dimension(values: dict, raw: Mapping, ctx: _Context, path: KeyPa
     ):
         ctx.report(("human", "center"), f"must have {dim} elements ({source}), got {human.dim}")
         values["human"] = INVALID
+        disagree.append(f"human.center has {human.dim}")
     if _ok(initial) and initial.p is not None and len(initial.p) != dim:
         ctx.report(("initial", "p"), f"must have {dim} elements ({source}), got {len(initial.p)}")
         values["initial"] = INVALID
+        disagree.append(f"initial.p has {len(initial.p)}")
+    if disagree and (robot is INVALID or robot.task_axes is None):
+        key = "human" if bounds.human is not None else "k_m"
+        ctx.report(
+            ("bounds", key),
+            f"has {dim} elements but {' and '.join(disagree)}: the task-space vectors disagree "
+            "(robot.task_axes, e.g. xy or xyz, says which dimension is meant)",
+        )
 
 
 def _check_channel(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
@@ -1660,7 +1705,7 @@ _ROBOT = _Section(
             None,
         ),
         _Field("lock", _Nullable(_MappingOf(_Nullable(_ANY), "joint names")), None),
-        _Field("gravity", _Nullable(_VEC3), None),
+        _Field("gravity", _Nullable(_Vector(_Number(-1000.0, hi=1000.0), lengths=(3,))), None),
         _Field("friction", _Nullable(_FRICTION), None),
         _Field("nominal", _Nullable(_NOMINAL_SECTION), None),
     ),
@@ -1727,9 +1772,9 @@ _HUMAN = _Tagged(
 _DELAY = _Section(
     DelayConfig,
     (
-        _Field("T", _NONNEG),
+        _Field("T", _Number.of(rules.DELAY)),
         _Field("before_first_sample", _Choice(("hold", "first_sample")), "hold"),
-        _Field("sample_rate", _Nullable(_POS), None),
+        _Field("sample_rate", _Nullable(_Number.of(rules.SAMPLE_RATE)), None),
     ),
 )
 
@@ -1813,9 +1858,9 @@ _INITIAL = _Section(
 _SIMULATION = _Section(
     SimulationConfig,
     (
-        _Field("duration", _POS),
-        _Field("plant_rate", _POS, 1000.0),
-        _Field("control_rate", _POS, 100.0),
+        _Field("duration", _Number.of(rules.DURATION)),
+        _Field("plant_rate", _Number.of(rules.PLANT_RATE), 1000.0),
+        _Field("control_rate", _Number.of(rules.CONTROL_RATE), 100.0),
         _Field("integrator", _Choice(("rk4", "scipy")), "rk4"),
         _Field("rtol", _POS, 1e-9),
         _Field("atol", _POS, 1e-11),
@@ -1837,8 +1882,8 @@ _PROBABILITY = _Number(0.0, hi=1.0)
 _CHANNEL = _Section(
     ChannelConfig,
     (
-        _Field("sensor_rate_hz", _Nullable(_POS), None),
-        _Field("delay_s", _Nullable(_NONNEG), None),
+        _Field("sensor_rate_hz", _Nullable(_Number.of(rules.SAMPLE_RATE)), None),
+        _Field("delay_s", _Nullable(_Number.of(rules.DELAY)), None),
         _Field("jitter", _Choice(("none", "uniform", "gamma")), "none"),
         _Field("jitter_low_s", _NONNEG, 0.0),
         _Field("jitter_high_s", _NONNEG, 0.0),
@@ -2047,7 +2092,19 @@ def experiment_from_document(
         source, base_dir = None, Path.cwd()
     ctx = _Context(document.name, document.line_of, base_dir, check_files)
     config = _validate(document.data, ctx, overrides)
-    return replace(config, source_path=source)
+    lines = {}
+    for key_path in document.key_paths():
+        line = document.line_of(key_path)
+        if line is not None:
+            lines[key_path] = line
+    replaced = {key_path: text for key_path, (text, _, _) in ctx.origins.items()}
+    return replace(
+        config,
+        source_path=source,
+        source_name=document.name,
+        key_lines=lines,
+        key_overrides=replaced,
+    )
 
 
 def load_experiment(

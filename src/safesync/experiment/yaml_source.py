@@ -130,6 +130,10 @@ class YamlDocument:
         return iter(self._node_lines)
 
 
+MAX_YAML_BYTES = 4 * 2**20
+"""The largest YAML file read (4 MiB): reading stops there (``/dev/zero`` is refused at once)."""
+
+
 def load_yaml(path: str | Path) -> YamlDocument:
     """Read and parse a YAML file, keeping line numbers.
 
@@ -146,7 +150,17 @@ def load_yaml(path: str | Path) -> YamlDocument:
     file = Path(path)
     name = str(path)
     try:
-        text = file.read_text(encoding="utf-8")
+        if file.exists() and not file.is_file():
+            what = "a folder" if file.is_dir() else "not a regular file (a device or a pipe)"
+            raise config_error([f"{name}: {what}; expected a YAML file"])
+        with file.open("rb") as handle:
+            raw = handle.read(MAX_YAML_BYTES + 1)
+        if len(raw) > MAX_YAML_BYTES:
+            limit = MAX_YAML_BYTES // 2**20
+            raise config_error(
+                [f"{name}: larger than {limit} MiB; not an experiment or robot file"]
+            )
+        text = raw.decode("utf-8")
     except FileNotFoundError:
         raise config_error([f"{name}: file not found"]) from None
     except UnicodeDecodeError as exc:

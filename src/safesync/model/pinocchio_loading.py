@@ -148,13 +148,13 @@ def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
                 [i["ixz"], i["iyz"], i["izz"]],
             ]
         )
-        eig = np.linalg.eigvalsh(matrix) if np.all(np.isfinite(matrix)) else np.array([np.nan])
-        if not np.all(np.isfinite(eig)) or eig.min() <= 0.0:
+        problem = inertia_problem(value, matrix)
+        if problem is not None:
             raise InvalidInertiaError(
-                f"{path}: link {link.get('name')!r} has an inertia tensor that is not positive "
-                f"definite: ixx={i['ixx']}, ixy={i['ixy']}, ixz={i['ixz']}, iyy={i['iyy']}, "
-                f"iyz={i['iyz']}, izz={i['izz']} (eigenvalues {np.array2string(eig, precision=4)})"
+                f"{path}: link {link.get('name')!r}: {problem}: ixx={i['ixx']}, ixy={i['ixy']}, "
+                f"ixz={i['ixz']}, iyy={i['iyy']}, iyz={i['iyz']}, izz={i['izz']}"
             )
+    _check_joint_limits(root, path)
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
@@ -170,13 +170,81 @@ def _validate_inertias(model: pin.Model, path: Path) -> None:
                 f"{path}: the body moved by joint {model.names[j]!r} has non-positive mass "
                 f"{inertia.mass}"
             )
-        tensor = np.asarray(inertia.inertia)
-        eig = np.linalg.eigvalsh(tensor) if np.all(np.isfinite(tensor)) else np.array([np.nan])
-        if not np.all(np.isfinite(eig)) or eig.min() <= 0.0:
+        problem = inertia_problem(inertia.mass, np.asarray(inertia.inertia))
+        if problem is not None:
             raise InvalidInertiaError(
-                f"{path}: the body moved by joint {model.names[j]!r} has a rotational inertia that "
-                f"is not positive definite (eigenvalues {np.array2string(eig, precision=4)})"
+                f"{path}: the body moved by joint {model.names[j]!r}: {problem}"
             )
+
+
+MAX_MASS_KG = 1e6
+"""The largest mass of a link [kg] (a larger one is a unit mistake, not a robot)."""
+
+MAX_INERTIA_KG_M2 = 1e6
+"""The largest principal moment of inertia of a link [kg m^2]."""
+
+
+def inertia_problem(mass: float, tensor: np.ndarray) -> str | None:
+    """What is wrong with a body's mass and rotational inertia about its COM, or None.
+
+    Accepted, as Pinocchio accepts them: 0 < mass <= 1e6 kg and a symmetric tensor whose
+    principal moments are >= 0 (positive *semi*-definite: a thin rod has one zero moment) and
+    satisfy the triangle inequality I_a + I_b >= I_c of a physical body, both up to a rounding
+    allowance of 1e-9 of the largest moment. A negative moment stays refused.
+    """
+    if not (np.isfinite(mass) and 0.0 < mass <= MAX_MASS_KG):
+        return f"mass {mass} kg is not in (0, {MAX_MASS_KG:g}] kg"
+    if not np.all(np.isfinite(tensor)):
+        return "the inertia tensor is not finite"
+    moments = np.linalg.eigvalsh(tensor)
+    allowance = 1e-9 * max(float(np.max(np.abs(moments))), 1e-300)
+    shown = np.array2string(moments, precision=4)
+    if moments.min() < -allowance:
+        return (
+            "the inertia tensor is not positive semi-definite: it has a negative principal "
+            f"moment (eigenvalues {shown})"
+        )
+    if moments.max() > MAX_INERTIA_KG_M2:
+        return f"a principal moment exceeds {MAX_INERTIA_KG_M2:g} kg m^2 (eigenvalues {shown})"
+    a, b, c = moments  # ascending: the binding inequality is a + b >= c
+    if a + b < c - allowance:
+        return (
+            "the principal moments violate the triangle inequality I1 + I2 >= I3 of a physical "
+            f"body (eigenvalues {shown})"
+        )
+    return None
+
+
+def _check_joint_limits(root: ET.Element, path: Path) -> None:
+    """Every ``<limit>`` is numeric, lower <= upper, effort and velocity >= 0."""
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        if limit is None:
+            continue
+        name = joint.get("name")
+        try:
+            values = {k: float(limit.get(k)) for k in ("lower", "upper", "effort", "velocity")
+                      if limit.get(k) is not None}  # fmt: skip
+        except ValueError as exc:
+            raise UrdfParseError(f"{path}: joint {name!r}: <limit> values must be numbers") from exc
+        if any(not np.isfinite(v) for v in values.values()):
+            raise UrdfParseError(
+                f"{path}: joint {name!r}: <limit {_attributes(values)}> must be finite"
+            )
+        lower, upper = values.get("lower"), values.get("upper")
+        if lower is not None and upper is not None and lower > upper:
+            raise UrdfParseError(
+                f"{path}: joint {name!r}: <limit lower={lower:g} upper={upper:g}> has lower > upper"
+            )
+        for key in ("effort", "velocity"):
+            if values.get(key, 0.0) < 0.0:
+                raise UrdfParseError(
+                    f"{path}: joint {name!r}: <limit {key}={values[key]:g}> must be >= 0"
+                )
+
+
+def _attributes(values: dict[str, float]) -> str:
+    return " ".join(f"{k}={v:g}" for k, v in values.items())
 
 
 def locked_joint_reference(

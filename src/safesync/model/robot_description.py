@@ -19,9 +19,8 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import yaml
-
 from safesync.exceptions import ConfigError, RobotModelError, UrdfNotFoundError
+from safesync.experiment.yaml_source import load_yaml
 from safesync.shipped import shipped_robot_path
 
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
@@ -129,6 +128,20 @@ def _vector3(value: object, key: str, file: str) -> tuple[float, float, float]:
     return (out[0], out[1], out[2])
 
 
+MAX_GRAVITY = 1000.0
+"""The largest gravity magnitude a robot file may give [m/s^2] (about 100 g)."""
+
+
+def _gravity(value: object, file: str) -> tuple[float, float, float]:
+    gravity = _vector3(value, "gravity", file)
+    if math.hypot(*gravity) > MAX_GRAVITY:
+        raise ConfigError(
+            f"{file}: gravity: |g| = {math.hypot(*gravity):g} m/s^2 exceeds {MAX_GRAVITY:g} m/s^2 "
+            "(Earth: 9.81)"
+        )
+    return gravity
+
+
 def _number_list(value: object, key: str, file: str) -> tuple[float, ...]:
     if not isinstance(value, Sequence) or isinstance(value, str):
         raise ConfigError(f"{file}: {key}: expected a list of numbers, got {value!r}")
@@ -193,10 +206,7 @@ def load_robot_file(path: Path) -> RobotDescription:
     if not path.is_file():
         raise UrdfNotFoundError(f"robot file not found: {path}")
     file = str(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{file}: does not parse as YAML: {exc}") from exc
+    data = load_yaml(path).data  # duplicate keys refused (both lines), like experiment files
     if not isinstance(data, Mapping):
         raise ConfigError(f"{file}: expected a mapping at the top level, got {type(data).__name__}")
     unknown = set(data) - set(ROBOT_FILE_KEYS)
@@ -238,7 +248,7 @@ def load_robot_file(path: Path) -> RobotDescription:
     return RobotDescription(
         source=source,
         source_kind=kind,
-        gravity=_vector3(data.get("gravity", DEFAULT_GRAVITY), "gravity", file),
+        gravity=_gravity(data.get("gravity", DEFAULT_GRAVITY), file),
         task_frame=None if task.get("frame") is None else str(task["frame"]),
         task_offset=_vector3(task.get("offset", (0.0, 0.0, 0.0)), "task.offset", file),
         task_axes=axes,

@@ -115,6 +115,11 @@ def _revolute_axis(model: pin.Model, jid: int) -> tuple[np.ndarray, bool]:
     joint.calc(data, pin.neutral(model))
     subspace = np.array(data.S).reshape(6)
     linear, angular = subspace[:3], subspace[3:]
+    if not np.all(np.isfinite(subspace)) or np.linalg.norm(subspace) <= 1e-12:
+        raise UnsupportedJointError(
+            f"joint {model.names[jid]!r} ({joint.shortname()}) has a zero axis (URDF "
+            "<axis xyz='0 0 0'>): give it a unit direction, e.g. xyz='0 0 1'"
+        )
     if np.linalg.norm(linear) > 1e-12 or abs(np.linalg.norm(angular) - 1.0) > 1e-9:
         raise UnsupportedJointError(
             f"joint {model.names[jid]!r} ({joint.shortname()}) is not revolute (motion subspace "

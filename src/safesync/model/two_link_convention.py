@@ -76,9 +76,19 @@ def two_link_to_base_matrix(dynamic: DynamicRegressor, samples: int = 40) -> np.
     """
     structure = dynamic.structure
     if structure.dof != 2 or dynamic.size != 7 or np.any(structure.continuous):
+        continuous = [
+            name for name, c in zip(structure.joint_names, structure.continuous, strict=True) if c
+        ]
+        reason = (
+            f"joint(s) {', '.join(map(repr, continuous))} are continuous (unbounded angles); the "
+            "paper's arm has revolute joints"
+            if continuous and structure.dof == 2 and dynamic.size == 7
+            else f"this robot has {structure.dof} joints and {dynamic.size} base parameters"
+        )
         raise InputError(
-            "the paper_2link convention needs a planar 2-link arm with 7 dynamic base parameters; "
-            f"this robot has {structure.dof} joints and {dynamic.size} base parameters"
+            "initial.zeta_y_convention: the paper_2link convention needs a planar 2-link arm "
+            f"with revolute joints and 7 dynamic base parameters; {reason} (use "
+            "initial.zeta_y_convention: base)"
         )
     rng = np.random.default_rng(7)
     qs = random_configurations(structure, samples, rng)
