@@ -359,8 +359,8 @@ def test_unknown_key_for_the_human_source(workspace: Path) -> None:
         ("k_phi: 1.0", "k_phi: -0.5", "controller.k_phi", "must be a finite number >= 0, got -0.5"),
         ("k_r: 0.1", "k_r: .inf", "controller.k_r", "must be a finite number > 0, got inf"),
         ("k: 100.0", "k: .nan", "controller.k", "must be a finite number >= 0, got nan"),
-        ("T: 0.45", "T: -0.1", "delay.T", "must be a finite number >= 0, got -0.1"),
-        ("T: 0.45", "T: -.inf", "delay.T", "must be a finite number >= 0, got -inf"),
+        ("T: 0.45", "T: -0.1", "delay.T", "must be a finite number >= 0 and <= 10000 s, got -0.1"),
+        ("T: 0.45", "T: -.inf", "delay.T", "must be a finite number >= 0 and <= 10000 s, got -inf"),
         ("N: 25", "N: 0", "icl.N", "must be an integer >= 1 and <= 10000, got 0"),
         ("N: 25", "N: 2.5", "icl.N", "must be an integer >= 1 and <= 10000, got 2.5"),
         ("seed: 3", "seed: -1", "seed", "must be an integer >= 0, got -1"),
@@ -384,13 +384,13 @@ def test_unknown_key_for_the_human_source(workspace: Path) -> None:
         ("coulomb: [0.0, 0.1]", "coulomb: [0.0, -0.1]", "robot.friction.coulomb[1]", ">= 0"),
         ("damping: 0.02", "damping: -1", "controller.inverse.damping", ">= 0, got -1"),
         ("threshold: 0.1", "threshold: 0", "controller.inverse.threshold", "> 0, got 0"),
-        ("duration: 50.0", "duration: 0", "simulation.duration", "> 0, got 0"),
+        ("duration: 50.0", "duration: 0", "simulation.duration", "> 0 and <= 100000000 s, got 0"),
         ("rtol: 1.0e-9", "rtol: -1.0e-9", "simulation.rtol", "> 0, got -1e-09"),
         ("name: paper_planar2dof", "name: a/b", "name", "folder name"),
         ("name: paper_planar2dof", "name: 12", "name", "expected a string, got 12"),
         ("zeta_j: [0.5, 0.25]", "zeta_j: []", "initial.zeta_j", "non-empty list"),
         ("zeta_j: [0.5, 0.25]", "zeta_j: true", "initial.zeta_j", "expected a list of numbers"),  # one number is a broadcast (issue 7)
-        ("sample_rate: 50", "sample_rate: 0", "delay.sample_rate", "> 0, got 0"),
+        ("sample_rate: 50", "sample_rate: 0", "delay.sample_rate", "> 0 and <= 100000 Hz, got 0"),
     ],
 )
 def test_value_errors_name_file_line_and_key(
@@ -675,7 +675,7 @@ def test_unknown_override_key(workspace: Path) -> None:
         ("controller.k_r.x=3", "cannot set 'x': controller.k_r holds 0.1, not a mapping"),
         ("initial.zeta_j.7=3", "initial.zeta_j is a list of 2 elements"),
         ("simulation.integrator=euler", "must be one of rk4, scipy"),
-        ("delay.T=.inf", "--set delay.T=.inf: must be a finite number >= 0, got inf"),
+        ("delay.T=.inf", "--set delay.T=.inf: must be a finite number >= 0 and <= 10000 s, got inf"),
     ],
 )
 def test_bad_override_value(workspace: Path, override: str, expected: str) -> None:
@@ -816,7 +816,7 @@ def test_channel_and_safety_are_optional_with_defaults(workspace: Path) -> None:
 @pytest.mark.parametrize(
     ("old", "new", "key", "expected"),
     [
-        ("  delay_s: 0.4", "  delay_s: -0.1", "channel.delay_s", ">= 0, got -0.1"),
+        ("  delay_s: 0.4", "  delay_s: -0.1", "channel.delay_s", ">= 0 and <= 10000 s, got -0.1"),
         ("  noise_std_m: 1e-3", "  noise_std_m: '1e-3'", "channel.noise_std_m",
          "expected a number, got the string '1e-3'"),
         ("  ge_p_bad_to_good: 0.2", "  ge_p_bad_to_good: 1.5", "channel.ge_p_bad_to_good",

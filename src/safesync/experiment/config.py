@@ -671,8 +671,7 @@ class ExperimentConfig:
         for n in range(len(path), 0, -1):
             text = self.key_overrides.get(path[:n])
             if text is not None:
-                key = f": {format_key_path(path)}" if n != len(path) else ""
-                return f"--set {text}{key}: {message}"
+                return f"--set {text}: {format_key_path(path)}: {message}"
         for n in range(len(path), 0, -1):
             line = self.key_lines.get(path[:n])
             if line is not None:
