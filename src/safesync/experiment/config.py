@@ -78,6 +78,9 @@ InitialVector = Vector | float | dict[str, float] | str
 parameter name, or ``nominal``; resolved against the robot by
 :func:`safesync.experiment.initial_estimates.resolve_initial_vector`."""
 
+#: File formats ``output.figure_format`` accepts.
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
 #: Relative tolerance of the check "plant_rate is an integer multiple of control_rate".
 RATE_RATIO_TOLERANCE = 1e-9
 
@@ -497,11 +500,15 @@ class OutputConfig:
             :attr:`ExperimentConfig.output_dir`).
         plots: Whether to write plots.
         overwrite: Whether an existing output directory may be overwritten.
+        figure_format: File formats of the figures, any of ``png``, ``svg``, ``pdf``.
+        dpi: Resolution of the raster figures [dots per inch], > 0 and <= 2400.
     """
 
     dir: str | None = None
     plots: bool = True
     overwrite: bool = False
+    figure_format: tuple[str, ...] = ("png",)
+    dpi: float = 150.0
 
 
 @dataclass(frozen=True)
@@ -1873,6 +1880,12 @@ _OUTPUT = _Section(
         _Field("dir", _Nullable(_Text()), None),
         _Field("plots", _Flag(), True),
         _Field("overwrite", _Flag(), False),
+        _Field(
+            "figure_format",
+            _Vector(_Choice(FIGURE_FORMATS), what="figure formats"),
+            ("png",),
+        ),
+        _Field("dpi", _Number(0.0, strict=True, hi=2400.0), 150.0),
     ),
 )
 

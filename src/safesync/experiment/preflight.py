@@ -105,6 +105,27 @@ def _intervals(t: np.ndarray, flags: np.ndarray, values: np.ndarray, worst) -> l
     return out
 
 
+def unreachable_intervals(
+    plant, human, end_s: float, q0: np.ndarray, seed: int = 0, sample_rate_hz: float = 10.0
+) -> list[Interval]:
+    """Where the reference p_h(t), t in [0, end_s], lies outside the reachable workspace.
+
+    The same test as the preflight (the IK residual above ``REACH_TOLERANCE_M``), at a coarser
+    rate and with one restart, cheap enough to shade every run's figures.
+
+    Args:
+        plant: The true plant.
+        human: The human trajectory p_h(t).
+        end_s: Last time checked [s].
+        q0: Initial configuration the IK continues from [rad].
+        seed: Seed of the IK restart.
+        sample_rate_hz: Reference samples per second.
+    """
+    t = np.linspace(0.0, end_s, max(2, int(end_s * sample_rate_hz) + 1))
+    motion = follow_reference(plant, human, t, q0, seed, restarts=1)
+    return _intervals(t, motion.residual > REACH_TOLERANCE_M, motion.residual, np.max)
+
+
 def preflight(
     parts: ExperimentParts,
     bounds: np.ndarray,

@@ -1,9 +1,13 @@
 """Running one experiment: config in, run folder out.
 
-The folder holds ``config.resolved.yaml`` (the validated config with every default filled in),
-``timeseries.npz`` and ``timeseries.csv`` (control-rate series: t, q, qdot, tau, p, p_h, p_hT,
-e_p, e_pT, eta, zeta_j, zeta_y, lambda_min, sigma_min, damping_sq, barrier_value,
-barrier_margin, stack_size), ``summary.json``, ``figures/`` and ``manifest.json`` (every file
+The folder holds ``config.resolved.yaml`` (the validated config with every default filled in,
+the output folder really used, paths relative to the folder where possible;
+:mod:`~safesync.experiment.provenance`), ``timeseries.npz``, ``timeseries.parquet`` and
+``timeseries.csv`` (control-rate series: t, q, qdot, tau, p, p_h, p_hT, e_p, e_pT, eta, zeta_j,
+zeta_y, lambda_min, sigma_min, damping_sq, barrier_value, barrier_margin, stack_size; named
+columns and units, :mod:`~safesync.experiment.series_format`), ``summary.json`` (with
+``provenance`` and the column ``series.units``), ``figures/``
+(:mod:`~safesync.experiment.plots`) and ``manifest.json`` (every file
 the run created; see :mod:`~safesync.experiment.run_folder`). A run that faults, raises or is
 interrupted (SIGINT, SIGTERM, SIGHUP) still writes its series up to that moment and a summary
 naming the fault and, in ``interruption``, the signal and the stage it arrived in.
@@ -33,7 +37,8 @@ from safesync.exceptions import OutputWriteError
 from safesync.experiment.assembly import ExperimentParts, assemble, build_control_loop
 from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
-from safesync.experiment.plots import FIGURES, write_figures
+from safesync.experiment.plots import RunContext, figure_files, write_figures
+from safesync.experiment.preflight import unreachable_intervals
 from safesync.experiment.provenance import provenance, resolved_config_document
 from safesync.experiment.run_folder import (
     FIGURES_DIR,
@@ -258,6 +263,34 @@ def _rewrite_summary(
         folder.write_json("summary.json", summary)
 
 
+def _figure_context(
+    config: ExperimentConfig,
+    parts: ExperimentParts,
+    summary: dict[str, object],
+    result: SimulationResult,
+) -> RunContext:
+    """Run name, robot, T, the fault (or first stop) and the unreachable reference intervals."""
+    fault = summary.get("fault") or {}
+    t = result.series["t"]
+    end = float(t[-1]) if t.size else 0.0
+    reach = unreachable_intervals(
+        parts.robot.plant,
+        parts.human,
+        max(end - config.delay.T, 0.0),
+        parts.initial_state.q,
+        config.seed,
+    )
+    return RunContext(
+        name=config.name,
+        robot=Path(config.robot.file).stem,
+        delay_s=config.delay.T,
+        fault_kind=fault.get("kind"),  # type: ignore[union-attr]
+        fault_time_s=fault.get("time_s"),  # type: ignore[union-attr]
+        unreachable=tuple((iv.start_s, iv.end_s) for iv in reach),
+        max_age_s=None if config.safety is None else config.safety.max_age_s,
+    )
+
+
 def _write_figures(
     folder: RunFolder,
     summary: dict[str, object],
@@ -268,7 +301,11 @@ def _write_figures(
 ) -> None:
     """The figures, last; a signal stops them and is named in the summary."""
     robot = parts.robot
-    folder.declare(f"{FIGURES_DIR}/{name}" for name in FIGURES)
+    formats = config.output.figure_format
+    folder.declare(
+        f"{FIGURES_DIR}/{name}"
+        for name in figure_files(formats, supervised="mode" in result.series)
+    )
     try:
         written = write_figures(
             folder.path / FIGURES_DIR,
@@ -279,6 +316,9 @@ def _write_figures(
             robot.kinematic.zeta_true,
             robot.dynamic.zeta_true,
             robot.kinematic.names,
+            _figure_context(config, parts, summary, result),
+            formats,
+            config.output.dpi,
         )
     except KeyboardInterrupt as exc:
         summary["interruption"] = interruption_record(

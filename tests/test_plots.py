@@ -1,0 +1,178 @@
+"""Figures that tell the truth: the fault is marked on every time plot and the last samples stay in
+view, a divergence does not flatten a panel, unreachable intervals are shaded, titles name the
+run, formats and dpi are honoured, supervised runs get their figure."""
+
+from __future__ import annotations
+
+import json
+import struct
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.lines import Line2D
+from matplotlib.patches import Polygon, Rectangle
+
+from safesync.exceptions import ConfigError
+from safesync.experiment import plots
+from safesync.experiment.config import load_experiment
+from safesync.experiment.runner import run_experiment
+
+
+@pytest.fixture(scope="module")
+def faulted(tmp_path_factory):
+    """The paper's exact run: it stops on a barrier fault at t = 6.61 s."""
+    out = tmp_path_factory.mktemp("fig") / "paper"
+    outcome = run_experiment(load_experiment("paper_planar2dof"), out, plots=True)
+    fault = outcome.summary["fault"]
+    context = plots.RunContext("paper_planar2dof", "planar_2dof", 0.45, fault["kind"],
+                               fault["time_s"], ((6.0, 6.3),))
+    return outcome, context
+
+
+def fault_lines(ax, t_fault):
+    return [line for line in ax.get_lines() if isinstance(line, Line2D)
+            and list(line.get_xdata()) == [t_fault, t_fault]
+            and line.get_color() == plots.FAULT_COLOR]
+
+
+def test_the_run_faulted_as_the_paper_scenario_says(faulted):
+    outcome, _ = faulted
+    assert outcome.summary["fault"]["kind"] == "BarrierViolation"
+    assert outcome.summary["fault"]["time_s"] == pytest.approx(6.61)
+    assert set(outcome.summary["figures"]) == set(plots.FIGURES)
+
+
+@pytest.mark.parametrize("name", ["errors", "estimate_norms", "torques", "zeta_j", "excitation"])
+def test_every_time_plot_marks_the_fault(faulted, name):
+    outcome, context = faulted
+    s = outcome.result.series
+    robot_names = ("joint1", "joint2")
+    fig = {
+        "errors": lambda: plots.plot_errors(s, np.array([0.4, 1.4]), "xy", context),
+        "estimate_norms": lambda: plots.plot_estimate_norms(s, np.ones(2), np.ones(7), context),
+        "torques": lambda: plots.plot_torques(s, robot_names, context),
+        "zeta_j": lambda: plots.plot_kinematic_estimates(s, [0.85, 1.3], ["a", "b"], context),
+        "excitation": lambda: plots.plot_excitation(s, context),
+    }[name]()
+    try:
+        assert context.title in fig.get_suptitle()
+        assert "paper_planar2dof" in fig.get_suptitle() and "T = 0.45 s" in fig.get_suptitle()
+        for ax in [a for a in fig.axes if a.get_ylabel()]:
+            assert fault_lines(ax, context.fault_time_s), (name, ax.get_ylabel())
+            assert "[" in ax.get_ylabel() or "units" in ax.get_ylabel()  # a unit on every axis
+            lo, hi = ax.get_xlim()
+            assert hi > context.fault_time_s  # the fault line is inside the frame
+    finally:
+        plt.close(fig)
+
+
+def test_error_axes_show_the_last_samples_before_the_fault(faulted):
+    outcome, context = faulted
+    s = outcome.result.series
+    fig = plots.plot_errors(s, np.array([0.4, 1.4]), "xy", context)
+    try:
+        main = [ax for ax in fig.axes if ax.get_ylabel().endswith("error [m]")]
+        zoom = [ax for ax in fig.axes if ax not in main]
+        assert len(main) == 2 and len(zoom) == 2
+        for i, ax in enumerate(main):
+            peak = np.max(np.abs(np.concatenate([s["e_p"][:, i], s["e_pT"][:, i]])))
+            assert ax.get_ylim()[1] >= peak and ax.get_ylim()[0] <= -peak
+        for i, ax in enumerate(zoom):
+            last = s["t"][-1]
+            assert ax.get_xlim()[0] < last < ax.get_xlim()[1]
+            lo, hi = ax.get_ylim()
+            assert lo <= min(s["e_p"][-1, i], s["e_pT"][-1, i]) <= hi
+            assert lo <= max(s["e_p"][-1, i], s["e_pT"][-1, i]) <= hi
+    finally:
+        plt.close(fig)
+
+
+def test_a_diverging_torque_does_not_flatten_its_panel(faulted):
+    outcome, context = faulted
+    s = outcome.result.series
+    peak = np.max(np.abs(s["tau"]), axis=0)
+    assert np.all(peak > 1e3)  # the divergence in the last ticks before the fault
+    before = np.max(np.abs(s["tau"][s["t"] < 6.0]), axis=0)
+    fig = plots.plot_torques(s, ("joint1", "joint2"), context)
+    try:
+        for i, ax in enumerate([a for a in fig.axes if a.get_ylabel()]):
+            hi = ax.get_ylim()[1]
+            assert before[i] <= hi < 0.1 * peak[i]  # the controlled part fills the panel
+            texts = " ".join(t.get_text() for t in ax.texts)
+            assert "clipped" in texts
+            markers = [line for line in ax.get_lines() if line.get_marker() == "^"]
+            assert markers and np.all(np.abs(markers[0].get_ydata()) <= hi)
+    finally:
+        plt.close(fig)
+
+
+def test_robust_limit_keeps_ordinary_data_whole():
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=1000)
+    limit, clipped = plots.robust_limit(values)
+    assert not clipped and limit >= np.max(np.abs(values))
+    values[-3:] = [1e4, -2e4, 3e4]
+    limit, clipped = plots.robust_limit(values)
+    assert clipped and np.max(np.abs(values[:-3])) * 0.5 < limit < 10
+    assert plots.robust_limit(values, floor=50.0)[0] == 50.0
+
+
+def test_unreachable_intervals_are_shaded_at_the_delayed_time(faulted):
+    outcome, context = faulted
+    fig = plots.plot_errors(outcome.result.series, np.array([0.4, 1.4]), "xy", context)
+    try:
+        ax = fig.axes[0]
+        xs = [(p.get_x(), p.get_x() + p.get_width()) if isinstance(p, Rectangle)
+              else tuple(np.asarray(p.get_xy())[:, 0][[0, 2]])
+              for p in ax.patches if isinstance(p, Polygon | Rectangle)]
+        assert any(np.isclose(lo, 6.45) and np.isclose(hi, 6.75) for lo, hi in xs), xs
+    finally:
+        plt.close(fig)
+
+
+def test_the_runner_shades_what_the_preflight_finds(faulted):
+    """The paper circle leaves the workspace (|p_h| < 0.45 m) once a cycle: the runner's context
+    must carry such an interval inside the simulated span, as computed from the closed form."""
+    from safesync.experiment.assembly import assemble
+    from safesync.experiment.preflight import unreachable_intervals
+
+    parts = assemble(load_experiment("paper_planar2dof"))
+    found = unreachable_intervals(parts.robot.plant, parts.human, 20.0, parts.initial_state.q)
+    t = np.linspace(0, 20, 20001)
+    p = np.column_stack([0.55 + 0.2 * np.cos(0.5 * t), 0.25 + 0.2 * np.sin(0.5 * t)])
+    outside = np.linalg.norm(p, axis=1) < 0.45
+    start = t[np.argmax(outside)]
+    assert found and abs(found[0].start_s - start) <= 0.11  # 10 Hz sampling
+
+
+def test_formats_and_dpi(tmp_path, faulted):
+    outcome, context = faulted
+    written = plots.write_figures(tmp_path, outcome.result.series, np.array([0.4, 1.4]), "xy",
+                                  ("joint1", "joint2"), np.ones(2), np.ones(7), ["a", "b"],
+                                  context, ("png", "svg", "pdf"), 72.0)
+    assert sorted(written) == sorted(plots.figure_files(("png", "svg", "pdf"), False))
+    assert (tmp_path / "torques.pdf").read_bytes()[:4] == b"%PDF"
+    assert b"<svg" in (tmp_path / "torques.svg").read_bytes()[:500]
+    png = (tmp_path / "torques.png").read_bytes()
+    width = struct.unpack(">I", png[16:20])[0]
+    fig = plots.plot_torques(outcome.result.series, ("joint1", "joint2"), context)
+    assert width == pytest.approx(fig.get_size_inches()[0] * 72, abs=2)
+    plt.close(fig)
+
+
+def test_figure_format_config_key_is_validated():
+    with pytest.raises(ConfigError) as info:
+        load_experiment("paper_planar2dof_tuned", ["output.figure_format=[png, jpg]"])
+    assert "output.figure_format" in str(info.value) and "svg" in str(info.value)
+    config = load_experiment("paper_planar2dof_tuned", ["output.figure_format=[svg]",
+                                                        "output.dpi=300"])
+    assert config.output.figure_format == ("svg",) and config.output.dpi == 300.0
+
+
+def test_a_supervised_run_gets_a_supervisor_figure(tmp_path):
+    config = load_experiment("paper_planar2dof_tuned_channel", ["simulation.duration=2"])
+    outcome = run_experiment(config, tmp_path / "sup")
+    assert "supervisor.png" in outcome.summary["figures"]
+    manifest = json.loads((tmp_path / "sup" / "manifest.json").read_text())
+    assert "figures/supervisor.png" in manifest["files"]
