@@ -75,3 +75,42 @@ class MeasurementError(RuntimeFault, ValueError):
     value, a time that does not increase, or a human sample stamped after it. The message
     names the field; the controller state is unchanged. A :class:`RuntimeFault`, so a
     supervisor that catches controller faults stops safely on it."""
+
+
+class SweepError(SafesyncError):
+    """A sweep cannot go on (e.g. its Dask cluster is unreachable)."""
+
+
+class SweepInterrupted(SweepError):
+    """A sweep stopped by a signal; every finished run kept its row, and the same sweep
+    started again on the same folder makes only the missing ones.
+
+    Attributes:
+        finished: Runs with a row.
+        missing: Runs without one.
+        signal_number: The signal (SIGINT for a plain KeyboardInterrupt).
+    """
+
+    def __init__(self, finished: int, missing: int, signal_number: int) -> None:
+        import signal
+
+        self.finished = finished
+        self.missing = missing
+        self.signal_number = signal_number
+        try:
+            name = signal.Signals(signal_number).name
+        except ValueError:
+            name = f"signal {signal_number}"
+        super().__init__(
+            f"sweep interrupted by {name}: {finished} runs finished, {missing} missing; run "
+            "the same command again to make only the missing ones"
+        )
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal number (130 SIGINT, 143 SIGTERM, 129 SIGHUP)."""
+        return 128 + self.signal_number
+
+
+class WorkerLost(SweepError):
+    """A worker process died (killed, or crashed) while making a run, too many times."""

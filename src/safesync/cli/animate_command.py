@@ -56,6 +56,8 @@ def execute(args: argparse.Namespace) -> int:
         from safesync.visualization.figure_animation import write_video
 
         path = write_video(replay, out.with_suffix(f".{args.format}"))
-    print(f"animation ({replay.frames} frames, t = {replay.time_s[0]:.2f} .. "
-          f"{replay.time_s[-1]:.2f} s): {path}")
+    print(
+        f"animation ({replay.frames} frames, t = {replay.time_s[0]:.2f} .. "
+        f"{replay.time_s[-1]:.2f} s): {path}"
+    )
     return 0

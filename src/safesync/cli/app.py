@@ -59,6 +59,10 @@ COMMANDS: dict[str, Command] = {
         "safesync.cli.animate_command",
         "Animate a run: GIF/MP4 (matplotlib) or an offline HTML replay (meshcat).",
     ),
+    "sweep": Command(
+        "safesync.cli.sweep_command",
+        "Run many variants of an experiment (grid, random, seeds) on all cores or a Dask cluster.",
+    ),
 }
 
 EXIT_STATUSES = """exit status:

@@ -62,9 +62,12 @@ __all__ = [
     "RobotConfig",
     "SafetyConfig",
     "SimulationConfig",
+    "SweepConfig",
+    "SweepDistribution",
     "experiment_from_dict",
     "experiment_from_document",
     "load_experiment",
+    "sweep_from_dict",
 ]
 
 Vector = tuple[float, ...]
@@ -642,6 +645,8 @@ class ExperimentConfig:
         channel: The simulated measurement channel, or None (the ideal delay of the paper).
         safety: The safety supervisor settings, or None. With neither ``channel`` nor
             ``safety`` the run uses the ideal delay loop; with either, the supervised loop.
+        sweep: The runs ``safesync sweep`` makes from this experiment, or None; ``safesync
+            run`` ignores it (it runs the experiment as written).
         seed: Random seed, >= 0.
         source_path: Absolute path of the config file; None when built from a dict.
         source_name: The config file as the user named it (in messages).
@@ -662,6 +667,7 @@ class ExperimentConfig:
     output: OutputConfig = OutputConfig()
     channel: ChannelConfig | None = None
     safety: SafetyConfig | None = None
+    sweep: SweepConfig | None = None
     source_path: Path | None = field(default=None, compare=False)
     source_name: str = field(default="<config>", compare=False, repr=False)
     key_lines: Mapping[KeyPath, int] = field(default_factory=dict, compare=False, repr=False)
@@ -1955,6 +1961,262 @@ _SAFETY = _Section(
     checks=(_check_rearm,),
 )
 
+# ---------------------------------------------------------------------------------------------
+# The sweep section (safesync sweep): which keys to vary, how, and how many seeds
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SweepDistribution:
+    """A random swept value: uniform on [low, high], or log-uniform when ``log``.
+
+    Written in YAML as ``{low: 0.1, high: 10, log: true}`` or as the strings ``"0.1:10"`` and
+    ``"log:0.1:10"`` (the same text as ``safesync sweep --random key=log:0.1:10``).
+
+    Attributes:
+        low: Lower end (in the unit of the swept key), finite; > 0 when ``log``.
+        high: Upper end, > low.
+        log: Draw log(value) uniformly (for gains spanning decades).
+    """
+
+    low: float
+    high: float
+    log: bool = False
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The ``sweep:`` section: a set of runs made from this experiment.
+
+    The points are the Cartesian product of the ``grid`` values (keys in the order written),
+    times ``samples`` random draws of the ``random`` keys (all drawn from one generator seeded by
+    ``random_seed``), times the ``seeds`` (each point is run once per seed, which sets the
+    experiment's ``seed``). Keys are dotted key paths of this schema (``delay.T``,
+    ``controller.k_r``, ``initial.zeta_j.1``), applied like ``--set``.
+
+    Attributes:
+        grid: Key path -> the values it takes (a list, or ``{start, stop, num}`` for
+            ``num`` evenly spaced numbers from start to stop inclusive).
+        random: Key path -> its distribution.
+        samples: Number of random draws, >= 1 (required with ``random``, refused without).
+        seeds: Seeds each point is run with: a count K (seeds ``seed``, ``seed + 1``, ...,
+            ``seed + K - 1``, see :meth:`seed_values`) or a tuple of distinct seeds >= 0.
+            None: the experiment's ``seed`` only.
+        random_seed: Seed of the random draws, >= 0.
+    """
+
+    grid: dict[str, tuple[Any, ...]] = field(default_factory=dict)
+    random: dict[str, SweepDistribution] = field(default_factory=dict)
+    samples: int | None = None
+    seeds: tuple[int, ...] | int | None = None
+    random_seed: int = 0
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The swept key paths: grid keys, then random keys."""
+        return (*self.grid, *self.random)
+
+    def seed_values(self, base_seed: int) -> tuple[int, ...]:
+        """The seeds each point runs with, given the experiment's ``seed``."""
+        if self.seeds is None:
+            return (base_seed,)
+        if isinstance(self.seeds, int):
+            return tuple(range(base_seed, base_seed + self.seeds))
+        return self.seeds
+
+
+SWEEP_FORBIDDEN_ROOTS = ("sweep", "output")
+"""Top-level sections a sweep may not vary (a run's output place is the sweep's business)."""
+
+_SWEEP_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*")
+
+
+@dataclass(frozen=True)
+class _SweepKeys(_Checker):
+    """A mapping from swept key paths (dotted, not under ``sweep``/``output``) to values."""
+
+    value: _Checker
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if not isinstance(value, Mapping):
+            ctx.report(path, f"expected a mapping of key paths, got {_describe(value)}")
+            return INVALID
+        result: dict[str, Any] = {}
+        top_level = _EXPERIMENT.keys()
+        for key, item in value.items():
+            key_path = (*path, key)
+            text = key if isinstance(key, str) else repr(key)
+            if not isinstance(key, str) or _SWEEP_KEY.fullmatch(key) is None:
+                ctx.report(
+                    key_path, f"must be a dotted key path such as delay.T, got {_describe(key)}"
+                )
+                result[text] = INVALID
+                continue
+            root = key.split(".")[0]
+            if root not in top_level or root in SWEEP_FORBIDDEN_ROOTS:
+                valid = [k for k in top_level if k not in SWEEP_FORBIDDEN_ROOTS]
+                ctx.report(
+                    key_path,
+                    f"cannot sweep {key!r}: its section must be one of {', '.join(valid)}"
+                    + _suggestion(root, valid),
+                )
+                result[key] = INVALID
+                continue
+            result[key] = self.value.check(item, ctx, key_path)
+        return result if _ok(*result.values()) else INVALID
+
+    def dump(self, value: Any) -> Any:
+        return {k: self.value.dump(v) for k, v in value.items()}
+
+
+@dataclass(frozen=True)
+class _GridValues(_Checker):
+    """A non-empty list of values, or ``{start, stop, num}`` (num evenly spaced numbers)."""
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if isinstance(value, Mapping):
+            spaced = _Section(dict, (
+                _Field("start", _ANY), _Field("stop", _ANY), _Field("num", _Integer(1))
+            ))  # fmt: skip
+            spec = spaced.check(value, ctx, path)
+            if spec is INVALID:
+                return INVALID
+            start, stop, num = spec["start"], spec["stop"], spec["num"]
+            if num == 1:
+                return (start,)
+            return tuple(start + (stop - start) * i / (num - 1) for i in range(num))
+        if not isinstance(value, list | tuple) or not value:
+            ctx.report(
+                path,
+                "expected a non-empty list of values or {start, stop, num}, got "
+                f"{_describe(value)}",
+            )
+            return INVALID
+        return tuple(value)
+
+    def dump(self, value: Any) -> Any:
+        return [list(v) if isinstance(v, tuple) else v for v in value]
+
+
+def parse_distribution(text: str) -> tuple[float, float, bool] | None:
+    """``"lo:hi"`` -> (lo, hi, False), ``"log:lo:hi"`` -> (lo, hi, True); None if malformed."""
+    parts = [p.strip() for p in text.split(":")]
+    log = len(parts) == 3 and parts[0] == "log"
+    if log:
+        parts = parts[1:]
+    if len(parts) != 2:
+        return None
+    try:
+        return float(parts[0]), float(parts[1]), log
+    except ValueError:
+        return None
+
+
+@dataclass(frozen=True)
+class _Distribution(_Checker):
+    """``{low, high, log}`` or ``"low:high"`` / ``"log:low:high"``; low < high, low > 0 if log."""
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if isinstance(value, str):
+            parsed = parse_distribution(value)
+            if parsed is None:
+                ctx.report(
+                    path,
+                    "expected 'low:high' or 'log:low:high' (e.g. 0.1:2 or log:0.01:10), got "
+                    f"{_describe(value)}",
+                )
+                return INVALID
+            value = dict(zip(("low", "high", "log"), parsed, strict=True))
+        section = _Section(SweepDistribution, (
+            _Field("low", _ANY), _Field("high", _ANY), _Field("log", _Flag(), False)
+        ))  # fmt: skip
+        distribution = section.check(value, ctx, path)
+        if distribution is INVALID:
+            return INVALID
+        low, high = distribution.low, distribution.high
+        if not high > low:
+            ctx.report(
+                path, f"high must be > low, got low {_fmt_number(low)}, high {_fmt_number(high)}"
+            )
+            return INVALID
+        if distribution.log and not low > 0:
+            ctx.report(path, f"a log-uniform range needs low > 0, got {_fmt_number(low)}")
+            return INVALID
+        return distribution
+
+    def dump(self, value: Any) -> Any:
+        return {"low": value.low, "high": value.high, "log": value.log}
+
+
+@dataclass(frozen=True)
+class _Seeds(_Checker):
+    """A count K >= 1 (seeds seed .. seed + K - 1) or a list of distinct integers >= 0."""
+
+    def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
+        if isinstance(value, list | tuple):
+            seeds = _Vector(_Integer(0), what="seeds").check(value, ctx, path)
+            if seeds is INVALID:
+                return INVALID
+            if len(set(seeds)) != len(seeds):
+                ctx.report(path, f"must be distinct seeds, got {list(seeds)}")
+                return INVALID
+            return seeds
+        return _Integer(1).check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return list(value) if isinstance(value, tuple) else value
+
+
+def _check_sweep(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    grid, random, samples, seeds = (values[k] for k in ("grid", "random", "samples", "seeds"))
+    if _ok(random) and random and samples is None:
+        ctx.report((*path, "random"), "needs sweep.samples (how many random draws)")
+        values["samples"] = INVALID
+    if _ok(random, samples) and samples is not None and not random:
+        ctx.report((*path, "samples"), "is used only with sweep.random")
+        values["samples"] = INVALID
+    if _ok(grid, random):
+        for key in set(grid) & set(random):
+            ctx.report((*path, "random", key), f"is also in sweep.grid; give {key!r} once")
+            values["random"] = INVALID
+        if seeds is not None and "seed" in (*grid, *random):
+            ctx.report((*path, "seeds"), "cannot be used when 'seed' itself is swept")
+            values["seeds"] = INVALID
+
+
+_SWEEP = _Section(
+    SweepConfig,
+    (
+        _Field("grid", _SweepKeys(_GridValues()), {}),
+        _Field("random", _SweepKeys(_Distribution()), {}),
+        _Field("samples", _Nullable(_Integer(1)), None),
+        _Field("seeds", _Nullable(_Seeds()), None),
+        _Field("random_seed", _Integer(0), 0),
+    ),
+    checks=(_check_sweep,),
+)
+
+
+def sweep_from_dict(data: Mapping[str, Any], source: str = "the command line") -> SweepConfig:
+    """Validate a ``sweep:`` section given as plain data (e.g. built from command-line flags).
+
+    Args:
+        data: The section, same schema as in the YAML file.
+        source: Name used in messages instead of a file name.
+
+    Returns:
+        The validated section.
+
+    Raises:
+        ConfigError: Listing every problem found.
+    """
+    ctx = _Context(source, lambda _path: None, Path.cwd(), False)
+    sweep = _SWEEP.check(copy.deepcopy(dict(data)), ctx, ("sweep",))
+    if ctx.problems:
+        raise config_error(ctx.problems)
+    return sweep
+
+
 _EXPERIMENT = _Section(
     ExperimentConfig,
     (
@@ -1971,6 +2233,7 @@ _EXPERIMENT = _Section(
         _Field("output", _OUTPUT, _FROM_EMPTY),
         _Field("channel", _Nullable(_CHANNEL), None),
         _Field("safety", _Nullable(_SAFETY), None),
+        _Field("sweep", _Nullable(_SWEEP), None),
     ),
     checks=(_check_name, _check_task_dimension, _check_supervision, _check_nominal_needed),
 )

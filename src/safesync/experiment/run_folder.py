@@ -105,6 +105,11 @@ def _discard(tmp: str | None) -> None:
             os.unlink(tmp)
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    """Writes a binary file atomically."""
+    _atomic_write(path, lambda handle: handle.write(data))
+
+
 def write_text(path: Path, text: str) -> None:
     """Writes a text file atomically."""
     _atomic_write(path, lambda handle: handle.write(text.encode()))
@@ -449,6 +454,17 @@ class RunFolder:
         self.declare([relative])
         write_csv(path, arrays)
         return path
+
+
+def lock_folder(path: Path) -> RunFolder:
+    """Locks an existing folder the way a run locks its own, without claiming its content (no
+    manifest, nothing removed): a sweep holds its folder so. Release with ``with`` or
+    :meth:`RunFolder.release`.
+
+    Raises:
+        OutputPathError: A live run or sweep holds the folder.
+    """
+    return RunFolder(path, _acquire_lock(path))
 
 
 def claim_run_folder(path: Path, *, explicit: bool, overwrite: bool) -> RunFolder:

@@ -81,6 +81,7 @@ def run_experiment(
     overwrite: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
     plots: bool | None = None,
+    series: bool = True,
 ) -> RunOutcome:
     """Runs an experiment and writes its folder.
 
@@ -101,6 +102,8 @@ def run_experiment(
             :class:`safesync.cli.progress.ProgressBar`; its ``close()``, if it has one, is
             called when the simulation ends.
         plots: Write figures (default: ``output.plots``).
+        series: Write the time series files (False: only the config, the summary and, if
+            asked, the figures; ``safesync sweep --summaries-only``).
 
     Returns:
         The outcome. Input errors (robot, trajectory, initial state, an unusable output
@@ -135,7 +138,9 @@ def run_experiment(
             explicit=explicit,
             overwrite=config.output.overwrite if overwrite is None else overwrite,
         ) as folder:
-            return _run_into(folder, config, parts, loop, guard, progress, plots, started_utc)
+            return _run_into(
+                folder, config, parts, loop, guard, progress, plots, started_utc, series
+            )
 
 
 def _run_into(
@@ -147,6 +152,7 @@ def _run_into(
     progress: Callable[[int, int], None] | None,
     plots: bool | None,
     started_utc: datetime.datetime,
+    series: bool = True,
 ) -> RunOutcome:
     robot = parts.robot
     document = config.to_dict()
@@ -190,7 +196,7 @@ def _run_into(
         summary["interruption"] = (
             interruption_record(guard.received, "simulation") if interrupted else None
         )
-        _write_results(folder, summary, result, column_names(parts))
+        _write_results(folder, summary, result, column_names(parts), series)
     pending = guard.take_pending()
     if pending is not None and summary["interruption"] is None:
         summary["interruption"] = interruption_record(pending, "writing")
@@ -234,19 +240,25 @@ def column_names(parts: ExperimentParts) -> ColumnNames:
 
 
 def _write_results(
-    folder: RunFolder, summary: dict[str, object], result: SimulationResult, names: ColumnNames
+    folder: RunFolder,
+    summary: dict[str, object],
+    result: SimulationResult,
+    names: ColumnNames,
+    series: bool = True,
 ) -> None:
-    """summary.json first (small, with the column units), then the series (NPZ, Parquet, CSV)
-    and error.txt; a failed write is named in the summary (if that still fits) and raised."""
+    """summary.json first (small, with the column units), then the series (NPZ, Parquet, CSV;
+    unless ``series`` is False) and error.txt; a failed write is named in the summary (if that
+    still fits) and raised."""
     table = series_table(result.series, names)
     summary["series"] = {
-        "files": list(SERIES_FILES),
+        "files": list(SERIES_FILES) if series else [],
         "rows": int(result.series["t"].size),
         "units": table.units,
     }
     folder.write_json("summary.json", summary)
     try:
-        write_series(folder, result.series, table)
+        if series:
+            write_series(folder, result.series, table)
         if result.fault is not None and result.fault.traceback:
             folder.write_text("error.txt", result.fault.traceback)
     except OutputWriteError as exc:

@@ -1,0 +1,277 @@
+"""Where the runs of a sweep are made: in this process, in a local process pool, or on a Dask
+cluster (a ``LocalCluster`` or a running one reached at ``tcp://host:port``).
+
+Every engine takes :class:`~safesync.sweep.tasks.RunTask` s and yields
+:class:`~safesync.sweep.tasks.RunRecord` s as the runs finish (in completion order), and
+:meth:`Engine.close` stops what is still running. The runs themselves are
+:func:`~safesync.sweep.tasks.execute_task`, the same function on every engine.
+
+A worker that dies while making a run (killed by the OS, or a crash inside a compiled library)
+does not end the sweep: the run is made again on a fresh worker, and after
+``MAX_WORKER_LOSSES`` deaths it becomes a row with status ``error`` (kind ``WorkerLost``). The
+Dask engine gets this from Dask itself (its ``allowed-failures``, raised as ``KilledWorker``).
+"""
+
+from __future__ import annotations
+
+import abc
+import collections
+import concurrent.futures as cf
+import multiprocessing
+import os
+import signal
+import uuid
+from collections.abc import Iterator, Sequence
+
+import safesync
+from safesync.exceptions import InputError, SweepError, WorkerLost
+from safesync.experiment.interruption import RunInterrupted
+from safesync.sweep.table import error_facts
+from safesync.sweep.tasks import RunRecord, RunTask, execute_task
+
+#: Modules the process pool's fork server imports before it forks workers.
+WORKER_PRELOAD = ("safesync.sweep.tasks", "safesync.experiment.runner")
+
+#: Deaths of a worker during one run before that run is recorded as an error.
+MAX_WORKER_LOSSES = 3
+
+
+def available_cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _lost_record(task: RunTask, detail: str) -> RunRecord:
+    exc = WorkerLost(f"the worker process died {detail} while making this run")
+    return RunRecord(task.key, error_facts(exc, float("nan"), safesync.__version__))
+
+
+class Engine(abc.ABC):
+    """Makes runs.
+
+    Attributes:
+        workers: Runs made at the same time.
+        returns_files: Tasks must have no ``folder``: workers return the run folder's files
+            (they may not share this filesystem).
+    """
+
+    workers: int = 1
+    returns_files: bool = False
+
+    @abc.abstractmethod
+    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+        """Yields one record per task, as the runs finish."""
+
+    @property
+    def running(self) -> int:
+        """Runs in progress now (for the progress bar)."""
+        return 0
+
+    def close(self) -> None:  # noqa: B027 - an engine without workers has nothing to release
+        """Stops what is still running and releases the workers."""
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class SerialEngine(Engine):
+    """Runs in this process, one after the other (debugging, tiny sweeps)."""
+
+    def __init__(self) -> None:
+        self._running = 0
+
+    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+        for task in tasks:
+            self._running = 1
+            record = execute_task(task)
+            self._running = 0
+            if record.interrupted_by is not None:  # the run caught the signal: the sweep stops
+                raise RunInterrupted(record.interrupted_by)
+            yield record
+
+    @property
+    def running(self) -> int:
+        return self._running
+
+
+def _ignore_interrupts() -> None:
+    """Worker initializer: Ctrl-C reaches the whole process group; the parent alone acts on it
+    (it stops the workers), so a worker never turns it into a half-finished result."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ProcessEngine(Engine):
+    """A pool of ``workers`` local processes, forked from a fork server (not from this process).
+
+    At most ``workers`` runs are handed out at a time, so the runs in flight are the runs
+    being made, and a worker's death is charged to the run it was making.
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, workers or available_cores())
+        self._pool: cf.ProcessPoolExecutor | None = None
+        self._in_flight: dict[cf.Future, RunTask] = {}
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        # A fork server that has imported the run's modules once forks every worker: a fresh
+        # worker (at the start, or after a death) costs a fork, not an import of pinocchio
+        # and numba; nothing of this process's state (threads, open clusters) is inherited.
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(list(WORKER_PRELOAD))
+        return cf.ProcessPoolExecutor(
+            self.workers, mp_context=context, initializer=_ignore_interrupts
+        )
+
+    @property
+    def running(self) -> int:
+        return len(self._in_flight)
+
+    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+        queue = collections.deque(tasks)
+        suspects: collections.deque[RunTask] = collections.deque()  # in flight at a death
+        losses: collections.Counter[str] = collections.Counter()
+        self._pool = self._new_pool()
+        in_flight = self._in_flight
+        solo = False  # the run in flight is a suspect, made alone
+        while queue or suspects or in_flight:
+            # After a death, the runs that were in flight are made one at a time, so the next
+            # death is charged to the run that causes it and to no other.
+            if suspects or solo:
+                if not in_flight:
+                    task = suspects.popleft()
+                    in_flight[self._pool.submit(execute_task, task)] = task
+                    solo = True
+            else:
+                while queue and len(in_flight) < self.workers:
+                    task = queue.popleft()
+                    in_flight[self._pool.submit(execute_task, task)] = task
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            records = []
+            broken = False
+            for future in done:
+                try:
+                    record = future.result()
+                except cf.process.BrokenProcessPool:
+                    broken = True
+                    continue
+                task = in_flight.pop(future)
+                if record.interrupted_by is not None:  # a signal reached this worker alone
+                    losses[task.key] += 1
+                    if losses[task.key] >= MAX_WORKER_LOSSES:
+                        record = _lost_record(task, f"or was interrupted {losses[task.key]} times")
+                    else:
+                        queue.append(task)
+                        continue
+                records.append(record)
+            if not in_flight:
+                solo = False
+            if broken:
+                for task in in_flight.values():
+                    if solo:
+                        losses[task.key] += 1
+                    if losses[task.key] >= MAX_WORKER_LOSSES:
+                        records.append(_lost_record(task, f"{losses[task.key]} times"))
+                    else:
+                        suspects.append(task)
+                in_flight.clear()
+                solo = False
+                self._terminate()
+                self._pool = self._new_pool()
+            yield from records
+        self.close()
+
+    def _terminate(self) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        processes = list(getattr(pool, "_processes", {}).values())  # no public handle to them
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=10)
+
+    def close(self) -> None:
+        self._in_flight.clear()
+        self._terminate()
+
+
+class DaskEngine(Engine):
+    """Runs on a Dask cluster through ``distributed``.
+
+    Args:
+        scheduler: ``"local"`` (start a ``LocalCluster`` of ``workers`` single-threaded worker
+            processes) or a scheduler address (``tcp://host:port``) of a running cluster whose
+            workers have safesync installed.
+        workers: Workers of the local cluster (default: all cores); ignored for an address.
+
+    Workers return the run folders' files and the robot files travel with each task
+    (:mod:`safesync.sweep.config_files`), so a cluster needs no shared filesystem.
+    """
+
+    returns_files = True
+
+    def __init__(self, scheduler: str, workers: int | None = None) -> None:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - the sweep extra is missing
+            raise InputError(
+                "--scheduler needs dask's distributed package: pip install 'safesync[sweep]'"
+            ) from exc
+        self._cluster = None
+        if scheduler == "local":
+            self._cluster = LocalCluster(
+                n_workers=max(1, workers or available_cores()),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            self._client = Client(self._cluster)
+        else:
+            try:
+                self._client = Client(scheduler, timeout=30)
+            except (OSError, TimeoutError) as exc:
+                raise SweepError(f"--scheduler {scheduler}: cannot reach it ({exc})") from exc
+        self.workers = max(1, sum(self._client.nthreads().values()))
+        self._futures: list = []
+        self._remaining = 0
+
+    @property
+    def running(self) -> int:
+        return min(self.workers, self._remaining)
+
+    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+        from distributed import KilledWorker, as_completed
+
+        token = uuid.uuid4().hex[:8]
+        by_key = {}
+        for task in tasks:
+            future = self._client.submit(execute_task, task, key=f"safesync-run-{task.key}-{token}")
+            by_key[future.key] = task
+            self._futures.append(future)
+        self._remaining = len(self._futures)
+        for future in as_completed(self._futures):
+            task = by_key[future.key]
+            try:
+                record = future.result()
+            except KilledWorker as exc:
+                record = _lost_record(task, f"repeatedly ({exc})")
+            future.release()
+            self._remaining -= 1
+            yield record
+        self._futures = []
+
+    def close(self) -> None:
+        if self._futures:
+            self._client.cancel(self._futures)
+            self._futures = []
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
