@@ -34,6 +34,11 @@ MIXED = {
 }
 
 
+def _same(cell, value) -> bool:
+    """A table cell equals a summary value (null in JSON is a missing cell)."""
+    return pd.isna(cell) if value is None else cell == value
+
+
 def short_spec(sweep, duration=0.3):
     return SweepSpec.from_file(PLANAR, [f"simulation.duration={duration}"], sweep)
 
@@ -69,7 +74,8 @@ def test_rows_equal_the_runs_made_one_by_one_and_bad_runs_are_rows(tmp_path):
         for axis, value in zip("xy", s["max_abs_ep_over_km"], strict=True):
             assert row[f"max_abs_ep_over_km.{axis}"] == value
         assert row["max_abs_ep_over_km.max"] == max(s["max_abs_ep_over_km"])
-        assert row["rms_epT_last10s"] == s["rms_epT_last10s"]
+        assert _same(row["rms_epT_last10s"], s["rms_epT_last10s"])
+        assert _same(row["max_abs_tau.max"], max(s["max_abs_tau"]))
         for name, value in zip(s["zeta_j_names"], s["zeta_j_final"], strict=True):
             assert row[f"zeta_j_final.{name}"] == value
         for name, value in zip(s["zeta_y_names"], s["zeta_y_final"], strict=True):
@@ -100,7 +106,8 @@ def test_the_process_pool_gives_the_serial_rows_and_summaries_only_keeps_no_seri
     pd.testing.assert_frame_equal(pooled.table[columns], serial.table[columns])
     assert len(pooled.table) == 6 and pooled.failed == 0
     names = {p.name for p in run_folder(pooled.folder, spec.points[0].key).iterdir()}
-    assert "summary.json" in names and not names & {"timeseries.npz", "timeseries.csv"}
+    assert "summary.json" in names
+    assert not names & {"timeseries.npz", "timeseries.csv", "timeseries.parquet"}
 
 
 def test_equal_points_are_one_run_and_a_finished_sweep_is_not_run_again(tmp_path):
@@ -218,7 +225,7 @@ def test_concurrent_sweeps_into_distinct_folders_never_collide(tmp_path):
     for table, folder in ((a, tmp_path / "a"), (b, tmp_path / "b")):
         for _, row in table.iterrows():
             summary = json.loads((folder / row["run_dir"] / "summary.json").read_text())
-            assert summary["rms_epT_last10s"] == row["rms_epT_last10s"]
+            assert _same(row["rms_epT_last10s"], summary["rms_epT_last10s"])
             assert math.isclose(summary["simulated_s"], 0.5)
 
 

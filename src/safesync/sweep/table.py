@@ -48,6 +48,8 @@ _NOT_METRICS = frozenset(
         "interruption",
         "zeta_j_names",
         "zeta_y_names",
+        "provenance",  # versions, command line, start time: the run's record, not a measure
+        "series",  # the series files and their units
     }
 )
 
