@@ -20,6 +20,7 @@ from safesync.human import (
     paper_circle,
     same_stamp,
 )
+from safesync.human.trajectory import stamp_tolerance
 
 HYP = settings(max_examples=60, deadline=None, derandomize=True)
 EPS = np.finfo(float).eps
@@ -97,7 +98,10 @@ def test_interpolation_error_is_below_the_hermite_bounds(trajectory, period, d, 
     """Hermite position error <= h^4/384 max|p''''|; linear v, a errors <= h^2/8 max|f''|.
 
     For p_i = c_i + a_i cos(w_i t + phi_i) (per axis): |d^4 p/dt^4| <= |a_i| w_i^4,
-    |d^2 v/dt^2| <= |a_i| w_i^3 and |d^2 pddot/dt^2| <= |a_i| w_i^4; plus a few ulps of rounding.
+    |d^2 v/dt^2| <= |a_i| w_i^3 and |d^2 pddot/dt^2| <= |a_i| w_i^4; plus a few ulps of rounding,
+    plus the documented stamp snap: a time within ``stamp_tolerance`` of a stored stamp *is* that
+    stamp (``same_stamp``), so the answer may be the state up to that tolerance away in time
+    (|p'| <= a w, |v'| <= a w^2, |a'| <= a w^3 per axis).
     """
     delay = d * period
     source = DelayedSource(trajectory, delay, period, capacity_s=delay + 400 * period)
@@ -107,13 +111,18 @@ def test_interpolation_error_is_below_the_hermite_bounds(trajectory, period, d, 
     a = np.abs(trajectory.amplitude)
     w = np.abs(trajectory.angular_frequency)
     rounding = 16 * EPS * (np.abs(trajectory.center) + a + 1.0)
-    assert np.all(np.abs(got.position - truth.position) <= period**4 / 384 * a * w**4 + rounding)
+    snap = stamp_tolerance(t - delay)
     assert np.all(
-        np.abs(got.velocity - truth.velocity) <= period**2 / 8 * a * w**3 + rounding * (1 + w)
+        np.abs(got.position - truth.position)
+        <= period**4 / 384 * a * w**4 + rounding + a * w * snap
+    )
+    assert np.all(
+        np.abs(got.velocity - truth.velocity)
+        <= period**2 / 8 * a * w**3 + rounding * (1 + w) + a * w**2 * snap
     )
     assert np.all(
         np.abs(got.acceleration - truth.acceleration)
-        <= period**2 / 8 * a * w**4 + rounding * (1 + w * w)
+        <= period**2 / 8 * a * w**4 + rounding * (1 + w * w) + a * w**3 * snap
     )
 
 
