@@ -55,6 +55,9 @@ COMMANDS: dict[str, Command] = {
     "check": Command("safesync.cli.check_command", "Preflight an experiment without running it."),
     "run": Command("safesync.cli.run_command", "Run one experiment (YAML) and write a run folder."),
     "bench": Command("safesync.cli.bench_command", "Benchmark the paper and a 3-DoF scenario."),
+    "schema": Command(
+        "safesync.cli.schema_command", "Print the JSON Schema (or key reference) of experiments."
+    ),
     "animate": Command(
         "safesync.cli.animate_command",
         "Animate a run: GIF/MP4 (matplotlib) or an offline HTML replay (meshcat).",

@@ -192,6 +192,7 @@ class HumanCircle:
     """Human hand on a circle: ``center + radius (cos, sin)(w t + phase)`` in axes ``plane``.
 
     Attributes:
+        source: ``circle``.
         center: Circle center [m] (2 or 3 numbers, task-space dimension).
         radius: Radius [m], > 0.
         angular_frequency: w [rad/s] (sign = direction).
@@ -217,6 +218,7 @@ class HumanEllipse:
     """Human hand on an ellipse with semi-axes ``semi_axes`` in the axes ``plane``.
 
     Attributes:
+        source: ``ellipse``.
         center: Ellipse center [m] (2 or 3 numbers).
         semi_axes: The two semi-axes [m], > 0, along ``plane[0]`` and ``plane[1]``.
         angular_frequency: [rad/s].
@@ -239,11 +241,17 @@ class HumanEllipse:
 
 @dataclass(frozen=True)
 class HumanLissajous:
-    """Human hand on a Lissajous curve ``center_i + amplitude_i sin(w_i t + phase_i)``.
+    """Human hand on a Lissajous curve ``center_i + amplitude_i cos(w_i t + phase_i)``.
+
+    The vectors have the same length (2 or 3, the task dimension); a phase of -pi/2 on an axis
+    makes it a sine.
 
     Attributes:
-        center: [m], amplitude: [m], angular_frequency: [rad/s], phase: [rad]; vectors of the
-            same length (2 or 3).
+        source: ``lissajous``.
+        center: Curve center c_i [m].
+        amplitude: Amplitude a_i per axis [m].
+        angular_frequency: Angular frequency w_i per axis [rad/s].
+        phase: Phase phi_i per axis at t = 0 [rad].
     """
 
     center: Vector
@@ -263,6 +271,7 @@ class HumanRecorded:
     """A recorded human trajectory read from a file.
 
     Attributes:
+        source: ``recorded``.
         path: The string written in the config.
         file_path: Absolute path (resolved relative to the config file).
         smoothing: Smoothing parameter lam [s^3] of the derivative-estimating spline, > 0;
@@ -277,7 +286,11 @@ class HumanRecorded:
 
 @dataclass(frozen=True)
 class HumanPaperCircle:
-    """The human trajectory of the paper's simulation (Section IV); no parameters."""
+    """The human trajectory of the paper's simulation (Section IV); no parameters.
+
+    Attributes:
+        source: ``paper_circle``: p_h(t) = [0.55 + 0.2 cos 0.5t, 0.25 + 0.2 sin 0.5t] [m].
+    """
 
     source: Literal["paper_circle"] = "paper_circle"
 

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiment.schema.json
 # The paper's Section IV scenario, with the paper's values exactly.
 # Planar 2-DoF arm (links 0.85 m / 1.3 m, masses 0.558 / 0.291 kg), human circle
 # p_h = [0.55 + 0.2 cos 0.5t, 0.25 + 0.2 sin 0.5t], delay T = 0.45 s, 50 s at 100 Hz.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiment.schema.json
 # The paper's scenario with the one change it needs to satisfy the paper's claims on this plant.
 #
 # Changed (and only this): the singularity-robust inverse of J-hat, damping 0.01 -> 0.2 m/rad

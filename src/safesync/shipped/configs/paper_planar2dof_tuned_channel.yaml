@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiment.schema.json
 # The tuned paper scenario over a realistic measurement channel, through the safety supervisor
 # (docs/reliability.md): the hand reaches the robot after a true delay of 0.40 s plus uniform
 # jitter in [0, 30] ms, sampled at 50 Hz, with 5 % Bernoulli loss. The controller still assumes

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiment.schema.json
 # The paper's planar arm following an ellipse that stays inside its workspace (0.45 m < |p| <
 # 2.15 m): a benign companion of the paper scenario. The paper's gains except k_r = 3 (the paper's
 # k_r = 0.1 lets the over-estimated gravity of zeta_y(0) throw the arm out of its bounds within

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiment.schema.json
 # The spatial RRR arm (robots/spatial_3dof.urdf) following a 3-D Lissajous hand path that stays
 # inside its workspace. zeta_j(0) is about 70 % of the truth, zeta_y(0) is zero (nothing known).
 name: spatial_3dof_lissajous

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=experiment.schema.json
 # The UR5 from example-robot-data with its three wrist joints locked at neutral (a 3-DoF arm,
 # task point at tool0), following a 3-D hand path in front of it. zeta_j(0) is about 70 % of the
 # truth and zeta_y(0) is zero: the gradient law must learn gravity from scratch.

@@ -1,0 +1,90 @@
+"""The config reference and the JSON Schema are generated from the loader's schema and cannot
+drift: the committed files equal the generated text, every key is documented, and the JSON Schema
+agrees with the loader on the shipped configs and on bad ones."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+import yaml
+
+from safesync.cli import app
+from safesync.exceptions import ConfigError
+from safesync.experiment import config_schema
+from safesync.experiment.config import load_experiment
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "docs" / "config_reference.md"
+SCHEMA_FILE = ROOT / "configs" / "experiment.schema.json"
+REGENERATE = ("regenerate with: safesync schema --markdown > docs/config_reference.md && "
+              "safesync schema > src/safesync/shipped/configs/experiment.schema.json")
+CONFIGS = sorted((ROOT / "configs").glob("**/*.yaml"))
+
+
+def test_config_reference_is_the_generated_text():
+    assert REFERENCE.read_text() == config_schema.markdown_reference(), REGENERATE
+
+
+def test_shipped_json_schema_is_the_generated_one():
+    assert SCHEMA_FILE.read_text() == config_schema.json_schema_text(), REGENERATE
+
+
+def test_every_key_has_a_meaning_in_its_dataclass_docstring():
+    missing = []
+    for path, section in config_schema.sections():
+        if not isinstance(section.cls, type) or section.cls is dict:
+            continue
+        docs = config_schema.field_docs(section.cls)
+        missing += [f"{path}.{f.name}" for f in section.fields if not docs.get(f.name)]
+    assert missing == [], "document these keys in the Attributes: of their dataclass"
+
+
+def test_every_key_of_the_schema_is_in_the_reference():
+    text = REFERENCE.read_text()
+    for path, section in config_schema.sections():
+        assert f"## `{path or 'top level'}`" in text
+        for f in section.fields:
+            assert f"| `{f.name}` |" in text
+
+
+def test_schema_command_prints_it(capsys):
+    assert app.main(["schema"]) == 0
+    assert json.loads(capsys.readouterr().out) == config_schema.json_schema()
+    assert app.main(["schema", "--markdown"]) == 0
+    assert capsys.readouterr().out == config_schema.markdown_reference()
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# yaml-language-server: $schema=")
+    target = (path.parent / first.split("$schema=", 1)[1].strip()).resolve()
+    assert target == SCHEMA_FILE.resolve()
+    jsonschema.validate(yaml.safe_load(path.read_text()), json.loads(SCHEMA_FILE.read_text()))
+
+
+@pytest.mark.parametrize("override", [
+    "controller.k_r=-1",            # bound
+    "delay.T=[1]",                  # type
+    "simulation.integrator=euler",  # option
+    "output.figure_format=[gif]",   # option in a list
+    "icl.N=0",                      # integer bound
+    "safety.nonsense=1",            # unknown key in an optional section
+])
+def test_json_schema_refuses_what_the_loader_refuses(override):
+    """The loader (independently) refuses each edit; the JSON Schema must refuse it too."""
+    base = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
+    with pytest.raises(ConfigError):
+        load_experiment(base, [override])
+    data = yaml.safe_load(base.read_text())
+    key, value = override.split("=")
+    node = data
+    *parents, last = key.split(".")
+    for part in parents:
+        node = node.setdefault(part, {})
+    node[last] = yaml.safe_load(value)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(data, config_schema.json_schema())
