@@ -263,3 +263,47 @@ def test_example_robot_data_finger_edu_loads():
     """Refused before: one link's inertia is a thin rod (izz = 0)."""
     robot = load_robot("finger_edu")
     assert robot.dof == 3
+
+
+# --------------------------------------------------------------------------- names, memory
+
+
+@pytest.mark.parametrize(("name", "expected"), [
+    ("a" * 300, "at most 200 bytes"),
+    ("a\0b", "control characters such as NUL"),
+    ("tab\there", "control characters"),
+    ("../up", "no '/'"),
+])
+def test_run_names_that_cannot_name_a_folder_are_refused(name, expected):
+    with pytest.raises(ConfigError, match=expected):
+        load_experiment(TUNED, [f"name={json.dumps(name)}"])
+
+
+def test_a_run_needing_more_memory_than_available_is_refused_before_it_allocates(capsys):
+    """1e6 s at 100 Hz: 1e8 control steps, about 25 GiB of series before writing; refused in
+    seconds with the estimate (this machine: far less memory than that x3)."""
+    from safesync.experiment.resources import available_memory_bytes
+
+    available = available_memory_bytes()
+    if available is None or available > 60 * 2**30:
+        pytest.skip("needs /proc/meminfo and less than 60 GiB available")
+    start = time.perf_counter()
+    assert cli(["run", str(TUNED), "--set", "simulation.duration=1e6", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--set simulation.duration=1e6: simulation.duration: the run needs about" in err
+    assert "100000000 control steps" in err and "shorten simulation.duration" in err
+    assert time.perf_counter() - start < 30.0
+
+
+def test_the_memory_estimate_counts_what_the_recorder_holds(tmp_path: Path):
+    """The estimate's series bytes equal the bytes of the series a real run recorded."""
+    from safesync.experiment.assembly import build_control_loop
+    from safesync.experiment.runner import run_experiment, run_memory
+
+    cfg = load_experiment(TUNED, ["simulation.duration=1", "channel.loss=bernoulli"])
+    parts = assemble(cfg)
+    estimate = run_memory(cfg, parts, build_control_loop(cfg, parts))
+    outcome = run_experiment(cfg, tmp_path / "run", plots=False)
+    recorded = sum(array.nbytes for array in outcome.result.series.values())
+    assert estimate.series_bytes == recorded
+    assert estimate.peak_bytes > estimate.series_bytes

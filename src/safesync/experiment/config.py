@@ -1536,9 +1536,27 @@ def _check_rates(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> No
 
 def _check_name(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
     name = values["name"]
-    if _ok(name) and ("/" in name or "\\" in name or name.strip() in (".", "..")):
-        ctx.report(("name",), f"must be usable as a folder name (no '/' or '\\'), got {name!r}")
+    if not _ok(name):
+        return
+    bad = [c for c in name if ord(c) < 32 or c == "\x7f"]
+    if "/" in name or "\\" in name or name.strip() in (".", "..") or bad:
+        ctx.report(
+            ("name",),
+            "must be usable as a folder name (no '/', '\\' or control characters such as NUL), "
+            f"got {_short(repr(name))}",
+        )
         values["name"] = INVALID
+    elif len(name.encode()) > MAX_NAME_BYTES:
+        ctx.report(
+            ("name",),
+            f"must be at most {MAX_NAME_BYTES} bytes (it names the run folder, and file systems "
+            f"allow 255 per name), got {len(name.encode())}: {_short(repr(name))}",
+        )
+        values["name"] = INVALID
+
+
+MAX_NAME_BYTES = 200
+"""The longest run name [bytes of UTF-8]: a run folder adds ``-N`` suffixes to it."""
 
 
 def _check_task_dimension(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:

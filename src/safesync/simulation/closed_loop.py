@@ -173,6 +173,23 @@ def simulate(
     )
 
 
+def series_widths(plant: RigidBodyPlant, loop: ControlLoop) -> dict[str, int | None]:
+    """Width of every recorded series (None: a scalar): the simulator's own, then the loop's."""
+    n = plant.nv
+    m = len(plant.task_axes)
+    widths: dict[str, int | None] = {
+        "t": None,
+        "q": plant.nq,
+        "qdot": n,
+        "tau": n,
+        "p": m,
+        "p_h": m,
+        "e_p": m,
+    }
+    widths.update(dict(loop.series))
+    return widths
+
+
 def run_closed_loop(
     plant: RigidBodyPlant,
     loop: ControlLoop,
@@ -195,20 +212,8 @@ def run_closed_loop(
         The result; faults (barrier violation, non-finite state), Ctrl-C and unexpected errors
         end the run early with the data recorded so far and the reason.
     """
-    n = plant.nv
-    m = len(plant.task_axes)
     total = settings.control_steps
-    widths: dict[str, int | None] = {
-        "t": None,
-        "q": plant.nq,
-        "qdot": n,
-        "tau": n,
-        "p": m,
-        "p_h": m,
-        "e_p": m,
-    }
-    widths.update(dict(loop.series))
-    recorder = TimeSeriesRecorder(total + 1, widths)
+    recorder = TimeSeriesRecorder(total + 1, series_widths(plant, loop))
     state = PlantState(
         np.array(initial_state.q, dtype=float), np.array(initial_state.v, dtype=float)
     )
