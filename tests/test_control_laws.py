@@ -438,3 +438,37 @@ def test_compiled_step_equals_the_composition_of_the_python_wrappers(
         np.testing.assert_allclose(compiled.state.zeta_j, reference.zeta_j, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(compiled.state.zeta_y, reference.zeta_y, rtol=1e-12, atol=1e-12)
     assert reference.stack.size == 3  # the ICL term was exercised
+
+
+# --------------------------------------------------------------------------- the compiled tick
+
+
+def test_the_ideal_loops_compiled_tick_records_what_its_step_returns():
+    """IdealDelayLoop.tick (one compiled call: step and recording) and IdealDelayLoop.step (the
+    public, validated controller step and a dictionary of values) on two identical loops: the
+    same torques and the same recorded values, bit for bit, and the same controller state."""
+    from safesync.experiment.assembly import assemble, build_control_loop
+    from safesync.experiment.config import load_experiment
+    from safesync.simulation.closed_loop import TimeSeriesRecorder
+
+    config = load_experiment(ROOT / "configs" / "paper_planar2dof_tuned.yaml", [])
+    loops = [build_control_loop(config, assemble(config)) for _ in range(2)]
+    plant = assemble(config).robot.plant
+    steps = 65
+    recorder = TimeSeriesRecorder(steps, dict(loops[0].series))
+    expected = {name: np.full_like(array, np.nan) for name, array in recorder.arrays.items()}
+    for k in range(steps):
+        t = k / config.simulation.control_rate
+        q = np.array([0.3 + 0.2 * np.sin(t), 1.2 + 0.1 * np.cos(2 * t)])
+        qdot = np.array([0.2 * np.cos(t), -0.2 * np.sin(2 * t)])
+        p = plant.task_position(q)
+        torque = loops[0].tick(k, t, q, qdot, p, recorder.arrays)
+        out = loops[1].step(t, q, qdot, p)
+        np.testing.assert_array_equal(torque, out.torque)
+        for name, value in out.values.items():
+            expected[name][k] = value
+    for name, array in recorder.arrays.items():
+        np.testing.assert_array_equal(array, expected[name], err_msg=name)
+    for a, b in zip(loops[0].controller.state, loops[1].controller.state, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert loops[0].controller.state.stack_size[0] >= 2

@@ -15,9 +15,10 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from safesync.experiment.assembly import assemble
+from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import load_experiment
-from safesync.simulation.closed_loop import simulate
+from safesync.simulation.closed_loop import run_closed_loop
+from safesync.simulation.control_loops import IdealDelayLoop
 
 
 class ScenarioTiming(NamedTuple):
@@ -30,7 +31,8 @@ class ScenarioTiming(NamedTuple):
         wall_s: Wall time of the closed loop [s].
         floor_s: Plant floor [s] (see module docstring).
         ratio: wall_s / floor_s.
-        controller_step_us: Median controller step [us].
+        controller_step_us: Median compiled controller call inside the ideal loop (the step and
+            its recording) [us]; NaN for a supervised loop.
         completed: Whether the run reached its end.
     """
 
@@ -42,23 +44,6 @@ class ScenarioTiming(NamedTuple):
     ratio: float
     controller_step_us: float
     completed: bool
-
-
-class _TimedController:
-    """Delegates to a controller and records the duration of each ``step``."""
-
-    def __init__(self, controller) -> None:
-        self._controller = controller
-        self.durations_ns: list[int] = []
-
-    def __getattr__(self, name):
-        return getattr(self._controller, name)
-
-    def step(self, measurement, *args, **kwargs):
-        start = time.perf_counter_ns()
-        out = self._controller.step(measurement, *args, **kwargs)
-        self.durations_ns.append(time.perf_counter_ns() - start)
-        return out
 
 
 def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
@@ -105,14 +90,12 @@ def time_scenario(
 def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioTiming:
     config = load_experiment(config_path, overrides)
     parts = assemble(config)
-    timed = _TimedController(parts.controller)
-    result = simulate(
-        parts.robot.plant,
-        timed,
-        parts.human,
-        parts.delayed_human,
-        parts.initial_state,
-        parts.simulation,
+    loop = build_control_loop(config, parts)
+    durations: list[int] = []
+    if isinstance(loop, IdealDelayLoop):
+        loop.step_durations_ns = durations
+    result = run_closed_loop(
+        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
     )
     floor = plant_floor_s(parts, result.series)
     return ScenarioTiming(
@@ -122,6 +105,6 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
         wall_s=result.wall_s,
         floor_s=floor,
         ratio=result.wall_s / floor if floor > 0 else float("nan"),
-        controller_step_us=float(np.median(timed.durations_ns)) / 1000.0,
+        controller_step_us=float(np.median(durations)) / 1000.0 if durations else float("nan"),
         completed=result.completed,
     )

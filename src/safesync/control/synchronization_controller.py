@@ -355,19 +355,30 @@ class SynchronizationController:
             checked.human_acceleration,
         )
 
-    def _checked(self, measurement: Measurement, report: StepReport, out: StepOutputs) -> None:
-        """Raises the typed fault of a failed computation (nothing was changed)."""
+    def raise_step_fault(self, time: float, report: StepReport, out: StepOutputs) -> None:
+        """Raises the typed fault of a failed compiled step (the state was not changed).
+
+        Args:
+            time: The measurement time t [s].
+            report: The step's report (status ``STATUS_BARRIER`` or ``STATUS_NON_FINITE``; an
+                OK status returns without raising).
+            out: The step's outputs (``error`` names the violated axis).
+
+        Raises:
+            BarrierViolation: For ``STATUS_BARRIER``.
+            RuntimeFault: For ``STATUS_NON_FINITE``.
+        """
         if report.status == step_kernel.STATUS_BARRIER:
             axis = int(report.violated_axis)
             error = out.error
             raise BarrierViolation(
-                f"barrier violated at t = {measurement.time:.4f} s on axis {axis}: "
+                f"barrier violated at t = {time:.4f} s on axis {axis}: "
                 f"|e_pT| = {abs(error[axis]):.6g} m >= k_m = {self._bounds[axis]:.6g} m "
                 f"(e_pT = {np.array2string(error, precision=6)} m)"
             )
         if report.status == step_kernel.STATUS_NON_FINITE:
             raise RuntimeFault(
-                f"non-finite controller output at t = {measurement.time:.4f} s "
+                f"non-finite controller output at t = {time:.4f} s "
                 f"(sigma_min of J-hat = {report.sigma_min:.3e})"
             )
 
@@ -413,7 +424,7 @@ class SynchronizationController:
         report = StepReport(
             *self._compute_step(inputs, self._structure, self._step_settings, self.state, out)
         )
-        self._checked(measurement, report, out)
+        self.raise_step_fault(measurement.time, report, out)
         self._pending = (float(measurement.time), inputs, out)
         return self._output(report, out)
 
@@ -472,6 +483,6 @@ class SynchronizationController:
                 inputs, self._structure, self._step_settings, self.state, out, bool(adapt)
             )
         )
-        self._checked(measurement, report, out)
+        self.raise_step_fault(measurement.time, report, out)
         self.state.last_time[0] = float(measurement.time)
         return self._output(report, out)

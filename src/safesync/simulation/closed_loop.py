@@ -25,7 +25,13 @@ from safesync.human.delay_line import DelayedSource
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
 from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
-from safesync.simulation.integrators import PlantState, rk4_hold, scipy_hold
+from safesync.simulation.integrators import (
+    PlantState,
+    Rk4Hold,
+    rk4_hold,
+    scipy_hold,
+    state_is_finite,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -222,31 +228,42 @@ def run_closed_loop(
     period = settings.control_period_s
     fault: FaultRecord | None = None
     start = time.perf_counter()
+    euclidean = plant.model.nq == plant.model.nv
+    hold = Rk4Hold(plant, h, per_control) if settings.integrator == "rk4" and euclidean else None
     t = 0.0
+    arrays = recorder.arrays
+    t_series, q_series, qdot_series, tau_series = (
+        arrays["t"],
+        arrays["q"],
+        arrays["qdot"],
+        arrays["tau"],
+    )
+    p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
     try:
         for k in range(total + 1):
             t = k / settings.control_rate_hz
             p = plant.task_position(state.q)
+            torque = loop.tick(k, t, state.q, state.v, p, arrays)
             truth = human.sample(t)
-            out = loop.step(t, state.q, state.v, p)
-            values = out.values
-            values["t"] = t
-            values["q"] = state.q
-            values["qdot"] = state.v
-            values["tau"] = out.torque
-            values["p"] = p
-            values["p_h"] = truth.position
-            values["e_p"] = truth.position - p
-            recorder.record(values)
+            t_series[k] = t
+            q_series[k] = state.q
+            qdot_series[k] = state.v
+            tau_series[k] = torque
+            p_series[k] = p
+            p_h_series[k] = truth.position
+            np.subtract(truth.position, p, out=e_p_series[k])
+            recorder.count = k + 1
             if progress is not None:
                 progress(k, total)
             if k == total:
                 break
-            if settings.integrator == "rk4":
-                state = rk4_hold(plant, state, out.torque, h, per_control)
+            if hold is not None:
+                state = hold(state, torque)
+            elif settings.integrator == "rk4":
+                state = rk4_hold(plant, state, torque, h, per_control)
             else:
-                state = scipy_hold(plant, state, out.torque, period, settings.rtol, settings.atol)
-            if not (np.isfinite(state.q).all() and np.isfinite(state.v).all()):
+                state = scipy_hold(plant, state, torque, period, settings.rtol, settings.atol)
+            if not state_is_finite(state.q, state.v):
                 raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
     except RuntimeFault as exc:
         fault = FaultRecord(type(exc).__name__, str(exc), t)

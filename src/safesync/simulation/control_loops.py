@@ -1,9 +1,11 @@
 """What happens at a control tick between the plant's measurement and the torque.
 
 A :class:`ControlLoop` receives (t, q, qdot, p) at every control tick and returns the torque
-plus the values it wants recorded. The simulator (:func:`safesync.simulation.closed_loop.
-run_closed_loop`) is the same for every loop; loops differ in how the human reaches the
-controller:
+plus the values it wants recorded (:meth:`ControlLoop.step`), or writes them straight into row k
+of the run's recorder (:meth:`ControlLoop.tick`, what the simulator calls; by default
+:meth:`ControlLoop.step` plus a dictionary write). The simulator
+(:func:`safesync.simulation.closed_loop.run_closed_loop`) is the same for every loop; loops
+differ in how the human reaches the controller:
 
 * :class:`IdealDelayLoop` — the paper's setting: the controller gets p_h(t - T) from an
   interpolating delay line, every tick, exactly.
@@ -13,10 +15,15 @@ controller:
 from __future__ import annotations
 
 import abc
+import time
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
+from safesync.compiled import entry_point
+from safesync.control import step_kernel
+from safesync.control.step_kernel import StepInputs, StepOutputs, StepReport
 from safesync.control.synchronization_controller import (
     Measurement,
     StepDiagnostics,
@@ -27,24 +34,60 @@ from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
 
 
+class ControllerRecord(NamedTuple):
+    """The recorder's arrays of the series every loop around a synchronization controller
+    records (one row per tick): the reference used, e_pT, eta, the estimates before the step,
+    and the step diagnostics. The field names are the series names (:func:`controller_series`).
+    """
+
+    p_hT: np.ndarray  # noqa: N815 (the field names are the series names)
+    e_pT: np.ndarray  # noqa: N815
+    eta: np.ndarray
+    zeta_j: np.ndarray
+    zeta_y: np.ndarray
+    lambda_min: np.ndarray
+    sigma_min: np.ndarray
+    damping_sq: np.ndarray
+    barrier_value: np.ndarray
+    barrier_margin: np.ndarray
+    stack_size: np.ndarray
+
+
 def controller_series(controller: SynchronizationController) -> tuple[tuple[str, int | None], ...]:
-    """The series every loop around a synchronization controller records: the reference used
-    (p_hT), e_pT, eta, the estimates before the step, and the step diagnostics."""
+    """Names and widths of the :class:`ControllerRecord` series of a controller."""
     n = controller.kinematic.structure.dof
     m = len(controller.kinematic.task_axes)
-    return (
-        ("p_hT", m),
-        ("e_pT", m),
-        ("eta", n),
-        ("zeta_j", controller.kinematic.size),
-        ("zeta_y", controller.dynamic.size),
-        ("lambda_min", None),
-        ("sigma_min", None),
-        ("damping_sq", None),
-        ("barrier_value", None),
-        ("barrier_margin", None),
-        ("stack_size", None),
-    )
+    widths = {"p_hT": m, "e_pT": m, "eta": n, "zeta_j": controller.kinematic.size,
+              "zeta_y": controller.dynamic.size}  # fmt: skip
+    return tuple((name, widths.get(name)) for name in ControllerRecord._fields)
+
+
+@njit(cache=True)
+def recorded_controller_step(row, inputs, structure, settings, state, out, adapt, record):
+    """:func:`~safesync.control.step_kernel.controller_step`, recorded in ``row`` of ``record``.
+
+    The estimates are recorded before the step, the reference, e_pT, eta and the diagnostics
+    after it (the stack's after the commit); nothing but the estimates is written when the step
+    fails (its report says why).
+
+    Returns:
+        The fields of the :class:`~safesync.control.step_kernel.StepReport` (a plain tuple).
+    """
+    record.zeta_j[row] = state.zeta_j
+    record.zeta_y[row] = state.zeta_y
+    report = step_kernel.controller_step(inputs, structure, settings, state, out, adapt)
+    if report[0] != step_kernel.STATUS_OK:
+        return report
+    record.p_hT[row] = inputs.human_position
+    record.e_pT[row] = out.error
+    record.eta[row] = out.eta
+    record.lambda_min[row] = state.min_eigenvalue[0]
+    record.sigma_min[row] = report[4]
+    record.damping_sq[row] = report[5]
+    record.barrier_value[row] = report[2]
+    record.barrier_margin[row] = report[3]
+    record.stack_size[row] = state.stack_size[0]
+    return report
 
 
 def diagnostics_values(diagnostics: StepDiagnostics) -> dict[str, object]:
@@ -90,6 +133,26 @@ class ControlLoop(abc.ABC):
             RuntimeFault: A fault that must stop the run (e.g. a barrier violation).
         """
 
+    def tick(
+        self,
+        row: int,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        arrays: dict[str, np.ndarray],
+    ) -> np.ndarray:
+        """One tick recorded in ``row`` of the recorder's ``arrays`` (name -> array, one row per
+        tick); returns the torque [N m]. By default :meth:`step` and its values written by name.
+
+        Raises:
+            RuntimeFault: As :meth:`step`.
+        """
+        out = self.step(t, q, qdot, position)
+        for name, value in out.values.items():
+            arrays[name][row] = value
+        return out.torque
+
 
 class IdealDelayLoop(ControlLoop):
     """The paper's setting: the delayed human sample reaches the controller every tick.
@@ -127,6 +190,12 @@ class IdealDelayLoop(ControlLoop):
         self._series = controller_series(controller)
         if predictor is not None:
             self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
+        self._outputs: StepOutputs | None = None
+        self._record: ControllerRecord | None = None
+        self._recorded_step = None
+        self.step_durations_ns: list[int] | None = None
+        """Set to a list to collect the duration [ns] of each compiled controller call of
+        :meth:`tick` (the benchmark's controller step)."""
 
     @property
     def series(self) -> tuple[tuple[str, int | None], ...]:
@@ -151,3 +220,72 @@ class IdealDelayLoop(ControlLoop):
         values["zeta_j"] = zeta_j
         values["zeta_y"] = zeta_y
         return LoopStep(out.torque, values)
+
+    def tick(
+        self,
+        row: int,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        arrays: dict[str, np.ndarray],
+    ) -> np.ndarray:
+        """:meth:`step`, compiled and recorded in place: one call runs the controller step and
+        writes its series into ``row`` (:func:`recorded_controller_step`).
+
+        The measurement comes from the simulated plant and the delay line, so the public
+        boundary's check (:meth:`SynchronizationController.step`) is replaced by the float64
+        conversion the compiled entry point needs; the controller's state (and its
+        ``last_time``) advances exactly as through :meth:`step`.
+        """
+        controller = self.controller
+        delayed = self.delayed_human.delayed(t)
+        reference = delayed
+        if self.predictor is not None:
+            reference = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
+        inputs = StepInputs(
+            np.ascontiguousarray(q, dtype=np.float64),
+            np.ascontiguousarray(qdot, dtype=np.float64),
+            np.ascontiguousarray(position, dtype=np.float64),
+            np.ascontiguousarray(reference.position, dtype=np.float64),
+            np.ascontiguousarray(reference.velocity, dtype=np.float64),
+            np.ascontiguousarray(reference.acceleration, dtype=np.float64),
+        )
+        record = self._record
+        if record is None or record.p_hT is not arrays["p_hT"]:
+            record = self._bind(arrays, inputs)
+        out = self._outputs
+        durations = self.step_durations_ns
+        start = time.perf_counter_ns() if durations is not None else 0
+        report = self._recorded_step(
+            row, inputs, controller.step_structure, controller.step_settings, controller.state,
+            out, self.adapt, record,
+        )  # fmt: skip
+        if durations is not None:
+            durations.append(time.perf_counter_ns() - start)
+        if report[0] != step_kernel.STATUS_OK:
+            controller.raise_step_fault(t, StepReport(*report), out)
+        controller.state.last_time[0] = t
+        if self.predictor is not None:
+            arrays["p_pred"][row] = reference.position
+            arrays["p_hT"][row] = delayed.position
+            arrays["e_pT"][row] = delayed.position - position  # the measured delayed error
+        return out.torque
+
+    def _bind(self, arrays: dict[str, np.ndarray], inputs: StepInputs) -> ControllerRecord:
+        """Views of the recorder's arrays and the compiled entry point, once per recorder."""
+        controller = self.controller
+        record = ControllerRecord(*(arrays[name] for name in ControllerRecord._fields))
+        for name, array in zip(ControllerRecord._fields, record, strict=True):
+            if not (array.dtype == np.float64 and array.flags.c_contiguous):
+                raise InputError(f"recorder series {name}: expected a C-contiguous float64 array")
+        n, rows = inputs.qdot.shape[0], inputs.position.shape[0]
+        self._outputs = StepOutputs.empty(
+            n, rows, controller.kinematic.size, controller.dynamic.size
+        )
+        self._recorded_step = entry_point(
+            recorded_controller_step, 0, inputs, controller.step_structure,
+            controller.step_settings, controller.state, self._outputs, self.adapt, record,
+        )  # fmt: skip
+        self._record = record
+        return record

@@ -2,9 +2,11 @@
 
 Two integrators:
 
-* :func:`rk4_hold` — fixed-step classical Runge-Kutta at the plant rate (default 1 kHz). Each
-  step costs four forward-dynamics (ABA) calls. Continuous joints (nq != nv) are handled by
-  taking the stage configurations with ``pinocchio.integrate``.
+* :class:`Rk4Hold` (and the one-shot :func:`rk4_hold`) — fixed-step classical Runge-Kutta at
+  the plant rate (default 1 kHz). Each step costs four forward-dynamics (ABA) calls; the
+  arithmetic between them is one compiled call per stage, on work arrays allocated once per
+  run. Continuous joints (nq != nv) are handled by taking the stage configurations with
+  ``pinocchio.integrate``.
 * :func:`scipy_hold` — tolerance-controlled ``scipy.integrate.solve_ivp`` (DOP853) over the
   period, for accuracy checks of the fixed-step run.
 """
@@ -18,6 +20,7 @@ import pinocchio as pin
 from numba import njit
 from scipy.integrate import solve_ivp
 
+from safesync.compiled import entry_point
 from safesync.exceptions import InputError
 from safesync.model.plant import RigidBodyPlant
 
@@ -68,14 +71,103 @@ def _rk4_advance(stage, acceleration, work, h, smoothing):
         work[_TAUS, i] = work[_TAU, i] - friction
 
 
+@njit(cache=True)
+def state_is_finite(q, v):
+    """Whether every entry of q and v is finite (one pass, no temporary arrays)."""
+    for x in q:
+        if not np.isfinite(x):
+            return False
+    for x in v:  # noqa: SIM110 (a loop numba compiles without a generator)
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _rk4_begin(work, q, v, torque, smoothing):
+    """Loads the state and the held torque into ``work`` and prepares the first stage."""
+    n = work.shape[1]
+    for i in range(n):
+        work[_Q, i] = q[i]
+        work[_V, i] = v[i]
+        work[_TAU, i] = torque[i]
+        work[_QS, i] = q[i]
+        work[_VS, i] = v[i]
+        work[_TAUS, i] = torque[i] - work[_VISCOUS, i] * v[i]
+        if work[_COULOMB, i] != 0.0:
+            work[_TAUS, i] -= work[_COULOMB, i] * np.tanh(v[i] / smoothing)
+
+
+class Rk4Hold:
+    """Integrates one control period of ``steps`` RK4 steps of ``step_s`` with a held torque.
+
+    Each step costs four ``pinocchio.aba`` calls; between them one compiled stage update
+    (:func:`_rk4_advance`), called through its resolved entry point (the arrays it gets are this
+    object's own work rows and Pinocchio's acceleration output, checked once), so the loop stays
+    close to the cost of ABA itself. The work arrays are allocated once, here.
+
+    Args:
+        plant: The true plant (Euclidean configuration, nq == nv).
+        step_s: Plant step h [s].
+        steps: Plant steps per control period.
+
+    Raises:
+        InputError: If the plant has continuous joints (use :func:`rk4_hold`).
+    """
+
+    def __init__(self, plant: RigidBodyPlant, step_s: float, steps: int) -> None:
+        model = plant.model
+        if model.nq != model.nv:
+            raise InputError("Rk4Hold needs nq == nv (no continuous joints); use rk4_hold")
+        self.plant = plant
+        self.step_s = float(step_s)
+        self.steps = int(steps)
+        friction = plant.friction
+        self._smoothing = float(friction.smoothing)
+        work = np.zeros((10, model.nv))
+        work[_VISCOUS] = friction.viscous
+        work[_COULOMB] = friction.coulomb
+        self._work = work
+        self._stage_rows = (work[_QS], work[_VS], work[_TAUS])
+        example = pin.aba(model, plant.data, work[_QS], work[_VS], work[_TAUS])
+        if not (
+            isinstance(example, np.ndarray)
+            and example.dtype == np.float64
+            and example.ndim == 1
+            and example.flags.c_contiguous
+        ):  # pragma: no cover - a Pinocchio build returning another array type
+            self._advance = _rk4_advance
+        else:
+            self._advance = entry_point(_rk4_advance, 0, example, work, self.step_s, 1.0)
+
+    def __call__(self, state: PlantState, torque: np.ndarray) -> PlantState:
+        """The state one control period later (new arrays).
+
+        Args:
+            state: State at the start of the period.
+            torque: Held joint torque [N m].
+        """
+        work = self._work
+        smoothing = self._smoothing
+        _rk4_begin(work, state.q, state.v, torque, smoothing)
+        model, data = self.plant.model, self.plant.data
+        qs, vs, taus = self._stage_rows
+        aba, advance, h = pin.aba, self._advance, self.step_s
+        for _ in range(self.steps):
+            advance(0, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(1, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(2, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(3, aba(model, data, qs, vs, taus), work, h, smoothing)
+        return PlantState(work[_Q].copy(), work[_V].copy())
+
+
 def rk4_hold(
     plant: RigidBodyPlant, state: PlantState, torque: np.ndarray, step_s: float, steps: int
 ) -> PlantState:
     """Integrates ``steps`` RK4 steps of length ``step_s`` [s] with constant ``torque`` [N m].
 
-    Each step costs four ``pinocchio.aba`` calls; the small-vector arithmetic between them is
-    compiled (:func:`_rk4_advance`), so the loop stays close to the cost of ABA itself.
-    Continuous joints (nq != nv) take their stage configurations with ``pinocchio.integrate``.
+    One-shot form of :class:`Rk4Hold` (which a loop should build once); continuous joints
+    (nq != nv) take their stage configurations with ``pinocchio.integrate``.
 
     Args:
         plant: The true plant.
@@ -87,31 +179,15 @@ def rk4_hold(
     Returns:
         The state at the end of the period.
     """
-    model, data = plant.model, plant.data
-    if model.nq != model.nv:
+    if plant.model.nq != plant.model.nv:
         return _rk4_hold_manifold(plant, state, torque, step_s, steps)
-    friction = plant.friction
-    work = np.empty((10, model.nv))
-    work[_Q] = state.q
-    work[_V] = state.v
-    work[_TAU] = torque
-    work[_VISCOUS] = friction.viscous
-    work[_COULOMB] = friction.coulomb
-    work[_QS] = state.q
-    work[_VS] = state.v
-    v0 = work[_V]
-    work[_TAUS] = torque - friction.viscous * v0
-    if friction.coulomb.any():
-        work[_TAUS] -= friction.coulomb * np.tanh(v0 / friction.smoothing)
-    qs, vs, taus = work[_QS], work[_VS], work[_TAUS]
-    aba = pin.aba
-    smoothing = friction.smoothing
-    for _ in range(steps):
-        _rk4_advance(0, aba(model, data, qs, vs, taus), work, step_s, smoothing)
-        _rk4_advance(1, aba(model, data, qs, vs, taus), work, step_s, smoothing)
-        _rk4_advance(2, aba(model, data, qs, vs, taus), work, step_s, smoothing)
-        _rk4_advance(3, aba(model, data, qs, vs, taus), work, step_s, smoothing)
-    return PlantState(work[_Q].copy(), work[_V].copy())
+    return Rk4Hold(plant, step_s, steps)(
+        PlantState(
+            np.ascontiguousarray(state.q, dtype=np.float64),
+            np.ascontiguousarray(state.v, dtype=np.float64),
+        ),
+        np.ascontiguousarray(torque, dtype=np.float64),
+    )
 
 
 def _rk4_hold_manifold(
