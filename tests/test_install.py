@@ -61,7 +61,8 @@ def test_run_a_shipped_experiment_by_name_from_any_folder(installed):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] is True
     assert summary["provenance"]["git"] is None  # an installed package, not a checkout
-    assert (out / "timeseries.parquet").is_file() and (out / "figures" / "fig1a_errors.png").is_file()
+    assert (out / "timeseries.parquet").is_file()
+    assert (out / "figures" / "fig1a_errors.png").is_file()
 
 
 def test_inspect_and_list_shipped_robots(installed):
