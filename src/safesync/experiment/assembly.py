@@ -203,7 +203,7 @@ def build_human(config: HumanConfig) -> HumanTrajectory:
         )
     if config.source == "recorded":
         lam = DEFAULT_SMOOTHING_LAM if config.smoothing is None else config.smoothing
-        return RecordedTrajectory.from_csv(config.file_path, lam=lam)
+        return RecordedTrajectory.from_csv(config.file_path, lam=lam, repair=config.repair)
     raise InputError(f"human.source: unknown source {config.source!r}")  # pragma: no cover
 
 

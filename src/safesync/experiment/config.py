@@ -276,11 +276,15 @@ class HumanRecorded:
         file_path: Absolute path (resolved relative to the config file).
         smoothing: Smoothing parameter lam [s^3] of the derivative-estimating spline, > 0;
             None = the recorded-trajectory loader's default.
+        repair: What is repaired in a recording with faults (drop_bad_rows, sort,
+            drop_duplicate_stamps, max_gap_s, gaps: error | flag); default: nothing, every
+            fault is an error listed with its line.
     """
 
     path: str = field(compare=False)
     file_path: Path
     smoothing: float | None = None
+    repair: Any = None
     source: Literal["recorded"] = "recorded"
 
 
@@ -1756,6 +1760,26 @@ _ROBOT = _Section(
 )
 
 
+def _recorded_repair(**values: Any) -> Any:
+    """:class:`safesync.human.recorded.RecordedRepair` (imported when a config uses it: the
+    schema module stays free of scipy)."""
+    from safesync.human.recorded import RecordedRepair
+
+    return RecordedRepair(**values)
+
+
+_REPAIR = _Section(
+    _recorded_repair,  # type: ignore[arg-type]
+    (
+        _Field("drop_bad_rows", _Flag(), False),
+        _Field("sort", _Flag(), False),
+        _Field("drop_duplicate_stamps", _Flag(), False),
+        _Field("max_gap_s", _Nullable(_POS), None),
+        _Field("gaps", _Choice(("error", "flag")), "error"),
+    ),
+)
+
+
 def _human(cls: type, source: str, fields: tuple[_Field, ...], *checks: _Check) -> _Section:
     tag = _Field("source", _Choice((source,)))
     return _Section(cls, (tag, *fields), checks, note=f" (source: {source})")
@@ -1805,6 +1829,7 @@ _HUMAN = _Tagged(
             (
                 _Field("path", _Text(), dump=_file_dump("path", "file_path")),
                 _Field("smoothing", _Nullable(_POS), None),
+                _Field("repair", _REPAIR, _FROM_EMPTY),
             ),
             _check_recorded_path,
         ),

@@ -248,6 +248,9 @@ def _summarize(
     summary["task_axes"] = robot.task_axes
     if parts.designed_gains is not None:
         summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
+    report = getattr(parts.human, "repair_report", None)
+    if report is not None:
+        summary["recording"] = report.as_dict()  # rows removed and why, gaps flagged
     return summary
 
 

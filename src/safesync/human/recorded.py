@@ -56,6 +56,7 @@ from safesync.human.trajectory import (
     interpolate_between_samples,
     stamp_tolerance,
 )
+from safesync.rules import shown
 
 DEFAULT_SMOOTHING_LAM = 1e-4
 """Default smoothing parameter lam [s^3] of the derivative-estimating spline (module docstring)."""
@@ -150,8 +151,10 @@ def _column_layout(header: list[str], source: str) -> _ColumnLayout:
     return _ColumnLayout(seen["t"], position, columns["velocity"], columns["acceleration"])
 
 
-def _read_csv(path: str) -> tuple[list[str], np.ndarray, list[int]]:
-    """Reads the header, the numeric table and the 1-based file line of every row."""
+def _read_csv(path: str) -> tuple[list[str], np.ndarray, list[int], dict[int, str]]:
+    """Reads the header, the numeric table, the 1-based file line of every row, and the
+    problem of every malformed row (wrong field count, a field that is not a number; the
+    row is then NaN), by row index."""
     if not os.path.isfile(path):
         raise InputError(f"recorded trajectory file {path!r} does not exist (or is not a file)")
     try:
@@ -168,22 +171,147 @@ def _read_csv(path: str) -> tuple[list[str], np.ndarray, list[int]]:
     if not lines:
         raise InputError(f"{path}: the file is empty; expected a header line such as 't,x,y'")
     header = [name.strip().lower() for name in lines[0][1]]
-    table = np.empty((len(lines) - 1, len(header)))
+    table = np.full((len(lines) - 1, len(header)), np.nan)
     line_numbers = []
+    malformed: dict[int, str] = {}
     for row_index, (number, row) in enumerate(lines[1:]):
+        line_numbers.append(number)
         if len(row) != len(header):
-            raise InputError(
+            malformed[row_index] = (
                 f"{path}, line {number}: {len(row)} fields, but the header has {len(header)}"
             )
+            continue
         for column, field in enumerate(row):
             try:
                 table[row_index, column] = float(field)
-            except ValueError as error:
-                raise InputError(
+            except ValueError:
+                malformed[row_index] = (
                     f"{path}, line {number}, column {header[column]!r}: {field!r} is not a number"
-                ) from error
-        line_numbers.append(number)
-    return header, table, line_numbers
+                )
+                table[row_index, :] = np.nan
+                break
+    return header, table, line_numbers, malformed
+
+
+class RecordedRepair(NamedTuple):
+    """What :meth:`RecordedTrajectory.from_csv` may repair in a recording with faults.
+
+    Attributes:
+        drop_bad_rows: Drop rows that are malformed or hold NaN/inf (else: an error).
+        sort: Sort the rows by stamp (else: stamps out of order are an error).
+        drop_duplicate_stamps: Keep the first of rows with the same stamp (else: an error).
+        max_gap_s: Largest allowed spacing of consecutive stamps [s], or None (no limit).
+        gaps: ``"error"``: a longer gap is an error; ``"flag"``: it is listed in the report
+            (and the summary) and bridged by interpolation.
+    """
+
+    drop_bad_rows: bool = False
+    sort: bool = False
+    drop_duplicate_stamps: bool = False
+    max_gap_s: float | None = None
+    gaps: str = "error"
+
+
+NO_REPAIR = RecordedRepair()
+"""Nothing repaired: every fault of a recording is an error."""
+
+
+class RepairReport(NamedTuple):
+    """What was repaired: rows removed by reason, and the gaps longer than ``max_gap_s``.
+
+    Attributes:
+        rows_read: Data rows in the file.
+        removed: Reason -> number of rows removed (``bad_rows``, ``duplicate_stamps``).
+        sorted_rows: Rows that were out of stamp order before sorting.
+        gaps: (start, end) stamps [s] of every gap longer than ``max_gap_s``.
+    """
+
+    rows_read: int
+    removed: dict[str, int]
+    sorted_rows: int
+    gaps: tuple[tuple[float, float], ...]
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain data for ``summary.json``."""
+        return {
+            "rows_read": self.rows_read,
+            "rows_removed": dict(self.removed),
+            "rows_out_of_order": self.sorted_rows,
+            "gaps": [list(gap) for gap in self.gaps],
+        }
+
+
+def _checked_recording(
+    name: str,
+    times: np.ndarray,
+    table: np.ndarray,
+    line_numbers: list[int],
+    malformed: dict[int, str],
+    header: list[str],
+    repair: RecordedRepair,
+) -> tuple[np.ndarray, RepairReport]:
+    """Every problem of a recording at once, or the rows kept after the repair (indices)."""
+    problems: list[str] = []
+    keep = np.ones(times.shape[0], dtype=bool)
+    bad = np.zeros(times.shape[0], dtype=bool)
+    for row in range(times.shape[0]):
+        if row in malformed:
+            bad[row] = True
+            if not repair.drop_bad_rows:
+                problems.append(malformed[row])
+        elif not np.isfinite(table[row]).all():
+            bad[row] = True
+            if not repair.drop_bad_rows:
+                column = int(np.flatnonzero(~np.isfinite(table[row]))[0])
+                problems.append(
+                    f"{name}, line {line_numbers[row]}, column {header[column]!r}: "
+                    f"{shown(table[row, column])} is not a finite number"
+                )
+    keep &= ~bad
+    rows = np.flatnonzero(keep)
+    order = rows[np.argsort(times[rows], kind="stable")] if repair.sort else rows
+    out_of_order = int(np.count_nonzero(order != rows))
+    stamps = times[order]
+    duplicate = np.zeros(order.shape[0], dtype=bool)
+    for i in range(1, order.shape[0]):
+        row, previous = order[i], order[i - 1]
+        if stamps[i] == stamps[i - 1]:
+            duplicate[i] = True
+            if not repair.drop_duplicate_stamps:
+                problems.append(
+                    f"{name}, line {line_numbers[row]}, column 't': stamp {shown(stamps[i])} s "
+                    f"repeats line {line_numbers[previous]}; stamps must strictly increase "
+                    "(human.repair.drop_duplicate_stamps keeps the first)"
+                )
+        elif stamps[i] < stamps[i - 1] and not repair.sort:
+            problems.append(
+                f"{name}, line {line_numbers[row]}, column 't': time {shown(stamps[i])} s does not "
+                f"exceed the previous time {shown(stamps[i - 1])} s (line "
+                f"{line_numbers[previous]}); stamps must strictly increase (human.repair.sort "
+                "sorts them)"
+            )
+    order = order[~duplicate]
+    gaps = []
+    if repair.max_gap_s is not None:
+        stamps = times[order]
+        for i in np.flatnonzero(np.diff(stamps) > repair.max_gap_s):
+            start, end = float(stamps[i]), float(stamps[i + 1])
+            gaps.append((start, end))
+            if repair.gaps == "error":
+                problems.append(
+                    f"{name}, line {line_numbers[order[i + 1]]}: a gap of {end - start:g} s "
+                    f"after t = {start:g} s (line {line_numbers[order[i]]}) exceeds max_gap_s = "
+                    f"{repair.max_gap_s:g} s"
+                )
+    if problems:
+        count = f"{len(problems)} problems" if len(problems) > 1 else "1 problem"
+        raise InputError(f"{name}: {count} in the recording:\n  " + "\n  ".join(problems))
+    removed = {}
+    if bad.any():
+        removed["bad_rows"] = int(bad.sum())
+    if duplicate.any():
+        removed["duplicate_stamps"] = int(duplicate.sum())
+    return order, RepairReport(int(times.shape[0]), removed, out_of_order, tuple(gaps))
 
 
 def smoothing_lam_for_cutoff(cutoff_hz: float, sample_period_s: float) -> float:
@@ -245,6 +373,7 @@ class RecordedTrajectory(HumanTrajectory):
         *,
         lam: float | None = DEFAULT_SMOOTHING_LAM,
         source: str = "recorded trajectory",
+        repair_report: RepairReport | None = None,
     ) -> None:
         """Builds the trajectory from arrays.
 
@@ -255,11 +384,13 @@ class RecordedTrajectory(HumanTrajectory):
             accelerations: a_k, shape (m, n) [m/s^2]; ``None``: estimated by the spline.
             lam: Smoothing parameter [s^3] (>= 0), or ``None`` for generalized cross-validation.
             source: Name of the data's origin used in error messages (the file name).
+            repair_report: What :meth:`from_csv` repaired (kept as ``repair_report``).
 
         Raises:
             InputError: On bad shapes, NaN/inf, non-increasing times, fewer than 4 rows or a
                 bad ``lam``; the message names the source, the row and the column.
         """
+        self.repair_report = repair_report
         if lam is not None:
             if isinstance(lam, bool) or not isinstance(lam, (int, float, np.integer, np.floating)):
                 raise InputError(f"{source}: lam must be a number >= 0 [s^3] or None, got {lam!r}")
@@ -347,13 +478,19 @@ class RecordedTrajectory(HumanTrajectory):
 
     @classmethod
     def from_csv(
-        cls, path: str | os.PathLike[str], *, lam: float | None = DEFAULT_SMOOTHING_LAM
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        lam: float | None = DEFAULT_SMOOTHING_LAM,
+        repair: RecordedRepair = NO_REPAIR,
     ) -> RecordedTrajectory:
         """Reads a recorded trajectory from a CSV file (format in the module docstring).
 
         Args:
             path: The CSV file.
             lam: Smoothing parameter [s^3] of the derivative estimate, or ``None`` for GCV.
+            repair: What to repair (default nothing: every fault is an error). What was
+                repaired is in the trajectory's ``repair_report``.
 
         Returns:
             The trajectory.
@@ -362,27 +499,17 @@ class RecordedTrajectory(HumanTrajectory):
             InputError: If the file is missing or unreadable, has no ``t`` or position column,
                 an unknown or duplicated column, a non-numeric, NaN or infinite value, times that
                 do not strictly increase, or fewer than 4 rows. Messages name the file and the
-                line (1-based, in the file) and column.
+                line (1-based, in the file) and column. Every problem of the file is listed at
+                once, each with its line.
         """
         name = os.fspath(path)
-        header, table, line_numbers = _read_csv(name)
+        header, table, line_numbers, malformed = _read_csv(name)
         layout = _column_layout(header, name)
-        finite = np.isfinite(table)
-        if not finite.all():
-            row, column = (int(i) for i in np.argwhere(~finite)[0])
-            raise InputError(
-                f"{name}, line {line_numbers[row]}, column {header[column]!r}: "
-                f"{table[row, column]!r} is not a finite number"
-            )
+        order, report = _checked_recording(
+            name, table[:, layout.time], table, line_numbers, malformed, header, repair
+        )
+        table = table[order]
         times = table[:, layout.time]
-        steps = np.diff(times)
-        if times.shape[0] >= 2 and not (steps > 0.0).all():
-            row = int(np.flatnonzero(~(steps > 0.0))[0]) + 1
-            raise InputError(
-                f"{name}, line {line_numbers[row]}, column 't': time {times[row]!r} s does not "
-                f"exceed the previous time {times[row - 1]!r} s (line {line_numbers[row - 1]}); "
-                "stamps must strictly increase"
-            )
         if times.shape[0] < MINIMUM_ROWS:
             raise InputError(
                 f"{name}: {times.shape[0]} data row(s); a recorded trajectory needs at least "
@@ -399,6 +526,7 @@ class RecordedTrajectory(HumanTrajectory):
             columns(layout.acceleration),
             lam=lam,
             source=name,
+            repair_report=report,
         )
 
     @property
