@@ -1761,8 +1761,16 @@ _ROBOT = _Section(
 
 
 def _recorded_repair(**values: Any) -> Any:
-    """:class:`safesync.human.recorded.RecordedRepair` (imported when a config uses it: the
-    schema module stays free of scipy)."""
+    """What is repaired in a recorded trajectory with faults (builds
+    :class:`safesync.human.recorded.RecordedRepair`, imported only when a config uses it).
+
+    Attributes:
+        drop_bad_rows: Drop malformed rows and rows holding NaN/inf (else: an error).
+        sort: Sort the rows by stamp (else: stamps out of order are an error).
+        drop_duplicate_stamps: Keep the first of rows with the same stamp (else: an error).
+        max_gap_s: Largest allowed spacing of consecutive stamps [s], or null (no limit).
+        gaps: A longer gap is an ``error``, or is ``flag``-ged in the summary and bridged.
+    """
     from safesync.human.recorded import RecordedRepair
 
     return RecordedRepair(**values)
