@@ -15,10 +15,12 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from safesync.exceptions import InputError
 from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import load_experiment
 from safesync.simulation.closed_loop import run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop
+from safesync.simulation.integrators import PlantState, Rk4Hold
 
 
 class ScenarioTiming(NamedTuple):
@@ -108,3 +110,76 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
         controller_step_us=float(np.median(durations)) / 1000.0 if durations else float("nan"),
         completed=result.completed,
     )
+
+
+class TickBreakdown(NamedTuple):
+    """Where the wall time of one ideal-loop run goes, each part re-timed alone on the run's
+    own data right after it (so the parts are comparable with the wall time and the floor of
+    the same process). All in seconds over the whole run.
+
+    Attributes:
+        name: Experiment name.
+        wall_s: The closed loop's wall time.
+        floor_s: The plant floor (see the module docstring).
+        integrator_s: The RK4 holds (:class:`~safesync.simulation.integrators.Rk4Hold`) over
+            the recorded states and torques: the floor's ABA calls plus the compiled stage
+            updates between them.
+        controller_s: The compiled controller calls inside the loop (step and recording).
+        delay_line_s: The delayed human samples, p_h(t - T) (a fresh delay source).
+        truth_s: The true human samples for e_p (logging only).
+        measurement_s: The forward kinematics of the measured task position.
+        rest_s: wall - the parts above: the loop's own Python (inputs, records, checks).
+    """
+
+    name: str
+    wall_s: float
+    floor_s: float
+    integrator_s: float
+    controller_s: float
+    delay_line_s: float
+    truth_s: float
+    measurement_s: float
+    rest_s: float
+
+
+def breakdown_scenario(config_path: Path | str, overrides: tuple[str, ...] = ()) -> TickBreakdown:
+    """Runs an ideal-loop scenario once and re-times each part of its tick (see
+    :class:`TickBreakdown`)."""
+    config = load_experiment(config_path, overrides)
+    parts = assemble(config)
+    loop = build_control_loop(config, parts)
+    if not isinstance(loop, IdealDelayLoop):
+        raise InputError(f"{config.name}: the breakdown covers the ideal loop only")
+    durations: list[int] = []
+    loop.step_durations_ns = durations
+    result = run_closed_loop(
+        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+    )
+    series = result.series
+    floor = plant_floor_s(parts, series)
+    plant, simulation = parts.robot.plant, parts.simulation
+    times, qs, vs, taus = series["t"], series["q"], series["qdot"], series["tau"]
+    hold = Rk4Hold(plant, 1.0 / simulation.plant_rate_hz, simulation.plant_steps_per_control)
+    start = time.perf_counter()
+    for k in range(times.size - 1):
+        hold(PlantState(qs[k], vs[k]), taus[k])
+    integrator = time.perf_counter() - start
+    source = assemble(config).delayed_human  # fresh: it feeds its delay line as in the run
+    start = time.perf_counter()
+    for t in times:
+        source.delayed(float(t))
+    delay_line = time.perf_counter() - start
+    start = time.perf_counter()
+    for t in times:
+        parts.human.sample(float(t))
+    truth = time.perf_counter() - start
+    start = time.perf_counter()
+    for q in qs:
+        plant.task_position(q)
+    measurement = time.perf_counter() - start
+    controller = float(np.sum(durations)) * 1e-9
+    rest = result.wall_s - integrator - controller - delay_line - truth - measurement
+    return TickBreakdown(
+        config.name, result.wall_s, floor, integrator, controller, delay_line, truth,
+        measurement, rest,
+    )  # fmt: skip
