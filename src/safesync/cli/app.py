@@ -53,6 +53,10 @@ COMMANDS: dict[str, Command] = {
         "safesync.cli.inspect_command", "Inspect a robot model and check its identities."
     ),
     "check": Command("safesync.cli.check_command", "Preflight an experiment without running it."),
+    "init": Command(
+        "safesync.cli.init_command",
+        "Write a complete first experiment (YAML) for a robot nobody has tuned for.",
+    ),
     "run": Command("safesync.cli.run_command", "Run one experiment (YAML) and write a run folder."),
     "bench": Command("safesync.cli.bench_command", "Benchmark the paper and a 3-DoF scenario."),
     "schema": Command(

@@ -1,9 +1,12 @@
 """``safesync check CONFIG [--set ...] [--json] [--strict] [--rate HZ]``: a preflight.
 
 Reports whether the start lies inside the bounds (a run would be refused otherwise), whether
-the human stays inside its bounds, which parts of the reference are unreachable, and the
-Jacobian conditioning along it. Exit status: 1 when the start is outside the bounds (or, with
-``--strict``, on any warning), 0 otherwise.
+the human stays inside its bounds, which parts of the reference are unreachable, the Jacobian
+conditioning along it, and the findings that predict a failed run (sampled-data stability,
+first-tick torque, joint limits, missing limits; :mod:`safesync.experiment.failure_prediction`),
+each with the key to change and a value that would pass. Exit status: 1 when the start is
+outside the bounds or a finding predicts divergence (or, with ``--strict``, on any warning), 0
+otherwise.
 """
 
 from __future__ import annotations
@@ -73,6 +76,7 @@ def execute(args: argparse.Namespace) -> int:
         data = dataclasses.asdict(report)
         data["warnings"] = warnings
         data["refused"] = not report.start_inside_bounds
+        data["diverges"] = report.diverges
         print(json_text(data), end="")  # NaN and inf as null: valid JSON
     else:
         print(
@@ -92,9 +96,10 @@ def execute(args: argparse.Namespace) -> int:
             f"max condition number {report.condition_max:.1f}"
         )
         for line in warnings:
-            print(f"  WARN {line}")
+            label = "FAIL" if line.startswith("predicted divergence") else "WARN"
+            print(f"  {label} {line}")
         if not warnings:
             print("  OK: no problems found")
-    if not report.start_inside_bounds:
+    if not report.start_inside_bounds or report.diverges:
         return 1
     return 1 if (args.strict and warnings) else 0

@@ -82,6 +82,8 @@ def build_robot(config: RobotConfig) -> RobotModel:
         lock=config.lock,
         gravity=config.gravity,
         friction=friction,
+        effort_limits=None if config.limits is None else config.limits.effort,
+        velocity_limits=None if config.limits is None else config.limits.velocity,
     )
 
 

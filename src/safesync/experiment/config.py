@@ -54,6 +54,7 @@ __all__ = [
     "IclConfig",
     "InitialConfig",
     "InverseConfig",
+    "LimitsConfig",
     "NominalConfig",
     "OutputConfig",
     "PredictionConfig",
@@ -110,6 +111,19 @@ class FrictionConfig:
 
 
 @dataclass(frozen=True)
+class LimitsConfig:
+    """Joint limits replacing the URDF's (for a URDF whose limits are zero or missing).
+
+    Attributes:
+        effort: Effort limits [N m], > 0, one per unlocked joint; None = URDF.
+        velocity: Velocity limits [rad/s], > 0, one per unlocked joint; None = URDF.
+    """
+
+    effort: Vector | None = None
+    velocity: Vector | None = None
+
+
+@dataclass(frozen=True)
 class NominalConfig:
     """The nominal model (what the engineer has instead of the truth); see
     :mod:`safesync.model.nominal`.
@@ -157,6 +171,7 @@ class RobotConfig:
         friction: Friction override; None = robot file / URDF.
         nominal: The nominal model, or None (then ``initial.*: nominal`` and ``auto`` gains are
             refused).
+        limits: Effort / velocity limits replacing the URDF's, or None.
     """
 
     file: str = field(compare=False)
@@ -168,6 +183,7 @@ class RobotConfig:
     gravity: Vector | None = None
     friction: FrictionConfig | None = None
     nominal: NominalConfig | None = None
+    limits: LimitsConfig | None = None
     source_key: str = field(init=False, repr=False, default="")
     """What equality compares: the resolved path, or the model name (not the text as written,
     so a config reloaded from its run folder, with absolute paths, equals the original)."""
@@ -1711,6 +1727,14 @@ def _file_dump(attr: str, resolved_attr: str) -> Callable[[Any], Any]:
 _PERTURBED_QUANTITIES = ("mass", "inertia", "com", "length", "friction")
 _RIGID_BODY_QUANTITIES = ("mass", "inertia", "com", "length")
 
+_LIMITS = _Section(
+    LimitsConfig,
+    (
+        _Field("effort", _Nullable(_Vector(_POS)), None),
+        _Field("velocity", _Nullable(_Vector(_POS)), None),
+    ),
+)
+
 _NOMINAL_SECTION = _Section(
     NominalConfig,
     (
@@ -1755,6 +1779,7 @@ _ROBOT = _Section(
         _Field("gravity", _Nullable(_Vector(_Number(-1000.0, hi=1000.0), lengths=(3,))), None),
         _Field("friction", _Nullable(_FRICTION), None),
         _Field("nominal", _Nullable(_NOMINAL_SECTION), None),
+        _Field("limits", _Nullable(_LIMITS), None),
     ),
     checks=(_check_robot_file,),
 )

@@ -10,7 +10,11 @@ Uses the true model (the user checking their own robot), never the controller:
   ``reach_tolerance`` is outside the workspace; the unreachable intervals are reported with
   their worst distance;
 * **conditioning** — sigma_min and the condition number of J_p along the IK solution; points
-  with sigma_min below ``singular_threshold`` are flagged as near-singular.
+  with sigma_min below ``singular_threshold`` are flagged as near-singular;
+* **predicted failures** — sampled-data stability of the velocity and barrier terms, the
+  first-tick torque, joint limits along the IK, missing limits
+  (:mod:`safesync.experiment.failure_prediction`); each finding names the key to change and a
+  value that would pass; a ``diverges`` finding predicts a failed run.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ import dataclasses
 
 import numpy as np
 
-from safesync.experiment.assembly import ExperimentParts, start_errors
+from safesync.experiment import failure_prediction
+from safesync.experiment.assembly import ExperimentParts, build_controller, start_errors
+from safesync.experiment.failure_prediction import DIVERGES, Finding
 from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
 
 
@@ -48,6 +54,7 @@ class PreflightReport:
         condition_max: Largest condition number of J_p along the reference.
         near_singular_intervals: Where sigma_min < threshold, with the smallest sigma_min.
         samples: Number of reference samples checked.
+        findings: Predicted problems, each with the key to change and a passing value.
     """
 
     start_error: list[float]
@@ -61,6 +68,12 @@ class PreflightReport:
     condition_max: float
     near_singular_intervals: list[Interval]
     samples: int
+    findings: list[Finding] = dataclasses.field(default_factory=list)
+
+    @property
+    def diverges(self) -> bool:
+        """Whether a finding predicts that the run diverges."""
+        return any(f.severity == DIVERGES for f in self.findings)
 
     @property
     def warnings(self) -> list[str]:
@@ -87,6 +100,9 @@ class PreflightReport:
                 f"near-singular Jacobian for t in [{iv.start_s:.2f}, {iv.end_s:.2f}] s "
                 f"(sigma_min down to {iv.worst:.4f} m/rad)"
             )
+        out.extend(
+            f"{'predicted divergence: ' if f.severity == DIVERGES else ''}{f}" for f in self.findings
+        )
         return out
 
 
@@ -126,6 +142,26 @@ def unreachable_intervals(
     return _intervals(t, motion.residual > REACH_TOLERANCE_M, motion.residual, np.max)
 
 
+def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[Finding]:
+    config = parts.config
+    if config is None:
+        return []
+    plant = parts.robot.plant
+    q0 = parts.initial_state.q
+    reached = motion.q[motion.residual <= REACH_TOLERANCE_M]
+    configurations = np.vstack([q0[None, :], reached])
+    start_key = "initial.q" if config.initial.q is not None else "initial.p"
+    return [
+        *failure_prediction.velocity_loop_findings(config, plant, configurations),
+        *failure_prediction.barrier_stiffness_findings(config, plant, configurations, start_error),
+        *failure_prediction.first_tick_findings(
+            config, parts, lambda: build_controller(config, parts.robot)
+        ),
+        *failure_prediction.joint_limit_findings(plant, motion, q0, start_key),
+        *failure_prediction.missing_limit_findings(plant, motion),
+    ]
+
+
 def preflight(
     parts: ExperimentParts,
     bounds: np.ndarray,
@@ -162,7 +198,9 @@ def preflight(
         condition[k] = s[0] / s[-1] if s[-1] > 0 else np.inf
     unreachable = residual > REACH_TOLERANCE_M
     singular = (sigma < singular_threshold) & ~unreachable
+    findings = _findings(parts, motion, np.asarray(eT0))
     return PreflightReport(
+        findings=findings,
         start_error=e0.tolist(),
         start_error_delayed=np.asarray(eT0).tolist(),
         start_inside_bounds=inside,

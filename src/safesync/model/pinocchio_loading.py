@@ -377,6 +377,17 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
                     f"got {len(values)}"
                 )
             target[:] = values
+    for name, values, target in (
+        ("robot.limits.effort", description.effort_limits, model.effortLimit),
+        ("robot.limits.velocity", description.velocity_limits, model.velocityLimit),
+    ):
+        if values is not None:
+            if len(values) != model.nv:
+                raise RobotModelError(
+                    f"{name}: expected {model.nv} values (one per joint: "
+                    f"{', '.join(model.names[1:])}), got {len(values)}"
+                )
+            target[:] = np.array(values, dtype=float)
     smoothing = override.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
     return LoadedModel(
         model=model,

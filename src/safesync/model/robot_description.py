@@ -61,6 +61,8 @@ class RobotDescription:
         locked_joints: Joint name -> locked angle [rad] (None: the model's neutral value).
         friction: Optional friction override.
         description_file: The robot file this came from, if any (for error messages).
+        effort_limits: Per-joint effort limits [N m] replacing the URDF's, or None.
+        velocity_limits: Per-joint velocity limits [rad/s] replacing the URDF's, or None.
     """
 
     source: str
@@ -72,6 +74,8 @@ class RobotDescription:
     locked_joints: Mapping[str, float | None] = dataclasses.field(default_factory=dict)
     friction: FrictionOverride = FrictionOverride()
     description_file: str | None = None
+    effort_limits: tuple[float, ...] | None = None
+    velocity_limits: tuple[float, ...] | None = None
 
     @property
     def task_axis_indices(self) -> tuple[int, ...]:

@@ -107,6 +107,8 @@ def load_robot(
     lock: Mapping[str, float | None] | Sequence[str] | None = None,
     gravity: Sequence[float] | None = None,
     friction: Mapping[str, object] | FrictionOverride | None = None,
+    effort_limits: Sequence[float] | None = None,
+    velocity_limits: Sequence[float] | None = None,
     estimate_all: bool = False,
     coulomb: bool | None = None,
     search_dirs: Sequence[Path] = (Path("robots"),),
@@ -122,6 +124,8 @@ def load_robot(
         lock: Joints to lock: a mapping name -> angle [rad] (None for neutral) or a list of names.
         gravity: Override of the world gravity [m/s^2].
         friction: Override ``{viscous, coulomb, coulomb_smoothing}``.
+        effort_limits: Override of the URDF effort limits [N m], one per joint.
+        velocity_limits: Override of the URDF velocity limits [rad/s], one per joint.
         estimate_all: Estimate structurally zero parameters too.
         coulomb: Force smooth-Coulomb regressor columns on or off.
         search_dirs: Folders searched for bare robot names.
@@ -141,5 +145,7 @@ def load_robot(
         locked_joints=None if lock is None else dict(lock),
         gravity=None if gravity is None else tuple(gravity),
         friction=friction,
+        effort_limits=None if effort_limits is None else tuple(effort_limits),
+        velocity_limits=None if velocity_limits is None else tuple(velocity_limits),
     )
     return build_robot_model(description, estimate_all=estimate_all, coulomb=coulomb)

@@ -1,0 +1,88 @@
+"""``safesync init ROBOT [--task-frame F] [--task-offset x,y,z] [--task-axes A] [--lock J,...]
+[--out FILE]``: a complete, commented first experiment for a robot nobody has tuned for.
+
+ROBOT is what ``safesync inspect`` takes: a URDF, an example-robot-data name or a robot file.
+The rules that choose every number are in :mod:`safesync.experiment.experiment_generator`.
+Without ``--out`` the YAML is printed. Exit status 0, or 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+from pathlib import Path
+
+from safesync.exceptions import InputError
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Registers the flags of ``safesync init``."""
+    parser.add_argument("robot", help="URDF path, example-robot-data name or robot file")
+    parser.add_argument("--task-frame", default=None, help="frame carrying the task point")
+    parser.add_argument("--task-offset", default=None, help="task-point offset x,y,z [m]")
+    parser.add_argument("--task-axes", default=None, help="controlled world axes, e.g. xy, xyz")
+    parser.add_argument("--lock", default="", help="joints to lock at neutral, comma-separated")
+    parser.add_argument("--out", type=Path, default=None, help="write the YAML here")
+    parser.add_argument("--name", default=None, help="experiment name")
+    parser.add_argument("--delay", type=float, default=0.3, help="delay T [s]")
+    parser.add_argument("--duration", type=float, default=30.0, help="run length [s]")
+    parser.add_argument("--control-rate", type=float, default=100.0, help="control rate [Hz]")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+
+
+def _offset(text: str | None) -> tuple[float, float, float] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError as exc:
+        raise InputError(f"--task-offset: expected x,y,z in metres, got {text!r}") from exc
+    if len(values) != 3:
+        raise InputError(f"--task-offset: expected 3 numbers x,y,z, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _robot_text(robot: str, out: Path | None) -> str:
+    path = Path(robot)
+    if not path.suffix:
+        return robot  # an example-robot-data name
+    resolved = path.resolve()
+    if out is None:
+        return str(resolved)
+    return os.path.relpath(resolved, out.resolve().parent)
+
+
+def execute(args: argparse.Namespace) -> int:
+    """Generates the experiment and writes or prints it."""
+    from safesync.experiment.experiment_generator import generate_experiment, render_experiment
+
+    for flag, value in (("--delay", args.delay), ("--duration", args.duration)):
+        if not value >= 0 or (flag == "--duration" and not value > 0):
+            raise InputError(f"{flag}: must be a positive number, got {value}")
+    if not args.control_rate > 0:
+        raise InputError(f"--control-rate: must be > 0, got {args.control_rate}")
+    if args.out is not None and args.out.exists() and not args.overwrite:
+        raise InputError(f"--out: {args.out} exists; pass --overwrite to replace it")
+    spec = generate_experiment(
+        args.robot,
+        task_frame=args.task_frame,
+        task_offset=_offset(args.task_offset),
+        task_axes=args.task_axes,
+        lock=tuple(j.strip() for j in args.lock.split(",") if j.strip()),
+        delay_s=args.delay,
+        duration_s=args.duration,
+        control_rate_hz=args.control_rate,
+        plant_rate_hz=10.0 * args.control_rate,
+        name=args.name,
+    )
+    text = render_experiment(spec, _robot_text(args.robot, args.out))
+    if args.out is None:
+        print(text, end="")
+    else:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+        log.info("wrote %s (check it with: safesync check %s)", args.out, args.out)
+    return 0

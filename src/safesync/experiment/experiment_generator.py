@@ -1,0 +1,385 @@
+"""A complete experiment for a robot nobody has tuned for (``safesync init``).
+
+From the robot alone (its URDF, read as the manufacturer's model) the generator chooses:
+
+* **task axes** — all three for a 3-DoF arm; for a 2-DoF arm the two world axes the task point
+  moves along most over random configurations;
+* **a working configuration q_c** — among seeded random configurations within the joint limits,
+  the one that maximizes sigma_min(J_p) times the distance to the nearest joint limit (capped at
+  LIMIT_MARGIN_RAD): well-conditioned and away from the limits;
+* **the human path** — a Lissajous curve around p(q_c) (an ellipse in 2-D, a figure-eight in
+  3-D) with amplitude AMPLITUDE_FRACTION of the arm's reach and angular frequency
+  ANGULAR_FREQUENCY; amplitude and frequency are halved until the inverse kinematics along the
+  path stays reachable, within the joint limits (by LIMIT_MARGIN_RAD / 2), away from
+  singularities (sigma_min >= SINGULAR_FRACTION sigma_min(q_c)) and below VELOCITY_FRACTION of
+  the velocity limits;
+* **bounds** — k_m = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * T * peak
+  hand speed), the same on every axis;
+* **the start** — p(0) = p_h(0) offset by START_OFFSET_FRACTION k_m along the first axis,
+  solved on the path's own IK branch (``ik_branch: nearest``);
+* **the nominal model** — a +-10 % perturbation of the robot (``robot.nominal: {spread: 0.1}``),
+  which gives ``initial.zeta_j``, ``initial.zeta_y`` (``nominal``) and ``controller.gains: auto``;
+* **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
+  (``robot.limits``) derived from the nominal model and the path
+  (:func:`safesync.experiment.failure_prediction.suggested_limits`).
+
+The result is YAML text with comments (:func:`render_experiment`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from safesync.exceptions import InputError
+from safesync.experiment.failure_prediction import suggested_limits
+from safesync.human.analytic import LissajousTrajectory
+from safesync.model.nominal import PerturbationSpec, perturbed_nominal
+from safesync.model.robot_model import RobotModel, load_robot
+from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
+from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
+
+CANDIDATES = 300
+"""Random configurations tried for the working configuration."""
+LIMIT_MARGIN_RAD = 0.5
+"""Distance to the joint limits [rad] above which a configuration counts as clear of them."""
+AMPLITUDE_FRACTION = 0.12
+"""Path amplitude as a fraction of the arm's reach (distance of the task point from the base)."""
+ANGULAR_FREQUENCY = 0.6
+"""Angular frequency of the path [rad/s] before any halving."""
+SINGULAR_FRACTION = 0.4
+"""Smallest sigma_min along the path as a fraction of sigma_min at the working configuration."""
+VELOCITY_FRACTION = 0.3
+"""Largest joint speed along the path as a fraction of the velocity limit."""
+BOUND_AMPLITUDE_FRACTION = 0.5
+BOUND_DELAY_FACTOR = 4.0
+START_OFFSET_FRACTION = 0.1
+NOMINAL_SPREAD = 0.1
+NOMINAL_SEED = 1
+SHRINK_STEPS = 6
+PATH_CHECK_RATE_HZ = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class GeneratedExperiment:
+    """What :func:`generate_experiment` chose (every number of the YAML)."""
+
+    name: str
+    robot_file: str
+    task_frame: str | None
+    task_offset: tuple[float, float, float] | None
+    task_axes: str
+    lock: tuple[str, ...]
+    center: tuple[float, ...]
+    amplitude: tuple[float, ...]
+    angular_frequency: tuple[float, ...]
+    phase: tuple[float, ...]
+    bounds: tuple[float, ...]
+    start: tuple[float, ...]
+    ik_seed: tuple[float, ...]
+    delay_s: float
+    duration_s: float
+    control_rate_hz: float
+    plant_rate_hz: float
+    effort_limits: tuple[float, ...] | None
+    velocity_limits: tuple[float, ...] | None
+    reach_m: float
+    sigma_min_path: float
+
+
+def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
+    kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": list(lock) or None}
+    if task_axes is not None:
+        return load_robot(robot, task_axes=task_axes, **kwargs)
+    for axes in ("xyz", "xy", "x"):
+        try:
+            model = load_robot(robot, task_axes=axes, **kwargs)
+        except InputError as exc:
+            if "degrees of freedom" in str(exc):
+                continue
+            raise
+        if len(axes) != 2:
+            return model
+        rng = np.random.default_rng(0)
+        points = np.array(
+            [model.plant.task_position_3d(q) for q in _random_configurations(model, 64, rng)]
+        )
+        spread = points.std(axis=0)
+        chosen = "".join(sorted("xyz"[i] for i in np.argsort(spread)[-2:]))
+        return load_robot(robot, task_axes=chosen, **kwargs)
+    raise InputError(
+        f"{robot}: safesync controls 2 or 3 task axes with as many joints; lock joints "
+        "(--lock J,...) so that 2 or 3 remain"
+    )
+
+
+def _tip_offset(model: RobotModel) -> tuple[float, float, float] | None:
+    """When the task point sits on the last joint's axis (J_p rank-deficient everywhere), the
+    end of the last link estimated as twice its centre-of-mass lever, in the task frame."""
+    rng = np.random.default_rng(1)
+    sigma = [
+        np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
+        for q in _random_configurations(model, 16, rng)
+    ]
+    if max(sigma) > 1e-9:
+        return None
+    pinocchio_model = model.plant.model
+    last = pinocchio_model.njoints - 1
+    lever = 2.0 * np.asarray(pinocchio_model.inertias[last].lever)
+    frame = pinocchio_model.frames[pinocchio_model.getFrameId(model.loaded.task_parent_frame)]
+    offset = np.round(frame.placement.inverse().act(lever), 6)  # round-off is not structure
+    return (float(offset[0]), float(offset[1]), float(offset[2]))
+
+
+def _random_configurations(robot: RobotModel, count: int, rng: np.random.Generator) -> np.ndarray:
+    model = robot.plant.model
+    limits = joint_limits(model)
+    lower = np.where(np.isfinite(limits.lower), limits.lower, -np.pi)
+    upper = np.where(np.isfinite(limits.upper), limits.upper, np.pi)
+    angles = rng.uniform(lower, upper, size=(count, model.nv))
+    neutral = pin.neutral(model)
+    return np.array([pin.integrate(model, neutral, a) for a in angles])
+
+
+def _limit_margin(robot: RobotModel, q: np.ndarray) -> float:
+    limits = joint_limits(robot.plant.model)
+    angles = joint_angles(robot.plant.model, q)
+    margin = np.minimum(angles - limits.lower, limits.upper - angles)
+    return float(np.min(margin, initial=np.inf))
+
+
+def _path_ok(robot: RobotModel, human, q_c, duration, sigma_floor, margin_floor, speed_cap):
+    t = np.arange(0.0, duration + 1e-9, 1.0 / PATH_CHECK_RATE_HZ)
+    # Start the continuation at the path's first point from the working configuration.
+    motion = follow_reference(robot.plant, human, t, q_c, restarts=0)
+    if np.any(motion.residual > REACH_TOLERANCE_M):
+        return None
+    model = robot.plant.model
+    sigma = min(
+        float(np.linalg.svd(robot.plant.task_kinematics(q).jacobian, compute_uv=False)[-1])
+        for q in motion.q
+    )
+    if sigma < sigma_floor:
+        return None
+    if min(_limit_margin(robot, q) for q in motion.q) < margin_floor:
+        return None
+    if np.any(np.max(np.abs(motion.qdot), axis=0) > speed_cap):
+        return None
+    if np.any(limit_excess(model, motion.q[0]) > 0):
+        return None
+    return motion, sigma
+
+
+def generate_experiment(
+    robot: str,
+    *,
+    task_frame: str | None = None,
+    task_offset: tuple[float, float, float] | None = None,
+    task_axes: str | None = None,
+    lock: tuple[str, ...] = (),
+    delay_s: float = 0.3,
+    duration_s: float = 30.0,
+    control_rate_hz: float = 100.0,
+    plant_rate_hz: float = 1000.0,
+    seed: int = 0,
+    name: str | None = None,
+) -> GeneratedExperiment:
+    """Chooses every number of an experiment for ``robot`` (see the module docstring).
+
+    Args:
+        robot: A URDF path, an example-robot-data name or a robot file (as for ``inspect``).
+        task_frame, task_offset, task_axes, lock: As for ``inspect``.
+        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz].
+        seed: Seed of the random configurations.
+        name: Experiment name (default: from the robot).
+
+    Raises:
+        InputError: No configuration / path fits the rules (the message says which).
+    """
+    model = _load(robot, task_frame, task_offset, task_axes, lock)
+    if task_offset is None:
+        tip = _tip_offset(model)
+        if tip is not None:
+            task_offset = tip
+            model = _load(robot, task_frame, task_offset, task_axes, lock)
+    rng = np.random.default_rng(seed)
+    candidates = _random_configurations(model, CANDIDATES, rng)
+    model.plant.task_position_3d(pin.neutral(model.plant.model))  # forward kinematics
+    first_joint = model.plant.data.oMi[1].translation.copy()  # fixed in the world
+    axes = model.description.task_axis_indices
+    scores = []
+    reach = []
+    for q in candidates:
+        s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
+        margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
+        scores.append(s * max(margin, 0.0))
+        reach.append(np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)]))
+    reach_m = float(np.median(reach))
+    order = np.argsort(scores)[::-1]
+    speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
+    speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
+    dim = model.dof
+    phase = (0.0, -np.pi / 2, 0.0)[:dim]
+    for index in order[:5]:
+        q_c = candidates[index]
+        center = model.plant.task_position(q_c)
+        sigma_c = float(np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1])
+        amplitude = AMPLITUDE_FRACTION * reach_m
+        omega = ANGULAR_FREQUENCY
+        for _ in range(SHRINK_STEPS):
+            frequencies = (omega, omega, 2 * omega)[:dim]
+            amplitudes = np.full(dim, amplitude)
+            # p_h(t) = p(q_c) + A sin(w t + phase): the path circles the working point.
+            human = LissajousTrajectory(tuple(center), tuple(amplitudes), frequencies, phase)
+            found = _path_ok(
+                model,
+                human,
+                q_c,
+                min(duration_s, 2 * np.pi / omega),
+                SINGULAR_FRACTION * sigma_c,
+                0.5 * LIMIT_MARGIN_RAD if np.isfinite(joint_limits(model.plant.model).lower).any() else -np.inf,
+                speed_cap,
+            )
+            if found is not None:
+                break
+            amplitude *= 0.5
+            omega *= 0.75
+        if found is not None:
+            break
+    else:  # pragma: no cover - exhausted every candidate
+        found = None
+    if found is None:
+        raise InputError(
+            f"{robot}: no path found that stays reachable, within the joint limits and away from "
+            "singular configurations; check the joint limits and the task frame"
+        )
+    motion, sigma_path = found
+    speed = float(np.max(np.linalg.norm(
+        [human.sample(float(t)).velocity for t in np.linspace(0, 2 * np.pi / omega, 200)], axis=1
+    )))
+    bound = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * delay_s * speed)
+    start = np.array(human.sample(0.0).position, dtype=float)
+    start[0] += START_OFFSET_FRACTION * bound
+    effort = np.asarray(model.plant.model.effortLimit, dtype=float)
+    velocity = np.asarray(model.plant.model.velocityLimit, dtype=float)
+    effort_limits = velocity_limits = None
+    missing_effort = ~(np.isfinite(effort) & (effort > 0))
+    missing_velocity = ~(np.isfinite(velocity) & (velocity > 0))
+    if np.any(missing_effort) or np.any(missing_velocity):
+        nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
+        suggested_effort, suggested_velocity = suggested_limits(
+            nominal.plant, motion.q, motion.qdot
+        )
+        if np.any(missing_effort):
+            effort_limits = tuple(np.where(missing_effort, suggested_effort, effort).tolist())
+        if np.any(missing_velocity):
+            velocity_limits = tuple(np.where(missing_velocity, suggested_velocity, velocity).tolist())
+    stem = Path(robot).stem if Path(robot).suffix else robot
+    return GeneratedExperiment(
+        name=name or f"{stem}_init",
+        robot_file=robot,
+        task_frame=task_frame,
+        task_offset=task_offset,
+        task_axes=model.task_axes,
+        lock=tuple(lock),
+        center=tuple(float(x) for x in center),
+        amplitude=tuple(float(x) for x in amplitudes),
+        angular_frequency=tuple(float(x) for x in frequencies),
+        phase=tuple(float(x) for x in phase),
+        bounds=tuple([float(bound)] * dim),
+        start=tuple(float(x) for x in start),
+        ik_seed=tuple(float(x) for x in joint_angles(model.plant.model, motion.q[0])),
+        delay_s=float(delay_s),
+        duration_s=float(duration_s),
+        control_rate_hz=float(control_rate_hz),
+        plant_rate_hz=float(plant_rate_hz),
+        effort_limits=effort_limits,
+        velocity_limits=velocity_limits,
+        reach_m=reach_m,
+        sigma_min_path=float(sigma_path),
+    )
+
+
+def _list(values) -> str:
+    return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
+
+
+def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
+    """The experiment as commented YAML.
+
+    Args:
+        spec: What :func:`generate_experiment` chose.
+        robot_text: How ``robot.file`` is written (a path relative to the YAML file, or a name).
+    """
+    lines = [
+        f"# Generated by `safesync init {spec.robot_file}`: a first experiment for this robot.",
+        "# Every number below was chosen from the robot model alone (safesync.experiment.",
+        "# experiment_generator documents each rule); edit freely, then `safesync check` it.",
+        f"name: {spec.name}",
+        "seed: 0",
+        "robot:",
+        f"  file: {robot_text}",
+    ]
+    if spec.task_frame is not None:
+        lines.append(f"  task_frame: {spec.task_frame}")
+    if spec.task_offset is not None:
+        lines.append(f"  task_offset: {_list(spec.task_offset)}")
+    lines.append(f"  task_axes: {spec.task_axes}")
+    if spec.lock:
+        lines.append("  lock: {" + ", ".join(f"{j}: null" for j in spec.lock) + "}   # at neutral")
+    lines += [
+        "  # The model the engineer has: here a +-10 % perturbation of the URDF (masses, inertias,",
+        "  # COMs, lengths). Replace by `file: <manufacturer URDF>` when you have one.",
+        f"  nominal: {{spread: {NOMINAL_SPREAD}, seed: {NOMINAL_SEED}}}",
+    ]
+    if spec.effort_limits is not None or spec.velocity_limits is not None:
+        lines.append(
+            "  # The URDF's effort and/or velocity limits are zero or missing: explicit limits"
+        )
+        lines.append(
+            "  # derived from the nominal model (3x the largest gravity torque on the path) and"
+        )
+        lines.append("  # from the path (3x its largest joint speed). Replace by the datasheet's.")
+        lines.append("  limits:")
+        if spec.effort_limits is not None:
+            lines.append(f"    effort: {_list(spec.effort_limits)}     # N m")
+        if spec.velocity_limits is not None:
+            lines.append(f"    velocity: {_list(spec.velocity_limits)}   # rad/s")
+    lines += [
+        "human:",
+        f"  # A Lissajous path around a well-conditioned configuration clear of the joint limits",
+        f"  # (reach {spec.reach_m:.3g} m; smallest sigma_min(J) along it {spec.sigma_min_path:.3g} m/rad).",
+        "  source: lissajous",
+        f"  center: {_list(spec.center)}",
+        f"  amplitude: {_list(spec.amplitude)}",
+        f"  angular_frequency: {_list(spec.angular_frequency)}",
+        f"  phase: {_list(spec.phase)}",
+        "delay:",
+        f"  T: {spec.delay_s:g}",
+        "controller:",
+        "  # Designed from the nominal model, the control rate and the bounds",
+        "  # (safesync.control.gain_design); `safesync run` prints the values it chose.",
+        "  gains: auto",
+        "icl:",
+        "  N: 25",
+        "  window: 0.2",
+        "bounds:",
+        "  # |e_i| < k_m,i: half the path amplitude, and at least 4 T times the peak hand speed.",
+        f"  k_m: {_list(spec.bounds)}",
+        "initial:",
+        "  # p_h(0) offset by 10 % of k_m, on the path's own IK branch.",
+        f"  p: {_list(spec.start)}",
+        "  ik_branch: nearest",
+        f"  ik_seed: {_list(spec.ik_seed)}",
+        "  zeta_j: nominal",
+        "  zeta_y: nominal",
+        "simulation:",
+        f"  duration: {spec.duration_s:g}",
+        f"  plant_rate: {spec.plant_rate_hz:g}",
+        f"  control_rate: {spec.control_rate_hz:g}",
+        "",
+    ]
+    return "\n".join(lines)

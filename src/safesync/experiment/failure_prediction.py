@@ -1,0 +1,292 @@
+"""Findings that predict a failed run, each with the key to change and a value that would pass.
+
+Evaluated with the *true* plant along the initial state and the inverse kinematics of the
+reference (the user checking their own robot and config):
+
+* **velocity loop** — k_r dt / lambda_min(M(q)): the zero-order-hold damper diverges at 2
+  (:mod:`safesync.control.gain_design`, step 1); a passing value is the design rule's;
+* **barrier stiffness** — (k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) at
+  |e| = BARRIER_CHECK_FRACTION k_m (and at the start error if larger); the undamped ZOH
+  oscillator diverges at 4;
+* **first-tick torque** — the controller's first command against the URDF effort limits, split
+  into its parts (W_y zeta_y, k_r eta, the barrier term); when the first control period alone
+  would accelerate a joint past its velocity limit, the run is predicted to diverge;
+* **joint limits** — the IK of the reference (and the start) outside the position limits;
+* **missing limits** — effort or velocity limits that are zero or missing in the URDF.
+
+A finding of severity ``"diverges"`` makes ``safesync check`` exit with status 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from safesync.control.gain_design import (
+    BARRIER_CHECK_FRACTION,
+    STIFFNESS_LIMIT,
+    VELOCITY_LOOP_RATIO,
+    barrier_slope,
+)
+from safesync.control.synchronization_controller import Measurement, SynchronizationController
+from safesync.experiment.assembly import ExperimentParts
+from safesync.experiment.config import ExperimentConfig
+from safesync.human.delay_line import DelayedSource
+from safesync.model.plant import RigidBodyPlant
+from safesync.simulation.initial_conditions import joint_limits, limit_excess, wrap_into_limits
+from safesync.simulation.reference_ik import REACH_TOLERANCE_M, ReferenceMotion
+
+DIVERGES = "diverges"
+WARNING = "warning"
+
+ZOH_DAMPING_LIMIT = 2.0
+"""k_r dt / lambda_min at which the sampled velocity loop diverges."""
+ZOH_STIFFNESS_LIMIT = 4.0
+"""K dt^2 / lambda_min at which the sampled undamped oscillator diverges."""
+DEFAULT_VELOCITY_SCALE = 10.0
+"""Joint speed [rad/s] the first-period check uses where the URDF has no velocity limit."""
+EFFORT_FROM_GRAVITY = 3.0
+"""A missing effort limit is suggested as this times the largest gravity torque on the path."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Finding:
+    """One predicted problem.
+
+    Attributes:
+        check: Which check found it (``velocity_loop``, ``barrier_stiffness``,
+            ``first_tick_torque``, ``joint_limits``, ``missing_limits``).
+        severity: ``"diverges"`` (the run is predicted to fail) or ``"warning"``.
+        key: The config key to change, e.g. ``controller.k_r``.
+        message: What was found, with numbers.
+        suggestion: A value of ``key`` that passes the check (as text, YAML syntax).
+    """
+
+    check: str
+    severity: str
+    key: str
+    message: str
+    suggestion: str
+
+    def __str__(self) -> str:
+        return f"{self.message}; set {self.key}: {self.suggestion}"
+
+
+def _fmt(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in np.atleast_1d(values)) + "]"
+
+
+def _reached(motion: ReferenceMotion) -> np.ndarray:
+    return motion.q[motion.residual <= REACH_TOLERANCE_M]
+
+
+def velocity_loop_findings(
+    config: ExperimentConfig, plant: RigidBodyPlant, configurations: np.ndarray
+) -> list[Finding]:
+    """k_r dt / lambda_min(M) along the configurations (see the module docstring)."""
+    c = config.controller
+    dt = config.simulation.control_dt
+    lam = min(float(np.linalg.eigvalsh(plant.mass_matrix(q))[0]) for q in configurations)
+    ratio = c.k_r * dt / lam
+    if ratio < 1.0:
+        return []
+    passing = VELOCITY_LOOP_RATIO * lam / dt
+    severity = DIVERGES if ratio >= ZOH_DAMPING_LIMIT else WARNING
+    return [
+        Finding(
+            "velocity_loop",
+            severity,
+            "controller.k_r",
+            f"sampled-data velocity loop: k_r dt / lambda_min(M) = {c.k_r:.4g} * {dt:.4g} / "
+            f"{lam:.4g} = {ratio:.3g} (the zero-order-hold loop diverges at "
+            f"{ZOH_DAMPING_LIMIT:g})",
+            f"{passing:.4g}  (or controller.gains: auto)",
+        )
+    ]
+
+
+def barrier_stiffness_findings(
+    config: ExperimentConfig,
+    plant: RigidBodyPlant,
+    configurations: np.ndarray,
+    start_error: np.ndarray,
+) -> list[Finding]:
+    """(k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) (see the module docstring)."""
+    c = config.controller
+    dt = config.simulation.control_dt
+    bounds = np.array(config.bounds.k_m, dtype=float)
+    lam = min(float(np.linalg.eigvalsh(plant.mass_matrix(q))[0]) for q in configurations)
+    jac = max(float(np.linalg.norm(plant.task_kinematics(q).jacobian, 2)) for q in configurations)
+    fraction = max(BARRIER_CHECK_FRACTION, float(np.max(np.abs(start_error) / bounds)))
+    fraction = min(fraction, 0.999)
+    bound = float(np.min(bounds))
+    slope = barrier_slope(fraction * bound, bound)
+    stiffness = (c.k_r * c.k1 + c.k_phi * jac**2) * slope
+    ratio = stiffness * dt**2 / lam
+    if ratio < STIFFNESS_LIMIT:
+        return []
+    allowed = STIFFNESS_LIMIT * lam / (dt**2 * slope)
+    severity = DIVERGES if ratio >= ZOH_STIFFNESS_LIMIT else WARNING
+    message = (
+        f"sampled-data barrier stiffness: (k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) = "
+        f"{ratio:.3g} at |e| = {fraction:.2f} k_m (||J|| = {jac:.4g} m/rad, lambda_min = "
+        f"{lam:.4g} kg m^2; the zero-order-hold oscillator diverges near {ZOH_STIFFNESS_LIMIT:g})"
+    )
+    if c.k_r * c.k1 < 0.5 * allowed:
+        passing = max(0.0, (allowed - c.k_r * c.k1) / jac**2)
+        return [Finding("barrier_stiffness", severity, "controller.k_phi", message, f"{passing:.4g}")]
+    passing = 0.5 * allowed / c.k_r
+    return [Finding("barrier_stiffness", severity, "controller.k1", message, f"{passing:.4g}")]
+
+
+def first_tick_findings(
+    config: ExperimentConfig,
+    parts: ExperimentParts,
+    controller_factory: Callable[[], SynchronizationController],
+) -> list[Finding]:
+    """The first command against the effort limits and what it does in one control period.
+
+    Args:
+        config: The resolved config.
+        parts: The assembled experiment (its controller is not touched).
+        controller_factory: () -> a fresh controller of the same config.
+    """
+    robot = parts.robot
+    plant = robot.plant
+    state = parts.initial_state
+    source = parts.delayed_human
+    fresh = DelayedSource(
+        parts.human, source.delay_s, source.sample_period_s, source.delay_line.before_first_sample
+    )
+    controller = controller_factory()
+    zeta_y = controller.state.zeta_y.copy()
+    p0 = plant.task_position(state.q)
+    out = controller.step(Measurement(0.0, state.q, state.v, p0, fresh.delayed(0.0)), adapt=False)
+    tau = out.torque
+    d = out.diagnostics
+    feedforward = robot.dynamic.regressor(state.q, state.v, d.qdot_r, d.qddot_r) @ zeta_y
+    velocity = config.controller.k_r * d.eta
+    barrier = tau - feedforward - velocity
+    effort = np.asarray(plant.model.effortLimit, dtype=float)
+    vlimit = np.asarray(plant.model.velocityLimit, dtype=float)
+    dt = config.simulation.control_dt
+    accel = plant.forward_dynamics(state.q, state.v, tau)
+    speed = np.abs(state.v + accel * dt)
+    scale = np.where(vlimit > 0, vlimit, DEFAULT_VELOCITY_SCALE)
+    limited = effort > 0
+    over = limited & (np.abs(tau) > effort)
+    if not np.any(over) and not np.any(speed > scale):
+        return []
+    names = robot.structure.joint_names
+    parts_text = (
+        f"W_y zeta_y = {_fmt(feedforward)}, k_r eta = {_fmt(velocity)}, barrier "
+        f"{_fmt(barrier)} N m"
+    )
+    severity = DIVERGES if np.any(speed > scale) else WARNING
+    torque_ratio = np.where(limited, np.abs(tau) / np.where(limited, effort, 1.0), 0.0)
+    joint = int(np.argmax(np.maximum(torque_ratio, speed / scale)))
+    message = (
+        f"first-tick torque {_fmt(tau)} N m (effort limits {_fmt(effort)}; {parts_text}); after "
+        f"one control period joint {names[joint]!r} would move at {speed[joint]:.3g} rad/s "
+        f"(velocity limit {vlimit[joint]:.3g} rad/s)"
+    )
+    contributions = {
+        "initial.zeta_y": np.abs(feedforward[joint]),
+        "controller.k_r": np.abs(velocity[joint]),
+        "controller.k_phi": np.abs(barrier[joint]),
+    }
+    key = max(contributions, key=contributions.get)
+    if key == "initial.zeta_y":
+        suggestion = "nominal  (with robot.nominal: {spread: 0.1} or the manufacturer URDF), or 0"
+    elif key == "controller.k_r":
+        target = 0.5 * (effort[joint] if limited[joint] else np.abs(tau[joint]))
+        rest = np.abs(tau[joint] - velocity[joint])
+        factor = max(0.0, target - rest) / max(np.abs(velocity[joint]), 1e-300)
+        suggestion = f"{config.controller.k_r * factor:.4g}  (or controller.gains: auto)"
+    else:
+        factor = 0.5 * (effort[joint] if limited[joint] else np.abs(tau[joint])) / max(
+            np.abs(barrier[joint]), 1e-300
+        )
+        suggestion = f"{config.controller.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
+    return [Finding("first_tick_torque", severity, key, message, suggestion)]
+
+
+def joint_limit_findings(
+    plant: RigidBodyPlant, motion: ReferenceMotion, q0: np.ndarray, start_key: str
+) -> list[Finding]:
+    """The start and the reference IK outside the position limits."""
+    limits = joint_limits(plant.model)
+    out = []
+    start = limit_excess(plant.model, q0)
+    if np.any(start > 0):
+        i = int(np.argmax(start))
+        out.append(
+            Finding(
+                "joint_limits",
+                WARNING,
+                start_key,
+                f"the start is outside the joint limits: {limits.names[i]} by {start[i]:.4g} rad "
+                f"(limits [{limits.lower[i]:.4g}, {limits.upper[i]:.4g}])",
+                "a start inside the limits (initial.p is solved within them)",
+            )
+        )
+    reached = motion.residual <= REACH_TOLERANCE_M
+    # A continuation may wind a joint by 2 pi; what counts is whether the configuration has an
+    # angle within the limits.
+    excess = np.array([limit_excess(plant.model, wrap_into_limits(plant.model, q)) for q in motion.q])
+    excess[~reached] = 0.0
+    for i in np.flatnonzero(excess.max(axis=0, initial=0.0) > 0):
+        times = motion.t[excess[:, i] > 0]
+        out.append(
+            Finding(
+                "joint_limits",
+                WARNING,
+                "human",
+                f"the reference's inverse kinematics leaves the limits of {limits.names[i]} "
+                f"([{limits.lower[i]:.4g}, {limits.upper[i]:.4g}] rad) by up to "
+                f"{excess[:, i].max():.4g} rad for t in [{times[0]:.2f}, {times[-1]:.2f}] s",
+                "a path inside the joint limits (safesync init designs one), or "
+                "initial.ik_branch: elbow_down / nearest",
+            )
+        )
+    return out
+
+
+def suggested_limits(plant: RigidBodyPlant, configurations: np.ndarray, joint_speeds: np.ndarray):
+    """Effort and velocity limits for a URDF that lacks them: EFFORT_FROM_GRAVITY times the
+    largest |G_i| over the configurations (at least 1 N m), and three times the largest joint
+    speed of the reference (at least 1 rad/s)."""
+    gravity = np.max(np.abs([plant.gravity_torque(q) for q in configurations]), axis=0)
+    effort = np.maximum(EFFORT_FROM_GRAVITY * gravity, 1.0)
+    speed = np.max(np.abs(joint_speeds), axis=0) if len(joint_speeds) else np.zeros(plant.nv)
+    return effort, np.maximum(3.0 * speed, 1.0)
+
+
+def missing_limit_findings(plant: RigidBodyPlant, motion: ReferenceMotion) -> list[Finding]:
+    """Effort or velocity limits that are zero or missing in the URDF."""
+    model = plant.model
+    names = tuple(model.names[1:])
+    effort = np.asarray(model.effortLimit, dtype=float)
+    velocity = np.asarray(model.velocityLimit, dtype=float)
+    reached = _reached(motion)
+    configurations = reached if len(reached) else motion.q[:1]
+    suggested_effort, suggested_velocity = suggested_limits(plant, configurations, motion.qdot)
+    out = []
+    for key, values, suggested, what in (
+        ("robot.limits.effort", effort, suggested_effort, "effort [N m]"),
+        ("robot.limits.velocity", velocity, suggested_velocity, "velocity [rad/s]"),
+    ):
+        bad = ~(np.isfinite(values) & (values > 0))
+        if np.any(bad):
+            out.append(
+                Finding(
+                    "missing_limits",
+                    WARNING,
+                    key,
+                    f"the URDF has no {what} limit for {[names[i] for i in np.flatnonzero(bad)]}",
+                    _fmt(np.where(bad, suggested, values)) + "  (derived from the nominal path)",
+                )
+            )
+    return out
