@@ -68,8 +68,10 @@ def test_designed_paper_arm_gains_follow_the_rule():
     # lambda_min(M-hat) of the nominal model along the path is not below its minimum over q2,
     # which for the 2-link arm depends on q2 only (closed form over a grid, Pinocchio's CRBA).
     plant = parts.nominal.plant
-    grid = [np.linalg.eigvalsh(plant.mass_matrix(np.array([0.0, q2])))[0]
-            for q2 in np.linspace(-np.pi, np.pi, 721)]
+    grid = [
+        np.linalg.eigvalsh(plant.mass_matrix(np.array([0.0, q2])))[0]
+        for q2 in np.linspace(-np.pi, np.pi, 721)
+    ]
     assert gains.lambda_min >= min(grid) - 1e-12
     margins = gain_design.sampled_data_margins(
         gains.k_r, gains.k1, gains.k_phi, gains.lambda_min, gains.jacobian_norm_max, 0.4, dt
@@ -98,5 +100,7 @@ def test_auto_without_excitation_names_the_key(tmp_path):
         "initial.p=[0.9, 0.4]",
         "simulation.duration=2.0",
     ]
-    with pytest.raises(InputError, match="controller.k: 'auto' needs a reference path that excites"):
+    with pytest.raises(
+        InputError, match="controller.k: 'auto' needs a reference path that excites"
+    ):
         assemble(load_experiment(ELLIPSE, AUTO + still))

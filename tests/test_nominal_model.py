@@ -108,7 +108,9 @@ def test_bad_perturbation_specs_are_refused():
 
 
 def test_nominal_file_of_the_same_structure_gives_its_own_parameters(planar):
-    nominal = nominal_from_description(planar, nominal_description(planar, resolve_robot(OTHER_VALUES)))
+    nominal = nominal_from_description(
+        planar, nominal_description(planar, resolve_robot(OTHER_VALUES))
+    )
     other = load_robot(OTHER_VALUES)
     np.testing.assert_allclose(nominal.zeta_j, other.kinematic.zeta_true, rtol=1e-12)
     np.testing.assert_allclose(nominal.zeta_y, other.dynamic.zeta_true, rtol=1e-12)
@@ -128,7 +130,9 @@ def test_initial_vector_forms(planar):
         resolve_initial_vector({names[1]: 2.0}, names, nominal, "k"), [0.8, 2.0]
     )
     np.testing.assert_array_equal(resolve_initial_vector("nominal", names, nominal, "k"), nominal)
-    with pytest.raises(InputError, match=r"initial.zeta_j: unknown parameter name\(s\) \['bogus'\].*joint2.x"):
+    with pytest.raises(
+        InputError, match=r"initial.zeta_j: unknown parameter name\(s\) \['bogus'\].*joint2.x"
+    ):
         resolve_initial_vector({"bogus": 1.0}, names, None, "initial.zeta_j")
     with pytest.raises(InputError, match="no value for"):
         resolve_initial_vector({names[0]: 1.0}, names, None, "initial.zeta_j")
@@ -137,7 +141,9 @@ def test_initial_vector_forms(planar):
 
 
 def test_config_refuses_nominal_without_a_nominal_model():
-    with pytest.raises(ConfigError, match="initial.zeta_j=nominal: 'nominal' needs a nominal model"):
+    with pytest.raises(
+        ConfigError, match="initial.zeta_j=nominal: 'nominal' needs a nominal model"
+    ):
         load_experiment(ELLIPSE, ["initial.zeta_j=nominal"])
     with pytest.raises(ConfigError, match="controller.k_r=auto: 'auto'.*robot.nominal"):
         load_experiment(ELLIPSE, ["controller.k_r=auto"])
@@ -185,7 +191,9 @@ def test_mapping_scalar_and_nominal_give_the_positional_run(tmp_path, planar):
         tmp_path,
         "by_name",
         [
-            f"initial.zeta_j={{{names[0]}: {float(nominal.zeta_j[0])!r}, {names[1]}: {float(nominal.zeta_j[1])!r}}}",
+            "initial.zeta_j={"
+            + ", ".join(f"{n}: {float(v)!r}" for n, v in zip(names, nominal.zeta_j, strict=True))
+            + "}",
             "initial.zeta_y=0",
         ],
     )
@@ -198,8 +206,13 @@ def test_mapping_scalar_and_nominal_give_the_positional_run(tmp_path, planar):
 def test_resolved_config_records_numbers(tmp_path):
     config = load_experiment(
         ELLIPSE,
-        ["simulation.duration=0.2", "robot.nominal={spread: 0.1}", "initial.zeta_j=nominal",
-         "initial.zeta_y=nominal", "initial.zeta_y_convention=base"],
+        [
+            "simulation.duration=0.2",
+            "robot.nominal={spread: 0.1}",
+            "initial.zeta_j=nominal",
+            "initial.zeta_y=nominal",
+            "initial.zeta_y_convention=base",
+        ],
     )
     outcome = run_experiment(config, tmp_path / "run", plots=False)
     resolved = load_experiment(tmp_path / "run" / "config.resolved.yaml")

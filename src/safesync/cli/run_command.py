@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
-    from safesync.experiment.config import load_experiment
+    from safesync.experiment.config import GAIN_KEYS, load_experiment
     from safesync.experiment.runner import run_experiment
 
     config = load_experiment(args.config, args.overrides)
@@ -69,6 +69,10 @@ def execute(args: argparse.Namespace) -> int:
         "realtime_factor",
     )
     print(f"run folder: {outcome.folder}")
+    designed = s.get("designed_gains")
+    if designed is not None:
+        chosen = ", ".join(f"{k} = {designed[k]:.4g}" for k in GAIN_KEYS)
+        print(f"designed gains (controller.gains: auto; config.resolved.yaml): {chosen}")
     print(json.dumps({k: s[k] for k in keys}, indent=2))
     interruption = s.get("interruption")
     if interruption is not None:

@@ -33,7 +33,8 @@ The rule (``controller.gains: auto``; every number below is a named constant of 
 4. **Dynamic adaptation, a critically damped integral action.** zeta_y' = Gamma2 W_y^T eta
    acts on the torque like an integral gain W_y Gamma2 W_y^T on eta; the PI velocity loop
    M s^2 + k_r s + K_I is critically damped at K_I = k_r^2 / (4 lambda_max(M)). With a scalar
-   Gamma2 and the NORM_PERCENTILE-th percentile of ||W_y||^2 along the reference (at qdot = qdot_r, qddot_r from the IK):
+   Gamma2 and the NORM_PERCENTILE-th percentile of ||W_y||^2 along the reference (at
+   qdot = qdot_r, qddot_r from the IK):
 
        Gamma2 = INTEGRAL_SHARE * k_r^2 / (4 max lambda_max(M-hat) max ||W_y||_2^2).
 

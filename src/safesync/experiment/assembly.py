@@ -236,7 +236,9 @@ def initial_dynamic_estimate(config: ExperimentConfig, robot: RobotModel) -> np.
                 f"initial.zeta_y: the paper_2link convention needs 7 values, got {values.size}"
             )
         return two_link_to_base_matrix(robot.dynamic) @ values
-    return resolve_initial_vector(config.initial.zeta_y, robot.dynamic.names, None, "initial.zeta_y")
+    return resolve_initial_vector(
+        config.initial.zeta_y, robot.dynamic.names, None, "initial.zeta_y"
+    )
 
 
 def prediction_clamp(config: ExperimentConfig) -> PredictionClamp | None:

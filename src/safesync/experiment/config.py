@@ -74,7 +74,8 @@ __all__ = [
 Vector = tuple[float, ...]
 Gain = float | tuple[float, ...]
 AUTO = "auto"
-"""A gain written as ``auto``: designed from the nominal model (:mod:`safesync.control.gain_design`)."""
+"""A gain written as ``auto``: designed from the nominal model
+(:mod:`safesync.control.gain_design`)."""
 NOMINAL = "nominal"
 """An initial estimate written as ``nominal``: the nominal model's parameters."""
 InitialVector = Vector | float | dict[str, float] | str
@@ -1046,7 +1047,9 @@ class _ScalarOrMapping(_Checker):
         if isinstance(value, Mapping):
             return _MappingOf(self.element, "names").check(value, ctx, path)
         if not _is_real(value):
-            ctx.report(path, f"expected a number or a mapping name -> number, got {_describe(value)}")
+            ctx.report(
+                path, f"expected a number or a mapping name -> number, got {_describe(value)}"
+            )
             return INVALID
         return self.element.check(value, ctx, path)
 
@@ -1513,14 +1516,17 @@ def _check_nominal_needed(values: dict, raw: Mapping, ctx: _Context, path: KeyPa
                 "+-10 % perturbation of the robot, or file: <manufacturer URDF>)",
             )
             values["initial"] = INVALID
-        elif isinstance(value, Mapping) or value == NOMINAL:
-            if initial.zeta_y_convention != "base" and name == "zeta_y":
-                ctx.report(
-                    ("initial", "zeta_y_convention"),
-                    "paper_2link applies to a list of 7 values only; with a mapping or "
-                    "'nominal' use base",
-                )
-                values["initial"] = INVALID
+        elif (
+            (isinstance(value, Mapping) or value == NOMINAL)
+            and initial.zeta_y_convention != "base"
+            and name == "zeta_y"
+        ):
+            ctx.report(
+                ("initial", "zeta_y_convention"),
+                "paper_2link applies to a list of 7 values only; with a mapping or "
+                "'nominal' use base",
+            )
+            values["initial"] = INVALID
     if changes and _ok(values["initial"]):
         values["initial"] = replace(initial, **changes)
     if _ok(controller) and controller.auto_gains and not has_nominal:

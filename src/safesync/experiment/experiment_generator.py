@@ -216,7 +216,9 @@ def generate_experiment(
         s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
         margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
         scores.append(s * max(margin, 0.0))
-        reach.append(np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)]))
+        reach.append(
+            np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
+        )
     reach_m = float(np.median(reach))
     order = np.argsort(scores)[::-1]
     speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
@@ -226,7 +228,9 @@ def generate_experiment(
     for index in order[:5]:
         q_c = candidates[index]
         center = model.plant.task_position(q_c)
-        sigma_c = float(np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1])
+        sigma_c = float(
+            np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1]
+        )
         amplitude = AMPLITUDE_FRACTION * reach_m
         omega = ANGULAR_FREQUENCY
         for _ in range(SHRINK_STEPS):
@@ -240,7 +244,9 @@ def generate_experiment(
                 q_c,
                 min(duration_s, 2 * np.pi / omega),
                 SINGULAR_FRACTION * sigma_c,
-                0.5 * LIMIT_MARGIN_RAD if np.isfinite(joint_limits(model.plant.model).lower).any() else -np.inf,
+                0.5 * LIMIT_MARGIN_RAD
+                if np.isfinite(joint_limits(model.plant.model).lower).any()
+                else -np.inf,
                 speed_cap,
             )
             if found is not None:
@@ -257,9 +263,14 @@ def generate_experiment(
             "singular configurations; check the joint limits and the task frame"
         )
     motion, sigma_path = found
-    speed = float(np.max(np.linalg.norm(
-        [human.sample(float(t)).velocity for t in np.linspace(0, 2 * np.pi / omega, 200)], axis=1
-    )))
+    speed = float(
+        np.max(
+            np.linalg.norm(
+                [human.sample(float(t)).velocity for t in np.linspace(0, 2 * np.pi / omega, 200)],
+                axis=1,
+            )
+        )
+    )
     bound = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * delay_s * speed)
     start = np.array(human.sample(0.0).position, dtype=float)
     start[0] += START_OFFSET_FRACTION * bound
@@ -276,7 +287,9 @@ def generate_experiment(
         if np.any(missing_effort):
             effort_limits = tuple(np.where(missing_effort, suggested_effort, effort).tolist())
         if np.any(missing_velocity):
-            velocity_limits = tuple(np.where(missing_velocity, suggested_velocity, velocity).tolist())
+            velocity_limits = tuple(
+                np.where(missing_velocity, suggested_velocity, velocity).tolist()
+            )
     stem = Path(robot).stem if Path(robot).suffix else robot
     return GeneratedExperiment(
         name=name or f"{stem}_init",
@@ -350,8 +363,9 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
             lines.append(f"    velocity: {_list(spec.velocity_limits)}   # rad/s")
     lines += [
         "human:",
-        f"  # A Lissajous path around a well-conditioned configuration clear of the joint limits",
-        f"  # (reach {spec.reach_m:.3g} m; smallest sigma_min(J) along it {spec.sigma_min_path:.3g} m/rad).",
+        "  # A Lissajous path around a well-conditioned configuration clear of the joint limits",
+        f"  # (reach {spec.reach_m:.3g} m; smallest sigma_min(J) along it "
+        f"{spec.sigma_min_path:.3g} m/rad).",
         "  source: lissajous",
         f"  center: {_list(spec.center)}",
         f"  amplitude: {_list(spec.amplitude)}",

@@ -136,7 +136,9 @@ def barrier_stiffness_findings(
     )
     if c.k_r * c.k1 < 0.5 * allowed:
         passing = max(0.0, (allowed - c.k_r * c.k1) / jac**2)
-        return [Finding("barrier_stiffness", severity, "controller.k_phi", message, f"{passing:.4g}")]
+        return [
+            Finding("barrier_stiffness", severity, "controller.k_phi", message, f"{passing:.4g}")
+        ]
     passing = 0.5 * allowed / c.k_r
     return [Finding("barrier_stiffness", severity, "controller.k1", message, f"{passing:.4g}")]
 
@@ -181,8 +183,7 @@ def first_tick_findings(
         return []
     names = robot.structure.joint_names
     parts_text = (
-        f"W_y zeta_y = {_fmt(feedforward)}, k_r eta = {_fmt(velocity)}, barrier "
-        f"{_fmt(barrier)} N m"
+        f"W_y zeta_y = {_fmt(feedforward)}, k_r eta = {_fmt(velocity)}, barrier {_fmt(barrier)} N m"
     )
     severity = DIVERGES if np.any(speed > scale) else WARNING
     torque_ratio = np.where(limited, np.abs(tau) / np.where(limited, effort, 1.0), 0.0)
@@ -206,10 +207,14 @@ def first_tick_findings(
         factor = max(0.0, target - rest) / max(np.abs(velocity[joint]), 1e-300)
         suggestion = f"{config.controller.k_r * factor:.4g}  (or controller.gains: auto)"
     else:
-        factor = 0.5 * (effort[joint] if limited[joint] else np.abs(tau[joint])) / max(
-            np.abs(barrier[joint]), 1e-300
+        factor = (
+            0.5
+            * (effort[joint] if limited[joint] else np.abs(tau[joint]))
+            / max(np.abs(barrier[joint]), 1e-300)
         )
-        suggestion = f"{config.controller.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
+        suggestion = (
+            f"{config.controller.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
+        )
     return [Finding("first_tick_torque", severity, key, message, suggestion)]
 
 
@@ -235,7 +240,9 @@ def joint_limit_findings(
     reached = motion.residual <= REACH_TOLERANCE_M
     # A continuation may wind a joint by 2 pi; what counts is whether the configuration has an
     # angle within the limits.
-    excess = np.array([limit_excess(plant.model, wrap_into_limits(plant.model, q)) for q in motion.q])
+    excess = np.array(
+        [limit_excess(plant.model, wrap_into_limits(plant.model, q)) for q in motion.q]
+    )
     excess[~reached] = 0.0
     for i in np.flatnonzero(excess.max(axis=0, initial=0.0) > 0):
         times = motion.t[excess[:, i] > 0]

@@ -101,7 +101,8 @@ class PreflightReport:
                 f"(sigma_min down to {iv.worst:.4f} m/rad)"
             )
         out.extend(
-            f"{'predicted divergence: ' if f.severity == DIVERGES else ''}{f}" for f in self.findings
+            f"{'predicted divergence: ' if f.severity == DIVERGES else ''}{f}"
+            for f in self.findings
         )
         return out
 

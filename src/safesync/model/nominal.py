@@ -61,8 +61,8 @@ class PerturbationSpec:
             unknown = sorted(set(values) - set(PERTURBED_QUANTITIES))
             if unknown:
                 raise RobotModelError(
-                    f"nominal perturbation {kind}: unknown quantit{'ies' if len(unknown) > 1 else 'y'}"
-                    f" {unknown}; valid: {list(PERTURBED_QUANTITIES)}"
+                    f"nominal perturbation {kind}: unknown quantity {unknown}; "
+                    f"valid: {list(PERTURBED_QUANTITIES)}"
                 )
         for name, factor in self.scale.items():
             if not (np.isfinite(factor) and factor > 0):
@@ -209,9 +209,7 @@ def nominal_description(robot: RobotModel, source: RobotDescription) -> RobotDes
     )
 
 
-def perturbed_nominal(
-    robot: RobotModel, spec: PerturbationSpec, seed: int
-) -> NominalModel:
+def perturbed_nominal(robot: RobotModel, spec: PerturbationSpec, seed: int) -> NominalModel:
     """A seeded perturbation of the true robot, as its nominal model.
 
     Per body k: mass m_k, rotational inertia about the COM I_c,k and COM lever c_k scaled by

@@ -1,0 +1,168 @@
+"""Any robot, first try: ``safesync init`` then ``run`` on arms nobody tuned for, the preflight
+on both sides (the failing first tries are flagged, the shipped configs and init's pass), and
+a start within the joint limits."""
+
+from __future__ import annotations
+
+import importlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from safesync.exceptions import InputError
+from safesync.experiment.config import load_experiment
+from safesync.experiment.runner import run_experiment
+from safesync.model import load_robot
+from safesync.simulation.initial_conditions import (
+    joint_limits,
+    limit_excess,
+    solve_initial_configuration,
+    wrap_into_limits,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRST_TRY = ROOT / "tests" / "data" / "first_try"
+SHIPPED = sorted((ROOT / "configs").glob("*.yaml"))
+
+# (id, ROBOT, extra init flags): the shipped robots and example-robot-data arms of different
+# scale: a small 2-DoF (no effort or velocity limits in its URDF), a small 3-DoF with its wrist
+# locked, a large industrial arm.
+ARMS = [
+    ("planar_2dof", str(ROOT / "robots" / "planar_2dof.yaml"), []),
+    ("spatial_3dof", str(ROOT / "robots" / "spatial_3dof.yaml"), []),
+    (
+        "ur5_locked_wrist",
+        "ur5",
+        ["--lock", "wrist_1_joint,wrist_2_joint,wrist_3_joint", "--task-frame", "tool0"],
+    ),
+    ("double_pendulum", "double_pendulum", []),
+    (
+        "small_wrist_locked",
+        str(FIRST_TRY / "small_wrist_4dof.urdf"),
+        ["--lock", "wrist_joint", "--task-frame", "tool"],
+    ),
+    (
+        "ur10_locked_wrist",
+        "ur10",
+        ["--lock", "wrist_1_joint,wrist_2_joint,wrist_3_joint", "--task-frame", "tool0"],
+    ),
+]
+
+
+def cli(argv: list[str]) -> int:
+    return importlib.import_module("safesync.cli.app").main(argv)
+
+
+def check_json(config: Path, capsys, *extra: str) -> tuple[int, dict]:
+    capsys.readouterr()
+    status = cli(["check", str(config), "--json", *extra])
+    return status, json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize(("name", "robot", "flags"), ARMS, ids=[a[0] for a in ARMS])
+def test_init_then_run_keeps_the_bounds_and_learns_zeta_j(tmp_path, capsys, name, robot, flags):
+    config_path = tmp_path / f"{name}.yaml"
+    assert cli(["init", robot, *flags, "--duration", "10", "--out", str(config_path)]) == 0
+    status, report = check_json(config_path, capsys, "--rate", "10")
+    assert status == 0 and not report["diverges"], report["warnings"]
+    config = load_experiment(config_path)
+    assert config.controller.auto_gains  # gains: auto
+    outcome = run_experiment(config, tmp_path / "run", plots=False)
+    s = outcome.summary
+    assert s["completed"], s["fault"]
+    assert max(s["max_abs_ep_over_km"]) < 1.0
+    assert s["zeta_j_max_rel_err"] < 0.01
+    assert set(s["designed_gains"]) >= {"k_r", "k_phi", "k1", "k", "Gamma1", "Gamma2", "alpha"}
+
+
+def test_init_writes_limits_where_the_urdf_has_none(tmp_path):
+    out = tmp_path / "dp.yaml"
+    assert cli(["init", "double_pendulum", "--duration", "5", "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "zero or missing" in text
+    config = load_experiment(out)
+    effort, velocity = config.robot.limits.effort, config.robot.limits.velocity
+    assert len(effort) == 2 and all(e > 0 for e in effort)
+    assert len(velocity) == 2 and all(v > 0 for v in velocity)
+    assert load_robot("double_pendulum", task_axes="yz").loaded.model.effortLimit.tolist() == [
+        0.0,
+        0.0,
+    ]
+
+
+def test_init_refuses_a_robot_with_too_many_joints(tmp_path, capsys):
+    assert cli(["init", "ur5", "--out", str(tmp_path / "x.yaml")]) == 2
+    assert "lock joints" in capsys.readouterr().err
+    assert not (tmp_path / "x.yaml").exists()
+
+
+@pytest.mark.parametrize(
+    ("config", "keys"),
+    [
+        ("small_planar_2dof_first_try.yaml", {"controller.k_r", "initial.zeta_y"}),
+        ("small_wrist_first_try.yaml", {"controller.k_r"}),
+    ],
+)
+def test_preflight_flags_the_failing_first_tries(tmp_path, capsys, config, keys):
+    """Both first tries of the issue: check exits 1 naming the keys, and the run does fail."""
+    path = FIRST_TRY / config
+    status, report = check_json(path, capsys, "--rate", "10")
+    assert status == 1 and report["diverges"]
+    diverging = [f for f in report["findings"] if f["severity"] == "diverges"]
+    assert keys <= {f["key"] for f in diverging}
+    velocity = next(f for f in diverging if f["check"] == "velocity_loop")
+    passing = float(velocity["suggestion"].split()[0])
+    # The suggested k_r passes the velocity-loop check.
+    _, fixed = check_json(path, capsys, "--rate", "10", "--set", f"controller.k_r={passing}")
+    assert not any(f["check"] == "velocity_loop" for f in fixed["findings"])
+    outcome = run_experiment(load_experiment(path), tmp_path / "run", plots=False)
+    assert not outcome.summary["completed"]
+    assert outcome.summary["simulated_s"] < 1.0
+
+
+@pytest.mark.parametrize("config", SHIPPED, ids=[c.stem for c in SHIPPED])
+def test_shipped_configs_pass_the_preflight(capsys, config):
+    status, report = check_json(config, capsys, "--rate", "5")
+    assert status == 0
+    assert not report["diverges"], [f for f in report["findings"] if f["severity"] == "diverges"]
+
+
+def test_wrap_into_limits_keeps_the_configuration_and_prefers_the_limits():
+    robot = load_robot(ROOT / "robots" / "spatial_3dof.yaml")
+    model = robot.plant.model
+    q = np.array([3 * np.pi - 0.2, 1.0 + 2 * np.pi, -2.5])
+    wrapped = wrap_into_limits(model, q)
+    assert np.all(limit_excess(model, wrapped) == 0)
+    np.testing.assert_allclose(
+        robot.plant.task_position(wrapped), robot.plant.task_position(q), atol=1e-12
+    )
+    assert -np.pi < wrapped[0] <= np.pi
+    np.testing.assert_allclose(wrapped[1], 1.0)
+    np.testing.assert_allclose(wrap_into_limits(model, np.array([np.pi, 0.0, 0.0]))[0], np.pi)
+
+
+def test_initial_ik_respects_the_joint_limits():
+    robot = load_robot(ROOT / "robots" / "spatial_3dof.yaml")
+    plant, model = robot.plant, robot.plant.model
+    limits = joint_limits(model)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        angles = rng.uniform(0.8 * limits.lower, 0.8 * limits.upper)
+        target = plant.task_position(pin.integrate(model, pin.neutral(model), angles))
+        for branch in ("elbow_up", "elbow_down"):
+            q = solve_initial_configuration(plant, target, branch)
+            assert np.all(limit_excess(model, q) == 0)
+            np.testing.assert_allclose(plant.task_position(q), target, atol=1e-9)
+
+
+def test_initial_ik_says_when_only_solutions_outside_the_limits_exist():
+    robot = load_robot(ROOT / "robots" / "spatial_3dof.yaml")
+    plant = robot.plant
+    # joint3 at 2.9 rad is outside its limits [-2.6, 2.6]; the elbow folded back that far has
+    # no in-limit twin reaching the same point.
+    target = plant.task_position(np.array([0.0, 0.3, 2.9]))
+    with pytest.raises(InputError, match="only outside the joint limits.*joint3"):
+        solve_initial_configuration(plant, target, "elbow_up")
