@@ -242,6 +242,7 @@ def _summarize(
         config.simulation.duration,
         names,
         supervision,
+        velocity_limits=np.asarray(robot.plant.model.velocityLimit, dtype=float),
     )
     summary["name"] = config.name
     summary["robot"] = robot.loaded.urdf_path

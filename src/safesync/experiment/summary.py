@@ -2,7 +2,13 @@
 
 * ``max_abs_ep_over_km``: max over time of |e_p,i(t)| / k_m,i per axis, with the *true*
   (undelayed) error e_p = p_h(t) - p(t): below 1 means the safety bound held (Section III's
-  objective e_p in Z).
+  objective e_p in Z). Taken over the *controlled* part of the run (before the first
+  controlled stop); ``max_abs_ep_over_km_after_stop`` is the same over the time after it (null
+  when there was no stop).
+* ``min_barrier_margin``: the smallest k_m,i - |e_pT,i| over the controlled part [m] (negative:
+  the delayed error the barrier acts on crossed its bound).
+* ``max_joint_speed_over_limit``: max over the whole run and the joints of |qdot_i| / velocity
+  limit_i (null when the URDF has no velocity limits).
 * ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the
   requested duration (or the whole run if shorter), the ultimate bound of e_p and the convergence
   of e_pT; null when the run stopped before reaching that window.
@@ -22,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from safesync.control.supervisor import Mode
 from safesync.simulation.closed_loop import SimulationResult
 
 LAST_WINDOW_S = 10.0
@@ -42,6 +49,44 @@ def _finite(values: np.ndarray) -> np.ndarray:
     return values[np.isfinite(values)]
 
 
+def _controlled_part(series: dict[str, np.ndarray]) -> np.ndarray:
+    """Rows before the first controlled stop (``mode`` = 2); every row without a ``mode``."""
+    t = series["t"]
+    mode = series.get("mode")
+    controlled = np.ones(t.size, dtype=bool)
+    if mode is not None and t.size:
+        stopped = np.flatnonzero(np.asarray(mode) == int(Mode.STOPPED))
+        if stopped.size:
+            controlled[stopped[0] :] = False
+    return controlled
+
+
+def _bound_ratio(errors: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """max over rows of |e_i| / k_m,i per axis (NaN without rows)."""
+    if errors.shape[0] == 0:
+        return np.full(bounds.shape, np.nan)
+    return np.max(np.abs(errors) / bounds, axis=0)
+
+
+def _min_margin(errors: np.ndarray, bounds: np.ndarray) -> float | None:
+    """min over rows and axes of k_m,i - |e_i| [m] (rows where the controller ran)."""
+    finite = errors[np.all(np.isfinite(errors), axis=1)] if errors.size else errors
+    if finite.shape[0] == 0:
+        return None
+    return float(np.min(bounds - np.abs(finite)))
+
+
+def _speed_ratio(qdot: np.ndarray, limits: np.ndarray | None) -> float | None:
+    """max over time and limited joints of |qdot_i| / limit_i (None without limits)."""
+    if limits is None or qdot.shape[0] == 0:
+        return None
+    limits = np.asarray(limits, dtype=float)
+    limited = np.isfinite(limits) & (limits > 0)
+    if not np.any(limited):
+        return None
+    return float(np.max(np.abs(qdot[:, limited]) / limits[limited]))
+
+
 def summarize(
     result: SimulationResult,
     bounds: np.ndarray,
@@ -50,6 +95,7 @@ def summarize(
     duration_s: float,
     names: dict[str, tuple[str, ...]],
     supervision: dict[str, object] | None = None,
+    velocity_limits: np.ndarray | None = None,
 ) -> dict[str, object]:
     """Builds the summary dictionary of a run.
 
@@ -61,6 +107,8 @@ def summarize(
         duration_s: Requested duration [s].
         names: ``zeta_j`` and ``zeta_y`` parameter names.
         supervision: ``SupervisedLoop.report()`` of a supervised run, else None.
+        velocity_limits: The joint velocity limits [rad/s] (<= 0: none), for
+            ``max_joint_speed_over_limit``.
     """
     s = result.series
     t = s["t"]
@@ -71,7 +119,9 @@ def summarize(
     last = t >= duration_s - LAST_WINDOW_S if reached_end else np.zeros(t.size, dtype=bool)
     zeta_j_final = s["zeta_j"][-1] if t.size else np.full(zeta_j_true.shape, np.nan)
     zeta_y_final = s["zeta_y"][-1] if t.size else np.full(zeta_y_true.shape, np.nan)
-    ratio = np.max(np.abs(s["e_p"]) / bounds, axis=0) if t.size else np.full(bounds.shape, np.nan)
+    controlled = _controlled_part(s)
+    ratio = _bound_ratio(s["e_p"][controlled], bounds)
+    after_stop = None if np.all(controlled) else _bound_ratio(s["e_p"][~controlled], bounds)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.abs(zeta_j_final - zeta_j_true) / np.abs(zeta_j_true)
     fault = None
@@ -90,7 +140,10 @@ def summarize(
         "duration_s": duration_s,
         "simulated_s": simulated,
         "max_abs_ep_over_km": ratio.tolist(),
+        "max_abs_ep_over_km_after_stop": None if after_stop is None else after_stop.tolist(),
         "bounds_respected": bool(np.all(ratio < 1.0)),
+        "min_barrier_margin": _min_margin(s["e_pT"][controlled], bounds),
+        "max_joint_speed_over_limit": _speed_ratio(s["qdot"], velocity_limits),
         "rms_ep_last10s": _rms(s["e_p"][last]),
         "rms_epT_last10s": _rms(s["e_pT"][last]),
         "zeta_j_names": list(names["zeta_j"]),

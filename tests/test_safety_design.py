@@ -1,0 +1,143 @@
+"""The safety layer's mathematics: predicted margin, velocity brake, critically damped stop, each
+against a direct simulation or a closed form (not against its own formula)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safesync.control.margin_prediction import predicted_relative_margin, relative_margin
+from safesync.control.stop_law_design import critically_damped_stop, stop_bandwidth
+from safesync.control.velocity_guard import brake_gains, velocity_brake
+from safesync.experiment.summary import summarize
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    e0=st.floats(-0.3, 0.3),
+    rate=st.floats(-2.0, 2.0),
+    periods=st.integers(1, 5),
+)
+def test_predicted_margin_is_exact_for_linear_motion(e0, rate, periods):
+    dt, bounds = 0.01, np.array([0.4])
+    e_prev, e_now = np.array([e0]), np.array([e0 + rate * dt])
+    horizon = periods * dt
+    expected = min(1 - abs(e_now[0]) / 0.4, 1 - abs(e0 + rate * (dt + horizon)) / 0.4)
+    got = predicted_relative_margin(e_now, e_prev, bounds, dt, horizon)
+    assert got == pytest.approx(expected, abs=1e-12)
+    assert got <= relative_margin(e_now, bounds) + 1e-15
+
+
+def test_predicted_margin_without_history_is_the_current_one():
+    e = np.array([0.1, -0.3])
+    bounds = np.array([0.4, 0.4])
+    assert predicted_relative_margin(e, None, bounds, 0.01, 0.05) == pytest.approx(0.25)
+
+
+def _zoh_joint(m, tau_fn, v0, steps, dt, substeps=20):
+    """m qddot = tau(q, v) with tau held over each control period (exact sub-stepping)."""
+    q, v = 0.0, v0
+    trace = []
+    h = dt / substeps
+    for _ in range(steps):
+        tau = tau_fn(q, v)
+        for _ in range(substeps):
+            v += h * tau / m
+            q += h * v
+        trace.append((q, v))
+    return np.array(trace)
+
+
+@settings(max_examples=20, deadline=None)
+@given(m=st.floats(1e-4, 10.0), push=st.floats(0.1, 5.0))
+def test_velocity_brake_settles_at_threshold_plus_push_over_gain(m, push):
+    dt, vmax = 0.01, 1.0
+    gains = brake_gains(np.array([m]), dt)
+    push_torque = push * m / dt * 0.1  # drives the joint past its limit within ~10 periods
+
+    def tau(q, v):
+        return velocity_brake(np.array([push_torque]), np.array([v]), np.array([vmax]), gains)[0]
+
+    trace = _zoh_joint(m, tau, 0.0, 400, dt)
+    # Steady state: the push balanced by the brake, v_c + push / d; the ZOH loop converges.
+    steady = 0.8 * vmax + push_torque / gains[0]
+    assert abs(trace[-1, 1] - steady) < 1e-6 * max(1.0, steady)
+    assert np.max(trace[:, 1]) <= steady * (1 + 1e-9)
+
+
+def test_velocity_brake_leaves_slow_joints_and_unlimited_joints_alone():
+    tau = np.array([1.0, 2.0, 3.0])
+    out = velocity_brake(
+        tau, np.array([0.5, 5.0, 50.0]), np.array([1.0, 0.0, np.inf]), np.array([10.0, 10.0, 10.0])
+    )
+    np.testing.assert_array_equal(out, tau)
+
+
+@settings(max_examples=20, deadline=None)
+@given(m=st.floats(1e-4, 10.0), v0=st.floats(-5.0, 5.0))
+def test_critically_damped_stop_does_not_swing_back_and_bounds_its_excursion(m, v0):
+    dt = 0.01
+    omega = stop_bandwidth(dt, np.array([abs(v0) + 1e-9]))
+    gains = critically_damped_stop(np.array([m]), omega)
+
+    def tau(q, v):
+        return -gains.kp[0] * q - gains.kd[0] * v
+
+    trace = _zoh_joint(m, tau, v0, 600, dt)
+    q = trace[:, 0]
+    peak = np.max(np.abs(q))
+    # Continuous-time closed form v0 / (e omega); the zero-order hold adds a little.
+    assert peak <= abs(v0) / (np.e * omega) * 1.25 + 1e-12
+    # No swing past the rest position beyond a small fraction of the excursion.
+    assert np.max(-np.sign(v0) * q, initial=0.0) <= 0.05 * peak + 1e-12
+    assert abs(q[-1]) < 1e-3 * max(peak, 1e-12) + 1e-12
+
+
+def test_stop_bandwidth_respects_the_control_rate():
+    assert stop_bandwidth(0.01, np.array([100.0])) == pytest.approx(20.0)
+    assert stop_bandwidth(0.01, np.array([0.0])) == pytest.approx(2.0)
+
+
+def test_summary_splits_the_controlled_part_from_the_time_after_a_stop():
+    t = np.arange(6) * 0.1
+    e_p = np.array([[0.1], [0.2], [0.3], [0.5], [0.7], [0.2]])
+    series = {
+        "t": t,
+        "e_p": e_p,
+        "e_pT": e_p * 0.5,
+        "q": np.zeros((6, 1)),
+        "qdot": np.array([[0.1], [0.2], [0.4], [3.0], [0.5], [0.0]]),
+        "tau": np.zeros((6, 1)),
+        "zeta_j": np.ones((6, 1)),
+        "zeta_y": np.ones((6, 1)),
+        "lambda_min": np.zeros(6),
+        "sigma_min": np.ones(6),
+        "damping_sq": np.zeros(6),
+        "mode": np.array([0, 0, 0, 2, 2, 2]),
+    }
+
+    class Result:
+        completed, fault, wall_s = True, None, 1.0
+
+    Result.series = series
+    s = summarize(
+        Result,
+        np.array([0.4]),
+        np.ones(1),
+        np.ones(1),
+        0.5,
+        {"zeta_j": ("a",), "zeta_y": ("b",)},
+        velocity_limits=np.array([2.0]),
+    )
+    assert s["max_abs_ep_over_km"] == [pytest.approx(0.75)]
+    assert s["max_abs_ep_over_km_after_stop"] == [pytest.approx(1.75)]
+    assert s["min_barrier_margin"] == pytest.approx(0.4 - 0.15)
+    assert s["max_joint_speed_over_limit"] == pytest.approx(1.5)
+    series["mode"] = np.zeros(6, dtype=int)
+    s = summarize(
+        Result, np.array([0.4]), np.ones(1), np.ones(1), 0.5, {"zeta_j": ("a",), "zeta_y": ("b",)}
+    )
+    assert s["max_abs_ep_over_km_after_stop"] is None
+    assert s["max_joint_speed_over_limit"] is None
