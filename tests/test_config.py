@@ -389,7 +389,7 @@ def test_unknown_key_for_the_human_source(workspace: Path) -> None:
         ("name: paper_planar2dof", "name: a/b", "name", "folder name"),
         ("name: paper_planar2dof", "name: 12", "name", "expected a string, got 12"),
         ("zeta_j: [0.5, 0.25]", "zeta_j: []", "initial.zeta_j", "non-empty list"),
-        ("zeta_j: [0.5, 0.25]", "zeta_j: true", "initial.zeta_j", "expected a list of numbers"),  # one number is a broadcast (issue 7)
+        ("zeta_j: [0.5, 0.25]", "zeta_j: true", "initial.zeta_j", "expected a list of numbers"),
         ("sample_rate: 50", "sample_rate: 0", "delay.sample_rate", "> 0 and <= 100000 Hz, got 0"),
     ],
 )

@@ -4,7 +4,7 @@ The URDF's velocity limits v_max,i bound what the arm may do; the controller's l
 of them. The guard adds, on every joint whose speed exceeds ``fraction`` v_max,i, a braking
 torque against the excess,
 
-    tau_i <- tau_i - d_i (qdot_i - sign(qdot_i) fraction v_max,i)     when |qdot_i| > fraction v_max,i,
+    tau_i <- tau_i - d_i (qdot_i - sign(qdot_i) fraction v_max,i)   if |qdot_i| > fraction v_max,i,
 
 a damper of gain d_i = BRAKE_RATIO m_ii / dt on the joint's own inertia m_ii (from the nominal
 model): for the sampled loop m (v+ - v) / dt = -d (v - v_c) the excess shrinks by the factor
