@@ -15,10 +15,30 @@ from __future__ import annotations
 
 import numpy as np
 
+from safesync.control.barrier import margin_value
+
+
+def predicted_speed(
+    qdot: np.ndarray, previous_qdot: np.ndarray | None, period_s: float, horizon_s: float
+) -> np.ndarray:
+    """Joint speeds ``horizon_s`` ahead by the same linear extrapolation [rad/s]; the larger
+    in magnitude of now and ahead, per joint."""
+    qdot = np.asarray(qdot, dtype=float)
+    if previous_qdot is None:
+        return qdot
+    ahead = qdot + horizon_s * (qdot - np.asarray(previous_qdot, dtype=float)) / period_s
+    return np.where(np.abs(ahead) > np.abs(qdot), ahead, qdot)
+
 
 def relative_margin(error: np.ndarray, bounds: np.ndarray) -> float:
-    """min_i (1 - |e_i| / k_m,i) (1 at e = 0, 0 on the bound, negative beyond it)."""
-    return float(np.min(1.0 - np.abs(error) / bounds))
+    """min_i (1 - |e_i| / k_m,i) (1 at e = 0, 0 on the bound, negative beyond it): the law of
+    :func:`safesync.control.barrier.margin_value`, on float arrays."""
+    return float(
+        margin_value(
+            np.ascontiguousarray(error, dtype=np.float64),
+            np.ascontiguousarray(bounds, dtype=np.float64),
+        )
+    )
 
 
 def predicted_relative_margin(

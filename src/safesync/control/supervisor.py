@@ -76,6 +76,8 @@ import numpy as np
 
 from safesync import setting_rules
 from safesync.control.barrier import margin_value
+from safesync.control.joint_safety import JointSafety
+from safesync.control.margin_prediction import predicted_relative_margin, predicted_speed
 from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.control.synchronization_controller import (
     Measurement,
@@ -83,6 +85,7 @@ from safesync.control.synchronization_controller import (
     SynchronizationController,
 )
 from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_limits
+from safesync.control.velocity_guard import velocity_brake
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.simulation.closed_loop import FaultRecord
@@ -120,6 +123,10 @@ class StaleSample(SupervisorFault):
 
 class BarrierMarginFault(BarrierViolation):
     """The delayed error came within ``barrier_margin_stop`` of its barrier bound."""
+
+
+class JointSpeedFault(SupervisorFault):
+    """A joint's speed, predicted one margin horizon ahead, exceeds its velocity limit."""
 
 
 def _vector_or_scalar(value: float | Sequence[float], size: int, name: str) -> np.ndarray:
@@ -281,8 +288,12 @@ class SafetySupervisor:
         gate: object,
         settings: SafetySettings,
         torque_limits: np.ndarray,
+        joint_safety: JointSafety | None = None,
     ) -> None:
         self.controller = controller
+        self.joint_safety = joint_safety
+        self._previous_error: np.ndarray | None = None
+        self._qdot_history: list[np.ndarray] = []
         self.gate = gate
         self.settings = settings
         structure = controller.kinematic.structure
@@ -307,6 +318,7 @@ class SafetySupervisor:
             )
         self.stop_kp = _vector_or_scalar(settings.stop_kp, n, "stop_kp")
         self.stop_kd = _vector_or_scalar(settings.stop_kd, n, "stop_kd")
+        self._fixed_stop = (self.stop_kp.copy(), self.stop_kd.copy())
         for name, box, size, initial in (
             ("zeta_j", settings.zeta_j_box, controller.kinematic.size, controller.state.zeta_j),
             ("zeta_y", settings.zeta_y_box, controller.dynamic.size, controller.state.zeta_y),
@@ -391,9 +403,53 @@ class SafetySupervisor:
         self.mode = Mode.STOPPED
         self._armed = False
         self._holds = 0
+        self._previous_error = None
+        self._qdot_history = []
         self.counters.stops += 1
         last = self._last_finite_q
         self._q_stop = None if last is None else last.copy()
+        self._design_stop()
+
+    def _design_stop(self) -> None:
+        """The critically damped stop gains at q_stop (the fixed gains without a nominal model)."""
+        gains = None
+        if self.joint_safety is not None and self._q_stop is not None:
+            gains = self.joint_safety.stop_gains(self._q_stop)
+        self.stop_kp, self.stop_kd = (
+            self._fixed_stop if gains is None else (gains.kp, gains.kd)
+        )
+
+    def _speed_fault(self, t: float, qdot: np.ndarray) -> JointSpeedFault | None:
+        """The predicted joint speed qdot + h (qdot - qdot_prev) / dt against the limits."""
+        js = self.joint_safety
+        history = self._qdot_history
+        older = history[0] if len(history) == 2 else None
+        history.append(qdot.copy())
+        if len(history) > 2:
+            history.pop(0)
+        if js is None:
+            return None
+        # The rate over two periods: it cancels the alternating ripple of a loop near its
+        # sampled-data limit, which a one-period difference amplifies.
+        predicted = predicted_speed(qdot, older, 2.0 * self.period_s, js.speed_horizon_s)
+        over = np.abs(predicted) / (js.speed_stop_fraction * js.velocity_limits)
+        limited = np.isfinite(js.velocity_limits) & (js.velocity_limits > 0)
+        if not np.any(limited & (over > 1.0)):
+            return None
+        i = int(np.argmax(np.where(limited, over, 0.0)))
+        name = self.controller.kinematic.structure.joint_names[i]
+        return JointSpeedFault(
+            f"joint {name!r} predicted at {predicted[i]:.4g} rad/s in "
+            f"{js.speed_horizon_s:.3g} s, above {js.speed_stop_fraction:g} of its velocity limit "
+            f"{js.velocity_limits[i]:.4g} rad/s (now {qdot[i]:.4g} rad/s) at t = {t:.4f} s"
+        )
+
+    def _braked(self, torque: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """The velocity brake (:mod:`safesync.control.velocity_guard`) when configured."""
+        js = self.joint_safety
+        if js is None:
+            return torque
+        return velocity_brake(torque, qdot, js.velocity_limits, js.brake_gains)
 
     def _sync_gate_counters(self) -> None:
         gate, c = self.gate, self.counters
@@ -449,8 +505,9 @@ class SafetySupervisor:
     ) -> SupervisedOutput:
         if self._q_stop is None and np.isfinite(q).all():
             self._q_stop = np.array(q, dtype=float)
+            self._design_stop()
         unguarded = self._stop_torque(q, qdot) if self._q_stop is not None else self._nan_torque
-        guarded = self.guard.apply(unguarded)
+        guarded = self.guard.apply(self._braked(unguarded, qdot))
         self._count_guard(guarded)
         self.counters.steps += 1
         return self._output(
@@ -591,16 +648,33 @@ class SafetySupervisor:
             )
             return self._stopped_step(t, q, qdot, age, False)
 
-        # The BLF is only evaluated well inside its domain: stop before the bound.
+        # The BLF is only evaluated well inside its domain: stop before the bound. With a
+        # JointSafety record the margin is the one predicted a horizon ahead (never above the
+        # current one), so the stop begins while the margin is still positive.
         error = np.ascontiguousarray(sample.position - position, dtype=np.float64)
-        margin = float(margin_value(error, self.bounds))
+        if self.joint_safety is None:
+            margin = float(margin_value(error, self.bounds))
+        else:
+            margin = predicted_relative_margin(
+                error,
+                self._previous_error,
+                self.bounds,
+                self.period_s,
+                self.joint_safety.margin_horizon_s,
+            )
+        self._previous_error = error
+        speed_fault = self._speed_fault(t, qdot)
+        if speed_fault is not None:
+            self._enter_stop(t, speed_fault)
+            return self._stopped_step(t, q, qdot, age, False)
         if not margin >= self.settings.barrier_margin_stop:
+            what = "barrier margin" if self.joint_safety is None else "predicted barrier margin"
             with np.errstate(invalid="ignore", divide="ignore"):
                 axis = int(np.argmax(np.abs(error) / self.bounds))
             self._enter_stop(
                 t,
                 BarrierMarginFault(
-                    f"barrier margin {margin:.4g} < barrier_margin_stop = "
+                    f"{what} {margin:.4g} < barrier_margin_stop = "
                     f"{self.settings.barrier_margin_stop:g} at t = {t:.4f} s on axis {axis}: "
                     f"|e_pT| = {abs(error[axis]):.6g} m, k_m = {self.bounds[axis]:.6g} m"
                 ),
@@ -616,7 +690,10 @@ class SafetySupervisor:
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
             self._enter_stop(t, exc)
             return self._stopped_step(t, q, qdot, age, False)
-        guarded = self.guard.apply(out.torque)
+        braked = self._braked(out.torque, qdot)
+        guarded = self.guard.apply(braked)
+        if braked is not out.torque and not np.array_equal(braked, out.torque):
+            guarded = guarded._replace(saturated=guarded.saturated | (braked != out.torque))
         self._count_guard(guarded)
         c = self.counters
         if out.diagnostics.damping_squared > 0.0:

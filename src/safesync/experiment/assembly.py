@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from safesync.control.damped_inverse import InverseSettings
 from safesync.control.gain_design import DesignedGains, design_gains, path_samples
+from safesync.control.joint_safety import JointSafety, joint_safety
 from safesync.control.projection import ParameterBox
 from safesync.control.sample_gate import SampleGate
 from safesync.control.supervisor import (
@@ -476,6 +477,54 @@ def safety_settings(config: ExperimentConfig, robot: RobotModel) -> SafetySettin
     )
 
 
+#: Rate [Hz] of the nominal reference motion whose inertias size the velocity brake.
+JOINT_SAFETY_SAMPLE_HZ = 5.0
+
+
+def build_joint_safety(config: ExperimentConfig, parts: ExperimentParts) -> JointSafety | None:
+    """The supervisor's velocity brake, critically damped stop and margin horizon
+    (:mod:`safesync.control.joint_safety`) from the nominal model (the URDF itself when
+    ``robot.nominal`` is absent), or None with ``safety.stop_law: fixed`` (the stop of the fixed
+    ``stop_kp`` / ``stop_kd``, the current margin, no brake)."""
+    s = config.safety
+    if s is not None and s.stop_law == "fixed":
+        return None
+    robot = parts.robot
+    plant = parts.nominal.plant if parts.nominal is not None else robot.plant
+    duration = config.simulation.duration
+    t = np.linspace(0.0, duration, max(2, int(duration * JOINT_SAFETY_SAMPLE_HZ) + 1))
+    motion = follow_reference(plant, parts.human, t, parts.initial_state.q, config.seed, 0)
+    return joint_safety(
+        np.asarray(robot.plant.model.velocityLimit, dtype=float),
+        lambda q: np.diag(plant.mass_matrix(q)).copy(),
+        np.vstack([parts.initial_state.q[None, :], motion.q]),
+        config.simulation.control_dt,
+        None if s is None else s.margin_horizon_s,
+    )
+
+
+def actuator_torque_limits(config: ExperimentConfig, robot: RobotModel) -> np.ndarray | None:
+    """The ideal loop's actuator limits: the URDF effort limits (``simulation.torque_limits:
+    urdf``, the default) or None (``none``: the paper's unlimited torque).
+
+    Raises:
+        InputError: A joint whose effort limit is zero or missing.
+    """
+    if config.simulation.torque_limits == "none":
+        return None
+    effort = np.asarray(robot.plant.model.effortLimit, dtype=float)
+    bad = [
+        robot.structure.joint_names[i]
+        for i in np.flatnonzero(~(np.isfinite(effort) & (effort > 0)))
+    ]
+    if bad:
+        raise InputError(
+            f"simulation.torque_limits: urdf needs effort limits > 0, and the URDF has none (or 0) "
+            f"for {bad}; give robot.limits.effort, or set simulation.torque_limits: none"
+        )
+    return effort
+
+
 def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> SupervisedLoop:
     """Channel, sample gate and safety supervisor around ``parts.controller``.
 
@@ -495,7 +544,9 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
         extrapolate=settings.extrapolate,
     )
     limits = resolve_torque_limits(settings, robot.plant.model.effortLimit)
-    supervisor = SafetySupervisor(parts.controller, gate, settings, limits)
+    supervisor = SafetySupervisor(
+        parts.controller, gate, settings, limits, build_joint_safety(config, parts)
+    )
     seed = config.seed
     if config.channel is not None and config.channel.seed is not None:
         seed = config.channel.seed
@@ -517,5 +568,6 @@ def build_control_loop(config: ExperimentConfig, parts: ExperimentParts) -> Cont
             predictor=build_predictor(config),
             clamp=prediction_clamp(config),
             adapt=VARIANTS[config.controller.variant].adaptation,
+            torque_limits=actuator_torque_limits(config, parts.robot),
         )
     return build_supervised_loop(config, parts)

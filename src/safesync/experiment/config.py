@@ -503,6 +503,9 @@ class SimulationConfig:
         integrator: ``"rk4"`` (fixed step at plant_rate) or ``"scipy"`` (adaptive).
         rtol: Relative tolerance of the scipy integrator, > 0.
         atol: Absolute tolerance of the scipy integrator, > 0.
+        torque_limits: Actuator limits of the ideal loop: ``"urdf"`` (the URDF effort limits, or
+            ``robot.limits.effort``; a zero limit is an error) or ``"none"`` (the paper's
+            unlimited torque; the supervised loop has its own ``safety.torque_limits``).
     """
 
     duration: float
@@ -511,6 +514,7 @@ class SimulationConfig:
     integrator: Literal["rk4", "scipy"] = "rk4"
     rtol: float = 1e-9
     atol: float = 1e-11
+    torque_limits: Literal["urdf", "none"] = "urdf"
 
     @property
     def substeps(self) -> int:
@@ -655,6 +659,12 @@ class SafetyConfig:
         projection: Boxes for the estimates, or None.
         rearm_at: Times [s] at which a stopped supervisor is re-armed (the operator's explicit
             re-arm, scheduled); None = never.
+        stop_law: ``"critically_damped"`` (default: the stop's gains from the nominal model at
+            the stop configuration, the velocity brake on the URDF velocity limits and the
+            predicted barrier margin; :mod:`safesync.control.joint_safety`) or ``"fixed"``
+            (``stop_kp`` / ``stop_kd``, the current margin, no brake).
+        margin_horizon_s: Horizon of the predicted barrier margin [s], >= 0; None = two control
+            periods.
     """
 
     max_hold: int = 20
@@ -667,6 +677,8 @@ class SafetyConfig:
     stop_kd: Gain = 3.0
     projection: ProjectionConfig | None = None
     rearm_at: Vector | None = None
+    stop_law: Literal["critically_damped", "fixed"] = "critically_damped"
+    margin_horizon_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -1971,6 +1983,7 @@ _SIMULATION = _Section(
         _Field("integrator", _Choice(("rk4", "scipy")), "rk4"),
         _Field("rtol", _POS, 1e-9),
         _Field("atol", _POS, 1e-11),
+        _Field("torque_limits", _Choice(("urdf", "none")), "urdf"),
     ),
     checks=(_check_rates,),
 )
@@ -2052,6 +2065,8 @@ _SAFETY = _Section(
         _Field("stop_kd", _ScalarOrVector(_Number.of(rules.STOP_GAIN)), 3.0),
         _Field("projection", _Nullable(_PROJECTION), None),
         _Field("rearm_at", _Nullable(_Vector(_NONNEG)), None),
+        _Field("stop_law", _Choice(("critically_damped", "fixed")), "critically_damped"),
+        _Field("margin_horizon_s", _Nullable(_NONNEG), None),
     ),
     checks=(_check_rearm,),
 )

@@ -170,6 +170,9 @@ class IdealDelayLoop(ControlLoop):
         clamp: The prediction clamp (required with a predictor).
         adapt: Integrate the update laws at every step (False: the estimates never move, the
             ``known_model`` variant; see ``SynchronizationController.step``).
+        torque_limits: Actuator limits [N m] the applied torque is clipped to (the URDF effort
+            limits by default in a run), or None (the paper: no limit). The recorded ``tau`` is
+            the applied torque.
     """
 
     def __init__(
@@ -179,6 +182,7 @@ class IdealDelayLoop(ControlLoop):
         predictor: HumanPredictor | None = None,
         clamp: PredictionClamp | None = None,
         adapt: bool = True,
+        torque_limits: np.ndarray | None = None,
     ) -> None:
         if (predictor is None) != (clamp is None):
             raise InputError("IdealDelayLoop: a predictor needs a clamp and a clamp a predictor")
@@ -187,6 +191,7 @@ class IdealDelayLoop(ControlLoop):
         self.predictor = predictor
         self.clamp = clamp
         self.adapt = bool(adapt)
+        self.torque_limits = None if torque_limits is None else np.asarray(torque_limits, float)
         self._series = controller_series(controller)
         if predictor is not None:
             self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
@@ -219,7 +224,13 @@ class IdealDelayLoop(ControlLoop):
         values["p_hT"] = delayed.position
         values["zeta_j"] = zeta_j
         values["zeta_y"] = zeta_y
-        return LoopStep(out.torque, values)
+        return LoopStep(self._applied(out.torque), values)
+
+    def _applied(self, torque: np.ndarray) -> np.ndarray:
+        """The commanded torque clipped to the actuator limits (unchanged without limits)."""
+        if self.torque_limits is None:
+            return torque
+        return np.clip(torque, -self.torque_limits, self.torque_limits)
 
     def tick(
         self,
@@ -270,7 +281,7 @@ class IdealDelayLoop(ControlLoop):
             arrays["p_pred"][row] = reference.position
             arrays["p_hT"][row] = delayed.position
             arrays["e_pT"][row] = delayed.position - position  # the measured delayed error
-        return out.torque
+        return self._applied(out.torque)
 
     def _bind(self, arrays: dict[str, np.ndarray], inputs: StepInputs) -> ControllerRecord:
         """Views of the recorder's arrays and the compiled entry point, once per recorder."""

@@ -40,3 +40,4 @@ simulation:
   duration: 50.0
   plant_rate: 1000
   control_rate: 100
+  torque_limits: none    # the paper's exact run: no actuator limit (the URDF's are 50 N m)

@@ -1,0 +1,96 @@
+"""What the supervisor needs to act before the bound and within the joint limits.
+
+A :class:`JointSafety` record bundles the three pieces of the safety layer that come from the
+robot's limits and its nominal model (never from the plant):
+
+* the prediction horizon of the barrier margin and of the joint speeds
+  (:mod:`safesync.control.margin_prediction`): two control periods (the next one, and the one
+  in which the stop takes over), so a stop begins while the margin is still positive and before
+  a joint reaches its velocity limit (a longer horizon, e.g. adding the stop's time constant,
+  stopped the shipped spatial scenario on its start transient);
+* the velocity brake (:mod:`safesync.control.velocity_guard`) on the URDF velocity limits, with
+  gains from the nominal inertia's diagonal (its smallest value along the path);
+* the critically damped stop (:mod:`safesync.control.stop_law_design`): at the stop the nominal
+  inertia's diagonal at q_stop gives Kp = omega^2 m_ii, Kd = 2 omega m_ii.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from safesync.control.stop_law_design import StopGains, critically_damped_stop, stop_bandwidth
+from safesync.control.velocity_guard import brake_gains
+
+
+SPEED_HORIZON_PERIODS = 2.0
+"""Look-ahead of the barrier-margin prediction, in control periods."""
+SPEED_STOP_FRACTION = 0.9
+"""The supervisor stops when a joint's predicted speed exceeds this fraction of its limit."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class JointSafety:
+    """Velocity limits, brake, stop law and margin horizon of the supervisor.
+
+    Attributes:
+        velocity_limits: v_max,i [rad/s]; <= 0 or inf: that joint is not braked.
+        brake_gains: d_i of the velocity brake [N m s/rad].
+        inertia_diagonal: q -> diag M-hat(q) of the nominal model [kg m^2], for the stop gains;
+            None: the stop keeps the fixed ``safety.stop_kp`` / ``stop_kd``.
+        stop_bandwidth: omega of the critically damped stop [rad/s].
+        margin_horizon_s: Horizon of the predicted barrier margin [s].
+        speed_horizon_s: Horizon of the predicted joint speeds [s] (SPEED_HORIZON_PERIODS
+            control periods; the rate is taken over two periods, which cancels the alternating
+            ripple of a loop near its sampled-data limit: a one-period difference stopped the
+            shipped spatial scenario on it at t = 0.3 s).
+        speed_stop_fraction: Stop above this fraction of the velocity limit.
+    """
+
+    velocity_limits: np.ndarray
+    brake_gains: np.ndarray
+    inertia_diagonal: Callable[[np.ndarray], np.ndarray] | None
+    stop_bandwidth: float
+    margin_horizon_s: float
+    speed_horizon_s: float
+    speed_stop_fraction: float = SPEED_STOP_FRACTION
+
+    def stop_gains(self, q_stop: np.ndarray) -> StopGains | None:
+        """The critically damped stop at q_stop (None without a nominal inertia)."""
+        if self.inertia_diagonal is None:
+            return None
+        return critically_damped_stop(self.inertia_diagonal(q_stop), self.stop_bandwidth)
+
+
+def joint_safety(
+    velocity_limits: np.ndarray,
+    inertia_diagonal: Callable[[np.ndarray], np.ndarray] | None,
+    path_configurations: np.ndarray,
+    period_s: float,
+    margin_horizon_s: float | None = None,
+) -> JointSafety:
+    """Builds the record from the limits and the nominal inertia along the path.
+
+    Args:
+        velocity_limits: URDF velocity limits [rad/s].
+        inertia_diagonal: q -> diag M-hat(q), or None (no brake, fixed stop gains).
+        path_configurations: Configurations the run visits (the start at least), (K, nq).
+        period_s: Control period [s].
+        margin_horizon_s: Horizon of the margin prediction [s]; None = SPEED_HORIZON_PERIODS
+            control periods (the next period, and the one in which the stop takes over).
+    """
+    limits = np.asarray(velocity_limits, dtype=float)
+    omega = stop_bandwidth(period_s, limits)
+    if inertia_diagonal is None:
+        gains = np.zeros(limits.size)
+    else:
+        smallest = np.min([inertia_diagonal(q) for q in path_configurations], axis=0)
+        gains = brake_gains(smallest, period_s)
+    horizon = (
+        SPEED_HORIZON_PERIODS * period_s if margin_horizon_s is None else float(margin_horizon_s)
+    )
+    return JointSafety(
+        limits, gains, inertia_diagonal, omega, horizon, SPEED_HORIZON_PERIODS * period_s
+    )
