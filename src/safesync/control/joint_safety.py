@@ -24,7 +24,6 @@ import numpy as np
 from safesync.control.stop_law_design import StopGains, critically_damped_stop, stop_bandwidth
 from safesync.control.velocity_guard import brake_gains
 
-
 SPEED_HORIZON_PERIODS = 2.0
 """Look-ahead of the barrier-margin prediction, in control periods."""
 SPEED_STOP_FRACTION = 0.9
