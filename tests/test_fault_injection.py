@@ -267,7 +267,11 @@ def test_g_position_noise_passes_through_unamplified_with_sent_derivatives():
     # Positions only: the gate differentiates the noise twice (about 2 sigma / dt^2 = 40 m/s^2
     # of acceleration noise); the supervisor keeps it safe (assert_guarded) and stops typed.
     positions_only = supervised(f"channel.noise_std_m={sigma}", "channel.include_derivatives=false")
-    assert all(f.kind == "BarrierMarginFault" for f in positions_only.faults)
+    # The noise-driven motion ends on the predicted barrier margin or, first, on a joint speed
+    # predicted near its velocity limit (joint1 at 7.7 rad/s, accelerating, limit 10 rad/s).
+    assert all(
+        f.kind in ("BarrierMarginFault", "JointSpeedFault") for f in positions_only.faults
+    )
 
 
 # --------------------------------------------------------------------------- (h) wrong delay
