@@ -32,6 +32,7 @@ from safesync.control.gain_design import (
 )
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.experiment.assembly import ExperimentParts
+from safesync.exceptions import RuntimeFault
 from safesync.experiment.config import ExperimentConfig
 from safesync.human.delay_line import DelayedSource
 from safesync.model.plant import RigidBodyPlant
@@ -165,7 +166,12 @@ def first_tick_findings(
     controller = controller_factory()
     zeta_y = controller.state.zeta_y.copy()
     p0 = plant.task_position(state.q)
-    out = controller.step(Measurement(0.0, state.q, state.v, p0, fresh.delayed(0.0)), adapt=False)
+    try:
+        out = controller.step(
+            Measurement(0.0, state.q, state.v, p0, fresh.delayed(0.0)), adapt=False
+        )
+    except RuntimeFault:
+        return []  # a start outside the bounds: reported (and refused) by the preflight itself
     tau = out.torque
     d = out.diagnostics
     feedforward = robot.dynamic.regressor(state.q, state.v, d.qdot_r, d.qddot_r) @ zeta_y
