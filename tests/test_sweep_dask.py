@@ -27,7 +27,7 @@ DASK = Path(sys.executable).parent / "dask"
 @pytest.fixture(scope="module")
 def spec():
     return SweepSpec.from_file(
-        PLANAR, ["simulation.duration=0.3"],
+        PLANAR, ["simulation.duration=0.3", "simulation.torque_limits=none"],  # k_r 1e5 diverges
         {"grid": {"delay.T": [0.0, 0.45], "controller.k_r": [0.1, 1e5]}},
     )  # fmt: skip
 

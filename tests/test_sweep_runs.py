@@ -27,8 +27,10 @@ PLANAR = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
 #: Columns that measure the machine, not the run.
 TIMING = {"wall_s", "realtime_factor", "run_wall_s"}
 
-#: k_r = 1e5 drives the arm out of its bounds in one tick (a fault in the loop); a robot bound
-#: of [0.76, 0.46] puts the start outside k_m (refused at assembly: an error).
+#: k_r = 1e5 drives the arm out of its bounds in one tick (a fault in the loop; with the
+#: paper's unlimited torque, ``simulation.torque_limits=none``: the URDF's 50 N m would hold the
+#: arm); a robot bound of [0.76, 0.46] puts the start outside k_m (refused at assembly: an error).
+UNLIMITED = "simulation.torque_limits=none"
 MIXED = {
     "grid": {"controller.k_r": [0.1, 1e5], "bounds.robot": [[1.15, 1.85], [0.76, 0.46]]},
 }
@@ -40,7 +42,7 @@ def _same(cell, value) -> bool:
 
 
 def short_spec(sweep, duration=0.3):
-    return SweepSpec.from_file(PLANAR, [f"simulation.duration={duration}"], sweep)
+    return SweepSpec.from_file(PLANAR, [f"simulation.duration={duration}", UNLIMITED], sweep)
 
 
 def cli(*args: str) -> list[str]:
@@ -235,7 +237,8 @@ def test_the_command_writes_table_and_figures_and_says_when_runs_failed(tmp_path
     out = tmp_path / "cli"
     status = main([
         "sweep", str(PLANAR), "--grid", "controller.k_r=0.1,1e5", "--grid",
-        "delay.T=linspace(0, 0.9, 3)", "--set", "simulation.duration=0.3", "--engine", "serial",
+        "delay.T=linspace(0, 0.9, 3)", "--set", "simulation.duration=0.3", "--set", UNLIMITED,
+        "--engine", "serial",
         "--out", str(out), "--quiet",
     ])  # fmt: skip
     printed = capsys.readouterr().out

@@ -128,8 +128,10 @@ def follow_reference(
     qddot = np.zeros((t.size, model.nv))
     if t.size > 1:
         steps = np.array([pin.difference(model, qs[k], qs[k + 1]) for k in range(t.size - 1)])
-        rates = steps / np.diff(t)[:, None]
+        spacing = np.diff(t)[:, None]
+        rates = np.divide(steps, spacing, out=np.zeros_like(steps), where=spacing > 0)
         qdot[0], qdot[-1] = rates[0], rates[-1]
         qdot[1:-1] = 0.5 * (rates[:-1] + rates[1:])
-        qddot[:] = np.gradient(qdot, t, axis=0)
+        if np.all(np.diff(t) > 0):
+            qddot[:] = np.gradient(qdot, t, axis=0)
     return ReferenceMotion(t, qs, qdot, qddot, residual)
