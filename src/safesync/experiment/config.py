@@ -1239,8 +1239,7 @@ class _AutoOr(_Checker):
 
 @dataclass(frozen=True)
 class _InitialVector(_Checker):
-    """An initial estimate: a list of numbers, one number, a mapping name -> number, or
-    ``nominal``."""
+    """a list of numbers, one number, a mapping parameter name -> number, or `nominal`"""
 
     def check(self, value: Any, ctx: _Context, path: KeyPath) -> Any:
         if value == NOMINAL:
