@@ -70,6 +70,10 @@ COMMANDS: dict[str, Command] = {
         "safesync.cli.sweep_command",
         "Run many variants of an experiment (grid, random, seeds) on all cores or a Dask cluster.",
     ),
+    "report": Command(
+        "safesync.cli.report_command",
+        "Run the studies of configs/studies and regenerate docs/results.md.",
+    ),
 }
 
 EXIT_STATUSES = """exit status:

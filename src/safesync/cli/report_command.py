@@ -1,0 +1,41 @@
+"""``safesync report [--quick] [--out PAGE] [--runs DIR] [--studies DIR] [--only NAME ...]``.
+
+Runs every study of ``configs/studies/`` and regenerates ``docs/results.md``, its results table
+(``docs/results/results.csv``) and figures; every number of the page is read from the table.
+``--quick`` shortens every run (each study's ``quick`` overrides) for CI.
+
+Exit status: 0 when the page was written, 2 on invalid input (a bad study file).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Registers the flags of ``safesync report``."""
+    parser.add_argument("--quick", action="store_true", help="short horizons (as CI runs it)")
+    parser.add_argument(
+        "--out", type=Path, default=Path("docs/results.md"),
+        help="the page to write (default docs/results.md); table and figures go beside it",
+    )
+    parser.add_argument(
+        "--runs", type=Path, default=None,
+        help="folder of the runs (default runs/report, or runs/report-quick with --quick)",
+    )
+    parser.add_argument(
+        "--studies", type=Path, default=None, help="study files (default: the shipped ones)"
+    )
+
+
+def execute(args: argparse.Namespace) -> int:
+    """Generates the report and prints where it went."""
+    from safesync.report.document import generate_report
+    from safesync.shipped import shipped_dir
+
+    studies = args.studies if args.studies is not None else shipped_dir("configs") / "studies"
+    runs = args.runs or Path("runs") / ("report-quick" if args.quick else "report")
+    outcome = generate_report(args.out, runs, studies, quick=args.quick)
+    print(f"report: {outcome.page} ({len(outcome.rows)} runs; table {outcome.table})")
+    return 0
