@@ -79,5 +79,30 @@ def test_variant_refused_where_it_cannot_run():
                                           "without a channel"):
         load_experiment(ROOT / "configs" / "paper_planar2dof_tuned_channel.yaml",
                         ["controller.variant=predictive"])
-    with pytest.raises(ConfigError, match="must be one of paper, no_icl, known_model"):
+    with pytest.raises(ConfigError, match="must be one of paper, no_barrier, no_icl, known_model"):
         load_experiment(TUNED, ["controller.variant=quadratic"])
+
+
+def test_quadratic_terms_are_phi_identity():
+    from safesync.control.barrier import quadratic_terms
+
+    e, k = np.array([0.3, -2.0]), np.array([0.4, 1.4])  # the second axis is outside its bound
+    gain, term, slope = np.empty(2), np.empty(2), np.empty(2)
+    axis, value, margin = quadratic_terms(e, k, gain, term, slope)
+    assert axis == -1
+    np.testing.assert_array_equal(gain, [1.0, 1.0])
+    np.testing.assert_array_equal(term, e)
+    np.testing.assert_array_equal(slope, [1.0, 1.0])
+    assert value == pytest.approx(0.5 * (0.09 + 4.0))
+    assert margin == pytest.approx(1 - 2.0 / 1.4)
+
+
+def test_no_barrier_leaves_a_tight_bound_that_the_barrier_keeps():
+    tight = ["bounds={k_m: [0.25, 1.4]}", "simulation.control_rate=1000",
+             "simulation.plant_rate=2000"]
+    cfg, _, barrier = simulate(*tight)
+    _, _, quadratic = simulate(*tight, "controller.variant=no_barrier")
+    k_m = np.array(cfg.bounds.k_m)
+    assert np.max(np.abs(barrier["e_pT"]) / k_m) < 1.0
+    assert np.max(np.abs(quadratic["e_pT"][:, 0]) / k_m[0]) > 1.0
+    assert np.min(quadratic["barrier_margin"]) < 0.0  # reported, not enforced

@@ -60,6 +60,8 @@ DAMPING = NON_NEGATIVE
 THRESHOLD = POSITIVE
 """epsilon of the damped inverse [m/rad]: > 0."""
 REFERENCE_ACCELERATIONS = ("analytic", "finite_difference")
+LYAPUNOV_FUNCTIONS = ("barrier", "quadratic")
+"""``ControllerSettings.lyapunov``: the paper's BLF or phi = I (the ``no_barrier`` variant)."""
 """The ways qddot_r is computed."""
 INVERSE_METHODS = ("damped", "exact")
 """The ways J-hat is inverted."""
@@ -134,6 +136,7 @@ def check_controller_settings(settings: ControllerSettings) -> None:
         "ControllerSettings.reference_acceleration",
     )
     STACK_MIN_GAIN.check(s.stack_min_relative_gain, "ControllerSettings.stack_min_relative_gain")
+    check_choice(s.lyapunov, LYAPUNOV_FUNCTIONS, "ControllerSettings.lyapunov")
 
 
 def check_window_steps(window_s: float, period_s: float, key: str) -> int:

@@ -100,6 +100,27 @@ def barrier_terms(error, bound, gain, term, term_slope):
     return -1, value, margin_value(error, bound)
 
 
+@njit(cache=True)
+def quadratic_terms(error, bound, gain, term, term_slope):
+    """The ``no_barrier`` variant's terms: phi = I, the quadratic V_1 = 1/2 e^T e.
+
+    Same outputs as :func:`barrier_terms` with phi_i = 1 (numerically, in 1/m^2), so
+    (phi e)_i = e_i and d(phi_i e_i)/de_i = 1. Nothing is violated: the errors may leave the
+    bounds (which is what this variant shows); the margin min_i (1 - |e_i|/k_m,i) is still
+    reported and goes negative outside them.
+
+    Returns:
+        (-1, V_1, margin).
+    """
+    value = 0.0
+    for i in range(error.shape[0]):
+        gain[i] = 1.0
+        term[i] = error[i]
+        term_slope[i] = 1.0
+        value += 0.5 * error[i] * error[i]
+    return -1, value, margin_value(error, bound)
+
+
 class BarrierEvaluation(NamedTuple):
     """All barrier quantities at one error, from one validation (for the control loop).
 

@@ -52,7 +52,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from safesync.control.barrier import barrier_terms
+from safesync.control.barrier import barrier_terms, quadratic_terms
 from safesync.control.damped_inverse import damped_inverse
 from safesync.control.history_stack import stack_offer
 from safesync.control.integral_window import window_push
@@ -148,6 +148,8 @@ class StepSettings(NamedTuple):
         analytic_acceleration: qddot_r analytic (True) or finite difference of qdot_r (False).
         window_steps: Control steps per ICL window.
         stack_min_relative_gain: Relative lambda_min gain a stack replacement must exceed.
+        barrier: The BLF's phi(e) (True, the paper) or phi = I, a quadratic Lyapunov function
+            (False, the ``no_barrier`` variant: :func:`~safesync.control.barrier.quadratic_terms`).
     """
 
     bounds: np.ndarray
@@ -165,6 +167,7 @@ class StepSettings(NamedTuple):
     analytic_acceleration: bool
     window_steps: int
     stack_min_relative_gain: float
+    barrier: bool = True
 
 
 class ControllerState(NamedTuple):
@@ -324,7 +327,10 @@ def compute_step(inputs, structure, settings, state, out):
     # Barrier terms, eqs. (phi), (BLF).
     vectors = np.empty((3, n))
     gain, term, slope = vectors[0], vectors[1], vectors[2]
-    axis, value, margin = barrier_terms(error, settings.bounds, gain, term, slope)
+    if settings.barrier:
+        axis, value, margin = barrier_terms(error, settings.bounds, gain, term, slope)
+    else:
+        axis, value, margin = quadratic_terms(error, settings.bounds, gain, term, slope)
     if axis >= 0:
         return (STATUS_BARRIER, axis, value, margin, np.nan, 0.0)
 

@@ -116,6 +116,9 @@ class ControllerSettings:
         inverse: How J-hat is inverted.
         reference_acceleration: ``"analytic"`` (default) or ``"finite_difference"`` of qdot_r.
         stack_min_relative_gain: Relative increase of lambda_min a replacement must bring.
+        lyapunov: ``"barrier"`` (the paper's BLF, phi(e) = diag(1 / (k_m,i^2 - e_i^2))) or
+            ``"quadratic"`` (phi = I, the ``no_barrier`` variant: nothing keeps e_pT inside
+            k_m; the bounds only measure the margin).
     """
 
     gains: ControllerGains
@@ -126,6 +129,7 @@ class ControllerSettings:
     inverse: InverseSettings = InverseSettings()
     reference_acceleration: str = "analytic"
     stack_min_relative_gain: float = DEFAULT_MIN_RELATIVE_GAIN
+    lyapunov: str = "barrier"
 
     def __post_init__(self) -> None:
         setting_rules.check_controller_settings(self)
@@ -279,6 +283,7 @@ class SynchronizationController:
             analytic_acceleration=settings.reference_acceleration == "analytic",
             window_steps=int(settings.window_steps),
             stack_min_relative_gain=float(settings.stack_min_relative_gain),
+            barrier=settings.lyapunov == "barrier",
         )
         self._structure = StepStructure.from_regressors(kinematic, dynamic)
         rows = len(kinematic.task_axes)

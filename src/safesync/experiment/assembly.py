@@ -291,6 +291,7 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
         icl_window_s=config.icl.window,
         inverse=InverseSettings(c.inverse.method, c.inverse.damping, c.inverse.threshold),
         reference_acceleration=c.qddot_r,
+        lyapunov="barrier" if variant.barrier else "quadratic",
     )
     zeta_j0 = resolve_initial_vector(
         config.initial.zeta_j, robot.kinematic.names, None, "initial.zeta_j"

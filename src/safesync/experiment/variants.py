@@ -17,8 +17,11 @@ assembled, so every variant runs the same compiled step:
                  |e_pT,i| < k_m,i still holds (the proof is in that module's docstring).
 ===============  ==============================================================================
 
-``no_barrier`` (phi = I, a quadratic Lyapunov function) changes the step itself and is added as
-a flag of the compiled step's settings record.
+``no_barrier``   phi = I (a quadratic Lyapunov function), all else equal: the compiled step's
+                 ``barrier`` flag (``ControllerSettings.lyapunov = "quadratic"``); nothing keeps
+                 the errors inside k_m any more.
+
+The table above is one row per variant; ``docs/theory.md`` maps them to the code.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class ControllerVariant:
         true_estimates: Start from the true zeta_j, zeta_y (read from the robot's true
             geometry when the run is assembled; the controller still sees only numbers).
         prediction: Follow the predicted current human state (``controller.prediction``).
+        barrier: The paper's BLF (False: phi = I).
     """
 
     name: str
@@ -46,6 +50,7 @@ class ControllerVariant:
     adaptation: bool = True
     true_estimates: bool = False
     prediction: bool = False
+    barrier: bool = True
 
     @property
     def ideal_loop_only(self) -> bool:
@@ -58,6 +63,10 @@ VARIANTS: dict[str, ControllerVariant] = {
     v.name: v
     for v in (
         ControllerVariant("paper", "the paper's controller as published"),
+        ControllerVariant(
+            "no_barrier", "phi = I: a quadratic Lyapunov function instead of the BLF",
+            barrier=False,
+        ),
         ControllerVariant(
             "no_icl", "kinematic update without the concurrent-learning term (k = 0)",
             concurrent_learning=False,

@@ -151,7 +151,7 @@ def _section_variants(rows) -> list[str]:
         "",
         "`controller.variant` (`docs/theory.md`): `paper` as published; `no_icl` without the "
         "concurrent-learning term (k = 0); `known_model` the true ζ_j, ζ_y and no adaptation (the "
-        "ideal reference); `predictive` follows a second-order prediction of the current hand "
+        "ideal reference); `no_barrier` φ = I (section 3); `predictive` follows a second-order prediction of the current hand "
         "with the barrier on the predicted error and the bound k_m − δ (δ = 0.25 k_m). "
         "RMS over the last 10 s, ζ̂_j error = max_i \\|ζ̂_j,i − ζ_j,i\\|/\\|ζ_j,i\\| at the end.",
         "",
@@ -176,14 +176,31 @@ def _section_variants(rows) -> list[str]:
 
 def _section_barrier(rows) -> list[str]:
     mine = select(rows, study="barrier_stress")
-    lines = ["## 3. What the barrier is for", ""]
-    if not mine:
-        return lines + [
-            "Not measured in this revision: the `no_barrier` variant (φ = I) is a flag of the "
-            "compiled step that is not in this revision, so no run compares it with `paper`.",
-            "",
-        ]
-    return lines + [*_variant_table(mine), ""]
+    lines = [
+        "## 3. What the barrier is for",
+        "",
+        "The tuned paper scenario with a tight bound on x, k_m = [0.25, 1.4] m "
+        "(`configs/studies/barrier_stress.yaml`), with the paper's BLF and with `no_barrier` "
+        "(φ = I, a quadratic Lyapunov function, all else equal), at two control rates:",
+        "",
+        "| control rate [Hz] | variant | outcome | max_i max_t \\|e_p,i\\|/k_m,i | RMS e_p [m] "
+        "| peak \\|τ\\| [N m] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in sorted(mine, key=lambda r: (r["simulation.control_rate"], r["controller.variant"])):
+        lines.append(
+            f"| {_number(r['simulation.control_rate'])} | `{r['controller.variant']}` "
+            f"| {_outcome(r)} | {_number(r['max_bound_ratio'])} | {_number(r['rms_ep'])} "
+            f"| {_number(r['peak_torque'])} |"
+        )
+    lines += [
+        "",
+        "A ratio above 1 means the true error left its bound. The barrier's stiffness grows as "
+        "k_φ ‖Ĵ‖² / (k_m² − e²): with the tighter bound the sampled loop needs a faster control "
+        "rate than the quadratic one (`docs/theory.md`).",
+        "",
+    ]
+    return lines
 
 
 def _section_delay(rows, figure: Path, page_dir: Path) -> list[str]:

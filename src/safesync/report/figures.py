@@ -18,6 +18,7 @@ VARIANT_STYLE = {
     "predictive": ("#e07b00", "s", "predictive"),
     "no_icl": ("#7b3fbf", "^", "no_icl"),
     "known_model": ("#2a9d3c", "D", "known_model"),
+    "no_barrier": ("#c0392b", "v", "no_barrier"),
 }
 
 

@@ -5,4 +5,4 @@ quick: [simulation.duration=5]
 figures: true
 sweep:
   grid:
-    controller.variant: [paper, no_icl, known_model, predictive]
+    controller.variant: [paper, no_barrier, no_icl, known_model, predictive]

@@ -4,4 +4,4 @@ experiment: ../spatial_3dof_lissajous.yaml
 quick: [simulation.duration=3]
 sweep:
   grid:
-    controller.variant: [paper, no_icl, known_model, predictive]
+    controller.variant: [paper, no_barrier, no_icl, known_model, predictive]

@@ -4,4 +4,4 @@ experiment: ../ur5_3dof.yaml
 quick: [simulation.duration=3]
 sweep:
   grid:
-    controller.variant: [paper, no_icl, known_model, predictive]
+    controller.variant: [paper, no_barrier, no_icl, known_model, predictive]
