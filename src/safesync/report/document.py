@@ -151,8 +151,8 @@ def _section_variants(rows) -> list[str]:
         "",
         "`controller.variant` (`docs/theory.md`): `paper` as published; `no_icl` without the "
         "concurrent-learning term (k = 0); `known_model` the true ζ_j, ζ_y and no adaptation (the "
-        "ideal reference); `no_barrier` φ = I (section 3); `predictive` follows a second-order prediction of the current hand "
-        "with the barrier on the predicted error and the bound k_m − δ (δ = 0.25 k_m). "
+        "ideal reference); `no_barrier` φ = I (section 3); `predictive` follows a second-order "
+        "prediction of the current hand with the barrier on the predicted error and the bound k_m − δ (δ = 0.25 k_m). "
         "RMS over the last 10 s, ζ̂_j error = max_i \\|ζ̂_j,i − ζ_j,i\\|/\\|ζ_j,i\\| at the end.",
         "",
     ]
