@@ -110,7 +110,7 @@ def test_window_and_bad_input_are_refused_clearly(planar_run, tmp_path, capsys):
     (tmp_path / "half").mkdir()
     (tmp_path / "half" / "config.resolved.yaml").write_text("name: x\n")
     assert cli(["animate", str(tmp_path / "half")]) == 2
-    assert "no timeseries.npz" in capsys.readouterr().err
+    assert "no summary.json" in capsys.readouterr().err
     assert cli(["animate", str(planar_run), "--fps", "0"]) == 2
     assert "frame rate must be a finite number > 0" in capsys.readouterr().err
 

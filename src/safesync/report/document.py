@@ -27,9 +27,9 @@ log = logging.getLogger(__name__)
 
 VARIANT_ORDER = ("paper", "no_icl", "known_model", "predictive", "no_barrier")
 ROBOT_STUDIES = (
-    ("variants_planar", "planar 2-DoF (tuned paper scenario, T = 0.45 s)"),
-    ("variants_spatial_3dof", "spatial 3-DoF (Lissajous, T = 0.3 s)"),
-    ("variants_ur5_3dof", "UR5 3-DoF, wrist locked (Lissajous, T = 0.3 s)"),
+    ("variants_planar", "planar 2-DoF (`configs/paper_planar2dof_tuned.yaml`)"),
+    ("variants_spatial_3dof", "spatial 3-DoF (`configs/spatial_3dof_lissajous.yaml`)"),
+    ("variants_ur5_3dof", "UR5 3-DoF, wrist locked (`configs/ur5_3dof.yaml`)"),
 )
 ROBUSTNESS_STUDIES = (
     ("robustness_planar", "planar 2-DoF"),
@@ -152,7 +152,8 @@ def _section_variants(rows) -> list[str]:
         "`controller.variant` (`docs/theory.md`): `paper` as published; `no_icl` without the "
         "concurrent-learning term (k = 0); `known_model` the true ζ_j, ζ_y and no adaptation (the "
         "ideal reference); `no_barrier` φ = I (section 3); `predictive` follows a second-order "
-        "prediction of the current hand with the barrier on the predicted error and the bound k_m − δ (δ = 0.25 k_m). "
+        "prediction of the current hand with the barrier on the predicted error and the bound "
+        "k_m − δ (δ = `controller.prediction.max_shift` × k_m). "
         "RMS over the last 10 s, ζ̂_j error = max_i \\|ζ̂_j,i − ζ_j,i\\|/\\|ζ_j,i\\| at the end.",
         "",
     ]
@@ -179,7 +180,7 @@ def _section_barrier(rows) -> list[str]:
     lines = [
         "## 3. What the barrier is for",
         "",
-        "The tuned paper scenario with a tight bound on x, k_m = [0.25, 1.4] m "
+        "The tuned paper scenario with a tighter bound on x "
         "(`configs/studies/barrier_stress.yaml`), with the paper's BLF and with `no_barrier` "
         "(φ = I, a quadratic Lyapunov function, all else equal), at two control rates:",
         "",
@@ -254,8 +255,9 @@ def _section_robustness(rows) -> list[str]:
     lines = [
         "## 6. Robustness to the nominal model",
         "",
-        "Each run draws a nominal model within ±10 % of the truth (masses, inertias, COMs, "
-        "lengths; `robot.nominal: {spread: 0.1}`, seeded) and starts from its ζ_j, ζ_y "
+        "Each run draws a nominal model around the truth (masses, inertias, COMs, lengths "
+        "scaled by seeded random factors; `robot.nominal: {spread: ...}` in "
+        "`configs/studies/robustness_*.yaml`) and starts from its ζ_j, ζ_y "
         "(`initial.zeta_j: nominal`); gains as in the base config.",
         "",
         "| robot | models | completed | worst max_i max_t \\|e_p,i\\|/k_m,i | median ζ̂_j error |",

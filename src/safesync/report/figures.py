@@ -13,6 +13,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from safesync.experiment.series_format import load_run  # noqa: E402
+
 VARIANT_STYLE = {
     "paper": ("#1f5fbf", "o", "paper"),
     "predictive": ("#e07b00", "s", "predictive"),
@@ -62,8 +64,8 @@ def learning_figure(runs: Mapping[str, Path], zeta_j_true: np.ndarray, path: Pat
     max_i |zeta_j-hat_i - zeta_j,i| / |zeta_j,i| over time, one curve per variant."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(6.4, 5.6), dpi=120, sharex=True)
     for variant, folder in runs.items():
-        with np.load(folder / "timeseries.npz") as s:
-            t, lam, zeta = s["t"], s["lambda_min"], s["zeta_j"]
+        run = load_run(folder, frame=False)
+        t, lam, zeta = run.vector("t"), run.vector("lambda_min"), run.vector("zeta_j")
         color, _, label = VARIANT_STYLE.get(variant, ("0.3", "o", variant))
         top.plot(t, lam, color=color, label=label)
         error = np.max(np.abs(zeta - zeta_j_true) / np.abs(zeta_j_true), axis=1)

@@ -18,7 +18,6 @@ Geometry of the drawing, per frame k:
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,6 @@ from safesync.exceptions import InputError
 from safesync.model.robot_model import RobotModel
 
 RESOLVED_CONFIG = "config.resolved.yaml"
-SERIES_FILE = "timeseries.npz"
 SUMMARY_FILE = "summary.json"
 
 
@@ -161,6 +159,7 @@ def load_replay(
     """
     from safesync.experiment.assembly import build_robot
     from safesync.experiment.config import load_experiment
+    from safesync.experiment.series_format import load_run
 
     for key, value in (("frame rate", frame_rate), ("speed", speed)):
         if not (np.isfinite(value) and value > 0):
@@ -168,19 +167,20 @@ def load_replay(
     folder = Path(run_dir)
     if not folder.is_dir():
         raise RunFolderError(f"{folder}: not a run folder (no such directory)")
-    for name in (RESOLVED_CONFIG, SERIES_FILE):
+    for name in (RESOLVED_CONFIG, SUMMARY_FILE):
         if not (folder / name).is_file():
             raise RunFolderError(
                 f"{folder}: no {name}; a run folder written by `safesync run` holds "
-                f"{RESOLVED_CONFIG}, {SERIES_FILE} and {SUMMARY_FILE}"
+                f"{RESOLVED_CONFIG}, {SUMMARY_FILE} and its series (timeseries.parquet, .csv, "
+                ".npz)"
             )
     config = load_experiment(folder / RESOLVED_CONFIG)
     robot = build_robot(config.robot)
-    with np.load(folder / SERIES_FILE) as archive:
-        missing = [k for k in ("t", "q", "p", "p_h", "p_hT") if k not in archive.files]
-        if missing:
-            raise RunFolderError(f"{folder / SERIES_FILE}: missing series {', '.join(missing)}")
-        series = {k: np.asarray(archive[k]) for k in ("t", "q", "p", "p_h", "p_hT")}
+    run = load_run(folder, frame=False)
+    try:
+        series = {k: run.vector(k) for k in ("t", "q", "p", "p_h", "p_hT")}
+    except KeyError as exc:
+        raise RunFolderError(f"{folder}: the series lack what a replay needs: {exc}") from exc
     t = series["t"]
     keep = np.ones(t.size, dtype=bool)
     if start_s is not None:
@@ -194,10 +194,7 @@ def load_replay(
         )
     window = np.flatnonzero(keep)
     chosen = window[frame_indices(t[window], frame_rate, speed)]
-    fault = None
-    summary_path = folder / SUMMARY_FILE
-    if summary_path.is_file():
-        fault = json.loads(summary_path.read_text()).get("fault")
+    fault = run.summary.get("fault")
     # The delayed reference is NaN on ticks a supervised run did not control (stopped): keep it
     # drawn at its last known value so the box does not vanish.
     delayed = _hold_last_finite(series["p_hT"])
