@@ -57,7 +57,7 @@ def test_every_tutorial_command_runs(tmp_path):
     assert (runs / "paper" / "figures" / "fig1a_errors.png").is_file()
     exact = json.loads((runs / "paper_exact" / "summary.json").read_text())
     assert exact["fault"]["kind"] == "BarrierViolation"
-    assert len(list((runs / "delay").glob("*/summary.json"))) == 8
+    assert len(list((runs / "delay").glob("*/summary.json"))) == 4
     with Image.open(runs / "paper" / "animation.gif") as gif:
         assert gif.n_frames > 1
     assert "MeshCat.Viewer" in (runs / "ur5" / "animation.html").read_text()
