@@ -74,7 +74,7 @@ def test_report_runs_and_every_number_comes_from_the_table(tmp_path):
     page = tmp_path / "docs" / "results.md"
     runs = tmp_path / "runs"
     assert cli(["report", "--quick", "--out", str(page), "--runs", str(runs),
-                "--studies", str(miniature(tmp_path))]) == 0
+                "--studies", str(miniature(tmp_path)), "--engine", "serial"]) == 0
     table = page.parent / "results" / "results.csv"
     rows = read_table(table)
     text = page.read_text()

@@ -2,7 +2,9 @@
 
 Runs every study of ``configs/studies/`` and regenerates ``docs/results.md``, its results table
 (``docs/results/results.csv``) and figures; every number of the page is read from the table.
-``--quick`` shortens every run (each study's ``quick`` overrides) for CI.
+``--quick`` shortens every run (each study's ``quick`` overrides) for CI. The runs go through
+``safesync sweep``'s engine (``--engine``, ``--workers``); a report run again resumes, making
+only the runs that are missing.
 
 Exit status: 0 when the page was written, 2 on invalid input (a bad study file).
 """
@@ -27,15 +29,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--studies", type=Path, default=None, help="study files (default: the shipped ones)"
     )
+    parser.add_argument(
+        "--engine", choices=("auto", "process", "serial", "dask"), default="auto",
+        help="how the runs are made (safesync sweep's engines; default: a process pool)",
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
     """Generates the report and prints where it went."""
+    import functools
+
     from safesync.report.document import generate_report
+    from safesync.report.studies import run_study_with_sweep
     from safesync.shipped import shipped_dir
 
     studies = args.studies if args.studies is not None else shipped_dir("configs") / "studies"
     runs = args.runs or Path("runs") / ("report-quick" if args.quick else "report")
-    outcome = generate_report(args.out, runs, studies, quick=args.quick)
+    run_study = functools.partial(
+        run_study_with_sweep, engine=args.engine, workers=args.workers
+    )
+    outcome = generate_report(args.out, runs, studies, quick=args.quick, run_study=run_study)
     print(f"report: {outcome.page} ({len(outcome.rows)} runs; table {outcome.table})")
     return 0

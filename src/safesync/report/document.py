@@ -21,7 +21,7 @@ import numpy as np
 
 from safesync import __version__
 from safesync.report.results_table import one, read_table, select, write_table
-from safesync.report.studies import RunStudy, Study, load_studies, run_study_serially
+from safesync.report.studies import RunStudy, Study, load_studies, run_study_with_sweep
 
 log = logging.getLogger(__name__)
 
@@ -284,7 +284,7 @@ def generate_report(
     studies_dir: Path,
     *,
     quick: bool = False,
-    run_study: RunStudy = run_study_serially,
+    run_study: RunStudy = run_study_with_sweep,
 ) -> ReportOutcome:
     """Runs every study, writes the results table, then the page from the table.
 
@@ -294,7 +294,9 @@ def generate_report(
         runs_dir: Where the runs' folders go (one sub-folder per study).
         studies_dir: The study files (``configs/studies``).
         quick: Short horizons (each study's ``quick`` overrides and ``quick_seeds``).
-        run_study: Runs one study into a folder (the sweep engine, or serially in-process).
+        run_study: Runs one study into a folder: the sweep engine by default
+            (:func:`~safesync.report.studies.run_study_with_sweep`), or serially in-process
+            (:func:`~safesync.report.studies.run_study_serially`).
 
     Returns:
         What was written.

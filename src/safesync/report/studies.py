@@ -15,7 +15,9 @@ experiment's ``seed``)::
         controller.variant: [paper, no_icl, known_model, predictive]
 
 Running a study gives one :class:`StudyRow` per run: the swept values, the seed, and the numbers
-of its ``summary.json`` that the report uses (:func:`row_metrics`).
+of its ``summary.json`` that the report uses (:func:`row_metrics`). :func:`run_study_with_sweep`
+runs a study through ``safesync sweep``'s engine (all cores, resume, a Dask cluster);
+:func:`run_study_serially` runs it in this process, one run after the other.
 """
 
 from __future__ import annotations
@@ -120,13 +122,25 @@ class Study:
     def points(self, quick: bool = False) -> list[tuple[dict[str, Any], int | None]]:
         """Every (swept values, seed) of the study, grid in file order, seeds innermost."""
         keys = list(self.grid)
-        count = self.quick_seeds if quick and self.quick_seeds else self.seeds
+        count = self.seed_count(quick)
         seeds: Sequence[int | None] = range(count) if count else (None,)
         return [
             (dict(zip(keys, values, strict=True)), seed)
             for values in itertools.product(*(self.grid[k] for k in keys))
             for seed in seeds
         ]
+
+    def seed_count(self, quick: bool) -> int | None:
+        """The number of seeds of a run of the study (None: the experiment's own seed)."""
+        return self.quick_seeds if quick and self.quick_seeds else self.seeds
+
+    def sweep_section(self, quick: bool) -> dict[str, Any]:
+        """The study as a ``sweep:`` section of ``safesync sweep`` (seeds 0 .. K-1)."""
+        section: dict[str, Any] = {"grid": {k: list(v) for k, v in self.grid.items()}}
+        count = self.seed_count(quick)
+        if count:
+            section["seeds"] = list(range(count))
+        return section
 
     def overrides_for(self, values: Mapping[str, Any], seed: int | None, quick: bool) -> list[str]:
         """The ``--set`` list of one run."""
@@ -207,4 +221,46 @@ def run_study_serially(study: Study, folder: Path, quick: bool) -> list[StudyRow
         )
         metrics = row_metrics(outcome.summary)
         rows.append(StudyRow(study.name, values, seed, outcome.folder, metrics))
+    return rows
+
+
+def run_study_with_sweep(
+    study: Study,
+    folder: Path,
+    quick: bool,
+    *,
+    engine: str = "auto",
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> list[StudyRow]:
+    """Runs a study through the sweep engine (:func:`safesync.sweep.run_sweep`) into
+    ``folder`` (resumed when run again: only missing runs are made).
+
+    Rows come in the study's point order; a run that raised instead of producing a summary is a
+    row that did not complete, with the exception's name as its fault.
+    """
+    from safesync.sweep import SweepSpec, run_sweep
+    from safesync.sweep.runner import run_folder
+
+    overrides = [*study.overrides, *(study.quick if quick else ())]
+    spec = SweepSpec.from_file(study.experiment, overrides, study.sweep_section(quick))
+    result = run_sweep(
+        spec, folder, engine=engine, workers=workers, scheduler=scheduler,
+        run_plots=study.figures, figures=False,
+    )  # fmt: skip
+    by_key = {row["config_hash"]: row for row in result.table.to_dict("records")}
+    counted = study.seed_count(quick) is not None
+    rows = []
+    for point in spec.points:
+        run = run_folder(folder, point.key)
+        summary_path = run / "summary.json"
+        if summary_path.is_file():
+            metrics = row_metrics(json.loads(summary_path.read_text()))
+        else:
+            facts = by_key.get(point.key, {})
+            metrics = row_metrics(
+                {"completed": False, "fault": {"kind": facts.get("fault_kind", "error")}}
+            )
+        values = {k: point.values[k] for k in study.grid}
+        rows.append(StudyRow(study.name, values, point.seed if counted else None, run, metrics))
     return rows
