@@ -51,12 +51,7 @@ def delay_figure(
     ax.set_xlabel("delay T [s]")
     ax.set_ylabel("RMS $e_p$, last 10 s [m]")
     ax.set_title("Error to the current hand against the delay (planar arm)", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _finish(fig, (ax,), path)
 
 
 def learning_figure(runs: Mapping[str, Path], zeta_j_true: np.ndarray, path: Path) -> Path:
@@ -74,7 +69,12 @@ def learning_figure(runs: Mapping[str, Path], zeta_j_true: np.ndarray, path: Pat
     top.set_title("ICL excitation and kinematic estimate convergence (planar arm)", fontsize=10)
     bottom.set_ylabel(r"max$_i\,|\hat\zeta_{j,i}-\zeta_{j,i}|/|\zeta_{j,i}|$")
     bottom.set_xlabel("t [s]")
-    for ax in (top, bottom):
+    return _finish(fig, (top, bottom), path)
+
+
+def _finish(fig, axes, path: Path) -> Path:
+    """Grid and legend on every panel, then the file is written and the figure closed."""
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
