@@ -58,7 +58,9 @@ def _number(value: Any, digits: int = 3) -> str:
         return "n/a"
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if isinstance(value, int | float):
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
         if value != 0 and (abs(value) >= 1e4 or abs(value) < 1e-3):
             return f"{value:.{digits - 1}e}"
         return f"{value:.{digits}g}" if abs(value) >= 1 else f"{value:.{digits}f}"
