@@ -21,7 +21,8 @@ REFERENCE = ROOT / "docs" / "config_reference.md"
 SCHEMA_FILE = ROOT / "configs" / "experiment.schema.json"
 REGENERATE = ("regenerate with: safesync schema --markdown > docs/config_reference.md && "
               "safesync schema > src/safesync/shipped/configs/experiment.schema.json")
-CONFIGS = sorted((ROOT / "configs").glob("**/*.yaml"))
+# Shipped experiments (configs/studies/ holds study files for `safesync report`, not experiments)
+CONFIGS = sorted(p for p in (ROOT / "configs").glob("**/*.yaml") if "studies" not in p.parts)
 
 
 def test_config_reference_is_the_generated_text():

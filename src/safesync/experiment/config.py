@@ -393,7 +393,7 @@ class ControllerConfig:
         inverse: Inverse of J-hat.
         qddot_r: How the reference joint acceleration is computed: ``"analytic"`` or
             ``"finite_difference"``.
-        variant: ``paper``, ``no_icl``, ``known_model`` or ``predictive``
+        variant: ``paper``, ``no_barrier``, ``no_icl``, ``known_model`` or ``predictive``
             (:data:`safesync.experiment.variants.VARIANTS`).
         prediction: Settings of the ``predictive`` variant.
     """
