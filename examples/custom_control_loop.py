@@ -45,8 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     # 1. The robot. robot.plant is the true model (only our Euler "robot" below uses it);
     #    robot.kinematic / robot.dynamic are the structural regressors W_j and W_y.
     robot = load_robot(ROOT / "robots" / "planar_2dof.yaml")
-    print(f"robot: {robot.dof} DoF, zeta_j = {robot.kinematic.names}, "
-          f"{robot.dynamic.size} dynamic base parameters")
+    print(
+        f"robot: {robot.dof} DoF, zeta_j = {robot.kinematic.names}, "
+        f"{robot.dynamic.size} dynamic base parameters"
+    )
 
     # 2. The controller, by hand. Gains as in configs/planar_2dof_ellipse.yaml.
     control_dt = 0.01  # 100 Hz
@@ -70,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     zeta_j0 = np.array([0.5, 0.25])  # a poor guess of the link lengths (truth: 0.85, 1.3)
     zeta_y0 = np.zeros(robot.dynamic.size)  # nothing known about the dynamics
-    controller = SynchronizationController(robot.kinematic, robot.dynamic, settings, zeta_j0,
-                                           zeta_y0)
+    controller = SynchronizationController(
+        robot.kinematic, robot.dynamic, settings, zeta_j0, zeta_y0
+    )
 
     # 3. The human and the delay: p_h(t - T) at the control rate.
     human = ellipse(center=[0.9, 0.4], semi_axes=[0.25, 0.15], angular_frequency=0.5)
@@ -110,8 +113,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  |e_p|  = {np.linalg.norm(e_p):.4f} m  (true error)")
     print(f"  |e_pT| = {np.linalg.norm(e_pT):.4f} m  (delayed error the controller sees)")
     print(f"  max |e_p,i| / k_m,i = {np.round(worst_ratio, 4).tolist()}")
-    print(f"  zeta_j = {np.round(controller.state.zeta_j, 4).tolist()} "
-          f"(true {robot.kinematic.zeta_true.tolist()})")
+    print(
+        f"  zeta_j = {np.round(controller.state.zeta_j, 4).tolist()} "
+        f"(true {robot.kinematic.zeta_true.tolist()})"
+    )
     return 0
 
 

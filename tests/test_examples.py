@@ -14,7 +14,9 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 
 
 def test_there_are_examples():
-    assert {p.name for p in EXAMPLES} >= {"custom_control_loop.py", "delay_sweep.py"}
+    assert {p.name for p in EXAMPLES} >= {
+        "custom_control_loop.py", "delay_sweep.py", "gain_grid.py", "nominal_monte_carlo.py"
+    }  # fmt: skip
 
 
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)

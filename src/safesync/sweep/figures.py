@@ -84,7 +84,7 @@ def plot_metric_against_key(table, metric: str, label: str, key: str, title: str
             transform=ax.get_xaxis_transform(), clip_on=False, label="error (no value)",
         )  # fmt: skip
     distinct_x = np.unique(x[ok & np.isfinite(y)])
-    if distinct_x.size > 1 and distinct_x.size < ok.sum():
+    if distinct_x.size > 1:
         medians = [np.median(y[ok & (x == v) & np.isfinite(y)]) for v in distinct_x]
         ax.plot(distinct_x, medians, "-", color="tab:blue", lw=1.5, label="median")
     if metric == "max_abs_ep_over_km.max":
