@@ -310,6 +310,24 @@ def _link_names(model: pin.Model) -> tuple[str, ...]:
     return tuple(names)
 
 
+def _from_code(
+    description: RobotDescription,
+) -> tuple[Path, pin.Model, dict[str, tuple[float, float]]]:
+    """A model built in code: a copy of it, and its per-joint damping and friction (what
+    ``<dynamics>`` gives for a URDF), read from ``model.damping`` and ``model.friction``."""
+    if not isinstance(description.model, pin.Model):
+        raise RobotModelError(
+            f"expected a pinocchio.Model, got {type(description.model).__name__}"
+        )
+    model = pin.Model(description.model)
+    dynamics = {}
+    for j in range(1, model.njoints):
+        if model.joints[j].nv == 1:
+            idx = model.joints[j].idx_v
+            dynamics[model.names[j]] = (float(model.damping[idx]), float(model.friction[idx]))
+    return Path(description.source), model, dynamics
+
+
 def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
     """Builds and validates the true model of a robot description.
 
@@ -327,8 +345,11 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         UnknownFrameError: The task frame does not exist (the message lists those that do).
         TaskDimensionError: The DoF count differs from the number of task axes.
     """
-    path = urdf_path_of(description)
-    model, dynamics = _parse_urdf(path)
+    if description.source_kind == "model":
+        path, model, dynamics = _from_code(description)
+    else:
+        path = urdf_path_of(description)
+        model, dynamics = _parse_urdf(path)
     model = _lock_joints(model, dict(description.locked_joints), path)
     _validate_inertias(model, path)
     model.gravity = pin.Motion(np.array(description.gravity, dtype=float), np.zeros(3))

@@ -52,8 +52,9 @@ class RobotDescription:
     """Where the model comes from and how its task space is defined.
 
     Attributes:
-        source: Absolute URDF path, or an example-robot-data model name.
-        source_kind: ``"urdf"`` or ``"example_robot_data"``.
+        source: Absolute URDF path, an example-robot-data model name, or a label of a model
+            built in code (``<pinocchio.Model NAME>``).
+        source_kind: ``"urdf"``, ``"example_robot_data"`` or ``"model"``.
         gravity: Gravity vector in the world frame [m/s^2].
         task_frame: Name of the model frame carrying the task point, or None for the last frame.
         task_offset: Task point offset expressed in ``task_frame`` [m].
@@ -61,6 +62,8 @@ class RobotDescription:
         locked_joints: Joint name -> locked angle [rad] (None: the model's neutral value).
         friction: Optional friction override.
         description_file: The robot file this came from, if any (for error messages).
+        model: The ``pinocchio.Model`` built in code (``source_kind == "model"``), else None;
+            it is copied before locking or adding the task frame, never changed.
     """
 
     source: str
@@ -72,6 +75,7 @@ class RobotDescription:
     locked_joints: Mapping[str, float | None] = dataclasses.field(default_factory=dict)
     friction: FrictionOverride = FrictionOverride()
     description_file: str | None = None
+    model: object | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @property
     def task_axis_indices(self) -> tuple[int, ...]:
@@ -258,12 +262,13 @@ def load_robot_file(path: Path) -> RobotDescription:
     )
 
 
-def resolve_robot(robot: str | Path, search_dirs: Sequence[Path] = ()) -> RobotDescription:
+def resolve_robot(robot: object, search_dirs: Sequence[Path] = ()) -> RobotDescription:
     """Turns a ROBOT argument into a description.
 
-    ROBOT is a robot file (``.yaml``/``.yml``), a URDF path (``.urdf``), or an
-    example-robot-data model name (e.g. ``ur5``). A bare name that matches
-    ``<dir>/<name>.yaml`` in one of ``search_dirs`` is taken as that robot file, else a shipped
+    ROBOT is a robot file (``.yaml``/``.yml``), a URDF path (``.urdf``), an
+    example-robot-data model name (e.g. ``ur5``), or a ``pinocchio.Model`` built in code. A
+    bare name that matches ``<dir>/<name>.yaml`` in one of ``search_dirs`` is taken as that
+    robot file, else a shipped
     robot of that name (``planar_2dof``, :func:`safesync.shipped.shipped_robot_path`).
 
     Args:
@@ -276,6 +281,11 @@ def resolve_robot(robot: str | Path, search_dirs: Sequence[Path] = ()) -> RobotD
     Raises:
         UrdfNotFoundError: A path that does not exist.
     """
+    if hasattr(robot, "njoints") and hasattr(robot, "frames"):  # a pinocchio.Model
+        name = getattr(robot, "name", "") or "model"
+        return RobotDescription(
+            source=f"<pinocchio.Model {name}>", source_kind="model", model=robot
+        )
     text = str(robot)
     path = Path(text).expanduser()
     suffix = path.suffix.lower()

@@ -10,8 +10,12 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
@@ -99,7 +103,7 @@ def build_robot_model(
 
 
 def load_robot(
-    robot: str | Path,
+    robot: str | Path | pin.Model,
     *,
     task_frame: str | None = None,
     task_offset: Sequence[float] | None = None,
@@ -111,11 +115,15 @@ def load_robot(
     coulomb: bool | None = None,
     search_dirs: Sequence[Path] = (Path("robots"),),
 ) -> RobotModel:
-    """Loads a robot from a robot file, a URDF path or an example-robot-data name.
+    """Loads a robot from a robot file, a URDF path, an example-robot-data name or a model.
 
     Args:
-        robot: ``robots/planar_2dof.yaml``, ``my_arm.urdf``, ``ur5``, or a bare name found as
-            ``<dir>/<name>.yaml`` in ``search_dirs``.
+        robot: ``robots/planar_2dof.yaml``, ``my_arm.urdf``, ``ur5``, a bare name found as
+            ``<dir>/<name>.yaml`` in ``search_dirs`` or shipped (``planar_2dof``), or a
+            ``pinocchio.Model`` built in code (copied, not changed; give ``task_frame``,
+            ``task_axes`` and ``gravity``: a model carries none of them, its own
+            ``model.gravity`` is replaced; joint damping and friction come from
+            ``model.damping`` and ``model.friction``).
         task_frame: Override of the task frame name.
         task_offset: Override of the task-point offset in that frame [m].
         task_axes: Override of the task axes (e.g. ``"xy"``).
