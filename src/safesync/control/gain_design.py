@@ -64,6 +64,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from safesync.control.barrier import barrier_term_jacobian_diagonal
 from safesync.exceptions import InputError
 
 VELOCITY_LOOP_RATIO = 0.5
@@ -158,8 +159,12 @@ class StiffnessMargins(NamedTuple):
 
 
 def barrier_slope(error: float, bound: float) -> float:
-    """D(e) = d(phi(e) e)/de = (k_m^2 + e^2) / (k_m^2 - e^2)^2 [1/m^2], |e| < k_m."""
-    return (bound**2 + error**2) / (bound**2 - error**2) ** 2
+    """D(e) = d(phi(e) e)/de = (k_m^2 + e^2) / (k_m^2 - e^2)^2 [1/m^2], |e| < k_m, for one axis.
+
+    The barrier law's own body (:func:`safesync.control.barrier.barrier_term_jacobian_diagonal`),
+    evaluated at a scalar error e [m] and bound k_m [m].
+    """
+    return float(barrier_term_jacobian_diagonal(np.array([error]), np.array([bound]))[0])
 
 
 def sampled_data_margins(
