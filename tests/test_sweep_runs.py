@@ -183,12 +183,39 @@ def test_a_killed_or_terminated_sweep_resumes_with_no_duplicate_and_no_missing_r
     assert (table["status"] == "completed").all()
 
 
-def _pool_workers(pid: int) -> list[int]:
-    """The process pool's workers: children of the fork server, a child of the sweep."""
-    table = subprocess.run(["ps", "-eo", "pid=,ppid=,args="], capture_output=True, text=True)
-    rows = [line.split(None, 2) for line in table.stdout.splitlines()]
-    servers = {int(r[0]) for r in rows if int(r[1]) == pid and "forkserver" in r[2]}
-    return [int(r[0]) for r in rows if int(r[1]) in servers]
+def _process_table() -> dict[int, tuple[int, str]]:
+    """Every process on the machine: pid -> (parent pid, full command line), read from /proc."""
+    table = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:  # it ended while we looked
+            continue
+        parent = int(stat.rsplit(")", 1)[1].split()[1])  # the name in parentheses may hold spaces
+        table[int(entry.name)] = (parent, command)
+    return table
+
+
+def _pool_workers(pid: int, process: subprocess.Popen, timeout: float = 60) -> list[int]:
+    """The process pool's workers: children of the fork server, itself a child of the sweep.
+
+    Polled: a worker that has just been forked, or replaced, may not be listed on the first look.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        table = _process_table()
+        servers = {p for p, (parent, command) in table.items()
+                   if parent == pid and "forkserver" in command}  # fmt: skip
+        workers = [p for p, (parent, _) in table.items() if parent in servers]
+        if workers:
+            return workers
+        assert process.poll() is None, process.communicate()
+        children = {p: c for p, (parent, c) in table.items() if parent == pid}
+        assert time.monotonic() < deadline, f"no worker process found; children: {children}"
+        time.sleep(0.05)
 
 
 def test_a_killed_worker_does_not_lose_its_run(tmp_path):
@@ -196,8 +223,7 @@ def test_a_killed_worker_does_not_lose_its_run(tmp_path):
     process = _start(["sweep", str(PLANAR), *GRID, "--workers", "2", "--engine", "process",
                       "--out", str(out)])  # fmt: skip
     _wait_for_rows(out, 1, process)
-    workers = _pool_workers(process.pid)
-    assert workers, "no worker process found"
+    workers = _pool_workers(process.pid, process)
     os.kill(workers[0], signal.SIGKILL)
     stdout, stderr = process.communicate(timeout=180)
     assert process.returncode == 0, stdout + stderr
