@@ -1,26 +1,35 @@
 """Cost of the safety layer's additions per control step (issue 7 target: <= 2 us).
 
-Measures, on the planar arm's sizes (n = 2) and the UR5's (n = 3), what the supervisor does per
-running tick when a :class:`~safesync.control.joint_safety.JointSafety` record is given: the
-predicted barrier margin, the predicted joint-speed check (with its two-tick history) and the
-velocity brake. Medians of repeated batches, in one process.
+Measures, on the planar arm's sizes (n = 2) and the UR5's (n = 3), what the safety layer adds
+per control tick, against what the supervisor did before it (the current barrier margin,
+``barrier.margin_value``):
+
+* supervised loop: the one compiled call :meth:`SafetyChecks.check
+  <safesync.control.safety_kernel.SafetyChecks.check>` that the supervisor makes per running
+  tick (predicted barrier margin, predicted joint speeds with their two-tick history, the
+  speed stop test, the velocity brake), with the brake idle (every run that respects its
+  limits) and engaged (plus the subtraction tau - b the supervisor then does);
+* ideal loop: the effort-limit clip of the applied torque (``torque_guard.clipped``).
+
+Medians of repeated batches, in one process; print ``uptime`` with the numbers.
 
     .venv/bin/python benchmarks/bench_safety_layer.py
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 
 import numpy as np
 
 from safesync.control.barrier import margin_value
-from safesync.control.margin_prediction import predicted_relative_margin, predicted_speed
-from safesync.control.velocity_guard import velocity_brake
+from safesync.control.safety_kernel import SafetyChecks, SafetyParameters
+from safesync.control.torque_guard import clipped
 
 BATCH = 20000
-REPEATS = 7
+REPEATS = 9
 
 
 def per_call_us(function, *args) -> float:
@@ -34,32 +43,35 @@ def per_call_us(function, *args) -> float:
     return statistics.median(times)
 
 
-def additions(error, previous, bounds, qdot, older, limits, gains, torque):
-    """The supervisor's per-tick additions (see SafetySupervisor.step)."""
-    predicted_relative_margin(error, previous, bounds, 0.01, 0.02)
-    speed = predicted_speed(qdot, older, 0.02, 0.02)
-    np.any(np.abs(speed) > 0.9 * limits)
-    velocity_brake(torque, qdot, limits, gains)
-
-
-def baseline(error, bounds):
-    """What the supervisor did before: the current margin."""
-    margin_value(error, bounds)
+def checked_and_braked(checks: SafetyChecks, error, qdot, torque):
+    """The supervisor's running tick: the check, and tau - b when the brake engaged."""
+    _, _, braking = checks.check(error, qdot)
+    return torque - checks.outputs.brake if braking else torque
 
 
 def main() -> None:
     rng = np.random.default_rng(0)
-    print("| n | baseline margin [us] | with the additions [us] | added [us] |")
-    print("|---|---|---|---|")
+    print(f"load average (1, 5, 15 min): {os.getloadavg()}")
+    print("| n | before: margin [us] | check, brake idle [us] | check, brake engaged [us] "
+          "| added per tick [us] | ideal-loop clip [us] |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
     for n in (2, 3):
-        error, previous = rng.uniform(-0.1, 0.1, (2, n))
+        error = rng.uniform(-0.1, 0.1, n)
         bounds = np.full(n, 0.4)
-        qdot, older, torque = rng.uniform(-1, 1, (3, n))
+        qdot, torque = rng.uniform(-1, 1, (2, n))
         limits = np.full(n, 3.0)
-        gains = np.full(n, 5.0)
-        base = per_call_us(baseline, error, bounds)
-        total = per_call_us(additions, error, previous, bounds, qdot, older, limits, gains, torque)
-        print(f"| {n} | {base:.2f} | {base + total:.2f} | {total:.2f} |")
+        checks = SafetyChecks(
+            SafetyParameters(bounds, limits, np.full(n, 5.0), 0.01, 0.02, 0.02, 0.9, 0.8), n
+        )
+        fast = np.full(n, 2.6)  # above the brake's 0.8 v_max, below the stop's 0.9 v_max
+        checks.check(error, fast)
+        assert checks.check(error, fast)[2], "the brake must engage in the engaged case"
+        base = per_call_us(margin_value, error, bounds)
+        idle = per_call_us(checked_and_braked, checks, error, qdot, torque)
+        engaged = per_call_us(checked_and_braked, checks, error, fast, torque)
+        lower, upper = -np.full(n, 2.0), np.full(n, 2.0)
+        clip = per_call_us(clipped, torque, lower, upper)
+        print(f"| {n} | {base:.2f} | {idle:.2f} | {engaged:.2f} | {idle - base:.2f} | {clip:.2f} |")
 
 
 if __name__ == "__main__":

@@ -21,8 +21,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from safesync.control.safety_kernel import SafetyParameters
 from safesync.control.stop_law_design import StopGains, critically_damped_stop, stop_bandwidth
-from safesync.control.velocity_guard import brake_gains
+from safesync.control.velocity_guard import ENGAGE_FRACTION, brake_gains
 
 SPEED_HORIZON_PERIODS = 2.0
 """Look-ahead of the barrier-margin prediction, in control periods."""
@@ -55,6 +56,24 @@ class JointSafety:
     margin_horizon_s: float
     speed_horizon_s: float
     speed_stop_fraction: float = SPEED_STOP_FRACTION
+
+    def check_parameters(self, bounds: np.ndarray, period_s: float) -> SafetyParameters:
+        """The record of the per-tick checks (:mod:`safesync.control.safety_kernel`).
+
+        Args:
+            bounds: k_m [m], (m,).
+            period_s: Control period dt [s].
+        """
+        return SafetyParameters(
+            np.asarray(bounds, dtype=float),
+            self.velocity_limits,
+            self.brake_gains,
+            float(period_s),
+            self.margin_horizon_s,
+            self.speed_horizon_s,
+            self.speed_stop_fraction,
+            ENGAGE_FRACTION,
+        )
 
     def stop_gains(self, q_stop: np.ndarray) -> StopGains | None:
         """The critically damped stop at q_stop (None without a nominal inertia)."""

@@ -75,17 +75,15 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync import setting_rules
-from safesync.control.barrier import margin_value
 from safesync.control.joint_safety import JointSafety
-from safesync.control.margin_prediction import predicted_relative_margin, predicted_speed
 from safesync.control.projection import EstimateProjection, ParameterBox
+from safesync.control.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.control.synchronization_controller import (
     Measurement,
     StepDiagnostics,
     SynchronizationController,
 )
 from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_limits
-from safesync.control.velocity_guard import velocity_brake
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.simulation.closed_loop import FaultRecord
@@ -292,8 +290,6 @@ class SafetySupervisor:
     ) -> None:
         self.controller = controller
         self.joint_safety = joint_safety
-        self._previous_error: np.ndarray | None = None
-        self._qdot_history: list[np.ndarray] = []
         self.gate = gate
         self.settings = settings
         structure = controller.kinematic.structure
@@ -304,6 +300,15 @@ class SafetySupervisor:
         self._simple_q = structure.nq == n and not self._continuous.any()
         self.period_s = float(controller.settings.control_period_s)
         self.bounds = np.array(controller.settings.bounds, dtype=float)
+        self.checks = SafetyChecks(
+            neutral_parameters(self.bounds, n, self.period_s)
+            if joint_safety is None
+            else joint_safety.check_parameters(self.bounds, self.period_s),
+            n,
+        )
+        """The per-tick predicted margin, speed stop test and velocity brake (one compiled
+        call, :mod:`safesync.control.safety_kernel`); without ``joint_safety`` the current
+        margin, no speed test, no brake."""
         self.delay_s = float(gate.delay_s)  # type: ignore[attr-defined]
         self.max_age_s = settings.resolved_max_age_s(self.delay_s)
         if self.max_age_s < self.delay_s:
@@ -403,8 +408,7 @@ class SafetySupervisor:
         self.mode = Mode.STOPPED
         self._armed = False
         self._holds = 0
-        self._previous_error = None
-        self._qdot_history = []
+        self.checks.reset()
         self.counters.stops += 1
         last = self._last_finite_q
         self._q_stop = None if last is None else last.copy()
@@ -419,37 +423,21 @@ class SafetySupervisor:
             self._fixed_stop if gains is None else (gains.kp, gains.kd)
         )
 
-    def _speed_fault(self, t: float, qdot: np.ndarray) -> JointSpeedFault | None:
-        """The predicted joint speed qdot + h (qdot - qdot_prev) / dt against the limits."""
-        js = self.joint_safety
-        history = self._qdot_history
-        older = history[0] if len(history) == 2 else None
-        history.append(qdot.copy())
-        if len(history) > 2:
-            history.pop(0)
-        if js is None:
-            return None
-        # The rate over two periods: it cancels the alternating ripple of a loop near its
-        # sampled-data limit, which a one-period difference amplifies.
-        predicted = predicted_speed(qdot, older, 2.0 * self.period_s, js.speed_horizon_s)
-        over = np.abs(predicted) / (js.speed_stop_fraction * js.velocity_limits)
-        limited = np.isfinite(js.velocity_limits) & (js.velocity_limits > 0)
-        if not np.any(limited & (over > 1.0)):
-            return None
-        i = int(np.argmax(np.where(limited, over, 0.0)))
-        name = self.controller.kinematic.structure.joint_names[i]
+    def _speed_fault(self, t: float, qdot: np.ndarray, joint: int) -> JointSpeedFault:
+        """The fault of a joint whose predicted speed (in the checks' outputs) is over the limit."""
+        p = self.checks.parameters
+        predicted = self.checks.outputs.predicted_speed[joint]
+        name = self.controller.kinematic.structure.joint_names[joint]
         return JointSpeedFault(
-            f"joint {name!r} predicted at {predicted[i]:.4g} rad/s in "
-            f"{js.speed_horizon_s:.3g} s, above {js.speed_stop_fraction:g} of its velocity limit "
-            f"{js.velocity_limits[i]:.4g} rad/s (now {qdot[i]:.4g} rad/s) at t = {t:.4f} s"
+            f"joint {name!r} predicted at {predicted:.4g} rad/s in "
+            f"{p.speed_horizon_s:.3g} s, above {p.speed_stop_fraction:g} of its velocity limit "
+            f"{p.velocity_limits[joint]:.4g} rad/s (now {qdot[joint]:.4g} rad/s) at t = {t:.4f} s"
         )
 
-    def _braked(self, torque: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """The velocity brake (:mod:`safesync.control.velocity_guard`) when configured."""
-        js = self.joint_safety
-        if js is None:
-            return torque
-        return velocity_brake(torque, qdot, js.velocity_limits, js.brake_gains)
+    def _braked(self, torque: np.ndarray, engaged: bool) -> np.ndarray:
+        """torque - b, the velocity brake the checks wrote (:mod:`safesync.control.velocity_guard`),
+        or the torque itself when the brake is not engaged."""
+        return torque - self.checks.outputs.brake if engaged else torque
 
     def _sync_gate_counters(self) -> None:
         gate, c = self.gate, self.counters
@@ -507,7 +495,7 @@ class SafetySupervisor:
             self._q_stop = np.array(q, dtype=float)
             self._design_stop()
         unguarded = self._stop_torque(q, qdot) if self._q_stop is not None else self._nan_torque
-        guarded = self.guard.apply(self._braked(unguarded, qdot))
+        guarded = self.guard.apply(self._braked(unguarded, self.checks.brake(qdot)))
         self._count_guard(guarded)
         self.counters.steps += 1
         return self._output(
@@ -650,22 +638,12 @@ class SafetySupervisor:
 
         # The BLF is only evaluated well inside its domain: stop before the bound. With a
         # JointSafety record the margin is the one predicted a horizon ahead (never above the
-        # current one), so the stop begins while the margin is still positive.
+        # current one), so the stop begins while the margin is still positive; the same call
+        # tests the predicted joint speeds and computes the velocity brake.
         error = np.ascontiguousarray(sample.position - position, dtype=np.float64)
-        if self.joint_safety is None:
-            margin = float(margin_value(error, self.bounds))
-        else:
-            margin = predicted_relative_margin(
-                error,
-                self._previous_error,
-                self.bounds,
-                self.period_s,
-                self.joint_safety.margin_horizon_s,
-            )
-        self._previous_error = error
-        speed_fault = self._speed_fault(t, qdot)
-        if speed_fault is not None:
-            self._enter_stop(t, speed_fault)
+        margin, speed_joint, braking = self.checks.check(error, qdot)
+        if speed_joint >= 0:
+            self._enter_stop(t, self._speed_fault(t, qdot, speed_joint))
             return self._stopped_step(t, q, qdot, age, False)
         if not margin >= self.settings.barrier_margin_stop:
             what = "barrier margin" if self.joint_safety is None else "predicted barrier margin"
@@ -690,9 +668,9 @@ class SafetySupervisor:
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
             self._enter_stop(t, exc)
             return self._stopped_step(t, q, qdot, age, False)
-        braked = self._braked(out.torque, qdot)
+        braked = self._braked(out.torque, braking)
         guarded = self.guard.apply(braked)
-        if braked is not out.torque and not np.array_equal(braked, out.torque):
+        if braking:
             guarded = guarded._replace(saturated=guarded.saturated | (braked != out.torque))
         self._count_guard(guarded)
         c = self.counters

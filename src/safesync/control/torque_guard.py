@@ -47,6 +47,12 @@ class GuardedTorque(NamedTuple):
         return bool(self.saturated.any() or self.rate_limited.any() or self.non_finite.any())
 
 
+def clipped(torque: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """min(max(tau, lower), upper) per joint [N m] (a new array; NaN stays NaN): the magnitude
+    limit of the guard and of the ideal loop's actuators (``lower`` = -``upper``)."""
+    return np.minimum(np.maximum(torque, lower), upper)
+
+
 def effort_limits(model: object) -> np.ndarray:
     """Per-joint torque limits [N m] from a Pinocchio model's ``effortLimit`` (URDF effort).
 
@@ -148,7 +154,7 @@ class TorqueGuard:
             command[non_finite] = 0.0 if previous is None else previous[non_finite]
         limits, lower = self.limits, self._lower
         saturated = np.abs(command) > limits
-        target = np.minimum(np.maximum(command, lower), limits)
+        target = clipped(command, lower, limits)
         if previous is None or self.max_step == math.inf:
             rate_limited = np.zeros(limits.shape, dtype=bool)
             out = target

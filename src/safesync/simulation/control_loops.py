@@ -29,6 +29,7 @@ from safesync.control.synchronization_controller import (
     StepDiagnostics,
     SynchronizationController,
 )
+from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
@@ -192,6 +193,7 @@ class IdealDelayLoop(ControlLoop):
         self.clamp = clamp
         self.adapt = bool(adapt)
         self.torque_limits = None if torque_limits is None else np.asarray(torque_limits, float)
+        self._lower_limits = None if torque_limits is None else -self.torque_limits
         self._series = controller_series(controller)
         if predictor is not None:
             self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
@@ -230,7 +232,7 @@ class IdealDelayLoop(ControlLoop):
         """The commanded torque clipped to the actuator limits (unchanged without limits)."""
         if self.torque_limits is None:
             return torque
-        return np.clip(torque, -self.torque_limits, self.torque_limits)
+        return clipped(torque, self._lower_limits, self.torque_limits)
 
     def tick(
         self,

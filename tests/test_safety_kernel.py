@@ -1,0 +1,141 @@
+"""The safety layer's one compiled per-tick call (safesync.control.safety_kernel) against a plain
+Python re-statement of its laws (the module docstrings' formulas, with its own history lists),
+its neutral record, and its validation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safesync.control.safety_kernel import SafetyChecks, SafetyParameters, neutral_parameters
+from safesync.exceptions import InputError
+
+DT = 0.01
+
+
+def _reference_tick(error, qdot, errors, speeds, p: SafetyParameters):
+    """The checks of one tick written out from the formulas; errors/speeds: the past ticks."""
+    margin_now = min(1.0, min(1 - abs(e) / k for e, k in zip(error, p.bounds, strict=True)))
+    margin = margin_now
+    if errors:
+        ahead = [e + p.margin_horizon_s * (e - ep) / p.period_s
+                 for e, ep in zip(error, errors[-1], strict=True)]  # fmt: skip
+        margin = min(margin_now, min(1 - abs(a) / k for a, k in zip(ahead, p.bounds, strict=True)))
+    predicted = list(qdot)
+    if len(speeds) >= 2:
+        for i, (v, old) in enumerate(zip(qdot, speeds[-2], strict=True)):
+            ahead = v + p.speed_horizon_s * (v - old) / (2 * p.period_s)
+            predicted[i] = ahead if abs(ahead) > abs(v) else v
+    ratios = [
+        abs(s) / (p.speed_stop_fraction * v) if 0 < v < math.inf else 0.0
+        for s, v in zip(predicted, p.velocity_limits, strict=True)
+    ]
+    joint = int(np.argmax(ratios)) if max(ratios) > 1 else -1
+    brake = [
+        d * (abs(v) - p.brake_fraction * vmax) * math.copysign(1.0, v)
+        if 0 < vmax < math.inf and abs(v) > p.brake_fraction * vmax
+        else 0.0
+        for v, vmax, d in zip(qdot, p.velocity_limits, p.brake_gains, strict=True)
+    ]
+    errors.append(list(error))
+    speeds.append(list(qdot))
+    return margin, joint, predicted, brake
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    ticks=st.lists(
+        st.tuples(
+            st.lists(st.floats(-0.5, 0.5), min_size=3, max_size=3),
+            st.lists(st.floats(-4.0, 4.0), min_size=3, max_size=3),
+        ),
+        min_size=1,
+        max_size=8,
+    ),
+    reset_at=st.integers(0, 8),
+    margin_periods=st.integers(0, 3),
+)
+def test_the_kernel_matches_the_laws_written_out_tick_by_tick(ticks, reset_at, margin_periods):
+    p = SafetyParameters(
+        np.array([0.4, 0.3, 0.6]),
+        np.array([2.0, np.inf, 1.5]),
+        np.array([3.0, 4.0, 5.0]),
+        DT,
+        margin_periods * DT,
+        2 * DT,
+        0.9,
+        0.8,
+    )
+    checks = SafetyChecks(p, 3)
+    errors: list = []
+    speeds: list = []
+    for k, (error, qdot) in enumerate(ticks):
+        if k == reset_at:
+            checks.reset()
+            errors, speeds = [], []
+        margin, joint, braking = checks.check(np.array(error), np.array(qdot))
+        want_margin, want_joint, want_speed, want_brake = _reference_tick(
+            error, qdot, errors, speeds, p
+        )
+        assert margin == pytest.approx(want_margin, abs=1e-12)
+        assert joint == want_joint
+        np.testing.assert_allclose(checks.outputs.predicted_speed, want_speed, atol=1e-12)
+        np.testing.assert_allclose(checks.outputs.brake, want_brake, atol=1e-12)
+        assert braking == any(b != 0 for b in want_brake)
+
+
+def test_constant_acceleration_speeds_are_predicted_exactly_and_stop_before_the_limit():
+    """qdot = a t: two ticks of history give qdot(t + h) exactly; the stop comes while the
+    joint is still below 0.9 of its limit, one horizon before the prediction reaches it."""
+    a, vmax = 10.0, 3.0
+    p = SafetyParameters(np.array([1.0]), np.array([vmax]), np.array([0.0]), DT, 0.0, 2 * DT,
+                         0.9, 0.8)  # fmt: skip
+    checks = SafetyChecks(p, 1)
+    for k in range(100):
+        _, joint, _ = checks.check(np.zeros(1), np.array([a * k * DT]))
+        if k >= 2:
+            assert checks.outputs.predicted_speed[0] == pytest.approx(a * (k + 2) * DT)
+        if joint == 0:
+            break
+    assert a * k * DT < 0.9 * vmax <= a * (k + 2) * DT
+
+
+def test_the_neutral_record_is_the_current_margin_with_no_speed_stop_and_no_brake():
+    checks = SafetyChecks(neutral_parameters(np.array([0.4, 0.5]), 2, DT), 2)
+    checks.check(np.array([0.0, 0.0]), np.array([0.0, 0.0]))
+    margin, joint, braking = checks.check(np.array([0.3, -0.1]), np.array([1e3, -1e3]))
+    assert margin == pytest.approx(1 - 0.3 / 0.4)  # no extrapolation of the jump from 0
+    assert joint == -1 and not braking
+    np.testing.assert_array_equal(checks.outputs.brake, [0.0, 0.0])
+    assert not checks.brake(np.array([1e3, 1e3]))
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("bounds", np.array([0.4, -1.0]), "bounds.k_m"),
+        ("velocity_limits", np.array([1.0]), "velocity limits"),
+        ("brake_gains", np.array([1.0, np.nan]), "brake gains"),
+        ("period_s", 0.0, "period_s"),
+        ("margin_horizon_s", -0.01, "margin_horizon_s"),
+        ("speed_stop_fraction", math.inf, "speed_stop_fraction"),
+    ],
+)
+def test_bad_records_are_refused_naming_the_field(field, value, match):
+    p = neutral_parameters(np.array([0.4, 0.4]), 2, DT)._replace(**{field: value})
+    with pytest.raises(InputError, match=match):
+        SafetyChecks(p, 2)
+
+
+def test_wrong_shapes_are_refused_before_the_compiled_call():
+    checks = SafetyChecks(neutral_parameters(np.array([0.4, 0.4]), 2, DT), 2)
+    with pytest.raises(InputError, match=r"qdot of shape \(2,\)"):
+        checks.check(np.zeros(2), np.zeros(3))
+    with pytest.raises(InputError, match=r"e_pT of shape \(2,\)"):
+        checks.check(np.zeros(1), np.zeros(2))
+    with pytest.raises(InputError, match="qdot"):
+        checks.brake(np.zeros((2, 2)))
