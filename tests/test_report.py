@@ -12,12 +12,13 @@ import csv
 import importlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from safesync.exceptions import ConfigError
 from safesync.report.document import render_report
-from safesync.report.results_table import one, read_table
+from safesync.report.results_table import one, read_table, select
 from safesync.report.studies import Study, load_studies
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +67,8 @@ def miniature(tmp_path: Path) -> Path:
         grid = (data.get("sweep") or {}).get("grid") or {}
         if "delay.T" in grid:
             grid["delay.T"] = [0.0, 0.45]
+        if "human.path" in grid:  # the cleanest and the noisiest recording
+            grid["human.path"] = [grid["human.path"][0], grid["human.path"][-1]]
         (folder / path.name).write_text(yaml.safe_dump(data))
     return folder
 
@@ -84,6 +87,15 @@ def test_report_runs_and_every_number_comes_from_the_table(tmp_path):
         assert (page.parent / "results" / "figures" / name).stat().st_size > 10_000
     exact = one(rows, study="paper_exact")
     assert exact["completed"] is True  # 0.5 s is before its fault at 6.61 s
+    noisy = select(rows, study="prediction_noise_planar")
+    assert len(noisy) == 16
+    assert "## 5. Predicting from noisy positions" in text
+    kalman = one(noisy, **{"human.path": "studies/data/circle_noise_3mm.csv", "delay.T": 0.45,
+                           "controller.variant": "predictive",
+                           "controller.prediction.method": "kalman"})  # fmt: skip
+    assert "| `circle_noise_3mm.csv` | 0.45 | " in text
+    if kalman["completed"]:
+        assert f"{kalman['rms_ep']:.3f} |" in text
     known = one(rows, study="variants_planar", **{"controller.variant": "known_model"})
     assert known["zeta_j_error"] == 0.0
     # change one cell of the table and render again from the table alone
@@ -101,3 +113,23 @@ def test_report_runs_and_every_number_comes_from_the_table(tmp_path):
     changed = page.read_text()
     assert "| `predictive` | completed |" in changed and "| 4.57 |" in changed
     assert "prediction lowers RMS e_p from" in changed and "to 4.57 m" in changed
+
+
+def test_the_noisy_recordings_are_what_their_script_writes():
+    """The shipped recordings of the prediction study are reproducible from their seeded script."""
+    import importlib.util
+
+    data = STUDIES / "data"
+    spec = importlib.util.spec_from_file_location("noisy_circles", data / "noisy_circles.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for mm in module.NOISE_STD_MM:
+        text = (data / module.file_name(mm)).read_text()
+        assert text == module.noisy_circle(mm * 1e-3)
+    clean = np.loadtxt(data / module.file_name(0), delimiter=",", skiprows=2)
+    t = clean[:, 0]  # independent of the script: the paper's circle itself
+    np.testing.assert_allclose(clean[:, 1], 0.55 + 0.2 * np.cos(0.5 * t), atol=5e-7)
+    np.testing.assert_allclose(clean[:, 2], 0.25 + 0.2 * np.sin(0.5 * t), atol=5e-7)
+    noisy = np.loadtxt(data / module.file_name(3), delimiter=",", skiprows=2)
+    residual = noisy[:, 1:] - clean[:, 1:]
+    assert 0.0028 < residual.std() < 0.0032  # 3 mm per axis

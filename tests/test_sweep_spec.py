@@ -212,3 +212,22 @@ def test_a_bundle_loads_where_the_original_files_are_gone(tmp_path):
     nominal = folder / "nominal" / "nominal.urdf"
     nominal.write_text(nominal.read_text().replace("<mass value=", '<mass value="3.0" x=', 1))
     assert config_hash(loaded) != key
+
+
+def test_a_swept_file_path_is_relative_to_the_config_as_a_set_path_is(tmp_path, monkeypatch):
+    """``--grid human.path=a.csv,b.csv`` reads the files beside the config, from any folder."""
+    folder = tmp_path / "experiment"
+    folder.mkdir()
+    config = folder / "experiment.yaml"
+    config.write_text(PLANAR.read_text().replace("../robots/", f"{ROOT / 'robots'}/"))
+    for name, radius in (("a.csv", 0.1), ("b.csv", 0.2)):
+        rows = [f"{t:.2f},{0.55 + radius:.3f},0.25" for t in (0.0, 0.5, 1.0, 1.5, 2.0)]
+        (folder / name).write_text("t,x,y\n" + "\n".join(rows) + "\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    human = "human={source: recorded, path: a.csv}"
+    points = SweepSpec.from_file(config, [human], {"grid": {"human.path": ["a.csv", "b.csv"]}})
+    paths = [point.config.human.file_path for point in points.points]
+    assert paths == [folder / "a.csv", folder / "b.csv"]
+    assert len({point.key for point in points.points}) == 2  # the files differ, so do the keys

@@ -236,10 +236,70 @@ def _section_delay(rows, figure: Path, page_dir: Path) -> list[str]:
     return lines
 
 
+def _section_noisy_prediction(rows) -> list[str]:
+    mine = select(rows, study="prediction_noise_planar")
+    if not mine:
+        return []
+    recordings = list(dict.fromkeys(r["human.path"] for r in mine))
+    delays = sorted({r["delay.T"] for r in mine})
+    lines = [
+        "## 5. Predicting from noisy positions: Taylor against the Kalman filter",
+        "",
+        "A tracker gives positions only, with noise. The same circle recorded at 100 Hz with "
+        "0, 1 and 3 mm of white noise per axis (`configs/studies/data/noisy_circles.py`; "
+        "`configs/studies/prediction_noise_planar.yaml`): the `predictive` variant with the "
+        "Taylor extrapolation (its velocity and acceleration differentiated from the positions "
+        "by the recording's smoothing spline) and with the constant-acceleration Kalman filter "
+        "(positions only, measurement noise set to 3 mm), against the paper's controller. "
+        "RMS e_p over the last 10 s [m]; a run that stopped gives its fault instead.",
+        "",
+        "| recording | T [s] | paper | predictive, Taylor | predictive, Kalman |",
+        "|---|---|---|---|---|",
+    ]
+
+    def cell(row: Mapping[str, Any]) -> str:
+        return _number(row["rms_ep"]) if row["completed"] else _outcome(row)
+
+    for recording in recordings:
+        for T in delays:
+            where = {"human.path": recording, "delay.T": T}
+            paper = one(mine, **where, **{"controller.variant": "paper",
+                                          "controller.prediction.method": "taylor"})
+            taylor, kalman = (
+                one(mine, **where, **{"controller.variant": "predictive",
+                                      "controller.prediction.method": method})
+                for method in ("taylor", "kalman")
+            )  # fmt: skip
+            lines.append(f"| `{Path(recording).name}` | {T:.2f} | {cell(paper)} "
+                         f"| {cell(taylor)} | {cell(kalman)} |")
+    predictive = [r for r in mine if r["controller.variant"] == "predictive"]
+    failed = {m: [r for r in predictive if r["controller.prediction.method"] == m
+                  and not r["completed"]] for m in ("taylor", "kalman")}  # fmt: skip
+    kalman_done = [r for r in predictive
+                   if r["controller.prediction.method"] == "kalman" and r["completed"]]
+    lines += [""]
+    if kalman_done:
+        lines.append(
+            f"The Kalman filter completed {len(kalman_done)} of "
+            f"{len(kalman_done) + len(failed['kalman'])} runs with RMS e_p between "
+            f"{_number(min(r['rms_ep'] for r in kalman_done))} and "
+            f"{_number(max(r['rms_ep'] for r in kalman_done))} m; the Taylor predictor stopped "
+            f"in {len(failed['taylor'])} of "
+            f"{len([r for r in predictive if r['controller.prediction.method'] == 'taylor'])}. "
+            "Differentiating noisy positions twice gives an acceleration whose noise the "
+            "predictor multiplies by T²/2 and the feed-forward M q̈_r by the robot's inertia; "
+            "the predicted error then leaves its tightened bound k_m − δ and the run stops on "
+            "that barrier fault. "
+            "The Kalman filter weighs the positions against the noise through its model and "
+            "needs no measured derivative."
+        )
+    return [*lines, ""]
+
+
 def _section_learning(rows, figure: Path, page_dir: Path) -> list[str]:
     planar = {r["controller.variant"]: r for r in select(rows, study="variants_planar")}
     return [
-        "## 5. Excitation and convergence of the kinematic estimates",
+        "## 6. Excitation and convergence of the kinematic estimates",
         "",
         f"![lambda_min and zeta_j error]({figure.relative_to(page_dir)})",
         "",
@@ -255,7 +315,7 @@ def _section_learning(rows, figure: Path, page_dir: Path) -> list[str]:
 
 def _section_robustness(rows) -> list[str]:
     lines = [
-        "## 6. Robustness to the nominal model",
+        "## 7. Robustness to the nominal model",
         "",
         "Each run draws a nominal model around the truth (masses, inertias, COMs, lengths "
         "scaled by seeded random factors; `robot.nominal: {spread: ...}` in "
@@ -361,6 +421,7 @@ def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> Re
         *_section_variants(rows),
         *_section_barrier(rows),
         *_section_delay(rows, figures_dir / "delay_rms_ep.png", page_dir),
+        *_section_noisy_prediction(rows),
         *_section_learning(rows, figures_dir / "icl_convergence.png", page_dir),
         *_section_robustness(rows),
     ]

@@ -16,6 +16,7 @@ import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -93,9 +94,17 @@ def override_text(key: str, value: Any) -> str:
 
 
 def point_config(
-    base_data: Mapping[str, Any], values: Mapping[str, Any], seed: int, source: str
+    base_data: Mapping[str, Any],
+    values: Mapping[str, Any],
+    seed: int,
+    source: str,
+    base_dir: Path | None = None,
 ) -> ExperimentConfig:
     """The validated config of one point: ``base_data`` with the swept values applied.
+
+    A swept file path (``human.path``, ``robot.file``) is resolved against ``base_dir``, the
+    folder of the sweep's config file, as a ``--set`` path of ``safesync run`` is (None: the
+    working directory, for a config that came from no file).
 
     Raises:
         ConfigError: The swept values make an invalid experiment (messages name the value).
@@ -104,7 +113,7 @@ def point_config(
     data["sweep"] = None
     data["seed"] = seed
     overrides = [override_text(k, v) for k, v in values.items() if k != "seed"]
-    return experiment_from_dict(data, source, overrides=overrides)
+    return experiment_from_dict(data, source, overrides=overrides, base_dir=base_dir)
 
 
 def expand(base: ExperimentConfig, sweep: SweepConfig | None = None) -> list[SweepPoint]:
@@ -125,11 +134,12 @@ def expand(base: ExperimentConfig, sweep: SweepConfig | None = None) -> list[Swe
         sweep = SweepConfig()
     base_data = base.to_dict()
     source = str(base.source_path) if base.source_path is not None else base.name
+    base_dir = Path(base.source_path).parent if base.source_path is not None else None
     points: list[SweepPoint] = []
     problems: list[str] = []
     for index, (values, seed) in enumerate(expand_values(sweep, base.seed)):
         try:
-            config = point_config(base_data, values, seed, source)
+            config = point_config(base_data, values, seed, source, base_dir)
         except ConfigError as exc:
             described = ", ".join(f"{k}={v!r}" for k, v in values.items())
             for problem in getattr(exc, "problems", [str(exc)]):
