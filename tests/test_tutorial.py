@@ -1,7 +1,8 @@
 """Every command of docs/tutorial.md, run from an empty folder as a reader would.
 
-A trailing ``# ci: FLAGS[; status N]`` comment adds FLAGS to each ``safesync run`` of the line
-(shorter horizons) and, with ``status N``, expects exit status N instead of 0.
+A trailing ``# ci: FLAGS[; status N]`` comment adds FLAGS to each ``safesync run`` or
+``safesync sweep`` of the line (shorter horizons) and, with ``status N``, expects exit status N
+instead of 0.
 """
 
 from __future__ import annotations
@@ -20,6 +21,11 @@ ROOT = Path(__file__).resolve().parents[1]
 TUTORIAL = ROOT / "docs" / "tutorial.md"
 
 
+def _runs_experiments(segment: str) -> bool:
+    """Whether a command segment runs experiments (``safesync run`` or ``safesync sweep``)."""
+    return "safesync" in segment and (" run " in segment or " sweep " in segment)
+
+
 def commands() -> list[tuple[str, int]]:
     """(command line with the CI flags, expected status) for every line of every bash block."""
     blocks = re.findall(r"```bash\n(.*?)```", TUTORIAL.read_text(), re.S)
@@ -32,7 +38,7 @@ def commands() -> list[tuple[str, int]]:
             flags, _, status = ci.partition("; status")
             segments = command.rstrip().split(";")
             if flags.strip():
-                segments = [f"{s} {flags.strip()}" if "safesync" in s and " run " in s else s
+                segments = [f"{s} {flags.strip()}" if _runs_experiments(s) else s
                             for s in segments]
             out.append((";".join(segments), int(status) if status.strip() else 0))
     return out
@@ -57,7 +63,13 @@ def test_every_tutorial_command_runs(tmp_path):
     assert (runs / "paper" / "figures" / "fig1a_errors.png").is_file()
     exact = json.loads((runs / "paper_exact" / "summary.json").read_text())
     assert exact["fault"]["kind"] == "BarrierViolation"
-    assert len(list((runs / "delay").glob("*/summary.json"))) == 4
+    from safesync.sweep import load_table
+
+    delay = load_table(runs / "delay")
+    assert len(delay) == 8 and (delay["status"] == "completed").all()
+    assert sorted(set(delay["delay.T"])) == [0.0, 0.3, 0.6, 0.9]
+    assert len(list((runs / "delay").glob("runs/*/summary.json"))) == 8
+    assert (runs / "delay" / "figures" / "rms_ep_last10s__vs__delay.T.png").is_file()
     with Image.open(runs / "paper" / "animation.gif") as gif:
         assert gif.n_frames > 1
     assert "MeshCat.Viewer" in (runs / "ur5" / "animation.html").read_text()

@@ -3,7 +3,9 @@ for a two-key grid; runs that did not complete are marked on every figure.
 
 * ``<metric>__vs__<key>.png``: one marker per run (completed: dots; faulted: red crosses at
   their value; errors, which have no value: red triangles on the bottom edge), and the median
-  over the runs that share a key value (seeds, other keys) as a line;
+  over the runs that share a key value (seeds, random keys) as a line: one coloured series per
+  combination of the other grid keys (up to :data:`MAX_SERIES`; beyond that one median over
+  them all), so a delay grid times a variant grid shows one curve per variant;
 * ``<metric>__heatmap.png`` (exactly two grid keys, no random keys): the median over seeds per
   cell, with the number of runs that did not complete written in red in its cell.
 """
@@ -38,6 +40,10 @@ HEADLINE_METRICS = {
 }
 
 
+#: Most series (combinations of the other grid keys) one figure draws apart.
+MAX_SERIES = 8
+
+
 def _file_part(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text)
 
@@ -66,8 +72,32 @@ def _use_log(x: np.ndarray) -> bool:
     return finite.size > 1 and finite.min() > 0 and finite.max() / finite.min() > 100
 
 
-def plot_metric_against_key(table, metric: str, label: str, key: str, title: str, path: Path):
-    """One metric against one swept key, faults marked."""
+def _series(table, keys: Sequence[str]) -> list[tuple[str, np.ndarray]]:
+    """(label, row mask) per combination of ``keys``' values, in sorted order; one unlabelled
+    series of every row when there are no keys or more than :data:`MAX_SERIES` combinations."""
+    everything = [("", np.ones(len(table), dtype=bool))]
+    if not keys:
+        return everything
+    combos = sorted({tuple(row) for row in table[list(keys)].itertuples(index=False)},
+                    key=lambda combo: [_sort_key(v) for v in combo])  # fmt: skip
+    if len(combos) > MAX_SERIES:
+        return everything
+    series = []
+    for combo in combos:
+        mask = np.ones(len(table), dtype=bool)
+        for key, value in zip(keys, combo, strict=True):
+            mask &= (table[key] == value).to_numpy()
+        series.append((", ".join(f"{k}={_fmt(v)}" for k, v in zip(keys, combo, strict=True)),
+                       mask))  # fmt: skip
+    return series
+
+
+def plot_metric_against_key(
+    table, metric: str, label: str, key: str, title: str, path: Path,
+    group_by: Sequence[str] = (),
+):  # fmt: skip
+    """One metric against one swept key, one series per combination of the ``group_by`` keys'
+    values, faults marked."""
     x, categories = _positions(table[key].tolist())
     y = table[metric].to_numpy(dtype=float)
     status = table["status"].to_numpy()
@@ -75,7 +105,17 @@ def plot_metric_against_key(table, metric: str, label: str, key: str, title: str
     error = status == STATUS_ERROR
     fault = ~ok & ~error
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    ax.plot(x[ok], y[ok], "o", color="tab:blue", alpha=0.6, label="completed")
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for index, (name, member) in enumerate(_series(table, group_by)):
+        colour = colours[index % len(colours)]
+        done = ok & member
+        ax.plot(x[done], y[done], "o", color=colour, alpha=0.6,
+                label=name or "completed")  # fmt: skip
+        distinct_x = np.unique(x[done & np.isfinite(y)])
+        if distinct_x.size > 1:
+            medians = [np.median(y[done & (x == v) & np.isfinite(y)]) for v in distinct_x]
+            ax.plot(distinct_x, medians, "-", color=colour, lw=1.5,
+                    label=None if name else "median")  # fmt: skip
     if fault.any():
         ax.plot(x[fault], y[fault], "x", color="tab:red", markersize=8, mew=2, label="fault")
     if error.any():
@@ -83,10 +123,6 @@ def plot_metric_against_key(table, metric: str, label: str, key: str, title: str
             x[error], np.zeros(error.sum()), "v", color="tab:red", markersize=8,
             transform=ax.get_xaxis_transform(), clip_on=False, label="error (no value)",
         )  # fmt: skip
-    distinct_x = np.unique(x[ok & np.isfinite(y)])
-    if distinct_x.size > 1:
-        medians = [np.median(y[ok & (x == v) & np.isfinite(y)]) for v in distinct_x]
-        ax.plot(distinct_x, medians, "-", color="tab:blue", lw=1.5, label="median")
     if metric == "max_abs_ep_over_km.max":
         ax.axhline(1.0, color="k", ls="--", lw=1, label="bound")
     if categories is not None:
@@ -95,7 +131,8 @@ def plot_metric_against_key(table, metric: str, label: str, key: str, title: str
         ax.set_xscale("log")
     ax.set_xlabel(key)
     ax.set_ylabel(label)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title + ("" if not group_by else "\nlines: median over seeds per series"),
+                 fontsize=10)  # fmt: skip
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     return _save(fig, path)
@@ -162,8 +199,11 @@ def write_sweep_figures(table, sweep: SweepConfig, folder: Path, name: str = "")
         label = HEADLINE_METRICS[metric]
         for key in sweep.keys:
             path = folder / f"{_file_part(metric)}__vs__{_file_part(key)}.png"
+            others = [k for k in sweep.grid if k != key]
             written.append(
-                plot_metric_against_key(table, metric, label, key, f"{prefix}{metric}", path)
+                plot_metric_against_key(
+                    table, metric, label, key, f"{prefix}{metric}", path, group_by=others
+                )
             )
         if heatmap:
             path = folder / f"{_file_part(metric)}__heatmap.png"
