@@ -1,9 +1,9 @@
 """``safesync report``: study files, the results table, and a page made only from the table.
 
-A miniature of the shipped studies (same files, horizons of a fraction of a second, fewer
-delays and seeds) runs end to end through the CLI; then one cell of the table is changed and the
-page re-rendered from the table alone: the page follows the table, so its numbers are read from
-it, not typed.
+``safesync report --quick`` runs end to end through the CLI, as CI runs it (every shipped study,
+short horizons, the default engine); then one cell of the table is changed and the page
+re-rendered from the table alone: the page follows the table, so its numbers are read from it,
+not typed.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from safesync.exceptions import ConfigError
 from safesync.report.document import render_report
@@ -54,30 +53,11 @@ def test_bad_study_files_are_refused(tmp_path):
         Study.load(bad)
 
 
-def miniature(tmp_path: Path) -> Path:
-    """The shipped studies with horizons of 0.3-0.5 s, two delays and one seed."""
-    folder = tmp_path / "studies"
-    folder.mkdir()
-    for path in STUDIES.glob("*.yaml"):
-        data = yaml.safe_load(path.read_text())
-        data["experiment"] = str((path.parent / data["experiment"]).resolve())
-        data["quick"] = ["simulation.duration=0.5"]
-        if "quick_seeds" in data:
-            data["quick_seeds"] = 1
-        grid = (data.get("sweep") or {}).get("grid") or {}
-        if "delay.T" in grid:
-            grid["delay.T"] = [0.0, 0.45]
-        if "human.path" in grid:  # the cleanest and the noisiest recording
-            grid["human.path"] = [grid["human.path"][0], grid["human.path"][-1]]
-        (folder / path.name).write_text(yaml.safe_dump(data))
-    return folder
-
-
-def test_report_runs_and_every_number_comes_from_the_table(tmp_path):
+def test_report_quick_runs_as_ci_runs_it_and_every_number_comes_from_the_table(tmp_path):
+    """``safesync report --quick`` itself: every shipped study, the default engine."""
     page = tmp_path / "docs" / "results.md"
     runs = tmp_path / "runs"
-    assert cli(["report", "--quick", "--out", str(page), "--runs", str(runs),
-                "--studies", str(miniature(tmp_path)), "--engine", "serial"]) == 0
+    assert cli(["report", "--quick", "--out", str(page), "--runs", str(runs)]) == 0
     table = page.parent / "results" / "results.csv"
     rows = read_table(table)
     text = page.read_text()
@@ -85,10 +65,12 @@ def test_report_runs_and_every_number_comes_from_the_table(tmp_path):
     for name in ("fig1a_errors.png", "fig1b_estimate_norms.png", "delay_rms_ep.png",
                  "icl_convergence.png"):
         assert (page.parent / "results" / "figures" / name).stat().st_size > 10_000
+    assert {r["study"] for r in rows} == {p.stem for p in STUDIES.glob("*.yaml")}
     exact = one(rows, study="paper_exact")
-    assert exact["completed"] is True  # 0.5 s is before its fault at 6.61 s
+    assert exact["completed"] is False and exact["fault_kind"] == "BarrierViolation"
+    assert f"BarrierViolation at t = {exact['fault_time_s']:.3g} s" in text
     noisy = select(rows, study="prediction_noise_planar")
-    assert len(noisy) == 16
+    assert len(noisy) == 24
     assert "## 5. Predicting from noisy positions" in text
     kalman = one(noisy, **{"human.path": "studies/data/circle_noise_3mm.csv", "delay.T": 0.45,
                            "controller.variant": "predictive",
