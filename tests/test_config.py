@@ -675,7 +675,8 @@ def test_unknown_override_key(workspace: Path) -> None:
         ("controller.k_r.x=3", "cannot set 'x': controller.k_r holds 0.1, not a mapping"),
         ("initial.zeta_j.7=3", "initial.zeta_j is a list of 2 elements"),
         ("simulation.integrator=euler", "must be one of rk4, scipy"),
-        ("delay.T=.inf", "--set delay.T=.inf: must be a finite number >= 0 and <= 10000 s, got inf"),
+        ("delay.T=.inf",
+         "--set delay.T=.inf: must be a finite number >= 0 and <= 10000 s, got inf"),
     ],
 )
 def test_bad_override_value(workspace: Path, override: str, expected: str) -> None:

@@ -2372,9 +2372,13 @@ def _apply_overrides(data: Any, overrides: Sequence[str], ctx: _Context) -> Any:
         except ConfigError as exc:
             # A one-line value has no useful line number: "--set k=[1:1: ..." -> "--set k=[1: ..."
             line_prefix = re.compile(re.escape(f"--set {text}") + r":1:")
+            location = f"--set {text}:"  # literal text: a backslash in it is no escape
+
+            def literal(_match: re.Match, location: str = location) -> str:
+                return location
+
             for problem in getattr(exc, "problems", [str(exc)]):
-                location = f"--set {text}:"  # literal text: a backslash in it is no escape
-                ctx.report_raw(index, line_prefix.sub(lambda _: location, problem, count=1))
+                ctx.report_raw(index, line_prefix.sub(literal, problem, count=1))
             continue
         if data is None:
             data = {}

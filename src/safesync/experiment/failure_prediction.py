@@ -31,8 +31,8 @@ from safesync.control.gain_design import (
     barrier_slope,
 )
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
-from safesync.experiment.assembly import ExperimentParts
 from safesync.exceptions import RuntimeFault
+from safesync.experiment.assembly import ExperimentParts
 from safesync.experiment.config import ExperimentConfig
 from safesync.human.delay_line import DelayedSource
 from safesync.model.plant import RigidBodyPlant
