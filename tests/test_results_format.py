@@ -17,7 +17,6 @@ import yaml
 
 import safesync
 from safesync.experiment.config import experiment_from_dict, load_experiment
-from safesync.experiment.provenance import config_hash
 from safesync.experiment.runner import run_experiment
 from safesync.experiment.series_format import (
     ColumnNames,
@@ -26,6 +25,7 @@ from safesync.experiment.series_format import (
     series_table,
 )
 from safesync.model import load_robot
+from safesync.sweep.hashing import config_digest, config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["simulation.duration=1.5"]
@@ -140,8 +140,9 @@ def test_resolved_config_loads_back_to_the_same_experiment_and_hash(short_run):
     reloaded = load_experiment(resolved_path)
     original = load_experiment("paper_planar2dof_tuned", SHORT)
     assert reloaded.robot.file_path == original.robot.file_path
-    assert config_hash(reloaded.to_dict()) == outcome.summary["provenance"]["config_sha256"]
-    assert config_hash(original.to_dict()) == outcome.summary["provenance"]["config_sha256"]
+    digest = outcome.summary["provenance"]["config_sha256"]
+    assert config_digest(reloaded) == digest == config_digest(original)
+    assert config_hash(original) == digest[:16]  # the run's key in a sweep: one hash rule
 
 
 def test_resolved_config_paths_are_relative_to_the_run_folder(tmp_path):

@@ -87,6 +87,8 @@ def test_rows_equal_the_runs_made_one_by_one_and_bad_runs_are_rows(tmp_path):
     assert {"summary.json", "timeseries.npz", "row.json", "config.resolved.yaml"} <= {
         p.name for p in folder.iterdir()
     }
+    provenance = json.loads((folder / "summary.json").read_text())["provenance"]
+    assert provenance["config_sha256"][:16] == spec.points[0].key  # one hash rule
     assert (
         "start error" in (run_folder(result.folder, spec.points[1].key) / "error.txt").read_text()
     )

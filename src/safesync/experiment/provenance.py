@@ -4,15 +4,14 @@
 :func:`resolved_config_document` is what ``config.resolved.yaml`` holds: the validated config
 with every default filled in, the output folder the run really used, and file paths relative to
 the run folder where the two share a folder (absolute otherwise).
-:func:`config_hash` identifies a resolved config (the same experiment gives the same hash
-wherever it is run from, and whatever folder it writes to).
+The config's hash is :func:`safesync.sweep.hashing.config_digest` (one rule for a run and a
+sweep: files by content, the output section left out, so the same experiment gives the same hash
+wherever it is run from and whatever folder it writes to).
 """
 
 from __future__ import annotations
 
 import datetime
-import hashlib
-import json
 import os
 import platform
 import subprocess
@@ -23,21 +22,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-__all__ = ["config_hash", "git_commit", "provenance", "resolved_config_document"]
-
-
-def config_hash(document: dict[str, Any]) -> str:
-    """SHA-256 of a config's plain data (keys sorted), without its output section.
-
-    Args:
-        document: :meth:`ExperimentConfig.to_dict` output (absolute paths).
-
-    Returns:
-        64 hex digits.
-    """
-    content = {key: value for key, value in document.items() if key != "output"}
-    text = json.dumps(content, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
+__all__ = ["git_commit", "provenance", "resolved_config_document"]
 
 
 @cache
@@ -82,12 +67,14 @@ def _version(distribution: str) -> str | None:
 
 
 def provenance(
-    document: dict[str, Any], started: datetime.datetime, argv: Sequence[str] | None = None
+    config_sha256: str, started: datetime.datetime, argv: Sequence[str] | None = None
 ) -> dict[str, object]:
     """The ``provenance`` entry of ``summary.json``.
 
     Args:
-        document: The resolved config's plain data (for the hash).
+        config_sha256: :func:`safesync.sweep.hashing.config_digest` of the run's config: the
+            SHA-256 of what the run computes (files by content, output left out); its first 16
+            hex digits are the run's key in a sweep.
         started: When the run started (UTC).
         argv: The command line (default ``sys.argv``).
     """
@@ -110,7 +97,7 @@ def provenance(
         "started_utc": started.astimezone(datetime.UTC).isoformat(timespec="seconds"),
         "command_line": argv,
         "working_directory": os.getcwd(),
-        "config_sha256": config_hash(document),
+        "config_sha256": config_sha256,
     }
 
 

@@ -62,6 +62,7 @@ from safesync.experiment.summary import summarize
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop, series_widths
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
+from safesync.sweep.hashing import config_digest
 
 log = logging.getLogger(__name__)
 
@@ -211,7 +212,7 @@ def _run_into(
     log.info("%s: writing the summary and the series to %s", config.name, folder.path)
     with guard.deferred():
         summary = _summarize(config, parts, loop, result)
-        summary["provenance"] = provenance(document, started_utc)
+        summary["provenance"] = provenance(config_digest(config), started_utc)
         interrupted = result.fault is not None and result.fault.kind == "interrupted"
         summary["interruption"] = (
             interruption_record(guard.received, "simulation") if interrupted else None

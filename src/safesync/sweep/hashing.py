@@ -56,7 +56,16 @@ def canonical_config(config: ExperimentConfig) -> dict:
     return data
 
 
-def config_hash(config: ExperimentConfig) -> str:
-    """The 16-hex-digit key of a run's resolved config and seed."""
+def config_digest(config: ExperimentConfig) -> str:
+    """The SHA-256 (64 hex digits) of :func:`canonical_config`: what a run computes.
+
+    ``summary.json`` records it as ``provenance.config_sha256``; its first
+    :data:`KEY_LENGTH` digits are the run's key (:func:`config_hash`).
+    """
     text = json.dumps(canonical_config(config), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:KEY_LENGTH]
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def config_hash(config: ExperimentConfig) -> str:
+    """The 16-hex-digit key of a run's resolved config and seed (a prefix of its digest)."""
+    return config_digest(config)[:KEY_LENGTH]
