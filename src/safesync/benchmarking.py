@@ -18,7 +18,7 @@ import pinocchio as pin
 from safesync.exceptions import InputError
 from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import load_experiment
-from safesync.simulation.closed_loop import run_closed_loop
+from safesync.simulation.closed_loop import REFERENCE_BLOCK_TICKS, run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop
 from safesync.simulation.integrators import PlantState, Rk4Hold
 
@@ -125,8 +125,9 @@ class TickBreakdown(NamedTuple):
             the recorded states and torques: the floor's ABA calls plus the compiled stage
             updates between them.
         controller_s: The compiled controller calls inside the loop (step and recording).
-        delay_line_s: The delayed human samples, p_h(t - T) (a fresh delay source).
-        truth_s: The true human samples for e_p (logging only).
+        delay_line_s: The delayed human samples p_h(t - T), evaluated in the loop's blocks of
+            ticks (``DelayedSource.delayed_samples``).
+        truth_s: The true human samples for p_h and e_p (logging only), in the same blocks.
         measurement_s: The forward kinematics of the measured task position.
         rest_s: wall - the parts above: the loop's own Python (inputs, records, checks).
     """
@@ -164,14 +165,18 @@ def breakdown_scenario(config_path: Path | str, overrides: tuple[str, ...] = ())
     for k in range(times.size - 1):
         hold(PlantState(qs[k], vs[k]), taus[k])
     integrator = time.perf_counter() - start
-    source = assemble(config).delayed_human  # fresh: it feeds its delay line as in the run
+    blocks = [
+        simulation.tick_times(first, min(first + REFERENCE_BLOCK_TICKS, times.size))
+        for first in range(0, times.size, REFERENCE_BLOCK_TICKS)
+    ]
+    source = parts.delayed_human
     start = time.perf_counter()
-    for t in times:
-        source.delayed(float(t))
+    for block in blocks:
+        source.delayed_samples(block)
     delay_line = time.perf_counter() - start
     start = time.perf_counter()
-    for t in times:
-        parts.human.sample(float(t))
+    for block in blocks:
+        parts.human.samples(block)
     truth = time.perf_counter() - start
     start = time.perf_counter()
     for q in qs:

@@ -7,11 +7,12 @@ from safesync.human.recorded import (
     RecordedTrajectory,
     smoothing_lam_for_cutoff,
 )
+from safesync.human.sample_rule import interpolate_between_samples
 from safesync.human.trajectory import (
     STAMP_RELATIVE_TOLERANCE,
     HumanSample,
+    HumanSamples,
     HumanTrajectory,
-    interpolate_between_samples,
     same_stamp,
 )
 
@@ -22,6 +23,7 @@ __all__ = [
     "DelayLine",
     "DelayedSource",
     "HumanSample",
+    "HumanSamples",
     "HumanTrajectory",
     "LissajousTrajectory",
     "RecordedTrajectory",

@@ -19,7 +19,14 @@ import math
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.human.trajectory import HumanSample, HumanTrajectory, checked_time, checked_vector
+from safesync.human.trajectory import (
+    HumanSample,
+    HumanSamples,
+    HumanTrajectory,
+    checked_time,
+    checked_times,
+    checked_vector,
+)
 
 SUPPORTED_DIMENSIONS = (2, 3)
 """Task-space dimensions an analytic trajectory may have."""
@@ -122,6 +129,21 @@ class LissajousTrajectory(HumanTrajectory):
             InputError: If ``t`` is not finite.
         """
         time = checked_time(t)
+        return HumanSample(time, *self._evaluate(time))
+
+    def samples(self, times: np.ndarray) -> HumanSamples:
+        """:meth:`sample` at every time of ``times`` (shape (K,)), by the same function.
+
+        Raises:
+            InputError: If a time is not finite.
+        """
+        array = checked_times(times)
+        return HumanSamples(array, *self._evaluate(array[:, np.newaxis]))
+
+    def _evaluate(self, time: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration at a time [s] (a float: rows (n,)) or at a
+        column of K times (shape (K, 1): rows (K, n)); the same elementwise operations either
+        way, so a block row equals the single evaluation bit for bit."""
         argument = self._angular_frequency * time
         argument += self._phase
         cosine = np.cos(argument)
@@ -130,7 +152,7 @@ class LissajousTrajectory(HumanTrajectory):
         position += self._center
         velocity = self._velocity_gain * sine
         acceleration = np.multiply(self._acceleration_gain, cosine, out=cosine)
-        return HumanSample(time, position, velocity, acceleration)
+        return position, velocity, acceleration
 
     def __repr__(self) -> str:
         return (

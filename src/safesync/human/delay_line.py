@@ -2,14 +2,15 @@
 
 The paper's controller only has the delayed human state p_h(t_T) = p_h(t - T) with its
 derivatives (Section III). A :class:`DelayLine` stores timestamped :class:`HumanSample` s as they
-are produced and answers ``delayed(t)`` = the human state at t - T by interpolating its history
-with the shared rule of :func:`safesync.human.trajectory.interpolate_between_samples` (cubic
-Hermite position using the stored velocities; linear velocity and acceleration). When t - T is a
+are produced and answers ``delayed(t)`` = the human state at t - T by evaluating its history
+with the shared, compiled rule of :func:`safesync.human.sample_rule.samples_at` (cubic Hermite
+position using the stored velocities; linear velocity and acceleration). When t - T is a
 stored stamp (within 1e-12 s relative, see :func:`safesync.human.trajectory.same_stamp`) the stored
 sample is returned bit for bit.
 
 :class:`DelayedSource` feeds a delay line from a :class:`HumanTrajectory` on demand, at exact
-multiples of a sample period, for simulation.
+multiples of a sample period, for simulation; :meth:`DelayedSource.delayed_samples` gives the
+same answers for a whole block of times at once (the same rule on the same grid samples).
 """
 
 from __future__ import annotations
@@ -19,12 +20,14 @@ import math
 import numpy as np
 
 from safesync.exceptions import InputError, RuntimeFault
+from safesync.human.sample_rule import UNAVAILABLE_NONE, empty_samples, samples_at
 from safesync.human.trajectory import (
     HumanSample,
+    HumanSamples,
     HumanTrajectory,
     checked_time,
+    checked_times,
     checked_vector,
-    interpolate_between_samples,
     stamp_tolerance,
 )
 
@@ -117,10 +120,8 @@ class DelayLine:
         self._first: HumanSample | None = None
 
     def _allocate(self, slots: int) -> None:
-        self._times = np.empty(slots)
-        self._positions = np.empty((slots, self._dimension))
-        self._velocities = np.empty((slots, self._dimension))
-        self._accelerations = np.empty((slots, self._dimension))
+        self._table = empty_samples(slots, self._dimension)
+        self._times, self._positions, self._velocities, self._accelerations = self._table
         self._head = 0
         self._count = 0
 
@@ -215,9 +216,11 @@ class DelayLine:
         else:
             self._head = 0
         if self._first is None:
-            self._first = HumanSample(
-                time, position.copy(), velocity.copy(), acceleration.copy()
-            )
+            self._first = HumanSample(time, position.copy(), velocity.copy(), acceleration.copy())
+            self._first_row = HumanSamples(
+                np.array([time]), position[np.newaxis].copy(), velocity[np.newaxis].copy(),
+                acceleration[np.newaxis].copy(),
+            )  # fmt: skip
         slot = (self._head + self._count) % slots
         self._times[slot] = time
         self._positions[slot] = position
@@ -238,34 +241,6 @@ class DelayLine:
         ):
             new[:count] = old[order]
         self._count = count
-
-    def _stored(self, logical_index: int) -> HumanSample:
-        slot = (self._head + logical_index) % self._times.shape[0]
-        return HumanSample(
-            float(self._times[slot]),
-            self._positions[slot].copy(),
-            self._velocities[slot].copy(),
-            self._accelerations[slot].copy(),
-        )
-
-    def _at_rest(self, time: float, position: np.ndarray) -> HumanSample:
-        return HumanSample(
-            time, position.copy(), np.zeros(self._dimension), np.zeros(self._dimension)
-        )
-
-    def _last_at_or_before(self, time: float) -> int:
-        """Logical index of the last retained stamp <= ``time`` (-1 if none)."""
-        slots = self._times.shape[0]
-        end = self._head + self._count
-        if end <= slots:
-            found = np.searchsorted(self._times[self._head : end], time, side="right")
-            return int(found) - 1
-        wrapped = end - slots
-        if time >= self._times[0]:
-            found = np.searchsorted(self._times[:wrapped], time, side="right")
-            return int(found) - 1 + (slots - self._head)
-        found = np.searchsorted(self._times[self._head :], time, side="right")
-        return int(found) - 1
 
     def delayed(self, t: float) -> HumanSample:
         """The human state at t - T (see the class docstring for every case).
@@ -298,61 +273,20 @@ class DelayLine:
         return self._at(checked_time(time, "time"))
 
     def _at(self, tau: float) -> HumanSample:
-        first = self._first
-        if first is None:
+        if self._first is None:
             raise RuntimeFault("the delay line is empty: push a human sample before querying it")
-        first_tolerance = stamp_tolerance(first.time)
-        if tau < first.time - first_tolerance:
-            if self._policy == "hold":
-                return self._at_rest(tau, first.position)
-            return HumanSample(
-                first.time,
-                first.position.copy(),
-                first.velocity.copy(),
-                first.acceleration.copy(),
-            )
-        if tau <= first.time + first_tolerance:
-            return HumanSample(
-                first.time,
-                first.position.copy(),
-                first.velocity.copy(),
-                first.acceleration.copy(),
-            )
-        slots = self._times.shape[0]
-        oldest = float(self._times[self._head])
-        if tau < oldest - stamp_tolerance(oldest):
+        out = empty_samples(1, self._dimension)
+        unavailable = samples_at(
+            self._table, self._head, self._count, self._first_row, self._policy == "hold",
+            np.array([tau]), out,
+        )  # fmt: skip
+        if unavailable != UNAVAILABLE_NONE:
+            oldest = float(self._times[self._head])
             raise InputError(
                 f"time {tau!r} s is older than the retained history (oldest sample "
                 f"{oldest!r} s, capacity_s = {self._capacity_s!r} s); increase capacity_s"
             )
-        last = self._count - 1
-        newest_slot = (self._head + last) % slots
-        newest = float(self._times[newest_slot])
-        newest_tolerance = stamp_tolerance(newest)
-        if tau >= newest - newest_tolerance:
-            if tau > newest + newest_tolerance:
-                return self._at_rest(tau, self._positions[newest_slot])
-            return self._stored(last)
-        left = min(max(self._last_at_or_before(tau), 0), last - 1)
-        left_slot = (self._head + left) % slots
-        right_slot = (left_slot + 1) % slots
-        left_time = float(self._times[left_slot])
-        right_time = float(self._times[right_slot])
-        if tau - left_time <= stamp_tolerance(left_time):
-            return self._stored(left)
-        if right_time - tau <= stamp_tolerance(right_time):
-            return self._stored(left + 1)
-        return interpolate_between_samples(
-            tau,
-            left_time,
-            right_time,
-            self._positions[left_slot],
-            self._velocities[left_slot],
-            self._accelerations[left_slot],
-            self._positions[right_slot],
-            self._velocities[right_slot],
-            self._accelerations[right_slot],
-        )
+        return out.row(0)
 
     def __repr__(self) -> str:
         return (
@@ -463,6 +397,40 @@ class DelayedSource:
             )
             self._next_tick += 1
         return self._line._at(tau)
+
+    def delayed_samples(self, times: np.ndarray) -> HumanSamples:
+        """:meth:`delayed` at every time of a block (the block form, without feeding the line).
+
+        Row k equals ``delayed(times[k])`` bit for bit: the same rule
+        (:func:`~safesync.human.sample_rule.samples_at`) on the same grid samples (the
+        trajectory's :meth:`~safesync.human.trajectory.HumanTrajectory.samples` at the ticks
+        that bracket each t_k - T). Nothing is stored between calls, so blocks may come in any
+        order and memory is O(K): this is how a simulation precomputes the reference of an
+        open-loop human (``safesync.simulation.human_reference``).
+
+        Args:
+            times: Current times t_k [s], shape (K,).
+
+        Returns:
+            p_h(t_k - T), pdot_h(t_k - T), pddot_h(t_k - T) (new arrays).
+
+        Raises:
+            InputError: If a time is not finite.
+        """
+        taus = checked_times(times) - self._line.delay_s
+        period = self._sample_period_s
+        # Ticks bracketing each tau (floor(tau / h) may be off by one rounding either way),
+        # and the first tick (the pre-delay policy's sample); never before the first tick.
+        nearest = np.floor(taus / period)
+        ticks = np.unique(np.concatenate([(nearest + offset) for offset in (-1.0, 0.0, 1.0, 2.0)]))
+        ticks = np.concatenate([[self._first_tick], ticks[ticks > self._first_tick]])
+        table = self._trajectory.samples(ticks * period)
+        first = self._trajectory.samples(np.array([self.tick_time(self._first_tick)]))
+        out = empty_samples(taus.shape[0], self._line.dimension)
+        samples_at(
+            table, 0, ticks.shape[0], first, self._line.before_first_sample == "hold", taus, out
+        )  # every query is at or after the table's first stamp or before the first sample
+        return out
 
     def __repr__(self) -> str:
         return (

@@ -13,7 +13,7 @@ at the stamps. A derivative that is not recorded is estimated at the stamps by d
 cubic smoothing spline (``scipy.interpolate.make_smoothing_spline``) fitted per axis to the next
 lower recorded quantity: the velocity from the positions; the acceleration from the recorded
 velocities if there are any, else from the positions (second derivative). Between stamps the
-shared rule of :func:`safesync.human.trajectory.interpolate_between_samples` applies (cubic
+shared rule of :func:`safesync.human.sample_rule.samples_at` applies (cubic
 Hermite position using the velocities, linear velocity and acceleration), the same rule as
 :class:`safesync.human.delay_line.DelayLine`.
 
@@ -49,12 +49,13 @@ import numpy as np
 from scipy.interpolate import make_interp_spline, make_smoothing_spline
 
 from safesync.exceptions import InputError
+from safesync.human.sample_rule import empty_samples, samples_at
 from safesync.human.trajectory import (
     HumanSample,
+    HumanSamples,
     HumanTrajectory,
     checked_time,
-    interpolate_between_samples,
-    stamp_tolerance,
+    checked_times,
 )
 from safesync.rules import shown
 
@@ -441,10 +442,10 @@ class RecordedTrajectory(HumanTrajectory):
         self._positions = position_array
         self._velocities = velocity_array
         self._accelerations = acceleration_array
-        self._first_tolerance = stamp_tolerance(float(time_array[0]))
-        self._last_tolerance = stamp_tolerance(float(time_array[-1]))
         for array in (time_array, position_array, velocity_array, acceleration_array):
             array.setflags(write=False)
+        self._table = HumanSamples(time_array, position_array, velocity_array, acceleration_array)
+        self._first_row = HumanSamples(*(field[:1] for field in self._table))
 
     @staticmethod
     def _checked_table(
@@ -574,20 +575,6 @@ class RecordedTrajectory(HumanTrajectory):
         """Last stamp [s]."""
         return float(self._times[-1])
 
-    def _stored(self, index: int) -> HumanSample:
-        return HumanSample(
-            float(self._times[index]),
-            self._positions[index].copy(),
-            self._velocities[index].copy(),
-            self._accelerations[index].copy(),
-        )
-
-    def _at_rest(self, time: float, index: int) -> HumanSample:
-        dimension = self._positions.shape[1]
-        return HumanSample(
-            time, self._positions[index].copy(), np.zeros(dimension), np.zeros(dimension)
-        )
-
     def sample(self, t: float) -> HumanSample:
         """Evaluates the recorded trajectory at ``t``.
 
@@ -602,34 +589,22 @@ class RecordedTrajectory(HumanTrajectory):
         Raises:
             InputError: If ``t`` is not finite.
         """
-        time = checked_time(t)
-        times = self._times
-        last = times.shape[0] - 1
-        if time <= times[0] + self._first_tolerance:
-            if time < times[0] - self._first_tolerance:
-                return self._at_rest(time, 0)
-            return self._stored(0)
-        if time >= times[last] - self._last_tolerance:
-            if time > times[last] + self._last_tolerance:
-                return self._at_rest(time, last)
-            return self._stored(last)
-        right = int(np.searchsorted(times, time, side="right"))
-        left = right - 1
-        if time - times[left] <= stamp_tolerance(float(times[left])):
-            return self._stored(left)
-        if times[right] - time <= stamp_tolerance(float(times[right])):
-            return self._stored(right)
-        return interpolate_between_samples(
-            time,
-            float(times[left]),
-            float(times[right]),
-            self._positions[left],
-            self._velocities[left],
-            self._accelerations[left],
-            self._positions[right],
-            self._velocities[right],
-            self._accelerations[right],
-        )
+        return self._evaluate(np.array([checked_time(t)])).row(0)
+
+    def samples(self, times: np.ndarray) -> HumanSamples:
+        """:meth:`sample` at every time of ``times`` (shape (K,)), by the same function.
+
+        Raises:
+            InputError: If a time is not finite.
+        """
+        return self._evaluate(checked_times(times))
+
+    def _evaluate(self, times: np.ndarray) -> HumanSamples:
+        """The sampled-source rule (:func:`~safesync.human.sample_rule.samples_at`) on the
+        recorded table, the first row as the first sample with the ``hold`` policy."""
+        out = empty_samples(times.shape[0], self._positions.shape[1])
+        samples_at(self._table, 0, self._times.shape[0], self._first_row, True, times, out)
+        return out
 
     def __repr__(self) -> str:
         return (

@@ -5,7 +5,8 @@ acceleration pddot_h (the latter through d/dt of eta_T). A :class:`HumanTrajecto
 three at any time as a :class:`HumanSample`.
 
 Sampled sources (a recorded CSV, the delay line) store samples (t_k, p_k, v_k, a_k) and evaluate
-between two stored samples with one shared rule, :func:`interpolate_between_samples`:
+them with one shared, compiled rule (:mod:`safesync.human.sample_rule`); between two stored
+samples (:func:`safesync.human.sample_rule.interpolate_between_samples`):
 
 * position: cubic Hermite interpolation using the stored velocities as end slopes, so the
   position is C^1 and exact to O(h^4) for a smooth motion (h the sample spacing);
@@ -24,6 +25,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 from safesync.exceptions import InputError
 
@@ -45,6 +47,29 @@ class HumanSample(NamedTuple):
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+
+
+class HumanSamples(NamedTuple):
+    """The human hand state at K times (a block of :class:`HumanSample` rows).
+
+    Attributes:
+        time: Times t_k [s] the rows refer to, shape (K,).
+        position: p_h(t_k), shape (K, n) [m].
+        velocity: pdot_h(t_k), shape (K, n) [m/s].
+        acceleration: pddot_h(t_k), shape (K, n) [m/s^2].
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+    def row(self, k: int) -> HumanSample:
+        """Row ``k`` as a :class:`HumanSample` (new arrays)."""
+        return HumanSample(
+            float(self.time[k]), self.position[k].copy(), self.velocity[k].copy(),
+            self.acceleration[k].copy(),
+        )  # fmt: skip
 
 
 class HumanTrajectory(abc.ABC):
@@ -72,6 +97,51 @@ class HumanTrajectory(abc.ABC):
         Raises:
             InputError: If ``t`` is not a finite real number.
         """
+
+    def samples(self, times: np.ndarray) -> HumanSamples:
+        """Evaluates the trajectory at every time of ``times`` (the block form of :meth:`sample`).
+
+        Row k equals ``sample(times[k])`` bit for bit: this default stacks :meth:`sample`;
+        subclasses that evaluate a whole block at once do it with the same function as
+        :meth:`sample`.
+
+        Args:
+            times: Times [s], shape (K,); any finite values.
+
+        Returns:
+            The K states (new arrays).
+
+        Raises:
+            InputError: If a time is not finite.
+        """
+        rows = [self.sample(float(t)) for t in checked_times(times)]
+        dimension = self.dimension
+        return HumanSamples(
+            np.array([row.time for row in rows], dtype=np.float64),
+            np.array([row.position for row in rows], dtype=np.float64).reshape(-1, dimension),
+            np.array([row.velocity for row in rows], dtype=np.float64).reshape(-1, dimension),
+            np.array([row.acceleration for row in rows], dtype=np.float64).reshape(-1, dimension),
+        )
+
+
+def checked_times(value: object, name: str = "times") -> np.ndarray:
+    """Returns ``value`` as a finite float64 vector of times [s] (a new array).
+
+    Raises:
+        InputError: If ``value`` is not a 1-D numeric array or holds NaN/inf.
+    """
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InputError(
+            f"{name} must be a 1-D array of finite times [s], got {value!r}"
+        ) from error
+    if array.ndim != 1:
+        raise InputError(f"{name} must be a 1-D array of times [s], got shape {array.shape}")
+    if not np.isfinite(array).all():
+        bad = int(np.flatnonzero(~np.isfinite(array))[0])
+        raise InputError(f"{name}[{bad}] must be a finite time [s], got {array[bad]!r}")
+    return array
 
 
 def checked_time(value: object, name: str = "t") -> float:
@@ -123,6 +193,7 @@ def checked_vector(value: object, name: str, length: int | None = None) -> np.nd
     return array
 
 
+@register_jitable
 def stamp_tolerance(stamp: float) -> float:
     """Tolerance [s] within which a time equals the stamp ``stamp`` [s] (see module docstring)."""
     return STAMP_RELATIVE_TOLERANCE * max(1.0, abs(stamp))
@@ -130,60 +201,4 @@ def stamp_tolerance(stamp: float) -> float:
 
 def same_stamp(time: float, stamp: float) -> bool:
     """Whether ``time`` [s] denotes the stored stamp ``stamp`` [s] (relative tolerance 1e-12)."""
-    return abs(time - stamp) <= STAMP_RELATIVE_TOLERANCE * max(1.0, abs(stamp))
-
-
-def interpolate_between_samples(
-    time: float,
-    left_time: float,
-    right_time: float,
-    left_position: np.ndarray,
-    left_velocity: np.ndarray,
-    left_acceleration: np.ndarray,
-    right_position: np.ndarray,
-    right_velocity: np.ndarray,
-    right_acceleration: np.ndarray,
-) -> HumanSample:
-    """Evaluates the shared between-samples rule at ``left_time <= time <= right_time``.
-
-    With h = t_1 - t_0 and s = (t - t_0)/h in [0, 1]:
-
-        p(t) = p_0 + s^2 (3 - 2 s) (p_1 - p_0) + h [s (1 - s)^2 v_0 + s^2 (s - 1) v_1]
-
-    (the cubic Hermite form, written so that no basis weight multiplies a large position twice),
-    v(t) = v_0 + s (v_1 - v_0) and a(t) = a_0 + s (a_1 - a_0). For a motion with bounded
-    derivatives the errors are |p - p_true| <= h^4/384 max|p''''|,
-    |v - v_true| <= h^2/8 max|v''| and |a - a_true| <= h^2/8 max|a''|.
-
-    Args:
-        time: Evaluation time t [s].
-        left_time: Stamp t_0 [s] of the left sample.
-        right_time: Stamp t_1 > t_0 [s] of the right sample.
-        left_position: p_0, shape (n,) [m].
-        left_velocity: v_0, shape (n,) [m/s].
-        left_acceleration: a_0, shape (n,) [m/s^2].
-        right_position: p_1, shape (n,) [m].
-        right_velocity: v_1, shape (n,) [m/s].
-        right_acceleration: a_1, shape (n,) [m/s^2].
-
-    Returns:
-        The interpolated sample, with ``time == time`` (new arrays).
-    """
-    step = right_time - left_time
-    s = (time - left_time) / step
-    one_minus_s = 1.0 - s
-    weight_position = s * s * (3.0 - 2.0 * s)
-    weight_left_slope = step * s * one_minus_s * one_minus_s
-    weight_right_slope = -step * s * s * one_minus_s
-    position = right_position - left_position
-    position *= weight_position
-    position += left_position
-    position += weight_left_slope * left_velocity
-    position += weight_right_slope * right_velocity
-    velocity = right_velocity - left_velocity
-    velocity *= s
-    velocity += left_velocity
-    acceleration = right_acceleration - left_acceleration
-    acceleration *= s
-    acceleration += left_acceleration
-    return HumanSample(time, position, velocity, acceleration)
+    return abs(time - stamp) <= stamp_tolerance(stamp)

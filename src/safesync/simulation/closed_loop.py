@@ -1,11 +1,17 @@
 """The closed loop: true plant, delayed human, controller, on an integer tick time base.
 
-Time is ``t_k = k / control_rate`` for integer k (no accumulated floating-point drift). At each
-control tick the simulator measures q, qdot and p(q) from the plant, takes the delayed human
-sample p_h(t_k - T) from the delay source, asks the controller for a torque and holds it over
-``plant_rate / control_rate`` plant steps. Everything the summary and plots need is recorded at
-the control rate into preallocated arrays, so a run that faults or is interrupted still returns
-its data up to that moment.
+Time is ``t_k = k / control_rate`` for integer k (no accumulated floating-point drift,
+:meth:`SimulationSettings.tick_times`). At each control tick the simulator measures q, qdot and
+p(q) from the plant, asks the control loop for a torque (the ideal loop gives the controller the
+delayed human sample p_h(t_k - T)) and holds it over ``plant_rate / control_rate`` plant steps.
+Everything the summary and plots need is recorded at the control rate into preallocated arrays,
+so a run that faults or is interrupted still returns its data up to that moment.
+
+The true human p_h(t) is open loop (it does not depend on the robot), so the simulator evaluates
+it for a block of ``REFERENCE_BLOCK_TICKS`` ticks at once (``HumanTrajectory.samples``, the same
+function as the per-tick ``sample``) and announces each block's times to the loop
+(:meth:`~safesync.simulation.control_loops.ControlLoop.prepare`), so that the ideal loop
+precomputes its delayed reference the same way; memory stays bounded for long runs.
 """
 
 from __future__ import annotations
@@ -83,6 +89,11 @@ class SimulationSettings:
         """Control period [s]."""
         return 1.0 / self.control_rate_hz
 
+    def tick_times(self, first_tick: int, stop_tick: int) -> np.ndarray:
+        """Times t_k = k / control_rate [s] of the ticks first_tick <= k < stop_tick, each the
+        correctly rounded quotient (exactly ``k / control_rate_hz``, no accumulated sum)."""
+        return np.arange(first_tick, stop_tick, dtype=np.int64) / self.control_rate_hz
+
 
 @dataclasses.dataclass(frozen=True)
 class FaultRecord:
@@ -100,6 +111,9 @@ class FaultRecord:
     time_s: float
     traceback: str | None = None
 
+
+REFERENCE_BLOCK_TICKS = 1024
+"""Ticks of open-loop human reference evaluated at once (see the module docstring)."""
 
 BASE_SERIES = ("t", "q", "qdot", "tau", "p", "p_h", "e_p")
 """Series recorded by the simulator itself; a control loop adds its own (``ControlLoop.series``)."""
@@ -239,19 +253,25 @@ def run_closed_loop(
         arrays["tau"],
     )
     p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
+    block_times = settings.tick_times(0, 0)
+    block_first = 0
     try:
         for k in range(total + 1):
-            t = k / settings.control_rate_hz
+            if k - block_first >= block_times.shape[0]:
+                block_first = k
+                block_times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
+                truth = human.samples(block_times)
+                p_h_series[k : k + block_times.shape[0]] = truth.position
+                loop.prepare(k, block_times)
+            t = float(block_times[k - block_first])
             p = plant.task_position(state.q)
             torque = loop.tick(k, t, state.q, state.v, p, arrays)
-            truth = human.sample(t)
             t_series[k] = t
             q_series[k] = state.q
             qdot_series[k] = state.v
             tau_series[k] = torque
             p_series[k] = p
-            p_h_series[k] = truth.position
-            np.subtract(truth.position, p, out=e_p_series[k])
+            np.subtract(p_h_series[k], p, out=e_p_series[k])
             recorder.count = k + 1
             if progress is not None:
                 progress(k, total)

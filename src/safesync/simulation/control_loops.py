@@ -33,6 +33,7 @@ from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
+from safesync.human.trajectory import HumanSample, HumanSamples
 
 
 class ControllerRecord(NamedTuple):
@@ -134,6 +135,15 @@ class ControlLoop(abc.ABC):
             RuntimeFault: A fault that must stop the run (e.g. a barrier violation).
         """
 
+    def prepare(self, first_row: int, times: np.ndarray) -> None:  # noqa: B027 (optional hook)
+        """Announces the next block of ticks: rows ``first_row + j`` at times ``times[j]`` [s].
+
+        The simulator calls it before the block's first tick, so a loop whose inputs do not
+        depend on the robot (the ideal loop's delayed human) can evaluate them for the whole
+        block at once. By default nothing; a loop must still answer a :meth:`tick` that was not
+        announced (its inputs for that one tick, by the same function).
+        """
+
     def tick(
         self,
         row: int,
@@ -197,6 +207,9 @@ class IdealDelayLoop(ControlLoop):
         self._series = controller_series(controller)
         if predictor is not None:
             self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
+        self._reference_first_row = 0
+        self._reference_times = np.empty(0)
+        self._reference: HumanSamples | None = None
         self._outputs: StepOutputs | None = None
         self._record: ControllerRecord | None = None
         self._recorded_step = None
@@ -208,6 +221,23 @@ class IdealDelayLoop(ControlLoop):
     def series(self) -> tuple[tuple[str, int | None], ...]:
         """p_hT, e_pT, eta, the estimates (before the step), and the step diagnostics."""
         return self._series
+
+    def prepare(self, first_row: int, times: np.ndarray) -> None:
+        """Precomputes the delayed human samples of the block (``DelayedSource.delayed_samples``,
+        row for row what ``DelayedSource.delayed`` gives): the human is open loop."""
+        self._reference_first_row = int(first_row)
+        self._reference_times = np.array(times, dtype=np.float64)
+        self._reference = self.delayed_human.delayed_samples(self._reference_times)
+
+    def _delayed(self, row: int, t: float) -> HumanSample:
+        """p_h(t - T) of tick ``row`` at time t [s]: the prepared block's row, or (a tick that was
+        not announced) the delayed source's answer for that one time."""
+        reference = self._reference
+        j = row - self._reference_first_row
+        announced = reference is not None and 0 <= j < reference.time.shape[0]
+        if announced and self._reference_times[j] == t:
+            return reference.row(j)
+        return self.delayed_human.delayed(t)
 
     def step(self, t: float, q: np.ndarray, qdot: np.ndarray, position: np.ndarray) -> LoopStep:
         """Steps the controller on the delayed human sample."""
@@ -252,7 +282,7 @@ class IdealDelayLoop(ControlLoop):
         ``last_time``) advances exactly as through :meth:`step`.
         """
         controller = self.controller
-        delayed = self.delayed_human.delayed(t)
+        delayed = self._delayed(row, t)
         reference = delayed
         if self.predictor is not None:
             reference = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
