@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import struct
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -176,3 +177,83 @@ def test_a_supervised_run_gets_a_supervisor_figure(tmp_path):
     assert "supervisor.png" in outcome.summary["figures"]
     manifest = json.loads((tmp_path / "sup" / "manifest.json").read_text())
     assert "figures/supervisor.png" in manifest["files"]
+
+
+def _spans(ax, hatched: bool):
+    """(start, end) of the axvspan patches of an axis, hatched ones or filled ones."""
+    return [(p.get_x(), p.get_x() + p.get_width()) if isinstance(p, Rectangle)
+            else tuple(np.asarray(p.get_xy())[:, 0][[0, 2]])
+            for p in ax.patches
+            if isinstance(p, Polygon | Rectangle) and bool(p.get_hatch()) == hatched]
+
+
+def _stopped_series():
+    """3 s at 100 Hz; a supervisor stop at 2.15 s (the run goes on to 3 s, e_pT NaN after)."""
+    t = np.arange(301) / 100.0
+    e = np.column_stack([0.1 * np.sin(t), 0.05 * np.cos(t)])
+    e_pT = e + 0.01
+    e_pT[t > 2.15] = np.nan
+    return {"t": t, "e_p": e, "e_pT": e_pT}
+
+
+def test_flagged_recording_gaps_are_hatched_at_the_delayed_time_on_every_time_plot(faulted):
+    outcome, context = faulted
+    gapped = context._replace(gaps=((1.49, 2.0), (3.0, 3.5)))
+    s = outcome.result.series
+    for fig in (plots.plot_errors(s, np.array([0.4, 1.4]), "xy", gapped),
+                plots.plot_torques(s, ("joint1", "joint2"), gapped),
+                plots.plot_excitation(s, gapped)):
+        try:
+            for ax in [a for a in fig.axes if a.get_ylabel()]:
+                spans = _spans(ax, hatched=True)
+                assert len(spans) == 2, (ax.get_ylabel(), spans)
+                assert np.allclose(spans[0], (1.94, 2.45)) and np.allclose(spans[1], (3.45, 3.95))
+                assert _spans(ax, hatched=False)  # the unreachable shading is still there
+            labels = [t.get_text() for t in fig.legends[0].get_texts()]
+            assert labels.count("flagged recording gap (at t - T)") == 1
+        finally:
+            plt.close(fig)
+
+
+def test_the_zoom_of_a_stop_that_does_not_end_the_run_shows_the_samples_before_the_stop():
+    context = plots.RunContext("run", "robot", 0.45, "SampleTimeout", 2.15)
+    fig = plots.plot_errors(_stopped_series(), np.array([0.4, 1.4]), "xy", context)
+    try:
+        zoom = [ax for ax in fig.axes if not ax.get_ylabel()]
+        for ax in zoom:
+            lo, hi = ax.get_xlim()
+            assert lo < hi and lo <= 2.15 - 0.2 + 1e-9 and 2.15 <= hi < 2.2
+            lines = [line for line in ax.get_lines() if line.get_marker() == "."]
+            assert all(np.nanmax(line.get_xdata()) <= 2.15 + 1e-9 for line in lines)
+    finally:
+        plt.close(fig)
+
+
+def test_the_runner_passes_the_recording_s_flagged_gaps_to_the_figures(tmp_path):
+    """A recording with a 0.5 s gap, repaired with gaps: flag: the figures' context carries the
+    gap the repair report lists (both from the same file, checked against the stamps)."""
+    import yaml
+
+    from safesync.experiment.assembly import assemble
+    from safesync.experiment.runner import _figure_context
+    from safesync.simulation.closed_loop import SimulationResult
+
+    t = np.round(np.arange(0.0, 3.0 + 1e-9, 0.01), 10)
+    t = t[(t < 1.5) | (t >= 2.0)]
+    p = np.column_stack([0.55 + 0.2 * np.cos(0.5 * t), 0.25 + 0.2 * np.sin(0.5 * t)])
+    csv = tmp_path / "gap.csv"
+    rows = zip(t.tolist(), p.tolist(), strict=True)
+    csv.write_text("t,x,y\n" + "".join(f"{a!r},{b!r},{c!r}\n" for a, (b, c) in rows))
+    root = Path(__file__).resolve().parents[1]
+    config = yaml.safe_load((root / "configs/paper_planar2dof_tuned.yaml").read_text())
+    config["robot"]["file"] = str(root / "robots/planar_2dof.yaml")
+    config["human"] = {"source": "recorded", "path": str(csv),
+                       "repair": {"max_gap_s": 0.1, "gaps": "flag"}}
+    config["simulation"]["duration"] = 2.5
+    path = tmp_path / "gap.yaml"
+    path.write_text(yaml.safe_dump(config))
+    cfg = load_experiment(path)
+    parts = assemble(cfg)
+    result = SimulationResult({"t": np.arange(3) * 0.01}, True, None, 0.0, parts.initial_state)
+    context = _figure_context(cfg, parts, {"fault": None}, result)
+    assert context.gaps == ((1.49, 2.0),)

@@ -105,3 +105,88 @@ def test_a_repaired_recording_runs_through_the_gate_and_the_summary_says_what_wa
                          "duplicate_stamps": 1}, "rows_out_of_order": 2,
                          "gaps": [[1.49, 2.0]]}
     assert "channel" in outcome.summary and np.isfinite(outcome.result.series["tau"]).all()
+
+
+FULL_REPAIR = {"drop_bad_rows": True, "sort": True, "drop_duplicate_stamps": True,
+               "max_gap_s": 0.1, "gaps": "flag"}
+
+
+def _raw_config(tmp_path: Path, csv: Path, channel: dict, name: str = "raw.yaml") -> Path:
+    config = yaml.safe_load(_config(tmp_path, csv, FULL_REPAIR).read_text())
+    config["simulation"]["duration"] = 3.0
+    config["channel"] = channel
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def test_the_raw_recording_feeds_the_gate_its_own_faults_and_the_supervisor_stops_in_the_gap(
+    tmp_path: Path,
+):
+    """channel.source: recorded: each CSV row is a message. Counted by hand from the file of
+    _faulty_recording (T = 0.45 s, 100 Hz, max_hold 20, run 3 s): rows whose send time + T
+    <= 3 s are the stamps <= 2.55 s: 150 before the gap (1 NaN, 1 non-number), 1 repeated,
+    56 after it (2.00 ... 2.55). The gap 1.49 -> 2.00 s reaches the controller at 1.94 s; 21
+    control periods later (max_hold = 20) the supervisor stops with a SampleTimeout."""
+    csv, _ = _faulty_recording(tmp_path)
+    outcome = run_experiment(
+        load_experiment(_raw_config(tmp_path, csv, {"source": "recorded"})),
+        tmp_path / "run",
+        plots=False,
+    )
+    summary = outcome.summary
+    assert summary["channel"]["source"] == "recorded"
+    assert summary["channel"]["sent"] == summary["channel"]["delivered"] == 150 + 1 + 56
+    counters = summary["counters"]
+    assert counters["rejected_non_finite"] == 1  # line 12: nan
+    assert counters["rejected_shape"] == 1  # line 22: 'abc'
+    assert counters["rejected_stale"] == 2  # line 33 repeats line 32; line 43 is older than 42
+    assert counters["accepted"] == 150 - 2 - 1 + 56  # the late one of the swapped pair is lost
+    (fault,) = summary["faults"]
+    assert fault["kind"] == "SampleTimeout"
+    assert abs(fault["time_s"] - (1.49 + 0.45 + 21 * 0.01)) < 1e-9
+    assert summary["recording"]["gaps"] == [[1.49, 2.0]]  # the truth's repair, as before
+    assert np.isfinite(outcome.result.series["tau"]).all()
+
+
+def test_the_raw_gap_stops_the_supervisor_as_a_live_outage_of_the_same_messages_does(
+    tmp_path: Path,
+):
+    """The sampled channel over the repaired recording, with an outage that drops the
+    arrivals of the stamps 1.50 ... 1.99 s (at 1.95 ... 2.44 s), is the live-channel twin of
+    the recording's gap: the same fault at the same time."""
+    csv, _ = _faulty_recording(tmp_path)
+    raw = run_experiment(
+        load_experiment(_raw_config(tmp_path, csv, {"source": "recorded"})),
+        tmp_path / "raw",
+        plots=False,
+    )
+    live = run_experiment(
+        load_experiment(
+            _raw_config(
+                tmp_path, csv, {"outage_start_s": 1.945, "outage_end_s": 2.445}, "live.yaml"
+            )
+        ),
+        tmp_path / "live",
+        plots=False,
+    )
+    assert live.summary["channel"]["source"] == "sampled"
+    assert live.summary["channel"]["outage_dropped"] == 50
+    assert [f["kind"] for f in raw.summary["faults"]] == [f["kind"] for f in live.summary["faults"]]
+    assert raw.summary["faults"][0]["time_s"] == live.summary["faults"][0]["time_s"]
+
+
+def test_channel_source_recorded_needs_a_recording_and_no_sensor_rate(tmp_path: Path):
+    import pytest
+
+    from safesync.exceptions import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        load_experiment(ROOT / "configs/paper_planar2dof_tuned.yaml", ["channel.source=recorded"])
+    assert "--set channel.source=recorded: recorded sends the rows" in str(
+        info.value
+    ) and "human.source: recorded" in str(info.value)
+    csv, _ = _faulty_recording(tmp_path)
+    path = _raw_config(tmp_path, csv, {"source": "recorded", "sensor_rate_hz": 50})
+    with pytest.raises(ConfigError, match=r"raw.yaml:\d+: channel.sensor_rate_hz: is not used"):
+        load_experiment(path)

@@ -43,6 +43,7 @@ from safesync.human.prediction import (
     TaylorPredictor,
 )
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
+from safesync.human.recorded_stream import RecordedStream
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.nominal import (
     NominalModel,
@@ -437,7 +438,8 @@ def channel_settings(config: ExperimentConfig) -> ChannelSettings:
     c = config.channel
     if c is None:
         return ChannelSettings(sensor_rate_hz=rate, delay_s=config.delay.T)
-    # Every channel field of the config carries over by name (the config adds only ``seed``).
+    # Every channel field of the config carries over by name (the config adds ``seed`` and
+    # ``source``, which say what feeds the channel: build_channel).
     values = {
         f.name: getattr(c, f.name)
         for f in dataclasses.fields(ChannelSettings)
@@ -526,6 +528,22 @@ def actuator_torque_limits(config: ExperimentConfig, robot: RobotModel) -> np.nd
     return effort
 
 
+def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> SimulatedChannel:
+    """The measurement channel of a supervised run: the human trajectory sampled at
+    ``channel.sensor_rate_hz``, or with ``channel.source: recorded`` the raw rows of the
+    recording (:mod:`safesync.human.recorded_stream`; derivatives the file lacks from ``human``,
+    the repaired recording, when ``include_derivatives``)."""
+    settings = channel_settings(config)
+    c = config.channel
+    seed = config.seed if c is None or c.seed is None else c.seed
+    recording = None
+    if c is not None and c.source == "recorded":
+        recording = RecordedStream.from_csv(
+            config.human.file_path, human if settings.include_derivatives else None
+        )
+    return SimulatedChannel(human, settings, seed, recording=recording)
+
+
 def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> SupervisedLoop:
     """Channel, sample gate and safety supervisor around ``parts.controller``.
 
@@ -548,10 +566,7 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
     supervisor = SafetySupervisor(
         parts.controller, gate, settings, limits, build_joint_safety(config, parts)
     )
-    seed = config.seed
-    if config.channel is not None and config.channel.seed is not None:
-        seed = config.channel.seed
-    channel = SimulatedChannel(parts.human, channel_settings(config), seed)
+    channel = build_channel(config, parts.human)
     rearm = (
         () if config.safety is None or config.safety.rearm_at is None else config.safety.rearm_at
     )

@@ -565,8 +565,15 @@ class ChannelConfig:
     true delay.
 
     Attributes:
+        source: Where the sensor samples come from. ``"sampled"``: the human trajectory sampled
+            at ``sensor_rate_hz`` (a recording, repaired as ``human.repair`` says). ``"recorded"``
+            (needs ``human.source: recorded``): every row of the recording's file, unrepaired,
+            with its own stamps, NaN rows, repeated or out-of-order stamps and gaps, sent in file
+            order (:mod:`safesync.human.recorded_stream`); the sample gate and the supervisor see
+            its faults as a live channel's, and the repaired recording is only the true p_h(t) of
+            e_p and the figures. The rest of the model (delay, jitter, loss, ...) applies on top.
         sensor_rate_hz: Human samples per second [Hz], > 0; None = ``delay.sample_rate`` or the
-            control rate.
+            control rate. Not with ``source: recorded`` (the stamps come from the file).
         delay_s: True constant delay [s], >= 0; None = ``delay.T``.
         jitter: ``"none"``, ``"uniform"`` or ``"gamma"`` (shifted Gamma).
         jitter_low_s, jitter_high_s: Uniform jitter bounds [s], 0 <= low <= high.
@@ -587,6 +594,7 @@ class ChannelConfig:
         seed: Seed of the channel's random streams; None = the experiment's ``seed``.
     """
 
+    source: Literal["sampled", "recorded"] = "sampled"
     sensor_rate_hz: float | None = None
     delay_s: float | None = None
     jitter: Literal["none", "uniform", "gamma"] = "none"
@@ -1639,6 +1647,14 @@ def _check_task_dimension(values: dict, raw: Mapping, ctx: _Context, path: KeyPa
 
 
 def _check_channel(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    rate = values["sensor_rate_hz"]
+    if values["source"] == "recorded" and _ok(rate) and rate is not None:
+        ctx.report(
+            (*path, "sensor_rate_hz"),
+            "is not used with channel.source: recorded (the stamps come from the recording); "
+            f"remove it, got {_fmt_number(rate)}",
+        )
+        values["sensor_rate_hz"] = INVALID
     low, high = values["jitter_low_s"], values["jitter_high_s"]
     if _ok(low, high) and high < low:
         ctx.report(
@@ -1692,6 +1708,20 @@ def _check_rearm(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> No
     if _ok(times) and times is not None and list(times) != sorted(times):
         ctx.report((*path, "rearm_at"), f"must be in increasing order, got {list(times)}")
         values["rearm_at"] = INVALID
+
+
+def _check_channel_source(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
+    """channel.source: recorded sends the rows of a recording: human.source must be one."""
+    channel, human = values["channel"], values["human"]
+    if not _ok(channel, human) or channel is None or channel.source != "recorded":
+        return
+    if human.source != "recorded":
+        ctx.report(
+            ("channel", "source"),
+            "recorded sends the rows of the human's recording, so it needs human.source: "
+            f"recorded (valid here: sampled), got human.source {human.source!r}",
+        )
+        values["channel"] = INVALID
 
 
 def _check_supervision(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> None:
@@ -2007,6 +2037,7 @@ _PROBABILITY = _Number(0.0, hi=1.0)
 _CHANNEL = _Section(
     ChannelConfig,
     (
+        _Field("source", _Choice(("sampled", "recorded")), "sampled"),
         _Field("sensor_rate_hz", _Nullable(_Number.of(rules.SAMPLE_RATE)), None),
         _Field("delay_s", _Nullable(_Number.of(rules.DELAY)), None),
         _Field("jitter", _Choice(("none", "uniform", "gamma")), "none"),
@@ -2344,7 +2375,13 @@ _EXPERIMENT = _Section(
         _Field("safety", _Nullable(_SAFETY), None),
         _Field("sweep", _Nullable(_SWEEP), None),
     ),
-    checks=(_check_name, _check_task_dimension, _check_supervision, _check_nominal_needed),
+    checks=(
+        _check_name,
+        _check_task_dimension,
+        _check_supervision,
+        _check_channel_source,
+        _check_nominal_needed,
+    ),
 )
 
 

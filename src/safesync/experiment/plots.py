@@ -17,7 +17,9 @@ What every time plot does, so that a figure never hides what the run did:
   fault) does not flatten the rest; the samples beyond the limits are clipped to the edge and
   marked with triangles, and the panel says how far they went;
 * the intervals where the (delayed) reference lies outside the reachable workspace, as the
-  preflight of ``safesync check`` finds them, are shaded;
+  preflight of ``safesync check`` finds them, are shaded grey; the gaps of a recorded human
+  trajectory that its repair policy flagged (``human.repair.gaps: flag``), where the delayed
+  reference has no data, are hatched;
 * the title names the run, the robot and the delay T; legends sit below the panels, never on
   the curves.
 
@@ -56,6 +58,7 @@ FIGURES = tuple(f"{stem}.png" for stem in FIGURE_STEMS)
 
 FAULT_COLOR = "crimson"
 UNREACHABLE_COLOR = "0.85"
+GAP_COLOR = "0.45"
 
 #: A panel's limit is this many times the robust scale (a high percentile of the magnitude);
 #: samples beyond it are clipped to the edge and marked.
@@ -77,6 +80,9 @@ class RunContext(NamedTuple):
         unreachable: Intervals [s] of the *current-time* reference p_h(t) outside the reachable
             workspace (the delayed one is shifted by T).
         max_age_s: The supervisor's maximum sample age [s], or None.
+        gaps: Flagged gaps [s] of a recorded human trajectory (stamps without data between
+            them, on the human's time axis like ``unreachable``; the delayed reference is in
+            the gap T later).
     """
 
     name: str
@@ -86,6 +92,7 @@ class RunContext(NamedTuple):
     fault_time_s: float | None = None
     unreachable: tuple[tuple[float, float], ...] = ()
     max_age_s: float | None = None
+    gaps: tuple[tuple[float, float], ...] = ()
 
     @property
     def title(self) -> str:
@@ -150,7 +157,7 @@ def _plot_clipped(ax, t, values, limit: float, clipped: bool, unit: str, **style
 
 
 def _mark_run(ax, context: RunContext, *, delayed: bool = True, annotate: bool = True) -> None:
-    """The fault line and the unreachable shading of one time axis."""
+    """The fault line, the unreachable shading and the recording's gaps on one time axis."""
     shift = context.delay_s if delayed else 0.0
     for k, (start, end) in enumerate(context.unreachable):
         ax.axvspan(
@@ -159,6 +166,18 @@ def _mark_run(ax, context: RunContext, *, delayed: bool = True, annotate: bool =
             color=UNREACHABLE_COLOR,
             zorder=0,
             label="reference outside the workspace" if k == 0 else None,
+        )
+    for k, (start, end) in enumerate(context.gaps):
+        ax.axvspan(
+            start + shift,
+            end + shift,
+            facecolor="none",
+            edgecolor=GAP_COLOR,
+            hatch="//",
+            lw=0.0,
+            alpha=0.6,
+            zorder=0,
+            label="flagged recording gap (at t - T)" if k == 0 else None,
         )
     if context.fault_time_s is not None:
         ax.axvline(context.fault_time_s, color=FAULT_COLOR, lw=1.2, ls="-", zorder=5)
@@ -282,12 +301,17 @@ def plot_errors(series, bounds, axes_names: str, context: RunContext):
 
 
 def _plot_last_samples(ax, t, curves, bound: float, context: RunContext) -> None:
-    """The final stretch before the fault (3 % of the run, at least 0.2 s), unclipped."""
+    """The final stretch before the fault (3 % of the run, at least 0.2 s), unclipped; a
+    supervisor's stop does not end the run, so the stretch ends at the fault, not the run."""
     window = max(0.2, 0.03 * float(t[-1] - t[0]))
-    keep = t >= float(t[-1]) - window
+    end = min(float(t[-1]), context.fault_time_s)
+    keep = (t >= end - window) & (t <= end + 1e-9)
+    if not keep.any():  # a fault before the first sample
+        keep = t <= float(t[0])
     for curve, style in zip(curves, ({"lw": 1.0}, {"ls": "--"}), strict=True):
         ax.plot(t[keep], curve[keep], marker=".", ms=3, **style)
-    peak = max(float(np.nanmax(np.abs(c[keep]))) for c in curves)
+    finite = [np.abs(c[keep][np.isfinite(c[keep])]) for c in curves]
+    peak = max((float(f.max()) for f in finite if f.size), default=0.0)
     if peak > 0.25 * bound:  # the bound is near enough to be seen at this scale
         for sign in (1, -1):
             ax.axhline(sign * bound, color="k", lw=0.8, ls=":")

@@ -306,8 +306,10 @@ def _figure_context(
     summary: dict[str, object],
     result: SimulationResult,
 ) -> RunContext:
-    """Run name, robot, T, the fault (or first stop) and the unreachable reference intervals."""
+    """Run name, robot, T, the fault (or first stop), the unreachable reference intervals and
+    the recording's flagged gaps."""
     fault = summary.get("fault") or {}
+    report = getattr(parts.human, "repair_report", None)
     t = result.series["t"]
     end = float(t[-1]) if t.size else 0.0
     reach = unreachable_intervals(
@@ -325,6 +327,7 @@ def _figure_context(
         fault_time_s=fault.get("time_s"),  # type: ignore[union-attr]
         unreachable=tuple((iv.start_s, iv.end_s) for iv in reach),
         max_age_s=None if config.safety is None else config.safety.max_age_s,
+        gaps=() if report is None else report.gaps,
     )
 
 

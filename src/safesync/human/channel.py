@@ -8,18 +8,24 @@ configured by :class:`ChannelSettings`.
 
 The model, per sensor sample k (an integer tick):
 
-* stamp t_k = k / sensor_rate_hz (computed as ``k / rate``, never accumulated), k = 0, 1, ...;
+* stamp t_k = k / sensor_rate_hz (computed as ``k / rate``, never accumulated), k = 0, 1, ...,
+  sent at t_k; or, from a recording (``recording=``, a
+  :class:`~safesync.human.recorded_stream.RecordedStream`), row k of the file with its own
+  stamp and content, sent at the running maximum s_k of the stamps (``sensor_rate_hz`` is then
+  unused, and the samples end with the file);
 * loss: none, Bernoulli (each sample lost with ``loss_probability``) or Gilbert-Elliott (a
   two-state Markov chain good/bad, starting good; sample k is lost with ``ge_loss_good`` or
   ``ge_loss_bad`` depending on the state at k, then the state moves with ``ge_p_good_to_bad`` /
   ``ge_p_bad_to_good``; with ``ge_loss_good = 0`` and ``ge_loss_bad = 1`` the loss bursts are
   geometric with mean length 1 / ``ge_p_bad_to_good``);
-* content: position p_h(t_k) plus Gaussian noise N(0, noise_std_m^2) per component (velocity
-  and acceleration, when ``include_derivatives``, are the trajectory's exact values, without
-  noise); with ``corrupt_probability`` one component of the position (chosen uniformly) is
-  replaced by NaN, +inf or -inf (equally likely);
-* arrival time: (t_k + delay_s) + jitter, with jitter 0 (``"none"``), uniform in
-  [jitter_low_s, jitter_high_s] or jitter_shift_s + Gamma(jitter_shape, jitter_scale_s);
+* content: position p_h(t_k) (or the recorded row's) plus Gaussian noise N(0, noise_std_m^2)
+  per component (velocity and acceleration, when ``include_derivatives``, are the
+  trajectory's exact values, or the recorded row's, without noise); with
+  ``corrupt_probability`` one component of the position (chosen uniformly) is replaced by NaN,
+  +inf or -inf (equally likely);
+* arrival time: (t_k + delay_s) + jitter ((s_k + delay_s) + jitter for a recording), with
+  jitter 0 (``"none"``), uniform in [jitter_low_s, jitter_high_s] or
+  jitter_shift_s + Gamma(jitter_shape, jitter_scale_s);
 * reordering: with ``reorder_probability`` the message gets ``reorder_extra_delay_s`` more, so
   the messages sent during that time overtake it (the counter counts messages delayed so,
   whether or not one actually overtook them);
@@ -51,6 +57,7 @@ import numpy as np
 
 from safesync.exceptions import InputError
 from safesync.human.messages import HumanMessage
+from safesync.human.recorded_stream import RecordedStream
 from safesync.human.trajectory import HumanTrajectory, checked_time, stamp_tolerance
 
 JITTER_MODELS = ("none", "uniform", "gamma")
@@ -227,6 +234,11 @@ class ChannelSettings:
         return 0.0
 
 
+CHANNEL_SOURCES = ("sampled", "recorded")
+"""Where a channel's sensor samples come from: the trajectory sampled at ``sensor_rate_hz``, or
+the rows of a recording (``channel.source`` of the experiment config)."""
+
+
 class Delivery(NamedTuple):
     """A delivered message with its arrival time.
 
@@ -248,16 +260,27 @@ class SimulatedChannel:
     generated once it can arrive by the latest window end asked for).
     """
 
-    def __init__(self, trajectory: HumanTrajectory, settings: ChannelSettings, seed: int) -> None:
+    def __init__(
+        self,
+        trajectory: HumanTrajectory,
+        settings: ChannelSettings,
+        seed: int,
+        *,
+        recording: RecordedStream | None = None,
+    ) -> None:
         """Creates the channel; no sample is generated yet.
 
         Args:
             trajectory: The true human trajectory p_h(t).
             settings: The channel model.
             seed: Seed (an integer >= 0) of ``np.random.default_rng``.
+            recording: The raw rows of a recording as the sensor samples (its stamps, faults
+                and end; ``settings.sensor_rate_hz`` unused), or None: the trajectory sampled
+                at ``settings.sensor_rate_hz``.
 
         Raises:
-            InputError: On a wrong type or a negative seed.
+            InputError: On a wrong type, a negative seed, or a recording whose dimension
+                differs from the trajectory's.
         """
         if not isinstance(trajectory, HumanTrajectory):
             raise InputError(f"trajectory must be a HumanTrajectory, got {trajectory!r}")
@@ -265,6 +288,15 @@ class SimulatedChannel:
             raise InputError(f"settings must be a ChannelSettings, got {settings!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+        if recording is not None:
+            if not isinstance(recording, RecordedStream):
+                raise InputError(f"recording must be a RecordedStream, got {recording!r}")
+            if recording.dimension != trajectory.dimension:
+                raise InputError(
+                    f"recording {recording.source!r} is {recording.dimension}-D, the trajectory "
+                    f"{trajectory.dimension}-D"
+                )
+        self._recording = recording
         self._trajectory = trajectory
         self._settings = settings
         self._seed = int(seed)
@@ -280,6 +312,7 @@ class SimulatedChannel:
         self._rate = settings.sensor_rate_hz
         self._min_extra = settings.min_extra_delay_s
         self._next_tick = 0
+        self._next_send = self._send_time(0)
         self._block_index = BLOCK_SAMPLES  # forces a block draw on the first sample
         self._bad_state = False
         self._pending: list[tuple[float, float, int, HumanMessage]] = []
@@ -305,6 +338,16 @@ class SimulatedChannel:
     def settings(self) -> ChannelSettings:
         """The channel model."""
         return self._settings
+
+    @property
+    def recording(self) -> RecordedStream | None:
+        """The recording whose rows are the sensor samples, or None (sampled)."""
+        return self._recording
+
+    @property
+    def source(self) -> str:
+        """``"recorded"`` or ``"sampled"`` (:data:`CHANNEL_SOURCES`)."""
+        return "sampled" if self._recording is None else "recorded"
 
     @property
     def seed(self) -> int:
@@ -398,9 +441,28 @@ class SimulatedChannel:
             return lost
         return False
 
-    def _push(self, arrival: float, stamp: float, message: HumanMessage) -> None:
-        heapq.heappush(self._pending, (arrival, stamp, self._sequence, message))
+    def _send_time(self, tick: int) -> float:
+        """When sensor sample ``tick`` is sent [s] (inf after the end of a recording)."""
+        recording = self._recording
+        if recording is None:
+            return tick / self._rate
+        return float(recording.send_times[tick]) if tick < recording.rows else math.inf
+
+    def _push(self, arrival: float, tick: int, message: HumanMessage) -> None:
+        # Arrival ties go by sample index (the stamp order of a sampled channel, the file
+        # order of a recording), then by send order (a duplicate after its original).
+        heapq.heappush(self._pending, (arrival, tick, self._sequence, message))
         self._sequence += 1
+
+    def _sensor_sample(self, tick: int) -> tuple[float, np.ndarray, object, object, bool]:
+        """(stamp, position copy, velocity, acceleration, malformed) of sensor sample ``tick``."""
+        recording = self._recording
+        if recording is None:
+            stamp = tick / self._rate
+            sample = self._trajectory.sample(stamp)
+            return stamp, sample.position, sample.velocity, sample.acceleration, False
+        row = recording.row(tick)
+        return row.stamp_s, row.position.copy(), row.velocity, row.acceleration, row.malformed
 
     def _emit_next(self) -> None:
         """Generates sensor sample ``self._next_tick`` and queues its message(s)."""
@@ -408,47 +470,49 @@ class SimulatedChannel:
             self._draw_block()
         index = self._block_index
         self._block_index += 1
-        stamp = self._next_tick / self._rate
-        self._next_tick += 1
+        tick = self._next_tick
+        send = self._next_send
+        self._next_tick = tick + 1
+        self._next_send = self._send_time(tick + 1)
         self._sent += 1
         if self._is_lost(index):
             self._lost += 1
             return
         settings = self._settings
-        sample = self._trajectory.sample(stamp)
-        position = sample.position
-        if settings.noise_std_m > 0.0:
-            position = position + self._noise_draws[index]
-        corrupt_draw, kind_draw, component_draw = self._corrupt_draws[index]
-        if corrupt_draw < settings.corrupt_probability:
-            component = min(int(component_draw * self._dimension), self._dimension - 1)
-            position[component] = _CORRUPT_VALUES[min(int(kind_draw * 3.0), 2)]
-            self._corrupted += 1
+        stamp, position, velocity, acceleration, malformed = self._sensor_sample(tick)
+        if not malformed:  # a malformed row stays as it is: the gate rejects it
+            if settings.noise_std_m > 0.0:
+                position = position + self._noise_draws[index]
+            corrupt_draw, kind_draw, component_draw = self._corrupt_draws[index]
+            if corrupt_draw < settings.corrupt_probability:
+                component = min(int(component_draw * self._dimension), self._dimension - 1)
+                position[component] = _CORRUPT_VALUES[min(int(kind_draw * 3.0), 2)]
+                self._corrupted += 1
         position.flags.writeable = False
-        if settings.include_derivatives:
-            velocity = sample.velocity
-            acceleration = sample.acceleration
-            velocity.flags.writeable = False
-            acceleration.flags.writeable = False
+        if settings.include_derivatives:  # what the sample has (a recording may lack them)
+            for array in (velocity, acceleration):
+                if array is not None:
+                    array.flags.writeable = False
             message = HumanMessage(stamp, position, velocity, acceleration)
         else:
             message = HumanMessage(stamp, position)
-        nominal = stamp + settings.delay_s
+        nominal = send + settings.delay_s
         arrival = nominal + self._jitter_draws[2 * index]
         if self._reorder_draws[index] < settings.reorder_probability:
             arrival += settings.reorder_extra_delay_s
             self._reordered += 1
-        self._push(arrival, stamp, message)
+        self._push(arrival, tick, message)
         if self._duplicate_draws[index] < settings.duplicate_probability:
             self._duplicated += 1
-            self._push(nominal + self._jitter_draws[2 * index + 1], stamp, message)
+            self._push(nominal + self._jitter_draws[2 * index + 1], tick, message)
 
     # ------------------------------------------------------------------ delivery
 
     def deliveries(self, t_from: float, t_to: float) -> list[HumanMessage]:
         """The messages arriving in the window (t_from, t_to], in arrival order.
 
-        Arrival ties are broken by stamp, then by send order (a duplicate after its original).
+        Arrival ties are broken by sample index (stamp order; file order for a recording),
+        then by send order (a duplicate after its original).
         A time within the stamp tolerance (1e-12 relative, see
         :func:`safesync.human.trajectory.stamp_tolerance`) of a window end counts as that end,
         so a message due exactly at a control tick is not lost to a rounding of the sum
@@ -504,10 +568,9 @@ class SimulatedChannel:
         floor = start if start == -math.inf else start + stamp_tolerance(start)
         min_latency = self._settings.delay_s
         min_extra = self._min_extra
-        rate = self._rate
-        # Same association as the arrival (t_k + delay) + jitter, and jitter >= min_extra, so
-        # no sample left ungenerated can arrive by the horizon.
-        while (self._next_tick / rate + min_latency) + min_extra <= horizon:
+        # Same association as the arrival (s_k + delay) + jitter, and jitter >= min_extra, so
+        # no sample left ungenerated can arrive by the horizon (send times never decrease).
+        while (self._next_send + min_latency) + min_extra <= horizon:
             self._emit_next()
         pending = self._pending
         delivered: list = []

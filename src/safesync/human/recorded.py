@@ -194,6 +194,44 @@ def _read_csv(path: str) -> tuple[list[str], np.ndarray, list[int], dict[int, st
     return header, table, line_numbers, malformed
 
 
+class RecordingTable(NamedTuple):
+    """A recording as read from its CSV file, before any check or repair.
+
+    Attributes:
+        source: The file name (in messages).
+        header: Column names (stripped, lower-cased).
+        layout: Where t, the position and the optional derivatives are.
+        table: One row per data line, one column per header name; a malformed row is NaN.
+        line_numbers: The 1-based file line of every row.
+        malformed: Row index -> what is wrong with it (wrong field count, a non-number).
+    """
+
+    source: str
+    header: list[str]
+    layout: _ColumnLayout
+    table: np.ndarray
+    line_numbers: list[int]
+    malformed: dict[int, str]
+
+    def columns(self, indices: tuple[int, ...] | None) -> np.ndarray | None:
+        """The table's columns ``indices`` (a quantity of :attr:`layout`), or None."""
+        return None if indices is None else self.table[:, list(indices)]
+
+
+def read_recording(path: str | os.PathLike[str]) -> RecordingTable:
+    """Reads a recording's CSV file (format in the module docstring) without checking its rows.
+
+    Raises:
+        InputError: A missing or unreadable file, an empty one, or a header that does not
+            name ``t`` and the position columns (unknown or duplicated columns).
+    """
+    name = os.fspath(path)
+    header, table, line_numbers, malformed = _read_csv(name)
+    return RecordingTable(
+        name, header, _column_layout(header, name), table, line_numbers, malformed
+    )
+
+
 class RecordedRepair(NamedTuple):
     """What :meth:`RecordedTrajectory.from_csv` may repair in a recording with faults.
 
@@ -503,28 +541,29 @@ class RecordedTrajectory(HumanTrajectory):
                 line (1-based, in the file) and column. Every problem of the file is listed at
                 once, each with its line.
         """
-        name = os.fspath(path)
-        header, table, line_numbers, malformed = _read_csv(name)
-        layout = _column_layout(header, name)
+        recording = read_recording(path)
+        name, layout, table = recording.source, recording.layout, recording.table
         order, report = _checked_recording(
-            name, table[:, layout.time], table, line_numbers, malformed, header, repair
+            name,
+            table[:, layout.time],
+            table,
+            recording.line_numbers,
+            recording.malformed,
+            recording.header,
+            repair,
         )
-        table = table[order]
-        times = table[:, layout.time]
+        kept = recording._replace(table=table[order])
+        times = kept.table[:, layout.time]
         if times.shape[0] < MINIMUM_ROWS:
             raise InputError(
                 f"{name}: {times.shape[0]} data row(s); a recorded trajectory needs at least "
                 f"{MINIMUM_ROWS}"
             )
-
-        def columns(indices: tuple[int, ...] | None) -> np.ndarray | None:
-            return None if indices is None else table[:, list(indices)]
-
         return cls(
             times,
-            columns(layout.position),
-            columns(layout.velocity),
-            columns(layout.acceleration),
+            kept.columns(layout.position),
+            kept.columns(layout.velocity),
+            kept.columns(layout.acceleration),
             lam=lam,
             source=name,
             repair_report=report,

@@ -154,7 +154,8 @@ class SupervisedLoop(ControlLoop):
         fractions = {
             mode.name.lower(): (self.mode_steps[mode] / total if total else 0.0) for mode in Mode
         }
-        channel = {}
+        source = getattr(self.channel, "source", None)  # sampled or recorded
+        channel: dict[str, object] = {} if not isinstance(source, str) else {"source": source}
         for name in (
             "sent",
             "lost",
