@@ -49,6 +49,12 @@ ARMS = [
         "ur10",
         ["--lock", "wrist_1_joint,wrist_2_joint,wrist_3_joint", "--task-frame", "tool0"],
     ),
+    # Its URDF names a link and a joint alike ("gripper"): Pinocchio's reduction needs help.
+    (
+        "so100_locked_wrist_and_gripper",
+        "so100",
+        ["--lock", "wrist_flex,wrist_roll,gripper", "--task-frame", "gripper"],
+    ),
 ]
 
 
@@ -166,3 +172,55 @@ def test_initial_ik_says_when_only_solutions_outside_the_limits_exist():
     target = plant.task_position(np.array([0.0, 0.3, 2.9]))
     with pytest.raises(InputError, match="only outside the joint limits.*joint3"):
         solve_initial_configuration(plant, target, "elbow_up")
+
+
+# --- a URDF that gives a link and a joint one name (the SO-100's "gripper") --------------------
+
+
+def _so100_full_model() -> tuple[pin.Model, str]:
+    import example_robot_data
+
+    path = Path(example_robot_data.getModelPath("so_arm_description/urdf/so100.urdf")) / (
+        "so_arm_description/urdf/so100.urdf"
+    )
+    return pin.buildModelFromUrdf(str(path)), str(path)
+
+
+def test_the_so100_urdf_names_a_link_and_a_joint_alike_and_pinocchio_cannot_reduce_it_as_is():
+    """The cause the loader works around (if Pinocchio fixes it, the workaround can go)."""
+    model, _ = _so100_full_model()
+    kinds = sorted(f.type.name for f in model.frames if f.name == "gripper")
+    assert kinds == ["BODY", "JOINT"]
+    with pytest.raises(ValueError, match="Several frames match"):
+        pin.buildReducedModel(model, [model.getJointId("gripper")], pin.neutral(model))
+
+
+@pytest.mark.parametrize("frame", ["gripper", "jaw"])
+def test_so100_with_its_gripper_locked_matches_the_full_urdf_model(frame):
+    """Locked at given angles, the reduced robot's task point is where Pinocchio's full model
+    puts that link's frame (an independent FK of the unreduced URDF), at random configurations;
+    the task frame "gripper" is the link, not the joint of the same name."""
+    locked = {"wrist_flex": -0.4, "wrist_roll": 0.2, "gripper": 0.3}
+    robot = load_robot("so100", lock=locked, task_frame=frame, task_axes="xyz")
+    assert list(robot.plant.model.names[1:]) == ["shoulder_pan", "shoulder_lift", "elbow_flex"]
+    full, _ = _so100_full_model()
+    data = full.createData()
+    (link,) = [i for i, f in enumerate(full.frames) if f.name == frame and f.type.name == "BODY"]
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = rng.uniform(-1.5, 1.5, 3)
+        q_full = pin.neutral(full)
+        q_full[:3] = q
+        for name, angle in locked.items():
+            q_full[full.joints[full.getJointId(name)].idx_q] = angle
+        pin.framesForwardKinematics(full, data, q_full)
+        np.testing.assert_allclose(
+            robot.plant.task_kinematics(q).position, data.oMf[link].translation, atol=1e-12
+        )
+
+
+def test_so100_with_only_its_gripper_locked_is_refused_naming_the_joints_to_lock():
+    from safesync.exceptions import TaskDimensionError
+
+    with pytest.raises(TaskDimensionError, match=r"5 degrees of freedom.*wrist_roll.*lock joints"):
+        load_robot("so100", lock=["gripper"], task_axes="xyz")

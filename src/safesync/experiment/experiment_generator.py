@@ -129,7 +129,8 @@ def _tip_offset(model: RobotModel) -> tuple[float, float, float] | None:
     pinocchio_model = model.plant.model
     last = pinocchio_model.njoints - 1
     lever = 2.0 * np.asarray(pinocchio_model.inertias[last].lever)
-    frame = pinocchio_model.frames[pinocchio_model.getFrameId(model.loaded.task_parent_frame)]
+    task_point = pinocchio_model.frames[model.loaded.task_frame_id]
+    frame = pinocchio_model.frames[task_point.parentFrame]  # the frame the task point is on
     offset = np.round(frame.placement.inverse().act(lever), 6)  # round-off is not structure
     return (float(offset[0]), float(offset[1]), float(offset[2]))
 

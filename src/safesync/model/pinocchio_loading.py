@@ -295,11 +295,88 @@ def locked_joint_reference(
     return sorted(ids), reference
 
 
+def reduced_model(
+    model: pin.Model,
+    joint_ids: list[int],
+    reference: np.ndarray,
+    geometry_models: tuple[pin.GeometryModel, ...] = (),
+) -> tuple[pin.Model, tuple[pin.GeometryModel, ...]]:
+    """``pin.buildReducedModel``, also for a URDF that gives a link and a joint one name.
+
+    While it reduces a model, Pinocchio (4.1) looks frames up by name without their type, and
+    raises "Several frames match the filter" on a name two frames share: the SO-100's URDF names
+    both its last link and the joint after it ``gripper``, so locking that joint, or any joint
+    before it, failed. The frames whose names are shared are renamed to unique names for the
+    call and given their names back afterwards (the reduced model has the same frames, at the
+    same places, as a reduction of the model with unique names; nothing else changes).
+
+    Args:
+        model: The full model.
+        joint_ids: Joints to lock (sorted ids of ``model``).
+        reference: The configuration they are locked at, shape (model.nq,).
+        geometry_models: Geometry models of ``model`` to reduce along (e.g. the visual one).
+
+    Returns:
+        The reduced model and the reduced geometry models (in the order given).
+    """
+    names = [frame.name for frame in model.frames]
+    shared = {name for name in names if names.count(name) > 1}
+    work, original = model, {}
+    if shared:
+        work = pin.Model(model)
+        for index, name in enumerate(names):
+            if name not in shared:
+                continue
+            unique = f"{name}@frame{index}"
+            while unique in names:
+                unique += "_"
+            original[unique] = name
+            frame = work.frames[index]
+            if frame.type == pin.FrameType.JOINT and work.names[frame.parentJoint] == name:
+                work.names[frame.parentJoint] = unique
+            frame.name = unique
+            work.frames[index] = frame
+    if geometry_models:
+        reduced, geometries = pin.buildReducedModel(
+            work, list(geometry_models), joint_ids, reference
+        )
+        geometries = tuple(geometries)
+    else:
+        reduced, geometries = pin.buildReducedModel(work, joint_ids, reference), ()
+    for index in range(len(reduced.frames)):
+        frame = reduced.frames[index]
+        if frame.name in original:
+            frame.name = original[frame.name]
+            reduced.frames[index] = frame
+    for index in range(reduced.njoints):
+        if reduced.names[index] in original:
+            reduced.names[index] = original[reduced.names[index]]
+    return reduced, geometries
+
+
+def frame_index(model: pin.Model, name: str, path: Path | str) -> int:
+    """The id of the frame ``name``: the only frame of that name, or, when a link and a joint
+    share the name (as ``gripper`` on the SO-100), the link's (BODY) frame.
+
+    Raises:
+        UnknownFrameError: No frame of that name, or several and none of them (or more than one)
+            a link; the message lists the frames.
+    """
+    matches = [i for i, frame in enumerate(model.frames) if frame.name == name]
+    if len(matches) > 1:
+        matches = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
+    if len(matches) != 1:
+        frames = ", ".join(f"{f.name} ({f.type.name})" for f in model.frames)
+        problem = "does not exist" if not matches else "is ambiguous (several frames)"
+        raise UnknownFrameError(f"{path}: task frame {name!r} {problem}; frames: {frames}")
+    return matches[0]
+
+
 def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
     if not locked:
         return model
     ids, reference = locked_joint_reference(model, locked, path)
-    return pin.buildReducedModel(model, ids, reference)
+    return reduced_model(model, ids, reference)[0]
 
 
 def _link_names(model: pin.Model) -> tuple[str, ...]:
@@ -360,7 +437,7 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         raise UnknownFrameError(
             f"{path}: task frame {parent_name!r} does not exist; frames: {', '.join(frame_names)}"
         )
-    parent_id = model.getFrameId(parent_name)
+    parent_id = frame_index(model, parent_name, path)
     parent = model.frames[parent_id]
     offset = pin.SE3(np.eye(3), np.array(description.task_offset, dtype=float))
     task_frame = pin.Frame(

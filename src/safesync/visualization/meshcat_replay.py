@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.exceptions import InputError
-from safesync.model.pinocchio_loading import locked_joint_reference
+from safesync.model.pinocchio_loading import locked_joint_reference, reduced_model
 from safesync.model.robot_model import RobotModel
 from safesync.visualization.replay import RunReplay
 
@@ -175,7 +175,7 @@ def visual_geometry(robot: RobotModel) -> pin.GeometryModel:
     if not locked:
         return geometry
     ids, reference = locked_joint_reference(full, locked, urdf)
-    _, (reduced,) = pin.buildReducedModel(full, [geometry], ids, reference)
+    _, (reduced,) = reduced_model(full, ids, reference, (geometry,))
     return reduced
 
 
