@@ -87,3 +87,71 @@ def test_zero_effort_limits_are_an_error_that_names_the_way_out(tmp_path):
     )
     with pytest.raises(InputError, match=r"simulation.torque_limits.*robot.limits.effort"):
         run_experiment(config, tmp_path / "dp", plots=False)
+
+
+def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_nominal_gains():
+    """UR5 leaving its workspace, with a +-10 % nominal model: the supervisor stops on the
+    elbow's predicted speed. Checked from the recorded series and Pinocchio's CRBA on the
+    nominal and the true model, not from the supervisor's own numbers:
+
+    * the prediction qdot + h (qdot - qdot_2) / (2 dt), restated here, crosses 0.9 v_max first
+      at the stop tick, where the measured speed is still below 0.9 v_max;
+    * no joint ever exceeds its velocity limit, the stop included;
+    * at the stop the margin k_m - |e_pT| is positive and the true error is inside its bounds;
+    * the stop's gains are omega^2 and 2 omega times the *nominal* inertia's diagonal at q_stop
+      (not the plant's), omega the stated bandwidth;
+    * the elbow comes to rest without swinging back past q_stop, within the designed excursion.
+    """
+    import pinocchio as pin
+
+    from safesync.control.stop_law_design import STOP_EXCURSION_RAD
+    from safesync.experiment.assembly import assemble, build_supervised_loop
+    from safesync.simulation.closed_loop import run_closed_loop
+
+    overrides = [*LEAVING["ur5_3dof"], "safety={}", "simulation.duration=8.0",
+                 "robot.nominal={spread: 0.1, seed: 3}"]  # fmt: skip
+    config = load_experiment(CONFIGS / "ur5_3dof.yaml", overrides)
+    parts = assemble(config)
+    loop = build_supervised_loop(config, parts)
+    result = run_closed_loop(
+        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+    )
+    supervisor = loop.supervisor
+    (fault,) = supervisor.faults
+    assert fault.kind == "JointSpeedFault" and "'elbow_joint'" in fault.reason
+    s = result.series
+    t, qdot, mode = s["t"], s["qdot"], s["mode"]
+    stop = int(np.argmax(mode == 2))
+    assert t[stop] == pytest.approx(fault.time_s) and np.all(mode[:stop] == 0)
+    vmax = np.asarray(parts.robot.plant.model.velocityLimit)
+    dt = config.simulation.control_dt
+
+    def predicted_over(row):
+        now = qdot[row]
+        ahead = now + 2 * dt * (now - qdot[row - 2]) / (2 * dt) if row >= 2 else now
+        return np.abs(np.where(np.abs(ahead) > np.abs(now), ahead, now)) / (0.9 * vmax)
+
+    assert all(np.all(predicted_over(k) <= 1.0) for k in range(stop))
+    assert predicted_over(stop)[2] > 1.0
+    assert np.all(np.abs(qdot[stop]) < 0.9 * vmax)
+    assert np.max(np.abs(qdot) / vmax) <= 1.0
+
+    bounds = np.asarray(config.bounds.k_m)
+    margin = np.min(bounds - np.abs(s["e_pT"][:stop]))
+    assert margin > 0.1  # m: measured 0.159
+    assert np.max(np.abs(s["e_p"][:stop]) / bounds) < 1.0
+
+    q_stop = supervisor.q_stop
+    omega = min(0.2 / dt, max(2.0, np.max(vmax) / (np.e * STOP_EXCURSION_RAD)))
+    nominal = parts.nominal.plant.model
+    m_nominal = np.diag(pin.crba(nominal, nominal.createData(), q_stop))
+    true = parts.robot.plant.model
+    m_true = np.diag(pin.crba(true, true.createData(), q_stop))
+    np.testing.assert_allclose(supervisor.stop_kp, omega**2 * m_nominal, rtol=1e-9)
+    np.testing.assert_allclose(supervisor.stop_kd, 2 * omega * m_nominal, rtol=1e-9)
+    assert np.all(np.abs(m_nominal / m_true - 1) > 0.01)  # the nominal model, not the plant
+
+    elbow = s["q"][stop:, 2] - q_stop[2]
+    assert np.min(np.sign(qdot[stop, 2]) * elbow) >= 0.0
+    assert np.max(np.abs(elbow)) < STOP_EXCURSION_RAD
+    assert np.all(np.abs(qdot[-1]) < 0.01)
