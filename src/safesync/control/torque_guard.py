@@ -22,6 +22,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 from safesync.exceptions import InputError
 
@@ -47,9 +48,11 @@ class GuardedTorque(NamedTuple):
         return bool(self.saturated.any() or self.rate_limited.any() or self.non_finite.any())
 
 
+@register_jitable
 def clipped(torque: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """min(max(tau, lower), upper) per joint [N m] (a new array; NaN stays NaN): the magnitude
-    limit of the guard and of the ideal loop's actuators (``lower`` = -``upper``)."""
+    limit of the guard and of the ideal loop's actuators (``lower`` = -``upper``). Also callable
+    from compiled code (the ideal loop's compiled tick)."""
     return np.minimum(np.maximum(torque, lower), upper)
 
 

@@ -24,7 +24,9 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
+from safesync.compiled import entry_point
 from safesync.control.synchronization_controller import SynchronizationController
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.delay_line import DelayedSource
@@ -117,6 +119,33 @@ REFERENCE_BLOCK_TICKS = 1024
 
 BASE_SERIES = ("t", "q", "qdot", "tau", "p", "p_h", "e_p")
 """Series recorded by the simulator itself; a control loop adds its own (``ControlLoop.series``)."""
+
+
+class BaseRecord(NamedTuple):
+    """The recorder's arrays of the simulator's own series (:data:`BASE_SERIES`, one row per
+    tick): time [s], q, qdot [rad/s], the applied torque [N m], the measured task position p, the
+    true human p_h and e_p = p_h - p [m]."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    tau: np.ndarray
+    p: np.ndarray
+    p_h: np.ndarray
+    e_p: np.ndarray
+
+
+@njit(cache=True)
+def record_base_row(row, t, q, qdot, torque, position, record):
+    """Writes row ``row`` of the simulator's series; p_h[row] is already there (written for the
+    whole block of ticks), e_p[row] = p_h[row] - p."""
+    record.t[row] = t
+    record.q[row] = q
+    record.qdot[row] = qdot
+    record.tau[row] = torque
+    record.p[row] = position
+    for i in range(position.shape[0]):
+        record.e_p[row, i] = record.p_h[row, i] - position[i]
 
 
 class TimeSeriesRecorder:
@@ -246,13 +275,9 @@ def run_closed_loop(
     hold = Rk4Hold(plant, h, per_control) if settings.integrator == "rk4" and euclidean else None
     t = 0.0
     arrays = recorder.arrays
-    t_series, q_series, qdot_series, tau_series = (
-        arrays["t"],
-        arrays["q"],
-        arrays["qdot"],
-        arrays["tau"],
-    )
-    p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
+    base = BaseRecord(*(arrays[name] for name in BASE_SERIES))
+    record_base = record_base_row
+    finite = state_is_finite
     block_times = settings.tick_times(0, 0)
     block_first = 0
     try:
@@ -260,18 +285,17 @@ def run_closed_loop(
             if k - block_first >= block_times.shape[0]:
                 block_first = k
                 block_times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
-                truth = human.samples(block_times)
-                p_h_series[k : k + block_times.shape[0]] = truth.position
+                base.p_h[k : k + block_times.shape[0]] = human.samples(block_times).position
                 loop.prepare(k, block_times)
             t = float(block_times[k - block_first])
-            p = plant.task_position(state.q)
-            torque = loop.tick(k, t, state.q, state.v, p, arrays)
-            t_series[k] = t
-            q_series[k] = state.q
-            qdot_series[k] = state.v
-            tau_series[k] = torque
-            p_series[k] = p
-            np.subtract(p_h_series[k], p, out=e_p_series[k])
+            p = np.ascontiguousarray(plant.task_position(state.q), dtype=np.float64)
+            torque = np.ascontiguousarray(
+                loop.tick(k, t, state.q, state.v, p, arrays), dtype=np.float64
+            )
+            if k == 0:  # the argument types are those of every tick: resolve the overloads once
+                record_base = entry_point(record_base_row, k, t, state.q, state.v, torque, p, base)
+                finite = entry_point(state_is_finite, state.q, state.v)
+            record_base(k, t, state.q, state.v, torque, p, base)
             recorder.count = k + 1
             if progress is not None:
                 progress(k, total)
@@ -283,7 +307,7 @@ def run_closed_loop(
                 state = rk4_hold(plant, state, torque, h, per_control)
             else:
                 state = scipy_hold(plant, state, torque, period, settings.rtol, settings.atol)
-            if not state_is_finite(state.q, state.v):
+            if not finite(state.q, state.v):
                 raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
     except RuntimeFault as exc:
         fault = FaultRecord(type(exc).__name__, str(exc), t)

@@ -33,7 +33,7 @@ from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
-from safesync.human.trajectory import HumanSample, HumanSamples
+from safesync.human.trajectory import HumanSamples
 
 
 class ControllerRecord(NamedTuple):
@@ -89,6 +89,37 @@ def recorded_controller_step(row, inputs, structure, settings, state, out, adapt
     record.barrier_value[row] = report[2]
     record.barrier_margin[row] = report[3]
     record.stack_size[row] = state.stack_size[0]
+    return report
+
+
+@njit(cache=True)
+def ideal_tick(row, j, q, qdot, position, reference, limits, structure, settings, state, out,
+               adapt, record, applied):  # fmt: skip
+    """One tick of the ideal loop in one compiled call: the controller step on row ``j`` of the
+    delayed reference block, recorded in ``row`` (:func:`recorded_controller_step`), and the
+    applied torque, the command clipped to the actuator limits
+    (:func:`~safesync.control.torque_guard.clipped`).
+
+    Args:
+        row: Recorder row of the tick.
+        j: Row of the tick in ``reference``.
+        q: Joint configuration, (nq,); qdot: joint velocity [rad/s], (n,); position: measured
+            task position p(t) [m], (rows,).
+        reference: The delayed human samples (:class:`~safesync.human.trajectory.HumanSamples`),
+            p_h(t - T), pdot_h(t - T), pddot_h(t - T) in row ``j``.
+        limits: (lower, upper) actuator limits [N m] (+-inf: none).
+        structure, settings, state, out, adapt, record: As :func:`recorded_controller_step`.
+        applied: Out, the applied torque [N m], (n,) (written when the step is ``STATUS_OK``).
+
+    Returns:
+        The fields of the step's :class:`~safesync.control.step_kernel.StepReport`.
+    """
+    inputs = StepInputs(
+        q, qdot, position, reference.position[j], reference.velocity[j], reference.acceleration[j]
+    )
+    report = recorded_controller_step(row, inputs, structure, settings, state, out, adapt, record)
+    if report[0] == step_kernel.STATUS_OK:
+        applied[:] = clipped(out.torque, limits[0], limits[1])
     return report
 
 
@@ -212,7 +243,9 @@ class IdealDelayLoop(ControlLoop):
         self._reference: HumanSamples | None = None
         self._outputs: StepOutputs | None = None
         self._record: ControllerRecord | None = None
-        self._recorded_step = None
+        self._tick = None
+        self._applied_torque = np.empty(0)
+        self._limits = (np.empty(0), np.empty(0))
         self.step_durations_ns: list[int] | None = None
         """Set to a list to collect the duration [ns] of each compiled controller call of
         :meth:`tick` (the benchmark's controller step)."""
@@ -229,15 +262,16 @@ class IdealDelayLoop(ControlLoop):
         self._reference_times = np.array(times, dtype=np.float64)
         self._reference = self.delayed_human.delayed_samples(self._reference_times)
 
-    def _delayed(self, row: int, t: float) -> HumanSample:
-        """p_h(t - T) of tick ``row`` at time t [s]: the prepared block's row, or (a tick that was
-        not announced) the delayed source's answer for that one time."""
+    def _delayed_block(self, row: int, t: float) -> tuple[HumanSamples, int]:
+        """The block holding p_h(t - T) of tick ``row`` at time t [s] and the tick's row in it:
+        the prepared block, or (a tick that was not announced) a block of that one time, by the
+        same function."""
         reference = self._reference
         j = row - self._reference_first_row
         announced = reference is not None and 0 <= j < reference.time.shape[0]
         if announced and self._reference_times[j] == t:
-            return reference.row(j)
-        return self.delayed_human.delayed(t)
+            return reference, j
+        return self.delayed_human.delayed_samples(np.array([t])), 0
 
     def step(self, t: float, q: np.ndarray, qdot: np.ndarray, position: np.ndarray) -> LoopStep:
         """Steps the controller on the delayed human sample."""
@@ -273,8 +307,9 @@ class IdealDelayLoop(ControlLoop):
         position: np.ndarray,
         arrays: dict[str, np.ndarray],
     ) -> np.ndarray:
-        """:meth:`step`, compiled and recorded in place: one call runs the controller step and
-        writes its series into ``row`` (:func:`recorded_controller_step`).
+        """:meth:`step`, compiled and recorded in place: one call (:func:`ideal_tick`) runs the
+        controller step on the tick's row of the prepared reference block, writes its series
+        into ``row`` and clips the torque.
 
         The measurement comes from the simulated plant and the delay line, so the public
         boundary's check (:meth:`SynchronizationController.step`) is replaced by the float64
@@ -282,27 +317,24 @@ class IdealDelayLoop(ControlLoop):
         ``last_time``) advances exactly as through :meth:`step`.
         """
         controller = self.controller
-        delayed = self._delayed(row, t)
-        reference = delayed
+        reference, j = self._delayed_block(row, t)
         if self.predictor is not None:
-            reference = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
-        inputs = StepInputs(
-            np.ascontiguousarray(q, dtype=np.float64),
-            np.ascontiguousarray(qdot, dtype=np.float64),
-            np.ascontiguousarray(position, dtype=np.float64),
-            np.ascontiguousarray(reference.position, dtype=np.float64),
-            np.ascontiguousarray(reference.velocity, dtype=np.float64),
-            np.ascontiguousarray(reference.acceleration, dtype=np.float64),
-        )
+            delayed = reference.row(j)
+            predicted = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
+            reference, j = HumanSamples(np.array([t]), *(x[np.newaxis] for x in predicted[1:])), 0
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        qdot = np.ascontiguousarray(qdot, dtype=np.float64)
+        position = np.ascontiguousarray(position, dtype=np.float64)
         record = self._record
         if record is None or record.p_hT is not arrays["p_hT"]:
-            record = self._bind(arrays, inputs)
+            record = self._bind(arrays, q, qdot, position, reference)
         out = self._outputs
+        applied = self._applied_torque
         durations = self.step_durations_ns
         start = time.perf_counter_ns() if durations is not None else 0
-        report = self._recorded_step(
-            row, inputs, controller.step_structure, controller.step_settings, controller.state,
-            out, self.adapt, record,
+        report = self._tick(
+            row, j, q, qdot, position, reference, self._limits, controller.step_structure,
+            controller.step_settings, controller.state, out, self.adapt, record, applied,
         )  # fmt: skip
         if durations is not None:
             durations.append(time.perf_counter_ns() - start)
@@ -310,25 +342,38 @@ class IdealDelayLoop(ControlLoop):
             controller.raise_step_fault(t, StepReport(*report), out)
         controller.state.last_time[0] = t
         if self.predictor is not None:
-            arrays["p_pred"][row] = reference.position
+            arrays["p_pred"][row] = reference.position[0]
             arrays["p_hT"][row] = delayed.position
             arrays["e_pT"][row] = delayed.position - position  # the measured delayed error
-        return self._applied(out.torque)
+        return applied.copy()
 
-    def _bind(self, arrays: dict[str, np.ndarray], inputs: StepInputs) -> ControllerRecord:
-        """Views of the recorder's arrays and the compiled entry point, once per recorder."""
+    def _bind(
+        self,
+        arrays: dict[str, np.ndarray],
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        reference: HumanSamples,
+    ) -> ControllerRecord:
+        """Views of the recorder's arrays, the step's outputs and the compiled entry point of
+        :func:`ideal_tick`, once per recorder."""
         controller = self.controller
         record = ControllerRecord(*(arrays[name] for name in ControllerRecord._fields))
         for name, array in zip(ControllerRecord._fields, record, strict=True):
             if not (array.dtype == np.float64 and array.flags.c_contiguous):
                 raise InputError(f"recorder series {name}: expected a C-contiguous float64 array")
-        n, rows = inputs.qdot.shape[0], inputs.position.shape[0]
+        n, rows = qdot.shape[0], position.shape[0]
         self._outputs = StepOutputs.empty(
             n, rows, controller.kinematic.size, controller.dynamic.size
         )
-        self._recorded_step = entry_point(
-            recorded_controller_step, 0, inputs, controller.step_structure,
-            controller.step_settings, controller.state, self._outputs, self.adapt, record,
+        self._applied_torque = np.empty(n)
+        unlimited = np.full(n, np.inf) if self.torque_limits is None else self.torque_limits
+        self._limits = (-unlimited, np.array(unlimited, dtype=np.float64))
+        reference = HumanSamples(*(np.ascontiguousarray(x, dtype=np.float64) for x in reference))
+        self._tick = entry_point(
+            ideal_tick, 0, 0, q, qdot, position, reference, self._limits,
+            controller.step_structure, controller.step_settings, controller.state, self._outputs,
+            self.adapt, record, self._applied_torque,
         )  # fmt: skip
         self._record = record
         return record
