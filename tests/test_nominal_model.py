@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync.exceptions import ConfigError, InputError, RobotModelError
+from safesync.exceptions import ConfigError, InputError, NominalModelError, RobotModelError
 from safesync.experiment.config import load_experiment
 from safesync.experiment.initial_estimates import resolve_initial_vector
 from safesync.experiment.runner import run_experiment
@@ -155,9 +155,18 @@ def test_config_refuses_nominal_without_a_nominal_model():
 
 def test_config_nominal_file_of_another_structure_fails_before_running(tmp_path):
     config = load_experiment(ELLIPSE, [f"robot.nominal={{file: {SPATIAL}}}"])
-    with pytest.raises(RobotModelError, match="structure"):
+    # The error is about robot.nominal (not robot.file, which is fine).
+    with pytest.raises(NominalModelError, match=r"^--set robot.nominal=.*: robot.nominal: .*str"):
         run_experiment(config, tmp_path / "run")
     assert not (tmp_path / "run").exists()
+    planar = (ROOT / "robots" / "planar_2dof.yaml").resolve()
+    text = ELLIPSE.read_text().replace(
+        "  file: ../robots/planar_2dof.yaml\n",
+        f"  file: {planar}\n  nominal: {{file: {SPATIAL}}}\n",
+    )
+    (tmp_path / "with_nominal.yaml").write_text(text)
+    with pytest.raises(NominalModelError, match=r"with_nominal.yaml:10: robot.nominal: "):
+        run_experiment(load_experiment(tmp_path / "with_nominal.yaml"), tmp_path / "run")
 
 
 def _short_run(tmp_path: Path, name: str, overrides: list[str]) -> dict:

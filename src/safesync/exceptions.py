@@ -32,6 +32,11 @@ class InvalidInertiaError(RobotModelError):
     """A link has a non-positive mass or a non positive definite inertia tensor."""
 
 
+class NominalModelError(RobotModelError):
+    """The nominal model (``robot.nominal``) cannot be used with this robot: its file does not
+    load, its structure differs, or its perturbation is invalid."""
+
+
 class UnknownFrameError(RobotModelError):
     """The requested task frame does not exist in the model."""
 

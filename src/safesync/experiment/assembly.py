@@ -48,11 +48,9 @@ from safesync.human.trajectory import HumanTrajectory
 from safesync.model.nominal import (
     NominalModel,
     PerturbationSpec,
-    nominal_description,
-    nominal_from_description,
+    nominal_from_file,
     perturbed_nominal,
 )
-from safesync.model.robot_description import resolve_robot
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.model.two_link_convention import two_link_to_base_matrix
 from safesync.simulation.closed_loop import SimulationSettings
@@ -93,15 +91,15 @@ def build_nominal(config: ExperimentConfig, robot: RobotModel) -> NominalModel |
     """The nominal model of ``robot.nominal`` (None when the section is absent).
 
     Raises:
-        RobotModelError: A nominal file of a different structure (the message says how).
+        NominalModelError: A nominal file that does not load or has a different structure (the
+            message says how; located at ``robot.nominal``).
     """
     nominal = config.robot.nominal
     if nominal is None:
         return None
     if nominal.file is not None:
         source = str(nominal.file_path) if nominal.file_path is not None else nominal.file
-        description = nominal_description(robot, resolve_robot(source))
-        return nominal_from_description(robot, description)
+        return nominal_from_file(robot, source)
     spec = PerturbationSpec(scale=dict(nominal.scale or {}), spread=dict(nominal.spread or {}))
     return perturbed_nominal(robot, spec, config.seed if nominal.seed is None else nominal.seed)
 

@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 from safesync.exceptions import (
     ConfigError,
     InputError,
+    NominalModelError,
     RobotModelError,
     TaskDimensionError,
     UnknownFrameError,
@@ -34,6 +35,7 @@ SECTIONS = frozenset(
 """Top-level keys of an experiment (a message starting with one of them names a key)."""
 
 ROBOT_KEYS: dict[type, KeyPath] = {
+    NominalModelError: ("robot", "nominal"),
     UnknownFrameError: ("robot", "task_frame"),
     UnknownJointError: ("robot", "lock"),
     TaskDimensionError: ("robot", "task_axes"),

@@ -21,17 +21,18 @@ The controller still sees only the structural regressors of the true robot and i
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 
 import numpy as np
 import pinocchio as pin
 
-from safesync.exceptions import RobotModelError
+from safesync.exceptions import NominalModelError, RobotModelError
 from safesync.model.dynamic_regressor import build_lumped_table
 from safesync.model.pinocchio_loading import LoadedModel, load_pinocchio_model
 from safesync.model.plant import RigidBodyPlant
-from safesync.model.robot_description import RobotDescription
+from safesync.model.robot_description import RobotDescription, resolve_robot
 from safesync.model.robot_model import RobotModel
 from safesync.model.structure import ChainStructure, TrueGeometry, extract_structure
 
@@ -60,24 +61,24 @@ class PerturbationSpec:
         for kind, values in (("scale", self.scale), ("spread", self.spread)):
             unknown = sorted(set(values) - set(PERTURBED_QUANTITIES))
             if unknown:
-                raise RobotModelError(
+                raise NominalModelError(
                     f"nominal perturbation {kind}: unknown quantity {unknown}; "
                     f"valid: {list(PERTURBED_QUANTITIES)}"
                 )
         for name, factor in self.scale.items():
             if not (np.isfinite(factor) and factor > 0):
-                raise RobotModelError(
+                raise NominalModelError(
                     f"nominal perturbation scale.{name}: must be a finite factor > 0, got {factor}"
                 )
         for name, spread in self.spread.items():
             if not (np.isfinite(spread) and 0 <= spread < 1):
-                raise RobotModelError(
+                raise NominalModelError(
                     f"nominal perturbation spread.{name}: must be in [0, 1) (a relative spread, "
                     f"0.1 = +-10 %), got {spread}"
                 )
         both = sorted(set(self.scale) & set(self.spread))
         if both:
-            raise RobotModelError(
+            raise NominalModelError(
                 f"nominal perturbation: {both} given both as a scale and as a spread; give one"
             )
 
@@ -134,7 +135,7 @@ def _check_same_structure(true: ChainStructure, other: ChainStructure, where: st
         if not np.allclose(true.fixed_rotation, other.fixed_rotation, atol=1e-9):
             problems.append("different fixed joint-origin rotations")
     if problems:
-        raise RobotModelError(
+        raise NominalModelError(
             f"{where}: the nominal model must have the structure of the true robot; it has "
             + "; ".join(problems)
         )
@@ -168,7 +169,7 @@ def _nominal_from_loaded(robot: RobotModel, loaded: LoadedModel, origin: str) ->
     structure, geometry = extract_structure(loaded)
     _check_same_structure(robot.structure, structure, origin)
     if tuple(loaded.task_axes) != tuple(robot.loaded.task_axes):
-        raise RobotModelError(f"{origin}: the nominal model's task axes differ from the robot's")
+        raise NominalModelError(f"{origin}: the nominal model's task axes differ from the robot's")
     zeta_j, zeta_y = _nominal_parameters(robot, geometry)
     return NominalModel(
         loaded=loaded,
@@ -189,10 +190,36 @@ def nominal_from_description(robot: RobotModel, description: RobotDescription) -
             robot; see :func:`nominal_description`).
 
     Raises:
-        RobotModelError: The file does not load, or its structure differs (the message says how).
+        NominalModelError: The file does not load, or its structure differs (the message says
+            how).
     """
-    loaded = load_pinocchio_model(description)
+    with _about_the_nominal_model():
+        loaded = load_pinocchio_model(description)
     return _nominal_from_loaded(robot, loaded, loaded.urdf_path)
+
+
+def nominal_from_file(robot: RobotModel, source: str) -> NominalModel:
+    """The nominal model of ``robot.nominal.file``: a robot file, URDF path or
+    example-robot-data name (resolved as for the true robot), with the robot's task and locks.
+
+    Raises:
+        NominalModelError: The file does not resolve or load, or its structure differs.
+    """
+    with _about_the_nominal_model():
+        description = nominal_description(robot, resolve_robot(source))
+    return nominal_from_description(robot, description)
+
+
+@contextlib.contextmanager
+def _about_the_nominal_model() -> Iterator[None]:
+    """A robot-model error while loading the nominal model is about ``robot.nominal``, not the
+    robot: re-raised as :class:`NominalModelError`."""
+    try:
+        yield
+    except NominalModelError:
+        raise
+    except RobotModelError as error:
+        raise NominalModelError(f"nominal model: {error}") from error
 
 
 def nominal_description(robot: RobotModel, source: RobotDescription) -> RobotDescription:
