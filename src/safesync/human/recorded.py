@@ -46,7 +46,6 @@ import re
 from typing import NamedTuple
 
 import numpy as np
-from scipy.interpolate import make_interp_spline, make_smoothing_spline
 
 from safesync.exceptions import InputError
 from safesync.human.sample_rule import empty_samples, samples_at
@@ -383,6 +382,8 @@ def _derivative_estimate(
     """d^order/dt^order of a per-axis spline through (times, values), evaluated at the stamps."""
     # Fit in time relative to the first stamp (derivatives are unchanged), so that the spline's
     # knots and arithmetic do not carry a large offset such as a Unix time (~1.7e9 s).
+    from scipy.interpolate import make_interp_spline, make_smoothing_spline  # only for recordings
+
     local_times = times - times[0]
     result = np.empty_like(values)
     for axis in range(values.shape[1]):
