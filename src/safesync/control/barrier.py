@@ -53,6 +53,12 @@ def lyapunov_term(magnitude, bound):
 
 
 @njit(cache=True, inline="always")
+def axis_margin(error, bound):
+    """1 - |e_i| / k_m,i, the relative distance of one axis to its bound [-] (scalars)."""
+    return 1.0 - abs(error) / bound
+
+
+@njit(cache=True, inline="always")
 def margin_value(error, bound):
     """min_i (1 - |e_i| / k_m,i), capped at 1 [-]: <= 0 outside the safe set, no exception.
 
@@ -60,7 +66,7 @@ def margin_value(error, bound):
     """
     margin = 1.0
     for i in range(error.shape[0]):
-        value = 1.0 - abs(error[i]) / bound[i]
+        value = axis_margin(error[i], bound[i])
         if value != value:
             return np.nan
         margin = min(margin, value)

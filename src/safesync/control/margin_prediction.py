@@ -26,7 +26,7 @@ import math
 import numpy as np
 from numba import njit
 
-from safesync.control.barrier import margin_value
+from safesync.control.barrier import axis_margin, margin_value
 from safesync.exceptions import InputError
 
 
@@ -54,8 +54,7 @@ def predicted_margin(error, previous_error, has_previous, bounds, period_s, hori
         if previous - previous != 0.0:  # NaN or inf: no extrapolation
             return now
         rate = (error[i] - previous) / period_s
-        value = 1.0 - abs(error[i] + horizon_s * rate) / bounds[i]
-        ahead = min(ahead, value)
+        ahead = min(ahead, axis_margin(error[i] + horizon_s * rate, bounds[i]))
     return min(now, ahead)
 
 
