@@ -139,3 +139,19 @@ def test_wrong_shapes_are_refused_before_the_compiled_call():
         checks.check(np.zeros(1), np.zeros(2))
     with pytest.raises(InputError, match="qdot"):
         checks.brake(np.zeros((2, 2)))
+
+
+def test_the_python_wrappers_refuse_bad_vectors_naming_them():
+    from safesync.control.margin_prediction import predicted_relative_margin, predicted_speed
+    from safesync.control.velocity_guard import joint_over_speed_limit, velocity_brake
+
+    with pytest.raises(InputError, match="qdot: expected 2 values"):
+        velocity_brake(np.zeros(2), np.zeros(3), np.ones(2), np.ones(2))
+    with pytest.raises(InputError, match="previous_qdot: expected 1 values"):
+        predicted_speed(np.zeros(1), np.zeros(2), DT, DT)
+    with pytest.raises(InputError, match="period_s"):
+        predicted_relative_margin(np.zeros(1), None, np.ones(1), 0.0, DT)
+    with pytest.raises(InputError, match="speed: expected a numeric vector"):
+        joint_over_speed_limit("fast", np.ones(1), 0.9)
+    assert joint_over_speed_limit(np.array([0.5, -2.0]), np.array([1.0, 2.0]), 0.9) == 1
+    assert joint_over_speed_limit(np.array([0.5, -2.0]), np.array([1.0, np.inf]), 0.9) is None

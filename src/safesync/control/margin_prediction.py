@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from safesync.control.barrier import axis_margin, margin_value
+from safesync.control.validation import float_vector
 from safesync.exceptions import InputError
 
 
@@ -79,17 +80,6 @@ def predicted_speed_into(qdot, older_qdot, has_older, period_s, horizon_s, predi
         predicted[i] = ahead if abs(ahead) > abs(now) else now
 
 
-def _vector(value: object, name: str, size: int | None = None) -> np.ndarray:
-    try:
-        array = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise InputError(f"{name}: expected a numeric vector, got {value!r}") from error
-    if array.ndim != 1 or (size is not None and array.shape[0] != size):
-        expected = "a vector" if size is None else f"{size} values"
-        raise InputError(f"{name}: expected {expected}, got shape {array.shape}")
-    return array
-
-
 def _times(period_s: float, horizon_s: float) -> tuple[float, float]:
     if not (math.isfinite(period_s) and period_s > 0):
         raise InputError(f"period_s: expected a finite period > 0 [s], got {period_s!r}")
@@ -107,10 +97,10 @@ def predicted_speed(
     Raises:
         InputError: Vectors of different sizes, a period <= 0 or a negative horizon.
     """
-    now = _vector(qdot, "qdot")
+    now = float_vector(qdot, "qdot")
     period, horizon = _times(period_s, horizon_s)
     has_older = previous_qdot is not None
-    older = _vector(previous_qdot, "previous_qdot", now.shape[0]) if has_older else now
+    older = float_vector(previous_qdot, "previous_qdot", now.shape[0]) if has_older else now
     out = np.empty_like(now)
     predicted_speed_into(now, older, has_older, period, horizon, out)
     return out
@@ -119,8 +109,8 @@ def predicted_speed(
 def relative_margin(error: np.ndarray, bounds: np.ndarray) -> float:
     """min_i (1 - |e_i| / k_m,i) (1 at e = 0, 0 on the bound, negative beyond it): the law of
     :func:`safesync.control.barrier.margin_value`, on float arrays."""
-    e = _vector(error, "error")
-    return float(margin_value(e, _vector(bounds, "bounds", e.shape[0])))
+    e = float_vector(error, "error")
+    return float(margin_value(e, float_vector(bounds, "bounds", e.shape[0])))
 
 
 def predicted_relative_margin(
@@ -145,9 +135,9 @@ def predicted_relative_margin(
     Raises:
         InputError: Vectors of different sizes, a period <= 0 or a negative horizon.
     """
-    e = _vector(error, "error")
-    k = _vector(bounds, "bounds", e.shape[0])
+    e = float_vector(error, "error")
+    k = float_vector(bounds, "bounds", e.shape[0])
     period, horizon = _times(period_s, horizon_s)
     has_previous = previous_error is not None
-    previous = _vector(previous_error, "previous_error", e.shape[0]) if has_previous else e
+    previous = float_vector(previous_error, "previous_error", e.shape[0]) if has_previous else e
     return float(predicted_margin(e, previous, has_previous, k, period, horizon))

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from safesync.exceptions import MeasurementError
+from safesync.exceptions import InputError, MeasurementError
 from safesync.rules import is_real, shown
 
 
@@ -48,6 +48,23 @@ class CheckedMeasurement(NamedTuple):
 
 
 _FLOAT64 = np.dtype(np.float64)
+
+
+def float_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
+    """``value`` as a 1-D float64 C array (of ``size`` entries if given), for the validated
+    Python wrappers of compiled laws.
+
+    Raises:
+        InputError: Not numeric, not 1-D, or of another size; the message names ``name``.
+    """
+    try:
+        array = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{name}: expected a numeric vector, got {value!r}") from error
+    if array.ndim != 1 or (size is not None and array.shape[0] != size):
+        expected = "a vector" if size is None else f"{size} values"
+        raise InputError(f"{name}: expected {expected}, got shape {array.shape}")
+    return array
 
 
 def _vector(value: object, size: int, field: str) -> np.ndarray:

@@ -31,6 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
+from safesync.control.validation import float_vector
 from safesync.exceptions import InputError
 
 BRAKE_RATIO = 0.5
@@ -103,17 +104,6 @@ def speed_over_limit(speed, limits, stop_fraction):
     return worst
 
 
-def _vector(value: object, name: str, size: int | None = None) -> np.ndarray:
-    try:
-        array = np.ascontiguousarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise InputError(f"{name}: expected a numeric vector, got {value!r}") from error
-    if array.ndim != 1 or (size is not None and array.shape[0] != size):
-        expected = "a vector" if size is None else f"{size} values"
-        raise InputError(f"{name}: expected {expected}, got shape {array.shape}")
-    return array
-
-
 def _fraction(value: float, name: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise InputError(f"{name}: expected a finite fraction > 0, got {value!r}")
@@ -139,13 +129,13 @@ def velocity_brake(
     Raises:
         InputError: Vectors of different sizes, or a fraction that is not > 0.
     """
-    tau = _vector(torque, "torque")
+    tau = float_vector(torque, "torque")
     n = tau.shape[0]
     brake = np.empty(n)
     brake_torque(
-        _vector(qdot, "qdot", n),
-        _vector(limits, "velocity limits", n),
-        _vector(gains, "brake gains", n),
+        float_vector(qdot, "qdot", n),
+        float_vector(limits, "velocity limits", n),
+        float_vector(gains, "brake gains", n),
         _fraction(fraction, "fraction"),
         brake,
     )
@@ -160,8 +150,8 @@ def joint_over_speed_limit(
     Raises:
         InputError: Vectors of different sizes, or a fraction that is not > 0.
     """
-    s = _vector(speed, "speed")
+    s = float_vector(speed, "speed")
     joint = speed_over_limit(
-        s, _vector(limits, "velocity limits", s.shape[0]), _fraction(stop_fraction, "fraction")
+        s, float_vector(limits, "velocity limits", s.shape[0]), _fraction(stop_fraction, "fraction")
     )
     return None if joint < 0 else int(joint)
