@@ -295,14 +295,20 @@ def test_a_run_needing_more_memory_than_available_is_refused_before_it_allocates
     assert time.perf_counter() - start < 30.0
 
 
-def test_the_memory_estimate_counts_what_the_recorder_holds(tmp_path: Path):
-    """The estimate's series bytes equal the bytes of the series a real run recorded."""
-    from safesync.experiment.assembly import build_control_loop
-    from safesync.experiment.runner import run_experiment, run_memory
+@pytest.mark.parametrize("overrides", [
+    [],  # the ideal loop
+    ["channel.loss=bernoulli"],  # the supervised loop
+    ["controller.variant=predictive"],  # the ideal loop with its prediction series
+], ids=["ideal", "supervised", "predictive"])
+def test_the_memory_estimate_counts_what_the_recorder_holds(overrides, tmp_path: Path):
+    """The estimate's series bytes (from the robot's sizes alone, before anything is built)
+    equal the bytes of the series a real run recorded."""
+    from safesync.experiment.assembly import build_experiment_robot
+    from safesync.experiment.resources import estimate_experiment_memory
+    from safesync.experiment.runner import run_experiment
 
-    cfg = load_experiment(TUNED, ["simulation.duration=1", "channel.loss=bernoulli"])
-    parts = assemble(cfg)
-    estimate = run_memory(cfg, parts, build_control_loop(cfg, parts))
+    cfg = load_experiment(TUNED, ["simulation.duration=1", *overrides])
+    estimate = estimate_experiment_memory(cfg, build_experiment_robot(cfg))
     outcome = run_experiment(cfg, tmp_path / "run", plots=False)
     recorded = sum(array.nbytes for array in outcome.result.series.values())
     assert estimate.series_bytes == recorded

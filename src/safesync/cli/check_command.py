@@ -4,9 +4,11 @@ Reports whether the start lies inside the bounds (a run would be refused otherwi
 the human stays inside its bounds, which parts of the reference are unreachable, the Jacobian
 conditioning along it, and the findings that predict a failed run (sampled-data stability,
 first-tick torque, joint limits, missing limits; :mod:`safesync.experiment.failure_prediction`),
-each with the key to change and a value that would pass. Exit status: 1 when the start is
-outside the bounds or a finding predicts divergence (or, with ``--strict``, on any warning), 0
-otherwise.
+each with the key to change and a value that would pass, and the memory the run would need
+(:mod:`safesync.experiment.resources`, the estimate ``safesync run`` checks before it builds
+anything). Exit status: 1 when the run would be refused (the start outside the bounds, more
+memory than is available: then nothing else is checked) or a finding predicts divergence (or,
+with ``--strict``, on any warning), 0 otherwise.
 """
 
 from __future__ import annotations
@@ -48,9 +50,16 @@ def execute(args: argparse.Namespace) -> int:
     """Runs the preflight and prints its report."""
     import numpy as np
 
-    from safesync.experiment.assembly import assemble_parts
+    from safesync.experiment.assembly import assemble_parts, build_experiment_robot
     from safesync.experiment.config import load_experiment
+    from safesync.experiment.located_errors import locate_error
     from safesync.experiment.preflight import preflight
+    from safesync.experiment.resources import (
+        available_memory_bytes,
+        estimate_experiment_memory,
+        format_bytes,
+        memory_problem,
+    )
     from safesync.experiment.run_folder import json_text
     from safesync.rules import NumberRule
 
@@ -59,6 +68,32 @@ def execute(args: argparse.Namespace) -> int:
     rate = preflight_rate.check(args.rate, "--rate")
     threshold = singular_threshold.check(args.singular_threshold, "--singular-threshold")
     config = load_experiment(args.config, args.overrides)
+    robot = build_experiment_robot(config)
+    estimate = estimate_experiment_memory(config, robot)
+    available = available_memory_bytes()
+    problem = memory_problem(estimate, available)
+    if problem is not None:
+        problem = locate_error(config, InputError(problem)) or problem
+    memory = {
+        "peak_bytes": estimate.peak_bytes,
+        "available_bytes": available,
+        "parts": estimate.parts(),
+        "problem": problem,
+    }
+    memory_line = (
+        f"  memory: about {format_bytes(estimate.peak_bytes)} at the peak ("
+        + ", ".join(f"{k} {format_bytes(v)}" for k, v in estimate.parts().items() if v)
+        + ("" if available is None else f"); {format_bytes(available)} available")
+        + ("" if available is not None else ")")
+    )
+    if problem is not None:  # the run would be refused before building anything: so is this
+        if args.json:
+            print(json_text({"refused": True, "memory": memory}), end="")
+        else:
+            print(f"experiment {config.name}: robot {robot.loaded.urdf_path}")
+            print(memory_line)
+            print(f"  FAIL {problem}")
+        return 1
     samples = config.simulation.duration * rate + 1
     if samples > MAX_PREFLIGHT_SAMPLES:
         raise InputError(
@@ -66,8 +101,7 @@ def execute(args: argparse.Namespace) -> int:
             f"{samples:.3g} reference samples, more than {MAX_PREFLIGHT_SAMPLES:.0e}; lower --rate "
             "or check a shorter duration (--set simulation.duration=...)"
         )
-    parts = assemble_parts(config)
-    robot = parts.robot
+    parts = assemble_parts(config, robot)
     bounds = np.array(config.bounds.k_m, dtype=float)
     human_bounds = None if config.bounds.human is None else np.array(config.bounds.human)
     report = preflight(parts, bounds, human_bounds, rate, threshold, config.seed)
@@ -77,6 +111,7 @@ def execute(args: argparse.Namespace) -> int:
         data["warnings"] = warnings
         data["refused"] = not report.start_inside_bounds
         data["diverges"] = report.diverges
+        data["memory"] = memory
         print(json_text(data), end="")  # NaN and inf as null: valid JSON
     else:
         print(
@@ -95,6 +130,7 @@ def execute(args: argparse.Namespace) -> int:
             f"  Jacobian along the reference: min sigma_min {report.sigma_min_min:.4f} m/rad, "
             f"max condition number {report.condition_max:.1f}"
         )
+        print(memory_line)
         for line in warnings:
             label = "FAIL" if line.startswith("predicted divergence") else "WARN"
             print(f"  {label} {line}")

@@ -53,12 +53,17 @@ from safesync.model.nominal import (
 )
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.model.two_link_convention import two_link_to_base_matrix
-from safesync.simulation.closed_loop import SimulationSettings
-from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
+from safesync.simulation.closed_loop import SimulationSettings, layout_widths
+from safesync.simulation.control_loops import (
+    ControlLoop,
+    IdealDelayLoop,
+    controller_series_widths,
+    prediction_series,
+)
 from safesync.simulation.initial_conditions import solve_initial_configuration
 from safesync.simulation.integrators import PlantState
 from safesync.simulation.reference_ik import follow_reference
-from safesync.simulation.supervised_loop import SupervisedLoop
+from safesync.simulation.supervised_loop import SupervisedLoop, supervisor_series
 
 
 def build_robot(config: RobotConfig) -> RobotModel:
@@ -87,6 +92,12 @@ def build_robot(config: RobotConfig) -> RobotModel:
     )
 
 
+@located_in
+def build_experiment_robot(config: ExperimentConfig) -> RobotModel:
+    """:func:`build_robot` of ``config.robot``, its errors with the config's file and line."""
+    return build_robot(config.robot)
+
+
 def build_nominal(config: ExperimentConfig, robot: RobotModel) -> NominalModel | None:
     """The nominal model of ``robot.nominal`` (None when the section is absent).
 
@@ -110,6 +121,11 @@ DESIGN_SAMPLE_S = 0.02
 DESIGN_SAMPLES_PER_WINDOW = 5
 
 
+def design_sample_dt(config: ExperimentConfig) -> float:
+    """The spacing [s] of the nominal reference motion of the gain design."""
+    return min(DESIGN_SAMPLE_S, config.icl.window / DESIGN_SAMPLES_PER_WINDOW)
+
+
 def design_controller_gains(
     config: ExperimentConfig,
     robot: RobotModel,
@@ -119,7 +135,7 @@ def design_controller_gains(
 ) -> DesignedGains:
     """The gains of :func:`safesync.control.gain_design.design_gains` for this experiment: the
     nominal model along its own inverse kinematics of the reference p_h(t), from q(0)."""
-    sample_dt = min(DESIGN_SAMPLE_S, config.icl.window / DESIGN_SAMPLES_PER_WINDOW)
+    sample_dt = design_sample_dt(config)
     duration = config.simulation.duration
     t = np.arange(0.0, duration + 0.5 * sample_dt, sample_dt)
     motion = follow_reference(nominal.plant, human, t, initial_state.q, config.seed, restarts=0)
@@ -366,10 +382,15 @@ def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
 
 
 @located_in
-def assemble_parts(config: ExperimentConfig) -> ExperimentParts:
+def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) -> ExperimentParts:
     """Builds every object of a run (nominal model, gain design, controller) without the start
-    checks of :func:`assemble` (the preflight reports those instead of refusing)."""
-    robot = build_robot(config.robot)
+    checks of :func:`assemble` (the preflight reports those instead of refusing).
+
+    Args:
+        config: The validated experiment.
+        robot: Its robot if already built (:func:`build_robot`), else it is built here.
+    """
+    robot = build_robot(config.robot) if robot is None else robot
     nominal = build_nominal(config, robot)
     human = build_human(config.human)
     if human.dimension != robot.dof:
@@ -393,15 +414,15 @@ def assemble_parts(config: ExperimentConfig) -> ExperimentParts:
 
 
 @located_in
-def assemble(config: ExperimentConfig) -> ExperimentParts:
-    """Builds every object of a run from its config.
+def assemble(config: ExperimentConfig, robot: RobotModel | None = None) -> ExperimentParts:
+    """Builds every object of a run from its config (``robot``: as :func:`assemble_parts`).
 
     Raises:
         InputError: Any invalid combination, including a start outside the barrier bounds
             (|e_pT,i(0)| >= k_m,i), where the BLF is undefined: such a run is refused. The
             message names the config file, line and key (:mod:`.located_errors`).
     """
-    parts = assemble_parts(config)
+    parts = assemble_parts(config, robot)
     robot = parts.robot
     bounds = np.array(config.bounds.k_m, dtype=float)
     if bounds.size != robot.dof:
@@ -427,6 +448,23 @@ def assemble(config: ExperimentConfig) -> ExperimentParts:
 
 #: History a supervised loop's gate keeps behind its newest sample: at least this [s].
 GATE_MIN_CAPACITY_S = 2.0
+
+
+def gate_capacity_s(delay_s: float) -> float:
+    """History [s] the supervised loop's gate keeps: max(2 s, 2 T + 1 s)."""
+    return max(GATE_MIN_CAPACITY_S, 2.0 * delay_s + 1.0)
+
+
+def recorded_series_widths(config: ExperimentConfig, robot: RobotModel) -> dict[str, int | None]:
+    """The series a run of ``config`` records and their widths, from the robot's sizes alone
+    (what :func:`build_control_loop` builds records the same: its loop's ``series``)."""
+    dof, task = robot.dof, len(robot.task_axes)
+    loop = controller_series_widths(dof, task, robot.kinematic.size, robot.dynamic.size)
+    if config.supervised:
+        loop = (*loop, *supervisor_series(dof))
+    elif VARIANTS[config.controller.variant].prediction:
+        loop = (*loop, *prediction_series(task))
+    return layout_widths(robot.plant, loop)
 
 
 def channel_settings(config: ExperimentConfig) -> ChannelSettings:
@@ -556,7 +594,7 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
         robot.dof,
         delay,
         settings.resolved_max_age_s(delay),
-        capacity_s=max(GATE_MIN_CAPACITY_S, 2.0 * delay + 1.0),
+        capacity_s=gate_capacity_s(delay),
         before_first_sample=config.delay.before_first_sample,
         extrapolate=settings.extrapolate,
     )

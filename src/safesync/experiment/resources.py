@@ -1,69 +1,292 @@
-"""The memory a run will need, estimated before anything large is allocated.
+"""The memory a run will need, estimated from its config and robot before anything is built.
 
 The rates, durations and sizes of a run have documented upper bounds (checked by the schema,
-:mod:`safesync.setting_rules`); within them a long run can still need more memory than the
-machine has. :func:`estimate_run_memory` adds up what the run allocates in proportion to its
-length, with the robot's real sizes:
+:mod:`safesync.setting_rules`); within them a run can still need more memory than the machine
+has. :func:`estimate_experiment_memory` adds up, with the robot's real sizes, every buffer whose
+size the config sets (B = bytes; n joints, m task axes, p_j and p_y base parameters):
 
-* the recorded series: (control steps + 1) x (values per step) x 8 B, preallocated;
-* writing them: a copy of the series, plus the table the writer builds (about the same again);
-* the delay line of the ideal loop: (T + 4 sample periods) x sample rate x (1 + 3 m) x 8 B.
+* the recorded series: (control steps + 1) x (values per step) x 8 B, preallocated. At the end
+  of the simulation the result takes a copy (x2); while the series are written, the Arrow table
+  of the Parquet and CSV files is another copy (x2.5 with the writers' batches); while the
+  figures are drawn, matplotlib holds about three copies of the largest figure's curves (x4).
+  The phase factor is the largest of these that the run goes through;
+* the controller: the ICL window ((window steps + 1) x m x (p_j + 1) x 8 B) and the history
+  stack (N x (p_j^2 + p_j) x 8 B);
+* the ideal loop's delay line: (T + 4 sample periods) x sample rate x (1 + 3 m) x 8 B, twice
+  for its geometric growth;
+* the supervised loop: the gate's delay line (capacity max(2 s, 2 T + 1 s) at the sensor rate,
+  twice for growth), the messages in flight in the channel (Little's law: sensor rate x mean
+  extra delay beyond the smallest, x (1 + duplicate probability), about 330 B + 3 x (112 + 8 m)
+  B each) and the supervisor's fault records (one per possible stop: ``safety.rearm_at`` + 1);
+* a recorded human: the repaired trajectory and, with ``channel.source: recorded``, the raw
+  stream (rows x (1 + 3 m) x 8 B each), and, before the run, the CSV reader's Python lists
+  (about 150 B per row + 100 B per field, measured with tracemalloc);
+* before the run, the nominal reference motions of the assembly (the stop law's at 5 Hz, the
+  gain design's at up to 50 Hz): about 24 n + 200 B per sample.
 
+The constants were measured with ``tracemalloc`` (and pyarrow's pool) on this machine;
+``tests/test_memory_estimate.py`` checks the estimate against what real runs allocate.
 :func:`check_run_memory` refuses a run whose estimate exceeds the memory available
-(``MemAvailable`` of ``/proc/meminfo``), naming the estimate and the keys to change.
+(``MemAvailable`` of ``/proc/meminfo``), naming the estimate, its largest part and the key to
+change; ``safesync check`` reports the same estimate.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from safesync.exceptions import InputError
 
-WRITE_FACTOR = 3.0
-"""Peak memory of the series while they are written, in multiples of the recorder."""
+if TYPE_CHECKING:  # pragma: no cover
+    from safesync.experiment.config import ExperimentConfig
+    from safesync.model.robot_model import RobotModel
+
+SIMULATION_FACTOR = 2.0
+"""Peak of the series at the end of the simulation: the recorder and the result's copy."""
+WRITE_FACTOR = 2.5
+"""Peak of the series while they are written: the result and the Arrow table, with batches."""
+FIGURE_FACTOR = 4.0
+"""Peak of the series while the figures are drawn: the result and matplotlib's copies."""
+MESSAGE_BYTES = 330
+"""A message in flight without its arrays (heap entry, HumanMessage, stamps) [B]."""
+ARRAY_BYTES = 112
+"""A small numpy array without its data [B]."""
+FAULT_RECORD_BYTES = 2048
+"""One fault record of the supervisor with its message [B] (generous)."""
+CSV_ROW_BYTES = 150
+"""The CSV reader's Python objects per row, besides its fields [B]."""
+CSV_FIELD_BYTES = 100
+"""The CSV reader's Python objects per field (a str in a list) and its float [B]."""
+MOTION_SAMPLE_BYTES = 200
+"""A sample of a nominal reference motion besides its q, qdot, qddot [B]."""
 
 
 class MemoryEstimate(NamedTuple):
-    """What a run needs in proportion to its length.
+    """What a run needs [B], by part.
 
     Attributes:
         control_steps: Control periods of the run (+1 sample at t = 0).
         values_per_step: Floats recorded per control period.
-        series_bytes: The preallocated recorder [B].
-        delay_line_bytes: The ideal loop's delay line [B].
-        peak_bytes: Recorder x WRITE_FACTOR + delay line [B].
+        series_bytes: The preallocated recorder.
+        phase_factor: Peak of the series in multiples of the recorder (the module docstring).
+        controller_bytes: ICL window and history stack.
+        delay_line_bytes: The ideal loop's delay line.
+        gate_bytes: The supervised loop's sample gate.
+        channel_bytes: The messages in flight in the channel.
+        supervisor_bytes: The supervisor's fault records.
+        recording_bytes: A recorded human's arrays kept during the run.
+        assembly_bytes: Transient, before the run: reading a recording, reference motions.
+        peak_bytes: The largest of the assembly phase and the run's
+            series x phase_factor + every other part.
     """
 
     control_steps: int
     values_per_step: int
     series_bytes: int
+    phase_factor: float
+    controller_bytes: int
     delay_line_bytes: int
+    gate_bytes: int
+    channel_bytes: int
+    supervisor_bytes: int
+    recording_bytes: int
+    assembly_bytes: int
     peak_bytes: int
+
+    def parts(self) -> dict[str, int]:
+        """The parts of the run's peak by name (series at their phase factor) [B]."""
+        return {
+            "series": int(self.series_bytes * self.phase_factor),
+            "controller": self.controller_bytes,
+            "delay_line": self.delay_line_bytes,
+            "gate": self.gate_bytes,
+            "channel": self.channel_bytes,
+            "supervisor": self.supervisor_bytes,
+            "recording": self.recording_bytes,
+            "assembly": self.assembly_bytes,
+        }
 
 
 def estimate_run_memory(
     control_steps: int,
-    widths: dict[str, int | None],
-    delay_s: float,
-    sample_rate_hz: float,
-    task_dimension: int,
+    widths: Mapping[str, int | None],
+    *,
+    phase_factor: float = WRITE_FACTOR,
+    controller_bytes: int = 0,
+    delay_line_bytes: int = 0,
+    gate_bytes: int = 0,
+    channel_bytes: int = 0,
+    supervisor_bytes: int = 0,
+    recording_bytes: int = 0,
+    assembly_bytes: int = 0,
 ) -> MemoryEstimate:
-    """Estimates the memory of a run.
+    """Adds up the parts of a run's memory.
 
     Args:
         control_steps: Control periods (``SimulationSettings.control_steps``).
-        widths: Recorded series and their widths
-            (:func:`~safesync.simulation.closed_loop.series_widths`).
-        delay_s: The delay T [s].
-        sample_rate_hz: Human samples per second in the delay line [Hz].
-        task_dimension: m.
+        widths: Recorded series and their widths (None: a scalar).
+        phase_factor: Peak of the series in multiples of the recorder.
+        controller_bytes, delay_line_bytes, gate_bytes, channel_bytes, supervisor_bytes,
+            recording_bytes: Buffers alive during the run [B].
+        assembly_bytes: Transient buffers before the run [B].
     """
     values = sum(1 if width is None else int(width) for width in widths.values())
     series = (control_steps + 1) * values * 8
-    line = int((delay_s + 4.0 / sample_rate_hz) * sample_rate_hz + 1) * (1 + 3 * task_dimension) * 8
-    return MemoryEstimate(control_steps, values, series, line, int(series * WRITE_FACTOR) + line)
+    during = (
+        controller_bytes
+        + delay_line_bytes
+        + gate_bytes
+        + channel_bytes
+        + supervisor_bytes
+        + recording_bytes
+    )
+    peak = max(int(series * phase_factor) + during, assembly_bytes + controller_bytes)
+    return MemoryEstimate(
+        control_steps,
+        values,
+        series,
+        phase_factor,
+        controller_bytes,
+        delay_line_bytes,
+        gate_bytes,
+        channel_bytes,
+        supervisor_bytes,
+        recording_bytes,
+        assembly_bytes,
+        peak,
+    )
+
+
+# --------------------------------------------------------------------------- the parts
+
+
+def sample_buffer_bytes(history_s: float, rate_hz: float, task_dimension: int) -> int:
+    """A delay line holding ``history_s`` of samples at ``rate_hz``, with its geometric growth
+    (up to twice the slots it needs): 2 x (history x rate + 1) x (1 + 3 m) x 8 B."""
+    slots = int(history_s * rate_hz + 1)
+    return 2 * slots * (1 + 3 * task_dimension) * 8
+
+
+def controller_memory_bytes(
+    window_steps: int, stack_size: int, task_dimension: int, kinematic_size: int
+) -> int:
+    """The ICL window ring buffer and the history stack of the controller's state [B]."""
+    p = kinematic_size
+    window = (window_steps + 1) * task_dimension * (p + 1) * 8
+    return window + stack_size * (p * p + p) * 8
+
+
+def message_bytes(task_dimension: int, arrays: int) -> int:
+    """One message in flight with ``arrays`` arrays of m floats [B]."""
+    return MESSAGE_BYTES + arrays * (ARRAY_BYTES + 8 * task_dimension)
+
+
+def mean_extra_delay_s(config: ExperimentConfig) -> float:
+    """The channel's mean delay beyond its smallest (jitter above its minimum plus the reorder
+    hold) [s]: by Little's law, in-flight messages = sensor rate x this."""
+    c = config.channel
+    if c is None:
+        return 0.0
+    if c.jitter == "uniform":
+        jitter = 0.5 * (c.jitter_high_s - c.jitter_low_s)
+    elif c.jitter == "gamma":
+        jitter = c.jitter_shape * c.jitter_scale_s
+    else:
+        jitter = 0.0
+    return jitter + c.reorder_probability * c.reorder_extra_delay_s
+
+
+def recording_rows(path: Path) -> tuple[int, int]:
+    """(data lines, fields per line) of a CSV file, counted without parsing it (an upper bound:
+    comment lines count as rows)."""
+    fields = 1
+    lines = 0
+    with open(path, "rb") as stream:
+        header = stream.readline()
+        fields = header.count(b",") + 1
+        while chunk := stream.read(1 << 20):
+            lines += chunk.count(b"\n")
+    return max(lines, 1), fields
+
+
+# --------------------------------------------------------------------------- a run's estimate
+
+
+def estimate_experiment_memory(
+    config: ExperimentConfig, robot: RobotModel, plots: bool | None = None
+) -> MemoryEstimate:
+    """The memory a run of ``config`` on ``robot`` needs, from their sizes alone (nothing of the
+    run is built: call it before :func:`~safesync.experiment.assembly.assemble`).
+
+    Args:
+        config: The validated experiment.
+        robot: Its robot (``assembly.build_robot``; sizes only).
+        plots: Whether figures are drawn (default: ``output.plots``).
+    """
+    from safesync.experiment import assembly
+    from safesync.setting_rules import check_window_steps
+
+    sim = config.simulation
+    control_steps = int(math.floor(sim.duration * sim.control_rate + 1e-9))
+    m, n = robot.dof, robot.plant.nq
+    draw = config.output.plots if plots is None else plots
+    window_steps = check_window_steps(config.icl.window, 1.0 / sim.control_rate, "icl.window")
+    controller = controller_memory_bytes(window_steps, config.icl.N, m, robot.kinematic.size)
+    T = config.delay.T
+    sample_rate = config.delay.sample_rate or sim.control_rate
+    delay_line = gate = channel = supervisor = recording = transient = 0
+    rows = None
+    if config.human.source == "recorded":
+        rows, fields = recording_rows(config.human.file_path)
+        kept = rows * (1 + 3 * m) * 8
+        recording = kept * (2 if _raw_source(config) else 1)
+        transient = rows * (CSV_ROW_BYTES + CSV_FIELD_BYTES * fields) + kept
+    if config.supervised:
+        c = config.channel
+        rate = sample_rate if c is None or c.sensor_rate_hz is None else c.sensor_rate_hz
+        gate = sample_buffer_bytes(assembly.gate_capacity_s(T), rate, m)
+        if rows is not None and _raw_source(config):
+            gate = min(gate, 2 * rows * (1 + 3 * m) * 8)
+        arrays = 3 if c is None or c.include_derivatives else 1
+        duplicates = 1.0 + (0.0 if c is None else c.duplicate_probability)
+        in_flight = rate * duplicates * mean_extra_delay_s(config)
+        if rows is not None and _raw_source(config):
+            in_flight = min(in_flight, rows * duplicates)
+        channel = int(in_flight * message_bytes(m, arrays))
+        rearms = None if config.safety is None else config.safety.rearm_at
+        stops = 1 + (0 if rearms is None else len(rearms))
+        supervisor = stops * FAULT_RECORD_BYTES
+        if config.safety is None or config.safety.stop_law == "critically_damped":
+            samples = sim.duration * assembly.JOINT_SAFETY_SAMPLE_HZ + 2
+            transient = max(transient, int(samples * (24 * n + MOTION_SAMPLE_BYTES)))
+    else:
+        delay_line = sample_buffer_bytes(T + 4.0 / sample_rate, sample_rate, m)
+    if config.controller.auto_gains:
+        samples = sim.duration / assembly.design_sample_dt(config) + 2
+        transient = max(transient, int(samples * (24 * n + MOTION_SAMPLE_BYTES)))
+    phases = [SIMULATION_FACTOR, WRITE_FACTOR] + ([FIGURE_FACTOR] if draw else [])
+    return estimate_run_memory(
+        control_steps,
+        assembly.recorded_series_widths(config, robot),
+        phase_factor=max(phases),
+        controller_bytes=controller,
+        delay_line_bytes=delay_line,
+        gate_bytes=gate,
+        channel_bytes=channel,
+        supervisor_bytes=supervisor,
+        recording_bytes=recording,
+        assembly_bytes=transient,
+    )
+
+
+def _raw_source(config: ExperimentConfig) -> bool:
+    return config.channel is not None and config.channel.source == "recorded"
+
+
+# --------------------------------------------------------------------------- the check
 
 
 def available_memory_bytes() -> int | None:
@@ -77,25 +300,63 @@ def available_memory_bytes() -> int | None:
     return None
 
 
-def _gib(nbytes: float) -> str:
-    return f"{nbytes / 2**30:.3g} GiB"
+def format_bytes(nbytes: float) -> str:
+    """``1.5 GiB``, ``12 MiB``, ``300 kiB`` (three significant digits)."""
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20), ("kiB", 2**10)):
+        if nbytes >= size:
+            return f"{nbytes / size:.3g} {unit}"
+    return f"{int(nbytes)} B"
+
+
+#: The key to change for the largest part of an estimate, and how.
+_ADVICE = {
+    "series": (
+        "simulation.duration",
+        "shorten simulation.duration or lower simulation.control_rate",
+    ),
+    "controller": ("icl.window", "shorten icl.window or lower icl.N"),
+    "delay_line": ("delay.T", "lower delay.T or delay.sample_rate"),
+    "gate": ("delay.T", "lower delay.T or channel.sensor_rate_hz"),
+    "channel": (
+        "channel.sensor_rate_hz",
+        "lower channel.sensor_rate_hz or the channel's jitter / reorder delay",
+    ),
+    "supervisor": ("safety.rearm_at", "schedule fewer safety.rearm_at"),
+    "recording": ("human.path", "use a shorter recording"),
+    "assembly": ("simulation.duration", "shorten simulation.duration"),
+}
+
+
+def memory_problem(estimate: MemoryEstimate, available: int | None) -> str | None:
+    """Why a run does not fit in ``available`` bytes (None: it fits, or nothing is known):
+    ``key: the run needs about ... (parts), but ... is available; what to change``."""
+    if available is None or estimate.peak_bytes <= available:
+        return None
+    parts = estimate.parts()
+    largest = max(parts, key=parts.get)
+    key, advice = _ADVICE[largest]
+    listed = ", ".join(
+        f"{name} {format_bytes(size)}" for name, size in parts.items() if size >= 2**20
+    )
+    steps = ""
+    if largest == "series":
+        fit = math.floor(estimate.control_steps * available / estimate.peak_bytes)
+        steps = (
+            f"; {estimate.control_steps} control steps x {estimate.values_per_step} recorded "
+            f"values x 8 B x{estimate.phase_factor:g}, at most about {fit} control steps fit"
+        )
+    return (
+        f"{key}: the run needs about {format_bytes(estimate.peak_bytes)} of memory ({listed}), "
+        f"but {format_bytes(available)} is available; {advice}{steps}"
+    )
 
 
 def check_run_memory(estimate: MemoryEstimate, available: int | None) -> None:
     """Refuses a run that needs more memory than is available.
 
     Raises:
-        InputError: ``simulation.duration: the run needs about ... GiB ...`` (the assembly
-            adds the file and line).
+        InputError: :func:`memory_problem`'s message (the runner adds the file and line).
     """
-    if available is None or estimate.peak_bytes <= available:
-        return
-    raise InputError(
-        f"simulation.duration: the run needs about {_gib(estimate.peak_bytes)} of memory "
-        f"({estimate.control_steps} control steps x {estimate.values_per_step} recorded values "
-        f"x 8 B = {_gib(estimate.series_bytes)}, x{WRITE_FACTOR:g} while writing, plus "
-        f"{_gib(estimate.delay_line_bytes)} of delay line), but {_gib(available)} is "
-        "available; shorten simulation.duration or lower simulation.control_rate "
-        f"(at most about {math.floor(estimate.control_steps * available / estimate.peak_bytes)} "
-        "control steps fit)"
-    )
+    problem = memory_problem(estimate, available)
+    if problem is not None:
+        raise InputError(problem)

@@ -34,7 +34,12 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync.exceptions import OutputWriteError
-from safesync.experiment.assembly import ExperimentParts, assemble, build_control_loop
+from safesync.experiment.assembly import (
+    ExperimentParts,
+    assemble,
+    build_control_loop,
+    build_experiment_robot,
+)
 from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
 from safesync.experiment.located_errors import located
@@ -44,7 +49,7 @@ from safesync.experiment.provenance import provenance, resolved_config_document
 from safesync.experiment.resources import (
     available_memory_bytes,
     check_run_memory,
-    estimate_run_memory,
+    estimate_experiment_memory,
 )
 from safesync.experiment.run_folder import (
     FIGURES_DIR,
@@ -59,7 +64,7 @@ from safesync.experiment.series_format import (
     write_series,
 )
 from safesync.experiment.summary import summarize
-from safesync.simulation.closed_loop import SimulationResult, run_closed_loop, series_widths
+from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
 from safesync.sweep.hashing import config_digest
@@ -136,11 +141,15 @@ def run_experiment(
             "(the first run on this machine compiles the numba kernels, about 15 s)",
             config.name,
         )
-        parts = assemble(config)
+        robot = build_experiment_robot(config)
+        draw = config.output.plots if plots is None else plots
+        with located(config):  # from the sizes alone, before anything of the run is built
+            check_run_memory(
+                estimate_experiment_memory(config, robot, draw), available_memory_bytes()
+            )
+        parts = assemble(config, robot)
         config = parts.config if parts.config is not None else config
         loop = build_control_loop(config, parts)
-        with located(config):  # before the recorder is allocated
-            check_run_memory(run_memory(config, parts, loop), available_memory_bytes())
         log.info("%s: assembled in %.1f s", config.name, time.perf_counter() - started)
         with claim_run_folder(
             requested,
@@ -150,18 +159,6 @@ def run_experiment(
             return _run_into(
                 folder, config, parts, loop, guard, progress, plots, started_utc, series
             )
-
-
-def run_memory(config: ExperimentConfig, parts: ExperimentParts, loop: ControlLoop):
-    """The memory estimate of a run (:mod:`~safesync.experiment.resources`)."""
-    rate = config.delay.sample_rate or config.simulation.control_rate
-    return estimate_run_memory(
-        parts.simulation.control_steps,
-        series_widths(parts.robot.plant, loop),
-        config.delay.T,
-        rate,
-        parts.robot.dof,
-    )
 
 
 def _run_into(

@@ -209,26 +209,24 @@ def _arrow_table(table: SeriesTable):
     return pa.Table.from_arrays([pa.array(column) for column in table.columns], schema=schema)
 
 
-def parquet_bytes(table: SeriesTable) -> bytes:
-    """The columns as a Parquet file (zstd), units in the field and schema metadata."""
+def write_parquet(table: SeriesTable, handle) -> None:
+    """Writes the columns as a Parquet file (zstd) into ``handle``, units in the field and
+    schema metadata (streamed: no second copy of the file in memory)."""
     import pyarrow.parquet as pq
 
-    buffer = io.BytesIO()
-    pq.write_table(_arrow_table(table), buffer, compression="zstd")
-    return buffer.getvalue()
+    pq.write_table(_arrow_table(table), handle, compression="zstd")
 
 
-def csv_bytes(table: SeriesTable) -> bytes:
-    """The columns as CSV: a header of the column names (quoted only where the CSV rules need
-    it), shortest round-trip floats."""
+def write_csv_table(table: SeriesTable, handle) -> None:
+    """Writes the columns as CSV into ``handle``: a header of the column names (quoted only
+    where the CSV rules need it), shortest round-trip floats (streamed in batches: the text,
+    about 2.5 times the binary size, is never held whole in memory)."""
     import pyarrow.csv as pc
 
     header = io.StringIO()
     csv.writer(header, lineterminator="\n").writerow(table.names)
-    buffer = io.BytesIO()
-    buffer.write(header.getvalue().encode())
-    pc.write_csv(_arrow_table(table), buffer, pc.WriteOptions(include_header=False))
-    return buffer.getvalue()
+    handle.write(header.getvalue().encode())
+    pc.write_csv(_arrow_table(table), handle, pc.WriteOptions(include_header=False))
 
 
 SERIES_FILES = ("timeseries.npz", "timeseries.parquet", "timeseries.csv")
@@ -245,10 +243,8 @@ def write_series(folder, series: Mapping[str, np.ndarray], table: SeriesTable) -
         table: The same series as named columns, from :func:`series_table`.
     """
     folder.write_npz("timeseries.npz", dict(series))
-    parquet = parquet_bytes(table)
-    folder.write("timeseries.parquet", lambda handle: handle.write(parquet))
-    text = csv_bytes(table)
-    folder.write("timeseries.csv", lambda handle: handle.write(text))
+    folder.write("timeseries.parquet", lambda handle: write_parquet(table, handle))
+    folder.write("timeseries.csv", lambda handle: write_csv_table(table, handle))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -224,6 +224,13 @@ def simulate(
 
 def series_widths(plant: RigidBodyPlant, loop: ControlLoop) -> dict[str, int | None]:
     """Width of every recorded series (None: a scalar): the simulator's own, then the loop's."""
+    return layout_widths(plant, loop.series)
+
+
+def layout_widths(
+    plant: RigidBodyPlant, loop_series: tuple[tuple[str, int | None], ...]
+) -> dict[str, int | None]:
+    """The simulator's own series (:data:`BASE_SERIES`) of this plant, then ``loop_series``."""
     n = plant.nv
     m = len(plant.task_axes)
     widths: dict[str, int | None] = {
@@ -235,7 +242,7 @@ def series_widths(plant: RigidBodyPlant, loop: ControlLoop) -> dict[str, int | N
         "p_h": m,
         "e_p": m,
     }
-    widths.update(dict(loop.series))
+    widths.update(dict(loop_series))
     return widths
 
 

@@ -57,11 +57,25 @@ class ControllerRecord(NamedTuple):
 
 def controller_series(controller: SynchronizationController) -> tuple[tuple[str, int | None], ...]:
     """Names and widths of the :class:`ControllerRecord` series of a controller."""
-    n = controller.kinematic.structure.dof
-    m = len(controller.kinematic.task_axes)
-    widths = {"p_hT": m, "e_pT": m, "eta": n, "zeta_j": controller.kinematic.size,
-              "zeta_y": controller.dynamic.size}  # fmt: skip
+    kinematic = controller.kinematic
+    return controller_series_widths(
+        kinematic.structure.dof, len(kinematic.task_axes), kinematic.size, controller.dynamic.size
+    )
+
+
+def controller_series_widths(
+    dof: int, task_dimension: int, kinematic_size: int, dynamic_size: int
+) -> tuple[tuple[str, int | None], ...]:
+    """Names and widths (None: a scalar) of the :class:`ControllerRecord` series for these
+    sizes: n joints, m task axes, the base-parameter counts of zeta_j and zeta_y."""
+    m = task_dimension
+    widths = {"p_hT": m, "e_pT": m, "eta": dof, "zeta_j": kinematic_size, "zeta_y": dynamic_size}
     return tuple((name, widths.get(name)) for name in ControllerRecord._fields)
+
+
+def prediction_series(task_dimension: int) -> tuple[tuple[str, int | None], ...]:
+    """The series the ideal loop adds with a predictor: the predicted human position."""
+    return (("p_pred", task_dimension),)
 
 
 @njit(cache=True)
@@ -237,7 +251,7 @@ class IdealDelayLoop(ControlLoop):
         self._lower_limits = None if torque_limits is None else -self.torque_limits
         self._series = controller_series(controller)
         if predictor is not None:
-            self._series = (*self._series, ("p_pred", len(controller.kinematic.task_axes)))
+            self._series = (*self._series, *prediction_series(len(controller.kinematic.task_axes)))
         self._reference_first_row = 0
         self._reference_times = np.empty(0)
         self._reference: HumanSamples | None = None

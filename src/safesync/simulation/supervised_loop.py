@@ -48,6 +48,20 @@ RECORDED_COUNTERS = (
 )
 
 
+def supervisor_series(dof: int) -> tuple[tuple[str, int | None], ...]:
+    """The series the supervised loop adds to the controller's (widths; None: a scalar)."""
+    return (
+        ("mode", None),
+        ("tau_unguarded", dof),
+        ("saturated", None),
+        ("adapted", None),
+        ("sample_age", None),
+        ("used_stamp", None),
+        ("messages", None),
+        *((f"count_{name}", None) for name in RECORDED_COUNTERS),
+    )
+
+
 class SupervisedLoop(ControlLoop):
     """Channel -> gate -> supervisor -> guarded torque, every control tick.
 
@@ -76,17 +90,7 @@ class SupervisedLoop(ControlLoop):
         self._t_prev: float | None = None
         controller = supervisor.controller
         n = controller.kinematic.structure.dof
-        self._series = (
-            *controller_series(controller),
-            ("mode", None),
-            ("tau_unguarded", n),
-            ("saturated", None),
-            ("adapted", None),
-            ("sample_age", None),
-            ("used_stamp", None),
-            ("messages", None),
-            *((f"count_{name}", None) for name in RECORDED_COUNTERS),
-        )
+        self._series = (*controller_series(controller), *supervisor_series(n))
         self.mode_steps = {mode: 0 for mode in Mode}
 
     @property
