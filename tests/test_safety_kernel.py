@@ -155,3 +155,36 @@ def test_the_python_wrappers_refuse_bad_vectors_naming_them():
         joint_over_speed_limit("fast", np.ones(1), 0.9)
     assert joint_over_speed_limit(np.array([0.5, -2.0]), np.array([1.0, 2.0]), 0.9) == 1
     assert joint_over_speed_limit(np.array([0.5, -2.0]), np.array([1.0, np.inf]), 0.9) is None
+
+
+def test_the_kernel_runs_on_views_of_stacked_records_in_a_compiled_loop():
+    """K scenarios in lockstep (a batched engine): one compiled loop over views of stacked
+    records gives what K separate SafetyChecks give."""
+    from numba import njit
+
+    from safesync.control.safety_kernel import SafetyOutputs, SafetyState, safety_check
+
+    @njit
+    def batched(errors, qdots, parameters, states, outputs, margins, joints):
+        for k in range(errors.shape[0]):
+            state = SafetyState(states.previous_error[k], states.qdot_history[k], states.filled[k])
+            out = SafetyOutputs(outputs.brake[k], outputs.predicted_speed[k])
+            margin, joint, _ = safety_check(errors[k], qdots[k], parameters, state, out)
+            margins[k] = margin
+            joints[k] = joint
+
+    K, n = 3, 2
+    p = SafetyParameters(np.array([0.4, 0.4]), np.array([2.0, 1.0]), np.array([3.0, 4.0]), DT,
+                         2 * DT, 2 * DT, 0.9, 0.8)  # fmt: skip
+    singles = [SafetyChecks(p, n) for _ in range(K)]
+    states = SafetyState(np.zeros((K, n)), np.zeros((K, 2, n)), np.zeros((K, 2), dtype=np.int64))
+    outputs = SafetyOutputs(np.zeros((K, n)), np.zeros((K, n)))
+    rng = np.random.default_rng(5)
+    for _ in range(6):
+        errors, qdots = rng.uniform(-0.3, 0.3, (K, n)), rng.uniform(-1.5, 1.5, (K, n))
+        margins, joints = np.zeros(K), np.zeros(K, dtype=np.int64)
+        batched(errors, qdots, singles[0].parameters, states, outputs, margins, joints)
+        for k, single in enumerate(singles):
+            margin, joint, _ = single.check(errors[k], qdots[k])
+            assert margins[k] == margin and joints[k] == joint
+            np.testing.assert_array_equal(outputs.brake[k], single.outputs.brake)
