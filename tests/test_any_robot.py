@@ -224,3 +224,15 @@ def test_so100_with_only_its_gripper_locked_is_refused_naming_the_joints_to_lock
 
     with pytest.raises(TaskDimensionError, match=r"5 degrees of freedom.*wrist_roll.*lock joints"):
         load_robot("so100", lock=["gripper"], task_axes="xyz")
+
+
+def test_init_locks_joints_at_given_angles_as_inspect_does(tmp_path, capsys):
+    out = tmp_path / "so100.yaml"
+    flags = ["--lock", "wrist_flex=-0.4,wrist_roll=0.2,gripper", "--task-frame", "gripper"]
+    assert cli(["init", "so100", *flags, "--out", str(out)]) == 0
+    config = load_experiment(out)
+    assert config.robot.lock == {"wrist_flex": -0.4, "wrist_roll": 0.2, "gripper": None}
+    capsys.readouterr()
+    assert cli(["init", "so100", "--lock", "gripper=open", "--out", str(tmp_path / "x.yaml")]) == 2
+    assert "--lock: joint 'gripper': expected NAME or NAME=ANGLE" in capsys.readouterr().err
+    assert not (tmp_path / "x.yaml").exists()

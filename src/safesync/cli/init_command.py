@@ -24,7 +24,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task-frame", default=None, help="frame carrying the task point")
     parser.add_argument("--task-offset", default=None, help="task-point offset x,y,z [m]")
     parser.add_argument("--task-axes", default=None, help="controlled world axes, e.g. xy, xyz")
-    parser.add_argument("--lock", default="", help="joints to lock at neutral, comma-separated")
+    parser.add_argument(
+        "--lock",
+        default="",
+        help="joints to lock, comma separated; NAME locks at the neutral value, NAME=ANGLE at "
+        "ANGLE [rad]",
+    )
     parser.add_argument("--out", type=Path, default=None, help="write the YAML here")
     parser.add_argument("--name", default=None, help="experiment name")
     parser.add_argument("--delay", type=float, default=0.3, help="delay T [s]")
@@ -57,6 +62,7 @@ def _robot_text(robot: str, out: Path | None) -> str:
 
 def execute(args: argparse.Namespace) -> int:
     """Generates the experiment and writes or prints it."""
+    from safesync.cli.inspect_command import parse_lock
     from safesync.experiment.experiment_generator import generate_experiment, render_experiment
 
     for flag, value in (("--delay", args.delay), ("--duration", args.duration)):
@@ -71,7 +77,7 @@ def execute(args: argparse.Namespace) -> int:
         task_frame=args.task_frame,
         task_offset=_offset(args.task_offset),
         task_axes=args.task_axes,
-        lock=tuple(j.strip() for j in args.lock.split(",") if j.strip()),
+        lock=parse_lock(args.lock) if args.lock.strip() else {},
         delay_s=args.delay,
         duration_s=args.duration,
         control_rate_hz=args.control_rate,

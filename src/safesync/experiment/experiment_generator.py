@@ -29,6 +29,7 @@ The result is YAML text with comments (:func:`render_experiment`).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +73,7 @@ class GeneratedExperiment:
     task_frame: str | None
     task_offset: tuple[float, float, float] | None
     task_axes: str
-    lock: tuple[str, ...]
+    lock: tuple[tuple[str, float | None], ...]
     center: tuple[float, ...]
     amplitude: tuple[float, ...]
     angular_frequency: tuple[float, ...]
@@ -91,7 +92,7 @@ class GeneratedExperiment:
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
-    kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": list(lock) or None}
+    kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": dict(lock) or None}
     if task_axes is not None:
         return load_robot(robot, task_axes=task_axes, **kwargs)
     for axes in ("xyz", "xy", "x"):
@@ -180,7 +181,7 @@ def generate_experiment(
     task_frame: str | None = None,
     task_offset: tuple[float, float, float] | None = None,
     task_axes: str | None = None,
-    lock: tuple[str, ...] = (),
+    lock: Mapping[str, float | None] | Sequence[str] = (),
     delay_s: float = 0.3,
     duration_s: float = 30.0,
     control_rate_hz: float = 100.0,
@@ -192,7 +193,8 @@ def generate_experiment(
 
     Args:
         robot: A URDF path, an example-robot-data name or a robot file (as for ``inspect``).
-        task_frame, task_offset, task_axes, lock: As for ``inspect``.
+        task_frame, task_offset, task_axes: As for ``inspect``.
+        lock: Joints to lock: name -> angle [rad] (None: neutral), or names (at neutral).
         delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz].
         seed: Seed of the random configurations.
         name: Experiment name (default: from the robot).
@@ -200,6 +202,8 @@ def generate_experiment(
     Raises:
         InputError: No configuration / path fits the rules (the message says which).
     """
+    if not isinstance(lock, Mapping):
+        lock = {str(name): None for name in lock}
     model = _load(robot, task_frame, task_offset, task_axes, lock)
     if task_offset is None:
         tip = _tip_offset(model)
@@ -298,7 +302,7 @@ def generate_experiment(
         task_frame=task_frame,
         task_offset=task_offset,
         task_axes=model.task_axes,
-        lock=tuple(lock),
+        lock=tuple(lock.items()),
         center=tuple(float(x) for x in center),
         amplitude=tuple(float(x) for x in amplitudes),
         angular_frequency=tuple(float(x) for x in frequencies),
@@ -343,7 +347,8 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         lines.append(f"  task_offset: {_list(spec.task_offset)}")
     lines.append(f"  task_axes: {spec.task_axes}")
     if spec.lock:
-        lines.append("  lock: {" + ", ".join(f"{j}: null" for j in spec.lock) + "}   # at neutral")
+        locked = ", ".join(f"{j}: {'null' if a is None else repr(float(a))}" for j, a in spec.lock)
+        lines.append(f"  lock: {{{locked}}}   # joint: angle [rad], null = neutral")
     lines += [
         "  # The model the engineer has: here a +-10 % perturbation of the URDF (masses, inertias,",
         "  # COMs, lengths). Replace by `file: <manufacturer URDF>` when you have one.",
