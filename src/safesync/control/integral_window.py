@@ -69,8 +69,12 @@ def window_push(
         U[r] = position[r] - window_positions[oldest, r]
         for c in range(cols):
             acc = 0.0
-            for k in range(held):
-                acc += window_regressors[(oldest + k) % slots, r, c]
+            slot = oldest  # the held samples oldest first, without an integer division each
+            for _ in range(held):
+                acc += window_regressors[slot, r, c]
+                slot += 1
+                if slot == slots:
+                    slot = 0
             acc -= 0.5 * (window_regressors[oldest, r, c] + regressor[r, c])
             Y[r, c] = step_s * acc
     return True

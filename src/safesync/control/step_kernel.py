@@ -448,9 +448,13 @@ def commit_step(adapt, position, settings, state, out):
     )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def controller_step(inputs, structure, settings, state, out, adapt):
     """:func:`compute_step`, then :func:`commit_step` if the step is ``STATUS_OK``.
+
+    Inlined into its compiled callers (``inline="always"``): a compiled call that receives the
+    records increfs and decrefs every array in them (about 50, each an atomic operation), which
+    for this two-line composition cost as much as a law; inlined, only the two halves pay it.
 
     Returns:
         The fields of the computation's :class:`StepReport` (a plain tuple, see

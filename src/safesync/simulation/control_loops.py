@@ -78,13 +78,14 @@ def prediction_series(task_dimension: int) -> tuple[tuple[str, int | None], ...]
     return (("p_pred", task_dimension),)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def recorded_controller_step(row, inputs, structure, settings, state, out, adapt, record):
     """:func:`~safesync.control.step_kernel.controller_step`, recorded in ``row`` of ``record``.
 
-    The estimates are recorded before the step, the reference, e_pT, eta and the diagnostics
-    after it (the stack's after the commit); nothing but the estimates is written when the step
-    fails (its report says why).
+    Inlined into :func:`ideal_tick` (``inline="always"``, see
+    :func:`~safesync.control.step_kernel.controller_step`). The estimates are recorded before
+    the step, the reference, e_pT, eta and the diagnostics after it (the stack's after the
+    commit); nothing but the estimates is written when the step fails (its report says why).
 
     Returns:
         The fields of the :class:`~safesync.control.step_kernel.StepReport` (a plain tuple).
