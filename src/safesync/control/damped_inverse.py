@@ -22,7 +22,9 @@ and d(lambda^2)/dt = -4 lambda_max^2 (1 - r^2) r sigmadot_min / epsilon (r = sig
 inside the damping zone,
 with sigmadot_min = u_min^T Jdot v_min (the derivative of a simple singular value).
 
-One body: :func:`damped_inverse` (compiled, allocation-free apart from the SVD) is what the
+One body: :func:`damped_inverse` (compiled, allocation-free apart from the SVD,
+:func:`~safesync.control.linear_algebra.svd_into`: LAPACK's dgesdd as ``np.linalg.svd``
+calls it, bit for bit, without its per-call overhead) is what the
 control step calls; :func:`robust_inverse` validates and wraps it for Python callers. Both
 inverses are formed from the SVD J = U diag(sigma) V^T: J^-1 = V diag(1/sigma) U^T and
 A^-1 = V diag(1/(sigma^2 + lambda^2)) V^T.
@@ -37,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from safesync import setting_rules
-from safesync.control.linear_algebra import matmul_into
+from safesync.control.linear_algebra import matmul_into, svd_into
 from safesync.exceptions import InputError
 
 
@@ -92,7 +94,10 @@ def damped_inverse(jacobian, jacobian_rate, damped, damping, threshold, inverse,
         (sigma_min [m/rad], lambda^2 [m^2/rad^2]); lambda^2 = 0 means the exact inverse.
     """
     n = jacobian.shape[0]
-    left, sigma, right_t = np.linalg.svd(jacobian)
+    factors = np.empty((2, n, n))
+    left, right_t = factors[0], factors[1]
+    sigma = np.empty(n)
+    svd_into(jacobian, left, sigma, right_t)
     sigma_min = sigma[n - 1]
     damping_sq = 0.0
     damping_sq_rate = 0.0
