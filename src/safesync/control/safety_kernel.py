@@ -27,11 +27,12 @@ amplifies (:mod:`safesync.control.joint_safety`).
 Records, as in :mod:`safesync.control.step_kernel`: :class:`SafetyParameters` (the limits and
 horizons, constant over a run), :class:`SafetyState` (what the checks remember between ticks),
 :class:`SafetyOutputs`. Every array can be stacked with a leading dimension K for K scenarios in
-lockstep; a batched engine calls ``safety_check(error[k], qdot[k], parameters_k,
-SafetyState(*(f[k] for f in states)), SafetyOutputs(*(f[k] for f in outputs)))`` inside its
-own compiled loop. :func:`neutral_parameters` is the record of a supervisor without a joint
-safety record (``safety.stop_law: fixed``): horizon 0 (the current margin), no velocity limit
-(no speed stop, no brake), so the same call serves both.
+lockstep; a batched engine calls, inside its own compiled loop over k, ``safety_check(error[k],
+qdot[k], parameters, SafetyState(states.previous_error[k], states.qdot_history[k],
+states.filled[k]), SafetyOutputs(outputs.brake[k], outputs.predicted_speed[k]))`` (views, no
+copies; ``tests/test_safety_kernel.py`` runs it). :func:`neutral_parameters` is the record
+of a supervisor without a joint safety record (``safety.stop_law: fixed``): horizon 0 (the
+current margin), no velocity limit (no speed stop, no brake), so the same call serves both.
 """
 
 from __future__ import annotations
@@ -233,11 +234,13 @@ class SafetyChecks:
             self.outputs,
         )  # fmt: skip
 
-    def _shape_error(self, error: np.ndarray, qdot: np.ndarray) -> InputError:
-        return InputError(
-            f"safety check: expected e_pT of shape {self._error_shape} [m] and qdot of shape "
-            f"{self._qdot_shape} [rad/s], got {error.shape} and {qdot.shape}"
-        )
+    def _qdot(self, qdot: np.ndarray) -> np.ndarray:
+        qdot = np.ascontiguousarray(qdot, dtype=np.float64)
+        if qdot.shape != self._qdot_shape:
+            raise InputError(
+                f"safety check: expected qdot of shape {self._qdot_shape} [rad/s], got {qdot.shape}"
+            )
+        return qdot
 
     def check(self, error: np.ndarray, qdot: np.ndarray) -> tuple[float, int, bool]:
         """One tick's checks (:func:`safety_check`): advances the state, writes the outputs.
@@ -250,20 +253,18 @@ class SafetyChecks:
             (predicted margin [-], joint over its speed limit or -1, whether the brake engaged).
         """
         error = np.ascontiguousarray(error, dtype=np.float64)
-        qdot = np.ascontiguousarray(qdot, dtype=np.float64)
-        if error.shape != self._error_shape or qdot.shape != self._qdot_shape:
-            raise self._shape_error(error, qdot)
-        return self._check(error, qdot, self.parameters, self.state, self.outputs)
+        if error.shape != self._error_shape:
+            raise InputError(
+                f"safety check: expected e_pT of shape {self._error_shape} [m], got {error.shape}"
+            )
+        return self._check(error, self._qdot(qdot), self.parameters, self.state, self.outputs)
 
     def brake(self, qdot: np.ndarray) -> bool:
         """The velocity brake alone (``velocity_guard.brake_torque``) into ``outputs.brake``,
         for a tick that runs no check (a stopped one); whether it engaged."""
         p = self.parameters
-        qdot = np.ascontiguousarray(qdot, dtype=np.float64)
-        if qdot.shape != self._qdot_shape:
-            raise self._shape_error(self.state.previous_error, qdot)
         engaged = brake_torque(
-            qdot, p.velocity_limits, p.brake_gains, p.brake_fraction, self.outputs.brake
+            self._qdot(qdot), p.velocity_limits, p.brake_gains, p.brake_fraction, self.outputs.brake
         )
         return bool(engaged)
 
