@@ -236,3 +236,18 @@ def test_init_locks_joints_at_given_angles_as_inspect_does(tmp_path, capsys):
     assert cli(["init", "so100", "--lock", "gripper=open", "--out", str(tmp_path / "x.yaml")]) == 2
     assert "--lock: joint 'gripper': expected NAME or NAME=ANGLE" in capsys.readouterr().err
     assert not (tmp_path / "x.yaml").exists()
+
+
+def test_a_frame_name_shared_by_no_link_or_by_none_is_a_typed_error_listing_the_frames():
+    from safesync.exceptions import UnknownFrameError
+    from safesync.model.pinocchio_loading import frame_index
+
+    model, path = _so100_full_model()
+    assert model.frames[frame_index(model, "gripper", path)].type == pin.FrameType.BODY
+    jaw = model.frames[frame_index(model, "jaw", path)]
+    for kind in (pin.FrameType.OP_FRAME, pin.FrameType.SENSOR):  # one name, neither a link
+        model.addFrame(pin.Frame("marker", jaw.parentJoint, pin.SE3.Identity(), kind))
+    with pytest.raises(UnknownFrameError, match=r"'marker' is ambiguous.*marker \(SENSOR\)"):
+        frame_index(model, "marker", path)
+    with pytest.raises(UnknownFrameError, match=r"'nowhere' does not exist; frames: .*jaw \("):
+        frame_index(model, "nowhere", path)

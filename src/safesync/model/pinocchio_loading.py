@@ -363,13 +363,12 @@ def frame_index(model: pin.Model, name: str, path: Path | str) -> int:
             a link; the message lists the frames.
     """
     matches = [i for i, frame in enumerate(model.frames) if frame.name == name]
-    if len(matches) > 1:
-        matches = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
-    if len(matches) != 1:
-        frames = ", ".join(f"{f.name} ({f.type.name})" for f in model.frames)
-        problem = "does not exist" if not matches else "is ambiguous (several frames)"
-        raise UnknownFrameError(f"{path}: task frame {name!r} {problem}; frames: {frames}")
-    return matches[0]
+    links = [i for i in matches if model.frames[i].type == pin.FrameType.BODY]
+    if len(matches) == 1 or len(links) == 1:
+        return matches[0] if len(matches) == 1 else links[0]
+    frames = ", ".join(f"{f.name} ({f.type.name})" for f in model.frames)
+    problem = "does not exist" if not matches else "is ambiguous (several frames, not one link)"
+    raise UnknownFrameError(f"{path}: task frame {name!r} {problem}; frames: {frames}")
 
 
 def _lock_joints(model: pin.Model, locked: dict, path: Path) -> pin.Model:
