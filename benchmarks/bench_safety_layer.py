@@ -11,7 +11,8 @@ per control tick, against what the supervisor did before it (the current barrier
   limits) and engaged (plus the subtraction tau - b the supervisor then does);
 * ideal loop: the effort-limit clip of the applied torque (``torque_guard.clipped``).
 
-Medians of repeated batches, in one process; print ``uptime`` with the numbers.
+Medians over rounds of short batches, the cases round-robin within each round (so a change
+of the machine's load hits them alike), in one process; the load average is printed.
 
     .venv/bin/python benchmarks/bench_safety_layer.py
 """
@@ -28,19 +29,26 @@ from safesync.control.barrier import margin_value
 from safesync.control.safety_kernel import SafetyChecks, SafetyParameters
 from safesync.control.torque_guard import clipped
 
-BATCH = 20000
-REPEATS = 9
+BATCH = 5000
+ROUNDS = 41
 
 
-def per_call_us(function, *args) -> float:
-    """Median over REPEATS batches of the time of one call [us]."""
-    times = []
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        for _ in range(BATCH):
-            function(*args)
-        times.append((time.perf_counter() - start) / BATCH * 1e6)
-    return statistics.median(times)
+def batch_us(function, *args) -> float:
+    """The time of one call [us], from one batch of BATCH calls."""
+    start = time.perf_counter()
+    for _ in range(BATCH):
+        function(*args)
+    return (time.perf_counter() - start) / BATCH * 1e6
+
+
+def medians_us(cases: dict[str, tuple]) -> dict[str, float]:
+    """Median over ROUNDS of each case's per-call time [us]; the cases go round-robin inside
+    every round, so a change of the machine's load hits all of them alike."""
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    for _ in range(ROUNDS):
+        for name, (function, *args) in cases.items():
+            times[name].append(batch_us(function, *args))
+    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def checked_and_braked(checks: SafetyChecks, error, qdot, torque):
@@ -66,11 +74,16 @@ def main() -> None:
         fast = np.full(n, 2.6)  # above the brake's 0.8 v_max, below the stop's 0.9 v_max
         checks.check(error, fast)
         assert checks.check(error, fast)[2], "the brake must engage in the engaged case"
-        base = per_call_us(margin_value, error, bounds)
-        idle = per_call_us(checked_and_braked, checks, error, qdot, torque)
-        engaged = per_call_us(checked_and_braked, checks, error, fast, torque)
         lower, upper = -np.full(n, 2.0), np.full(n, 2.0)
-        clip = per_call_us(clipped, torque, lower, upper)
+        t = medians_us(
+            {
+                "base": (margin_value, error, bounds),
+                "idle": (checked_and_braked, checks, error, qdot, torque),
+                "engaged": (checked_and_braked, checks, error, fast, torque),
+                "clip": (clipped, torque, lower, upper),
+            }
+        )
+        base, idle, engaged, clip = t["base"], t["idle"], t["engaged"], t["clip"]
         print(f"| {n} | {base:.2f} | {idle:.2f} | {engaged:.2f} | {idle - base:.2f} | {clip:.2f} |")
 
 
