@@ -108,7 +108,7 @@ def recorded_controller_step(row, inputs, structure, settings, state, out, adapt
 
 
 @njit(cache=True)
-def ideal_tick(row, j, q, qdot, position, reference, limits, structure, settings, state, out,
+def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, settings, state, out,
                adapt, record, applied):  # fmt: skip
     """One tick of the ideal loop in one compiled call: the controller step on row ``j`` of the
     delayed reference block, recorded in ``row`` (:func:`recorded_controller_step`), and the
@@ -117,6 +117,7 @@ def ideal_tick(row, j, q, qdot, position, reference, limits, structure, settings
 
     Args:
         row: Recorder row of the tick.
+        t: Time of the tick [s] (the state's ``last_time`` after a ``STATUS_OK`` step).
         j: Row of the tick in ``reference``.
         q: Joint configuration, (nq,); qdot: joint velocity [rad/s], (n,); position: measured
             task position p(t) [m], (rows,).
@@ -135,6 +136,7 @@ def ideal_tick(row, j, q, qdot, position, reference, limits, structure, settings
     report = recorded_controller_step(row, inputs, structure, settings, state, out, adapt, record)
     if report[0] == step_kernel.STATUS_OK:
         applied[:] = clipped(out.torque, limits[0], limits[1])
+        state.last_time[0] = t
     return report
 
 
@@ -348,14 +350,13 @@ class IdealDelayLoop(ControlLoop):
         durations = self.step_durations_ns
         start = time.perf_counter_ns() if durations is not None else 0
         report = self._tick(
-            row, j, q, qdot, position, reference, self._limits, controller.step_structure,
-            controller.step_settings, controller.state, out, self.adapt, record, applied,
+            row, float(t), j, q, qdot, position, reference, self._limits, self._structure,
+            self._settings, controller.state, out, self.adapt, record, applied,
         )  # fmt: skip
         if durations is not None:
             durations.append(time.perf_counter_ns() - start)
         if report[0] != step_kernel.STATUS_OK:
             controller.raise_step_fault(t, StepReport(*report), out)
-        controller.state.last_time[0] = t
         if self.predictor is not None:
             arrays["p_pred"][row] = reference.position[0]
             arrays["p_hT"][row] = delayed.position
@@ -385,10 +386,12 @@ class IdealDelayLoop(ControlLoop):
         unlimited = np.full(n, np.inf) if self.torque_limits is None else self.torque_limits
         self._limits = (-unlimited, np.array(unlimited, dtype=np.float64))
         reference = HumanSamples(*(np.ascontiguousarray(x, dtype=np.float64) for x in reference))
+        self._structure = controller.step_structure  # fixed for the controller's life
+        self._settings = controller.step_settings
         self._tick = entry_point(
-            ideal_tick, 0, 0, q, qdot, position, reference, self._limits,
-            controller.step_structure, controller.step_settings, controller.state, self._outputs,
-            self.adapt, record, self._applied_torque,
+            ideal_tick, 0, 0.0, 0, q, qdot, position, reference, self._limits, self._structure,
+            self._settings, controller.state, self._outputs, self.adapt, record,
+            self._applied_torque,
         )  # fmt: skip
         self._record = record
         return record
