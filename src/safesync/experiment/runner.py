@@ -135,69 +135,118 @@ def run_experiment(
     check_output_location(requested)  # a bad --out is refused before the expensive assembly
     started_utc = datetime.datetime.now(datetime.UTC)
     with InterruptionGuard() as guard:
-        started = time.perf_counter()
-        log.info(
-            "%s: assembling the robot model and the controller "
-            "(the first run on this machine compiles the numba kernels, about 15 s)",
-            config.name,
-        )
-        robot = build_experiment_robot(config)
-        draw = config.output.plots if plots is None else plots
-        with located(config):  # from the sizes alone, before anything of the run is built
-            check_run_memory(
-                estimate_experiment_memory(config, robot, draw), available_memory_bytes()
-            )
-        parts = assemble(config, robot)
-        config = parts.config if parts.config is not None else config
-        loop = build_control_loop(config, parts)
-        log.info("%s: assembled in %.1f s", config.name, time.perf_counter() - started)
+        prepared = prepare_run(config, plots)
         with claim_run_folder(
             requested,
             explicit=explicit,
-            overwrite=config.output.overwrite if overwrite is None else overwrite,
+            overwrite=prepared.config.output.overwrite if overwrite is None else overwrite,
         ) as folder:
-            return _run_into(
-                folder, config, parts, loop, guard, progress, plots, started_utc, series
-            )
+            return _run_into(folder, prepared, guard, progress, plots, started_utc, series)
+
+
+class PreparedRun(NamedTuple):
+    """A run ready to simulate: the resolved config, its parts and its control loop."""
+
+    config: ExperimentConfig
+    parts: ExperimentParts
+    loop: ControlLoop
+
+
+def prepare_run(config: ExperimentConfig, plots: bool | None = None) -> PreparedRun:
+    """Checks a run's memory estimate and assembles it (nothing is written).
+
+    Args:
+        config: The validated experiment.
+        plots: Whether its figures will be drawn (default: ``output.plots``; the estimate
+            counts the plotting phase).
+
+    Raises:
+        InputError: Bad input, as :func:`run_experiment`.
+        InputError: Also when the run would not fit in memory (``check_run_memory``).
+    """
+    started = time.perf_counter()
+    log.info(
+        "%s: assembling the robot model and the controller "
+        "(the first run on this machine compiles the numba kernels, about 15 s)",
+        config.name,
+    )
+    robot = build_experiment_robot(config)
+    draw = config.output.plots if plots is None else plots
+    with located(config):  # from the sizes alone, before anything of the run is built
+        check_run_memory(estimate_experiment_memory(config, robot, draw), available_memory_bytes())
+    parts = assemble(config, robot)
+    config = parts.config if parts.config is not None else config
+    loop = build_control_loop(config, parts)
+    log.info("%s: assembled in %.1f s", config.name, time.perf_counter() - started)
+    return PreparedRun(config, parts, loop)
 
 
 def _run_into(
     folder: RunFolder,
-    config: ExperimentConfig,
-    parts: ExperimentParts,
-    loop: ControlLoop,
+    prepared: PreparedRun,
     guard: InterruptionGuard,
     progress: Callable[[int, int], None] | None,
     plots: bool | None,
     started_utc: datetime.datetime,
     series: bool = True,
 ) -> RunOutcome:
-    robot = parts.robot
-    document = config.to_dict()
+    config, parts, loop = prepared
     try:
-        folder.write_yaml("config.resolved.yaml", resolved_config_document(document, folder.path))
-        log.info(
-            "%s: simulating %.1f s at %.0f Hz control / %.0f Hz plant",
-            config.name,
-            config.simulation.duration,
-            config.simulation.control_rate,
-            config.simulation.plant_rate,
-        )
+        begin_run(folder, config)
         try:
             result = run_closed_loop(
-                robot.plant, loop, parts.human, parts.initial_state, parts.simulation, progress
-            )
+                parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation,
+                progress,
+            )  # fmt: skip
         finally:
             if hasattr(progress, "close"):  # a progress bar ends with the simulation
                 progress.close()
     except KeyboardInterrupt as exc:  # before the loop's own handler took over
-        record = interruption_record(getattr(exc, "signal_number", None), "setup")
-        with guard.deferred(), contextlib.suppress(OutputWriteError):
-            folder.write_json(
-                "summary.json",
-                {"name": config.name, "completed": False, "fault": None, "interruption": record},
-            )
+        record_setup_interruption(folder, config, guard, getattr(exc, "signal_number", None))
         raise
+    return finish_run(folder, prepared, result, guard, plots, started_utc, series)
+
+
+def begin_run(folder: RunFolder, config: ExperimentConfig) -> None:
+    """What a run folder holds before the simulation: ``config.resolved.yaml``."""
+    folder.write_yaml(
+        "config.resolved.yaml", resolved_config_document(config.to_dict(), folder.path)
+    )
+    log.info(
+        "%s: simulating %.1f s at %.0f Hz control / %.0f Hz plant",
+        config.name,
+        config.simulation.duration,
+        config.simulation.control_rate,
+        config.simulation.plant_rate,
+    )
+
+
+def record_setup_interruption(
+    folder: RunFolder, config: ExperimentConfig, guard: InterruptionGuard, signal_number
+) -> None:
+    """The summary of a run a signal stopped before its simulation started."""
+    record = interruption_record(signal_number, "setup")
+    with guard.deferred(), contextlib.suppress(OutputWriteError):
+        folder.write_json(
+            "summary.json",
+            {"name": config.name, "completed": False, "fault": None, "interruption": record},
+        )
+
+
+def finish_run(
+    folder: RunFolder,
+    prepared: PreparedRun,
+    result: SimulationResult,
+    guard: InterruptionGuard,
+    plots: bool | None,
+    started_utc: datetime.datetime,
+    series: bool = True,
+) -> RunOutcome:
+    """Writes a simulated run's folder: the summary, the series, the figures (see
+    :func:`run_experiment` for the order and what a signal does); the simulation may have been
+    made one by one or in a batch (:mod:`safesync.simulation.batched_loop`)."""
+    config, parts, loop = prepared
+    document = config.to_dict()
     if result.fault is not None:
         log.warning(
             "%s: stopped at t = %.3f s: %s (%s)",

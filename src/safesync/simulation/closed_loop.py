@@ -117,6 +117,26 @@ class FaultRecord:
 REFERENCE_BLOCK_TICKS = 1024
 """Ticks of open-loop human reference evaluated at once (see the module docstring)."""
 
+
+def fault_record(exc: BaseException, time_s: float) -> FaultRecord:
+    """The record of what ended a run at ``time_s`` [s] (call it in the ``except`` clause):
+
+    * a :class:`~safesync.exceptions.RuntimeFault` (a barrier violation, a non-finite state):
+      its class name and message;
+    * ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM/SIGHUP under the runner's guard):
+      ``interrupted``;
+    * anything else is a bug: its class, ``unexpected error: ...`` and the traceback, so the
+      data and the reason are kept and the run is never lost.
+    """
+    if isinstance(exc, RuntimeFault):
+        return FaultRecord(type(exc).__name__, str(exc), time_s)
+    if isinstance(exc, KeyboardInterrupt):
+        return FaultRecord("interrupted", str(exc) or "interrupted by the user (Ctrl-C)", time_s)
+    return FaultRecord(
+        type(exc).__name__, f"unexpected error: {exc}", time_s, traceback.format_exc()
+    )
+
+
 BASE_SERIES = ("t", "q", "qdot", "tau", "p", "p_h", "e_p")
 """Series recorded by the simulator itself; a control loop adds its own (``ControlLoop.series``)."""
 
@@ -316,13 +336,7 @@ def run_closed_loop(
                 state = scipy_hold(plant, state, torque, period, settings.rtol, settings.atol)
             if not finite(state.q, state.v):
                 raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
-    except RuntimeFault as exc:
-        fault = FaultRecord(type(exc).__name__, str(exc), t)
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP under the runner's guard
-        fault = FaultRecord("interrupted", str(exc) or "interrupted by the user (Ctrl-C)", t)
-    except Exception as exc:  # a bug: keep the data and the reason, never lose the run
-        fault = FaultRecord(
-            type(exc).__name__, f"unexpected error: {exc}", t, traceback.format_exc()
-        )
+    except (Exception, KeyboardInterrupt) as exc:
+        fault = fault_record(exc, t)
     wall = time.perf_counter() - start
     return SimulationResult(recorder.series(), fault is None, fault, wall, state)

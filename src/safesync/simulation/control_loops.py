@@ -296,9 +296,7 @@ class IdealDelayLoop(ControlLoop):
         state = self.controller.state
         zeta_j = state.zeta_j.copy()
         zeta_y = state.zeta_y.copy()
-        reference = delayed
-        if self.predictor is not None:
-            reference = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
+        reference = self.reference(delayed)
         out = self.controller.step(Measurement(t, q, qdot, position, reference), self.adapt)
         values = diagnostics_values(out.diagnostics)
         if self.predictor is not None:
@@ -308,6 +306,14 @@ class IdealDelayLoop(ControlLoop):
         values["zeta_j"] = zeta_j
         values["zeta_y"] = zeta_y
         return LoopStep(self._applied(out.torque), values)
+
+    def reference(self, delayed: HumanSample) -> HumanSample:
+        """What the controller follows at a tick: the delayed sample, or with a predictor the
+        clamped prediction from it (a stateful predictor learns from it: call once per tick,
+        in time order)."""
+        if self.predictor is None:
+            return delayed
+        return self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
 
     def _applied(self, torque: np.ndarray) -> np.ndarray:
         """The commanded torque clipped to the actuator limits (unchanged without limits)."""
@@ -337,7 +343,7 @@ class IdealDelayLoop(ControlLoop):
         reference, j = self._delayed_block(row, t)
         if self.predictor is not None:
             delayed = reference.row(j)
-            predicted = self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
+            predicted = self.reference(delayed)
             reference, j = HumanSamples(np.array([t]), *(x[np.newaxis] for x in predicted[1:])), 0
         q = np.ascontiguousarray(q, dtype=np.float64)
         qdot = np.ascontiguousarray(qdot, dtype=np.float64)

@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 from safesync.compiled import entry_point
 from safesync.exceptions import InputError
-from safesync.model.plant import RigidBodyPlant
+from safesync.model.plant import ABA_CONVENTION, RigidBodyPlant
 
 
 class PlantState(NamedTuple):
@@ -129,7 +129,7 @@ class Rk4Hold:
         work[_COULOMB] = friction.coulomb
         self._work = work
         self._stage_rows = (work[_QS], work[_VS], work[_TAUS])
-        example = pin.aba(model, plant.data, work[_QS], work[_VS], work[_TAUS])
+        example = pin.aba(model, plant.data, work[_QS], work[_VS], work[_TAUS], ABA_CONVENTION)
         if not (
             isinstance(example, np.ndarray)
             and example.dtype == np.float64
@@ -152,13 +152,113 @@ class Rk4Hold:
         _rk4_begin(work, state.q, state.v, torque, smoothing)
         model, data = self.plant.model, self.plant.data
         qs, vs, taus = self._stage_rows
-        aba, advance, h = pin.aba, self._advance, self.step_s
+        aba, advance, h, c = pin.aba, self._advance, self.step_s, ABA_CONVENTION
         for _ in range(self.steps):
-            advance(0, aba(model, data, qs, vs, taus), work, h, smoothing)
-            advance(1, aba(model, data, qs, vs, taus), work, h, smoothing)
-            advance(2, aba(model, data, qs, vs, taus), work, h, smoothing)
-            advance(3, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(0, aba(model, data, qs, vs, taus, c), work, h, smoothing)
+            advance(1, aba(model, data, qs, vs, taus, c), work, h, smoothing)
+            advance(2, aba(model, data, qs, vs, taus, c), work, h, smoothing)
+            advance(3, aba(model, data, qs, vs, taus, c), work, h, smoothing)
         return PlantState(work[_Q].copy(), work[_V].copy())
+
+
+@njit(cache=True)
+def _rk4_begin_batch(work, q, v, torque, smoothing):
+    """:func:`_rk4_begin` of every member k of a batch: ``work`` (10, K, n), q, v, torque
+    (K, n)."""
+    for k in range(work.shape[1]):
+        _rk4_begin(work[:, k, :], q[k], v[k], torque[k], smoothing)
+
+
+@njit(cache=True)
+def _rk4_advance_batch(stage, accelerations, work, h, smoothing):
+    """:func:`_rk4_advance` of every member k of a batch: ``accelerations`` (K, n), ``work``
+    (10, K, n)."""
+    for k in range(work.shape[1]):
+        _rk4_advance(stage, accelerations[k], work[:, k, :], h, smoothing)
+
+
+class BatchedRk4Hold:
+    """:class:`Rk4Hold` for K plants of one robot in lockstep, each with its own held torque.
+
+    Each RK4 stage is one ``pinocchio.abaInParallel`` call on a ``pinocchio.ModelPool`` (the K
+    stage states as the columns of (n, K) matrices, which are transposed views of this
+    object's (K, n) work rows, so nothing is copied) and one compiled update of the K stages
+    (:func:`_rk4_advance` per member): two dispatches per stage, whatever K. ``abaInParallel``
+    computes ABA in Pinocchio's WORLD convention, which :class:`Rk4Hold` uses too
+    (``ABA_CONVENTION``): member k advances bit for bit as the one-by-one run of its plant.
+
+    Args:
+        plant: The true plant shared by the K members (Euclidean configuration, nq == nv).
+        step_s: Plant step h [s].
+        steps: Plant steps per control period.
+        members: K.
+        threads: Threads of ``abaInParallel`` (its pool holds one model and data per thread).
+
+    Raises:
+        InputError: If the plant has continuous joints, or K or threads < 1.
+    """
+
+    def __init__(
+        self, plant: RigidBodyPlant, step_s: float, steps: int, members: int, threads: int = 1
+    ) -> None:
+        model = plant.model
+        if model.nq != model.nv:
+            raise InputError("BatchedRk4Hold needs nq == nv (no continuous joints)")
+        if members < 1 or threads < 1:
+            raise InputError(f"BatchedRk4Hold: members and threads must be >= 1, got "
+                             f"{members} and {threads}")  # fmt: skip
+        self.plant = plant
+        self.step_s = float(step_s)
+        self.steps = int(steps)
+        self.threads = int(threads)
+        self._pool = pin.ModelPool(model, self.threads)
+        self._smoothing = float(plant.friction.smoothing)
+        work = np.zeros((10, members, model.nv))
+        work[_VISCOUS] = plant.friction.viscous
+        work[_COULOMB] = plant.friction.coulomb
+        self._work = work
+        self._accelerations = np.zeros((members, model.nv))
+        self._advance = entry_point(
+            _rk4_advance_batch, 0, self._accelerations, work, self.step_s, 1.0
+        )
+
+    @property
+    def q(self) -> np.ndarray:
+        """The K configurations, (K, n), a view that every period updates."""
+        return self._work[_Q]
+
+    @property
+    def v(self) -> np.ndarray:
+        """The K velocities [rad/s], (K, n), a view that every period updates."""
+        return self._work[_V]
+
+    def load(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Sets the K states (q, v each (K, n))."""
+        self._work[_Q] = q
+        self._work[_V] = v
+
+    def __call__(self, torque: np.ndarray) -> None:
+        """Advances the K states (:attr:`q`, :attr:`v`) one control period in place.
+
+        Args:
+            torque: The K held joint torques [N m], (K, n).
+        """
+        work = self._work
+        smoothing = self._smoothing
+        _rk4_begin_batch(work, work[_Q], work[_V], torque, smoothing)
+        qs, vs, taus, out = work[_QS].T, work[_VS].T, work[_TAUS].T, self._accelerations.T
+        accelerations = self._accelerations
+        aba, pool, threads = pin.abaInParallel, self._pool, self.threads
+        advance, h = self._advance, self.step_s
+        for _ in range(self.steps):
+            aba(threads, pool, qs, vs, taus, out)
+            advance(0, accelerations, work, h, smoothing)
+            aba(threads, pool, qs, vs, taus, out)
+            advance(1, accelerations, work, h, smoothing)
+            aba(threads, pool, qs, vs, taus, out)
+            advance(2, accelerations, work, h, smoothing)
+            aba(threads, pool, qs, vs, taus, out)
+            advance(3, accelerations, work, h, smoothing)
 
 
 def rk4_hold(

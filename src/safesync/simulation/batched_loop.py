@@ -1,0 +1,406 @@
+"""K runs of the ideal loop in lockstep: one robot, one time base, K controllers and plants.
+
+Members share the robot (the true plant), the rates and the duration; each has its own
+controller (gains, estimates, nominal model, variant), delay, human reference, torque limits
+and initial state. Per control tick the batch makes
+
+* one compiled call that runs the K controller steps and records them
+  (:func:`batched_controller_tick`: issue 8's :func:`~safesync.simulation.control_loops.
+  recorded_controller_step` on the row views of the stacked records,
+  :mod:`~safesync.simulation.record_batches`; no control law has a second body);
+* one vectorized clip to the torque limits and the recording of the simulator's own series;
+* per RK4 stage one ``pinocchio.abaInParallel`` call and one compiled stage update for the K
+  plants (:class:`~safesync.simulation.integrators.BatchedRk4Hold`).
+
+The Python and dispatch calls per tick do not grow with K, except the true task position, one
+``pinocchio`` forward-kinematics call per member (Pinocchio has no batched one).
+
+The human is open loop in the ideal loop (nothing the robot does changes what it sees), so each
+member's reference (the true human, the delayed sample and what the controller follows) is
+computed for every tick before the loop by the member's own delay line, predictor and
+trajectory (:func:`human_reference`), in the order the one-by-one loop calls them; members
+with equal ``reference_key`` share it.
+
+Each member's result is the one-by-one :func:`~safesync.simulation.closed_loop.run_closed_loop`
+of its plant and loop, bit for bit: the same compiled step on the same numbers, the same ABA (in
+the WORLD convention both use), the same RK4 updates. A member that faults (a barrier
+violation, a non-finite controller output or plant state, an error in its reference) stops at
+its time with the one-by-one run's fault record and series; the others go on. Its wall time is
+the batch's divided by K.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Hashable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from safesync.compiled import entry_point
+from safesync.control.step_kernel import (
+    STATUS_OK,
+    ControllerState,
+    StepInputs,
+    StepOutputs,
+    StepReport,
+    StepSettings,
+    StepStructure,
+)
+from safesync.exceptions import InputError, RuntimeFault
+from safesync.human.trajectory import HumanTrajectory
+from safesync.model.plant import RigidBodyPlant
+from safesync.simulation.closed_loop import (
+    FaultRecord,
+    SimulationResult,
+    SimulationSettings,
+    fault_record,
+    series_widths,
+)
+from safesync.simulation.control_loops import (
+    ControllerRecord,
+    IdealDelayLoop,
+    applied_torque,
+    recorded_controller_step,
+)
+from safesync.simulation.integrators import BatchedRk4Hold, PlantState
+from safesync.simulation.record_batches import member_views, row_view, stack_records
+
+_inputs_row = row_view(StepInputs)
+_structure_row = row_view(StepStructure)
+_settings_row = row_view(StepSettings)
+_state_row = row_view(ControllerState)
+_outputs_row = row_view(StepOutputs)
+_record_row = row_view(ControllerRecord)
+
+#: Columns of the per-member report array, the fields of a StepReport.
+_REPORT_FIELDS = len(StepReport._fields)
+
+
+@njit
+def batched_controller_tick(
+    row, t, active, inputs, structure, settings, states, outputs, adapt, records, reports
+):
+    """The controller step of every active member k, recorded in row ``row`` of its record.
+
+    Each argument after ``active`` is a record stacked along K
+    (:func:`~safesync.simulation.record_batches.stack_records`); ``adapt`` is (K,) bool,
+    ``reports`` (K, 6) receives each member's :class:`StepReport` fields. A member whose step
+    succeeds has its ``last_time`` set to ``t`` (as the one-by-one loop does).
+    """
+    for k in range(active.shape[0]):
+        if not active[k]:
+            continue
+        report = recorded_controller_step(
+            row, _inputs_row(inputs, k), _structure_row(structure, k), _settings_row(settings, k),
+            _state_row(states, k), _outputs_row(outputs, k), adapt[k], _record_row(records, k),
+        )  # fmt: skip
+        reports[k, 0] = report[0]
+        reports[k, 1] = report[1]
+        reports[k, 2] = report[2]
+        reports[k, 3] = report[3]
+        reports[k, 4] = report[4]
+        reports[k, 5] = report[5]
+        if report[0] == STATUS_OK:
+            states.last_time[k, 0] = t
+
+
+class BatchMember(NamedTuple):
+    """One run of a batch: what :func:`~safesync.simulation.closed_loop.run_closed_loop` takes.
+
+    Attributes:
+        plant: The true plant (equal, in every number, to the other members').
+        loop: Its ideal delay loop (controller, delay line, predictor, torque limits).
+        human: The true human trajectory (for e_p).
+        initial_state: q(0), qdot(0).
+        reference_key: Members with equal keys (not None) have the same human, delay and
+            predictor settings and share one :func:`human_reference`.
+    """
+
+    plant: RigidBodyPlant
+    loop: IdealDelayLoop
+    human: HumanTrajectory
+    initial_state: PlantState
+    reference_key: Hashable | None = None
+
+
+class HumanReference(NamedTuple):
+    """A member's human at every control tick k (rows), computed ahead of the loop.
+
+    Attributes:
+        truth: p_h(t_k) [m], (ticks, m).
+        delayed: p_h(t_k - T) [m], (ticks, m).
+        position: What the controller follows [m] (the delayed sample, or the clamped
+            prediction), (ticks, m).
+        velocity: Its velocity [m/s], (ticks, m).
+        acceleration: Its acceleration [m/s^2], (ticks, m).
+        failure: (tick, fault) when computing tick ``tick`` raised: the member faults there.
+    """
+
+    truth: np.ndarray
+    delayed: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    failure: tuple[int, FaultRecord] | None
+
+
+def human_reference(
+    loop: IdealDelayLoop, human: HumanTrajectory, settings: SimulationSettings
+) -> HumanReference:
+    """Every tick's human for ``loop``, by its own delay line and predictor, in tick order.
+
+    Consumes the loop's delay source and predictor (they advance as in a run).
+    """
+    ticks = settings.control_steps + 1
+    m = human.dimension
+    arrays = [np.full((ticks, m), np.nan) for _ in range(5)]
+    truth, delayed, position, velocity, acceleration = arrays
+    failure = None
+    t = 0.0
+    try:
+        for k in range(ticks):
+            t = k / settings.control_rate_hz
+            sample = loop.delayed_human.delayed(t)
+            followed = loop.reference(sample)
+            delayed[k] = sample.position
+            position[k] = followed.position
+            velocity[k] = followed.velocity
+            acceleration[k] = followed.acceleration
+            truth[k] = human.sample(t).position
+    except Exception as exc:  # the member faults at this tick, as its one-by-one run would
+        failure = (k, fault_record(exc, t))
+    return HumanReference(truth, delayed, position, velocity, acceleration, failure)
+
+
+def same_plant(a: RigidBodyPlant, b: RigidBodyPlant) -> bool:
+    """Whether two plants have the same model numbers, task point and friction (the batch
+    integrates every member with the first member's model)."""
+    if a is b:
+        return True
+    ma, mb = a.model, b.model
+    if (ma.nq, ma.nv, ma.njoints) != (mb.nq, mb.nv, mb.njoints):
+        return False
+    same = (
+        a.task_frame_id == b.task_frame_id
+        and np.array_equal(a.task_axes, b.task_axes)
+        and np.array_equal(ma.gravity.linear, mb.gravity.linear)
+        and np.array_equal(ma.armature, mb.armature)
+        and np.array_equal(a.friction.viscous, b.friction.viscous)
+        and np.array_equal(a.friction.coulomb, b.friction.coulomb)
+        and a.friction.smoothing == b.friction.smoothing
+        and np.array_equal(a.data.oMf[0].homogeneous, b.data.oMf[0].homogeneous)
+    )
+    if not same:
+        return False
+    for j in range(ma.njoints):
+        if ma.joints[j].shortname() != mb.joints[j].shortname() or ma.parents[j] != mb.parents[j]:
+            return False
+        if not (
+            np.array_equal(ma.jointPlacements[j].homogeneous, mb.jointPlacements[j].homogeneous)
+            and np.array_equal(ma.inertias[j].toDynamicParameters(),
+                               mb.inertias[j].toDynamicParameters())
+        ):  # fmt: skip
+            return False
+    fa, fb = ma.frames[a.task_frame_id], mb.frames[b.task_frame_id]
+    return fa.parentJoint == fb.parentJoint and np.array_equal(
+        fa.placement.homogeneous, fb.placement.homogeneous
+    )
+
+
+def check_batch(members: Sequence[BatchMember], settings: SimulationSettings) -> None:
+    """Raises InputError unless ``members`` can run as one batch with ``settings``."""
+    if not members:
+        raise InputError("a batch needs at least one member")
+    if settings.integrator != "rk4":
+        raise InputError(f"a batch integrates with rk4, not {settings.integrator!r}")
+    first = members[0]
+    if first.plant.model.nq != first.plant.model.nv:
+        raise InputError("a batch needs a Euclidean configuration (no continuous joints)")
+    widths = series_widths(first.plant, first.loop)
+    for i, member in enumerate(members):
+        if not isinstance(member.loop, IdealDelayLoop):
+            raise InputError(f"batch member {i}: only the ideal delay loop runs in a batch")
+        if not same_plant(first.plant, member.plant):
+            raise InputError(f"batch member {i}: its plant differs from member 0's")
+        if series_widths(member.plant, member.loop) != widths:
+            raise InputError(f"batch member {i}: it records other series than member 0")
+
+
+def _references(
+    members: Sequence[BatchMember], settings: SimulationSettings
+) -> list[HumanReference]:
+    shared: dict[Hashable, HumanReference] = {}
+    references = []
+    for member in members:
+        key = member.reference_key
+        if key is not None and key in shared:
+            references.append(shared[key])
+            continue
+        reference = human_reference(member.loop, member.human, settings)
+        if key is not None:
+            shared[key] = reference
+        references.append(reference)
+    return references
+
+
+def run_batched_closed_loop(
+    members: Sequence[BatchMember],
+    settings: SimulationSettings,
+    threads: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[SimulationResult]:
+    """Runs the members' closed loops in lockstep (see the module docstring).
+
+    Args:
+        members: The runs (:func:`check_batch`); their controllers' states become views of the
+            batch's and advance in place, as in one-by-one runs.
+        settings: The common time base (rk4).
+        threads: Threads of ``pinocchio.abaInParallel``.
+        progress: Optional callback(step, total) called every control step.
+
+    Returns:
+        One result per member, in order, as its one-by-one run's.
+
+    Raises:
+        InputError: The members cannot share a batch.
+    """
+    check_batch(members, settings)
+    start = time.perf_counter()
+    size = len(members)
+    first = members[0]
+    plant = first.plant
+    total = settings.control_steps
+    rate = settings.control_rate_hz
+    widths = series_widths(plant, first.loop)
+    arrays = {
+        name: np.full((size, total + 1) if w is None else (size, total + 1, w), np.nan)
+        for name, w in widths.items()
+    }
+    references = _references(members, settings)
+    # Tick-major human arrays: row k is the (K, m) block the controllers read at tick k.
+    truth, delayed, position, velocity, acceleration = (
+        np.ascontiguousarray(np.stack([getattr(r, field) for r in references], axis=1))
+        for field in ("truth", "delayed", "position", "velocity", "acceleration")
+    )
+    reference_failure = {
+        k: r.failure for k, r in enumerate(references) if r.failure is not None
+    }
+    controllers = [m.loop.controller for m in members]
+    m_rows, n = truth.shape[2], plant.nv
+    hold = BatchedRk4Hold(
+        plant, 1.0 / settings.plant_rate_hz, settings.plant_steps_per_control, size, threads
+    )
+    hold.load(
+        np.stack([np.asarray(m.initial_state.q, dtype=float) for m in members]),
+        np.stack([np.asarray(m.initial_state.v, dtype=float) for m in members]),
+    )
+    task_position = np.empty((size, m_rows))
+    structure = stack_records([c.step_structure for c in controllers])
+    step_settings = stack_records([c.step_settings for c in controllers])
+    states = stack_records([c.state for c in controllers])
+    for k, controller in enumerate(controllers):
+        controller.state = member_views(states, k)
+    sizes = (n, m_rows, controllers[0].kinematic.size, controllers[0].dynamic.size)
+    outputs = stack_records([StepOutputs.empty(*sizes) for _ in members])
+    records = ControllerRecord(*(arrays[name] for name in ControllerRecord._fields))
+    adapt = np.array([m.loop.adapt for m in members], dtype=np.bool_)
+    limited = [m.loop.torque_limits is not None for m in members]
+    limits = None
+    if any(limited):
+        limits = np.stack([
+            m.loop.torque_limits if m.loop.torque_limits is not None else np.full(n, np.inf)
+            for m in members
+        ])  # fmt: skip
+    predictive = np.array([m.loop.predictor is not None for m in members], dtype=np.bool_)
+    reports = np.zeros((size, _REPORT_FIELDS))
+    active = np.ones(size, dtype=np.bool_)
+    counts = np.zeros(size, dtype=np.int64)
+    faults: list[FaultRecord | None] = [None] * size
+    final_q = np.full((size, plant.nq), np.nan)
+    final_v = np.full((size, n), np.nan)
+
+    def inputs_at(k: int) -> StepInputs:
+        return StepInputs(
+            hold.q, hold.v, task_position, position[k], velocity[k], acceleration[k]
+        )
+
+    tick = entry_point(
+        batched_controller_tick, 0, 0.0, active, inputs_at(0), structure, step_settings,
+        states, outputs, adapt, records, reports,
+    )  # fmt: skip
+
+    def stop(k: int, fault: FaultRecord) -> None:
+        """Member k faults: its state is kept, its plant set at rest at the origin."""
+        faults[k] = fault
+        active[k] = False
+        final_q[k] = hold.q[k]
+        final_v[k] = hold.v[k]
+        hold.q[k] = 0.0
+        hold.v[k] = 0.0
+
+    t = 0.0
+    t_series, q_series, qdot_series, tau_series = (arrays[s] for s in ("t", "q", "qdot", "tau"))
+    p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
+    try:
+        for k in range(total + 1):
+            t = k / rate
+            for member, (index, fault) in list(reference_failure.items()):
+                if index == k and active[member]:
+                    stop(member, fault)
+            q = hold.q
+            for i in range(size):
+                task_position[i] = plant.task_position(q[i])
+            tick(
+                k, t, active, inputs_at(k), structure, step_settings, states, outputs, adapt,
+                records, reports,
+            )  # fmt: skip
+            failed = np.flatnonzero(active & (reports[:, 0] != STATUS_OK))
+            for i in failed:
+                report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
+                try:
+                    controllers[i].raise_step_fault(t, report, member_views(outputs, i))
+                    raise RuntimeFault(f"controller step status {report.status} at t = {t:.4f} s")
+                except RuntimeFault as exc:
+                    stop(i, fault_record(exc, t))
+            torque = applied_torque(outputs.torque, limits)
+            if predictive.any():
+                rows = np.flatnonzero(predictive)
+                arrays["p_pred"][rows, k] = position[k][rows]
+                arrays["p_hT"][rows, k] = delayed[k][rows]
+                arrays["e_pT"][rows, k] = delayed[k][rows] - task_position[rows]
+            t_series[:, k] = t
+            q_series[:, k] = q
+            qdot_series[:, k] = hold.v
+            tau_series[:, k] = torque
+            p_series[:, k] = task_position
+            p_h_series[:, k] = truth[k]
+            np.subtract(truth[k], task_position, out=e_p_series[:, k])
+            counts[active] = k + 1
+            if progress is not None:
+                progress(k, total)
+            if k == total:
+                break
+            torque[~active] = 0.0
+            hold(torque)
+            finite = np.isfinite(hold.q).all(axis=1) & np.isfinite(hold.v).all(axis=1)
+            for i in np.flatnonzero(active & ~finite):
+                stop(i, fault_record(RuntimeFault(f"non-finite plant state after t = {t:.4f} s"), t))
+    except (Exception, KeyboardInterrupt) as exc:
+        for i in np.flatnonzero(active):
+            stop(i, fault_record(exc, t))
+    for i in np.flatnonzero(active):
+        final_q[i] = hold.q[i]
+        final_v[i] = hold.v[i]
+    share = (time.perf_counter() - start) / size
+    return [
+        SimulationResult(
+            {name: array[i, : counts[i]].copy() for name, array in arrays.items()},
+            faults[i] is None,
+            faults[i],
+            share,
+            PlantState(final_q[i].copy(), final_v[i].copy()),
+        )
+        for i in range(size)
+    ]
