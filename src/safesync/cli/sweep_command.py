@@ -1,5 +1,6 @@
 """``safesync sweep CONFIG [--grid K=V1,V2 ...] [--random K=LO:HI ...] [--samples N]
-[--seeds K] [--set K=V ...] [--workers W] [--out DIR] [--engine E] [--scheduler ADDRESS]``.
+[--seeds K] [--set K=V ...] [--workers W] [--out DIR] [--engine E] [--threads N]
+[--scheduler ADDRESS]``.
 
 Many runs of one experiment: the Cartesian product of the ``--grid`` values, times
 ``--samples`` draws of the ``--random`` keys, times ``--seeds``; laid over the config's own
@@ -60,8 +61,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=None, help="sweep folder (default sweeps/<name>); resumed"
     )
     parser.add_argument(
-        "--engine", default="auto", choices=("auto", "process", "dask", "serial"),
-        help="where runs are made (auto: dask with --scheduler, else process)",
+        "--engine", default="auto", choices=("auto", "batched", "process", "dask", "serial"),
+        help="where runs are made (auto: dask with --scheduler, else batched: runs that share "
+        "a robot and a time base in lockstep in this process, the others on --workers "
+        "processes)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--threads", type=int, default=1,
+        help="threads of pinocchio's abaInParallel in the batched engine (default 1)",
     )  # fmt: skip
     parser.add_argument(
         "--scheduler", default=None, metavar="local|tcp://HOST:PORT",
@@ -131,7 +138,7 @@ def execute(args: argparse.Namespace) -> int:
     try:
         result = run_sweep(
             spec, out, engine=args.engine, workers=args.workers, scheduler=args.scheduler,
-            series=not args.summaries_only, run_plots=args.run_plots,
+            threads=args.threads, series=not args.summaries_only, run_plots=args.run_plots,
             figures=not args.no_figures, progress=progress,
         )  # fmt: skip
     except SweepInterrupted as exc:

@@ -78,7 +78,7 @@ _record_row = row_view(ControllerRecord)
 _REPORT_FIELDS = len(StepReport._fields)
 
 
-@njit
+@njit(cache=True)
 def batched_controller_tick(
     row, t, active, inputs, structure, settings, states, outputs, adapt, records, reports
 ):
@@ -284,9 +284,7 @@ def run_batched_closed_loop(
         np.ascontiguousarray(np.stack([getattr(r, field) for r in references], axis=1))
         for field in ("truth", "delayed", "position", "velocity", "acceleration")
     )
-    reference_failure = {
-        k: r.failure for k, r in enumerate(references) if r.failure is not None
-    }
+    reference_failure = {k: r.failure for k, r in enumerate(references) if r.failure is not None}
     controllers = [m.loop.controller for m in members]
     m_rows, n = truth.shape[2], plant.nv
     hold = BatchedRk4Hold(
@@ -322,9 +320,7 @@ def run_batched_closed_loop(
     final_v = np.full((size, n), np.nan)
 
     def inputs_at(k: int) -> StepInputs:
-        return StepInputs(
-            hold.q, hold.v, task_position, position[k], velocity[k], acceleration[k]
-        )
+        return StepInputs(hold.q, hold.v, task_position, position[k], velocity[k], acceleration[k])
 
     tick = entry_point(
         batched_controller_tick, 0, 0.0, active, inputs_at(0), structure, step_settings,
@@ -386,7 +382,9 @@ def run_batched_closed_loop(
             hold(torque)
             finite = np.isfinite(hold.q).all(axis=1) & np.isfinite(hold.v).all(axis=1)
             for i in np.flatnonzero(active & ~finite):
-                stop(i, fault_record(RuntimeFault(f"non-finite plant state after t = {t:.4f} s"), t))
+                stop(
+                    i, fault_record(RuntimeFault(f"non-finite plant state after t = {t:.4f} s"), t)
+                )
     except (Exception, KeyboardInterrupt) as exc:
         for i in np.flatnonzero(active):
             stop(i, fault_record(exc, t))

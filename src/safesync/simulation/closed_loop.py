@@ -137,6 +137,11 @@ def fault_record(exc: BaseException, time_s: float) -> FaultRecord:
     )
 
 
+def non_finite_state(time_s: float) -> RuntimeFault:
+    """The fault of a plant state that became non-finite in the period after ``time_s`` [s]."""
+    return RuntimeFault(f"non-finite plant state after t = {time_s:.4f} s")
+
+
 BASE_SERIES = ("t", "q", "qdot", "tau", "p", "p_h", "e_p")
 """Series recorded by the simulator itself; a control loop adds its own (``ControlLoop.series``)."""
 
@@ -335,7 +340,7 @@ def run_closed_loop(
             else:
                 state = scipy_hold(plant, state, torque, period, settings.rtol, settings.atol)
             if not finite(state.q, state.v):
-                raise RuntimeFault(f"non-finite plant state after t = {t:.4f} s")
+                raise non_finite_state(t)
     except (Exception, KeyboardInterrupt) as exc:
         fault = fault_record(exc, t)
     wall = time.perf_counter() - start

@@ -66,10 +66,7 @@ def stack_records(records: Sequence[Record]) -> Record:
     if any(type(r) is not kind for r in records):
         raise InputError(f"cannot batch records of different classes with {kind.__name__}")
     return kind(
-        *(
-            _stacked_field(name, [getattr(r, name) for r in records])
-            for name in kind._fields
-        )
+        *(_stacked_field(name, [getattr(r, name) for r in records]) for name in kind._fields)
     )
 
 

@@ -1,6 +1,10 @@
 """Where the runs of a sweep are made: in this process, in a local process pool, or on a Dask
 cluster (a ``LocalCluster`` or a running one reached at ``tcp://host:port``).
 
+The batched engine (:class:`BatchedEngine`) makes the runs that share a robot and a time base
+in lockstep in this process (:mod:`safesync.sweep.batching`) and hands the others to the
+process pool.
+
 Every engine takes :class:`~safesync.sweep.tasks.RunTask` s and yields
 :class:`~safesync.sweep.tasks.RunRecord` s as the runs finish (in completion order), and
 :meth:`Engine.close` stops what is still running. The runs themselves are
@@ -201,6 +205,73 @@ class ProcessEngine(Engine):
     def close(self) -> None:
         self._in_flight.clear()
         self._terminate()
+
+
+class BatchedEngine(Engine):
+    """Runs that can share a batch are made in lockstep in this process, the others by a
+    process pool (:mod:`safesync.sweep.batching`).
+
+    The runs are grouped by their batch key and each group made in batches of at most
+    ``batch_size`` runs (a signal loses at most the batch in progress); the runs without a key
+    (a supervised loop, the scipy integrator) go to a :class:`ProcessEngine` of ``workers``
+    first.
+
+    Args:
+        workers: Processes of the pool for the runs that do not batch (default: all cores).
+        threads: Threads of ``pinocchio.abaInParallel`` in a batch.
+        batch_size: Most runs in one batch.
+    """
+
+    def __init__(self, workers: int | None = None, threads: int = 1, batch_size: int = 128):
+        if threads < 1 or batch_size < 1:
+            raise InputError(f"--threads and the batch size must be >= 1, got {threads} and "
+                             f"{batch_size}")  # fmt: skip
+        self.workers = max(1, workers or available_cores())
+        self.threads = int(threads)
+        self.batch_size = int(batch_size)
+        self._pool: ProcessEngine | None = None
+        self._running = 0
+
+    @property
+    def running(self) -> int:
+        return self._running + (self._pool.running if self._pool is not None else 0)
+
+    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+        from safesync.sweep.batching import batch_key, execute_batch
+        from safesync.sweep.tasks import load_task_config
+
+        groups: dict[str, list[RunTask]] = {}
+        alone: list[RunTask] = []
+        for task in tasks:
+            if task.folder is None:
+                raise InputError("the batched engine writes run folders on this filesystem")
+            try:
+                key = batch_key(load_task_config(task))
+            except Exception:  # the run itself will say what is wrong with it
+                key = None
+            (alone if key is None else groups.setdefault(key, [])).append(task)
+        if alone:
+            self._pool = ProcessEngine(self.workers)
+            try:
+                yield from self._pool.run(alone)
+            finally:
+                self._pool.close()
+                self._pool = None
+        for group in groups.values():
+            for start in range(0, len(group), self.batch_size):
+                chunk = group[start : start + self.batch_size]
+                self._running = len(chunk)
+                records = execute_batch(chunk, self.threads)
+                self._running = 0
+                interrupted = [r.interrupted_by for r in records if r.interrupted_by is not None]
+                yield from (r for r in records if r.interrupted_by is None)
+                if interrupted:  # a signal stopped the batch: the sweep stops
+                    raise RunInterrupted(interrupted[0])
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
 
 
 class DaskEngine(Engine):

@@ -38,7 +38,13 @@ from safesync.experiment.config import (
 from safesync.experiment.interruption import InterruptionGuard
 from safesync.experiment.run_folder import lock_folder, write_json
 from safesync.sweep.config_files import pack
-from safesync.sweep.engines import DaskEngine, Engine, ProcessEngine, SerialEngine
+from safesync.sweep.engines import (
+    BatchedEngine,
+    DaskEngine,
+    Engine,
+    ProcessEngine,
+    SerialEngine,
+)
 from safesync.sweep.points import SweepPoint, distinct, expand
 from safesync.sweep.table import (
     STATUS_COMPLETED,
@@ -51,7 +57,7 @@ from safesync.sweep.tasks import RunTask, store_record
 
 RUNS_DIR = "runs"
 SPEC_FILE = "sweep.json"
-ENGINES = ("auto", "process", "dask", "serial")
+ENGINES = ("auto", "batched", "process", "dask", "serial")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -234,8 +240,11 @@ class SweepResult(NamedTuple):
     figures: list[Path]
 
 
-def make_engine(engine: str, workers: int | None, scheduler: str | None) -> Engine:
-    """The engine named ``engine`` (``auto``: Dask with a scheduler, else the process pool)."""
+def make_engine(
+    engine: str, workers: int | None, scheduler: str | None, threads: int = 1
+) -> Engine:
+    """The engine named ``engine`` (``auto``: Dask with a scheduler, else the batched engine,
+    which makes the runs that cannot batch on the process pool)."""
     if engine not in ENGINES:
         raise SweepError(f"--engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
     if scheduler is not None and engine in ("auto", "dask"):
@@ -246,7 +255,9 @@ def make_engine(engine: str, workers: int | None, scheduler: str | None) -> Engi
         raise SweepError(f"--scheduler needs the dask engine, not --engine {engine}")
     if engine == "serial":
         return SerialEngine()
-    return ProcessEngine(workers)
+    if engine == "process":
+        return ProcessEngine(workers)
+    return BatchedEngine(workers, threads)
 
 
 def run_sweep(
@@ -256,6 +267,7 @@ def run_sweep(
     engine: str | Engine = "auto",
     workers: int | None = None,
     scheduler: str | None = None,
+    threads: int = 1,
     series: bool = True,
     run_plots: bool = False,
     figures: bool = True,
@@ -266,11 +278,14 @@ def run_sweep(
     Args:
         spec: The sweep.
         out: Sweep folder (created; an earlier sweep's folder is resumed).
-        engine: ``auto`` (Dask when ``scheduler`` is given, else the process pool),
-            ``process``, ``dask`` (a LocalCluster without ``scheduler``), ``serial`` (this
-            process), or an :class:`~safesync.sweep.engines.Engine`.
+        engine: ``auto`` (Dask when ``scheduler`` is given, else ``batched``), ``batched``
+            (runs that share a robot and a time base in lockstep in this process,
+            :mod:`~safesync.sweep.batching`; the others on the process pool), ``process``,
+            ``dask`` (a LocalCluster without ``scheduler``), ``serial`` (this process), or an
+            :class:`~safesync.sweep.engines.Engine`.
         workers: Local processes / LocalCluster workers (default: all cores).
         scheduler: ``"local"`` or a Dask scheduler address ``tcp://host:port``.
+        threads: Threads of ``pinocchio.abaInParallel`` in the batched engine.
         series: Keep each run's time series (False: ``--summaries-only``).
         run_plots: Write each run's own figures.
         figures: Write the sweep's figures.
@@ -294,7 +309,9 @@ def run_sweep(
         finished = finished_keys(spec, folder)
         pending = [p for p in unique if p.key not in finished]
         made = failed_now = 0
-        runner = make_engine(engine, workers, scheduler) if isinstance(engine, str) else engine
+        runner = (
+            make_engine(engine, workers, scheduler, threads) if isinstance(engine, str) else engine
+        )
 
         def report() -> None:
             if progress is not None:

@@ -87,7 +87,8 @@ def _output_folder(task: RunTask) -> Iterator[Path]:
             yield Path(tmp)
 
 
-def _load(task: RunTask):
+def load_task_config(task: RunTask):
+    """The validated experiment of a task (from its bundle or its config)."""
     if task.bundle is not None:
         return experiment_from_dict(
             task.bundle.data, f"run {task.key}", base_dir=unpack(task.bundle)
@@ -111,7 +112,7 @@ def execute_task(task: RunTask) -> RunRecord:
     version = safesync.__version__
     with _output_folder(task) as folder:
         try:
-            config = _load(task)
+            config = load_task_config(task)
             outcome = run_experiment(
                 config, folder, overwrite=True, plots=task.plots, series=task.series
             )

@@ -1,0 +1,111 @@
+"""Batched engine benchmark: the cost per scenario of K runs in lockstep against the single-run
+plant floor measured in the same process.
+
+Usage: ``python benchmarks/bench_batched.py [--scenarios 64] [--duration 50] [--repeat 3]
+[--threads 1 2]`` (from the repository root). The scenarios are the tuned paper scenario
+(``configs/paper_planar2dof_tuned.yaml``, 50 s) on a k_r x delay grid (``--scenarios`` points:
+k_r in [0.05, 0.2] times T in [0, 0.45] s, as square as the number allows). Per repetition:
+
+* ``floor``: the single-run plant floor of the grid's first point
+  (:func:`safesync.benchmarking.plant_floor_s`: four ``pinocchio.aba`` calls from Python per
+  plant step and one forward kinematics with Jacobian per control step, over the states of its
+  one-by-one run);
+* ``single``: that one-by-one run's closed loop (``run_closed_loop``), for scale;
+* ``batched, N thread(s)``: :func:`safesync.simulation.batched_loop.run_batched_closed_loop` of
+  all the scenarios (assembled beforehand, as the batched engine does; the human references,
+  the record stacking and the loop are timed), divided by the number of scenarios.
+
+Each ratio (per scenario / floor) is taken within a repetition, then the median over the
+repetitions (the machine is noisy). Targets (issue 12): <= 0.8 with one thread, <= 0.5 with
+two. Prints the markdown table of ``docs/performance.md`` ("Batched engine").
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from safesync.benchmarking import plant_floor_s
+from safesync.experiment.config import load_experiment
+from safesync.experiment.runner import prepare_run
+from safesync.simulation.batched_loop import BatchMember, run_batched_closed_loop
+from safesync.simulation.closed_loop import run_closed_loop
+from safesync.sweep.batching import reference_key
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
+
+
+def grid(scenarios: int) -> list[list[str]]:
+    """The k_r x delay overrides of ``scenarios`` points."""
+    delays = int(math.sqrt(scenarios))
+    while scenarios % delays:
+        delays -= 1
+    gains = scenarios // delays
+    return [
+        [f"controller.k_r={k_r:.6g}", f"delay.T={delay:.6g}"]
+        for delay in np.linspace(0.0, 0.45, delays)
+        for k_r in np.linspace(0.05, 0.2, gains)
+    ]
+
+
+def _prepared(overrides: list[str], duration: float):
+    return prepare_run(load_experiment(CONFIG, [f"simulation.duration={duration}", *overrides]))
+
+
+def measure(points: list[list[str]], duration: float, threads: list[int]) -> dict[str, float]:
+    """One repetition: floor, single run and the batched walls [s] (fresh objects each)."""
+    single = _prepared(points[0], duration)
+    parts = single.parts
+    result = run_closed_loop(
+        parts.robot.plant, single.loop, parts.human, parts.initial_state, parts.simulation
+    )
+    walls = {"floor": plant_floor_s(parts, result.series), "single": result.wall_s}
+    for count in threads:
+        prepared = [_prepared(p, duration) for p in points]
+        members = [
+            BatchMember(p.parts.robot.plant, p.loop, p.parts.human, p.parts.initial_state,
+                        reference_key(p.config))
+            for p in prepared
+        ]  # fmt: skip
+        start = time.perf_counter()
+        results = run_batched_closed_loop(members, prepared[0].parts.simulation, count)
+        walls[f"batched, {count} thread(s)"] = (time.perf_counter() - start) / len(points)
+        walls[f"completed, {count}"] = sum(r.completed for r in results)
+    return walls
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", type=int, default=64, help="scenarios in the batch")
+    parser.add_argument("--duration", type=float, default=50.0, help="simulated time [s]")
+    parser.add_argument("--repeat", type=int, default=3, help="repetitions (medians)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
+                        help="abaInParallel threads to measure")  # fmt: skip
+    args = parser.parse_args()
+    points = grid(args.scenarios)
+    measure(points[:2], 0.1, args.threads)  # load every compiled kernel
+    samples = [measure(points, args.duration, args.threads) for _ in range(args.repeat)]
+    print(f"{len(points)} scenarios of {args.duration:g} s (tuned paper scenario, k_r x T grid), "
+          f"medians of {args.repeat}")  # fmt: skip
+    print()
+    print("| what | wall per scenario [s] | / single-run floor |")
+    print("|---|---:|---:|")
+    for name in ("floor", "single", *(f"batched, {t} thread(s)" for t in args.threads)):
+        wall = statistics.median(s[name] for s in samples)
+        ratio = statistics.median(s[name] / s["floor"] for s in samples)
+        print(f"| {name} | {wall:.4f} | {ratio:.2f} |")
+    print()
+    for t in args.threads:
+        done = min(s[f"completed, {t}"] for s in samples)
+        print(f"batched, {t} thread(s): {done} of {len(points)} scenarios completed")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,168 @@
+"""Runs of a sweep made in lockstep: which runs can share a batch, and one batch made.
+
+Runs share a batch when they share the true plant and the time base: the batch key
+(:func:`batch_key`) is the hash of the ``robot`` section with its files by content (the
+``nominal`` model left out: it is the controller's, not the plant's), the simulation's rates,
+duration and integrator, and the loop kind. The ideal loop alone batches (a ``channel`` or
+``safety`` section selects the supervised loop, which reacts to the channel tick by tick), and
+only with the fixed-step ``rk4`` integrator; such runs get no key and are made one by one (the
+process pool). A gain grid, a delay grid, seeds, perturbed initial estimates and nominal models,
+controller variants and torque limits all batch.
+
+:func:`execute_batch` makes a batch: each run is assembled and its folder claimed and begun
+as by ``safesync run`` (:func:`~safesync.experiment.runner.prepare_run`,
+:func:`~safesync.experiment.runner.begin_run`), the simulations run together
+(:func:`~safesync.simulation.batched_loop.run_batched_closed_loop`), and each folder is
+finished by the runner's own writer (:func:`~safesync.experiment.runner.finish_run`), then its
+``row.json``: each run's folder and row are those of its one-by-one run (its ``run_wall_s`` is
+its assembly and writing plus its share of the batch's simulation).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import hashlib
+import json
+import signal
+import time
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+
+import safesync
+from safesync.experiment.config import ExperimentConfig
+from safesync.experiment.interruption import InterruptionGuard
+from safesync.experiment.run_folder import claim_run_folder, write_text
+from safesync.experiment.variants import VARIANTS
+from safesync.sweep.hashing import canonical_config
+from safesync.sweep.table import error_facts, run_facts, write_row
+from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_config
+
+#: Loop kind of a batched run (the part of the key that says which loop it runs).
+IDEAL_LOOP = "ideal"
+
+
+def batch_key(config: ExperimentConfig) -> str | None:
+    """The key of the runs ``config`` can share a batch with, or None (made one by one).
+
+    See the module docstring for what the key holds.
+    """
+    if config.supervised or config.simulation.integrator != "rk4":
+        return None
+    robot = dict(canonical_config(config)["robot"])
+    robot.pop("nominal", None)
+    s = config.simulation
+    data = {
+        "robot": robot,
+        "simulation": [s.duration, s.plant_rate, s.control_rate, s.integrator],
+        "loop": IDEAL_LOOP,
+        "prediction": VARIANTS[config.controller.variant].prediction,
+    }
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def reference_key(config: ExperimentConfig) -> str | None:
+    """Runs with equal keys see the same human at every tick (the human, the delay, the time
+    base); None for the predictive variant (its reference also depends on its predictor)."""
+    if VARIANTS[config.controller.variant].prediction:
+        return None
+    s = config.simulation
+    return repr((config.human, config.delay, s.control_rate, s.duration))
+
+
+def _interrupted(task: RunTask, number: int | None) -> RunRecord:
+    return RunRecord(task.key, None, interrupted_by=int(number or signal.SIGINT))
+
+
+def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]:
+    """Makes ``tasks`` (of one batch key, each with its ``folder``) in lockstep.
+
+    Never raises for a bad run: a config refused at assembly is an ``error`` row, a fault is a
+    ``fault`` row (the others go on); a run a signal interrupted has no row (``interrupted_by``)
+    and is made again when the sweep is resumed. Members the batch cannot take after all
+    (continuous joints, another plant) are made one by one
+    (:func:`~safesync.sweep.tasks.execute_task`).
+
+    Args:
+        tasks: Runs with ``folder`` set (this filesystem).
+        threads: Threads of ``pinocchio.abaInParallel``.
+
+    Returns:
+        One record per task, in order.
+    """
+    from safesync.experiment.runner import begin_run, finish_run, prepare_run
+    from safesync.simulation.batched_loop import (
+        BatchMember,
+        check_batch,
+        run_batched_closed_loop,
+    )
+    from safesync.sweep.tasks import execute_task
+
+    version = safesync.__version__
+    records: dict[int, RunRecord] = {}
+    members: list[tuple[int, object, float, datetime.datetime]] = []
+    with InterruptionGuard() as guard, contextlib.ExitStack() as folders:
+        for index, task in enumerate(tasks):
+            if task.folder is None:
+                raise ValueError("execute_batch needs tasks with a folder")
+            start = time.perf_counter()
+            folder = Path(task.folder)
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "error.txt").unlink(missing_ok=True)  # of an earlier, unfinished attempt
+            try:
+                prepared = prepare_run(load_task_config(task))
+            except KeyboardInterrupt as exc:
+                number = getattr(exc, "signal_number", None)
+                return [records.get(i) or _interrupted(t, number) for i, t in enumerate(tasks)]
+            except Exception as exc:  # refused at assembly (or a bug): a row, not a crash
+                facts = error_facts(exc, time.perf_counter() - start, version)
+                write_text(folder / "error.txt", traceback.format_exc())
+                write_row(folder, task.key, facts)
+                records[index] = RunRecord(task.key, facts, stored=True)
+                continue
+            members.append((index, prepared, time.perf_counter() - start,
+                            datetime.datetime.now(datetime.UTC)))  # fmt: skip
+        batch = []
+        for _, prepared, _, _ in members:
+            config, parts, loop = prepared
+            batch.append(BatchMember(parts.robot.plant, loop, parts.human, parts.initial_state,
+                                     reference_key(config)))  # fmt: skip
+        alone: list[int] = []
+        if batch:
+            try:
+                check_batch(batch, members[0][1].parts.simulation)
+            except Exception:  # another plant or loop after all: one by one
+                alone = [index for index, *_ in members]
+                members, batch = [], []
+        for index in alone:
+            records[index] = execute_task(tasks[index])
+        if batch:
+            claimed = []
+            for index, prepared, _, _ in members:
+                task = tasks[index]
+                claimed.append(folders.enter_context(
+                    claim_run_folder(Path(task.folder), explicit=True, overwrite=True)
+                ))  # fmt: skip
+                begin_run(claimed[-1], prepared.config)
+            results = run_batched_closed_loop(batch, members[0][1].parts.simulation, threads)
+            for (index, prepared, setup_s, started), folder, result in zip(
+                members, claimed, results, strict=True
+            ):
+                task = tasks[index]
+                start = time.perf_counter()
+                outcome = finish_run(
+                    folder, prepared, result, guard, task.plots, started, task.series
+                )
+                fault = outcome.summary.get("fault")
+                interruption = outcome.summary.get("interruption")
+                if interruption is not None or (fault and fault.get("kind") == INTERRUPTED):
+                    number = (interruption or {}).get("signal_number", guard.received)
+                    records[index] = _interrupted(task, number)
+                    continue
+                wall = setup_s + result.wall_s + time.perf_counter() - start
+                facts = run_facts(outcome.summary, wall, version)
+                write_row(Path(task.folder), task.key, facts)
+                records[index] = RunRecord(task.key, facts, stored=True)
+    return [records[i] for i in range(len(tasks))]
