@@ -19,6 +19,7 @@ from safesync.control.step_kernel import StepSettings
 from safesync.exceptions import InputError
 from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import prepare_run
+from safesync.simulation import batched_loop, closed_loop
 from safesync.simulation.batched_loop import BatchMember, check_batch, run_batched_closed_loop
 from safesync.simulation.closed_loop import run_closed_loop
 from safesync.simulation.record_batches import member_views, stack_records
@@ -109,7 +110,10 @@ def _member(prepared, reference_key=None):
     )
 
 
-def test_a_batch_runs_variants_and_torque_limits_as_their_one_by_one_runs():
+def test_a_batch_runs_variants_and_torque_limits_as_their_one_by_one_runs(monkeypatch):
+    # Reference blocks of other sizes than the one-by-one loop's (both stateless per block).
+    monkeypatch.setattr(batched_loop, "REFERENCE_BLOCK_TICKS", 7)
+    monkeypatch.setattr(closed_loop, "REFERENCE_BLOCK_TICKS", 5)
     cases = [
         ["controller.variant=predictive", "delay.T=0.3"],
         ["controller.variant=known_model"],

@@ -246,7 +246,6 @@ def finish_run(
     :func:`run_experiment` for the order and what a signal does); the simulation may have been
     made one by one or in a batch (:mod:`safesync.simulation.batched_loop`)."""
     config, parts, loop = prepared
-    document = config.to_dict()
     if result.fault is not None:
         log.warning(
             "%s: stopped at t = %.3f s: %s (%s)",

@@ -17,9 +17,9 @@ The Python and dispatch calls per tick do not grow with K, except the true task 
 
 The human is open loop in the ideal loop (nothing the robot does changes what it sees), so each
 member's reference (the true human, the delayed sample and what the controller follows) is
-computed for every tick before the loop by the member's own delay line, predictor and
-trajectory (:func:`human_reference`), in the order the one-by-one loop calls them; members
-with equal ``reference_key`` share it.
+computed a block of ticks ahead (:func:`human_block`, ``REFERENCE_BLOCK_TICKS`` at a time)
+by the block functions the one-by-one loop uses on the member's own trajectory, delay source
+and predictor; members with equal ``reference_key`` share it.
 
 Each member's result is the one-by-one :func:`~safesync.simulation.closed_loop.run_closed_loop`
 of its plant and loop, bit for bit: the same compiled step on the same numbers, the same ABA (in
@@ -48,20 +48,22 @@ from safesync.control.step_kernel import (
     StepSettings,
     StepStructure,
 )
+from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
 from safesync.simulation.closed_loop import (
+    REFERENCE_BLOCK_TICKS,
     FaultRecord,
     SimulationResult,
     SimulationSettings,
     fault_record,
+    non_finite_state,
     series_widths,
 )
 from safesync.simulation.control_loops import (
     ControllerRecord,
     IdealDelayLoop,
-    applied_torque,
     recorded_controller_step,
 )
 from safesync.simulation.integrators import BatchedRk4Hold, PlantState
@@ -115,7 +117,7 @@ class BatchMember(NamedTuple):
         human: The true human trajectory (for e_p).
         initial_state: q(0), qdot(0).
         reference_key: Members with equal keys (not None) have the same human, delay and
-            predictor settings and share one :func:`human_reference`.
+            predictor settings and share one reference (:func:`human_block`).
     """
 
     plant: RigidBodyPlant
@@ -125,53 +127,82 @@ class BatchMember(NamedTuple):
     reference_key: Hashable | None = None
 
 
-class HumanReference(NamedTuple):
-    """A member's human at every control tick k (rows), computed ahead of the loop.
+class HumanBlock(NamedTuple):
+    """The K members' human at the ticks of one block (rows j = ticks first + j).
 
     Attributes:
-        truth: p_h(t_k) [m], (ticks, m).
-        delayed: p_h(t_k - T) [m], (ticks, m).
+        first: The block's first tick.
+        times: t_k [s], (B,).
+        truth: p_h(t_k) [m], (B, K, m).
+        delayed: p_h(t_k - T) [m], (B, K, m).
         position: What the controller follows [m] (the delayed sample, or the clamped
-            prediction), (ticks, m).
-        velocity: Its velocity [m/s], (ticks, m).
-        acceleration: Its acceleration [m/s^2], (ticks, m).
-        failure: (tick, fault) when computing tick ``tick`` raised: the member faults there.
+            prediction), (B, K, m).
+        velocity: Its velocity [m/s], (B, K, m).
+        acceleration: Its acceleration [m/s^2], (B, K, m).
+        failures: Member -> (tick, fault): computing the member's reference raised there (it
+            faults at that tick, as its one-by-one run would).
     """
 
+    first: int
+    times: np.ndarray
     truth: np.ndarray
     delayed: np.ndarray
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
-    failure: tuple[int, FaultRecord] | None
+    failures: dict[int, tuple[int, FaultRecord]]
 
 
-def human_reference(
-    loop: IdealDelayLoop, human: HumanTrajectory, settings: SimulationSettings
-) -> HumanReference:
-    """Every tick's human for ``loop``, by its own delay line and predictor, in tick order.
+def human_block(
+    members: Sequence[BatchMember], first: int, times: np.ndarray, previous_time: float
+) -> HumanBlock:
+    """The members' human at ``times`` (ticks ``first``, ``first + 1``, ...), by the block
+    functions the one-by-one loop uses (``HumanTrajectory.samples``,
+    ``DelayedSource.delayed_samples``) and, for a predictor, ``IdealDelayLoop.reference`` tick
+    by tick; members with equal ``reference_key`` are computed once.
 
-    Consumes the loop's delay source and predictor (they advance as in a run).
+    ``previous_time`` is the time of the tick before the block: a block that raises faults its
+    members then, as in the one-by-one loop (which computes the block before the first tick).
     """
-    ticks = settings.control_steps + 1
-    m = human.dimension
-    arrays = [np.full((ticks, m), np.nan) for _ in range(5)]
+    size, rows = len(members), times.shape[0]
+    m = members[0].human.dimension
+    arrays = [np.full((rows, size, m), np.nan) for _ in range(5)]
     truth, delayed, position, velocity, acceleration = arrays
-    failure = None
-    t = 0.0
-    try:
-        for k in range(ticks):
-            t = k / settings.control_rate_hz
-            sample = loop.delayed_human.delayed(t)
-            followed = loop.reference(sample)
-            delayed[k] = sample.position
-            position[k] = followed.position
-            velocity[k] = followed.velocity
-            acceleration[k] = followed.acceleration
-            truth[k] = human.sample(t).position
-    except Exception as exc:  # the member faults at this tick, as its one-by-one run would
-        failure = (k, fault_record(exc, t))
-    return HumanReference(truth, delayed, position, velocity, acceleration, failure)
+    failures: dict[int, tuple[int, FaultRecord]] = {}
+    computed: dict[Hashable, int] = {}
+    for i, member in enumerate(members):
+        key = member.reference_key
+        if key is not None and key in computed:
+            source = computed[key]
+            for array in arrays:
+                array[:, i] = array[:, source]
+            if source in failures:
+                failures[i] = failures[source]
+            continue
+        if key is not None:
+            computed[key] = i
+        try:
+            truth[:, i] = member.human.samples(times).position
+            samples = member.loop.delayed_human.delayed_samples(times)
+        except Exception as exc:
+            failures[i] = (first, fault_record(exc, previous_time))
+            continue
+        delayed[:, i] = samples.position
+        if member.loop.predictor is None:
+            position[:, i] = samples.position
+            velocity[:, i] = samples.velocity
+            acceleration[:, i] = samples.acceleration
+            continue
+        j = 0
+        try:
+            for j in range(rows):
+                followed = member.loop.reference(samples.row(j))
+                position[j, i] = followed.position
+                velocity[j, i] = followed.velocity
+                acceleration[j, i] = followed.acceleration
+        except Exception as exc:
+            failures[i] = (first + j, fault_record(exc, float(times[j])))
+    return HumanBlock(first, times, truth, delayed, position, velocity, acceleration, failures)
 
 
 def same_plant(a: RigidBodyPlant, b: RigidBodyPlant) -> bool:
@@ -228,23 +259,6 @@ def check_batch(members: Sequence[BatchMember], settings: SimulationSettings) ->
             raise InputError(f"batch member {i}: it records other series than member 0")
 
 
-def _references(
-    members: Sequence[BatchMember], settings: SimulationSettings
-) -> list[HumanReference]:
-    shared: dict[Hashable, HumanReference] = {}
-    references = []
-    for member in members:
-        key = member.reference_key
-        if key is not None and key in shared:
-            references.append(shared[key])
-            continue
-        reference = human_reference(member.loop, member.human, settings)
-        if key is not None:
-            shared[key] = reference
-        references.append(reference)
-    return references
-
-
 def run_batched_closed_loop(
     members: Sequence[BatchMember],
     settings: SimulationSettings,
@@ -272,21 +286,13 @@ def run_batched_closed_loop(
     first = members[0]
     plant = first.plant
     total = settings.control_steps
-    rate = settings.control_rate_hz
     widths = series_widths(plant, first.loop)
     arrays = {
         name: np.full((size, total + 1) if w is None else (size, total + 1, w), np.nan)
         for name, w in widths.items()
     }
-    references = _references(members, settings)
-    # Tick-major human arrays: row k is the (K, m) block the controllers read at tick k.
-    truth, delayed, position, velocity, acceleration = (
-        np.ascontiguousarray(np.stack([getattr(r, field) for r in references], axis=1))
-        for field in ("truth", "delayed", "position", "velocity", "acceleration")
-    )
-    reference_failure = {k: r.failure for k, r in enumerate(references) if r.failure is not None}
     controllers = [m.loop.controller for m in members]
-    m_rows, n = truth.shape[2], plant.nv
+    m_rows, n = first.human.dimension, plant.nv
     hold = BatchedRk4Hold(
         plant, 1.0 / settings.plant_rate_hz, settings.plant_steps_per_control, size, threads
     )
@@ -319,12 +325,20 @@ def run_batched_closed_loop(
     final_q = np.full((size, plant.nq), np.nan)
     final_v = np.full((size, n), np.nan)
 
-    def inputs_at(k: int) -> StepInputs:
-        return StepInputs(hold.q, hold.v, task_position, position[k], velocity[k], acceleration[k])
+    empty = np.empty((0, size, m_rows))
+    block = HumanBlock(0, settings.tick_times(0, 0), empty, empty, empty, empty, empty, {})
 
+    def inputs_at(j: int) -> StepInputs:
+        """The K measurements at row j of the block (views)."""
+        return StepInputs(
+            hold.q, hold.v, task_position, block.position[j], block.velocity[j],
+            block.acceleration[j],
+        )  # fmt: skip
+
+    example = StepInputs(hold.q, hold.v, task_position, *(task_position.copy() for _ in range(3)))
     tick = entry_point(
-        batched_controller_tick, 0, 0.0, active, inputs_at(0), structure, step_settings,
-        states, outputs, adapt, records, reports,
+        batched_controller_tick, 0, 0.0, active, example, structure, step_settings, states,
+        outputs, adapt, records, reports,
     )  # fmt: skip
 
     def stop(k: int, fault: FaultRecord) -> None:
@@ -341,38 +355,42 @@ def run_batched_closed_loop(
     p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
     try:
         for k in range(total + 1):
-            t = k / rate
-            for member, (index, fault) in list(reference_failure.items()):
-                if index == k and active[member]:
-                    stop(member, fault)
+            j = k - block.first
+            if j >= block.times.shape[0]:  # the next block of the open-loop reference
+                times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
+                block = human_block(members, k, times, t)
+                j = 0
+            for i, (failed_tick, fault) in block.failures.items():
+                if failed_tick == k and active[i]:
+                    stop(i, fault)
+            t = float(block.times[j])
             q = hold.q
             for i in range(size):
                 task_position[i] = plant.task_position(q[i])
             tick(
-                k, t, active, inputs_at(k), structure, step_settings, states, outputs, adapt,
+                k, t, active, inputs_at(j), structure, step_settings, states, outputs, adapt,
                 records, reports,
             )  # fmt: skip
-            failed = np.flatnonzero(active & (reports[:, 0] != STATUS_OK))
-            for i in failed:
+            for i in np.flatnonzero(active & (reports[:, 0] != STATUS_OK)):
                 report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
                 try:
                     controllers[i].raise_step_fault(t, report, member_views(outputs, i))
                     raise RuntimeFault(f"controller step status {report.status} at t = {t:.4f} s")
                 except RuntimeFault as exc:
                     stop(i, fault_record(exc, t))
-            torque = applied_torque(outputs.torque, limits)
+            torque = outputs.torque if limits is None else clipped(outputs.torque, -limits, limits)
             if predictive.any():
                 rows = np.flatnonzero(predictive)
-                arrays["p_pred"][rows, k] = position[k][rows]
-                arrays["p_hT"][rows, k] = delayed[k][rows]
-                arrays["e_pT"][rows, k] = delayed[k][rows] - task_position[rows]
+                arrays["p_pred"][rows, k] = block.position[j][rows]
+                arrays["p_hT"][rows, k] = block.delayed[j][rows]
+                arrays["e_pT"][rows, k] = block.delayed[j][rows] - task_position[rows]
             t_series[:, k] = t
             q_series[:, k] = q
             qdot_series[:, k] = hold.v
             tau_series[:, k] = torque
             p_series[:, k] = task_position
-            p_h_series[:, k] = truth[k]
-            np.subtract(truth[k], task_position, out=e_p_series[:, k])
+            p_h_series[:, k] = block.truth[j]
+            np.subtract(block.truth[j], task_position, out=e_p_series[:, k])
             counts[active] = k + 1
             if progress is not None:
                 progress(k, total)
@@ -382,9 +400,7 @@ def run_batched_closed_loop(
             hold(torque)
             finite = np.isfinite(hold.q).all(axis=1) & np.isfinite(hold.v).all(axis=1)
             for i in np.flatnonzero(active & ~finite):
-                stop(
-                    i, fault_record(RuntimeFault(f"non-finite plant state after t = {t:.4f} s"), t)
-                )
+                stop(i, fault_record(non_finite_state(t), t))
     except (Exception, KeyboardInterrupt) as exc:
         for i in np.flatnonzero(active):
             stop(i, fault_record(exc, t))
