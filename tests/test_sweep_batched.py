@@ -42,6 +42,7 @@ GRID = {"grid": {"delay.T": [0.0, 0.3], "controller.k_r": [0.1, 40.0, 100.0]}, "
 
 
 def _close(a, b) -> bool:
+    """Equal to 1e-9 (the batch's ABA rounds differently from the one-by-one run's)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return a.shape == b.shape and np.allclose(a, b, rtol=1e-9, atol=1e-12, equal_nan=True)
 
@@ -136,8 +137,8 @@ def test_a_batch_runs_variants_and_torque_limits_as_their_one_by_one_runs(monkey
             assert a.completed and b.completed
             assert a.series.keys() == b.series.keys()
             for name in a.series:
-                assert np.array_equal(a.series[name], b.series[name], equal_nan=True), name
-            assert np.array_equal(a.final_state.q, b.final_state.q)
+                assert _close(a.series[name], b.series[name]), name
+            assert _close(a.final_state.q, b.final_state.q)
 
 
 def test_members_sharing_a_reference_equal_those_computing_their_own():

@@ -30,8 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--studies", type=Path, default=None, help="study files (default: the shipped ones)"
     )
     parser.add_argument(
-        "--engine", choices=("auto", "process", "serial", "dask"), default="auto",
-        help="how the runs are made (safesync sweep's engines; default: a process pool)",
+        "--engine", choices=("auto", "batched", "process", "serial", "dask"), default="auto",
+        help="how the runs are made (safesync sweep's engines; default: batched where runs "
+        "share a robot and a time base, the others on a process pool)",
     )
     parser.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: all cores)"

@@ -21,11 +21,6 @@ from safesync.model.pinocchio_loading import LoadedModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-ABA_CONVENTION = pin.Convention.WORLD
-"""The convention of every forward-dynamics call of the simulation: WORLD, the one
-``pinocchio.abaInParallel`` uses, so that a batched run and the one-by-one run of a plant do
-the same arithmetic (the two conventions agree to rounding, about 1e-14 relative)."""
-
 
 class TaskKinematics(NamedTuple):
     """Task point position and Jacobian.
@@ -113,9 +108,7 @@ class RigidBodyPlant:
 
     def forward_dynamics(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qddot [rad/s^2] solving M qddot + C qdot + G + f(qdot) = tau (Pinocchio ABA)."""
-        return pin.aba(
-            self.model, self.data, q, qdot, tau - self.friction.torque(qdot), ABA_CONVENTION
-        )
+        return pin.aba(self.model, self.data, q, qdot, tau - self.friction.torque(qdot))
 
     def integrate(self, q: np.ndarray, displacement: np.ndarray) -> np.ndarray:
         """q (+) displacement on the configuration manifold (handles continuous joints)."""

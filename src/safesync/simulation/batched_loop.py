@@ -22,8 +22,10 @@ by the block functions the one-by-one loop uses on the member's own trajectory, 
 and predictor; members with equal ``reference_key`` share it.
 
 Each member's result is the one-by-one :func:`~safesync.simulation.closed_loop.run_closed_loop`
-of its plant and loop, bit for bit: the same compiled step on the same numbers, the same ABA (in
-the WORLD convention both use), the same RK4 updates. A member that faults (a barrier
+of its plant and loop: the same compiled step, the same RK4 updates, the same clip and
+recording, the same human; only the ABA differs in rounding (``abaInParallel`` computes in
+Pinocchio's WORLD convention, ``pinocchio.aba`` in the LOCAL one; about 1e-14 relative per call,
+at most 3e-11 relative over the tuned paper scenario's 50 s). A member that faults (a barrier
 violation, a non-finite controller output or plant state, an error in its reference) stops at
 its time with the one-by-one run's fault record and series; the others go on. Its wall time is
 the batch's divided by K.
@@ -36,7 +38,8 @@ from collections.abc import Callable, Hashable, Sequence
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+import numba
+from numba import njit, prange
 
 from safesync.compiled import entry_point
 from safesync.control.step_kernel import (
@@ -80,7 +83,7 @@ _record_row = row_view(ControllerRecord)
 _REPORT_FIELDS = len(StepReport._fields)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def batched_controller_tick(
     row, t, active, inputs, structure, settings, states, outputs, adapt, records, reports
 ):
@@ -90,8 +93,11 @@ def batched_controller_tick(
     (:func:`~safesync.simulation.record_batches.stack_records`); ``adapt`` is (K,) bool,
     ``reports`` (K, 6) receives each member's :class:`StepReport` fields. A member whose step
     succeeds has its ``last_time`` set to ``t`` (as the one-by-one loop does).
+
+    The members are independent (each writes only its own rows), so they run on numba's
+    threads (``numba.set_num_threads``; one thread runs them in order).
     """
-    for k in range(active.shape[0]):
+    for k in prange(active.shape[0]):
         if not active[k]:
             continue
         report = recorded_controller_step(
@@ -353,6 +359,8 @@ def run_batched_closed_loop(
     t = 0.0
     t_series, q_series, qdot_series, tau_series = (arrays[s] for s in ("t", "q", "qdot", "tau"))
     p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
+    numba_threads = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     try:
         for k in range(total + 1):
             j = k - block.first
@@ -404,6 +412,8 @@ def run_batched_closed_loop(
     except (Exception, KeyboardInterrupt) as exc:
         for i in np.flatnonzero(active):
             stop(i, fault_record(exc, t))
+    finally:
+        numba.set_num_threads(numba_threads)
     for i in np.flatnonzero(active):
         final_q[i] = hold.q[i]
         final_v[i] = hold.v[i]

@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 from safesync.compiled import entry_point
 from safesync.exceptions import InputError
-from safesync.model.plant import ABA_CONVENTION, RigidBodyPlant
+from safesync.model.plant import RigidBodyPlant
 
 
 class PlantState(NamedTuple):
@@ -129,7 +129,7 @@ class Rk4Hold:
         work[_COULOMB] = friction.coulomb
         self._work = work
         self._stage_rows = (work[_QS], work[_VS], work[_TAUS])
-        example = pin.aba(model, plant.data, work[_QS], work[_VS], work[_TAUS], ABA_CONVENTION)
+        example = pin.aba(model, plant.data, work[_QS], work[_VS], work[_TAUS])
         if not (
             isinstance(example, np.ndarray)
             and example.dtype == np.float64
@@ -152,12 +152,12 @@ class Rk4Hold:
         _rk4_begin(work, state.q, state.v, torque, smoothing)
         model, data = self.plant.model, self.plant.data
         qs, vs, taus = self._stage_rows
-        aba, advance, h, c = pin.aba, self._advance, self.step_s, ABA_CONVENTION
+        aba, advance, h = pin.aba, self._advance, self.step_s
         for _ in range(self.steps):
-            advance(0, aba(model, data, qs, vs, taus, c), work, h, smoothing)
-            advance(1, aba(model, data, qs, vs, taus, c), work, h, smoothing)
-            advance(2, aba(model, data, qs, vs, taus, c), work, h, smoothing)
-            advance(3, aba(model, data, qs, vs, taus, c), work, h, smoothing)
+            advance(0, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(1, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(2, aba(model, data, qs, vs, taus), work, h, smoothing)
+            advance(3, aba(model, data, qs, vs, taus), work, h, smoothing)
         return PlantState(work[_Q].copy(), work[_V].copy())
 
 
@@ -183,9 +183,13 @@ class BatchedRk4Hold:
     Each RK4 stage is one ``pinocchio.abaInParallel`` call on a ``pinocchio.ModelPool`` (the K
     stage states as the columns of (n, K) matrices, which are transposed views of this
     object's (K, n) work rows, so nothing is copied) and one compiled update of the K stages
-    (:func:`_rk4_advance` per member): two dispatches per stage, whatever K. ``abaInParallel``
-    computes ABA in Pinocchio's WORLD convention, which :class:`Rk4Hold` uses too
-    (``ABA_CONVENTION``): member k advances bit for bit as the one-by-one run of its plant.
+    (:func:`_rk4_advance` per member): two dispatches per stage, whatever K.
+
+    ``abaInParallel`` computes ABA in Pinocchio's WORLD convention, ``pinocchio.aba`` from
+    Python (:class:`Rk4Hold`) in the LOCAL one: the same dynamics, different rounding (about
+    1e-14 relative per call; the tuned paper scenario's 50 s series differ by at most 3e-11
+    relative). The one-by-one path keeps LOCAL: a stress run of the safety layer flips a
+    threshold decision on a perturbation that small (see ``docs/sweeps.md``).
 
     Args:
         plant: The true plant shared by the K members (Euclidean configuration, nq == nv).
