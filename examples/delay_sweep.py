@@ -29,12 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time [s]")
     parser.add_argument("--delays", type=int, default=11, help="delays from 0 to 1 s")
-    parser.add_argument(
-        "--engine", default="batched", choices=("batched", "process", "serial"),
-        help="batched: every run in lockstep in this process (they share a robot and a time "
-        "base); process: a process pool",
-    )  # fmt: skip
-    parser.add_argument("--threads", type=int, default=1, help="abaInParallel threads")
+    parser.add_argument("--threads", type=int, default=1, help="threads of a batch of runs")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all)")
     parser.add_argument("--out", type=Path, default=Path("sweeps"))
     args = parser.parse_args(argv)
@@ -46,11 +41,7 @@ def main(argv: list[str] | None = None) -> int:
             {"grid": {"delay.T": {"start": 0.0, "stop": 1.0, "num": args.delays}}},
         )
         result = run_sweep(
-            spec,
-            args.out / f"delay_{robot}",
-            workers=args.workers,
-            engine=args.engine,
-            threads=args.threads,
+            spec, args.out / f"delay_{robot}", workers=args.workers, threads=args.threads
         )
         table = result.table
         print(f"{robot}: {len(table)} runs in {result.folder}")

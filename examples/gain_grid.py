@@ -25,12 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time [s]")
     parser.add_argument("--k-r", type=float, nargs="+", default=[0.05, 0.1, 0.5, 2.0])
     parser.add_argument("--k1", type=float, nargs="+", default=[0.2, 0.8, 2.0, 5.0])
-    parser.add_argument(
-        "--engine", default="batched", choices=("batched", "process", "serial"),
-        help="batched: every run in lockstep in this process (they share a robot and a time "
-        "base); process: a process pool",
-    )  # fmt: skip
-    parser.add_argument("--threads", type=int, default=1, help="abaInParallel threads")
+    parser.add_argument("--threads", type=int, default=1, help="threads of a batch of runs")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all)")
     parser.add_argument("--out", type=Path, default=Path("sweeps") / "gain_grid")
     args = parser.parse_args(argv)
@@ -40,9 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         [f"simulation.duration={args.duration}"],
         {"grid": {"controller.k_r": args.k_r, "controller.k1": args.k1}},
     )
-    result = run_sweep(
-        spec, args.out, workers=args.workers, engine=args.engine, threads=args.threads, series=False
-    )
+    result = run_sweep(spec, args.out, workers=args.workers, threads=args.threads, series=False)
     table = result.table
     metric = "rms_epT_last10s"
     print(f"{len(table)} runs in {result.folder}; {metric} [m] (x: did not complete)")

@@ -27,12 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time [s]")
     parser.add_argument("--seeds", type=int, default=100, help="perturbed nominal models")
     parser.add_argument("--spread", type=float, default=0.2, help="relative perturbation")
-    parser.add_argument(
-        "--engine", default="batched", choices=("batched", "process", "serial"),
-        help="batched: every run in lockstep in this process (they share a robot and a time "
-        "base); process: a process pool",
-    )  # fmt: skip
-    parser.add_argument("--threads", type=int, default=1, help="abaInParallel threads")
+    parser.add_argument("--threads", type=int, default=1, help="threads of a batch of runs")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all)")
     parser.add_argument("--out", type=Path, default=Path("sweeps") / "nominal_monte_carlo")
     args = parser.parse_args(argv)
@@ -49,13 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         {"seeds": args.seeds},
     )
     result = run_sweep(
-        spec,
-        args.out,
-        workers=args.workers,
-        engine=args.engine,
-        threads=args.threads,
-        series=False,
-        figures=False,
+        spec, args.out, workers=args.workers, threads=args.threads, series=False, figures=False
     )
     table = result.table
     kept = (table["status"] == "completed") & table["bounds_respected"].fillna(False).astype(bool)
