@@ -4,11 +4,11 @@ Members share the robot (the true plant), the rates and the duration; each has i
 controller (gains, estimates, nominal model, variant), delay, human reference, torque limits
 and initial state. Per control tick the batch makes
 
-* one compiled call that runs the K controller steps and records them
-  (:func:`batched_controller_tick`: issue 8's :func:`~safesync.simulation.control_loops.
-  recorded_controller_step` on the row views of the stacked records,
-  :mod:`~safesync.simulation.record_batches`; no control law has a second body);
-* one vectorized clip to the torque limits and the recording of the simulator's own series;
+* one compiled call (:func:`batched_tick`) that runs, for each member, the one-by-one loop's
+  compiled tick (:func:`~safesync.simulation.control_loops.ideal_tick`: the controller step,
+  its recording, the clip to the torque limits) and the simulator's own recording
+  (:func:`~safesync.simulation.closed_loop.record_base_row`) on the row views of the stacked
+  records (:mod:`~safesync.simulation.record_batches`): no law or rule has a second body;
 * per RK4 stage one ``pinocchio.abaInParallel`` call and one compiled stage update for the K
   plants (:class:`~safesync.simulation.integrators.BatchedRk4Hold`).
 
@@ -37,72 +37,78 @@ import time
 from collections.abc import Callable, Hashable, Sequence
 from typing import NamedTuple
 
-import numpy as np
 import numba
+import numpy as np
 from numba import njit, prange
 
 from safesync.compiled import entry_point
 from safesync.control.step_kernel import (
     STATUS_OK,
     ControllerState,
-    StepInputs,
     StepOutputs,
     StepReport,
     StepSettings,
     StepStructure,
 )
-from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError, RuntimeFault
-from safesync.human.trajectory import HumanTrajectory
+from safesync.human.trajectory import HumanSamples, HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
 from safesync.simulation.closed_loop import (
+    BASE_SERIES,
     REFERENCE_BLOCK_TICKS,
+    BaseRecord,
     FaultRecord,
     SimulationResult,
     SimulationSettings,
     fault_record,
     non_finite_state,
+    record_base_row,
     series_widths,
 )
 from safesync.simulation.control_loops import (
     ControllerRecord,
     IdealDelayLoop,
-    recorded_controller_step,
+    ideal_tick,
 )
 from safesync.simulation.integrators import BatchedRk4Hold, PlantState
 from safesync.simulation.record_batches import member_views, row_view, stack_records
 
-_inputs_row = row_view(StepInputs)
 _structure_row = row_view(StepStructure)
 _settings_row = row_view(StepSettings)
 _state_row = row_view(ControllerState)
 _outputs_row = row_view(StepOutputs)
 _record_row = row_view(ControllerRecord)
+_reference_row = row_view(HumanSamples)
+_base_row = row_view(BaseRecord)
 
 #: Columns of the per-member report array, the fields of a StepReport.
 _REPORT_FIELDS = len(StepReport._fields)
 
 
 @njit(cache=True, parallel=True)
-def batched_controller_tick(
-    row, t, active, inputs, structure, settings, states, outputs, adapt, records, reports
-):
-    """The controller step of every active member k, recorded in row ``row`` of its record.
+def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper, structure,
+                 settings, states, outputs, adapt, records, applied, bases, reports):  # fmt: skip
+    """Tick ``row`` of every active member k: the one-by-one loop's compiled tick
+    (:func:`~safesync.simulation.control_loops.ideal_tick`: the controller step on row ``j`` of
+    the member's reference block, its recording, the clip to its limits) and, when the step
+    succeeds, the simulator's own series (:func:`~safesync.simulation.closed_loop.
+    record_base_row`) and ``last_time`` = t, as the one-by-one loop does.
 
-    Each argument after ``active`` is a record stacked along K
-    (:func:`~safesync.simulation.record_batches.stack_records`); ``adapt`` is (K,) bool,
-    ``reports`` (K, 6) receives each member's :class:`StepReport` fields. A member whose step
-    succeeds has its ``last_time`` set to ``t`` (as the one-by-one loop does).
-
-    The members are independent (each writes only its own rows), so they run on numba's
-    threads (``numba.set_num_threads``; one thread runs them in order).
+    ``q``, ``qdot``, ``position``, ``lower``, ``upper``, ``applied`` are (K, n) or (K, m)
+    arrays; the other arguments after ``position`` are records stacked along K
+    (:func:`~safesync.simulation.record_batches.stack_records`); ``adapt`` is (K,) bool and
+    ``reports`` (K, 6) receives each member's :class:`StepReport` fields. The members are
+    independent (each writes only its own rows), so they run on numba's threads
+    (``numba.set_num_threads``; one thread runs them in order).
     """
     for k in prange(active.shape[0]):
         if not active[k]:
             continue
-        report = recorded_controller_step(
-            row, _inputs_row(inputs, k), _structure_row(structure, k), _settings_row(settings, k),
+        report = ideal_tick(
+            row, j, q[k], qdot[k], position[k], _reference_row(references, k),
+            (lower[k], upper[k]), _structure_row(structure, k), _settings_row(settings, k),
             _state_row(states, k), _outputs_row(outputs, k), adapt[k], _record_row(records, k),
+            applied[k],
         )  # fmt: skip
         reports[k, 0] = report[0]
         reports[k, 1] = report[1]
@@ -112,6 +118,7 @@ def batched_controller_tick(
         reports[k, 5] = report[5]
         if report[0] == STATUS_OK:
             states.last_time[k, 0] = t
+            record_base_row(row, t, q[k], qdot[k], applied[k], position[k], _base_row(bases, k))
 
 
 class BatchMember(NamedTuple):
@@ -134,17 +141,16 @@ class BatchMember(NamedTuple):
 
 
 class HumanBlock(NamedTuple):
-    """The K members' human at the ticks of one block (rows j = ticks first + j).
+    """The K members' human at the ticks of one block (rows j = ticks ``first + j``).
 
     Attributes:
         first: The block's first tick.
         times: t_k [s], (B,).
-        truth: p_h(t_k) [m], (B, K, m).
-        delayed: p_h(t_k - T) [m], (B, K, m).
-        position: What the controller follows [m] (the delayed sample, or the clamped
-            prediction), (B, K, m).
-        velocity: Its velocity [m/s], (B, K, m).
-        acceleration: Its acceleration [m/s^2], (B, K, m).
+        truth: p_h(t_k) [m], (K, B, m).
+        delayed: p_h(t_k - T) [m], (K, B, m).
+        followed: What each controller follows, stacked
+            :class:`~safesync.human.trajectory.HumanSamples` ((K, B) times, (K, B, m) position,
+            velocity, acceleration): the delayed samples, or the clamped predictions.
         failures: Member -> (tick, fault): computing the member's reference raised there (it
             faults at that tick, as its one-by-one run would).
     """
@@ -153,9 +159,7 @@ class HumanBlock(NamedTuple):
     times: np.ndarray
     truth: np.ndarray
     delayed: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
+    followed: HumanSamples
     failures: dict[int, tuple[int, FaultRecord]]
 
 
@@ -172,43 +176,43 @@ def human_block(
     """
     size, rows = len(members), times.shape[0]
     m = members[0].human.dimension
-    arrays = [np.full((rows, size, m), np.nan) for _ in range(5)]
-    truth, delayed, position, velocity, acceleration = arrays
+    truth, delayed = np.full((size, rows, m), np.nan), np.full((size, rows, m), np.nan)
+    followed = HumanSamples(
+        np.full((size, rows), np.nan), *(np.full((size, rows, m), np.nan) for _ in range(3))
+    )
     failures: dict[int, tuple[int, FaultRecord]] = {}
     computed: dict[Hashable, int] = {}
     for i, member in enumerate(members):
         key = member.reference_key
         if key is not None and key in computed:
             source = computed[key]
-            for array in arrays:
-                array[:, i] = array[:, source]
+            for array in (truth, delayed, *followed):
+                array[i] = array[source]
             if source in failures:
                 failures[i] = failures[source]
             continue
         if key is not None:
             computed[key] = i
         try:
-            truth[:, i] = member.human.samples(times).position
+            truth[i] = member.human.samples(times).position
             samples = member.loop.delayed_human.delayed_samples(times)
         except Exception as exc:
             failures[i] = (first, fault_record(exc, previous_time))
             continue
-        delayed[:, i] = samples.position
+        delayed[i] = samples.position
         if member.loop.predictor is None:
-            position[:, i] = samples.position
-            velocity[:, i] = samples.velocity
-            acceleration[:, i] = samples.acceleration
+            for array, value in zip(followed, samples, strict=True):
+                array[i] = value
             continue
         j = 0
         try:
             for j in range(rows):
-                followed = member.loop.reference(samples.row(j))
-                position[j, i] = followed.position
-                velocity[j, i] = followed.velocity
-                acceleration[j, i] = followed.acceleration
+                predicted = member.loop.reference(samples.row(j))
+                for array, value in zip(followed, predicted, strict=True):
+                    array[i, j] = value
         except Exception as exc:
             failures[i] = (first + j, fault_record(exc, float(times[j])))
-    return HumanBlock(first, times, truth, delayed, position, velocity, acceleration, failures)
+    return HumanBlock(first, times, truth, delayed, followed, failures)
 
 
 def same_plant(a: RigidBodyPlant, b: RigidBodyPlant) -> bool:
@@ -315,36 +319,30 @@ def run_batched_closed_loop(
     sizes = (n, m_rows, controllers[0].kinematic.size, controllers[0].dynamic.size)
     outputs = stack_records([StepOutputs.empty(*sizes) for _ in members])
     records = ControllerRecord(*(arrays[name] for name in ControllerRecord._fields))
+    bases = BaseRecord(*(arrays[name] for name in BASE_SERIES))
     adapt = np.array([m.loop.adapt for m in members], dtype=np.bool_)
-    limited = [m.loop.torque_limits is not None for m in members]
-    limits = None
-    if any(limited):
-        limits = np.stack([
-            m.loop.torque_limits if m.loop.torque_limits is not None else np.full(n, np.inf)
-            for m in members
-        ])  # fmt: skip
-    predictive = np.array([m.loop.predictor is not None for m in members], dtype=np.bool_)
+    upper = np.stack([
+        np.full(n, np.inf) if m.loop.torque_limits is None else m.loop.torque_limits
+        for m in members
+    ]).astype(np.float64)  # fmt: skip
+    lower = -upper
+    applied = np.zeros((size, n))
+    predictive = np.flatnonzero([m.loop.predictor is not None for m in members])
     reports = np.zeros((size, _REPORT_FIELDS))
     active = np.ones(size, dtype=np.bool_)
     counts = np.zeros(size, dtype=np.int64)
     faults: list[FaultRecord | None] = [None] * size
     final_q = np.full((size, plant.nq), np.nan)
     final_v = np.full((size, n), np.nan)
-
-    empty = np.empty((0, size, m_rows))
-    block = HumanBlock(0, settings.tick_times(0, 0), empty, empty, empty, empty, empty, {})
-
-    def inputs_at(j: int) -> StepInputs:
-        """The K measurements at row j of the block (views)."""
-        return StepInputs(
-            hold.q, hold.v, task_position, block.position[j], block.velocity[j],
-            block.acceleration[j],
-        )  # fmt: skip
-
-    example = StepInputs(hold.q, hold.v, task_position, *(task_position.copy() for _ in range(3)))
+    empty = np.empty((size, 0, m_rows))
+    block = HumanBlock(
+        0, settings.tick_times(0, 0), empty, empty,
+        HumanSamples(np.empty((size, 1)), *(np.zeros((size, 1, m_rows)) for _ in range(3))), {},
+    )  # fmt: skip
     tick = entry_point(
-        batched_controller_tick, 0, 0.0, active, example, structure, step_settings, states,
-        outputs, adapt, records, reports,
+        batched_tick, 0, 0, 0.0, active, hold.q, hold.v, task_position, block.followed, lower,
+        upper, structure, step_settings, states, outputs, adapt, records, applied, bases,
+        reports,
     )  # fmt: skip
 
     def stop(k: int, fault: FaultRecord) -> None:
@@ -357,8 +355,6 @@ def run_batched_closed_loop(
         hold.v[k] = 0.0
 
     t = 0.0
-    t_series, q_series, qdot_series, tau_series = (arrays[s] for s in ("t", "q", "qdot", "tau"))
-    p_series, p_h_series, e_p_series = arrays["p"], arrays["p_h"], arrays["e_p"]
     numba_threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     try:
@@ -367,6 +363,7 @@ def run_batched_closed_loop(
             if j >= block.times.shape[0]:  # the next block of the open-loop reference
                 times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
                 block = human_block(members, k, times, t)
+                bases.p_h[:, k : k + times.shape[0]] = block.truth
                 j = 0
             for i, (failed_tick, fault) in block.failures.items():
                 if failed_tick == k and active[i]:
@@ -376,8 +373,9 @@ def run_batched_closed_loop(
             for i in range(size):
                 task_position[i] = plant.task_position(q[i])
             tick(
-                k, t, active, inputs_at(j), structure, step_settings, states, outputs, adapt,
-                records, reports,
+                k, j, t, active, q, hold.v, task_position, block.followed, lower, upper,
+                structure, step_settings, states, outputs, adapt, records, applied, bases,
+                reports,
             )  # fmt: skip
             for i in np.flatnonzero(active & (reports[:, 0] != STATUS_OK)):
                 report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
@@ -386,26 +384,19 @@ def run_batched_closed_loop(
                     raise RuntimeFault(f"controller step status {report.status} at t = {t:.4f} s")
                 except RuntimeFault as exc:
                     stop(i, fault_record(exc, t))
-            torque = outputs.torque if limits is None else clipped(outputs.torque, -limits, limits)
-            if predictive.any():
-                rows = np.flatnonzero(predictive)
-                arrays["p_pred"][rows, k] = block.position[j][rows]
-                arrays["p_hT"][rows, k] = block.delayed[j][rows]
-                arrays["e_pT"][rows, k] = block.delayed[j][rows] - task_position[rows]
-            t_series[:, k] = t
-            q_series[:, k] = q
-            qdot_series[:, k] = hold.v
-            tau_series[:, k] = torque
-            p_series[:, k] = task_position
-            p_h_series[:, k] = block.truth[j]
-            np.subtract(block.truth[j], task_position, out=e_p_series[:, k])
+            if predictive.size:  # what the one-by-one tick records after its compiled call
+                arrays["p_pred"][predictive, k] = block.followed.position[predictive, j]
+                arrays["p_hT"][predictive, k] = block.delayed[predictive, j]
+                arrays["e_pT"][predictive, k] = (
+                    block.delayed[predictive, j] - task_position[predictive]
+                )
             counts[active] = k + 1
             if progress is not None:
                 progress(k, total)
             if k == total:
                 break
-            torque[~active] = 0.0
-            hold(torque)
+            applied[~active] = 0.0
+            hold(applied)
             finite = np.isfinite(hold.q).all(axis=1) & np.isfinite(hold.v).all(axis=1)
             for i in np.flatnonzero(active & ~finite):
                 stop(i, fault_record(non_finite_state(t), t))
