@@ -92,7 +92,7 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
     (:func:`~safesync.simulation.control_loops.ideal_tick`: the controller step on row ``j`` of
     the member's reference block, its recording, the clip to its limits) and, when the step
     succeeds, the simulator's own series (:func:`~safesync.simulation.closed_loop.
-    record_base_row`) and ``last_time`` = t, as the one-by-one loop does.
+    record_base_row`), as the one-by-one loop does.
 
     ``q``, ``qdot``, ``position``, ``lower``, ``upper``, ``applied`` are (K, n) or (K, m)
     arrays; the other arguments after ``position`` are records stacked along K
@@ -105,7 +105,7 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
         if not active[k]:
             continue
         report = ideal_tick(
-            row, j, q[k], qdot[k], position[k], _reference_row(references, k),
+            row, t, j, q[k], qdot[k], position[k], _reference_row(references, k),
             (lower[k], upper[k]), _structure_row(structure, k), _settings_row(settings, k),
             _state_row(states, k), _outputs_row(outputs, k), adapt[k], _record_row(records, k),
             applied[k],
@@ -117,7 +117,6 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
         reports[k, 4] = report[4]
         reports[k, 5] = report[5]
         if report[0] == STATUS_OK:
-            states.last_time[k, 0] = t
             record_base_row(row, t, q[k], qdot[k], applied[k], position[k], _base_row(bases, k))
 
 
