@@ -32,7 +32,9 @@ from safesync.exceptions import (
 )
 from safesync.experiment.config import load_experiment
 from safesync.human import HumanSample
+from safesync.human.channel import ChannelSettings
 from safesync.model import load_robot
+from safesync.simulation.closed_loop import SimulationSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "robots" / "planar_2dof.yaml"
@@ -230,3 +232,27 @@ def test_a_supervisor_stops_on_a_bad_measurement_instead_of_crashing(planar):
         controller.step(bad)
     assert isinstance(controller.state, ControllerState)
     copy.deepcopy(controller.state)  # the state is intact and usable
+
+
+@pytest.mark.parametrize(("build", "field", "rule", "yaml_key", "value"), [
+    (lambda v: ChannelSettings(v, 0.1), "ChannelSettings.sensor_rate_hz", "SAMPLE_RATE",
+     "channel.sensor_rate_hz", 1e8),
+    (lambda v: ChannelSettings(100.0, v), "ChannelSettings.delay_s", "DELAY", "channel.delay_s",
+     1e308),
+    (lambda v: SimulationSettings(1.0, plant_rate_hz=v), "SimulationSettings.plant_rate_hz",
+     "PLANT_RATE", "simulation.plant_rate", 1e9),
+    (lambda v: SimulationSettings(v), "SimulationSettings.duration_s", "DURATION",
+     "simulation.duration", 1e308),
+])  # fmt: skip
+def test_channel_and_simulation_settings_refuse_what_the_yaml_refuses(
+    build, field, rule, yaml_key, value
+):
+    """Before, ChannelSettings(1e8, ...) and SimulationSettings(1e308) were accepted by the API
+    (a hang, an OverflowError) while the YAML refused them; now one rule object decides both."""
+    text = getattr(setting_rules, rule).describe()
+    with pytest.raises(InputError) as api:
+        build(value)
+    assert f"{field}: must be {text}" in str(api.value)
+    with pytest.raises(ConfigError) as yaml_error:
+        load_experiment(TUNED, [f"{yaml_key}={value!r}"])
+    assert f"must be {text}" in str(yaml_error.value)

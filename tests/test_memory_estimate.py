@@ -147,3 +147,61 @@ def test_check_reports_the_estimate_and_refuses_what_the_run_refuses(limited_mem
     assert _cli(["check", str(TUNED), "--set", "simulation.duration=1e6", "--json"]) == 1
     data = json.loads(capsys.readouterr().out)
     assert data["refused"] is True and "the run needs about" in data["memory"]["problem"]
+
+
+def _child_peak_rss(code: str) -> int:
+    """Peak resident memory [B] of a Python child running ``code``: its own ``VmHWM`` (the
+    high-water mark of its address space since exec; ``ru_maxrss`` would include the forked
+    copy of this process)."""
+    import subprocess
+    import sys
+
+    report = (
+        "; print([line.split()[1] for line in open('/proc/self/status') "
+        "if line.startswith('VmHWM:')][0])"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code + report], capture_output=True, text=True, check=True
+    )
+    return int(out.stdout.split()[-1]) * 1024
+
+
+def test_the_raster_estimate_of_a_png_figure_is_within_a_factor_2_of_its_peak_rss():
+    """Agg's buffers are C++ (tracemalloc does not see them): the peak RSS of a child that saves
+    the error figure (9.5 x 5.4 in) at 600 dpi as the runner does, minus the same child that
+    only draws it."""
+    from safesync.experiment.plots import largest_figure_inches
+    from safesync.experiment.resources import RASTER_PIXEL_BYTES
+
+    dpi = 600
+    code = (
+        "import numpy as np, tempfile, pathlib; from safesync.experiment import plots; "
+        "t = np.arange(101) / 100.0; e = np.column_stack([np.sin(t), np.cos(t)]); "
+        "s = {'t': t, 'e_p': e, 'e_pT': e + 0.01}; "
+        "c = plots.RunContext('run', 'robot', 0.45, 'SampleTimeout', 0.9); "
+        "fig = plots.plot_errors(s, np.array([0.4, 1.4]), 'xy', c); "
+    )
+    baseline = _child_peak_rss(code + "fig.canvas.draw()")
+    saved = _child_peak_rss(
+        code + f"plots._save(fig, pathlib.Path(tempfile.mkdtemp()), 'e', ['png'], {dpi})"
+    )
+    measured = saved - baseline
+    width, height = largest_figure_inches(2, 2)
+    estimated = width * height * dpi**2 * RASTER_PIXEL_BYTES
+    assert measured / FACTOR <= estimated <= FACTOR * measured, (estimated, measured)
+    print(f"raster: estimated {estimated:.0f} B, measured {measured} B")
+
+
+def test_a_dpi_whose_figures_would_not_fit_is_refused_naming_output_dpi():
+    from safesync.experiment.plots import largest_figure_inches
+    from safesync.experiment.resources import RASTER_PIXEL_BYTES, memory_problem
+
+    config = load_experiment(TUNED, ["output.dpi=2400", "simulation.duration=1"])
+    estimate = estimate_experiment_memory(config, build_experiment_robot(config))
+    width, height = largest_figure_inches(2, 2)
+    assert (width, height) == (9.5, 1.0 + 2.2 * 2)  # the error figure with its zoom column
+    assert estimate.figure_bytes == int(width * height * 2400**2 * RASTER_PIXEL_BYTES)
+    problem = memory_problem(estimate, 2**30)
+    assert problem.startswith("output.dpi: the run needs about") and "[svg]" in problem
+    svg = load_experiment(TUNED, ["output.dpi=2400", "output.figure_format=[svg]"])
+    assert estimate_experiment_memory(svg, build_experiment_robot(svg)).figure_bytes == 0

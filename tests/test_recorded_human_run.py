@@ -190,3 +190,22 @@ def test_channel_source_recorded_needs_a_recording_and_no_sensor_rate(tmp_path: 
     path = _raw_config(tmp_path, csv, {"source": "recorded", "sensor_rate_hz": 50})
     with pytest.raises(ConfigError, match=r"raw.yaml:\d+: channel.sensor_rate_hz: is not used"):
         load_experiment(path)
+
+
+def test_a_recording_on_another_clock_is_refused_instead_of_a_hand_at_rest(tmp_path: Path):
+    """Unix-time stamps (1.7e9 s) never overlap a run that starts at 0: before, the recorded
+    hand held its first position for the whole run, without a word."""
+    import pytest
+
+    from safesync.exceptions import InputError
+    from safesync.experiment.assembly import assemble
+
+    t = 1.7e9 + np.arange(0.0, 3.0, 0.01)
+    csv = tmp_path / "epoch.csv"
+    csv.write_text("t,x,y\n" + "".join(f"{a!r},0.6,0.2\n" for a in t.tolist()))
+    config = yaml.safe_load(_config(tmp_path, csv, None).read_text())
+    path = tmp_path / "epoch.yaml"
+    path.write_text(yaml.safe_dump(config))
+    with pytest.raises(InputError, match=r"epoch.yaml:\d+: human.path: the recording's stamps "
+                       r"span \[1700000000, 1700000002\.99\] s, outside the \[-0\.45, 2\.5\] s"):
+        assemble(load_experiment(path))

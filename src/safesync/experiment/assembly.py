@@ -225,6 +225,28 @@ def build_human(config: HumanConfig) -> HumanTrajectory:
     raise InputError(f"human.source: unknown source {config.source!r}")  # pragma: no cover
 
 
+def check_recording_span(config: ExperimentConfig, human: HumanTrajectory) -> None:
+    """A recording must overlap the times the run asks of it, [-T, duration] [s] (p_h(t - T)
+    for the controller, p_h(t) for e_p): stamps are seconds from the run's start. A recording
+    stamped on another clock (Unix time, say) would otherwise be a hand at rest for the whole
+    run.
+
+    Raises:
+        InputError: ``human.path: ...`` naming both spans.
+    """
+    if not isinstance(human, RecordedTrajectory):
+        return
+    first, last = -config.delay.T, config.simulation.duration
+    if human.end_time < first or human.start_time > last:
+        span = f"[{human.start_time:.12g}, {human.end_time:.12g}] s"
+        raise InputError(
+            f"human.path: the recording's stamps span {span}, "
+            f"outside the [{first:g}, {last:g}] s the run needs (t - T and t from 0 to "
+            "simulation.duration): stamps are seconds from the run's start; shift them (e.g. "
+            "subtract the first stamp)"
+        )
+
+
 def build_delayed_source(config: ExperimentConfig, human: HumanTrajectory) -> DelayedSource:
     """What reaches the controller: p_h(t - T), sampled at the delay's sample rate."""
     rate = config.delay.sample_rate or config.simulation.control_rate
@@ -398,6 +420,7 @@ def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) ->
             f"human: the trajectory has dimension {human.dimension} but the task space "
             f"{robot.task_axes!r} has dimension {robot.dof}"
         )
+    check_recording_span(config, human)
     initial_state = initial_plant_state(config, robot)
     resolved, designed = resolve_config(config, robot, nominal, human, initial_state)
     return ExperimentParts(

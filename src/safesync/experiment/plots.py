@@ -29,6 +29,7 @@ them in every format of ``output.figure_format`` at ``output.dpi``.
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -66,6 +67,40 @@ ROBUST_MARGIN = 1.25
 ROBUST_PERCENTILE = 99.0
 #: Clipping starts only when the largest magnitude exceeds the robust limit by this factor.
 CLIP_RATIO = 3.0
+
+#: Figure sizes [inches]: a time figure is TIME_WIDTH wide and 1 + rows x its panel height
+#: tall; the error figure with its zoom column is ZOOM_WIDTH wide; the task path is square.
+TIME_WIDTH = 8.0
+ZOOM_WIDTH = 9.5
+PATH_SIZE = (6.5, 6.0)
+PANEL_HEIGHTS = {
+    "fig1a_errors": 2.2,
+    "fig1b_estimate_norms": 2.0,
+    "torques": 1.7,
+    "zeta_j": 2.8,
+    "excitation": 1.9,
+    SUPERVISOR_STEM: 1.7,
+}
+
+
+def time_figure_inches(rows: int, stem: str, width: float = TIME_WIDTH) -> tuple[float, float]:
+    """(width, height) [inches] of the time figure ``stem`` with ``rows`` panels."""
+    return width, 1.0 + PANEL_HEIGHTS[stem] * rows
+
+
+def largest_figure_inches(task_dimension: int, dof: int) -> tuple[float, float]:
+    """The (width, height) [inches] of the largest figure of a run with m task axes and n
+    joints (the raster of a PNG is this times the dpi squared)."""
+    sizes = [
+        time_figure_inches(task_dimension, "fig1a_errors", ZOOM_WIDTH),
+        time_figure_inches(2, "fig1b_estimate_norms"),
+        time_figure_inches(dof, "torques"),
+        time_figure_inches(1, "zeta_j"),
+        time_figure_inches(2, "excitation"),
+        time_figure_inches(3, SUPERVISOR_STEM),
+        PATH_SIZE,
+    ]
+    return max(sizes, key=lambda size: size[0] * size[1])
 
 
 class RunContext(NamedTuple):
@@ -196,11 +231,11 @@ def _mark_run(ax, context: RunContext, *, delayed: bool = True, annotate: bool =
         )
 
 
-def _time_axes(rows: int, context: RunContext, height: float = 2.2, width: float = 8.0):
+def _time_axes(rows: int, context: RunContext, stem: str):
     fig, axes = plt.subplots(
         rows,
         1,
-        figsize=(width, 1.0 + height * rows),
+        figsize=time_figure_inches(rows, stem),
         sharex=True,
         squeeze=False,
         layout="constrained",
@@ -255,7 +290,7 @@ def plot_errors(series, bounds, axes_names: str, context: RunContext):
         fig, grid = plt.subplots(
             len(bounds),
             2,
-            figsize=(9.5, 1.0 + 2.2 * len(bounds)),
+            figsize=time_figure_inches(len(bounds), "fig1a_errors", ZOOM_WIDTH),
             squeeze=False,
             layout="constrained",
             gridspec_kw={"width_ratios": (4, 1)},
@@ -265,7 +300,7 @@ def plot_errors(series, bounds, axes_names: str, context: RunContext):
         for ax in axes[1:]:
             ax.sharex(axes[0])
     else:
-        fig, axes = _time_axes(len(bounds), context)
+        fig, axes = _time_axes(len(bounds), context, "fig1a_errors")
     for i, ax in enumerate(axes):
         e_p, e_pT = series["e_p"][:, i], series["e_pT"][:, i]
         both = np.concatenate([e_p, e_pT])
@@ -324,7 +359,7 @@ def _plot_last_samples(ax, t, curves, bound: float, context: RunContext) -> None
 def plot_estimate_norms(series, zeta_j_true, zeta_y_true, context: RunContext):
     """Fig. 1(b): ||zeta_j-hat|| [m] and ||zeta_y-hat|| on separate panels, true norms dashed."""
     t = series["t"]
-    fig, (a, b) = _time_axes(2, context, height=2.0)
+    fig, (a, b) = _time_axes(2, context, "fig1b_estimate_norms")
     a.plot(t, np.linalg.norm(series["zeta_j"], axis=1), label="estimate")
     a.axhline(np.linalg.norm(zeta_j_true), color="k", ls="--", lw=0.8, label="true value")
     a.set_ylabel(r"$\|\hat\zeta_j\|$ [m]")
@@ -341,7 +376,7 @@ def plot_task_path(series, axes_names: str, context: RunContext):
     """Robot, human and delayed-human paths (2-D, or 3-D with three axes); the fault marked."""
     p, ph, pht = series["p"], series["p_h"], series["p_hT"]
     if p.shape[1] >= 3:
-        fig = plt.figure(figsize=(6.5, 6), layout="constrained")
+        fig = plt.figure(figsize=PATH_SIZE, layout="constrained")
         ax = fig.add_subplot(projection="3d")
         ax.plot(*p.T, color="C2", lw=3, alpha=0.5, label="robot $p(t)$")
         ax.plot(*ph.T, color="C0", lw=1, label="human $p_h(t)$")
@@ -350,7 +385,7 @@ def plot_task_path(series, axes_names: str, context: RunContext):
             ax.scatter(*p[-1], color=FAULT_COLOR, marker="x", s=60, label=context.fault_kind)
         ax.set_zlabel(f"{axes_names[2]} [m]")
     else:
-        fig, ax = plt.subplots(figsize=(6, 6), layout="constrained")
+        fig, ax = plt.subplots(figsize=(PATH_SIZE[1], PATH_SIZE[1]), layout="constrained")
         ax.plot(p[:, 0], p[:, 1], color="C2", lw=3, alpha=0.5, label="robot $p(t)$")
         ax.plot(ph[:, 0], ph[:, 1], color="C0", lw=1, label="human $p_h(t)$")
         ax.plot(pht[:, 0], pht[:, 1], "--", color="C1", lw=1, label="delayed $p_h(t-T)$")
@@ -377,7 +412,7 @@ def plot_task_path(series, axes_names: str, context: RunContext):
 def plot_torques(series, joint_names: Sequence[str], context: RunContext):
     """One panel per joint, robust limits (a divergence is clipped and marked)."""
     t = series["t"]
-    fig, axes = _time_axes(len(joint_names), context, height=1.7)
+    fig, axes = _time_axes(len(joint_names), context, "torques")
     for i, (ax, name) in enumerate(zip(axes, joint_names, strict=True)):
         values = series["tau"][:, i]
         limit, clipped = robust_limit(values)
@@ -391,7 +426,7 @@ def plot_torques(series, joint_names: Sequence[str], context: RunContext):
 def plot_kinematic_estimates(series, zeta_j_true, names, context: RunContext):
     """Each kinematic base parameter estimate against its true value (dashed)."""
     t = series["t"]
-    fig, axes = _time_axes(1, context, height=2.8)
+    fig, axes = _time_axes(1, context, "zeta_j")
     ax = axes[0]
     for i, name in enumerate(names):
         (line,) = ax.plot(t, series["zeta_j"][:, i], label=name)
@@ -405,7 +440,7 @@ def plot_kinematic_estimates(series, zeta_j_true, names, context: RunContext):
 def plot_excitation(series, context: RunContext):
     """lambda_min of the ICL history stack and sigma_min of J-hat."""
     t = series["t"]
-    fig, (a, b) = _time_axes(2, context, height=1.9)
+    fig, (a, b) = _time_axes(2, context, "excitation")
     a.plot(t, series["lambda_min"])
     a.set_ylabel(r"$\lambda_{min}(\sum Y^T Y)$ [1]")
     b.plot(t, series["sigma_min"])
@@ -421,7 +456,7 @@ def plot_supervisor(series, context: RunContext):
     from safesync.control.supervisor import Mode
 
     t = series["t"]
-    fig, (a, b, c) = _time_axes(3, context, height=1.7)
+    fig, (a, b, c) = _time_axes(3, context, SUPERVISOR_STEM)
     a.step(t, series["mode"], where="post", color="C3")
     a.set_yticks([m.value for m in Mode], [m.name.lower() for m in Mode], fontsize=7)
     a.set_ylim(-0.3, max(m.value for m in Mode) + 0.3)
@@ -461,6 +496,9 @@ def _save(fig, folder: Path, stem: str, formats: Sequence[str], dpi: float) -> l
         _atomic_write(folder / name, lambda handle, f=fmt: fig.savefig(handle, format=f, dpi=dpi))
         names.append(name)
     plt.close(fig)
+    # A figure is a reference cycle: without a collection its raster (width x height x dpi^2
+    # x 4 B) would stay alive until the garbage collector happens to run, one per figure.
+    gc.collect()
     return names
 
 
@@ -496,17 +534,22 @@ def write_figures(
     if series["t"].size < 2:
         return []
     context = context or RunContext("run", "robot", 0.0)
+    # One figure at a time: drawn, saved, closed and dropped before the next is drawn, so that
+    # only one raster (width x height x dpi^2 pixels) is alive at once.
     figures = [
-        ("fig1a_errors", plot_errors(series, bounds, axes_names, context)),
-        ("fig1b_estimate_norms", plot_estimate_norms(series, zeta_j_true, zeta_y_true, context)),
-        ("task_path", plot_task_path(series, axes_names, context)),
-        ("torques", plot_torques(series, joint_names, context)),
-        ("zeta_j", plot_kinematic_estimates(series, zeta_j_true, zeta_j_names, context)),
-        ("excitation", plot_excitation(series, context)),
+        ("fig1a_errors", lambda: plot_errors(series, bounds, axes_names, context)),
+        (
+            "fig1b_estimate_norms",
+            lambda: plot_estimate_norms(series, zeta_j_true, zeta_y_true, context),
+        ),
+        ("task_path", lambda: plot_task_path(series, axes_names, context)),
+        ("torques", lambda: plot_torques(series, joint_names, context)),
+        ("zeta_j", lambda: plot_kinematic_estimates(series, zeta_j_true, zeta_j_names, context)),
+        ("excitation", lambda: plot_excitation(series, context)),
     ]
     if "mode" in series:
-        figures.append((SUPERVISOR_STEM, plot_supervisor(series, context)))
+        figures.append((SUPERVISOR_STEM, lambda: plot_supervisor(series, context)))
     written: list[str] = []
-    for stem, fig in figures:
-        written += _save(fig, folder, stem, formats, dpi)
+    for stem, draw in figures:
+        written += _save(draw(), folder, stem, formats, dpi)
     return written

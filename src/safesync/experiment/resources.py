@@ -22,7 +22,11 @@ size the config sets (B = bytes; n joints, m task axes, p_j and p_y base paramet
   stream (rows x (1 + 3 m) x 8 B each), and, before the run, the CSV reader's Python lists
   (about 150 B per row + 100 B per field, measured with tracemalloc);
 * before the run, the nominal reference motions of the assembly (the stop law's at 5 Hz, the
-  gain design's at up to 50 Hz): about 24 n + 200 B per sample.
+  gain design's at up to 50 Hz): about 24 n + 200 B per sample;
+* a PNG figure's raster: the largest figure's width x height x dpi^2 pixels x 7 B (Agg's
+  RGBA buffer and the PNG encoder; figures are drawn one at a time and collected after saving.
+  Measured as peak RSS: 4 B per pixel for one figure, 6.3 B for the run's figures at 1200 dpi,
+  0.46 GB for a 2-DoF arm; ``output.dpi: 2400`` needs about 2 GB).
 
 The constants were measured with ``tracemalloc`` (and pyarrow's pool) on this machine;
 ``tests/test_memory_estimate.py`` checks the estimate against what real runs allocate.
@@ -62,6 +66,8 @@ CSV_FIELD_BYTES = 100
 """The CSV reader's Python objects per field (a str in a list) and its float [B]."""
 MOTION_SAMPLE_BYTES = 200
 """A sample of a nominal reference motion besides its q, qdot, qddot [B]."""
+RASTER_PIXEL_BYTES = 7
+"""Peak memory per pixel of a PNG figure (Agg buffers and encoder; measured as peak RSS) [B]."""
 
 
 class MemoryEstimate(NamedTuple):
@@ -78,6 +84,7 @@ class MemoryEstimate(NamedTuple):
         channel_bytes: The messages in flight in the channel.
         supervisor_bytes: The supervisor's fault records.
         recording_bytes: A recorded human's arrays kept during the run.
+        figure_bytes: The raster of the largest PNG figure (0 without PNG figures).
         assembly_bytes: Transient, before the run: reading a recording, reference motions.
         peak_bytes: The largest of the assembly phase and the run's
             series x phase_factor + every other part.
@@ -93,6 +100,7 @@ class MemoryEstimate(NamedTuple):
     channel_bytes: int
     supervisor_bytes: int
     recording_bytes: int
+    figure_bytes: int
     assembly_bytes: int
     peak_bytes: int
 
@@ -106,6 +114,7 @@ class MemoryEstimate(NamedTuple):
             "channel": self.channel_bytes,
             "supervisor": self.supervisor_bytes,
             "recording": self.recording_bytes,
+            "figures": self.figure_bytes,
             "assembly": self.assembly_bytes,
         }
 
@@ -121,6 +130,7 @@ def estimate_run_memory(
     channel_bytes: int = 0,
     supervisor_bytes: int = 0,
     recording_bytes: int = 0,
+    figure_bytes: int = 0,
     assembly_bytes: int = 0,
 ) -> MemoryEstimate:
     """Adds up the parts of a run's memory.
@@ -130,7 +140,8 @@ def estimate_run_memory(
         widths: Recorded series and their widths (None: a scalar).
         phase_factor: Peak of the series in multiples of the recorder.
         controller_bytes, delay_line_bytes, gate_bytes, channel_bytes, supervisor_bytes,
-            recording_bytes: Buffers alive during the run [B].
+            recording_bytes, figure_bytes: Buffers alive during the run (the raster only while
+            the figures are drawn) [B].
         assembly_bytes: Transient buffers before the run [B].
     """
     values = sum(1 if width is None else int(width) for width in widths.values())
@@ -142,6 +153,7 @@ def estimate_run_memory(
         + channel_bytes
         + supervisor_bytes
         + recording_bytes
+        + figure_bytes
     )
     peak = max(int(series * phase_factor) + during, assembly_bytes + controller_bytes)
     return MemoryEstimate(
@@ -155,6 +167,7 @@ def estimate_run_memory(
         channel_bytes,
         supervisor_bytes,
         recording_bytes,
+        figure_bytes,
         assembly_bytes,
         peak,
     )
@@ -268,6 +281,12 @@ def estimate_experiment_memory(
         samples = sim.duration / assembly.design_sample_dt(config) + 2
         transient = max(transient, int(samples * (24 * n + MOTION_SAMPLE_BYTES)))
     phases = [SIMULATION_FACTOR, WRITE_FACTOR] + ([FIGURE_FACTOR] if draw else [])
+    figures = 0
+    if draw and "png" in config.output.figure_format:
+        from safesync.experiment.plots import largest_figure_inches
+
+        width, height = largest_figure_inches(m, robot.plant.nv)
+        figures = int(width * height * config.output.dpi**2 * RASTER_PIXEL_BYTES)
     return estimate_run_memory(
         control_steps,
         assembly.recorded_series_widths(config, robot),
@@ -278,6 +297,7 @@ def estimate_experiment_memory(
         channel_bytes=channel,
         supervisor_bytes=supervisor,
         recording_bytes=recording,
+        figure_bytes=figures,
         assembly_bytes=transient,
     )
 
@@ -323,6 +343,7 @@ _ADVICE = {
     ),
     "supervisor": ("safety.rearm_at", "schedule fewer safety.rearm_at"),
     "recording": ("human.path", "use a shorter recording"),
+    "figures": ("output.dpi", "lower output.dpi, or write figure_format: [svg] or [pdf]"),
     "assembly": ("simulation.duration", "shorten simulation.duration"),
 }
 

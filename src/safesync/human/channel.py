@@ -59,6 +59,7 @@ from safesync.exceptions import InputError
 from safesync.human.messages import HumanMessage
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.trajectory import HumanTrajectory, checked_time, stamp_tolerance
+from safesync.setting_rules import DELAY, SAMPLE_RATE
 
 JITTER_MODELS = ("none", "uniform", "gamma")
 """Valid values of :attr:`ChannelSettings.jitter`."""
@@ -160,12 +161,14 @@ class ChannelSettings:
             InputError: Naming the first invalid field.
         """
         set_field = object.__setattr__
-        rate = _real(self.sensor_rate_hz, "sensor_rate_hz")
-        if rate <= 0.0:
-            raise InputError(f"ChannelSettings.sensor_rate_hz must be > 0, got {rate!r}")
-        set_field(self, "sensor_rate_hz", rate)
+        # The YAML's rules for the rate and the delay (their upper bounds keep a run finite).
+        set_field(
+            self,
+            "sensor_rate_hz",
+            SAMPLE_RATE.check(self.sensor_rate_hz, "ChannelSettings.sensor_rate_hz"),
+        )
+        set_field(self, "delay_s", DELAY.check(self.delay_s, "ChannelSettings.delay_s"))
         for name in (
-            "delay_s",
             "jitter_low_s",
             "jitter_high_s",
             "jitter_scale_s",

@@ -236,8 +236,8 @@ def _derivatives_at(
     shape = (stamps.shape[0], trajectory.dimension)
     velocities = np.full(shape, np.nan)
     accelerations = np.full(shape, np.nan)
-    for k in np.flatnonzero(np.isfinite(stamps)):
-        sample = trajectory.sample(float(stamps[k]))
-        velocities[k] = sample.velocity
-        accelerations[k] = sample.acceleration
+    finite = np.isfinite(stamps)
+    block = trajectory.samples(stamps[finite])  # row for row what sample() gives
+    velocities[finite] = block.velocity
+    accelerations[finite] = block.acceleration
     return velocities, accelerations

@@ -32,6 +32,12 @@ from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.delay_line import DelayedSource
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
+from safesync.setting_rules import (
+    CONTROL_RATE,
+    DURATION,
+    PLANT_RATE,
+    check_step_count,
+)
 from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
 from safesync.simulation.integrators import (
     PlantState,
@@ -63,9 +69,12 @@ class SimulationSettings:
     atol: float = 1e-11
 
     def __post_init__(self) -> None:
+        # The YAML's rules (simulation.duration, plant_rate, control_rate and the step bound).
+        DURATION.check(self.duration_s, "SimulationSettings.duration_s")
+        PLANT_RATE.check(self.plant_rate_hz, "SimulationSettings.plant_rate_hz")
+        CONTROL_RATE.check(self.control_rate_hz, "SimulationSettings.control_rate_hz")
+        check_step_count(self.duration_s, self.plant_rate_hz)
         ratio = self.plant_rate_hz / self.control_rate_hz
-        if self.duration_s <= 0 or self.control_rate_hz <= 0 or self.plant_rate_hz <= 0:
-            raise InputError("simulation: duration and rates must be > 0")
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise InputError(
                 f"simulation: plant_rate ({self.plant_rate_hz} Hz) must be an integer multiple "
