@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -256,3 +257,38 @@ def test_channel_and_simulation_settings_refuse_what_the_yaml_refuses(
     with pytest.raises(ConfigError) as yaml_error:
         load_experiment(TUNED, [f"{yaml_key}={value!r}"])
     assert f"must be {text}" in str(yaml_error.value)
+
+
+@pytest.fixture(scope="module")
+def supervised_parts():
+    from safesync.experiment.assembly import assemble
+
+    config = load_experiment(TUNED, ["channel.loss=bernoulli", "simulation.duration=1"])
+    return config, assemble(config)
+
+
+@pytest.mark.parametrize(("change", "expected"), [
+    ({"qdot": np.zeros(1)}, "qdot: expected 2 values, got shape (1,)"),
+    ({"q": np.zeros(3)}, "q: expected 2 values, got shape (3,)"),  # before: Pinocchio's C++ error
+    ({"q": "ab"}, "q: expected a numeric vector"),  # before: a bare ValueError
+    ({"position": np.zeros(1)}, "position: expected 2 values"),  # before: named e_pT
+    ({"messages": None}, "messages must be a sequence"),  # before: a TypeError
+    ({"t": "0.0"}, "t must be a real number"),
+])  # fmt: skip
+def test_the_supervisor_refuses_bad_inputs_with_a_typed_error_and_keeps_its_state(
+    supervised_parts, change, expected
+):
+    """SafetySupervisor.step (the safety layer in one's own loop) checks what it is given
+    before the gate, the controller or Pinocchio see it; NaN stays a NonFiniteState stop."""
+    from safesync.experiment.assembly import build_control_loop
+
+    config, parts = supervised_parts
+    supervisor = build_control_loop(config, parts).supervisor
+    q = parts.initial_state.q
+    good = {"t": 0.0, "q": q, "qdot": np.zeros(2),
+            "position": parts.robot.plant.task_position(q), "messages": []}  # fmt: skip
+    before = (supervisor.mode, supervisor.counters.as_dict(), supervisor.gate.accepted)
+    with pytest.raises(InputError, match="SafetySupervisor.step: " + re.escape(expected)):
+        supervisor.step(**{**good, **change})
+    assert (supervisor.mode, supervisor.counters.as_dict(), supervisor.gate.accepted) == before
+    supervisor.step(**good)  # and it still runs

@@ -84,8 +84,10 @@ from safesync.control.synchronization_controller import (
     SynchronizationController,
 )
 from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_limits
+from safesync.control.validation import float_vector
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
+from safesync.rules import is_real
 from safesync.simulation.closed_loop import FaultRecord
 
 #: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
@@ -504,6 +506,23 @@ class SafetySupervisor:
 
     # ------------------------------------------------------------------ the step
 
+    def _checked_inputs(self, t, q, qdot, position, messages):
+        """The inputs of :meth:`step` as floats and float vectors of the robot's sizes, before
+        anything (Pinocchio included) sees them."""
+        if not is_real(t):
+            raise InputError(f"SafetySupervisor.step: t must be a real number [s], got {t!r}")
+        structure = self.controller.kinematic.structure
+        m = len(self.controller.kinematic.task_axes)
+        q = float_vector(q, "SafetySupervisor.step: q", structure.nq)
+        qdot = float_vector(qdot, "SafetySupervisor.step: qdot", self._n)
+        position = float_vector(position, "SafetySupervisor.step: position", m)
+        if isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence):
+            raise InputError(
+                "SafetySupervisor.step: messages must be a sequence of HumanMessage (a list, "
+                f"possibly empty), got {messages!r}"
+            )
+        return float(t), q, qdot, position, messages
+
     def step(
         self,
         t: float,
@@ -523,11 +542,14 @@ class SafetySupervisor:
 
         Returns:
             The guarded torque and what happened (see :class:`SupervisedOutput`).
+
+        Raises:
+            InputError: ``t`` not a real number, ``q``, ``qdot`` or ``position`` not numeric
+                vectors of the robot's sizes, ``messages`` not a sequence; the supervisor's
+                state is unchanged (NaN/inf values are not errors: they stop the arm as a
+                ``NonFiniteState`` fault).
         """
-        t = float(t)
-        q = np.asarray(q, dtype=float)
-        qdot = np.asarray(qdot, dtype=float)
-        position = np.asarray(position, dtype=float)
+        t, q, qdot, position, messages = self._checked_inputs(t, q, qdot, position, messages)
         self.gate.receive(messages, now_s=t)  # type: ignore[attr-defined]
         self._sync_gate_counters()
         finite_state = bool(
