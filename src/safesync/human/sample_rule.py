@@ -183,18 +183,8 @@ def interpolate_between_samples(
     right_velocity: np.ndarray,
     right_acceleration: np.ndarray,
 ) -> HumanSample:
-    """The between-samples rule (:func:`interpolate_row`) at ``left_time <= time <= right_time``.
-
-    Args:
-        time: Evaluation time t [s].
-        left_time: Stamp t_0 [s] of the left sample.
-        right_time: Stamp t_1 > t_0 [s] of the right sample.
-        left_position: p_0, shape (n,) [m].
-        left_velocity: v_0, shape (n,) [m/s].
-        left_acceleration: a_0, shape (n,) [m/s^2].
-        right_position: p_1, shape (n,) [m].
-        right_velocity: v_1, shape (n,) [m/s].
-        right_acceleration: a_1, shape (n,) [m/s^2].
+    """The between-samples rule (:func:`interpolate_row`, whose arguments these are, without
+    the three outputs) at ``left_time <= time <= right_time``, for Python callers.
 
     Returns:
         The interpolated sample, with ``time == time`` (new arrays).
