@@ -6,8 +6,8 @@ goes (``safesync.benchmarking.breakdown_scenario``: each part re-timed alone on 
 in units of the same run's plant floor). Prints the markdown table of ``docs/performance.md`` ("Closed loop"): for each scenario the
 median over the repetitions of the wall time, the plant floor measured in the same process (4
 ``pin.aba`` per RK4 step plus one frame Jacobian per control step), their ratio (taken per
-repetition) and the median controller step. Targets (issue 3): wall <= 2 x floor; controller
-step <= 15 us (2-DoF) and <= 30 us (3-DoF).
+repetition) and the median controller step. Targets: wall <= 2 x floor; controller step
+<= 10 us on the planar arm (issue 8; issue 3 asked 15 us) and <= 30 us (3-DoF).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ SCENARIOS = (
     "configs/spatial_3dof_lissajous.yaml",
     "configs/paper_planar2dof_tuned_channel.yaml",
 )
-STEP_TARGET_US = {2: 15.0, 3: 30.0}
+STEP_TARGET_US = {2: 10.0, 3: 30.0}
 
 
 def main() -> int:
