@@ -12,8 +12,10 @@ size the config sets (B = bytes; n joints, m task axes, p_j and p_y base paramet
   The phase factor is the largest of these that the run goes through;
 * the controller: the ICL window ((window steps + 1) x m x (p_j + 1) x 8 B) and the history
   stack (N x (p_j^2 + p_j) x 8 B);
-* the ideal loop's delay line: (T + 4 sample periods) x sample rate x (1 + 3 m) x 8 B, twice
-  for its geometric growth;
+* the ideal loop's human reference, evaluated for a block of B = 1024 ticks at a time
+  (``simulation.closed_loop.REFERENCE_BLOCK_TICKS``): the delayed samples, the trajectory's
+  samples at up to four bracketing ticks per tick and the true human's block, 6 B x (1 + 3 m)
+  x 8 B, whatever T and the sample rate;
 * the supervised loop: the gate's delay line (capacity max(2 s, 2 T + 1 s) at the sensor rate,
   twice for growth), the messages in flight in the channel (Little's law: sensor rate x mean
   extra delay beyond the smallest, x (1 + duplicate probability), about 330 B + 3 x (112 + 8 m)
@@ -79,7 +81,7 @@ class MemoryEstimate(NamedTuple):
         series_bytes: The preallocated recorder.
         phase_factor: Peak of the series in multiples of the recorder (the module docstring).
         controller_bytes: ICL window and history stack.
-        delay_line_bytes: The ideal loop's delay line.
+        delay_line_bytes: The ideal loop's delayed (and true) human reference, one block.
         gate_bytes: The supervised loop's sample gate.
         channel_bytes: The messages in flight in the channel.
         supervisor_bytes: The supervisor's fault records.
@@ -183,6 +185,14 @@ def sample_buffer_bytes(history_s: float, rate_hz: float, task_dimension: int) -
     return 2 * slots * (1 + 3 * task_dimension) * 8
 
 
+def reference_block_bytes(task_dimension: int) -> int:
+    """The ideal loop's open-loop human reference for one block of ticks (module docstring):
+    6 x ``REFERENCE_BLOCK_TICKS`` x (1 + 3 m) x 8 B."""
+    from safesync.simulation.closed_loop import REFERENCE_BLOCK_TICKS
+
+    return 6 * REFERENCE_BLOCK_TICKS * (1 + 3 * task_dimension) * 8
+
+
 def controller_memory_bytes(
     window_steps: int, stack_size: int, task_dimension: int, kinematic_size: int
 ) -> int:
@@ -276,7 +286,7 @@ def estimate_experiment_memory(
             samples = sim.duration * assembly.JOINT_SAFETY_SAMPLE_HZ + 2
             transient = max(transient, int(samples * (24 * n + MOTION_SAMPLE_BYTES)))
     else:
-        delay_line = sample_buffer_bytes(T + 4.0 / sample_rate, sample_rate, m)
+        delay_line = reference_block_bytes(m)
     if config.controller.auto_gains:
         samples = sim.duration / assembly.design_sample_dt(config) + 2
         transient = max(transient, int(samples * (24 * n + MOTION_SAMPLE_BYTES)))
