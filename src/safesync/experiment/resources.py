@@ -224,14 +224,22 @@ def mean_extra_delay_s(config: ExperimentConfig) -> float:
 
 def recording_rows(path: Path) -> tuple[int, int]:
     """(data lines, fields per line) of a CSV file, counted without parsing it (an upper bound:
-    comment lines count as rows)."""
-    fields = 1
+    comment lines count as rows).
+
+    Raises:
+        InputError: ``human.path: ...`` when the file is not a regular, readable file.
+    """
+    if not Path(path).is_file():
+        raise InputError(f"human.path: {path} is not a regular file")
     lines = 0
-    with open(path, "rb") as stream:
-        header = stream.readline()
-        fields = header.count(b",") + 1
-        while chunk := stream.read(1 << 20):
-            lines += chunk.count(b"\n")
+    try:
+        with open(path, "rb") as stream:
+            header = stream.readline(1 << 20)
+            fields = header.count(b",") + 1
+            while chunk := stream.read(1 << 20):
+                lines += chunk.count(b"\n")
+    except OSError as error:
+        raise InputError(f"human.path: cannot read {path}: {error.strerror or error}") from error
     return max(lines, 1), fields
 
 
