@@ -22,6 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
+from safesync.exceptions import InputError
 from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.model.robot_model import load_robot
@@ -113,6 +114,31 @@ def test_window_and_bad_input_are_refused_clearly(planar_run, tmp_path, capsys):
     assert "no summary.json" in capsys.readouterr().err
     assert cli(["animate", str(planar_run), "--fps", "0"]) == 2
     assert "frame rate must be a finite number > 0" in capsys.readouterr().err
+
+
+def test_frame_counts_that_would_hang_or_exhaust_memory_are_refused_at_once(
+    planar_run, tmp_path, capsys, monkeypatch
+):
+    """Before: --fps 1e9 hung, --speed 1e-12 died with a 146 TiB MemoryError traceback."""
+    import time
+
+    import safesync.experiment.resources as resources
+    from safesync.visualization.figure_animation import gif_memory_bytes, write_video
+
+    start = time.perf_counter()
+    for flag, value in (("--fps", "1e9"), ("--speed", "1e-12")):
+        assert cli(["animate", str(planar_run), flag, value, "--out", str(tmp_path / "a.gif")]) == 2
+        err = capsys.readouterr().err
+        assert "frames, more than 100000" in err and len(err.strip().splitlines()) == 1, err
+    assert time.perf_counter() - start < 10.0
+    assert not (tmp_path / "a.gif").exists()
+    # A GIF keeps every frame (6.4 x 6 in at 100 dpi, 4 B per pixel) until it is written.
+    replay = load_replay(planar_run)
+    assert gif_memory_bytes(replay.frames) == replay.frames * 640 * 600 * 4
+    monkeypatch.setattr(resources, "available_memory_bytes", lambda: 10 * 640 * 600 * 4)
+    with pytest.raises(InputError, match="a GIF keeps every frame in memory"):
+        write_video(replay, tmp_path / "b.gif")
+    assert not (tmp_path / "b.gif").exists()
 
 
 # --------------------------------------------------------------------------- GIF / MP4

@@ -34,6 +34,21 @@ class AnimationWriterError(InputError):
     """The requested video format cannot be written here (e.g. no ffmpeg for MP4)."""
 
 
+FRAME_INCHES = (6.4, 6.0)
+"""Size of an animation frame [inches]."""
+FRAME_DPI = 100
+"""Resolution of an animation frame [dots per inch]."""
+GIF_PIXEL_BYTES = 4
+"""Memory per pixel of a frame Pillow's GIF writer keeps until the end (RGB or RGBA) [B]."""
+
+
+def gif_memory_bytes(frames: int) -> int:
+    """What the GIF writer holds at the end: every frame's raster (matplotlib's PillowWriter
+    keeps them all until it writes the file) [B]."""
+    width, height = FRAME_INCHES
+    return int(frames * width * height * FRAME_DPI**2 * GIF_PIXEL_BYTES)
+
+
 def _frame_title(replay: RunReplay, k: int, ratio: np.ndarray) -> str:
     text = (
         f"{replay.name}   T = {replay.delay_s:g} s   t = {replay.time_s[k]:6.2f} s   "
@@ -58,7 +73,7 @@ def _planar_figure(replay: RunReplay, chain: np.ndarray):
     arm = chain[:, :, [i, j]]
     human, delayed, robot = replay.human_position, replay.delayed_reference, replay.robot_position
     ratio = replay.bound_ratio()
-    fig, ax = plt.subplots(figsize=(6.4, 6.0), dpi=100)
+    fig, ax = plt.subplots(figsize=FRAME_INCHES, dpi=FRAME_DPI)
     base = arm[0, 0]
     ax.plot(*human.T, color=HUMAN_COLOR, lw=0.8, alpha=0.35, label="human path $p_h$")
     ax.plot(*base, marker="s", color="0.25", ms=10)
@@ -122,7 +137,7 @@ def _spatial_figure(replay: RunReplay, chain: np.ndarray):
     half = np.zeros(3)
     half[list(replay.axis_indices)] = replay.bounds
     ratio = replay.bound_ratio()
-    fig = plt.figure(figsize=(6.4, 6.0), dpi=100)
+    fig = plt.figure(figsize=FRAME_INCHES, dpi=FRAME_DPI)
     ax = fig.add_subplot(projection="3d")
     ax.plot(*human.T, color=HUMAN_COLOR, lw=0.8, alpha=0.35, label="human path $p_h$")
     (robot_path,) = ax.plot([], [], [], color=ARM_COLOR, lw=1.0, alpha=0.6, label="task point path")
@@ -214,11 +229,25 @@ def write_video(replay: RunReplay, path: Path | str) -> Path:
 
     Returns:
         The file written (written to a temporary name, then moved into place).
+
+    Raises:
+        InputError: A GIF whose frames would not fit in the memory available.
     """
     import os
     import tempfile
 
+    from safesync.experiment.resources import available_memory_bytes, format_bytes
+
     path = Path(path)
+    available = available_memory_bytes()
+    need = gif_memory_bytes(replay.frames)
+    if path.suffix.lower() == ".gif" and available is not None and need > available:
+        raise InputError(
+            f"animate: a GIF keeps every frame in memory until it is written: {replay.frames} "
+            f"frames need about {format_bytes(need)}, but {format_bytes(available)} is "
+            "available; use --format mp4 (streamed), lower --fps, raise --speed or animate a "
+            "shorter --start/--end window"
+        )
     writer, rc = _writer(path, replay.frame_rate)
     fig, draw = build_figure(replay)
     movie = animation.FuncAnimation(fig, draw, frames=replay.frames, blit=False)

@@ -108,6 +108,10 @@ class RunReplay:
         return world
 
 
+MAX_FRAMES = 100_000
+"""The most frames an animation may have (an hour at about 28 frames per second)."""
+
+
 def frame_indices(time_s: np.ndarray, frame_rate: float, speed: float) -> np.ndarray:
     """Indices of the recorded samples shown by an animation.
 
@@ -121,10 +125,20 @@ def frame_indices(time_s: np.ndarray, frame_rate: float, speed: float) -> np.nda
 
     Returns:
         Increasing sample indices, shape (F,), F >= 1.
+
+    Raises:
+        InputError: More than :data:`MAX_FRAMES` frames (checked before they are allocated).
     """
     if time_s.size == 0:
         raise RunFolderError("the run recorded no samples; nothing to animate")
     step = speed / frame_rate
+    frames = (float(time_s[-1]) - float(time_s[0])) / step + 1.0
+    if frames > MAX_FRAMES:
+        raise InputError(
+            f"animate: {float(time_s[-1]) - float(time_s[0]):g} s of run at --fps {frame_rate:g} "
+            f"and --speed {speed:g} is {frames:.3g} frames, more than {MAX_FRAMES}; lower --fps, "
+            "raise --speed or show a shorter --start/--end window"
+        )
     targets = np.arange(time_s[0], time_s[-1] + 1e-12, step)
     indices = np.searchsorted(time_s, targets + 1e-9, side="right") - 1
     indices = np.unique(np.clip(indices, 0, time_s.size - 1))
