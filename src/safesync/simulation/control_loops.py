@@ -33,7 +33,7 @@ from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
-from safesync.human.trajectory import HumanSamples
+from safesync.human.trajectory import HumanSample, HumanSamples
 
 
 class ControllerRecord(NamedTuple):
@@ -78,42 +78,22 @@ def prediction_series(task_dimension: int) -> tuple[tuple[str, int | None], ...]
     return (("p_pred", task_dimension),)
 
 
-@njit(cache=True, inline="always")
-def recorded_controller_step(row, inputs, structure, settings, state, out, adapt, record):
-    """:func:`~safesync.control.step_kernel.controller_step`, recorded in ``row`` of ``record``.
-
-    Inlined into :func:`ideal_tick` (``inline="always"``, see
-    :func:`~safesync.control.step_kernel.controller_step`). The estimates are recorded before
-    the step, the reference, e_pT, eta and the diagnostics after it (the stack's after the
-    commit); nothing but the estimates is written when the step fails (its report says why).
-
-    Returns:
-        The fields of the :class:`~safesync.control.step_kernel.StepReport` (a plain tuple).
-    """
-    record.zeta_j[row] = state.zeta_j
-    record.zeta_y[row] = state.zeta_y
-    report = step_kernel.controller_step(inputs, structure, settings, state, out, adapt)
-    if report[0] != step_kernel.STATUS_OK:
-        return report
-    record.p_hT[row] = inputs.human_position
-    record.e_pT[row] = out.error
-    record.eta[row] = out.eta
-    record.lambda_min[row] = state.min_eigenvalue[0]
-    record.sigma_min[row] = report[4]
-    record.damping_sq[row] = report[5]
-    record.barrier_value[row] = report[2]
-    record.barrier_margin[row] = report[3]
-    record.stack_size[row] = state.stack_size[0]
-    return report
-
-
 @njit(cache=True)
 def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, settings, state, out,
                adapt, record, applied):  # fmt: skip
     """One tick of the ideal loop in one compiled call: the controller step on row ``j`` of the
-    delayed reference block, recorded in ``row`` (:func:`recorded_controller_step`), and the
-    applied torque, the command clipped to the actuator limits
-    (:func:`~safesync.control.torque_guard.clipped`).
+    delayed reference block, recorded in ``row`` of ``record``, and the applied torque, the
+    command clipped to the actuator limits (:func:`~safesync.control.torque_guard.clipped`).
+
+    The step is :func:`~safesync.control.step_kernel.controller_step`'s composition written
+    out (:func:`~safesync.control.step_kernel.compute_step`, then
+    :func:`~safesync.control.step_kernel.commit_step` if it is ``STATUS_OK``), because every
+    compiled level that receives the records, inlined or not, increfs and decrefs their ~60
+    arrays (atomic operations, about 1 us per tick); ``tests/test_control_laws.py`` checks
+    that a tick equals :meth:`IdealDelayLoop.step` (the controller's validated ``step``) bit for
+    bit. The estimates are recorded before the step, the reference, e_pT, eta and the
+    diagnostics after it (the stack's after the commit); nothing but the estimates is written
+    when the step fails (its report says why).
 
     Args:
         row: Recorder row of the tick.
@@ -124,19 +104,35 @@ def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, setti
         reference: The delayed human samples (:class:`~safesync.human.trajectory.HumanSamples`),
             p_h(t - T), pdot_h(t - T), pddot_h(t - T) in row ``j``.
         limits: (lower, upper) actuator limits [N m] (+-inf: none).
-        structure, settings, state, out, adapt, record: As :func:`recorded_controller_step`.
+        structure, settings, state, out, adapt: As
+            :func:`~safesync.control.step_kernel.controller_step`.
+        record: The :class:`ControllerRecord` of the run's recorder.
         applied: Out, the applied torque [N m], (n,) (written when the step is ``STATUS_OK``).
 
     Returns:
-        The fields of the step's :class:`~safesync.control.step_kernel.StepReport`.
+        The fields of the step's :class:`~safesync.control.step_kernel.StepReport` (a plain
+        tuple).
     """
     inputs = StepInputs(
         q, qdot, position, reference.position[j], reference.velocity[j], reference.acceleration[j]
     )
-    report = recorded_controller_step(row, inputs, structure, settings, state, out, adapt, record)
-    if report[0] == step_kernel.STATUS_OK:
-        applied[:] = clipped(out.torque, limits[0], limits[1])
-        state.last_time[0] = t
+    record.zeta_j[row] = state.zeta_j
+    record.zeta_y[row] = state.zeta_y
+    report = step_kernel.compute_step(inputs, structure, settings, state, out)
+    if report[0] != step_kernel.STATUS_OK:
+        return report
+    step_kernel.commit_step(adapt, position, settings, state, out)
+    record.p_hT[row] = inputs.human_position
+    record.e_pT[row] = out.error
+    record.eta[row] = out.eta
+    record.lambda_min[row] = state.min_eigenvalue[0]
+    record.sigma_min[row] = report[4]
+    record.damping_sq[row] = report[5]
+    record.barrier_value[row] = report[2]
+    record.barrier_margin[row] = report[3]
+    record.stack_size[row] = state.stack_size[0]
+    applied[:] = clipped(out.torque, limits[0], limits[1])
+    state.last_time[0] = t
     return report
 
 
