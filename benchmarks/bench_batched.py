@@ -9,7 +9,7 @@ k_r in [0.05, 0.2] times T in [0, 0.45] s, as square as the number allows). Per 
 * ``floor``: the single-run plant floor of the grid's first point
   (:func:`safesync.benchmarking.plant_floor_s`: four ``pinocchio.aba`` calls from Python per
   plant step and one forward kinematics with Jacobian per control step, over the states of its
-  one-by-one run);
+  one-by-one run), timed before and after each batched measurement (the median);
 * ``single``: that one-by-one run's closed loop (``run_closed_loop``), for scale;
 * ``batched, N thread(s)``: :func:`safesync.simulation.batched_loop.run_batched_closed_loop` of
   all the scenarios (assembled beforehand, as the batched engine does; the human references,
@@ -59,13 +59,18 @@ def _prepared(overrides: list[str], duration: float):
 
 
 def measure(points: list[list[str]], duration: float, threads: list[int]) -> dict[str, float]:
-    """One repetition: floor, single run and the batched walls [s] (fresh objects each)."""
+    """One repetition: floor, single run and the batched walls [s] (fresh objects each).
+
+    The floor is timed before and after each batched measurement (its median is the
+    repetition's floor), so a change of the machine's load during the repetition hits both.
+    """
     single = _prepared(points[0], duration)
     parts = single.parts
     result = run_closed_loop(
         parts.robot.plant, single.loop, parts.human, parts.initial_state, parts.simulation
     )
-    walls = {"floor": plant_floor_s(parts, result.series), "single": result.wall_s}
+    floors = [plant_floor_s(parts, result.series)]
+    walls = {"single": result.wall_s}
     for count in threads:
         prepared = [_prepared(p, duration) for p in points]
         members = [
@@ -77,6 +82,8 @@ def measure(points: list[list[str]], duration: float, threads: list[int]) -> dic
         results = run_batched_closed_loop(members, prepared[0].parts.simulation, count)
         walls[f"batched, {count} thread(s)"] = (time.perf_counter() - start) / len(points)
         walls[f"completed, {count}"] = sum(r.completed for r in results)
+        floors.append(plant_floor_s(parts, result.series))
+    walls["floor"] = statistics.median(floors)
     return walls
 
 

@@ -5,6 +5,7 @@ batch go to the process pool, and an interrupted batched sweep resumes."""
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -71,7 +72,9 @@ def test_the_batched_engine_equals_the_serial_engine_run_by_run(tmp_path):
     spec = SweepSpec.from_file(PLANAR, FIXED, GRID)
     assert len({batch_key(p.config) for p in spec.points}) == 1  # one batch
     serial = run_sweep(spec, tmp_path / "serial", engine="serial", figures=False)
-    batched = run_sweep(spec, tmp_path / "batched", engine="batched", figures=False)
+    # Three uneven batches in this process (the worker-pool path: the interruption test below).
+    in_process = BatchedEngine(workers=1, batch_size=5)
+    batched = run_sweep(spec, tmp_path / "batched", engine=in_process, figures=False)
     a, b = serial.table, batched.table
     assert len(a) == len(spec.points) == 12 and list(a.columns) == list(b.columns)
     assert list(a["config_hash"]) == list(b["config_hash"])
@@ -246,5 +249,20 @@ def test_an_interrupted_batched_sweep_keeps_its_rows_and_resumes(tmp_path):
     resumed = run_sweep(spec, out, engine="batched", figures=False)
     assert resumed.skipped == finished and resumed.made == 12 - finished
     table = resumed.table
+    assert len(table) == 12 and table["config_hash"].is_unique
+    assert (table["status"] == "completed").all()
+
+
+def test_a_killed_batch_worker_does_not_lose_its_runs(tmp_path):
+    from test_sweep_runs import GRID as RUNS_GRID
+    from test_sweep_runs import _pool_workers, _start
+
+    out = tmp_path / "sweep"
+    process = _start(["sweep", str(PLANAR), *RUNS_GRID, "--workers", "2", "--out", str(out)])
+    workers = _pool_workers(process.pid, process)  # the two batches are being made
+    os.kill(workers[0], signal.SIGKILL)
+    stdout, stderr = process.communicate(timeout=180)
+    assert process.returncode == 0, stdout + stderr
+    table = load_table(out)
     assert len(table) == 12 and table["config_hash"].is_unique
     assert (table["status"] == "completed").all()

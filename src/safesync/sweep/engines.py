@@ -110,6 +110,19 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def terminate_pool(pool: cf.ProcessPoolExecutor | None) -> None:
+    """Stops a process pool now: pending work cancelled, its worker processes terminated."""
+    if pool is None:
+        return
+    processes = list(getattr(pool, "_processes", {}).values())  # no public handle to them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=10)
+
+
 class ProcessEngine(Engine):
     """A pool of ``workers`` local processes, forked from a fork server (not from this process).
 
@@ -192,33 +205,43 @@ class ProcessEngine(Engine):
 
     def _terminate(self) -> None:
         pool, self._pool = self._pool, None
-        if pool is None:
-            return
-        processes = list(getattr(pool, "_processes", {}).values())  # no public handle to them
-        pool.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            if process.is_alive():
-                process.terminate()
-        for process in processes:
-            process.join(timeout=10)
+        terminate_pool(pool)
 
     def close(self) -> None:
         self._in_flight.clear()
         self._terminate()
 
 
-class BatchedEngine(Engine):
-    """Runs that can share a batch are made in lockstep in this process, the others by a
-    process pool (:mod:`safesync.sweep.batching`).
+def batch_chunks(group: Sequence[RunTask], workers: int, batch_size: int) -> list[list[RunTask]]:
+    """``group`` split into batches of at most ``batch_size`` runs, and into at least
+    ``workers`` batches when it has that many runs (so every worker gets one), of sizes that
+    differ by one at most."""
+    count = max(-(-len(group) // batch_size), min(workers, len(group)), 1)
+    size, extra = divmod(len(group), count)
+    chunks, start = [], 0
+    for i in range(count):
+        stop = start + size + (i < extra)
+        chunks.append(list(group[start:stop]))
+        start = stop
+    return [c for c in chunks if c]
 
-    The runs are grouped by their batch key and each group made in batches of at most
-    ``batch_size`` runs (a signal loses at most the batch in progress); the runs without a key
-    (a supervised loop, the scipy integrator) go to a :class:`ProcessEngine` of ``workers``
-    first.
+
+class BatchedEngine(Engine):
+    """Runs that can share a batch are made in lockstep, the others by a process pool
+    (:mod:`safesync.sweep.batching`).
+
+    The runs are grouped by their batch key and each group split into batches
+    (:func:`batch_chunks`: at most ``batch_size`` runs, at least one per worker); a signal
+    loses at most the batches in progress. With one worker the batches are made in this
+    process; with more, each batch is made by a worker process (forked from a fork server, as
+    :class:`ProcessEngine`'s), so the batches of a sweep use every core without a
+    synchronization per RK4 stage. A worker that dies with a batch hands its runs to a
+    :class:`ProcessEngine` (one by one, with its death accounting). The runs without a key (a
+    supervised loop, the scipy integrator) go to a :class:`ProcessEngine` of ``workers`` first.
 
     Args:
-        workers: Processes of the pool for the runs that do not batch (default: all cores).
-        threads: Threads of ``pinocchio.abaInParallel`` in a batch.
+        workers: Processes (default: all cores).
+        threads: Threads of ``pinocchio.abaInParallel`` (and of the controllers) in a batch.
         batch_size: Most runs in one batch.
     """
 
@@ -230,6 +253,7 @@ class BatchedEngine(Engine):
         self.threads = int(threads)
         self.batch_size = int(batch_size)
         self._pool: ProcessEngine | None = None
+        self._batches: cf.ProcessPoolExecutor | None = None
         self._running = 0
 
     @property
@@ -237,7 +261,7 @@ class BatchedEngine(Engine):
         return self._running + (self._pool.running if self._pool is not None else 0)
 
     def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
-        from safesync.sweep.batching import batch_key, execute_batch
+        from safesync.sweep.batching import batch_key
         from safesync.sweep.tasks import load_task_config
 
         groups: dict[str, list[RunTask]] = {}
@@ -251,24 +275,73 @@ class BatchedEngine(Engine):
                 key = None
             (alone if key is None else groups.setdefault(key, [])).append(task)
         if alone:
-            self._pool = ProcessEngine(self.workers)
-            try:
-                yield from self._pool.run(alone)
-            finally:
-                self._pool.close()
-                self._pool = None
-        for group in groups.values():
-            for start in range(0, len(group), self.batch_size):
-                chunk = group[start : start + self.batch_size]
+            yield from self._one_by_one(alone)
+        chunks = [
+            chunk
+            for group in groups.values()
+            for chunk in batch_chunks(group, self.workers, self.batch_size)
+        ]
+        for records in self._batches_made(chunks):
+            interrupted = [r.interrupted_by for r in records if r.interrupted_by is not None]
+            yield from (r for r in records if r.interrupted_by is None)
+            if interrupted:  # a signal stopped the batch: the sweep stops
+                raise RunInterrupted(interrupted[0])
+
+    def _one_by_one(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+        self._pool = ProcessEngine(self.workers)
+        try:
+            yield from self._pool.run(tasks)
+        finally:
+            self._pool.close()
+            self._pool = None
+
+    def _batches_made(self, chunks: list[list[RunTask]]) -> Iterator[list[RunRecord]]:
+        """The records of each batch, as the batches finish."""
+        from safesync.sweep.batching import execute_batch
+
+        if self.workers == 1 or len(chunks) == 1:
+            for chunk in chunks:
                 self._running = len(chunk)
-                records = execute_batch(chunk, self.threads)
+                yield execute_batch(chunk, self.threads)
                 self._running = 0
-                interrupted = [r.interrupted_by for r in records if r.interrupted_by is not None]
-                yield from (r for r in records if r.interrupted_by is None)
-                if interrupted:  # a signal stopped the batch: the sweep stops
-                    raise RunInterrupted(interrupted[0])
+            return
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([*WORKER_PRELOAD, "safesync.sweep.batching"])
+        self._batches = cf.ProcessPoolExecutor(
+            min(self.workers, len(chunks)), mp_context=context, initializer=_ignore_interrupts
+        )
+        pending = {self._batches.submit(execute_batch, c, self.threads): c for c in chunks}
+        self._running = sum(len(c) for c in chunks)
+        lost: list[RunTask] = []
+        try:
+            for future in cf.as_completed(list(pending)):
+                chunk = pending.pop(future)
+                try:
+                    records = future.result()
+                except cf.process.BrokenProcessPool:
+                    lost.extend(chunk)  # a worker died: these runs are made one by one
+                    continue
+                self._running -= len(chunk)
+                yield records
+        except BaseException:  # a signal, or the sweep stopped reading: stop the workers now
+            self._shutdown_batches()
+            raise
+        pool, self._batches = self._batches, None
+        if lost:
+            terminate_pool(pool)
+        else:
+            pool.shutdown(wait=True)
+        self._running = 0
+        if lost:
+            yield list(self._one_by_one(lost))
+
+    def _shutdown_batches(self) -> None:
+        pool, self._batches = self._batches, None
+        self._running = 0
+        terminate_pool(pool)
 
     def close(self) -> None:
+        self._shutdown_batches()
         if self._pool is not None:
             self._pool.close()
             self._pool = None
