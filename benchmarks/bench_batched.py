@@ -13,17 +13,23 @@ k_r in [0.05, 0.2] times T in [0, 0.45] s, as square as the number allows). Per 
 * ``single``: that one-by-one run's closed loop (``run_closed_loop``), for scale;
 * ``batched, N thread(s)``: :func:`safesync.simulation.batched_loop.run_batched_closed_loop` of
   all the scenarios (assembled beforehand, as the batched engine does; the human references,
-  the record stacking and the loop are timed), divided by the number of scenarios.
+  the record stacking and the loop are timed), divided by the number of scenarios;
+* ``batched, W worker processes``: W processes (``--workers``), each running its share of the
+  scenarios as one batch with one thread, started together after their assembly (what
+  ``safesync sweep --workers W`` does with its batches); from the first start to the last end,
+  divided by the number of scenarios.
 
 Each ratio (per scenario / floor) is taken within a repetition, then the median over the
 repetitions (the machine is noisy). Targets (issue 12): <= 0.8 with one thread, <= 0.5 with
-two. Prints the markdown table of ``docs/performance.md`` ("Batched engine").
+two (threads, or two worker processes). Prints the markdown table of ``docs/performance.md``
+("Batched engine").
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import statistics
 import time
 from pathlib import Path
@@ -58,7 +64,36 @@ def _prepared(overrides: list[str], duration: float):
     return prepare_run(load_experiment(CONFIG, [f"simulation.duration={duration}", *overrides]))
 
 
-def measure(points: list[list[str]], duration: float, threads: list[int]) -> dict[str, float]:
+def _half_batch(args) -> tuple[float, float, int]:
+    """A worker's batch: prepared, then run after the barrier; (start, end) [s], completed."""
+    points, duration, barrier = args
+    prepared = [_prepared(p, duration) for p in points]
+    members = [
+        BatchMember(p.parts.robot.plant, p.loop, p.parts.human, p.parts.initial_state,
+                    reference_key(p.config))
+        for p in prepared
+    ]  # fmt: skip
+    barrier.wait()
+    start = time.perf_counter()  # CLOCK_MONOTONIC: comparable between the processes
+    results = run_batched_closed_loop(members, prepared[0].parts.simulation, 1)
+    return start, time.perf_counter(), sum(r.completed for r in results)
+
+
+def measure_workers(points: list[list[str]], duration: float, workers: int) -> tuple[float, int]:
+    """Wall [s] per scenario of ``workers`` processes each running its share of the batch at
+    once (one thread each), from the first start to the last end; and the runs completed."""
+    context = multiprocessing.get_context("forkserver")
+    shares = [points[i::workers] for i in range(workers)]
+    with context.Manager() as manager, context.Pool(workers) as pool:
+        barrier = manager.Barrier(workers)
+        spans = pool.map(_half_batch, [(share, duration, barrier) for share in shares])
+    wall = max(end for _, end, _ in spans) - min(start for start, _, _ in spans)
+    return wall / len(points), sum(done for _, _, done in spans)
+
+
+def measure(
+    points: list[list[str]], duration: float, threads: list[int], workers: int
+) -> dict[str, float]:
     """One repetition: floor, single run and the batched walls [s] (fresh objects each).
 
     The floor is timed before and after each batched measurement (its median is the
@@ -83,6 +118,11 @@ def measure(points: list[list[str]], duration: float, threads: list[int]) -> dic
         walls[f"batched, {count} thread(s)"] = (time.perf_counter() - start) / len(points)
         walls[f"completed, {count}"] = sum(r.completed for r in results)
         floors.append(plant_floor_s(parts, result.series))
+    if workers > 1:
+        wall, done = measure_workers(points, duration, workers)
+        walls[f"batched, {workers} worker processes"] = wall
+        walls[f"completed, {workers} workers"] = done
+        floors.append(plant_floor_s(parts, result.series))
     walls["floor"] = statistics.median(floors)
     return walls
 
@@ -94,16 +134,23 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="repetitions (medians)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
                         help="abaInParallel threads to measure")  # fmt: skip
+    parser.add_argument("--workers", type=int, default=2,
+                        help="worker processes, each with its share of the batch (1: skip)")
     args = parser.parse_args()
     points = grid(args.scenarios)
-    measure(points[:2], 0.1, args.threads)  # load every compiled kernel
-    samples = [measure(points, args.duration, args.threads) for _ in range(args.repeat)]
+    measure(points[:4], 0.1, args.threads, args.workers)  # load every compiled kernel
+    samples = [
+        measure(points, args.duration, args.threads, args.workers) for _ in range(args.repeat)
+    ]
     print(f"{len(points)} scenarios of {args.duration:g} s (tuned paper scenario, k_r x T grid), "
           f"medians of {args.repeat}")  # fmt: skip
     print()
     print("| what | wall per scenario [s] | / single-run floor |")
     print("|---|---:|---:|")
-    for name in ("floor", "single", *(f"batched, {t} thread(s)" for t in args.threads)):
+    names = ["floor", "single", *(f"batched, {t} thread(s)" for t in args.threads)]
+    if args.workers > 1:
+        names.append(f"batched, {args.workers} worker processes")
+    for name in names:
         wall = statistics.median(s[name] for s in samples)
         ratio = statistics.median(s[name] / s["floor"] for s in samples)
         print(f"| {name} | {wall:.4f} | {ratio:.2f} |")
@@ -111,6 +158,9 @@ def main() -> int:
     for t in args.threads:
         done = min(s[f"completed, {t}"] for s in samples)
         print(f"batched, {t} thread(s): {done} of {len(points)} scenarios completed")
+    if args.workers > 1:
+        done = min(s[f"completed, {args.workers} workers"] for s in samples)
+        print(f"batched, {args.workers} workers: {done} of {len(points)} scenarios completed")
     return 0
 
 

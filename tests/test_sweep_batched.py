@@ -25,8 +25,8 @@ from safesync.simulation.batched_loop import BatchMember, check_batch, run_batch
 from safesync.simulation.closed_loop import run_closed_loop
 from safesync.simulation.record_batches import member_views, stack_records
 from safesync.sweep import SweepSpec, load_table, run_sweep
-from safesync.sweep.batching import batch_key
-from safesync.sweep.engines import BatchedEngine
+from safesync.sweep.batching import batch_capacity, batch_key
+from safesync.sweep.engines import BatchedEngine, batch_chunks
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
@@ -214,7 +214,7 @@ def test_runs_that_cannot_batch_go_to_the_process_pool(tmp_path):
 _INTERRUPTIBLE = """
 import sys
 from safesync.sweep import SweepSpec, run_sweep
-from safesync.sweep.engines import BatchedEngine
+from safesync.sweep.engines import BatchedEngine, batch_chunks
 spec = SweepSpec.from_file(sys.argv[1], ["simulation.duration=1.5"],
                            {"grid": {"delay.T": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]}, "seeds": 2})
 run_sweep(spec, sys.argv[2], engine=BatchedEngine(batch_size=2), figures=False)
@@ -266,3 +266,24 @@ def test_a_killed_batch_worker_does_not_lose_its_runs(tmp_path):
     table = load_table(out)
     assert len(table) == 12 and table["config_hash"].is_unique
     assert (table["status"] == "completed").all()
+
+
+def test_batches_split_evenly_within_their_size_and_over_the_workers():
+    tasks = list(range(10))
+    for workers, size in ((1, 128), (2, 128), (3, 4), (4, 3), (16, 128)):
+        chunks = batch_chunks(tasks, workers, size)
+        assert [t for c in chunks for t in c] == tasks  # every run once, in order
+        assert all(len(c) <= size for c in chunks)
+        assert len(chunks) >= min(workers, len(tasks))
+        assert max(map(len, chunks)) - min(map(len, chunks)) <= 1
+    assert batch_chunks([], 2, 5) == []
+
+
+def test_a_batch_holds_no_more_runs_than_the_memory_does():
+    config = load_experiment(PLANAR, ["simulation.duration=100"])
+    roomy = batch_capacity(config, 8 << 30, 1)
+    assert batch_capacity(config, 8 << 30, 2) < roomy  # two batches share the memory
+    assert batch_capacity(config, 1 << 20, 1) == 1  # at least one run, which its check refuses
+    assert batch_capacity(config, None, 1) >= 128
+    # 10001 rows of at least t, q, qdot, tau, p, p_h, e_p (13 floats) per member:
+    assert roomy <= (8 << 30) // (10001 * 13 * 8)

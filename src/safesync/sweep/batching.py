@@ -72,6 +72,25 @@ def reference_key(config: ExperimentConfig) -> str | None:
     return repr((config.human, config.delay, s.control_rate, s.duration))
 
 
+def batch_capacity(config: ExperimentConfig, available_bytes: int | None, sharing: int) -> int:
+    """How many runs like ``config`` one batch may hold: a batch keeps every member's recorder,
+    controller state and delay line at once (then writes the members one by one), in
+    ``available_bytes`` shared by ``sharing`` batches at a time (None: no limit known).
+
+    Raises:
+        InputError: The config's robot cannot be built (the run would be refused anyway).
+    """
+    if available_bytes is None:
+        return 1 << 30
+    from safesync.experiment.assembly import build_experiment_robot
+    from safesync.experiment.resources import estimate_experiment_memory
+
+    estimate = estimate_experiment_memory(config, build_experiment_robot(config), plots=False)
+    member = estimate.series_bytes + estimate.controller_bytes + estimate.delay_line_bytes
+    budget = available_bytes / max(1, sharing) - estimate.peak_bytes
+    return max(1, int(budget // max(1, member)))
+
+
 def _interrupted(task: RunTask, number: int | None) -> RunRecord:
     return RunRecord(task.key, None, interrupted_by=int(number or signal.SIGINT))
 

@@ -231,7 +231,8 @@ class BatchedEngine(Engine):
     (:mod:`safesync.sweep.batching`).
 
     The runs are grouped by their batch key and each group split into batches
-    (:func:`batch_chunks`: at most ``batch_size`` runs, at least one per worker); a signal
+    (:func:`batch_chunks`: at most ``batch_size`` runs, and no more than the memory holds,
+    :func:`~safesync.sweep.batching.batch_capacity`; at least one per worker); a signal
     loses at most the batches in progress. With one worker the batches are made in this
     process; with more, each batch is made by a worker process (forked from a fork server, as
     :class:`ProcessEngine`'s), so the batches of a sweep use every core without a
@@ -261,16 +262,23 @@ class BatchedEngine(Engine):
         return self._running + (self._pool.running if self._pool is not None else 0)
 
     def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
-        from safesync.sweep.batching import batch_key
+        from safesync.experiment.resources import available_memory_bytes
+        from safesync.sweep.batching import batch_capacity, batch_key
         from safesync.sweep.tasks import load_task_config
 
         groups: dict[str, list[RunTask]] = {}
+        sizes: dict[str, int] = {}
         alone: list[RunTask] = []
+        available = available_memory_bytes()
         for task in tasks:
             if task.folder is None:
                 raise InputError("the batched engine writes run folders on this filesystem")
             try:
-                key = batch_key(load_task_config(task))
+                config = load_task_config(task)
+                key = batch_key(config)
+                if key is not None and key not in sizes:  # runs of one key are of one size
+                    capacity = batch_capacity(config, available, self.workers)
+                    sizes[key] = min(self.batch_size, capacity)
             except Exception:  # the run itself will say what is wrong with it
                 key = None
             (alone if key is None else groups.setdefault(key, [])).append(task)
@@ -278,8 +286,8 @@ class BatchedEngine(Engine):
             yield from self._one_by_one(alone)
         chunks = [
             chunk
-            for group in groups.values()
-            for chunk in batch_chunks(group, self.workers, self.batch_size)
+            for key, group in groups.items()
+            for chunk in batch_chunks(group, self.workers, sizes[key])
         ]
         for records in self._batches_made(chunks):
             interrupted = [r.interrupted_by for r in records if r.interrupted_by is not None]
