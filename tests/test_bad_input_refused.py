@@ -313,3 +313,33 @@ def test_the_memory_estimate_counts_what_the_recorder_holds(overrides, tmp_path:
     recorded = sum(array.nbytes for array in outcome.result.series.values())
     assert estimate.series_bytes == recorded
     assert estimate.peak_bytes > estimate.series_bytes
+
+
+@pytest.mark.parametrize(("flags", "expected"), [
+    (["--duration", "1e308"], "--duration: must be a finite number > 0 and <= 100000000 s"),
+    (["--control-rate", "1e9"], "--control-rate: must be a finite number > 0 and <= 100000 Hz"),
+    (["--delay", "-1"], "--delay: must be a finite number >= 0"),
+    (["--name", "a/b"], "would be refused: safesync init: name: must be usable as a folder"),
+    (["--duration", "2e6"], "simulation.duration: the run would take 2e+09 plant steps"),
+])  # fmt: skip
+def test_init_refuses_what_the_run_would_refuse(flags, expected, tmp_path, capsys):
+    """Before, init wrote these experiments (exit 0) and `safesync run` refused them."""
+    out = tmp_path / "new.yaml"
+    assert cli(["init", str(PLANAR_FILE), "--out", str(out), *flags, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_init_output_paths_and_numbers_yaml_reads_back(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    assert cli(["init", str(PLANAR_FILE), "--out", str(tmp_path / "afile" / "x.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "afile is a file, not a folder" in err and "Traceback" not in err  # was a traceback
+    out = tmp_path / "long.yaml"
+    # 1e6 s used to be written as 1e+06, which YAML 1.1 reads as a string: run refused the file
+    assert cli(["init", str(PLANAR_FILE), "--out", str(out), "--duration", "1e6",
+                "--control-rate", "100", "--quiet"]) == 0  # fmt: skip
+    config = load_experiment(out)
+    assert config.simulation.duration == 1e6
+    assert yaml.safe_load(out.read_text())["simulation"]["duration"] == 1_000_000

@@ -13,7 +13,7 @@ import logging
 import os
 from pathlib import Path
 
-from safesync.exceptions import InputError
+from safesync.exceptions import ConfigError, InputError, OutputPathError
 
 log = logging.getLogger(__name__)
 
@@ -62,16 +62,24 @@ def _robot_text(robot: str, out: Path | None) -> str:
 
 def execute(args: argparse.Namespace) -> int:
     """Generates the experiment and writes or prints it."""
-    from safesync.cli.inspect_command import parse_lock
-    from safesync.experiment.experiment_generator import generate_experiment, render_experiment
+    import yaml
 
-    for flag, value in (("--delay", args.delay), ("--duration", args.duration)):
-        if not value >= 0 or (flag == "--duration" and not value > 0):
-            raise InputError(f"{flag}: must be a positive number, got {value}")
-    if not args.control_rate > 0:
-        raise InputError(f"--control-rate: must be > 0, got {args.control_rate}")
-    if args.out is not None and args.out.exists() and not args.overwrite:
-        raise InputError(f"--out: {args.out} exists; pass --overwrite to replace it")
+    from safesync.cli.inspect_command import parse_lock
+    from safesync.experiment.config import experiment_from_dict
+    from safesync.experiment.experiment_generator import generate_experiment, render_experiment
+    from safesync.experiment.run_folder import check_output_location, write_text
+    from safesync.setting_rules import CONTROL_RATE, DELAY, DURATION
+
+    # The experiment schema's rules for the keys these flags become (one definition each).
+    DELAY.check(args.delay, "--delay")
+    DURATION.check(args.duration, "--duration")
+    CONTROL_RATE.check(args.control_rate, "--control-rate")
+    if args.out is not None:
+        if args.out.exists() and not args.out.is_file():
+            raise OutputPathError(f"--out: {args.out} exists and is not a file")
+        if args.out.exists() and not args.overwrite:
+            raise InputError(f"--out: {args.out} exists; pass --overwrite to replace it")
+        check_output_location(args.out.parent)  # under a file, read-only: one line, now
     spec = generate_experiment(
         args.robot,
         task_frame=args.task_frame,
@@ -85,10 +93,18 @@ def execute(args: argparse.Namespace) -> int:
         name=args.name,
     )
     text = render_experiment(spec, _robot_text(args.robot, args.out))
+    base = Path.cwd() if args.out is None else args.out.parent
+    # What `safesync run` would refuse (a --name that cannot name a folder, ...) is not written.
+    try:
+        experiment_from_dict(
+            yaml.safe_load(text), "safesync init", base_dir=base, check_files=False
+        )
+    except ConfigError as error:
+        raise InputError(f"the generated experiment would be refused: {error}") from error
     if args.out is None:
         print(text, end="")
     else:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
+        write_text(args.out, text)  # atomic; a full disk is a one-line error naming the file
         log.info("wrote %s (check it with: safesync check %s)", args.out, args.out)
     return 0

@@ -321,8 +321,22 @@ def generate_experiment(
     )
 
 
+def yaml_number(value: float, digits: int | None = None) -> str:
+    """``value`` (shortest round trip, or ``digits`` significant digits) written so that YAML
+    reads a number: ``1000000`` (not ``1e+06``, which YAML 1.1 reads as a string),
+    ``1.0e-05``, ``0.45``."""
+    x = float(value)
+    if x.is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    text = repr(x) if digits is None else f"{x:.{digits}g}"
+    if "e" in text and "." not in text.split("e")[0]:
+        mantissa, exponent = text.split("e")
+        text = f"{mantissa}.0e{exponent}"
+    return text
+
+
 def _list(values) -> str:
-    return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
+    return "[" + ", ".join(yaml_number(v, 6) for v in values) + "]"
 
 
 def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
@@ -378,7 +392,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         f"  angular_frequency: {_list(spec.angular_frequency)}",
         f"  phase: {_list(spec.phase)}",
         "delay:",
-        f"  T: {spec.delay_s:g}",
+        f"  T: {yaml_number(spec.delay_s)}",
         "controller:",
         "  # Designed from the nominal model, the control rate and the bounds",
         "  # (safesync.control.gain_design); `safesync run` prints the values it chose.",
@@ -397,9 +411,9 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         "  zeta_j: nominal",
         "  zeta_y: nominal",
         "simulation:",
-        f"  duration: {spec.duration_s:g}",
-        f"  plant_rate: {spec.plant_rate_hz:g}",
-        f"  control_rate: {spec.control_rate_hz:g}",
+        f"  duration: {yaml_number(spec.duration_s)}",
+        f"  plant_rate: {yaml_number(spec.plant_rate_hz)}",
+        f"  control_rate: {yaml_number(spec.control_rate_hz)}",
         "",
     ]
     return "\n".join(lines)
