@@ -197,6 +197,30 @@ def test_load_run_refuses_a_folder_that_is_not_a_run(tmp_path):
         load_run(tmp_path)
 
 
+def test_a_damaged_run_folder_is_a_typed_error_or_falls_back_to_a_good_series_file(
+    short_run, tmp_path
+):
+    """A copy cut short (or a run killed while writing): before, load_run (and animate) raised
+    pyarrow's ArrowInvalid or a JSONDecodeError traceback."""
+    outcome, _, _ = short_run
+    folder = tmp_path / "damaged"
+    shutil.copytree(outcome.folder, folder)
+    parquet = folder / "timeseries.parquet"
+    parquet.write_bytes(parquet.read_bytes()[:300])
+    run = load_run(folder, frame=False)  # the CSV, the next format, is read instead
+    np.testing.assert_array_equal(run.vector("q"), np.load(outcome.folder / "timeseries.npz")["q"])
+    (folder / "timeseries.csv").write_text("t,q.joint1\n0,1,2,3\n")
+    (folder / "timeseries.npz").write_bytes(b"PK\x03\x04 cut")
+    with pytest.raises(safesync.exceptions.InputError) as info:
+        load_run(folder)
+    text = str(info.value)
+    assert "no series file could be read" in text
+    assert all(name in text for name in ("timeseries.parquet", "timeseries.csv", "timeseries.npz"))
+    (folder / "summary.json").write_text("{cut")
+    with pytest.raises(safesync.exceptions.InputError, match="summary.json: cannot be read"):
+        load_run(folder)
+
+
 # --------------------------------------------------------------------------- null metrics
 
 

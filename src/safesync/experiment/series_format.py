@@ -279,25 +279,47 @@ class RunData(NamedTuple):
         return stacked[:, 0] if columns == [name] else stacked
 
 
+def _read_parquet_or_csv(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+    else:
+        import pyarrow.csv as pc
+
+        table = pc.read_csv(path)
+    units = {
+        field.name: (field.metadata or {}).get(b"unit", b"").decode() for field in table.schema
+    }
+    return {name: table.column(name).to_numpy() for name in table.column_names}, units
+
+
+def _read_npz(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    with np.load(path) as archive:
+        return {name: archive[name] for name in archive.files}, {}
+
+
 def _read_columns(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    parquet, csv, npz = (folder / f"timeseries.{ext}" for ext in ("parquet", "csv", "npz"))
-    if parquet.is_file() or csv.is_file():
-        if parquet.is_file():
-            import pyarrow.parquet as pq
+    """The series of the first format that reads (Parquet, CSV, NPZ): a damaged file (a copy cut
+    short, a run killed while writing) falls back to the next.
 
-            table = pq.read_table(parquet)
-        else:
-            import pyarrow.csv as pc
-
-            table = pc.read_csv(csv)
-        units = {
-            field.name: (field.metadata or {}).get(b"unit", b"").decode() for field in table.schema
-        }
-        columns = {name: table.column(name).to_numpy() for name in table.column_names}
-        return columns, units
-    if npz.is_file():
-        with np.load(npz) as archive:
-            return {name: archive[name] for name in archive.files}, {}
+    Raises:
+        InputError: No series file, or none that reads (each one's problem named).
+    """
+    readers = (("parquet", _read_parquet_or_csv), ("csv", _read_parquet_or_csv), ("npz", _read_npz))
+    problems = []
+    for ext, read in readers:
+        path = folder / f"timeseries.{ext}"
+        if not path.is_file():
+            continue
+        try:
+            return read(path)
+        except Exception as error:  # pyarrow, zipfile and numpy raise their own types
+            problems.append(f"{path.name}: {type(error).__name__}: {error}")
+    if problems:
+        raise InputError(
+            f"{folder}: no series file could be read (damaged?): " + "; ".join(problems)
+        )
     raise InputError(
         f"{folder}: no timeseries.parquet, timeseries.csv or timeseries.npz; is it a run folder?"
     )
@@ -316,7 +338,8 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
         (a CSV) are taken from ``summary.json`` (``series.units``).
 
     Raises:
-        InputError: ``path`` is not a run folder.
+        InputError: ``path`` is not a run folder, or its summary, config or every series file
+            is damaged (a damaged series file falls back to the next format).
     """
     folder = Path(path)
     if folder.is_file():
@@ -324,7 +347,12 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
     summary_path = folder / "summary.json"
     if not summary_path.is_file():
         raise InputError(f"{folder}: no summary.json; is it a run folder written by safesync run?")
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise InputError(f"{summary_path}: cannot be read as JSON (damaged?): {error}") from error
+    if not isinstance(summary, dict):
+        raise InputError(f"{summary_path}: expected a JSON object, got {type(summary).__name__}")
     columns, units = _read_columns(folder)
     recorded_units = (summary.get("series") or {}).get("units") or {}
     units = {name: units.get(name) or recorded_units.get(name, "") for name in columns}
@@ -333,7 +361,10 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
     if config_path.is_file():
         import yaml
 
-        config = yaml.safe_load(config_path.read_text(encoding="utf-8"))
+        try:
+            config = yaml.safe_load(config_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+            raise InputError(f"{config_path}: cannot be read (damaged?): {error}") from error
     series: Any = columns
     if frame or frame is None:
         try:
