@@ -130,3 +130,16 @@ def test_network_faults_apply_on_top_of_the_recording(tmp_path):
     channel = SimulatedChannel(truth, settings, 0, recording=RecordedStream.from_csv(path))
     assert channel.deliveries(-1.0, 10.0) == []
     assert channel.sent == channel.lost == 12
+
+
+@pytest.mark.parametrize(("positions", "velocities", "malformed", "expected"), [
+    (np.zeros(3), None, np.zeros(3, bool), r"positions must have shape \(3, 'any'\)"),
+    (np.zeros((2, 2)), None, np.zeros(3, bool), r"positions must have shape \(3, 'any'\)"),
+    (np.zeros((3, 2)), np.zeros((3, 1)), np.zeros(3, bool), r"velocities must have shape"),
+    (np.zeros((3, 2)), None, np.zeros(2, bool), "one entry per row"),
+])  # fmt: skip
+def test_the_stream_constructor_refuses_arrays_of_the_wrong_shapes(
+    positions, velocities, malformed, expected
+):
+    with pytest.raises(InputError, match=expected):
+        RecordedStream("src", np.zeros(3), positions, velocities, None, malformed, [1, 2, 3])

@@ -95,8 +95,27 @@ class RecordedStream:
             line_numbers: The file line of every row.
 
         Raises:
-            InputError: If no row has a finite stamp (nothing could ever be sent in time).
+            InputError: Arrays of the wrong shapes, or no row with a finite stamp (nothing
+                could ever be sent in time).
         """
+        stamps = _float_array(stamps, "stamps", source, 1)
+        rows = stamps.shape[0]
+        positions = _float_array(positions, "positions", source, 2, (rows, None))
+        shape = positions.shape
+        velocities = (
+            None if velocities is None else _float_array(velocities, "velocities", source, 2, shape)
+        )
+        accelerations = (
+            None
+            if accelerations is None
+            else _float_array(accelerations, "accelerations", source, 2, shape)
+        )
+        malformed = np.asarray(malformed, dtype=bool)
+        if malformed.shape != (rows,) or len(line_numbers) != rows:
+            raise InputError(
+                f"{source}: malformed and line_numbers need one entry per row ({rows}), got "
+                f"{malformed.shape} and {len(line_numbers)}"
+            )
         finite = np.isfinite(stamps)
         if not finite.any():
             raise InputError(f"{source}: no row has a finite stamp 't'; nothing can be sent")
@@ -227,6 +246,23 @@ class RecordedStream:
         return (
             f"RecordedStream(source={self._source!r}, rows={self.rows}, dimension={self.dimension})"
         )
+
+
+def _float_array(
+    value: object, name: str, source: str, ndim: int, shape: tuple | None = None
+) -> np.ndarray:
+    """``value`` as a float64 array of ``ndim`` dimensions (and ``shape``, None = any size)."""
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{source}: {name} must be a numeric array") from error
+    expected = shape or (None,) * ndim
+    if array.ndim != ndim or any(
+        e is not None and a != e for a, e in zip(array.shape, expected, strict=True)
+    ):
+        wanted = tuple("any" if e is None else e for e in expected)
+        raise InputError(f"{source}: {name} must have shape {wanted}, got {array.shape}")
+    return array
 
 
 def _derivatives_at(
