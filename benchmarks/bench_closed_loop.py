@@ -3,11 +3,13 @@
 Usage: ``python benchmarks/bench_closed_loop.py [--repeat 5] [--json] [--breakdown]`` (run from
 the repository root). ``--breakdown`` adds, for the ideal-loop scenarios, where the wall time
 goes (``safesync.benchmarking.breakdown_scenario``: each part re-timed alone on the run's data,
-in units of the same run's plant floor). Prints the markdown table of ``docs/performance.md`` ("Closed loop"): for each scenario the
-median over the repetitions of the wall time, the plant floor measured in the same process (4
-``pin.aba`` per RK4 step plus one frame Jacobian per control step), their ratio (taken per
-repetition) and the median controller step. Targets: wall <= 2 x floor; controller step
-<= 10 us on the planar arm (issue 8; issue 3 asked 15 us) and <= 30 us (3-DoF).
+in units of the same run's plant floor). Prints the markdown table of ``docs/performance.md``
+("Closed loop"): for each scenario the median over the repetitions of the wall time, the plant
+floor measured in the same process (4 ``pin.aba`` per RK4 step plus one frame Jacobian per
+control step), their ratio (taken per repetition) and the median controller step.
+
+Targets: wall <= 2 x floor; controller step <= 10 us on the planar arm (issue 8; issue 3 asked
+15 us) and <= 30 us (3-DoF).
 """
 
 from __future__ import annotations
