@@ -20,9 +20,11 @@ k_r in [0.05, 0.2] times T in [0, 0.45] s, as square as the number allows). Per 
   divided by the number of scenarios.
 
 Each ratio (per scenario / floor) is taken within a repetition, then the median over the
-repetitions (the machine is noisy). Targets (issue 12): <= 0.8 with one thread, <= 0.5 with
-two (threads, or two worker processes). Prints the markdown table of ``docs/performance.md``
-("Batched engine").
+repetitions (the machine is noisy). For one thread the CPU-time ratio (``time.process_time``
+of the batch against that of the floor) is printed too: on a machine shared with other work it
+does not move with the load the way wall times do. Targets (issue 12): <= 0.8 with one
+thread, <= 0.5 with two (threads, or two worker processes). Prints the markdown table of
+``docs/performance.md`` ("Batched engine").
 """
 
 from __future__ import annotations
@@ -104,7 +106,14 @@ def measure(
     result = run_closed_loop(
         parts.robot.plant, single.loop, parts.human, parts.initial_state, parts.simulation
     )
-    floors = [plant_floor_s(parts, result.series)]
+    floors, floor_cpu = [], []
+
+    def floor() -> None:
+        cpu = time.process_time()
+        floors.append(plant_floor_s(parts, result.series))
+        floor_cpu.append(time.process_time() - cpu)
+
+    floor()
     walls = {"single": result.wall_s}
     for count in threads:
         prepared = [_prepared(p, duration) for p in points]
@@ -113,17 +122,19 @@ def measure(
                         reference_key(p.config))
             for p in prepared
         ]  # fmt: skip
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         results = run_batched_closed_loop(members, prepared[0].parts.simulation, count)
         walls[f"batched, {count} thread(s)"] = (time.perf_counter() - start) / len(points)
+        walls[f"cpu, {count}"] = (time.process_time() - cpu) / len(points)
         walls[f"completed, {count}"] = sum(r.completed for r in results)
-        floors.append(plant_floor_s(parts, result.series))
+        floor()
     if workers > 1:
         wall, done = measure_workers(points, duration, workers)
         walls[f"batched, {workers} worker processes"] = wall
         walls[f"completed, {workers} workers"] = done
-        floors.append(plant_floor_s(parts, result.series))
+        floor()
     walls["floor"] = statistics.median(floors)
+    walls["floor cpu"] = statistics.median(floor_cpu)
     return walls
 
 
@@ -134,8 +145,12 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="repetitions (medians)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
                         help="abaInParallel threads to measure")  # fmt: skip
-    parser.add_argument("--workers", type=int, default=2,
-                        help="worker processes, each with its share of the batch (1: skip)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="worker processes, each with its share of the batch (1: skip)",
+    )
     args = parser.parse_args()
     points = grid(args.scenarios)
     measure(points[:4], 0.1, args.threads, args.workers)  # load every compiled kernel
@@ -154,6 +169,10 @@ def main() -> int:
         wall = statistics.median(s[name] for s in samples)
         ratio = statistics.median(s[name] / s["floor"] for s in samples)
         print(f"| {name} | {wall:.4f} | {ratio:.2f} |")
+    if 1 in args.threads:
+        ratio = statistics.median(s["cpu, 1"] / s["floor cpu"] for s in samples)
+        print(f"| batched, 1 thread, CPU time (process_time, robust to the load) | "
+              f"{statistics.median(s['cpu, 1'] for s in samples):.4f} | {ratio:.2f} |")  # fmt: skip
     print()
     for t in args.threads:
         done = min(s[f"completed, {t}"] for s in samples)
