@@ -72,6 +72,8 @@ def main() -> int:
     )
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         run_experiment(spec.points[0].config, Path(tmp) / "warm", plots=False)  # load kernels
+        one = SweepSpec.from_config(spec.base, {"grid": {"delay.T": [0.0]}})
+        run_sweep(one, Path(tmp) / "warm-sweep", engine="serial", figures=False)  # pandas, ...
         samples = [measure(spec, Path(tmp) / f"r{i}") for i in range(args.repeat)]
     wall = {k: statistics.median(s[k] for s in samples) for k in samples[0]}
     overhead = statistics.median(s["serial"] / s["bare"] - 1 for s in samples)
