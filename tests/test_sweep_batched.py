@@ -287,3 +287,11 @@ def test_a_batch_holds_no_more_runs_than_the_memory_does():
     assert batch_capacity(config, None, 1) >= 128
     # 10001 rows of at least t, q, qdot, tau, p, p_h, e_p (13 floats) per member:
     assert roomy <= (8 << 30) // (10001 * 13 * 8)
+
+
+def test_a_bad_thread_count_is_refused_before_anything_is_written(tmp_path):
+    spec = SweepSpec.from_file(PLANAR, ["simulation.duration=0.1"])
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(InputError, match="--threads"):
+            run_sweep(spec, tmp_path / "sweep", threads=bad)
+    assert not (tmp_path / "sweep").exists()

@@ -28,7 +28,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from safesync.exceptions import SweepError, SweepInterrupted
+from safesync.exceptions import InputError, SweepError, SweepInterrupted
 from safesync.experiment.config import (
     ExperimentConfig,
     SweepConfig,
@@ -296,11 +296,14 @@ def run_sweep(
         The result; its table has one row per distinct run.
 
     Raises:
+        InputError: ``threads`` is not a whole number >= 1 (nothing is written).
         SweepInterrupted: A signal stopped the sweep; finished runs kept their rows (the
             table written holds them) and the same call again makes only the missing ones.
         OutputPathError: The folder is held by another live sweep or run.
         SweepError: The cluster is unreachable.
     """
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InputError(f"--threads: must be a whole number >= 1, got {threads!r}")
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     with lock_folder(folder), InterruptionGuard():
