@@ -41,9 +41,9 @@ import numpy as np
 from safesync.benchmarking import plant_floor_s
 from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import prepare_run
-from safesync.simulation.batched_loop import BatchMember, run_batched_closed_loop
+from safesync.simulation.batched_loop import run_batched_closed_loop
 from safesync.simulation.closed_loop import run_closed_loop
-from safesync.sweep.batching import reference_key
+from safesync.sweep.batching import batch_member
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
@@ -66,18 +66,19 @@ def _prepared(overrides: list[str], duration: float):
     return prepare_run(load_experiment(CONFIG, [f"simulation.duration={duration}", *overrides]))
 
 
+def _members(points: list[list[str]], duration: float):
+    """The batch members of ``points`` (assembled as the engine does) and their time base."""
+    prepared = [_prepared(p, duration) for p in points]
+    return [batch_member(p) for p in prepared], prepared[0].parts.simulation
+
+
 def _half_batch(args) -> tuple[float, float, int]:
     """A worker's batch: prepared, then run after the barrier; (start, end) [s], completed."""
     points, duration, barrier = args
-    prepared = [_prepared(p, duration) for p in points]
-    members = [
-        BatchMember(p.parts.robot.plant, p.loop, p.parts.human, p.parts.initial_state,
-                    reference_key(p.config))
-        for p in prepared
-    ]  # fmt: skip
+    members, settings = _members(points, duration)
     barrier.wait()
     start = time.perf_counter()  # CLOCK_MONOTONIC: comparable between the processes
-    results = run_batched_closed_loop(members, prepared[0].parts.simulation, 1)
+    results = run_batched_closed_loop(members, settings, 1)
     return start, time.perf_counter(), sum(r.completed for r in results)
 
 
@@ -116,14 +117,9 @@ def measure(
     floor()
     walls = {"single": result.wall_s}
     for count in threads:
-        prepared = [_prepared(p, duration) for p in points]
-        members = [
-            BatchMember(p.parts.robot.plant, p.loop, p.parts.human, p.parts.initial_state,
-                        reference_key(p.config))
-            for p in prepared
-        ]  # fmt: skip
+        members, settings = _members(points, duration)
         start, cpu = time.perf_counter(), time.process_time()
-        results = run_batched_closed_loop(members, prepared[0].parts.simulation, count)
+        results = run_batched_closed_loop(members, settings, count)
         walls[f"batched, {count} thread(s)"] = (time.perf_counter() - start) / len(points)
         walls[f"cpu, {count}"] = (time.process_time() - cpu) / len(points)
         walls[f"completed, {count}"] = sum(r.completed for r in results)

@@ -5,7 +5,6 @@ batch go to the process pool, and an interrupted batched sweep resumes."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -249,21 +248,6 @@ def test_an_interrupted_batched_sweep_keeps_its_rows_and_resumes(tmp_path):
     resumed = run_sweep(spec, out, engine="batched", figures=False)
     assert resumed.skipped == finished and resumed.made == 12 - finished
     table = resumed.table
-    assert len(table) == 12 and table["config_hash"].is_unique
-    assert (table["status"] == "completed").all()
-
-
-def test_a_killed_batch_worker_does_not_lose_its_runs(tmp_path):
-    from test_sweep_runs import GRID as RUNS_GRID
-    from test_sweep_runs import _pool_workers, _start
-
-    out = tmp_path / "sweep"
-    process = _start(["sweep", str(PLANAR), *RUNS_GRID, "--workers", "2", "--out", str(out)])
-    workers = _pool_workers(process.pid, process)  # the two batches are being made
-    os.kill(workers[0], signal.SIGKILL)
-    stdout, stderr = process.communicate(timeout=180)
-    assert process.returncode == 0, stdout + stderr
-    table = load_table(out)
     assert len(table) == 12 and table["config_hash"].is_unique
     assert (table["status"] == "completed").all()
 

@@ -220,9 +220,10 @@ def _pool_workers(pid: int, process: subprocess.Popen, timeout: float = 60) -> l
         time.sleep(0.05)
 
 
-def test_a_killed_worker_does_not_lose_its_run(tmp_path):
+@pytest.mark.parametrize("engine", ["process", "batched"])  # batched: a worker dies with a batch
+def test_a_killed_worker_does_not_lose_its_run(tmp_path, engine):
     out = tmp_path / "sweep"
-    process = _start(["sweep", str(PLANAR), *GRID, "--workers", "2", "--engine", "process",
+    process = _start(["sweep", str(PLANAR), *GRID, "--workers", "2", "--engine", engine,
                       "--out", str(out)])  # fmt: skip
     _wait_for_rows(out, 1, process)
     workers = _pool_workers(process.pid, process)

@@ -91,6 +91,18 @@ def batch_capacity(config: ExperimentConfig, available_bytes: int | None, sharin
     return max(1, int(budget // max(1, member)))
 
 
+def batch_member(prepared):
+    """The :class:`~safesync.simulation.batched_loop.BatchMember` of a prepared run
+    (:func:`~safesync.experiment.runner.prepare_run`), its reference shared by the runs of one
+    :func:`reference_key`."""
+    from safesync.simulation.batched_loop import BatchMember
+
+    config, parts, loop = prepared
+    return BatchMember(
+        parts.robot.plant, loop, parts.human, parts.initial_state, reference_key(config)
+    )
+
+
 def _interrupted(task: RunTask, number: int | None) -> RunRecord:
     return RunRecord(task.key, None, interrupted_by=int(number or signal.SIGINT))
 
@@ -112,11 +124,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
         One record per task, in order.
     """
     from safesync.experiment.runner import begin_run, finish_run, prepare_run
-    from safesync.simulation.batched_loop import (
-        BatchMember,
-        check_batch,
-        run_batched_closed_loop,
-    )
+    from safesync.simulation.batched_loop import check_batch, run_batched_closed_loop
     from safesync.sweep.tasks import execute_task
 
     version = safesync.__version__
@@ -143,11 +151,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
                 continue
             members.append((index, prepared, time.perf_counter() - start,
                             datetime.datetime.now(datetime.UTC)))  # fmt: skip
-        batch = []
-        for _, prepared, _, _ in members:
-            config, parts, loop = prepared
-            batch.append(BatchMember(parts.robot.plant, loop, parts.human, parts.initial_state,
-                                     reference_key(config)))  # fmt: skip
+        batch = [batch_member(prepared) for _, prepared, _, _ in members]
         alone: list[int] = []
         if batch:
             try:
