@@ -272,20 +272,20 @@ def _section_noisy_prediction(rows) -> list[str]:
             )  # fmt: skip
             lines.append(f"| `{Path(recording).name}` | {T:.2f} | {cell(paper)} "
                          f"| {cell(taylor)} | {cell(kalman)} |")
-    predictive = [r for r in mine if r["controller.variant"] == "predictive"]
-    failed = {m: [r for r in predictive if r["controller.prediction.method"] == m
-                  and not r["completed"]] for m in ("taylor", "kalman")}  # fmt: skip
-    kalman_done = [r for r in predictive
-                   if r["controller.prediction.method"] == "kalman" and r["completed"]]
+    by_method = {
+        method: select(mine, **{"controller.variant": "predictive",
+                                "controller.prediction.method": method})
+        for method in ("taylor", "kalman")
+    }  # fmt: skip
+    kalman_done = [r for r in by_method["kalman"] if r["completed"]]
+    taylor_stopped = [r for r in by_method["taylor"] if not r["completed"]]
     lines += [""]
     if kalman_done:
         lines.append(
-            f"The Kalman filter completed {len(kalman_done)} of "
-            f"{len(kalman_done) + len(failed['kalman'])} runs with RMS e_p between "
-            f"{_number(min(r['rms_ep'] for r in kalman_done))} and "
+            f"The Kalman filter completed {len(kalman_done)} of {len(by_method['kalman'])} runs "
+            f"with RMS e_p between {_number(min(r['rms_ep'] for r in kalman_done))} and "
             f"{_number(max(r['rms_ep'] for r in kalman_done))} m; the Taylor predictor stopped "
-            f"in {len(failed['taylor'])} of "
-            f"{len([r for r in predictive if r['controller.prediction.method'] == 'taylor'])}. "
+            f"in {len(taylor_stopped)} of {len(by_method['taylor'])}. "
             "Differentiating noisy positions twice gives an acceleration whose noise the "
             "predictor multiplies by T²/2 and the feed-forward M q̈_r by the robot's inertia; "
             "the predicted error then leaves its tightened bound k_m − δ and the run stops on "
