@@ -297,3 +297,31 @@ def test_bad_sweep_flags_exit_2_with_the_flag_named(args, message, tmp_path, cap
     assert main(["sweep", str(PLANAR), *args, "--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()  # nothing is run, nothing is written
+
+
+def _outlive_sigterm(seconds: float) -> int:
+    """A pool task that survives SIGTERM, as a worker whose run turns it into an interruption."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def test_a_stopped_pool_leaves_no_worker_alive_even_one_that_survives_sigterm():
+    import concurrent.futures as cf
+    import multiprocessing
+
+    from safesync.sweep.engines import terminate_pool
+
+    pool = cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork"))
+    future = pool.submit(_outlive_sigterm, 60.0)
+    deadline = time.monotonic() + 30
+    while not future.running():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    time.sleep(0.2)  # the task has ignored SIGTERM; the other worker waits for work
+    processes = list(pool._processes.values())
+    assert len(processes) == 2
+    started = time.monotonic()
+    terminate_pool(pool, grace_seconds=0.5)
+    assert not any(p.is_alive() for p in processes)
+    assert time.monotonic() - started < 5.0

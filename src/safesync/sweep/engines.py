@@ -24,6 +24,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import time
 import uuid
 from collections.abc import Iterator, Sequence
 
@@ -110,8 +111,22 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def terminate_pool(pool: cf.ProcessPoolExecutor | None) -> None:
-    """Stops a process pool now: pending work cancelled, its worker processes terminated."""
+#: Seconds the workers of a stopped pool have, together, to end after SIGTERM before SIGKILL.
+TERMINATE_GRACE_SECONDS = 5.0
+
+
+def terminate_pool(
+    pool: cf.ProcessPoolExecutor | None, grace_seconds: float = TERMINATE_GRACE_SECONDS
+) -> None:
+    """Stops a process pool now: pending work cancelled, its worker processes ended.
+
+    Each worker gets SIGTERM first: a worker in the middle of a run turns it into an
+    interruption and writes what the run recorded (its ``summary.json`` names the signal). Such a
+    worker then goes back to the pool's call queue, whose lock a worker ended while it was
+    waiting for work may hold forever, so every worker still alive when ``grace_seconds`` (for
+    all of them together) have passed is killed (SIGKILL): no worker outlives the pool and keeps
+    the sweep's terminal or pipes open.
+    """
     if pool is None:
         return
     processes = list(getattr(pool, "_processes", {}).values())  # no public handle to them
@@ -119,8 +134,13 @@ def terminate_pool(pool: cf.ProcessPoolExecutor | None) -> None:
     for process in processes:
         if process.is_alive():
             process.terminate()
+    deadline = time.monotonic() + grace_seconds
     for process in processes:
-        process.join(timeout=10)
+        process.join(timeout=max(0.0, deadline - time.monotonic()))
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=grace_seconds)
 
 
 class ProcessEngine(Engine):
