@@ -63,6 +63,7 @@ from safesync.control.update_laws import (
     integrate_kinematic,
     kinematic_rate,
 )
+from safesync.control.validation import StepInputs as StepInputs  # the step's input record
 from safesync.model.kernels import (
     SCRATCH_ROWS,
     chain_rates,
@@ -78,26 +79,6 @@ STATUS_NON_FINITE = 2
 
 NO_OFFER = -2
 """What :func:`commit_step` returns when no (Y, U) pair was due for the history stack."""
-
-
-class StepInputs(NamedTuple):
-    """The measurement of one step (all float64, C-contiguous).
-
-    Attributes:
-        q: Joint configuration (Pinocchio layout), shape (nq,).
-        qdot: Joint velocity [rad/s], shape (n,).
-        position: Measured task position p(t) [m], shape (n,).
-        human_position: p_h(t - T) [m].
-        human_velocity: pdot_h(t - T) [m/s].
-        human_acceleration: pddot_h(t - T) [m/s^2].
-    """
-
-    q: np.ndarray
-    qdot: np.ndarray
-    position: np.ndarray
-    human_position: np.ndarray
-    human_velocity: np.ndarray
-    human_acceleration: np.ndarray
 
 
 class StepStructure(NamedTuple):

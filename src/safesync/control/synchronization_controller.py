@@ -350,15 +350,7 @@ class SynchronizationController:
         the compiled step's record: float64, C-contiguous, 1-D arrays of the robot's sizes (the
         precondition of the compiled entry points)."""
         last_time = float(self.state.last_time[0])
-        checked = validation.check_measurement(measurement, self._layout, last_time)
-        return StepInputs(
-            checked.q,
-            checked.qdot,
-            checked.position,
-            checked.human_position,
-            checked.human_velocity,
-            checked.human_acceleration,
-        )
+        return validation.check_measurement(measurement, self._layout, last_time).inputs
 
     def raise_step_fault(self, time: float, report: StepReport, out: StepOutputs) -> None:
         """Raises the typed fault of a failed compiled step (the state was not changed).

@@ -35,16 +35,36 @@ class MeasurementLayout(NamedTuple):
     task: int
 
 
-class CheckedMeasurement(NamedTuple):
-    """A measurement as contiguous float64 arrays, safe to hand to compiled code."""
+class StepInputs(NamedTuple):
+    """The measurement of one step (all float64, C-contiguous).
 
-    time: float
+    Attributes:
+        q: Joint configuration (Pinocchio layout), shape (nq,).
+        qdot: Joint velocity [rad/s], shape (n,).
+        position: Measured task position p(t) [m], shape (n,).
+        human_position: p_h(t - T) [m].
+        human_velocity: pdot_h(t - T) [m/s].
+        human_acceleration: pddot_h(t - T) [m/s^2].
+    """
+
     q: np.ndarray
     qdot: np.ndarray
     position: np.ndarray
     human_position: np.ndarray
     human_velocity: np.ndarray
     human_acceleration: np.ndarray
+
+
+class CheckedMeasurement(NamedTuple):
+    """A measurement as contiguous float64 arrays, safe to hand to compiled code.
+
+    Attributes:
+        time: Measurement time t [s].
+        inputs: Its arrays, the compiled step's record.
+    """
+
+    time: float
+    inputs: StepInputs
 
 
 _FLOAT64 = np.dtype(np.float64)
@@ -182,4 +202,4 @@ def check_measurement(
         raise MeasurementError(
             f"measurement {_FIELDS[bad]}: must be finite, got {shown(arrays[bad])}"
         )
-    return CheckedMeasurement(t, *arrays)
+    return CheckedMeasurement(t, StepInputs(*arrays))
