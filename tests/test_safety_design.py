@@ -146,6 +146,8 @@ def test_summary_splits_the_controlled_part_from_the_time_after_a_stop():
 def test_predicted_speed_extrapolates_and_never_under_reports():
     from safesync.control.margin_prediction import predicted_speed
 
-    got = predicted_speed(np.array([1.0, -1.0]), np.array([0.8, -1.2]), 0.02, 0.02)
+    # the trend over two periods (history: one, two periods old), h = 2 dt
+    got = predicted_speed(np.array([1.0, -1.0]), [np.zeros(2), np.array([0.8, -1.2])], 0.01, 0.02)
     np.testing.assert_allclose(got, [1.2, -1.0])  # a decelerating joint keeps its current speed
-    np.testing.assert_array_equal(predicted_speed(np.array([0.3]), None, 0.01, 0.02), [0.3])
+    np.testing.assert_array_equal(predicted_speed(np.array([0.3]), [], 0.01, 0.02), [0.3])
+    np.testing.assert_array_equal(predicted_speed(np.array([0.3]), [[9.0]], 0.01, 0.02), [0.3])

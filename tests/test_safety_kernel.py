@@ -11,10 +11,26 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from safesync.control.margin_prediction import SPEED_HISTORY
 from safesync.control.safety_kernel import SafetyChecks, SafetyParameters, neutral_parameters
 from safesync.exceptions import InputError
 
 DT = 0.01
+
+
+def _alternation_closed_form(last_four, horizon_periods):
+    """qdot_k + (h / dt) (qdot_k+1 - qdot_k), qdot_k+1 the next value of the mode
+    s + c lambda^k through the last three of ``last_four`` (solved for lambda, c lambda^k and s,
+    then evaluated as s + c lambda^(k+1), not as the kernel's lambda d0), when the last three
+    differences alternate and grow; else []."""
+    d2, d1, d0 = np.diff(last_four)
+    if not (d0 * d1 < 0 and d1 * d2 < 0 and abs(d0) > abs(d1) > abs(d2)):
+        return []
+    lam = d0 / d1
+    c_now = d0 * lam / (lam - 1)  # c lambda^k, from d0 = c lambda^(k-1) (lambda - 1)
+    s = last_four[-1] - c_now
+    now, following = last_four[-1], s + c_now * lam
+    return [now + horizon_periods * (following - now)]
 
 
 def _reference_tick(error, qdot, errors, speeds, p: SafetyParameters):
@@ -26,10 +42,15 @@ def _reference_tick(error, qdot, errors, speeds, p: SafetyParameters):
                  for e, ep in zip(error, errors[-1], strict=True)]  # fmt: skip
         margin = min(margin_now, min(1 - abs(a) / k for a, k in zip(ahead, p.bounds, strict=True)))
     predicted = list(qdot)
-    if len(speeds) >= 2:
-        for i, (v, old) in enumerate(zip(qdot, speeds[-2], strict=True)):
-            ahead = v + p.speed_horizon_s * (v - old) / (2 * p.period_s)
-            predicted[i] = ahead if abs(ahead) > abs(v) else v
+    for i, v in enumerate(qdot):
+        candidates = [v]
+        if len(speeds) >= 2:
+            candidates.append(v + p.speed_horizon_s * (v - speeds[-2][i]) / (2 * p.period_s))
+        if len(speeds) >= 3:
+            candidates += _alternation_closed_form(
+                [speeds[-3][i], speeds[-2][i], speeds[-1][i], v], p.speed_horizon_s / p.period_s
+            )
+        predicted[i] = max(candidates, key=abs)  # the first of equal magnitudes: now first
     ratios = [
         abs(s) / (p.speed_stop_fraction * v) if 0 < v < math.inf else 0.0
         for s, v in zip(predicted, p.velocity_limits, strict=True)
@@ -83,7 +104,10 @@ def test_the_kernel_matches_the_laws_written_out_tick_by_tick(ticks, reset_at, m
         )
         assert margin == pytest.approx(want_margin, abs=1e-12)
         assert joint == want_joint
-        np.testing.assert_allclose(checks.outputs.predicted_speed, want_speed, atol=1e-12)
+        # the kernel multiplies lambda d0, the reference evaluates the mode: rounding only
+        np.testing.assert_allclose(
+            checks.outputs.predicted_speed, want_speed, rtol=1e-12, atol=1e-12
+        )
         np.testing.assert_allclose(checks.outputs.brake, want_brake, atol=1e-12)
         assert braking == any(b != 0 for b in want_brake)
 
@@ -147,7 +171,9 @@ def test_the_python_wrappers_refuse_bad_vectors_naming_them():
 
     with pytest.raises(InputError, match="qdot: expected 2 values"):
         velocity_brake(np.zeros(2), np.zeros(3), np.ones(2), np.ones(2))
-    with pytest.raises(InputError, match="previous_qdot: expected 1 values"):
+    with pytest.raises(InputError, match=r"history\[0\]: expected 1 values"):
+        predicted_speed(np.zeros(1), [np.zeros(2)], DT, DT)
+    with pytest.raises(InputError, match="history: expected the past speeds as rows"):
         predicted_speed(np.zeros(1), np.zeros(2), DT, DT)
     with pytest.raises(InputError, match="period_s"):
         predicted_relative_margin(np.zeros(1), None, np.ones(1), 0.0, DT)
@@ -177,7 +203,9 @@ def test_the_kernel_runs_on_views_of_stacked_records_in_a_compiled_loop():
     p = SafetyParameters(np.array([0.4, 0.4]), np.array([2.0, 1.0]), np.array([3.0, 4.0]), DT,
                          2 * DT, 2 * DT, 0.9, 0.8)  # fmt: skip
     singles = [SafetyChecks(p, n) for _ in range(K)]
-    states = SafetyState(np.zeros((K, n)), np.zeros((K, 2, n)), np.zeros((K, 2), dtype=np.int64))
+    states = SafetyState(
+        np.zeros((K, n)), np.zeros((K, SPEED_HISTORY, n)), np.zeros((K, 2), dtype=np.int64)
+    )
     outputs = SafetyOutputs(np.zeros((K, n)), np.zeros((K, n)))
     rng = np.random.default_rng(5)
     for _ in range(6):
@@ -188,3 +216,69 @@ def test_the_kernel_runs_on_views_of_stacked_records_in_a_compiled_loop():
             margin, joint, _ = single.check(errors[k], qdots[k])
             assert margins[k] == margin and joints[k] == joint
             np.testing.assert_array_equal(outputs.brake[k], single.outputs.brake)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    lam=st.floats(-4.0, -1.05),
+    offset=st.floats(-0.2, 0.2),
+    amplitude=st.floats(1e-5, 1e-3),
+    vmax=st.floats(0.5, 5.0),
+    start=st.integers(0, 1),
+)
+def test_a_growing_alternation_is_extrapolated_exactly_and_stopped_within_the_limit(
+    lam, offset, amplitude, vmax, start
+):
+    """qdot_k = s + c lambda^k (lambda < -1): the discrete mode of a sampled loop past its limit.
+    From the fourth tick the prediction is the largest in magnitude of qdot_k, the trend
+    2 qdot_k - qdot_k-2 and qdot_k + 2 (qdot_k+1 - qdot_k), qdot_k+1 from the closed form (h = 2
+    dt); the stop comes while every speed the controller produced, the stop tick's included, is
+    within 0.9 v_max."""
+    p = SafetyParameters(np.ones(1), np.array([vmax]), np.zeros(1), DT, 0.0, 2 * DT, 0.9, 0.8)
+    checks = SafetyChecks(p, 1)
+    speed = [vmax * (offset + amplitude * lam**k) for k in range(start, start + 400)]
+    for k, v in enumerate(speed):
+        _, joint, _ = checks.check(np.zeros(1), np.array([v]))
+        if k >= 3:
+            want = max([v, 2 * v - speed[k - 2], v + 2 * (speed[k + 1] - v)], key=abs)
+            assert checks.outputs.predicted_speed[0] == pytest.approx(want, rel=1e-9)
+        if joint == 0:
+            break
+    assert joint == 0
+    assert all(abs(x) <= 0.9 * vmax for x in speed[: k + 1])
+
+
+def test_the_two_period_trend_alone_missed_the_measured_alternation_the_new_term_catches():
+    """The defect, joint 3's speeds measured on the spatial stress run (v_max 4 rad/s) before
+    the alternation term: the trend 2 qdot_k - qdot_k-2 (restated) stayed below 0.9 v_max at
+    -1.579 rad/s, and the next tick reached 4.277 rad/s, beyond the limit; the kernel stops at
+    -1.579 rad/s."""
+    vmax = 4.0
+    speed = [0.14691, 0.14926, -0.04931, 0.47591, -1.57918, 4.27667]
+    p = SafetyParameters(np.ones(1), np.array([vmax]), np.zeros(1), DT, 0.0, 2 * DT, 0.9, 0.8)
+    checks = SafetyChecks(p, 1)
+    joints = [checks.check(np.zeros(1), np.array([v]))[1] for v in speed[:5]]
+    assert joints == [-1, -1, -1, -1, 0]
+    assert abs(2 * speed[4] - speed[2]) < 0.9 * vmax < vmax < abs(speed[5])
+    assert checks.outputs.predicted_speed[0] > 0.9 * vmax
+
+
+@pytest.mark.parametrize("kind", ["ripple", "kink", "ramp"])
+def test_no_growing_alternation_leaves_the_prediction_of_before(kind):
+    """A bounded ripple (constant and decaying amplitude, with a trend), a kink (one jump of the
+    acceleration) and a ramp: the prediction is the larger of now and the trend, as before the
+    alternation term existed (restated here)."""
+    k = np.arange(60)
+    if kind == "ripple":
+        speed = 0.5 + 0.01 * k + 0.3 * (-1.0) ** k * np.where(k < 30, 1.0, 0.97 ** (k - 30))
+    elif kind == "kink":
+        speed = np.where(k < 30, 0.02 * k, 0.6 - 0.05 * (k - 30))
+    else:
+        speed = 0.03 * k
+    p = SafetyParameters(np.ones(1), np.array([100.0]), np.zeros(1), DT, 0.0, 2 * DT, 0.9, 0.8)
+    checks = SafetyChecks(p, 1)
+    for j, v in enumerate(speed):
+        checks.check(np.zeros(1), np.array([v]))
+        trend = v + (v - speed[j - 2]) if j >= 2 else v
+        want = trend if abs(trend) > abs(v) else v
+        assert checks.outputs.predicted_speed[0] == pytest.approx(want, rel=1e-12, abs=1e-15)

@@ -4,6 +4,7 @@ ideal loop applies the effort limits unless told not to."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -30,19 +31,59 @@ LEAVING = {
 }
 
 
+# The stress runs, each a config `safesync check` accepts. The spatial arm's own k_r = 5 is
+# 4 times its sampled-data limit (check exits 1): it chattered at the Nyquist rate from 0.31 s
+# and its stop time was chaotic (1e-8 m on initial.p moved it from 3.5 s to 0.8 s); k_r: auto
+# with a +-10 % nominal model is inside the limit and its run is not chaotic.
+STRESS = {
+    "ur5_3dof": [*LEAVING["ur5_3dof"], "simulation.duration=8.0"],
+    "spatial_3dof_lissajous": [
+        *LEAVING["spatial_3dof_lissajous"],
+        "robot.nominal={spread: 0.1, seed: 1}",
+        "controller.k_r=auto",
+        "simulation.duration=5.0",
+    ],
+}
+
+
 def _stress(tmp_path: Path, name: str, *extra: str) -> dict:
-    overrides = [*LEAVING[name], "safety={}", "simulation.duration=8.0", *extra]
+    overrides = [*STRESS[name], "safety={}", *extra]
     config = load_experiment(CONFIGS / f"{name}.yaml", overrides)
     return run_experiment(config, tmp_path / name, plots=False).summary
 
 
-@pytest.mark.parametrize("name", sorted(LEAVING))
-def test_a_run_leaving_the_workspace_stops_inside_the_bound_and_the_velocity_limits(tmp_path, name):
-    s = _stress(tmp_path, name)
+def _assert_stopped_inside_the_bound_and_the_velocity_limits(s: dict) -> None:
     assert not s["completed"] and s["fault"]["kind"] in ("JointSpeedFault", "BarrierMarginFault")
     assert s["min_barrier_margin"] > 0.0
     assert max(s["max_abs_ep_over_km"]) < 1.0
     assert s["max_joint_speed_over_limit"] <= 1.0
+
+
+@pytest.mark.parametrize("name", sorted(STRESS))
+def test_the_stress_runs_are_configs_the_preflight_accepts(capsys, name):
+    from safesync.cli.app import main
+
+    capsys.readouterr()
+    status = main(["check", str(CONFIGS / f"{name}.yaml"), "--json", "--rate", "5",
+                   *(f"--set={o}" for o in [*STRESS[name], "safety={}"])])  # fmt: skip
+    report = json.loads(capsys.readouterr().out)
+    assert status == 0 and not report["diverges"], report["findings"]
+
+
+@pytest.mark.parametrize("name", sorted(STRESS))
+def test_a_run_leaving_the_workspace_stops_inside_the_bound_and_the_velocity_limits(tmp_path, name):
+    _assert_stopped_inside_the_bound_and_the_velocity_limits(_stress(tmp_path, name))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_spatial_stress_verdict_holds_for_tiny_changes_of_the_start(tmp_path, seed):
+    """Not one bit pattern: the start moved by up to 1 um per axis (seeded) stops the same way,
+    on joint 3's growing alternation after the near-singular arc, at the same tick."""
+    start = np.array([0.16, 0.15, 0.48]) + np.random.default_rng(seed).uniform(-1e-6, 1e-6, 3)
+    s = _stress(tmp_path, "spatial_3dof_lissajous", f"initial.p={start.tolist()}")
+    _assert_stopped_inside_the_bound_and_the_velocity_limits(s)
+    assert s["fault"]["kind"] == "JointSpeedFault" and "'joint3'" in s["fault"]["reason"]
+    assert s["fault"]["time_s"] == pytest.approx(4.04)
 
 
 def test_the_fixed_stop_of_before_exceeds_the_velocity_limits_on_the_same_run(tmp_path):

@@ -43,9 +43,10 @@ class JointSafety:
         stop_bandwidth: omega of the critically damped stop [rad/s].
         margin_horizon_s: Horizon of the predicted barrier margin [s].
         speed_horizon_s: Horizon of the predicted joint speeds [s] (SPEED_HORIZON_PERIODS
-            control periods; the rate is taken over two periods, which cancels the alternating
-            ripple of a loop near its sampled-data limit: a one-period difference stopped the
-            shipped spatial scenario on it at t = 0.3 s).
+            control periods; the trend's rate is taken over two periods, which cancels the
+            bounded alternating ripple of a loop near its sampled-data limit: a one-period
+            difference stopped the shipped spatial scenario on it at t = 0.3 s; a *growing*
+            alternation has its own term, :mod:`safesync.control.margin_prediction`).
         speed_stop_fraction: Stop above this fraction of the velocity limit.
     """
 

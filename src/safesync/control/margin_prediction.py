@@ -9,10 +9,49 @@ linearly over a horizon h:
     margin(e) = min_i (1 - |e_i| / k_m,i),
 
 with the rate taken from the last two measured errors (no model needed). Stopping when
-margin_pred falls below the threshold acts while the measured margin is still positive. The
-joint speeds are extrapolated the same way, qdot_pred,i = qdot_i + h (qdot_i - qdot_old,i) / dt_old,
-keeping per joint the larger in magnitude of now and ahead (a decelerating joint is never
-reported slower than it is).
+margin_pred falls below the threshold acts while the measured margin is still positive.
+
+The joint speeds are predicted from their last four values qdot_k, qdot_k-1, qdot_k-2, qdot_k-3
+(differences d_0 = qdot_k - qdot_k-1, d_1, d_2), keeping per joint the largest in magnitude of
+
+* now, qdot_k (a decelerating joint is never reported slower than it is);
+* the trend, qdot_k + h (qdot_k - qdot_k-2) / (2 dt): the rate over two periods cancels a bounded
+  alternating ripple of a loop near its sampled-data limit, which a one-period rate amplifies
+  into false stops (:mod:`safesync.control.joint_safety`);
+* the growing alternation: when d_2, d_1, d_0 alternate in sign and grow in magnitude
+  (|d_0| > |d_1| > |d_2| > 0), the speed is taken to follow one discrete mode,
+  qdot_k = s + c lambda^k with lambda = d_0 / d_1 < -1, whose next value is
+  qdot_k+1 = qdot_k + lambda d_0 (exact for such a sequence), and that next period's rate is
+  held over the horizon like the trend's:
+
+      qdot_k + (h / dt) lambda d_0       (:func:`alternation_ahead`).
+
+  Holding the rate, rather than following the mode for h / dt periods (lambda^2 d_0 in the
+  second one), is the same assumption as the trend's and the horizon's: the second period is
+  the one in which the stop takes over, whose torque starts at most one rate step from the
+  controller's (it does not feed the controller's unstable mode).
+
+Why the third term. A zero-order-hold loop whose velocity term is stiffer than its sampled-data
+limit (k_r dt / lambda_min(M) beyond 2, or a barrier stiffness beyond its own: near a
+singularity both grow) has a real eigenvalue lambda < -1: the speed flips sign every period
+with a growing amplitude. The trend sees the sequence only at even distances, (qdot_k -
+qdot_k-2) = c lambda^(k-2) (lambda^2 - 1), and extrapolates it *in the direction of the last
+value*, while the next one swings to the other side, |lambda| times larger. Measured on the
+spatial arm after a near-singular arc (``tests/test_safety_layer.py``, the stress run with a
++-10 % nominal model and ``k_r: auto``, a config ``safesync check`` accepts): qdot_3 = -0.05,
++0.48, -1.58, +4.28 rad/s on successive ticks; the trend predicted -3.11 rad/s at -1.58 (under
+0.9 v_max = 3.6 rad/s), so the stop came a tick late, at 1.07 v_max; the alternation term
+(lambda = -3.9) predicts 14.5 rad/s there, the stop comes at -1.58 rad/s and the run's largest
+speed is 0.51 v_max (0.506-0.511 for six starts moved by up to 1 mm, seeded).
+
+Without three alternating differences each larger than the last the term is left out, so a
+bounded ripple (|lambda| <= 1), a kink (one jump of the rate) or a smooth extremum predict as
+before; on the shipped configs (with ``safety: {}``, with and without a nominal model) no stop
+moved. It needs no model: it works with or without a nominal model. The alternative, the next
+speed from the commanded torque through the nominal model, qdot + dt M-hat^-1 (tau - h-hat),
+needs the torque, hence a second call after the controller and the guard, and a forward
+dynamics per tick (about 1 us for 3 joints from Python): it is not what is built
+(``docs/deviations.md`` 14).
 
 One body per law: :func:`predicted_margin` and :func:`predicted_speed_into` are compiled and are
 what the supervisor's per-tick kernel (:mod:`safesync.control.safety_kernel`) calls; the Python
@@ -22,6 +61,7 @@ functions below validate their inputs and call them.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -29,6 +69,9 @@ from numba import njit
 from safesync.control.barrier import axis_margin, margin_value
 from safesync.control.validation import float_vector
 from safesync.exceptions import InputError
+
+SPEED_HISTORY = 3
+"""Past speeds the prediction uses (qdot_k-1 .. qdot_k-3)."""
 
 
 @njit(cache=True)
@@ -60,24 +103,54 @@ def predicted_margin(error, previous_error, has_previous, bounds, period_s, hori
 
 
 @njit(cache=True)
-def predicted_speed_into(qdot, older_qdot, has_older, period_s, horizon_s, predicted):
+def alternation_ahead(now, d0, d1, d2, horizon_periods):
+    """qdot_k + (h / dt) (qdot_k+1 - qdot_k) along a growing alternation, or ``now`` when there
+    is none (module docstring) [rad/s].
+
+    Args:
+        now: qdot_k [rad/s].
+        d0, d1, d2: qdot_k - qdot_k-1, qdot_k-1 - qdot_k-2, qdot_k-2 - qdot_k-3 [rad/s].
+        horizon_periods: h / dt, the horizon in control periods (>= 0).
+
+    Returns:
+        now + (h / dt) lambda d0 with lambda = d0 / d1, when d2, d1, d0 alternate in sign and
+        |d0| > |d1| > |d2| > 0 (then lambda < -1); else ``now``.
+    """
+    if not (d0 * d1 < 0.0 and d1 * d2 < 0.0 and abs(d0) > abs(d1) > abs(d2)):
+        return now
+    return now + horizon_periods * (d0 / d1) * d0
+
+
+@njit(cache=True)
+def predicted_speed_into(qdot, history, count, period_s, horizon_s, predicted):
     """qdot_pred of the module docstring, written into ``predicted`` [rad/s].
 
     Args:
         qdot: Joint speeds now [rad/s], (n,).
-        older_qdot: Joint speeds ``period_s`` ago [rad/s], (n,); read only if ``has_older``.
-        has_older: Whether ``older_qdot`` holds a measurement (else predicted = qdot).
-        period_s: Time between ``older_qdot`` and ``qdot`` [s] (> 0).
+        history: Past speeds [rad/s], (>= 3, n): row r is r + 1 periods old.
+        count: How many rows of ``history`` hold measurements (0 .. 3): with fewer than 2 the
+            prediction is qdot, with 2 the trend, with 3 the trend and the alternation.
+        period_s: Control period dt [s] (> 0).
         horizon_s: Prediction horizon h [s] (>= 0).
         predicted: Out, (n,).
     """
+    periods = horizon_s / period_s
     for i in range(qdot.shape[0]):
         now = qdot[i]
-        if not has_older:
-            predicted[i] = now
-            continue
-        ahead = now + horizon_s * (now - older_qdot[i]) / period_s
-        predicted[i] = ahead if abs(ahead) > abs(now) else now
+        best = now
+        if count >= 2:
+            trend = now + horizon_s * (now - history[1, i]) / (2.0 * period_s)
+            if abs(trend) > abs(best):
+                best = trend
+        if count >= 3:
+            older = history[0, i]
+            oldest = history[1, i]
+            swing = alternation_ahead(
+                now, now - older, older - oldest, oldest - history[2, i], periods
+            )
+            if abs(swing) > abs(best):
+                best = swing
+        predicted[i] = best
 
 
 def _times(period_s: float, horizon_s: float) -> tuple[float, float]:
@@ -89,20 +162,35 @@ def _times(period_s: float, horizon_s: float) -> tuple[float, float]:
 
 
 def predicted_speed(
-    qdot: np.ndarray, previous_qdot: np.ndarray | None, period_s: float, horizon_s: float
+    qdot: np.ndarray, history: Sequence[np.ndarray], period_s: float, horizon_s: float
 ) -> np.ndarray:
-    """Joint speeds ``horizon_s`` ahead by linear extrapolation from ``previous_qdot``, measured
-    ``period_s`` earlier [rad/s]; the larger in magnitude of now and ahead, per joint.
+    """Joint speeds ``horizon_s`` ahead (module docstring) [rad/s].
+
+    Args:
+        qdot: Joint speeds now [rad/s], (n,).
+        history: The speeds of the previous periods, newest first (one, two, three periods
+            old; more are ignored, fewer give the shorter predictions of
+            :func:`predicted_speed_into`) [rad/s].
+        period_s: Control period dt [s].
+        horizon_s: Prediction horizon h [s] (>= 0).
 
     Raises:
         InputError: Vectors of different sizes, a period <= 0 or a negative horizon.
     """
     now = float_vector(qdot, "qdot")
     period, horizon = _times(period_s, horizon_s)
-    has_older = previous_qdot is not None
-    older = float_vector(previous_qdot, "previous_qdot", now.shape[0]) if has_older else now
+    n = now.shape[0]
+    if isinstance(history, np.ndarray) and history.ndim != 2:
+        raise InputError(
+            f"history: expected the past speeds as rows of {n} values, newest first, got an "
+            f"array of shape {history.shape}"
+        )
+    past = np.zeros((SPEED_HISTORY, n))
+    count = min(len(history), SPEED_HISTORY)
+    for row in range(count):
+        past[row] = float_vector(history[row], f"history[{row}]", n)
     out = np.empty_like(now)
-    predicted_speed_into(now, older, has_older, period, horizon, out)
+    predicted_speed_into(now, past, count, period, horizon, out)
     return out
 
 

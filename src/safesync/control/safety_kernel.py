@@ -6,7 +6,9 @@ joint speeds qdot [rad/s]:
 
 * the predicted barrier margin, min(margin(e), margin(e + h (e - e_prev) / dt))
   (``margin_prediction.predicted_margin``);
-* the predicted joint speeds qdot + h_v (qdot - qdot_2) / (2 dt) and the stop test
+* the predicted joint speeds h_v ahead, the largest in magnitude of now, the trend
+  qdot + h_v (qdot - qdot_2) / (2 dt) and, when the last three differences alternate in sign
+  and grow, the extrapolation along that growing alternation; and the stop test
   |qdot_pred,i| > f v_max,i (``margin_prediction.predicted_speed_into``,
   ``velocity_guard.speed_over_limit``);
 * the velocity brake b_i = d_i (qdot_i - sign(qdot_i) f_b v_max,i) above f_b v_max,i
@@ -15,14 +17,16 @@ joint speeds qdot [rad/s]:
 and :func:`safety_check` answers them in one call: it returns the predicted margin and the
 joint over its speed limit (-1 if none), writes the brake b (subtracted from whatever torque is
 sent this tick: the controller's or the stop law's) and the predicted speeds into
-:class:`SafetyOutputs`, and advances :class:`SafetyState` (e_prev, the two-tick qdot history).
+:class:`SafetyOutputs`, and advances :class:`SafetyState` (e_prev, the three-tick qdot history).
 No law has a body here: each lives once, in the module named, and its Python wrapper
 (``predicted_relative_margin``, ``predicted_speed``, ``velocity_brake``,
 ``joint_over_speed_limit``) calls the same compiled function.
 
-The speed rate is taken over two control periods (qdot_2 is two ticks old): it cancels the
-alternating ripple of a loop near its sampled-data limit, which a one-period difference
-amplifies (:mod:`safesync.control.joint_safety`).
+The trend's rate is taken over two control periods (qdot_2 is two ticks old): it cancels the
+bounded alternating ripple of a loop near its sampled-data limit, which a one-period difference
+amplifies (:mod:`safesync.control.joint_safety`); being blind to alternation, it missed a
+*growing* one by a tick (a joint reached 1.07 of its limit), which the alternation term catches
+(its derivation and the measurements: :mod:`safesync.control.margin_prediction`).
 
 Records, as in :mod:`safesync.control.step_kernel`: :class:`SafetyParameters` (the limits and
 horizons, constant over a run), :class:`SafetyState` (what the checks remember between ticks),
@@ -44,12 +48,13 @@ import numpy as np
 from numba import njit
 
 from safesync.compiled import entry_point
-from safesync.control.margin_prediction import predicted_margin, predicted_speed_into
+from safesync.control.margin_prediction import (
+    SPEED_HISTORY,
+    predicted_margin,
+    predicted_speed_into,
+)
 from safesync.control.velocity_guard import ENGAGE_FRACTION, brake_torque, speed_over_limit
 from safesync.exceptions import InputError
-
-SPEED_RATE_PERIODS = 2
-"""The joint-speed rate is taken over this many control periods (the history's length)."""
 
 
 class SafetyParameters(NamedTuple):
@@ -81,8 +86,8 @@ class SafetyState(NamedTuple):
 
     Attributes:
         previous_error: e_pT of the previous check [m], (m,).
-        qdot_history: qdot of the previous two checks [rad/s], (2, n): row 0 one tick ago,
-            row 1 two ticks ago.
+        qdot_history: qdot of the previous three checks [rad/s], (SPEED_HISTORY = 3, n): row r
+            r + 1 ticks ago.
         filled: (2,) int64: [whether previous_error is set, how many history rows are set].
     """
 
@@ -93,9 +98,7 @@ class SafetyState(NamedTuple):
     @classmethod
     def empty(cls, dof: int, task_dim: int) -> SafetyState:
         """A state with no history (the first check uses the current margin and speeds)."""
-        return cls(
-            np.zeros(task_dim), np.zeros((SPEED_RATE_PERIODS, dof)), np.zeros(2, dtype=np.int64)
-        )
+        return cls(np.zeros(task_dim), np.zeros((SPEED_HISTORY, dof)), np.zeros(2, dtype=np.int64))
 
 
 class SafetyOutputs(NamedTuple):
@@ -161,17 +164,12 @@ def safety_check(error, qdot, parameters, state, out):
     filled[0] = 1
     history = state.qdot_history
     predicted_speed_into(
-        qdot,
-        history[SPEED_RATE_PERIODS - 1],
-        filled[1] >= SPEED_RATE_PERIODS,
-        SPEED_RATE_PERIODS * p.period_s,
-        p.speed_horizon_s,
-        out.predicted_speed,
+        qdot, history, filled[1], p.period_s, p.speed_horizon_s, out.predicted_speed
     )
-    for row in range(SPEED_RATE_PERIODS - 1, 0, -1):
+    for row in range(SPEED_HISTORY - 1, 0, -1):
         history[row] = history[row - 1]
     history[0] = qdot
-    filled[1] = min(filled[1] + 1, SPEED_RATE_PERIODS)
+    filled[1] = min(filled[1] + 1, SPEED_HISTORY)
     joint = speed_over_limit(out.predicted_speed, p.velocity_limits, p.speed_stop_fraction)
     braking = brake_torque(qdot, p.velocity_limits, p.brake_gains, p.brake_fraction, out.brake)
     return margin, joint, braking
