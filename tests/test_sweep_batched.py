@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from numba import njit
+from numba.core.errors import TypingError
 
 from safesync.control.step_kernel import StepSettings
 from safesync.exceptions import InputError
@@ -22,7 +24,7 @@ from safesync.experiment.runner import prepare_run
 from safesync.simulation import batched_loop, closed_loop
 from safesync.simulation.batched_loop import BatchMember, check_batch, run_batched_closed_loop
 from safesync.simulation.closed_loop import run_closed_loop
-from safesync.simulation.record_batches import member_views, stack_records
+from safesync.simulation.record_batches import borrowed_row, member_views, row_view, stack_records
 from safesync.sweep import SweepSpec, load_table, run_sweep
 from safesync.sweep.batching import batch_capacity, batch_key
 from safesync.sweep.engines import BatchedEngine, batch_chunks
@@ -183,6 +185,36 @@ def test_stacked_records_keep_types_and_members_view_the_batch():
         stack_records([settings[0], settings[0]._replace(bounds=np.ones(3))])
     with pytest.raises(InputError, match="zero records"):
         stack_records([])
+
+
+@njit
+def _borrowed_rows_written(batch, k):
+    view = _settings_row(batch, k)
+    view.bounds[1] = -view.bounds[0]
+    row = borrowed_row(batch.bounds, k)
+    return view.k_r, view.window_steps, row[0], row.shape[0], row.flags.c_contiguous
+
+
+_settings_row = row_view(StepSettings)
+
+
+def test_borrowed_rows_read_and_write_the_members_rows_and_leave_the_batch_alive():
+    settings = [_prepared([f"controller.k_r={k}"]).loop.controller.step_settings
+                for k in (0.1, 0.2, 0.3)]  # fmt: skip
+    batch = stack_records(settings)
+    _borrowed_rows_written(stack_records(settings), 0)  # compiled
+    before = sys.getrefcount(batch.bounds)
+    for k in range(3):
+        k_r, window, first, size, contiguous = _borrowed_rows_written(batch, k)
+        assert (k_r, window, size, contiguous) == (settings[k].k_r, settings[k].window_steps,
+                                                   2, True)  # fmt: skip
+        assert first == settings[k].bounds[0]
+    after = sys.getrefcount(batch.bounds)
+    assert after == before  # no reference taken or dropped
+    assert np.array_equal(batch.bounds[:, 1], -batch.bounds[:, 0])  # the writes reached it
+    assert np.array_equal(batch.bounds[:, 0], [s.bounds[0] for s in settings])
+    with pytest.raises(TypingError, match="C-contiguous"):
+        njit(lambda a: borrowed_row(a, 0))(np.zeros((3, 4))[:, ::2])
 
 
 def test_batch_keys_group_by_robot_and_time_base_not_by_gains_or_nominal_model():

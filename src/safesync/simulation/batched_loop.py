@@ -71,7 +71,12 @@ from safesync.simulation.control_loops import (
     ideal_tick,
 )
 from safesync.simulation.integrators import BatchedRk4Hold, PlantState
-from safesync.simulation.record_batches import member_views, row_view, stack_records
+from safesync.simulation.record_batches import (
+    borrowed_row,
+    member_views,
+    row_view,
+    stack_records,
+)
 
 _structure_row = row_view(StepStructure)
 _settings_row = row_view(StepSettings)
@@ -104,11 +109,13 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
     for k in prange(active.shape[0]):
         if not active[k]:
             continue
+        q_k, qdot_k = borrowed_row(q, k), borrowed_row(qdot, k)
+        position_k, applied_k = borrowed_row(position, k), borrowed_row(applied, k)
         report = ideal_tick(
-            row, t, j, q[k], qdot[k], position[k], _reference_row(references, k),
-            (lower[k], upper[k]), _structure_row(structure, k), _settings_row(settings, k),
-            _state_row(states, k), _outputs_row(outputs, k), adapt[k], _record_row(records, k),
-            applied[k],
+            row, t, j, q_k, qdot_k, position_k, _reference_row(references, k),
+            (borrowed_row(lower, k), borrowed_row(upper, k)), _structure_row(structure, k),
+            _settings_row(settings, k), _state_row(states, k), _outputs_row(outputs, k), adapt[k],
+            _record_row(records, k), applied_k,
         )  # fmt: skip
         reports[k, 0] = report[0]
         reports[k, 1] = report[1]
@@ -117,7 +124,7 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
         reports[k, 4] = report[4]
         reports[k, 5] = report[5]
         if report[0] == STATUS_OK:
-            record_base_row(row, t, q[k], qdot[k], applied[k], position[k], _base_row(bases, k))
+            record_base_row(row, t, q_k, qdot_k, applied_k, position_k, _base_row(bases, k))
 
 
 class BatchMember(NamedTuple):

@@ -23,6 +23,7 @@ from scipy.integrate import solve_ivp
 from safesync.compiled import entry_point
 from safesync.exceptions import InputError
 from safesync.model.plant import RigidBodyPlant
+from safesync.simulation.record_batches import borrowed_row
 
 
 class PlantState(NamedTuple):
@@ -163,27 +164,40 @@ class Rk4Hold:
 
 @njit(cache=True)
 def _rk4_begin_batch(work, q, v, torque, smoothing):
-    """:func:`_rk4_begin` of every member k of a batch: ``work`` (10, K, n), q, v, torque
-    (K, n)."""
-    for k in range(work.shape[1]):
-        _rk4_begin(work[:, k, :], q[k], v[k], torque[k], smoothing)
+    """:func:`_rk4_begin` of every member k of a batch: ``work`` (K, 10, n), q, v, torque
+    (K, n) (C-contiguous; the members' rows are borrowed, not reference-counted)."""
+    for k in range(work.shape[0]):
+        _rk4_begin(
+            borrowed_row(work, k), borrowed_row(q, k), borrowed_row(v, k),
+            borrowed_row(torque, k), smoothing,
+        )  # fmt: skip
 
 
 @njit(cache=True)
 def _rk4_advance_batch(stage, accelerations, work, h, smoothing):
     """:func:`_rk4_advance` of every member k of a batch: ``accelerations`` (K, n), ``work``
-    (10, K, n)."""
-    for k in range(work.shape[1]):
-        _rk4_advance(stage, accelerations[k], work[:, k, :], h, smoothing)
+    (K, 10, n) (C-contiguous; the members' rows are borrowed, not reference-counted)."""
+    for k in range(work.shape[0]):
+        _rk4_advance(stage, borrowed_row(accelerations, k), borrowed_row(work, k), h, smoothing)
+
+
+@njit(cache=True)
+def _rk4_end_batch(work, q, v):
+    """The members' states after a period: q, v (K, n) from ``work`` (K, 10, n)."""
+    for k in range(work.shape[0]):
+        for i in range(work.shape[2]):
+            q[k, i] = work[k, _Q, i]
+            v[k, i] = work[k, _V, i]
 
 
 class BatchedRk4Hold:
     """:class:`Rk4Hold` for K plants of one robot in lockstep, each with its own held torque.
 
     Each RK4 stage is one ``pinocchio.abaInParallel`` call on a ``pinocchio.ModelPool`` (the K
-    stage states as the columns of (n, K) matrices, which are transposed views of this
-    object's (K, n) work rows, so nothing is copied) and one compiled update of the K stages
-    (:func:`_rk4_advance` per member): two dispatches per stage, whatever K.
+    stage states as the columns of (n, K) matrices, transposed views of this object's work
+    array) and one compiled update of the K stages (:func:`_rk4_advance` per member, on the
+    member's (10, n) work rows, the one-by-one integrator's layout): two dispatches per stage,
+    whatever K.
 
     ``abaInParallel`` computes ABA in Pinocchio's WORLD convention, ``pinocchio.aba`` from
     Python (:class:`Rk4Hold`) in the LOCAL one: the same dynamics, different rounding (about
@@ -217,10 +231,13 @@ class BatchedRk4Hold:
         self.threads = int(threads)
         self._pool = pin.ModelPool(model, self.threads)
         self._smoothing = float(plant.friction.smoothing)
-        work = np.zeros((10, members, model.nv))
-        work[_VISCOUS] = plant.friction.viscous
-        work[_COULOMB] = plant.friction.coulomb
+        work = np.zeros((members, 10, model.nv))
+        work[:, _VISCOUS] = plant.friction.viscous
+        work[:, _COULOMB] = plant.friction.coulomb
         self._work = work
+        self._stages = (work[:, _QS].T, work[:, _VS].T, work[:, _TAUS].T)
+        self._q = np.zeros((members, model.nv))
+        self._v = np.zeros((members, model.nv))
         self._accelerations = np.zeros((members, model.nv))
         self._advance = entry_point(
             _rk4_advance_batch, 0, self._accelerations, work, self.step_s, 1.0
@@ -228,30 +245,32 @@ class BatchedRk4Hold:
 
     @property
     def q(self) -> np.ndarray:
-        """The K configurations, (K, n), a view that every period updates."""
-        return self._work[_Q]
+        """The K configurations, (K, n), C-contiguous; every period updates it in place, and
+        the next period starts from what it holds."""
+        return self._q
 
     @property
     def v(self) -> np.ndarray:
-        """The K velocities [rad/s], (K, n), a view that every period updates."""
-        return self._work[_V]
+        """The K velocities [rad/s], (K, n), as :attr:`q`."""
+        return self._v
 
     def load(self, q: np.ndarray, v: np.ndarray) -> None:
         """Sets the K states (q, v each (K, n))."""
-        self._work[_Q] = q
-        self._work[_V] = v
+        self._q[:] = q
+        self._v[:] = v
 
     def __call__(self, torque: np.ndarray) -> None:
         """Advances the K states (:attr:`q`, :attr:`v`) one control period in place.
 
         Args:
-            torque: The K held joint torques [N m], (K, n).
+            torque: The K held joint torques [N m], (K, n), C-contiguous.
         """
         work = self._work
         smoothing = self._smoothing
-        _rk4_begin_batch(work, work[_Q], work[_V], torque, smoothing)
-        qs, vs, taus, out = work[_QS].T, work[_VS].T, work[_TAUS].T, self._accelerations.T
+        _rk4_begin_batch(work, self._q, self._v, torque, smoothing)
+        qs, vs, taus = self._stages
         accelerations = self._accelerations
+        out = accelerations.T
         aba, pool, threads = pin.abaInParallel, self._pool, self.threads
         advance, h = self._advance, self.step_s
         for _ in range(self.steps):
@@ -263,6 +282,7 @@ class BatchedRk4Hold:
             advance(2, accelerations, work, h, smoothing)
             aba(threads, pool, qs, vs, taus, out)
             advance(3, accelerations, work, h, smoothing)
+        _rk4_end_batch(work, self._q, self._v)
 
 
 def rk4_hold(

@@ -5,11 +5,19 @@ their records (:class:`~safesync.control.step_kernel.StepInputs`, ``StepSettings
 ``ControllerState``, ...) becomes one record of the same class whose every field has a leading
 dimension K (:func:`stack_records`): an array field of shape ``s`` becomes ``(K, *s)``, a
 scalar field (a gain, a flag, a count) an array of shape ``(K,)`` of its type. Inside numba,
-the record of member k is the named tuple of the views ``field[k]``, built without copying by
-the function :func:`row_view` makes for the record's class; numba types ``field[k]`` of a
-C-contiguous ``(K, *s)`` array as a C-contiguous array of shape ``s`` and an element of a
-``(K,)`` array as the scalar's own type, so the compiled step called on a row view is the same
-compiled code as the one-by-one run's, with the same arithmetic.
+the record of member k is the named tuple of the rows ``field[k]``, built without copying by
+the function :func:`row_view` makes for the record's class: the row of a C-contiguous
+``(K, *s)`` array is a C-contiguous array of shape ``s`` (:func:`borrowed_row`) and the row of a
+``(K,)`` array the scalar of its type, the types the one-by-one run's records have, so the
+compiled step called on a row view is the same compiled code as the one-by-one run's, with the
+same arithmetic.
+
+The rows are *borrowed*: they hold no reference to the batch's memory (their meminfo is null),
+so numba's reference counting, which every compiled function does on every array of the records
+it receives (an atomic increment and decrement each, about 60 arrays per controller record set),
+costs a test of a null pointer instead of an atomic operation on a counter that all K members'
+rows share. A borrowed row is valid while its batch array is alive: inside the compiled call
+that received the batch, which holds it, and never returned from it.
 
 The per-member Python objects can share the batch's memory: :func:`member_views` gives the
 record of member k as numpy views, so a controller whose state is replaced by its view sees
@@ -23,7 +31,11 @@ from collections.abc import Sequence
 from typing import NamedTuple, TypeVar
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.errors import TypingError
+from numba.extending import intrinsic, overload
+from numba.np.arrayobj import make_array, populate_array
 
 from safesync.exceptions import InputError
 
@@ -79,18 +91,64 @@ def member_views(batch: Record, k: int) -> Record:
     return type(batch)(*(field[k] for field in batch))
 
 
+@intrinsic
+def _borrowed_subarray(typingctx, array, k):
+    """``array[k]`` of a C-contiguous array of ndim >= 2, with a null meminfo (see the module
+    docstring): a view that no reference count keeps, or is kept by."""
+    if not (isinstance(array, types.Array) and array.layout == "C" and array.ndim >= 2):
+        raise TypingError(f"a borrowed row needs a C-contiguous array of ndim >= 2, not {array}")
+    if not isinstance(k, types.Integer):
+        raise TypingError(f"a borrowed row's index must be an integer, not {k}")
+    row_type = array.copy(ndim=array.ndim - 1, layout="C")
+
+    def codegen(context, builder, signature, args):
+        array_type, index_type = signature.args
+        value, index = args
+        source = make_array(array_type)(context, builder, value)
+        shape = cgutils.unpack_tuple(builder, source.shape)
+        strides = cgutils.unpack_tuple(builder, source.strides)
+        offset = builder.mul(context.cast(builder, index, index_type, types.intp), strides[0])
+        start = builder.gep(builder.bitcast(source.data, cgutils.voidptr_t), [offset])
+        row = make_array(signature.return_type)(context, builder)
+        populate_array(
+            row,
+            data=builder.bitcast(start, source.data.type),
+            shape=cgutils.pack_array(builder, shape[1:]),
+            strides=cgutils.pack_array(builder, strides[1:]),
+            itemsize=source.itemsize,
+            meminfo=None,
+        )
+        return row._getvalue()
+
+    return row_type(array, k), codegen
+
+
+def borrowed_row(array: np.ndarray, k: int) -> object:
+    """Row ``k`` of a batch field: ``array[k]``, borrowed (see the module docstring) when it is
+    an array; the element of a (K,) array. In Python it is plain ``array[k]``."""
+    return array[k]
+
+
+@overload(borrowed_row)
+def _borrowed_row(array, k):
+    if isinstance(array, types.Array) and array.ndim == 1:
+        return lambda array, k: array[k]
+    return lambda array, k: _borrowed_subarray(array, k)
+
+
 @functools.cache
 def row_view(record_type: type) -> object:
-    """A compiled function ``view(batch, k)``: the ``record_type`` of the views ``field[k]``.
+    """A compiled function ``view(batch, k)``: the ``record_type`` of the borrowed rows
+    ``field[k]`` (:func:`borrowed_row`).
 
     Generated from ``record_type._fields`` (a field added to a record is picked up without an
     edit here); compiled on first use, not cached on disk (it has no source file), which costs
     well under a second.
     """
     fields = record_type._fields
-    body = ", ".join(f"batch.{name}[k]" for name in fields)
+    body = ", ".join(f"borrowed_row(batch.{name}, k)" for name in fields)
     name = f"{record_type.__name__.lower()}_row"
     source = f"def {name}(batch, k):\n    return record_type({body})\n"
-    namespace: dict[str, object] = {"record_type": record_type}
+    namespace: dict[str, object] = {"record_type": record_type, "borrowed_row": borrowed_row}
     exec(compile(source, f"<row_view {record_type.__name__}>", "exec"), namespace)  # noqa: S102
     return njit(namespace[name])
