@@ -69,7 +69,10 @@ def main() -> None:
         qdot, torque = rng.uniform(-1, 1, (2, n))
         limits = np.full(n, 3.0)
         checks = SafetyChecks(
-            SafetyParameters(bounds, limits, np.full(n, 5.0), 0.01, 0.02, 0.02, 0.9, 0.8), n
+            SafetyParameters(
+                bounds, limits, np.full(n, 5.0), np.full(n, 2e3), 0.01, 0.02, 0.02, 0.9, 0.8
+            ),
+            n,
         )
         fast = np.full(n, 2.6)  # above the brake's 0.8 v_max, below the stop's 0.9 v_max
         checks.check(error, fast)

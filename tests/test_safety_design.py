@@ -3,6 +3,8 @@ against a direct simulation or a closed form (not against its own formula)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -151,3 +153,68 @@ def test_predicted_speed_extrapolates_and_never_under_reports():
     np.testing.assert_allclose(got, [1.2, -1.0])  # a decelerating joint keeps its current speed
     np.testing.assert_array_equal(predicted_speed(np.array([0.3]), [], 0.01, 0.02), [0.3])
     np.testing.assert_array_equal(predicted_speed(np.array([0.3]), [[9.0]], 0.01, 0.02), [0.3])
+
+
+def _ramp_into_a_stop(m: float, vmax: float, command: float, jerk: float) -> float:
+    """One joint m qdot' = tau (exact under the zero-order hold), a constant command through the
+    real torque guard (rate limit R = 1000 N m/s at 100 Hz, so the torque ramps up), the real
+    per-tick checks, and after their stop the stop's torque -20 m qdot through the same guard
+    (it ramps down). Returns the largest |qdot| / v_max."""
+    from safesync.control.safety_kernel import SafetyChecks, SafetyParameters
+    from safesync.control.torque_guard import TorqueGuard
+
+    dt = 0.01
+    p = SafetyParameters(np.ones(1), np.array([vmax]), np.zeros(1), np.array([jerk]), dt, 0.0,
+                         2 * dt, 0.9, 0.8)  # fmt: skip
+    checks, guard = SafetyChecks(p, 1), TorqueGuard(np.array([1e6]), 1000.0, dt, np.zeros(1))
+    v, stopped, peak = 0.0, False, 0.0
+    for _ in range(5000):
+        stopped = stopped or checks.check(np.zeros(1), np.array([v]))[1] == 0
+        v += guard.apply(np.array([-20 * m * v if stopped else command])).torque[0] / m * dt
+        peak = max(peak, abs(v))
+        if stopped and abs(v) < 0.5 * peak:  # past the peak: the stop's torque has taken over
+            break
+    assert stopped
+    return peak / vmax
+
+
+def test_the_stop_of_a_torque_ramping_at_the_rate_limit_stays_within_the_velocity_limit():
+    """A torque that ramps at the rate limit R into the stop also ramps down at R after it: the
+    joint keeps gaining up to a^2 / (2 J) (J = R / m) meanwhile. With J the prediction keeps
+    each of 75 cases (those whose speed after four ramp steps is below half the limit: the
+    history has something to see) within the limit, some exactly on it; without it (J = inf,
+    the prediction before) 22 overshoot, by up to 44 %."""
+    new, old = [], []
+    for m in (0.05, 0.2, 0.5, 1.0, 2.0, 4.0, 8.0):
+        for vmax in (0.5, 1.0, 2.0, 3.0, 5.0, 8.0):
+            for command in (10.0, 40.0, 150.0):
+                ramp_speed = sum(min(command, 10.0 * j) for j in range(1, 5)) / m * 0.01
+                if ramp_speed > 0.5 * vmax:
+                    continue
+                new.append(_ramp_into_a_stop(m, vmax, command, 1000.0 / m))
+                old.append(_ramp_into_a_stop(m, vmax, command, np.inf))
+    assert len(new) > 40
+    assert max(new) <= 1.0 + 1e-12  # rounding: some cases end exactly on the limit
+    assert sum(x > 1.0 for x in old) > len(old) / 5 and max(old) > 1.3
+
+
+def test_the_stop_jerk_is_the_rate_limit_over_the_largest_nominal_inertia_on_the_path():
+    """J_i = R / max_path m-hat_ii, m-hat from Pinocchio's CRBA of the model (not the record's
+    own numbers); inf without a rate limit or without an inertia."""
+    import pinocchio as pin
+
+    from safesync.control.joint_safety import joint_safety
+    from safesync.model import load_robot
+
+    robot = load_robot(Path(__file__).resolve().parents[1] / "robots" / "spatial_3dof.yaml")
+    model = robot.plant.model
+    pin.seed(4)
+    path = np.array([pin.randomConfiguration(model) for _ in range(6)])
+    record = joint_safety(
+        np.full(3, 2.0), lambda q: np.diag(robot.plant.mass_matrix(q)).copy(), path, 0.01
+    )
+    largest = np.max([np.diag(pin.crba(model, model.createData(), q)) for q in path], axis=0)
+    np.testing.assert_allclose(record.stop_jerk(800.0), 800.0 / largest, rtol=1e-12)
+    assert np.all(record.stop_jerk(None) == np.inf)
+    blind = joint_safety(np.full(3, 2.0), None, path, 0.01)
+    assert np.all(blind.stop_jerk(800.0) == np.inf)

@@ -16,21 +16,32 @@ from safesync.control.safety_kernel import SafetyChecks, SafetyParameters, neutr
 from safesync.exceptions import InputError
 
 DT = 0.01
+NO_RATE_LIMIT = np.array([np.inf])  # stop_jerk of one joint without a torque rate limit
 
 
-def _alternation_closed_form(last_four, horizon_periods):
-    """qdot_k + (h / dt) (qdot_k+1 - qdot_k), qdot_k+1 the next value of the mode
-    s + c lambda^k through the last three of ``last_four`` (solved for lambda, c lambda^k and s,
-    then evaluated as s + c lambda^(k+1), not as the kernel's lambda d0), when the last three
-    differences alternate and grow; else []."""
+def _alternation_closed_form(last_four):
+    """[qdot_k+1] of the mode s + c lambda^k through the last three of ``last_four`` (solved
+    for lambda, c lambda^k and s, then evaluated as s + c lambda^(k+1), not as the kernel's
+    qdot_k + lambda d0), when the last three differences alternate and grow; else []."""
     d2, d1, d0 = np.diff(last_four)
     if not (d0 * d1 < 0 and d1 * d2 < 0 and abs(d0) > abs(d1) > abs(d2)):
         return []
     lam = d0 / d1
     c_now = d0 * lam / (lam - 1)  # c lambda^k, from d0 = c lambda^(k-1) (lambda - 1)
     s = last_four[-1] - c_now
-    now, following = last_four[-1], s + c_now * lam
-    return [now + horizon_periods * (following - now)]
+    return [s + c_now * lam]
+
+
+def _ramp_excess(rate, latest, jerk, period):
+    """The speed a torque falling at the rate limit adds while it cancels the acceleration,
+    beyond the period's rate * dt the horizon already holds: the integral of (a_c - J t) over
+    [0, a_c / J] minus |rate| dt, a_c = |latest| if it agrees with and exceeds |rate|."""
+    if jerk == math.inf:
+        return 0.0
+    cancelled = abs(latest) if latest * rate > 0 and abs(latest) > abs(rate) else abs(rate)
+    duration = cancelled / jerk
+    excess = cancelled * duration - jerk * duration**2 / 2 - abs(rate) * period
+    return math.copysign(excess, rate) if excess > 0 else 0.0
 
 
 def _reference_tick(error, qdot, errors, speeds, p: SafetyParameters):
@@ -42,14 +53,20 @@ def _reference_tick(error, qdot, errors, speeds, p: SafetyParameters):
                  for e, ep in zip(error, errors[-1], strict=True)]  # fmt: skip
         margin = min(margin_now, min(1 - abs(a) / k for a, k in zip(ahead, p.bounds, strict=True)))
     predicted = list(qdot)
+    h = p.speed_horizon_s
     for i, v in enumerate(qdot):
         candidates = [v]
+        jerk, dt = p.stop_jerk[i], p.period_s
         if len(speeds) >= 2:
-            candidates.append(v + p.speed_horizon_s * (v - speeds[-2][i]) / (2 * p.period_s))
+            rate = (v - speeds[-2][i]) / (2 * dt)
+            latest = (v - speeds[-1][i]) / dt
+            candidates.append(v + h * rate + _ramp_excess(rate, latest, jerk, dt))
         if len(speeds) >= 3:
-            candidates += _alternation_closed_form(
-                [speeds[-3][i], speeds[-2][i], speeds[-1][i], v], p.speed_horizon_s / p.period_s
-            )
+            for following in _alternation_closed_form(
+                [speeds[-3][i], speeds[-2][i], speeds[-1][i], v]
+            ):
+                rate = (following - v) / dt
+                candidates.append(v + h * rate + _ramp_excess(rate, rate, jerk, dt))
         predicted[i] = max(candidates, key=abs)  # the first of equal magnitudes: now first
     ratios = [
         abs(s) / (p.speed_stop_fraction * v) if 0 < v < math.inf else 0.0
@@ -85,6 +102,7 @@ def test_the_kernel_matches_the_laws_written_out_tick_by_tick(ticks, reset_at, m
         np.array([0.4, 0.3, 0.6]),
         np.array([2.0, np.inf, 1.5]),
         np.array([3.0, 4.0, 5.0]),
+        np.array([400.0, 50.0, np.inf]),
         DT,
         margin_periods * DT,
         2 * DT,
@@ -116,8 +134,8 @@ def test_constant_acceleration_speeds_are_predicted_exactly_and_stop_before_the_
     """qdot = a t: two ticks of history give qdot(t + h) exactly; the stop comes while the
     joint is still below 0.9 of its limit, one horizon before the prediction reaches it."""
     a, vmax = 10.0, 3.0
-    p = SafetyParameters(np.array([1.0]), np.array([vmax]), np.array([0.0]), DT, 0.0, 2 * DT,
-                         0.9, 0.8)  # fmt: skip
+    p = SafetyParameters(np.array([1.0]), np.array([vmax]), np.array([0.0]), NO_RATE_LIMIT, DT,
+                         0.0, 2 * DT, 0.9, 0.8)  # fmt: skip
     checks = SafetyChecks(p, 1)
     for k in range(100):
         _, joint, _ = checks.check(np.zeros(1), np.array([a * k * DT]))
@@ -200,8 +218,8 @@ def test_the_kernel_runs_on_views_of_stacked_records_in_a_compiled_loop():
             joints[k] = joint
 
     K, n = 3, 2
-    p = SafetyParameters(np.array([0.4, 0.4]), np.array([2.0, 1.0]), np.array([3.0, 4.0]), DT,
-                         2 * DT, 2 * DT, 0.9, 0.8)  # fmt: skip
+    p = SafetyParameters(np.array([0.4, 0.4]), np.array([2.0, 1.0]), np.array([3.0, 4.0]),
+                         np.array([300.0, 20.0]), DT, 2 * DT, 2 * DT, 0.9, 0.8)  # fmt: skip
     singles = [SafetyChecks(p, n) for _ in range(K)]
     states = SafetyState(
         np.zeros((K, n)), np.zeros((K, SPEED_HISTORY, n)), np.zeros((K, 2), dtype=np.int64)
@@ -234,7 +252,9 @@ def test_a_growing_alternation_is_extrapolated_exactly_and_stopped_within_the_li
     2 qdot_k - qdot_k-2 and qdot_k + 2 (qdot_k+1 - qdot_k), qdot_k+1 from the closed form (h = 2
     dt); the stop comes while every speed the controller produced, the stop tick's included, is
     within 0.9 v_max."""
-    p = SafetyParameters(np.ones(1), np.array([vmax]), np.zeros(1), DT, 0.0, 2 * DT, 0.9, 0.8)
+    p = SafetyParameters(
+        np.ones(1), np.array([vmax]), np.zeros(1), NO_RATE_LIMIT, DT, 0.0, 2 * DT, 0.9, 0.8
+    )
     checks = SafetyChecks(p, 1)
     speed = [vmax * (offset + amplitude * lam**k) for k in range(start, start + 400)]
     for k, v in enumerate(speed):
@@ -255,7 +275,9 @@ def test_the_two_period_trend_alone_missed_the_measured_alternation_the_new_term
     -1.579 rad/s."""
     vmax = 4.0
     speed = [0.14691, 0.14926, -0.04931, 0.47591, -1.57918, 4.27667]
-    p = SafetyParameters(np.ones(1), np.array([vmax]), np.zeros(1), DT, 0.0, 2 * DT, 0.9, 0.8)
+    p = SafetyParameters(
+        np.ones(1), np.array([vmax]), np.zeros(1), NO_RATE_LIMIT, DT, 0.0, 2 * DT, 0.9, 0.8
+    )
     checks = SafetyChecks(p, 1)
     joints = [checks.check(np.zeros(1), np.array([v]))[1] for v in speed[:5]]
     assert joints == [-1, -1, -1, -1, 0]
@@ -275,7 +297,9 @@ def test_no_growing_alternation_leaves_the_prediction_of_before(kind):
         speed = np.where(k < 30, 0.02 * k, 0.6 - 0.05 * (k - 30))
     else:
         speed = 0.03 * k
-    p = SafetyParameters(np.ones(1), np.array([100.0]), np.zeros(1), DT, 0.0, 2 * DT, 0.9, 0.8)
+    p = SafetyParameters(
+        np.ones(1), np.array([100.0]), np.zeros(1), NO_RATE_LIMIT, DT, 0.0, 2 * DT, 0.9, 0.8
+    )
     checks = SafetyChecks(p, 1)
     for j, v in enumerate(speed):
         checks.check(np.zeros(1), np.array([v]))

@@ -75,15 +75,24 @@ def test_a_run_leaving_the_workspace_stops_inside_the_bound_and_the_velocity_lim
     _assert_stopped_inside_the_bound_and_the_velocity_limits(_stress(tmp_path, name))
 
 
+START = {"ur5_3dof": [-0.04, 0.3, 0.28], "spatial_3dof_lissajous": [0.16, 0.15, 0.48]}
+
+
+@pytest.mark.parametrize("name", sorted(STRESS))
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_the_spatial_stress_verdict_holds_for_tiny_changes_of_the_start(tmp_path, seed):
-    """Not one bit pattern: the start moved by up to 1 um per axis (seeded) stops the same way,
-    on joint 3's growing alternation after the near-singular arc, at the same tick."""
-    start = np.array([0.16, 0.15, 0.48]) + np.random.default_rng(seed).uniform(-1e-6, 1e-6, 3)
-    s = _stress(tmp_path, "spatial_3dof_lissajous", f"initial.p={start.tolist()}")
+def test_the_stress_verdict_holds_for_tiny_changes_of_the_start(tmp_path, name, seed):
+    """Not one bit pattern: the start moved by up to 1 um per axis (seeded) stops the same way.
+    The spatial arm stops on joint 3's growing alternation after the near-singular arc, at the
+    same tick. The UR5 takes one of two branches (stop at 6.05 s or 6.33 s; seeds 2 and 3 take
+    the second, where the elbow ran into the stop at 107 rad/s^2 and, before the stop's ramp
+    was predicted, reached 1.35 of its limit)."""
+    start = np.array(START[name]) + np.random.default_rng(seed).uniform(-1e-6, 1e-6, 3)
+    s = _stress(tmp_path, name, f"initial.p={start.tolist()}")
     _assert_stopped_inside_the_bound_and_the_velocity_limits(s)
-    assert s["fault"]["kind"] == "JointSpeedFault" and "'joint3'" in s["fault"]["reason"]
-    assert s["fault"]["time_s"] == pytest.approx(4.04)
+    assert s["fault"]["kind"] == "JointSpeedFault"
+    if name == "spatial_3dof_lissajous":
+        assert "'joint3'" in s["fault"]["reason"]
+        assert s["fault"]["time_s"] == pytest.approx(4.04)
 
 
 def test_the_fixed_stop_of_before_exceeds_the_velocity_limits_on_the_same_run(tmp_path):
@@ -135,8 +144,11 @@ def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_
     elbow's predicted speed. Checked from the recorded series and Pinocchio's CRBA on the
     nominal and the true model, not from the supervisor's own numbers:
 
-    * the prediction qdot + h (qdot - qdot_2) / (2 dt), restated here, crosses 0.9 v_max first
-      at the stop tick, where the measured speed is still below 0.9 v_max;
+    * the prediction qdot + h a + sign(a) max(0, a_c^2 / (2 J) - |a| dt), a = (qdot - qdot_2) /
+      (2 dt), h = 2 dt, a_c the larger of a and the last period's rate (the rate-limited stop's
+      ramp), restated here, crosses 0.9 v_max first at the stop tick, where the measured speed
+      is still below 0.9 v_max; J = R / m_i, m_i (the largest along the path) no smaller than
+      the nominal CRBA diagonal at the start;
     * no joint ever exceeds its velocity limit, the stop included;
     * at the stop the margin k_m - |e_pT| is positive and the true error is inside its bounds;
     * the stop's gains are omega^2 and 2 omega times the *nominal* inertia's diagonal at q_stop
@@ -167,9 +179,15 @@ def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_
     vmax = np.asarray(parts.robot.plant.model.velocityLimit)
     dt = config.simulation.control_dt
 
+    jerk = supervisor.checks.parameters.stop_jerk
+
     def predicted_over(row):
         now = qdot[row]
-        ahead = now + 2 * dt * (now - qdot[row - 2]) / (2 * dt) if row >= 2 else now
+        rate = (now - qdot[row - 2]) / (2 * dt) if row >= 2 else 0.0 * now
+        latest = (now - qdot[row - 1]) / dt if row >= 2 else 0.0 * now
+        cancelled = np.where((latest * rate > 0) & (np.abs(latest) > np.abs(rate)), latest, rate)
+        ramp = np.maximum(0.0, cancelled**2 / (2 * jerk) - np.abs(rate) * dt)
+        ahead = now + 2 * dt * rate + np.sign(rate) * ramp
         return np.abs(np.where(np.abs(ahead) > np.abs(now), ahead, now)) / (0.9 * vmax)
 
     assert all(np.all(predicted_over(k) <= 1.0) for k in range(stop))
@@ -191,6 +209,8 @@ def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_
     np.testing.assert_allclose(supervisor.stop_kp, omega**2 * m_nominal, rtol=1e-9)
     np.testing.assert_allclose(supervisor.stop_kd, 2 * omega * m_nominal, rtol=1e-9)
     assert np.all(np.abs(m_nominal / m_true - 1) > 0.01)  # the nominal model, not the plant
+    m_start = np.diag(pin.crba(nominal, nominal.createData(), parts.initial_state.q))
+    assert np.all(1000.0 / jerk >= m_start * (1 - 1e-12))
 
     elbow = s["q"][stop:, 2] - q_stop[2]
     assert np.min(np.sign(qdot[stop, 2]) * elbow) >= 0.0

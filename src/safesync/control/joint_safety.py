@@ -10,6 +10,11 @@ robot's limits and its nominal model (never from the plant):
   stopped the shipped spatial scenario on its start transient);
 * the velocity brake (:mod:`safesync.control.velocity_guard`) on the URDF velocity limits, with
   gains from the nominal inertia's diagonal (its smallest value along the path);
+* the stop's jerk J_i = R / max m-hat_ii for the speed prediction: the torque rate limit R
+  [N m/s] lets a stop change joint i's torque by at most R dt per period, so it cancels an
+  acceleration a no faster than J_i (a torque step accelerates joint i by (M^-1)_ii >= 1 / m_ii
+  per N m; the largest m-hat_ii along the path, the slowest), and the joint gains up to
+  a^2 / (2 J_i) meanwhile (``margin_prediction.ramp_excess``);
 * the critically damped stop (:mod:`safesync.control.stop_law_design`): at the stop the nominal
   inertia's diagonal at q_stop gives Kp = omega^2 m_ii, Kd = 2 omega m_ii.
 """
@@ -40,6 +45,8 @@ class JointSafety:
         brake_gains: d_i of the velocity brake [N m s/rad].
         inertia_diagonal: q -> diag M-hat(q) of the nominal model [kg m^2], for the stop gains;
             None: the stop keeps the fixed ``safety.stop_kp`` / ``stop_kd``.
+        largest_inertia: max over the path of diag M-hat [kg m^2], (n,), for the stop's jerk
+            bound (inf: unknown; then J_i = inf, the ramp is not predicted).
         stop_bandwidth: omega of the critically damped stop [rad/s].
         margin_horizon_s: Horizon of the predicted barrier margin [s].
         speed_horizon_s: Horizon of the predicted joint speeds [s] (SPEED_HORIZON_PERIODS
@@ -53,22 +60,36 @@ class JointSafety:
     velocity_limits: np.ndarray
     brake_gains: np.ndarray
     inertia_diagonal: Callable[[np.ndarray], np.ndarray] | None
+    largest_inertia: np.ndarray
     stop_bandwidth: float
     margin_horizon_s: float
     speed_horizon_s: float
     speed_stop_fraction: float = SPEED_STOP_FRACTION
 
-    def check_parameters(self, bounds: np.ndarray, period_s: float) -> SafetyParameters:
+    def stop_jerk(self, torque_rate_limit: float | None) -> np.ndarray:
+        """J_i = R / max m-hat_ii [rad/s^3] (module docstring); inf without a rate limit or
+        without a nominal inertia."""
+        inertia = np.asarray(self.largest_inertia, dtype=float)
+        if torque_rate_limit is None:
+            return np.full(inertia.size, np.inf)
+        known = np.isfinite(inertia) & (inertia > 0)
+        return np.where(known, float(torque_rate_limit) / np.where(known, inertia, 1.0), np.inf)
+
+    def check_parameters(
+        self, bounds: np.ndarray, period_s: float, torque_rate_limit: float | None
+    ) -> SafetyParameters:
         """The record of the per-tick checks (:mod:`safesync.control.safety_kernel`).
 
         Args:
             bounds: k_m [m], (m,).
             period_s: Control period dt [s].
+            torque_rate_limit: R [N m/s] of the torque guard (None: no rate limit).
         """
         return SafetyParameters(
             np.asarray(bounds, dtype=float),
             self.velocity_limits,
             self.brake_gains,
+            self.stop_jerk(torque_rate_limit),
             float(period_s),
             self.margin_horizon_s,
             self.speed_horizon_s,
@@ -104,12 +125,14 @@ def joint_safety(
     omega = stop_bandwidth(period_s, limits)
     if inertia_diagonal is None:
         gains = np.zeros(limits.size)
+        largest = np.full(limits.size, np.inf)
     else:
-        smallest = np.min([inertia_diagonal(q) for q in path_configurations], axis=0)
-        gains = brake_gains(smallest, period_s)
+        diagonals = [inertia_diagonal(q) for q in path_configurations]
+        gains = brake_gains(np.min(diagonals, axis=0), period_s)
+        largest = np.max(diagonals, axis=0)
     horizon = (
         SPEED_HORIZON_PERIODS * period_s if margin_horizon_s is None else float(margin_horizon_s)
     )
     return JointSafety(
-        limits, gains, inertia_diagonal, omega, horizon, SPEED_HORIZON_PERIODS * period_s
+        limits, gains, inertia_diagonal, largest, omega, horizon, SPEED_HORIZON_PERIODS * period_s
     )

@@ -31,6 +31,21 @@ The joint speeds are predicted from their last four values qdot_k, qdot_k-1, qdo
   the one in which the stop takes over, whose torque starts at most one rate step from the
   controller's (it does not feed the controller's unstable mode).
 
+Both extrapolations add the stop's ramp where it is longer than the period the horizon allows
+it (:func:`ramp_excess`): the torque guard changes the torque by at most R dt per period (the
+torque rate limit R), so a stop cancels an acceleration a no faster than the jerk
+J_i = R / max m-hat_ii (``JointSafety.stop_jerk``: (M^-1)_ii >= 1 / m_ii, and the largest
+nominal diagonal along the path is the slowest), and the joint gains a_c^2 / (2 J) meanwhile,
+a_c the larger of a and the last period's rate (a torque ramping up makes the last the larger).
+The prediction adds sign(a) max(0, a_c^2 / (2 J) - |a| dt). Without a rate limit J = inf and
+nothing is added; with a stiff arm and a small inertia a_c / J < dt and nothing is added
+either. Measured on the UR5 stress run (``tests/test_safety_layer.py``) with its start moved by
+up to 1 um (3 of 8 seeded starts): the elbow ran into the stop at 107 rad/s^2, its torque
+came down by 10 N m per period, and it went on from 2.42 to 4.27 rad/s = 1.36 v_max; with the
+ramp the stop comes a period earlier and every start stays within 0.78 v_max. It is a
+diagonal, nominal-model estimate (the coupling through M^-1's off-diagonal terms and the
+nominal error are not bounded), not a guarantee.
+
 Why the third term. A zero-order-hold loop whose velocity term is stiffer than its sampled-data
 limit (k_r dt / lambda_min(M) beyond 2, or a barrier stiffness beyond its own: near a
 singularity both grow) has a real eigenvalue lambda < -1: the speed flips sign every period
@@ -103,26 +118,54 @@ def predicted_margin(error, previous_error, has_previous, bounds, period_s, hori
 
 
 @njit(cache=True)
-def alternation_ahead(now, d0, d1, d2, horizon_periods):
-    """qdot_k + (h / dt) (qdot_k+1 - qdot_k) along a growing alternation, or ``now`` when there
-    is none (module docstring) [rad/s].
+def alternation_ahead(now, d0, d1, d2):
+    """qdot_k+1 along a growing alternation, or ``now`` when there is none (module docstring)
+    [rad/s].
 
     Args:
         now: qdot_k [rad/s].
         d0, d1, d2: qdot_k - qdot_k-1, qdot_k-1 - qdot_k-2, qdot_k-2 - qdot_k-3 [rad/s].
-        horizon_periods: h / dt, the horizon in control periods (>= 0).
 
     Returns:
-        now + (h / dt) lambda d0 with lambda = d0 / d1, when d2, d1, d0 alternate in sign and
+        now + lambda d0 with lambda = d0 / d1, when d2, d1, d0 alternate in sign and
         |d0| > |d1| > |d2| > 0 (then lambda < -1); else ``now``.
     """
     if not (d0 * d1 < 0.0 and d1 * d2 < 0.0 and abs(d0) > abs(d1) > abs(d2)):
         return now
-    return now + horizon_periods * (d0 / d1) * d0
+    return now + (d0 / d1) * d0
 
 
 @njit(cache=True)
-def predicted_speed_into(qdot, history, count, period_s, horizon_s, predicted):
+def ramp_excess(rate, latest_rate, jerk, period_s):
+    """What a rate-limited stop lets the speed gain beyond the horizon's own allowance for the
+    period in which it takes over [rad/s] (module docstring).
+
+    The stop's torque falls by at most R dt per period, so it cancels an acceleration a no
+    faster than the jerk J and the joint gains a^2 / (2 J) meanwhile; the horizon already allows
+    a dt for that period. The acceleration cancelled is the larger in magnitude of ``rate`` and
+    ``latest_rate`` when they agree in sign (a torque ramping up makes the last period's the
+    larger).
+
+    Args:
+        rate: The acceleration a the prediction extrapolates [rad/s^2].
+        latest_rate: The last period's acceleration (qdot_k - qdot_k-1) / dt [rad/s^2].
+        jerk: J [rad/s^3] (inf: no torque rate limit, nothing added).
+        period_s: dt [s].
+
+    Returns:
+        sign(a) max(0, a_c^2 / (2 J) - |a| dt), a_c the acceleration cancelled.
+    """
+    cancelled = abs(rate)
+    if latest_rate * rate > 0.0 and abs(latest_rate) > cancelled:
+        cancelled = abs(latest_rate)
+    excess = cancelled * cancelled / (2.0 * jerk) - abs(rate) * period_s
+    if excess <= 0.0:
+        return 0.0
+    return excess if rate > 0.0 else -excess
+
+
+@njit(cache=True)
+def predicted_speed_into(qdot, history, count, period_s, horizon_s, stop_jerk, predicted):
     """qdot_pred of the module docstring, written into ``predicted`` [rad/s].
 
     Args:
@@ -132,22 +175,26 @@ def predicted_speed_into(qdot, history, count, period_s, horizon_s, predicted):
             prediction is qdot, with 2 the trend, with 3 the trend and the alternation.
         period_s: Control period dt [s] (> 0).
         horizon_s: Prediction horizon h [s] (>= 0).
+        stop_jerk: J_i [rad/s^3], (n,): the slowest rate at which the stop's rate-limited
+            torque changes each joint's acceleration (inf: no rate limit).
         predicted: Out, (n,).
     """
-    periods = horizon_s / period_s
     for i in range(qdot.shape[0]):
         now = qdot[i]
         best = now
+        jerk = stop_jerk[i]
         if count >= 2:
-            trend = now + horizon_s * (now - history[1, i]) / (2.0 * period_s)
+            rate = (now - history[1, i]) / (2.0 * period_s)
+            latest = (now - history[0, i]) / period_s
+            trend = now + horizon_s * rate + ramp_excess(rate, latest, jerk, period_s)
             if abs(trend) > abs(best):
                 best = trend
         if count >= 3:
             older = history[0, i]
             oldest = history[1, i]
-            swing = alternation_ahead(
-                now, now - older, older - oldest, oldest - history[2, i], periods
-            )
+            swing = alternation_ahead(now, now - older, older - oldest, oldest - history[2, i])
+            rate = (swing - now) / period_s
+            swing = now + horizon_s * rate + ramp_excess(rate, rate, jerk, period_s)
             if abs(swing) > abs(best):
                 best = swing
         predicted[i] = best
@@ -162,7 +209,11 @@ def _times(period_s: float, horizon_s: float) -> tuple[float, float]:
 
 
 def predicted_speed(
-    qdot: np.ndarray, history: Sequence[np.ndarray], period_s: float, horizon_s: float
+    qdot: np.ndarray,
+    history: Sequence[np.ndarray],
+    period_s: float,
+    horizon_s: float,
+    stop_jerk: np.ndarray | None = None,
 ) -> np.ndarray:
     """Joint speeds ``horizon_s`` ahead (module docstring) [rad/s].
 
@@ -173,9 +224,11 @@ def predicted_speed(
             :func:`predicted_speed_into`) [rad/s].
         period_s: Control period dt [s].
         horizon_s: Prediction horizon h [s] (>= 0).
+        stop_jerk: J_i [rad/s^3], (n,), > 0 (inf: no torque rate limit); None: inf.
 
     Raises:
-        InputError: Vectors of different sizes, a period <= 0 or a negative horizon.
+        InputError: Vectors of different sizes, a period <= 0, a negative horizon, a jerk
+            that is not > 0.
     """
     now = float_vector(qdot, "qdot")
     period, horizon = _times(period_s, horizon_s)
@@ -185,13 +238,29 @@ def predicted_speed(
             f"history: expected the past speeds as rows of {n} values, newest first, got an "
             f"array of shape {history.shape}"
         )
+    jerk = np.full(n, np.inf) if stop_jerk is None else checked_jerk(stop_jerk, n)
     past = np.zeros((SPEED_HISTORY, n))
     count = min(len(history), SPEED_HISTORY)
     for row in range(count):
         past[row] = float_vector(history[row], f"history[{row}]", n)
     out = np.empty_like(now)
-    predicted_speed_into(now, past, count, period, horizon, out)
+    predicted_speed_into(now, past, count, period, horizon, jerk, out)
     return out
+
+
+def checked_jerk(stop_jerk: np.ndarray, size: int) -> np.ndarray:
+    """``stop_jerk`` as ``size`` float64 numbers > 0 (inf allowed) [rad/s^3].
+
+    Raises:
+        InputError: Another size, NaN, or a value <= 0.
+    """
+    jerk = np.ascontiguousarray(stop_jerk, dtype=np.float64).reshape(-1)
+    if jerk.shape != (size,) or np.any(np.isnan(jerk)) or np.any(jerk <= 0):
+        raise InputError(
+            f"stop_jerk: expected {size} numbers > 0 [rad/s^3] (inf: no torque rate limit), got "
+            f"{np.asarray(stop_jerk).tolist()}"
+        )
+    return jerk
 
 
 def relative_margin(error: np.ndarray, bounds: np.ndarray) -> float:

@@ -8,7 +8,8 @@ joint speeds qdot [rad/s]:
   (``margin_prediction.predicted_margin``);
 * the predicted joint speeds h_v ahead, the largest in magnitude of now, the trend
   qdot + h_v (qdot - qdot_2) / (2 dt) and, when the last three differences alternate in sign
-  and grow, the extrapolation along that growing alternation; and the stop test
+  and grow, the extrapolation along that growing alternation, each with the speed a stop whose
+  torque is rate limited still adds (the jerk J_i of :class:`SafetyParameters`); and the stop test
   |qdot_pred,i| > f v_max,i (``margin_prediction.predicted_speed_into``,
   ``velocity_guard.speed_over_limit``);
 * the velocity brake b_i = d_i (qdot_i - sign(qdot_i) f_b v_max,i) above f_b v_max,i
@@ -50,6 +51,7 @@ from numba import njit
 from safesync.compiled import entry_point
 from safesync.control.margin_prediction import (
     SPEED_HISTORY,
+    checked_jerk,
     predicted_margin,
     predicted_speed_into,
 )
@@ -64,6 +66,8 @@ class SafetyParameters(NamedTuple):
         bounds: k_m [m], (m,).
         velocity_limits: v_max,i [rad/s], (n,); <= 0 or inf: no limit on that joint.
         brake_gains: d_i [N m s/rad], (n,).
+        stop_jerk: J_i [rad/s^3], (n,): the slowest rate at which a stop's rate-limited torque
+            changes joint i's acceleration, R / m-hat_ii (inf: no torque rate limit).
         period_s: Control period dt [s].
         margin_horizon_s: Horizon h of the predicted margin [s] (0: the current margin).
         speed_horizon_s: Horizon h_v of the predicted joint speeds [s].
@@ -74,6 +78,7 @@ class SafetyParameters(NamedTuple):
     bounds: np.ndarray
     velocity_limits: np.ndarray
     brake_gains: np.ndarray
+    stop_jerk: np.ndarray
     period_s: float
     margin_horizon_s: float
     speed_horizon_s: float
@@ -125,6 +130,7 @@ def neutral_parameters(bounds: np.ndarray, dof: int, period_s: float) -> SafetyP
         np.ascontiguousarray(bounds, dtype=np.float64),
         np.full(dof, np.inf),
         np.zeros(dof),
+        np.full(dof, np.inf),
         float(period_s),
         0.0,
         0.0,
@@ -164,7 +170,7 @@ def safety_check(error, qdot, parameters, state, out):
     filled[0] = 1
     history = state.qdot_history
     predicted_speed_into(
-        qdot, history, filled[1], p.period_s, p.speed_horizon_s, out.predicted_speed
+        qdot, history, filled[1], p.period_s, p.speed_horizon_s, p.stop_jerk, out.predicted_speed
     )
     for row in range(SPEED_HISTORY - 1, 0, -1):
         history[row] = history[row - 1]
@@ -200,7 +206,9 @@ def _checked_parameters(parameters: SafetyParameters, dof: int) -> SafetyParamet
         if not (math.isfinite(value) and (value > 0 or (zero_ok and value == 0))):
             raise InputError(f"{name}: expected a finite number {'>=' if zero_ok else '>'} 0, "
                              f"got {value!r}")  # fmt: skip
-    return SafetyParameters(bounds, limits, gains, *(float(value) for value, _ in times.values()))
+    jerk = checked_jerk(parameters.stop_jerk, dof)
+    floats = (float(value) for value, _ in times.values())
+    return SafetyParameters(bounds, limits, gains, jerk, *floats)
 
 
 class SafetyChecks:

@@ -305,7 +305,9 @@ class SafetySupervisor:
         self.checks = SafetyChecks(
             neutral_parameters(self.bounds, n, self.period_s)
             if joint_safety is None
-            else joint_safety.check_parameters(self.bounds, self.period_s),
+            else joint_safety.check_parameters(
+                self.bounds, self.period_s, settings.torque_rate_limit
+            ),
             n,
         )
         """The per-tick predicted margin, speed stop test and velocity brake (one compiled
