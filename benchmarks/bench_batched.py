@@ -90,6 +90,11 @@ def measure_workers(points: list[list[str]], duration: float, workers: int) -> t
     with context.Manager() as manager, context.Pool(workers) as pool:
         barrier = manager.Barrier(workers)
         spans = pool.map(_half_batch, [(share, duration, barrier) for share in shares])
+        # The workers end normally, not by the pool's terminate (SIGTERM) on leaving the block:
+        # a worker that ran a batch holds numba's thread-launch lock (a multiprocessing RLock,
+        # a POSIX semaphore in the resource tracker), which only its exit handlers release.
+        pool.close()
+        pool.join()
     wall = max(end for _, end, _ in spans) - min(start for start, _, _ in spans)
     return wall / len(points), sum(done for _, _, done in spans)
 
