@@ -24,7 +24,13 @@ from safesync.experiment.runner import prepare_run
 from safesync.simulation import batched_loop, closed_loop
 from safesync.simulation.batched_loop import BatchMember, check_batch, run_batched_closed_loop
 from safesync.simulation.closed_loop import run_closed_loop
-from safesync.simulation.record_batches import borrowed_row, member_views, row_view, stack_records
+from safesync.simulation.record_batches import (
+    borrowed_column,
+    borrowed_row,
+    member_views,
+    row_view,
+    stack_records,
+)
 from safesync.sweep import SweepSpec, load_table, run_sweep
 from safesync.sweep.batching import batch_capacity, batch_key
 from safesync.sweep.engines import BatchedEngine, batch_chunks
@@ -215,6 +221,22 @@ def test_borrowed_rows_read_and_write_the_members_rows_and_leave_the_batch_alive
     assert np.array_equal(batch.bounds[:, 0], [s.bounds[0] for s in settings])
     with pytest.raises(TypingError, match="C-contiguous"):
         njit(lambda a: borrowed_row(a, 0))(np.zeros((3, 4))[:, ::2])
+
+
+@njit
+def _column_written(series, k, row, values):
+    column = borrowed_column(series, k)
+    column[row] = values
+    return column.shape
+
+
+def test_borrowed_columns_are_a_members_series_of_a_time_major_batch():
+    series = np.zeros((5, 3, 2))  # (T, K, width)
+    shape = _column_written(series, 1, 4, np.array([1.0, 2.0]))
+    assert shape == (5, 2)
+    expected = np.zeros((5, 3, 2))
+    expected[4, 1] = [1.0, 2.0]
+    assert np.array_equal(series, expected)
 
 
 def test_batch_keys_group_by_robot_and_time_base_not_by_gains_or_nominal_model():

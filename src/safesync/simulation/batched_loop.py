@@ -73,6 +73,7 @@ from safesync.simulation.control_loops import (
 from safesync.simulation.integrators import BatchedRk4Hold, PlantState
 from safesync.simulation.record_batches import (
     borrowed_row,
+    column_view,
     member_views,
     row_view,
     stack_records,
@@ -82,9 +83,9 @@ _structure_row = row_view(StepStructure)
 _settings_row = row_view(StepSettings)
 _state_row = row_view(ControllerState)
 _outputs_row = row_view(StepOutputs)
-_record_row = row_view(ControllerRecord)
+_record_column = column_view(ControllerRecord)
 _reference_row = row_view(HumanSamples)
-_base_row = row_view(BaseRecord)
+_base_column = column_view(BaseRecord)
 
 #: Columns of the per-member report array, the fields of a StepReport.
 _REPORT_FIELDS = len(StepReport._fields)
@@ -101,7 +102,8 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
 
     ``q``, ``qdot``, ``position``, ``lower``, ``upper``, ``applied`` are (K, n) or (K, m)
     arrays; the other arguments after ``position`` are records stacked along K
-    (:func:`~safesync.simulation.record_batches.stack_records`); ``adapt`` is (K,) bool and
+    (:func:`~safesync.simulation.record_batches.stack_records`), but ``records`` and
+    ``bases``, whose series are time-major, (T + 1, K, ...); ``adapt`` is (K,) bool and
     ``reports`` (K, 6) receives each member's :class:`StepReport` fields. The members are
     independent (each writes only its own rows), so they run on numba's threads
     (``numba.set_num_threads``; one thread runs them in order).
@@ -115,7 +117,7 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
             row, t, j, q_k, qdot_k, position_k, _reference_row(references, k),
             (borrowed_row(lower, k), borrowed_row(upper, k)), _structure_row(structure, k),
             _settings_row(settings, k), _state_row(states, k), _outputs_row(outputs, k), adapt[k],
-            _record_row(records, k), applied_k,
+            _record_column(records, k), applied_k,
         )  # fmt: skip
         reports[k, 0] = report[0]
         reports[k, 1] = report[1]
@@ -124,7 +126,7 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
         reports[k, 4] = report[4]
         reports[k, 5] = report[5]
         if report[0] == STATUS_OK:
-            record_base_row(row, t, q_k, qdot_k, applied_k, position_k, _base_row(bases, k))
+            record_base_row(row, t, q_k, qdot_k, applied_k, position_k, _base_column(bases, k))
 
 
 class BatchMember(NamedTuple):
@@ -303,8 +305,8 @@ def run_batched_closed_loop(
     plant = first.plant
     total = settings.control_steps
     widths = series_widths(plant, first.loop)
-    arrays = {
-        name: np.full((size, total + 1) if w is None else (size, total + 1, w), np.nan)
+    arrays = {  # time-major: a tick writes the K members' rows of a series side by side
+        name: np.full((total + 1, size) if w is None else (total + 1, size, w), np.nan)
         for name, w in widths.items()
     }
     controllers = [m.loop.controller for m in members]
@@ -369,7 +371,7 @@ def run_batched_closed_loop(
             if j >= block.times.shape[0]:  # the next block of the open-loop reference
                 times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
                 block = human_block(members, k, times, t)
-                bases.p_h[:, k : k + times.shape[0]] = block.truth
+                bases.p_h[k : k + times.shape[0]] = np.swapaxes(block.truth, 0, 1)
                 j = 0
             for i, (failed_tick, fault) in block.failures.items():
                 if failed_tick == k and active[i]:
@@ -391,9 +393,9 @@ def run_batched_closed_loop(
                 except RuntimeFault as exc:
                     stop(i, fault_record(exc, t))
             if predictive.size:  # what the one-by-one tick records after its compiled call
-                arrays["p_pred"][predictive, k] = block.followed.position[predictive, j]
-                arrays["p_hT"][predictive, k] = block.delayed[predictive, j]
-                arrays["e_pT"][predictive, k] = (
+                arrays["p_pred"][k, predictive] = block.followed.position[predictive, j]
+                arrays["p_hT"][k, predictive] = block.delayed[predictive, j]
+                arrays["e_pT"][k, predictive] = (
                     block.delayed[predictive, j] - task_position[predictive]
                 )
             counts[active] = k + 1
@@ -417,7 +419,7 @@ def run_batched_closed_loop(
     share = (time.perf_counter() - start) / size
     return [
         SimulationResult(
-            {name: array[i, : counts[i]].copy() for name, array in arrays.items()},
+            {name: array[: counts[i], i].copy() for name, array in arrays.items()},
             faults[i] is None,
             faults[i],
             share,

@@ -91,15 +91,8 @@ def member_views(batch: Record, k: int) -> Record:
     return type(batch)(*(field[k] for field in batch))
 
 
-@intrinsic
-def _borrowed_subarray(typingctx, array, k):
-    """``array[k]`` of a C-contiguous array of ndim >= 2, with a null meminfo (see the module
-    docstring): a view that no reference count keeps, or is kept by."""
-    if not (isinstance(array, types.Array) and array.layout == "C" and array.ndim >= 2):
-        raise TypingError(f"a borrowed row needs a C-contiguous array of ndim >= 2, not {array}")
-    if not isinstance(k, types.Integer):
-        raise TypingError(f"a borrowed row's index must be an integer, not {k}")
-    row_type = array.copy(ndim=array.ndim - 1, layout="C")
+def _borrowed_view_codegen(axis: int):
+    """Code of ``array[k]`` (axis 0) or ``array[:, k]`` (axis 1) with a null meminfo."""
 
     def codegen(context, builder, signature, args):
         array_type, index_type = signature.args
@@ -107,20 +100,43 @@ def _borrowed_subarray(typingctx, array, k):
         source = make_array(array_type)(context, builder, value)
         shape = cgutils.unpack_tuple(builder, source.shape)
         strides = cgutils.unpack_tuple(builder, source.strides)
-        offset = builder.mul(context.cast(builder, index, index_type, types.intp), strides[0])
+        offset = builder.mul(context.cast(builder, index, index_type, types.intp), strides[axis])
         start = builder.gep(builder.bitcast(source.data, cgutils.voidptr_t), [offset])
-        row = make_array(signature.return_type)(context, builder)
+        view = make_array(signature.return_type)(context, builder)
         populate_array(
-            row,
+            view,
             data=builder.bitcast(start, source.data.type),
-            shape=cgutils.pack_array(builder, shape[1:]),
-            strides=cgutils.pack_array(builder, strides[1:]),
+            shape=cgutils.pack_array(builder, shape[:axis] + shape[axis + 1 :]),
+            strides=cgutils.pack_array(builder, strides[:axis] + strides[axis + 1 :]),
             itemsize=source.itemsize,
             meminfo=None,
         )
-        return row._getvalue()
+        return view._getvalue()
 
-    return row_type(array, k), codegen
+    return codegen
+
+
+def _check_borrowed(array, k, what: str) -> None:
+    if not (isinstance(array, types.Array) and array.layout == "C" and array.ndim >= 2):
+        raise TypingError(f"a borrowed {what} needs a C-contiguous array of ndim >= 2, not {array}")
+    if not isinstance(k, types.Integer):
+        raise TypingError(f"a borrowed {what}'s index must be an integer, not {k}")
+
+
+@intrinsic
+def _borrowed_subarray(typingctx, array, k):
+    """``array[k]`` of a C-contiguous array of ndim >= 2, with a null meminfo (see the module
+    docstring): a view that no reference count keeps, or is kept by."""
+    _check_borrowed(array, k, "row")
+    return array.copy(ndim=array.ndim - 1, layout="C")(array, k), _borrowed_view_codegen(0)
+
+
+@intrinsic
+def _borrowed_subcolumn(typingctx, array, k):
+    """``array[:, k]`` of a C-contiguous array of ndim >= 2, with a null meminfo (a strided
+    view: layout 'A')."""
+    _check_borrowed(array, k, "column")
+    return array.copy(ndim=array.ndim - 1, layout="A")(array, k), _borrowed_view_codegen(1)
 
 
 def borrowed_row(array: np.ndarray, k: int) -> object:
@@ -136,19 +152,43 @@ def _borrowed_row(array, k):
     return lambda array, k: _borrowed_subarray(array, k)
 
 
+def borrowed_column(array: np.ndarray, k: int) -> object:
+    """Column ``k`` of a time-major batch field (T, K, ...): ``array[:, k]``, borrowed (see the
+    module docstring). In Python it is plain ``array[:, k]``."""
+    return array[:, k]
+
+
+@overload(borrowed_column)
+def _borrowed_column(array, k):
+    return lambda array, k: _borrowed_subcolumn(array, k)
+
+
+def _view_function(record_type: type, accessor: object, kind: str) -> object:
+    fields = record_type._fields
+    body = ", ".join(f"accessor(batch.{name}, k)" for name in fields)
+    name = f"{record_type.__name__.lower()}_{kind}"
+    source = f"def {name}(batch, k):\n    return record_type({body})\n"
+    namespace: dict[str, object] = {"record_type": record_type, "accessor": accessor}
+    exec(compile(source, f"<{kind}_view {record_type.__name__}>", "exec"), namespace)  # noqa: S102
+    return njit(namespace[name])
+
+
 @functools.cache
 def row_view(record_type: type) -> object:
     """A compiled function ``view(batch, k)``: the ``record_type`` of the borrowed rows
-    ``field[k]`` (:func:`borrowed_row`).
+    ``field[k]`` (:func:`borrowed_row`) of a batch stacked along its first axis.
 
     Generated from ``record_type._fields`` (a field added to a record is picked up without an
     edit here); compiled on first use, not cached on disk (it has no source file), which costs
     well under a second.
     """
-    fields = record_type._fields
-    body = ", ".join(f"borrowed_row(batch.{name}, k)" for name in fields)
-    name = f"{record_type.__name__.lower()}_row"
-    source = f"def {name}(batch, k):\n    return record_type({body})\n"
-    namespace: dict[str, object] = {"record_type": record_type, "borrowed_row": borrowed_row}
-    exec(compile(source, f"<row_view {record_type.__name__}>", "exec"), namespace)  # noqa: S102
-    return njit(namespace[name])
+    return _view_function(record_type, borrowed_row, "row")
+
+
+@functools.cache
+def column_view(record_type: type) -> object:
+    """As :func:`row_view`, for a time-major batch of series (every field (T, K, ...)): the
+    ``record_type`` of the borrowed columns ``field[:, k]`` (:func:`borrowed_column`), member
+    k's series, strided. A tick of K members then writes K adjacent rows of each series, not
+    K rows a series' length apart (one cache line and page each)."""
+    return _view_function(record_type, borrowed_column, "column")
