@@ -72,6 +72,15 @@ class RigidBodyPlant:
         placement = pin.updateFramePlacement(self.model, self.data, self.task_frame_id)
         return placement.translation[self.task_axes]
 
+    def task_positions(self, qs: np.ndarray, out: np.ndarray) -> None:
+        """:meth:`task_position` of each row of ``qs`` (K, nq), written into the rows of ``out``
+        (K, m) [m]: the same Pinocchio calls, with the per-call lookups made once."""
+        model, data, frame, axes = self.model, self.data, self.task_frame_id, self.task_axes
+        kinematics, frame_placement = pin.forwardKinematics, pin.updateFramePlacement
+        for k, q in enumerate(qs):
+            kinematics(model, data, q)
+            out[k] = frame_placement(model, data, frame).translation[axes]
+
     def task_position_3d(self, q: np.ndarray) -> np.ndarray:
         """The task point in 3-D world coordinates [m] (all three axes)."""
         pin.forwardKinematics(self.model, self.data, q)

@@ -104,10 +104,12 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
     arrays; the other arguments after ``position`` are records stacked along K
     (:func:`~safesync.simulation.record_batches.stack_records`), but ``records`` and
     ``bases``, whose series are time-major, (T + 1, K, ...); ``adapt`` is (K,) bool and
-    ``reports`` (K, 6) receives each member's :class:`StepReport` fields. The members are
+    ``reports`` (K, 6) receives each member's :class:`StepReport` fields; returns how many
+    steps did not succeed (their members' reports say why). The members are
     independent (each writes only its own rows), so they run on numba's threads
     (``numba.set_num_threads``; one thread runs them in order).
     """
+    failed = 0
     for k in prange(active.shape[0]):
         if not active[k]:
             continue
@@ -127,6 +129,9 @@ def batched_tick(row, j, t, active, q, qdot, position, references, lower, upper,
         reports[k, 5] = report[5]
         if report[0] == STATUS_OK:
             record_base_row(row, t, q_k, qdot_k, applied_k, position_k, _base_column(bases, k))
+        else:
+            failed += 1
+    return failed
 
 
 class BatchMember(NamedTuple):
@@ -354,15 +359,19 @@ def run_batched_closed_loop(
     )  # fmt: skip
 
     def stop(k: int, fault: FaultRecord) -> None:
-        """Member k faults: its state is kept, its plant set at rest at the origin."""
+        """Member k faults: its state and rows are kept, its plant set at rest at the origin
+        with no torque."""
         faults[k] = fault
         active[k] = False
+        counts[k] = recorded
         final_q[k] = hold.q[k]
         final_v[k] = hold.v[k]
         hold.q[k] = 0.0
         hold.v[k] = 0.0
+        applied[k] = 0.0
 
     t = 0.0
+    recorded = 0  # ticks whose rows the active members have recorded
     numba_threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     try:
@@ -378,14 +387,13 @@ def run_batched_closed_loop(
                     stop(i, fault)
             t = float(block.times[j])
             q = hold.q
-            for i in range(size):
-                task_position[i] = plant.task_position(q[i])
-            tick(
+            plant.task_positions(q, task_position)
+            failed = tick(
                 k, j, t, active, q, hold.v, task_position, block.followed, lower, upper,
                 structure, step_settings, states, outputs, adapt, records, applied, bases,
                 reports,
             )  # fmt: skip
-            for i in np.flatnonzero(active & (reports[:, 0] != STATUS_OK)):
+            for i in np.flatnonzero(active & (reports[:, 0] != STATUS_OK)) if failed else ():
                 report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
                 try:
                     controllers[i].raise_step_fault(t, report, member_views(outputs, i))
@@ -398,22 +406,21 @@ def run_batched_closed_loop(
                 arrays["e_pT"][k, predictive] = (
                     block.delayed[predictive, j] - task_position[predictive]
                 )
-            counts[active] = k + 1
+            recorded = k + 1
             if progress is not None:
                 progress(k, total)
             if k == total:
                 break
-            applied[~active] = 0.0
-            hold(applied)
-            finite = np.isfinite(hold.q).all(axis=1) & np.isfinite(hold.v).all(axis=1)
-            for i in np.flatnonzero(active & ~finite):
-                stop(i, fault_record(non_finite_state(t), t))
+            if not hold(applied):  # a stopped member is at rest: finite
+                for i in np.flatnonzero(~hold.finite):
+                    stop(i, fault_record(non_finite_state(t), t))
     except (Exception, KeyboardInterrupt) as exc:
         for i in np.flatnonzero(active):
             stop(i, fault_record(exc, t))
     finally:
         numba.set_num_threads(numba_threads)
     for i in np.flatnonzero(active):
+        counts[i] = recorded
         final_q[i] = hold.q[i]
         final_v[i] = hold.v[i]
     share = (time.perf_counter() - start) / size

@@ -182,12 +182,15 @@ def _rk4_advance_batch(stage, accelerations, work, h, smoothing):
 
 
 @njit(cache=True)
-def _rk4_end_batch(work, q, v):
-    """The members' states after a period: q, v (K, n) from ``work`` (K, 10, n)."""
+def _rk4_end_batch(work, q, v, finite):
+    """The members' states after a period: q, v (K, n) from ``work`` (K, 10, n), and whether
+    each is finite (``finite`` (K,) bool, :func:`state_is_finite`); returns whether all are."""
     for k in range(work.shape[0]):
         for i in range(work.shape[2]):
             q[k, i] = work[k, _Q, i]
             v[k, i] = work[k, _V, i]
+        finite[k] = state_is_finite(borrowed_row(q, k), borrowed_row(v, k))
+    return finite.all()
 
 
 class BatchedRk4Hold:
@@ -239,6 +242,8 @@ class BatchedRk4Hold:
         self._q = np.zeros((members, model.nv))
         self._v = np.zeros((members, model.nv))
         self._accelerations = np.zeros((members, model.nv))
+        self.finite = np.ones(members, dtype=np.bool_)
+        """Whether each member's state is finite after the last period, (K,) bool."""
         self._advance = entry_point(
             _rk4_advance_batch, 0, self._accelerations, work, self.step_s, 1.0
         )
@@ -259,11 +264,14 @@ class BatchedRk4Hold:
         self._q[:] = q
         self._v[:] = v
 
-    def __call__(self, torque: np.ndarray) -> None:
+    def __call__(self, torque: np.ndarray) -> bool:
         """Advances the K states (:attr:`q`, :attr:`v`) one control period in place.
 
         Args:
             torque: The K held joint torques [N m], (K, n), C-contiguous.
+
+        Returns:
+            Whether every state is finite (:attr:`finite` says which are).
         """
         work = self._work
         smoothing = self._smoothing
@@ -282,7 +290,7 @@ class BatchedRk4Hold:
             advance(2, accelerations, work, h, smoothing)
             aba(threads, pool, qs, vs, taus, out)
             advance(3, accelerations, work, h, smoothing)
-        _rk4_end_batch(work, self._q, self._v)
+        return _rk4_end_batch(work, self._q, self._v, self.finite)
 
 
 def rk4_hold(
