@@ -276,6 +276,16 @@ def test_planar_closed_form_kinematics(state) -> None:
     np.testing.assert_allclose(r.kinematic.regressor(q, v), W, rtol=0, atol=1e-12)
 
 
+def test_task_positions_of_many_configurations_match_the_closed_form() -> None:
+    r = robot("planar_2dof")
+    qs = np.random.default_rng(5).uniform(-3, 3, (6, 2))
+    out = np.full((6, 2), np.nan)
+    r.plant.task_positions(qs, out)
+    for q, position in zip(qs, out, strict=True):
+        np.testing.assert_allclose(position, planar_closed_form(q)[0], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(position, r.plant.task_position(q))  # the same calls
+
+
 def test_planar_task_offset_option() -> None:
     base = robot("planar_2dof")
     shifted = load_robot(ROBOTS_DIR / "planar_2dof.yaml", task_offset=(0.1, 0.0, 0.0))
