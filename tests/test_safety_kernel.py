@@ -26,6 +26,8 @@ def _alternation_closed_form(last_four):
     d2, d1, d0 = np.diff(last_four)
     if not (d0 * d1 < 0 and d1 * d2 < 0 and abs(d0) > abs(d1) > abs(d2)):
         return []
+    if not 0.5 <= (d0 / d1) / (d1 / d2) <= 2.0:  # the two growth estimates disagree: no mode
+        return []
     lam = d0 / d1
     c_now = d0 * lam / (lam - 1)  # c lambda^k, from d0 = c lambda^(k-1) (lambda - 1)
     s = last_four[-1] - c_now
@@ -283,6 +285,22 @@ def test_the_two_period_trend_alone_missed_the_measured_alternation_the_new_term
     assert joints == [-1, -1, -1, -1, 0]
     assert abs(2 * speed[4] - speed[2]) < 0.9 * vmax < vmax < abs(speed[5])
     assert checks.outputs.predicted_speed[0] > 0.9 * vmax
+
+
+def test_a_kick_after_a_dither_at_rest_is_no_growing_alternation():
+    """At rest the speeds dither around 0 by rounding, alternating and possibly growing; the
+    first delayed sample then kicks the joint. The differences alternate and grow, but the
+    growth d0 / d1 (-2.5e6 here) disagrees with d1 / d2 (-2): no mode, no alternation term, the
+    prediction is the trend's (without the agreement test: 75000 rad/s from -0.015 rad/s)."""
+    speed = [1e-9, -2e-9, 4e-9, -0.015]
+    p = SafetyParameters(
+        np.ones(1), np.array([0.4]), np.zeros(1), NO_RATE_LIMIT, DT, 0.0, 2 * DT, 0.9, 0.8
+    )
+    checks = SafetyChecks(p, 1)
+    joints = [checks.check(np.zeros(1), np.array([v]))[1] for v in speed]
+    assert joints == [-1, -1, -1, -1]
+    trend = 2 * speed[3] - speed[1]
+    assert checks.outputs.predicted_speed[0] == pytest.approx(trend, rel=1e-12)
 
 
 @pytest.mark.parametrize("kind", ["ripple", "kink", "ramp"])

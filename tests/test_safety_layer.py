@@ -144,11 +144,11 @@ def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_
     elbow's predicted speed. Checked from the recorded series and Pinocchio's CRBA on the
     nominal and the true model, not from the supervisor's own numbers:
 
-    * the prediction qdot + h a + sign(a) max(0, a_c^2 / (2 J) - |a| dt), a = (qdot - qdot_2) /
-      (2 dt), h = 2 dt, a_c the larger of a and the last period's rate (the rate-limited stop's
-      ramp), restated here, crosses 0.9 v_max first at the stop tick, where the measured speed
-      is still below 0.9 v_max; J = R / m_i, m_i (the largest along the path) no smaller than
-      the nominal CRBA diagonal at the start;
+    * the prediction qdot + h a + sign(a) max(0, a_c^2 / (2 J) - |a| dt), a = (qdot - qdot_2)
+      / (2 dt), h = 2 dt, a_c the larger of a and the last period's rate (the rate-limited
+      stop's ramp), restated here, crosses 0.9 v_max first at the stop tick, where the measured
+      speed is still below 0.9 v_max; J = R / m_i, m_i (the largest along the path) no smaller
+      than the nominal CRBA diagonal at the start;
     * no joint ever exceeds its velocity limit, the stop included;
     * at the stop the margin k_m - |e_pT| is positive and the true error is inside its bounds;
     * the stop's gains are omega^2 and 2 omega times the *nominal* inertia's diagonal at q_stop
@@ -216,3 +216,43 @@ def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_
     assert np.min(np.sign(qdot[stop, 2]) * elbow) >= 0.0
     assert np.max(np.abs(elbow)) < STOP_EXCURSION_RAD
     assert np.all(np.abs(qdot[-1]) < 0.01)
+
+
+def test_a_stop_without_a_gravity_estimate_holds_on_the_nominal_gravity():
+    """UR5 with zeta_y(0) = 0 (no gravity estimate) and 0.4 rad/s velocity limits: it falls at
+    the start and stops at 0.02 s on the shoulder's predicted speed. The stop's feed-forward is
+    the nominal gravity (here the URDF's): once the rate-limited torque has reached it, every
+    joint is within its limit and the arm holds near q_stop; with the controller's estimate
+    instead (the stop before), the brake and the stop's damping give way to the unmodelled
+    gravity and the arm slides on at about 1.5 times its limit. (The fall before the torque
+    reaches gravity, 1.45 v_max at 0.05 s, is not prevented: docs/reliability.md.)"""
+    import dataclasses
+
+    from safesync.experiment.assembly import assemble, build_supervised_loop
+    from safesync.simulation.closed_loop import run_closed_loop
+
+    overrides = ["safety={}", "simulation.duration=1.5", "robot.limits={velocity: [0.4, 0.4, 0.4]}"]
+    outcomes = {}
+    for feed_forward in ("nominal", "estimate"):
+        config = load_experiment(CONFIGS / "ur5_3dof.yaml", overrides)
+        parts = assemble(config)
+        loop = build_supervised_loop(config, parts)
+        supervisor = loop.supervisor
+        if feed_forward == "estimate":
+            supervisor.joint_safety = dataclasses.replace(
+                supervisor.joint_safety, gravity_torque=None
+            )
+        s = run_closed_loop(
+            parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+        ).series
+        (fault,) = supervisor.faults
+        assert fault.kind == "JointSpeedFault" and fault.time_s == pytest.approx(0.02)
+        held = s["t"] > 0.15  # the torque has come to the gravity torque by then
+        outcomes[feed_forward] = (
+            np.max(np.abs(s["qdot"][held])) / 0.4,
+            np.max(np.abs(s["q"][-1] - supervisor.q_stop)),
+        )
+    speed, excursion = outcomes["nominal"]
+    assert speed <= 1.0 and excursion < 0.1  # measured 0.55 v_max, 0.05 rad
+    speed, excursion = outcomes["estimate"]
+    assert speed > 1.3 and excursion > 0.5  # measured 1.49 v_max, 0.79 rad

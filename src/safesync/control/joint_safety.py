@@ -16,7 +16,11 @@ robot's limits and its nominal model (never from the plant):
   per N m; the largest m-hat_ii along the path, the slowest), and the joint gains up to
   a^2 / (2 J_i) meanwhile (``margin_prediction.ramp_excess``);
 * the critically damped stop (:mod:`safesync.control.stop_law_design`): at the stop the nominal
-  inertia's diagonal at q_stop gives Kp = omega^2 m_ii, Kd = 2 omega m_ii.
+  inertia's diagonal at q_stop gives Kp = omega^2 m_ii, Kd = 2 omega m_ii, and the nominal
+  gravity G-hat(q) is its feed-forward (instead of the controller's estimate W_y(q, 0, 0, 0)
+  zeta_y-hat, which is zero when nothing was known and has not been learned: measured on the UR5
+  with zeta_y(0) = 0 and 0.4 rad/s limits, the arm then slid at 1.56 of its limit through the
+  brake and the weak stop, whose damping gives way to the unmodelled gravity torque).
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ class JointSafety:
         brake_gains: d_i of the velocity brake [N m s/rad].
         inertia_diagonal: q -> diag M-hat(q) of the nominal model [kg m^2], for the stop gains;
             None: the stop keeps the fixed ``safety.stop_kp`` / ``stop_kd``.
+        gravity_torque: q -> G-hat(q) of the nominal model [N m], the stop's feed-forward;
+            None: the controller's estimate W_y(q, 0, 0, 0) zeta_y-hat.
         largest_inertia: max over the path of diag M-hat [kg m^2], (n,), for the stop's jerk
             bound (inf: unknown; then J_i = inf, the ramp is not predicted).
         stop_bandwidth: omega of the critically damped stop [rad/s].
@@ -60,6 +66,7 @@ class JointSafety:
     velocity_limits: np.ndarray
     brake_gains: np.ndarray
     inertia_diagonal: Callable[[np.ndarray], np.ndarray] | None
+    gravity_torque: Callable[[np.ndarray], np.ndarray] | None
     largest_inertia: np.ndarray
     stop_bandwidth: float
     margin_horizon_s: float
@@ -110,6 +117,7 @@ def joint_safety(
     path_configurations: np.ndarray,
     period_s: float,
     margin_horizon_s: float | None = None,
+    gravity_torque: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> JointSafety:
     """Builds the record from the limits and the nominal inertia along the path.
 
@@ -120,6 +128,8 @@ def joint_safety(
         period_s: Control period [s].
         margin_horizon_s: Horizon of the margin prediction [s]; None = SPEED_HORIZON_PERIODS
             control periods (the next period, and the one in which the stop takes over).
+        gravity_torque: q -> G-hat(q) of the nominal model, the stop's feed-forward, or None
+            (the controller's gravity estimate).
     """
     limits = np.asarray(velocity_limits, dtype=float)
     omega = stop_bandwidth(period_s, limits)
@@ -134,5 +144,12 @@ def joint_safety(
         SPEED_HORIZON_PERIODS * period_s if margin_horizon_s is None else float(margin_horizon_s)
     )
     return JointSafety(
-        limits, gains, inertia_diagonal, largest, omega, horizon, SPEED_HORIZON_PERIODS * period_s
+        limits,
+        gains,
+        inertia_diagonal,
+        gravity_torque,
+        largest,
+        omega,
+        horizon,
+        SPEED_HORIZON_PERIODS * period_s,
     )

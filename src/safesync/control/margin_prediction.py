@@ -19,7 +19,8 @@ The joint speeds are predicted from their last four values qdot_k, qdot_k-1, qdo
   alternating ripple of a loop near its sampled-data limit, which a one-period rate amplifies
   into false stops (:mod:`safesync.control.joint_safety`);
 * the growing alternation: when d_2, d_1, d_0 alternate in sign and grow in magnitude
-  (|d_0| > |d_1| > |d_2| > 0), the speed is taken to follow one discrete mode,
+  (|d_0| > |d_1| > |d_2| > 0) and the two ratios d_0 / d_1, d_1 / d_2 agree within a factor
+  RATIO_AGREEMENT = 2 (one mode), the speed is taken to follow one discrete mode,
   qdot_k = s + c lambda^k with lambda = d_0 / d_1 < -1, whose next value is
   qdot_k+1 = qdot_k + lambda d_0 (exact for such a sequence), and that next period's rate is
   held over the horizon like the trend's:
@@ -44,7 +45,14 @@ up to 1 um (3 of 8 seeded starts): the elbow ran into the stop at 107 rad/s^2, i
 came down by 10 N m per period, and it went on from 2.42 to 4.27 rad/s = 1.36 v_max; with the
 ramp the stop comes a period earlier and every start stays within 0.78 v_max. It is a
 diagonal, nominal-model estimate (the coupling through M^-1's off-diagonal terms and the
-nominal error are not bounded), not a guarantee.
+nominal error are not bounded), not a guarantee, and it errs both ways. Where the arm is
+lighter than the largest inertia on its path, the ramp is overestimated: it stops the spatial
+arm with its own k_r = 5 (a config ``check`` rejects) on the first delayed sample's one-period
+kick of joint 1, 0 to 1 rad/s, predicted at 4.04 rad/s. Taking J from the jerk just shown,
+|a_k - a_k-1| / dt, where larger, removed that stop but let two of eight UR5 starts moved by
+up to 0.1 mm reach 1.06 and 1.13 v_max: the controller's torque was still ramping up at the
+rate limit, and the acceleration of the period before the stop (111 rad/s^2) exceeded both the
+trend's (74) and the last period's (87). Extrapolating the acceleration's own rise is not done.
 
 Why the third term. A zero-order-hold loop whose velocity term is stiffer than its sampled-data
 limit (k_r dt / lambda_min(M) beyond 2, or a barrier stiffness beyond its own: near a
@@ -56,17 +64,18 @@ spatial arm after a near-singular arc (``tests/test_safety_layer.py``, the stres
 +-10 % nominal model and ``k_r: auto``, a config ``safesync check`` accepts): qdot_3 = -0.05,
 +0.48, -1.58, +4.28 rad/s on successive ticks; the trend predicted -3.11 rad/s at -1.58 (under
 0.9 v_max = 3.6 rad/s), so the stop came a tick late, at 1.07 v_max; the alternation term
-(lambda = -3.9) predicts 14.5 rad/s there, the stop comes at -1.58 rad/s and the run's largest
-speed is 0.51 v_max (0.506-0.511 for six starts moved by up to 1 mm, seeded).
+(lambda = -3.9) predicts 14.5 rad/s there (18.96 with the stop's ramp above), the stop comes
+at -1.58 rad/s and the run's largest speed is 0.51 v_max (0.506-0.511 for six starts moved by
+up to 1 mm, seeded).
 
-Without three alternating differences each larger than the last the term is left out, so a
-bounded ripple (|lambda| <= 1), a kink (one jump of the rate) or a smooth extremum predict as
-before; on the shipped configs (with ``safety: {}``, with and without a nominal model) no stop
-moved. It needs no model: it works with or without a nominal model. The alternative, the next
-speed from the commanded torque through the nominal model, qdot + dt M-hat^-1 (tau - h-hat),
-needs the torque, hence a second call after the controller and the guard, and a forward
-dynamics per tick (about 1 us for 3 joints from Python): it is not what is built
-(``docs/deviations.md`` 14).
+Without three alternating differences each larger than the last, by consistent ratios, the
+term is left out, so a bounded ripple (|lambda| <= 1), a kink (one jump of the rate, also after
+a dither at rest) or a smooth extremum predict as before; on the shipped configs (with
+``safety: {}``, with and without a nominal model) no stop moved. It needs no model: it works
+with or without a nominal model. The alternative, the next speed from the commanded torque
+through the nominal model, qdot + dt M-hat^-1 (tau - h-hat), needs the torque, hence a second
+call after the controller and the guard, and a forward dynamics per tick (about 1 us for 3
+joints from Python): it is not what is built (``docs/deviations.md`` 14).
 
 One body per law: :func:`predicted_margin` and :func:`predicted_speed_into` are compiled and are
 what the supervisor's per-tick kernel (:mod:`safesync.control.safety_kernel`) calls; the Python
@@ -87,6 +96,11 @@ from safesync.exceptions import InputError
 
 SPEED_HISTORY = 3
 """Past speeds the prediction uses (qdot_k-1 .. qdot_k-3)."""
+RATIO_AGREEMENT = 2.0
+"""The two estimates of a growing alternation's ratio, d0 / d1 and d1 / d2, must agree within
+this factor (one mode). A jump of the speed after a numerical dither at rest (the first delayed
+sample's kick) also passes the sign-and-growth test, with d0 / d1 in the millions: on the UR5
+started from a gravity estimate it predicted 4142 rad/s from -0.015 rad/s and stopped the run."""
 
 
 @njit(cache=True)
@@ -127,12 +141,19 @@ def alternation_ahead(now, d0, d1, d2):
         d0, d1, d2: qdot_k - qdot_k-1, qdot_k-1 - qdot_k-2, qdot_k-2 - qdot_k-3 [rad/s].
 
     Returns:
-        now + lambda d0 with lambda = d0 / d1, when d2, d1, d0 alternate in sign and
-        |d0| > |d1| > |d2| > 0 (then lambda < -1); else ``now``.
+        now + lambda d0 with lambda = d0 / d1, when d2, d1, d0 alternate in sign,
+        |d0| > |d1| > |d2| > 0 (then lambda < -1) and the two estimates of lambda, d0 / d1 and
+        d1 / d2, agree within the factor RATIO_AGREEMENT; else ``now``.
     """
     if not (d0 * d1 < 0.0 and d1 * d2 < 0.0 and abs(d0) > abs(d1) > abs(d2)):
         return now
-    return now + (d0 / d1) * d0
+    ratio, older_ratio = d0 / d1, d1 / d2
+    agreement = RATIO_AGREEMENT
+    if not (
+        abs(ratio) <= agreement * abs(older_ratio) and abs(older_ratio) <= agreement * abs(ratio)
+    ):
+        return now  # not one mode: a jump after a dither at rest (a kink), not a growing swing
+    return now + ratio * d0
 
 
 @njit(cache=True)

@@ -27,8 +27,10 @@ Modes (:class:`Mode`):
   leave their bounds within a second of frozen adaptation at the start of a run).
 * ``STOPPED``: a controlled stop. The controller is no longer stepped (so the estimates are
   frozen and no barrier function is evaluated); the torque holds the joint position q_stop where
-  the stop began, tau = W_y(q, 0, 0, 0) zeta_y-hat + Kp (q_stop - q) - Kd qdot (the controller's
-  own gravity estimate plus a PD hold), through the same guard. The fault that caused the stop
+  the stop began, tau = G-hat(q) + Kp (q_stop - q) - Kd qdot (a gravity feed-forward plus a PD
+  hold), through the same guard; G-hat is the nominal model's gravity with a joint safety record
+  (:mod:`safesync.control.joint_safety`), else the controller's own estimate
+  W_y(q, 0, 0, 0) zeta_y-hat. The fault that caused the stop
   is recorded (:class:`~safesync.simulation.closed_loop.FaultRecord`: kind, reason, time).
 
 Faults, each a stop (their ``kind`` is the class name of the typed exceptions below):
@@ -395,12 +397,18 @@ class SafetySupervisor:
         return error
 
     def _stop_torque(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """tau = W_y(q, 0, 0, 0) zeta_y-hat + Kp (q_stop - q) - Kd qdot (NaN if q is not finite)."""
+        """tau = G-hat(q) + Kp (q_stop - q) - Kd qdot (NaN if q is not finite); G-hat the
+        nominal gravity of the joint safety record, else the controller's estimate
+        W_y(q, 0, 0, 0) zeta_y-hat."""
         if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
             return self._nan_torque.copy()
-        zeros = self._zeros
-        self.controller.dynamic.regressor_into(q, zeros, zeros, zeros, self._gravity_regressor)
-        torque = self._gravity_regressor @ self.controller.state.zeta_y
+        safety = self.joint_safety
+        if safety is not None and safety.gravity_torque is not None:
+            torque = np.array(safety.gravity_torque(q), dtype=float)
+        else:
+            zeros = self._zeros
+            self.controller.dynamic.regressor_into(q, zeros, zeros, zeros, self._gravity_regressor)
+            torque = self._gravity_regressor @ self.controller.state.zeta_y
         torque += self.stop_kp * self._joint_error(self._q_stop, q)
         torque -= self.stop_kd * qdot
         return torque
@@ -423,9 +431,7 @@ class SafetySupervisor:
         gains = None
         if self.joint_safety is not None and self._q_stop is not None:
             gains = self.joint_safety.stop_gains(self._q_stop)
-        self.stop_kp, self.stop_kd = (
-            self._fixed_stop if gains is None else (gains.kp, gains.kd)
-        )
+        self.stop_kp, self.stop_kd = self._fixed_stop if gains is None else (gains.kp, gains.kd)
 
     def _speed_fault(self, t: float, qdot: np.ndarray, joint: int) -> JointSpeedFault:
         """The fault of a joint whose predicted speed (in the checks' outputs) is over the limit."""

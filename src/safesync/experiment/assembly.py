@@ -562,6 +562,7 @@ def build_joint_safety(config: ExperimentConfig, parts: ExperimentParts) -> Join
         np.vstack([parts.initial_state.q[None, :], motion.q]),
         config.simulation.control_dt,
         None if s is None else s.margin_horizon_s,
+        plant.gravity_torque,
     )
 
 
