@@ -104,3 +104,31 @@ def test_auto_without_excitation_names_the_key(tmp_path):
         InputError, match="controller.k: 'auto' needs a reference path that excites"
     ):
         assemble(load_experiment(ELLIPSE, AUTO + still))
+
+
+def test_gains_auto_that_designs_nothing_is_said_once_by_check_and_by_run(tmp_path, capsys):
+    """``controller.gains: auto`` on a config that gives every gain a number designs nothing:
+    ``check`` reports it as a warning naming the key (exit 0, 1 with --strict), ``run`` prints
+    it once; with a gain left to design, neither says it."""
+    import json
+
+    from safesync.cli.app import main
+
+    config = str(ROOT / "configs" / "planar_2dof_ellipse.yaml")
+    idle = ["--set", "controller.gains=auto"]
+    capsys.readouterr()
+    assert main(["check", config, "--json", "--rate", "5", *idle]) == 0
+    findings = json.loads(capsys.readouterr().out)["findings"]
+    (finding,) = [f for f in findings if f["check"] == "gains_auto"]
+    assert finding["key"] == "controller.gains" and finding["severity"] == "warning"
+    assert main(["check", config, "--rate", "5", "--strict", "-q", *idle]) == 1
+    capsys.readouterr()
+    short = ["--set", "simulation.duration=0.2", "--no-plots", "-q"]
+    assert main(["run", config, "--out", str(tmp_path / "a"), *short, *idle]) == 0
+    assert capsys.readouterr().out.count("designs nothing") == 1
+    designing = [*idle, "--set", "controller.k_r=auto", "--set", "robot.nominal={spread: 0.1}"]
+    assert main(["check", config, "--json", "--rate", "5", *designing]) == 0
+    findings = json.loads(capsys.readouterr().out)["findings"]
+    assert not [f for f in findings if f["check"] == "gains_auto"]
+    assert main(["run", config, "--out", str(tmp_path / "b"), *short, *designing]) == 0
+    assert "designs nothing" not in capsys.readouterr().out

@@ -44,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
     from safesync.experiment.config import GAIN_KEYS, load_experiment
+    from safesync.experiment.failure_prediction import idle_gains_auto_findings
     from safesync.experiment.runner import run_experiment
 
     config = load_experiment(args.config, args.overrides)
@@ -69,6 +70,8 @@ def execute(args: argparse.Namespace) -> int:
         "realtime_factor",
     )
     print(f"run folder: {outcome.folder}")
+    for finding in idle_gains_auto_findings(config):
+        print(f"WARN {finding}")
     designed = s.get("designed_gains")
     if designed is not None:
         chosen = ", ".join(f"{k} = {designed[k]:.4g}" for k in GAIN_KEYS)

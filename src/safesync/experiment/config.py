@@ -416,6 +416,12 @@ class ControllerConfig:
         """Names of the gains to design (written ``auto``)."""
         return tuple(name for name in GAIN_KEYS if getattr(self, name) == AUTO)
 
+    @property
+    def idle_gains_auto(self) -> bool:
+        """``gains: auto`` with every gain given a number: it designs nothing (``safesync check``
+        and ``safesync run`` say so, once)."""
+        return self.gains == AUTO and not self.auto_gains
+
 
 GAIN_KEYS = ("k_r", "k_phi", "k1", "k", "Gamma1", "Gamma2", "alpha")
 """The controller keys that ``gains: auto`` designs."""

@@ -33,7 +33,7 @@ from safesync.control.gain_design import (
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.exceptions import RuntimeFault
 from safesync.experiment.assembly import ExperimentParts
-from safesync.experiment.config import ExperimentConfig
+from safesync.experiment.config import GAIN_KEYS, ExperimentConfig
 from safesync.human.delay_line import DelayedSource
 from safesync.model.plant import RigidBodyPlant
 from safesync.simulation.initial_conditions import joint_limits, limit_excess, wrap_into_limits
@@ -58,7 +58,7 @@ class Finding:
 
     Attributes:
         check: Which check found it (``velocity_loop``, ``barrier_stiffness``,
-            ``first_tick_torque``, ``joint_limits``, ``missing_limits``).
+            ``first_tick_torque``, ``joint_limits``, ``missing_limits``, ``gains_auto``).
         severity: ``"diverges"`` (the run is predicted to fail) or ``"warning"``.
         key: The config key to change, e.g. ``controller.k_r``.
         message: What was found, with numbers.
@@ -303,3 +303,21 @@ def missing_limit_findings(plant: RigidBodyPlant, motion: ReferenceMotion) -> li
                 )
             )
     return out
+
+
+def idle_gains_auto_findings(config: ExperimentConfig) -> list[Finding]:
+    """``controller.gains: auto`` on a config that gives every gain a number designs nothing:
+    a warning naming the key (``ControllerConfig.idle_gains_auto``)."""
+    if not config.controller.idle_gains_auto:
+        return []
+    return [
+        Finding(
+            "gains_auto",
+            WARNING,
+            "controller.gains",
+            "controller.gains: auto designs nothing: every gain "
+            f"({', '.join(GAIN_KEYS)}) is given a number (write auto for a gain to design it, "
+            "e.g. controller.k_r: auto)",
+            "null",
+        )
+    ]
