@@ -6,9 +6,12 @@ per control tick, against what the supervisor did before it (the current barrier
 
 * supervised loop: the one compiled call :meth:`SafetyChecks.check
   <safesync.control.safety_kernel.SafetyChecks.check>` that the supervisor makes per running
-  tick (predicted barrier margin, predicted joint speeds with their two-tick history, the
+  tick (predicted barrier margin, predicted joint speeds with their three-tick history: the
+  trend, the growing-alternation test and the stop's ramp, whose jerk is finite here; the
   speed stop test, the velocity brake), with the brake idle (every run that respects its
-  limits) and engaged (plus the subtraction tau - b the supervisor then does);
+  limits) and engaged (plus the subtraction tau - b the supervisor then does). The speeds are
+  the same on every call, so the alternation test exits at its first comparison (its full path
+  is a few more multiplications);
 * ideal loop: the effort-limit clip of the applied torque (``torque_guard.clipped``).
 
 Medians over rounds of short batches, the cases round-robin within each round (so a change
