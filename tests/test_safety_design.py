@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from safesync.control.margin_prediction import predicted_relative_margin, relative_margin
 from safesync.control.stop_law_design import critically_damped_stop, stop_bandwidth
 from safesync.control.velocity_guard import brake_gains, velocity_brake
+from safesync.exceptions import InputError
 from safesync.experiment.summary import summarize
 
 
@@ -153,6 +154,12 @@ def test_predicted_speed_extrapolates_and_never_under_reports():
     np.testing.assert_allclose(got, [1.2, -1.0])  # a decelerating joint keeps its current speed
     np.testing.assert_array_equal(predicted_speed(np.array([0.3]), [], 0.01, 0.02), [0.3])
     np.testing.assert_array_equal(predicted_speed(np.array([0.3]), [[9.0]], 0.01, 0.02), [0.3])
+    # with the stop's ramp: a = 50 rad/s^2 (two periods), the last period's 60, J = 1000:
+    # 60^2 / 2000 = 1.8 rad/s gained while the ramp cancels 60, 0.5 of it already in the horizon
+    got = predicted_speed(np.array([1.0]), [[0.4], [0.0]], 0.01, 0.02, np.array([1000.0]))
+    np.testing.assert_allclose(got, [1.0 + 1.0 + (1.8 - 0.5)])
+    with pytest.raises(InputError, match="stop_jerk"):
+        predicted_speed(np.array([1.0]), [], 0.01, 0.02, np.array([0.0]))
 
 
 def _ramp_into_a_stop(m: float, vmax: float, command: float, jerk: float) -> float:
