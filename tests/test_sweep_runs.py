@@ -325,3 +325,28 @@ def test_a_stopped_pool_leaves_no_worker_alive_even_one_that_survives_sigterm():
     terminate_pool(pool, grace_seconds=0.5)
     assert not any(p.is_alive() for p in processes)
     assert time.monotonic() - started < 5.0
+
+
+def test_the_fork_servers_warm_up_runs_each_loop_and_starts_no_thread(tmp_path, monkeypatch):
+    """The warm-up the fork server imports makes its runs and leaves the process with the
+    threads its imports made (a thread pool started before a fork would be unsafe in the
+    workers: numba's, or jemalloc's background thread, which pyarrow starts)."""
+    script = (
+        "import os, tempfile\n"
+        "import safesync.sweep.tasks, safesync.experiment.runner\n"
+        "threads = len(os.listdir('/proc/self/task'))\n"
+        "from safesync.sweep import worker_warm_up\n"
+        "print(threads, len(os.listdir('/proc/self/task')), worker_warm_up.warm_up(),"
+        " sorted(os.listdir(tempfile.gettempdir())))\n"
+    )
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=300, check=True)  # fmt: skip
+    before, after, completed, left = done.stdout.split(maxsplit=3)
+    assert after == before and completed == "True"
+    assert left.strip() == "[]"  # the temporary folders are gone
+    from safesync.sweep import engines, worker_warm_up
+
+    assert "safesync.sweep.worker_warm_up" in engines.WORKER_PRELOAD
+    monkeypatch.setattr(worker_warm_up, "WARM_UP_EXPERIMENTS", ("no_such_experiment",))
+    assert worker_warm_up.warm_up() is False  # skipped, not raised

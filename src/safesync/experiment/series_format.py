@@ -198,6 +198,20 @@ def series_table(series: Mapping[str, np.ndarray], names: ColumnNames) -> Series
     return SeriesTable(column_names, columns, units)
 
 
+def _arrow_column(column: np.ndarray):
+    """A numeric column as an Arrow array on its (contiguous) buffer, NaN kept as NaN, as
+    ``pyarrow.array`` makes it, but without the import of pandas (0.3 s in a fresh process)
+    that ``pyarrow.array`` of a numpy array triggers to check for pandas objects."""
+    import pyarrow as pa
+
+    if column.dtype.kind not in "fiu":
+        return pa.array(column)
+    data = np.ascontiguousarray(column)
+    return pa.Array.from_buffers(
+        pa.from_numpy_dtype(data.dtype), len(data), [None, pa.py_buffer(data)]
+    )
+
+
 def _arrow_table(table: SeriesTable):
     import pyarrow as pa
 
@@ -206,7 +220,7 @@ def _arrow_table(table: SeriesTable):
         for name, column in zip(table.names, table.columns, strict=True)
     ]
     schema = pa.schema(fields, metadata={"safesync.units": json.dumps(table.units)})
-    return pa.Table.from_arrays([pa.array(column) for column in table.columns], schema=schema)
+    return pa.Table.from_arrays([_arrow_column(column) for column in table.columns], schema=schema)
 
 
 def write_parquet(table: SeriesTable, handle) -> None:

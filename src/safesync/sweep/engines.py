@@ -35,7 +35,11 @@ from safesync.sweep.table import error_facts
 from safesync.sweep.tasks import RunRecord, RunTask, execute_task
 
 #: Modules the process pool's fork server imports before it forks workers.
-WORKER_PRELOAD = ("safesync.sweep.tasks", "safesync.experiment.runner")
+WORKER_PRELOAD = (
+    "safesync.sweep.tasks",
+    "safesync.experiment.runner",
+    "safesync.sweep.worker_warm_up",
+)
 
 #: Deaths of a worker during one run before that run is recorded as an error.
 MAX_WORKER_LOSSES = 3
