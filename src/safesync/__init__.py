@@ -8,6 +8,10 @@ law learns the dynamic ones, for any fully actuated arm described by a URDF.
 
 __version__ = "0.1.0"
 
+from safesync.compile_cache import use_source_keyed_cache as _use_source_keyed_cache
+
+_use_source_keyed_cache()  # before any compiled function is made (see safesync.compile_cache)
+
 __all__ = ["__version__", "load_run"]
 
 
