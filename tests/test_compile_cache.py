@@ -56,11 +56,15 @@ def test_the_base_folder_follows_the_environment(tmp_path):
 
 
 def test_old_folders_are_removed_and_a_subprocess_uses_the_same_folder(tmp_path):
+    import time
+
     base = tmp_path / "cache"
-    for age in range(FOLDERS_KEPT + 2):
-        old = base / f"{FOLDER_PREFIX}old{age}"
-        old.mkdir(parents=True)
-        os.utime(old, (1000.0 - age, 1000.0 - age))
+    recent = [f"{FOLDER_PREFIX}recent{i}" for i in range(FOLDERS_KEPT + 1)]  # beyond the count
+    ancient = [f"{FOLDER_PREFIX}ancient{i}" for i in range(3)]
+    for age, name in enumerate(recent + ancient):
+        (base / name).mkdir(parents=True)
+        stamp = time.time() - age if name in recent else 1000.0 - age
+        os.utime(base / name, (stamp, stamp))
     (base / "unrelated").mkdir()
     environ = {**os.environ, "SAFESYNC_CACHE_DIR": str(base)}
     environ.pop("NUMBA_CACHE_DIR")
@@ -73,8 +77,7 @@ def test_old_folders_are_removed_and_a_subprocess_uses_the_same_folder(tmp_path)
     expected = str(base / f"{FOLDER_PREFIX}{source_digest()[:16]}")
     assert out == [expected, expected]
     left = sorted(p.name for p in base.iterdir())
-    kept_old = [f"{FOLDER_PREFIX}old{age}" for age in range(FOLDERS_KEPT - 1)]
-    assert left == sorted([*kept_old, Path(expected).name, "unrelated"])
+    assert left == sorted([*recent, Path(expected).name, "unrelated"])
 
 
 def test_an_unwritable_base_leaves_numbas_own_cache(tmp_path):

@@ -13,23 +13,29 @@ fresh cache, unchanged sources reuse theirs (across processes, pool workers and 
 folder is made at ``import safesync`` (:func:`use_source_keyed_cache`), in
 ``$SAFESYNC_CACHE_DIR``, else in ``$NUMBA_CACHE_DIR`` if the user set one, else in
 ``$XDG_CACHE_HOME/safesync`` (``~/.cache/safesync``). The newest :data:`FOLDERS_KEPT` folders
-are kept, older ones removed. Where no such folder can be made (a read-only home), numba's own
-cache is left as it is.
+are kept; older ones are removed once unused for :data:`UNUSED_DAYS_BEFORE_REMOVAL` days. Where
+no such folder can be made (a read-only home), numba's own cache is left as it is.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 FOLDER_PREFIX = "safesync-src-"
 """Name prefix of a cache folder; the rest is the first 16 hex digits of the sources' digest."""
 
 FOLDERS_KEPT = 4
-"""Cache folders kept (the most recently used), for several checkouts or versions in use."""
+"""Cache folders always kept (the most recently used), for several checkouts or versions."""
+
+UNUSED_DAYS_BEFORE_REMOVAL = 7.0
+"""A folder beyond the newest :data:`FOLDERS_KEPT` is removed once unused this long [days]
+(never sooner: a long sweep of an older version may still be compiling into it)."""
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -65,9 +71,9 @@ def cache_base(environ: os._Environ | dict[str, str] = os.environ) -> Path:
 
 
 def use_source_keyed_cache(package_dir: Path = PACKAGE_DIR) -> Path | None:
-    """Points numba's cache at the folder of these sources (made if missing), removes all but
-    the newest :data:`FOLDERS_KEPT` cache folders, and returns the folder (None when it cannot
-    be made: numba's own cache is then used)."""
+    """Points numba's cache at the folder of these sources (made if missing), removes the old
+    cache folders (see :data:`UNUSED_DAYS_BEFORE_REMOVAL`), and returns the folder (None when
+    it cannot be made: numba's own cache is then used)."""
     base = cache_base()
     folder = base / f"{FOLDER_PREFIX}{source_digest(package_dir)[:16]}"
     try:
@@ -89,5 +95,8 @@ def _remove_old_folders(base: Path, keep: Path) -> None:
         folders.sort(key=lambda p: p.stat().st_mtime, reverse=True)
     except OSError:
         return
+    unused_since = time.time() - UNUSED_DAYS_BEFORE_REMOVAL * 86400.0
     for old in folders[FOLDERS_KEPT - 1 :]:
-        shutil.rmtree(old, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            if old.stat().st_mtime < unused_since:
+                shutil.rmtree(old, ignore_errors=True)
