@@ -37,7 +37,7 @@ class PlantState(NamedTuple):
 _Q, _V, _TAU, _QS, _VS, _TAUS, _SUM_Q, _SUM_V, _VISCOUS, _COULOMB = range(10)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rk4_advance(stage, acceleration, work, h, smoothing):
     """Consumes the acceleration of RK4 stage ``stage`` and prepares the next stage in place.
 
