@@ -310,7 +310,7 @@ def test_a_stopped_pool_leaves_no_worker_alive_even_one_that_survives_sigterm():
     import concurrent.futures as cf
     import multiprocessing
 
-    from safesync.sweep.engines import terminate_pool
+    from safesync.sweep.engines import running_processes, terminate_pool
 
     pool = cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork"))
     future = pool.submit(_outlive_sigterm, 60.0)
@@ -323,7 +323,7 @@ def test_a_stopped_pool_leaves_no_worker_alive_even_one_that_survives_sigterm():
     assert len(processes) == 2
     started = time.monotonic()
     terminate_pool(pool, grace_seconds=0.5)
-    assert not any(p.is_alive() for p in processes)
+    assert running_processes(processes) == []  # every worker's sentinel says it ended
     assert time.monotonic() - started < 5.0
 
 

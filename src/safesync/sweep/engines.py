@@ -127,24 +127,35 @@ def terminate_pool(
     Each worker gets SIGTERM first: a worker in the middle of a run turns it into an
     interruption and writes what the run recorded (its ``summary.json`` names the signal). Such a
     worker then goes back to the pool's call queue, whose lock a worker ended while it was
-    waiting for work may hold forever, so every worker still alive when ``grace_seconds`` (for
+    waiting for work may hold forever, so every worker still running when ``grace_seconds`` (for
     all of them together) have passed is killed (SIGKILL): no worker outlives the pool and keeps
-    the sweep's terminal or pipes open.
+    the sweep's terminal or pipes open. A worker's end is read from its sentinel, which the
+    pool's own thread reaping the process does not hide (``is_alive`` can, for a moment).
     """
     if pool is None:
         return
     processes = list(getattr(pool, "_processes", {}).values())  # no public handle to them
     pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    deadline = time.monotonic() + grace_seconds
-    for process in processes:
-        process.join(timeout=max(0.0, deadline - time.monotonic()))
-    for process in processes:
-        if process.is_alive():
-            process.kill()
-            process.join(timeout=grace_seconds)
+    for process in running_processes(processes):
+        process.terminate()
+    for process in running_processes(processes, grace_seconds):
+        process.kill()
+    running_processes(processes, grace_seconds)
+
+
+def running_processes(processes: Sequence, wait_seconds: float = 0.0) -> list:
+    """The ``multiprocessing`` processes that have not ended after up to ``wait_seconds`` [s]
+    (returns as soon as all have ended)."""
+    from multiprocessing.connection import wait
+
+    deadline = time.monotonic() + wait_seconds
+    running = list(processes)
+    while running:
+        ended = wait([p.sentinel for p in running], max(0.0, deadline - time.monotonic()))
+        running = [p for p in running if p.sentinel not in ended]
+        if time.monotonic() >= deadline:
+            break
+    return running
 
 
 class ProcessEngine(Engine):
