@@ -350,3 +350,27 @@ def test_the_fork_servers_warm_up_runs_each_loop_and_starts_no_thread(tmp_path, 
     assert "safesync.sweep.worker_warm_up" in engines.WORKER_PRELOAD
     monkeypatch.setattr(worker_warm_up, "WARM_UP_EXPERIMENTS", ("no_such_experiment",))
     assert worker_warm_up.warm_up() is False  # skipped, not raised
+
+
+_FROM_STDIN = """
+from safesync.exceptions import InputError
+from safesync.sweep import SweepSpec, run_sweep
+grid = {{"grid": {{"delay.T": [0.1, 0.2]}}}}
+spec = SweepSpec.from_file({config!r}, ["simulation.duration=0.05"], grid)
+for engine in ("process", "batched"):
+    try:
+        run_sweep(spec, {out!r} + engine, engine=engine, workers=2, figures=False)
+    except InputError as exc:
+        print(engine, "refused:", exc)
+"""
+
+
+def test_a_pool_sweep_from_a_script_on_stdin_is_refused_with_what_to_do(tmp_path):
+    script = _FROM_STDIN.format(config=str(PLANAR), out=str(tmp_path / "sweep-"))
+    done = subprocess.run(
+        [sys.executable, "-"], input=script, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert [line.split(" refused: ")[0] for line in lines] == ["process", "batched"], lines
+    assert all("'<stdin>' is not a file" in line and "'serial'" in line for line in lines)

@@ -24,6 +24,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import sys
 import time
 import uuid
 from collections.abc import Iterator, Sequence
@@ -115,6 +116,29 @@ def _ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def worker_pool(workers: int, preload: Sequence[str]) -> cf.ProcessPoolExecutor:
+    """A pool of ``workers`` processes forked from a fork server that has imported ``preload``.
+
+    Raises:
+        InputError: The main script is not a file (a script read from stdin): each worker
+            starts by re-running it, and would die before its first run.
+    """
+    main = sys.modules.get("__main__")
+    main_file = getattr(main, "__file__", None)
+    if main_file and getattr(main, "__spec__", None) is None:  # a script, re-run by each worker
+        # resolved as multiprocessing resolves it
+        path = os.path.join(multiprocessing.process.ORIGINAL_DIR or os.getcwd(), main_file)
+        if not os.path.isfile(path):
+            raise InputError(
+                f"worker processes start by re-running the main script, and {main_file!r} is "
+                "not a file (a script read from stdin?): save the script to a file and run "
+                "that, or make the runs in this process (engine 'serial', or workers=1)"
+            )
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(preload))
+    return cf.ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts)
+
+
 #: Seconds the workers of a stopped pool have, together, to end after SIGTERM before SIGKILL.
 TERMINATE_GRACE_SECONDS = 5.0
 
@@ -174,11 +198,7 @@ class ProcessEngine(Engine):
         # A fork server that has imported the run's modules once forks every worker: a fresh
         # worker (at the start, or after a death) costs a fork, not an import of pinocchio
         # and numba; nothing of this process's state (threads, open clusters) is inherited.
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(list(WORKER_PRELOAD))
-        return cf.ProcessPoolExecutor(
-            self.workers, mp_context=context, initializer=_ignore_interrupts
-        )
+        return worker_pool(self.workers, WORKER_PRELOAD)
 
     @property
     def running(self) -> int:
@@ -348,10 +368,8 @@ class BatchedEngine(Engine):
                 yield execute_batch(chunk, self.threads)
                 self._running = 0
             return
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([*WORKER_PRELOAD, "safesync.sweep.batching"])
-        self._batches = cf.ProcessPoolExecutor(
-            min(self.workers, len(chunks)), mp_context=context, initializer=_ignore_interrupts
+        self._batches = worker_pool(
+            min(self.workers, len(chunks)), (*WORKER_PRELOAD, "safesync.sweep.batching")
         )
         pending = {self._batches.submit(execute_batch, c, self.threads): c for c in chunks}
         self._running = sum(len(c) for c in chunks)
