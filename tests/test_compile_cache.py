@@ -71,7 +71,7 @@ def test_old_folders_are_removed_and_a_subprocess_uses_the_same_folder(tmp_path)
         os.utime(base / name, (stamp, stamp))
     (base / "unrelated").mkdir()
     environ = {**os.environ, "SAFESYNC_CACHE_DIR": str(base)}
-    environ.pop("NUMBA_CACHE_DIR")
+    environ.pop("NUMBA_CACHE_DIR", None)
     script = (
         "import os, safesync, numba; print(os.environ['NUMBA_CACHE_DIR'], numba.config.CACHE_DIR)"
     )
@@ -88,7 +88,7 @@ def test_an_unwritable_base_leaves_numbas_own_cache(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
     environ = {**os.environ, "SAFESYNC_CACHE_DIR": str(blocker / "under")}
-    environ.pop("NUMBA_CACHE_DIR")
+    environ.pop("NUMBA_CACHE_DIR", None)
     script = "import os, safesync; print(os.environ.get('NUMBA_CACHE_DIR'))"
     out = subprocess.run(
         [sys.executable, "-c", script], env=environ, capture_output=True, text=True, check=True
