@@ -69,10 +69,9 @@ fault: the singularity-robust inverse handles it.
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
-from collections.abc import Sequence
-from typing import NamedTuple
+from collections.abc import Callable, Sequence
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -80,6 +79,17 @@ from safesync import setting_rules
 from safesync.control.joint_safety import JointSafety
 from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.control.safety_kernel import SafetyChecks, neutral_parameters
+from safesync.control.sample_gate import GateReference, ReceiveReport
+from safesync.control.supervisor_states import (
+    CONTROLLED_STATES,
+    SUPERVISOR_TABLE,
+    Action,
+    Event,
+    IllegalTransition,
+    Mode,
+    State,
+    Transition,
+)
 from safesync.control.synchronization_controller import (
     Measurement,
     StepDiagnostics,
@@ -89,7 +99,7 @@ from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_li
 from safesync.control.validation import float_vector
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
-from safesync.rules import is_real
+from safesync.rules import is_real, shown
 from safesync.simulation.closed_loop import FaultRecord
 
 #: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
@@ -97,15 +107,6 @@ DEFAULT_AGE_MARGIN_S = 0.2
 
 #: Rounding allowance [s] of the age check (t - stamp is a difference of two floats).
 AGE_TOLERANCE_S = 1e-9
-
-
-class Mode(enum.IntEnum):
-    """Supervisor mode (the integer is what the time series record)."""
-
-    RUNNING = 0
-    HOLDING = 1
-    STOPPED = 2
-
 
 class SupervisorFault(RuntimeFault):
     """Base class of the faults the supervisor detects itself."""
@@ -237,6 +238,88 @@ class SupervisorCounters:
         copy.__dict__.update(self.__dict__)
         return copy
 
+class HumanSampleGate(Protocol):
+    """What the supervisor needs of its sample gate (:class:`~safesync.control.sample_gate.SampleGate`
+    is one): the configured delay, the message counters, ``receive``, ``reference`` and
+    ``clear``."""
+
+    @property
+    def delay_s(self) -> float:
+        """The configured delay T [s]."""
+        ...
+
+    @property
+    def accepted(self) -> int:
+        """Messages accepted since construction."""
+        ...
+
+    @property
+    def rejected_non_finite(self) -> int:
+        """Messages rejected for a NaN/inf value."""
+        ...
+
+    @property
+    def rejected_shape(self) -> int:
+        """Malformed messages rejected."""
+        ...
+
+    @property
+    def rejected_stale(self) -> int:
+        """Duplicate, reordered or replayed messages rejected."""
+        ...
+
+    @property
+    def rejected_future(self) -> int:
+        """Messages stamped after the receive time rejected."""
+        ...
+
+    def receive(self, messages: Sequence[object], now_s: float | None = None) -> ReceiveReport:
+        """Validates and stores the messages that arrived by ``now_s`` [s]."""
+        ...
+
+    def reference(self, t: float) -> GateReference:
+        """The human state to use at t [s]: p_h(t - T), its freshness and age."""
+        ...
+
+    def clear(self, after_time_s: float) -> None:
+        """Forgets the stored samples; stamps <= ``after_time_s`` [s] are stale from then on."""
+        ...
+
+
+@dataclasses.dataclass(slots=True)
+class SupervisorStatus:
+    """The supervisor's own memory between ticks (the controller, gate, guard and checks keep
+    theirs): the state of the machine and what its transitions need.
+
+    Attributes:
+        state: The state (see :mod:`safesync.control.supervisor_states`).
+        fault: The fault of the current (or last) stop.
+        armed_at_s: Time of the last re-arm [s].
+        start_time_s: Time of the first tick [s] (None before it).
+        start_position: Task position p at the first tick [m], the start-up reference (None
+            before it, or when it was not finite).
+        holds: Consecutive periods without a fresh sample.
+        last_step_time_s: Time of the last accepted :meth:`SafetySupervisor.step` [s].
+        last_used_stamp_s: Newest stamp behind a reference the controller used [s].
+        last_finite_q: The last finite joint configuration.
+        q_stop: The configuration the stop holds (None unless stopped, or no finite q yet).
+        stop_kp: Position gains of the stop [N m/rad] (designed at q_stop, or the fixed ones).
+        stop_kd: Damping gains of the stop [N m s/rad].
+    """
+
+    state: State
+    stop_kp: np.ndarray
+    stop_kd: np.ndarray
+    fault: FaultRecord | None = None
+    armed_at_s: float = 0.0
+    start_time_s: float | None = None
+    start_position: np.ndarray | None = None
+    holds: int = 0
+    last_step_time_s: float | None = None
+    last_used_stamp_s: float | None = None
+    last_finite_q: np.ndarray | None = None
+    q_stop: np.ndarray | None = None
+
 
 class SupervisedOutput(NamedTuple):
     """Result of one :meth:`SafetySupervisor.step`.
@@ -254,6 +337,9 @@ class SupervisedOutput(NamedTuple):
         sample_age_s: t - newest accepted stamp [s] (inf before any sample).
         used_stamp_s: Newest stamp of the data behind the reference used (None if no data);
             never decreases.
+        state: The state after the step.
+        transitions: The rows of the transition table taken during the step, in order (empty
+            while stopped and nothing happens).
     """
 
     torque: np.ndarray
@@ -267,18 +353,55 @@ class SupervisedOutput(NamedTuple):
     adapted: bool
     sample_age_s: float
     used_stamp_s: float | None
+    state: State
+    transitions: tuple[Transition, ...]
+
+
+class _Inputs(NamedTuple):
+    """The checked inputs of one tick (float64 vectors of the robot's sizes)."""
+
+    t: float
+    q: np.ndarray
+    qdot: np.ndarray
+    position: np.ndarray
+    messages: Sequence[object]
+    finite: bool
+
+
+class _Checked(NamedTuple):
+    """A reference that passed the checks: whether the velocity brake is engaged."""
+
+    braking: bool
+
+
+class _Choice(NamedTuple):
+    """The reference a controlled tick uses.
+
+    Attributes:
+        sample: p_h(t - T) (or the start pose, or p itself for a non-finite held sample).
+        startup: The start pose before the first sample (no age check, no stamp).
+    """
+
+    sample: HumanSample
+    startup: bool
 
 
 class SafetySupervisor:
-    """Modes, faults, the controlled stop and re-arm around the synchronization controller.
+    """States, faults, the controlled stop and re-arm around the synchronization controller.
+
+    An explicit state machine (:mod:`safesync.control.supervisor_states`): every state change
+    is a row of :data:`~safesync.control.supervisor_states.TRANSITIONS`, taken through
+    :meth:`_take`, which runs the row's action (one method per :class:`Action`).
 
     Args:
         controller: The controller (its state advances in place).
-        gate: The sample gate (a :class:`~safesync.control.sample_gate.SampleGate` or an object
-            with the same ``receive``/``reference``/``clear`` interface and counters).
+        gate: The sample gate (a :class:`~safesync.control.sample_gate.SampleGate`, or any
+            :class:`HumanSampleGate`).
         settings: Safety settings.
         torque_limits: Per-joint torque limits [N m] actually applied (the URDF effort limits
             or ``settings.torque_limits``; see :func:`resolve_torque_limits`).
+        joint_safety: Velocity limits, brake, stop law and margin horizon, or None (the
+            current margin, no speed test, no brake, the fixed stop gains).
 
     Raises:
         InputError: Inconsistent sizes or settings.
@@ -287,7 +410,7 @@ class SafetySupervisor:
     def __init__(
         self,
         controller: SynchronizationController,
-        gate: object,
+        gate: HumanSampleGate,
         settings: SafetySettings,
         torque_limits: np.ndarray,
         joint_safety: JointSafety | None = None,
@@ -315,7 +438,7 @@ class SafetySupervisor:
         """The per-tick predicted margin, speed stop test and velocity brake (one compiled
         call, :mod:`safesync.control.safety_kernel`); without ``joint_safety`` the current
         margin, no speed test, no brake."""
-        self.delay_s = float(gate.delay_s)  # type: ignore[attr-defined]
+        self.delay_s = float(gate.delay_s)
         self.max_age_s = settings.resolved_max_age_s(self.delay_s)
         if self.max_age_s < self.delay_s:
             raise InputError(
@@ -327,39 +450,26 @@ class SafetySupervisor:
             raise InputError(
                 f"safety.torque_limits: expected {n} limits, got {self.guard.limits.size}"
             )
-        self.stop_kp = _vector_or_scalar(settings.stop_kp, n, "stop_kp")
-        self.stop_kd = _vector_or_scalar(settings.stop_kd, n, "stop_kd")
-        self._fixed_stop = (self.stop_kp.copy(), self.stop_kd.copy())
-        for name, box, size, initial in (
-            ("zeta_j", settings.zeta_j_box, controller.kinematic.size, controller.state.zeta_j),
-            ("zeta_y", settings.zeta_y_box, controller.dynamic.size, controller.state.zeta_y),
-        ):
-            if box is None:
-                continue
-            if box.lower.shape != (size,) or box.upper.shape != (size,):
-                raise InputError(
-                    f"safety.projection.{name}: expected {size} bounds for this robot, got "
-                    f"{box.lower.size}"
-                )
-            if not box.contains(initial):
-                raise InputError(
-                    f"safety.projection.{name}: the initial estimate {initial.tolist()} is not "
-                    "inside the box"
-                )
+        fixed_kp = _vector_or_scalar(settings.stop_kp, n, "stop_kp")
+        fixed_kd = _vector_or_scalar(settings.stop_kd, n, "stop_kd")
+        self._fixed_stop = (fixed_kp.copy(), fixed_kd.copy())
+        _check_boxes(controller, settings)
         self.projection = EstimateProjection(settings.zeta_j_box, settings.zeta_y_box)
         self.counters = SupervisorCounters()
         self.faults: list[FaultRecord] = []
-        self.mode = Mode.RUNNING
-        self._fault: FaultRecord | None = None
-        self._armed = False
-        self._armed_at = 0.0
-        self._start_time: float | None = None
-        self._start_position: np.ndarray | None = None
-        self._seen_data = False
-        self._holds = 0
-        self._last_used_stamp: float | None = None
-        self._last_finite_q: np.ndarray | None = None
-        self._q_stop: np.ndarray | None = None
+        self.table = SUPERVISOR_TABLE
+        """The transition table the supervisor takes every state change through."""
+        self.status = SupervisorStatus(State.STARTING, fixed_kp, fixed_kd)
+        """The supervisor's memory between ticks (the state of the machine included)."""
+        self._taken: list[Transition] = []
+        self._actions: dict[Action, Callable[[float, RuntimeFault | None], None]] = {
+            Action.STOP: self._stop,
+            Action.REARM: self._rearm,
+            Action.RESUME: self._resume,
+            Action.WAIT: self._wait,
+            Action.RUN: self._run,
+            Action.HOLD: self._hold,
+        }
         self._gravity_regressor = np.empty((n, controller.dynamic.size))
         self._zeros = np.zeros(n)
         self._nan_torque = np.full(n, np.nan)
@@ -367,19 +477,100 @@ class SafetySupervisor:
     # ------------------------------------------------------------------ state
 
     @property
+    def state(self) -> State:
+        """The state of the machine."""
+        return self.status.state
+
+    @property
+    def mode(self) -> Mode:
+        """The mode of the state (what the series ``mode`` records)."""
+        return self.status.state.mode
+
+    @property
     def fault(self) -> FaultRecord | None:
-        """The fault of the current stop (None unless STOPPED)."""
-        return self._fault if self.mode == Mode.STOPPED else None
+        """The fault of the current stop (None unless STOPPED or ARMED)."""
+        return self.status.fault if self.status.state.stopped else None
 
     @property
     def armed(self) -> bool:
-        """Whether a stopped supervisor was re-armed and waits for fresh data."""
-        return self._armed
+        """Whether a stopped supervisor was re-armed and waits for fresh data (ARMED)."""
+        return self.status.state is State.ARMED
 
     @property
     def q_stop(self) -> np.ndarray | None:
-        """The joint position held by the current stop (None unless STOPPED)."""
-        return None if self._q_stop is None else self._q_stop.copy()
+        """The joint position held by the current stop (None unless stopped)."""
+        q_stop = self.status.q_stop
+        return None if q_stop is None else q_stop.copy()
+
+    @property
+    def stop_kp(self) -> np.ndarray:
+        """Position gains of the controlled stop [N m/rad]."""
+        return self.status.stop_kp
+
+    @property
+    def stop_kd(self) -> np.ndarray:
+        """Damping gains of the controlled stop [N m s/rad]."""
+        return self.status.stop_kd
+
+    # ------------------------------------------------------------------ transitions
+
+    def _take(self, event: Event, t: float, fault: RuntimeFault | None = None) -> None:
+        """Takes the table's row of ``event`` in the current state: the state becomes the
+        row's target and the row's action runs (``fault``: the cause of a stop).
+
+        Raises:
+            IllegalTransition: No such row (a defect of the supervisor, not of its input).
+        """
+        row = self.table.take(self.status.state, event)
+        self.status.state = row.target
+        self._taken.append(row)
+        self._actions[row.action](t, fault)
+
+    def _stop(self, t: float, fault: RuntimeFault | None) -> None:
+        """Action STOP: records the fault and holds the last finite q (q_stop)."""
+        if fault is None:
+            raise IllegalTransition("a stop needs its fault")
+        status = self.status
+        record = FaultRecord(type(fault).__name__, str(fault), float(t))
+        self.faults.append(record)
+        status.fault = record
+        status.holds = 0
+        self.checks.reset()
+        self.counters.stops += 1
+        last = status.last_finite_q
+        status.q_stop = None if last is None else last.copy()
+        self._design_stop()
+
+    def _rearm(self, t: float, fault: RuntimeFault | None) -> None:
+        """Action REARM: clears the gate (stamps <= t stale: no replay) and the controller's
+        transients (ICL window, previous qdot_r)."""
+        self.gate.clear(t)
+        self.controller.reset_transients()
+        self.status.armed_at_s = float(t)
+        self.status.holds = 0
+        self.counters.rearms += 1
+
+    def _resume(self, t: float, fault: RuntimeFault | None) -> None:
+        """Action RESUME: the stop is over (q_stop and the fault forgotten)."""
+        status = self.status
+        status.q_stop = None
+        status.fault = None
+        status.holds = 0
+
+    def _wait(self, t: float, fault: RuntimeFault | None) -> None:
+        """Action WAIT: a start-up tick on the start pose."""
+        self.status.holds = 0
+        self.counters.startup_steps += 1
+
+    def _run(self, t: float, fault: RuntimeFault | None) -> None:
+        """Action RUN: a tick on fresh data ends any run of holds."""
+        self.status.holds = 0
+
+    def _hold(self, t: float, fault: RuntimeFault | None) -> None:
+        """Action HOLD: one more consecutive period without a fresh sample."""
+        self.status.holds += 1
+        c = self.counters
+        c.max_consecutive_holds = max(c.max_consecutive_holds, self.status.holds)
 
     # ------------------------------------------------------------------ helpers
 
@@ -396,8 +587,8 @@ class SafetySupervisor:
                 error[i] = target[k] - q[k]
         return error
 
-    def _stop_torque(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """tau = G-hat(q) + Kp (q_stop - q) - Kd qdot (NaN if q is not finite); G-hat the
+    def _stop_torque(self, q_stop: np.ndarray, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """tau = G-hat(q) + Kp (q_stop - q) - Kd qdot [N m] (NaN if q is not finite); G-hat the
         nominal gravity of the joint safety record, else the controller's estimate
         W_y(q, 0, 0, 0) zeta_y-hat."""
         if not (np.isfinite(q).all() and np.isfinite(qdot).all()):
@@ -409,29 +600,19 @@ class SafetySupervisor:
             zeros = self._zeros
             self.controller.dynamic.regressor_into(q, zeros, zeros, zeros, self._gravity_regressor)
             torque = self._gravity_regressor @ self.controller.state.zeta_y
-        torque += self.stop_kp * self._joint_error(self._q_stop, q)
-        torque -= self.stop_kd * qdot
+        torque += self.status.stop_kp * self._joint_error(q_stop, q)
+        torque -= self.status.stop_kd * qdot
         return torque
-
-    def _enter_stop(self, t: float, error: RuntimeFault) -> None:
-        record = FaultRecord(type(error).__name__, str(error), float(t))
-        self.faults.append(record)
-        self._fault = record
-        self.mode = Mode.STOPPED
-        self._armed = False
-        self._holds = 0
-        self.checks.reset()
-        self.counters.stops += 1
-        last = self._last_finite_q
-        self._q_stop = None if last is None else last.copy()
-        self._design_stop()
 
     def _design_stop(self) -> None:
         """The critically damped stop gains at q_stop (the fixed gains without a nominal model)."""
         gains = None
-        if self.joint_safety is not None and self._q_stop is not None:
-            gains = self.joint_safety.stop_gains(self._q_stop)
-        self.stop_kp, self.stop_kd = self._fixed_stop if gains is None else (gains.kp, gains.kd)
+        status = self.status
+        if self.joint_safety is not None and status.q_stop is not None:
+            gains = self.joint_safety.stop_gains(status.q_stop)
+        status.stop_kp, status.stop_kd = (
+            self._fixed_stop if gains is None else (gains.kp, gains.kd)
+        )
 
     def _speed_fault(self, t: float, qdot: np.ndarray, joint: int) -> JointSpeedFault:
         """The fault of a joint whose predicted speed (in the checks' outputs) is over the limit."""
@@ -444,6 +625,17 @@ class SafetySupervisor:
             f"{p.velocity_limits[joint]:.4g} rad/s (now {qdot[joint]:.4g} rad/s) at t = {t:.4f} s"
         )
 
+    def _margin_fault(self, t: float, margin: float, error: np.ndarray) -> BarrierMarginFault:
+        """The fault of a (predicted) barrier margin below ``barrier_margin_stop``."""
+        what = "barrier margin" if self.joint_safety is None else "predicted barrier margin"
+        with np.errstate(invalid="ignore", divide="ignore"):
+            axis = int(np.argmax(np.abs(error) / self.bounds))
+        return BarrierMarginFault(
+            f"{what} {margin:.4g} < barrier_margin_stop = "
+            f"{self.settings.barrier_margin_stop:g} at t = {t:.4f} s on axis {axis}: "
+            f"|e_pT| = {abs(error[axis]):.6g} m, k_m = {self.bounds[axis]:.6g} m"
+        )
+
     def _braked(self, torque: np.ndarray, engaged: bool) -> np.ndarray:
         """torque - b, the velocity brake the checks wrote (:mod:`safesync.control.velocity_guard`),
         or the torque itself when the brake is not engaged."""
@@ -451,11 +643,11 @@ class SafetySupervisor:
 
     def _sync_gate_counters(self) -> None:
         gate, c = self.gate, self.counters
-        c.accepted = int(gate.accepted)  # type: ignore[attr-defined]
-        c.rejected_non_finite = int(gate.rejected_non_finite)  # type: ignore[attr-defined]
-        c.rejected_shape = int(gate.rejected_shape)  # type: ignore[attr-defined]
-        c.rejected_stale = int(gate.rejected_stale)  # type: ignore[attr-defined]
-        c.rejected_future = int(getattr(gate, "rejected_future", 0))
+        c.accepted = int(gate.accepted)
+        c.rejected_non_finite = int(gate.rejected_non_finite)
+        c.rejected_shape = int(gate.rejected_shape)
+        c.rejected_stale = int(gate.rejected_stale)
+        c.rejected_future = int(gate.rejected_future)
 
     def _count_guard(self, guarded: GuardedTorque) -> None:
         c = self.counters
@@ -468,68 +660,81 @@ class SafetySupervisor:
 
     def _output(
         self,
-        mode: Mode,
         guarded: GuardedTorque,
         unguarded: np.ndarray,
         diagnostics: StepDiagnostics | None,
         reference: HumanSample | None,
         adapted: bool,
         age: float,
-        used: float | None,
     ) -> SupervisedOutput:
         c = self.counters
+        state = self.status.state
+        mode = state.mode
         if mode == Mode.RUNNING:
             c.running_steps += 1
         elif mode == Mode.HOLDING:
             c.holding_steps += 1
         else:
             c.stopped_steps += 1
+        c.steps += 1
         return SupervisedOutput(
-            guarded.torque,
-            mode,
-            self.fault,
-            diagnostics,
-            c.snapshot(),
-            reference,
-            unguarded,
-            guarded,
-            adapted,
-            age,
-            used,
+            torque=guarded.torque,
+            mode=mode,
+            fault=self.fault,
+            diagnostics=diagnostics,
+            counters=c.snapshot(),
+            reference=reference,
+            unguarded_torque=unguarded,
+            guard=guarded,
+            adapted=adapted,
+            sample_age_s=age,
+            used_stamp_s=self.status.last_used_stamp_s,
+            state=state,
+            transitions=tuple(self._taken),
         )
 
-    def _stopped_step(
-        self, t: float, q: np.ndarray, qdot: np.ndarray, age: float, fresh: bool
-    ) -> SupervisedOutput:
-        if self._q_stop is None and np.isfinite(q).all():
-            self._q_stop = np.array(q, dtype=float)
+    def _stopped_step(self, inputs: _Inputs, age: float) -> SupervisedOutput:
+        """A tick of the controlled stop: the stop law through the brake and the guard."""
+        status = self.status
+        q, qdot = inputs.q, inputs.qdot
+        if status.q_stop is None and np.isfinite(q).all():
+            status.q_stop = np.array(q, dtype=float)
             self._design_stop()
-        unguarded = self._stop_torque(q, qdot) if self._q_stop is not None else self._nan_torque
+        q_stop = status.q_stop
+        unguarded = self._nan_torque if q_stop is None else self._stop_torque(q_stop, q, qdot)
         guarded = self.guard.apply(self._braked(unguarded, self.checks.brake(qdot)))
         self._count_guard(guarded)
-        self.counters.steps += 1
-        return self._output(
-            Mode.STOPPED, guarded, unguarded, None, None, False, age, self._last_used_stamp
-        )
+        return self._output(guarded, unguarded, None, None, False, age)
 
     # ------------------------------------------------------------------ the step
 
-    def _checked_inputs(self, t, q, qdot, position, messages):
+    def _checked_inputs(
+        self, t: float, q: object, qdot: object, position: object, messages: object
+    ) -> _Inputs:
         """The inputs of :meth:`step` as floats and float vectors of the robot's sizes, before
         anything (Pinocchio included) sees them."""
-        if not is_real(t):
-            raise InputError(f"SafetySupervisor.step: t must be a real number [s], got {t!r}")
+        name = "SafetySupervisor.step"
+        time = _finite_time(t, name)
+        last = self.status.last_step_time_s
+        if last is not None and not time > last:
+            raise InputError(
+                f"{name}: t must increase from step to step, got t = {time!r} s after the step "
+                f"at t = {last!r} s"
+            )
         structure = self.controller.kinematic.structure
         m = len(self.controller.kinematic.task_axes)
-        q = float_vector(q, "SafetySupervisor.step: q", structure.nq)
-        qdot = float_vector(qdot, "SafetySupervisor.step: qdot", self._n)
-        position = float_vector(position, "SafetySupervisor.step: position", m)
+        q = float_vector(q, f"{name}: q", structure.nq)
+        qdot = float_vector(qdot, f"{name}: qdot", self._n)
+        position = float_vector(position, f"{name}: position", m)
         if isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence):
             raise InputError(
-                "SafetySupervisor.step: messages must be a sequence of HumanMessage (a list, "
-                f"possibly empty), got {messages!r}"
+                f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
+                f"got {messages!r}"
             )
-        return float(t), q, qdot, position, messages
+        finite = bool(
+            np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(position).all()
+        )
+        return _Inputs(time, q, qdot, position, messages, finite)
 
     def step(
         self,
@@ -542,162 +747,172 @@ class SafetySupervisor:
         """One supervised control tick.
 
         Args:
-            t: Time [s] (non-decreasing between calls).
-            q: Joint configuration (Pinocchio layout).
-            qdot: Joint velocities [rad/s].
-            position: Measured task position p(t) [m].
+            t: Time [s], finite, increasing from call to call.
+            q: Joint configuration (Pinocchio layout), real numbers.
+            qdot: Joint velocities [rad/s], real numbers.
+            position: Measured task position p(t) [m], real numbers.
             messages: The human messages that arrived since the previous tick (unvalidated).
 
         Returns:
             The guarded torque and what happened (see :class:`SupervisedOutput`).
 
         Raises:
-            InputError: ``t`` not a real number, ``q``, ``qdot`` or ``position`` not numeric
-                vectors of the robot's sizes, ``messages`` not a sequence; the supervisor's
-                state is unchanged (NaN/inf values are not errors: they stop the arm as a
-                ``NonFiniteState`` fault).
+            InputError: ``t`` not a finite real number or not after the previous step's, ``q``,
+                ``qdot`` or ``position`` not vectors of real numbers (int or float: booleans and
+                complex numbers are refused) of the robot's sizes, ``messages`` not a sequence;
+                the supervisor's state is unchanged (NaN/inf values in q, qdot or p are not
+                errors: they stop the arm as a ``NonFiniteState`` fault).
         """
-        t, q, qdot, position, messages = self._checked_inputs(t, q, qdot, position, messages)
-        self.gate.receive(messages, now_s=t)  # type: ignore[attr-defined]
+        inputs = self._checked_inputs(t, q, qdot, position, messages)
+        self._taken.clear()
+        t = inputs.t
+        self.status.last_step_time_s = t
+        self.gate.receive(inputs.messages, now_s=t)
         self._sync_gate_counters()
-        finite_state = bool(
-            np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(position).all()
-        )
-        if finite_state:
-            if self._last_finite_q is None:
-                self._last_finite_q = q.copy()
-            else:
-                self._last_finite_q[:] = q
-        if self._start_time is None:
-            self._start_time = t
-            if finite_state:
-                self._start_position = position.copy()
-        reference = self.gate.reference(t)  # type: ignore[attr-defined]
+        self._note_robot_state(inputs)
+        reference = self.gate.reference(t)
         age = float(reference.age_s)
+        self._supervise_the_stop(inputs, reference)
+        if self.status.state.stopped:
+            return self._stopped_step(inputs, age)
+        choice = self._choose_reference(inputs, reference)
+        checked = None if choice is None else self._check_reference(inputs, choice, reference)
+        if choice is None or checked is None:
+            return self._stopped_step(inputs, age)
+        return self._controlled_step(inputs, choice, checked, reference)
 
-        if self.mode != Mode.STOPPED and not finite_state:
-            self._enter_stop(
-                t,
-                NonFiniteState(
-                    f"non-finite robot state at t = {t:.4f} s (q = {q.tolist()}, "
-                    f"qdot = {qdot.tolist()})"
-                ),
+    def _note_robot_state(self, inputs: _Inputs) -> None:
+        """Keeps the last finite q (the stop holds it) and, at the first tick, the start pose."""
+        status = self.status
+        if inputs.finite:
+            if status.last_finite_q is None:
+                status.last_finite_q = inputs.q.copy()
+            else:
+                status.last_finite_q[:] = inputs.q
+        if status.start_time_s is None:
+            status.start_time_s = inputs.t
+            if inputs.finite:
+                status.start_position = inputs.position.copy()
+
+    def _supervise_the_stop(self, inputs: _Inputs, reference: GateReference) -> None:
+        """NON_FINITE_STATE in a controlled state; RESUME or REARM_TIMEOUT when ARMED."""
+        t, status = inputs.t, self.status
+        if status.state in CONTROLLED_STATES and not inputs.finite:
+            fault = NonFiniteState(
+                f"non-finite robot state at t = {t:.4f} s (q = {inputs.q.tolist()}, "
+                f"qdot = {inputs.qdot.tolist()})"
             )
-        if self.mode == Mode.STOPPED:
-            if self._armed and finite_state:
-                if reference.fresh and reference.sample is not None:
-                    self._armed = False
-                    self.mode = Mode.RUNNING
-                    self._q_stop = None
-                    self._fault = None
-                    self._holds = 0
-                elif t - self._armed_at > self.max_age_s:
-                    self._armed = False
-                    self._enter_stop(
-                        t,
-                        SampleTimeout(
-                            f"no fresh human sample within max_age_s = {self.max_age_s:g} s "
-                            f"of the re-arm at t = {self._armed_at:.4f} s"
-                        ),
-                    )
-            if self.mode == Mode.STOPPED:
-                return self._stopped_step(t, q, qdot, age, reference.fresh)
+            self._take(Event.NON_FINITE_STATE, t, fault)
+        if status.state is not State.ARMED or not inputs.finite:
+            return
+        if reference.fresh and reference.sample is not None:
+            self._take(Event.RESUME, t)
+        elif t - status.armed_at_s > self.max_age_s:
+            fault = SampleTimeout(
+                f"no fresh human sample within max_age_s = {self.max_age_s:g} s of the re-arm "
+                f"at t = {status.armed_at_s:.4f} s"
+            )
+            self._take(Event.REARM_TIMEOUT, t, fault)
 
-        # Choose the reference: fresh data, a held/extrapolated sample, or the start pose.
+    def _choose_reference(self, inputs: _Inputs, reference: GateReference) -> _Choice | None:
+        """The reference of a controlled tick: the start pose (STARTING, AWAITING_FIRST_SAMPLE),
+        fresh data (FRESH_SAMPLE) or a held sample (NO_FRESH_SAMPLE); None after a stop
+        (SAMPLE_LOST, STARTUP_TIMEOUT, HOLD_TIMEOUT)."""
+        t, status = inputs.t, self.status
         sample = reference.sample
-        startup = False
         if sample is None:
-            if self._seen_data or self._start_position is None:
-                self._enter_stop(t, SampleTimeout(f"no human sample at t = {t:.4f} s"))
-                return self._stopped_step(t, q, qdot, age, False)
-            waited = t - self._start_time
-            if waited > self.max_age_s:
-                self._enter_stop(
-                    t,
-                    SampleTimeout(
-                        f"no human sample received within max_age_s = {self.max_age_s:g} s of "
-                        f"the start (t = {t:.4f} s)"
-                    ),
-                )
-                return self._stopped_step(t, q, qdot, age, False)
-            startup = True
-            sample = HumanSample(t, self._start_position.copy(), self._zeros, self._zeros)
-            fresh = True
-        else:
-            self._seen_data = True
-            fresh = bool(reference.fresh)
-            newest = reference.newest_stamp_s
-            last = self._last_used_stamp
-            if last is not None and newest is not None and newest < last:
-                fresh = False  # the gate guarantees this never happens
-            if not (
-                np.isfinite(sample.position).all()
-                and np.isfinite(sample.velocity).all()
-                and np.isfinite(sample.acceleration).all()
-            ):
-                fresh = False  # defensive: the gate only serves finite samples
-                sample = HumanSample(t, np.array(position, dtype=float), self._zeros, self._zeros)
+            return self._start_pose(t)
+        fresh = bool(reference.fresh)
+        newest, last = reference.newest_stamp_s, status.last_used_stamp_s
+        if last is not None and newest is not None and newest < last:
+            fresh = False  # the gate guarantees this never happens
+        if not (
+            np.isfinite(sample.position).all()
+            and np.isfinite(sample.velocity).all()
+            and np.isfinite(sample.acceleration).all()
+        ):
+            fresh = False  # defensive: the gate only serves finite samples
+            sample = HumanSample(t, np.array(inputs.position, dtype=float), self._zeros, self._zeros)
         if fresh:
-            self._holds = 0
-            mode = Mode.RUNNING
-            if startup:
-                self.counters.startup_steps += 1
+            self._take(Event.FRESH_SAMPLE, t)
+        elif status.holds + 1 > self.settings.max_hold:
+            fault = SampleTimeout(
+                f"no fresh human sample for {status.holds + 1} control periods "
+                f"(max_hold = {self.settings.max_hold}) at t = {t:.4f} s"
+            )
+            self._take(Event.HOLD_TIMEOUT, t, fault)
+            return None
         else:
-            self._holds += 1
-            if self._holds > self.settings.max_hold:
-                self._enter_stop(
-                    t,
-                    SampleTimeout(
-                        f"no fresh human sample for {self._holds} control periods "
-                        f"(max_hold = {self.settings.max_hold}) at t = {t:.4f} s"
-                    ),
-                )
-                return self._stopped_step(t, q, qdot, age, False)
-            c = self.counters
-            c.max_consecutive_holds = max(c.max_consecutive_holds, self._holds)
-            mode = Mode.HOLDING
-        if not startup and age > self.max_age_s + AGE_TOLERANCE_S:
-            self._enter_stop(
-                t,
-                StaleSample(
-                    f"human sample age {age:.4f} s > max_age_s = {self.max_age_s:g} s at "
-                    f"t = {t:.4f} s (newest stamp {reference.newest_stamp_s})"
-                ),
-            )
-            return self._stopped_step(t, q, qdot, age, False)
+            self._take(Event.NO_FRESH_SAMPLE, t)
+        return _Choice(sample, startup=False)
 
-        # The BLF is only evaluated well inside its domain: stop before the bound. With a
-        # JointSafety record the margin is the one predicted a horizon ahead (never above the
-        # current one), so the stop begins while the margin is still positive; the same call
-        # tests the predicted joint speeds and computes the velocity brake.
-        error = np.ascontiguousarray(sample.position - position, dtype=np.float64)
-        margin, speed_joint, braking = self.checks.check(error, qdot)
+    def _start_pose(self, t: float) -> _Choice | None:
+        """Without a sample: the start pose while STARTING within ``max_age_s`` of the start,
+        else a stop (SAMPLE_LOST after data, STARTUP_TIMEOUT)."""
+        status = self.status
+        start_time, start_position = status.start_time_s, status.start_position
+        if status.state is not State.STARTING or start_time is None or start_position is None:
+            # after data (the gate was cleared), or STARTING without a finite first tick, which
+            # NON_FINITE_STATE has already stopped: no row, so _take refuses it
+            self._take(Event.SAMPLE_LOST, t, SampleTimeout(f"no human sample at t = {t:.4f} s"))
+            return None
+        if t - start_time > self.max_age_s:
+            fault = SampleTimeout(
+                f"no human sample received within max_age_s = {self.max_age_s:g} s of the start "
+                f"(t = {t:.4f} s)"
+            )
+            self._take(Event.STARTUP_TIMEOUT, t, fault)
+            return None
+        self._take(Event.AWAITING_FIRST_SAMPLE, t)
+        return _Choice(HumanSample(t, start_position.copy(), self._zeros, self._zeros), True)
+
+    def _check_reference(
+        self, inputs: _Inputs, choice: _Choice, reference: GateReference
+    ) -> _Checked | None:
+        """The checks of the reference about to be used; None after a stop (STALE_SAMPLE,
+        JOINT_SPEED, BARRIER_MARGIN).
+
+        The BLF is only evaluated well inside its domain: stop before the bound. With a
+        JointSafety record the margin is the one predicted a horizon ahead (never above the
+        current one), so the stop begins while the margin is still positive; the same call
+        tests the predicted joint speeds and computes the velocity brake (in the checks'
+        outputs).
+        """
+        t = inputs.t
+        age = float(reference.age_s)
+        if not choice.startup and age > self.max_age_s + AGE_TOLERANCE_S:
+            fault = StaleSample(
+                f"human sample age {age:.4f} s > max_age_s = {self.max_age_s:g} s at "
+                f"t = {t:.4f} s (newest stamp {reference.newest_stamp_s})"
+            )
+            self._take(Event.STALE_SAMPLE, t, fault)
+            return None
+        error = np.ascontiguousarray(choice.sample.position - inputs.position, dtype=np.float64)
+        margin, speed_joint, braking = self.checks.check(error, inputs.qdot)
         if speed_joint >= 0:
-            self._enter_stop(t, self._speed_fault(t, qdot, speed_joint))
-            return self._stopped_step(t, q, qdot, age, False)
+            self._take(Event.JOINT_SPEED, t, self._speed_fault(t, inputs.qdot, speed_joint))
+            return None
         if not margin >= self.settings.barrier_margin_stop:
-            what = "barrier margin" if self.joint_safety is None else "predicted barrier margin"
-            with np.errstate(invalid="ignore", divide="ignore"):
-                axis = int(np.argmax(np.abs(error) / self.bounds))
-            self._enter_stop(
-                t,
-                BarrierMarginFault(
-                    f"{what} {margin:.4g} < barrier_margin_stop = "
-                    f"{self.settings.barrier_margin_stop:g} at t = {t:.4f} s on axis {axis}: "
-                    f"|e_pT| = {abs(error[axis]):.6g} m, k_m = {self.bounds[axis]:.6g} m"
-                ),
-            )
-            return self._stopped_step(t, q, qdot, age, False)
+            self._take(Event.BARRIER_MARGIN, t, self._margin_fault(t, margin, error))
+            return None
+        return _Checked(braking)
 
-        # The controller's command (adaptation only while running), the guard, then the commit:
-        # an adaptive step whose torque the guard limited commits without adapting.
-        adapt = mode == Mode.RUNNING
+    def _controlled_step(
+        self, inputs: _Inputs, choice: _Choice, checked: _Checked, reference: GateReference
+    ) -> SupervisedOutput:
+        """The controller's command (adaptation only while RUNNING or STARTING), the brake and
+        the guard, then the commit: an adaptive step whose torque the guard limited commits
+        without adapting (anti-windup). A controller fault stops (CONTROLLER_FAULT)."""
+        t, sample = inputs.t, choice.sample
+        adapt = self.status.state.mode == Mode.RUNNING
         controller = self.controller
         try:
-            out = controller.compute(Measurement(t, q, qdot, position, sample))
+            measurement = Measurement(t, inputs.q, inputs.qdot, inputs.position, sample)
+            out = controller.compute(measurement)
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
-            self._enter_stop(t, exc)
-            return self._stopped_step(t, q, qdot, age, False)
+            self._take(Event.CONTROLLER_FAULT, t, exc)
+            return self._stopped_step(inputs, float(reference.age_s))
+        braking = checked.braking
         braked = self._braked(out.torque, braking)
         guarded = self.guard.apply(braked)
         if braking:
@@ -718,24 +933,17 @@ class SafetySupervisor:
         diagnostics = out.diagnostics._replace(
             min_eigenvalue=float(state.min_eigenvalue[0]), stack_size=int(state.stack_size[0])
         )
-        if not startup and reference.newest_stamp_s is not None:
-            self._last_used_stamp = float(reference.newest_stamp_s)
-        c.steps += 1
+        if not choice.startup and reference.newest_stamp_s is not None:
+            self.status.last_used_stamp_s = float(reference.newest_stamp_s)
         return self._output(
-            mode,
-            guarded,
-            out.torque,
-            diagnostics,
-            sample,
-            adapted,
-            age,
-            self._last_used_stamp,
+            guarded, out.torque, diagnostics, sample, adapted, float(reference.age_s)
         )
 
     # ------------------------------------------------------------------ re-arm
 
-    def rearm(self, t: float) -> None:
-        """Re-arms a stopped supervisor; it resumes on the first fresh sample stamped after t.
+    def rearm(self, t: float) -> Transition:
+        """Re-arms a stopped supervisor (STOPPED -> ARMED); it resumes on the first fresh
+        sample stamped after t.
 
         Clears the gate (queued samples are dropped, stamps <= t become stale: no replay),
         resets the controller's transients (ICL window, previous qdot_r) and keeps holding
@@ -743,25 +951,76 @@ class SafetySupervisor:
         with a ``SampleTimeout``.
 
         Args:
-            t: Current time [s].
+            t: Current time [s]: finite, not before the last step (the time of the step it
+                precedes, or of the last one).
+
+        Returns:
+            The transition taken (REARM).
 
         Raises:
-            InputError: If the supervisor is not stopped, or the last robot state was not
-                finite (the cause of a ``NonFiniteState`` stop is still there).
+            InputError: ``t`` not a finite real number or before the last step; the supervisor
+                not STOPPED (or already ARMED); no finite robot state to hold (the cause of a
+                ``NonFiniteState`` stop is still there). The state is unchanged.
         """
-        if self.mode != Mode.STOPPED:
+        name = "SafetySupervisor.rearm"
+        time = _finite_time(t, name)
+        status = self.status
+        last = status.last_step_time_s
+        if last is not None and time < last:
             raise InputError(
-                f"rearm at t = {t:.4f} s: the supervisor is {self.mode.name}, not STOPPED"
+                f"{name}: t = {time!r} s is before the last step at t = {last!r} s; re-arm at "
+                "the current time (>= the last step's)"
             )
-        if self._last_finite_q is None or self._q_stop is None:
-            raise InputError(f"rearm at t = {t:.4f} s: no finite robot state to resume from")
-        self.gate.clear(t)  # type: ignore[attr-defined]
-        self.controller.reset_transients()
-        self._armed = True
-        self._armed_at = float(t)
-        self._holds = 0
-        self.counters.rearms += 1
+        if not status.state.stopped:
+            raise InputError(
+                f"{name} at t = {time:.4f} s: the supervisor is {status.state.name} (mode "
+                f"{self.mode.name}), not STOPPED or ARMED: only a stopped supervisor can be "
+                "re-armed"
+            )
+        if status.last_finite_q is None or status.q_stop is None:
+            raise InputError(f"{name} at t = {time:.4f} s: no finite robot state to resume from")
+        self._taken.clear()
+        self._take(Event.REARM, time)
+        return self._taken[0]
 
+
+def _check_boxes(controller: SynchronizationController, settings: SafetySettings) -> None:
+    """The projection boxes fit the robot and contain the initial estimates.
+
+    Raises:
+        InputError: A box of another size, or an initial estimate outside its box.
+    """
+    for name, box, size, initial in (
+        ("zeta_j", settings.zeta_j_box, controller.kinematic.size, controller.state.zeta_j),
+        ("zeta_y", settings.zeta_y_box, controller.dynamic.size, controller.state.zeta_y),
+    ):
+        if box is None:
+            continue
+        if box.lower.shape != (size,) or box.upper.shape != (size,):
+            raise InputError(
+                f"safety.projection.{name}: expected {size} bounds for this robot, got "
+                f"{box.lower.size}"
+            )
+        if not box.contains(initial):
+            raise InputError(
+                f"safety.projection.{name}: the initial estimate {initial.tolist()} is not "
+                "inside the box"
+            )
+
+
+def _finite_time(value: float, name: str) -> float:
+    """``value`` as a finite float [s].
+
+    Raises:
+        InputError: Not a real number (booleans included), or not finite; names ``name``.
+    """
+    try:
+        time = float(value) if is_real(value) else math.nan
+    except OverflowError:  # an int beyond the float range
+        time = math.inf
+    if not math.isfinite(time):
+        raise InputError(f"{name}: t must be a real number [s] (finite), got {shown(value)}")
+    return time
 
 def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.ndarray:
     """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.

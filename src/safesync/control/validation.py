@@ -75,12 +75,19 @@ def float_vector(value: object, name: str, size: int | None = None) -> np.ndarra
     Python wrappers of compiled laws.
 
     Raises:
-        InputError: Not numeric, not 1-D, or of another size; the message names ``name``.
+        InputError: Not numeric, booleans or complex numbers, not 1-D, or of another size; the
+            message names ``name``.
     """
     try:
-        array = np.ascontiguousarray(value, dtype=np.float64)
+        given = np.asarray(value)
+        array = None if given.dtype.kind in "bc" else np.ascontiguousarray(given, np.float64)
     except (TypeError, ValueError) as error:
         raise InputError(f"{name}: expected a numeric vector, got {value!r}") from error
+    if array is None:  # a bool would silently become 0/1, a complex lose its imaginary part
+        raise InputError(
+            f"{name}: expected a numeric vector of real numbers (int or float), got dtype "
+            f"{given.dtype} ({_short(value)})"
+        )
     if array.ndim != 1 or (size is not None and array.shape[0] != size):
         expected = "a vector" if size is None else f"{size} values"
         raise InputError(f"{name}: expected {expected}, got shape {array.shape}")
