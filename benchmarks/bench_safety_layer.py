@@ -5,7 +5,7 @@ per control tick, against what the supervisor did before it (the current barrier
 ``barrier.margin_value``):
 
 * supervised loop: the one compiled call :meth:`SafetyChecks.check
-  <safesync.control.safety_kernel.SafetyChecks.check>` that the supervisor makes per running
+  <safesync.safety.safety_kernel.SafetyChecks.check>` that the supervisor makes per running
   tick (predicted barrier margin, predicted joint speeds with their three-tick history: the
   trend, the growing-alternation test and the stop's ramp, whose jerk is finite here; the
   speed stop test, the velocity brake), with the brake idle (every run that respects its
@@ -29,8 +29,8 @@ import time
 import numpy as np
 
 from safesync.control.barrier import margin_value
-from safesync.control.safety_kernel import SafetyChecks, SafetyParameters
-from safesync.control.torque_guard import clipped
+from safesync.safety.safety_kernel import SafetyChecks, SafetyParameters
+from safesync.safety.torque_guard import clipped
 
 BATCH = 5000
 ROUNDS = 41

@@ -122,7 +122,7 @@ def test_frame_counts_that_would_hang_or_exhaust_memory_are_refused_at_once(
     """Before: --fps 1e9 hung, --speed 1e-12 died with a 146 TiB MemoryError traceback."""
     import time
 
-    import safesync.experiment.resources as resources
+    import safesync.preflight.resources as resources
     from safesync.visualization.figure_animation import gif_memory_bytes, write_video
 
     start = time.perf_counter()

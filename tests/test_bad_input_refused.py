@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
+from safesync.assembly.assembly import assemble
 from safesync.exceptions import (
     ConfigError,
     InputError,
@@ -21,10 +22,9 @@ from safesync.exceptions import (
     UnsupportedJointError,
     UrdfParseError,
 )
-from safesync.experiment.assembly import assemble
 from safesync.experiment.config import load_experiment
-from safesync.experiment.run_folder import json_text
 from safesync.model import load_robot
+from safesync.results.run_folder import json_text
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
@@ -282,7 +282,7 @@ def test_run_names_that_cannot_name_a_folder_are_refused(name, expected):
 def test_a_run_needing_more_memory_than_available_is_refused_before_it_allocates(capsys):
     """1e6 s at 100 Hz: 1e8 control steps, about 25 GiB of series before writing; refused in
     seconds with the estimate (this machine: far less memory than that x3)."""
-    from safesync.experiment.resources import available_memory_bytes
+    from safesync.preflight.resources import available_memory_bytes
 
     available = available_memory_bytes()
     if available is None or available > 60 * 2**30:
@@ -303,9 +303,9 @@ def test_a_run_needing_more_memory_than_available_is_refused_before_it_allocates
 def test_the_memory_estimate_counts_what_the_recorder_holds(overrides, tmp_path: Path):
     """The estimate's series bytes (from the robot's sizes alone, before anything is built)
     equal the bytes of the series a real run recorded."""
-    from safesync.experiment.assembly import build_experiment_robot
-    from safesync.experiment.resources import estimate_experiment_memory
+    from safesync.assembly.assembly import build_experiment_robot
     from safesync.experiment.runner import run_experiment
+    from safesync.preflight.resources import estimate_experiment_memory
 
     cfg = load_experiment(TUNED, ["simulation.duration=1", *overrides])
     estimate = estimate_experiment_memory(cfg, build_experiment_robot(cfg))

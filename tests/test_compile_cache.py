@@ -25,7 +25,7 @@ def test_an_edit_of_any_source_file_changes_the_digest_and_nothing_else_does(tmp
     package = _copy_package(tmp_path)
     digest = source_digest(package)
     assert source_digest(package) == digest
-    callee = package / "control" / "margin_prediction.py"  # compiled into the safety check
+    callee = package / "safety" / "margin_prediction.py"  # compiled into the safety check
     text = callee.read_text()
     callee.write_text(text.replace("return", "return ", 1))
     assert source_digest(package) != digest

@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 
 from safesync import setting_rules
 from safesync.control.damped_inverse import InverseSettings
-from safesync.control.supervisor import SafetySettings
 from safesync.control.synchronization_controller import (
     ControllerGains,
     ControllerSettings,
@@ -35,6 +34,7 @@ from safesync.experiment.config import load_experiment
 from safesync.human import HumanSample
 from safesync.human.channel import ChannelSettings
 from safesync.model import load_robot
+from safesync.safety.supervisor import SafetySettings
 from safesync.simulation.closed_loop import SimulationSettings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -261,7 +261,7 @@ def test_channel_and_simulation_settings_refuse_what_the_yaml_refuses(
 
 @pytest.fixture(scope="module")
 def supervised_parts():
-    from safesync.experiment.assembly import assemble
+    from safesync.assembly.assembly import assemble
 
     config = load_experiment(TUNED, ["channel.loss=bernoulli", "simulation.duration=1"])
     return config, assemble(config)
@@ -280,7 +280,7 @@ def test_the_supervisor_refuses_bad_inputs_with_a_typed_error_and_keeps_its_stat
 ):
     """SafetySupervisor.step (the safety layer in one's own loop) checks what it is given
     before the gate, the controller or Pinocchio see it; NaN stays a NonFiniteState stop."""
-    from safesync.experiment.assembly import build_control_loop
+    from safesync.assembly.assembly import build_control_loop
 
     config, parts = supervised_parts
     supervisor = build_control_loop(config, parts).supervisor

@@ -18,12 +18,12 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from safesync.control.supervisor import Mode
+from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.exceptions import BarrierViolation
-from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import ExperimentConfig, load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.human.messages import HumanMessage
+from safesync.safety.supervisor import Mode
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop, LoopStep
 from safesync.simulation.supervised_loop import SupervisedLoop
@@ -458,7 +458,7 @@ def test_o_approaching_the_barrier_is_a_typed_fault_and_a_stop(monkeypatch):
     run = supervised("bounds.human=null", "bounds.robot=null", "bounds.k_m=[0.1, 0.1]")
     fault = run.faults[0]
     assert fault.kind == "BarrierMarginFault" and len(run.faults) == 1
-    from safesync.control.supervisor import BarrierMarginFault
+    from safesync.safety.supervisor import BarrierMarginFault
 
     assert issubclass(BarrierMarginFault, BarrierViolation)
     s = run.s

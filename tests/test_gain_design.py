@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from safesync.assembly.assembly import assemble
 from safesync.control import gain_design
 from safesync.exceptions import InputError
-from safesync.experiment.assembly import assemble
 from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync.experiment.assembly import assemble, build_control_loop
+from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.experiment.config import load_experiment
 from safesync.human import DelayedSource, HumanSample, LissajousTrajectory, RecordedTrajectory
 from safesync.human.sample_rule import interpolate_between_samples

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from safesync.experiment.assembly import build_experiment_robot
+from safesync.assembly.assembly import build_experiment_robot
 from safesync.experiment.config import load_experiment
-from safesync.experiment.resources import available_memory_bytes, estimate_experiment_memory
 from safesync.experiment.runner import run_experiment
+from safesync.preflight.resources import available_memory_bytes, estimate_experiment_memory
 
 TUNED = Path(__file__).resolve().parents[1] / "configs" / "paper_planar2dof_tuned.yaml"
 FACTOR = 2.0
@@ -170,12 +170,12 @@ def test_the_raster_estimate_of_a_png_figure_is_within_a_factor_2_of_its_peak_rs
     """Agg's buffers are C++ (tracemalloc does not see them): the peak RSS of a child that saves
     the error figure (9.5 x 5.4 in) at 600 dpi as the runner does, minus the same child that
     only draws it."""
-    from safesync.experiment.plots import largest_figure_inches
-    from safesync.experiment.resources import RASTER_PIXEL_BYTES
+    from safesync.preflight.resources import RASTER_PIXEL_BYTES
+    from safesync.results.plots import largest_figure_inches
 
     dpi = 600
     code = (
-        "import numpy as np, tempfile, pathlib; from safesync.experiment import plots; "
+        "import numpy as np, tempfile, pathlib; from safesync.results import plots; "
         "t = np.arange(101) / 100.0; e = np.column_stack([np.sin(t), np.cos(t)]); "
         "s = {'t': t, 'e_p': e, 'e_pT': e + 0.01}; "
         "c = plots.RunContext('run', 'robot', 0.45, 'SampleTimeout', 0.9); "
@@ -193,8 +193,8 @@ def test_the_raster_estimate_of_a_png_figure_is_within_a_factor_2_of_its_peak_rs
 
 
 def test_a_dpi_whose_figures_would_not_fit_is_refused_naming_output_dpi():
-    from safesync.experiment.plots import largest_figure_inches
-    from safesync.experiment.resources import RASTER_PIXEL_BYTES, memory_problem
+    from safesync.preflight.resources import RASTER_PIXEL_BYTES, memory_problem
+    from safesync.results.plots import largest_figure_inches
 
     config = load_experiment(TUNED, ["output.dpi=2400", "simulation.duration=1"])
     estimate = estimate_experiment_memory(config, build_experiment_robot(config))

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from safesync.assembly.initial_estimates import resolve_initial_vector
 from safesync.exceptions import ConfigError, InputError, NominalModelError, RobotModelError
 from safesync.experiment.config import load_experiment
-from safesync.experiment.initial_estimates import resolve_initial_vector
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot
 from safesync.model.nominal import (

@@ -15,9 +15,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 
 from safesync.exceptions import ConfigError
-from safesync.experiment import plots
 from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
+from safesync.results import plots
 
 
 @pytest.fixture(scope="module")
@@ -135,8 +135,8 @@ def test_unreachable_intervals_are_shaded_at_the_delayed_time(faulted):
 def test_the_runner_shades_what_the_preflight_finds(faulted):
     """The paper circle leaves the workspace (|p_h| < 0.45 m) once a cycle: the runner's context
     must carry such an interval inside the simulated span, as computed from the closed form."""
-    from safesync.experiment.assembly import assemble
-    from safesync.experiment.preflight import unreachable_intervals
+    from safesync.assembly.assembly import assemble
+    from safesync.preflight.preflight import unreachable_intervals
 
     parts = assemble(load_experiment("paper_planar2dof"))
     found = unreachable_intervals(parts.robot.plant, parts.human, 20.0, parts.initial_state.q)
@@ -234,7 +234,7 @@ def test_the_runner_passes_the_recording_s_flagged_gaps_to_the_figures(tmp_path)
     gap the repair report lists (both from the same file, checked against the stamps)."""
     import yaml
 
-    from safesync.experiment.assembly import assemble
+    from safesync.assembly.assembly import assemble
     from safesync.experiment.runner import _figure_context
     from safesync.simulation.closed_loop import SimulationResult
 

@@ -75,8 +75,8 @@ def _config(tmp_path: Path, csv: Path, repair: dict | None) -> Path:
 def test_a_faulty_recording_lists_every_problem_with_its_line(tmp_path: Path):
     import pytest
 
+    from safesync.assembly.assembly import assemble
     from safesync.exceptions import InputError
-    from safesync.experiment.assembly import assemble
 
     csv, _ = _faulty_recording(tmp_path)
     with pytest.raises(InputError) as info:
@@ -197,8 +197,8 @@ def test_a_recording_on_another_clock_is_refused_instead_of_a_hand_at_rest(tmp_p
     hand held its first position for the whole run, without a word."""
     import pytest
 
+    from safesync.assembly.assembly import assemble
     from safesync.exceptions import InputError
-    from safesync.experiment.assembly import assemble
 
     t = 1.7e9 + np.arange(0.0, 3.0, 0.01)
     csv = tmp_path / "epoch.csv"

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safesync.control.sample_gate import SampleGate
 from safesync.exceptions import InputError
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.recorded import RecordedRepair, RecordedTrajectory
 from safesync.human.recorded_stream import RecordedStream
+from safesync.safety.sample_gate import SampleGate
 
 FAULTY = """t,x,y
 0.00,0.50,0.20

@@ -18,14 +18,14 @@ import yaml
 import safesync
 from safesync.experiment.config import experiment_from_dict, load_experiment
 from safesync.experiment.runner import run_experiment
-from safesync.experiment.series_format import (
+from safesync.model import load_robot
+from safesync.results.hashing import config_digest, config_hash
+from safesync.results.series_format import (
     ColumnNames,
     load_run,
     parameter_unit,
     series_table,
 )
-from safesync.model import load_robot
-from safesync.sweep.hashing import config_digest, config_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["simulation.duration=1.5"]

@@ -26,13 +26,13 @@ import yaml
 from safesync.exceptions import OutputPathError
 from safesync.experiment import runner
 from safesync.experiment.config import load_experiment
-from safesync.experiment.run_folder import (
+from safesync.experiment.runner import run_experiment
+from safesync.results.run_folder import (
     LOCK_NAME,
     MANIFEST_NAME,
     claim_run_folder,
     this_process,
 )
-from safesync.experiment.runner import run_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync.control.margin_prediction import predicted_relative_margin, relative_margin
-from safesync.control.stop_law_design import critically_damped_stop, stop_bandwidth
-from safesync.control.velocity_guard import brake_gains, velocity_brake
 from safesync.exceptions import InputError
-from safesync.experiment.summary import summarize
+from safesync.results.summary import summarize
+from safesync.safety.margin_prediction import predicted_relative_margin, relative_margin
+from safesync.safety.stop_law_design import critically_damped_stop, stop_bandwidth
+from safesync.safety.velocity_guard import brake_gains, velocity_brake
 
 
 @settings(max_examples=50, deadline=None)
@@ -147,7 +147,7 @@ def test_summary_splits_the_controlled_part_from_the_time_after_a_stop():
 
 
 def test_predicted_speed_extrapolates_and_never_under_reports():
-    from safesync.control.margin_prediction import predicted_speed
+    from safesync.safety.margin_prediction import predicted_speed
 
     # the trend over two periods (history: one, two periods old), h = 2 dt
     got = predicted_speed(np.array([1.0, -1.0]), [np.zeros(2), np.array([0.8, -1.2])], 0.01, 0.02)
@@ -167,8 +167,8 @@ def _ramp_into_a_stop(m: float, vmax: float, command: float, jerk: float) -> flo
     real torque guard (rate limit R = 1000 N m/s at 100 Hz, so the torque ramps up), the real
     per-tick checks, and after their stop the stop's torque -20 m qdot through the same guard
     (it ramps down). Returns the largest |qdot| / v_max."""
-    from safesync.control.safety_kernel import SafetyChecks, SafetyParameters
-    from safesync.control.torque_guard import TorqueGuard
+    from safesync.safety.safety_kernel import SafetyChecks, SafetyParameters
+    from safesync.safety.torque_guard import TorqueGuard
 
     dt = 0.01
     p = SafetyParameters(np.ones(1), np.array([vmax]), np.zeros(1), np.array([jerk]), dt, 0.0,
@@ -210,8 +210,8 @@ def test_the_stop_jerk_is_the_rate_limit_over_the_largest_nominal_inertia_on_the
     own numbers); inf without a rate limit or without an inertia."""
     import pinocchio as pin
 
-    from safesync.control.joint_safety import joint_safety
     from safesync.model import load_robot
+    from safesync.safety.joint_safety import joint_safety
 
     robot = load_robot(Path(__file__).resolve().parents[1] / "robots" / "spatial_3dof.yaml")
     model = robot.plant.model

@@ -1,4 +1,4 @@
-"""The safety layer's one compiled per-tick call (safesync.control.safety_kernel) against a plain
+"""The safety layer's one compiled per-tick call (safesync.safety.safety_kernel) against a plain
 Python re-statement of its laws (the module docstrings' formulas, with its own history lists),
 its neutral record, and its validation."""
 
@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync.control.margin_prediction import SPEED_HISTORY
-from safesync.control.safety_kernel import SafetyChecks, SafetyParameters, neutral_parameters
 from safesync.exceptions import InputError
+from safesync.safety.margin_prediction import SPEED_HISTORY
+from safesync.safety.safety_kernel import SafetyChecks, SafetyParameters, neutral_parameters
 
 DT = 0.01
 NO_RATE_LIMIT = np.array([np.inf])  # stop_jerk of one joint without a torque rate limit
@@ -186,8 +186,8 @@ def test_wrong_shapes_are_refused_before_the_compiled_call():
 
 
 def test_the_python_wrappers_refuse_bad_vectors_naming_them():
-    from safesync.control.margin_prediction import predicted_relative_margin, predicted_speed
-    from safesync.control.velocity_guard import joint_over_speed_limit, velocity_brake
+    from safesync.safety.margin_prediction import predicted_relative_margin, predicted_speed
+    from safesync.safety.velocity_guard import joint_over_speed_limit, velocity_brake
 
     with pytest.raises(InputError, match="qdot: expected 2 values"):
         velocity_brake(np.zeros(2), np.zeros(3), np.ones(2), np.ones(2))
@@ -208,7 +208,7 @@ def test_the_kernel_runs_on_views_of_stacked_records_in_a_compiled_loop():
     records gives what K separate SafetyChecks give."""
     from numba import njit
 
-    from safesync.control.safety_kernel import SafetyOutputs, SafetyState, safety_check
+    from safesync.safety.safety_kernel import SafetyOutputs, SafetyState, safety_check
 
     @njit
     def batched(errors, qdots, parameters, states, outputs, margins, joints):

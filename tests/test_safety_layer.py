@@ -157,8 +157,8 @@ def test_a_stop_from_speed_with_a_nominal_model_acts_before_the_limits_with_the_
     """
     import pinocchio as pin
 
-    from safesync.control.stop_law_design import STOP_EXCURSION_RAD
-    from safesync.experiment.assembly import assemble, build_supervised_loop
+    from safesync.assembly.assembly import assemble, build_supervised_loop
+    from safesync.safety.stop_law_design import STOP_EXCURSION_RAD
     from safesync.simulation.closed_loop import run_closed_loop
 
     overrides = [*LEAVING["ur5_3dof"], "safety={}", "simulation.duration=8.0",
@@ -228,7 +228,7 @@ def test_a_stop_without_a_gravity_estimate_holds_on_the_nominal_gravity():
     reaches gravity, 1.45 v_max at 0.05 s, is not prevented: docs/reliability.md.)"""
     import dataclasses
 
-    from safesync.experiment.assembly import assemble, build_supervised_loop
+    from safesync.assembly.assembly import assemble, build_supervised_loop
     from safesync.simulation.closed_loop import run_closed_loop
 
     overrides = ["safety={}", "simulation.duration=1.5", "robot.limits={velocity: [0.4, 0.4, 0.4]}"]

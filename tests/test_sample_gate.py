@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync.control.sample_gate import GateReference, ReceiveReport, SampleGate
 from safesync.exceptions import InputError
 from safesync.human import paper_circle
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.messages import HumanMessage
+from safesync.safety.sample_gate import GateReference, ReceiveReport, SampleGate
 
 HYP = settings(max_examples=150, deadline=None, derandomize=True)
 TRAJECTORY = paper_circle()

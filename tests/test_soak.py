@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safesync.control.sample_gate import SampleGate
-from safesync.control.supervisor import Mode, SafetySettings, SafetySupervisor
-from safesync.experiment.assembly import assemble
+from safesync.assembly.assembly import assemble
 from safesync.experiment.config import load_experiment
 from safesync.human.channel import ChannelSettings, SimulatedChannel
+from safesync.safety.sample_gate import SampleGate
+from safesync.safety.supervisor import Mode, SafetySettings, SafetySupervisor
 from safesync.simulation.integrators import PlantState, rk4_hold
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,20 +14,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from safesync.assembly.assembly import assemble, build_control_loop, build_controller
 from safesync.control.projection import EstimateProjection, ParameterBox
-from safesync.control.sample_gate import SampleGate
-from safesync.control.supervisor import (
+from safesync.exceptions import InputError
+from safesync.experiment.config import load_experiment
+from safesync.experiment.runner import run_experiment
+from safesync.human.messages import HumanMessage
+from safesync.safety.sample_gate import SampleGate
+from safesync.safety.supervisor import (
     Mode,
     SafetySettings,
     SafetySupervisor,
     resolve_torque_limits,
 )
-from safesync.control.torque_guard import TorqueGuard, effort_limits
-from safesync.exceptions import InputError
-from safesync.experiment.assembly import assemble, build_control_loop, build_controller
-from safesync.experiment.config import load_experiment
-from safesync.experiment.runner import run_experiment
-from safesync.human.messages import HumanMessage
+from safesync.safety.torque_guard import TorqueGuard, effort_limits
 from safesync.simulation.integrators import PlantState, rk4_hold
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 
 from safesync.exceptions import InputError, OutputPathError
-from safesync.experiment.run_folder import lock_folder
 from safesync.experiment.runner import run_experiment
+from safesync.results.run_folder import lock_folder
 from safesync.sweep import SweepSpec, load_table, run_sweep
 from safesync.sweep.runner import run_folder
 

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 
 from safesync.exceptions import ConfigError
 from safesync.experiment.config import SweepConfig, load_experiment, sweep_from_dict
-from safesync.sweep.config_files import config_files, pack, unpack
-from safesync.sweep.hashing import config_hash
+from safesync.results.config_files import config_files, pack, unpack
+from safesync.results.hashing import config_hash
 from safesync.sweep.points import expand, expand_values
 from safesync.sweep.runner import SweepSpec, merge_sweep_sections
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.exceptions import ConfigError
-from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import load_experiment
 from safesync.simulation.closed_loop import run_closed_loop
 

@@ -15,8 +15,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.exceptions import InputError
-from safesync.experiment.assembly import assemble, build_control_loop
 from safesync.experiment.config import load_experiment
 from safesync.simulation.closed_loop import REFERENCE_BLOCK_TICKS, run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop

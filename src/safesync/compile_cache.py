@@ -3,7 +3,7 @@
 numba's on-disk cache (``cache=True``) decides whether a compiled function is still valid from
 the time stamp and size of *its own* source file. The machine code of a compiled function also
 holds every compiled function it calls and every module constant it reads, from other files:
-the safety check compiles in the speed prediction of :mod:`safesync.control.margin_prediction`,
+the safety check compiles in the speed prediction of :mod:`safesync.safety.margin_prediction`,
 the control tick compiles in the whole controller step. After an edit of such another file,
 numba would load the old machine code and silently run the old law.
 

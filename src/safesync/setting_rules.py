@@ -26,8 +26,8 @@ from safesync.rules import (
 
 if TYPE_CHECKING:  # pragma: no cover
     from safesync.control.damped_inverse import InverseSettings
-    from safesync.control.supervisor import SafetySettings
     from safesync.control.synchronization_controller import ControllerGains, ControllerSettings
+    from safesync.safety.supervisor import SafetySettings
 
 # --------------------------------------------------------------------------- setting rules
 
@@ -163,7 +163,7 @@ def check_inverse_settings(settings: InverseSettings) -> None:
 
 
 def check_safety_settings(settings: SafetySettings) -> None:
-    """The rules of :class:`~safesync.control.supervisor.SafetySettings`."""
+    """The rules of :class:`~safesync.safety.supervisor.SafetySettings`."""
     s = settings
     MAX_HOLD.check(s.max_hold, "safety.max_hold")
     if s.max_age_s is not None:
@@ -180,7 +180,7 @@ def check_safety_settings(settings: SafetySettings) -> None:
 # --------------------------------------------------------------------------- resource bounds
 # Every rate, size and duration of a run has an upper bound, checked before anything is
 # allocated (docs/reliability.md); the memory a run needs is estimated by
-# safesync.experiment.resources with the robot's sizes.
+# safesync.preflight.resources with the robot's sizes.
 
 PLANT_RATE = NumberRule(0.0, strict=True, hi=1e6, unit="Hz")
 """simulation.plant_rate [Hz]: > 0 and <= 1 MHz."""

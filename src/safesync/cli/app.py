@@ -31,8 +31,8 @@ import sys
 from collections.abc import Sequence
 from typing import NamedTuple
 
-from safesync import __version__
 from safesync.exceptions import InputError, OutputWriteError
+from safesync.version import __version__
 
 
 class Command(NamedTuple):

@@ -3,9 +3,9 @@
 Reports whether the start lies inside the bounds (a run would be refused otherwise), whether
 the human stays inside its bounds, which parts of the reference are unreachable, the Jacobian
 conditioning along it, and the findings that predict a failed run (sampled-data stability,
-first-tick torque, joint limits, missing limits; :mod:`safesync.experiment.failure_prediction`),
+first-tick torque, joint limits, missing limits; :mod:`safesync.preflight.failure_prediction`),
 each with the key to change and a value that would pass, and the memory the run would need
-(:mod:`safesync.experiment.resources`, the estimate ``safesync run`` checks before it builds
+(:mod:`safesync.preflight.resources`, the estimate ``safesync run`` checks before it builds
 anything). Exit status: 1 when the run would be refused (the start outside the bounds, more
 memory than is available: then nothing else is checked) or a finding predicts divergence (or,
 with ``--strict``, on any warning), 0 otherwise.
@@ -50,17 +50,17 @@ def execute(args: argparse.Namespace) -> int:
     """Runs the preflight and prints its report."""
     import numpy as np
 
-    from safesync.experiment.assembly import assemble_parts, build_experiment_robot
+    from safesync.assembly.assembly import assemble_parts, build_experiment_robot
     from safesync.experiment.config import load_experiment
     from safesync.experiment.located_errors import locate_error
-    from safesync.experiment.preflight import preflight
-    from safesync.experiment.resources import (
+    from safesync.preflight.preflight import preflight
+    from safesync.preflight.resources import (
         available_memory_bytes,
         estimate_experiment_memory,
         format_bytes,
         memory_problem,
     )
-    from safesync.experiment.run_folder import json_text
+    from safesync.results.run_folder import json_text
     from safesync.rules import NumberRule
 
     preflight_rate = NumberRule(0.0, strict=True, hi=1000.0, unit="Hz")  # samples per second

@@ -2,7 +2,7 @@
 [--out FILE]``: a complete, commented first experiment for a robot nobody has tuned for.
 
 ROBOT is what ``safesync inspect`` takes: a URDF, an example-robot-data name or a robot file.
-The rules that choose every number are in :mod:`safesync.experiment.experiment_generator`.
+The rules that choose every number are in :mod:`safesync.preflight.experiment_generator`.
 Without ``--out`` the YAML is printed. Exit status 0, or 2 on bad input.
 """
 
@@ -66,8 +66,8 @@ def execute(args: argparse.Namespace) -> int:
 
     from safesync.cli.inspect_command import parse_lock
     from safesync.experiment.config import experiment_from_dict
-    from safesync.experiment.experiment_generator import generate_experiment, render_experiment
-    from safesync.experiment.run_folder import check_output_location, write_text
+    from safesync.preflight.experiment_generator import generate_experiment, render_experiment
+    from safesync.results.run_folder import check_output_location, write_text
     from safesync.setting_rules import CONTROL_RATE, DELAY, DURATION
 
     # The experiment schema's rules for the keys these flags become (one definition each).

@@ -44,8 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
     from safesync.experiment.config import GAIN_KEYS, load_experiment
-    from safesync.experiment.failure_prediction import idle_gains_auto_findings
     from safesync.experiment.runner import run_experiment
+    from safesync.preflight.failure_prediction import idle_gains_auto_findings
 
     config = load_experiment(args.config, args.overrides)
     progress = None if args.quiet else ProgressBar(config.name, config.simulation.control_dt)

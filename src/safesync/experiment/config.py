@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from safesync import setting_rules as rules
+from safesync.assembly.variants import PREDICTION_METHODS, VARIANTS
 from safesync.exceptions import ConfigError
-from safesync.experiment.variants import PREDICTION_METHODS, VARIANTS
 from safesync.experiment.yaml_source import (
     KeyPath,
     YamlDocument,
@@ -81,7 +81,7 @@ NOMINAL = "nominal"
 InitialVector = Vector | float | dict[str, float] | str
 """An initial estimate as written: a list (base order), one number (broadcast), a mapping by
 parameter name, or ``nominal``; resolved against the robot by
-:func:`safesync.experiment.initial_estimates.resolve_initial_vector`."""
+:func:`safesync.assembly.initial_estimates.resolve_initial_vector`."""
 
 #: File formats ``output.figure_format`` accepts.
 FIGURE_FORMATS = ("png", "svg", "pdf")
@@ -394,7 +394,7 @@ class ControllerConfig:
         qddot_r: How the reference joint acceleration is computed: ``"analytic"`` or
             ``"finite_difference"``.
         variant: ``paper``, ``no_barrier``, ``no_icl``, ``known_model`` or ``predictive``
-            (:data:`safesync.experiment.variants.VARIANTS`).
+            (:data:`safesync.assembly.variants.VARIANTS`).
         prediction: Settings of the ``predictive`` variant.
     """
 
@@ -472,7 +472,7 @@ class InitialConfig:
     """Initial state of the robot and of the parameter estimates.
 
     Exactly one of ``p`` and ``q`` is given. Lengths and names are checked against the model
-    later (:mod:`safesync.experiment.initial_estimates`).
+    later (:mod:`safesync.assembly.initial_estimates`).
 
     Attributes:
         zeta_j: Initial kinematic parameter estimate: a list in base order, one number for every
@@ -656,7 +656,7 @@ class ProjectionConfig:
 class SafetyConfig:
     """The safety supervisor (optional; its presence selects the supervised loop).
 
-    See :class:`safesync.control.supervisor.SafetySettings` for the semantics.
+    See :class:`safesync.safety.supervisor.SafetySettings` for the semantics.
 
     Attributes:
         max_hold: Control periods a missing sample may be held before the controlled stop,
@@ -675,7 +675,7 @@ class SafetyConfig:
             re-arm, scheduled); None = never.
         stop_law: ``"critically_damped"`` (default: the stop's gains from the nominal model at
             the stop configuration, the velocity brake on the URDF velocity limits and the
-            predicted barrier margin; :mod:`safesync.control.joint_safety`) or ``"fixed"``
+            predicted barrier margin; :mod:`safesync.safety.joint_safety`) or ``"fixed"``
             (``stop_kp`` / ``stop_kd``, the current margin, no brake).
         margin_horizon_s: Horizon of the predicted barrier margin [s], >= 0; None = two control
             periods.

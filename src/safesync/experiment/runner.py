@@ -2,13 +2,13 @@
 
 The folder holds ``config.resolved.yaml`` (the validated config with every default filled in,
 the output folder really used, paths relative to the folder where possible;
-:mod:`~safesync.experiment.provenance`), ``timeseries.npz``, ``timeseries.parquet`` and
+:mod:`~safesync.results.provenance`), ``timeseries.npz``, ``timeseries.parquet`` and
 ``timeseries.csv`` (control-rate series: t, q, qdot, tau, p, p_h, p_hT, e_p, e_pT, eta, zeta_j,
 zeta_y, lambda_min, sigma_min, damping_sq, barrier_value, barrier_margin, stack_size; named
-columns and units, :mod:`~safesync.experiment.series_format`), ``summary.json`` (with
+columns and units, :mod:`~safesync.results.series_format`), ``summary.json`` (with
 ``provenance`` and the column ``series.units``), ``figures/``
-(:mod:`~safesync.experiment.plots`) and ``manifest.json`` (every file
-the run created; see :mod:`~safesync.experiment.run_folder`). A run that faults, raises or is
+(:mod:`~safesync.results.plots`) and ``manifest.json`` (every file
+the run created; see :mod:`~safesync.results.run_folder`). A run that faults, raises or is
 interrupted (SIGINT, SIGTERM, SIGHUP) still writes its series up to that moment and a summary
 naming the fault and, in ``interruption``, the signal and the stage it arrived in.
 
@@ -33,41 +33,41 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.exceptions import OutputWriteError
-from safesync.experiment.assembly import (
+from safesync.assembly.assembly import (
     ExperimentParts,
     assemble,
     build_control_loop,
     build_experiment_robot,
 )
+from safesync.exceptions import OutputWriteError
 from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
 from safesync.experiment.located_errors import located
-from safesync.experiment.plots import RunContext, figure_files, write_figures
-from safesync.experiment.preflight import unreachable_intervals
-from safesync.experiment.provenance import provenance, resolved_config_document
-from safesync.experiment.resources import (
+from safesync.preflight.preflight import unreachable_intervals
+from safesync.preflight.resources import (
     available_memory_bytes,
     check_run_memory,
     estimate_experiment_memory,
 )
-from safesync.experiment.run_folder import (
+from safesync.results.hashing import config_digest
+from safesync.results.plots import RunContext, figure_files, write_figures
+from safesync.results.provenance import provenance, resolved_config_document
+from safesync.results.run_folder import (
     FIGURES_DIR,
     RunFolder,
     check_output_location,
     claim_run_folder,
 )
-from safesync.experiment.series_format import (
+from safesync.results.series_format import (
     SERIES_FILES,
     ColumnNames,
     series_table,
     write_series,
 )
-from safesync.experiment.summary import summarize
+from safesync.results.summary import summarize
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
-from safesync.sweep.hashing import config_digest
 
 log = logging.getLogger(__name__)
 

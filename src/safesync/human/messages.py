@@ -4,7 +4,7 @@ A camera (or motion-capture) pipeline estimates the human hand state and sends i
 Each :class:`HumanMessage` carries the time the state refers to, stamped on the sender's clock
 (in simulation: simulation time), and the measured position; velocity and acceleration are
 optional (a pipeline may send positions only, the receiver then estimates the derivatives, see
-:class:`safesync.control.sample_gate.SampleGate`).
+:class:`safesync.safety.sample_gate.SampleGate`).
 
 A message is plain data from an untrusted source: nothing here is validated. Its arrays may hold
 NaN or inf, have the wrong shape, or repeat an earlier stamp; the receiving gate checks them.

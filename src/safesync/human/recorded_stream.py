@@ -5,7 +5,7 @@ dropped, stamps sorted, duplicates removed, gaps bridged): the best estimate of 
 was, used as the true p_h(t). :class:`RecordedStream` is the same file *as it was received*:
 row k of the file is sensor sample k, with its own stamp and content, unrepaired. Fed to
 :class:`~safesync.human.channel.SimulatedChannel` (``channel.source: recorded``), its faults
-reach the :class:`~safesync.control.sample_gate.SampleGate` and the safety supervisor exactly as
+reach the :class:`~safesync.safety.sample_gate.SampleGate` and the safety supervisor exactly as
 a live channel's would:
 
 * a row that holds NaN or inf (a tracking drop-out) is a message with a non-finite value: the

@@ -19,9 +19,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from safesync import __version__
 from safesync.report.results_table import one, read_table, select, write_table
 from safesync.report.studies import RunStudy, Study, load_studies, run_study_with_sweep
+from safesync.version import __version__
 
 log = logging.getLogger(__name__)
 
@@ -381,8 +381,8 @@ def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> Re
         runs_dir: The folder the table's ``folder`` column is relative to.
         quick: Whether the table comes from a ``--quick`` run (said on the page).
     """
-    from safesync.experiment.run_folder import write_text
     from safesync.report.figures import delay_figure, learning_figure
+    from safesync.results.run_folder import write_text
 
     rows = read_table(table)
     page_dir = page.parent

@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from safesync.experiment.series_format import load_run  # noqa: E402
+from safesync.results.series_format import load_run  # noqa: E402
 
 VARIANT_STYLE = {
     "paper": ("#1f5fbf", "o", "paper"),

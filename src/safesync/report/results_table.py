@@ -33,7 +33,7 @@ METRIC_COLUMNS = (
 
 def write_table(rows: Sequence[StudyRow], path: Path, root: Path) -> Path:
     """Writes the rows as CSV (swept keys as columns; run folders relative to ``root``)."""
-    from safesync.experiment.run_folder import write_text
+    from safesync.results.run_folder import write_text
 
     swept: list[str] = []
     for row in rows:

@@ -53,14 +53,13 @@ from safesync.control.step_kernel import (
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.trajectory import HumanSamples, HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
+from safesync.records import FaultRecord, fault_record
 from safesync.simulation.closed_loop import (
     BASE_SERIES,
     REFERENCE_BLOCK_TICKS,
     BaseRecord,
-    FaultRecord,
     SimulationResult,
     SimulationSettings,
-    fault_record,
     non_finite_state,
     record_base_row,
     series_widths,

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import traceback
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -32,6 +31,7 @@ from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.delay_line import DelayedSource
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
+from safesync.records import FaultRecord, fault_record
 from safesync.setting_rules import (
     CONTROL_RATE,
     DURATION,
@@ -106,44 +106,8 @@ class SimulationSettings:
         return np.arange(first_tick, stop_tick, dtype=np.int64) / self.control_rate_hz
 
 
-@dataclasses.dataclass(frozen=True)
-class FaultRecord:
-    """Why and when a run stopped early.
-
-    Attributes:
-        kind: Exception class name (e.g. ``BarrierViolation``) or ``interrupted``.
-        reason: Human-readable message.
-        time_s: Simulated time of the fault [s].
-        traceback: Python traceback text for unexpected errors (a bug), else None.
-    """
-
-    kind: str
-    reason: str
-    time_s: float
-    traceback: str | None = None
-
-
 REFERENCE_BLOCK_TICKS = 1024
 """Ticks of open-loop human reference evaluated at once (see the module docstring)."""
-
-
-def fault_record(exc: BaseException, time_s: float) -> FaultRecord:
-    """The record of what ended a run at ``time_s`` [s] (call it in the ``except`` clause):
-
-    * a :class:`~safesync.exceptions.RuntimeFault` (a barrier violation, a non-finite state):
-      its class name and message;
-    * ``KeyboardInterrupt`` (Ctrl-C, or SIGTERM/SIGHUP under the runner's guard):
-      ``interrupted``;
-    * anything else is a bug: its class, ``unexpected error: ...`` and the traceback, so the
-      data and the reason are kept and the run is never lost.
-    """
-    if isinstance(exc, RuntimeFault):
-        return FaultRecord(type(exc).__name__, str(exc), time_s)
-    if isinstance(exc, KeyboardInterrupt):
-        return FaultRecord("interrupted", str(exc) or "interrupted by the user (Ctrl-C)", time_s)
-    return FaultRecord(
-        type(exc).__name__, f"unexpected error: {exc}", time_s, traceback.format_exc()
-    )
 
 
 def non_finite_state(time_s: float) -> RuntimeFault:

@@ -29,11 +29,11 @@ from safesync.control.synchronization_controller import (
     StepDiagnostics,
     SynchronizationController,
 )
-from safesync.control.torque_guard import clipped
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
 from safesync.human.trajectory import HumanSample, HumanSamples
+from safesync.safety.torque_guard import clipped
 
 
 class ControllerRecord(NamedTuple):
@@ -83,7 +83,7 @@ def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, setti
                adapt, record, applied):  # fmt: skip
     """One tick of the ideal loop in one compiled call: the controller step on row ``j`` of the
     delayed reference block, recorded in ``row`` of ``record``, and the applied torque, the
-    command clipped to the actuator limits (:func:`~safesync.control.torque_guard.clipped`).
+    command clipped to the actuator limits (:func:`~safesync.safety.torque_guard.clipped`).
 
     The step is :func:`~safesync.control.step_kernel.controller_step`'s composition written
     out (:func:`~safesync.control.step_kernel.compute_step`, then

@@ -3,7 +3,7 @@
 :class:`SupervisedLoop` is a :class:`~safesync.simulation.control_loops.ControlLoop`: at each
 control tick t it pulls the human messages that arrived in (t_prev, t] from the channel
 (:class:`~safesync.human.channel.SimulatedChannel`, or any object with the same
-``deliveries``), steps the :class:`~safesync.control.supervisor.SafetySupervisor` and records
+``deliveries``), steps the :class:`~safesync.safety.supervisor.SafetySupervisor` and records
 what happened.
 
 A controlled stop does **not** end the simulation: the supervisor keeps holding the arm with
@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from safesync.control.supervisor import Mode, SafetySupervisor
+from safesync.safety.supervisor import Mode, SafetySupervisor
 from safesync.simulation.control_loops import (
     ControlLoop,
     LoopStep,

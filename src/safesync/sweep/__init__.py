@@ -7,15 +7,15 @@
     result = run_sweep(spec, "sweeps/ur5_delay", workers=2)
     result.table   # pandas DataFrame: one row per run (swept values, seed, metrics, faults)
 
-Modules: :mod:`~safesync.sweep.points` (expansion), :mod:`~safesync.sweep.hashing` (run keys),
-:mod:`~safesync.sweep.config_files` (files that travel to workers), :mod:`~safesync.sweep.tasks`
+Modules: :mod:`~safesync.sweep.points` (expansion), :mod:`~safesync.results.hashing` (run keys),
+:mod:`~safesync.results.config_files` (files that travel to workers), :mod:`~safesync.sweep.tasks`
 (one run as a task), :mod:`~safesync.sweep.engines` (serial, process pool, Dask),
 :mod:`~safesync.sweep.table` (rows, Parquet/CSV), :mod:`~safesync.sweep.figures`,
 :mod:`~safesync.sweep.runner` (resume, lock, signals). The ``sweep:`` YAML section's schema is
 in :mod:`safesync.experiment.config` (:class:`~safesync.experiment.config.SweepConfig`).
 """
 
-from safesync.sweep.hashing import config_hash
+from safesync.results.hashing import config_hash
 from safesync.sweep.points import SweepPoint, expand
 from safesync.sweep.runner import SweepResult, SweepSpec, load_table, run_sweep
 

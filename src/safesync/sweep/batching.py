@@ -30,14 +30,14 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-import safesync
+from safesync.assembly.variants import VARIANTS
 from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard
-from safesync.experiment.run_folder import claim_run_folder, write_text
-from safesync.experiment.variants import VARIANTS
-from safesync.sweep.hashing import canonical_config
+from safesync.results.hashing import canonical_config
+from safesync.results.run_folder import claim_run_folder, write_text
 from safesync.sweep.table import error_facts, run_facts, write_row
 from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_config
+from safesync.version import __version__
 
 #: Loop kind of a batched run (the part of the key that says which loop it runs).
 IDEAL_LOOP = "ideal"
@@ -82,8 +82,8 @@ def batch_capacity(config: ExperimentConfig, available_bytes: int | None, sharin
     """
     if available_bytes is None:
         return 1 << 30
-    from safesync.experiment.assembly import build_experiment_robot
-    from safesync.experiment.resources import estimate_experiment_memory
+    from safesync.assembly.assembly import build_experiment_robot
+    from safesync.preflight.resources import estimate_experiment_memory
 
     estimate = estimate_experiment_memory(config, build_experiment_robot(config), plots=False)
     member = estimate.series_bytes + estimate.controller_bytes + estimate.delay_line_bytes
@@ -127,7 +127,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
     from safesync.simulation.batched_loop import check_batch, run_batched_closed_loop
     from safesync.sweep.tasks import execute_task
 
-    version = safesync.__version__
+    version = __version__
     records: dict[int, RunRecord] = {}
     members: list[tuple[int, object, float, datetime.datetime]] = []
     with InterruptionGuard() as guard, contextlib.ExitStack() as folders:

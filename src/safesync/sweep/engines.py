@@ -29,11 +29,11 @@ import time
 import uuid
 from collections.abc import Iterator, Sequence
 
-import safesync
 from safesync.exceptions import InputError, SweepError, WorkerLost
 from safesync.experiment.interruption import RunInterrupted
 from safesync.sweep.table import error_facts
 from safesync.sweep.tasks import RunRecord, RunTask, execute_task
+from safesync.version import __version__
 
 #: Modules the process pool's fork server imports before it forks workers.
 WORKER_PRELOAD = (
@@ -56,7 +56,7 @@ def available_cores() -> int:
 
 def _lost_record(task: RunTask, detail: str) -> RunRecord:
     exc = WorkerLost(f"the worker process died {detail} while making this run")
-    return RunRecord(task.key, error_facts(exc, float("nan"), safesync.__version__))
+    return RunRecord(task.key, error_facts(exc, float("nan"), __version__))
 
 
 class Engine(abc.ABC):
@@ -317,7 +317,7 @@ class BatchedEngine(Engine):
         return self._running + (self._pool.running if self._pool is not None else 0)
 
     def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
-        from safesync.experiment.resources import available_memory_bytes
+        from safesync.preflight.resources import available_memory_bytes
         from safesync.sweep.batching import batch_capacity, batch_key
         from safesync.sweep.tasks import load_task_config
 
@@ -418,7 +418,7 @@ class DaskEngine(Engine):
         workers: Workers of the local cluster (default: all cores); ignored for an address.
 
     Workers return the run folders' files and the robot files travel with each task
-    (:mod:`safesync.sweep.config_files`), so a cluster needs no shared filesystem.
+    (:mod:`safesync.results.config_files`), so a cluster needs no shared filesystem.
     """
 
     returns_files = True

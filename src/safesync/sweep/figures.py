@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from safesync.experiment.config import SweepConfig  # noqa: E402
-from safesync.experiment.run_folder import write_bytes  # noqa: E402
+from safesync.results.run_folder import write_bytes  # noqa: E402
 from safesync.sweep.table import STATUS_COMPLETED, STATUS_ERROR  # noqa: E402
 
 #: Metrics drawn (those present in the table with at least one finite value), with units.

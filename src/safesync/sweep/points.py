@@ -3,7 +3,7 @@
 A point is one run: the swept values (grid and random keys, in the order the section gives
 them), the seed, and the point's own validated :class:`ExperimentConfig` (the base experiment
 with the swept values applied like ``--set`` and ``sweep: null``), keyed by the hash of that
-config (:func:`safesync.sweep.hashing.config_hash`).
+config (:func:`safesync.results.hashing.config_hash`).
 
 Order: the Cartesian product of the grid values (the first grid key varies slowest), times the
 random draws (one generator seeded by ``random_seed``: draw i gives every random key a value, in
@@ -28,7 +28,7 @@ from safesync.experiment.config import (
     SweepDistribution,
     experiment_from_dict,
 )
-from safesync.sweep.hashing import config_hash
+from safesync.results.hashing import config_hash
 
 
 class SweepPoint(NamedTuple):
@@ -39,7 +39,7 @@ class SweepPoint(NamedTuple):
         values: Swept key path -> value, in the order of :attr:`SweepConfig.keys`.
         seed: The experiment ``seed`` of this run.
         config: The run's validated config (``sweep`` is None).
-        key: :func:`~safesync.sweep.hashing.config_hash` of ``config`` (names its run folder).
+        key: :func:`~safesync.results.hashing.config_hash` of ``config`` (names its run folder).
     """
 
     index: int

@@ -4,7 +4,7 @@ The sweep folder ``OUT/``::
 
     sweep.json             the experiment, the sweep section and every point (values, seed, key)
     .safesync.lock         held while a sweep runs here (the run folders' lock,
-                           :func:`~safesync.experiment.run_folder.lock_folder`): a second
+                           :func:`~safesync.results.run_folder.lock_folder`): a second
                            sweep, or a run, in this folder is refused
     runs/<config_hash>/    one folder per run (config.resolved.yaml, summary.json, series, ...,
                            and row.json, written last)
@@ -36,8 +36,8 @@ from safesync.experiment.config import (
     sweep_from_dict,
 )
 from safesync.experiment.interruption import InterruptionGuard
-from safesync.experiment.run_folder import lock_folder, write_json
-from safesync.sweep.config_files import pack
+from safesync.results.config_files import pack
+from safesync.results.run_folder import lock_folder, write_json
 from safesync.sweep.engines import (
     BatchedEngine,
     DaskEngine,

@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from safesync.experiment.run_folder import write_bytes, write_json, write_text
+from safesync.results.run_folder import write_bytes, write_json, write_text
 
 ROW_FILE = "row.json"
 TABLE_PARQUET = "results.parquet"

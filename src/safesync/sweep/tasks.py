@@ -26,11 +26,11 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import safesync
 from safesync.experiment.config import experiment_from_dict
-from safesync.experiment.run_folder import write_bytes, write_text, write_yaml
-from safesync.sweep.config_files import Bundle, unpack
+from safesync.results.config_files import Bundle, unpack
+from safesync.results.run_folder import write_bytes, write_text, write_yaml
 from safesync.sweep.table import error_facts, run_facts, write_row
+from safesync.version import __version__
 
 #: Kind of the fault that marks a run stopped by a signal (not a result).
 INTERRUPTED = "interrupted"
@@ -109,7 +109,7 @@ def execute_task(task: RunTask) -> RunRecord:
     from safesync.experiment.runner import run_experiment  # heavy: imported on the worker
 
     start = time.perf_counter()
-    version = safesync.__version__
+    version = __version__
     with _output_folder(task) as folder:
         try:
             config = load_task_config(task)

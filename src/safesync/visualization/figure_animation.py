@@ -236,7 +236,7 @@ def write_video(replay: RunReplay, path: Path | str) -> Path:
     import os
     import tempfile
 
-    from safesync.experiment.resources import available_memory_bytes, format_bytes
+    from safesync.preflight.resources import available_memory_bytes, format_bytes
 
     path = Path(path)
     available = available_memory_bytes()

@@ -328,7 +328,7 @@ def write_html(replay: RunReplay, path: Path | str) -> Path:
     Returns:
         The file written.
     """
-    from safesync.experiment.run_folder import write_text
+    from safesync.results.run_folder import write_text
 
     window, _ = build_scene(replay)
     fault = ""

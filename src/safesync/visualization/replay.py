@@ -171,9 +171,9 @@ def load_replay(
         RunFolderError: The folder or its files are missing, or the time window is empty.
         InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
     """
-    from safesync.experiment.assembly import build_robot
+    from safesync.assembly.assembly import build_robot
     from safesync.experiment.config import load_experiment
-    from safesync.experiment.series_format import load_run
+    from safesync.results.series_format import load_run
 
     for key, value in (("frame rate", frame_rate), ("speed", speed)):
         if not (np.isfinite(value) and value > 0):

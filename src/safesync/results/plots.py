@@ -40,7 +40,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from safesync.experiment.run_folder import _atomic_write  # noqa: E402
+from safesync.results.run_folder import _atomic_write  # noqa: E402
 
 FIGURE_STEMS = (
     "fig1a_errors",
@@ -453,7 +453,7 @@ def plot_excitation(series, context: RunContext):
 
 def plot_supervisor(series, context: RunContext):
     """Supervised runs: mode over time, age of the sample used, cumulative holds and stops."""
-    from safesync.control.supervisor import Mode
+    from safesync.safety.supervisor import Mode
 
     t = series["t"]
     fig, (a, b, c) = _time_axes(3, context, SUPERVISOR_STEM)

@@ -13,16 +13,11 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from safesync.assembly.initial_estimates import resolve_initial_vector
+from safesync.assembly.variants import VARIANTS
 from safesync.control.damped_inverse import InverseSettings
 from safesync.control.gain_design import DesignedGains, design_gains, path_samples
-from safesync.control.joint_safety import JointSafety, joint_safety
 from safesync.control.projection import ParameterBox
-from safesync.control.sample_gate import SampleGate
-from safesync.control.supervisor import (
-    SafetySettings,
-    SafetySupervisor,
-    resolve_torque_limits,
-)
 from safesync.control.synchronization_controller import (
     ControllerGains,
     ControllerSettings,
@@ -30,9 +25,7 @@ from safesync.control.synchronization_controller import (
 )
 from safesync.exceptions import InputError
 from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
-from safesync.experiment.initial_estimates import resolve_initial_vector
 from safesync.experiment.located_errors import located_in
-from safesync.experiment.variants import VARIANTS
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.delay_line import DelayedSource
@@ -53,6 +46,13 @@ from safesync.model.nominal import (
 )
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.model.two_link_convention import two_link_to_base_matrix
+from safesync.safety.joint_safety import JointSafety, joint_safety
+from safesync.safety.sample_gate import SampleGate
+from safesync.safety.supervisor import (
+    SafetySettings,
+    SafetySupervisor,
+    resolve_torque_limits,
+)
 from safesync.simulation.closed_loop import SimulationSettings, layout_widths
 from safesync.simulation.control_loops import (
     ControlLoop,
@@ -300,12 +300,12 @@ def build_predictor(config: ExperimentConfig) -> HumanPredictor | None:
 def build_controller(config: ExperimentConfig, robot: RobotModel) -> SynchronizationController:
     """The synchronization controller of a resolved config (:func:`resolve_config`: no ``auto``
     gain, no ``nominal`` estimate), with its initial estimates, after the switches of
-    ``controller.variant`` (:mod:`safesync.experiment.variants`)."""
+    ``controller.variant`` (:mod:`safesync.assembly.variants`)."""
     c = config.controller
     if c.auto_gains:
         raise InputError(
             f"controller: {', '.join(c.auto_gains)} still 'auto'; resolve the config first "
-            "(safesync.experiment.assembly.resolve_config)"
+            "(safesync.assembly.assembly.resolve_config)"
         )
     variant = VARIANTS[c.variant]
     gains = ControllerGains(
@@ -545,7 +545,7 @@ JOINT_SAFETY_SAMPLE_HZ = 5.0
 
 def build_joint_safety(config: ExperimentConfig, parts: ExperimentParts) -> JointSafety | None:
     """The supervisor's velocity brake, critically damped stop and margin horizon
-    (:mod:`safesync.control.joint_safety`) from the nominal model (the URDF itself when
+    (:mod:`safesync.safety.joint_safety`) from the nominal model (the URDF itself when
     ``robot.nominal`` is absent), or None with ``safety.stop_law: fixed`` (the stop of the fixed
     ``stop_kp`` / ``stop_kd``, the current margin, no brake)."""
     s = config.safety

@@ -13,7 +13,7 @@ Uses the true model (the user checking their own robot), never the controller:
   with sigma_min below ``singular_threshold`` are flagged as near-singular;
 * **predicted failures** — sampled-data stability of the velocity and barrier terms, the
   first-tick torque, joint limits along the IK, missing limits
-  (:mod:`safesync.experiment.failure_prediction`); each finding names the key to change and a
+  (:mod:`safesync.preflight.failure_prediction`); each finding names the key to change and a
   value that would pass; a ``diverges`` finding predicts a failed run.
 """
 
@@ -23,9 +23,9 @@ import dataclasses
 
 import numpy as np
 
-from safesync.experiment import failure_prediction
-from safesync.experiment.assembly import ExperimentParts, build_controller, start_errors
-from safesync.experiment.failure_prediction import DIVERGES, Finding
+from safesync.assembly.assembly import ExperimentParts, build_controller, start_errors
+from safesync.preflight import failure_prediction
+from safesync.preflight.failure_prediction import DIVERGES, Finding
 from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
 
 

@@ -16,7 +16,7 @@
 
 Supervised runs (a ``channel`` or ``safety`` section) add ``faults`` (every controlled stop:
 kind, reason, time_s), ``final_mode``, ``counters`` (the supervisor's, see
-:class:`safesync.control.supervisor.SupervisorCounters`), ``mode_fractions`` (share of control
+:class:`safesync.safety.supervisor.SupervisorCounters`), ``mode_fractions`` (share of control
 steps running / holding / stopped) and ``channel`` (sent, lost, duplicated, ... messages). A
 stop makes ``completed`` false and names the first stop in ``fault`` (when the simulation
 itself did not fault); ``reached_duration`` says whether the simulation ran to its end. The
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from safesync.control.supervisor import Mode
+from safesync.safety.supervisor import Mode
 from safesync.simulation.closed_loop import SimulationResult
 
 LAST_WINDOW_S = 10.0

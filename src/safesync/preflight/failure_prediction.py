@@ -24,6 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from safesync.assembly.assembly import ExperimentParts
 from safesync.control.gain_design import (
     BARRIER_CHECK_FRACTION,
     STIFFNESS_LIMIT,
@@ -32,7 +33,6 @@ from safesync.control.gain_design import (
 )
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.exceptions import RuntimeFault
-from safesync.experiment.assembly import ExperimentParts
 from safesync.experiment.config import GAIN_KEYS, ExperimentConfig
 from safesync.human.delay_line import DelayedSource
 from safesync.model.plant import RigidBodyPlant

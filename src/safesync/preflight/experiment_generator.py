@@ -21,7 +21,7 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   which gives ``initial.zeta_j``, ``initial.zeta_y`` (``nominal``) and ``controller.gains: auto``;
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
-  (:func:`safesync.experiment.failure_prediction.suggested_limits`).
+  (:func:`safesync.preflight.failure_prediction.suggested_limits`).
 
 The result is YAML text with comments (:func:`render_experiment`).
 """
@@ -36,10 +36,10 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.exceptions import InputError
-from safesync.experiment.failure_prediction import suggested_limits
 from safesync.human.analytic import LissajousTrajectory
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
 from safesync.model.robot_model import RobotModel, load_robot
+from safesync.preflight.failure_prediction import suggested_limits
 from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
 from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
 

@@ -250,14 +250,14 @@ def estimate_experiment_memory(
     config: ExperimentConfig, robot: RobotModel, plots: bool | None = None
 ) -> MemoryEstimate:
     """The memory a run of ``config`` on ``robot`` needs, from their sizes alone (nothing of the
-    run is built: call it before :func:`~safesync.experiment.assembly.assemble`).
+    run is built: call it before :func:`~safesync.assembly.assembly.assemble`).
 
     Args:
         config: The validated experiment.
         robot: Its robot (``assembly.build_robot``; sizes only).
         plots: Whether figures are drawn (default: ``output.plots``).
     """
-    from safesync.experiment import assembly
+    from safesync.assembly import assembly
     from safesync.setting_rules import check_window_steps
 
     sim = config.simulation
@@ -301,7 +301,7 @@ def estimate_experiment_memory(
     phases = [SIMULATION_FACTOR, WRITE_FACTOR] + ([FIGURE_FACTOR] if draw else [])
     figures = 0
     if draw and "png" in config.output.figure_format:
-        from safesync.experiment.plots import largest_figure_inches
+        from safesync.results.plots import largest_figure_inches
 
         width, height = largest_figure_inches(m, robot.plant.nv)
         figures = int(width * height * config.output.dpi**2 * RASTER_PIXEL_BYTES)

@@ -1,6 +1,6 @@
 """The safety layer's per-tick checks in one compiled call, on typed records (numba).
 
-Per running control tick the supervisor (:class:`~safesync.control.supervisor.SafetySupervisor`)
+Per running control tick the supervisor (:class:`~safesync.safety.supervisor.SafetySupervisor`)
 asks, before it steps the controller, three questions of the delayed error e_pT [m] and the
 joint speeds qdot [rad/s]:
 
@@ -25,9 +25,9 @@ No law has a body here: each lives once, in the module named, and its Python wra
 
 The trend's rate is taken over two control periods (qdot_2 is two ticks old): it cancels the
 bounded alternating ripple of a loop near its sampled-data limit, which a one-period difference
-amplifies (:mod:`safesync.control.joint_safety`); being blind to alternation, it missed a
+amplifies (:mod:`safesync.safety.joint_safety`); being blind to alternation, it missed a
 *growing* one by a tick (a joint reached 1.07 of its limit), which the alternation term catches
-(its derivation and the measurements: :mod:`safesync.control.margin_prediction`).
+(its derivation and the measurements: :mod:`safesync.safety.margin_prediction`).
 
 Records, as in :mod:`safesync.control.step_kernel`: :class:`SafetyParameters` (the limits and
 horizons, constant over a run), :class:`SafetyState` (what the checks remember between ticks),
@@ -49,14 +49,14 @@ import numpy as np
 from numba import njit
 
 from safesync.compiled import entry_point
-from safesync.control.margin_prediction import (
+from safesync.exceptions import InputError
+from safesync.safety.margin_prediction import (
     SPEED_HISTORY,
     checked_jerk,
     predicted_margin,
     predicted_speed_into,
 )
-from safesync.control.velocity_guard import ENGAGE_FRACTION, brake_torque, speed_over_limit
-from safesync.exceptions import InputError
+from safesync.safety.velocity_guard import ENGAGE_FRACTION, brake_torque, speed_over_limit
 
 
 class SafetyParameters(NamedTuple):

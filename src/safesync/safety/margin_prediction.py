@@ -17,7 +17,7 @@ The joint speeds are predicted from their last four values qdot_k, qdot_k-1, qdo
 * now, qdot_k (a decelerating joint is never reported slower than it is);
 * the trend, qdot_k + h (qdot_k - qdot_k-2) / (2 dt): the rate over two periods cancels a bounded
   alternating ripple of a loop near its sampled-data limit, which a one-period rate amplifies
-  into false stops (:mod:`safesync.control.joint_safety`);
+  into false stops (:mod:`safesync.safety.joint_safety`);
 * the growing alternation: when d_2, d_1, d_0 alternate in sign and grow in magnitude
   (|d_0| > |d_1| > |d_2| > 0) and the two ratios d_0 / d_1, d_1 / d_2 agree within a factor
   RATIO_AGREEMENT = 2 (one mode), the speed is taken to follow one discrete mode,
@@ -78,7 +78,7 @@ call after the controller and the guard, and a forward dynamics per tick (about 
 joints from Python): it is not what is built (``docs/deviations.md`` 14).
 
 One body per law: :func:`predicted_margin` and :func:`predicted_speed_into` are compiled and are
-what the supervisor's per-tick kernel (:mod:`safesync.control.safety_kernel`) calls; the Python
+what the supervisor's per-tick kernel (:mod:`safesync.safety.safety_kernel`) calls; the Python
 functions below validate their inputs and call them.
 """
 

@@ -16,10 +16,10 @@ limits. The brake b depends on qdot only, so it is computed before the command i
 from.
 
 The stop test (:func:`speed_over_limit`): the supervisor stops when some joint's predicted speed
-|qdot_pred,i| (:mod:`safesync.control.margin_prediction`) exceeds ``stop_fraction`` v_max,i.
+|qdot_pred,i| (:mod:`safesync.safety.margin_prediction`) exceeds ``stop_fraction`` v_max,i.
 
 One body per law: :func:`brake_torque` and :func:`speed_over_limit` are compiled and are what
-the supervisor's per-tick kernel (:mod:`safesync.control.safety_kernel`) calls; the Python
+the supervisor's per-tick kernel (:mod:`safesync.safety.safety_kernel`) calls; the Python
 functions validate their inputs and call them. A limit <= 0 or not finite means "no limit on
 that joint" everywhere.
 """

@@ -3,10 +3,10 @@
 A :class:`SafetySupervisor` wraps the paper's controller
 (:class:`~safesync.control.synchronization_controller.SynchronizationController`) for a real
 measurement channel: the human samples arrive as timestamped messages through a
-:class:`~safesync.control.sample_gate.SampleGate`, late, jittery, lost, duplicated, reordered
+:class:`~safesync.safety.sample_gate.SampleGate`, late, jittery, lost, duplicated, reordered
 or corrupted. Per control tick :meth:`SafetySupervisor.step` takes (t, q, qdot, p) and the
 messages that arrived, and returns a torque that is always finite and inside the torque and
-torque-rate limits (:class:`~safesync.control.torque_guard.TorqueGuard`).
+torque-rate limits (:class:`~safesync.safety.torque_guard.TorqueGuard`).
 
 Modes (:class:`Mode`):
 
@@ -29,9 +29,9 @@ Modes (:class:`Mode`):
   frozen and no barrier function is evaluated); the torque holds the joint position q_stop where
   the stop began, tau = G-hat(q) + Kp (q_stop - q) - Kd qdot (a gravity feed-forward plus a PD
   hold), through the same guard; G-hat is the nominal model's gravity with a joint safety record
-  (:mod:`safesync.control.joint_safety`), else the controller's own estimate
+  (:mod:`safesync.safety.joint_safety`), else the controller's own estimate
   W_y(q, 0, 0, 0) zeta_y-hat. The fault that caused the stop
-  is recorded (:class:`~safesync.simulation.closed_loop.FaultRecord`: kind, reason, time).
+  is recorded (:class:`~safesync.records.FaultRecord`: kind, reason, time).
 
 Faults, each a stop (their ``kind`` is the class name of the typed exceptions below):
 
@@ -77,20 +77,20 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync import setting_rules
-from safesync.control.joint_safety import JointSafety
 from safesync.control.projection import EstimateProjection, ParameterBox
-from safesync.control.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.control.synchronization_controller import (
     Measurement,
     StepDiagnostics,
     SynchronizationController,
 )
-from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_limits
 from safesync.control.validation import float_vector
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
+from safesync.records import FaultRecord
 from safesync.rules import is_real
-from safesync.simulation.closed_loop import FaultRecord
+from safesync.safety.joint_safety import JointSafety
+from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
+from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, checked_limits
 
 #: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
 DEFAULT_AGE_MARGIN_S = 0.2
@@ -274,7 +274,7 @@ class SafetySupervisor:
 
     Args:
         controller: The controller (its state advances in place).
-        gate: The sample gate (a :class:`~safesync.control.sample_gate.SampleGate` or an object
+        gate: The sample gate (a :class:`~safesync.safety.sample_gate.SampleGate` or an object
             with the same ``receive``/``reference``/``clear`` interface and counters).
         settings: Safety settings.
         torque_limits: Per-joint torque limits [N m] actually applied (the URDF effort limits
@@ -313,7 +313,7 @@ class SafetySupervisor:
             n,
         )
         """The per-tick predicted margin, speed stop test and velocity brake (one compiled
-        call, :mod:`safesync.control.safety_kernel`); without ``joint_safety`` the current
+        call, :mod:`safesync.safety.safety_kernel`); without ``joint_safety`` the current
         margin, no speed test, no brake."""
         self.delay_s = float(gate.delay_s)  # type: ignore[attr-defined]
         self.max_age_s = settings.resolved_max_age_s(self.delay_s)
@@ -445,7 +445,7 @@ class SafetySupervisor:
         )
 
     def _braked(self, torque: np.ndarray, engaged: bool) -> np.ndarray:
-        """torque - b, the velocity brake the checks wrote (:mod:`safesync.control.velocity_guard`),
+        """torque - b, the velocity brake the checks wrote (:mod:`safesync.safety.velocity_guard`),
         or the torque itself when the brake is not engaged."""
         return torque - self.checks.outputs.brake if engaged else torque
 
@@ -771,7 +771,7 @@ def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.nd
         effort: The model's effort limits [N m] (``plant.model.effortLimit``).
 
     Raises:
-        InputError: No usable limit (see :func:`safesync.control.torque_guard.effort_limits`)
+        InputError: No usable limit (see :func:`safesync.safety.torque_guard.effort_limits`)
             or a wrong count.
     """
     effort = np.asarray(effort, dtype=float).reshape(-1)

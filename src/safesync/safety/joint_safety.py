@@ -4,18 +4,18 @@ A :class:`JointSafety` record bundles the three pieces of the safety layer that 
 robot's limits and its nominal model (never from the plant):
 
 * the prediction horizon of the barrier margin and of the joint speeds
-  (:mod:`safesync.control.margin_prediction`): two control periods (the next one, and the one
+  (:mod:`safesync.safety.margin_prediction`): two control periods (the next one, and the one
   in which the stop takes over), so a stop begins while the margin is still positive and before
   a joint reaches its velocity limit (a longer horizon, e.g. adding the stop's time constant,
   stopped the shipped spatial scenario on its start transient);
-* the velocity brake (:mod:`safesync.control.velocity_guard`) on the URDF velocity limits, with
+* the velocity brake (:mod:`safesync.safety.velocity_guard`) on the URDF velocity limits, with
   gains from the nominal inertia's diagonal (its smallest value along the path);
 * the stop's jerk J_i = R / max m-hat_ii for the speed prediction: the torque rate limit R
   [N m/s] lets a stop change joint i's torque by at most R dt per period, so it cancels an
   acceleration a no faster than J_i (a torque step accelerates joint i by (M^-1)_ii >= 1 / m_ii
   per N m; the largest m-hat_ii along the path, the slowest), and the joint gains up to
   a^2 / (2 J_i) meanwhile (``margin_prediction.ramp_excess``);
-* the critically damped stop (:mod:`safesync.control.stop_law_design`): at the stop the nominal
+* the critically damped stop (:mod:`safesync.safety.stop_law_design`): at the stop the nominal
   inertia's diagonal at q_stop gives Kp = omega^2 m_ii, Kd = 2 omega m_ii, and the nominal
   gravity G-hat(q) is its feed-forward (instead of the controller's estimate W_y(q, 0, 0, 0)
   zeta_y-hat, which is zero when nothing was known and has not been learned: measured on the UR5
@@ -30,9 +30,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from safesync.control.safety_kernel import SafetyParameters
-from safesync.control.stop_law_design import StopGains, critically_damped_stop, stop_bandwidth
-from safesync.control.velocity_guard import ENGAGE_FRACTION, brake_gains
+from safesync.safety.safety_kernel import SafetyParameters
+from safesync.safety.stop_law_design import StopGains, critically_damped_stop, stop_bandwidth
+from safesync.safety.velocity_guard import ENGAGE_FRACTION, brake_gains
 
 SPEED_HORIZON_PERIODS = 2.0
 """Look-ahead of the barrier-margin prediction, in control periods."""
@@ -59,7 +59,7 @@ class JointSafety:
             control periods; the trend's rate is taken over two periods, which cancels the
             bounded alternating ripple of a loop near its sampled-data limit: a one-period
             difference stopped the shipped spatial scenario on it at t = 0.3 s; a *growing*
-            alternation has its own term, :mod:`safesync.control.margin_prediction`).
+            alternation has its own term, :mod:`safesync.safety.margin_prediction`).
         speed_stop_fraction: Stop above this fraction of the velocity limit.
     """
 
@@ -85,7 +85,7 @@ class JointSafety:
     def check_parameters(
         self, bounds: np.ndarray, period_s: float, torque_rate_limit: float | None
     ) -> SafetyParameters:
-        """The record of the per-tick checks (:mod:`safesync.control.safety_kernel`).
+        """The record of the per-tick checks (:mod:`safesync.safety.safety_kernel`).
 
         Args:
             bounds: k_m [m], (m,).

@@ -20,7 +20,7 @@ import hashlib
 import json
 
 from safesync.experiment.config import ExperimentConfig
-from safesync.sweep.config_files import (
+from safesync.results.config_files import (
     ROBOT_KEYS,
     config_files,
     file_digest,

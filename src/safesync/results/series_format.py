@@ -251,7 +251,7 @@ def write_series(folder, series: Mapping[str, np.ndarray], table: SeriesTable) -
     """Writes ``timeseries.npz``, ``timeseries.parquet`` and ``timeseries.csv`` into a run folder.
 
     Args:
-        folder: A :class:`~safesync.experiment.run_folder.RunFolder` (atomic, manifest-listed
+        folder: A :class:`~safesync.results.run_folder.RunFolder` (atomic, manifest-listed
             writes).
         series: The recorded series (for the NPZ, as recorded).
         table: The same series as named columns, from :func:`series_table`.

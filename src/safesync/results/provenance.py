@@ -4,7 +4,7 @@
 :func:`resolved_config_document` is what ``config.resolved.yaml`` holds: the validated config
 with every default filled in, the output folder the run really used, and file paths relative to
 the run folder where the two share a folder (absolute otherwise).
-The config's hash is :func:`safesync.sweep.hashing.config_digest` (one rule for a run and a
+The config's hash is :func:`safesync.results.hashing.config_digest` (one rule for a run and a
 sweep: files by content, the output section left out, so the same experiment gives the same hash
 wherever it is run from and whatever folder it writes to).
 """
@@ -72,7 +72,7 @@ def provenance(
     """The ``provenance`` entry of ``summary.json``.
 
     Args:
-        config_sha256: :func:`safesync.sweep.hashing.config_digest` of the run's config: the
+        config_sha256: :func:`safesync.results.hashing.config_digest` of the run's config: the
             SHA-256 of what the run computes (files by content, output left out); its first 16
             hex digits are the run's key in a sweep.
         started: When the run started (UTC).
@@ -81,7 +81,7 @@ def provenance(
     import numpy as np
     import pinocchio as pin
 
-    from safesync import __version__
+    from safesync.version import __version__
 
     argv = list(sys.argv if argv is None else argv)
     if argv:
