@@ -3,10 +3,10 @@
 A :class:`SafetySupervisor` wraps the paper's controller
 (:class:`~safesync.control.synchronization_controller.SynchronizationController`) for a real
 measurement channel: the human samples arrive as timestamped messages through a
-:class:`~safesync.control.sample_gate.SampleGate`, late, jittery, lost, duplicated, reordered
+:class:`~safesync.safety.sample_gate.SampleGate`, late, jittery, lost, duplicated, reordered
 or corrupted. Per control tick :meth:`SafetySupervisor.step` takes (t, q, qdot, p) and the
 messages that arrived, and returns a torque that is always finite and inside the torque and
-torque-rate limits (:class:`~safesync.control.torque_guard.TorqueGuard`).
+torque-rate limits (:class:`~safesync.safety.torque_guard.TorqueGuard`).
 
 Modes (:class:`Mode`):
 
@@ -29,9 +29,9 @@ Modes (:class:`Mode`):
   frozen and no barrier function is evaluated); the torque holds the joint position q_stop where
   the stop began, tau = G-hat(q) + Kp (q_stop - q) - Kd qdot (a gravity feed-forward plus a PD
   hold), through the same guard; G-hat is the nominal model's gravity with a joint safety record
-  (:mod:`safesync.control.joint_safety`), else the controller's own estimate
+  (:mod:`safesync.safety.joint_safety`), else the controller's own estimate
   W_y(q, 0, 0, 0) zeta_y-hat. The fault that caused the stop
-  is recorded (:class:`~safesync.simulation.closed_loop.FaultRecord`: kind, reason, time).
+  is recorded (:class:`~safesync.records.FaultRecord`: kind, reason, time).
 
 Faults, each a stop (their ``kind`` is the class name of the typed exceptions below):
 
@@ -76,11 +76,21 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from safesync import setting_rules
-from safesync.control.joint_safety import JointSafety
 from safesync.control.projection import EstimateProjection, ParameterBox
-from safesync.control.safety_kernel import SafetyChecks, neutral_parameters
-from safesync.control.sample_gate import GateReference, ReceiveReport
-from safesync.control.supervisor_states import (
+from safesync.control.synchronization_controller import (
+    Measurement,
+    StepDiagnostics,
+    SynchronizationController,
+)
+from safesync.control.validation import float_vector
+from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
+from safesync.human.trajectory import HumanSample
+from safesync.records import FaultRecord
+from safesync.rules import is_real, shown
+from safesync.safety.joint_safety import JointSafety
+from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
+from safesync.safety.sample_gate import GateReference, ReceiveReport
+from safesync.safety.supervisor_states import (
     CONTROLLED_STATES,
     SUPERVISOR_TABLE,
     Action,
@@ -90,23 +100,14 @@ from safesync.control.supervisor_states import (
     State,
     Transition,
 )
-from safesync.control.synchronization_controller import (
-    Measurement,
-    StepDiagnostics,
-    SynchronizationController,
-)
-from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_limits
-from safesync.control.validation import float_vector
-from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
-from safesync.human.trajectory import HumanSample
-from safesync.rules import is_real, shown
-from safesync.simulation.closed_loop import FaultRecord
+from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, checked_limits
 
 #: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
 DEFAULT_AGE_MARGIN_S = 0.2
 
 #: Rounding allowance [s] of the age check (t - stamp is a difference of two floats).
 AGE_TOLERANCE_S = 1e-9
+
 
 class SupervisorFault(RuntimeFault):
     """Base class of the faults the supervisor detects itself."""
@@ -238,10 +239,11 @@ class SupervisorCounters:
         copy.__dict__.update(self.__dict__)
         return copy
 
+
 class HumanSampleGate(Protocol):
-    """What the supervisor needs of its sample gate (:class:`~safesync.control.sample_gate.SampleGate`
-    is one): the configured delay, the message counters, ``receive``, ``reference`` and
-    ``clear``."""
+    """What the supervisor needs of its sample gate
+    (:class:`~safesync.safety.sample_gate.SampleGate` is one): the configured delay, the message
+    counters, ``receive``, ``reference`` and ``clear``."""
 
     @property
     def delay_s(self) -> float:
@@ -292,7 +294,7 @@ class SupervisorStatus:
     theirs): the state of the machine and what its transitions need.
 
     Attributes:
-        state: The state (see :mod:`safesync.control.supervisor_states`).
+        state: The state (see :mod:`safesync.safety.supervisor_states`).
         fault: The fault of the current (or last) stop.
         armed_at_s: Time of the last re-arm [s].
         start_time_s: Time of the first tick [s] (None before it).
@@ -389,13 +391,13 @@ class _Choice(NamedTuple):
 class SafetySupervisor:
     """States, faults, the controlled stop and re-arm around the synchronization controller.
 
-    An explicit state machine (:mod:`safesync.control.supervisor_states`): every state change
-    is a row of :data:`~safesync.control.supervisor_states.TRANSITIONS`, taken through
+    An explicit state machine (:mod:`safesync.safety.supervisor_states`): every state change
+    is a row of :data:`~safesync.safety.supervisor_states.TRANSITIONS`, taken through
     :meth:`_take`, which runs the row's action (one method per :class:`Action`).
 
     Args:
         controller: The controller (its state advances in place).
-        gate: The sample gate (a :class:`~safesync.control.sample_gate.SampleGate`, or any
+        gate: The sample gate (a :class:`~safesync.safety.sample_gate.SampleGate`, or any
             :class:`HumanSampleGate`).
         settings: Safety settings.
         torque_limits: Per-joint torque limits [N m] actually applied (the URDF effort limits
@@ -436,7 +438,7 @@ class SafetySupervisor:
             n,
         )
         """The per-tick predicted margin, speed stop test and velocity brake (one compiled
-        call, :mod:`safesync.control.safety_kernel`); without ``joint_safety`` the current
+        call, :mod:`safesync.safety.safety_kernel`); without ``joint_safety`` the current
         margin, no speed test, no brake."""
         self.delay_s = float(gate.delay_s)
         self.max_age_s = settings.resolved_max_age_s(self.delay_s)
@@ -610,9 +612,7 @@ class SafetySupervisor:
         status = self.status
         if self.joint_safety is not None and status.q_stop is not None:
             gains = self.joint_safety.stop_gains(status.q_stop)
-        status.stop_kp, status.stop_kd = (
-            self._fixed_stop if gains is None else (gains.kp, gains.kd)
-        )
+        status.stop_kp, status.stop_kd = self._fixed_stop if gains is None else (gains.kp, gains.kd)
 
     def _speed_fault(self, t: float, qdot: np.ndarray, joint: int) -> JointSpeedFault:
         """The fault of a joint whose predicted speed (in the checks' outputs) is over the limit."""
@@ -637,7 +637,7 @@ class SafetySupervisor:
         )
 
     def _braked(self, torque: np.ndarray, engaged: bool) -> np.ndarray:
-        """torque - b, the velocity brake the checks wrote (:mod:`safesync.control.velocity_guard`),
+        """torque - b, the velocity brake the checks wrote (:mod:`safesync.safety.velocity_guard`),
         or the torque itself when the brake is not engaged."""
         return torque - self.checks.outputs.brake if engaged else torque
 
@@ -832,7 +832,9 @@ class SafetySupervisor:
             and np.isfinite(sample.acceleration).all()
         ):
             fresh = False  # defensive: the gate only serves finite samples
-            sample = HumanSample(t, np.array(inputs.position, dtype=float), self._zeros, self._zeros)
+            sample = HumanSample(
+                t, np.array(inputs.position, dtype=float), self._zeros, self._zeros
+            )
         if fresh:
             self._take(Event.FRESH_SAMPLE, t)
         elif status.holds + 1 > self.settings.max_hold:
@@ -1022,6 +1024,7 @@ def _finite_time(value: float, name: str) -> float:
         raise InputError(f"{name}: t must be a real number [s] (finite), got {shown(value)}")
     return time
 
+
 def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.ndarray:
     """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.
 
@@ -1030,7 +1033,7 @@ def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.nd
         effort: The model's effort limits [N m] (``plant.model.effortLimit``).
 
     Raises:
-        InputError: No usable limit (see :func:`safesync.control.torque_guard.effort_limits`)
+        InputError: No usable limit (see :func:`safesync.safety.torque_guard.effort_limits`)
             or a wrong count.
     """
     effort = np.asarray(effort, dtype=float).reshape(-1)

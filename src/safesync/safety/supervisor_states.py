@@ -1,6 +1,6 @@
 """The safety supervisor's states and the transitions between them, as data.
 
-Like ros2_control's lifecycle, the :class:`~safesync.control.supervisor.SafetySupervisor` is an
+Like ros2_control's lifecycle, the :class:`~safesync.safety.supervisor.SafetySupervisor` is an
 explicit state machine: named states (:class:`State`), named events each with its guard
 (:class:`Event`), and one table of the allowed transitions (:data:`TRANSITIONS`, rows
 ``Transition(source, event, target, action)``). The supervisor takes every state change through
