@@ -175,14 +175,20 @@ class TransitionTable:
         rows: The transitions; each (source, event) at most once.
 
     Raises:
-        ValueError: Two rows with the same (source, event).
+        IllegalTransition: Two rows with the same (source, event).
     """
 
     def __init__(self, rows: Iterable[Transition]) -> None:
-        self.rows = tuple(rows)
-        self._by_key = {(row.source, row.event): row for row in self.rows}
-        if len(self._by_key) != len(self.rows):
-            raise ValueError("a transition table has one row per (source, event)")
+        self.rows: tuple[Transition, ...] = tuple(rows)
+        self._by_key: dict[tuple[State, Event], Transition] = {}
+        for row in self.rows:
+            key = (row.source, row.event)
+            if key in self._by_key:
+                raise IllegalTransition(
+                    f"two rows from {row.source.name} on {row.event.name}: a transition table "
+                    "has one row per (source, event)"
+                )
+            self._by_key[key] = row
 
     def take(self, source: State, event: Event) -> Transition:
         """The row of ``event`` in ``source``.

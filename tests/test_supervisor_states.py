@@ -1,0 +1,588 @@
+"""The supervisor as an explicit state machine (safesync.safety.supervisor_states): every row of
+the transition table taken by a real supervisor through its guard, every (state, event) pair
+outside the table refused, the guards at their boundaries, and the refusals of bad step and
+re-arm inputs with the state unchanged. The docs print the table; a test keeps them equal."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from safesync.assembly.assembly import assemble, build_controller
+from safesync.exceptions import BarrierViolation, InputError
+from safesync.experiment.config import load_experiment
+from safesync.human.messages import HumanMessage
+from safesync.safety.joint_safety import joint_safety
+from safesync.safety.sample_gate import GateReference, SampleGate
+from safesync.safety.supervisor import (
+    SafetySettings,
+    SafetySupervisor,
+    SupervisedOutput,
+    resolve_torque_limits,
+)
+from safesync.safety.supervisor_states import (
+    CONTROLLED_STATES,
+    SUPERVISOR_TABLE,
+    TRANSITIONS,
+    Action,
+    Event,
+    IllegalTransition,
+    Mode,
+    State,
+    Transition,
+    TransitionTable,
+    state_table_markdown,
+    transition_table_markdown,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
+RELIABILITY = ROOT / "docs" / "reliability.md"
+DT = 0.01
+DELAY = 0.05
+MAX_AGE = DELAY + 0.2  # the default max_age_s = T + 0.2 s
+START = 1.0  # the first tick's time [s] (so that every stamp t - T is positive)
+
+
+@pytest.fixture(scope="module")
+def planar():
+    config = load_experiment(TUNED, ["simulation.duration=1"])
+    return config, assemble(config)
+
+
+class ScriptedGate:
+    """A real SampleGate whose reference can be overridden field by field (``override``): the
+    supervisor takes any gate with this interface, and a gate that calls old data fresh is what
+    the STALE_SAMPLE row of RUNNING guards against."""
+
+    def __init__(self, gate: SampleGate) -> None:
+        self.inner = gate
+        self.override: dict[str, object] = {}
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.inner, name)
+
+    def reference(self, t: float) -> GateReference:
+        return self.inner.reference(t)._replace(**self.override)
+
+
+class Driver:
+    """A supervisor of the planar arm at rest at q0, driven tick by tick: the robot state is
+    given, not simulated (the supervisor only reads it), so each guard is met exactly."""
+
+    def __init__(self, planar, with_joint_safety: bool = False, **safety: object) -> None:
+        config, parts = planar
+        settings = SafetySettings(**safety)
+        self.gate = ScriptedGate(SampleGate(2, DELAY, settings.resolved_max_age_s(DELAY)))
+        limits = resolve_torque_limits(settings, parts.robot.plant.model.effortLimit)
+        self.q0 = np.array(parts.initial_state.q, dtype=float)
+        self.p0 = np.array(parts.robot.plant.task_position(self.q0), dtype=float)
+        safety_record = None
+        if with_joint_safety:  # 1 rad/s on both joints, no nominal model (no brake)
+            safety_record = joint_safety(np.ones(2), None, self.q0[None, :], DT)
+        self.supervisor = SafetySupervisor(
+            build_controller(config, parts.robot), self.gate, settings, limits, safety_record
+        )
+        self.t: float | None = None
+
+    def fresh(self, t: float, offset: np.ndarray | None = None) -> list[HumanMessage]:
+        """A message stamped t - T (the data the tick at t needs), at p0 (+ offset)."""
+        position = self.p0 if offset is None else self.p0 + offset
+        return [HumanMessage(t - DELAY, position, np.zeros(2), np.zeros(2))]
+
+    def tick(
+        self,
+        after: float = DT,
+        messages: Callable[[float], list[HumanMessage]] | None = None,
+        q: np.ndarray | None = None,
+        qdot: np.ndarray | None = None,
+        position: np.ndarray | None = None,
+    ) -> SupervisedOutput:
+        t = START if self.t is None else self.t + after
+        self.t = t
+        return self.supervisor.step(
+            t,
+            self.q0 if q is None else q,
+            np.zeros(2) if qdot is None else qdot,
+            self.p0 if position is None else position,
+            [] if messages is None else messages(t),
+        )
+
+    def rearm(self) -> Transition:
+        assert self.t is not None
+        return self.supervisor.rearm(self.t)
+
+
+NAN_Q = np.array([math.nan, 0.0])
+FAST = np.array([5.0, 0.0])  # rad/s, five times the 1 rad/s limit of with_joint_safety
+NEAR_BOUND = np.array([0.399, 0.0])  # k_m = [0.4, 1.4]: margin 1 - 0.399/0.4 < 0.02
+INJECTED = "injected by the test"
+
+
+def to_starting(d: Driver) -> None:
+    """STARTING after a first tick on the start pose (AWAITING_FIRST_SAMPLE)."""
+    d.tick()
+
+
+def to_running(d: Driver) -> None:
+    d.tick(messages=d.fresh)
+
+
+def to_holding(d: Driver) -> None:
+    to_running(d)
+    d.tick()  # no new message: the data ends before t - T
+
+
+def to_stopped(d: Driver) -> None:
+    to_running(d)
+    d.tick(q=NAN_Q)
+
+
+def to_armed(d: Driver) -> None:
+    to_stopped(d)
+    d.tick()  # a finite tick while stopped
+    d.rearm()
+
+
+REACH: dict[State, Callable[[Driver], None]] = {
+    State.STARTING: lambda d: None,  # built, no tick yet
+    State.RUNNING: to_running,
+    State.HOLDING: to_holding,
+    State.STOPPED: to_stopped,
+    State.ARMED: to_armed,
+}
+
+
+def inject_controller_fault(d: Driver) -> None:
+    def compute(measurement: object) -> None:
+        raise BarrierViolation(INJECTED)
+
+    d.supervisor.controller.compute = compute  # a controller that faults
+
+
+# What takes each row from its source state: (settings, action on the driver, fault kind).
+Trigger = Callable[[Driver], SupervisedOutput | Transition]
+Case = tuple[dict[str, object], Trigger, str | None]
+
+
+def _controller_fault(d: Driver, messages: bool) -> SupervisedOutput:
+    inject_controller_fault(d)
+    return d.tick(messages=d.fresh if messages else None)
+
+
+def _sample_lost(d: Driver) -> SupervisedOutput:
+    assert d.t is not None
+    d.gate.inner.clear(d.t)  # the gate forgets its data (as a re-arm does)
+    return d.tick()
+
+
+def _stale_while_fresh(d: Driver) -> SupervisedOutput:
+    d.gate.override = {"fresh": True}  # a gate that calls 0.3 s old data fresh
+    return d.tick(after=0.3)
+
+
+CASES: dict[tuple[State, Event], Case] = {
+    **{
+        (s, Event.NON_FINITE_STATE): ({}, lambda d: d.tick(q=NAN_Q), "NonFiniteState")
+        for s in (State.RUNNING, State.HOLDING)
+    },
+    (State.STARTING, Event.NON_FINITE_STATE): (  # after a finite first tick: q0 to hold
+        {},
+        lambda d: (d.tick(), d.tick(q=NAN_Q))[1],
+        "NonFiniteState",
+    ),
+    (State.STOPPED, Event.REARM): ({}, lambda d: (d.tick(), d.rearm())[1], None),
+    (State.ARMED, Event.REARM): ({}, Driver.rearm, None),
+    (State.ARMED, Event.RESUME): ({}, lambda d: d.tick(after=0.1, messages=d.fresh), None),
+    (State.ARMED, Event.REARM_TIMEOUT): ({}, lambda d: d.tick(after=0.26), "SampleTimeout"),
+    (State.RUNNING, Event.SAMPLE_LOST): ({}, _sample_lost, "SampleTimeout"),
+    (State.HOLDING, Event.SAMPLE_LOST): ({}, _sample_lost, "SampleTimeout"),
+    (State.STARTING, Event.STARTUP_TIMEOUT): (
+        {},
+        lambda d: (d.tick(), d.tick(after=0.26))[1],
+        "SampleTimeout",
+    ),
+    (State.STARTING, Event.AWAITING_FIRST_SAMPLE): ({}, Driver.tick, None),
+    **{
+        (s, Event.FRESH_SAMPLE): ({}, lambda d: d.tick(messages=d.fresh), None)
+        for s in CONTROLLED_STATES
+    },
+    (State.STARTING, Event.HOLD_TIMEOUT): (
+        {"max_hold": 0},
+        lambda d: d.tick(messages=lambda t: d.fresh(t - 0.05)),  # data 0.05 s short of t - T
+        "SampleTimeout",
+    ),
+    (State.RUNNING, Event.HOLD_TIMEOUT): ({"max_hold": 0}, Driver.tick, "SampleTimeout"),
+    (State.HOLDING, Event.HOLD_TIMEOUT): ({"max_hold": 1}, Driver.tick, "SampleTimeout"),
+    (State.STARTING, Event.NO_FRESH_SAMPLE): (
+        {},
+        lambda d: d.tick(messages=lambda t: d.fresh(t - 0.05)),
+        None,
+    ),
+    (State.RUNNING, Event.NO_FRESH_SAMPLE): ({}, Driver.tick, None),
+    (State.HOLDING, Event.NO_FRESH_SAMPLE): ({}, Driver.tick, None),
+    (State.RUNNING, Event.STALE_SAMPLE): ({"max_hold": 100}, _stale_while_fresh, "StaleSample"),
+    (State.HOLDING, Event.STALE_SAMPLE): (
+        {"max_hold": 100},
+        lambda d: d.tick(after=0.3),
+        "StaleSample",
+    ),
+    (State.STARTING, Event.JOINT_SPEED): (
+        {"with_joint_safety": True},
+        lambda d: d.tick(qdot=FAST),
+        "JointSpeedFault",
+    ),
+    (State.RUNNING, Event.JOINT_SPEED): (
+        {"with_joint_safety": True},
+        lambda d: d.tick(messages=d.fresh, qdot=FAST),
+        "JointSpeedFault",
+    ),
+    (State.HOLDING, Event.JOINT_SPEED): (
+        {"with_joint_safety": True},
+        lambda d: d.tick(qdot=FAST),
+        "JointSpeedFault",
+    ),
+    (State.STARTING, Event.BARRIER_MARGIN): (
+        {},
+        lambda d: (d.tick(), d.tick(position=d.p0 + NEAR_BOUND))[1],  # the start pose is p0
+        "BarrierMarginFault",
+    ),
+    (State.RUNNING, Event.BARRIER_MARGIN): (
+        {},
+        lambda d: d.tick(messages=lambda t: d.fresh(t, NEAR_BOUND)),
+        "BarrierMarginFault",
+    ),
+    (State.HOLDING, Event.BARRIER_MARGIN): (
+        {},
+        lambda d: d.tick(position=d.p0 + NEAR_BOUND),  # the held sample is at p0
+        "BarrierMarginFault",
+    ),
+    (State.STARTING, Event.CONTROLLER_FAULT): (
+        {},
+        lambda d: _controller_fault(d, False),
+        "BarrierViolation",
+    ),
+    (State.RUNNING, Event.CONTROLLER_FAULT): (
+        {},
+        lambda d: _controller_fault(d, True),
+        "BarrierViolation",
+    ),
+    (State.HOLDING, Event.CONTROLLER_FAULT): (
+        {},
+        lambda d: _controller_fault(d, False),
+        "BarrierViolation",
+    ),
+}
+
+
+def test_every_row_has_a_case_and_every_case_a_row():
+    assert set(CASES) == {(row.source, row.event) for row in TRANSITIONS}
+    assert len(TRANSITIONS) == len(CASES) == 32
+
+
+def _driver(planar, options: dict[str, object]) -> Driver:
+    options = dict(options)
+    with_joint_safety = bool(options.pop("with_joint_safety", False))
+    return Driver(planar, with_joint_safety, **options)
+
+
+@pytest.mark.parametrize("row", TRANSITIONS, ids=lambda r: f"{r.source.name}-{r.event.name}")
+def test_every_transition_is_taken_through_its_guard(planar, row: Transition):
+    options, trigger, fault_kind = CASES[(row.source, row.event)]
+    d = _driver(planar, options)
+    REACH[row.source](d)
+    supervisor = d.supervisor
+    assert supervisor.state is row.source
+    faults_before = len(supervisor.faults)
+    result = trigger(d)
+    if isinstance(result, Transition):  # rearm returns its row
+        taken: tuple[Transition, ...] = (result,)
+    else:
+        taken = result.transitions
+        assert result.state is supervisor.state and result.mode is result.state.mode
+        assert (result.fault is not None) == row.target.stopped
+    assert taken[0].source is row.source and supervisor.state is taken[-1].target
+    if row.event is Event.RESUME:  # the resumed tick goes on to choose its fresh reference
+        assert taken == (row, Transition(State.RUNNING, Event.FRESH_SAMPLE, State.RUNNING,
+                                         Action.RUN))  # fmt: skip
+    else:
+        assert taken[-1] == row
+    for before, after in zip(taken[:-1], taken[1:], strict=True):  # a tick's rows chain
+        assert after.source is before.target
+    if row.action is Action.STOP:
+        assert len(supervisor.faults) == faults_before + 1
+        assert supervisor.fault is not None and supervisor.fault.kind == fault_kind
+        assert supervisor.q_stop is not None  # the last finite q is held
+        np.testing.assert_array_equal(supervisor.q_stop, d.q0)
+    else:
+        assert fault_kind is None and len(supervisor.faults) == faults_before
+
+
+NOT_IN_TABLE = [
+    (state, event)
+    for state in State
+    for event in Event
+    if (state, event) not in {(row.source, row.event) for row in TRANSITIONS}
+]
+
+
+def test_the_pairs_outside_the_table_are_the_expected_ones():
+    assert len(NOT_IN_TABLE) == len(State) * len(Event) - len(TRANSITIONS) == 38
+    assert all((s, Event.NON_FINITE_STATE) in NOT_IN_TABLE for s in (State.STOPPED, State.ARMED))
+    assert (State.RUNNING, Event.REARM) in NOT_IN_TABLE  # only a stopped supervisor re-arms
+
+
+@pytest.mark.parametrize(
+    ("state", "event"), NOT_IN_TABLE, ids=lambda x: x.name if hasattr(x, "name") else str(x)
+)
+def test_every_pair_outside_the_table_is_refused_and_the_state_is_kept(planar, state, event):
+    with pytest.raises(IllegalTransition, match=f"no transition from {state.name} on {event.name}"):
+        SUPERVISOR_TABLE.take(state, event)
+    d = Driver(planar)
+    REACH[state](d)
+    supervisor = d.supervisor
+    counters = supervisor.counters.as_dict()
+    with pytest.raises(IllegalTransition, match=f"from {state.name} on {event.name}"):
+        supervisor._take(event, 5.0, BarrierViolation(INJECTED))
+    assert supervisor.state is state and supervisor.counters.as_dict() == counters
+
+
+def test_the_table_has_one_row_per_pair_and_stops_only_into_stopped():
+    second = Transition(State.RUNNING, Event.FRESH_SAMPLE, State.HOLDING, Action.HOLD)
+    with pytest.raises(IllegalTransition, match="two rows from RUNNING on FRESH_SAMPLE"):
+        TransitionTable([*TRANSITIONS, second])
+    assert TransitionTable(TRANSITIONS).rows == TRANSITIONS
+    for row in TRANSITIONS:
+        assert (row.action is Action.STOP) == (row.target is State.STOPPED)
+        assert (row.source in CONTROLLED_STATES) or row.source.stopped
+    assert {row.event for row in TRANSITIONS} == set(Event)
+    assert {row.target for row in TRANSITIONS} | {State.STARTING} == set(State)
+    assert [s.mode for s in State] == [Mode.RUNNING, Mode.RUNNING, Mode.HOLDING, Mode.STOPPED,
+                                       Mode.STOPPED]  # fmt: skip
+
+
+def test_a_stop_without_its_fault_is_refused(planar):
+    d = Driver(planar)
+    to_running(d)
+    with pytest.raises(IllegalTransition, match="a stop needs its fault"):
+        d.supervisor._take(Event.BARRIER_MARGIN, 2.0)
+
+
+# --------------------------------------------------------------------------- guards
+
+
+@pytest.mark.parametrize(("after", "state"), [(MAX_AGE, State.STARTING), (0.26, State.STOPPED)])
+def test_startup_waits_max_age_s_and_not_longer(planar, after, state):
+    d = Driver(planar)
+    d.tick()
+    out = d.tick(after=after)  # t - t_start = 0.25 exactly (1.25 - 1.0), or beyond
+    assert out.state is state
+    assert out.transitions[-1].event is (
+        Event.AWAITING_FIRST_SAMPLE if state is State.STARTING else Event.STARTUP_TIMEOUT
+    )
+    assert d.supervisor.counters.startup_steps == (2 if state is State.STARTING else 1)
+
+
+@pytest.mark.parametrize("max_hold", [0, 1, 3])
+def test_max_hold_periods_are_bridged_and_the_next_one_stops(planar, max_hold):
+    d = Driver(planar, max_hold=max_hold)
+    to_running(d)
+    for holds in range(1, max_hold + 1):
+        out = d.tick()
+        assert out.state is State.HOLDING and out.counters.max_consecutive_holds == holds
+        assert not out.adapted  # adaptation frozen while holding
+    out = d.tick()
+    assert out.state is State.STOPPED and out.transitions[-1].event is Event.HOLD_TIMEOUT
+    assert f"for {max_hold + 1} control periods" in out.fault.reason
+
+
+def test_a_fresh_sample_ends_a_run_of_holds(planar):
+    d = Driver(planar, max_hold=2)
+    to_running(d)
+    d.tick()
+    d.tick()
+    assert d.tick(messages=d.fresh).state is State.RUNNING
+    d.tick()
+    assert d.tick().state is State.HOLDING  # the count started again
+    assert d.supervisor.counters.max_consecutive_holds == 2
+
+
+@pytest.mark.parametrize(("after", "state"), [(0.2, State.HOLDING), (0.21, State.STOPPED)])
+def test_a_sample_older_than_max_age_s_stops(planar, after, state):
+    d = Driver(planar, max_hold=100)
+    to_running(d)  # newest stamp t - T: its age is T + after
+    out = d.tick(after=after)
+    assert out.state is state
+    if state is State.STOPPED:
+        assert out.fault.kind == "StaleSample" and "max_age_s = 0.25" in out.fault.reason
+
+
+@pytest.mark.parametrize(
+    ("after", "state"), [(MAX_AGE - 1e-6, State.ARMED), (MAX_AGE + 1e-6, State.STOPPED)]
+)
+def test_a_rearm_waits_max_age_s_for_fresh_data(planar, after, state):
+    d = Driver(planar)
+    to_armed(d)
+    out = d.tick(after=after)
+    assert out.state is state and out.mode is Mode.STOPPED
+    assert out.transitions == (() if state is State.ARMED else (
+        Transition(State.ARMED, Event.REARM_TIMEOUT, State.STOPPED, Action.STOP),
+    ))  # fmt: skip
+
+
+def test_resume_needs_a_sample_stamped_after_the_rearm_and_a_finite_state(planar):
+    d = Driver(planar)
+    to_armed(d)
+    assert d.t is not None
+    armed_at = d.t
+    out = d.tick(messages=lambda t: [HumanMessage(armed_at, d.p0, np.zeros(2), np.zeros(2))])
+    assert out.state is State.ARMED and out.counters.rejected_stale == 1  # no replay
+    out = d.tick(q=NAN_Q, messages=d.fresh)
+    assert out.state is State.ARMED and out.transitions == ()  # no resume on a NaN state
+    out = d.tick(messages=d.fresh)
+    assert out.state is State.RUNNING and out.transitions[0].event is Event.RESUME
+    assert d.supervisor.q_stop is None and d.supervisor.fault is None
+
+
+@pytest.mark.parametrize(("offset", "state"), [(0.16, State.RUNNING), (0.399, State.STOPPED)])
+def test_the_barrier_margin_stops_below_barrier_margin_stop(planar, offset, state):
+    d = Driver(planar, barrier_margin_stop=0.5)  # 1 - 0.16/0.4 = 0.6, 1 - 0.399/0.4 < 0.01
+    out = d.tick(messages=lambda t: d.fresh(t, np.array([offset, 0.0])))
+    assert out.state is state
+    if state is State.STOPPED:
+        assert "barrier margin 0.0025 < barrier_margin_stop = 0.5" in out.fault.reason
+        assert out.diagnostics is None  # the controller was not asked
+
+
+def test_a_non_finite_state_while_stopped_is_no_new_fault(planar):
+    d = Driver(planar)
+    to_stopped(d)
+    out = d.tick(q=NAN_Q)
+    assert out.state is State.STOPPED and out.transitions == () and len(d.supervisor.faults) == 1
+    assert np.all(np.isfinite(out.torque))
+
+
+# --------------------------------------------------------------------------- refusals
+
+
+def _reference(supervisor: SafetySupervisor, t: float) -> tuple[object, ...]:
+    reference = supervisor.gate.reference(t)
+    sample = reference.sample
+    position = None if sample is None else sample.position.tolist()
+    return position, reference.fresh, reference.age_s, reference.newest_stamp_s
+
+
+def _snapshot(supervisor: SafetySupervisor) -> tuple[object, ...]:
+    status = supervisor.status
+    return (
+        supervisor.state,
+        supervisor.counters.as_dict(),
+        len(supervisor.faults),
+        status.last_step_time_s,
+        status.holds,
+        status.armed_at_s,
+        status.last_used_stamp_s,
+        None if status.q_stop is None else status.q_stop.tolist(),
+        None if status.last_finite_q is None else status.last_finite_q.tolist(),
+        supervisor.gate.accepted,
+        supervisor.gate.rejected_stale,
+        _reference(supervisor, status.last_step_time_s or START),
+        supervisor.controller.state.zeta_j.tolist(),
+        supervisor.controller.state.zeta_y.tolist(),
+    )
+
+
+BAD_STEPS = [
+    ("q", np.array([1 + 1j, 0.5]), "q: expected a numeric vector of real numbers", "complex"),
+    ("q", np.array([True, False]), "q: expected a numeric vector of real numbers", "bool"),
+    ("q", [True, False], "q: expected a numeric vector of real numbers", "bool"),
+    ("qdot", np.array([0j, 0j]), "qdot: expected a numeric vector of real numbers", "complex"),
+    ("qdot", [False, False], "qdot: expected a numeric vector of real numbers", "bool"),
+    ("position", np.array([0.5 + 0j, 0.2]), "position: expected a numeric vector", "complex"),
+    ("t", True, "t must be a real number", "True"),
+    ("t", 1.0 + 0j, "t must be a real number", r"\(1\+0j\)"),
+    ("t", math.nan, "t must be a real number", "nan"),
+    ("t", START, "t must increase from step to step", r"after the step at t = 1.0[12]"),
+    ("t", START - 1.0, "t must increase from step to step", "got t = 0.0 s"),
+]
+
+
+@pytest.mark.parametrize("state", [State.RUNNING, State.HOLDING, State.STOPPED, State.ARMED])
+@pytest.mark.parametrize(("field", "value", "message", "shown"), BAD_STEPS)
+def test_a_bad_step_is_refused_with_the_state_unchanged(
+    planar, state, field, value, message, shown
+):
+    d = Driver(planar)
+    REACH[state](d)
+    if state is State.RUNNING:
+        d.tick(messages=d.fresh)  # every state at t >= 1.01 (t = START is then in the past)
+    supervisor = d.supervisor
+    assert supervisor.state is state
+    before = _snapshot(supervisor)
+    q, p = d.q0, d.p0
+    good = {"t": d.t + DT, "q": q, "qdot": np.zeros(2), "position": p, "messages": d.fresh(d.t)}
+    with pytest.raises(InputError, match=f"SafetySupervisor.step: {message}.*{shown}"):
+        supervisor.step(**{**good, field: value})
+    assert _snapshot(supervisor) == before
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (START, "is before the last step at t = 1.02 s; re-arm at the current time"),
+        (math.nan, "t must be a real number"),
+        (False, "t must be a real number"),
+        (2j, "t must be a real number"),
+    ],
+)
+def test_a_rearm_in_the_past_or_not_a_time_is_refused_with_the_state_unchanged(
+    planar, value, message
+):
+    d = Driver(planar)
+    to_stopped(d)  # last step at t = 1.01
+    d.tick()  # and at 1.02, stopped
+    supervisor = d.supervisor
+    before = _snapshot(supervisor)
+    with pytest.raises(InputError, match="SafetySupervisor.rearm: .*" + re.escape(message)):
+        supervisor.rearm(value)
+    assert _snapshot(supervisor) == before and supervisor.state is State.STOPPED
+    assert supervisor.rearm(1.02).target is State.ARMED  # the last step's time is the present
+    armed = _snapshot(supervisor)
+    with pytest.raises(InputError, match="is before the last step"):
+        supervisor.rearm(1.015)  # nor while armed
+    assert _snapshot(supervisor) == armed
+
+
+def test_rearm_is_refused_unless_stopped_and_with_something_to_hold(planar):
+    d = Driver(planar)
+    with pytest.raises(InputError, match="the supervisor is STARTING .mode RUNNING., not STOP"):
+        d.supervisor.rearm(0.0)
+    to_running(d)
+    d.tick()
+    with pytest.raises(InputError, match="the supervisor is HOLDING"):
+        d.supervisor.rearm(d.t)
+    nan_first = Driver(planar)
+    nan_first.tick(q=NAN_Q)  # stopped on the first tick: no finite q to hold
+    before = _snapshot(nan_first.supervisor)
+    with pytest.raises(InputError, match="no finite robot state to resume from"):
+        nan_first.rearm()
+    assert _snapshot(nan_first.supervisor) == before
+
+
+# --------------------------------------------------------------------------- docs
+
+BEGIN, END = "<!-- supervisor-tables:begin", "<!-- supervisor-tables:end -->"
+
+
+def test_the_docs_print_the_tables_the_code_has():
+    text = RELIABILITY.read_text(encoding="utf-8")
+    start = text.index(BEGIN)
+    body = text[text.index("\n", start) + 1 : text.index(END)]
+    assert body == state_table_markdown() + "\n" + transition_table_markdown()
+    for row in TRANSITIONS:  # and the Markdown rows name what the rows hold
+        assert f"| {row.source.name} | {row.event.name} | {row.event.guard} |" in body
