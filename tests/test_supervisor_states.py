@@ -282,7 +282,7 @@ CASES: dict[tuple[State, Event], Case] = {
 
 def test_every_row_has_a_case_and_every_case_a_row():
     assert set(CASES) == {(row.source, row.event) for row in TRANSITIONS}
-    assert len(TRANSITIONS) == len(CASES) == 32
+    assert len(TRANSITIONS) == len(CASES) == 31
 
 
 def _driver(planar, options: dict[str, object]) -> Driver:
@@ -332,7 +332,7 @@ NOT_IN_TABLE = [
 
 
 def test_the_pairs_outside_the_table_are_the_expected_ones():
-    assert len(NOT_IN_TABLE) == len(State) * len(Event) - len(TRANSITIONS) == 38
+    assert len(NOT_IN_TABLE) == len(State) * len(Event) - len(TRANSITIONS) == 39
     assert all((s, Event.NON_FINITE_STATE) in NOT_IN_TABLE for s in (State.STOPPED, State.ARMED))
     assert (State.RUNNING, Event.REARM) in NOT_IN_TABLE  # only a stopped supervisor re-arms
 
@@ -442,7 +442,8 @@ def test_resume_needs_a_sample_stamped_after_the_rearm_and_a_finite_state(planar
     armed_at = d.t
     out = d.tick(messages=lambda t: [HumanMessage(armed_at, d.p0, np.zeros(2), np.zeros(2))])
     assert out.state is State.ARMED and out.counters.rejected_stale == 1  # no replay
-    out = d.tick(q=NAN_Q, messages=d.fresh)
+    out = d.tick(after=0.1, q=NAN_Q, messages=d.fresh)  # stamped 0.06 s after the re-arm
+    assert out.counters.accepted == 2 and d.supervisor.gate.reference(d.t).fresh
     assert out.state is State.ARMED and out.transitions == ()  # no resume on a NaN state
     out = d.tick(messages=d.fresh)
     assert out.state is State.RUNNING and out.transitions[0].event is Event.RESUME
