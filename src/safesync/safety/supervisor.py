@@ -8,7 +8,14 @@ or corrupted. Per control tick :meth:`SafetySupervisor.step` takes (t, q, qdot, 
 messages that arrived, and returns a torque that is always finite and inside the torque and
 torque-rate limits (:class:`~safesync.safety.torque_guard.TorqueGuard`).
 
-Modes (:class:`Mode`):
+It is an explicit state machine: the states STARTING, RUNNING, HOLDING, STOPPED and ARMED, the
+events with their guards and the table of transitions are data in
+:mod:`safesync.safety.supervisor_states` (printed in docs/reliability.md); every state change is
+a row of that table taken through :meth:`SafetySupervisor._take`, which runs the row's action
+(one method each). Each state reports one of three modes (:class:`Mode`, the series ``mode``):
+STARTING and RUNNING run, HOLDING holds, STOPPED and ARMED are stopped.
+
+Modes:
 
 * ``RUNNING``: the gate has fresh data for t - T; the controller steps with adaptation on
   (unless the torque saturates, see below). Start-up counts as running: before the first

@@ -103,8 +103,8 @@ class SupervisorCounters:
     Attributes:
         steps: Calls of :meth:`SafetySupervisor.step`.
         running_steps, holding_steps, stopped_steps: Steps spent in each mode.
-        startup_steps: Holding steps before the first sample ever arrived (part of
-            ``holding_steps``).
+        startup_steps: Steps on the start pose before the first sample ever arrived (state
+            STARTING, mode running: part of ``running_steps``).
         max_consecutive_holds: Longest run of consecutive periods without a fresh sample.
         accepted: Samples accepted by the gate.
         rejected_non_finite, rejected_shape, rejected_stale, rejected_future: Samples the
