@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from safesync.benchmarking import plant_floor_s
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import prepare_run
 from safesync.simulation.batched_loop import run_batched_closed_loop
 from safesync.simulation.closed_loop import run_closed_loop

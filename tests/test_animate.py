@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.model.robot_model import load_robot
 from safesync.visualization.replay import RunFolderError, frame_indices, load_replay

@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot
 from safesync.simulation.initial_conditions import (

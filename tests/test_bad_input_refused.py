@@ -22,7 +22,7 @@ from safesync.exceptions import (
     UrdfParseError,
 )
 from safesync.experiment.assembly import assemble
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.run_folder import json_text
 from safesync.model import load_robot
 

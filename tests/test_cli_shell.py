@@ -163,7 +163,7 @@ def test_the_library_never_prints():
 
 
 def test_a_run_announces_its_stages(tmp_path, caplog):
-    from safesync.experiment.config import load_experiment
+    from safesync.settings import load_experiment
     from safesync.experiment.runner import run_experiment
 
     config = load_experiment("paper_planar2dof_tuned", ["simulation.duration=0.3"])

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from safesync.experiment.assembly import assemble
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.simulation.closed_loop import simulate
 

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import (
+from safesync.settings import (
     BoundsConfig,
     ExperimentConfig,
     HumanCircle,
@@ -23,7 +23,7 @@ from safesync.experiment.config import (
     experiment_from_dict,
     load_experiment,
 )
-from safesync.experiment.yaml_source import load_yaml, load_yaml_string
+from safesync.settings.yaml_source import load_yaml, load_yaml_string
 
 FULL = """\
 # A full experiment with every optional key given.

@@ -13,8 +13,8 @@ import yaml
 
 from safesync.cli import app
 from safesync.exceptions import ConfigError
-from safesync.experiment import config_schema
-from safesync.experiment.config import load_experiment
+from safesync.settings import schema as config_schema
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "config_reference.md"

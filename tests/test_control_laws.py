@@ -448,7 +448,7 @@ def test_the_ideal_loops_compiled_tick_records_what_its_step_returns():
     public, validated controller step and a dictionary of values) on two identical loops: the
     same torques and the same recorded values, bit for bit, and the same controller state."""
     from safesync.experiment.assembly import assemble, build_control_loop
-    from safesync.experiment.config import load_experiment
+    from safesync.settings import load_experiment
     from safesync.simulation.closed_loop import TimeSeriesRecorder
 
     config = load_experiment(ROOT / "configs" / "paper_planar2dof_tuned.yaml", [])

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync import setting_rules
+from safesync.settings import setting_rules
 from safesync.control.damped_inverse import InverseSettings
 from safesync.control.supervisor import SafetySettings
 from safesync.control.synchronization_controller import (
@@ -31,7 +31,7 @@ from safesync.exceptions import (
     RuntimeFault,
     SafesyncError,
 )
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.human import HumanSample
 from safesync.human.channel import ChannelSettings
 from safesync.model import load_robot

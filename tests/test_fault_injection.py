@@ -21,7 +21,7 @@ import pytest
 from safesync.control.supervisor import Mode
 from safesync.exceptions import BarrierViolation
 from safesync.experiment.assembly import assemble, build_control_loop
-from safesync.experiment.config import ExperimentConfig, load_experiment
+from safesync.settings import ExperimentConfig, load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.human.messages import HumanMessage
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop

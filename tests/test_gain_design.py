@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from safesync.control import gain_design
 from safesync.exceptions import InputError
 from safesync.experiment.assembly import assemble
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 
 ROOT = Path(__file__).resolve().parents[1]

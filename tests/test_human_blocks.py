@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safesync.experiment.assembly import assemble, build_control_loop
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.human import DelayedSource, HumanSample, LissajousTrajectory, RecordedTrajectory
 from safesync.human.sample_rule import interpolate_between_samples
 from safesync.simulation.closed_loop import SimulationSettings, run_closed_loop

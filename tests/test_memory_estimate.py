@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from safesync.experiment.assembly import build_experiment_robot
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.resources import available_memory_bytes, estimate_experiment_memory
 from safesync.experiment.runner import run_experiment
 

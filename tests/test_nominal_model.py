@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safesync.exceptions import ConfigError, InputError, NominalModelError, RobotModelError
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.initial_estimates import resolve_initial_vector
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot

@@ -16,7 +16,7 @@ from matplotlib.patches import Polygon, Rectangle
 
 from safesync.exceptions import ConfigError
 from safesync.experiment import plots
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 import safesync
-from safesync.experiment.config import experiment_from_dict, load_experiment
+from safesync.settings import experiment_from_dict, load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.experiment.series_format import (
     ColumnNames,

@@ -25,7 +25,7 @@ import yaml
 
 from safesync.exceptions import OutputPathError
 from safesync.experiment import runner
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.run_folder import (
     LOCK_NAME,
     MANIFEST_NAME,

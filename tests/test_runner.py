@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "src" / "safesync" / "shipped"

@@ -32,7 +32,7 @@ import pytest
 from safesync.control.sample_gate import SampleGate
 from safesync.control.supervisor import Mode, SafetySettings, SafetySupervisor
 from safesync.experiment.assembly import assemble
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.simulation.integrators import PlantState, rk4_hold
 

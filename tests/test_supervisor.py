@@ -25,7 +25,7 @@ from safesync.control.supervisor import (
 from safesync.control.torque_guard import TorqueGuard, effort_limits
 from safesync.exceptions import InputError
 from safesync.experiment.assembly import assemble, build_control_loop, build_controller
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.human.messages import HumanMessage
 from safesync.simulation.integrators import PlantState, rk4_hold

@@ -19,7 +19,7 @@ from numba.core.errors import TypingError
 
 from safesync.control.step_kernel import StepSettings
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.experiment.runner import prepare_run
 from safesync.simulation import batched_loop, closed_loop
 from safesync.simulation.batched_loop import BatchMember, check_batch, run_batched_closed_loop

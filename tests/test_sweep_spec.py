@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import SweepConfig, load_experiment, sweep_from_dict
+from safesync.settings import SweepConfig, load_experiment, sweep_from_dict
 from safesync.sweep.config_files import config_files, pack, unpack
 from safesync.sweep.hashing import config_hash
 from safesync.sweep.points import expand, expand_values
@@ -189,7 +189,7 @@ def test_the_key_follows_file_content_not_file_location(tmp_path):
 
 
 def test_a_bundle_loads_where_the_original_files_are_gone(tmp_path):
-    from safesync.experiment.config import experiment_from_dict
+    from safesync.settings import experiment_from_dict
 
     path = _copy_robot(tmp_path / "robot")
     shutil.copy(path.parent / "planar_2dof.urdf", path.parent / "nominal.urdf")

@@ -15,7 +15,7 @@ import pytest
 
 from safesync.exceptions import ConfigError
 from safesync.experiment.assembly import assemble, build_control_loop
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.simulation.closed_loop import run_closed_loop
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from safesync.exceptions import InputError
 from safesync.experiment.assembly import assemble, build_control_loop
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.simulation.closed_loop import REFERENCE_BLOCK_TICKS, run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop
 from safesync.simulation.integrators import PlantState, Rk4Hold

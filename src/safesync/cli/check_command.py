@@ -51,8 +51,8 @@ def execute(args: argparse.Namespace) -> int:
     import numpy as np
 
     from safesync.experiment.assembly import assemble_parts, build_experiment_robot
-    from safesync.experiment.config import load_experiment
-    from safesync.experiment.located_errors import locate_error
+    from safesync.settings import load_experiment
+    from safesync.settings.located_errors import locate_error
     from safesync.experiment.preflight import preflight
     from safesync.experiment.resources import (
         available_memory_bytes,
@@ -61,7 +61,7 @@ def execute(args: argparse.Namespace) -> int:
         memory_problem,
     )
     from safesync.experiment.run_folder import json_text
-    from safesync.rules import NumberRule
+    from safesync.settings.rules import NumberRule
 
     preflight_rate = NumberRule(0.0, strict=True, hi=1000.0, unit="Hz")  # samples per second
     singular_threshold = NumberRule(0.0, strict=True)  # [m/rad]

@@ -65,10 +65,10 @@ def execute(args: argparse.Namespace) -> int:
     import yaml
 
     from safesync.cli.inspect_command import parse_lock
-    from safesync.experiment.config import experiment_from_dict
+    from safesync.settings import experiment_from_dict
     from safesync.experiment.experiment_generator import generate_experiment, render_experiment
     from safesync.experiment.run_folder import check_output_location, write_text
-    from safesync.setting_rules import CONTROL_RATE, DELAY, DURATION
+    from safesync.settings.setting_rules import CONTROL_RATE, DELAY, DURATION
 
     # The experiment schema's rules for the keys these flags become (one definition each).
     DELAY.check(args.delay, "--delay")

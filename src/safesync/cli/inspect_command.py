@@ -130,7 +130,7 @@ def parse_lock(text: str) -> dict[str, float | None]:
 
 def parse_int(text: str, flag: str, minimum: int, maximum: int | None = None) -> int:
     """Parses an integer in [minimum, maximum]; raises :class:`InputError` naming ``flag``."""
-    from safesync.rules import IntegerRule
+    from safesync.settings.rules import IntegerRule
 
     try:
         value = int(str(text).strip())

@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
-    from safesync.experiment.config import GAIN_KEYS, load_experiment
+    from safesync.settings import GAIN_KEYS, load_experiment
     from safesync.experiment.failure_prediction import idle_gains_auto_findings
     from safesync.experiment.runner import run_experiment
 

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     """Prints the JSON Schema or the Markdown reference."""
-    from safesync.experiment.config_schema import json_schema_text, markdown_reference
+    from safesync.settings.schema import json_schema_text, markdown_reference
 
     print(markdown_reference() if args.markdown else json_schema_text(), end="")
     return 0

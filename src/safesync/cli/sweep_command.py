@@ -101,7 +101,7 @@ def grid_values(text: str) -> tuple[str, Any]:
                 f"--grid {text}: linspace(start, stop, num) needs two numbers and an integer"
             ) from None
         return key, {"start": start, "stop": stop, "num": num}
-    from safesync.experiment.yaml_source import load_yaml_string
+    from safesync.settings.yaml_source import load_yaml_string
 
     try:
         values = load_yaml_string(f"[{value}]", name=f"--grid {text}").data

@@ -38,27 +38,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from safesync import setting_rules
 from safesync.control.linear_algebra import matmul_into, svd_into
 from safesync.exceptions import InputError
-
-
-@dataclasses.dataclass(frozen=True)
-class InverseSettings:
-    """How J-hat is inverted.
-
-    Attributes:
-        method: ``"damped"`` (singularity-robust, default) or ``"exact"`` (the paper's inverse).
-        damping: lambda_max, the damping at sigma_min = 0 [m/rad].
-        threshold: epsilon, the smallest singular value below which damping ramps in [m/rad].
-    """
-
-    method: str = "damped"
-    damping: float = 0.01
-    threshold: float = 0.05
-
-    def __post_init__(self) -> None:
-        setting_rules.check_inverse_settings(self)
 
 
 class RobustInverse(NamedTuple):

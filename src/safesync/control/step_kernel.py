@@ -128,7 +128,7 @@ class StepSettings(NamedTuple):
         threshold: epsilon [m/rad].
         analytic_acceleration: qddot_r analytic (True) or finite difference of qdot_r (False).
         window_steps: Control steps per ICL window.
-        stack_min_relative_gain: Relative lambda_min gain a stack replacement must exceed.
+        min_increment: Relative lambda_min gain a stack replacement must exceed (icl.min_increment).
         barrier: The BLF's phi(e) (True, the paper) or phi = I, a quadratic Lyapunov function
             (False, the ``no_barrier`` variant: :func:`~safesync.control.barrier.quadratic_terms`).
     """
@@ -147,7 +147,7 @@ class StepSettings(NamedTuple):
     threshold: float
     analytic_acceleration: bool
     window_steps: int
-    stack_min_relative_gain: float
+    min_increment: float
     barrier: bool = True
 
 
@@ -425,7 +425,7 @@ def commit_step(adapt, position, settings, state, out):
     return stack_offer(
         state.window_integral, state.window_difference, state.stack_grams, state.stack_moments,
         state.information_matrix, state.information_vector, state.stack_size,
-        state.min_eigenvalue, settings.stack_min_relative_gain,
+        state.min_eigenvalue, settings.min_increment,
     )  # fmt: skip
 
 

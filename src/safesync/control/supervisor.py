@@ -76,7 +76,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync import setting_rules
+from safesync.settings import setting_rules
 from safesync.control.joint_safety import JointSafety
 from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.control.safety_kernel import SafetyChecks, neutral_parameters
@@ -89,7 +89,7 @@ from safesync.control.torque_guard import GuardedTorque, TorqueGuard, checked_li
 from safesync.control.validation import float_vector
 from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
-from safesync.rules import is_real
+from safesync.settings.rules import is_real
 from safesync.simulation.closed_loop import FaultRecord
 
 #: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).

@@ -47,11 +47,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync import setting_rules
+from safesync.settings import ControllerConfig, IclConfig, setting_rules
 from safesync.compiled import entry_point
 from safesync.control import step_kernel, validation
-from safesync.control.damped_inverse import InverseSettings
-from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN
 from safesync.control.step_kernel import (
     ControllerState,
     StepInputs,
@@ -68,7 +66,6 @@ from safesync.model.kinematic_regressor import KinematicRegressor
 __all__ = [
     "CommitReport",
     "ControlOutput",
-    "ControllerGains",
     "ControllerSettings",
     "ControllerState",
     "Measurement",
@@ -78,57 +75,25 @@ __all__ = [
 
 
 @dataclasses.dataclass(frozen=True)
-class ControllerGains:
-    """Gains of the torque law and the update laws (paper Section III-C).
-
-    Attributes:
-        k_r: Auxiliary-error gain k_r [N m s/rad].
-        k_phi: Barrier feedback gain k_phi.
-        k1: Task-space error gain k_1 [m^2/s] (multiplies phi(e) e, which has units 1/m).
-        k_icl: ICL gain k.
-        gamma_kinematic: Diagonal of Gamma_1, shape (m_1,).
-        gamma_dynamic: Diagonal of Gamma_2, shape (m_2,).
-        sigma: Sigma-modification alpha_s4 of the dynamic update.
-    """
-
-    k_r: float
-    k_phi: float
-    k1: float
-    k_icl: float
-    gamma_kinematic: np.ndarray
-    gamma_dynamic: np.ndarray
-    sigma: float
-
-    def __post_init__(self) -> None:
-        setting_rules.check_gains(self)
-
-
-@dataclasses.dataclass(frozen=True)
 class ControllerSettings:
-    """Everything the controller needs besides the regressors.
+    """Everything the controller needs besides the regressors: the ``controller`` and ``icl``
+    sections of an experiment (the objects its YAML loads, or built by hand: they check
+    themselves), the bounds and the control period.
 
     Attributes:
-        gains: The gains.
+        controller: The gains (numbers; an ``auto`` left is refused), the inverse and qddot_r.
+        icl: N, Delta t and the minimum increment of the ICL history stack.
         bounds: k_m, the barrier bounds on each delayed task error [m], shape (n,).
         control_period_s: Control period dt [s] (the update laws are integrated with it).
-        stack_size: N, the ICL history stack capacity.
-        icl_window_s: Delta t, the ICL integration window [s]; a multiple of the period.
-        inverse: How J-hat is inverted.
-        reference_acceleration: ``"analytic"`` (default) or ``"finite_difference"`` of qdot_r.
-        stack_min_relative_gain: Relative increase of lambda_min a replacement must bring.
         lyapunov: ``"barrier"`` (the paper's BLF, phi(e) = diag(1 / (k_m,i^2 - e_i^2))) or
             ``"quadratic"`` (phi = I, the ``no_barrier`` variant: nothing keeps e_pT inside
             k_m; the bounds only measure the margin).
     """
 
-    gains: ControllerGains
+    controller: ControllerConfig
+    icl: IclConfig
     bounds: np.ndarray
     control_period_s: float
-    stack_size: int = 25
-    icl_window_s: float = 0.2
-    inverse: InverseSettings = InverseSettings()
-    reference_acceleration: str = "analytic"
-    stack_min_relative_gain: float = DEFAULT_MIN_RELATIVE_GAIN
     lyapunov: str = "barrier"
 
     def __post_init__(self) -> None:
@@ -137,7 +102,23 @@ class ControllerSettings:
     @property
     def window_steps(self) -> int:
         """Control steps per ICL window."""
-        return max(1, int(round(self.icl_window_s / self.control_period_s)))
+        return max(1, int(round(self.icl.window / self.control_period_s)))
+
+
+def diagonal(value: float | tuple[float, ...] | np.ndarray, size: int, key: str) -> np.ndarray:
+    """A diagonal gain as a vector of ``size`` entries (one number is broadcast).
+
+    Raises:
+        InputError: A vector of another length.
+    """
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        return float(array) * np.ones(size)
+    if array.shape != (size,):
+        raise InputError(
+            f"{key}: expected {size} diagonal entries for this robot, got {array.size}"
+        )
+    return array.copy()
 
 
 class Measurement(NamedTuple):
@@ -243,12 +224,14 @@ class SynchronizationController:
         self.dynamic = dynamic
         self.settings = settings
         n = kinematic.structure.dof
-        gains = settings.gains
+        gains = settings.controller
+        gamma_kinematic = diagonal(
+            gains.gamma_kinematic, kinematic.size, "controller.gamma_kinematic"
+        )
+        gamma_dynamic = diagonal(gains.gamma_dynamic, dynamic.size, "controller.gamma_dynamic")
         for name, value, size in (
             ("initial.zeta_j", zeta_j0, kinematic.size),
             ("initial.zeta_y", zeta_y0, dynamic.size),
-            ("controller.Gamma1", gains.gamma_kinematic, kinematic.size),
-            ("controller.Gamma2", gains.gamma_dynamic, dynamic.size),
             ("bounds.k_m", settings.bounds, n),
         ):
             array = np.asarray(value, dtype=float)
@@ -259,30 +242,25 @@ class SynchronizationController:
                 )
         if np.any(np.asarray(settings.bounds) <= 0):
             raise InputError(f"bounds.k_m: must be > 0, got {np.asarray(settings.bounds).tolist()}")
-        if settings.reference_acceleration not in ("analytic", "finite_difference"):
-            raise InputError(
-                "controller.qddot_r: must be 'analytic' or 'finite_difference', got "
-                f"{settings.reference_acceleration!r}"
-            )
         self._bounds = np.array(settings.bounds, dtype=float)
         self._zeta_j0 = np.array(zeta_j0, dtype=float)
         self._zeta_y0 = np.array(zeta_y0, dtype=float)
         self._step_settings = StepSettings(
             bounds=self._bounds,
-            gamma_kinematic=np.array(gains.gamma_kinematic, dtype=float),
-            gamma_dynamic=np.array(gains.gamma_dynamic, dtype=float),
+            gamma_kinematic=gamma_kinematic,
+            gamma_dynamic=gamma_dynamic,
             k_r=float(gains.k_r),
             k_phi=float(gains.k_phi),
             k1=float(gains.k1),
             k_icl=float(gains.k_icl),
             sigma=float(gains.sigma),
             period_s=float(settings.control_period_s),
-            damped=settings.inverse.method == "damped",
-            damping=float(settings.inverse.damping),
-            threshold=float(settings.inverse.threshold),
-            analytic_acceleration=settings.reference_acceleration == "analytic",
+            damped=gains.inverse.method == "damped",
+            damping=float(gains.inverse.damping),
+            threshold=float(gains.inverse.threshold),
+            analytic_acceleration=gains.qddot_r == "analytic",
             window_steps=int(settings.window_steps),
-            stack_min_relative_gain=float(settings.stack_min_relative_gain),
+            min_increment=float(settings.icl.min_increment),
             barrier=settings.lyapunov == "barrier",
         )
         self._structure = StepStructure.from_regressors(kinematic, dynamic)
@@ -324,7 +302,7 @@ class SynchronizationController:
             n,
             rows,
             self.settings.window_steps,
-            self.settings.stack_size,
+            self.settings.icl.stack_size,
         )
 
     def _new_outputs(self) -> StepOutputs:

@@ -1,5 +1,5 @@
 """What the controller accepts as a measurement (the settings' rules are in
-:mod:`safesync.setting_rules`).
+:mod:`safesync.settings.setting_rules`).
 
 :func:`check_measurement` runs at the top of
 :meth:`~safesync.control.synchronization_controller.SynchronizationController.step`, before
@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from safesync.exceptions import InputError, MeasurementError
-from safesync.rules import is_real, shown
+from safesync.settings.rules import is_real, shown
 
 
 class MeasurementLayout(NamedTuple):

@@ -29,10 +29,10 @@ from safesync.control.synchronization_controller import (
     SynchronizationController,
 )
 from safesync.exceptions import InputError
-from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
+from safesync.settings import ExperimentConfig, HumanConfig, RobotConfig
 from safesync.experiment.initial_estimates import resolve_initial_vector
-from safesync.experiment.located_errors import located_in
-from safesync.experiment.variants import VARIANTS
+from safesync.settings.located_errors import located_in
+from safesync.settings.variants import VARIANTS
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
 from safesync.human.channel import ChannelSettings, SimulatedChannel
 from safesync.human.delay_line import DelayedSource
@@ -300,7 +300,7 @@ def build_predictor(config: ExperimentConfig) -> HumanPredictor | None:
 def build_controller(config: ExperimentConfig, robot: RobotModel) -> SynchronizationController:
     """The synchronization controller of a resolved config (:func:`resolve_config`: no ``auto``
     gain, no ``nominal`` estimate), with its initial estimates, after the switches of
-    ``controller.variant`` (:mod:`safesync.experiment.variants`)."""
+    ``controller.variant`` (:mod:`safesync.settings.variants`)."""
     c = config.controller
     if c.auto_gains:
         raise InputError(

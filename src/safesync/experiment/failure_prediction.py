@@ -33,7 +33,7 @@ from safesync.control.gain_design import (
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.exceptions import RuntimeFault
 from safesync.experiment.assembly import ExperimentParts
-from safesync.experiment.config import GAIN_KEYS, ExperimentConfig
+from safesync.settings import GAIN_KEYS, ExperimentConfig
 from safesync.human.delay_line import DelayedSource
 from safesync.model.plant import RigidBodyPlant
 from safesync.simulation.initial_conditions import joint_limits, limit_excess, wrap_into_limits

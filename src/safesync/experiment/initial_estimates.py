@@ -19,7 +19,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.experiment.config import NOMINAL, InitialVector
+from safesync.settings import NOMINAL
+from safesync.settings.control_sections import InitialVector_ as InitialVector
 
 
 def resolve_initial_vector(

@@ -1,7 +1,7 @@
 """The memory a run will need, estimated from its config and robot before anything is built.
 
 The rates, durations and sizes of a run have documented upper bounds (checked by the schema,
-:mod:`safesync.setting_rules`); within them a run can still need more memory than the machine
+:mod:`safesync.settings.setting_rules`); within them a run can still need more memory than the machine
 has. :func:`estimate_experiment_memory` adds up, with the robot's real sizes, every buffer whose
 size the config sets (B = bytes; n joints, m task axes, p_j and p_y base parameters):
 
@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from safesync.exceptions import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from safesync.experiment.config import ExperimentConfig
+    from safesync.settings import ExperimentConfig
     from safesync.model.robot_model import RobotModel
 
 SIMULATION_FACTOR = 2.0
@@ -258,7 +258,7 @@ def estimate_experiment_memory(
         plots: Whether figures are drawn (default: ``output.plots``).
     """
     from safesync.experiment import assembly
-    from safesync.setting_rules import check_window_steps
+    from safesync.settings.setting_rules import check_window_steps
 
     sim = config.simulation
     control_steps = int(math.floor(sim.duration * sim.control_rate + 1e-9))

@@ -40,9 +40,9 @@ from safesync.experiment.assembly import (
     build_control_loop,
     build_experiment_robot,
 )
-from safesync.experiment.config import ExperimentConfig
+from safesync.settings import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
-from safesync.experiment.located_errors import located
+from safesync.settings.located_errors import located
 from safesync.experiment.plots import RunContext, figure_files, write_figures
 from safesync.experiment.preflight import unreachable_intervals
 from safesync.experiment.provenance import provenance, resolved_config_document

@@ -59,7 +59,7 @@ from safesync.exceptions import InputError
 from safesync.human.messages import HumanMessage
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.trajectory import HumanTrajectory, checked_time, stamp_tolerance
-from safesync.setting_rules import DELAY, SAMPLE_RATE
+from safesync.settings.setting_rules import DELAY, SAMPLE_RATE
 
 JITTER_MODELS = ("none", "uniform", "gamma")
 """Valid values of :attr:`ChannelSettings.jitter`."""

@@ -56,7 +56,7 @@ from safesync.human.trajectory import (
     checked_time,
     checked_times,
 )
-from safesync.rules import shown
+from safesync.settings.rules import shown
 
 DEFAULT_SMOOTHING_LAM = 1e-4
 """Default smoothing parameter lam [s^3] of the derivative-estimating spline (module docstring)."""

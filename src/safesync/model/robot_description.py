@@ -20,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from safesync.exceptions import ConfigError, RobotModelError, UrdfNotFoundError
-from safesync.experiment.yaml_source import load_yaml
+from safesync.settings.yaml_source import load_yaml
 from safesync.shipped import shipped_robot_path
 
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)

@@ -210,7 +210,7 @@ def run_study_serially(study: Study, folder: Path, quick: bool) -> list[StudyRow
 
     Each run writes ``folder/<index>`` (series and summary; figures when the study asks).
     """
-    from safesync.experiment.config import load_experiment
+    from safesync.settings import load_experiment
     from safesync.experiment.runner import run_experiment
 
     rows = []

@@ -32,7 +32,7 @@ from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.delay_line import DelayedSource
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
-from safesync.setting_rules import (
+from safesync.settings.setting_rules import (
     CONTROL_RATE,
     DURATION,
     PLANT_RATE,

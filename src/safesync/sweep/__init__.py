@@ -12,7 +12,7 @@ Modules: :mod:`~safesync.sweep.points` (expansion), :mod:`~safesync.sweep.hashin
 (one run as a task), :mod:`~safesync.sweep.engines` (serial, process pool, Dask),
 :mod:`~safesync.sweep.table` (rows, Parquet/CSV), :mod:`~safesync.sweep.figures`,
 :mod:`~safesync.sweep.runner` (resume, lock, signals). The ``sweep:`` YAML section's schema is
-in :mod:`safesync.experiment.config` (:class:`~safesync.experiment.config.SweepConfig`).
+in :mod:`safesync.settings` (:class:`~safesync.settings.SweepConfig`).
 """
 
 from safesync.sweep.hashing import config_hash

@@ -31,10 +31,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import safesync
-from safesync.experiment.config import ExperimentConfig
+from safesync.settings import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard
 from safesync.experiment.run_folder import claim_run_folder, write_text
-from safesync.experiment.variants import VARIANTS
+from safesync.settings.variants import VARIANTS
 from safesync.sweep.hashing import canonical_config
 from safesync.sweep.table import error_facts, run_facts, write_row
 from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_config

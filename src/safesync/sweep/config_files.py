@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import yaml
 
-from safesync.experiment.config import ExperimentConfig
+from safesync.settings import ExperimentConfig
 from safesync.model.robot_description import load_robot_file
 
 #: File name of a recording inside a bundle; robot files go to ``robot/`` and ``nominal/``.

@@ -23,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from safesync.experiment.config import SweepConfig  # noqa: E402
+from safesync.settings import SweepConfig  # noqa: E402
 from safesync.experiment.run_folder import write_bytes  # noqa: E402
 from safesync.sweep.table import STATUS_COMPLETED, STATUS_ERROR  # noqa: E402
 

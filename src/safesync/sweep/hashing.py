@@ -19,7 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 
-from safesync.experiment.config import ExperimentConfig
+from safesync.settings import ExperimentConfig
 from safesync.sweep.config_files import (
     ROBOT_KEYS,
     config_files,

@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import (
+from safesync.settings import (
     ExperimentConfig,
     SweepConfig,
     SweepDistribution,

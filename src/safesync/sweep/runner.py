@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from safesync.exceptions import InputError, SweepError, SweepInterrupted
-from safesync.experiment.config import (
+from safesync.settings import (
     ExperimentConfig,
     SweepConfig,
     load_experiment,

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import safesync
-from safesync.experiment.config import experiment_from_dict
+from safesync.settings import experiment_from_dict
 from safesync.experiment.run_folder import write_bytes, write_text, write_yaml
 from safesync.sweep.config_files import Bundle, unpack
 from safesync.sweep.table import error_facts, run_facts, write_row

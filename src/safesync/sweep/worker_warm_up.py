@@ -31,7 +31,7 @@ WARM_UP_EXPERIMENTS = ("paper_planar2dof_tuned", "paper_planar2dof_tuned_channel
 
 def warm_up(duration_s: float = 0.05) -> bool:
     """Makes the warm-up runs (module docstring); returns whether they all completed."""
-    from safesync.experiment.config import load_experiment
+    from safesync.settings import load_experiment
     from safesync.experiment.runner import run_experiment
     from safesync.shipped import experiment_path
 

@@ -172,7 +172,7 @@ def load_replay(
         InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
     """
     from safesync.experiment.assembly import build_robot
-    from safesync.experiment.config import load_experiment
+    from safesync.settings import load_experiment
     from safesync.experiment.series_format import load_run
 
     for key, value in (("frame rate", frame_rate), ("speed", speed)):

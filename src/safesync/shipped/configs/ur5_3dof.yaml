@@ -18,13 +18,13 @@ controller:
   k_r: 20.0
   k_phi: 5.0
   k1: 0.5
-  k: 100.0
-  Gamma1: 1.0
-  Gamma2: 2.0
-  alpha: 0.002
+  k_icl: 100.0
+  gamma_kinematic: 1.0
+  gamma_dynamic: 2.0
+  sigma: 0.002
   inverse: {method: damped, damping: 0.05, threshold: 0.1}
 icl:
-  N: 25
+  stack_size: 25
   window: 0.2
 bounds:
   k_m: [0.3, 0.3, 0.3]

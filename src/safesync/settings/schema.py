@@ -1,8 +1,8 @@
 """The experiment schema, exported: a JSON Schema for editors and the Markdown key reference.
 
-Both are generated from the one schema of :mod:`safesync.experiment.config` (its ``_Section`` /
-``_Field`` tables and their checkers), and each key's meaning and unit from the ``Attributes:``
-section of its dataclass docstring ("the dataclass is the schema"). A key added to the schema
+Both are generated from the section dataclasses of :mod:`safesync.settings` (each field's
+checker in its ``Annotated`` metadata describes itself), and each key's meaning and unit from
+the ``Attributes:`` section of its dataclass docstring ("the dataclass is the schema"). A key added to the schema
 therefore appears here by itself; ``tests/test_config_reference.py`` fails when
 ``docs/config_reference.md`` is not the generated text or a key has no docstring entry.
 
@@ -13,9 +13,10 @@ therefore appears here by itself; ``tests/test_config_reference.py`` fails when
 * :func:`markdown_reference` — ``safesync schema --markdown``, the text of
   ``docs/config_reference.md``.
 
-The JSON Schema describes types, options, bounds and defaults; the cross-key rules (lengths that
-must agree, ``k_m`` or ``human``/``robot``, files that must exist, ...) are checked by the loader,
-which reports every problem with its file and line.
+The JSON Schema describes types, options, bounds, lengths, name patterns and defaults; the
+cross-key rules JSON Schema cannot express (rates that must divide, lengths that must agree,
+``k_m`` or ``human``/``robot``, files that must exist, ...) are in the section's description
+and checked by the loader, which reports every problem with its file and line.
 """
 
 from __future__ import annotations
@@ -25,7 +26,10 @@ import json
 import re
 from typing import Any
 
-from safesync.experiment import config as c
+from safesync.settings.control_sections import SimulationConfig
+from safesync.settings.engine import REQUIRED, Key, Nullable, Section, Tagged
+from safesync.settings.experiment import EXPERIMENT
+from safesync.settings.rules import format_number
 
 __all__ = ["field_docs", "json_schema", "markdown_reference", "sections"]
 
@@ -69,67 +73,12 @@ def _unit(text: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# One description per checker type
+# Sections (each checker describes itself: Checker.schema and Checker.words)
 # ---------------------------------------------------------------------------------------------
 
-
-def _number_schema(checker: c._Number) -> dict[str, Any]:
-    rule = getattr(checker, "number_rule", checker)  # a shared rule (safesync.rules) or its own
-    schema: dict[str, Any] = {"type": "number"}
-    if rule.lo is not None:
-        schema["exclusiveMinimum" if rule.strict else "minimum"] = rule.lo
-    if rule.hi is not None:
-        schema["exclusiveMaximum" if rule.hi_strict else "maximum"] = rule.hi
-    return schema
-
-
-def _integer_bounds(checker: c._Integer) -> tuple[int | None, int | None]:
-    use = getattr(checker, "use", None)
-    return (use.lo, getattr(use, "hi", None)) if use is not None else (checker.lo, None)
-
-
-def _schema(checker: Any) -> dict[str, Any]:
-    """The JSON Schema of one checker (``{}``, anything, for a checker this module does not know:
-    the loader still checks it)."""
-    if isinstance(checker, c._Number):
-        return _number_schema(checker)
-    if isinstance(checker, c._Integer):
-        schema: dict[str, Any] = {"type": "integer"}
-        lo, hi = _integer_bounds(checker)
-        if lo is not None:
-            schema["minimum"] = lo
-        if hi is not None:
-            schema["maximum"] = hi
-        return schema
-    if isinstance(checker, c._Text):
-        schema = {"type": "string", "minLength": 1}
-        if checker.pattern is not None:
-            schema["pattern"] = f"^(?:{checker.pattern})$"
-        return schema
-    if isinstance(checker, c._Flag):
-        return {"type": "boolean"}
-    if isinstance(checker, c._Choice):
-        return {"enum": list(checker.options)}
-    if isinstance(checker, c._Vector):
-        schema = {"type": "array", "items": _schema(checker.element), "minItems": 1}
-        if checker.lengths is not None:
-            schema["minItems"], schema["maxItems"] = min(checker.lengths), max(checker.lengths)
-        return schema
-    if isinstance(checker, c._ScalarOrVector):
-        element = _schema(checker.element)
-        return {"oneOf": [element, {"type": "array", "items": element, "minItems": 1}]}
-    if isinstance(checker, c._Nullable):
-        return {"anyOf": [_schema(checker.inner), {"type": "null"}]}
-    if isinstance(checker, c._MappingOf):
-        return {"type": "object", "additionalProperties": _schema(checker.value)}
-    if isinstance(checker, c._Section):
-        return _section_schema(checker)
-    if isinstance(checker, c._Tagged):
-        return {"oneOf": [_section_schema(v) for v in checker.variants.values()]}
-    if type(checker).__name__ == "_AutoOr":
-        return {"anyOf": [{"const": "auto"}, _schema(checker.inner)]}
-    doc = inspect.getdoc(type(checker)) or ""
-    return {"description": doc.splitlines()[0]} if doc else {}
+CROSS_KEY_RULES: dict[type, str] = {}
+"""Section class -> the rules between its keys that JSON Schema cannot express (in the
+section's description, so an editor shows them)."""
 
 
 def _default(value: Any) -> Any:
@@ -138,36 +87,45 @@ def _default(value: Any) -> Any:
     return value
 
 
-def _has_default(f: Any) -> bool:
-    return f.default is not c._REQUIRED and f.default is not c._FROM_EMPTY
+def _has_default(f: Key) -> bool:
+    return f.default is not REQUIRED and not f.section_default
 
 
-def _section_schema(section: c._Section) -> dict[str, Any]:
-    docs = field_docs(section.cls) if isinstance(section.cls, type) else {}
+def section_schema(section: Section) -> dict[str, Any]:
+    """The JSON Schema of one section (its keys, defaults, and rules in words)."""
+    docs = field_docs(section.cls)
     properties = {}
     for f in section.fields:
-        schema = dict(_schema(f.checker))
+        schema = dict(f.checker.schema())
         if f.name in docs:
             schema["description"] = docs[f.name]
         if _has_default(f):
             schema["default"] = _default(f.default)
         properties[f.name] = schema
-    required = [f.name for f in section.fields if f.default is c._REQUIRED]
-    schema = {"type": "object", "properties": properties, "additionalProperties": False}
+    required = [f.name for f in section.fields if f.default is REQUIRED]
+    schema: dict[str, Any] = {
+        "type": "object",
+        "properties": properties,
+        "additionalProperties": False,
+    }
     if required:
         schema["required"] = required
+    rules = CROSS_KEY_RULES.get(section.cls)
+    if rules:
+        schema["description"] = rules
     return schema
 
 
 def json_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of an experiment file."""
-    schema = _section_schema(c._EXPERIMENT)
+    schema = section_schema(EXPERIMENT)
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": SCHEMA_ID,
         "title": "safesync experiment",
-        "description": "An experiment file of safesync (safesync run CONFIG). Cross-key rules "
-        "are checked by the loader; see docs/config_reference.md.",
+        "description": "An experiment file of safesync (safesync run CONFIG). Rules between "
+        "keys that JSON Schema cannot express are in each section's description and are checked "
+        "by the loader; see docs/config_reference.md.",
         **schema,
     }
 
@@ -190,71 +148,33 @@ def _fmt(value: Any) -> str:
     if isinstance(value, tuple | list):
         return "[" + ", ".join(_fmt(v) for v in value) + "]"
     if isinstance(value, float):
-        return c._fmt_number(value)
+        return format_number(value)
     return str(value)
-
-
-def _rule(checker: Any) -> tuple[str, str]:
-    """(type, bounds or options) of a checker, in words."""
-    if isinstance(checker, c._Number):
-        return "number", checker.rule().replace("a finite number", "").strip() or "finite"
-    if isinstance(checker, c._Integer):
-        lo, hi = _integer_bounds(checker)
-        words = [f">= {lo}"] * (lo is not None) + [f"<= {hi}"] * (hi is not None)
-        return "integer", " and ".join(words)
-    if isinstance(checker, c._Text):
-        return "string", "" if checker.pattern is None else checker.rule
-    if isinstance(checker, c._Flag):
-        return "boolean", ""
-    if isinstance(checker, c._Choice):
-        return "one of", ", ".join(f"`{o}`" for o in checker.options)
-    if isinstance(checker, c._Vector):
-        kind, bounds = _rule(checker.element)
-        size = "" if checker.lengths is None else " of " + " or ".join(map(str, checker.lengths))
-        return f"list{size} of {kind}", bounds
-    if isinstance(checker, c._ScalarOrVector):
-        kind, bounds = _rule(checker.element)
-        return f"{kind} or list of {kind}", bounds
-    if isinstance(checker, c._Nullable):
-        kind, bounds = _rule(checker.inner)
-        return f"{kind} or null", bounds
-    if isinstance(checker, c._MappingOf):
-        kind, bounds = _rule(checker.value)
-        return f"mapping {checker.what} -> {kind}", bounds
-    if isinstance(checker, c._Section):
-        return "section", "see below"
-    if isinstance(checker, c._Tagged):
-        return "section", f"by `{checker.tag}`, see below"
-    if type(checker).__name__ == "_AutoOr":
-        kind, bounds = _rule(checker.inner)
-        return f"`auto` or {kind}", bounds
-    doc = inspect.getdoc(type(checker)) or ""
-    return (doc.splitlines()[0].rstrip(".") if doc else "see config.py"), ""
 
 
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def sections() -> list[tuple[str, c._Section]]:
+def sections() -> list[tuple[str, Section]]:
     """Every section of the schema with its dotted path, in document order (tagged variants as
     ``human (source: circle)``)."""
-    out: list[tuple[str, c._Section]] = []
+    out: list[tuple[str, Section]] = []
 
     def visit(path: str, checker: Any) -> None:
-        while isinstance(checker, c._Nullable):
+        while isinstance(checker, Nullable):
             checker = checker.inner
-        if isinstance(checker, c._Section):
+        if isinstance(checker, Section):
             out.append((path, checker))
             for f in checker.fields:
                 visit(f"{path}.{f.name}" if path else f.name, f.checker)
-        elif isinstance(checker, c._Tagged):
+        elif isinstance(checker, Tagged):
             for name, variant in checker.variants.items():
                 out.append((f"{path} ({checker.tag}: {name})", variant))
                 for f in variant.fields:
                     visit(f"{path}.{f.name}", f.checker)
 
-    visit("", c._EXPERIMENT)
+    visit("", EXPERIMENT)
     return out
 
 
@@ -264,7 +184,7 @@ def markdown_reference() -> str:
         "# Experiment file reference",
         "",
         "<!-- Generated by `safesync schema --markdown` from the schema in",
-        "     src/safesync/experiment/config.py; tests/test_config_reference.py keeps it true.",
+        "     src/safesync/settings/; tests/test_config_reference.py keeps it true.",
         "     Do not edit by hand: change the schema or its dataclass docstring, regenerate. -->",
         "",
         "Every key of an experiment YAML file (`safesync run CONFIG`), section by section: its "
@@ -279,23 +199,29 @@ def markdown_reference() -> str:
         "",
     ]
     for path, section in sections():
-        docs = field_docs(section.cls) if isinstance(section.cls, type) else {}
+        docs = field_docs(section.cls)
         lines += [f"## `{path or 'top level'}`", ""]
         summary = (inspect.getdoc(section.cls) or "").split("\n\n")[0].replace("\n", " ")
         if summary and path:
             lines += [summary, ""]
+        if section.cls in CROSS_KEY_RULES:
+            lines += [CROSS_KEY_RULES[section.cls], ""]
+        renamed = getattr(section.cls, "RENAMED", {})
+        if renamed:
+            old = ", ".join(f"`{o}` (now `{n}`)" for o, n in renamed.items())
+            lines += [f"Old spellings, accepted with a warning for one release: {old}.", ""]
         lines += [
             "| key | type | unit | default | bounds / options | meaning |",
             "|---|---|---|---|---|---|",
         ]
         for f in section.fields:
-            kind, bounds = _rule(f.checker)
+            kind, bounds = f.checker.words()
             meaning = docs.get(f.name, "")
             default = (
                 "required"
-                if f.default is c._REQUIRED
+                if f.default is REQUIRED
                 else "(section defaults)"
-                if f.default is c._FROM_EMPTY
+                if f.section_default
                 else f"`{_fmt(f.default)}`"
             )
             lines.append(
@@ -304,3 +230,10 @@ def markdown_reference() -> str:
             )
         lines.append("")
     return "\n".join(lines)
+
+
+CROSS_KEY_RULES[SimulationConfig] = (
+    "plant_rate must be an integer multiple of control_rate (within a relative 1e-9), and "
+    "duration x plant_rate at most 1e9 plant steps: checked by the loader (JSON Schema cannot "
+    "express divisibility of non-integers)."
+)

@@ -1,12 +1,9 @@
-"""The rules of the controller's and the supervisor's settings: one definition each.
+"""The rules of the settings: one rule object per value (see :mod:`safesync.settings.rules`).
 
-Each setting of the controller, the inverse and the supervisor has one rule object here (see
-:mod:`safesync.rules`). The settings dataclasses (``ControllerGains``, ``ControllerSettings``,
-``InverseSettings``, ``SafetySettings``) check their fields with it in ``__post_init__``
-(``check_*`` below); the experiment schema (:mod:`safesync.experiment.config`) validates the
-YAML keys with the same objects. ``ControllerGains(k_r=-1, k_phi=nan, ...)`` is therefore
-refused with the rule the YAML states. This module imports nothing heavy (no numba, no
-Pinocchio), so the config loader can use it.
+The section dataclasses (:mod:`safesync.settings.control_sections`, ...) carry these objects in
+their fields' metadata, so the YAML loader, the Python API and the JSON Schema apply the same
+rule; ``ControllerSettings`` and ``SafetySettings`` (objects of the control layer) check
+their remaining fields here. This module imports nothing heavy (no numba, no Pinocchio).
 """
 
 from __future__ import annotations
@@ -14,7 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from safesync.exceptions import InputError
-from safesync.rules import (
+from safesync.settings.rules import (
     NON_NEGATIVE,
     OPEN_FRACTION,
     POSITIVE,
@@ -25,9 +22,8 @@ from safesync.rules import (
 )
 
 if TYPE_CHECKING:  # pragma: no cover
-    from safesync.control.damped_inverse import InverseSettings
     from safesync.control.supervisor import SafetySettings
-    from safesync.control.synchronization_controller import ControllerGains, ControllerSettings
+    from safesync.control.synchronization_controller import ControllerSettings
 
 # --------------------------------------------------------------------------- setting rules
 
@@ -38,11 +34,11 @@ K_PHI = NON_NEGATIVE
 K1 = POSITIVE
 """k_1, the task-space error gain [m^2/s]: > 0."""
 K_ICL = NON_NEGATIVE
-"""k, the ICL gain: >= 0."""
+"""k_icl (the paper's k), the ICL gain: >= 0."""
 GAMMA = POSITIVE
 """Each diagonal entry of Gamma_1 and Gamma_2: > 0."""
 SIGMA = NON_NEGATIVE
-"""alpha, the sigma-modification of the dynamic update: >= 0."""
+"""sigma (the paper's alpha_s4), the sigma-modification of the dynamic update: >= 0."""
 BOUND = POSITIVE
 """Each barrier bound k_m,i [m]: > 0."""
 CONTROL_PERIOD = NumberRule(0.0, strict=True, hi=1.0, unit="s")
@@ -53,16 +49,18 @@ ICL_WINDOW = NumberRule(0.0, strict=True, hi=60.0, unit="s")
 """Delta t, the ICL window [s]: > 0 and <= 60 s."""
 MAX_WINDOW_STEPS = 100_000
 """Largest ICL window in control periods (its ring buffer holds that many W_j)."""
-STACK_MIN_GAIN = NON_NEGATIVE
-"""Relative lambda_min increase a stack replacement must bring: >= 0."""
+MIN_INCREMENT = NON_NEGATIVE
+"""icl.min_increment, the relative lambda_min increase a stack replacement must bring: >= 0."""
+DEFAULT_MIN_INCREMENT = 1e-6
+"""The default of icl.min_increment (the history stack's default)."""
 DAMPING = NON_NEGATIVE
 """lambda_max of the damped inverse [m/rad]: >= 0."""
 THRESHOLD = POSITIVE
 """epsilon of the damped inverse [m/rad]: > 0."""
 REFERENCE_ACCELERATIONS = ("analytic", "finite_difference")
+"""The ways qddot_r is computed."""
 LYAPUNOV_FUNCTIONS = ("barrier", "quadratic")
 """``ControllerSettings.lyapunov``: the paper's BLF or phi = I (the ``no_barrier`` variant)."""
-"""The ways qddot_r is computed."""
 INVERSE_METHODS = ("damped", "exact")
 """The ways J-hat is inverted."""
 
@@ -102,40 +100,23 @@ def check_scalar_or_each(rule: NumberRule, value: object, key: str) -> None:
 # --------------------------------------------------------------------------- settings objects
 
 
-def check_gains(gains: ControllerGains) -> None:
-    """The rules of :class:`~safesync.control.synchronization_controller.ControllerGains`.
-
-    Raises:
-        InputError: ``ControllerGains.k_r: must be a finite number > 0, got -1``.
-    """
-    g = gains
-    K_R.check(g.k_r, "ControllerGains.k_r")
-    K_PHI.check(g.k_phi, "ControllerGains.k_phi")
-    K1.check(g.k1, "ControllerGains.k1")
-    K_ICL.check(g.k_icl, "ControllerGains.k_icl")
-    GAMMA.check_each(g.gamma_kinematic, "ControllerGains.gamma_kinematic")
-    GAMMA.check_each(g.gamma_dynamic, "ControllerGains.gamma_dynamic")
-    SIGMA.check(g.sigma, "ControllerGains.sigma")
-
-
 def check_controller_settings(settings: ControllerSettings) -> None:
-    """The rules of :class:`~safesync.control.synchronization_controller.ControllerSettings`.
+    """The rules of :class:`~safesync.control.synchronization_controller.ControllerSettings`
+    (its sections check themselves; here: numbers instead of ``auto``, bounds, period).
 
     Raises:
         InputError: Naming the field and its rule.
     """
     s = settings
+    left = s.controller.auto_gains
+    if left:
+        raise InputError(
+            f"controller: {', '.join(left)} still 'auto'; resolve the config first "
+            "(safesync.experiment.assembly.resolve_config)"
+        )
     BOUND.check_each(s.bounds, "ControllerSettings.bounds")
     period = CONTROL_PERIOD.check(s.control_period_s, "ControllerSettings.control_period_s")
-    STACK_SIZE.check(s.stack_size, "ControllerSettings.stack_size")
-    window = ICL_WINDOW.check(s.icl_window_s, "ControllerSettings.icl_window_s")
-    check_window_steps(window, period, "ControllerSettings.icl_window_s")
-    check_choice(
-        s.reference_acceleration,
-        REFERENCE_ACCELERATIONS,
-        "ControllerSettings.reference_acceleration",
-    )
-    STACK_MIN_GAIN.check(s.stack_min_relative_gain, "ControllerSettings.stack_min_relative_gain")
+    check_window_steps(s.icl.window, period, "icl.window")
     check_choice(s.lyapunov, LYAPUNOV_FUNCTIONS, "ControllerSettings.lyapunov")
 
 
@@ -152,14 +133,6 @@ def check_window_steps(window_s: float, period_s: float, key: str) -> int:
             f"{MAX_WINDOW_STEPS} are allowed (its ring buffer holds one W_j per period)"
         )
     return steps
-
-
-def check_inverse_settings(settings: InverseSettings) -> None:
-    """The rules of :class:`~safesync.control.damped_inverse.InverseSettings`."""
-    s = settings
-    check_choice(s.method, INVERSE_METHODS, "controller.inverse.method")
-    DAMPING.check(s.damping, "controller.inverse.damping")
-    THRESHOLD.check(s.threshold, "controller.inverse.threshold")
 
 
 def check_safety_settings(settings: SafetySettings) -> None:

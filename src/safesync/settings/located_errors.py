@@ -25,8 +25,8 @@ from safesync.exceptions import (
     UnknownFrameError,
     UnknownJointError,
 )
-from safesync.experiment.config import ExperimentConfig
-from safesync.experiment.yaml_source import KeyPath
+from safesync.settings.experiment import ExperimentConfig
+from safesync.settings.yaml_source import KeyPath
 
 SECTIONS = frozenset(
     ("name", "seed", "robot", "human", "delay", "controller", "icl", "bounds", "initial",

@@ -1,9 +1,8 @@
 """Value rules: one definition of each rule, used by the YAML schema and by the Python API.
 
 A rule says which numbers a setting accepts (``k_r`` is a finite number > 0) and how to say so.
-The experiment schema (:mod:`safesync.experiment.config`) reports a violation with the file,
-line and key; the settings dataclasses of the API (``ControllerGains``, ``SafetySettings``, ...)
-raise it from ``__post_init__`` naming the field. Both ask the same rule object, so a value the
+The settings engine (:mod:`safesync.settings.engine`) reports a violation with the file,
+line and key; the section dataclasses raise it from ``__post_init__`` naming the key. Both ask the same rule object, so a value the
 YAML refuses cannot slip in through the API, and the messages agree word for word.
 """
 
