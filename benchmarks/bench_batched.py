@@ -39,8 +39,8 @@ from pathlib import Path
 import numpy as np
 
 from safesync.benchmarking import plant_floor_s
-from safesync.settings import load_experiment
 from safesync.experiment.runner import prepare_run
+from safesync.settings import load_experiment
 from safesync.simulation.batched_loop import run_batched_closed_loop
 from safesync.simulation.closed_loop import run_closed_loop
 from safesync.sweep.batching import batch_member

@@ -13,9 +13,9 @@ import pinocchio as pin
 import pytest
 
 from safesync.exceptions import InputError
-from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot
+from safesync.settings import load_experiment
 from safesync.simulation.initial_conditions import (
     joint_limits,
     limit_excess,

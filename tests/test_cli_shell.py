@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from safesync import __version__
 from safesync.cli import app
 from safesync.cli.progress import ProgressBar
 from safesync.shipped import shipped_experiments, shipped_robots
+from safesync.version import __version__
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("pinocchio", "numba", "matplotlib", "numpy", "scipy")
@@ -163,8 +163,8 @@ def test_the_library_never_prints():
 
 
 def test_a_run_announces_its_stages(tmp_path, caplog):
-    from safesync.settings import load_experiment
     from safesync.experiment.runner import run_experiment
+    from safesync.settings import load_experiment
 
     config = load_experiment("paper_planar2dof_tuned", ["simulation.duration=0.3"])
     with caplog.at_level(logging.INFO, logger="safesync"):

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safesync.experiment.assembly import assemble
-from safesync.settings import load_experiment
+from safesync.assembly.assembly import assemble
 from safesync.experiment.runner import run_experiment
+from safesync.settings import load_experiment
 from safesync.simulation.closed_loop import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from safesync.assembly.assembly import assemble
 from safesync.control import gain_design
 from safesync.exceptions import InputError
-from safesync.experiment.assembly import assemble
-from safesync.settings import load_experiment
 from safesync.experiment.runner import run_experiment
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"

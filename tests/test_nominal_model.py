@@ -10,9 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from safesync.assembly.initial_estimates import resolve_initial_vector
 from safesync.exceptions import ConfigError, InputError, NominalModelError, RobotModelError
-from safesync.settings import load_experiment
-from safesync.experiment.initial_estimates import resolve_initial_vector
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot
 from safesync.model.nominal import (
@@ -23,6 +22,7 @@ from safesync.model.nominal import (
 )
 from safesync.model.robot_description import resolve_robot
 from safesync.model.structure import random_configurations
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "robots" / "planar_2dof.yaml"

@@ -25,14 +25,14 @@ import yaml
 
 from safesync.exceptions import OutputPathError
 from safesync.experiment import runner
-from safesync.settings import load_experiment
-from safesync.experiment.run_folder import (
+from safesync.experiment.runner import run_experiment
+from safesync.results.run_folder import (
     LOCK_NAME,
     MANIFEST_NAME,
     claim_run_folder,
     this_process,
 )
-from safesync.experiment.runner import run_experiment
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"

@@ -32,7 +32,6 @@ A^-1 = V diag(1/(sigma^2 + lambda^2)) V^T.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import NamedTuple
 
 import numpy as np

@@ -47,7 +47,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.settings import ControllerConfig, IclConfig, setting_rules
 from safesync.compiled import entry_point
 from safesync.control import step_kernel, validation
 from safesync.control.step_kernel import (
@@ -62,6 +61,7 @@ from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
+from safesync.settings import ControllerConfig, IclConfig, setting_rules
 
 __all__ = [
     "CommitReport",

@@ -42,7 +42,7 @@ Gain = float | tuple[float, ...]
 InitialVector_ = Vector_ | float | dict[str, float] | str
 """An initial estimate as written: a list (base order), one number (broadcast), a mapping by
 parameter name, or ``nominal``; resolved against the robot by
-:func:`safesync.experiment.initial_estimates.resolve_initial_vector`."""
+:func:`safesync.assembly.initial_estimates.resolve_initial_vector`."""
 
 ANY = Number(FINITE)
 POS = Number(POSITIVE)
@@ -146,7 +146,7 @@ class ControllerConfig(Validated):
     Each gain is a number or ``"auto"`` (designed from the nominal model, the control rate and
     the bounds by :func:`safesync.control.gain_design.design_gains`); ``gains: auto`` makes
     every gain that is not written ``auto``. Resolving the ``auto`` markers
-    (:func:`safesync.experiment.assembly.resolve_config`) yields the same class with numbers;
+    (:func:`safesync.assembly.assembly.resolve_config`) yields the same class with numbers;
     the controller refuses a marker left.
 
     Attributes:
@@ -334,7 +334,7 @@ class InitialConfig(Validated):
     """Initial state of the robot and of the parameter estimates.
 
     Exactly one of ``p`` and ``q`` is given. Lengths and names are checked against the model
-    later (:mod:`safesync.experiment.initial_estimates`).
+    later (:mod:`safesync.assembly.initial_estimates`).
 
     Attributes:
         p: Task-space start [m] (solved by IK), or None.

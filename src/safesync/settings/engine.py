@@ -34,7 +34,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from safesync.settings.rules import IntegerRule, NumberRule, format_number, is_real
+from safesync.settings.rules import IntegerRule, NumberRule, is_real
 from safesync.settings.yaml_source import KeyPath, config_error, format_key_path
 
 AUTO = "auto"

@@ -22,8 +22,8 @@ from safesync.settings.rules import (
 )
 
 if TYPE_CHECKING:  # pragma: no cover
-    from safesync.control.supervisor import SafetySettings
     from safesync.control.synchronization_controller import ControllerSettings
+    from safesync.safety.supervisor import SafetySettings
 
 # --------------------------------------------------------------------------- setting rules
 
@@ -112,7 +112,7 @@ def check_controller_settings(settings: ControllerSettings) -> None:
     if left:
         raise InputError(
             f"controller: {', '.join(left)} still 'auto'; resolve the config first "
-            "(safesync.experiment.assembly.resolve_config)"
+            "(safesync.assembly.assembly.resolve_config)"
         )
     BOUND.check_each(s.bounds, "ControllerSettings.bounds")
     period = CONTROL_PERIOD.check(s.control_period_s, "ControllerSettings.control_period_s")
@@ -136,7 +136,7 @@ def check_window_steps(window_s: float, period_s: float, key: str) -> int:
 
 
 def check_safety_settings(settings: SafetySettings) -> None:
-    """The rules of :class:`~safesync.control.supervisor.SafetySettings`."""
+    """The rules of :class:`~safesync.safety.supervisor.SafetySettings`."""
     s = settings
     MAX_HOLD.check(s.max_hold, "safety.max_hold")
     if s.max_age_s is not None:
@@ -153,7 +153,7 @@ def check_safety_settings(settings: SafetySettings) -> None:
 # --------------------------------------------------------------------------- resource bounds
 # Every rate, size and duration of a run has an upper bound, checked before anything is
 # allocated (docs/reliability.md); the memory a run needs is estimated by
-# safesync.experiment.resources with the robot's sizes.
+# safesync.preflight.resources with the robot's sizes.
 
 PLANT_RATE = NumberRule(0.0, strict=True, hi=1e6, unit="Hz")
 """simulation.plant_rate [Hz]: > 0 and <= 1 MHz."""

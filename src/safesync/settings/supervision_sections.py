@@ -236,7 +236,7 @@ def check_rearm(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None
 class SafetyConfig(Validated):
     """The safety supervisor (optional; its presence selects the supervised loop).
 
-    See :class:`safesync.control.supervisor.SafetySettings` for the semantics.
+    See :class:`safesync.safety.supervisor.SafetySettings` for the semantics.
 
     Attributes:
         max_hold: Control periods a missing sample may be held before the controlled stop,
@@ -255,7 +255,7 @@ class SafetyConfig(Validated):
             re-arm, scheduled); None = never.
         stop_law: ``"critically_damped"`` (default: the stop's gains from the nominal model at
             the stop configuration, the velocity brake on the URDF velocity limits and the
-            predicted barrier margin; :mod:`safesync.control.joint_safety`) or ``"fixed"``
+            predicted barrier margin; :mod:`safesync.safety.joint_safety`) or ``"fixed"``
             (``stop_kp`` / ``stop_kd``, the current margin, no brake).
         margin_horizon_s: Horizon of the predicted barrier margin [s], >= 0; None = two control
             periods.

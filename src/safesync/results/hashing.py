@@ -19,14 +19,14 @@ from __future__ import annotations
 import hashlib
 import json
 
-from safesync.settings import ExperimentConfig
-from safesync.sweep.config_files import (
+from safesync.results.config_files import (
     ROBOT_KEYS,
     config_files,
     file_digest,
     robot_file_data,
     set_entry,
 )
+from safesync.settings import ExperimentConfig
 
 #: Hex digits of the key (64 bits: a collision needs ~4e9 runs in one folder).
 KEY_LENGTH = 16
