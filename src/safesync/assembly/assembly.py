@@ -14,11 +14,9 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.assembly.initial_estimates import resolve_initial_vector
-from safesync.control.damped_inverse import InverseSettings
 from safesync.control.gain_design import DesignedGains, design_gains, path_samples
 from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     SynchronizationController,
 )
@@ -155,7 +153,7 @@ def design_controller_gains(
         config.simulation.control_dt,
         duration,
         config.icl.window,
-        config.icl.N,
+        config.icl.stack_size,
         sample_dt,
     )
 
@@ -253,16 +251,6 @@ def build_delayed_source(config: ExperimentConfig, human: HumanTrajectory) -> De
     return DelayedSource(human, config.delay.T, 1.0 / rate, config.delay.before_first_sample)
 
 
-def _diagonal(value: float | tuple[float, ...], size: int, key: str) -> np.ndarray:
-    if isinstance(value, tuple):
-        if len(value) != size:
-            raise InputError(
-                f"{key}: expected {size} diagonal entries for this robot, got {len(value)}"
-            )
-        return np.array(value, dtype=float)
-    return float(value) * np.ones(size)
-
-
 def initial_dynamic_estimate(config: ExperimentConfig, robot: RobotModel) -> np.ndarray:
     """zeta_y-hat(0) in safesync's base order (converted from the paper's 2-link order if asked).
 
@@ -308,26 +296,15 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
             "(safesync.assembly.assembly.resolve_config)"
         )
     variant = VARIANTS[c.variant]
-    gains = ControllerGains(
-        k_r=c.k_r,
-        k_phi=c.k_phi,
-        k1=c.k1,
-        k_icl=c.k if variant.concurrent_learning else 0.0,
-        gamma_kinematic=_diagonal(c.Gamma1, robot.kinematic.size, "controller.Gamma1"),
-        gamma_dynamic=_diagonal(c.Gamma2, robot.dynamic.size, "controller.Gamma2"),
-        sigma=c.alpha,
-    )
+    if not variant.concurrent_learning:
+        c = dataclasses.replace(c, k_icl=0.0)
     bounds = np.array(config.bounds.k_m, dtype=float)
     clamp = prediction_clamp(config)
     settings = ControllerSettings(
-        gains=gains,
+        controller=c,
+        icl=config.icl,
         bounds=bounds if clamp is None else clamp.tightened_bounds(bounds),
         control_period_s=1.0 / config.simulation.control_rate,
-        stack_size=config.icl.N,
-        stack_min_relative_gain=config.icl.min_increment,
-        icl_window_s=config.icl.window,
-        inverse=InverseSettings(c.inverse.method, c.inverse.damping, c.inverse.threshold),
-        reference_acceleration=c.qddot_r,
         lyapunov="barrier" if variant.barrier else "quadratic",
     )
     zeta_j0 = resolve_initial_vector(

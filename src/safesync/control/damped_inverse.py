@@ -39,6 +39,7 @@ from numba import njit
 
 from safesync.control.linear_algebra import matmul_into, svd_into
 from safesync.exceptions import InputError
+from safesync.settings.control_sections import InverseConfig
 
 
 class RobustInverse(NamedTuple):
@@ -135,7 +136,7 @@ def damped_inverse(jacobian, jacobian_rate, damped, damping, threshold, inverse,
 
 
 def robust_inverse(
-    jacobian: np.ndarray, jacobian_rate: np.ndarray, settings: InverseSettings
+    jacobian: np.ndarray, jacobian_rate: np.ndarray, settings: InverseConfig
 ) -> RobustInverse:
     """Computes J# and d/dt J# for a square J-hat (the compiled :func:`damped_inverse`).
 

@@ -112,8 +112,9 @@ class DesignedGains:
     """The gains of the rule with the numbers they came from.
 
     Attributes:
-        k_r: [N m s/rad]. k_phi: barrier gain. k1: [m^2/s]. k: ICL gain. Gamma1, Gamma2:
-            scalar adaptation gains. alpha: sigma-modification.
+        k_r: k_r [N m s/rad]. k_phi: k_phi, the barrier gain. k1: k_1 [m^2/s]. k_icl: k, the
+            ICL gain. gamma_kinematic, gamma_dynamic: Gamma_1, Gamma_2, scalar adaptation
+            gains. sigma: sigma, the sigma-modification.
         lambda_min: min over the path of lambda_min(M-hat) [kg m^2].
         lambda_max: max over the path of lambda_max(M-hat) [kg m^2].
         jacobian_norm_max: max ||J-hat||_2 [m/rad].
@@ -123,10 +124,10 @@ class DesignedGains:
     k_r: float
     k_phi: float
     k1: float
-    k: float
-    Gamma1: float
-    Gamma2: float
-    alpha: float
+    k_icl: float
+    gamma_kinematic: float
+    gamma_dynamic: float
+    sigma: float
     lambda_min: float
     lambda_max: float
     jacobian_norm_max: float
@@ -138,10 +139,10 @@ class DesignedGains:
             "k_r": self.k_r,
             "k_phi": self.k_phi,
             "k1": self.k1,
-            "k": self.k,
-            "Gamma1": self.Gamma1,
-            "Gamma2": self.Gamma2,
-            "alpha": self.alpha,
+            "k_icl": self.k_icl,
+            "gamma_kinematic": self.gamma_kinematic,
+            "gamma_dynamic": self.gamma_dynamic,
+            "sigma": self.sigma,
         }
 
 
@@ -266,9 +267,10 @@ def design_gains(
     scale = float(np.trace(information)) if information.size else 0.0
     if not icl_lambda > 1e-9 * max(scale, 1e-300):
         raise InputError(
-            "controller.k: 'auto' needs a reference path that excites every kinematic parameter "
-            f"(estimated lambda_min of the history stack {icl_lambda:.3g}); give controller.k "
-            "and controller.Gamma1, or a human path that moves every joint"
+            "controller.k_icl: 'auto' needs a reference path that excites every kinematic "
+            f"parameter (estimated lambda_min of the history stack {icl_lambda:.3g}); give "
+            "controller.k_icl and controller.gamma_kinematic, or a human path that moves every "
+            "joint"
         )
     tau = ICL_TIME_CONSTANT_PERIODS * dt
     k = 1.0 / (tau * gamma1 * icl_lambda)
@@ -276,10 +278,10 @@ def design_gains(
         k_r=float(k_r),
         k_phi=float(k_phi),
         k1=float(k1),
-        k=float(k),
-        Gamma1=float(gamma1),
-        Gamma2=float(gamma2),
-        alpha=float(LEAK_RATE / gamma2),
+        k_icl=float(k),
+        gamma_kinematic=float(gamma1),
+        gamma_dynamic=float(gamma2),
+        sigma=float(LEAK_RATE / gamma2),
         lambda_min=lambda_min,
         lambda_max=lambda_max,
         jacobian_norm_max=jac_norm,

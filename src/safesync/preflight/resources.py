@@ -265,7 +265,7 @@ def estimate_experiment_memory(
     m, n = robot.dof, robot.plant.nq
     draw = config.output.plots if plots is None else plots
     window_steps = check_window_steps(config.icl.window, 1.0 / sim.control_rate, "icl.window")
-    controller = controller_memory_bytes(window_steps, config.icl.N, m, robot.kinematic.size)
+    controller = controller_memory_bytes(window_steps, config.icl.stack_size, m, robot.kinematic.size)
     T = config.delay.T
     sample_rate = config.delay.sample_rate or sim.control_rate
     delay_line = gate = channel = supervisor = recording = transient = 0
@@ -352,7 +352,7 @@ _ADVICE = {
         "simulation.duration",
         "shorten simulation.duration or lower simulation.control_rate",
     ),
-    "controller": ("icl.window", "shorten icl.window or lower icl.N"),
+    "controller": ("icl.window", "shorten icl.window or lower icl.stack_size"),
     "delay_line": ("delay.T", "lower delay.T or delay.sample_rate"),
     "gate": ("delay.T", "lower delay.T or channel.sensor_rate_hz"),
     "channel": (
