@@ -14,9 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safesync.control.damped_inverse import InverseSettings
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     ControllerState,
     Measurement,
@@ -33,7 +31,13 @@ from safesync.human import HumanSample
 from safesync.human.channel import ChannelSettings
 from safesync.model import load_robot
 from safesync.safety.supervisor import SafetySettings
-from safesync.settings import load_experiment, setting_rules
+from safesync.settings import (
+    ControllerConfig,
+    IclConfig,
+    InverseConfig,
+    load_experiment,
+    setting_rules,
+)
 from safesync.simulation.closed_loop import SimulationSettings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,14 +53,19 @@ def planar():
     return load_robot(PLANAR)
 
 
+ICL = IclConfig(stack_size=25, window=0.2)
+
+
 def gains(**change):
+    """The ``controller`` section, built by hand: the object the YAML loads."""
     values = dict(k_r=0.7, k_phi=1.3, k1=0.8, k_icl=100.0, gamma_kinematic=np.ones(2),
                   gamma_dynamic=np.ones(7), sigma=0.05)
-    return ControllerGains(**(values | change))
+    return ControllerConfig(**(values | change))
 
 
 def make_controller(planar):
-    s = ControllerSettings(gains=gains(), bounds=np.array([0.4, 1.4]), control_period_s=DT)
+    s = ControllerSettings(controller=gains(), icl=ICL, bounds=np.array([0.4, 1.4]),
+                           control_period_s=DT)
     return SynchronizationController(planar.kinematic, planar.dynamic, s, np.array([0.5, 0.25]),
                                      0.6 * planar.dynamic.zeta_true)
 
@@ -85,17 +94,17 @@ def assert_same_state(before, after):
         ({"k_r": -1.0}, "k_r", setting_rules.K_R, "controller.k_r", "-1"),
         ({"k_phi": math.nan}, "k_phi", setting_rules.K_PHI, "controller.k_phi", ".nan"),
         ({"k1": 0.0}, "k1", setting_rules.K1, "controller.k1", "0"),
-        ({"sigma": -0.1}, "sigma", setting_rules.SIGMA, "controller.alpha", "-0.1"),
-        ({"k_icl": math.inf}, "k_icl", setting_rules.K_ICL, "controller.k", ".inf"),
+        ({"sigma": -0.1}, "sigma", setting_rules.SIGMA, "controller.sigma", "-0.1"),
+        ({"k_icl": math.inf}, "k_icl", setting_rules.K_ICL, "controller.k_icl", ".inf"),
     ],
 )
 def test_gains_are_refused_by_the_api_with_the_rule_the_yaml_states(
     change, field, rule, yaml_key, yaml_value
 ):
-    """The same rule object decides, so both messages carry the same rule text."""
+    """The same rule object decides, so both messages carry the same key and rule text."""
     with pytest.raises(InputError) as api:
         gains(**change)
-    assert f"ControllerGains.{field}: must be {rule.describe()}" in str(api.value)
+    assert f"controller.{field}: must be {rule.describe()}" in str(api.value)
     with pytest.raises(ConfigError) as yaml_error:
         load_experiment(TUNED, [f"{yaml_key}={yaml_value}"])
     assert f"{yaml_key}={yaml_value}: must be {rule.describe()}" in str(yaml_error.value)
@@ -105,20 +114,24 @@ def test_settings_objects_enforce_their_rules():
     with pytest.raises(InputError, match=r"gamma_kinematic\[1\]: must be a finite number > 0"):
         gains(gamma_kinematic=np.array([1.0, -2.0]))
     with pytest.raises(InputError, match="ControllerSettings.bounds"):
-        ControllerSettings(gains=gains(), bounds=np.array([0.4, 0.0]), control_period_s=DT)
-    with pytest.raises(InputError, match="stack_size: must be an integer >= 1 and <= 10000"):
-        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=DT,
-                           stack_size=10**9)
-    with pytest.raises(InputError, match="icl_window_s"):
-        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=DT,
-                           icl_window_s=1e9)
+        ControllerSettings(controller=gains(), icl=ICL, bounds=np.array([0.4, 0.0]),
+                           control_period_s=DT)
+    with pytest.raises(InputError, match="icl.stack_size: must be an integer >= 1 and <= 10000"):
+        IclConfig(stack_size=10**9, window=0.2)
+    with pytest.raises(InputError, match="icl.window: must be a finite number > 0 and <= 60"):
+        IclConfig(stack_size=25, window=1e9)
+    with pytest.raises(InputError, match="icl.window: the ICL window of 60 s spans 600000"):
+        ControllerSettings(controller=gains(), icl=IclConfig(stack_size=25, window=60.0),
+                           bounds=np.ones(2), control_period_s=1e-4)
     with pytest.raises(InputError, match="control_period_s"):
-        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=math.nan)
-    with pytest.raises(InputError, match="reference_acceleration: must be one of"):
-        ControllerSettings(gains=gains(), bounds=np.ones(2), control_period_s=DT,
-                           reference_acceleration="guess")
-    with pytest.raises(InputError, match="inverse.damping"):
-        InverseSettings("damped", -0.1, 0.05)
+        ControllerSettings(controller=gains(), icl=ICL, bounds=np.ones(2),
+                           control_period_s=math.nan)
+    with pytest.raises(InputError, match="controller.qddot_r: must be one of"):
+        gains(qddot_r="guess")
+    with pytest.raises(InputError, match="controller.inverse.damping"):
+        InverseConfig(method="damped", damping=-0.1, threshold=0.05)
+    with pytest.raises(InputError, match="missing required key 'k_r' in controller"):
+        ControllerConfig(k_phi=1.0)
     with pytest.raises(InputError, match="safety.stop_kp"):
         SafetySettings(stop_kp=(40.0, -1.0))
     with pytest.raises(InputError, match="safety.torque_rate_limit"):

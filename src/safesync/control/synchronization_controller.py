@@ -97,12 +97,36 @@ class ControllerSettings:
     lyapunov: str = "barrier"
 
     def __post_init__(self) -> None:
-        setting_rules.check_controller_settings(self)
+        _check_controller_settings(self)
 
     @property
     def window_steps(self) -> int:
         """Control steps per ICL window."""
         return max(1, int(round(self.icl.window / self.control_period_s)))
+
+
+def _check_controller_settings(settings: ControllerSettings) -> None:
+    """The rules of :class:`~safesync.control.synchronization_controller.ControllerSettings`
+    (its sections check themselves; here: numbers instead of ``auto``, bounds, period).
+
+    Raises:
+        InputError: Naming the field and its rule.
+    """
+    s = settings
+    left = s.controller.auto_gains
+    if left:
+        raise InputError(
+            f"controller: {', '.join(left)} still 'auto'; resolve the config first "
+            "(safesync.assembly.assembly.resolve_config)"
+        )
+    setting_rules.BOUND.check_each(s.bounds, "ControllerSettings.bounds")
+    period = setting_rules.CONTROL_PERIOD.check(
+        s.control_period_s, "ControllerSettings.control_period_s"
+    )
+    setting_rules.check_window_steps(s.icl.window, period, "icl.window")
+    setting_rules.check_choice(
+        s.lyapunov, setting_rules.LYAPUNOV_FUNCTIONS, "ControllerSettings.lyapunov"
+    )
 
 
 def diagonal(value: float | tuple[float, ...] | np.ndarray, size: int, key: str) -> np.ndarray:

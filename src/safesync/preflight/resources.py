@@ -1,9 +1,9 @@
 """The memory a run will need, estimated from its config and robot before anything is built.
 
 The rates, durations and sizes of a run have documented upper bounds (checked by the schema,
-:mod:`safesync.settings.setting_rules`); within them a run can still need more memory than the machine
-has. :func:`estimate_experiment_memory` adds up, with the robot's real sizes, every buffer whose
-size the config sets (B = bytes; n joints, m task axes, p_j and p_y base parameters):
+:mod:`safesync.settings.setting_rules`); within them a run can still need more memory than
+the machine has. :func:`estimate_experiment_memory` adds up, with the robot's real sizes, every
+buffer whose size the config sets (B = bytes; n joints, m task axes, p_j and p_y base parameters):
 
 * the recorded series: (control steps + 1) x (values per step) x 8 B, preallocated. At the end
   of the simulation the result takes a copy (x2); while the series are written, the Arrow table
@@ -265,7 +265,9 @@ def estimate_experiment_memory(
     m, n = robot.dof, robot.plant.nq
     draw = config.output.plots if plots is None else plots
     window_steps = check_window_steps(config.icl.window, 1.0 / sim.control_rate, "icl.window")
-    controller = controller_memory_bytes(window_steps, config.icl.stack_size, m, robot.kinematic.size)
+    controller = controller_memory_bytes(
+        window_steps, config.icl.stack_size, m, robot.kinematic.size
+    )
     T = config.delay.T
     sample_rate = config.delay.sample_rate or sim.control_rate
     delay_line = gate = channel = supervisor = recording = transient = 0

@@ -143,6 +143,23 @@ def _vector_or_scalar(value: float | Sequence[float], size: int, name: str) -> n
     return array
 
 
+def _check_safety_settings(settings: SafetySettings) -> None:
+    """The rules of :class:`~safesync.safety.supervisor.SafetySettings`."""
+    s = settings
+    setting_rules.MAX_HOLD.check(s.max_hold, "safety.max_hold")
+    if s.max_age_s is not None:
+        setting_rules.MAX_AGE.check(s.max_age_s, "safety.max_age_s")
+    if s.torque_limits is not None:
+        setting_rules.check_scalar_or_each(
+            setting_rules.TORQUE_LIMIT, s.torque_limits, "safety.torque_limits"
+        )
+    if s.torque_rate_limit is not None:
+        setting_rules.TORQUE_RATE_LIMIT.check(s.torque_rate_limit, "safety.torque_rate_limit")
+    setting_rules.BARRIER_MARGIN_STOP.check(s.barrier_margin_stop, "safety.barrier_margin_stop")
+    setting_rules.check_scalar_or_each(setting_rules.STOP_GAIN, s.stop_kp, "safety.stop_kp")
+    setting_rules.check_scalar_or_each(setting_rules.STOP_GAIN, s.stop_kd, "safety.stop_kd")
+
+
 @dataclasses.dataclass(frozen=True)
 class SafetySettings:
     """What the supervisor guards and how it stops.
@@ -177,7 +194,7 @@ class SafetySettings:
     zeta_y_box: ParameterBox | None = None
 
     def __post_init__(self) -> None:
-        setting_rules.check_safety_settings(self)
+        _check_safety_settings(self)
 
     def resolved_max_age_s(self, delay_s: float) -> float:
         """``max_age_s``, or T + 0.2 s when not given."""

@@ -94,11 +94,14 @@ def check_task_dimension(values: dict, raw: Mapping, ctx: Context, path: KeyPath
     else:
         return
     disagree = []
-    if ok(human) and isinstance(human, HumanCircle | HumanEllipse | HumanLissajous):
-        if human.dim != dim:
-            ctx.report(("human", "center"), f"must have {dim} elements ({source}), got {human.dim}")
-            values["human"] = INVALID
-            disagree.append(f"human.center has {human.dim}")
+    if (
+        ok(human)
+        and isinstance(human, HumanCircle | HumanEllipse | HumanLissajous)
+        and human.dim != dim
+    ):
+        ctx.report(("human", "center"), f"must have {dim} elements ({source}), got {human.dim}")
+        values["human"] = INVALID
+        disagree.append(f"human.center has {human.dim}")
     if ok(initial) and initial.p is not None and len(initial.p) != dim:
         ctx.report(("initial", "p"), f"must have {dim} elements ({source}), got {len(initial.p)}")
         values["initial"] = INVALID

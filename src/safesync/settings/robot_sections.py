@@ -140,7 +140,9 @@ def check_nominal(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> No
         values["seed"] = INVALID
     if robot_kind(file) != "example_robot_data" and values["file_path"] is None:
         resolved = resolve(ctx, file)
-        values["file_path"] = resolved if check_file(ctx, (*path, "file"), file, resolved) else INVALID
+        values["file_path"] = (
+            resolved if check_file(ctx, (*path, "file"), file, resolved) else INVALID
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -290,7 +292,9 @@ def _check_robot_source(values: dict, raw: Mapping, ctx: Context, path: KeyPath)
         values["urdf"] = INVALID
     elif urdf is not None:
         resolved = resolve(ctx, urdf)
-        values["urdf_path"] = resolved if check_file(ctx, (*path, "urdf"), urdf, resolved) else INVALID
+        values["urdf_path"] = (
+            resolved if check_file(ctx, (*path, "urdf"), urdf, resolved) else INVALID
+        )
 
 
 def _check_gravity_magnitude(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
@@ -324,9 +328,9 @@ class RobotFile(Validated):
     example_robot_data: Annotated[str | None, Nullable(Text())] = None
     gravity: Annotated[tuple[float, float, float], VECTOR3] = (0.0, 0.0, -9.81)
     task: Annotated[TaskConfig, Section(TaskConfig)] = TaskConfig()
-    lock: Annotated[
-        dict[str, float | None], MappingOf(Nullable(ANY), "joint names")
-    ] = field(default_factory=dict)
+    lock: Annotated[dict[str, float | None], MappingOf(Nullable(ANY), "joint names")] = field(
+        default_factory=dict
+    )
     friction: Annotated[FrictionConfig | None, Nullable(Section(FrictionConfig))] = None
 
 

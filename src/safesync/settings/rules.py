@@ -2,8 +2,9 @@
 
 A rule says which numbers a setting accepts (``k_r`` is a finite number > 0) and how to say so.
 The settings engine (:mod:`safesync.settings.engine`) reports a violation with the file,
-line and key; the section dataclasses raise it from ``__post_init__`` naming the key. Both ask the same rule object, so a value the
-YAML refuses cannot slip in through the API, and the messages agree word for word.
+line and key; the section dataclasses raise it from ``__post_init__`` naming the key. Both
+ask the same rule object, so a value the YAML refuses cannot slip in through the API, and the
+messages agree word for word.
 """
 
 from __future__ import annotations

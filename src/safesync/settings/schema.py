@@ -2,8 +2,8 @@
 
 Both are generated from the section dataclasses of :mod:`safesync.settings` (each field's
 checker in its ``Annotated`` metadata describes itself), and each key's meaning and unit from
-the ``Attributes:`` section of its dataclass docstring ("the dataclass is the schema"). A key added to the schema
-therefore appears here by itself; ``tests/test_config_reference.py`` fails when
+the ``Attributes:`` section of its dataclass docstring ("the dataclass is the schema"). A key
+added to the schema therefore appears here by itself; ``tests/test_config_reference.py`` fails when
 ``docs/config_reference.md`` is not the generated text or a key has no docstring entry.
 
 * :func:`json_schema` — ``safesync schema`` prints it; a config that starts with

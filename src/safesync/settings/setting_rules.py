@@ -2,13 +2,12 @@
 
 The section dataclasses (:mod:`safesync.settings.control_sections`, ...) carry these objects in
 their fields' metadata, so the YAML loader, the Python API and the JSON Schema apply the same
-rule; ``ControllerSettings`` and ``SafetySettings`` (objects of the control layer) check
-their remaining fields here. This module imports nothing heavy (no numba, no Pinocchio).
+rule; ``ControllerSettings`` and ``SafetySettings`` (objects of the control and safety layers)
+check their remaining fields with these rules. This module imports nothing heavy (no numba, no
+Pinocchio) and nothing above the settings.
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
 
 from safesync.exceptions import InputError
 from safesync.settings.rules import (
@@ -20,10 +19,6 @@ from safesync.settings.rules import (
     is_real,
     shown,
 )
-
-if TYPE_CHECKING:  # pragma: no cover
-    from safesync.control.synchronization_controller import ControllerSettings
-    from safesync.safety.supervisor import SafetySettings
 
 # --------------------------------------------------------------------------- setting rules
 
@@ -97,29 +92,6 @@ def check_scalar_or_each(rule: NumberRule, value: object, key: str) -> None:
         rule.check_each(value, key)
 
 
-# --------------------------------------------------------------------------- settings objects
-
-
-def check_controller_settings(settings: ControllerSettings) -> None:
-    """The rules of :class:`~safesync.control.synchronization_controller.ControllerSettings`
-    (its sections check themselves; here: numbers instead of ``auto``, bounds, period).
-
-    Raises:
-        InputError: Naming the field and its rule.
-    """
-    s = settings
-    left = s.controller.auto_gains
-    if left:
-        raise InputError(
-            f"controller: {', '.join(left)} still 'auto'; resolve the config first "
-            "(safesync.assembly.assembly.resolve_config)"
-        )
-    BOUND.check_each(s.bounds, "ControllerSettings.bounds")
-    period = CONTROL_PERIOD.check(s.control_period_s, "ControllerSettings.control_period_s")
-    check_window_steps(s.icl.window, period, "icl.window")
-    check_choice(s.lyapunov, LYAPUNOV_FUNCTIONS, "ControllerSettings.lyapunov")
-
-
 def check_window_steps(window_s: float, period_s: float, key: str) -> int:
     """The ICL window in control periods, at most :data:`MAX_WINDOW_STEPS`.
 
@@ -133,21 +105,6 @@ def check_window_steps(window_s: float, period_s: float, key: str) -> int:
             f"{MAX_WINDOW_STEPS} are allowed (its ring buffer holds one W_j per period)"
         )
     return steps
-
-
-def check_safety_settings(settings: SafetySettings) -> None:
-    """The rules of :class:`~safesync.safety.supervisor.SafetySettings`."""
-    s = settings
-    MAX_HOLD.check(s.max_hold, "safety.max_hold")
-    if s.max_age_s is not None:
-        MAX_AGE.check(s.max_age_s, "safety.max_age_s")
-    if s.torque_limits is not None:
-        check_scalar_or_each(TORQUE_LIMIT, s.torque_limits, "safety.torque_limits")
-    if s.torque_rate_limit is not None:
-        TORQUE_RATE_LIMIT.check(s.torque_rate_limit, "safety.torque_rate_limit")
-    BARRIER_MARGIN_STOP.check(s.barrier_margin_stop, "safety.barrier_margin_stop")
-    check_scalar_or_each(STOP_GAIN, s.stop_kp, "safety.stop_kp")
-    check_scalar_or_each(STOP_GAIN, s.stop_kd, "safety.stop_kd")
 
 
 # --------------------------------------------------------------------------- resource bounds

@@ -266,9 +266,9 @@ class SafetyConfig(Validated):
     max_hold: Annotated[int, Integer(rules.MAX_HOLD)] = 20
     max_age_s: Annotated[float | None, Nullable(Number(rules.MAX_AGE))] = None
     extrapolate: Annotated[bool, Flag()] = False
-    torque_limits: Annotated[
-        Gain | None, Nullable(ScalarOrVector(Number(rules.TORQUE_LIMIT)))
-    ] = None
+    torque_limits: Annotated[Gain | None, Nullable(ScalarOrVector(Number(rules.TORQUE_LIMIT)))] = (
+        None
+    )
     torque_rate_limit: Annotated[float | None, Nullable(Number(rules.TORQUE_RATE_LIMIT))] = 1000.0
     barrier_margin_stop: Annotated[float, Number(rules.BARRIER_MARGIN_STOP)] = 0.02
     stop_kp: Annotated[Gain, ScalarOrVector(Number(rules.STOP_GAIN))] = 50.0

@@ -33,6 +33,7 @@ from safesync.settings.yaml_source import KeyPath
 
 ANY = Number(FINITE)
 
+
 @dataclass(frozen=True, kw_only=True)
 class SweepDistribution(Validated):
     """A random swept value: uniform on [low, high], or log-uniform when ``log``.
@@ -236,7 +237,8 @@ class _Distribution(Checker):
         low, high = distribution.low, distribution.high
         if not high > low:
             ctx.report(
-                path, f"high must be > low, got low {format_number(low)}, high {format_number(high)}"
+                path,
+                f"high must be > low, got low {format_number(low)}, high {format_number(high)}",
             )
             return INVALID
         if distribution.log and not low > 0:
@@ -320,4 +322,3 @@ def sweep_from_dict(data: Mapping[str, Any], source: str = "the command line") -
     sweep = SWEEP.check(copy.deepcopy(dict(data)), ctx, ("sweep",))
     ctx.raise_problems()
     return sweep
-

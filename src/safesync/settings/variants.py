@@ -64,19 +64,25 @@ VARIANTS: dict[str, ControllerVariant] = {
     for v in (
         ControllerVariant("paper", "the paper's controller as published"),
         ControllerVariant(
-            "no_barrier", "phi = I: a quadratic Lyapunov function instead of the BLF",
+            "no_barrier",
+            "phi = I: a quadratic Lyapunov function instead of the BLF",
             barrier=False,
         ),
         ControllerVariant(
-            "no_icl", "kinematic update without the concurrent-learning term (k = 0)",
+            "no_icl",
+            "kinematic update without the concurrent-learning term (k = 0)",
             concurrent_learning=False,
         ),
         ControllerVariant(
-            "known_model", "true zeta_j and zeta_y, no adaptation (the ideal reference)",
-            concurrent_learning=False, adaptation=False, true_estimates=True,
+            "known_model",
+            "true zeta_j and zeta_y, no adaptation (the ideal reference)",
+            concurrent_learning=False,
+            adaptation=False,
+            true_estimates=True,
         ),
         ControllerVariant(
-            "predictive", "follows a prediction of the current human state (bound k_m - delta)",
+            "predictive",
+            "follows a prediction of the current human state (bound k_m - delta)",
             prediction=True,
         ),
     )
