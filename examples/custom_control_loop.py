@@ -5,7 +5,9 @@ control period, get a torque back. Everything around it here is hand-written on 
 
 * the robot comes from a robot file (``load_robot``); the controller gets only its *structure*
   (the kinematic and dynamic regressors), never its true lengths or masses;
-* gains, bounds and the ICL settings are built by hand (``ControllerSettings``);
+* gains, bounds and the ICL settings are built by hand: ``ControllerConfig`` and ``IclConfig``
+  are the objects a YAML experiment's ``controller`` and ``icl`` sections load into, checked by
+  the same rules (``ControllerSettings`` adds the bounds and the control period);
 * the human hand follows an ellipse and reaches the controller T seconds late through a
   ``DelayedSource`` (an interpolating delay line fed from the trajectory);
 * the "real robot" is a semi-implicit Euler integration of ``robot.plant.forward_dynamics`` at
@@ -21,9 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from safesync.control.damped_inverse import InverseSettings
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     Measurement,
     SynchronizationController,
@@ -31,6 +31,7 @@ from safesync.control.synchronization_controller import (
 from safesync.exceptions import RuntimeFault
 from safesync.human import DelayedSource, ellipse
 from safesync.model import load_robot
+from safesync.settings import ControllerConfig, IclConfig, InverseConfig
 from safesync.simulation.initial_conditions import solve_initial_configuration
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,23 +53,22 @@ def main(argv: list[str] | None = None) -> int:
 
     # 2. The controller, by hand. Gains as in configs/planar_2dof_ellipse.yaml.
     control_dt = 0.01  # 100 Hz
-    gains = ControllerGains(
-        k_r=3.0,  # auxiliary-error gain
-        k_phi=1.0,  # barrier feedback gain
-        k1=0.8,  # task-space gain of J-hat^-1 (pdot_hT + k1 phi e)
-        k_icl=100.0,  # integral concurrent learning gain k
+    gains = ControllerConfig(
+        k_r=3.0,  # k_r, auxiliary-error gain
+        k_phi=1.0,  # k_phi, barrier feedback gain
+        k1=0.8,  # k_1, task-space gain of J-hat^-1 (pdot_hT + k1 phi e)
+        k_icl=100.0,  # k, integral concurrent learning gain
         gamma_kinematic=np.ones(robot.kinematic.size),  # Gamma_1 (diagonal)
         gamma_dynamic=0.5 * np.ones(robot.dynamic.size),  # Gamma_2 (diagonal)
-        sigma=0.002,  # sigma-modification alpha
+        sigma=0.002,  # sigma, the sigma-modification
+        inverse=InverseConfig(method="damped", damping=0.2, threshold=0.3),
     )
     bounds = np.array([0.4, 0.4])  # k_m: |e_pT,i| must stay below these [m]
     settings = ControllerSettings(
-        gains=gains,
+        controller=gains,
+        icl=IclConfig(stack_size=25, window=0.2),  # N pairs in the stack, window Delta t [s]
         bounds=bounds,
         control_period_s=control_dt,
-        stack_size=25,  # N pairs in the ICL history stack
-        icl_window_s=0.2,  # ICL integration window Delta t
-        inverse=InverseSettings(method="damped", damping=0.2, threshold=0.3),
     )
     zeta_j0 = np.array([0.5, 0.25])  # a poor guess of the link lengths (truth: 0.85, 1.3)
     zeta_y0 = np.zeros(robot.dynamic.size)  # nothing known about the dynamics

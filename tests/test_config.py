@@ -12,7 +12,7 @@ import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from safesync.control.history_stack import DEFAULT_MIN_RELATIVE_GAIN
+from safesync.control.history_stack import DEFAULT_MIN_INCREMENT
 from safesync.exceptions import ConfigError
 from safesync.settings import (
     BoundsConfig,
@@ -202,7 +202,7 @@ simulation: {duration: 1}
     assert cfg.controller.inverse.method == "damped"
     assert cfg.controller.inverse.damping == 0.01 and cfg.controller.inverse.threshold == 0.05
     assert cfg.controller.qddot_r == "analytic"
-    assert cfg.icl.min_increment == DEFAULT_MIN_RELATIVE_GAIN  # the history stack's default
+    assert cfg.icl.min_increment == DEFAULT_MIN_INCREMENT  # the history stack's default
     assert cfg.bounds == BoundsConfig(k_m=(0.4, 1.4)) and cfg.bounds.k_h is None
     assert cfg.initial.qdot is None and cfg.initial.ik_branch == "elbow_up"
     assert cfg.initial.zeta_y_convention == "base"

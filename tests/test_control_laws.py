@@ -20,11 +20,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safesync.control.barrier import barrier_terms, evaluate_barrier, margin_value
-from safesync.control.damped_inverse import InverseSettings, damped_inverse, robust_inverse
+from safesync.control.damped_inverse import damped_inverse, robust_inverse
 from safesync.control.history_stack import HistoryStack, concurrent_learning_term, stack_offer
 from safesync.control.integral_window import IntegralWindow, window_push
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     Measurement,
     SynchronizationController,
@@ -42,6 +41,7 @@ from safesync.control.update_laws import (
 )
 from safesync.human import HumanSample
 from safesync.model import load_robot
+from safesync.settings import ControllerConfig, IclConfig, InverseConfig
 
 HYP = settings(max_examples=40, deadline=None, derandomize=True)
 
@@ -301,6 +301,7 @@ def test_reference_motion_and_torque_against_their_equations(n, m2, seed):
 
 # --------------------------------------------------------------------------- the composition
 
+EXACT = InverseConfig(method="exact")
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = {
     name: load_robot(ROOT / "robots" / f"{name}.yaml") for name in ("planar_2dof", "spatial_3dof")
@@ -321,24 +322,26 @@ class WrapperComposition:
             settings.window_steps, settings.control_period_s, rows, robot.kinematic.size
         )
         self.stack = HistoryStack(
-            settings.stack_size,
+            settings.icl.stack_size,
             robot.kinematic.size,
-            min_relative_gain=settings.stack_min_relative_gain,
+            min_increment=settings.icl.min_increment,
         )
         self.steps = 0
 
     def step(self, m: Measurement, adapt: bool):
-        g, dt = self.s.gains, self.s.control_period_s
+        g, dt = self.s.controller, self.s.control_period_s
+        gamma_kinematic = np.asarray(g.gamma_kinematic)
+        gamma_dynamic = np.asarray(g.gamma_dynamic)
         e = m.human.position - m.position
         barrier = evaluate_barrier(e, self.s.bounds)
         W_j = self.robot.kinematic.regressor(m.q, m.qdot)
         S, b = self.stack.information_matrix, self.stack.information_vector
         gradient = -W_j.T @ barrier.term
-        zeta_j_rate = g.gamma_kinematic * (
+        zeta_j_rate = gamma_kinematic * (
             gradient + g.k_icl * self.stack.concurrent_learning_term(self.zeta_j)
         )
         J, J_rate = self.robot.kinematic.jacobian_and_rate(m.q, m.qdot, self.zeta_j, zeta_j_rate)
-        inverse = robust_inverse(J, J_rate, self.s.inverse)
+        inverse = robust_inverse(J, J_rate, self.s.controller.inverse)
         u = m.human.velocity + g.k1 * barrier.term
         qdot_r = inverse.inverse @ u
         edot = m.human.velocity - J @ m.qdot
@@ -348,13 +351,13 @@ class WrapperComposition:
         eta = qdot_r - m.qdot
         W_y = self.robot.dynamic.regressor(m.q, m.qdot, qdot_r, qddot_r)
         torque = W_y @ self.zeta_y + g.k_r * eta + g.k_phi * J.T @ barrier.term
-        zeta_y_rate = g.gamma_dynamic * (W_y.T @ eta - g.sigma * self.zeta_y)
+        zeta_y_rate = gamma_dynamic * (W_y.T @ eta - g.sigma * self.zeta_y)
         pair = self.window.push(m.position, W_j)
         if adapt:
             self.zeta_y = self.zeta_y + dt * zeta_y_rate
-            A = np.eye(len(self.zeta_j)) + dt * g.k_icl * g.gamma_kinematic[:, None] * S
+            A = np.eye(len(self.zeta_j)) + dt * g.k_icl * gamma_kinematic[:, None] * S
             self.zeta_j = np.linalg.solve(
-                A, self.zeta_j + dt * g.gamma_kinematic * (gradient + g.k_icl * b)
+                A, self.zeta_j + dt * gamma_kinematic * (gradient + g.k_icl * b)
             )
         self.steps += 1
         if pair is not None and self.steps % self.s.window_steps == 0:
@@ -394,8 +397,8 @@ def test_compiled_step_equals_the_composition_of_the_python_wrappers(
     rng = np.random.default_rng(seed)
     n, m1, m2 = robot.dof, robot.kinematic.size, robot.dynamic.size
     dt = 0.01
-    inverse = InverseSettings("damped", 0.2, 0.3) if damped else InverseSettings("exact")
-    gains = ControllerGains(
+    inverse = InverseConfig(method="damped", damping=0.2, threshold=0.3) if damped else EXACT
+    gains = ControllerConfig(
         k_r=rng.uniform(0.5, 5.0),
         k_phi=rng.uniform(0.1, 2.0),
         k1=rng.uniform(0.1, 1.0),
@@ -403,9 +406,11 @@ def test_compiled_step_equals_the_composition_of_the_python_wrappers(
         gamma_kinematic=rng.uniform(0.5, 3.0, m1),
         gamma_dynamic=rng.uniform(0.1, 1.0, m2),
         sigma=rng.uniform(0, 0.1),
+        inverse=inverse,
     )
     settings_ = ControllerSettings(
-        gains, np.full(n, 0.5), dt, stack_size=3, icl_window_s=window_steps * dt, inverse=inverse
+        controller=gains, icl=IclConfig(stack_size=3, window=window_steps * dt),
+        bounds=np.full(n, 0.5), control_period_s=dt,
     )
     zeta_j = robot.kinematic.zeta_true * rng.uniform(0.6, 1.4, m1)
     zeta_y = robot.dynamic.zeta_true * rng.uniform(0.5, 1.5, m2)

@@ -23,9 +23,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from safesync.control.damped_inverse import InverseSettings, robust_inverse
+from safesync.control.damped_inverse import robust_inverse
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     Measurement,
     SynchronizationController,
@@ -33,6 +32,7 @@ from safesync.control.synchronization_controller import (
 from safesync.exceptions import BarrierViolation, RuntimeFault
 from safesync.human import HumanSample, LissajousTrajectory
 from safesync.model import load_robot
+from safesync.settings import ControllerConfig, IclConfig, InverseConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "robots" / "planar_2dof.yaml"
@@ -41,7 +41,7 @@ OTHER_VALUES = ROOT / "tests" / "data" / "model" / "planar_2dof_other_values.yam
 
 HYP = settings(max_examples=80, deadline=None, derandomize=True)
 DT = 0.01
-EXACT = InverseSettings(method="exact")
+EXACT = InverseConfig(method="exact")
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +81,7 @@ CASES = {
 
 def make_settings(robot, bounds, inverse=EXACT, sigma=0.05):
     """Distinct, non-uniform gains, so that a swapped or dropped term shows."""
-    gains = ControllerGains(
+    gains = ControllerConfig(
         k_r=0.7,
         k_phi=1.3,
         k1=0.8,
@@ -89,10 +89,11 @@ def make_settings(robot, bounds, inverse=EXACT, sigma=0.05):
         gamma_kinematic=1.0 + 0.5 * np.arange(robot.kinematic.size),
         gamma_dynamic=0.5 + 0.25 * np.arange(robot.dynamic.size),
         sigma=sigma,
+        inverse=inverse,
     )
     return ControllerSettings(
-        gains=gains, bounds=np.asarray(bounds, dtype=float), control_period_s=DT,
-        stack_size=25, icl_window_s=0.2, inverse=inverse,
+        controller=gains, icl=IclConfig(stack_size=25, window=0.2),
+        bounds=np.asarray(bounds, dtype=float), control_period_s=DT,
     )
 
 
@@ -194,13 +195,14 @@ def drive(kinematic, dynamic, measurements):
 
 
 def make_settings_for(kinematic, dynamic):
-    gains = ControllerGains(
+    gains = ControllerConfig(
         k_r=0.7, k_phi=1.3, k1=0.8, k_icl=100.0,
         gamma_kinematic=1.0 + 0.5 * np.arange(kinematic.size),
         gamma_dynamic=0.5 + 0.25 * np.arange(dynamic.size), sigma=0.05,
+        inverse=InverseConfig(method="damped", damping=0.2, threshold=0.3),
     )
-    return ControllerSettings(gains, np.array([0.4, 1.4]), DT, 25, 0.2,
-                              InverseSettings("damped", 0.2, 0.3))
+    return ControllerSettings(controller=gains, icl=IclConfig(stack_size=25, window=0.2),
+                              bounds=np.array([0.4, 1.4]), control_period_s=DT)
 
 
 def assert_same_outputs(outputs, reference):
@@ -251,7 +253,7 @@ def test_same_structure_other_numbers_gives_identical_torques(planar):
 @pytest.mark.parametrize("name", ["planar", "spatial"])
 @pytest.mark.parametrize(
     "inverse",
-    [InverseSettings(method="exact"), InverseSettings("damped", 0.01, 0.05)],
+    [InverseConfig(method="exact"), InverseConfig(method="damped", damping=0.01, threshold=0.05)],
     ids=["exact", "damped-inactive"],
 )
 def test_torque_law_at_one_step(robots, name, inverse):
@@ -296,7 +298,7 @@ def test_torque_with_true_dynamics_is_inverse_dynamics_plus_feedback(robots, nam
         + plant.friction_torque(qdot)
         + plant.gravity_torque(q)
     )
-    g = make_settings(robot, case["bounds"]).gains
+    g = make_settings(robot, case["bounds"]).controller
     barrier = expected["J"].T @ (expected["phi"] * expected["e"])
     feedback = g.k_r * expected["eta"] + g.k_phi * barrier
     np.testing.assert_allclose(output.torque, feed_forward + feedback, rtol=1e-7, atol=1e-8)
@@ -305,7 +307,7 @@ def test_torque_with_true_dynamics_is_inverse_dynamics_plus_feedback(robots, nam
 # --------------------------------------------------------------------------- qddot_r
 
 
-def damping_schedule(sigma_min: float, inverse: InverseSettings) -> float:
+def damping_schedule(sigma_min: float, inverse: InverseConfig) -> float:
     """lambda^2 = lambda_max^2 (1 - (sigma_min / eps)^2)^2 below eps, else 0 (the documented
     schedule of control/damped_inverse.py: continuously differentiable at eps)."""
     if inverse.method != "damped" or sigma_min >= inverse.threshold:
@@ -313,7 +315,7 @@ def damping_schedule(sigma_min: float, inverse: InverseSettings) -> float:
     return inverse.damping**2 * (1.0 - (sigma_min / inverse.threshold) ** 2) ** 2
 
 
-def damped_pinv(J, inverse: InverseSettings):
+def damped_pinv(J, inverse: InverseConfig):
     """J# of damped least squares, recomputed from the formula of docs/deviations.md."""
     lam2 = damping_schedule(np.linalg.svd(J, compute_uv=False)[-1], inverse)
     if lam2 == 0.0:
@@ -323,13 +325,15 @@ def damped_pinv(J, inverse: InverseSettings):
 
 QDDOT_CASES = {
     # (robot, q, inverse settings, whether the damping is active at q)
-    "planar-exact": ("planar", np.array([0.4, 1.1]), InverseSettings("exact"), False),
+    "planar-exact": ("planar", np.array([0.4, 1.1]), InverseConfig(method="exact"), False),
     "planar-damped-zone": (
-        "planar", np.array([0.4, 0.05]), InverseSettings("damped", 0.2, 0.3), True,
+        "planar", np.array([0.4, 0.05]),
+        InverseConfig(method="damped", damping=0.2, threshold=0.3), True,
     ),
-    "spatial-exact": ("spatial", np.array([0.3, 0.6, -1.4]), InverseSettings("exact"), False),
+    "spatial-exact": ("spatial", np.array([0.3, 0.6, -1.4]), InverseConfig(method="exact"), False),
     "spatial-damped-zone": (
-        "spatial", np.array([0.3, 0.6, -1.4]), InverseSettings("damped", 0.2, 0.5), True,
+        "spatial", np.array([0.3, 0.6, -1.4]),
+        InverseConfig(method="damped", damping=0.2, threshold=0.5), True,
     ),
 }
 
@@ -418,7 +422,7 @@ def test_sigma_modification_alone_decays_geometrically(planar):
         p = planar.plant.task_position(case["q"])
         controller.step(Measurement(0.0, case["q"], case["qdot"], p, human))
         results.append(controller.state.zeta_y - zeta_y0)
-    gamma = make_settings(planar, case["bounds"]).gains.gamma_dynamic
+    gamma = np.asarray(make_settings(planar, case["bounds"]).controller.gamma_dynamic)
     expected = -DT * gamma * 0.4 * dynamic_estimate(planar)
     np.testing.assert_allclose(results[1] - results[0], expected, rtol=1e-9, atol=1e-15)
 
@@ -426,9 +430,9 @@ def test_sigma_modification_alone_decays_geometrically(planar):
 # --------------------------------------------------------------------------- damped inverse
 
 INVERSE_SETTINGS = [
-    InverseSettings("damped", 0.01, 0.05),
-    InverseSettings("damped", 0.05, 0.1),
-    InverseSettings("damped", 0.2, 0.3),
+    InverseConfig(method="damped", damping=0.01, threshold=0.05),
+    InverseConfig(method="damped", damping=0.05, threshold=0.1),
+    InverseConfig(method="damped", damping=0.2, threshold=0.3),
 ]
 
 
@@ -567,7 +571,7 @@ def test_damped_inverse_rate_is_continuous_across_the_threshold():
     """d/dt J# (hence qddot_r and the M qddot_r feed-forward) must not jump when sigma_min crosses
     eps. With the plain ramp lambda^2 = lambda_max^2 (1 - r^2) it did (-1.235 just below vs
     -11.11 just above for these numbers); fixed in 9e5bc08 by squaring the ramp."""
-    inverse = InverseSettings("damped", 0.2, 0.3)
+    inverse = InverseConfig(method="damped", damping=0.2, threshold=0.3)
     J1 = np.diag([0.0, 1.0])
     below = robust_inverse(np.diag([1.0, 0.3 - 1e-9]), J1, inverse)
     above = robust_inverse(np.diag([1.0, 0.3 + 1e-9]), J1, inverse)

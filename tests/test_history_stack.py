@@ -145,7 +145,7 @@ def test_tiny_pairs_are_skipped_without_a_search():
 
 
 def test_zero_threshold_accepts_any_strict_gain():
-    stack = HistoryStack(1, 1, min_relative_gain=0.0)
+    stack = HistoryStack(1, 1, min_increment=0.0)
     stack.offer([[1.0]], [1.0])
     assert stack.offer([[1.0 + 1e-6]], [1.0]).accepted
     assert not stack.offer([[1.0]], [1.0]).accepted
@@ -187,8 +187,8 @@ def test_reset_and_entries_are_read_only():
         (dict(capacity=0, cols=2), "capacity"),
         (dict(capacity=25, cols=0), "cols"),
         (dict(capacity=2.5, cols=2), "capacity"),
-        (dict(capacity=25, cols=2, min_relative_gain=-1.0), "min_relative_gain"),
-        (dict(capacity=25, cols=2, min_relative_gain=math.nan), "min_relative_gain"),
+        (dict(capacity=25, cols=2, min_increment=-1.0), "min_increment"),
+        (dict(capacity=25, cols=2, min_increment=math.nan), "min_increment"),
     ],
 )
 def test_constructor_errors(arguments, fragment):

@@ -12,7 +12,7 @@ that increases lambda_min by more than the gain threshold delta below (singular-
 replacement, Chowdhary & Johnson 2011). Hence lambda_min(S) never decreases once the stack is
 full.
 
-Gain threshold. delta = min_relative_gain * max(lambda_min(S), 0) + a rounding floor
+Gain threshold. delta = min_increment * max(lambda_min(S), 0) + a rounding floor
 16 (N + cols) eps (trace(S) + ||Y||_F^2), which bounds the rounding of the summed S and of
 ``eigvalsh``: a replacement must gain more than that. The relative part
 (default 1e-6) stops the stack from churning for gains nobody can measure; the rounding floor
@@ -43,9 +43,7 @@ import numpy as np
 from numba import njit
 
 from safesync.exceptions import InputError
-
-DEFAULT_MIN_RELATIVE_GAIN = 1e-6
-"""Default relative lambda_min gain a replacement must exceed (module docstring)."""
+from safesync.settings.setting_rules import DEFAULT_MIN_INCREMENT
 
 ROUNDING_FLOOR_FACTOR = 16.0 * np.finfo(np.float64).eps
 """16 eps: the rounding floor of the gain threshold is this x (N + cols) x the scale."""
@@ -96,7 +94,7 @@ def stack_offer(
     information_vector,
     size,
     min_eigenvalue,
-    min_relative_gain,
+    min_increment,
 ):
     """Offers the pair (Y, U) to the stack held in the arrays (module docstring).
 
@@ -109,7 +107,7 @@ def stack_offer(
         information_vector: b (in/out).
         size: Stored pairs, int64 array (1,) (in/out).
         min_eigenvalue: lambda_min(S), float array (1,) (in/out).
-        min_relative_gain: Relative lambda_min gain a replacement must exceed, >= 0.
+        min_increment: Relative lambda_min gain a replacement must exceed, >= 0.
 
     Returns:
         The slot written (an append or a replacement), or -1 when the pair was rejected.
@@ -145,7 +143,7 @@ def stack_offer(
             scale += information_matrix[a, a]
         scale += new_trace
         floor = ROUNDING_FLOOR_FACTOR * (capacity + cols) * scale
-        threshold = min_relative_gain * max(before, 0.0) + floor
+        threshold = min_increment * max(before, 0.0) + floor
         if new_trace <= threshold:  # a tiny pair: no replacement can pass, skip the search
             return -1
         candidate = np.empty((cols, cols))
@@ -215,29 +213,29 @@ class HistoryStack:
         capacity: int,
         cols: int,
         *,
-        min_relative_gain: float = DEFAULT_MIN_RELATIVE_GAIN,
+        min_increment: float = DEFAULT_MIN_INCREMENT,
     ) -> None:
         """Creates an empty stack.
 
         Args:
             capacity: N, the most pairs kept (the paper uses N = 25).
             cols: m_1, the number of parameters (columns of every Y).
-            min_relative_gain: Relative increase of lambda_min(S) a replacement must exceed,
+            min_increment: Relative increase of lambda_min(S) a replacement must exceed,
                 >= 0 (see the module docstring).
 
         Raises:
             InputError: If ``capacity`` or ``cols`` is not a positive integer or
-                ``min_relative_gain`` is negative or not finite.
+                ``min_increment`` is negative or not finite.
         """
         self._capacity = _positive_integer(capacity, "capacity")
         self._cols = _positive_integer(cols, "cols")
-        if isinstance(min_relative_gain, bool) or not isinstance(
-            min_relative_gain, (int, float, np.integer, np.floating)
+        if isinstance(min_increment, bool) or not isinstance(
+            min_increment, (int, float, np.integer, np.floating)
         ):
-            raise InputError(f"min_relative_gain must be a number >= 0, got {min_relative_gain!r}")
-        if not (math.isfinite(float(min_relative_gain)) and min_relative_gain >= 0.0):
-            raise InputError(f"min_relative_gain must be a number >= 0, got {min_relative_gain!r}")
-        self._min_relative_gain = float(min_relative_gain)
+            raise InputError(f"min_increment must be a number >= 0, got {min_increment!r}")
+        if not (math.isfinite(float(min_increment)) and min_increment >= 0.0):
+            raise InputError(f"min_increment must be a number >= 0, got {min_increment!r}")
+        self._min_increment = float(min_increment)
         self._grams = np.zeros((self._capacity, self._cols, self._cols))
         self._moments = np.zeros((self._capacity, self._cols))
         self._information_matrix = np.zeros((self._cols, self._cols))
@@ -270,9 +268,9 @@ class HistoryStack:
         return len(self._entries) == self._capacity
 
     @property
-    def min_relative_gain(self) -> float:
+    def min_increment(self) -> float:
         """Relative lambda_min gain a replacement must exceed."""
-        return self._min_relative_gain
+        return self._min_increment
 
     @property
     def information_matrix(self) -> np.ndarray:
@@ -364,7 +362,7 @@ class HistoryStack:
             self._information_vector,
             self._size,
             self._min_eigenvalue,
-            self._min_relative_gain,
+            self._min_increment,
         )
         if slot < 0:
             return StackUpdate(False, None, before, before)
