@@ -407,6 +407,11 @@ class SimulationConfig(Validated):
 
     KEY: ClassVar[KeyPath] = ("simulation",)
     SECTION_CHECKS = (check_rates,)
+    CROSS_KEY_RULES: ClassVar[str] = (
+        "plant_rate must be an integer multiple of control_rate (within a relative 1e-9), and "
+        "duration x plant_rate at most 1e9 plant steps: checked by the loader (JSON Schema "
+        "cannot express divisibility of non-integers)."
+    )
     duration: Annotated[float, Number(rules.DURATION)]
     plant_rate: Annotated[float, Number(rules.PLANT_RATE)] = 1000.0
     control_rate: Annotated[float, Number(rules.CONTROL_RATE)] = 100.0

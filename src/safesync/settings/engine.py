@@ -34,31 +34,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from safesync.settings.markers import AUTO, INVALID, NOMINAL, REQUIRED, ok
 from safesync.settings.rules import IntegerRule, NumberRule, is_real
+from safesync.settings.section_schema import section_schema
 from safesync.settings.yaml_source import KeyPath, config_error, format_key_path
-
-AUTO = "auto"
-"""A gain written as ``auto``: designed from the nominal model
-(:mod:`safesync.control.gain_design`)."""
-NOMINAL = "nominal"
-"""An initial estimate written as ``nominal``: the nominal model's parameters."""
-
-
-class _Invalid:
-    """Marker of a value that failed validation (its problem is already reported)."""
-
-    def __repr__(self) -> str:
-        return "<invalid>"
-
-
-INVALID: Any = _Invalid()
-REQUIRED: Any = object()
-"""The default of a key that must be given."""
-
-
-def ok(*values: Any) -> bool:
-    """True when no value is :data:`INVALID`."""
-    return all(v is not INVALID for v in values)
 
 
 def describe(value: Any) -> str:
@@ -757,8 +736,6 @@ class Section(Checker):
         }
 
     def schema(self) -> dict[str, Any]:
-        from safesync.settings.schema import section_schema
-
         return section_schema(self)
 
     def words(self) -> tuple[str, str]:

@@ -55,7 +55,7 @@ from safesync.settings.overrides import apply_overrides
 from safesync.settings.robot_sections import ROBOT, RobotConfig
 from safesync.settings.rules import IntegerRule, format_number
 from safesync.settings.supervision_sections import ChannelConfig, SafetyConfig
-from safesync.settings.sweep_section import SWEEP, SweepConfig
+from safesync.settings.sweep_section import EXPERIMENT_KEYS, SWEEP, SweepConfig
 from safesync.settings.variants import VARIANTS
 from safesync.settings.yaml_source import KeyPath, YamlDocument, format_key_path, load_yaml
 from safesync.shipped import experiment_path
@@ -293,6 +293,7 @@ class ExperimentConfig(Validated):
 
 
 EXPERIMENT = Section(ExperimentConfig)
+EXPERIMENT_KEYS[:] = EXPERIMENT.keys()
 """The checker of an experiment document."""
 
 

@@ -23,97 +23,16 @@ from __future__ import annotations
 
 import inspect
 import json
-import re
 from typing import Any
 
-from safesync.settings.control_sections import SimulationConfig
-from safesync.settings.engine import REQUIRED, Key, Nullable, Section, Tagged
+from safesync.settings.engine import REQUIRED, Nullable, Section, Tagged
 from safesync.settings.experiment import EXPERIMENT
 from safesync.settings.rules import format_number
+from safesync.settings.section_schema import field_docs, section_schema, unit_of
 
 __all__ = ["field_docs", "json_schema", "markdown_reference", "sections"]
 
 SCHEMA_ID = "https://safesync.invalid/experiment.schema.json"
-
-
-# ---------------------------------------------------------------------------------------------
-# Docstrings: meaning and unit of each key
-# ---------------------------------------------------------------------------------------------
-
-
-def field_docs(cls: type) -> dict[str, str]:
-    """``name -> text`` from the ``Attributes:`` section of a dataclass docstring."""
-    doc = inspect.getdoc(cls) or ""
-    lines = doc.splitlines()
-    docs: dict[str, str] = {}
-    inside = False
-    current = None
-    for line in lines:
-        if line.strip() == "Attributes:":
-            inside = True
-            continue
-        if not inside:
-            continue
-        if line and not line.startswith(" "):
-            break
-        match = re.match(r"^    (\w+(?:, \w+)*): (.*)$", line)
-        if match:  # "name: text", or "a, b, c: text" for keys sharing one description
-            current = match.group(1).split(", ")
-            for name in current:
-                docs[name] = match.group(2).strip()
-        elif current is not None and line.strip():
-            for name in current:
-                docs[name] += " " + line.strip()
-    return docs
-
-
-def _unit(text: str) -> str:
-    match = re.search(r"\[([^\]]+)\]", text)
-    return match.group(1) if match else ""
-
-
-# ---------------------------------------------------------------------------------------------
-# Sections (each checker describes itself: Checker.schema and Checker.words)
-# ---------------------------------------------------------------------------------------------
-
-CROSS_KEY_RULES: dict[type, str] = {}
-"""Section class -> the rules between its keys that JSON Schema cannot express (in the
-section's description, so an editor shows them)."""
-
-
-def _default(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [_default(v) for v in value]
-    return value
-
-
-def _has_default(f: Key) -> bool:
-    return f.default is not REQUIRED and not f.section_default
-
-
-def section_schema(section: Section) -> dict[str, Any]:
-    """The JSON Schema of one section (its keys, defaults, and rules in words)."""
-    docs = field_docs(section.cls)
-    properties = {}
-    for f in section.fields:
-        schema = dict(f.checker.schema())
-        if f.name in docs:
-            schema["description"] = docs[f.name]
-        if _has_default(f):
-            schema["default"] = _default(f.default)
-        properties[f.name] = schema
-    required = [f.name for f in section.fields if f.default is REQUIRED]
-    schema: dict[str, Any] = {
-        "type": "object",
-        "properties": properties,
-        "additionalProperties": False,
-    }
-    if required:
-        schema["required"] = required
-    rules = CROSS_KEY_RULES.get(section.cls)
-    if rules:
-        schema["description"] = rules
-    return schema
 
 
 def json_schema() -> dict[str, Any]:
@@ -204,8 +123,9 @@ def markdown_reference() -> str:
         summary = (inspect.getdoc(section.cls) or "").split("\n\n")[0].replace("\n", " ")
         if summary and path:
             lines += [summary, ""]
-        if section.cls in CROSS_KEY_RULES:
-            lines += [CROSS_KEY_RULES[section.cls], ""]
+        cross_key_rules = getattr(section.cls, "CROSS_KEY_RULES", "")
+        if cross_key_rules:
+            lines += [cross_key_rules, ""]
         renamed = getattr(section.cls, "RENAMED", {})
         if renamed:
             old = ", ".join(f"`{o}` (now `{n}`)" for o, n in renamed.items())
@@ -225,15 +145,8 @@ def markdown_reference() -> str:
                 else f"`{_fmt(f.default)}`"
             )
             lines.append(
-                f"| `{f.name}` | {_cell(kind)} | {_cell(_unit(meaning))} | {default} | "
+                f"| `{f.name}` | {_cell(kind)} | {_cell(unit_of(meaning))} | {default} | "
                 f"{_cell(bounds)} | {_cell(meaning)} |"
             )
         lines.append("")
     return "\n".join(lines)
-
-
-CROSS_KEY_RULES[SimulationConfig] = (
-    "plant_rate must be an integer multiple of control_rate (within a relative 1e-9), and "
-    "duration x plant_rate at most 1e9 plant steps: checked by the loader (JSON Schema cannot "
-    "express divisibility of non-integers)."
-)

@@ -101,6 +101,11 @@ class SweepConfig(Validated):
 SWEEP_FORBIDDEN_ROOTS = ("sweep", "output")
 """Top-level sections a sweep may not vary (a run's output place is the sweep's business)."""
 
+EXPERIMENT_KEYS: list[str] = []
+"""The experiment's top-level keys, the sections a swept key may name; filled by
+:mod:`safesync.settings.experiment` once its section is defined (it imports this module, so
+this one cannot import it)."""
+
 _SWEEP_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*")
 
 
@@ -115,9 +120,7 @@ class _SweepKeys(Checker):
             ctx.report(path, f"expected a mapping of key paths, got {describe(value)}")
             return INVALID
         result: dict[str, Any] = {}
-        from safesync.settings.experiment import EXPERIMENT  # the sections a key may name
-
-        top_level = EXPERIMENT.keys()
+        top_level = EXPERIMENT_KEYS
         for key, item in value.items():
             key_path = (*path, key)
             text = key if isinstance(key, str) else repr(key)
