@@ -54,17 +54,17 @@ controller:
   k_r: 0.1
   k_phi: 1.0
   k1: 0.8
-  k: 100.0
-  Gamma1: 1.0
-  Gamma2: [0.5, 0.25]
-  alpha: 2e-3
+  k_icl: 100.0
+  gamma_kinematic: 1.0
+  gamma_dynamic: [0.5, 0.25]
+  sigma: 2e-3
   inverse:
     method: damped
     damping: 0.02
     threshold: 0.1
   qddot_r: finite_difference
 icl:
-  N: 25
+  stack_size: 25
   window: 0.2
   min_increment: 1E-10
 bounds:
@@ -160,11 +160,11 @@ def test_full_config_loads_with_the_right_values(workspace: Path) -> None:
     assert cfg.delay.T == 0.45 and cfg.delay.before_first_sample == "first_sample"
     assert cfg.delay.sample_rate == 50.0
     c = cfg.controller
-    assert (c.k_r, c.k_phi, c.k1, c.k, c.alpha) == (0.1, 1.0, 0.8, 100.0, 0.002)
-    assert c.Gamma1 == 1.0 and c.Gamma2 == (0.5, 0.25)
+    assert (c.k_r, c.k_phi, c.k1, c.k_icl, c.sigma) == (0.1, 1.0, 0.8, 100.0, 0.002)
+    assert c.gamma_kinematic == 1.0 and c.gamma_dynamic == (0.5, 0.25)
     assert (c.inverse.method, c.inverse.damping, c.inverse.threshold) == ("damped", 0.02, 0.1)
     assert c.qddot_r == "finite_difference"
-    assert (cfg.icl.N, cfg.icl.window, cfg.icl.min_increment) == (25, 0.2, 1e-10)
+    assert (cfg.icl.stack_size, cfg.icl.window, cfg.icl.min_increment) == (25, 0.2, 1e-10)
     assert cfg.bounds.human == (0.75, 0.45) and cfg.bounds.robot == (1.15, 1.85)
     assert cfg.bounds.k_m == pytest.approx((0.4, 1.4))
     assert cfg.initial.p == (0.78, 0.23) and cfg.initial.q is None
@@ -178,7 +178,8 @@ def test_full_config_loads_with_the_right_values(workspace: Path) -> None:
     assert cfg.output.dir == "runs/custom" and not cfg.output.plots and cfg.output.overwrite
     assert cfg.output_dir == Path("runs/custom")
     assert all(isinstance(x, float) for x in (c.k_r, s.plant_rate, cfg.delay.sample_rate))
-    assert isinstance(cfg.icl.N, int)
+    assert isinstance(cfg.icl.stack_size, int)
+    assert cfg.warnings == ()
 
 
 def test_minimal_config_gets_the_defaults(workspace: Path) -> None:
@@ -187,8 +188,9 @@ name: minimal
 robot: {file: ur5}
 human: {source: paper_circle}
 delay: {T: 0}
-controller: {k_r: 0.1, k_phi: 0, k1: 0.8, k: 0, Gamma1: 1, Gamma2: 0.5, alpha: 0}
-icl: {N: 1, window: 0.2}
+controller: {k_r: 0.1, k_phi: 0, k1: 0.8, k_icl: 0, gamma_kinematic: 1, gamma_dynamic: 0.5,
+  sigma: 0}
+icl: {stack_size: 1, window: 0.2}
 bounds: {k_m: [0.4, 1.4]}
 initial: {q: [0.1, 0.2], zeta_j: [0.5], zeta_y: [1.0]}
 simulation: {duration: 1}
@@ -275,8 +277,71 @@ def test_yaml_lines_of_keys_and_items() -> None:
 
 
 def test_1e_minus_3_loads_as_float_in_config(workspace: Path) -> None:
-    cfg = load_experiment(write(workspace, edit(FULL, "alpha: 2e-3", "alpha: 1e-3")))
-    assert cfg.controller.alpha == 0.001
+    cfg = load_experiment(write(workspace, edit(FULL, "sigma: 2e-3", "sigma: 1e-3")))
+    assert cfg.controller.sigma == 0.001
+
+
+OLD_SPELLINGS = {  # old -> new, in FULL's order
+    "k": "k_icl",
+    "Gamma1": "gamma_kinematic",
+    "Gamma2": "gamma_dynamic",
+    "alpha": "sigma",
+    "N": "stack_size",
+}
+
+
+def old_spelling(text: str) -> str:
+    """``text`` with the five renamed keys in their old spelling."""
+    for old, new in OLD_SPELLINGS.items():
+        text = edit(text, f"  {new}: ", f"  {old}: ")
+    return text
+
+
+def test_old_spellings_load_as_the_new_keys_with_a_warning_naming_file_line_and_new_key(
+    workspace: Path,
+) -> None:
+    text = old_spelling(FULL)
+    path = write(workspace, text)
+    with pytest.warns(DeprecationWarning) as caught:
+        cfg = load_experiment(path)
+    new = load_experiment(write(workspace, FULL, "new.yaml"))
+    assert (cfg.controller, cfg.icl) == (new.controller, new.icl)
+    expected = []
+    for old, new in OLD_SPELLINGS.items():
+        section = "icl" if old == "N" else "controller"
+        expected.append(
+            f"{path}:{line_no(text, f'  {old}: ')}: {section}.{old}: renamed to "
+            f"{section}.{new} (the old name works for one release)"
+        )
+    assert list(cfg.warnings) == expected
+    assert [str(w.message) for w in caught] == expected
+
+
+def test_an_old_spelling_with_a_bad_value_names_the_new_key_at_the_old_line(
+    workspace: Path,
+) -> None:
+    text = edit(old_spelling(FULL), "  alpha: 2e-3", "  alpha: -1")
+    path = write(workspace, text)
+    with pytest.warns(DeprecationWarning, match="controller.alpha: renamed to controller.sigma"):
+        message = single_problem(path)
+    assert_at(message, path, line_no(text, "alpha:"), "controller.sigma")
+    assert "must be a finite number >= 0, got -1" in message
+
+
+def test_an_old_and_a_new_spelling_together_are_refused(workspace: Path) -> None:
+    text = edit(FULL, "  sigma: 2e-3\n", "  sigma: 2e-3\n  alpha: 1e-3\n")
+    path = write(workspace, text)
+    message = single_problem(path)
+    assert_at(message, path, line_no(text, "alpha:"), "controller.alpha")
+    assert "is the old name of controller.sigma, which is given too" in message
+
+
+def test_an_old_spelling_in_set_is_read_as_the_new_key(workspace: Path) -> None:
+    with pytest.warns(
+        DeprecationWarning, match=r"--set controller.alpha=1e-3: renamed to controller.sigma"
+    ):
+        cfg = load_experiment(write(workspace, FULL), ["controller.alpha=1e-3"])
+    assert cfg.controller.sigma == 0.001
 
 
 def test_duplicate_key_names_both_lines(workspace: Path) -> None:
@@ -328,7 +393,10 @@ def test_unknown_key_lists_valid_keys_and_suggests(workspace: Path) -> None:
     message = single_problem(path)
     assert_at(message, path, line_no(text, "kphi"), "controller.kphi")
     assert "unknown key 'kphi' in controller" in message
-    assert "valid: k_r, k_phi, k1, k, Gamma1, Gamma2, alpha, inverse, qddot_r" in message
+    assert (
+        "valid: k_r, k_phi, k1, k_icl, gamma_kinematic, gamma_dynamic, sigma, inverse, qddot_r"
+        in message
+    )
     assert "did you mean 'k_phi'?" in message
 
 
@@ -358,15 +426,40 @@ def test_unknown_key_for_the_human_source(workspace: Path) -> None:
         ("k_r: 0.1", "k_r: 0", "controller.k_r", "must be a finite number > 0, got 0"),
         ("k_phi: 1.0", "k_phi: -0.5", "controller.k_phi", "must be a finite number >= 0, got -0.5"),
         ("k_r: 0.1", "k_r: .inf", "controller.k_r", "must be a finite number > 0, got inf"),
-        ("k: 100.0", "k: .nan", "controller.k", "must be a finite number >= 0, got nan"),
+        (
+            "k_icl: 100.0",
+            "k_icl: .nan",
+            "controller.k_icl",
+            "must be a finite number >= 0, got nan",
+        ),
         ("T: 0.45", "T: -0.1", "delay.T", "must be a finite number >= 0 and <= 10000 s, got -0.1"),
         ("T: 0.45", "T: -.inf", "delay.T", "must be a finite number >= 0 and <= 10000 s, got -inf"),
-        ("N: 25", "N: 0", "icl.N", "must be an integer >= 1 and <= 10000, got 0"),
-        ("N: 25", "N: 2.5", "icl.N", "must be an integer >= 1 and <= 10000, got 2.5"),
+        (
+            "stack_size: 25",
+            "stack_size: 0",
+            "icl.stack_size",
+            "must be an integer >= 1 and <= 10000, got 0",
+        ),
+        (
+            "stack_size: 25",
+            "stack_size: 2.5",
+            "icl.stack_size",
+            "must be an integer >= 1 and <= 10000, got 2.5",
+        ),
         ("seed: 3", "seed: -1", "seed", "must be an integer >= 0, got -1"),
         ("plots: false", "plots: 0", "output.plots", "expected true or false, got 0"),
-        ("Gamma1: 1.0", "Gamma1: [1.0, -2]", "controller.Gamma1[1]", "> 0, got -2"),
-        ("Gamma1: 1.0", "Gamma1: fast", "controller.Gamma1", "got the string 'fast'"),
+        (
+            "gamma_kinematic: 1.0",
+            "gamma_kinematic: [1.0, -2]",
+            "controller.gamma_kinematic[1]",
+            "> 0, got -2",
+        ),
+        (
+            "gamma_kinematic: 1.0",
+            "gamma_kinematic: fast",
+            "controller.gamma_kinematic",
+            "got the string 'fast'",
+        ),
         ("task_axes: xy", "task_axes: yx", "robot.task_axes", "subset of 'xyz' in that order"),
         ("task_axes: xy", "task_axes: xxy", "robot.task_axes", "without repeats"),
         (
@@ -631,7 +724,7 @@ def test_valid_overrides(workspace: Path) -> None:
             "controller.k_r=0.5",
             "initial.zeta_j=[0.85,1.3]",
             "output.dir=null",
-            "controller.alpha=1e-3",
+            "controller.sigma=1e-3",
             "initial.zeta_y.1=5",
             "controller.inverse={method: exact}",
             "bounds={k_m: [0.3, 0.3]}",
@@ -641,7 +734,7 @@ def test_valid_overrides(workspace: Path) -> None:
     assert cfg.controller.k_r == 0.7
     assert cfg.initial.zeta_j == (0.85, 1.3)
     assert cfg.output.dir is None and cfg.output_dir == Path("runs/paper_planar2dof")
-    assert cfg.controller.alpha == 0.001
+    assert cfg.controller.sigma == 0.001
     assert cfg.initial.zeta_y == (1.0, 5.0, 3.0)
     assert cfg.controller.inverse.method == "exact" and cfg.controller.inverse.damping == 0.01
     assert cfg.bounds.k_m == (0.3, 0.3) and cfg.bounds.human is None
@@ -675,8 +768,10 @@ def test_unknown_override_key(workspace: Path) -> None:
         ("controller.k_r.x=3", "cannot set 'x': controller.k_r holds 0.1, not a mapping"),
         ("initial.zeta_j.7=3", "initial.zeta_j is a list of 2 elements"),
         ("simulation.integrator=euler", "must be one of rk4, scipy"),
-        ("delay.T=.inf",
-         "--set delay.T=.inf: must be a finite number >= 0 and <= 10000 s, got inf"),
+        (
+            "delay.T=.inf",
+            "--set delay.T=.inf: must be a finite number >= 0 and <= 10000 s, got inf",
+        ),
     ],
 )
 def test_bad_override_value(workspace: Path, override: str, expected: str) -> None:
@@ -687,10 +782,10 @@ def test_bad_override_value(workspace: Path, override: str, expected: str) -> No
 def test_override_errors_come_with_file_errors(workspace: Path) -> None:
     text = edit(FULL, "k1: 0.8", "k1: -0.8")
     path = write(workspace, text)
-    error = errors_of(path, ("controller.k=-1", "icl.window=0"))
+    error = errors_of(path, ("controller.k_icl=-1", "icl.window=0"))
     assert len(error.problems) == 3
     assert_at(error.problems[0], path, line_no(text, "k1:"), "controller.k1")
-    assert error.problems[1].startswith("--set controller.k=-1: ")
+    assert error.problems[1].startswith("--set controller.k_icl=-1: ")
     assert error.problems[2].startswith("--set icl.window=0: ")
 
 
@@ -754,7 +849,9 @@ def test_any_override_string_loads_or_raises_config_error(workspace: Path, overr
 
 # --------------------------------------------------------------------------- channel and safety
 
-SUPERVISED = FULL + """\
+SUPERVISED = (
+    FULL
+    + """\
 channel:
   sensor_rate_hz: 50
   delay_s: 0.4
@@ -787,6 +884,7 @@ safety:
     zeta_j: {lower: [0.1, 0.1], upper: [2.0, null]}
   rearm_at: [13.0, 20.0]
 """
+)
 
 
 def test_channel_and_safety_sections_load(workspace: Path) -> None:
@@ -818,32 +916,67 @@ def test_channel_and_safety_are_optional_with_defaults(workspace: Path) -> None:
     ("old", "new", "key", "expected"),
     [
         ("  delay_s: 0.4", "  delay_s: -0.1", "channel.delay_s", ">= 0 and <= 10000 s, got -0.1"),
-        ("  noise_std_m: 1e-3", "  noise_std_m: '1e-3'", "channel.noise_std_m",
-         "expected a number, got the string '1e-3'"),
-        ("  ge_p_bad_to_good: 0.2", "  ge_p_bad_to_good: 1.5", "channel.ge_p_bad_to_good",
-         "<= 1, got 1.5"),
+        (
+            "  noise_std_m: 1e-3",
+            "  noise_std_m: '1e-3'",
+            "channel.noise_std_m",
+            "expected a number, got the string '1e-3'",
+        ),
+        (
+            "  ge_p_bad_to_good: 0.2",
+            "  ge_p_bad_to_good: 1.5",
+            "channel.ge_p_bad_to_good",
+            "<= 1, got 1.5",
+        ),
         ("  jitter: gamma", "  jitter: normal", "channel.jitter", "one of none, uniform, gamma"),
         ("  jitter_shape: 2.0", "  jitter_shape: 0", "channel.jitter_shape", "> 0, got 0"),
-        ("  outage_end_s: 12.5", "  outage_end_s: 9.0", "channel.outage_end_s",
-         ">= channel.outage_start_s (10)"),
-        ("  include_derivatives: false", "  include_derivatives: 0", "channel.include_derivatives",
-         "expected true or false"),
+        (
+            "  outage_end_s: 12.5",
+            "  outage_end_s: 9.0",
+            "channel.outage_end_s",
+            ">= channel.outage_start_s (10)",
+        ),
+        (
+            "  include_derivatives: false",
+            "  include_derivatives: 0",
+            "channel.include_derivatives",
+            "expected true or false",
+        ),
         ("  seed: 7", "  seed: -1", "channel.seed", ">= 0"),
         ("  max_hold: 10", "  max_hold: 2.5", "safety.max_hold", "an integer >= 0, got 2.5"),
         ("  max_age_s: 0.7", "  max_age_s: 0.3", "safety.max_age_s", ">= delay.T (0.45 s)"),
-        ("  torque_rate_limit: 500", "  torque_rate_limit: -5", "safety.torque_rate_limit",
-         "> 0, got -5"),
-        ("  barrier_margin_stop: 0.05", "  barrier_margin_stop: 1", "safety.barrier_margin_stop",
-         "< 1, got 1"),
+        (
+            "  torque_rate_limit: 500",
+            "  torque_rate_limit: -5",
+            "safety.torque_rate_limit",
+            "> 0, got -5",
+        ),
+        (
+            "  barrier_margin_stop: 0.05",
+            "  barrier_margin_stop: 1",
+            "safety.barrier_margin_stop",
+            "< 1, got 1",
+        ),
         ("  stop_kd: 2.0", "  stop_kd: .nan", "safety.stop_kd", "a finite number >= 0"),
         ("  stop_kp: [40.0, 20.0]", "  stop_kp: [40.0, -1]", "safety.stop_kp[1]", ">= 0"),
-        ("  torque_limits: [40, 30]", "  torque_limits: [40, 0]", "safety.torque_limits[1]",
-         "> 0, got 0"),
-        ("zeta_j: {lower: [0.1, 0.1], upper: [2.0, null]}",
-         "zeta_j: {lower: [0.1, 0.1], upper: [0.05, null]}", "safety.projection.zeta_j.upper",
-         "lower[0]=0.1 > upper[0]=0.05"),
-        ("  rearm_at: [13.0, 20.0]", "  rearm_at: [20.0, 13.0]", "safety.rearm_at",
-         "increasing order"),
+        (
+            "  torque_limits: [40, 30]",
+            "  torque_limits: [40, 0]",
+            "safety.torque_limits[1]",
+            "> 0, got 0",
+        ),
+        (
+            "zeta_j: {lower: [0.1, 0.1], upper: [2.0, null]}",
+            "zeta_j: {lower: [0.1, 0.1], upper: [0.05, null]}",
+            "safety.projection.zeta_j.upper",
+            "lower[0]=0.1 > upper[0]=0.05",
+        ),
+        (
+            "  rearm_at: [13.0, 20.0]",
+            "  rearm_at: [20.0, 13.0]",
+            "safety.rearm_at",
+            "increasing order",
+        ),
     ],
 )
 def test_channel_and_safety_errors_name_file_line_and_key(

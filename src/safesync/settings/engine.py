@@ -711,7 +711,8 @@ class Section(Checker):
         for old in old_keys:
             new = self.renamed[old]
             old_path, new_path = (*path, old), (*path, new)
-            if new in value and (*path, new) not in ctx.origins:
+            old_set, new_set = old_path in ctx.origins, new_path in ctx.origins
+            if new in value and not (old_set or new_set):  # both spellings in the file
                 ctx.report(
                     old_path,
                     f"is the old name of {format_key_path(new_path)}, which is given too; "
@@ -724,7 +725,7 @@ class Section(Checker):
                 f"renamed to {format_key_path(new_path)} (the old name works for one release)",
             )
             item = value.pop(old)
-            if new not in value:  # a --set of the new name wins over the file's old one
+            if new not in value or (old_set and not new_set):  # a --set wins over the file
                 value[new] = item
                 ctx.aliases[new_path] = old_path
         return value

@@ -293,16 +293,16 @@ class ExperimentConfig(Validated):
 
 
 EXPERIMENT = Section(ExperimentConfig)
-EXPERIMENT_KEYS[:] = EXPERIMENT.keys()
 """The checker of an experiment document."""
+EXPERIMENT_KEYS[:] = EXPERIMENT.keys()
 
 
 def _validate(data: Any, ctx: Context, overrides: Sequence[str]) -> ExperimentConfig:
     data = apply_overrides(copy.deepcopy(data), overrides, ctx)
     config = EXPERIMENT.check(data, ctx, ())
-    ctx.raise_problems()
-    for message in ctx.warnings:
+    for message in ctx.warnings:  # an old spelling is named even when the file is refused
         warnings.warn(message, DeprecationWarning, stacklevel=3)
+    ctx.raise_problems()
     return replace(config, warnings=tuple(ctx.warnings)) if ctx.warnings else config
 
 
