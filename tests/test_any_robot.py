@@ -15,7 +15,7 @@ import pytest
 from safesync.exceptions import InputError
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot
-from safesync.settings import load_experiment
+from safesync.settings import GAIN_KEYS, load_experiment
 from safesync.simulation.initial_conditions import (
     joint_limits,
     limit_excess,
@@ -81,7 +81,7 @@ def test_init_then_run_keeps_the_bounds_and_learns_zeta_j(tmp_path, capsys, name
     assert s["completed"], s["fault"]
     assert max(s["max_abs_ep_over_km"]) < 1.0
     assert s["zeta_j_max_rel_err"] < 0.01
-    assert set(s["designed_gains"]) >= {"k_r", "k_phi", "k1", "k", "Gamma1", "Gamma2", "alpha"}
+    assert set(s["designed_gains"]) >= set(GAIN_KEYS)
 
 
 def test_init_writes_limits_where_the_urdf_has_none(tmp_path):

@@ -44,7 +44,7 @@ BOMBS = [
     ("simulation.duration=1e7", "simulation.duration", "1e+10 plant steps"),
     ("simulation.duration=1e308", "simulation.duration", "<= 100000000 s"),
     ("delay.T=1e308", "delay.T", "<= 10000 s"),
-    ("icl.N=1e9", "icl.N", "<= 10000"),
+    ("icl.stack_size=1e9", "icl.stack_size", "<= 10000"),
     ("icl.window=1e9", "icl.window", "<= 60 s"),
 ]
 
@@ -61,6 +61,23 @@ def test_memory_and_time_bombs_are_refused_at_once(setting, key, bound, tmp_path
     assert f"--set {setting}" in err and bound in err, err
     assert len(err.strip().splitlines()) == 1
     assert elapsed < 5.0
+    assert not out.exists()
+
+
+def test_an_old_spelling_bomb_is_refused_the_same_with_a_warning_naming_the_new_key(
+    tmp_path, capsys
+):
+    """``icl.N`` (the old name of icl.stack_size) is read as the new key: the same refusal,
+    plus one warning line that names the new key."""
+    out = tmp_path / "never"
+    assert cli(["run", str(TUNED), "--set", "icl.N=1e9", "--out", str(out), "--quiet"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[0] == (
+        "safesync: --set icl.N=1e9: renamed to icl.stack_size (the old name works for "
+        "one release)"
+    )
+    assert len(lines) == 2 and "--set icl.N=1e9: icl.stack_size: " in lines[1]
+    assert "<= 10000" in lines[1]
     assert not out.exists()
 
 
@@ -129,7 +146,8 @@ def config_file(tmp_path: Path):
     ("override", "key", "line_key", "expected"),
     [
         ("initial.zeta_j=[1, 2, 3]", "initial.zeta_j", "zeta_j:", "got 3 values"),
-        ("controller.Gamma1=[1, 2, 3]", "controller.Gamma1", "Gamma1:", "expected 2 diagonal"),
+        ("controller.gamma_kinematic=[1, 2, 3]", "controller.gamma_kinematic", "gamma_kinematic:",
+         "expected 2 diagonal"),
         ("initial.p=[5, 5]", "initial.p", "  p: [", "not reachable"),
         ("initial.p=[1.2, 0.23]", "initial.p", "  p: [", "not inside the bounds"),
         ("robot.task_frame=nowhere", "robot.task_frame", "file: ", "task frame 'nowhere'"),

@@ -152,7 +152,7 @@ def test_paper_exact_values_end_honestly(tmp_path: Path):
 def test_history_stack_min_eigenvalue_never_decreases_once_full():
     cfg, _, result = run(*TUNED)
     s = result.series
-    full = s["stack_size"] == cfg.icl.N
+    full = s["stack_size"] == cfg.icl.stack_size
     assert full.any(), "precondition: the stack fills within the run"
     first = int(np.argmax(full))
     assert np.all(full[first:])  # once full, it stays full
@@ -169,7 +169,7 @@ def test_icl_min_increment_reaches_the_history_stack():
     cfg, _, result = run("paper_planar2dof_tuned.yaml", "simulation.duration=10",
                          "icl.min_increment=1e9")
     s = result.series
-    full = s["stack_size"] == cfg.icl.N
+    full = s["stack_size"] == cfg.icl.stack_size
     assert full.any()
     lam = s["lambda_min"][full]
     assert lam[-1] == lam[0], (lam[0], lam[-1])

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from safesync.control.history_stack import DEFAULT_MIN_INCREMENT
-from safesync.exceptions import ConfigError
+from safesync.exceptions import ConfigError, RenamedSettingWarning
 from safesync.settings import (
     BoundsConfig,
     ExperimentConfig,
@@ -302,7 +302,7 @@ def test_old_spellings_load_as_the_new_keys_with_a_warning_naming_file_line_and_
 ) -> None:
     text = old_spelling(FULL)
     path = write(workspace, text)
-    with pytest.warns(DeprecationWarning) as caught:
+    with pytest.warns(RenamedSettingWarning) as caught:
         cfg = load_experiment(path)
     new = load_experiment(write(workspace, FULL, "new.yaml"))
     assert (cfg.controller, cfg.icl) == (new.controller, new.icl)
@@ -322,7 +322,7 @@ def test_an_old_spelling_with_a_bad_value_names_the_new_key_at_the_old_line(
 ) -> None:
     text = edit(old_spelling(FULL), "  alpha: 2e-3", "  alpha: -1")
     path = write(workspace, text)
-    with pytest.warns(DeprecationWarning, match="controller.alpha: renamed to controller.sigma"):
+    with pytest.warns(RenamedSettingWarning, match="controller.alpha: renamed to controller.sigma"):
         message = single_problem(path)
     assert_at(message, path, line_no(text, "alpha:"), "controller.sigma")
     assert "must be a finite number >= 0, got -1" in message
@@ -338,7 +338,7 @@ def test_an_old_and_a_new_spelling_together_are_refused(workspace: Path) -> None
 
 def test_an_old_spelling_in_set_is_read_as_the_new_key(workspace: Path) -> None:
     with pytest.warns(
-        DeprecationWarning, match=r"--set controller.alpha=1e-3: renamed to controller.sigma"
+        RenamedSettingWarning, match=r"--set controller.alpha=1e-3: renamed to controller.sigma"
     ):
         cfg = load_experiment(write(workspace, FULL), ["controller.alpha=1e-3"])
     assert cfg.controller.sigma == 0.001

@@ -14,7 +14,7 @@ from safesync.assembly.assembly import assemble
 from safesync.control import gain_design
 from safesync.exceptions import InputError
 from safesync.experiment.runner import run_experiment
-from safesync.settings import load_experiment
+from safesync.settings import GAIN_KEYS, load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
@@ -22,7 +22,7 @@ ELLIPSE = ROOT / "configs" / "planar_2dof_ellipse.yaml"
 AUTO = [
     "robot.nominal={spread: 0.1}",
     "controller.gains=auto",
-    *(f"controller.{g}=auto" for g in ("k_r", "k_phi", "k1", "k", "Gamma1", "Gamma2", "alpha")),
+    *(f"controller.{g}=auto" for g in GAIN_KEYS),
 ]
 
 
@@ -101,7 +101,7 @@ def test_auto_without_excitation_names_the_key(tmp_path):
         "simulation.duration=2.0",
     ]
     with pytest.raises(
-        InputError, match="controller.k: 'auto' needs a reference path that excites"
+        InputError, match="controller.k_icl: 'auto' needs a reference path that excites"
     ):
         assemble(load_experiment(ELLIPSE, AUTO + still))
 

@@ -147,8 +147,8 @@ def test_points_apply_the_values_and_invalid_points_are_named():
         ConfigError, match=r"sweep point 1 \(delay\.T=-1, seed 0\): delay\.T=-1: must be"
     ):
         SweepSpec.from_file(PLANAR, [], {"grid": {"delay.T": [0, -1]}})
-    with pytest.raises(ConfigError, match=r"icl\.N=[0-9.]+: must be an integer >= 1"):
-        SweepSpec.from_file(PLANAR, [], {"random": {"icl.N": "2:30"}, "samples": 2})
+    with pytest.raises(ConfigError, match=r"icl\.stack_size=[0-9.]+: must be an integer >= 1"):
+        SweepSpec.from_file(PLANAR, [], {"random": {"icl.stack_size": "2:30"}, "samples": 2})
 
 
 def test_command_line_entries_replace_the_same_key_of_the_yaml_section():

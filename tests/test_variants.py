@@ -34,7 +34,7 @@ def simulate(*overrides: str, config: Path = TUNED):
 
 def test_no_icl_is_the_paper_controller_with_k_zero():
     _, _, variant = simulate("controller.variant=no_icl")
-    _, _, k_zero = simulate("controller.k=0")
+    _, _, k_zero = simulate("controller.k_icl=0")
     for name in ("q", "tau", "zeta_j", "zeta_y", "e_pT"):
         np.testing.assert_array_equal(variant[name], k_zero[name])
 

@@ -16,6 +16,12 @@ class InputError(SafesyncError, ValueError):
     """Bad input: a file, key or value given by the user is missing or invalid."""
 
 
+class RenamedSettingWarning(FutureWarning):
+    """A setting written in its old spelling (``controller.alpha``): read as the new key for
+    one release. A FutureWarning, so Python shows it to the user by default; the message names
+    the file:line (or the ``--set`` argument), the old key and the new one."""
+
+
 class RobotModelError(InputError):
     """A robot description (URDF, robot file, model name) cannot be used."""
 

@@ -28,10 +28,11 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import warnings
 from collections.abc import Sequence
 from typing import NamedTuple
 
-from safesync.exceptions import InputError, OutputWriteError
+from safesync.exceptions import InputError, OutputWriteError, RenamedSettingWarning
 from safesync.version import __version__
 
 
@@ -170,6 +171,18 @@ def configure_logging(verbosity: int, quiet: bool) -> None:
     logger.propagate = False
 
 
+def _log_renamed_settings(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001, ANN202
+    """``warnings.showwarning`` of the CLI: a setting's old spelling is one ``safesync:`` line
+    (its message names the file:line and the new key); other warnings as Python shows them."""
+    if issubclass(category, RenamedSettingWarning):
+        logging.getLogger("safesync").warning("%s", message)
+    else:
+        _SHOW_WARNING(message, category, filename, lineno, file, line)
+
+
+_SHOW_WARNING = warnings.showwarning
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -178,6 +191,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.verbose = int(getattr(args, "verbose", 0) or 0)
     args.quiet = bool(getattr(args, "quiet", False))
     configure_logging(args.verbose, args.quiet)
+    warnings.showwarning = _log_renamed_settings
     try:
         return int(args._execute(args))
     except InputError as exc:

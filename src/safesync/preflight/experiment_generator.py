@@ -398,7 +398,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         "  # (safesync.control.gain_design); `safesync run` prints the values it chose.",
         "  gains: auto",
         "icl:",
-        "  N: 25",
+        "  stack_size: 25",
         "  window: 0.2",
         "bounds:",
         "  # |e_i| < k_m,i: half the path amplitude, and at least 4 T times the peak hand speed.",

@@ -7,7 +7,7 @@ applies ``--set key.path=value`` overrides, validates *everything* and returns a
 ``file:line: dotted.key: rule, got value`` (the list is also in ``error.problems``). A key
 written in an old spelling (``controller.k``, ``alpha``, ``Gamma1``, ``Gamma2``, ``icl.N``) is
 read as its new name with a warning (:attr:`ExperimentConfig.warnings`, and a
-``DeprecationWarning``) naming the new key and the file:line.
+:class:`~safesync.exceptions.RenamedSettingWarning`) naming the new key and the file:line.
 
 The same classes are the Python API: ``dataclasses.replace(config.controller, k_r=3.0)`` is
 checked by the rules the YAML states, with the same words.
@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, ClassVar
 
+from safesync.exceptions import RenamedSettingWarning
 from safesync.settings.control_sections import (
     BoundsConfig,
     ControllerConfig,
@@ -301,7 +302,7 @@ def _validate(data: Any, ctx: Context, overrides: Sequence[str]) -> ExperimentCo
     data = apply_overrides(copy.deepcopy(data), overrides, ctx)
     config = EXPERIMENT.check(data, ctx, ())
     for message in ctx.warnings:  # an old spelling is named even when the file is refused
-        warnings.warn(message, DeprecationWarning, stacklevel=3)
+        warnings.warn(message, RenamedSettingWarning, stacklevel=3)
     ctx.raise_problems()
     return replace(config, warnings=tuple(ctx.warnings)) if ctx.warnings else config
 

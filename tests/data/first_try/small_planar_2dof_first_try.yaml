@@ -22,12 +22,12 @@ controller:
   k_r: 0.1
   k_phi: 1.0
   k1: 0.8
-  k: 100.0
-  Gamma1: 1.0
-  Gamma2: 0.5
-  alpha: 0.002
+  k_icl: 100.0
+  gamma_kinematic: 1.0
+  gamma_dynamic: 0.5
+  sigma: 0.002
 icl:
-  N: 25
+  stack_size: 25
   window: 0.2
 bounds:
   # |e_i| < k_m,i: half the path amplitude, and at least 4 T times the peak hand speed.

@@ -25,12 +25,12 @@ controller:
   k_r: 20.0
   k_phi: 5.0
   k1: 0.5
-  k: 100.0
-  Gamma1: 1.0
-  Gamma2: 2.0
-  alpha: 0.002
+  k_icl: 100.0
+  gamma_kinematic: 1.0
+  gamma_dynamic: 2.0
+  sigma: 0.002
 icl:
-  N: 25
+  stack_size: 25
   window: 0.2
 bounds:
   # |e_i| < k_m,i: half the path amplitude, and at least 4 T times the peak hand speed.
