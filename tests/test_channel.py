@@ -10,15 +10,16 @@ import pytest
 
 from safesync.exceptions import InputError
 from safesync.human import paper_circle
-from safesync.human.channel import ChannelSettings, Delivery, SimulatedChannel
+from safesync.human.channel import Delivery, SimulatedChannel
 from safesync.human.messages import HumanMessage
+from safesync.settings import ChannelConfig
 
 TRAJECTORY = paper_circle()
 CONTROL_PERIOD = 0.01
 
 
 def run(
-    settings: ChannelSettings,
+    settings: ChannelConfig,
     duration_s: float,
     seed: int = 7,
     period_s: float = CONTROL_PERIOD,
@@ -48,7 +49,7 @@ def extra_delays(deliveries: list[Delivery], delay_s: float) -> np.ndarray:
 
 def test_ideal_channel_delivers_every_sample_once_at_stamp_plus_delay_in_order():
     delay = 0.05
-    channel, windows = run(ChannelSettings(100.0, delay), 5.0)
+    channel, windows = run(ChannelConfig(sensor_rate_hz=100.0, delay_s=delay), 5.0)
     deliveries = flat(windows)
     stamps = [d.message.stamp_s for d in deliveries]
     assert stamps == [k / 100.0 for k in range(len(stamps))]
@@ -71,7 +72,9 @@ def test_ideal_channel_delivers_every_sample_once_at_stamp_plus_delay_in_order()
 
 
 def test_positions_only_messages_carry_no_derivatives():
-    _, windows = run(ChannelSettings(100.0, 0.0, include_derivatives=False), 0.5)
+    _, windows = run(
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0, include_derivatives=False), 0.5
+    )
     messages = [d.message for d in flat(windows)]
     assert messages
     assert all(isinstance(m, HumanMessage) for m in messages)
@@ -79,7 +82,9 @@ def test_positions_only_messages_carry_no_derivatives():
 
 
 def test_deliveries_returns_the_messages_of_timed_deliveries():
-    settings = ChannelSettings(100.0, 0.02, jitter="uniform", jitter_high_s=0.03)
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0, delay_s=0.02, jitter="uniform", jitter_high_s=0.03
+    )
     first = SimulatedChannel(TRAJECTORY, settings, 3)
     second = SimulatedChannel(TRAJECTORY, settings, 3)
     for j in range(1, 200):
@@ -89,7 +94,7 @@ def test_deliveries_returns_the_messages_of_timed_deliveries():
 
 
 def test_sensor_slower_than_control_leaves_some_ticks_without_a_message():
-    channel, windows = run(ChannelSettings(30.0, 0.1), 10.0)
+    channel, windows = run(ChannelConfig(sensor_rate_hz=30.0, delay_s=0.1), 10.0)
     counts = [len(window) for window in windows]
     assert max(counts) == 1
     assert counts.count(0) > 0.6 * len(counts)
@@ -104,7 +109,8 @@ def test_sensor_slower_than_control_leaves_some_ticks_without_a_message():
 def test_bernoulli_loss_rate_is_within_a_binomial_interval():
     probability = 0.2
     channel, windows = run(
-        ChannelSettings(100.0, 0.0, loss="bernoulli", loss_probability=0.2), 200.0
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0, loss="bernoulli", loss_probability=0.2),
+        200.0,
     )
     assert channel.sent > 19_000
     assert within_binomial(channel.lost, channel.sent, probability)
@@ -119,9 +125,9 @@ def loss_bursts(deliveries: list[Delivery], rate_hz: float) -> list[int]:
 
 def test_gilbert_elliott_loss_comes_in_bursts_of_mean_length_one_over_p_bad_to_good():
     p_good_to_bad, p_bad_to_good = 0.02, 0.25
-    settings = ChannelSettings(
-        100.0,
-        0.0,
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0,
+        delay_s=0.0,
         loss="gilbert_elliott",
         ge_p_good_to_bad=p_good_to_bad,
         ge_p_bad_to_good=p_bad_to_good,
@@ -141,9 +147,9 @@ def test_gilbert_elliott_loss_comes_in_bursts_of_mean_length_one_over_p_bad_to_g
 
 
 def test_gilbert_elliott_loses_with_the_probability_of_its_state():
-    settings = ChannelSettings(
-        100.0,
-        0.0,
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0,
+        delay_s=0.0,
         loss="gilbert_elliott",
         ge_p_good_to_bad=0.0,
         ge_loss_good=0.1,
@@ -157,7 +163,9 @@ def test_gilbert_elliott_loses_with_the_probability_of_its_state():
 
 def test_uniform_jitter_stays_within_its_bounds_and_fills_them():
     delay, low, high = 0.05, 0.005, 0.02
-    settings = ChannelSettings(100.0, delay, jitter="uniform", jitter_low_s=low, jitter_high_s=high)
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0, delay_s=delay, jitter="uniform", jitter_low_s=low, jitter_high_s=high
+    )
     channel, windows = run(settings, 100.0)
     extra = extra_delays(flat(windows), delay)
     assert len(extra) == channel.sent - channel.pending
@@ -175,9 +183,9 @@ def test_uniform_jitter_stays_within_its_bounds_and_fills_them():
 
 def test_shifted_gamma_jitter_has_mean_shift_plus_shape_times_scale():
     delay, shape, scale, shift = 0.02, 2.0, 0.004, 0.003
-    settings = ChannelSettings(
-        100.0,
-        delay,
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0,
+        delay_s=delay,
         jitter="gamma",
         jitter_shape=shape,
         jitter_scale_s=scale,
@@ -192,7 +200,9 @@ def test_shifted_gamma_jitter_has_mean_shift_plus_shape_times_scale():
 
 
 def test_arrivals_are_in_order_with_ties_broken_by_stamp():
-    settings = ChannelSettings(100.0, 0.0, jitter="uniform", jitter_high_s=0.05)
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0, delay_s=0.0, jitter="uniform", jitter_high_s=0.05
+    )
     _, windows = run(settings, 20.0)
     deliveries = flat(windows)
     keys = [(d.arrival_s, d.message.stamp_s) for d in deliveries]
@@ -206,7 +216,9 @@ def test_arrivals_are_in_order_with_ties_broken_by_stamp():
 
 def test_duplicates_repeat_a_message_with_its_content():
     probability = 0.1
-    settings = ChannelSettings(100.0, 0.01, duplicate_probability=probability, noise_std_m=0.01)
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0, delay_s=0.01, duplicate_probability=probability, noise_std_m=0.01
+    )
     channel, windows = run(settings, 100.0)
     deliveries = flat(windows)
     assert within_binomial(channel.duplicated, channel.sent, probability)
@@ -223,8 +235,11 @@ def test_duplicates_repeat_a_message_with_its_content():
 
 def test_reordered_messages_are_overtaken_by_later_ones():
     probability, extra = 0.05, 0.035
-    settings = ChannelSettings(
-        100.0, 0.02, reorder_probability=probability, reorder_extra_delay_s=extra
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0,
+        delay_s=0.02,
+        reorder_probability=probability,
+        reorder_extra_delay_s=extra,
     )
     channel, windows = run(settings, 100.0)
     deliveries = flat(windows)
@@ -248,7 +263,7 @@ def test_reordered_messages_are_overtaken_by_later_ones():
 
 def test_position_noise_has_the_configured_standard_deviation():
     std = 0.01
-    _, windows = run(ChannelSettings(100.0, 0.0, noise_std_m=std), 100.0)
+    _, windows = run(ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0, noise_std_m=std), 100.0)
     residuals = np.array(
         [d.message.position - TRAJECTORY.sample(d.message.stamp_s).position for d in flat(windows)]
     )
@@ -262,7 +277,9 @@ def test_position_noise_has_the_configured_standard_deviation():
 
 def test_corruption_puts_nan_or_inf_into_one_position_component():
     probability = 0.05
-    channel, windows = run(ChannelSettings(100.0, 0.0, corrupt_probability=probability), 100.0)
+    channel, windows = run(
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0, corrupt_probability=probability), 100.0
+    )
     messages = [d.message for d in flat(windows)]
     bad = [m for m in messages if not np.isfinite(m.position).all()]
     assert len(bad) == channel.corrupted
@@ -274,7 +291,9 @@ def test_corruption_puts_nan_or_inf_into_one_position_component():
 
 
 def test_outage_delivers_nothing_inside_its_window():
-    settings = ChannelSettings(100.0, 0.05, outage_start_s=2.0, outage_end_s=3.0)
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0, delay_s=0.05, outage_start_s=2.0, outage_end_s=3.0
+    )
     channel, windows = run(settings, 5.0)
     for j, window in enumerate(windows):
         for delivery in window:
@@ -290,9 +309,9 @@ def test_outage_delivers_nothing_inside_its_window():
 # --------------------------------------------------------------------------- reproducibility
 
 
-FAULTY = ChannelSettings(
-    60.0,
-    0.04,
+FAULTY = ChannelConfig(
+    sensor_rate_hz=60.0,
+    delay_s=0.04,
     jitter="gamma",
     jitter_scale_s=0.006,
     jitter_shift_s=0.001,
@@ -326,7 +345,7 @@ def test_deliveries_do_not_depend_on_how_time_is_cut_into_windows():
 
 
 def test_one_fault_model_does_not_change_the_draws_of_another():
-    noisy = ChannelSettings(100.0, 0.0, noise_std_m=0.01)
+    noisy = ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0, noise_std_m=0.01)
     noisy_and_lossy = dataclasses.replace(noisy, loss="bernoulli", loss_probability=0.3)
     reference = {d.message.stamp_s: d.message.position.tobytes() for d in flat(run(noisy, 5.0)[1])}
     for delivery in flat(run(noisy_and_lossy, 5.0)[1]):
@@ -347,7 +366,7 @@ def test_pending_buffer_stays_bounded():
 
 
 def test_a_window_that_skips_time_counts_the_skipped_messages_as_missed():
-    channel = SimulatedChannel(TRAJECTORY, ChannelSettings(100.0, 0.0), 0)
+    channel = SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0), 0)
     assert len(channel.deliveries(-1.0, 0.1)) == 11  # stamps 0.00 .. 0.10
     skipped = channel.deliveries(0.5, 0.6)  # 0.11 .. 0.50 arrived before the window
     assert [round(m.stamp_s * 100) for m in skipped] == list(range(51, 61))
@@ -357,12 +376,12 @@ def test_a_window_that_skips_time_counts_the_skipped_messages_as_missed():
 
 
 def test_the_first_window_may_start_at_minus_infinity():
-    channel = SimulatedChannel(TRAJECTORY, ChannelSettings(100.0, 0.0), 0)
+    channel = SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0), 0)
     assert [m.stamp_s for m in channel.deliveries(-math.inf, 0.0)] == [0.0]
 
 
 def test_windows_must_advance():
-    channel = SimulatedChannel(TRAJECTORY, ChannelSettings(100.0, 0.0), 0)
+    channel = SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=100.0, delay_s=0.0), 0)
     channel.deliveries(0.0, 1.0)
     with pytest.raises(InputError, match="advance"):
         channel.deliveries(0.5, 0.9)
@@ -404,27 +423,39 @@ def test_windows_must_advance():
 def test_invalid_settings_raise_input_error_naming_the_field(field, value):
     arguments = {"sensor_rate_hz": 100.0, "delay_s": 0.1, field: value}
     with pytest.raises(InputError, match=field):
-        ChannelSettings(**arguments)
+        ChannelConfig(**arguments)
 
 
 def test_inconsistent_settings_raise_input_error():
     with pytest.raises(InputError, match="jitter_high_s"):
-        ChannelSettings(100.0, 0.1, jitter_low_s=0.02, jitter_high_s=0.01)
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1, jitter_low_s=0.02, jitter_high_s=0.01)
     with pytest.raises(InputError, match="outage_end_s"):
-        ChannelSettings(100.0, 0.1, outage_start_s=2.0, outage_end_s=1.0)
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1, outage_start_s=2.0, outage_end_s=1.0)
     with pytest.raises(InputError, match="outage_start_s"):
-        ChannelSettings(100.0, 0.1, outage_end_s=1.0)
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1, outage_end_s=1.0)
     with pytest.raises(InputError, match="seed"):
-        SimulatedChannel(TRAJECTORY, ChannelSettings(100.0, 0.1), -1)
+        SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1), -1)
     with pytest.raises(InputError, match="settings"):
         SimulatedChannel(TRAJECTORY, {"sensor_rate_hz": 100.0}, 0)
     with pytest.raises(InputError, match="trajectory"):
-        SimulatedChannel(None, ChannelSettings(100.0, 0.1), 0)
+        SimulatedChannel(None, ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1), 0)
 
 
 def test_settings_are_normalized_to_floats_and_frozen():
-    settings = ChannelSettings(100, 0, jitter="uniform", jitter_high_s=1)
+    settings = ChannelConfig(sensor_rate_hz=100, delay_s=0, jitter="uniform", jitter_high_s=1)
     assert isinstance(settings.sensor_rate_hz, float) and isinstance(settings.delay_s, float)
     assert settings.min_extra_delay_s == 0.0
     with pytest.raises(dataclasses.FrozenInstanceError):
         settings.delay_s = 1.0  # type: ignore[misc]
+
+
+def test_the_channel_takes_the_section_the_yaml_loads_and_needs_its_rate_and_delay():
+    """One class for the YAML's ``channel`` section and the channel's settings: a section
+    without a delay (the experiment fills it from delay.T) or, unless a recording sets the
+    stamps, without a rate is refused by name."""
+    with pytest.raises(InputError, match="channel.delay_s: the channel's delay"):
+        SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=100.0), 0)
+    with pytest.raises(InputError, match="channel.sensor_rate_hz: the sensor rate"):
+        SimulatedChannel(TRAJECTORY, ChannelConfig(delay_s=0.1), 0)
+    with pytest.raises(InputError, match="channel.jitter: must be one of none, uniform, gamma"):
+        ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1, jitter="gaussian")

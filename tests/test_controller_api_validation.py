@@ -28,10 +28,10 @@ from safesync.exceptions import (
     SafesyncError,
 )
 from safesync.human import HumanSample
-from safesync.human.channel import ChannelSettings
 from safesync.model import load_robot
 from safesync.safety.supervisor import SafetySettings
 from safesync.settings import (
+    ChannelConfig,
     ControllerConfig,
     IclConfig,
     InverseConfig,
@@ -248,9 +248,11 @@ def test_a_supervisor_stops_on_a_bad_measurement_instead_of_crashing(planar):
 
 
 @pytest.mark.parametrize(("build", "field", "rule", "yaml_key", "value"), [
-    (lambda v: ChannelSettings(v, 0.1), "ChannelSettings.sensor_rate_hz", "SAMPLE_RATE",
+    (lambda v: ChannelConfig(sensor_rate_hz=v, delay_s=0.1), "channel.sensor_rate_hz",
+     "SAMPLE_RATE",
      "channel.sensor_rate_hz", 1e8),
-    (lambda v: ChannelSettings(100.0, v), "ChannelSettings.delay_s", "DELAY", "channel.delay_s",
+    (lambda v: ChannelConfig(sensor_rate_hz=100.0, delay_s=v), "channel.delay_s", "DELAY",
+     "channel.delay_s",
      1e308),
     (lambda v: SimulationSettings(1.0, plant_rate_hz=v), "SimulationSettings.plant_rate_hz",
      "PLANT_RATE", "simulation.plant_rate", 1e9),

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from safesync.exceptions import InputError
-from safesync.human.channel import ChannelSettings, SimulatedChannel
+from safesync.human.channel import SimulatedChannel
 from safesync.human.recorded import RecordedRepair, RecordedTrajectory
 from safesync.human.recorded_stream import RecordedStream
 from safesync.safety.sample_gate import SampleGate
+from safesync.settings import ChannelConfig
 
 FAULTY = """t,x,y
 0.00,0.50,0.20
@@ -63,7 +64,7 @@ def test_the_channel_delivers_each_row_at_send_plus_delay_and_the_gate_sees_ever
     stream = RecordedStream.from_csv(path)
     delay = 0.1
     channel = SimulatedChannel(
-        truth, ChannelSettings(sensor_rate_hz=100.0, delay_s=delay), 0, recording=stream
+        truth, ChannelConfig(sensor_rate_hz=100.0, delay_s=delay), 0, recording=stream
     )
     assert channel.source == "recorded"
     arrivals = []
@@ -118,7 +119,10 @@ def test_a_recording_without_any_finite_stamp_or_of_another_dimension_is_refused
     one_d.write_text("t,p0\n0,1\n0.1,2\n")
     with pytest.raises(InputError, match="1-D"):
         SimulatedChannel(
-            truth, ChannelSettings(100.0, 0.1), 0, recording=RecordedStream.from_csv(one_d)
+            truth,
+            ChannelConfig(sensor_rate_hz=100.0, delay_s=0.1),
+            0,
+            recording=RecordedStream.from_csv(one_d),
         )
 
 
@@ -126,7 +130,9 @@ def test_network_faults_apply_on_top_of_the_recording(tmp_path):
     """Loss of every sample: nothing of the recording arrives."""
     path = _files(tmp_path)
     truth = RecordedTrajectory.from_csv(path, repair=REPAIR)
-    settings = ChannelSettings(100.0, 0.1, loss="bernoulli", loss_probability=1.0)
+    settings = ChannelConfig(
+        sensor_rate_hz=100.0, delay_s=0.1, loss="bernoulli", loss_probability=1.0
+    )
     channel = SimulatedChannel(truth, settings, 0, recording=RecordedStream.from_csv(path))
     assert channel.deliveries(-1.0, 10.0) == []
     assert channel.sent == channel.lost == 12

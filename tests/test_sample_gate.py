@@ -11,9 +11,10 @@ from hypothesis import strategies as st
 
 from safesync.exceptions import InputError
 from safesync.human import paper_circle
-from safesync.human.channel import ChannelSettings, SimulatedChannel
+from safesync.human.channel import SimulatedChannel
 from safesync.human.messages import HumanMessage
 from safesync.safety.sample_gate import GateReference, ReceiveReport, SampleGate
+from safesync.settings import ChannelConfig
 
 HYP = settings(max_examples=150, deadline=None, derandomize=True)
 TRAJECTORY = paper_circle()
@@ -35,7 +36,7 @@ def truth(stamp: float) -> HumanMessage:
 @pytest.mark.parametrize("delay_steps", [0, 1, 10, 37])
 def test_ideal_stream_gives_the_exact_delayed_state_on_the_grid(delay_steps):
     delay = delay_steps * 0.01
-    channel = SimulatedChannel(TRAJECTORY, ChannelSettings(100.0, delay), 0)
+    channel = SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=100.0, delay_s=delay), 0)
     gate = SampleGate(2, delay, max_age_s=delay + 0.05)
     previous = -math.inf
     for j in range(400):
@@ -64,7 +65,7 @@ def test_slow_sensor_is_interpolated_between_accepted_samples():
     # A 25 Hz sensor: t - T is bracketed by accepted samples at every 100 Hz control tick when
     # the configured delay covers the true one plus a sensor period (0.06 + 0.04 s).
     delay = 0.1
-    channel = SimulatedChannel(TRAJECTORY, ChannelSettings(25.0, 0.06), 0)
+    channel = SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=25.0, delay_s=0.06), 0)
     gate = SampleGate(2, delay, max_age_s=0.2)
     previous = -math.inf
     for j in range(1000):
@@ -83,7 +84,7 @@ def test_slow_sensor_is_interpolated_between_accepted_samples():
 
 
 def test_a_configured_delay_equal_to_the_true_one_is_not_fresh_between_slow_samples():
-    channel = SimulatedChannel(TRAJECTORY, ChannelSettings(25.0, 0.1), 0)
+    channel = SimulatedChannel(TRAJECTORY, ChannelConfig(sensor_rate_hz=25.0, delay_s=0.1), 0)
     gate = SampleGate(2, 0.1, max_age_s=0.2)
     previous = -math.inf
     fresh = []

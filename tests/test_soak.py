@@ -30,10 +30,10 @@ import numpy as np
 import pytest
 
 from safesync.assembly.assembly import assemble
-from safesync.human.channel import ChannelSettings, SimulatedChannel
+from safesync.human.channel import SimulatedChannel
 from safesync.safety.sample_gate import SampleGate
 from safesync.safety.supervisor import Mode, SafetySettings, SafetySupervisor
-from safesync.settings import load_experiment
+from safesync.settings import ChannelConfig, load_experiment
 from safesync.simulation.integrators import PlantState, rk4_hold
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,7 +62,7 @@ def soak(steps: int = STEPS) -> dict[str, float]:
     delay = cfg.delay.T
     channel = SimulatedChannel(
         parts.human,
-        ChannelSettings(
+        ChannelConfig(
             sensor_rate_hz=100.0,
             delay_s=delay - 0.03,
             jitter="uniform",

@@ -22,7 +22,7 @@ from safesync.control.synchronization_controller import (
 )
 from safesync.exceptions import InputError
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
-from safesync.human.channel import ChannelSettings, SimulatedChannel
+from safesync.human.channel import SimulatedChannel
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import (
     HumanPredictor,
@@ -48,7 +48,7 @@ from safesync.safety.supervisor import (
     SafetySupervisor,
     resolve_torque_limits,
 )
-from safesync.settings import ExperimentConfig, HumanConfig, RobotConfig
+from safesync.settings import ChannelConfig, ExperimentConfig, HumanConfig, RobotConfig
 from safesync.settings.located_errors import located_in
 from safesync.settings.variants import VARIANTS
 from safesync.simulation.closed_loop import SimulationSettings, layout_widths
@@ -467,25 +467,17 @@ def recorded_series_widths(config: ExperimentConfig, robot: RobotModel) -> dict[
     return layout_widths(robot.plant, loop)
 
 
-def channel_settings(config: ExperimentConfig) -> ChannelSettings:
-    """The channel of a config; without a ``channel`` section the ideal one (delay T, every
-    sample, at ``delay.sample_rate`` or the control rate)."""
-    rate = config.delay.sample_rate or config.simulation.control_rate
-    c = config.channel
-    if c is None:
-        return ChannelSettings(sensor_rate_hz=rate, delay_s=config.delay.T)
-    # Every channel field of the config carries over by name (the config adds ``seed`` and
-    # ``source``, which say what feeds the channel: build_channel).
-    values = {
-        f.name: getattr(c, f.name)
-        for f in dataclasses.fields(ChannelSettings)
-        if f.name not in ("sensor_rate_hz", "delay_s")
-    }
-    return ChannelSettings(
-        sensor_rate_hz=rate if c.sensor_rate_hz is None else c.sensor_rate_hz,
-        delay_s=config.delay.T if c.delay_s is None else c.delay_s,
-        **values,
-    )
+def channel_settings(config: ExperimentConfig) -> ChannelConfig:
+    """The ``channel`` section with its delay and rate filled in: ``delay_s`` from ``delay.T``,
+    ``sensor_rate_hz`` from ``delay.sample_rate`` or the control rate (not with ``source:
+    recorded``: the recording's stamps set the rate). Without a ``channel`` section, the ideal
+    channel (delay T, every sample)."""
+    c = config.channel if config.channel is not None else ChannelConfig()
+    rate = c.sensor_rate_hz
+    if rate is None and c.source != "recorded":
+        rate = config.delay.sample_rate or config.simulation.control_rate
+    delay = config.delay.T if c.delay_s is None else c.delay_s
+    return dataclasses.replace(c, sensor_rate_hz=rate, delay_s=delay)
 
 
 def safety_settings(config: ExperimentConfig, robot: RobotModel) -> SafetySettings:

@@ -4,7 +4,7 @@ In a real set-up the human hand is estimated by cameras and sent over a network:
 measurements arrive late, late by varying amounts, out of order, twice, sometimes not at all and
 sometimes corrupted. :class:`SimulatedChannel` reproduces this from a true
 :class:`~safesync.human.trajectory.HumanTrajectory` for simulation and fault injection, as
-configured by :class:`ChannelSettings`.
+configured by :class:`~safesync.settings.ChannelConfig` (the experiment's ``channel`` section).
 
 The model, per sensor sample k (an integer tick):
 
@@ -48,7 +48,6 @@ sensor_rate_hz times the spread of the delay) and ``deliveries`` is O(1) amortiz
 
 from __future__ import annotations
 
-import dataclasses
 import heapq
 import math
 from typing import NamedTuple
@@ -59,187 +58,14 @@ from safesync.exceptions import InputError
 from safesync.human.messages import HumanMessage
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.trajectory import HumanTrajectory, checked_time, stamp_tolerance
-from safesync.settings.setting_rules import DELAY, SAMPLE_RATE
-
-JITTER_MODELS = ("none", "uniform", "gamma")
-"""Valid values of :attr:`ChannelSettings.jitter`."""
-
-LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott")
-"""Valid values of :attr:`ChannelSettings.loss`."""
+from safesync.settings.supervision_sections import (
+    ChannelConfig,
+)
 
 BLOCK_SAMPLES = 256
 """Samples per block of random draws (part of the reproducibility contract: do not change)."""
 
 _CORRUPT_VALUES = (math.nan, math.inf, -math.inf)
-
-
-def _real(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(f"ChannelSettings.{name} must be a real number, got {value!r}")
-    result = float(value)
-    if not math.isfinite(result):
-        raise InputError(f"ChannelSettings.{name} must be finite, got {value!r}")
-    return result
-
-
-def _non_negative(value: object, name: str) -> float:
-    result = _real(value, name)
-    if result < 0.0:
-        raise InputError(f"ChannelSettings.{name} must be >= 0, got {value!r}")
-    return result
-
-
-def _probability(value: object, name: str) -> float:
-    result = _real(value, name)
-    if not 0.0 <= result <= 1.0:
-        raise InputError(f"ChannelSettings.{name} must be a probability in [0, 1], got {value!r}")
-    return result
-
-
-@dataclasses.dataclass(frozen=True)
-class ChannelSettings:
-    """Configuration of a :class:`SimulatedChannel` (see the module docstring for the model).
-
-    Numbers are normalized to ``float`` on construction. Parameters of a model that is not
-    selected (e.g. ``jitter_low_s`` with ``jitter="none"``) are validated but unused.
-
-    Attributes:
-        sensor_rate_hz: Human samples per second (> 0) [Hz]; may be lower than the control rate.
-        delay_s: The true constant part of the delay (>= 0) [s].
-        jitter: Extra random delay model: ``"none"``, ``"uniform"`` or ``"gamma"``.
-        jitter_low_s: Lower bound of the uniform extra delay (>= 0) [s].
-        jitter_high_s: Upper bound of the uniform extra delay (>= jitter_low_s) [s].
-        jitter_shape: Shape k (> 0) of the shifted Gamma extra delay.
-        jitter_scale_s: Scale theta (>= 0) of the shifted Gamma extra delay [s]; mean k theta.
-        jitter_shift_s: Shift (>= 0) of the shifted Gamma extra delay [s].
-        loss: Loss model: ``"none"``, ``"bernoulli"`` or ``"gilbert_elliott"``.
-        loss_probability: Bernoulli loss probability per sample, in [0, 1].
-        ge_p_good_to_bad: Gilbert-Elliott transition probability good -> bad per sample.
-        ge_p_bad_to_good: Gilbert-Elliott transition probability bad -> good per sample.
-        ge_loss_good: Loss probability in the good state.
-        ge_loss_bad: Loss probability in the bad state.
-        duplicate_probability: Probability that a sample is sent twice.
-        reorder_probability: Probability that a message is held back by
-            ``reorder_extra_delay_s``.
-        reorder_extra_delay_s: Extra delay (>= 0) of a reordered message [s].
-        noise_std_m: Standard deviation (>= 0) of the Gaussian position noise per component [m].
-        include_derivatives: Send the trajectory's velocity and acceleration; otherwise the
-            messages carry positions only (``velocity = acceleration = None``).
-        corrupt_probability: Probability that one position component is NaN or +-inf.
-        outage_start_s: Start of an outage [s] (``None``: no outage); set with
-            ``outage_end_s``.
-        outage_end_s: End (exclusive, >= outage_start_s) of the outage [s].
-    """
-
-    sensor_rate_hz: float
-    delay_s: float
-    jitter: str = "none"
-    jitter_low_s: float = 0.0
-    jitter_high_s: float = 0.0
-    jitter_shape: float = 2.0
-    jitter_scale_s: float = 0.0
-    jitter_shift_s: float = 0.0
-    loss: str = "none"
-    loss_probability: float = 0.0
-    ge_p_good_to_bad: float = 0.0
-    ge_p_bad_to_good: float = 1.0
-    ge_loss_good: float = 0.0
-    ge_loss_bad: float = 1.0
-    duplicate_probability: float = 0.0
-    reorder_probability: float = 0.0
-    reorder_extra_delay_s: float = 0.0
-    noise_std_m: float = 0.0
-    include_derivatives: bool = True
-    corrupt_probability: float = 0.0
-    outage_start_s: float | None = None
-    outage_end_s: float | None = None
-
-    def __post_init__(self) -> None:
-        """Validates and normalizes every field.
-
-        Raises:
-            InputError: Naming the first invalid field.
-        """
-        set_field = object.__setattr__
-        # The YAML's rules for the rate and the delay (their upper bounds keep a run finite).
-        set_field(
-            self,
-            "sensor_rate_hz",
-            SAMPLE_RATE.check(self.sensor_rate_hz, "ChannelSettings.sensor_rate_hz"),
-        )
-        set_field(self, "delay_s", DELAY.check(self.delay_s, "ChannelSettings.delay_s"))
-        for name in (
-            "jitter_low_s",
-            "jitter_high_s",
-            "jitter_scale_s",
-            "jitter_shift_s",
-            "reorder_extra_delay_s",
-            "noise_std_m",
-        ):
-            set_field(self, name, _non_negative(getattr(self, name), name))
-        if self.jitter_high_s < self.jitter_low_s:
-            raise InputError(
-                f"ChannelSettings.jitter_high_s = {self.jitter_high_s!r} must be >= "
-                f"jitter_low_s = {self.jitter_low_s!r}"
-            )
-        shape = _real(self.jitter_shape, "jitter_shape")
-        if shape <= 0.0:
-            raise InputError(f"ChannelSettings.jitter_shape must be > 0, got {shape!r}")
-        set_field(self, "jitter_shape", shape)
-        for name in (
-            "loss_probability",
-            "ge_p_good_to_bad",
-            "ge_p_bad_to_good",
-            "ge_loss_good",
-            "ge_loss_bad",
-            "duplicate_probability",
-            "reorder_probability",
-            "corrupt_probability",
-        ):
-            set_field(self, name, _probability(getattr(self, name), name))
-        if self.jitter not in JITTER_MODELS:
-            raise InputError(
-                f"ChannelSettings.jitter must be one of {JITTER_MODELS}, got {self.jitter!r}"
-            )
-        if self.loss not in LOSS_MODELS:
-            raise InputError(
-                f"ChannelSettings.loss must be one of {LOSS_MODELS}, got {self.loss!r}"
-            )
-        if not isinstance(self.include_derivatives, (bool, np.bool_)):
-            raise InputError(
-                "ChannelSettings.include_derivatives must be a bool, got "
-                f"{self.include_derivatives!r}"
-            )
-        set_field(self, "include_derivatives", bool(self.include_derivatives))
-        if (self.outage_start_s is None) != (self.outage_end_s is None):
-            missing = "outage_end_s" if self.outage_end_s is None else "outage_start_s"
-            raise InputError(
-                "ChannelSettings.outage_start_s and outage_end_s must be set together "
-                f"({missing} is missing)"
-            )
-        if self.outage_start_s is not None:
-            start = _real(self.outage_start_s, "outage_start_s")
-            end = _real(self.outage_end_s, "outage_end_s")
-            if end < start:
-                raise InputError(
-                    f"ChannelSettings.outage_end_s = {end!r} must be >= outage_start_s = {start!r}"
-                )
-            set_field(self, "outage_start_s", start)
-            set_field(self, "outage_end_s", end)
-
-    @property
-    def min_extra_delay_s(self) -> float:
-        """Smallest possible jitter [s]: 0, ``jitter_low_s`` or ``jitter_shift_s``."""
-        if self.jitter == "uniform":
-            return self.jitter_low_s
-        if self.jitter == "gamma":
-            return self.jitter_shift_s
-        return 0.0
-
-
-CHANNEL_SOURCES = ("sampled", "recorded")
-"""Where a channel's sensor samples come from: the trajectory sampled at ``sensor_rate_hz``, or
-the rows of a recording (``channel.source`` of the experiment config)."""
 
 
 class Delivery(NamedTuple):
@@ -266,7 +92,7 @@ class SimulatedChannel:
     def __init__(
         self,
         trajectory: HumanTrajectory,
-        settings: ChannelSettings,
+        settings: ChannelConfig,
         seed: int,
         *,
         recording: RecordedStream | None = None,
@@ -275,7 +101,10 @@ class SimulatedChannel:
 
         Args:
             trajectory: The true human trajectory p_h(t).
-            settings: The channel model.
+            settings: The channel model: the ``channel`` section of an experiment (built by
+                hand, it checks itself by the YAML's rules) with ``delay_s`` and, without a
+                ``recording``, ``sensor_rate_hz`` given (the experiment fills them from
+                ``delay.T`` and the sample rate: ``safesync.assembly.assembly.channel_settings``).
             seed: Seed (an integer >= 0) of ``np.random.default_rng``.
             recording: The raw rows of a recording as the sensor samples (its stamps, faults
                 and end; ``settings.sensor_rate_hz`` unused), or None: the trajectory sampled
@@ -287,8 +116,15 @@ class SimulatedChannel:
         """
         if not isinstance(trajectory, HumanTrajectory):
             raise InputError(f"trajectory must be a HumanTrajectory, got {trajectory!r}")
-        if not isinstance(settings, ChannelSettings):
-            raise InputError(f"settings must be a ChannelSettings, got {settings!r}")
+        if not isinstance(settings, ChannelConfig):
+            raise InputError(f"settings must be a ChannelConfig, got {settings!r}")
+        if settings.delay_s is None:
+            raise InputError("channel.delay_s: the channel's delay [s] must be given, got None")
+        if settings.sensor_rate_hz is None and recording is None:
+            raise InputError(
+                "channel.sensor_rate_hz: the sensor rate [Hz] must be given (without a "
+                "recording the trajectory is sampled at it), got None"
+            )
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise InputError(f"seed must be an integer >= 0, got {seed!r}")
         if recording is not None:
@@ -338,7 +174,7 @@ class SimulatedChannel:
         return self._trajectory
 
     @property
-    def settings(self) -> ChannelSettings:
+    def settings(self) -> ChannelConfig:
         """The channel model."""
         return self._settings
 
