@@ -72,8 +72,11 @@ def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
     "delay.T=[1]",                  # type
     "simulation.integrator=euler",  # option
     "output.figure_format=[gif]",   # option in a list
-    "icl.N=0",                      # integer bound
+    "icl.stack_size=0",             # integer bound
     "safety.nonsense=1",            # unknown key in an optional section
+    "name=a/b",                     # not a folder name (issue 16)
+    "name=" + "x" * 300,            # longer than the loader's 200 bytes (issue 16)
+    "sweep.grid={delay.T: []}",     # an empty grid list (issue 16)
 ])
 def test_json_schema_refuses_what_the_loader_refuses(override):
     """The loader (independently) refuses each edit; the JSON Schema must refuse it too."""
@@ -81,7 +84,7 @@ def test_json_schema_refuses_what_the_loader_refuses(override):
     with pytest.raises(ConfigError):
         load_experiment(base, [override])
     data = yaml.safe_load(base.read_text())
-    key, value = override.split("=")
+    key, value = override.split("=", 1)
     node = data
     *parents, last = key.split(".")
     for part in parents:

@@ -66,17 +66,6 @@ from safesync.simulation.supervised_loop import SupervisedLoop, supervisor_serie
 
 def build_robot(config: RobotConfig) -> RobotModel:
     """Loads the robot of a config (robot file, URDF or example-robot-data name, plus overrides)."""
-    friction = None
-    if config.friction is not None:
-        friction = {
-            key: value
-            for key, value in (
-                ("viscous", config.friction.viscous),
-                ("coulomb", config.friction.coulomb),
-                ("coulomb_smoothing", config.friction.coulomb_smoothing),
-            )
-            if value is not None
-        }
     return load_robot(
         str(config.file_path) if config.file_path is not None else config.file,
         task_frame=config.task_frame,
@@ -84,7 +73,7 @@ def build_robot(config: RobotConfig) -> RobotModel:
         task_axes=config.task_axes,
         lock=config.lock,
         gravity=config.gravity,
-        friction=friction,
+        friction=config.friction,  # the same FrictionConfig a robot file loads
         effort_limits=None if config.limits is None else config.limits.effort,
         velocity_limits=None if config.limits is None else config.limits.velocity,
     )

@@ -392,9 +392,7 @@ def _from_code(
     """A model built in code: a copy of it, and its per-joint damping and friction (what
     ``<dynamics>`` gives for a URDF), read from ``model.damping`` and ``model.friction``."""
     if not isinstance(description.model, pin.Model):
-        raise RobotModelError(
-            f"expected a pinocchio.Model, got {type(description.model).__name__}"
-        )
+        raise RobotModelError(f"expected a pinocchio.Model, got {type(description.model).__name__}")
     model = pin.Model(description.model)
     dynamics = {}
     for j in range(1, model.njoints):

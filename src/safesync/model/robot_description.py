@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from safesync.exceptions import ConfigError, RobotModelError, UrdfNotFoundError
+from safesync.settings.robot_sections import FrictionConfig, robot_file_from_document
 from safesync.settings.yaml_source import load_yaml
 from safesync.shipped import shipped_robot_path
 
@@ -27,24 +28,6 @@ DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 """Gravity used when neither the robot file nor the caller gives one [m/s^2], world frame."""
 
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
-
-
-@dataclasses.dataclass(frozen=True)
-class FrictionOverride:
-    """Friction coefficients replacing the URDF ``<dynamics>`` values.
-
-    Attributes:
-        viscous: Viscous coefficients f_v,i [N m s/rad], one per actuated joint, or None to keep
-            the URDF ``damping``.
-        coulomb: Coulomb levels f_c,i [N m], one per actuated joint, or None to keep the URDF
-            ``friction``.
-        coulomb_smoothing: Velocity scale epsilon [rad/s] of the smooth Coulomb model
-            f_c tanh(qdot / epsilon), or None for the default.
-    """
-
-    viscous: tuple[float, ...] | None = None
-    coulomb: tuple[float, ...] | None = None
-    coulomb_smoothing: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,7 +43,7 @@ class RobotDescription:
         task_offset: Task point offset expressed in ``task_frame`` [m].
         task_axes: World axes the task space is made of, e.g. ``"xy"`` or ``"xyz"``.
         locked_joints: Joint name -> locked angle [rad] (None: the model's neutral value).
-        friction: Optional friction override.
+        friction: Friction override (the robot file's ``friction`` section).
         description_file: The robot file this came from, if any (for error messages).
         effort_limits: Per-joint effort limits [N m] replacing the URDF's, or None.
         velocity_limits: Per-joint velocity limits [rad/s] replacing the URDF's, or None.
@@ -75,7 +58,7 @@ class RobotDescription:
     task_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     task_axes: str = "xyz"
     locked_joints: Mapping[str, float | None] = dataclasses.field(default_factory=dict)
-    friction: FrictionOverride = FrictionOverride()
+    friction: FrictionConfig = FrictionConfig()
     description_file: str | None = None
     effort_limits: tuple[float, ...] | None = None
     velocity_limits: tuple[float, ...] | None = None
@@ -136,68 +119,6 @@ def _vector3(value: object, key: str, file: str) -> tuple[float, float, float]:
     return (out[0], out[1], out[2])
 
 
-MAX_GRAVITY = 1000.0
-"""The largest gravity magnitude a robot file may give [m/s^2] (about 100 g)."""
-
-
-def _gravity(value: object, file: str) -> tuple[float, float, float]:
-    gravity = _vector3(value, "gravity", file)
-    if math.hypot(*gravity) > MAX_GRAVITY:
-        raise ConfigError(
-            f"{file}: gravity: |g| = {math.hypot(*gravity):g} m/s^2 exceeds {MAX_GRAVITY:g} m/s^2 "
-            "(Earth: 9.81)"
-        )
-    return gravity
-
-
-def _number_list(value: object, key: str, file: str) -> tuple[float, ...]:
-    if not isinstance(value, Sequence) or isinstance(value, str):
-        raise ConfigError(f"{file}: {key}: expected a list of numbers, got {value!r}")
-    out = []
-    for x in value:
-        if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x) or x < 0:
-            raise ConfigError(f"{file}: {key}: expected finite numbers >= 0, got {value!r}")
-        out.append(float(x))
-    return tuple(out)
-
-
-def friction_override_from_mapping(value: object, key: str, file: str) -> FrictionOverride:
-    """Builds a :class:`FrictionOverride` from ``{viscous, coulomb, coulomb_smoothing}``."""
-    if value is None:
-        return FrictionOverride()
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"{file}: {key}: expected a mapping, got {value!r}")
-    valid = {"viscous", "coulomb", "coulomb_smoothing"}
-    unknown = set(value) - valid
-    if unknown:
-        raise ConfigError(
-            f"{file}: {key}: unknown key(s) {sorted(unknown)}; valid: {sorted(valid)}"
-        )
-    smoothing = value.get("coulomb_smoothing")
-    if smoothing is not None and (
-        isinstance(smoothing, bool)
-        or not isinstance(smoothing, int | float)
-        or not math.isfinite(smoothing)
-        or smoothing <= 0
-    ):
-        raise ConfigError(
-            f"{file}: {key}.coulomb_smoothing: expected a finite number > 0, got {smoothing!r}"
-        )
-    return FrictionOverride(
-        viscous=None
-        if value.get("viscous") is None
-        else _number_list(value["viscous"], f"{key}.viscous", file),
-        coulomb=None
-        if value.get("coulomb") is None
-        else _number_list(value["coulomb"], f"{key}.coulomb", file),
-        coulomb_smoothing=None if smoothing is None else float(smoothing),
-    )
-
-
-ROBOT_FILE_KEYS = ("urdf", "example_robot_data", "gravity", "task", "lock", "friction")
-TASK_KEYS = ("frame", "offset", "axes")
-
-
 def load_robot_file(path: Path) -> RobotDescription:
     """Reads a robot file (YAML) into a :class:`RobotDescription`.
 
@@ -209,60 +130,28 @@ def load_robot_file(path: Path) -> RobotDescription:
 
     Raises:
         UrdfNotFoundError: The file does not exist.
-        ConfigError: The file does not parse or has unknown, missing or mistyped keys.
+        ConfigError: The file does not parse or has unknown, missing or mistyped keys (every
+            problem at once, ``file:line: key: rule``: the robot file is the settings
+            section :class:`~safesync.settings.RobotFile`).
     """
     if not path.is_file():
         raise UrdfNotFoundError(f"robot file not found: {path}")
-    file = str(path)
-    data = load_yaml(path).data  # duplicate keys refused (both lines), like experiment files
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{file}: expected a mapping at the top level, got {type(data).__name__}")
-    unknown = set(data) - set(ROBOT_FILE_KEYS)
-    if unknown:
-        raise ConfigError(
-            f"{file}: unknown key(s) {sorted(unknown)}; valid: {list(ROBOT_FILE_KEYS)}"
-        )
-    if ("urdf" in data) == ("example_robot_data" in data):
-        raise ConfigError(f"{file}: give exactly one of 'urdf' (a path) or 'example_robot_data'")
-    if "urdf" in data:
-        urdf = (path.parent / str(data["urdf"])).resolve()
-        source, kind = str(urdf), "urdf"
+    robot_file = robot_file_from_document(load_yaml(path))  # every problem, with its line
+    if robot_file.urdf_path is not None:
+        source, kind = str(robot_file.urdf_path), "urdf"
     else:
-        source, kind = str(data["example_robot_data"]), "example_robot_data"
-    task = data.get("task") or {}
-    if not isinstance(task, Mapping):
-        raise ConfigError(f"{file}: task: expected a mapping with keys {list(TASK_KEYS)}")
-    unknown = set(task) - set(TASK_KEYS)
-    if unknown:
-        raise ConfigError(
-            f"{file}: task: unknown key(s) {sorted(unknown)}; valid: {list(TASK_KEYS)}"
-        )
-    lock = data.get("lock") or {}
-    if isinstance(lock, Sequence) and not isinstance(lock, str):
-        lock = {str(name): None for name in lock}
-    if not isinstance(lock, Mapping):
-        raise ConfigError(f"{file}: lock: expected a mapping joint name -> angle or null")
-    for name, angle in lock.items():
-        if angle is not None and (
-            isinstance(angle, bool)
-            or not isinstance(angle, int | float)
-            or not math.isfinite(angle)
-        ):
-            raise ConfigError(f"{file}: lock.{name}: expected a finite angle [rad] or null")
-    try:
-        axes = validate_task_axes(str(task.get("axes", "xyz")), f"{file}: task.axes")
-    except RobotModelError as exc:
-        raise ConfigError(str(exc)) from exc
+        source, kind = str(robot_file.example_robot_data), "example_robot_data"
+    task = robot_file.task
     return RobotDescription(
         source=source,
         source_kind=kind,
-        gravity=_gravity(data.get("gravity", DEFAULT_GRAVITY), file),
-        task_frame=None if task.get("frame") is None else str(task["frame"]),
-        task_offset=_vector3(task.get("offset", (0.0, 0.0, 0.0)), "task.offset", file),
-        task_axes=axes,
-        locked_joints={str(k): (None if v is None else float(v)) for k, v in lock.items()},
-        friction=friction_override_from_mapping(data.get("friction"), "friction", file),
-        description_file=file,
+        gravity=robot_file.gravity,
+        task_frame=task.frame,
+        task_offset=task.offset,
+        task_axes=task.axes,
+        locked_joints=dict(robot_file.lock),
+        friction=FrictionConfig() if robot_file.friction is None else robot_file.friction,
+        description_file=str(path),
     )
 
 

@@ -22,12 +22,11 @@ from safesync.model.kinematic_regressor import KinematicRegressor
 from safesync.model.pinocchio_loading import LoadedModel, load_pinocchio_model
 from safesync.model.plant import RigidBodyPlant
 from safesync.model.robot_description import (
-    FrictionOverride,
     RobotDescription,
-    friction_override_from_mapping,
     resolve_robot,
 )
 from safesync.model.structure import ChainStructure, TrueGeometry, extract_structure
+from safesync.settings.robot_sections import FrictionConfig, friction_from_mapping
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -110,7 +109,7 @@ def load_robot(
     task_axes: str | None = None,
     lock: Mapping[str, float | None] | Sequence[str] | None = None,
     gravity: Sequence[float] | None = None,
-    friction: Mapping[str, object] | FrictionOverride | None = None,
+    friction: Mapping[str, object] | FrictionConfig | None = None,
     effort_limits: Sequence[float] | None = None,
     velocity_limits: Sequence[float] | None = None,
     estimate_all: bool = False,
@@ -144,8 +143,8 @@ def load_robot(
     description = resolve_robot(robot, search_dirs)
     if lock is not None and not isinstance(lock, Mapping):
         lock = {str(name): None for name in lock}
-    if friction is not None and not isinstance(friction, FrictionOverride):
-        friction = friction_override_from_mapping(friction, "friction", "<override>")
+    if friction is not None and not isinstance(friction, FrictionConfig):
+        friction = friction_from_mapping(friction)
     description = description.with_overrides(
         task_frame=task_frame,
         task_offset=None if task_offset is None else tuple(task_offset),

@@ -355,3 +355,20 @@ def robot_file_from_document(document: YamlDocument) -> RobotFile:
     robot_file = ROBOT_FILE.check(data, ctx, ())
     ctx.raise_problems()
     return robot_file
+
+
+FRICTION = Section(FrictionConfig)
+"""The checker of a friction override."""
+
+
+def friction_from_mapping(value: Mapping[str, Any] | None) -> FrictionConfig:
+    """A friction override given in Python as ``{viscous, coulomb, coulomb_smoothing}``,
+    checked like the robot file's ``friction`` section.
+
+    Raises:
+        ConfigError: Listing every problem (``friction.viscous[1]: must be ...``).
+    """
+    ctx = Context(None)
+    friction = FRICTION.check(value, ctx, ("friction",))
+    ctx.raise_problems()
+    return friction
