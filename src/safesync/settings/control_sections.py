@@ -33,6 +33,7 @@ from safesync.settings.engine import (
     ok,
 )
 from safesync.settings.human_sections import same_lengths
+from safesync.settings.markers import UNSET
 from safesync.settings.rules import FINITE, NON_NEGATIVE, POSITIVE, NumberRule, format_number
 from safesync.settings.variants import PREDICTION_METHODS, VARIANTS
 from safesync.settings.yaml_source import KeyPath
@@ -178,13 +179,13 @@ class ControllerConfig(Validated):
         "alpha": "sigma",
     }
     SECTION_CHECKS = (check_gains,)
-    k_r: Annotated[float | str, _gain(rules.K_R)] = None  # type: ignore[assignment]
-    k_phi: Annotated[float | str, _gain(rules.K_PHI)] = None  # type: ignore[assignment]
-    k1: Annotated[float | str, _gain(rules.K1)] = None  # type: ignore[assignment]
-    k_icl: Annotated[float | str, _gain(rules.K_ICL)] = None  # type: ignore[assignment]
-    gamma_kinematic: Annotated[Gain | str, _diagonal_gain(rules.GAMMA)] = None  # type: ignore[assignment]
-    gamma_dynamic: Annotated[Gain | str, _diagonal_gain(rules.GAMMA)] = None  # type: ignore[assignment]
-    sigma: Annotated[float | str, _gain(rules.SIGMA)] = None  # type: ignore[assignment]
+    k_r: Annotated[float | str, _gain(rules.K_R)] = UNSET
+    k_phi: Annotated[float | str, _gain(rules.K_PHI)] = UNSET
+    k1: Annotated[float | str, _gain(rules.K1)] = UNSET
+    k_icl: Annotated[float | str, _gain(rules.K_ICL)] = UNSET
+    gamma_kinematic: Annotated[Gain | str, _diagonal_gain(rules.GAMMA)] = UNSET
+    gamma_dynamic: Annotated[Gain | str, _diagonal_gain(rules.GAMMA)] = UNSET
+    sigma: Annotated[float | str, _gain(rules.SIGMA)] = UNSET
     inverse: Annotated[InverseConfig, Section(InverseConfig)] = InverseConfig()
     qddot_r: Annotated[
         Literal["analytic", "finite_difference"], Choice(rules.REFERENCE_ACCELERATIONS)
@@ -293,7 +294,7 @@ class BoundsConfig(Validated):
         Vector_,
         Nullable(Vector(Number(rules.BOUND))),
         DumpWith(lambda b: None if b.human is not None else list(b.k_m)),
-    ] = None  # type: ignore[assignment]
+    ] = UNSET
 
     @property
     def k_h(self) -> Vector_ | None:
@@ -359,8 +360,8 @@ class InitialConfig(Validated):
     ik_seed: Annotated[Vector_ | None, Nullable(Vector())] = None
     q: Annotated[Vector_ | None, Nullable(Vector())] = None
     qdot: Annotated[Vector_ | None, Nullable(Vector())] = None
-    zeta_j: Annotated[InitialVector_, Nullable(InitialVector())] = None  # type: ignore[assignment]
-    zeta_y: Annotated[InitialVector_, Nullable(InitialVector())] = None  # type: ignore[assignment]
+    zeta_j: Annotated[InitialVector_, Nullable(InitialVector())] = UNSET
+    zeta_y: Annotated[InitialVector_, Nullable(InitialVector())] = UNSET
     zeta_y_convention: Annotated[
         Literal["base", "paper_2link"], Choice(("base", "paper_2link"))
     ] = "base"

@@ -31,3 +31,9 @@ REQUIRED: Any = object()
 def ok(*values: Any) -> bool:
     """True when no value is :data:`INVALID`."""
     return all(v is not INVALID for v in values)
+
+
+UNSET: Any = None
+"""The default of a key that its section's cross check fills in when it is not given (a gain
+under ``gains: auto``, ``bounds.k_m`` from ``human`` and ``robot``, an initial estimate left to
+the model): None, typed so that the field keeps the type of its resolved value."""
