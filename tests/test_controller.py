@@ -120,12 +120,13 @@ def reference_step(robot, settings_, zeta_j, zeta_y, q, qdot, p, human, fd_step=
     layer is tested elsewhere); the inverse is ``np.linalg.inv`` (no damping), and d/dt J-hat is
     a central finite difference along (q + s qdot, zeta_j + s zeta_j_rate).
     """
-    g = settings_.gains
+    g = settings_.controller
+    gamma_kinematic, gamma_dynamic = np.asarray(g.gamma_kinematic), np.asarray(g.gamma_dynamic)
     k = settings_.bounds
     e = human.position - p  # eq. (pos_coord_err_T)
     phi = 1.0 / (k**2 - e**2)  # eq. (phi)
     W_j = robot.kinematic.regressor(q, qdot)
-    zeta_j_rate = g.gamma_kinematic * (-(W_j.T @ (phi * e)))  # eq. (ICLUpdateLaw), empty stack
+    zeta_j_rate = gamma_kinematic * (-(W_j.T @ (phi * e)))  # eq. (ICLUpdateLaw), empty stack
     J = robot.kinematic.jacobian(q, zeta_j)
     J_dot = (
         robot.kinematic.jacobian(q + fd_step * qdot, zeta_j + fd_step * zeta_j_rate)
@@ -141,7 +142,7 @@ def reference_step(robot, settings_, zeta_j, zeta_y, q, qdot, p, human, fd_step=
     eta = qdot_r - qdot
     W_y = robot.dynamic.regressor(q, qdot, qdot_r, qddot_r)
     tau = W_y @ zeta_y + g.k_r * eta + g.k_phi * J.T @ (phi * e)  # eq. (robot_input)
-    zeta_y_rate = g.gamma_dynamic * (W_y.T @ eta - g.sigma * zeta_y)  # eq. (zeta_y_update)
+    zeta_y_rate = gamma_dynamic * (W_y.T @ eta - g.sigma * zeta_y)  # eq. (zeta_y_update)
     return dict(
         e=e, phi=phi, J=J, qdot_r=qdot_r, qddot_r=qddot_r, eta=eta, tau=tau,
         zeta_j_rate=zeta_j_rate, zeta_y_rate=zeta_y_rate,
@@ -362,10 +363,10 @@ def test_reference_acceleration_against_finite_differences(robots, key):
     d = out.diagnostics
     assert (d.damping_squared > 0.0) == damped  # precondition: the intended zone
     k = case["bounds"]
-    g = s_.gains
+    g = s_.controller
     W_j = robot.kinematic.regressor(q0, qdot)
     e0 = trajectory.sample(0.0).position - p0
-    zeta_rate = g.gamma_kinematic * (-(W_j.T @ (e0 / (k**2 - e0**2))))
+    zeta_rate = np.asarray(g.gamma_kinematic) * (-(W_j.T @ (e0 / (k**2 - e0**2))))
     np.testing.assert_allclose(d.zeta_j_rate, zeta_rate, rtol=1e-12, atol=1e-15)
 
     def qdot_r(s):
