@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from safesync import __version__
+from safesync.version import __version__
 from safesync.cli import app
 from safesync.cli.progress import ProgressBar
 from safesync.shipped import shipped_experiments, shipped_robots

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from safesync import setting_rules as rules
+from safesync import sweep_rules
 from safesync.assembly.variants import PREDICTION_METHODS, VARIANTS
 from safesync.exceptions import ConfigError
 from safesync.experiment.yaml_source import (
@@ -2228,6 +2229,10 @@ class _GridValues(_Checker):
             if spec is INVALID:
                 return INVALID
             start, stop, num = spec["start"], spec["stop"], spec["num"]
+            problem = sweep_rules.linspace_problem(start, stop, num)  # before a value is made
+            if problem is not None:
+                ctx.report(path, problem)
+                return INVALID
             if num == 1:
                 return (start,)
             return tuple(start + (stop - start) * i / (num - 1) for i in range(num))
@@ -2238,7 +2243,10 @@ class _GridValues(_Checker):
                 f"{_describe(value)}",
             )
             return INVALID
-        return tuple(value)
+        problems = sweep_rules.grid_values_problems(value)
+        for problem in problems:
+            ctx.report(path, problem)
+        return INVALID if problems else tuple(value)
 
     def dump(self, value: Any) -> Any:
         return [list(v) if isinstance(v, tuple) else v for v in value]
@@ -2279,14 +2287,11 @@ class _Distribution(_Checker):
         distribution = section.check(value, ctx, path)
         if distribution is INVALID:
             return INVALID
-        low, high = distribution.low, distribution.high
-        if not high > low:
-            ctx.report(
-                path, f"high must be > low, got low {_fmt_number(low)}, high {_fmt_number(high)}"
-            )
-            return INVALID
-        if distribution.log and not low > 0:
-            ctx.report(path, f"a log-uniform range needs low > 0, got {_fmt_number(low)}")
+        problem = sweep_rules.distribution_problem(
+            distribution.low, distribution.high, distribution.log
+        )
+        if problem is not None:
+            ctx.report(path, problem)
             return INVALID
         return distribution
 
@@ -2328,6 +2333,12 @@ def _check_sweep(values: dict, raw: Mapping, ctx: _Context, path: KeyPath) -> No
         if seeds is not None and "seed" in (*grid, *random):
             ctx.report((*path, "seeds"), "cannot be used when 'seed' itself is swept")
             values["seeds"] = INVALID
+    if _ok(grid, random, samples, seeds):  # before any point is made (10^9 used to hang)
+        lengths = {key: len(grid_values) for key, grid_values in grid.items()}
+        problem = sweep_rules.count_problem(lengths, samples if random else None, seeds)
+        if problem is not None:
+            ctx.report(path, problem)
+            values["grid"] = INVALID
 
 
 _SWEEP = _Section(

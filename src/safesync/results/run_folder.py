@@ -340,31 +340,35 @@ def _remove_listed(folder: Path) -> None:
         (folder / MANIFEST_NAME).unlink()
 
 
-def check_output_location(path: Path) -> None:
+def check_output_location(path: Path, what: str = "run folder") -> None:
     """Refuses an output folder that cannot be created or written, without creating anything.
 
     Checks that ``path`` is a folder or does not exist, that no component above it is a file,
     and that the deepest existing folder is writable. Cheap: call it before the expensive part
     of a run, so a bad ``--out`` is refused in a second.
 
+    Args:
+        path: The folder.
+        what: What the folder is, in the message (``run folder``, ``sweep folder``).
+
     Raises:
         OutputPathError: Naming the path and the problem.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise OutputPathError(f"run folder {path} is a file, not a folder; choose another --out")
+        raise OutputPathError(f"{what} {path} is a file, not a folder; choose another --out")
     existing = path
     while not existing.exists():
         if existing.is_symlink():
-            raise OutputPathError(f"run folder {path}: {existing} is a broken symbolic link")
+            raise OutputPathError(f"{what} {path}: {existing} is a broken symbolic link")
         existing = existing.parent
     if not existing.is_dir():
         raise OutputPathError(
-            f"run folder {path} cannot be created: {existing} is a file, not a folder"
+            f"{what} {path} cannot be created: {existing} is a file, not a folder"
         )
     if not os.access(existing, os.W_OK | os.X_OK):
-        what = "read-only" if _read_only_filesystem(existing) else "not writable"
-        raise OutputPathError(f"run folder {path} cannot be written: {existing} is {what}")
+        kind = "read-only" if _read_only_filesystem(existing) else "not writable"
+        raise OutputPathError(f"{what} {path} cannot be written: {existing} is {kind}")
 
 
 def _read_only_filesystem(path: Path) -> bool:
