@@ -51,7 +51,9 @@ def _number_text(value: float) -> str:
 
 def _shown(value: float) -> str:
     """``25`` for an integral number, else ``repr(float(value))`` (as the schema shows them)."""
-    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else repr(float(value))
+    return (
+        str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else repr(float(value))
+    )
 
 
 def _count_text(count: int) -> str:
@@ -114,7 +116,9 @@ def grid_values_problems(values: Sequence[object]) -> list[str]:
     return problems
 
 
-def linspace_problem(start: object, stop: object, num: object, limit: int = MAX_SWEEP_RUNS) -> str | None:  # fmt: skip
+def linspace_problem(
+    start: object, stop: object, num: object, limit: int = MAX_SWEEP_RUNS
+) -> str | None:
     """``{start, stop, num}`` that cannot be a grid: ends that are not finite numbers, ``num``
     not a whole number in 1..``limit``. Checked before any value is made."""
     problem = _end_problem("start", start) or _end_problem("stop", stop)
@@ -223,5 +227,7 @@ def scheduler_address_problem(address: object) -> str | None:
     if not port:
         return f"{address!r} has no port ({_EXAMPLE_ADDRESS})"
     if not port.isdigit() or not 1 <= int(port) <= 65535:
-        return f"{address!r}: the port must be a number in 1..65535, got {port!r} ({_EXAMPLE_ADDRESS})"  # fmt: skip
+        return (
+            f"{address!r}: the port must be a number in 1..65535, got {port!r} ({_EXAMPLE_ADDRESS})"
+        )
     return None

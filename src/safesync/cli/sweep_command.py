@@ -9,9 +9,11 @@ Many runs of one experiment: the Cartesian product of the ``--grid`` values, tim
 figures per metric. The same command on the same ``--out`` resumes: only the runs without a
 row are made.
 
-Exit status: 0 when every run completed, 1 when some run faulted or raised (each is a row with
-its fault), 2 on invalid input (nothing is run; also a folder held by another live sweep or an
-unreachable scheduler), 3 when a file could not be written, 128 + the signal number when
+Exit status: 0 when every run completed (or every row was there already: "N of N rows done,
+nothing to run"), 1 when some run made now faulted or raised (each is a row with its fault), 2 on
+invalid input (nothing is run: a bad flag, a NaN in a grid, more than 10^6 runs, an ``--out`` that
+is a file, under a file, read-only, or a folder safesync sweep did not make that is not empty, a
+folder held by another live sweep, an unreachable scheduler), 3 when a file could not be written, 128 + the signal number when
 interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP; finished rows are kept).
 """
 
@@ -127,13 +129,16 @@ def sweep_section(args: argparse.Namespace) -> dict[str, Any]:
 def execute(args: argparse.Namespace) -> int:
     """Runs the sweep; prints the folder, the counts and the table's path."""
     from safesync.cli.sweep_progress import SweepProgress
-    from safesync.sweep.runner import SweepSpec, run_sweep
+    from safesync.sweep.runner import SweepSpec, check_run_options, run_sweep
+    from safesync.sweep.sweep_folder import check_sweep_folder
 
+    # The cheap checks first: a bad flag or --out is refused before the config is expanded.
+    check_run_options(args.engine, args.workers, args.scheduler, args.threads)
+    if args.out is not None:
+        check_sweep_folder(args.out)
     spec = SweepSpec.from_file(args.config, args.overrides, sweep_section(args))
     out = args.out if args.out is not None else Path("sweeps") / spec.base.name
-    log.info(
-        "sweep of %d runs over %s into %s", len(spec.points), ", ".join(spec.keys) or "no key", out
-    )
+    log.info("sweep of %d runs over %s into %s", spec.count, ", ".join(spec.keys) or "no key", out)
     progress = None if args.quiet else SweepProgress()
     try:
         result = run_sweep(
@@ -151,6 +156,12 @@ def execute(args: argparse.Namespace) -> int:
         if progress is not None:
             progress.close()
     print(f"sweep folder: {result.folder}")
+    if result.made == 0:
+        rows = len(result.table)
+        failed = f" ({result.failed} did not complete)" if result.failed else ""
+        print(f"{rows} of {rows} rows done, nothing to run{failed}")
+        print(f"table: {result.folder / 'results.parquet'} (and results.csv)")
+        return 0
     print(
         f"runs: {len(result.table)} ({result.made} made now, {result.skipped} found finished), "
         f"{result.failed} did not complete"

@@ -21,13 +21,14 @@ from __future__ import annotations
 import abc
 import collections
 import concurrent.futures as cf
+import itertools
 import multiprocessing
 import os
 import signal
 import sys
 import time
 import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 from safesync.exceptions import InputError, SweepError, WorkerLost
 from safesync.experiment.interruption import RunInterrupted
@@ -110,10 +111,51 @@ class SerialEngine(Engine):
         return self._running
 
 
-def _ignore_interrupts() -> None:
-    """Worker initializer: Ctrl-C reaches the whole process group; the parent alone acts on it
-    (it stops the workers), so a worker never turns it into a half-finished result."""
+#: Seconds between a worker's looks at whether the sweep's main process is still there.
+PARENT_POLL_SECONDS = 0.5
+
+#: Seconds a worker whose sweep is gone gives its run to write what it recorded (it sent
+#: itself SIGTERM) before it exits.
+PARENT_GONE_GRACE_SECONDS = 5.0
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - another user's process now has the pid
+        return True
+    return True
+
+
+def watch_parent(main_pid: int, poll_seconds: float = PARENT_POLL_SECONDS) -> None:
+    """Ends this worker soon after the sweep's main process is gone (killed with SIGKILL, so it
+    could stop no one): its parent (the fork server, which exits with the main process)
+    changes, or the main process no longer exists. The worker sends itself SIGTERM, so a run
+    in progress turns it into an interruption and writes what it recorded (the resumed
+    sweep makes it again), and exits after :data:`PARENT_GONE_GRACE_SECONDS` at the latest.
+    Runs in a daemon thread of the worker."""
+    parent = os.getppid()
+    while True:
+        time.sleep(poll_seconds)
+        if os.getppid() != parent or not _process_exists(main_pid):
+            break
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(PARENT_GONE_GRACE_SECONDS)
+    os._exit(128 + signal.SIGTERM)
+
+
+def _start_worker(main_pid: int) -> None:
+    """Worker initializer. Ctrl-C reaches the whole process group; the parent alone acts on it
+    (it stops the workers), so a worker never turns it into a half-finished result. A watchdog
+    thread ends the worker when the sweep's main process is gone (:func:`watch_parent`)."""
+    import threading
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(
+        target=watch_parent, args=(main_pid,), name="safesync-parent-watch", daemon=True
+    ).start()
 
 
 def worker_pool(workers: int, preload: Sequence[str]) -> cf.ProcessPoolExecutor:
@@ -136,7 +178,9 @@ def worker_pool(workers: int, preload: Sequence[str]) -> cf.ProcessPoolExecutor:
             )
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(list(preload))
-    return cf.ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts)
+    return cf.ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_start_worker, initargs=(os.getpid(),)
+    )
 
 
 #: Seconds the workers of a stopped pool have, together, to end after SIGTERM before SIGKILL.
@@ -182,6 +226,34 @@ def running_processes(processes: Sequence, wait_seconds: float = 0.0) -> list:
     return running
 
 
+class _Queue:
+    """Tasks to hand out: those put back (a retry) first, then the next of a lazy stream."""
+
+    def __init__(self, tasks: Iterable[RunTask]) -> None:
+        self._stream = iter(tasks)
+        self._back: collections.deque[RunTask] = collections.deque()
+        self._peeked: RunTask | None = None
+
+    def append(self, task: RunTask) -> None:
+        """Puts a task back, to be handed out before the stream's next."""
+        self._back.append(task)
+
+    def next(self) -> RunTask | None:
+        """The next task, or None when there is none left."""
+        if self._back:
+            return self._back.popleft()
+        if self._peeked is not None:
+            task, self._peeked = self._peeked, None
+            return task
+        return next(self._stream, None)
+
+    def __bool__(self) -> bool:
+        if self._back or self._peeked is not None:
+            return True
+        self._peeked = next(self._stream, None)
+        return self._peeked is not None
+
+
 class ProcessEngine(Engine):
     """A pool of ``workers`` local processes, forked from a fork server (not from this process).
 
@@ -204,8 +276,8 @@ class ProcessEngine(Engine):
     def running(self) -> int:
         return len(self._in_flight)
 
-    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
-        queue = collections.deque(tasks)
+    def run(self, tasks: Iterable[RunTask]) -> Iterator[RunRecord]:
+        queue = _Queue(tasks)  # taken from lazily: a task is made when a worker is free
         suspects: collections.deque[RunTask] = collections.deque()  # in flight at a death
         losses: collections.Counter[str] = collections.Counter()
         self._pool = self._new_pool()
@@ -220,9 +292,10 @@ class ProcessEngine(Engine):
                     in_flight[self._pool.submit(execute_task, task)] = task
                     solo = True
             else:
-                while queue and len(in_flight) < self.workers:
-                    task = queue.popleft()
+                while len(in_flight) < self.workers and (task := queue.next()) is not None:
                     in_flight[self._pool.submit(execute_task, task)] = task
+            if not in_flight:  # the tasks ran out while only suspects were awaited
+                continue
             done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
             records = []
             broken = False
@@ -316,7 +389,18 @@ class BatchedEngine(Engine):
     def running(self) -> int:
         return self._running + (self._pool.running if self._pool is not None else 0)
 
-    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+    #: Tasks grouped into batches at a time (times the workers and the batch size): a large
+    #: sweep streams through in windows, so its first rows come after one window, not after
+    #: every task of the sweep has been made and grouped.
+    WINDOW_BATCHES = 8
+
+    def run(self, tasks: Iterable[RunTask]) -> Iterator[RunRecord]:
+        window = self.WINDOW_BATCHES * self.workers * self.batch_size
+        stream = iter(tasks)
+        while chunk := list(itertools.islice(stream, window)):
+            yield from self._run_window(chunk)
+
+    def _run_window(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
         from safesync.preflight.resources import available_memory_bytes
         from safesync.sweep.batching import batch_capacity, batch_key
         from safesync.sweep.tasks import load_task_config
@@ -452,24 +536,38 @@ class DaskEngine(Engine):
     def running(self) -> int:
         return min(self.workers, self._remaining)
 
-    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+    #: Tasks submitted ahead per worker of the cluster (the rest of a stream waits its turn).
+    AHEAD_PER_WORKER = 4
+
+    def run(self, tasks: Iterable[RunTask]) -> Iterator[RunRecord]:
         from distributed import KilledWorker, as_completed
 
         token = uuid.uuid4().hex[:8]
         by_key = {}
-        for task in tasks:
-            future = self._client.submit(execute_task, task, key=f"safesync-run-{task.key}-{token}")
-            by_key[future.key] = task
-            self._futures.append(future)
-        self._remaining = len(self._futures)
-        for future in as_completed(self._futures):
-            task = by_key[future.key]
+        stream = iter(tasks)
+        completed = as_completed()
+
+        def submit(count: int) -> None:
+            for task in itertools.islice(stream, count):
+                future = self._client.submit(
+                    execute_task, task, key=f"safesync-run-{task.key}-{token}"
+                )
+                by_key[future.key] = task
+                self._futures.append(future)
+                completed.add(future)
+                self._remaining += 1
+
+        submit(self.AHEAD_PER_WORKER * self.workers)
+        for future in completed:
+            task = by_key.pop(future.key)
             try:
                 record = future.result()
             except KilledWorker as exc:
                 record = _lost_record(task, f"repeatedly ({exc})")
             future.release()
+            self._futures.remove(future)
             self._remaining -= 1
+            submit(1)
             yield record
         self._futures = []
 
