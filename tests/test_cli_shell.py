@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from safesync.version import __version__
 from safesync.cli import app
 from safesync.cli.progress import ProgressBar
 from safesync.shipped import shipped_experiments, shipped_robots
+from safesync.version import __version__
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("pinocchio", "numba", "matplotlib", "numpy", "scipy")

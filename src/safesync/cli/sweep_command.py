@@ -13,8 +13,9 @@ Exit status: 0 when every run completed (or every row was there already: "N of N
 nothing to run"), 1 when some run made now faulted or raised (each is a row with its fault), 2 on
 invalid input (nothing is run: a bad flag, a NaN in a grid, more than 10^6 runs, an ``--out`` that
 is a file, under a file, read-only, or a folder safesync sweep did not make that is not empty, a
-folder held by another live sweep, an unreachable scheduler), 3 when a file could not be written, 128 + the signal number when
-interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP; finished rows are kept).
+folder held by another live sweep, an unreachable scheduler), 3 when a file could not be
+written, 128 + the signal number when interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP;
+finished rows are kept).
 """
 
 from __future__ import annotations
