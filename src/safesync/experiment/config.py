@@ -2421,6 +2421,9 @@ def _apply_overrides(data: Any, overrides: Sequence[str], ctx: _Context) -> Any:
                 index, f"--set {text}: expected key.path=value (e.g. controller.k_r=0.5)"
             )
             continue
+        if len(segments) > 3 and segments[0] == "sweep" and segments[1] in ("grid", "random"):
+            # a swept key is itself dotted: --set sweep.grid.delay.T=[0, 0.5] names 'delay.T'
+            segments = [*segments[:2], ".".join(segments[2:])]
         try:
             value = load_yaml_string(value_text, name=f"--set {text}").data
         except ConfigError as exc:
