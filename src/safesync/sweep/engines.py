@@ -73,8 +73,9 @@ class Engine(abc.ABC):
     returns_files: bool = False
 
     @abc.abstractmethod
-    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
-        """Yields one record per task, as the runs finish."""
+    def run(self, tasks: Iterable[RunTask]) -> Iterator[RunRecord]:
+        """Yields one record per task, as the runs finish (``tasks`` may be a lazy stream: an
+        engine takes a task when it can start it)."""
 
     @property
     def running(self) -> int:
@@ -97,7 +98,7 @@ class SerialEngine(Engine):
     def __init__(self) -> None:
         self._running = 0
 
-    def run(self, tasks: Sequence[RunTask]) -> Iterator[RunRecord]:
+    def run(self, tasks: Iterable[RunTask]) -> Iterator[RunRecord]:
         for task in tasks:
             self._running = 1
             record = execute_task(task)

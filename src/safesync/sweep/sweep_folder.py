@@ -22,6 +22,7 @@ import logging
 import os
 import stat
 from pathlib import Path
+from typing import Any
 
 from safesync.exceptions import OutputPathError
 from safesync.results.run_folder import LOCK_NAME, MANIFEST_NAME, check_output_location, write_json
@@ -113,7 +114,7 @@ def _aside(path: Path) -> Path:
     raise OutputPathError(f"{path}: too many damaged copies beside it; remove some")
 
 
-def finished_row(run_dir: Path, key: str) -> dict | None:
+def finished_row(run_dir: Path, key: str) -> dict[str, Any] | None:
     """The row of a finished run in ``run_dir`` (see the module docstring), else None."""
     facts = read_row(run_dir, key)
     if facts is None:
