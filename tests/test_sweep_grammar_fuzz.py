@@ -7,6 +7,7 @@ doors agree (``--grid``, ``--set sweep.grid...`` and the API give one answer for
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
@@ -123,7 +124,11 @@ def test_a_scheduler_address_is_accepted_only_with_a_port_in_range(address):
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     values=st.lists(
-        st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-3, 3)),
+        st.one_of(
+            st.floats(allow_nan=True, allow_infinity=True),
+            st.sampled_from([math.nan, math.inf, -math.inf]),
+            st.integers(-3, 3),
+        ),
         min_size=1,
         max_size=4,
     )
@@ -141,8 +146,11 @@ def test_the_grid_doors_agree_on_every_value(values):
             door()
             answers.append(None)
         except ConfigError as exc:
-            answers.append(str(exc).rsplit("sweep.grid.delay.T", 1)[1])
+            problem = re.search(r"(\[\d+\])+: .*$", str(exc))  # the problem, not the door
+            answers.append(str(exc) if problem is None else problem.group(0))
     assert answers[0] == answers[1] == answers[2], (values, answers)
+    finite = all(math.isfinite(v) for v in values)
+    assert (answers[0] is None) == finite, (values, answers)
 
 
 def _yaml(value: float | int) -> str:

@@ -131,6 +131,11 @@ def linspace_problem(
             f"num: {_count_text(num)} values is more than the {_count_text(limit)} runs one "
             "sweep may hold"
         )
+    if _is_number(start) and _is_number(stop) and not math.isfinite((stop - start) * (num - 1)):
+        # the values are start + (stop - start) * i / (num - 1): this product must be finite
+        return (
+            f"start {_shown(start)} and stop {_shown(stop)} are too far apart: the values overflow"
+        )
     return None
 
 
