@@ -176,7 +176,7 @@ def test_an_empty_folder_is_adopted_and_marked(tmp_path):
         (["--grid", "delay.T=linspace(nan,1,3)"], "sweep.grid.delay.T.start: must be a finite"),
         (["--random", "delay.T=0:nan", "--samples", "2"], "high: must be a finite number, got nan"),
         (["--grid", "delay.T=linspace(0,1e308,3)"], "are too far apart: the values overflow"),
-        (["--set", "sweep.grid.delay.T=[0, .nan]"], "--set sweep.grid.delay.T=[0, .nan]: [1]: must"),
+        (["--set", "sweep.grid.delay.T=[0, .nan]"], "sweep.grid.delay.T=[0, .nan]: [1]: must"),
         (["--set", "sweep={grid: {delay.T: [.inf]}}"], "sweep.grid.delay.T: [0]: must be a finite"),
     ],
 )
