@@ -13,6 +13,8 @@ never read them).
 
 from __future__ import annotations
 
+import copy
+import functools
 import hashlib
 import os
 import shutil
@@ -61,15 +63,34 @@ def _robot_paths(config: ExperimentConfig) -> dict[str, Path]:
     }
 
 
+def _content_key(path: Path) -> tuple[str, str]:
+    """A robot file's path and the SHA-256 of its bytes: the key of the parse caches below.
+    Reading and hashing a small file costs microseconds; parsing its YAML a millisecond or
+    more, and a sweep asks for the same robot file once per point (10^6 times for a
+    10^6-point grid). Keyed by content, an edited file is parsed again however soon."""
+    return str(path), hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@functools.lru_cache(maxsize=64)
+def _urdf_of(key: tuple[str, str]) -> str | None:
+    description = load_robot_file(Path(key[0]))
+    return str(description.source) if description.source_kind == "urdf" else None
+
+
+@functools.lru_cache(maxsize=64)
+def _robot_file_yaml(key: tuple[str, str]) -> Any:
+    return yaml.safe_load(Path(key[0]).read_text())
+
+
 def config_files(config: ExperimentConfig) -> list[ConfigFile]:
     """The files ``config`` reads, in a fixed order (none for an example-robot-data robot)."""
     files = []
     for key, path in _robot_paths(config).items():
         files.append(ConfigFile(key, path))
         if path.suffix.lower() in (".yaml", ".yml"):
-            description = load_robot_file(path)
-            if description.source_kind == "urdf":
-                files.append(ConfigFile(f"{key}:urdf", Path(description.source)))
+            urdf = _urdf_of(_content_key(path))
+            if urdf is not None:
+                files.append(ConfigFile(f"{key}:urdf", Path(urdf)))
     if config.human.source == "recorded":
         files.append(ConfigFile("human.path", config.human.file_path))
     return files
@@ -77,7 +98,7 @@ def config_files(config: ExperimentConfig) -> list[ConfigFile]:
 
 def robot_file_data(path: Path, urdf_name: object) -> dict[str, Any]:
     """A robot file's data with its ``urdf`` entry replaced by ``urdf_name``."""
-    description = yaml.safe_load(path.read_text())
+    description = copy.deepcopy(_robot_file_yaml(_content_key(path)))
     if "urdf" in description:
         description["urdf"] = urdf_name
     return description
