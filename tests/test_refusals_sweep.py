@@ -79,11 +79,17 @@ def rows(folder: Path) -> set[str]:
     return {p.parent.name for p in folder.glob("runs/*/row.json")}
 
 
-def wait_for_rows(folder: Path, count: int, process: subprocess.Popen, timeout: float = 240):
+def wait_for_rows(folder: Path, count: int, process: subprocess.Popen, timeout: float = 900):
+    """Waits for ``count`` rows (a liveness bound, not a speed test: a loaded 2-core machine
+    makes the first rows of these sweeps in minutes); on failure the sweep's process group is
+    killed, so no sweep outlives its test."""
     deadline = time.monotonic() + timeout
     while len(rows(folder)) < count:
-        assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "the sweep made no row"
+        if process.poll() is not None or time.monotonic() > deadline:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)
+            stdout, stderr = process.communicate()
+            pytest.fail(f"the sweep made no row (exit {process.returncode}): {stdout}{stderr}")
         time.sleep(0.02)
 
 
@@ -357,7 +363,7 @@ GRID = ["--grid", "delay.T=0,0.1,0.2,0.3,0.4,0.5", "--seeds", "2", "--set",
         "simulation.duration=1.5", "--no-figures"]  # fmt: skip
 
 
-@pytest.mark.parametrize("engine", ["process", "batched"])
+@pytest.mark.parametrize("engine", ["process"])  # batched: test_sweep_batched's interrupted test
 def test_after_sigterm_the_resume_gives_the_full_table(tmp_path, engine):
     out = tmp_path / "sweep"
     process = start(["sweep", str(PLANAR), *GRID, "--engine", engine, "--workers", "2",
@@ -408,7 +414,7 @@ def test_workers_end_when_the_main_process_is_killed(tmp_path):
                      "--out", str(out)])  # fmt: skip
     wait_for_rows(out, 1, process)
     descendants = _children(process.pid)
-    assert len(descendants) >= 3, descendants  # the fork server and its two workers
+    assert len(descendants) >= 3, descendants  # the fork server, its two workers, the tracker
     process.kill()
     process.wait()
     deadline = time.monotonic() + 60
