@@ -15,7 +15,6 @@ import pytest
 
 from safesync.assembly.assembly import assemble, build_controller
 from safesync.exceptions import BarrierViolation, InputError
-from safesync.experiment.config import load_experiment
 from safesync.human.messages import HumanMessage
 from safesync.safety.joint_safety import joint_safety
 from safesync.safety.sample_gate import GateReference, SampleGate
@@ -39,6 +38,7 @@ from safesync.safety.supervisor_states import (
     state_table_markdown,
     transition_table_markdown,
 )
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"

@@ -40,9 +40,7 @@ from safesync.assembly.assembly import (
     build_experiment_robot,
 )
 from safesync.exceptions import OutputWriteError
-from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
-from safesync.experiment.located_errors import located
 from safesync.preflight.preflight import unreachable_intervals
 from safesync.preflight.resources import (
     available_memory_bytes,
@@ -65,6 +63,8 @@ from safesync.results.series_format import (
     write_series,
 )
 from safesync.results.summary import summarize
+from safesync.settings import ExperimentConfig
+from safesync.settings.located_errors import located
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop

@@ -91,7 +91,6 @@ from safesync.control.validation import float_vector
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.records import FaultRecord
-from safesync.rules import is_real, shown
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference
@@ -120,6 +119,7 @@ from safesync.safety.supervisor_states import (
     Transition,
 )
 from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, checked_limits
+from safesync.settings.rules import is_real, shown
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
     "AGE_TOLERANCE_S",

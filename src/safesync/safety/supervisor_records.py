@@ -17,7 +17,6 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from safesync import setting_rules
 from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import StepDiagnostics
 from safesync.exceptions import BarrierViolation, RuntimeFault
@@ -26,6 +25,7 @@ from safesync.records import FaultRecord
 from safesync.safety.sample_gate import GateReference, ReceiveReport
 from safesync.safety.supervisor_states import Mode, State, Transition
 from safesync.safety.torque_guard import GuardedTorque
+from safesync.settings import setting_rules
 
 #: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
 DEFAULT_AGE_MARGIN_S = 0.2
@@ -53,6 +53,23 @@ class BarrierMarginFault(BarrierViolation):
 
 class JointSpeedFault(SupervisorFault):
     """A joint's speed, predicted one margin horizon ahead, exceeds its velocity limit."""
+
+
+def _check_safety_settings(settings: SafetySettings) -> None:
+    """The rules of :class:`~safesync.safety.supervisor.SafetySettings`."""
+    s = settings
+    setting_rules.MAX_HOLD.check(s.max_hold, "safety.max_hold")
+    if s.max_age_s is not None:
+        setting_rules.MAX_AGE.check(s.max_age_s, "safety.max_age_s")
+    if s.torque_limits is not None:
+        setting_rules.check_scalar_or_each(
+            setting_rules.TORQUE_LIMIT, s.torque_limits, "safety.torque_limits"
+        )
+    if s.torque_rate_limit is not None:
+        setting_rules.TORQUE_RATE_LIMIT.check(s.torque_rate_limit, "safety.torque_rate_limit")
+    setting_rules.BARRIER_MARGIN_STOP.check(s.barrier_margin_stop, "safety.barrier_margin_stop")
+    setting_rules.check_scalar_or_each(setting_rules.STOP_GAIN, s.stop_kp, "safety.stop_kp")
+    setting_rules.check_scalar_or_each(setting_rules.STOP_GAIN, s.stop_kd, "safety.stop_kd")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +106,7 @@ class SafetySettings:
     zeta_y_box: ParameterBox | None = None
 
     def __post_init__(self) -> None:
-        setting_rules.check_safety_settings(self)
+        _check_safety_settings(self)
 
     def resolved_max_age_s(self, delay_s: float) -> float:
         """``max_age_s``, or T + 0.2 s when not given."""

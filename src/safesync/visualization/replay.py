@@ -172,8 +172,8 @@ def load_replay(
         InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
     """
     from safesync.assembly.assembly import build_robot
-    from safesync.experiment.config import load_experiment
     from safesync.results.series_format import load_run
+    from safesync.settings import load_experiment
 
     for key, value in (("frame rate", frame_rate), ("speed", speed)):
         if not (np.isfinite(value) and value > 0):
