@@ -6,13 +6,30 @@ Runs every study of ``configs/studies/`` and regenerates ``docs/results.md``, it
 ``safesync sweep``'s engine (``--engine``, ``--workers``); a report run again resumes, making
 only the runs that are missing.
 
-Exit status: 0 when the page was written, 2 on invalid input (a bad study file).
+Every study file, the page's needs from them and every run's config are checked before the
+first run. Exit status: 0 when the page was written, 2 on invalid input (a bad study file or
+folder, a study the page cannot be made from, a bad flag; nothing was run or written), 128 +
+the signal number when interrupted (130 SIGINT, 143 SIGTERM, 129 SIGHUP: the finished runs are
+kept, the table and the page are not rewritten, the same command again makes only the missing
+runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+
+def worker_count(text: str) -> int:
+    """``--workers``: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"a whole number >= 1, got {text!r}")
+    return value
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "share a robot and a time base, the others on a process pool)",
     )
     parser.add_argument(
-        "--workers", type=int, default=None, help="local worker processes (default: all cores)"
+        "--workers", type=worker_count, default=None,
+        help="local worker processes, >= 1 (default: all cores)",
     )
 
 
@@ -43,6 +61,8 @@ def execute(args: argparse.Namespace) -> int:
     """Generates the report and prints where it went."""
     import functools
 
+    from safesync.exceptions import SweepInterrupted
+    from safesync.experiment.interruption import InterruptionGuard
     from safesync.report.document import generate_report
     from safesync.report.studies import run_study_with_sweep
     from safesync.shipped import shipped_dir
@@ -52,6 +72,13 @@ def execute(args: argparse.Namespace) -> int:
     run_study = functools.partial(
         run_study_with_sweep, engine=args.engine, workers=args.workers
     )
-    outcome = generate_report(args.out, runs, studies, quick=args.quick, run_study=run_study)
+    try:
+        with InterruptionGuard():  # between the studies' sweeps too: one line, 128 + signal
+            outcome = generate_report(
+                args.out, runs, studies, quick=args.quick, run_study=run_study
+            )
+    except SweepInterrupted as exc:
+        print(f"safesync report: {exc}; the table and the page were not rewritten", file=sys.stderr)
+        return exc.exit_status
     print(f"report: {outcome.page} ({len(outcome.rows)} runs; table {outcome.table})")
     return 0

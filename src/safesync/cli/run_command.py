@@ -45,9 +45,11 @@ def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
     from safesync.experiment.config import GAIN_KEYS, load_experiment
     from safesync.experiment.failure_prediction import idle_gains_auto_findings
+    from safesync.experiment.interruption import InterruptionGuard
     from safesync.experiment.runner import run_experiment
 
-    config = load_experiment(args.config, args.overrides)
+    with InterruptionGuard():  # a signal while the config is read: one line and 128 + signal
+        config = load_experiment(args.config, args.overrides)
     progress = None if args.quiet else ProgressBar(config.name, config.simulation.control_dt)
     try:
         outcome = run_experiment(

@@ -229,7 +229,13 @@ def record_setup_interruption(
     with guard.deferred(), contextlib.suppress(OutputWriteError):
         folder.write_json(
             "summary.json",
-            {"name": config.name, "completed": False, "fault": None, "interruption": record},
+            {
+                "name": config.name,
+                "completed": False,
+                "fault": None,
+                "interruption": record,
+                "series": {"files": [], "rows": 0, "units": {}},  # stopped before the first tick
+            },
         )
 
 

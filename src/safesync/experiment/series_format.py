@@ -34,6 +34,12 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from safesync.exceptions import InputError
+from safesync.experiment.parquet_files import (
+    TIMESERIES,
+    TIMESERIES_FORMAT,
+    format_metadata,
+    read_safesync_parquet,
+)
 
 __all__ = [
     "SERIES_FILES",
@@ -167,6 +173,12 @@ def _labels(series: str, width: int, kind: Components, names: ColumnNames) -> li
     return labels
 
 
+def _as_columns(array: np.ndarray) -> np.ndarray:
+    """A (steps, ...) array as (steps, width): also for 0 steps, where ``reshape(0, -1)`` fails
+    (a run interrupted before its first sample)."""
+    return array.reshape(array.shape[0], int(np.prod(array.shape[1:], dtype=np.int64)))
+
+
 def series_table(series: Mapping[str, np.ndarray], names: ColumnNames) -> SeriesTable:
     """Flattens recorded series into named columns with units.
 
@@ -189,7 +201,7 @@ def series_table(series: Mapping[str, np.ndarray], names: ColumnNames) -> Series
             columns.append(array)
             units[key] = unit
             continue
-        flat = array.reshape(array.shape[0], -1)
+        flat = _as_columns(array)
         for i, label in enumerate(_labels(key, flat.shape[1], kind, names)):
             column = f"{key}.{label}"
             column_names.append(column)
@@ -219,7 +231,8 @@ def _arrow_table(table: SeriesTable):
         pa.field(name, pa.from_numpy_dtype(column.dtype), metadata={"unit": table.units[name]})
         for name, column in zip(table.names, table.columns, strict=True)
     ]
-    schema = pa.schema(fields, metadata={"safesync.units": json.dumps(table.units)})
+    metadata = {b"safesync.units": json.dumps(table.units).encode()}
+    schema = pa.schema(fields, metadata={**metadata, **format_metadata(TIMESERIES_FORMAT)})
     return pa.Table.from_arrays([_arrow_column(column) for column in table.columns], schema=schema)
 
 
@@ -293,41 +306,65 @@ class RunData(NamedTuple):
         return stacked[:, 0] if columns == [name] else stacked
 
 
-def _read_parquet_or_csv(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    if path.suffix == ".parquet":
-        import pyarrow.parquet as pq
+Columns = dict[str, np.ndarray]
 
-        table = pq.read_table(path)
-    else:
-        import pyarrow.csv as pc
 
-        table = pc.read_csv(path)
+def _columns_of(table) -> tuple[Columns, dict[str, str]]:
     units = {
         field.name: (field.metadata or {}).get(b"unit", b"").decode() for field in table.schema
     }
     return {name: table.column(name).to_numpy() for name in table.column_names}, units
 
 
-def _read_npz(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+def _read_parquet(path: Path, recorded: Sequence[str]) -> tuple[Columns, dict[str, str]]:
+    return _columns_of(read_safesync_parquet(path, TIMESERIES))
+
+
+def _read_csv(path: Path, recorded: Sequence[str]) -> tuple[Columns, dict[str, str]]:
+    import pyarrow.csv as pc
+
+    return _columns_of(pc.read_csv(path))
+
+
+def _read_npz(path: Path, recorded: Sequence[str]) -> tuple[Columns, dict[str, str]]:
+    """The NPZ's arrays (one per series, as recorded) as the same named columns as the Parquet
+    and CSV files: a (steps, n) series becomes n columns, named as ``summary.json`` lists them
+    (``series.units``), or ``<series>.<index>`` where the summary does not say."""
+    columns: Columns = {}
     with np.load(path) as archive:
-        return {name: archive[name] for name in archive.files}, {}
+        for key in archive.files:
+            array = archive[key]
+            if array.ndim == 1:
+                columns[key] = array
+                continue
+            flat = _as_columns(array)
+            labels = [name for name in recorded if name.startswith(f"{key}.")]
+            if len(labels) != flat.shape[1]:
+                labels = [f"{key}.{i}" for i in range(flat.shape[1])]
+            columns.update({label: flat[:, i] for i, label in enumerate(labels)})
+    return columns, {}
 
 
-def _read_columns(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+def _read_columns(folder: Path, recorded: Sequence[str]) -> tuple[Columns, dict[str, str]]:
     """The series of the first format that reads (Parquet, CSV, NPZ): a damaged file (a copy cut
-    short, a run killed while writing) falls back to the next.
+    short, a run killed while writing) or a Parquet file safesync did not write falls back to
+    the next.
+
+    Args:
+        folder: The run folder.
+        recorded: The column names ``summary.json`` lists (``series.units``), in order.
 
     Raises:
         InputError: No series file, or none that reads (each one's problem named).
     """
-    readers = (("parquet", _read_parquet_or_csv), ("csv", _read_parquet_or_csv), ("npz", _read_npz))
+    readers = (("parquet", _read_parquet), ("csv", _read_csv), ("npz", _read_npz))
     problems = []
     for ext, read in readers:
         path = folder / f"timeseries.{ext}"
         if not path.is_file():
             continue
         try:
-            return read(path)
+            return read(path, recorded)
         except Exception as error:  # pyarrow, zipfile and numpy raise their own types
             problems.append(f"{path.name}: {type(error).__name__}: {error}")
     if problems:
@@ -349,11 +386,15 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
 
     Returns:
         The series, summary, resolved config and units. Units missing from the series file
-        (a CSV) are taken from ``summary.json`` (``series.units``).
+        (a CSV, an NPZ) are taken from ``summary.json`` (``series.units``). A run interrupted
+        at its first tick has 0 or 1 rows; one whose summary says no series were written
+        (``series.files: []``: stopped in its set-up, or ``safesync sweep --summaries-only``)
+        has no columns.
 
     Raises:
         InputError: ``path`` is not a run folder, or its summary, config or every series file
-            is damaged (a damaged series file falls back to the next format).
+            is damaged (a damaged series file, or a ``timeseries.parquet`` safesync did not
+            write, falls back to the next format).
     """
     folder = Path(path)
     if folder.is_file():
@@ -367,8 +408,12 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
         raise InputError(f"{summary_path}: cannot be read as JSON (damaged?): {error}") from error
     if not isinstance(summary, dict):
         raise InputError(f"{summary_path}: expected a JSON object, got {type(summary).__name__}")
-    columns, units = _read_columns(folder)
-    recorded_units = (summary.get("series") or {}).get("units") or {}
+    recorded = summary.get("series") if isinstance(summary.get("series"), dict) else {}
+    recorded_units = recorded.get("units") if isinstance(recorded.get("units"), dict) else {}
+    if recorded.get("files") == [] and not any((folder / f).is_file() for f in SERIES_FILES):
+        columns, units = {}, {}  # written without series (stopped in its set-up, summaries only)
+    else:
+        columns, units = _read_columns(folder, list(recorded_units))
     units = {name: units.get(name) or recorded_units.get(name, "") for name in columns}
     config = None
     config_path = folder / "config.resolved.yaml"

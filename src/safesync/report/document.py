@@ -340,6 +340,69 @@ def _section_robustness(rows) -> list[str]:
     return [*lines, ""]
 
 
+FIGURE_STUDIES = ("variants_planar",)
+"""Studies whose run figures the page copies (their files must set ``figures: true``)."""
+
+
+def planned_rows(studies: Mapping[str, Study], quick: bool) -> list[dict[str, Any]]:
+    """The rows the results table will hold, as the studies plan them, with placeholder
+    metrics (a completed run, zeros): what the page's layout can be checked on before any run."""
+    from safesync.report.results_table import METRIC_COLUMNS
+
+    placeholder: dict[str, Any] = dict.fromkeys(METRIC_COLUMNS, 0.0)
+    placeholder.update(completed=True, fault_kind=None, fault_time_s=None)
+    rows = []
+    for name, study in studies.items():
+        for index, (values, seed) in enumerate(study.points(quick)):
+            row = {"study": name, "index": index, "seed": seed, **values, **placeholder}
+            rows.append({**row, "folder": f"{name}/{index}"})
+    return rows
+
+
+def check_page_plan(studies: Mapping[str, Study], quick: bool, studies_dir: Path) -> None:
+    """Refuses, before any run, study files from which the page cannot be made.
+
+    The page is laid out on :func:`planned_rows`: every cell it reads must be exactly one
+    planned run (a study missing, a value not swept, several seeds where one run is read),
+    every column it reads a swept key, and the studies whose figures it copies must keep them.
+
+    Raises:
+        ConfigError: Naming the studies folder, the study and what the page needs from it.
+    """
+    from safesync.exceptions import ConfigError
+    from safesync.report.results_table import RowCountError
+
+    rows = planned_rows(studies, quick)
+    page_dir = Path("page")
+    try:
+        page_lines(rows, page_dir / "results" / "figures", page_dir, quick=quick, stamp="", commit="")
+    except RowCountError as error:
+        where = dict(error.where)
+        study = where.pop("study", None)
+        cell = ", ".join(f"{k} = {v!r}" for k, v in where.items()) or "its run"
+        found = "no such study" if study not in studies else f"{error.count} planned runs match"
+        raise ConfigError(
+            f"--studies {studies_dir}: the page needs exactly one run of study {study!r} with "
+            f"{cell}; {found} (studies: {', '.join(studies)}). Keep the shipped studies "
+            "(configs/studies) in the folder and add your own beside them"
+        ) from None
+    except KeyError as error:
+        raise ConfigError(
+            f"--studies {studies_dir}: the page needs the swept key {error.args[0]!r} in the "
+            f"studies it reads it from (studies: {', '.join(studies)})"
+        ) from None
+    except (TypeError, ValueError) as error:
+        raise ConfigError(
+            f"--studies {studies_dir}: the page cannot be laid out on the planned runs: {error}"
+        ) from None
+    for name in FIGURE_STUDIES:
+        if not studies[name].figures:
+            raise ConfigError(
+                f"{studies[name].source}: figures: must be true (the page copies this study's "
+                "figures)"
+            )
+
+
 def generate_report(
     page: Path,
     runs_dir: Path,
@@ -349,6 +412,10 @@ def generate_report(
     run_study: RunStudy = run_study_with_sweep,
 ) -> ReportOutcome:
     """Runs every study, writes the results table, then the page from the table.
+
+    Every study file, the page's needs (:func:`check_page_plan`) and every run's config
+    (:func:`~safesync.report.studies.study_spec`) are checked before the first run, so bad
+    input is refused before anything is run or written.
 
     Args:
         page: The Markdown file to write (``docs/results.md``); the table and figures go to
@@ -362,14 +429,57 @@ def generate_report(
 
     Returns:
         What was written.
+
+    Raises:
+        ConfigError: A study file, the studies folder or a run's config is invalid (nothing
+            was run, nothing written).
+        SweepInterrupted: A signal stopped a study's runs: the finished ones are kept in their
+            folders and the same call again makes only the missing ones; the table and the page
+            are not rewritten.
     """
+    from safesync.report.studies import study_spec
+
     studies: dict[str, Study] = load_studies(studies_dir)
+    check_page_plan(studies, quick, studies_dir)
+    for study in studies.values():
+        study_spec(study, quick)
     all_rows = []
     for name, study in studies.items():
         log.info("report: study %s (%d runs)", name, len(study.points(quick)))
         all_rows += run_study(study, runs_dir / name, quick)
     table = write_table(all_rows, page.parent / "results" / "results.csv", runs_dir)
     return render_report(page, table, runs_dir, quick=quick)
+
+
+def page_lines(
+    rows: Sequence[Mapping[str, Any]],
+    figures_dir: Path,
+    page_dir: Path,
+    *,
+    quick: bool,
+    stamp: str,
+    commit: str,
+) -> list[str]:
+    """The page's Markdown lines from the table's rows (no file is read or written)."""
+    return [
+        "# Results: what the controller buys",
+        "",
+        f"Generated by `safesync report{' --quick' if quick else ''}` on {stamp}, safesync "
+        f"{__version__}, commit {commit}"
+        + (" (quick: short horizons, numbers not comparable with the full report)" if quick else "")
+        + ". Every number on this page is read by the generator from "
+        "[`results/results.csv`](results/results.csv) (one row per run of every study in "
+        "`configs/studies/`); regenerate with `safesync report` (full) or `safesync report "
+        "--quick` (as CI runs it).",
+        "",
+        *_section_paper(rows, figures_dir, page_dir),
+        *_section_variants(rows),
+        *_section_barrier(rows),
+        *_section_delay(rows, figures_dir / "delay_rms_ep.png", page_dir),
+        *_section_noisy_prediction(rows),
+        *_section_learning(rows, figures_dir / "icl_convergence.png", page_dir),
+        *_section_robustness(rows),
+    ]
 
 
 def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> ReportOutcome:
@@ -387,6 +497,11 @@ def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> Re
     rows = read_table(table)
     page_dir = page.parent
     figures_dir = page_dir / "results" / "figures"
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    root = Path(__file__).resolve().parents[3]
+    lines = page_lines(
+        rows, figures_dir, page_dir, quick=quick, stamp=stamp, commit=_commit(root)
+    )  # laid out first: a table the page cannot be made from writes no figure
     figures_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     tuned = one(rows, study="variants_planar", **{"controller.variant": "paper"})
@@ -403,27 +518,5 @@ def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> Re
     summary = json.loads((learning_runs["paper"] / "summary.json").read_text())
     zeta_true = np.array(summary["zeta_j_true"], dtype=float)
     written.append(learning_figure(learning_runs, zeta_true, figures_dir / "icl_convergence.png"))
-
-    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    root = Path(__file__).resolve().parents[3]
-    lines = [
-        "# Results: what the controller buys",
-        "",
-        f"Generated by `safesync report{' --quick' if quick else ''}` on {stamp}, safesync "
-        f"{__version__}, commit {_commit(root)}"
-        + (" (quick: short horizons, numbers not comparable with the full report)" if quick else "")
-        + ". Every number on this page is read by the generator from "
-        "[`results/results.csv`](results/results.csv) (one row per run of every study in "
-        "`configs/studies/`); regenerate with `safesync report` (full) or `safesync report "
-        "--quick` (as CI runs it).",
-        "",
-        *_section_paper(rows, figures_dir, page_dir),
-        *_section_variants(rows),
-        *_section_barrier(rows),
-        *_section_delay(rows, figures_dir / "delay_rms_ep.png", page_dir),
-        *_section_noisy_prediction(rows),
-        *_section_learning(rows, figures_dir / "icl_convergence.png", page_dir),
-        *_section_robustness(rows),
-    ]
     write_text(page, "\n".join(lines))
     return ReportOutcome(page, table, written, rows)

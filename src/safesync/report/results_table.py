@@ -92,9 +92,27 @@ def select(rows: Iterable[Mapping[str, Any]], **where: Any) -> list[Mapping[str,
     return [r for r in rows if all(r.get(k) == v for k, v in where.items())]
 
 
+class RowCountError(LookupError):
+    """Not exactly one row of the results table matches a selection.
+
+    Attributes:
+        where: The selection (column -> value).
+        count: How many rows match.
+    """
+
+    def __init__(self, where: Mapping[str, Any], count: int) -> None:
+        self.where = dict(where)
+        self.count = count
+        super().__init__(f"results table: {count} rows match {self.where}, expected 1")
+
+
 def one(rows: Iterable[Mapping[str, Any]], **where: Any) -> Mapping[str, Any]:
-    """The single row matching ``where`` (an error naming the selection otherwise)."""
+    """The single row matching ``where``.
+
+    Raises:
+        RowCountError: None or several match (naming the selection).
+    """
     found = select(rows, **where)
     if len(found) != 1:
-        raise LookupError(f"results table: {len(found)} rows match {where}, expected 1")
+        raise RowCountError(where, len(found))
     return found[0]

@@ -29,8 +29,6 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from safesync.exceptions import ConfigError
 
 STUDY_KEYS = ("title", "experiment", "set", "quick", "quick_seeds", "sweep", "figures")
@@ -69,14 +67,18 @@ class Study:
     def load(cls, path: str | Path) -> Study:
         """Reads and checks a study file.
 
+        The file is read like an experiment file (:func:`safesync.experiment.yaml_source.
+        load_yaml`): UTF-8, duplicate keys refused with both lines, YAML 1.2 floats.
+
         Raises:
-            ConfigError: Unknown or missing keys, a missing experiment file, a bad grid.
+            ConfigError: An unreadable or non-UTF-8 file, duplicate, unknown or missing keys, a
+                missing experiment file, a bad grid, seeds that are not whole numbers >= 1
+                (``true`` included).
         """
+        from safesync.experiment.yaml_source import load_yaml
+
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise ConfigError(f"{path}: cannot read the study file: {exc}") from exc
+        data = load_yaml(path).data
         if not isinstance(data, Mapping):
             raise ConfigError(f"{path}: a study file is a mapping with keys {STUDY_KEYS}")
         unknown = sorted(set(data) - set(STUDY_KEYS))
@@ -98,8 +100,10 @@ class Study:
             raise ConfigError(f"{path}: sweep.grid: key.path -> a non-empty list of values")
         seeds, quick_seeds = sweep.get("seeds"), data.get("quick_seeds")
         for key, value in (("sweep.seeds", seeds), ("quick_seeds", quick_seeds)):
-            if value is not None and not (isinstance(value, int) and value >= 1):
-                raise ConfigError(f"{path}: {key}: an integer >= 1, got {value!r}")
+            if value is not None and not _whole_number(value):
+                raise ConfigError(f"{path}: {key}: a whole number >= 1, got {value!r}")
+        if not isinstance(data.get("figures", False), bool):
+            raise ConfigError(f"{path}: figures: true or false, got {data['figures']!r}")
         lists = {}
         for key in ("set", "quick"):
             value = data.get(key) or []
@@ -115,7 +119,7 @@ class Study:
             grid={str(k): tuple(v) for k, v in grid.items()},
             seeds=seeds,
             quick_seeds=quick_seeds,
-            figures=bool(data.get("figures", False)),
+            figures=data.get("figures", False),
             source=path.resolve(),
         )
 
@@ -151,9 +155,42 @@ class Study:
         return out
 
 
+def _whole_number(value: object) -> bool:
+    """An int >= 1 that is not a bool (``True`` is an int to Python, not a seed count)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
 def load_studies(folder: str | Path) -> dict[str, Study]:
-    """Every ``*.yaml`` study of a folder, by name."""
-    return {p.stem: Study.load(p) for p in sorted(Path(folder).glob("*.yaml"))}
+    """Every ``*.yaml`` study of a folder, by name.
+
+    Raises:
+        ConfigError: The folder does not exist, is not a folder or holds no ``*.yaml``
+            study; or a study file is invalid (:meth:`Study.load`).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        what = "does not exist" if not folder.exists() else "is not a folder"
+        raise ConfigError(f"--studies {folder}: {what}; give a folder of study files")
+    paths = sorted(p for p in folder.glob("*.yaml") if p.is_file())
+    if not paths:
+        raise ConfigError(f"--studies {folder}: no study file (*.yaml) in it")
+    return {p.stem: Study.load(p) for p in paths}
+
+
+def study_spec(study: Study, quick: bool):
+    """The study as a :class:`safesync.sweep.SweepSpec`: every point's config built and
+    validated, nothing run.
+
+    Raises:
+        ConfigError: A point's config is invalid (named with the study file).
+    """
+    from safesync.sweep import SweepSpec
+
+    overrides = [*study.overrides, *(study.quick if quick else ())]
+    try:
+        return SweepSpec.from_file(study.experiment, overrides, study.sweep_section(quick))
+    except ConfigError as error:
+        raise ConfigError(f"study {study.source}: {error}") from error
 
 
 @dataclasses.dataclass(frozen=True)
@@ -239,11 +276,10 @@ def run_study_with_sweep(
     Rows come in the study's point order; a run that raised instead of producing a summary is a
     row that did not complete, with the exception's name as its fault.
     """
-    from safesync.sweep import SweepSpec, run_sweep
+    from safesync.sweep import run_sweep
     from safesync.sweep.runner import run_folder
 
-    overrides = [*study.overrides, *(study.quick if quick else ())]
-    spec = SweepSpec.from_file(study.experiment, overrides, study.sweep_section(quick))
+    spec = study_spec(study, quick)
     result = run_sweep(
         spec, folder, engine=engine, workers=workers, scheduler=scheduler,
         run_plots=study.figures, figures=False,
