@@ -1,7 +1,7 @@
 """Parquet files that safesync writes, and reading them back only when safesync wrote them.
 
 Two kinds of Parquet file come out of safesync: a run's ``timeseries.parquet``
-(:mod:`~safesync.experiment.series_format`) and a sweep's ``results.parquet``
+(:mod:`~safesync.results.series_format`) and a sweep's ``results.parquet``
 (:mod:`safesync.sweep.table`). Each carries a marker in its schema metadata,
 ``safesync.format`` (:data:`TIMESERIES_FORMAT` or :data:`RESULTS_FORMAT`) and
 ``safesync.version``, so a Parquet file of some other program (or of the other kind) is refused
@@ -69,7 +69,9 @@ class ParquetKind(NamedTuple):
     legacy_columns: tuple[str, ...] = ()
 
 
-TIMESERIES = ParquetKind(TIMESERIES_FORMAT, "a run's time series", legacy_metadata=b"safesync.units")
+TIMESERIES = ParquetKind(
+    TIMESERIES_FORMAT, "a run's time series", legacy_metadata=b"safesync.units"
+)
 """``timeseries.parquet`` of a run folder."""
 RESULTS = ParquetKind(RESULTS_FORMAT, "a sweep's results table", legacy_columns=RESULTS_COLUMNS)
 """``results.parquet`` of a sweep folder."""
@@ -77,7 +79,7 @@ RESULTS = ParquetKind(RESULTS_FORMAT, "a sweep's results table", legacy_columns=
 
 def format_metadata(marker: str) -> dict[bytes, bytes]:
     """The schema metadata entries that mark a file as safesync's (format and version)."""
-    from safesync import __version__
+    from safesync.version import __version__
 
     return {FORMAT_KEY: marker.encode(), VERSION_KEY: __version__.encode()}
 
