@@ -28,6 +28,7 @@ __all__ = [
     "FORMAT_KEY",
     "RESULTS_COLUMNS",
     "RESULTS_FORMAT",
+    "TABLE_PARQUET",
     "TIMESERIES_FORMAT",
     "ParquetKind",
     "format_metadata",
@@ -49,8 +50,8 @@ RESULTS_FORMAT = "safesync.sweep-results/1"
 RESULTS_COLUMNS = ("point", "config_hash", "status", "safesync_version")
 """The columns every sweep results table has held (how a table without the marker is known)."""
 
-RESULTS_FILE = "results.parquet"
-"""The table's name in a sweep folder (as :data:`safesync.sweep.table.TABLE_PARQUET`)."""
+TABLE_PARQUET = "results.parquet"
+"""The table's name in a sweep folder."""
 
 
 class ParquetKind(NamedTuple):
@@ -176,10 +177,10 @@ def load_results_table(folder: str | Path, columns: Sequence[str] | None = None)
     elif not folder.exists():
         raise InputError(f"{folder}: no such sweep folder")
     else:
-        path = folder / RESULTS_FILE
+        path = folder / TABLE_PARQUET
         if not path.exists():
             raise InputError(
-                f"{folder}: no {RESULTS_FILE}: not a sweep folder, or its sweep has not yet "
+                f"{folder}: no {TABLE_PARQUET}: not a sweep folder, or its sweep has not yet "
                 "finished a run (the table is written when the sweep ends or is interrupted)"
             )
     try:

@@ -365,6 +365,8 @@ def _read_columns(folder: Path, recorded: Sequence[str]) -> tuple[Columns, dict[
             continue
         try:
             return read(path, recorded)
+        except InputError as error:  # names the file and what is wrong with it
+            problems.append(str(error))
         except Exception as error:  # pyarrow, zipfile and numpy raise their own types
             problems.append(f"{path.name}: {type(error).__name__}: {error}")
     if problems:
@@ -397,6 +399,8 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
             write, falls back to the next format).
     """
     folder = Path(path)
+    if not folder.exists():
+        raise InputError(f"{folder}: no such run folder")
     if folder.is_file():
         folder = folder.parent
     summary_path = folder / "summary.json"

@@ -361,10 +361,16 @@ def _task(
 
 
 def load_table(folder: str | Path):
-    """The results table of a sweep folder (``results.parquet``) as a pandas DataFrame."""
-    import pandas as pd
+    """The results table of a sweep folder (``results.parquet``) as a pandas DataFrame.
 
-    return pd.read_parquet(Path(folder) / "results.parquet")
+    Raises:
+        InputError: No such folder or no table in it, a table cut short or damaged, or a
+            Parquet file safesync did not write (:func:`~safesync.results.parquet_files.
+            load_results_table`); the message names the file.
+    """
+    from safesync.results.parquet_files import load_results_table
+
+    return load_results_table(folder)
 
 
 def read_spec(folder: str | Path) -> dict[str, Any]:

@@ -19,7 +19,6 @@ folder without ``row.json`` is an unfinished run and a resumed sweep runs it aga
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import traceback
@@ -27,10 +26,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from safesync.results.parquet_files import RESULTS_FORMAT, TABLE_PARQUET, marked_parquet_bytes
 from safesync.results.run_folder import write_bytes, write_json, write_text
 
 ROW_FILE = "row.json"
-TABLE_PARQUET = "results.parquet"
 TABLE_CSV = "results.csv"
 
 STATUS_COMPLETED = "completed"
@@ -168,11 +167,11 @@ def build_table(rows: Sequence[Mapping[str, Any]]):
 
 
 def write_table(table, folder: Path) -> tuple[Path, Path]:
-    """Writes ``results.parquet`` and ``results.csv`` atomically; returns their paths."""
-    buffer = io.BytesIO()
-    table.to_parquet(buffer, index=False)
+    """Writes ``results.parquet`` (marked as safesync's,
+    :mod:`~safesync.results.parquet_files`) and ``results.csv`` atomically; returns their
+    paths."""
     parquet = folder / TABLE_PARQUET
     csv = folder / TABLE_CSV
-    write_bytes(parquet, buffer.getvalue())
+    write_bytes(parquet, marked_parquet_bytes(table, RESULTS_FORMAT))
     write_text(csv, table.to_csv(index=False))
     return parquet, csv
