@@ -21,14 +21,22 @@ import sys
 from pathlib import Path
 
 
-def worker_count(text: str) -> int:
-    """``--workers``: a whole number >= 1."""
+def worker_count(text: str | None) -> int | None:
+    """``--workers``: a whole number >= 1 (None: the default, all cores).
+
+    Raises:
+        ConfigError: Anything else (one line naming the flag, exit status 2).
+    """
+    from safesync.exceptions import ConfigError
+
+    if text is None:
+        return None
     try:
         value = int(text)
     except ValueError:
         value = 0
     if value < 1:
-        raise argparse.ArgumentTypeError(f"a whole number >= 1, got {text!r}")
+        raise ConfigError(f"--workers: a whole number >= 1, got {text!r}")
     return value
 
 
@@ -52,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "share a robot and a time base, the others on a process pool)",
     )
     parser.add_argument(
-        "--workers", type=worker_count, default=None,
+        "--workers", default=None, metavar="W",
         help="local worker processes, >= 1 (default: all cores)",
     )
 
@@ -70,7 +78,7 @@ def execute(args: argparse.Namespace) -> int:
     studies = args.studies if args.studies is not None else shipped_dir("configs") / "studies"
     runs = args.runs or Path("runs") / ("report-quick" if args.quick else "report")
     run_study = functools.partial(
-        run_study_with_sweep, engine=args.engine, workers=args.workers
+        run_study_with_sweep, engine=args.engine, workers=worker_count(args.workers)
     )
     try:
         with InterruptionGuard():  # between the studies' sweeps too: one line, 128 + signal

@@ -380,12 +380,22 @@ def check_page_plan(studies: Mapping[str, Study], quick: bool, studies_dir: Path
     except RowCountError as error:
         where = dict(error.where)
         study = where.pop("study", None)
+        if study is None and len(error.studies) == 1:
+            (study,) = error.studies  # the rows searched were one study's
         cell = ", ".join(f"{k} = {v!r}" for k, v in where.items()) or "its run"
-        found = "no such study" if study not in studies else f"{error.count} planned runs match"
+        if study is None:
+            needs = f"exactly one run with {cell}; no planned run has it"
+        elif study not in studies:
+            needs = f"exactly one run of study {study!r} with {cell}; no such study"
+        else:
+            needs = (
+                f"exactly one run of study {study!r} with {cell}; "
+                f"{error.count} planned runs have it"
+            )
         raise ConfigError(
-            f"--studies {studies_dir}: the page needs exactly one run of study {study!r} with "
-            f"{cell}; {found} (studies: {', '.join(studies)}). Keep the shipped studies "
-            "(configs/studies) in the folder and add your own beside them"
+            f"--studies {studies_dir}: the page needs {needs} (studies: {', '.join(studies)}). "
+            "Keep the shipped studies (configs/studies) in the folder and add your own beside "
+            "them"
         ) from None
     except KeyError as error:
         raise ConfigError(

@@ -98,11 +98,15 @@ class RowCountError(LookupError):
     Attributes:
         where: The selection (column -> value).
         count: How many rows match.
+        studies: The studies of the rows searched (one, when they were a study's rows).
     """
 
-    def __init__(self, where: Mapping[str, Any], count: int) -> None:
+    def __init__(
+        self, where: Mapping[str, Any], count: int, studies: Sequence[str] = ()
+    ) -> None:
         self.where = dict(where)
         self.count = count
+        self.studies = tuple(studies)
         super().__init__(f"results table: {count} rows match {self.where}, expected 1")
 
 
@@ -112,7 +116,9 @@ def one(rows: Iterable[Mapping[str, Any]], **where: Any) -> Mapping[str, Any]:
     Raises:
         RowCountError: None or several match (naming the selection).
     """
+    rows = list(rows)
     found = select(rows, **where)
     if len(found) != 1:
-        raise RowCountError(where, len(found))
+        studies = sorted({str(r["study"]) for r in rows if r.get("study") is not None})
+        raise RowCountError(where, len(found), studies)
     return found[0]
