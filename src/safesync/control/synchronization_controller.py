@@ -64,6 +64,7 @@ from safesync.exceptions import BarrierViolation, InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.model.dynamic_regressor import DynamicRegressor
 from safesync.model.kinematic_regressor import KinematicRegressor
+from safesync.model.structure import structure_difference
 
 __all__ = [
     "CommitReport",
@@ -217,6 +218,25 @@ class CommitReport(NamedTuple):
     stack_updated: bool
 
 
+def _check_same_robot(kinematic: KinematicRegressor, dynamic: DynamicRegressor) -> None:
+    """Refuses regressors of two different arms (their sizes would not fit one step).
+
+    Raises:
+        InputError: Naming both chains (joints, DoF, parameter counts) and how they differ.
+    """
+    difference = structure_difference(kinematic.structure, dynamic.structure)
+    if difference is None:
+        return
+    raise InputError(
+        "dynamic: a regressor of another robot than the kinematic one "
+        f"({difference}): the kinematic regressor is of {kinematic.structure.dof} joints "
+        f"({', '.join(kinematic.structure.joint_names)}) with {kinematic.size} parameters, the "
+        f"dynamic one of {dynamic.structure.dof} joints "
+        f"({', '.join(dynamic.structure.joint_names)}) with {dynamic.size} base parameters; "
+        "build both from one robot (load_robot(...).kinematic and .dynamic)"
+    )
+
+
 class SynchronizationController:
     """The paper's adaptive BLF synchronization controller.
 
@@ -239,6 +259,7 @@ class SynchronizationController:
         zeta_j0: np.ndarray,
         zeta_y0: np.ndarray,
     ) -> None:
+        _check_same_robot(kinematic, dynamic)
         self.kinematic = kinematic
         self.dynamic = dynamic
         self.settings = settings

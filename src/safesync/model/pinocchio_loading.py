@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.exceptions import (
+    InputError,
     InvalidInertiaError,
     RobotModelError,
     TaskDimensionError,
@@ -26,6 +27,7 @@ from safesync.exceptions import (
     UrdfParseError,
 )
 from safesync.model.robot_description import RobotDescription
+from safesync.rules import POSITIVE
 from safesync.shipped import shipped_robots
 
 TASK_POINT_FRAME = "safesync_task_point"
@@ -241,6 +243,27 @@ def _check_joint_limits(root: ET.Element, path: Path) -> None:
                 raise UrdfParseError(
                     f"{path}: joint {name!r}: <limit {key}={values[key]:g}> must be >= 0"
                 )
+
+
+def _limit_override(key: str, values, joint_names: tuple[str, ...]) -> np.ndarray:
+    """An effort or velocity limit override: one finite number > 0 per (unlocked) joint, the
+    rule of the experiment file's ``robot.limits`` (:data:`safesync.rules.POSITIVE`).
+
+    Raises:
+        RobotModelError: The wrong count, or a value that is not a finite number > 0 (naming
+            the key and the joint).
+    """
+    if len(values) != len(joint_names):
+        raise RobotModelError(
+            f"{key}: expected {len(joint_names)} values (one per joint: "
+            f"{', '.join(joint_names)}), got {len(values)}"
+        )
+    for joint, value in zip(joint_names, values, strict=True):
+        try:
+            POSITIVE.check(value, f"{key}: joint {joint!r}")
+        except InputError as error:
+            raise RobotModelError(str(error)) from None
+    return np.array(values, dtype=float)
 
 
 def _attributes(values: dict[str, float]) -> str:
@@ -479,12 +502,7 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         ("robot.limits.velocity", description.velocity_limits, model.velocityLimit),
     ):
         if values is not None:
-            if len(values) != model.nv:
-                raise RobotModelError(
-                    f"{name}: expected {model.nv} values (one per joint: "
-                    f"{', '.join(model.names[1:])}), got {len(values)}"
-                )
-            target[:] = np.array(values, dtype=float)
+            target[:] = _limit_override(name, values, tuple(model.names[1:]))
     smoothing = override.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
     return LoadedModel(
         model=model,

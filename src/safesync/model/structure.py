@@ -77,6 +77,32 @@ class ChainStructure:
         return len(self.joint_names)
 
 
+def structure_difference(a: ChainStructure, b: ChainStructure) -> str | None:
+    """None when two structures describe the same chain; otherwise how they differ first.
+
+    Compared: the joint names, Pinocchio's configuration layout (``nq``, ``idx_q``,
+    ``continuous``), the topology (``parent``, ``support``), the joint axes and the fixed
+    rotations of the joint origins (to 1e-12). A structure and its copy are the same chain.
+    """
+    if a is b:
+        return None
+    if a.joint_names != b.joint_names:
+        return f"joints {list(a.joint_names)} against {list(b.joint_names)}"
+    arrays = (
+        ("configuration size nq", np.asarray(a.nq), np.asarray(b.nq)),
+        ("configuration layout", a.idx_q, b.idx_q),
+        ("continuous joints", a.continuous, b.continuous),
+        ("topology (parents)", a.parent, b.parent),
+        ("topology (supports)", a.support, b.support),
+        ("joint axes", a.axis, b.axis),
+        ("joint-origin rotations", a.fixed_rotation, b.fixed_rotation),
+    )
+    for what, first, second in arrays:
+        if first.shape != second.shape or not np.allclose(first, second, rtol=0.0, atol=1e-12):
+            return f"the same joints but different {what}"
+    return None
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class TrueGeometry:
     """The URDF's numbers: every candidate offset slot and every body's inertial parameters.
