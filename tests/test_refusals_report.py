@@ -179,9 +179,15 @@ def test_sigterm_during_the_runs_keeps_the_finished_ones(tmp_path):
     """SIGTERM once the first run has its row: exit 143, one line, no traceback; the finished
     runs keep their folders (the same command again makes only the missing ones); no table,
     no page, no half-written file."""
+    studies = shipped_copy(tmp_path / "studies")
+    first = studies / "barrier_stress.yaml"  # the first study run: made short, so rows come soon
+    assert "quick: [simulation.duration=4]" in first.read_text()
+    first.write_text(first.read_text().replace("quick: [simulation.duration=4]",
+                                               "quick: [simulation.duration=0.3]"))
     runs, page = tmp_path / "runs", tmp_path / "docs" / "results.md"
     process = subprocess.Popen(
-        [*CLI, "report", "--quick", "--runs", str(runs), "--out", str(page), "--quiet"],
+        [*CLI, "report", "--quick", "--studies", str(studies), "--runs", str(runs), "--out",
+         str(page), "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
         cwd=tmp_path,
     )  # fmt: skip
