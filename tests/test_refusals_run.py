@@ -18,8 +18,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
+import pytest
 
 from safesync.experiment import runner
+from safesync.experiment.interruption import InterruptionGuard, RunInterrupted
 from safesync.results.series_format import load_run
 from safesync.simulation import closed_loop
 
@@ -123,3 +125,23 @@ def test_a_real_sigterm_30_ms_after_the_run_starts(tmp_path):
     assert all(column.shape == (rows,) for column in run.series.values())
     if summary["series"]["files"]:  # the loop had started: the series it recorded are kept
         assert np.load(out / "timeseries.npz")["t"].shape == (rows,)
+
+
+def test_a_signal_that_lands_in_a_finalizer_is_not_lost(capsys):
+    """Python cannot raise out of a ``__del__`` (numba's llvmlite objects are finalized while it
+    compiles): the signal used to be printed as "Exception ignored in ..." with a traceback and
+    then forgotten. The guard sends it again once the finalizer is over."""
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(10_000):  # the handler runs here, inside the finalizer
+                pass
+
+    with pytest.raises(RunInterrupted) as info, InterruptionGuard():
+        Finalized()  # collected at once
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:  # the signal comes again within RESEND_DELAY_S
+            time.sleep(0.001)
+    assert info.value.signal_number == signal.SIGTERM
+    assert "Exception ignored" not in capsys.readouterr().err

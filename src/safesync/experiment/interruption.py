@@ -11,13 +11,19 @@ interrupted run is the shell's convention 128 + signal number: 130, 143, 129.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
+from typing import Any
 
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """The signals that interrupt a run instead of killing it."""
+
+RESEND_DELAY_S = 0.01
+"""How long after a finalizer swallowed a signal it is sent again [s]."""
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -68,6 +74,12 @@ class InterruptionGuard:
     Handlers are installed on entry and the previous ones restored on exit; outside the main
     thread (where Python cannot install handlers) the guard does nothing.
 
+    A signal that lands while a finalizer runs (``__del__``, a weakref callback: llvmlite's
+    while numba compiles, for one) cannot interrupt anything there: Python would print
+    "Exception ignored in ..." with a traceback and carry on as if no signal had come. While
+    the guard is active, ``sys.unraisablehook`` takes such a :class:`RunInterrupted` silently and
+    the signal is sent again :data:`RESEND_DELAY_S` later, when the finalizer is over.
+
     Attributes:
         received: The last signal received while active, or None.
     """
@@ -77,17 +89,34 @@ class InterruptionGuard:
         self._deferring = False
         self._pending: int | None = None
         self._previous: dict[int, object] = {}
+        self._previous_hook: Callable[[Any], object] | None = None
 
     def __enter__(self) -> InterruptionGuard:
         if threading.current_thread() is threading.main_thread():
             for number in HANDLED_SIGNALS:
                 self._previous[number] = signal.signal(number, self._handle)
+            self._previous_hook, sys.unraisablehook = sys.unraisablehook, self._unraisable
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         for number, handler in self._previous.items():
             signal.signal(number, handler)  # type: ignore[arg-type]
         self._previous.clear()
+        if self._previous_hook is not None:
+            sys.unraisablehook, self._previous_hook = self._previous_hook, None
+
+    def _unraisable(self, unraisable: Any) -> None:
+        """A :class:`RunInterrupted` raised in a finalizer: sent again once it is over."""
+        error = unraisable.exc_value
+        if isinstance(error, RunInterrupted):
+            resend = threading.Timer(
+                RESEND_DELAY_S, os.kill, (os.getpid(), error.signal_number)
+            )
+            resend.daemon = True
+            resend.start()
+            return
+        hook = self._previous_hook or sys.__unraisablehook__
+        hook(unraisable)
 
     def _handle(self, number: int, frame: FrameType | None) -> None:
         self.received = number
