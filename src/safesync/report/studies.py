@@ -78,9 +78,10 @@ class Study:
         from safesync.experiment.yaml_source import load_yaml
 
         path = Path(path)
-        data = load_yaml(path).data
-        if not isinstance(data, Mapping):
+        document = load_yaml(path).data
+        if not isinstance(document, Mapping):
             raise ConfigError(f"{path}: a study file is a mapping with keys {STUDY_KEYS}")
+        data: Mapping[str, Any] = document
         unknown = sorted(set(data) - set(STUDY_KEYS))
         if unknown:
             raise ConfigError(f"{path}: unknown keys {unknown}; valid: {', '.join(STUDY_KEYS)}")
