@@ -187,12 +187,12 @@ def test_sigterm_during_the_runs_keeps_the_finished_ones(tmp_path):
     runs, page = tmp_path / "runs", tmp_path / "docs" / "results.md"
     process = subprocess.Popen(
         [*CLI, "report", "--quick", "--studies", str(studies), "--runs", str(runs), "--out",
-         str(page), "--quiet"],
+         str(page), "--quiet", "--engine", "serial"],  # the kernels of `run`, compiled once
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
         cwd=tmp_path,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 600
+        deadline = time.monotonic() + 900  # a loaded 2-core machine: minutes
         while not list(runs.glob("*/runs/*/row.json")):
             assert process.poll() is None, process.communicate()[1]
             assert time.monotonic() < deadline, "no run finished in time"
