@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     SynchronizationController,
 )
 from safesync.exceptions import InputError, RobotModelError
 from safesync.model import load_robot
 from safesync.model.structure import structure_difference
+from safesync.settings import ControllerConfig, IclConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANAR = ROOT / "robots" / "planar_2dof.yaml"
@@ -36,11 +36,14 @@ def ur5():
 
 
 def settings_for(kinematic_size: int, dynamic_size: int) -> ControllerSettings:
-    gains = ControllerGains(
+    controller = ControllerConfig(
         k_r=0.7, k_phi=1.3, k1=0.8, k_icl=100.0, gamma_kinematic=np.ones(kinematic_size),
         gamma_dynamic=np.ones(dynamic_size), sigma=0.05,
     )  # fmt: skip
-    return ControllerSettings(gains=gains, bounds=np.array([0.4, 1.4]), control_period_s=0.01)
+    return ControllerSettings(
+        controller=controller, icl=IclConfig(stack_size=25, window=0.2),
+        bounds=np.array([0.4, 1.4]), control_period_s=0.01,
+    )  # fmt: skip
 
 
 # --------------------------------------------------------------------------- controller

@@ -15,7 +15,6 @@ import pyarrow.parquet as pq
 import pytest
 
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.results.parquet_files import (
     FORMAT_KEY,
@@ -24,6 +23,7 @@ from safesync.results.parquet_files import (
     VERSION_KEY,
 )
 from safesync.results.series_format import load_run
+from safesync.settings import load_experiment
 from safesync.sweep import load_table
 from safesync.sweep.table import write_table
 from safesync.version import __version__

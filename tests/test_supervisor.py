@@ -17,7 +17,6 @@ from hypothesis import strategies as st
 from safesync.assembly.assembly import assemble, build_control_loop, build_controller
 from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.human.messages import HumanMessage
 from safesync.safety.sample_gate import SampleGate
@@ -28,6 +27,7 @@ from safesync.safety.supervisor import (
     resolve_torque_limits,
 )
 from safesync.safety.torque_guard import TorqueGuard, effort_limits
+from safesync.settings import load_experiment
 from safesync.simulation.integrators import PlantState, rk4_hold
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,20 +14,15 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.assembly.initial_estimates import resolve_initial_vector
-from safesync.assembly.variants import VARIANTS
-from safesync.control.damped_inverse import InverseSettings
 from safesync.control.gain_design import DesignedGains, design_gains, path_samples
 from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import (
-    ControllerGains,
     ControllerSettings,
     SynchronizationController,
 )
 from safesync.exceptions import InputError
-from safesync.experiment.config import ExperimentConfig, HumanConfig, RobotConfig
-from safesync.experiment.located_errors import located_in
 from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_circle
-from safesync.human.channel import ChannelSettings, SimulatedChannel
+from safesync.human.channel import SimulatedChannel
 from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import (
     HumanPredictor,
@@ -53,6 +48,9 @@ from safesync.safety.supervisor import (
     SafetySupervisor,
     resolve_torque_limits,
 )
+from safesync.settings import ChannelConfig, ExperimentConfig, HumanConfig, RobotConfig
+from safesync.settings.located_errors import located_in
+from safesync.settings.variants import VARIANTS
 from safesync.simulation.closed_loop import SimulationSettings, layout_widths
 from safesync.simulation.control_loops import (
     ControlLoop,
@@ -68,17 +66,6 @@ from safesync.simulation.supervised_loop import SupervisedLoop, supervisor_serie
 
 def build_robot(config: RobotConfig) -> RobotModel:
     """Loads the robot of a config (robot file, URDF or example-robot-data name, plus overrides)."""
-    friction = None
-    if config.friction is not None:
-        friction = {
-            key: value
-            for key, value in (
-                ("viscous", config.friction.viscous),
-                ("coulomb", config.friction.coulomb),
-                ("coulomb_smoothing", config.friction.coulomb_smoothing),
-            )
-            if value is not None
-        }
     return load_robot(
         str(config.file_path) if config.file_path is not None else config.file,
         task_frame=config.task_frame,
@@ -86,7 +73,7 @@ def build_robot(config: RobotConfig) -> RobotModel:
         task_axes=config.task_axes,
         lock=config.lock,
         gravity=config.gravity,
-        friction=friction,
+        friction=config.friction,  # the same FrictionConfig a robot file loads
         effort_limits=None if config.limits is None else config.limits.effort,
         velocity_limits=None if config.limits is None else config.limits.velocity,
     )
@@ -155,7 +142,7 @@ def design_controller_gains(
         config.simulation.control_dt,
         duration,
         config.icl.window,
-        config.icl.N,
+        config.icl.stack_size,
         sample_dt,
     )
 
@@ -253,16 +240,6 @@ def build_delayed_source(config: ExperimentConfig, human: HumanTrajectory) -> De
     return DelayedSource(human, config.delay.T, 1.0 / rate, config.delay.before_first_sample)
 
 
-def _diagonal(value: float | tuple[float, ...], size: int, key: str) -> np.ndarray:
-    if isinstance(value, tuple):
-        if len(value) != size:
-            raise InputError(
-                f"{key}: expected {size} diagonal entries for this robot, got {len(value)}"
-            )
-        return np.array(value, dtype=float)
-    return float(value) * np.ones(size)
-
-
 def initial_dynamic_estimate(config: ExperimentConfig, robot: RobotModel) -> np.ndarray:
     """zeta_y-hat(0) in safesync's base order (converted from the paper's 2-link order if asked).
 
@@ -300,7 +277,7 @@ def build_predictor(config: ExperimentConfig) -> HumanPredictor | None:
 def build_controller(config: ExperimentConfig, robot: RobotModel) -> SynchronizationController:
     """The synchronization controller of a resolved config (:func:`resolve_config`: no ``auto``
     gain, no ``nominal`` estimate), with its initial estimates, after the switches of
-    ``controller.variant`` (:mod:`safesync.assembly.variants`)."""
+    ``controller.variant`` (:mod:`safesync.settings.variants`)."""
     c = config.controller
     if c.auto_gains:
         raise InputError(
@@ -308,26 +285,15 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
             "(safesync.assembly.assembly.resolve_config)"
         )
     variant = VARIANTS[c.variant]
-    gains = ControllerGains(
-        k_r=c.k_r,
-        k_phi=c.k_phi,
-        k1=c.k1,
-        k_icl=c.k if variant.concurrent_learning else 0.0,
-        gamma_kinematic=_diagonal(c.Gamma1, robot.kinematic.size, "controller.Gamma1"),
-        gamma_dynamic=_diagonal(c.Gamma2, robot.dynamic.size, "controller.Gamma2"),
-        sigma=c.alpha,
-    )
+    if not variant.concurrent_learning:
+        c = dataclasses.replace(c, k_icl=0.0)
     bounds = np.array(config.bounds.k_m, dtype=float)
     clamp = prediction_clamp(config)
     settings = ControllerSettings(
-        gains=gains,
+        controller=c,
+        icl=config.icl,
         bounds=bounds if clamp is None else clamp.tightened_bounds(bounds),
         control_period_s=1.0 / config.simulation.control_rate,
-        stack_size=config.icl.N,
-        stack_min_relative_gain=config.icl.min_increment,
-        icl_window_s=config.icl.window,
-        inverse=InverseSettings(c.inverse.method, c.inverse.damping, c.inverse.threshold),
-        reference_acceleration=c.qddot_r,
         lyapunov="barrier" if variant.barrier else "quadratic",
     )
     zeta_j0 = resolve_initial_vector(
@@ -490,25 +456,17 @@ def recorded_series_widths(config: ExperimentConfig, robot: RobotModel) -> dict[
     return layout_widths(robot.plant, loop)
 
 
-def channel_settings(config: ExperimentConfig) -> ChannelSettings:
-    """The channel of a config; without a ``channel`` section the ideal one (delay T, every
-    sample, at ``delay.sample_rate`` or the control rate)."""
-    rate = config.delay.sample_rate or config.simulation.control_rate
-    c = config.channel
-    if c is None:
-        return ChannelSettings(sensor_rate_hz=rate, delay_s=config.delay.T)
-    # Every channel field of the config carries over by name (the config adds ``seed`` and
-    # ``source``, which say what feeds the channel: build_channel).
-    values = {
-        f.name: getattr(c, f.name)
-        for f in dataclasses.fields(ChannelSettings)
-        if f.name not in ("sensor_rate_hz", "delay_s")
-    }
-    return ChannelSettings(
-        sensor_rate_hz=rate if c.sensor_rate_hz is None else c.sensor_rate_hz,
-        delay_s=config.delay.T if c.delay_s is None else c.delay_s,
-        **values,
-    )
+def channel_settings(config: ExperimentConfig) -> ChannelConfig:
+    """The ``channel`` section with its delay and rate filled in: ``delay_s`` from ``delay.T``,
+    ``sensor_rate_hz`` from ``delay.sample_rate`` or the control rate (not with ``source:
+    recorded``: the recording's stamps set the rate). Without a ``channel`` section, the ideal
+    channel (delay T, every sample)."""
+    c = config.channel if config.channel is not None else ChannelConfig()
+    rate = c.sensor_rate_hz
+    if rate is None and c.source != "recorded":
+        rate = config.delay.sample_rate or config.simulation.control_rate
+    delay = config.delay.T if c.delay_s is None else c.delay_s
+    return dataclasses.replace(c, sensor_rate_hz=rate, delay_s=delay)
 
 
 def safety_settings(config: ExperimentConfig, robot: RobotModel) -> SafetySettings:

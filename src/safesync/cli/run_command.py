@@ -43,10 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     """Runs the experiment; prints the run folder and the key numbers of the summary."""
-    from safesync.experiment.config import GAIN_KEYS, load_experiment
     from safesync.experiment.interruption import InterruptionGuard
     from safesync.experiment.runner import run_experiment
     from safesync.preflight.failure_prediction import idle_gains_auto_findings
+    from safesync.settings import GAIN_KEYS, load_experiment
 
     with InterruptionGuard():  # a signal while the config is read: one line and 128 + signal
         config = load_experiment(args.config, args.overrides)

@@ -27,7 +27,7 @@ from safesync.exceptions import (
     UrdfParseError,
 )
 from safesync.model.robot_description import RobotDescription
-from safesync.rules import POSITIVE
+from safesync.settings.rules import POSITIVE
 from safesync.shipped import shipped_robots
 
 TASK_POINT_FRAME = "safesync_task_point"
@@ -247,7 +247,7 @@ def _check_joint_limits(root: ET.Element, path: Path) -> None:
 
 def _limit_override(key: str, values, joint_names: tuple[str, ...]) -> np.ndarray:
     """An effort or velocity limit override: one finite number > 0 per (unlocked) joint, the
-    rule of the experiment file's ``robot.limits`` (:data:`safesync.rules.POSITIVE`).
+    rule of the experiment file's ``robot.limits`` (:data:`safesync.settings.rules.POSITIVE`).
 
     Raises:
         RobotModelError: The wrong count, or a value that is not a finite number > 0 (naming
@@ -415,9 +415,7 @@ def _from_code(
     """A model built in code: a copy of it, and its per-joint damping and friction (what
     ``<dynamics>`` gives for a URDF), read from ``model.damping`` and ``model.friction``."""
     if not isinstance(description.model, pin.Model):
-        raise RobotModelError(
-            f"expected a pinocchio.Model, got {type(description.model).__name__}"
-        )
+        raise RobotModelError(f"expected a pinocchio.Model, got {type(description.model).__name__}")
     model = pin.Model(description.model)
     dynamics = {}
     for j in range(1, model.njoints):

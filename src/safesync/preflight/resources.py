@@ -1,9 +1,9 @@
 """The memory a run will need, estimated from its config and robot before anything is built.
 
 The rates, durations and sizes of a run have documented upper bounds (checked by the schema,
-:mod:`safesync.setting_rules`); within them a run can still need more memory than the machine
-has. :func:`estimate_experiment_memory` adds up, with the robot's real sizes, every buffer whose
-size the config sets (B = bytes; n joints, m task axes, p_j and p_y base parameters):
+:mod:`safesync.settings.setting_rules`); within them a run can still need more memory than
+the machine has. :func:`estimate_experiment_memory` adds up, with the robot's real sizes, every
+buffer whose size the config sets (B = bytes; n joints, m task axes, p_j and p_y base parameters):
 
 * the recorded series: (control steps + 1) x (values per step) x 8 B, preallocated. At the end
   of the simulation the result takes a copy (x2); while the series are written, the Arrow table
@@ -47,8 +47,8 @@ from typing import TYPE_CHECKING, NamedTuple
 from safesync.exceptions import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from safesync.experiment.config import ExperimentConfig
     from safesync.model.robot_model import RobotModel
+    from safesync.settings import ExperimentConfig
 
 SIMULATION_FACTOR = 2.0
 """Peak of the series at the end of the simulation: the recorder and the result's copy."""
@@ -258,14 +258,16 @@ def estimate_experiment_memory(
         plots: Whether figures are drawn (default: ``output.plots``).
     """
     from safesync.assembly import assembly
-    from safesync.setting_rules import check_window_steps
+    from safesync.settings.setting_rules import check_window_steps
 
     sim = config.simulation
     control_steps = int(math.floor(sim.duration * sim.control_rate + 1e-9))
     m, n = robot.dof, robot.plant.nq
     draw = config.output.plots if plots is None else plots
     window_steps = check_window_steps(config.icl.window, 1.0 / sim.control_rate, "icl.window")
-    controller = controller_memory_bytes(window_steps, config.icl.N, m, robot.kinematic.size)
+    controller = controller_memory_bytes(
+        window_steps, config.icl.stack_size, m, robot.kinematic.size
+    )
     T = config.delay.T
     sample_rate = config.delay.sample_rate or sim.control_rate
     delay_line = gate = channel = supervisor = recording = transient = 0
@@ -352,7 +354,7 @@ _ADVICE = {
         "simulation.duration",
         "shorten simulation.duration or lower simulation.control_rate",
     ),
-    "controller": ("icl.window", "shorten icl.window or lower icl.N"),
+    "controller": ("icl.window", "shorten icl.window or lower icl.stack_size"),
     "delay_line": ("delay.T", "lower delay.T or delay.sample_rate"),
     "gate": ("delay.T", "lower delay.T or channel.sensor_rate_hz"),
     "channel": (

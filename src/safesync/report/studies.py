@@ -67,7 +67,7 @@ class Study:
     def load(cls, path: str | Path) -> Study:
         """Reads and checks a study file.
 
-        The file is read like an experiment file (:func:`safesync.experiment.yaml_source.
+        The file is read like an experiment file (:func:`safesync.settings.yaml_source.
         load_yaml`): UTF-8, duplicate keys refused with both lines, YAML 1.2 floats.
 
         Raises:
@@ -75,7 +75,7 @@ class Study:
                 missing experiment file, a bad grid, seeds that are not whole numbers >= 1
                 (``true`` included).
         """
-        from safesync.experiment.yaml_source import load_yaml
+        from safesync.settings.yaml_source import load_yaml
 
         path = Path(path)
         document = load_yaml(path).data
@@ -248,8 +248,8 @@ def run_study_serially(study: Study, folder: Path, quick: bool) -> list[StudyRow
 
     Each run writes ``folder/<index>`` (series and summary; figures when the study asks).
     """
-    from safesync.experiment.config import load_experiment
     from safesync.experiment.runner import run_experiment
+    from safesync.settings import load_experiment
 
     rows = []
     for index, (values, seed) in enumerate(study.points(quick)):

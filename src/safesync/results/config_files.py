@@ -22,8 +22,8 @@ from typing import Any, NamedTuple
 
 import yaml
 
-from safesync.experiment.config import ExperimentConfig
 from safesync.model.robot_description import load_robot_file
+from safesync.settings import ExperimentConfig
 
 #: File name of a recording inside a bundle; robot files go to ``robot/`` and ``nominal/``.
 BUNDLED_RECORDING = "human.csv"

@@ -30,11 +30,11 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from safesync.assembly.variants import VARIANTS
-from safesync.experiment.config import ExperimentConfig
 from safesync.experiment.interruption import InterruptionGuard
 from safesync.results.hashing import canonical_config
 from safesync.results.run_folder import claim_run_folder, write_text
+from safesync.settings import ExperimentConfig
+from safesync.settings.variants import VARIANTS
 from safesync.sweep.table import error_facts, run_facts, write_row
 from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_config
 from safesync.version import __version__

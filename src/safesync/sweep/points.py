@@ -22,13 +22,13 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import (
+from safesync.results.hashing import config_hash
+from safesync.settings import (
     ExperimentConfig,
     SweepConfig,
     SweepDistribution,
     experiment_from_dict,
 )
-from safesync.results.hashing import config_hash
 
 
 class SweepPoint(NamedTuple):

@@ -29,15 +29,15 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from safesync.exceptions import InputError, SweepError, SweepInterrupted
-from safesync.experiment.config import (
+from safesync.experiment.interruption import InterruptionGuard
+from safesync.results.config_files import pack
+from safesync.results.run_folder import lock_folder, write_json
+from safesync.settings import (
     ExperimentConfig,
     SweepConfig,
     load_experiment,
     sweep_from_dict,
 )
-from safesync.experiment.interruption import InterruptionGuard
-from safesync.results.config_files import pack
-from safesync.results.run_folder import lock_folder, write_json
 from safesync.sweep.engines import (
     BatchedEngine,
     DaskEngine,

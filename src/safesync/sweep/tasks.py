@@ -26,9 +26,9 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from safesync.experiment.config import experiment_from_dict
 from safesync.results.config_files import Bundle, unpack
 from safesync.results.run_folder import write_bytes, write_text, write_yaml
+from safesync.settings import experiment_from_dict
 from safesync.sweep.table import error_facts, run_facts, write_row
 from safesync.version import __version__
 
