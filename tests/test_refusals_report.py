@@ -164,7 +164,9 @@ def test_a_bad_run_config_in_the_last_study_is_refused_before_the_first_run(tmp_
 @pytest.mark.parametrize("workers", ["-1", "0", "two", "1.5"])
 def test_workers_that_are_not_a_positive_whole_number(tmp_path, capsys, workers):
     line = refused(tmp_path, capsys, "--workers", workers)
-    assert line == f"safesync report: error: --workers: a whole number >= 1, got {workers!r}"
+    shown = repr(int(workers)) if workers.lstrip("-").isdigit() else repr(workers)
+    assert line == ("safesync report: error: --workers: must be a whole number >= 1 (or left "
+                    f"out: all cores), got {shown}")  # the rule of safesync sweep's --workers
 
 
 def test_a_study_file_read_directly_refuses_a_boolean_seed_count(tmp_path):

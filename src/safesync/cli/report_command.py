@@ -22,21 +22,24 @@ from pathlib import Path
 
 
 def worker_count(text: str | None) -> int | None:
-    """``--workers``: a whole number >= 1 (None: the default, all cores).
+    """``--workers``: a whole number >= 1 (None: the default, all cores), by the rule ``safesync
+    sweep`` applies (:func:`safesync.settings.sweep_rules.worker_count_problem`).
 
     Raises:
         ConfigError: Anything else (one line naming the flag, exit status 2).
     """
     from safesync.exceptions import ConfigError
+    from safesync.settings.sweep_rules import worker_count_problem
 
     if text is None:
         return None
     try:
         value = int(text)
     except ValueError:
-        value = 0
-    if value < 1:
-        raise ConfigError(f"--workers: a whole number >= 1, got {text!r}")
+        raise ConfigError(f"--workers: {worker_count_problem(text)}") from None
+    problem = worker_count_problem(value)
+    if problem is not None:
+        raise ConfigError(f"--workers: {problem}")
     return value
 
 
