@@ -1,4 +1,4 @@
-"""``safesync report [--quick] [--out PAGE] [--runs DIR] [--studies DIR] [--only NAME ...]``.
+"""``safesync report [--quick] [--runs DIR] [--studies DIR] [--engine E] [--workers W]``.
 
 Runs every study of ``configs/studies/`` and regenerates ``docs/results.md``, its results table
 (``docs/results/results.csv``) and figures; every number of the page is read from the table.
