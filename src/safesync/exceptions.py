@@ -45,8 +45,23 @@ class UnknownJointError(RobotModelError):
     """A joint named in the input (e.g. a joint to lock) does not exist in the model."""
 
 
+class JointLockError(UnknownJointError):
+    """A joint to lock cannot be locked as asked: its name is empty, unknown or given twice, or
+    its angle is not finite or lies outside the joint's position limits. ``joint`` is the name
+    as given."""
+
+    def __init__(self, message: str, joint: str = "") -> None:
+        super().__init__(message)
+        self.joint = joint
+
+
 class TaskDimensionError(RobotModelError):
-    """The number of actuated degrees of freedom differs from the task-space dimension."""
+    """The number of actuated degrees of freedom differs from the task-space dimension.
+    ``joints`` names the model's joints (after locking), when known."""
+
+    def __init__(self, message: str, joints: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.joints = tuple(joints)
 
 
 class UnsupportedJointError(RobotModelError):

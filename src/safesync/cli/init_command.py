@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task-axes", default=None, help="controlled world axes, e.g. xy, xyz")
     parser.add_argument(
         "--lock",
-        default="",
+        default=None,
         help="joints to lock, comma separated; NAME locks at the neutral value, NAME=ANGLE at "
         "ANGLE [rad]",
     )
@@ -64,7 +64,7 @@ def execute(args: argparse.Namespace) -> int:
     """Generates the experiment and writes or prints it."""
     import yaml
 
-    from safesync.cli.inspect_command import parse_lock
+    from safesync.cli.inspect_command import lock_flag_errors, parse_lock
     from safesync.experiment.config import experiment_from_dict
     from safesync.experiment.experiment_generator import generate_experiment, render_experiment
     from safesync.experiment.run_folder import check_output_location, write_text
@@ -80,18 +80,20 @@ def execute(args: argparse.Namespace) -> int:
         if args.out.exists() and not args.overwrite:
             raise InputError(f"--out: {args.out} exists; pass --overwrite to replace it")
         check_output_location(args.out.parent)  # under a file, read-only: one line, now
-    spec = generate_experiment(
-        args.robot,
-        task_frame=args.task_frame,
-        task_offset=_offset(args.task_offset),
-        task_axes=args.task_axes,
-        lock=parse_lock(args.lock) if args.lock.strip() else {},
-        delay_s=args.delay,
-        duration_s=args.duration,
-        control_rate_hz=args.control_rate,
-        plant_rate_hz=10.0 * args.control_rate,
-        name=args.name,
-    )
+    lock = None if args.lock is None else parse_lock(args.lock)
+    with lock_flag_errors(lock):
+        spec = generate_experiment(
+            args.robot,
+            task_frame=args.task_frame,
+            task_offset=_offset(args.task_offset),
+            task_axes=args.task_axes,
+            lock=lock or {},
+            delay_s=args.delay,
+            duration_s=args.duration,
+            control_rate_hz=args.control_rate,
+            plant_rate_hz=10.0 * args.control_rate,
+            name=args.name,
+        )
     text = render_experiment(spec, _robot_text(args.robot, args.out))
     base = Path.cwd() if args.out is None else args.out.parent
     # What `safesync run` would refuse (a --name that cannot name a folder, ...) is not written.

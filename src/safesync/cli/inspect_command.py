@@ -19,10 +19,11 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from safesync.exceptions import InputError
+from safesync.exceptions import InputError, JointLockError
 
 if TYPE_CHECKING:  # imported inside the functions, so that ``safesync inspect --help`` is fast
     import numpy as np
@@ -104,16 +105,18 @@ def parse_lock(text: str) -> dict[str, float | None]:
     """Parses ``"j1,j2=0.5"`` into ``{"j1": None, "j2": 0.5}`` (None: the neutral value).
 
     Raises:
-        InputError: An empty joint name or an angle that is not a finite number.
+        InputError: An angle that is not a finite number.
+        JointLockError: A joint given twice (:func:`~safesync.model.joint_locks.lock_mapping`;
+            an empty name is refused by the loader, which lists the model's joints).
     """
-    lock: dict[str, float | None] = {}
+    from safesync.model.joint_locks import lock_mapping
+
+    pairs: list[tuple[str, float | None]] = []
     for item in str(text).split(","):
         name, sep, angle = item.partition("=")
         name = name.strip()
-        if not name:
-            raise InputError(f"--lock: expected comma-separated joint names, got {text!r}")
-        if not sep:
-            lock[name] = None
+        if not sep or not name:
+            pairs.append((name, None))
             continue
         try:
             value = float(angle)
@@ -124,8 +127,21 @@ def parse_lock(text: str) -> dict[str, float | None]:
                 f"--lock: joint {name!r}: expected NAME or NAME=ANGLE with a finite angle [rad], "
                 f"got {item.strip()!r}"
             )
-        lock[name] = value
-    return lock
+        pairs.append((name, value))
+    return lock_mapping(pairs, "--lock")
+
+
+@contextlib.contextmanager
+def lock_flag_errors(lock: object) -> Iterator[None]:
+    """Names ``--lock`` in a :class:`JointLockError` of the model loaded under it: when the
+    flag is given (``lock`` not None), its list replaces the robot file's, so the error is
+    about the flag's joint."""
+    try:
+        yield
+    except JointLockError as error:
+        if lock is None:
+            raise
+        raise JointLockError(f"--lock: {error}", joint=error.joint) from error
 
 
 def parse_int(text: str, flag: str, minimum: int, maximum: int | None = None) -> int:
@@ -417,16 +433,17 @@ def execute(args: argparse.Namespace) -> int:
     if args.export is not None:
         export = _export_path(args.export)
 
-    robot = load_robot(
-        args.robot,
-        task_frame=args.task_frame,
-        task_offset=task_offset,
-        task_axes=task_axes,
-        lock=lock,
-        gravity=gravity,
-        estimate_all=bool(args.estimate_all),
-        search_dirs=SEARCH_DIRS,
-    )
+    with lock_flag_errors(lock):
+        robot = load_robot(
+            args.robot,
+            task_frame=args.task_frame,
+            task_offset=task_offset,
+            task_axes=task_axes,
+            lock=lock,
+            gravity=gravity,
+            estimate_all=bool(args.estimate_all),
+            search_dirs=SEARCH_DIRS,
+        )
     states = sample_states(robot, samples, seed)
     results = check_identities(robot, samples, seed, states=states)
     extent = reachable_extent(robot, samples, seed)

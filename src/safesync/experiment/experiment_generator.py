@@ -35,9 +35,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from safesync.exceptions import InputError
+from safesync.exceptions import InputError, JointLockError, TaskDimensionError
 from safesync.experiment.failure_prediction import suggested_limits
 from safesync.human.analytic import LissajousTrajectory
+from safesync.model.joint_locks import lock_mapping
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
@@ -94,14 +95,17 @@ class GeneratedExperiment:
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
     kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": dict(lock) or None}
     if task_axes is not None:
-        return load_robot(robot, task_axes=task_axes, **kwargs)
-    for axes in ("xyz", "xy", "x"):
+        model = load_robot(robot, task_axes=task_axes, **kwargs)
+        if model.dof not in (2, 3):
+            raise _joint_count_error(robot, lock, model.plant.model.names[1:])
+        return model
+    remaining: tuple[str, ...] = ()
+    for axes in ("xyz", "xy"):
         try:
             model = load_robot(robot, task_axes=axes, **kwargs)
-        except InputError as exc:
-            if "degrees of freedom" in str(exc):
-                continue
-            raise
+        except TaskDimensionError as error:
+            remaining = error.joints
+            continue
         if len(axes) != 2:
             return model
         rng = np.random.default_rng(0)
@@ -111,9 +115,22 @@ def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
         spread = points.std(axis=0)
         chosen = "".join(sorted("xyz"[i] for i in np.argsort(spread)[-2:]))
         return load_robot(robot, task_axes=chosen, **kwargs)
-    raise InputError(
-        f"{robot}: safesync controls 2 or 3 task axes with as many joints; lock joints "
-        "(--lock J,...) so that 2 or 3 remain"
+    raise _joint_count_error(robot, lock, remaining)
+
+
+def _joint_count_error(robot: str, lock: Mapping[str, float | None], remaining) -> InputError:
+    """The refusal of a model with other than 2 or 3 joints (after locking ``lock``)."""
+    count = len(remaining)
+    joints = f"{count} joint{'s' * (count != 1)} ({', '.join(remaining)})" if count else "no joint"
+    needed = "safesync controls 2 or 3 task axes with as many joints"
+    if not lock:
+        return InputError(f"{robot}: it has {joints}; {needed}; lock joints (--lock J,...) so "
+                          "that 2 or 3 remain")  # fmt: skip
+    every = ", ".join([*lock, *remaining])
+    return JointLockError(
+        f"{robot}: locking {', '.join(lock)} leaves {joints}; {needed}: lock joints so that 2 "
+        f"or 3 of the joints {every} remain",
+        joint=", ".join(lock),
     )
 
 
@@ -202,8 +219,7 @@ def generate_experiment(
     Raises:
         InputError: No configuration / path fits the rules (the message says which).
     """
-    if not isinstance(lock, Mapping):
-        lock = {str(name): None for name in lock}
+    lock = lock_mapping(lock)
     model = _load(robot, task_frame, task_offset, task_axes, lock)
     if task_offset is None:
         tip = _tip_offset(model)

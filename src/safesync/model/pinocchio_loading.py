@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +19,10 @@ import pinocchio as pin
 
 from safesync.exceptions import (
     InvalidInertiaError,
+    JointLockError,
     RobotModelError,
     TaskDimensionError,
     UnknownFrameError,
-    UnknownJointError,
     UrdfNotFoundError,
     UrdfParseError,
 )
@@ -247,51 +248,90 @@ def _attributes(values: dict[str, float]) -> str:
     return " ".join(f"{k}={v:g}" for k, v in values.items())
 
 
+def _position_limits(model: pin.Model, joint: pin.JointModel) -> tuple[float, float] | None:
+    """The finite [lower, upper] position limits of a 1-DoF joint, or None (none given)."""
+    lower = float(model.lowerPositionLimit[joint.idx_q])
+    upper = float(model.upperPositionLimit[joint.idx_q])
+    if not (np.isfinite(lower) and np.isfinite(upper)) or max(abs(lower), abs(upper)) > 1e300:
+        return None
+    return lower, upper
+
+
+def _locked_value(model: pin.Model, jid: int, name: str, value: object, path: Path) -> None:
+    """Checks the angle ``value`` (None: neutral) a joint is to be locked at."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+        value_ok = False
+    else:
+        value_ok = bool(np.isfinite(value))
+    if not value_ok:
+        raise JointLockError(
+            f"{path}: cannot lock joint {name!r} at {value!r}: expected a finite angle [rad] "
+            "or None for the neutral value",
+            joint=name,
+        )
+    joint = model.joints[jid]
+    if joint.nq == 2 and joint.nv == 1:
+        return  # a continuous joint: every angle is within its (absent) limits
+    if joint.nq != 1:
+        raise JointLockError(
+            f"{path}: joint {name!r} has {joint.nq} configuration variables; "
+            "only 1-DoF joints can be locked at a given value (use null for neutral)",
+            joint=name,
+        )
+    limits = _position_limits(model, joint)
+    if limits is not None and not limits[0] <= float(value) <= limits[1]:
+        unit = "m" if joint.shortname().removeprefix("JointModel").startswith("P") else "rad"
+        raise JointLockError(
+            f"{path}: cannot lock joint {name!r} at {float(value):g} {unit}: outside its "
+            f"position limits [{limits[0]:g}, {limits[1]:g}] {unit}",
+            joint=name,
+        )
+
+
 def locked_joint_reference(
-    model: pin.Model, locked: dict, path: Path
+    model: pin.Model, locked: Mapping[str, float | None], path: Path
 ) -> tuple[list[int], np.ndarray]:
     """The joints to lock and the configuration they are locked at.
 
     Args:
         model: The full model parsed from the URDF.
-        locked: Joint name -> angle [rad] (None: the neutral value).
+        locked: Joint name -> angle [rad] (None: the neutral value), see
+            :func:`~safesync.model.joint_locks.lock_mapping`.
         path: The URDF (for messages).
 
     Returns:
         The sorted joint ids and the reference configuration q_ref (shape (model.nq,)) to pass
         to ``pin.buildReducedModel`` (for the kinematic model and its geometry models alike).
+
+    Raises:
+        JointLockError: An empty or unknown joint name (the message lists the joints), an angle
+            that is not finite or lies outside the joint's position limits (the message gives
+            them), or an angle for a joint of more than one configuration variable.
     """
     names = list(model.names)
+    joints = ", ".join(n for n in names if n != "universe")
     ids = []
     reference = pin.neutral(model)
     for name, value in locked.items():
+        if not str(name).strip():
+            raise JointLockError(
+                f"{path}: cannot lock a joint of empty name; name one of the joints: {joints}"
+            )
         if name not in names or name == "universe":
-            raise UnknownJointError(
-                f"{path}: cannot lock joint {name!r}: no such joint; joints: "
-                f"{', '.join(n for n in names if n != 'universe')}"
+            raise JointLockError(
+                f"{path}: cannot lock joint {name!r}: no such joint; joints: {joints}", joint=name
             )
         jid = names.index(name)
+        _locked_value(model, jid, name, value, path)
         ids.append(jid)
-        if value is not None and (
-            isinstance(value, bool)
-            or not isinstance(value, int | float | np.floating)
-            or not np.isfinite(value)
-        ):
-            raise UnknownJointError(
-                f"{path}: cannot lock joint {name!r} at {value!r}: expected a finite angle [rad] "
-                "or None for the neutral value"
-            )
         if value is not None:
             joint = model.joints[jid]
             if joint.nq == 1:
                 reference[joint.idx_q] = value
-            elif joint.nq == 2 and joint.nv == 1:
-                reference[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
             else:
-                raise UnknownJointError(
-                    f"{path}: joint {name!r} has {joint.nq} configuration variables; "
-                    "only 1-DoF joints can be locked at a given value (use null for neutral)"
-                )
+                reference[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
     return sorted(ids), reference
 
 
@@ -453,7 +493,8 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         raise TaskDimensionError(
             f"{path}: the model has {model.nv} degrees of freedom (joints: "
             f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
-            f"dimension {len(axes)}; lock joints or choose task axes so that they match"
+            f"dimension {len(axes)}; lock joints or choose task axes so that they match",
+            joints=tuple(model.names[1:]),
         )
 
     viscous = np.zeros(model.nv)

@@ -92,6 +92,8 @@ class RigidBodyPlant:
         """p(q) and J_p(q) (``LOCAL_WORLD_ALIGNED`` linear rows) on the task axes."""
         jac = pin.computeFrameJacobian(self.model, self.data, q, self.task_frame_id, _LWA)
         position = self.data.oMf[self.task_frame_id].translation[self.task_axes]
+        # A 1-DoF model's (6, 1) Jacobian comes back from Pinocchio as a (6,) vector.
+        jac = jac.reshape(6, self.model.nv)
         return TaskKinematics(position.copy(), jac[self.task_axes, :])
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     import pinocchio as pin
 
 from safesync.model.dynamic_regressor import DynamicRegressor
+from safesync.model.joint_locks import lock_mapping
 from safesync.model.kinematic_regressor import KinematicRegressor
 from safesync.model.pinocchio_loading import LoadedModel, load_pinocchio_model
 from safesync.model.plant import RigidBodyPlant
@@ -142,8 +143,8 @@ def load_robot(
         The robot model.
     """
     description = resolve_robot(robot, search_dirs)
-    if lock is not None and not isinstance(lock, Mapping):
-        lock = {str(name): None for name in lock}
+    if lock is not None:
+        lock = lock_mapping(lock)
     if friction is not None and not isinstance(friction, FrictionOverride):
         friction = friction_override_from_mapping(friction, "friction", "<override>")
     description = description.with_overrides(
