@@ -102,9 +102,9 @@ def test_load_robot_refuses_the_same_locks_as_the_flag():
 
 
 def test_a_robot_files_lock_list_goes_through_the_same_check(tmp_path):
-    from safesync.shipped import shipped_robots
+    from safesync.shipped import shipped_robot_path
 
-    urdf = shipped_robots() / "planar_2dof.urdf"
+    urdf = shipped_robot_path("planar_2dof").with_suffix(".urdf")
     robot_file = tmp_path / "arm.yaml"
     robot_file.write_text(
         f"urdf: {urdf}\ngravity: [0.0, -9.81, 0.0]\ntask: {{frame: tool, axes: x}}\n"
