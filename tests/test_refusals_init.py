@@ -60,7 +60,9 @@ def test_init_locking_every_joint_says_none_is_left(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("command", ["init", "inspect"])
-def test_a_lock_angle_outside_the_joint_limits_is_refused_with_the_limits(capsys, tmp_path, command):
+def test_a_lock_angle_outside_the_joint_limits_is_refused_with_the_limits(
+    capsys, tmp_path, command
+):
     extra = ["--out", str(tmp_path / "x.yaml")] if command == "init" else ["--task-axes", "xz"]
     line = _one_line_refusal(capsys, command, "spatial_3dof", "--lock", "joint2=2.5", *extra)
     assert "joint 'joint2' at 2.5 rad" in line, line
@@ -97,7 +99,8 @@ def test_load_robot_refuses_the_same_locks_as_the_flag():
         load_robot("planar_2dof", lock={"joint2": 9.0}, task_axes="x")
     with pytest.raises(JointLockError, match=r"lock: joint 'joint1' is locked twice"):
         load_robot("planar_2dof", lock=["joint1", "joint1"], task_axes="x")
-    with pytest.raises(JointLockError, match=f"empty name; name one of the joints: {PLANAR_JOINTS}"):
+    empty = f"empty name; name one of the joints: {PLANAR_JOINTS}"
+    with pytest.raises(JointLockError, match=empty):
         load_robot("planar_2dof", lock=[""], task_axes="x")
 
 
