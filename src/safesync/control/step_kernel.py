@@ -84,8 +84,11 @@ NO_OFFER = -2
 class StepStructure(NamedTuple):
     """The robot's structure as the compiled regressors read it (no length, mass or inertia).
 
-    Attributes are the arrays of :attr:`KinematicRegressor.kernel_arrays` followed by those of
-    :attr:`DynamicRegressor.kernel_arrays`, see :mod:`safesync.model.kernels`.
+    The fields of :class:`~safesync.model.kinematic_regressor.KinematicKernelArrays` and of
+    :class:`~safesync.model.dynamic_regressor.DynamicKernelArrays` (see their attributes and
+    :mod:`safesync.model.kernels`), joined by name in :meth:`from_regressors`. Flat rather than
+    the two records nested: a batch stacks each field with a leading dimension K and
+    :func:`~safesync.simulation.record_batches.row_view` borrows row k of every field.
     """
 
     idx_q: np.ndarray
@@ -106,8 +109,10 @@ class StepStructure(NamedTuple):
 
     @classmethod
     def from_regressors(cls, kinematic, dynamic) -> StepStructure:
-        """The record of a kinematic and a dynamic regressor of the same structure."""
-        return cls(*kinematic.kernel_arrays, *dynamic.kernel_arrays)
+        """The record of a kinematic and a dynamic regressor of the same structure, field by
+        field by name (a field of either record that this one lacks, or the reverse, is a
+        ``TypeError`` here, not a shifted argument in a compiled kernel)."""
+        return cls(**kinematic.kernel_arrays._asdict(), **dynamic.kernel_arrays._asdict())
 
 
 class StepSettings(NamedTuple):
@@ -347,14 +352,32 @@ def compute_step(inputs, structure, settings, state, out):
     )
 
     # Reference velocity and acceleration, auxiliary error, eq. (eta_T).
+    _reference_motion(inputs, settings, state, J, inverse, inverse_rate, term, slope, out)
+
+    # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
+    finite = _torque_and_dynamic_rate(
+        qdot, structure, settings, state, R, z, w, wd, scratch, J, term, out
+    )
+    for a in range(m1):
+        finite = finite and np.isfinite(out.zeta_j_rate[a])
+    status = STATUS_OK if finite else STATUS_NON_FINITE
+    return (status, -1, value, margin, sigma_min, damping_sq)
+
+
+@njit(cache=True, inline="always")
+def _reference_motion(inputs, settings, state, J, inverse, inverse_rate, term, slope, out):
+    """qdot_r = J#(p_hT' + k_1 phi e_pT) [rad/s], qddot_r [rad/s^2] (analytic, or the finite
+    difference (qdot_r - qdot_r,prev) / dt, 0 on the first step) and eta_T = qdot_r - qdot,
+    written to ``out``; ``term`` is phi e_pT and ``slope`` its derivative factor per axis."""
+    n = inputs.qdot.shape[0]
     u = np.empty(n)
     qdot_r = out.qdot_r
     qddot_r = out.qddot_r
     reference_velocity(inverse, inputs.human_velocity, term, settings.k1, u, qdot_r)
     if settings.analytic_acceleration:
         reference_acceleration(
-            J, inverse, inverse_rate, qdot, inputs.human_velocity, inputs.human_acceleration,
-            slope, u, settings.k1, qddot_r,
+            J, inverse, inverse_rate, inputs.qdot, inputs.human_velocity,
+            inputs.human_acceleration, slope, u, settings.k1, qddot_r,
         )  # fmt: skip
     elif state.steps[0] > 0:
         for i in range(n):
@@ -363,15 +386,21 @@ def compute_step(inputs, structure, settings, state, out):
         for i in range(n):
             qddot_r[i] = 0.0
     for i in range(n):
-        out.eta[i] = qdot_r[i] - qdot[i]
+        out.eta[i] = qdot_r[i] - inputs.qdot[i]
 
-    # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
+
+@njit(cache=True, inline="always")
+def _torque_and_dynamic_rate(qdot, s, settings, state, R, z, w, wd, scratch, J, term, out):
+    """W_y(q, qdot, qdot_r, qddot_r) on the chain (R, z), the torque tau [N m] of eq.
+    (robot_input) and the dynamic rate zeta_y' of eq. (zeta_y_update), written to ``out``;
+    ``w``, ``wd``, ``scratch`` are work arrays. Returns whether tau and zeta_y' are finite."""
+    n = qdot.shape[0]
     W_y = np.empty((n, state.zeta_y.shape[0]))
     half = np.empty((3, n))
     slotine_li_from_chain(
-        R, z, qdot, qdot_r, qddot_r, s.gravity, s.parent, s.support, s.dynamic_slot_frame,
-        s.dynamic_slot_component, s.dynamic_slot_joint, s.dynamic_parameter_rows,
-        s.coulomb_smoothing, W_y, w, wd, half, scratch,
+        R, z, qdot, out.qdot_r, out.qddot_r, s.gravity, s.parent, s.support,
+        s.dynamic_slot_frame, s.dynamic_slot_component, s.dynamic_slot_joint,
+        s.dynamic_parameter_rows, s.coulomb_smoothing, W_y, w, wd, half, scratch,
     )  # fmt: skip
     finite = control_torque(
         W_y, state.zeta_y, out.eta, J, term, settings.k_r, settings.k_phi, out.torque
@@ -381,10 +410,7 @@ def compute_step(inputs, structure, settings, state, out):
     )
     for a in range(out.zeta_y_rate.shape[0]):
         finite = finite and np.isfinite(out.zeta_y_rate[a])
-    for a in range(m1):
-        finite = finite and np.isfinite(out.zeta_j_rate[a])
-    status = STATUS_OK if finite else STATUS_NON_FINITE
-    return (status, -1, value, margin, sigma_min, damping_sq)
+    return finite
 
 
 @njit(cache=True)

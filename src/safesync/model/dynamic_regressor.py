@@ -14,6 +14,7 @@ into the Slotine-Li form. Products with a structurally zero factor are dropped (
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,6 +29,26 @@ from safesync.model.structure import (
     TrueGeometry,
     random_configurations,
 )
+
+
+class DynamicKernelArrays(NamedTuple):
+    """The arrays the compiled W_y kernel reads besides the chain's (no mass, no inertia).
+
+    Attributes:
+        gravity: Gravity g in the base frame [m/s^2], (3,).
+        dynamic_slot_frame: Frame of each offset slot, int (S,).
+        dynamic_slot_component: Axis (0, 1, 2) of each offset slot, int (S,).
+        dynamic_slot_joint: Joint whose frame each offset slot lies in, int (S,).
+        dynamic_parameter_rows: The kept rows of :attr:`LumpedParameterTable.rows`, int (m_2, 5).
+        coulomb_smoothing: Velocity scale of the tanh Coulomb friction [rad/s].
+    """
+
+    gravity: np.ndarray
+    dynamic_slot_frame: np.ndarray
+    dynamic_slot_component: np.ndarray
+    dynamic_slot_joint: np.ndarray
+    dynamic_parameter_rows: np.ndarray
+    coulomb_smoothing: float
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -225,16 +246,16 @@ class DynamicRegressor:
         )
 
     @property
-    def kernel_arrays(self) -> tuple[object, ...]:
-        """Arguments of the compiled W_y kernel after the structure's chain arrays:
-        (gravity, slot_frame, slot_component, slot_joint, parameter_table, coulomb_smoothing)."""
-        return (
-            self.gravity,
-            self._slot_frame,
-            self._slot_component,
-            self._slot_joint,
-            self._kept_rows,
-            self.coulomb_smoothing,
+    def kernel_arrays(self) -> DynamicKernelArrays:
+        """The arrays of the compiled W_y kernel besides the chain's, by name (for callers
+        that fuse W_y into their own numba code, such as the control step)."""
+        return DynamicKernelArrays(
+            gravity=self.gravity,
+            dynamic_slot_frame=self._slot_frame,
+            dynamic_slot_component=self._slot_component,
+            dynamic_slot_joint=self._slot_joint,
+            dynamic_parameter_rows=self._kept_rows,
+            coulomb_smoothing=self.coulomb_smoothing,
         )
 
     @property

@@ -25,6 +25,32 @@ REDUCTION_SEED = 20240613
 """Seed of the random states used for the base-parameter reduction (structure only)."""
 
 
+class KinematicKernelArrays(NamedTuple):
+    """The arrays the compiled W_j and J-hat kernels read (the structure only, no length).
+
+    Attributes:
+        idx_q: Index of each joint's first configuration variable, int (n,).
+        continuous: Whether each joint is continuous (cos, sin in q), bool (n,).
+        parent: Parent joint of each joint (-1: the base), int (n,).
+        fixed_rotation: Fixed rotation of each joint frame in its parent's, (n, 3, 3).
+        axis: Each joint's axis in its own frame, (n, 3).
+        support: support[f, i]: joint i moves frame f, bool (n, n).
+        kinematic_slot_frame: Frame of each kept kinematic slot, int (m_1,).
+        kinematic_slot_component: Axis (0, 1, 2) of each kept slot's offset, int (m_1,).
+        task_rows: The controlled world axes, int (rows,).
+    """
+
+    idx_q: np.ndarray
+    continuous: np.ndarray
+    parent: np.ndarray
+    fixed_rotation: np.ndarray
+    axis: np.ndarray
+    support: np.ndarray
+    kinematic_slot_frame: np.ndarray
+    kinematic_slot_component: np.ndarray
+    task_rows: np.ndarray
+
+
 class JacobianEstimate(NamedTuple):
     """J-hat and its time derivative.
 
@@ -123,21 +149,20 @@ class KinematicRegressor:
         )
 
     @property
-    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
-        """Structure arrays of the compiled kernels, in their argument order after the state:
-        (idx_q, continuous, parent, fixed_rotation, axis, support, slot_frame, slot_component,
-        rows). For callers that fuse W_j / J-hat into their own numba code."""
+    def kernel_arrays(self) -> KinematicKernelArrays:
+        """The structure arrays of the compiled W_j / J-hat kernels, by name (for callers that
+        fuse W_j / J-hat into their own numba code, such as the control step)."""
         s = self.structure
-        return (
-            s.idx_q,
-            s.continuous,
-            s.parent,
-            s.fixed_rotation,
-            s.axis,
-            s.support,
-            self._slot_frame,
-            self._slot_component,
-            self._rows,
+        return KinematicKernelArrays(
+            idx_q=s.idx_q,
+            continuous=s.continuous,
+            parent=s.parent,
+            fixed_rotation=s.fixed_rotation,
+            axis=s.axis,
+            support=s.support,
+            kinematic_slot_frame=self._slot_frame,
+            kinematic_slot_component=self._slot_component,
+            task_rows=self._rows,
         )
 
     @property
@@ -211,13 +236,10 @@ class KinematicRegressor:
         return JacobianEstimate(jac, rate)
 
     def _jacobian_kernel(self, q, qdot, zeta, zeta_rate, jac, rate, with_rate):
+        a = self.kernel_arrays
         jacobian_estimate_kernel(
-            np.asarray(q, dtype=float),
-            np.asarray(qdot, dtype=float),
-            np.asarray(zeta, dtype=float),
-            np.asarray(zeta_rate, dtype=float),
-            *self.kernel_arrays,
-            jac,
-            rate,
-            with_rate,
-        )
+            np.asarray(q, dtype=float), np.asarray(qdot, dtype=float),
+            np.asarray(zeta, dtype=float), np.asarray(zeta_rate, dtype=float),
+            a.idx_q, a.continuous, a.parent, a.fixed_rotation, a.axis, a.support,
+            a.kinematic_slot_frame, a.kinematic_slot_component, a.task_rows, jac, rate, with_rate,
+        )  # fmt: skip
