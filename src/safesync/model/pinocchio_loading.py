@@ -432,9 +432,7 @@ def _from_code(
     """A model built in code: a copy of it, and its per-joint damping and friction (what
     ``<dynamics>`` gives for a URDF), read from ``model.damping`` and ``model.friction``."""
     if not isinstance(description.model, pin.Model):
-        raise RobotModelError(
-            f"expected a pinocchio.Model, got {type(description.model).__name__}"
-        )
+        raise RobotModelError(f"expected a pinocchio.Model, got {type(description.model).__name__}")
     model = pin.Model(description.model)
     dynamics = {}
     for j in range(1, model.njoints):
@@ -444,32 +442,16 @@ def _from_code(
     return Path(description.source), model, dynamics
 
 
-def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
-    """Builds and validates the true model of a robot description.
-
-    Args:
-        description: What to load and how to define its task space.
+def _add_task_frame(model: pin.Model, description: RobotDescription, path: Path) -> tuple[int, str]:
+    """Adds the task point frame (``TASK_POINT_FRAME``, at ``description.task_offset`` [m] in
+    the task frame, by default the model's last frame) to ``model``.
 
     Returns:
-        The loaded model.
+        The new frame's id and the name of the frame it is attached to.
 
     Raises:
-        UrdfNotFoundError: Missing file or unknown model name.
-        UrdfParseError: The URDF does not parse.
-        InvalidInertiaError: A link with mass <= 0 or a non positive definite inertia.
-        UnknownJointError: A joint to lock does not exist.
         UnknownFrameError: The task frame does not exist (the message lists those that do).
-        TaskDimensionError: The DoF count differs from the number of task axes.
     """
-    if description.source_kind == "model":
-        path, model, dynamics = _from_code(description)
-    else:
-        path = urdf_path_of(description)
-        model, dynamics = _parse_urdf(path)
-    model = _lock_joints(model, dict(description.locked_joints), path)
-    _validate_inertias(model, path)
-    model.gravity = pin.Motion(np.array(description.gravity, dtype=float), np.zeros(3))
-
     frame_names = [f.name for f in model.frames]
     parent_name = description.task_frame or frame_names[-1]
     if parent_name not in frame_names:
@@ -486,17 +468,19 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         parent.placement * offset,
         pin.FrameType.OP_FRAME,
     )
-    task_frame_id = model.addFrame(task_frame, False)
+    return model.addFrame(task_frame, False), parent_name
 
-    axes = description.task_axis_indices
-    if model.nv != len(axes):
-        raise TaskDimensionError(
-            f"{path}: the model has {model.nv} degrees of freedom (joints: "
-            f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
-            f"dimension {len(axes)}; lock joints or choose task axes so that they match",
-            joints=tuple(model.names[1:]),
-        )
 
+def _friction(
+    model: pin.Model, description: RobotDescription, dynamics: dict
+) -> tuple[np.ndarray, np.ndarray]:
+    """The viscous [N m s/rad] and Coulomb [N m] friction per joint: the URDF's ``<dynamics
+    damping friction>`` (``dynamics``: joint name -> (damping, friction)), replaced by the
+    description's friction override where it gives values.
+
+    Raises:
+        RobotModelError: An override with other than one value per joint.
+    """
     viscous = np.zeros(model.nv)
     coulomb = np.zeros(model.nv)
     for j in range(1, model.njoints):
@@ -515,6 +499,16 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
                     f"got {len(values)}"
                 )
             target[:] = values
+    return viscous, coulomb
+
+
+def _override_limits(model: pin.Model, description: RobotDescription) -> None:
+    """Replaces the model's effort [N m] and velocity [rad/s] limits by the description's,
+    where it gives them.
+
+    Raises:
+        RobotModelError: A list with other than one value per joint.
+    """
     for name, values, target in (
         ("robot.limits.effort", description.effort_limits, model.effortLimit),
         ("robot.limits.velocity", description.velocity_limits, model.velocityLimit),
@@ -526,7 +520,47 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
                     f"{', '.join(model.names[1:])}), got {len(values)}"
                 )
             target[:] = np.array(values, dtype=float)
-    smoothing = override.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
+
+
+def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
+    """Builds and validates the true model of a robot description.
+
+    Args:
+        description: What to load and how to define its task space.
+
+    Returns:
+        The loaded model.
+
+    Raises:
+        UrdfNotFoundError: Missing file or unknown model name.
+        UrdfParseError: The URDF does not parse.
+        InvalidInertiaError: A link with mass <= 0 or a non positive definite inertia.
+        JointLockError: A joint to lock does not exist or cannot be locked as asked.
+        UnknownFrameError: The task frame does not exist (the message lists those that do).
+        TaskDimensionError: The DoF count differs from the number of task axes.
+        RobotModelError: A friction or limit override with other than one value per joint.
+    """
+    if description.source_kind == "model":
+        path, model, dynamics = _from_code(description)
+    else:
+        path = urdf_path_of(description)
+        model, dynamics = _parse_urdf(path)
+    model = _lock_joints(model, dict(description.locked_joints), path)
+    _validate_inertias(model, path)
+    model.gravity = pin.Motion(np.array(description.gravity, dtype=float), np.zeros(3))
+    task_frame_id, parent_name = _add_task_frame(model, description, path)
+
+    axes = description.task_axis_indices
+    if model.nv != len(axes):
+        raise TaskDimensionError(
+            f"{path}: the model has {model.nv} degrees of freedom (joints: "
+            f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
+            f"dimension {len(axes)}; lock joints or choose task axes so that they match",
+            joints=tuple(model.names[1:]),
+        )
+    viscous, coulomb = _friction(model, description, dynamics)
+    _override_limits(model, description)
+    smoothing = description.friction.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
     return LoadedModel(
         model=model,
         urdf_path=str(path),
