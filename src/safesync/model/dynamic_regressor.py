@@ -68,6 +68,61 @@ class LumpedParameterTable:
     slots: tuple[OffsetSlot, ...]
 
 
+def _add_body_parameters(add, structure, geometry, k, slots, d) -> None:
+    """Offers ``add(row, name, value)`` the lumped products of body k: its inertia entries I_c
+    [kg m^2], first moment components h_c [kg m], h_c d_s, m d_s and m d_s d_t for the offset
+    slots s, t (lengths ``d`` [m]) between the base and joint k."""
+    link = structure.link_names[k]
+    params = geometry.inertial_parameters[k]
+    mass, h, inertia = params[0], params[1:4], params[4:10]
+    own = [s for s, slot in enumerate(slots) if structure.support[k, slot.joint]]
+    for c in range(6):
+        add((kernels.KIND_INERTIA, k, c, 0, 0), f"{link}.{INERTIA_NAMES[c]}", inertia[c])
+    for c in range(3):
+        add((kernels.KIND_FIRST_MOMENT, k, c, 0, 0), f"{link}.mc_{AXIS_NAMES[c]}", h[c])
+    for c in range(3):
+        for s in own:
+            add(
+                (kernels.KIND_FIRST_MOMENT_OFFSET, k, c, s, 0),
+                f"{link}.mc_{AXIS_NAMES[c]}*{slots[s].name}",
+                h[c] * d[s],
+            )
+    for s in own:
+        add((kernels.KIND_MASS_OFFSET, k, 0, s, 0), f"{link}.m*{slots[s].name}", mass * d[s])
+    for a, s in enumerate(own):
+        for t in own[a:]:
+            label = f"{slots[s].name}^2" if s == t else f"{slots[s].name}*{slots[t].name}"
+            add(
+                (kernels.KIND_MASS_OFFSET_OFFSET, k, 0, s, t),
+                f"{link}.m*{label}",
+                mass * d[s] * d[t],
+            )
+
+
+def _add_joint_parameters(add, structure, geometry, use_coulomb: bool) -> None:
+    """Offers ``add`` the joints' parameters: viscous friction [N m s/rad] of every joint, then
+    the Coulomb levels [N m] (kept even when zero, with ``use_coulomb``), then the armature
+    [kg m^2]."""
+    n = structure.dof
+    for k in range(n):
+        joint = structure.joint_names[k]
+        add((kernels.KIND_VISCOUS, k, 0, 0, 0), f"{joint}.viscous", geometry.viscous[k])
+    if use_coulomb:
+        for k in range(n):
+            add(
+                (kernels.KIND_COULOMB, k, 0, 0, 0),
+                f"{structure.joint_names[k]}.coulomb",
+                geometry.coulomb[k],
+                keep_zero=True,
+            )
+    for k in range(n):
+        add(
+            (kernels.KIND_ARMATURE, k, 0, 0, 0),
+            f"{structure.joint_names[k]}.armature",
+            geometry.armature[k],
+        )
+
+
 def build_lumped_table(
     structure: ChainStructure,
     geometry: TrueGeometry,
@@ -95,56 +150,18 @@ def build_lumped_table(
     names: list[str] = []
     values: list[float] = []
 
-    def add(row, name, value):
-        if estimate_all or value != 0.0:
+    def add(row, name, value, keep_zero=False):
+        if keep_zero or estimate_all or value != 0.0:
             rows.append(row)
             names.append(name)
             values.append(float(value))
 
     for k in range(n):
-        link = structure.link_names[k]
-        params = geometry.inertial_parameters[k]
-        mass, h, inertia = params[0], params[1:4], params[4:10]
-        own = [s for s, slot in enumerate(slots) if structure.support[k, slot.joint]]
-        for c in range(6):
-            add((kernels.KIND_INERTIA, k, c, 0, 0), f"{link}.{INERTIA_NAMES[c]}", inertia[c])
-        for c in range(3):
-            add((kernels.KIND_FIRST_MOMENT, k, c, 0, 0), f"{link}.mc_{AXIS_NAMES[c]}", h[c])
-        for c in range(3):
-            for s in own:
-                add(
-                    (kernels.KIND_FIRST_MOMENT_OFFSET, k, c, s, 0),
-                    f"{link}.mc_{AXIS_NAMES[c]}*{slots[s].name}",
-                    h[c] * d[s],
-                )
-        for s in own:
-            add((kernels.KIND_MASS_OFFSET, k, 0, s, 0), f"{link}.m*{slots[s].name}", mass * d[s])
-        for a, s in enumerate(own):
-            for t in own[a:]:
-                label = f"{slots[s].name}^2" if s == t else f"{slots[s].name}*{slots[t].name}"
-                add(
-                    (kernels.KIND_MASS_OFFSET_OFFSET, k, 0, s, t),
-                    f"{link}.m*{label}",
-                    mass * d[s] * d[t],
-                )
-    for k in range(n):
-        joint = structure.joint_names[k]
-        add((kernels.KIND_VISCOUS, k, 0, 0, 0), f"{joint}.viscous", geometry.viscous[k])
+        _add_body_parameters(add, structure, geometry, k, slots, d)
     use_coulomb = (
         coulomb if coulomb is not None else (estimate_all or bool(np.any(geometry.coulomb)))
     )
-    if use_coulomb:
-        for k in range(n):
-            row = (kernels.KIND_COULOMB, k, 0, 0, 0)
-            rows.append(row)
-            names.append(f"{structure.joint_names[k]}.coulomb")
-            values.append(float(geometry.coulomb[k]))
-    for k in range(n):
-        add(
-            (kernels.KIND_ARMATURE, k, 0, 0, 0),
-            f"{structure.joint_names[k]}.armature",
-            geometry.armature[k],
-        )
+    _add_joint_parameters(add, structure, geometry, use_coulomb)
     return LumpedParameterTable(
         rows=np.array(rows, dtype=np.int64).reshape(-1, 5),
         names=tuple(names),
