@@ -46,29 +46,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def execute(args: argparse.Namespace) -> int:
-    """Runs the preflight and prints its report."""
-    import numpy as np
-
-    from safesync.assembly.assembly import assemble_parts, build_experiment_robot
-    from safesync.experiment.config import load_experiment
+def _memory_check(config, robot) -> tuple[dict, str]:
+    """The memory estimate of the run as ``check --json`` reports it (``problem``: the
+    refusal ``run`` would give, located at its key, or None) and its one-line text."""
     from safesync.experiment.located_errors import locate_error
-    from safesync.preflight.preflight import preflight
     from safesync.preflight.resources import (
         available_memory_bytes,
         estimate_experiment_memory,
         format_bytes,
         memory_problem,
     )
-    from safesync.results.run_folder import json_text
-    from safesync.rules import NumberRule
 
-    preflight_rate = NumberRule(0.0, strict=True, hi=1000.0, unit="Hz")  # samples per second
-    singular_threshold = NumberRule(0.0, strict=True)  # [m/rad]
-    rate = preflight_rate.check(args.rate, "--rate")
-    threshold = singular_threshold.check(args.singular_threshold, "--singular-threshold")
-    config = load_experiment(args.config, args.overrides)
-    robot = build_experiment_robot(config)
     estimate = estimate_experiment_memory(config, robot)
     available = available_memory_bytes()
     problem = memory_problem(estimate, available)
@@ -86,13 +74,59 @@ def execute(args: argparse.Namespace) -> int:
         + ("" if available is None else f"); {format_bytes(available)} available")
         + ("" if available is not None else ")")
     )
-    if problem is not None:  # the run would be refused before building anything: so is this
+    return memory, memory_line
+
+
+def _print_report(config, robot, report, warnings: list[str], bounds, memory_line: str) -> None:
+    """The preflight report as text: start errors, samples, Jacobian, memory, warnings."""
+    import numpy as np
+
+    print(f"experiment {config.name}: robot {robot.loaded.urdf_path}, task axes {robot.task_axes}")
+    print(
+        f"  start error e_p(0) = {np.round(report.start_error, 6).tolist()} m, "
+        f"e_pT(0) = {np.round(report.start_error_delayed, 6).tolist()} m, "
+        f"k_m = {np.round(bounds, 6).tolist()} m"
+    )
+    print(
+        f"  reference samples checked: {report.samples}; unreachable fraction "
+        f"{report.unreachable_fraction:.3f}"
+    )
+    print(
+        f"  Jacobian along the reference: min sigma_min {report.sigma_min_min:.4f} m/rad, "
+        f"max condition number {report.condition_max:.1f}"
+    )
+    print(memory_line)
+    for line in warnings:
+        label = "FAIL" if line.startswith("predicted divergence") else "WARN"
+        print(f"  {label} {line}")
+    if not warnings:
+        print("  OK: no problems found")
+
+
+def execute(args: argparse.Namespace) -> int:
+    """Runs the preflight and prints its report."""
+    import numpy as np
+
+    from safesync.assembly.assembly import assemble_parts, build_experiment_robot
+    from safesync.experiment.config import load_experiment
+    from safesync.preflight.preflight import preflight
+    from safesync.results.run_folder import json_text
+    from safesync.rules import NumberRule
+
+    preflight_rate = NumberRule(0.0, strict=True, hi=1000.0, unit="Hz")  # samples per second
+    singular_threshold = NumberRule(0.0, strict=True)  # [m/rad]
+    rate = preflight_rate.check(args.rate, "--rate")
+    threshold = singular_threshold.check(args.singular_threshold, "--singular-threshold")
+    config = load_experiment(args.config, args.overrides)
+    robot = build_experiment_robot(config)
+    memory, memory_line = _memory_check(config, robot)
+    if memory["problem"] is not None:  # the run would be refused before building anything
         if args.json:
             print(json_text({"refused": True, "memory": memory}), end="")
         else:
             print(f"experiment {config.name}: robot {robot.loaded.urdf_path}")
             print(memory_line)
-            print(f"  FAIL {problem}")
+            print(f"  FAIL {memory['problem']}")
         return 1
     samples = config.simulation.duration * rate + 1
     if samples > MAX_PREFLIGHT_SAMPLES:
@@ -114,28 +148,7 @@ def execute(args: argparse.Namespace) -> int:
         data["memory"] = memory
         print(json_text(data), end="")  # NaN and inf as null: valid JSON
     else:
-        print(
-            f"experiment {config.name}: robot {robot.loaded.urdf_path}, task axes {robot.task_axes}"
-        )
-        print(
-            f"  start error e_p(0) = {np.round(report.start_error, 6).tolist()} m, "
-            f"e_pT(0) = {np.round(report.start_error_delayed, 6).tolist()} m, "
-            f"k_m = {np.round(bounds, 6).tolist()} m"
-        )
-        print(
-            f"  reference samples checked: {report.samples}; unreachable fraction "
-            f"{report.unreachable_fraction:.3f}"
-        )
-        print(
-            f"  Jacobian along the reference: min sigma_min {report.sigma_min_min:.4f} m/rad, "
-            f"max condition number {report.condition_max:.1f}"
-        )
-        print(memory_line)
-        for line in warnings:
-            label = "FAIL" if line.startswith("predicted divergence") else "WARN"
-            print(f"  {label} {line}")
-        if not warnings:
-            print("  OK: no problems found")
+        _print_report(config, robot, report, warnings, bounds, memory_line)
     if not report.start_inside_bounds or report.diverges:
         return 1
     return 1 if (args.strict and warnings) else 0
