@@ -87,6 +87,74 @@ def _speed_ratio(qdot: np.ndarray, limits: np.ndarray | None) -> float | None:
     return float(np.max(np.abs(qdot[:, limited]) / limits[limited]))
 
 
+def _tracking_metrics(
+    s: dict[str, np.ndarray],
+    bounds: np.ndarray,
+    duration_s: float,
+    simulated: float,
+    velocity_limits: np.ndarray | None,
+) -> dict[str, object]:
+    """The bound and tracking entries of the summary: max |e_p,i| / k_m,i while controlled and
+    after a stop, the barrier margin, the joint speed over its limit, and the RMS of e_p and
+    e_pT [m] over the last ``LAST_WINDOW_S`` of the requested run (null if not reached)."""
+    t = s["t"]
+    # The "last 10 s" window is the end of the *requested* run: a run that stopped before
+    # reaching it has no value there (null), not a number over some other window.
+    reached_end = simulated >= duration_s - END_TOLERANCE_S
+    last = t >= duration_s - LAST_WINDOW_S if reached_end else np.zeros(t.size, dtype=bool)
+    controlled = _controlled_part(s)
+    ratio = _bound_ratio(s["e_p"][controlled], bounds)
+    after_stop = None if np.all(controlled) else _bound_ratio(s["e_p"][~controlled], bounds)
+    return {
+        "max_abs_ep_over_km": ratio.tolist(),
+        "max_abs_ep_over_km_after_stop": None if after_stop is None else after_stop.tolist(),
+        "bounds_respected": bool(np.all(ratio < 1.0)),
+        "min_barrier_margin": _min_margin(s["e_pT"][controlled], bounds),
+        "max_joint_speed_over_limit": _speed_ratio(s["qdot"], velocity_limits),
+        "rms_ep_last10s": _rms(s["e_p"][last]),
+        "rms_epT_last10s": _rms(s["e_pT"][last]),
+    }
+
+
+def _estimate_metrics(
+    s: dict[str, np.ndarray],
+    zeta_j_true: np.ndarray,
+    zeta_y_true: np.ndarray,
+    names: dict[str, tuple[str, ...]],
+) -> dict[str, object]:
+    """The parameter entries of the summary: the final estimates, the true values and the
+    relative error |zeta_j - zeta_j,true| / |zeta_j,true| of the kinematic ones."""
+    t = s["t"]
+    zeta_j_final = s["zeta_j"][-1] if t.size else np.full(zeta_j_true.shape, np.nan)
+    zeta_y_final = s["zeta_y"][-1] if t.size else np.full(zeta_y_true.shape, np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.abs(zeta_j_final - zeta_j_true) / np.abs(zeta_j_true)
+    return {
+        "zeta_j_names": list(names["zeta_j"]),
+        "zeta_j_final": zeta_j_final.tolist(),
+        "zeta_j_true": zeta_j_true.tolist(),
+        "zeta_j_rel_err": rel.tolist(),
+        "zeta_j_max_rel_err": float(np.max(rel)) if rel.size else None,
+        "zeta_y_names": list(names["zeta_y"]),
+        "zeta_y_final": zeta_y_final.tolist(),
+        "zeta_y_true": zeta_y_true.tolist(),
+    }
+
+
+def _step_metrics(s: dict[str, np.ndarray]) -> dict[str, object]:
+    """The controller's own entries: the final lambda_min(S), the smallest sigma_min(J-hat)
+    [m/rad], the fraction of damped steps and the largest |tau_i| [N m]."""
+    lambda_min = _finite(s["lambda_min"])
+    sigma_min = _finite(s["sigma_min"])
+    damping = _finite(s["damping_sq"])
+    return {
+        "lambda_min_final": float(lambda_min[-1]) if lambda_min.size else None,
+        "sigma_min_min": float(np.min(sigma_min)) if sigma_min.size else None,
+        "damped_fraction": float(np.mean(damping > 0)) if damping.size else None,
+        "max_abs_tau": np.max(np.abs(s["tau"]), axis=0).tolist() if s["t"].size else None,
+    }
+
+
 def summarize(
     result: SimulationResult,
     bounds: np.ndarray,
@@ -113,17 +181,6 @@ def summarize(
     s = result.series
     t = s["t"]
     simulated = float(t[-1]) if t.size else 0.0
-    # The "last 10 s" window is the end of the *requested* run: a run that stopped before
-    # reaching it has no value there (null), not a number over some other window.
-    reached_end = simulated >= duration_s - END_TOLERANCE_S
-    last = t >= duration_s - LAST_WINDOW_S if reached_end else np.zeros(t.size, dtype=bool)
-    zeta_j_final = s["zeta_j"][-1] if t.size else np.full(zeta_j_true.shape, np.nan)
-    zeta_y_final = s["zeta_y"][-1] if t.size else np.full(zeta_y_true.shape, np.nan)
-    controlled = _controlled_part(s)
-    ratio = _bound_ratio(s["e_p"][controlled], bounds)
-    after_stop = None if np.all(controlled) else _bound_ratio(s["e_p"][~controlled], bounds)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.abs(zeta_j_final - zeta_j_true) / np.abs(zeta_j_true)
     fault = None
     if result.fault is not None:
         fault = {
@@ -131,33 +188,14 @@ def summarize(
             "reason": result.fault.reason,
             "time_s": result.fault.time_s,
         }
-    lambda_min = _finite(s["lambda_min"])
-    sigma_min = _finite(s["sigma_min"])
-    damping = _finite(s["damping_sq"])
     summary: dict[str, object] = {
         "completed": bool(result.completed),
         "fault": fault,
         "duration_s": duration_s,
         "simulated_s": simulated,
-        "max_abs_ep_over_km": ratio.tolist(),
-        "max_abs_ep_over_km_after_stop": None if after_stop is None else after_stop.tolist(),
-        "bounds_respected": bool(np.all(ratio < 1.0)),
-        "min_barrier_margin": _min_margin(s["e_pT"][controlled], bounds),
-        "max_joint_speed_over_limit": _speed_ratio(s["qdot"], velocity_limits),
-        "rms_ep_last10s": _rms(s["e_p"][last]),
-        "rms_epT_last10s": _rms(s["e_pT"][last]),
-        "zeta_j_names": list(names["zeta_j"]),
-        "zeta_j_final": zeta_j_final.tolist(),
-        "zeta_j_true": zeta_j_true.tolist(),
-        "zeta_j_rel_err": rel.tolist(),
-        "zeta_j_max_rel_err": float(np.max(rel)) if rel.size else None,
-        "zeta_y_names": list(names["zeta_y"]),
-        "zeta_y_final": zeta_y_final.tolist(),
-        "zeta_y_true": zeta_y_true.tolist(),
-        "lambda_min_final": float(lambda_min[-1]) if lambda_min.size else None,
-        "sigma_min_min": float(np.min(sigma_min)) if sigma_min.size else None,
-        "damped_fraction": float(np.mean(damping > 0)) if damping.size else None,
-        "max_abs_tau": np.max(np.abs(s["tau"]), axis=0).tolist() if t.size else None,
+        **_tracking_metrics(s, bounds, duration_s, simulated, velocity_limits),
+        **_estimate_metrics(s, zeta_j_true, zeta_y_true, names),
+        **_step_metrics(s),
         "wall_s": result.wall_s,
         "realtime_factor": simulated / result.wall_s if result.wall_s > 0 else None,
     }
