@@ -29,6 +29,7 @@ import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 from safesync.assembly.variants import VARIANTS
 from safesync.experiment.config import ExperimentConfig
@@ -123,69 +124,122 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
     Returns:
         One record per task, in order.
     """
-    from safesync.experiment.runner import begin_run, finish_run, prepare_run
-    from safesync.simulation.batched_loop import check_batch, run_batched_closed_loop
+    from safesync.simulation.batched_loop import check_batch
     from safesync.sweep.tasks import execute_task
 
     version = __version__
     records: dict[int, RunRecord] = {}
-    members: list[tuple[int, object, float, datetime.datetime]] = []
+    members: list[_Member] = []
     with InterruptionGuard() as guard, contextlib.ExitStack() as folders:
         for index, task in enumerate(tasks):
-            if task.folder is None:
-                raise ValueError("execute_batch needs tasks with a folder")
-            start = time.perf_counter()
-            folder = Path(task.folder)
-            folder.mkdir(parents=True, exist_ok=True)
-            (folder / "error.txt").unlink(missing_ok=True)  # of an earlier, unfinished attempt
             try:
-                prepared = prepare_run(load_task_config(task))
-            except KeyboardInterrupt as exc:
-                number = getattr(exc, "signal_number", None)
-                return [records.get(i) or _interrupted(t, number) for i, t in enumerate(tasks)]
-            except Exception as exc:  # refused at assembly (or a bug): a row, not a crash
-                facts = error_facts(exc, time.perf_counter() - start, version)
-                write_text(folder / "error.txt", traceback.format_exc())
-                write_row(folder, task.key, facts)
-                records[index] = RunRecord(task.key, facts, stored=True)
-                continue
-            members.append((index, prepared, time.perf_counter() - start,
-                            datetime.datetime.now(datetime.UTC)))  # fmt: skip
-        batch = [batch_member(prepared) for _, prepared, _, _ in members]
+                prepared = _prepare_member(task, version)
+            except _PreparationInterrupted as stop:
+                return [records.get(i) or _interrupted(t, stop.number) for i, t in enumerate(tasks)]
+            if isinstance(prepared, RunRecord):
+                records[index] = prepared
+            else:
+                members.append(_Member(index, *prepared))
+        batch = [batch_member(member.prepared) for member in members]
         alone: list[int] = []
         if batch:
             try:
-                check_batch(batch, members[0][1].parts.simulation)
+                check_batch(batch, members[0].prepared.parts.simulation)
             except Exception:  # another plant or loop after all: one by one
-                alone = [index for index, *_ in members]
+                alone = [member.index for member in members]
                 members, batch = [], []
         for index in alone:
             records[index] = execute_task(tasks[index])
         if batch:
-            claimed = []
-            for index, prepared, _, _ in members:
-                task = tasks[index]
-                claimed.append(folders.enter_context(
-                    claim_run_folder(Path(task.folder), explicit=True, overwrite=True)
-                ))  # fmt: skip
-                begin_run(claimed[-1], prepared.config)
-            results = run_batched_closed_loop(batch, members[0][1].parts.simulation, threads)
-            for (index, prepared, setup_s, started), folder, result in zip(
-                members, claimed, results, strict=True
-            ):
-                task = tasks[index]
-                start = time.perf_counter()
-                outcome = finish_run(
-                    folder, prepared, result, guard, task.plots, started, task.series
-                )
-                fault = outcome.summary.get("fault")
-                interruption = outcome.summary.get("interruption")
-                if interruption is not None or (fault and fault.get("kind") == INTERRUPTED):
-                    number = (interruption or {}).get("signal_number", guard.received)
-                    records[index] = _interrupted(task, number)
-                    continue
-                wall = setup_s + result.wall_s + time.perf_counter() - start
-                facts = run_facts(outcome.summary, wall, version)
-                write_row(Path(task.folder), task.key, facts)
-                records[index] = RunRecord(task.key, facts, stored=True)
+            records.update(_run_members(tasks, members, batch, guard, folders, threads, version))
     return [records[i] for i in range(len(tasks))]
+
+
+class _Member(NamedTuple):
+    """A task of the batch that assembled: its index, the prepared run, the time it took [s]
+    and when it started."""
+
+    index: int
+    prepared: object
+    setup_s: float
+    started: datetime.datetime
+
+
+class _PreparationInterrupted(Exception):
+    """A signal (``number``, None if unknown) interrupted the preparation of a member."""
+
+    def __init__(self, number: int | None) -> None:
+        super().__init__(number)
+        self.number = number
+
+
+def _prepare_member(
+    task: RunTask, version: str
+) -> tuple[object, float, datetime.datetime] | RunRecord:
+    """Prepares one task's run in its folder: (prepared run, seconds taken, start time), or
+    the ``error`` row of a config refused at assembly (written to the folder).
+
+    Raises:
+        _PreparationInterrupted: A signal interrupted the preparation.
+    """
+    from safesync.experiment.runner import prepare_run
+
+    if task.folder is None:
+        raise ValueError("execute_batch needs tasks with a folder")
+    start = time.perf_counter()
+    folder = Path(task.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "error.txt").unlink(missing_ok=True)  # of an earlier, unfinished attempt
+    try:
+        prepared = prepare_run(load_task_config(task))
+    except KeyboardInterrupt as exc:
+        raise _PreparationInterrupted(getattr(exc, "signal_number", None)) from exc
+    except Exception as exc:  # refused at assembly (or a bug): a row, not a crash
+        facts = error_facts(exc, time.perf_counter() - start, version)
+        write_text(folder / "error.txt", traceback.format_exc())
+        write_row(folder, task.key, facts)
+        return RunRecord(task.key, facts, stored=True)
+    return prepared, time.perf_counter() - start, datetime.datetime.now(datetime.UTC)
+
+
+def _run_members(
+    tasks: Sequence[RunTask],
+    members: list[_Member],
+    batch: list,
+    guard: InterruptionGuard,
+    folders: contextlib.ExitStack,
+    threads: int,
+    version: str,
+) -> dict[int, RunRecord]:
+    """Claims the members' run folders (closed by ``folders``), runs them in lockstep and
+    finishes each folder; returns the record of each member by task index (an interrupted
+    run's record has no row)."""
+    from safesync.experiment.runner import begin_run, finish_run
+    from safesync.simulation.batched_loop import run_batched_closed_loop
+
+    records: dict[int, RunRecord] = {}
+    claimed = []
+    for member in members:
+        task = tasks[member.index]
+        claimed.append(folders.enter_context(
+            claim_run_folder(Path(task.folder), explicit=True, overwrite=True)
+        ))  # fmt: skip
+        begin_run(claimed[-1], member.prepared.config)
+    results = run_batched_closed_loop(batch, members[0].prepared.parts.simulation, threads)
+    for member, folder, result in zip(members, claimed, results, strict=True):
+        task = tasks[member.index]
+        start = time.perf_counter()
+        outcome = finish_run(
+            folder, member.prepared, result, guard, task.plots, member.started, task.series
+        )
+        fault = outcome.summary.get("fault")
+        interruption = outcome.summary.get("interruption")
+        if interruption is not None or (fault and fault.get("kind") == INTERRUPTED):
+            number = (interruption or {}).get("signal_number", guard.received)
+            records[member.index] = _interrupted(task, number)
+            continue
+        wall = member.setup_s + result.wall_s + time.perf_counter() - start
+        facts = run_facts(outcome.summary, wall, version)
+        write_row(Path(task.folder), task.key, facts)
+        records[member.index] = RunRecord(task.key, facts, stored=True)
+    return records
