@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -192,6 +193,121 @@ def _path_ok(robot: RobotModel, human, q_c, duration, sigma_floor, margin_floor,
     return motion, sigma
 
 
+def _ranked_candidates(
+    model: RobotModel, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """``CANDIDATES`` random configurations, their order best first by the score
+    sigma_min(J(q)) * min(limit margin, ``LIMIT_MARGIN_RAD``) (0 at a limit), and the median
+    reach [m]: the distance on the task axes from the first joint to the task point."""
+    candidates = _random_configurations(model, CANDIDATES, rng)
+    model.plant.task_position_3d(pin.neutral(model.plant.model))  # forward kinematics
+    first_joint = model.plant.data.oMi[1].translation.copy()  # fixed in the world
+    axes = model.description.task_axis_indices
+    scores = []
+    reach = []
+    for q in candidates:
+        s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
+        margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
+        scores.append(s * max(margin, 0.0))
+        reach.append(
+            np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
+        )
+    return candidates, np.argsort(scores)[::-1], float(np.median(reach))
+
+
+class _Path(NamedTuple):
+    """The human path chosen: p_h(t) = center + amplitudes sin(frequencies t + phase) [m], the
+    joint motion that follows it and the smallest sigma_min(J) [m/rad] along it."""
+
+    human: LissajousTrajectory
+    center: np.ndarray
+    amplitudes: np.ndarray
+    frequencies: tuple[float, ...]
+    phase: tuple[float, ...]
+    motion: object
+    sigma_min: float
+
+
+def _find_path(
+    robot: str,
+    model: RobotModel,
+    candidates: np.ndarray,
+    order: np.ndarray,
+    reach_m: float,
+    duration_s: float,
+) -> _Path:
+    """A Lissajous path around one of the five best candidates that the arm follows (reachable,
+    ``LIMIT_MARGIN_RAD`` / 2 from the limits, sigma_min above ``SINGULAR_FRACTION`` of the
+    centre's, within the speed cap): amplitude ``AMPLITUDE_FRACTION`` of the reach, halved
+    and the frequency cut by 3/4 up to ``SHRINK_STEPS`` times.
+
+    Raises:
+        InputError: No candidate has such a path.
+    """
+    speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
+    speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
+    dim = model.dof
+    phase = (0.0, -np.pi / 2, 0.0)[:dim]
+    for index in order[:5]:
+        q_c = candidates[index]
+        center = model.plant.task_position(q_c)
+        sigma_c = float(
+            np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1]
+        )
+        amplitude = AMPLITUDE_FRACTION * reach_m
+        omega = ANGULAR_FREQUENCY
+        for _ in range(SHRINK_STEPS):
+            frequencies = (omega, omega, 2 * omega)[:dim]
+            amplitudes = np.full(dim, amplitude)
+            # p_h(t) = p(q_c) + A sin(w t + phase): the path circles the working point.
+            human = LissajousTrajectory(tuple(center), tuple(amplitudes), frequencies, phase)
+            found = _path_ok(
+                model,
+                human,
+                q_c,
+                min(duration_s, 2 * np.pi / omega),
+                SINGULAR_FRACTION * sigma_c,
+                0.5 * LIMIT_MARGIN_RAD
+                if np.isfinite(joint_limits(model.plant.model).lower).any()
+                else -np.inf,
+                speed_cap,
+            )
+            if found is not None:
+                motion, sigma_path = found
+                return _Path(human, center, amplitudes, frequencies, phase, motion, sigma_path)
+            amplitude *= 0.5
+            omega *= 0.75
+    raise InputError(
+        f"{robot}: no path found that stays reachable, within the joint limits and away from "
+        "singular configurations; check the joint limits and the task frame"
+    )
+
+
+def _missing_limits(
+    model: RobotModel, motion
+) -> tuple[tuple[float, ...] | None, tuple[float, ...] | None]:
+    """The effort [N m] and velocity [rad/s] limits to write where the model gives none (not
+    finite or <= 0): ``suggested_limits`` of a perturbed nominal model along ``motion``, the
+    model's own elsewhere; None for a kind the model gives in full."""
+    effort = np.asarray(model.plant.model.effortLimit, dtype=float)
+    velocity = np.asarray(model.plant.model.velocityLimit, dtype=float)
+    effort_limits = velocity_limits = None
+    missing_effort = ~(np.isfinite(effort) & (effort > 0))
+    missing_velocity = ~(np.isfinite(velocity) & (velocity > 0))
+    if np.any(missing_effort) or np.any(missing_velocity):
+        nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
+        suggested_effort, suggested_velocity = suggested_limits(
+            nominal.plant, motion.q, motion.qdot
+        )
+        if np.any(missing_effort):
+            effort_limits = tuple(np.where(missing_effort, suggested_effort, effort).tolist())
+        if np.any(missing_velocity):
+            velocity_limits = tuple(
+                np.where(missing_velocity, suggested_velocity, velocity).tolist()
+            )
+    return effort_limits, velocity_limits
+
+
 def generate_experiment(
     robot: str,
     *,
@@ -227,63 +343,11 @@ def generate_experiment(
             task_offset = tip
             model = _load(robot, task_frame, task_offset, task_axes, lock)
     rng = np.random.default_rng(seed)
-    candidates = _random_configurations(model, CANDIDATES, rng)
-    model.plant.task_position_3d(pin.neutral(model.plant.model))  # forward kinematics
-    first_joint = model.plant.data.oMi[1].translation.copy()  # fixed in the world
-    axes = model.description.task_axis_indices
-    scores = []
-    reach = []
-    for q in candidates:
-        s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
-        margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
-        scores.append(s * max(margin, 0.0))
-        reach.append(
-            np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
-        )
-    reach_m = float(np.median(reach))
-    order = np.argsort(scores)[::-1]
-    speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
-    speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
+    candidates, order, reach_m = _ranked_candidates(model, rng)
+    path = _find_path(robot, model, candidates, order, reach_m, duration_s)
+    human = path.human
     dim = model.dof
-    phase = (0.0, -np.pi / 2, 0.0)[:dim]
-    for index in order[:5]:
-        q_c = candidates[index]
-        center = model.plant.task_position(q_c)
-        sigma_c = float(
-            np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1]
-        )
-        amplitude = AMPLITUDE_FRACTION * reach_m
-        omega = ANGULAR_FREQUENCY
-        for _ in range(SHRINK_STEPS):
-            frequencies = (omega, omega, 2 * omega)[:dim]
-            amplitudes = np.full(dim, amplitude)
-            # p_h(t) = p(q_c) + A sin(w t + phase): the path circles the working point.
-            human = LissajousTrajectory(tuple(center), tuple(amplitudes), frequencies, phase)
-            found = _path_ok(
-                model,
-                human,
-                q_c,
-                min(duration_s, 2 * np.pi / omega),
-                SINGULAR_FRACTION * sigma_c,
-                0.5 * LIMIT_MARGIN_RAD
-                if np.isfinite(joint_limits(model.plant.model).lower).any()
-                else -np.inf,
-                speed_cap,
-            )
-            if found is not None:
-                break
-            amplitude *= 0.5
-            omega *= 0.75
-        if found is not None:
-            break
-    else:  # pragma: no cover - exhausted every candidate
-        found = None
-    if found is None:
-        raise InputError(
-            f"{robot}: no path found that stays reachable, within the joint limits and away from "
-            "singular configurations; check the joint limits and the task frame"
-        )
-    motion, sigma_path = found
+    omega = path.frequencies[0]
     speed = float(
         np.max(
             np.linalg.norm(
@@ -292,25 +356,10 @@ def generate_experiment(
             )
         )
     )
-    bound = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * delay_s * speed)
+    bound = max(BOUND_AMPLITUDE_FRACTION * path.amplitudes[0], BOUND_DELAY_FACTOR * delay_s * speed)
     start = np.array(human.sample(0.0).position, dtype=float)
     start[0] += START_OFFSET_FRACTION * bound
-    effort = np.asarray(model.plant.model.effortLimit, dtype=float)
-    velocity = np.asarray(model.plant.model.velocityLimit, dtype=float)
-    effort_limits = velocity_limits = None
-    missing_effort = ~(np.isfinite(effort) & (effort > 0))
-    missing_velocity = ~(np.isfinite(velocity) & (velocity > 0))
-    if np.any(missing_effort) or np.any(missing_velocity):
-        nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
-        suggested_effort, suggested_velocity = suggested_limits(
-            nominal.plant, motion.q, motion.qdot
-        )
-        if np.any(missing_effort):
-            effort_limits = tuple(np.where(missing_effort, suggested_effort, effort).tolist())
-        if np.any(missing_velocity):
-            velocity_limits = tuple(
-                np.where(missing_velocity, suggested_velocity, velocity).tolist()
-            )
+    effort_limits, velocity_limits = _missing_limits(model, path.motion)
     stem = Path(robot).stem if Path(robot).suffix else robot
     return GeneratedExperiment(
         name=name or f"{stem}_init",
@@ -319,13 +368,13 @@ def generate_experiment(
         task_offset=task_offset,
         task_axes=model.task_axes,
         lock=tuple(lock.items()),
-        center=tuple(float(x) for x in center),
-        amplitude=tuple(float(x) for x in amplitudes),
-        angular_frequency=tuple(float(x) for x in frequencies),
-        phase=tuple(float(x) for x in phase),
+        center=tuple(float(x) for x in path.center),
+        amplitude=tuple(float(x) for x in path.amplitudes),
+        angular_frequency=tuple(float(x) for x in path.frequencies),
+        phase=tuple(float(x) for x in path.phase),
         bounds=tuple([float(bound)] * dim),
         start=tuple(float(x) for x in start),
-        ik_seed=tuple(float(x) for x in joint_angles(model.plant.model, motion.q[0])),
+        ik_seed=tuple(float(x) for x in joint_angles(model.plant.model, path.motion.q[0])),
         delay_s=float(delay_s),
         duration_s=float(duration_s),
         control_rate_hz=float(control_rate_hz),
@@ -333,7 +382,7 @@ def generate_experiment(
         effort_limits=effort_limits,
         velocity_limits=velocity_limits,
         reach_m=reach_m,
-        sigma_min_path=float(sigma_path),
+        sigma_min_path=float(path.sigma_min),
     )
 
 
