@@ -281,6 +281,159 @@ def check_batch(members: Sequence[BatchMember], settings: SimulationSettings) ->
             raise InputError(f"batch member {i}: it records other series than member 0")
 
 
+class _LockstepRun:
+    """The mutable state of one batched run between ticks.
+
+    The stacked records and series of the K members, the K plants' integrator ``hold``, the
+    current human ``block``, which members are still ``active``, each member's recorded row
+    count, fault and final state, and ``t`` [s], ``recorded`` of the last tick.
+    """
+
+    def __init__(self, members: Sequence[BatchMember], settings: SimulationSettings, threads):
+        size = len(members)
+        first = members[0]
+        self.members, self.settings, self.plant = members, settings, first.plant
+        self.arrays = {  # time-major: a tick writes the K members' rows of a series side by side
+            name: np.full(
+                (settings.control_steps + 1, size)
+                if w is None
+                else (settings.control_steps + 1, size, w),
+                np.nan,
+            )
+            for name, w in series_widths(self.plant, first.loop).items()
+        }
+        self.controllers = [m.loop.controller for m in members]
+        m_rows, n = first.human.dimension, self.plant.nv
+        self.hold = BatchedRk4Hold(
+            self.plant, 1.0 / settings.plant_rate_hz, settings.plant_steps_per_control, size,
+            threads,
+        )  # fmt: skip
+        self.hold.load(
+            np.stack([np.asarray(m.initial_state.q, dtype=float) for m in members]),
+            np.stack([np.asarray(m.initial_state.v, dtype=float) for m in members]),
+        )
+        self.task_position = np.empty((size, m_rows))
+        self._stack_controllers(n, m_rows)
+        self.records = ControllerRecord(*(self.arrays[f] for f in ControllerRecord._fields))
+        self.bases = BaseRecord(*(self.arrays[name] for name in BASE_SERIES))
+        self.adapt = np.array([m.loop.adapt for m in members], dtype=np.bool_)
+        self.upper = np.stack([
+            np.full(n, np.inf) if m.loop.torque_limits is None else m.loop.torque_limits
+            for m in members
+        ]).astype(np.float64)  # fmt: skip
+        self.lower = -self.upper
+        self.applied = np.zeros((size, n))
+        self.predictive = np.flatnonzero([m.loop.predictor is not None for m in members])
+        self.reports = np.zeros((size, _REPORT_FIELDS))
+        self.active = np.ones(size, dtype=np.bool_)
+        self.counts = np.zeros(size, dtype=np.int64)
+        self.faults: list[FaultRecord | None] = [None] * size
+        self.final_q = np.full((size, self.plant.nq), np.nan)
+        self.final_v = np.full((size, n), np.nan)
+        empty = np.empty((size, 0, m_rows))
+        self.block = HumanBlock(
+            0, settings.tick_times(0, 0), empty, empty,
+            HumanSamples(np.empty((size, 1)), *(np.zeros((size, 1, m_rows)) for _ in range(3))),
+            {},
+        )  # fmt: skip
+        self.tick = entry_point(batched_tick, 0, 0, 0.0, *self._tick_arguments())
+        self.t = 0.0
+        self.recorded = 0  # ticks whose rows the active members have recorded
+
+    def _stack_controllers(self, n: int, m_rows: int) -> None:
+        """Stacks the controllers' records; each controller's state becomes a view of the
+        batch's (it advances in place, as in a one-by-one run)."""
+        controllers = self.controllers
+        self.structure = stack_records([c.step_structure for c in controllers])
+        self.step_settings = stack_records([c.step_settings for c in controllers])
+        self.states = stack_records([c.state for c in controllers])
+        for k, controller in enumerate(controllers):
+            controller.state = member_views(self.states, k)
+        sizes = (n, m_rows, controllers[0].kinematic.size, controllers[0].dynamic.size)
+        self.outputs = stack_records([StepOutputs.empty(*sizes) for _ in self.members])
+
+    def _tick_arguments(self) -> tuple:
+        """The arguments of :func:`batched_tick` after (row, j, t)."""
+        return (
+            self.active, self.hold.q, self.hold.v, self.task_position, self.block.followed,
+            self.lower, self.upper, self.structure, self.step_settings, self.states,
+            self.outputs, self.adapt, self.records, self.applied, self.bases, self.reports,
+        )  # fmt: skip
+
+    def stop(self, k: int, fault: FaultRecord) -> None:
+        """Member k faults: its state and rows are kept, its plant set at rest at the origin
+        with no torque."""
+        self.faults[k] = fault
+        self.active[k] = False
+        self.counts[k] = self.recorded
+        self.final_q[k] = self.hold.q[k]
+        self.final_v[k] = self.hold.v[k]
+        self.hold.q[k] = 0.0
+        self.hold.v[k] = 0.0
+        self.applied[k] = 0.0
+
+    def control_tick(self, k: int) -> None:
+        """Control tick k of every active member: the human block when due, the members whose
+        reference failed at k stopped, the compiled tick, the members whose step failed
+        stopped with their controller's fault, the predictor's series."""
+        block, settings = self.block, self.settings
+        j = k - block.first
+        if j >= block.times.shape[0]:  # the next block of the open-loop reference
+            total = settings.control_steps
+            times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
+            block = self.block = human_block(self.members, k, times, self.t)
+            self.bases.p_h[k : k + times.shape[0]] = np.swapaxes(block.truth, 0, 1)
+            j = 0
+        for i, (failed_tick, fault) in block.failures.items():
+            if failed_tick == k and self.active[i]:
+                self.stop(i, fault)
+        t = self.t = float(block.times[j])
+        self.plant.task_positions(self.hold.q, self.task_position)
+        failed = self.tick(k, j, t, *self._tick_arguments())
+        reports = self.reports
+        for i in np.flatnonzero(self.active & (reports[:, 0] != STATUS_OK)) if failed else ():
+            report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
+            try:
+                self.controllers[i].raise_step_fault(t, report, member_views(self.outputs, i))
+                raise RuntimeFault(f"controller step status {report.status} at t = {t:.4f} s")
+            except RuntimeFault as exc:
+                self.stop(i, fault_record(exc, t))
+        predictive = self.predictive
+        if predictive.size:  # what the one-by-one tick records after its compiled call
+            arrays = self.arrays
+            arrays["p_pred"][k, predictive] = block.followed.position[predictive, j]
+            arrays["p_hT"][k, predictive] = block.delayed[predictive, j]
+            arrays["e_pT"][k, predictive] = (
+                block.delayed[predictive, j] - self.task_position[predictive]
+            )
+        self.recorded = k + 1
+
+    def plant_interval(self) -> None:
+        """The plants over one control period under the applied torques; a member whose state
+        became non-finite stops (a stopped member is at rest: finite)."""
+        if not self.hold(self.applied):
+            for i in np.flatnonzero(~self.hold.finite):
+                self.stop(i, fault_record(non_finite_state(self.t), self.t))
+
+    def results(self, wall_s: float) -> list[SimulationResult]:
+        """Each member's result (the still active ones end now); ``wall_s`` is shared."""
+        for i in np.flatnonzero(self.active):
+            self.counts[i] = self.recorded
+            self.final_q[i] = self.hold.q[i]
+            self.final_v[i] = self.hold.v[i]
+        share = wall_s / len(self.members)
+        return [
+            SimulationResult(
+                {name: array[: self.counts[i], i].copy() for name, array in self.arrays.items()},
+                self.faults[i] is None,
+                self.faults[i],
+                share,
+                PlantState(self.final_q[i].copy(), self.final_v[i].copy()),
+            )
+            for i in range(len(self.members))
+        ]
+
+
 def run_batched_closed_loop(
     members: Sequence[BatchMember],
     settings: SimulationSettings,
@@ -304,132 +457,21 @@ def run_batched_closed_loop(
     """
     check_batch(members, settings)
     start = time.perf_counter()
-    size = len(members)
-    first = members[0]
-    plant = first.plant
+    run = _LockstepRun(members, settings, threads)
     total = settings.control_steps
-    widths = series_widths(plant, first.loop)
-    arrays = {  # time-major: a tick writes the K members' rows of a series side by side
-        name: np.full((total + 1, size) if w is None else (total + 1, size, w), np.nan)
-        for name, w in widths.items()
-    }
-    controllers = [m.loop.controller for m in members]
-    m_rows, n = first.human.dimension, plant.nv
-    hold = BatchedRk4Hold(
-        plant, 1.0 / settings.plant_rate_hz, settings.plant_steps_per_control, size, threads
-    )
-    hold.load(
-        np.stack([np.asarray(m.initial_state.q, dtype=float) for m in members]),
-        np.stack([np.asarray(m.initial_state.v, dtype=float) for m in members]),
-    )
-    task_position = np.empty((size, m_rows))
-    structure = stack_records([c.step_structure for c in controllers])
-    step_settings = stack_records([c.step_settings for c in controllers])
-    states = stack_records([c.state for c in controllers])
-    for k, controller in enumerate(controllers):
-        controller.state = member_views(states, k)
-    sizes = (n, m_rows, controllers[0].kinematic.size, controllers[0].dynamic.size)
-    outputs = stack_records([StepOutputs.empty(*sizes) for _ in members])
-    records = ControllerRecord(*(arrays[name] for name in ControllerRecord._fields))
-    bases = BaseRecord(*(arrays[name] for name in BASE_SERIES))
-    adapt = np.array([m.loop.adapt for m in members], dtype=np.bool_)
-    upper = np.stack([
-        np.full(n, np.inf) if m.loop.torque_limits is None else m.loop.torque_limits
-        for m in members
-    ]).astype(np.float64)  # fmt: skip
-    lower = -upper
-    applied = np.zeros((size, n))
-    predictive = np.flatnonzero([m.loop.predictor is not None for m in members])
-    reports = np.zeros((size, _REPORT_FIELDS))
-    active = np.ones(size, dtype=np.bool_)
-    counts = np.zeros(size, dtype=np.int64)
-    faults: list[FaultRecord | None] = [None] * size
-    final_q = np.full((size, plant.nq), np.nan)
-    final_v = np.full((size, n), np.nan)
-    empty = np.empty((size, 0, m_rows))
-    block = HumanBlock(
-        0, settings.tick_times(0, 0), empty, empty,
-        HumanSamples(np.empty((size, 1)), *(np.zeros((size, 1, m_rows)) for _ in range(3))), {},
-    )  # fmt: skip
-    tick = entry_point(
-        batched_tick, 0, 0, 0.0, active, hold.q, hold.v, task_position, block.followed, lower,
-        upper, structure, step_settings, states, outputs, adapt, records, applied, bases,
-        reports,
-    )  # fmt: skip
-
-    def stop(k: int, fault: FaultRecord) -> None:
-        """Member k faults: its state and rows are kept, its plant set at rest at the origin
-        with no torque."""
-        faults[k] = fault
-        active[k] = False
-        counts[k] = recorded
-        final_q[k] = hold.q[k]
-        final_v[k] = hold.v[k]
-        hold.q[k] = 0.0
-        hold.v[k] = 0.0
-        applied[k] = 0.0
-
-    t = 0.0
-    recorded = 0  # ticks whose rows the active members have recorded
     numba_threads = numba.get_num_threads()
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     try:
         for k in range(total + 1):
-            j = k - block.first
-            if j >= block.times.shape[0]:  # the next block of the open-loop reference
-                times = settings.tick_times(k, min(k + REFERENCE_BLOCK_TICKS, total + 1))
-                block = human_block(members, k, times, t)
-                bases.p_h[k : k + times.shape[0]] = np.swapaxes(block.truth, 0, 1)
-                j = 0
-            for i, (failed_tick, fault) in block.failures.items():
-                if failed_tick == k and active[i]:
-                    stop(i, fault)
-            t = float(block.times[j])
-            q = hold.q
-            plant.task_positions(q, task_position)
-            failed = tick(
-                k, j, t, active, q, hold.v, task_position, block.followed, lower, upper,
-                structure, step_settings, states, outputs, adapt, records, applied, bases,
-                reports,
-            )  # fmt: skip
-            for i in np.flatnonzero(active & (reports[:, 0] != STATUS_OK)) if failed else ():
-                report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
-                try:
-                    controllers[i].raise_step_fault(t, report, member_views(outputs, i))
-                    raise RuntimeFault(f"controller step status {report.status} at t = {t:.4f} s")
-                except RuntimeFault as exc:
-                    stop(i, fault_record(exc, t))
-            if predictive.size:  # what the one-by-one tick records after its compiled call
-                arrays["p_pred"][k, predictive] = block.followed.position[predictive, j]
-                arrays["p_hT"][k, predictive] = block.delayed[predictive, j]
-                arrays["e_pT"][k, predictive] = (
-                    block.delayed[predictive, j] - task_position[predictive]
-                )
-            recorded = k + 1
+            run.control_tick(k)
             if progress is not None:
                 progress(k, total)
             if k == total:
                 break
-            if not hold(applied):  # a stopped member is at rest: finite
-                for i in np.flatnonzero(~hold.finite):
-                    stop(i, fault_record(non_finite_state(t), t))
+            run.plant_interval()
     except (Exception, KeyboardInterrupt) as exc:
-        for i in np.flatnonzero(active):
-            stop(i, fault_record(exc, t))
+        for i in np.flatnonzero(run.active):
+            run.stop(i, fault_record(exc, run.t))
     finally:
         numba.set_num_threads(numba_threads)
-    for i in np.flatnonzero(active):
-        counts[i] = recorded
-        final_q[i] = hold.q[i]
-        final_v[i] = hold.v[i]
-    share = (time.perf_counter() - start) / size
-    return [
-        SimulationResult(
-            {name: array[: counts[i], i].copy() for name, array in arrays.items()},
-            faults[i] is None,
-            faults[i],
-            share,
-            PlantState(final_q[i].copy(), final_v[i].copy()),
-        )
-        for i in range(size)
-    ]
+    return run.results(time.perf_counter() - start)
