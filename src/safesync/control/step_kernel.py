@@ -352,32 +352,14 @@ def compute_step(inputs, structure, settings, state, out):
     )
 
     # Reference velocity and acceleration, auxiliary error, eq. (eta_T).
-    _reference_motion(inputs, settings, state, J, inverse, inverse_rate, term, slope, out)
-
-    # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
-    finite = _torque_and_dynamic_rate(
-        qdot, structure, settings, state, R, z, w, wd, scratch, J, term, out
-    )
-    for a in range(m1):
-        finite = finite and np.isfinite(out.zeta_j_rate[a])
-    status = STATUS_OK if finite else STATUS_NON_FINITE
-    return (status, -1, value, margin, sigma_min, damping_sq)
-
-
-@njit(cache=True, inline="always")
-def _reference_motion(inputs, settings, state, J, inverse, inverse_rate, term, slope, out):
-    """qdot_r = J#(p_hT' + k_1 phi e_pT) [rad/s], qddot_r [rad/s^2] (analytic, or the finite
-    difference (qdot_r - qdot_r,prev) / dt, 0 on the first step) and eta_T = qdot_r - qdot,
-    written to ``out``; ``term`` is phi e_pT and ``slope`` its derivative factor per axis."""
-    n = inputs.qdot.shape[0]
     u = np.empty(n)
     qdot_r = out.qdot_r
     qddot_r = out.qddot_r
     reference_velocity(inverse, inputs.human_velocity, term, settings.k1, u, qdot_r)
     if settings.analytic_acceleration:
         reference_acceleration(
-            J, inverse, inverse_rate, inputs.qdot, inputs.human_velocity,
-            inputs.human_acceleration, slope, u, settings.k1, qddot_r,
+            J, inverse, inverse_rate, qdot, inputs.human_velocity, inputs.human_acceleration,
+            slope, u, settings.k1, qddot_r,
         )  # fmt: skip
     elif state.steps[0] > 0:
         for i in range(n):
@@ -386,21 +368,15 @@ def _reference_motion(inputs, settings, state, J, inverse, inverse_rate, term, s
         for i in range(n):
             qddot_r[i] = 0.0
     for i in range(n):
-        out.eta[i] = qdot_r[i] - inputs.qdot[i]
+        out.eta[i] = qdot_r[i] - qdot[i]
 
-
-@njit(cache=True, inline="always")
-def _torque_and_dynamic_rate(qdot, s, settings, state, R, z, w, wd, scratch, J, term, out):
-    """W_y(q, qdot, qdot_r, qddot_r) on the chain (R, z), the torque tau [N m] of eq.
-    (robot_input) and the dynamic rate zeta_y' of eq. (zeta_y_update), written to ``out``;
-    ``w``, ``wd``, ``scratch`` are work arrays. Returns whether tau and zeta_y' are finite."""
-    n = qdot.shape[0]
+    # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
     W_y = np.empty((n, state.zeta_y.shape[0]))
     half = np.empty((3, n))
     slotine_li_from_chain(
-        R, z, qdot, out.qdot_r, out.qddot_r, s.gravity, s.parent, s.support,
-        s.dynamic_slot_frame, s.dynamic_slot_component, s.dynamic_slot_joint,
-        s.dynamic_parameter_rows, s.coulomb_smoothing, W_y, w, wd, half, scratch,
+        R, z, qdot, qdot_r, qddot_r, s.gravity, s.parent, s.support, s.dynamic_slot_frame,
+        s.dynamic_slot_component, s.dynamic_slot_joint, s.dynamic_parameter_rows,
+        s.coulomb_smoothing, W_y, w, wd, half, scratch,
     )  # fmt: skip
     finite = control_torque(
         W_y, state.zeta_y, out.eta, J, term, settings.k_r, settings.k_phi, out.torque
@@ -410,7 +386,10 @@ def _torque_and_dynamic_rate(qdot, s, settings, state, R, z, w, wd, scratch, J, 
     )
     for a in range(out.zeta_y_rate.shape[0]):
         finite = finite and np.isfinite(out.zeta_y_rate[a])
-    return finite
+    for a in range(m1):
+        finite = finite and np.isfinite(out.zeta_j_rate[a])
+    status = STATUS_OK if finite else STATUS_NON_FINITE
+    return (status, -1, value, margin, sigma_min, damping_sq)
 
 
 @njit(cache=True)

@@ -208,130 +208,6 @@ def jacobian_from_chain(
                 jac_rate[r, i] = col[rows[r]] + tmp[rows[r]]
 
 
-@njit(cache=True, inline="always")
-def _add_inertia_column(R, z, w, wd, support, k, c, p, sign, out, scratch):
-    """Adds sign * column p, the entry c = (a, b) of the inertia I_k of body k about its joint
-    origin in its joint frame: z_i . R_k n_b on every joint i that moves body k, with
-    n_b = E wd_b + w_b x E w_b, w_b = R_k^T w_k, wd_b = R_k^T wd_k and E the symmetric unit
-    matrix of the entry (E_ab = E_ba = 1). Work rows 8 to 12 of ``scratch``."""
-    n = z.shape[0]
-    wb = scratch[8]
-    wdb = scratch[9]
-    Ew = scratch[10]
-    Ewd = scratch[11]
-    nb = scratch[12]
-    for r in range(3):
-        wb[r] = R[k, 0, r] * w[k, 0] + R[k, 1, r] * w[k, 1] + R[k, 2, r] * w[k, 2]
-        wdb[r] = R[k, 0, r] * wd[k, 0] + R[k, 1, r] * wd[k, 1] + R[k, 2, r] * wd[k, 2]
-    ea = INERTIA_ENTRIES[c, 0]
-    eb = INERTIA_ENTRIES[c, 1]
-    for r in range(3):
-        Ew[r] = 0.0
-        Ewd[r] = 0.0
-    Ew[ea] += wb[eb]
-    Ewd[ea] += wdb[eb]
-    if ea != eb:
-        Ew[eb] += wb[ea]
-        Ewd[eb] += wdb[ea]
-    _cross(wb, Ew, nb)
-    for r in range(3):
-        nb[r] += Ewd[r]
-    for i in range(n):
-        if support[k, i]:
-            # (R_k^T z_i) . n_b
-            acc = 0.0
-            for r in range(3):
-                z_body = R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]
-                acc += z_body * nb[r]
-            out[i, p] += sign * acc
-
-
-@njit(cache=True, inline="always")
-def _add_first_moment_column(R, z, support, k, c, p, minus_g, sign, out, scratch):
-    """Adds sign * column p, the component c of the first moment h_k of body k:
-    z_i . (u x (-g)) with u = R_k e_c, on every joint i that moves body k. Work rows 0, 2."""
-    n = z.shape[0]
-    u = scratch[0]
-    tmp = scratch[2]
-    for r in range(3):
-        u[r] = R[k, r, c]
-    _cross(u, minus_g, tmp)
-    for i in range(n):
-        if support[k, i]:
-            out[i, p] += sign * _dot(z[i], tmp)
-
-
-@njit(cache=True, inline="always")
-def _offset_acceleration(R, w, wd, slot_frame, slot_component, s, b, beta, tmp, tmp2):
-    """The direction b = R_f e_c of offset slot s (frame f, component c) and the acceleration
-    it contributes per unit length, beta = wd_f x b + w_f x (w_f x b) [1/s^2]."""
-    f = slot_frame[s]
-    for r in range(3):
-        b[r] = R[f, r, slot_component[s]]
-    _cross(w[f], b, tmp)
-    _cross(w[f], tmp, tmp2)
-    _cross(wd[f], b, tmp)
-    for r in range(3):
-        beta[r] = tmp[r] + tmp2[r]
-
-
-@njit(cache=True, inline="always")
-def _add_first_moment_offset_column(R, z, w, wd, support, k, c, js, p, sign, out, scratch):
-    """Adds sign * column p, the product h_c d_s of the first moment's component c of body k and
-    offset slot s (joint js; b_s, beta_s in work rows 4, 6): z_i . (u x beta_s), plus
-    z_i . (b_s x f_c) with f_c = wd_k x u + w_k x (w_k x u) where slot s lies between joint i
-    and body k. Work rows 0 to 3."""
-    n = z.shape[0]
-    u = scratch[0]
-    f_c = scratch[1]
-    tmp = scratch[2]
-    tmp2 = scratch[3]
-    bs = scratch[4]
-    beta_s = scratch[6]
-    for r in range(3):
-        u[r] = R[k, r, c]
-    _cross(wd[k], u, f_c)
-    _cross(w[k], u, tmp)
-    _cross(w[k], tmp, tmp2)
-    for r in range(3):
-        f_c[r] += tmp2[r]
-    _cross(u, beta_s, tmp)
-    for i in range(n):
-        if support[k, i]:
-            acc = _dot(z[i], tmp)
-            if not support[i, js]:
-                acc += _triple(z[i], bs, f_c)
-            out[i, p] += sign * acc
-
-
-@njit(cache=True, inline="always")
-def _add_mass_offset_offset_column(
-    R, z, w, wd, support, slot_frame, slot_component, slot_joint, k, s, t, p, sign, out, scratch
-):
-    """Adds sign * column p, the product m_k d_s d_t of body k's mass and offset slots s, t
-    (b_s, beta_s in work rows 4, 6): z_i . (b_s x beta_t) where slot s lies between joint i and
-    body k, plus z_i . (b_t x beta_s) where slot t does (s != t). Work rows 2, 3, 5, 7."""
-    n = z.shape[0]
-    tmp = scratch[2]
-    tmp2 = scratch[3]
-    bs = scratch[4]
-    bt = scratch[5]
-    beta_s = scratch[6]
-    beta_t = scratch[7]
-    js = slot_joint[s]
-    jt = slot_joint[t]
-    _offset_acceleration(R, w, wd, slot_frame, slot_component, t, bt, beta_t, tmp, tmp2)
-    for i in range(n):
-        if not support[k, i]:
-            continue
-        acc = 0.0
-        if not support[i, js]:
-            acc += _triple(z[i], bs, beta_t)
-        if s != t and not support[i, jt]:
-            acc += _triple(z[i], bt, beta_s)
-        out[i, p] += sign * acc
-
-
 @njit(cache=True)
 def _lumped_torques(
     R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, sign, out, scratch
@@ -343,14 +219,22 @@ def _lumped_torques(
     z_i . (n_k + (p_k - p_i) x f_k), where a_k = sum_s d_s beta_s - g is the origin acceleration,
     f_k = m a_k + wd_k x h_w + w_k x (w_k x h_w), n_k = I_w wd_k + w_k x I_w w_k + h_w x a_k and
     p_k - p_i = sum over the offset slots between joints i and k of d_s b_s. Each lumped product
-    (I_c, h_c, h_c d_s, m d_s, m d_s d_t) gets the coefficient that multiplies it, one helper
-    per kind (inlined). ``scratch`` rows 0 to 13 are work vectors (13: -g).
+    (I_c, h_c, h_c d_s, m d_s, m d_s d_t) gets the coefficient that multiplies it.
     """
     n = z.shape[0]
+    u = scratch[0]
+    f_c = scratch[1]
     tmp = scratch[2]
     tmp2 = scratch[3]
     bs = scratch[4]
+    bt = scratch[5]
     beta_s = scratch[6]
+    beta_t = scratch[7]
+    wb = scratch[8]
+    wdb = scratch[9]
+    Ew = scratch[10]
+    Ewd = scratch[11]
+    nb = scratch[12]
     minus_g = scratch[13]
     for r in range(3):
         minus_g[r] = -gravity[r]
@@ -363,25 +247,88 @@ def _lumped_torques(
         if kind >= KIND_VISCOUS:
             continue
         if kind == KIND_INERTIA:
-            _add_inertia_column(R, z, w, wd, support, k, c, p, sign, out, scratch)
+            for r in range(3):
+                wb[r] = R[k, 0, r] * w[k, 0] + R[k, 1, r] * w[k, 1] + R[k, 2, r] * w[k, 2]
+                wdb[r] = R[k, 0, r] * wd[k, 0] + R[k, 1, r] * wd[k, 1] + R[k, 2, r] * wd[k, 2]
+            ea = INERTIA_ENTRIES[c, 0]
+            eb = INERTIA_ENTRIES[c, 1]
+            for r in range(3):
+                Ew[r] = 0.0
+                Ewd[r] = 0.0
+            Ew[ea] += wb[eb]
+            Ewd[ea] += wdb[eb]
+            if ea != eb:
+                Ew[eb] += wb[ea]
+                Ewd[eb] += wdb[ea]
+            _cross(wb, Ew, nb)
+            for r in range(3):
+                nb[r] += Ewd[r]
+            for i in range(n):
+                if support[k, i]:
+                    # (R_k^T z_i) . n_b
+                    acc = 0.0
+                    for r in range(3):
+                        acc += (
+                            R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]
+                        ) * nb[r]  # noqa: E501
+                    out[i, p] += sign * acc
             continue
         if kind == KIND_FIRST_MOMENT:
-            _add_first_moment_column(R, z, support, k, c, p, minus_g, sign, out, scratch)
+            for r in range(3):
+                u[r] = R[k, r, c]
+            _cross(u, minus_g, tmp)
+            for i in range(n):
+                if support[k, i]:
+                    out[i, p] += sign * _dot(z[i], tmp)
             continue
         # kinds with at least one offset slot s
+        fs = slot_frame[s]
         js = slot_joint[s]
-        _offset_acceleration(R, w, wd, slot_frame, slot_component, s, bs, beta_s, tmp, tmp2)
+        for r in range(3):
+            bs[r] = R[fs, r, slot_component[s]]
+        _cross(w[fs], bs, tmp)
+        _cross(w[fs], tmp, tmp2)
+        _cross(wd[fs], bs, tmp)
+        for r in range(3):
+            beta_s[r] = tmp[r] + tmp2[r]
         if kind == KIND_FIRST_MOMENT_OFFSET:
-            _add_first_moment_offset_column(R, z, w, wd, support, k, c, js, p, sign, out, scratch)
+            for r in range(3):
+                u[r] = R[k, r, c]
+            _cross(wd[k], u, f_c)
+            _cross(w[k], u, tmp)
+            _cross(w[k], tmp, tmp2)
+            for r in range(3):
+                f_c[r] += tmp2[r]
+            _cross(u, beta_s, tmp)
+            for i in range(n):
+                if support[k, i]:
+                    acc = _dot(z[i], tmp)
+                    if not support[i, js]:
+                        acc += _triple(z[i], bs, f_c)
+                    out[i, p] += sign * acc
         elif kind == KIND_MASS_OFFSET:
             for i in range(n):
                 if support[k, i] and not support[i, js]:
                     out[i, p] += sign * _triple(z[i], bs, minus_g)
         else:  # KIND_MASS_OFFSET_OFFSET
-            _add_mass_offset_offset_column(
-                R, z, w, wd, support, slot_frame, slot_component, slot_joint, k, s, t, p, sign,
-                out, scratch,
-            )  # fmt: skip
+            ft = slot_frame[t]
+            jt = slot_joint[t]
+            for r in range(3):
+                bt[r] = R[ft, r, slot_component[t]]
+            _cross(w[ft], bt, tmp)
+            _cross(w[ft], tmp, tmp2)
+            _cross(wd[ft], bt, tmp)
+            for r in range(3):
+                beta_t[r] = tmp[r] + tmp2[r]
+            for i in range(n):
+                if not support[k, i]:
+                    continue
+                acc = 0.0
+                if not support[i, js]:
+                    acc += _triple(z[i], bs, beta_t)
+                if s != t and not support[i, jt]:
+                    acc += _triple(z[i], bt, beta_s)
+                out[i, p] += sign * acc
 
 
 @njit(cache=True)
