@@ -19,9 +19,9 @@ from pathlib import Path
 import pytest
 
 from safesync.assembly.assembly import build_experiment_robot
-from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.preflight.resources import available_memory_bytes, estimate_experiment_memory
+from safesync.settings import load_experiment
 
 TUNED = Path(__file__).resolve().parents[1] / "configs" / "paper_planar2dof_tuned.yaml"
 FACTOR = 2.0

@@ -16,7 +16,6 @@ import pytest
 import yaml
 
 import safesync
-from safesync.experiment.config import experiment_from_dict, load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.model import load_robot
 from safesync.results.hashing import config_digest, config_hash
@@ -26,6 +25,7 @@ from safesync.results.series_format import (
     parameter_unit,
     series_table,
 )
+from safesync.settings import experiment_from_dict, load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["simulation.duration=1.5"]

@@ -12,9 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import SweepConfig, load_experiment, sweep_from_dict
 from safesync.results.config_files import config_files, pack, unpack
 from safesync.results.hashing import config_hash
+from safesync.settings import SweepConfig, load_experiment, sweep_from_dict
 from safesync.sweep.points import expand, expand_values
 from safesync.sweep.runner import SweepSpec, merge_sweep_sections
 
@@ -147,8 +147,8 @@ def test_points_apply_the_values_and_invalid_points_are_named():
         ConfigError, match=r"sweep point 1 \(delay\.T=-1, seed 0\): delay\.T=-1: must be"
     ):
         SweepSpec.from_file(PLANAR, [], {"grid": {"delay.T": [0, -1]}})
-    with pytest.raises(ConfigError, match=r"icl\.N=[0-9.]+: must be an integer >= 1"):
-        SweepSpec.from_file(PLANAR, [], {"random": {"icl.N": "2:30"}, "samples": 2})
+    with pytest.raises(ConfigError, match=r"icl\.stack_size=[0-9.]+: must be an integer >= 1"):
+        SweepSpec.from_file(PLANAR, [], {"random": {"icl.stack_size": "2:30"}, "samples": 2})
 
 
 def test_command_line_entries_replace_the_same_key_of_the_yaml_section():
@@ -189,7 +189,7 @@ def test_the_key_follows_file_content_not_file_location(tmp_path):
 
 
 def test_a_bundle_loads_where_the_original_files_are_gone(tmp_path):
-    from safesync.experiment.config import experiment_from_dict
+    from safesync.settings import experiment_from_dict
 
     path = _copy_robot(tmp_path / "robot")
     shutil.copy(path.parent / "planar_2dof.urdf", path.parent / "nominal.urdf")

@@ -49,13 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _memory_check(config, robot) -> tuple[dict, str]:
     """The memory estimate of the run as ``check --json`` reports it (``problem``: the
     refusal ``run`` would give, located at its key, or None) and its one-line text."""
-    from safesync.experiment.located_errors import locate_error
     from safesync.preflight.resources import (
         available_memory_bytes,
         estimate_experiment_memory,
         format_bytes,
         memory_problem,
     )
+    from safesync.settings.located_errors import locate_error
 
     estimate = estimate_experiment_memory(config, robot)
     available = available_memory_bytes()
@@ -108,10 +108,10 @@ def execute(args: argparse.Namespace) -> int:
     import numpy as np
 
     from safesync.assembly.assembly import assemble_parts, build_experiment_robot
-    from safesync.experiment.config import load_experiment
     from safesync.preflight.preflight import preflight
     from safesync.results.run_folder import json_text
-    from safesync.rules import NumberRule
+    from safesync.settings import load_experiment
+    from safesync.settings.rules import NumberRule
 
     preflight_rate = NumberRule(0.0, strict=True, hi=1000.0, unit="Hz")  # samples per second
     singular_threshold = NumberRule(0.0, strict=True)  # [m/rad]

@@ -23,8 +23,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from safesync.experiment.config import SweepConfig  # noqa: E402
-from safesync.results.run_folder import write_bytes  # noqa: E402
+from safesync.results.run_folder import write_bytes  # noqa: E402  # noqa: E402
+from safesync.settings import SweepConfig  # noqa: E402
 from safesync.sweep.table import STATUS_COMPLETED, STATUS_ERROR  # noqa: E402
 
 #: Metrics drawn (those present in the table with at least one finite value), with units.
