@@ -84,8 +84,11 @@ NO_OFFER = -2
 class StepStructure(NamedTuple):
     """The robot's structure as the compiled regressors read it (no length, mass or inertia).
 
-    Attributes are the arrays of :attr:`KinematicRegressor.kernel_arrays` followed by those of
-    :attr:`DynamicRegressor.kernel_arrays`, see :mod:`safesync.model.kernels`.
+    The fields of :class:`~safesync.model.kinematic_regressor.KinematicKernelArrays` and of
+    :class:`~safesync.model.dynamic_regressor.DynamicKernelArrays` (see their attributes and
+    :mod:`safesync.model.kernels`), joined by name in :meth:`from_regressors`. Flat rather than
+    the two records nested: a batch stacks each field with a leading dimension K and
+    :func:`~safesync.simulation.record_batches.row_view` borrows row k of every field.
     """
 
     idx_q: np.ndarray
@@ -106,8 +109,10 @@ class StepStructure(NamedTuple):
 
     @classmethod
     def from_regressors(cls, kinematic, dynamic) -> StepStructure:
-        """The record of a kinematic and a dynamic regressor of the same structure."""
-        return cls(*kinematic.kernel_arrays, *dynamic.kernel_arrays)
+        """The record of a kinematic and a dynamic regressor of the same structure, field by
+        field by name (a field of either record that this one lacks, or the reverse, is a
+        ``TypeError`` here, not a shifted argument in a compiled kernel)."""
+        return cls(**kinematic.kernel_arrays._asdict(), **dynamic.kernel_arrays._asdict())
 
 
 class StepSettings(NamedTuple):

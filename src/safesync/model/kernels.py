@@ -333,25 +333,9 @@ def _lumped_torques(
 
 @njit(cache=True)
 def slotine_li_from_chain(
-    R,
-    z,
-    v,
-    vr,
-    ar,
-    gravity,
-    parent,
-    support,
-    slot_frame,
-    slot_component,
-    slot_joint,
-    table,
-    coulomb_smoothing,
-    out,
-    w,
-    wd,
-    half,
-    scratch,
-):
+    R, z, v, vr, ar, gravity, parent, support, slot_frame, slot_component, slot_joint, table,
+    coulomb_smoothing, out, w, wd, half, scratch,
+):  # fmt: skip
     """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(v) + G (Christoffel C).
 
     The Newton-Euler regressor Y(q, v, a, g) = M a + h(q, v) + G is evaluated twice and
@@ -376,36 +360,14 @@ def slotine_li_from_chain(
             out[i, p] = 0.0
     chain_rates(half_sum, ar, parent, z, w, wd)
     _lumped_torques(
-        R,
-        z,
-        w,
-        wd,
-        gravity,
-        support,
-        slot_frame,
-        slot_component,
-        slot_joint,
-        table,
-        1.0,
-        out,
+        R, z, w, wd, gravity, support, slot_frame, slot_component, slot_joint, table, 1.0, out,
         scratch,
-    )
+    )  # fmt: skip
     chain_rates(half_diff, zeros, parent, z, w, wd)
     _lumped_torques(
-        R,
-        z,
-        w,
-        wd,
-        zero_g,
-        support,
-        slot_frame,
-        slot_component,
-        slot_joint,
-        table,
-        -1.0,
-        out,
+        R, z, w, wd, zero_g, support, slot_frame, slot_component, slot_joint, table, -1.0, out,
         scratch,
-    )
+    )  # fmt: skip
     for p in range(table.shape[0]):
         kind = table[p, 0]
         k = table[p, 1]

@@ -31,12 +31,14 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from safesync.exceptions import InputError
+from safesync.exceptions import InputError, JointLockError, TaskDimensionError
 from safesync.human.analytic import LissajousTrajectory
+from safesync.model.joint_locks import lock_mapping
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.preflight.failure_prediction import suggested_limits
@@ -94,14 +96,17 @@ class GeneratedExperiment:
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
     kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": dict(lock) or None}
     if task_axes is not None:
-        return load_robot(robot, task_axes=task_axes, **kwargs)
-    for axes in ("xyz", "xy", "x"):
+        model = load_robot(robot, task_axes=task_axes, **kwargs)
+        if model.dof not in (2, 3):
+            raise _joint_count_error(robot, lock, model.plant.model.names[1:])
+        return model
+    remaining: tuple[str, ...] = ()
+    for axes in ("xyz", "xy"):
         try:
             model = load_robot(robot, task_axes=axes, **kwargs)
-        except InputError as exc:
-            if "degrees of freedom" in str(exc):
-                continue
-            raise
+        except TaskDimensionError as error:
+            remaining = error.joints
+            continue
         if len(axes) != 2:
             return model
         rng = np.random.default_rng(0)
@@ -111,9 +116,22 @@ def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
         spread = points.std(axis=0)
         chosen = "".join(sorted("xyz"[i] for i in np.argsort(spread)[-2:]))
         return load_robot(robot, task_axes=chosen, **kwargs)
-    raise InputError(
-        f"{robot}: safesync controls 2 or 3 task axes with as many joints; lock joints "
-        "(--lock J,...) so that 2 or 3 remain"
+    raise _joint_count_error(robot, lock, remaining)
+
+
+def _joint_count_error(robot: str, lock: Mapping[str, float | None], remaining) -> InputError:
+    """The refusal of a model with other than 2 or 3 joints (after locking ``lock``)."""
+    count = len(remaining)
+    joints = f"{count} joint{'s' * (count != 1)} ({', '.join(remaining)})" if count else "no joint"
+    needed = "safesync controls 2 or 3 task axes with as many joints"
+    if not lock:
+        return InputError(f"{robot}: it has {joints}; {needed}; lock joints (--lock J,...) so "
+                          "that 2 or 3 remain")  # fmt: skip
+    every = ", ".join([*lock, *remaining])
+    return JointLockError(
+        f"{robot}: locking {', '.join(lock)} leaves {joints}; {needed}: lock joints so that 2 "
+        f"or 3 of the joints {every} remain",
+        joint=", ".join(lock),
     )
 
 
@@ -175,42 +193,12 @@ def _path_ok(robot: RobotModel, human, q_c, duration, sigma_floor, margin_floor,
     return motion, sigma
 
 
-def generate_experiment(
-    robot: str,
-    *,
-    task_frame: str | None = None,
-    task_offset: tuple[float, float, float] | None = None,
-    task_axes: str | None = None,
-    lock: Mapping[str, float | None] | Sequence[str] = (),
-    delay_s: float = 0.3,
-    duration_s: float = 30.0,
-    control_rate_hz: float = 100.0,
-    plant_rate_hz: float = 1000.0,
-    seed: int = 0,
-    name: str | None = None,
-) -> GeneratedExperiment:
-    """Chooses every number of an experiment for ``robot`` (see the module docstring).
-
-    Args:
-        robot: A URDF path, an example-robot-data name or a robot file (as for ``inspect``).
-        task_frame, task_offset, task_axes: As for ``inspect``.
-        lock: Joints to lock: name -> angle [rad] (None: neutral), or names (at neutral).
-        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz].
-        seed: Seed of the random configurations.
-        name: Experiment name (default: from the robot).
-
-    Raises:
-        InputError: No configuration / path fits the rules (the message says which).
-    """
-    if not isinstance(lock, Mapping):
-        lock = {str(name): None for name in lock}
-    model = _load(robot, task_frame, task_offset, task_axes, lock)
-    if task_offset is None:
-        tip = _tip_offset(model)
-        if tip is not None:
-            task_offset = tip
-            model = _load(robot, task_frame, task_offset, task_axes, lock)
-    rng = np.random.default_rng(seed)
+def _ranked_candidates(
+    model: RobotModel, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """``CANDIDATES`` random configurations, their order best first by the score
+    sigma_min(J(q)) * min(limit margin, ``LIMIT_MARGIN_RAD``) (0 at a limit), and the median
+    reach [m]: the distance on the task axes from the first joint to the task point."""
     candidates = _random_configurations(model, CANDIDATES, rng)
     model.plant.task_position_3d(pin.neutral(model.plant.model))  # forward kinematics
     first_joint = model.plant.data.oMi[1].translation.copy()  # fixed in the world
@@ -224,8 +212,38 @@ def generate_experiment(
         reach.append(
             np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
         )
-    reach_m = float(np.median(reach))
-    order = np.argsort(scores)[::-1]
+    return candidates, np.argsort(scores)[::-1], float(np.median(reach))
+
+
+class _Path(NamedTuple):
+    """The human path chosen: p_h(t) = center + amplitudes sin(frequencies t + phase) [m], the
+    joint motion that follows it and the smallest sigma_min(J) [m/rad] along it."""
+
+    human: LissajousTrajectory
+    center: np.ndarray
+    amplitudes: np.ndarray
+    frequencies: tuple[float, ...]
+    phase: tuple[float, ...]
+    motion: object
+    sigma_min: float
+
+
+def _find_path(
+    robot: str,
+    model: RobotModel,
+    candidates: np.ndarray,
+    order: np.ndarray,
+    reach_m: float,
+    duration_s: float,
+) -> _Path:
+    """A Lissajous path around one of the five best candidates that the arm follows (reachable,
+    ``LIMIT_MARGIN_RAD`` / 2 from the limits, sigma_min above ``SINGULAR_FRACTION`` of the
+    centre's, within the speed cap): amplitude ``AMPLITUDE_FRACTION`` of the reach, halved
+    and the frequency cut by 3/4 up to ``SHRINK_STEPS`` times.
+
+    Raises:
+        InputError: No candidate has such a path.
+    """
     speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
     speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
     dim = model.dof
@@ -255,30 +273,22 @@ def generate_experiment(
                 speed_cap,
             )
             if found is not None:
-                break
+                motion, sigma_path = found
+                return _Path(human, center, amplitudes, frequencies, phase, motion, sigma_path)
             amplitude *= 0.5
             omega *= 0.75
-        if found is not None:
-            break
-    else:  # pragma: no cover - exhausted every candidate
-        found = None
-    if found is None:
-        raise InputError(
-            f"{robot}: no path found that stays reachable, within the joint limits and away from "
-            "singular configurations; check the joint limits and the task frame"
-        )
-    motion, sigma_path = found
-    speed = float(
-        np.max(
-            np.linalg.norm(
-                [human.sample(float(t)).velocity for t in np.linspace(0, 2 * np.pi / omega, 200)],
-                axis=1,
-            )
-        )
+    raise InputError(
+        f"{robot}: no path found that stays reachable, within the joint limits and away from "
+        "singular configurations; check the joint limits and the task frame"
     )
-    bound = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * delay_s * speed)
-    start = np.array(human.sample(0.0).position, dtype=float)
-    start[0] += START_OFFSET_FRACTION * bound
+
+
+def _missing_limits(
+    model: RobotModel, motion
+) -> tuple[tuple[float, ...] | None, tuple[float, ...] | None]:
+    """The effort [N m] and velocity [rad/s] limits to write where the model gives none (not
+    finite or <= 0): ``suggested_limits`` of a perturbed nominal model along ``motion``, the
+    model's own elsewhere; None for a kind the model gives in full."""
     effort = np.asarray(model.plant.model.effortLimit, dtype=float)
     velocity = np.asarray(model.plant.model.velocityLimit, dtype=float)
     effort_limits = velocity_limits = None
@@ -295,6 +305,61 @@ def generate_experiment(
             velocity_limits = tuple(
                 np.where(missing_velocity, suggested_velocity, velocity).tolist()
             )
+    return effort_limits, velocity_limits
+
+
+def generate_experiment(
+    robot: str,
+    *,
+    task_frame: str | None = None,
+    task_offset: tuple[float, float, float] | None = None,
+    task_axes: str | None = None,
+    lock: Mapping[str, float | None] | Sequence[str] = (),
+    delay_s: float = 0.3,
+    duration_s: float = 30.0,
+    control_rate_hz: float = 100.0,
+    plant_rate_hz: float = 1000.0,
+    seed: int = 0,
+    name: str | None = None,
+) -> GeneratedExperiment:
+    """Chooses every number of an experiment for ``robot`` (see the module docstring).
+
+    Args:
+        robot: A URDF path, an example-robot-data name or a robot file (as for ``inspect``).
+        task_frame, task_offset, task_axes: As for ``inspect``.
+        lock: Joints to lock: name -> angle [rad] (None: neutral), or names (at neutral).
+        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz].
+        seed: Seed of the random configurations.
+        name: Experiment name (default: from the robot).
+
+    Raises:
+        InputError: No configuration / path fits the rules (the message says which).
+    """
+    lock = lock_mapping(lock)
+    model = _load(robot, task_frame, task_offset, task_axes, lock)
+    if task_offset is None:
+        tip = _tip_offset(model)
+        if tip is not None:
+            task_offset = tip
+            model = _load(robot, task_frame, task_offset, task_axes, lock)
+    rng = np.random.default_rng(seed)
+    candidates, order, reach_m = _ranked_candidates(model, rng)
+    path = _find_path(robot, model, candidates, order, reach_m, duration_s)
+    human = path.human
+    dim = model.dof
+    omega = path.frequencies[0]
+    speed = float(
+        np.max(
+            np.linalg.norm(
+                [human.sample(float(t)).velocity for t in np.linspace(0, 2 * np.pi / omega, 200)],
+                axis=1,
+            )
+        )
+    )
+    bound = max(BOUND_AMPLITUDE_FRACTION * path.amplitudes[0], BOUND_DELAY_FACTOR * delay_s * speed)
+    start = np.array(human.sample(0.0).position, dtype=float)
+    start[0] += START_OFFSET_FRACTION * bound
+    effort_limits, velocity_limits = _missing_limits(model, path.motion)
     stem = Path(robot).stem if Path(robot).suffix else robot
     return GeneratedExperiment(
         name=name or f"{stem}_init",
@@ -303,13 +368,13 @@ def generate_experiment(
         task_offset=task_offset,
         task_axes=model.task_axes,
         lock=tuple(lock.items()),
-        center=tuple(float(x) for x in center),
-        amplitude=tuple(float(x) for x in amplitudes),
-        angular_frequency=tuple(float(x) for x in frequencies),
-        phase=tuple(float(x) for x in phase),
+        center=tuple(float(x) for x in path.center),
+        amplitude=tuple(float(x) for x in path.amplitudes),
+        angular_frequency=tuple(float(x) for x in path.frequencies),
+        phase=tuple(float(x) for x in path.phase),
         bounds=tuple([float(bound)] * dim),
         start=tuple(float(x) for x in start),
-        ik_seed=tuple(float(x) for x in joint_angles(model.plant.model, motion.q[0])),
+        ik_seed=tuple(float(x) for x in joint_angles(model.plant.model, path.motion.q[0])),
         delay_s=float(delay_s),
         duration_s=float(duration_s),
         control_rate_hz=float(control_rate_hz),
@@ -317,7 +382,7 @@ def generate_experiment(
         effort_limits=effort_limits,
         velocity_limits=velocity_limits,
         reach_m=reach_m,
-        sigma_min_path=float(sigma_path),
+        sigma_min_path=float(path.sigma_min),
     )
 
 
