@@ -43,6 +43,7 @@ from safesync.human.prediction import (
     TaylorPredictor,
 )
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
+from safesync.human.recorded_window import WHOLE_RECORDING, RecordingWindow
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.nominal import (
@@ -203,8 +204,10 @@ def resolve_config(
     return dataclasses.replace(config, controller=controller, initial=initial), designed
 
 
-def build_human(config: HumanConfig) -> HumanTrajectory:
-    """The true human trajectory p_h(t) of a config."""
+def build_human(
+    config: HumanConfig, window: RecordingWindow = WHOLE_RECORDING
+) -> HumanTrajectory:
+    """The true human trajectory p_h(t) of a config (a recording: the rows of ``window``)."""
     if config.source == "paper_circle":
         return paper_circle()
     if config.source == "circle":
@@ -221,7 +224,9 @@ def build_human(config: HumanConfig) -> HumanTrajectory:
         )
     if config.source == "recorded":
         lam = DEFAULT_SMOOTHING_LAM if config.smoothing is None else config.smoothing
-        return RecordedTrajectory.from_csv(config.file_path, lam=lam, repair=config.repair)
+        return RecordedTrajectory.from_csv(
+            config.file_path, lam=lam, repair=config.repair, window=window
+        )
     raise InputError(f"human.source: unknown source {config.source!r}")  # pragma: no cover
 
 
@@ -414,7 +419,9 @@ def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) ->
     """
     robot = build_robot(config.robot) if robot is None else robot
     nominal = build_nominal(config, robot)
-    human = build_human(config.human)
+    human = build_human(
+        config.human, RecordingWindow(-config.delay.T, config.simulation.duration)
+    )
     if human.dimension != robot.dof:
         raise InputError(
             f"human: the trajectory has dimension {human.dimension} but the task space "
@@ -599,7 +606,9 @@ def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> Simulated
     recording = None
     if c is not None and c.source == "recorded":
         recording = RecordedStream.from_csv(
-            config.human.file_path, human if settings.include_derivatives else None
+            config.human.file_path,
+            human if settings.include_derivatives else None,
+            getattr(human, "window", WHOLE_RECORDING),
         )
     return SimulatedChannel(human, settings, seed, recording=recording)
 

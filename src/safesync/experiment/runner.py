@@ -63,7 +63,7 @@ from safesync.experiment.series_format import (
     series_table,
     write_series,
 )
-from safesync.experiment.summary import summarize
+from safesync.experiment.summary import recorded_rows_summary, summarize
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
@@ -298,6 +298,7 @@ def _summarize(
     report = getattr(parts.human, "repair_report", None)
     if report is not None:
         summary["recording"] = report.as_dict()  # rows removed and why, gaps flagged
+        summary.update(recorded_rows_summary(report))  # rows read, kept, repaired, dropped
     return summary
 
 

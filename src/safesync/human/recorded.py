@@ -39,15 +39,22 @@ position with zero velocity and acceleration: a hand at rest where it was first 
 
 from __future__ import annotations
 
-import csv
 import math
 import os
-import re
 from typing import NamedTuple
 
 import numpy as np
 
 from safesync.exceptions import InputError
+from safesync.human.recorded_csv import ColumnLayout, read_blocks, read_header
+from safesync.human.recorded_window import (
+    NO_REPAIR,
+    WHOLE_RECORDING,
+    RecordedRepair,
+    RecordingWindow,
+    RepairReport,
+    scan_recording,
+)
 from safesync.human.sample_rule import empty_samples, samples_at
 from safesync.human.trajectory import (
     HumanSample,
@@ -56,7 +63,20 @@ from safesync.human.trajectory import (
     checked_time,
     checked_times,
 )
-from safesync.rules import shown
+
+__all__ = [
+    "DEFAULT_SMOOTHING_LAM",
+    "MINIMUM_ROWS",
+    "NO_REPAIR",
+    "WHOLE_RECORDING",
+    "RecordedRepair",
+    "RecordedTrajectory",
+    "RecordingTable",
+    "RecordingWindow",
+    "RepairReport",
+    "read_recording",
+    "smoothing_lam_for_cutoff",
+]
 
 DEFAULT_SMOOTHING_LAM = 1e-4
 """Default smoothing parameter lam [s^3] of the derivative-estimating spline (module docstring)."""
@@ -65,132 +85,9 @@ MINIMUM_ROWS = 4
 """Fewest samples a recorded trajectory may have."""
 
 _SMOOTHING_SPLINE_MINIMUM_ROWS = 5
-_NAMED_AXES = ("x", "y", "z")
-_QUANTITY_PREFIXES = {"position": "p", "velocity": "v", "acceleration": "a"}
 
 
-class _ColumnLayout(NamedTuple):
-    """Column indices of the quantities in a CSV header (None: quantity absent)."""
-
-    time: int
-    position: tuple[int, ...]
-    velocity: tuple[int, ...] | None
-    acceleration: tuple[int, ...] | None
-
-
-def _quantity_columns(
-    names: list[str], prefix: str, quantity: str, source: str
-) -> tuple[int, ...] | None:
-    """Finds the columns of one quantity: numbered (``p0..``) or named (``x, y[, z]``)."""
-    numbered: dict[int, int] = {}
-    named: dict[int, int] = {}
-    named_prefix = "" if prefix == "p" else prefix
-    for column, name in enumerate(names):
-        match = re.fullmatch(rf"{prefix}(\d+)", name)
-        if match:
-            numbered[int(match.group(1))] = column
-        elif name.startswith(named_prefix) and name[len(named_prefix) :] in _NAMED_AXES:
-            named[_NAMED_AXES.index(name[len(named_prefix) :])] = column
-    if numbered and named:
-        raise InputError(
-            f"{source}: {quantity} columns mix numbered ({prefix}0, {prefix}1, ...) and named "
-            f"({named_prefix}x, {named_prefix}y, ...) names; use one scheme"
-        )
-    found = numbered or named
-    if not found:
-        return None
-    expected = sorted(found)
-    if expected != list(range(len(expected))) or (named and len(expected) < 2):
-        labels = (
-            [f"{prefix}{i}" for i in expected]
-            if numbered
-            else [f"{named_prefix}{_NAMED_AXES[i]}" for i in expected]
-        )
-        raise InputError(
-            f"{source}: {quantity} columns {labels} are incomplete; expected "
-            f"{prefix}0..{prefix}{{n-1}} without gaps, or {named_prefix}x, {named_prefix}y"
-            f"[, {named_prefix}z]"
-        )
-    return tuple(found[i] for i in expected)
-
-
-def _column_layout(header: list[str], source: str) -> _ColumnLayout:
-    """Interprets a CSV header (names already stripped and lower-cased)."""
-    seen: dict[str, int] = {}
-    for column, name in enumerate(header):
-        if name in seen:
-            raise InputError(f"{source}: column {name!r} appears twice in the header")
-        seen[name] = column
-    if "t" not in seen:
-        raise InputError(f"{source}: no 't' column (time [s]) in the header {header}")
-    columns = {
-        quantity: _quantity_columns(header, prefix, quantity, source)
-        for quantity, prefix in _QUANTITY_PREFIXES.items()
-    }
-    position = columns["position"]
-    if position is None:
-        raise InputError(
-            f"{source}: no position columns in the header {header}; expected p0..p{{n-1}} or "
-            "x, y[, z]"
-        )
-    dimension = len(position)
-    for quantity in ("velocity", "acceleration"):
-        found = columns[quantity]
-        if found is not None and len(found) != dimension:
-            raise InputError(
-                f"{source}: {len(found)} {quantity} columns for a {dimension}-D position; give "
-                f"all {dimension} or none"
-            )
-    used = {seen["t"], *position, *(columns["velocity"] or ()), *(columns["acceleration"] or ())}
-    unknown = [name for column, name in enumerate(header) if column not in used]
-    if unknown:
-        raise InputError(
-            f"{source}: unknown column(s) {unknown}; valid columns are t, p0..p{{n-1}} or "
-            "x, y[, z], v0..v{n-1} or vx, vy[, vz], a0..a{n-1} or ax, ay[, az]"
-        )
-    return _ColumnLayout(seen["t"], position, columns["velocity"], columns["acceleration"])
-
-
-def _read_csv(path: str) -> tuple[list[str], np.ndarray, list[int], dict[int, str]]:
-    """Reads the header, the numeric table, the 1-based file line of every row, and the
-    problem of every malformed row (wrong field count, a field that is not a number; the
-    row is then NaN), by row index."""
-    if not os.path.isfile(path):
-        raise InputError(f"recorded trajectory file {path!r} does not exist (or is not a file)")
-    try:
-        with open(path, newline="", encoding="utf-8") as stream:
-            lines = [
-                (number, row)
-                for number, row in enumerate(csv.reader(stream), start=1)
-                if row
-                and any(field.strip() for field in row)
-                and not row[0].lstrip().startswith("#")
-            ]
-    except (OSError, UnicodeDecodeError, csv.Error) as error:
-        raise InputError(f"cannot read recorded trajectory file {path!r}: {error}") from error
-    if not lines:
-        raise InputError(f"{path}: the file is empty; expected a header line such as 't,x,y'")
-    header = [name.strip().lower() for name in lines[0][1]]
-    table = np.full((len(lines) - 1, len(header)), np.nan)
-    line_numbers = []
-    malformed: dict[int, str] = {}
-    for row_index, (number, row) in enumerate(lines[1:]):
-        line_numbers.append(number)
-        if len(row) != len(header):
-            malformed[row_index] = (
-                f"{path}, line {number}: {len(row)} fields, but the header has {len(header)}"
-            )
-            continue
-        for column, field in enumerate(row):
-            try:
-                table[row_index, column] = float(field)
-            except ValueError:
-                malformed[row_index] = (
-                    f"{path}, line {number}, column {header[column]!r}: {field!r} is not a number"
-                )
-                table[row_index, :] = np.nan
-                break
-    return header, table, line_numbers, malformed
+_ColumnLayout = ColumnLayout  # the name before the block reader (recorded_csv) had it
 
 
 class RecordingTable(NamedTuple):
@@ -218,138 +115,27 @@ class RecordingTable(NamedTuple):
 
 
 def read_recording(path: str | os.PathLike[str]) -> RecordingTable:
-    """Reads a recording's CSV file (format in the module docstring) without checking its rows.
+    """Reads every row of a recording's CSV file (format in the module docstring) without
+    checking them, block by block (:mod:`safesync.human.recorded_csv`). The whole table is
+    held: the loaders (:meth:`RecordedTrajectory.from_csv`, ``RecordedStream.from_csv``) keep
+    only the rows of a window instead.
 
     Raises:
         InputError: A missing or unreadable file, an empty one, or a header that does not
             name ``t`` and the position columns (unknown or duplicated columns).
     """
-    name = os.fspath(path)
-    header, table, line_numbers, malformed = _read_csv(name)
+    header = read_header(path)
+    tables, line_numbers, malformed = [], [], {}
+    rows = 0
+    for block in read_blocks(header):
+        tables.append(block.table)
+        line_numbers.extend(block.lines.tolist())
+        malformed.update((rows + index, message) for index, message in block.malformed.items())
+        rows += block.table.shape[0]
+    table = np.concatenate(tables) if tables else np.empty((0, len(header.names)))
     return RecordingTable(
-        name, header, _column_layout(header, name), table, line_numbers, malformed
+        header.source, header.names, header.layout, table, line_numbers, malformed
     )
-
-
-class RecordedRepair(NamedTuple):
-    """What :meth:`RecordedTrajectory.from_csv` may repair in a recording with faults.
-
-    Attributes:
-        drop_bad_rows: Drop rows that are malformed or hold NaN/inf (else: an error).
-        sort: Sort the rows by stamp (else: stamps out of order are an error).
-        drop_duplicate_stamps: Keep the first of rows with the same stamp (else: an error).
-        max_gap_s: Largest allowed spacing of consecutive stamps [s], or None (no limit).
-        gaps: ``"error"``: a longer gap is an error; ``"flag"``: it is listed in the report
-            (and the summary) and bridged by interpolation.
-    """
-
-    drop_bad_rows: bool = False
-    sort: bool = False
-    drop_duplicate_stamps: bool = False
-    max_gap_s: float | None = None
-    gaps: str = "error"
-
-
-NO_REPAIR = RecordedRepair()
-"""Nothing repaired: every fault of a recording is an error."""
-
-
-class RepairReport(NamedTuple):
-    """What was repaired: rows removed by reason, and the gaps longer than ``max_gap_s``.
-
-    Attributes:
-        rows_read: Data rows in the file.
-        removed: Reason -> number of rows removed (``bad_rows``, ``duplicate_stamps``).
-        sorted_rows: Rows that were out of stamp order before sorting.
-        gaps: (start, end) stamps [s] of every gap longer than ``max_gap_s``.
-    """
-
-    rows_read: int
-    removed: dict[str, int]
-    sorted_rows: int
-    gaps: tuple[tuple[float, float], ...]
-
-    def as_dict(self) -> dict[str, object]:
-        """Plain data for ``summary.json``."""
-        return {
-            "rows_read": self.rows_read,
-            "rows_removed": dict(self.removed),
-            "rows_out_of_order": self.sorted_rows,
-            "gaps": [list(gap) for gap in self.gaps],
-        }
-
-
-def _checked_recording(
-    name: str,
-    times: np.ndarray,
-    table: np.ndarray,
-    line_numbers: list[int],
-    malformed: dict[int, str],
-    header: list[str],
-    repair: RecordedRepair,
-) -> tuple[np.ndarray, RepairReport]:
-    """Every problem of a recording at once, or the rows kept after the repair (indices)."""
-    problems: list[str] = []
-    keep = np.ones(times.shape[0], dtype=bool)
-    bad = np.zeros(times.shape[0], dtype=bool)
-    for row in range(times.shape[0]):
-        if row in malformed:
-            bad[row] = True
-            if not repair.drop_bad_rows:
-                problems.append(malformed[row])
-        elif not np.isfinite(table[row]).all():
-            bad[row] = True
-            if not repair.drop_bad_rows:
-                column = int(np.flatnonzero(~np.isfinite(table[row]))[0])
-                problems.append(
-                    f"{name}, line {line_numbers[row]}, column {header[column]!r}: "
-                    f"{shown(table[row, column])} is not a finite number"
-                )
-    keep &= ~bad
-    rows = np.flatnonzero(keep)
-    order = rows[np.argsort(times[rows], kind="stable")] if repair.sort else rows
-    out_of_order = int(np.count_nonzero(order != rows))
-    stamps = times[order]
-    duplicate = np.zeros(order.shape[0], dtype=bool)
-    for i in range(1, order.shape[0]):
-        row, previous = order[i], order[i - 1]
-        if stamps[i] == stamps[i - 1]:
-            duplicate[i] = True
-            if not repair.drop_duplicate_stamps:
-                problems.append(
-                    f"{name}, line {line_numbers[row]}, column 't': stamp {shown(stamps[i])} s "
-                    f"repeats line {line_numbers[previous]}; stamps must strictly increase "
-                    "(human.repair.drop_duplicate_stamps keeps the first)"
-                )
-        elif stamps[i] < stamps[i - 1] and not repair.sort:
-            problems.append(
-                f"{name}, line {line_numbers[row]}, column 't': time {shown(stamps[i])} s does not "
-                f"exceed the previous time {shown(stamps[i - 1])} s (line "
-                f"{line_numbers[previous]}); stamps must strictly increase (human.repair.sort "
-                "sorts them)"
-            )
-    order = order[~duplicate]
-    gaps = []
-    if repair.max_gap_s is not None:
-        stamps = times[order]
-        for i in np.flatnonzero(np.diff(stamps) > repair.max_gap_s):
-            start, end = float(stamps[i]), float(stamps[i + 1])
-            gaps.append((start, end))
-            if repair.gaps == "error":
-                problems.append(
-                    f"{name}, line {line_numbers[order[i + 1]]}: a gap of {end - start:g} s "
-                    f"after t = {start:g} s (line {line_numbers[order[i]]}) exceeds max_gap_s = "
-                    f"{repair.max_gap_s:g} s"
-                )
-    if problems:
-        count = f"{len(problems)} problems" if len(problems) > 1 else "1 problem"
-        raise InputError(f"{name}: {count} in the recording:\n  " + "\n  ".join(problems))
-    removed = {}
-    if bad.any():
-        removed["bad_rows"] = int(bad.sum())
-    if duplicate.any():
-        removed["duplicate_stamps"] = int(duplicate.sum())
-    return order, RepairReport(int(times.shape[0]), removed, out_of_order, tuple(gaps))
 
 
 def smoothing_lam_for_cutoff(cutoff_hz: float, sample_period_s: float) -> float:
@@ -414,6 +200,7 @@ class RecordedTrajectory(HumanTrajectory):
         lam: float | None = DEFAULT_SMOOTHING_LAM,
         source: str = "recorded trajectory",
         repair_report: RepairReport | None = None,
+        window: RecordingWindow = WHOLE_RECORDING,
     ) -> None:
         """Builds the trajectory from arrays.
 
@@ -425,12 +212,14 @@ class RecordedTrajectory(HumanTrajectory):
             lam: Smoothing parameter [s^3] (>= 0), or ``None`` for generalized cross-validation.
             source: Name of the data's origin used in error messages (the file name).
             repair_report: What :meth:`from_csv` repaired (kept as ``repair_report``).
+            window: The times the rows were kept for (kept as ``window``; :meth:`from_csv`).
 
         Raises:
             InputError: On bad shapes, NaN/inf, non-increasing times, fewer than 4 rows or a
                 bad ``lam``; the message names the source, the row and the column.
         """
         self.repair_report = repair_report
+        self.window = window
         if lam is not None:
             if isinstance(lam, bool) or not isinstance(lam, (int, float, np.integer, np.floating)):
                 raise InputError(f"{source}: lam must be a number >= 0 [s^3] or None, got {lam!r}")
@@ -523,14 +312,20 @@ class RecordedTrajectory(HumanTrajectory):
         *,
         lam: float | None = DEFAULT_SMOOTHING_LAM,
         repair: RecordedRepair = NO_REPAIR,
+        window: RecordingWindow = WHOLE_RECORDING,
     ) -> RecordedTrajectory:
-        """Reads a recorded trajectory from a CSV file (format in the module docstring).
+        """Reads a recorded trajectory from a CSV file (format in the module docstring), a
+        block at a time, keeping the rows of ``window`` (:mod:`safesync.human.recorded_window`).
 
         Args:
             path: The CSV file.
             lam: Smoothing parameter [s^3] of the derivative estimate, or ``None`` for GCV.
             repair: What to repair (default nothing: every fault is an error). What was
-                repaired is in the trajectory's ``repair_report``.
+                repaired, read and kept is in the trajectory's ``repair_report``.
+            window: The times [s] the trajectory will be evaluated at (a run: -T to its
+                duration). Rows outside it and its margins are read, checked and counted,
+                not kept; inside it the trajectory equals the whole file's (to rounding).
+                Default: the whole recording.
 
         Returns:
             The trajectory.
@@ -540,34 +335,29 @@ class RecordedTrajectory(HumanTrajectory):
                 an unknown or duplicated column, a non-numeric, NaN or infinite value, times that
                 do not strictly increase, or fewer than 4 rows. Messages name the file and the
                 line (1-based, in the file) and column. Every problem of the file is listed at
-                once, each with its line.
+                once (the first 1000 of them), each with its line, wherever the window is.
         """
-        recording = read_recording(path)
-        name, layout, table = recording.source, recording.layout, recording.table
-        order, report = _checked_recording(
-            name,
-            table[:, layout.time],
-            table,
-            recording.line_numbers,
-            recording.malformed,
-            recording.header,
-            repair,
-        )
-        kept = recording._replace(table=table[order])
-        times = kept.table[:, layout.time]
-        if times.shape[0] < MINIMUM_ROWS:
+        kept = scan_recording(path, repair, window, lam)
+        name, layout = kept.header.source, kept.header.layout
+        rows = kept.table.shape[0]
+        if rows < MINIMUM_ROWS:
             raise InputError(
-                f"{name}: {times.shape[0]} data row(s); a recorded trajectory needs at least "
+                f"{name}: {rows} data row(s); a recorded trajectory needs at least "
                 f"{MINIMUM_ROWS}"
             )
+
+        def columns(indices: tuple[int, ...] | None) -> np.ndarray | None:
+            return None if indices is None else kept.table[:, list(indices)]
+
         return cls(
-            times,
-            kept.columns(layout.position),
-            kept.columns(layout.velocity),
-            kept.columns(layout.acceleration),
+            kept.table[:, layout.time],
+            columns(layout.position),
+            columns(layout.velocity),
+            columns(layout.acceleration),
             lam=lam,
             source=name,
-            repair_report=report,
+            repair_report=kept.report,
+            window=window,
         )
 
     @property

@@ -32,13 +32,15 @@ estimates them by backward differences of the accepted positions.
 
 from __future__ import annotations
 
+import math
 import os
 from typing import NamedTuple
 
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.human.recorded import read_recording
+from safesync.human.recorded_csv import read_blocks, read_header
+from safesync.human.recorded_window import WHOLE_RECORDING, WINDOW_MARGIN_S, RecordingWindow
 from safesync.human.trajectory import HumanTrajectory
 
 MALFORMED_POSITION = np.empty(0)
@@ -81,7 +83,7 @@ class RecordedStream:
         velocities: np.ndarray | None,
         accelerations: np.ndarray | None,
         malformed: np.ndarray,
-        line_numbers: list[int],
+        line_numbers: object,
     ) -> None:
         """Builds the stream from the rows of a recording (:meth:`from_csv` reads a file).
 
@@ -92,7 +94,7 @@ class RecordedStream:
             velocities: Velocities [m/s] to send, shape (m, n), or None.
             accelerations: Accelerations [m/s^2] to send, shape (m, n), or None.
             malformed: Rows that could not be parsed, shape (m,) bool.
-            line_numbers: The file line of every row.
+            line_numbers: The file line of every row (a sequence of int, or an int array).
 
         Raises:
             InputError: Arrays of the wrong shapes, or no row with a finite stamp (nothing
@@ -111,10 +113,11 @@ class RecordedStream:
             else _float_array(accelerations, "accelerations", source, 2, shape)
         )
         malformed = np.asarray(malformed, dtype=bool)
-        if malformed.shape != (rows,) or len(line_numbers) != rows:
+        lines = np.array(line_numbers, dtype=np.int64)
+        if malformed.shape != (rows,) or lines.shape != (rows,):
             raise InputError(
                 f"{source}: malformed and line_numbers need one entry per row ({rows}), got "
-                f"{malformed.shape} and {len(line_numbers)}"
+                f"{malformed.shape} and {lines.shape[0] if lines.ndim else lines.shape}"
             )
         finite = np.isfinite(stamps)
         if not finite.any():
@@ -129,8 +132,8 @@ class RecordedStream:
         self._velocities = velocities
         self._accelerations = accelerations
         self._malformed = malformed
-        self._lines = list(line_numbers)
-        for array in (send, stamps, positions, velocities, accelerations, malformed):
+        self._lines = lines
+        for array in (send, stamps, positions, velocities, accelerations, malformed, lines):
             if array is not None:
                 array.setflags(write=False)
 
@@ -139,44 +142,75 @@ class RecordedStream:
         cls,
         path: str | os.PathLike[str],
         derivatives_from: HumanTrajectory | None = None,
+        window: RecordingWindow = WHOLE_RECORDING,
     ) -> RecordedStream:
-        """Reads every row of a recording, unrepaired (format: :mod:`safesync.human.recorded`).
+        """Reads the rows of a recording, unrepaired (format: :mod:`safesync.human.recorded`),
+        a block at a time, up to the last row sent by the end of ``window``.
 
         Args:
             path: The CSV file.
             derivatives_from: The trajectory whose velocity and acceleration are sent where the
                 file has no such columns (the repaired recording), or None: those messages
                 carry positions only.
+            window: The times of the run (``end_s``: its duration). Kept are the rows from the
+                file's first to the last one sent by ``end_s`` plus
+                :data:`~safesync.human.recorded_window.WINDOW_MARGIN_S` (send times never
+                decrease, so no later row can reach the run); the file is read no further.
+                Default: every row.
 
         Raises:
             InputError: A missing or unreadable file, a bad header, a position dimension that
                 differs from ``derivatives_from``'s, or no row with a finite stamp.
         """
-        recording = read_recording(path)
-        layout = recording.layout
-        stamps = recording.table[:, layout.time].copy()
-        positions = recording.columns(layout.position)
-        velocities = recording.columns(layout.velocity)
-        accelerations = recording.columns(layout.acceleration)
-        malformed = np.zeros(stamps.shape[0], dtype=bool)
-        malformed[list(recording.malformed)] = True
+        header = read_header(path)
+        layout = header.layout
+        last_send = window.end_s + WINDOW_MARGIN_S
+        tables, lines, malformed = [], [], []
+        latest = -math.inf  # the running maximum of the finite stamps: the send time
+        for block in read_blocks(header):
+            stamps = block.table[:, layout.time]
+            sends = np.maximum.accumulate(np.where(np.isfinite(stamps), stamps, -math.inf))
+            sends = np.maximum(sends, latest)
+            # Rows up to the file's first finite stamp are sent at it: kept, whatever the window.
+            keep = (sends <= last_send) | (sends == -math.inf)
+            if latest == -math.inf and np.isfinite(sends).any():
+                keep[int(np.argmax(np.isfinite(sends)))] = True
+            if sends.size:
+                latest = float(sends[-1])
+            count = int(np.argmin(keep)) if not keep.all() else keep.size
+            flags = np.zeros(block.table.shape[0], dtype=bool)
+            flags[list(block.malformed)] = True
+            tables.append(block.table[:count])
+            lines.append(block.lines[:count])
+            malformed.append(flags[:count])
+            if count < keep.size:
+                break
+        table = np.concatenate(tables) if tables else np.empty((0, len(header.names)))
+
+        def columns(indices: tuple[int, ...] | None) -> np.ndarray | None:
+            return None if indices is None else table[:, list(indices)]
+
+        stamps = table[:, layout.time].copy()
+        positions = columns(layout.position)
+        velocities = columns(layout.velocity)
+        accelerations = columns(layout.acceleration)
         if derivatives_from is not None and (velocities is None or accelerations is None):
             if derivatives_from.dimension != positions.shape[1]:
                 raise InputError(
-                    f"{recording.source}: {positions.shape[1]}-D positions, but the trajectory "
+                    f"{header.source}: {positions.shape[1]}-D positions, but the trajectory "
                     f"for the derivatives is {derivatives_from.dimension}-D"
                 )
             estimated = _derivatives_at(derivatives_from, stamps)
             velocities = estimated[0] if velocities is None else velocities
             accelerations = estimated[1] if accelerations is None else accelerations
         return cls(
-            recording.source,
+            header.source,
             stamps,
             positions,
             velocities,
             accelerations,
-            malformed,
-            recording.line_numbers,
+            np.concatenate(malformed) if malformed else np.zeros(0, dtype=bool),
+            np.concatenate(lines) if lines else np.zeros(0, dtype=np.int64),
         )
 
     @property
@@ -224,7 +258,7 @@ class RecordedStream:
 
     def line(self, index: int) -> int:
         """The file line of row ``index``."""
-        return self._lines[index]
+        return int(self._lines[index])
 
     def row(self, index: int) -> StreamRow:
         """Row ``index`` (0 <= index < rows) as it is sent."""
