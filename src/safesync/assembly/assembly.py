@@ -36,8 +36,8 @@ from safesync.human.prediction import (
     TaylorPredictor,
 )
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
-from safesync.human.recorded_window import WHOLE_RECORDING, RecordingWindow
 from safesync.human.recorded_stream import RecordedStream
+from safesync.human.recorded_window import WHOLE_RECORDING, RecordingWindow
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.nominal import (
     NominalModel,

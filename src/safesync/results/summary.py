@@ -34,9 +34,9 @@ skip them.
 
 from __future__ import annotations
 
-import numpy as np
-
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from safesync.safety.supervisor import Mode
 from safesync.simulation.closed_loop import SimulationResult
