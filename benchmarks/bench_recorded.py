@@ -113,8 +113,11 @@ def main() -> None:
                 kept = (f", rows read {data.get('recorded_rows_read')}, kept "
                         f"{data.get('recorded_rows_kept')}")  # fmt: skip
             status = "killed at the timeout" if code is None else f"exit {code}"
-            print(f"{rows:>10} rows ({size / 2**20:.0f} MiB): {wall:7.1f} s, peak RSS "
-                  f"{rss:7.0f} MiB, {status}{kept}, load {os.getloadavg()[0]:.1f}", flush=True)
+            print(
+                f"{rows:>10} rows ({size / 2**20:.0f} MiB): {wall:7.1f} s, peak RSS "
+                f"{rss:7.0f} MiB, {status}{kept}, load {os.getloadavg()[0]:.1f}",
+                flush=True,
+            )
             shutil.rmtree(folder / "run", ignore_errors=True)
             recording.unlink()
     finally:

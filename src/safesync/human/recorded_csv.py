@@ -182,7 +182,7 @@ def read_header(path: str | os.PathLike[str]) -> RecordingHeader:
             lines = iter(text.readline, "")  # readline (not next) keeps tell() usable
             for number, row in enumerate(csv.reader(lines), start=1):
                 if not _skipped(row):
-                    offset = text.tell()
+                    offset, header_line = text.tell(), number
                     header = [field.strip().lower() for field in row]
                     break
             else:
@@ -191,7 +191,7 @@ def read_header(path: str | os.PathLike[str]) -> RecordingHeader:
                 )
     except (OSError, UnicodeDecodeError, csv.Error) as error:
         raise _unreadable(name, error) from error
-    return RecordingHeader(name, header, column_layout(header, name), offset, number)
+    return RecordingHeader(name, header, column_layout(header, name), offset, header_line)
 
 
 def _raw_blocks(stream: io.BufferedReader, block_bytes: int) -> Iterator[bytes]:
@@ -210,14 +210,10 @@ def _raw_blocks(stream: io.BufferedReader, block_bytes: int) -> Iterator[bytes]:
 def _plain(data: bytes) -> bool:
     """Whether every line of ``data`` is one data record that pyarrow may parse: no comment,
     no quote, no blank line, no carriage return but in a CRLF line end."""
-    return not (
-        b"#" in data
-        or b'"' in data
-        or data.startswith((b"\n", b"\r\n"))
-        or b"\n\n" in data
-        or b"\n\r\n" in data
-        or data.count(b"\r") != data.count(b"\r\n")
-    )
+    if b"#" in data or b'"' in data or b"\n\n" in data or data.startswith((b"\n", b"\r\n")):
+        return False
+    # Carriage returns are rare: count them only when there is one.
+    return b"\r" not in data or (b"\n\r\n" not in data and data.count(b"\r") == data.count(b"\r\n"))
 
 
 def _arrow_table(data: bytes, columns: int) -> np.ndarray | None:
@@ -247,9 +243,7 @@ def _arrow_table(data: bytes, columns: int) -> np.ndarray | None:
     return result
 
 
-def _python_rows(
-    path: str, header: list[str], text: str, first_line: int
-) -> tuple[CsvBlock, int]:
+def _python_rows(path: str, header: list[str], text: str, first_line: int) -> tuple[CsvBlock, int]:
     """Rows of ``text`` by :mod:`csv` and ``float``, one by one (the whole-file reader's rule),
     and the number of records (data, comments and blanks) in it."""
     table: list[list[float]] = []

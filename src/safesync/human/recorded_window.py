@@ -204,6 +204,20 @@ def _distinct(rows: _Rows) -> _Rows:
     return _Rows(rows.t[chosen], rows.lines[chosen], rows.table[chosen])
 
 
+def _nearest(t: np.ndarray, mask: np.ndarray, count: int, largest: bool) -> np.ndarray:
+    """A mask of the stamps of ``t[mask]`` among its ``count`` largest (or smallest) values,
+    ties included: a superset of the ``count`` largest (smallest) distinct stamps, so the
+    margin rows are chosen from a few candidates, not from the whole block."""
+    candidates = t[mask]
+    if candidates.size <= count:
+        return mask
+    if largest:
+        bound = np.partition(candidates, candidates.size - count)[candidates.size - count]
+        return t >= bound
+    bound = np.partition(candidates, count - 1)[count - 1]
+    return t <= bound
+
+
 def _joined(parts: list[_Rows], columns: int) -> _Rows:
     if not parts:
         return _Rows(np.empty(0), np.empty(0, dtype=np.int64), np.empty((0, columns)))
@@ -328,12 +342,15 @@ class _Scan:
             self.inside.append(_Rows(*(field[inside] for field in rows)))
         for side in ("below", "above"):
             mask = rows.t < self.low if side == "below" else rows.t > self.high
+            mask &= _nearest(rows.t, mask, WINDOW_MARGIN_ROWS, largest=side == "below")
             if mask.any():
                 merged = _distinct(
                     _joined([getattr(self, side), _Rows(*(f[mask] for f in rows))], self.columns)
                 )
-                chosen = slice(-WINDOW_MARGIN_ROWS, None) if side == "below" else slice(
-                    0, WINDOW_MARGIN_ROWS
+                chosen = (
+                    slice(-WINDOW_MARGIN_ROWS, None)
+                    if side == "below"
+                    else slice(0, WINDOW_MARGIN_ROWS)
                 )
                 setattr(self, side, _Rows(*(f[chosen] for f in merged)))
         if rows.t.size:
@@ -441,7 +458,10 @@ def scan_recording(
     for block in read_blocks(header, block_bytes):
         scan.rows_read += block.table.shape[0]
         good = scan.bad_rows(block)
-        rows = _Rows(block.table[good, time], block.lines[good], block.table[good])
+        if good.all():  # the common case: views, no copy of the block
+            rows = _Rows(block.table[:, time], block.lines, block.table)
+        else:
+            rows = _Rows(block.table[good, time], block.lines[good], block.table[good])
         if math.isnan(scan.low) and rows.t.size:
             margin = 0.0 if window.whole else window_margin_s(lam, _sample_period(rows.t))
             scan.low, scan.high = window.start_s - margin, window.end_s + margin
