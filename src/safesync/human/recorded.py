@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.human.recorded_csv import ColumnLayout, read_blocks, read_header
+from safesync.human.recorded_csv import BLOCK_BYTES, ColumnLayout, read_blocks, read_header
 from safesync.human.recorded_window import (
     NO_REPAIR,
     WHOLE_RECORDING,
@@ -114,7 +114,9 @@ class RecordingTable(NamedTuple):
         return None if indices is None else self.table[:, list(indices)]
 
 
-def read_recording(path: str | os.PathLike[str]) -> RecordingTable:
+def read_recording(
+    path: str | os.PathLike[str], block_bytes: int = BLOCK_BYTES
+) -> RecordingTable:
     """Reads every row of a recording's CSV file (format in the module docstring) without
     checking them, block by block (:mod:`safesync.human.recorded_csv`). The whole table is
     held: the loaders (:meth:`RecordedTrajectory.from_csv`, ``RecordedStream.from_csv``) keep
@@ -127,7 +129,7 @@ def read_recording(path: str | os.PathLike[str]) -> RecordingTable:
     header = read_header(path)
     tables, line_numbers, malformed = [], [], {}
     rows = 0
-    for block in read_blocks(header):
+    for block in read_blocks(header, block_bytes):
         tables.append(block.table)
         line_numbers.extend(block.lines.tolist())
         malformed.update((rows + index, message) for index, message in block.malformed.items())
