@@ -292,13 +292,19 @@ def test_the_window_keeps_its_rows_and_margins_and_the_trajectory_equals_the_who
     extra = np.setdiff1d(kept.times, needed)  # and only the margin rows and the two ends
     assert extra.size <= 2 * WINDOW_MARGIN_ROWS + 2
     assert kept.times[0] == stamps[0] and kept.times[-1] == stamps[-1]
-    # Inside the window (the run's -T .. duration) the trajectory is the whole file's.
+    # Inside the window (the run's -T .. duration) the trajectory is the whole file's, to the
+    # rounding of the spline's solve: measured as the change when two rows are left out at the
+    # far end of the file (an end effect of exp(-26 s / d), nothing in exact arithmetic).
+    far = slice(2, None) if window.start_s > 15.0 else slice(None, -2)
+    rounding = RecordedTrajectory(whole.times[far], whole.positions[far], lam=lam)
     times = np.linspace(max(window.start_s, -1.0), min(window.end_s, 31.0), 997)
-    a, b = whole.samples(times), kept.samples(times)
+    a, b, c = whole.samples(times), kept.samples(times), rounding.samples(times)
     np.testing.assert_array_equal(a.position[times <= 0], b.position[times <= 0])  # the hold
     for field in ("position", "velocity", "acceleration"):
+        floor = np.abs(getattr(c, field) - getattr(a, field)).max()
         scale = np.abs(getattr(a, field)).max()
-        np.testing.assert_allclose(getattr(b, field), getattr(a, field), rtol=0, atol=1e-9 * scale)
+        difference = np.abs(getattr(b, field) - getattr(a, field)).max()
+        assert difference <= 4.0 * floor + 1e-12 * scale, (field, difference, floor)
     # Outside the margins the kept trajectory is a bridge, not the recording.
     assert kept.start_time == whole.start_time and kept.end_time == whole.end_time
 
