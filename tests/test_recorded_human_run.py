@@ -101,7 +101,8 @@ def test_a_repaired_recording_runs_through_the_gate_and_the_summary_says_what_wa
     outcome = run_experiment(load_experiment(_config(tmp_path, csv, repair)), tmp_path / "run",
                              plots=False)
     recording = outcome.summary["recording"]
-    assert recording == {"rows_read": len(kept) + 3, "rows_removed": {"bad_rows": 2,
+    assert recording == {"rows_read": len(kept) + 3, "rows_kept": len(kept),
+                         "rows_outside_window": 0, "rows_removed": {"bad_rows": 2,
                          "duplicate_stamps": 1}, "rows_out_of_order": 2,
                          "gaps": [[1.49, 2.0]]}
     assert "channel" in outcome.summary and np.isfinite(outcome.result.series["tau"]).all()
@@ -209,3 +210,37 @@ def test_a_recording_on_another_clock_is_refused_instead_of_a_hand_at_rest(tmp_p
     with pytest.raises(InputError, match=r"epoch.yaml:\d+: human.path: the recording's stamps "
                        r"span \[1700000000, 1700000002\.99\] s, outside the \[-0\.45, 2\.5\] s"):
         assemble(load_experiment(path))
+
+
+def test_a_long_recording_keeps_the_runs_window_and_the_summary_counts_every_row(tmp_path: Path):
+    """A 60 s recording at 100 Hz with faults after the run's window, repaired, for a 2.5 s
+    run: the summary counts the rows read, kept, removed and left outside the window, and the
+    delayed reference is the recording's own positions."""
+    from safesync.human.recorded_window import WINDOW_MARGIN_ROWS, window_margin_s
+
+    t = np.round(np.arange(0.0, 60.0, 0.01), 10)
+    p = np.column_stack([0.55 + 0.2 * np.cos(0.5 * t), 0.25 + 0.2 * np.sin(0.5 * t)])
+    rows = [f"{a!r},{b!r},{c!r}" for a, (b, c) in zip(t.tolist(), p.tolist(), strict=True)]
+    rows[3000] = "30.0,nan,0.25"  # a bad row, line 3002
+    rows.insert(4001, rows[4000])  # a repeated stamp, line 4003
+    csv = tmp_path / "long.csv"
+    csv.write_text("t,x,y\n" + "\n".join(rows) + "\n")
+    repair = {"drop_bad_rows": True, "drop_duplicate_stamps": True}
+    outcome = run_experiment(load_experiment(_config(tmp_path, csv, repair)), tmp_path / "run",
+                             plots=False)
+    assert outcome.summary["completed"]
+    recording = outcome.summary["recording"]
+    good = np.delete(t, 3000)
+    margin = window_margin_s(1e-4, 0.01)  # the default smoothing at 100 Hz: 1.79 s
+    inside = np.count_nonzero(good <= 2.5 + margin)  # the window starts before the file: -T
+    assert recording["rows_read"] == 6001
+    assert recording["rows_removed"] == {"bad_rows": 1, "duplicate_stamps": 1}
+    assert recording["rows_kept"] == inside + WINDOW_MARGIN_ROWS + 1  # and the last stamp
+    assert recording["rows_outside_window"] == 6001 - 2 - recording["rows_kept"]
+    # The delayed reference at the stamps is the recorded position (T = 0.45 s, 100 Hz).
+    series = outcome.result.series
+    delayed = series["t"] - 0.45
+    at_stamps = (delayed >= 0) & (np.abs(delayed * 100 - np.round(delayed * 100)) < 1e-9)
+    assert np.count_nonzero(at_stamps) > 100
+    index = np.round(delayed[at_stamps] * 100).astype(int)
+    np.testing.assert_allclose(series["p_hT"][at_stamps], p[index], rtol=0, atol=1e-12)

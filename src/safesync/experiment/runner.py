@@ -64,7 +64,7 @@ from safesync.results.series_format import (
     series_table,
     write_series,
 )
-from safesync.results.summary import recorded_rows_summary, summarize
+from safesync.results.summary import summarize
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
@@ -297,8 +297,7 @@ def _summarize(
         summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
     report = getattr(parts.human, "repair_report", None)
     if report is not None:
-        summary["recording"] = report.as_dict()  # rows removed and why, gaps flagged
-        summary.update(recorded_rows_summary(report))  # rows read, kept, repaired, dropped
+        summary["recording"] = report.as_dict()  # rows read, kept, removed and why, gaps
     return summary
 
 

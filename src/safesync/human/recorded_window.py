@@ -129,9 +129,13 @@ class RepairReport(NamedTuple):
     rows_outside_window: int = 0
 
     def as_dict(self) -> dict[str, object]:
-        """Plain data for ``summary.json`` (``recording``)."""
+        """Plain data for ``summary.json`` (``recording``): ``rows_read`` = ``rows_kept`` +
+        the dropped rows (``rows_removed``, by reason) + ``rows_outside_window``;
+        ``rows_out_of_order``: the rows the repair put back in stamp order."""
         return {
             "rows_read": self.rows_read,
+            "rows_kept": self.rows_kept,
+            "rows_outside_window": self.rows_outside_window,
             "rows_removed": dict(self.removed),
             "rows_out_of_order": self.sorted_rows,
             "gaps": [list(gap) for gap in self.gaps],

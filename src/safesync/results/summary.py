@@ -14,13 +14,12 @@
   of e_pT; null when the run stopped before reaching that window.
 * ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end.
 
-A recorded human (``human.source: recorded``) adds ``recording`` (rows removed by reason, rows
-out of order, gaps flagged) and the row counts of the loader (:func:`recorded_rows_summary`):
-``recorded_rows_read`` (data rows in the file), ``recorded_rows_kept`` (rows of the trajectory:
-the run's window, its margins and the first and last stamps), ``recorded_rows_repaired`` (rows
-put back in stamp order by ``human.repair.sort``), ``recorded_rows_dropped`` (bad rows and
-repeated stamps removed by the repair) and ``recorded_rows_outside_window`` (good rows read,
-checked and not kept); read = kept + dropped + outside_window.
+A recorded human (``human.source: recorded``) adds ``recording``: ``rows_read`` (data rows in
+the file), ``rows_kept`` (rows of the trajectory: the run's window -T .. duration, its margins
+and the first and last stamps), ``rows_outside_window`` (good rows read, checked and not kept),
+``rows_removed`` (rows dropped by the repair, by reason: ``bad_rows``, ``duplicate_stamps``),
+``rows_out_of_order`` (rows the repair put back in stamp order) and ``gaps`` (flagged);
+rows_read = rows_kept + rows_removed + rows_outside_window.
 
 Supervised runs (a ``channel`` or ``safety`` section) add ``faults`` (every controlled stop:
 kind, reason, time_s), ``final_mode``, ``counters`` (the supervisor's, see
@@ -34,15 +33,10 @@ skip them.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from safesync.safety.supervisor import Mode
 from safesync.simulation.closed_loop import SimulationResult
-
-if TYPE_CHECKING:  # pragma: no cover
-    from safesync.human.recorded_window import RepairReport
 
 LAST_WINDOW_S = 10.0
 """Length of the window of the ``*_last10s`` metrics [s]."""
@@ -182,14 +176,3 @@ def summarize(
             summary["fault"] = dict(faults[0])
         summary.update(supervision)
     return summary
-
-
-def recorded_rows_summary(report: RepairReport) -> dict[str, int]:
-    """The row counts of a recorded human's loader for ``summary.json`` (module docstring)."""
-    return {
-        "recorded_rows_read": report.rows_read,
-        "recorded_rows_kept": report.rows_kept,
-        "recorded_rows_repaired": report.sorted_rows,
-        "recorded_rows_dropped": sum(report.removed.values()),
-        "recorded_rows_outside_window": report.rows_outside_window,
-    }
