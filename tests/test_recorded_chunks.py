@@ -186,6 +186,11 @@ _REPAIR = st.builds(
 )
 
 
+def _table(kept) -> np.ndarray:
+    """The kept rows as one (k, c) table."""
+    return np.column_stack(kept.columns) if kept.columns else np.empty((0, 0))
+
+
 def _problems(error: InputError) -> list[str]:
     return sorted(str(error).split("\n  ")[1:])
 
@@ -208,7 +213,7 @@ def test_block_by_block_equals_the_whole_file_reader_on_random_files(
         return
     kept = scan_recording(path, repair, block_bytes=block_bytes)
     table, lines, report = expected
-    np.testing.assert_array_equal(kept.table, table)
+    np.testing.assert_array_equal(_table(kept), table)
     np.testing.assert_array_equal(kept.lines, lines)
     got = kept.report
     assert (got.rows_read, got.removed, got.sorted_rows, got.gaps) == report
@@ -246,9 +251,9 @@ def test_a_block_that_pyarrow_parses_and_one_it_refuses_give_the_same_rows(tmp_p
     )
     a = scan_recording(plain, block_bytes=4096)
     b = scan_recording(commented, block_bytes=4096)
-    np.testing.assert_array_equal(a.table, b.table)
+    np.testing.assert_array_equal(_table(a), _table(b))
     np.testing.assert_array_equal(a.lines + 1, b.lines)
-    np.testing.assert_array_equal(a.table[:, 0], t)
+    np.testing.assert_array_equal(a.columns[0], t)
 
 
 # --------------------------------------------------------------------------- the window
@@ -324,11 +329,12 @@ def test_a_window_with_a_repaired_file_keeps_the_repaired_rows(tmp_path: Path):
     window = RecordingWindow(4.0, 9.0)
     kept = scan_recording(path, repair, window, lam=1e-4, block_bytes=2048)
     margin = window_margin_s(1e-4, 0.01)
-    inside = (whole.table[:, 0] >= window.start_s - margin) & (
-        whole.table[:, 0] <= window.end_s + margin
+    whole_table, kept_table = _table(whole), _table(kept)
+    inside = (whole_table[:, 0] >= window.start_s - margin) & (
+        whole_table[:, 0] <= window.end_s + margin
     )
-    chosen = np.isin(kept.table[:, 0], whole.table[inside, 0])
-    np.testing.assert_array_equal(kept.table[chosen], whole.table[inside])
+    chosen = np.isin(kept_table[:, 0], whole_table[inside, 0])
+    np.testing.assert_array_equal(kept_table[chosen], whole_table[inside])
     np.testing.assert_array_equal(kept.lines[chosen], whole.lines[inside])
     assert kept.report.removed == whole.report.removed == {"bad_rows": 1, "duplicate_stamps": 1}
     assert kept.report.sorted_rows == whole.report.sorted_rows == 2

@@ -114,9 +114,7 @@ class RecordingTable(NamedTuple):
         return None if indices is None else self.table[:, list(indices)]
 
 
-def read_recording(
-    path: str | os.PathLike[str], block_bytes: int = BLOCK_BYTES
-) -> RecordingTable:
+def read_recording(path: str | os.PathLike[str], block_bytes: int = BLOCK_BYTES) -> RecordingTable:
     """Reads every row of a recording's CSV file (format in the module docstring) without
     checking them, block by block (:mod:`safesync.human.recorded_csv`). The whole table is
     held: the loaders (:meth:`RecordedTrajectory.from_csv`, ``RecordedStream.from_csv``) keep
@@ -341,21 +339,16 @@ class RecordedTrajectory(HumanTrajectory):
         """
         kept = scan_recording(path, repair, window, lam)
         name, layout = kept.header.source, kept.header.layout
-        rows = kept.table.shape[0]
+        rows = kept.rows
         if rows < MINIMUM_ROWS:
             raise InputError(
-                f"{name}: {rows} data row(s); a recorded trajectory needs at least "
-                f"{MINIMUM_ROWS}"
+                f"{name}: {rows} data row(s); a recorded trajectory needs at least {MINIMUM_ROWS}"
             )
-
-        def columns(indices: tuple[int, ...] | None) -> np.ndarray | None:
-            return None if indices is None else kept.table[:, list(indices)]
-
         return cls(
-            kept.table[:, layout.time],
-            columns(layout.position),
-            columns(layout.velocity),
-            columns(layout.acceleration),
+            kept.columns[layout.time],
+            kept.stacked(layout.position),
+            kept.stacked(layout.velocity),
+            kept.stacked(layout.acceleration),
             lam=lam,
             source=name,
             repair_report=kept.report,

@@ -147,15 +147,27 @@ class KeptRows(NamedTuple):
 
     Attributes:
         header: The file's header.
-        table: The kept rows, every column of the file, shape (k, c).
+        columns: The kept rows, one array of shape (k,) per column of the file (column-major:
+            assembled one column at a time, see :func:`scan_recording`'s memory).
         lines: Their file lines, shape (k,).
         report: What was read, repaired and kept.
     """
 
     header: RecordingHeader
-    table: np.ndarray
+    columns: tuple[np.ndarray, ...]
     lines: np.ndarray
     report: RepairReport
+
+    @property
+    def rows(self) -> int:
+        """The number of kept rows."""
+        return int(self.lines.shape[0])
+
+    def stacked(self, indices: tuple[int, ...] | None) -> np.ndarray | None:
+        """The columns ``indices`` as one (k, len(indices)) table (a copy), or None."""
+        if indices is None:
+            return None
+        return np.column_stack([self.columns[i] for i in indices])
 
 
 def window_margin_s(lam: float | None, sample_period_s: float | None) -> float:
@@ -245,7 +257,8 @@ class _Scan:
         self.previous_kept: tuple[float, int] | None = None  # last distinct good row
         self.stamps: list[np.ndarray] = []  # sort: every good stamp and line
         self.stamp_lines: list[np.ndarray] = []
-        self.inside: list[_Rows] = []
+        # The window's rows, column-major: per file column (and the lines) a list of pieces.
+        self.inside: list[list[np.ndarray]] = [[] for _ in range(self.columns + 1)]
         self.below = self.above = self.ends = _joined([], self.columns)
         self.low = self.high = math.nan
 
@@ -343,7 +356,9 @@ class _Scan:
         """Sorts good rows into the window, the margin rows below and above, and the ends."""
         inside = (rows.t >= self.low) & (rows.t <= self.high)
         if inside.any():
-            self.inside.append(_Rows(*(field[inside] for field in rows)))
+            for column in range(self.columns):
+                self.inside[column].append(rows.table[inside, column])
+            self.inside[-1].append(rows.lines[inside])
         for side in ("below", "above"):
             mask = rows.t < self.low if side == "below" else rows.t > self.high
             mask &= _nearest(rows.t, mask, WINDOW_MARGIN_ROWS, largest=side == "below")
@@ -404,27 +419,45 @@ class _Scan:
         raise InputError(f"{name}: {count} in the recording:\n  " + "\n  ".join(listed))
 
 
-def _kept_rows(scan: _Scan) -> _Rows:
+def _distinct_inside(scan: _Scan) -> None:
+    """With ``sort``: the window's rows in stamp order, one per stamp (the first in the file),
+    a column at a time (the peak: the rows, one column and the order)."""
+    time = scan.header.layout.time
+    pieces = scan.inside
+    t = np.concatenate(pieces[time]) if pieces[time] else np.empty(0)
+    lines = np.concatenate(pieces[-1]) if pieces[-1] else np.empty(0, dtype=np.int64)
+    order = np.lexsort((lines, t))
+    first = np.ones(order.shape[0], dtype=bool)
+    first[1:] = t[order][1:] != t[order][:-1]
+    order = order[first]
+    del t, lines, first
+    for column_pieces in pieces:
+        if not column_pieces:
+            continue
+        joined = np.concatenate(column_pieces)
+        column_pieces.clear()
+        column_pieces.append(joined[order])
+        del joined
+
+
+def _kept_rows(scan: _Scan) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
     """The first stamp and margin rows below the window, its rows, those above and the last
-    stamp, in stamp order. The window's parts are copied into the result one by one and let go
-    (the peak is the result and one part, not twice the rows)."""
+    stamp, in stamp order: (columns, lines). Assembled a column at a time, each column's pieces
+    let go once it is joined (the peak: the rows and one column, not twice the rows)."""
     head = _distinct(_joined([scan.ends, scan.below], scan.columns))
     tail = _distinct(_joined([scan.ends, scan.above], scan.columns))
-    pieces = [_Rows(*(f[head.t < scan.low] for f in head))]
-    pieces += scan.inside
-    scan.inside = []
-    pieces.append(_Rows(*(f[tail.t > scan.high] for f in tail)))
-    rows = sum(piece.t.shape[0] for piece in pieces)
-    kept = _Rows(np.empty(rows), np.empty(rows, dtype=np.int64), np.empty((rows, scan.columns)))
-    start = 0
-    pieces.reverse()
-    while pieces:
-        piece = pieces.pop()
-        end = start + piece.t.shape[0]
-        kept.t[start:end], kept.lines[start:end], kept.table[start:end] = piece
-        start = end
-        del piece
-    return kept
+    head = _Rows(*(f[head.t < scan.low] for f in head))
+    tail = _Rows(*(f[tail.t > scan.high] for f in tail))
+    joined = []
+    for column, pieces in enumerate(scan.inside):
+        first, last = (
+            (head.lines, tail.lines)
+            if column == scan.columns
+            else (head.table[:, column], tail.table[:, column])
+        )
+        joined.append(np.concatenate([first, *pieces, last]))
+        pieces.clear()
+    return tuple(joined[:-1]), joined[-1]
 
 
 def _sample_period(t: np.ndarray) -> float | None:
@@ -479,8 +512,8 @@ def scan_recording(
     out_of_order = scan.sorted_order() if repair.sort else 0
     scan.raise_problems()
     if repair.sort:  # the window's rows in file order, duplicates included
-        scan.inside = [_distinct(_joined(scan.inside, scan.columns))]
-    kept = _kept_rows(scan)
+        _distinct_inside(scan)
+    columns, lines = _kept_rows(scan)
     distinct = scan.rows_read - scan.bad - scan.duplicates
     removed = {}
     if scan.bad:
@@ -492,7 +525,7 @@ def scan_recording(
         removed,
         out_of_order,
         tuple(scan.gaps),
-        int(kept.t.shape[0]),
-        distinct - int(kept.t.shape[0]),
+        int(lines.shape[0]),
+        distinct - int(lines.shape[0]),
     )
-    return KeptRows(header, kept.table, kept.lines, report)
+    return KeptRows(header, columns, lines, report)
