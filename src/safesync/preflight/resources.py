@@ -20,9 +20,17 @@ size the config sets (B = bytes; n joints, m task axes, p_j and p_y base paramet
   twice for growth), the messages in flight in the channel (Little's law: sensor rate x mean
   extra delay beyond the smallest, x (1 + duplicate probability), about 330 B + 3 x (112 + 8 m)
   B each) and the supervisor's fault records (one per possible stop: ``safety.rearm_at`` + 1);
-* a recorded human: the repaired trajectory and, with ``channel.source: recorded``, the raw
-  stream (rows x (1 + 3 m) x 8 B each), and, before the run, the CSV reader's Python lists
-  (about 150 B per row + 100 B per field, measured with tracemalloc);
+* a recorded human: the rows the loader keeps (:mod:`safesync.human.recorded_window`: the
+  run's window -T .. duration, its margins and the two ends), estimated before the file is
+  parsed from its line count and its first and last stamps (:func:`recording_extent`,
+  :func:`kept_recording_rows`; uniform sampling assumed), as the repaired trajectory
+  (kept x (1 + 3 m) x 8 B) and, with ``channel.source: recorded``, the raw stream (its rows up
+  to the window's end, x (1 + 3 m) x 8 B + 9 B); before the run, the loader: the kept rows
+  (fields x 8 B + 8 B each, + one column while they are joined), one block
+  (:data:`LOADER_BLOCK_BYTES`), with ``human.repair.sort`` :data:`SORT_ROW_BYTES` per row of the
+  file, and the trajectory's build (:data:`TRAJECTORY_BUILD_ROW_BYTES` per kept row and axis:
+  copies and the smoothing spline's banded systems). A window that does not fit is refused
+  with the rows of the file, the rows kept and the bytes per row;
 * before the run, the nominal reference motions of the assembly (the stop law's at 5 Hz, the
   gain design's at up to 50 Hz): about 24 n + 200 B per sample;
 * a PNG figure's raster: the largest figure's width x height x dpi^2 pixels x 7 B (Agg's
@@ -62,10 +70,15 @@ ARRAY_BYTES = 112
 """A small numpy array without its data [B]."""
 FAULT_RECORD_BYTES = 2048
 """One fault record of the supervisor with its message [B] (generous)."""
-CSV_ROW_BYTES = 150
-"""The CSV reader's Python objects per row, besides its fields [B]."""
-CSV_FIELD_BYTES = 100
-"""The CSV reader's Python objects per field (a str in a list) and its float [B]."""
+LOADER_BLOCK_BYTES = 32 * 2**20
+"""The recording loader's working set for one block of the file (4 MiB of text, its table,
+masks and pyarrow's buffers; measured with tracemalloc: 28 MiB) [B]."""
+SORT_ROW_BYTES = 24
+"""Per row of the file with ``human.repair.sort``: every good stamp, its line and the order
+(measured: 20 B) [B]."""
+TRAJECTORY_BUILD_ROW_BYTES = 200
+"""Per kept row and task axis, building the recorded trajectory: the copies of its arrays and
+the smoothing spline's systems (measured with tracemalloc) [B]."""
 MOTION_SAMPLE_BYTES = 200
 """A sample of a nominal reference motion besides its q, qdot, qddot [B]."""
 RASTER_PIXEL_BYTES = 7
@@ -90,6 +103,8 @@ class MemoryEstimate(NamedTuple):
         assembly_bytes: Transient, before the run: reading a recording, reference motions.
         peak_bytes: The largest of the assembly phase and the run's
             series x phase_factor + every other part.
+        recording_rows: A recorded human's data lines in the file (0: none).
+        kept_recording_rows: The rows of it the loader keeps (the run's window).
     """
 
     control_steps: int
@@ -105,6 +120,8 @@ class MemoryEstimate(NamedTuple):
     figure_bytes: int
     assembly_bytes: int
     peak_bytes: int
+    recording_rows: int = 0
+    kept_recording_rows: int = 0
 
     def parts(self) -> dict[str, int]:
         """The parts of the run's peak by name (series at their phase factor) [B]."""
@@ -222,25 +239,116 @@ def mean_extra_delay_s(config: ExperimentConfig) -> float:
     return jitter + c.reorder_probability * c.reorder_extra_delay_s
 
 
-def recording_rows(path: Path) -> tuple[int, int]:
-    """(data lines, fields per line) of a CSV file, counted without parsing it (an upper bound:
-    comment lines count as rows).
+class RecordingExtent(NamedTuple):
+    """A recording's size, known without parsing it.
+
+    Attributes:
+        rows: Data lines (an upper bound: comment lines count as rows).
+        fields: Fields of the header line.
+        first_s: The first data line's stamp [s], or None where it is not a number.
+        last_s: The last data line's stamp [s], or None where it is not a number.
+    """
+
+    rows: int
+    fields: int
+    first_s: float | None
+    last_s: float | None
+
+    @property
+    def sample_period_s(self) -> float | None:
+        """The mean stamp spacing [s], or None (unknown or not increasing)."""
+        if self.first_s is None or self.last_s is None or self.rows < 2:
+            return None
+        period = (self.last_s - self.first_s) / (self.rows - 1)
+        return period if period > 0.0 and math.isfinite(period) else None
+
+
+def _stamp(line: bytes) -> float | None:
+    try:
+        value = float(line.split(b",", 1)[0])
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def recording_extent(path: Path) -> RecordingExtent:
+    """A CSV recording's lines, fields and first and last stamps: the lines counted, the first
+    and last data lines parsed, nothing else.
 
     Raises:
         InputError: ``human.path: ...`` when the file is not a regular, readable file.
     """
     if not Path(path).is_file():
         raise InputError(f"human.path: {path} is not a regular file")
-    lines = 0
+    lines, header, first = 0, b"", None
     try:
         with open(path, "rb") as stream:
-            header = stream.readline(1 << 20)
-            fields = header.count(b",") + 1
+            while (line := stream.readline(1 << 20)) and (
+                not line.strip() or line.lstrip().startswith(b"#")
+            ):
+                pass
+            header = line
+            first = _stamp(stream.readline(1 << 20))
+            stream.seek(0)
             while chunk := stream.read(1 << 20):
                 lines += chunk.count(b"\n")
+            size = stream.seek(0, 2)
+            stream.seek(max(0, size - 4096))
+            tail = [line for line in stream.read().splitlines() if line.strip()]
     except OSError as error:
         raise InputError(f"human.path: cannot read {path}: {error.strerror or error}") from error
-    return max(lines, 1), fields
+    last = _stamp(tail[-1]) if tail else None
+    return RecordingExtent(max(lines, 1), header.count(b",") + 1, first, last)
+
+
+def kept_recording_rows(
+    extent: RecordingExtent, start_s: float, end_s: float, lam: float | None
+) -> int:
+    """The rows the loader keeps for the window [start_s, end_s]: those within its margins,
+    the margin rows and the two ends (uniform sampling at the file's mean spacing); every row
+    where the spacing is unknown."""
+    from safesync.human.recorded_window import WINDOW_MARGIN_ROWS, window_margin_s
+
+    period = extent.sample_period_s
+    if period is None:
+        return extent.rows
+    assert extent.first_s is not None and extent.last_s is not None  # a period needs both
+    margin = window_margin_s(lam, period)
+    low, high = max(start_s - margin, extent.first_s), min(end_s + margin, extent.last_s)
+    inside = 0 if high < low else math.floor((high - low) / period) + 1
+    return min(extent.rows, inside + 2 * WINDOW_MARGIN_ROWS + 2)
+
+
+class RecordingMemory(NamedTuple):
+    """A recorded human's memory [B] (module docstring) and the rows it comes from."""
+
+    rows: int
+    kept_rows: int
+    stream_rows: int
+    run_bytes: int
+    loader_bytes: int
+
+
+def recording_memory(config: ExperimentConfig, task_dimension: int) -> RecordingMemory:
+    """The memory of a recorded human during the run and while it is loaded."""
+    from safesync.human.recorded import DEFAULT_SMOOTHING_LAM
+
+    human, m = config.human, task_dimension
+    extent = recording_extent(human.file_path)
+    lam = DEFAULT_SMOOTHING_LAM if human.smoothing is None else human.smoothing
+    T, duration = config.delay.T, config.simulation.duration
+    kept = kept_recording_rows(extent, -T, duration, lam)
+    stream = 0
+    if _raw_source(config):  # from the file's first row to the window's end and margin
+        start = -math.inf if extent.first_s is None else extent.first_s
+        stream = kept_recording_rows(extent, start, duration, lam)
+    sample_bytes = (1 + 3 * m) * 8
+    run = kept * sample_bytes + stream * (sample_bytes + 9)
+    loader = kept * (extent.fields * 8 + 16) + LOADER_BLOCK_BYTES
+    if human.repair.sort:
+        loader += extent.rows * SORT_ROW_BYTES
+    build = kept * m * TRAJECTORY_BUILD_ROW_BYTES + kept * sample_bytes
+    return RecordingMemory(extent.rows, kept, stream, run, loader + build)
 
 
 # --------------------------------------------------------------------------- a run's estimate
@@ -269,23 +377,22 @@ def estimate_experiment_memory(
     T = config.delay.T
     sample_rate = config.delay.sample_rate or sim.control_rate
     delay_line = gate = channel = supervisor = recording = transient = 0
-    rows = None
+    stream_rows, memory = None, None
     if config.human.source == "recorded":
-        rows, fields = recording_rows(config.human.file_path)
-        kept = rows * (1 + 3 * m) * 8
-        recording = kept * (2 if _raw_source(config) else 1)
-        transient = rows * (CSV_ROW_BYTES + CSV_FIELD_BYTES * fields) + kept
+        memory = recording_memory(config, m)
+        recording, transient = memory.run_bytes, memory.loader_bytes
+        stream_rows = memory.stream_rows if _raw_source(config) else None
     if config.supervised:
         c = config.channel
         rate = sample_rate if c is None or c.sensor_rate_hz is None else c.sensor_rate_hz
         gate = sample_buffer_bytes(assembly.gate_capacity_s(T), rate, m)
-        if rows is not None and _raw_source(config):
-            gate = min(gate, 2 * rows * (1 + 3 * m) * 8)
+        if stream_rows is not None:
+            gate = min(gate, 2 * stream_rows * (1 + 3 * m) * 8)
         arrays = 3 if c is None or c.include_derivatives else 1
         duplicates = 1.0 + (0.0 if c is None else c.duplicate_probability)
         in_flight = rate * duplicates * mean_extra_delay_s(config)
-        if rows is not None and _raw_source(config):
-            in_flight = min(in_flight, rows * duplicates)
+        if stream_rows is not None:
+            in_flight = min(in_flight, stream_rows * duplicates)
         channel = int(in_flight * message_bytes(m, arrays))
         rearms = None if config.safety is None else config.safety.rearm_at
         stops = 1 + (0 if rearms is None else len(rearms))
@@ -305,7 +412,7 @@ def estimate_experiment_memory(
 
         width, height = largest_figure_inches(m, robot.plant.nv)
         figures = int(width * height * config.output.dpi**2 * RASTER_PIXEL_BYTES)
-    return estimate_run_memory(
+    estimate = estimate_run_memory(
         control_steps,
         assembly.recorded_series_widths(config, robot),
         phase_factor=max(phases),
@@ -318,6 +425,9 @@ def estimate_experiment_memory(
         figure_bytes=figures,
         assembly_bytes=transient,
     )
+    if memory is None:
+        return estimate
+    return estimate._replace(recording_rows=memory.rows, kept_recording_rows=memory.kept_rows)
 
 
 def _raw_source(config: ExperimentConfig) -> bool:
@@ -360,7 +470,10 @@ _ADVICE = {
         "lower channel.sensor_rate_hz or the channel's jitter / reorder delay",
     ),
     "supervisor": ("safety.rearm_at", "schedule fewer safety.rearm_at"),
-    "recording": ("human.path", "use a shorter recording"),
+    "recording": (
+        "simulation.duration",
+        "shorten simulation.duration or delay.T (the recording's window that is kept)",
+    ),
     "figures": ("output.dpi", "lower output.dpi, or write figure_format: [svg] or [pdf]"),
     "assembly": ("simulation.duration", "shorten simulation.duration"),
 }
@@ -383,6 +496,11 @@ def memory_problem(estimate: MemoryEstimate, available: int | None) -> str | Non
         steps = (
             f"; {estimate.control_steps} control steps x {estimate.values_per_step} recorded "
             f"values x 8 B x{estimate.phase_factor:g}, at most about {fit} control steps fit"
+        )
+    if estimate.recording_rows and largest in ("recording", "assembly"):
+        steps += (
+            f"; the recording's window (-delay.T .. simulation.duration and its margins) keeps "
+            f"about {estimate.kept_recording_rows} of the file's {estimate.recording_rows} rows"
         )
     return (
         f"{key}: the run needs about {format_bytes(estimate.peak_bytes)} of memory ({listed}), "
