@@ -41,7 +41,7 @@ def test_the_extent_is_read_from_the_first_and_last_lines(tmp_path: Path):
     csv = tmp_path / "hand.csv"
     t = _recording(csv, 60.0)
     extent = recording_extent(csv)
-    assert extent.rows == t.size + 1  # the header line counts (an upper bound)
+    assert extent.rows == t.size + 2  # the comment and header lines count (an upper bound)
     assert extent.fields == 3 and extent.first_s == 0.0 and extent.last_s == t[-1]
 
 
@@ -68,7 +68,7 @@ def test_a_window_that_does_not_fit_is_refused_before_the_file_is_parsed(
     _recording(csv, 600.0, bad_line=True)
     config = load_experiment(_config(tmp_path, csv, 2.5))
     estimate = resources.estimate_experiment_memory(config, build_robot(config.robot))
-    assert estimate.recording_rows == 60001 + 1 and estimate.kept_recording_rows < 600
+    assert estimate.recording_rows == 60000 + 2 and estimate.kept_recording_rows < 600
     import safesync.experiment.runner as runner
 
     monkeypatch.setattr(runner, "available_memory_bytes", lambda: estimate.peak_bytes // 2)
