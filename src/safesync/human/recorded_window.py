@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterable
 from typing import NamedTuple
 
 import numpy as np
@@ -190,11 +191,11 @@ class _Problems:
         self.listed: list[str] = []
         self.count = 0
 
-    def add(self, count: int, messages: object) -> None:
+    def add(self, count: int, messages: Iterable[str]) -> None:
         """Counts ``count`` problems; lists the first of ``messages`` (an iterable) that fit."""
         room = MAX_LISTED_PROBLEMS - len(self.listed)
         if room > 0:
-            for message in messages:  # type: ignore[attr-defined]
+            for message in messages:
                 self.listed.append(message)
                 room -= 1
                 if room == 0:
@@ -229,9 +230,9 @@ def _nearest(t: np.ndarray, mask: np.ndarray, count: int, largest: bool) -> np.n
         return mask
     if largest:
         bound = np.partition(candidates, candidates.size - count)[candidates.size - count]
-        return t >= bound
+        return np.asarray(t >= bound)
     bound = np.partition(candidates, count - 1)[count - 1]
-    return t <= bound
+    return np.asarray(t <= bound)
 
 
 def _joined(parts: list[_Rows], columns: int) -> _Rows:
@@ -286,7 +287,7 @@ class _Scan:
                     )
 
             self.bad_problems.add(int(bad.size), messages())
-        return good
+        return np.asarray(good)
 
     def in_file_order(self, t: np.ndarray, lines: np.ndarray) -> np.ndarray:
         """Without sorting: duplicates and stamps out of order against the previous good row;

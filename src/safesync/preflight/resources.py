@@ -331,9 +331,12 @@ class RecordingMemory(NamedTuple):
 
 def recording_memory(config: ExperimentConfig, task_dimension: int) -> RecordingMemory:
     """The memory of a recorded human during the run and while it is loaded."""
+    from safesync.experiment.config import HumanRecorded
     from safesync.human.recorded import DEFAULT_SMOOTHING_LAM
 
     human, m = config.human, task_dimension
+    if not isinstance(human, HumanRecorded):  # pragma: no cover - called for recordings only
+        raise TypeError(f"recording_memory: human.source is {human.source!r}, not 'recorded'")
     extent = recording_extent(human.file_path)
     lam = DEFAULT_SMOOTHING_LAM if human.smoothing is None else human.smoothing
     T, duration = config.delay.T, config.simulation.duration
