@@ -109,9 +109,10 @@ def main() -> None:
             if summary.is_file():
                 import json
 
-                data = json.loads(summary.read_text())
-                kept = (f", rows read {data.get('recorded_rows_read')}, kept "
-                        f"{data.get('recorded_rows_kept')}")  # fmt: skip
+                recording = json.loads(summary.read_text()).get("recording", {})
+                kept = (
+                    f", rows read {recording.get('rows_read')}, kept {recording.get('rows_kept')}"
+                )
             status = "killed at the timeout" if code is None else f"exit {code}"
             print(
                 f"{rows:>10} rows ({size / 2**20:.0f} MiB): {wall:7.1f} s, peak RSS "
