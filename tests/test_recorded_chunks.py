@@ -28,7 +28,7 @@ from safesync.human.recorded_window import (
     scan_recording,
     window_margin_s,
 )
-from safesync.rules import shown
+from safesync.settings.rules import shown
 
 # --------------------------------------------------------------------------- the oracle
 

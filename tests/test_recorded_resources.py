@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from safesync.exceptions import InputError
-from safesync.experiment.config import load_experiment
 from safesync.human.recorded_window import WINDOW_MARGIN_ROWS, window_margin_s
 from safesync.preflight import resources
 from safesync.preflight.resources import kept_recording_rows, recording_extent
+from safesync.settings import load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 

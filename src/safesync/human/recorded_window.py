@@ -50,7 +50,7 @@ from safesync.human.recorded_csv import (
     read_blocks,
     read_header,
 )
-from safesync.rules import shown
+from safesync.settings.rules import shown
 
 MAX_LISTED_PROBLEMS = 1000
 """Problems of a recording listed in the error (all are counted)."""
