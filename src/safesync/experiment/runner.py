@@ -303,7 +303,7 @@ def _summarize(
         summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
     report = getattr(parts.human, "repair_report", None)
     if report is not None:
-        summary["recording"] = report.as_dict()  # rows removed and why, gaps flagged
+        summary["recording"] = report.as_dict()  # rows read, kept, removed and why, gaps
     return summary
 
 

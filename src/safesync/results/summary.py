@@ -14,6 +14,13 @@
   of e_pT; null when the run stopped before reaching that window.
 * ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end.
 
+A recorded human (``human.source: recorded``) adds ``recording``: ``rows_read`` (data rows in
+the file), ``rows_kept`` (rows of the trajectory: the run's window -T .. duration, its margins
+and the first and last stamps), ``rows_outside_window`` (good rows read, checked and not kept),
+``rows_removed`` (rows dropped by the repair, by reason: ``bad_rows``, ``duplicate_stamps``),
+``rows_out_of_order`` (rows the repair put back in stamp order) and ``gaps`` (flagged);
+rows_read = rows_kept + rows_removed + rows_outside_window.
+
 Supervised runs (a ``channel`` or ``safety`` section) add ``faults`` (every controlled stop:
 kind, reason, time_s), ``final_mode``, ``counters`` (the supervisor's, see
 :class:`safesync.safety.supervisor.SupervisorCounters`), ``mode_fractions`` (share of control
