@@ -12,11 +12,10 @@ from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from safesync.settings import load_experiment, sweep_from_dict
 
 from safesync.cli.sweep_command import grid_values
 from safesync.exceptions import ConfigError, InputError
-from safesync.settings import sweep_rules
+from safesync.settings import load_experiment, sweep_from_dict, sweep_rules
 from safesync.sweep.points import point_count
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -229,7 +229,13 @@ def record_setup_interruption(
     with guard.deferred(), contextlib.suppress(OutputWriteError):
         folder.write_json(
             "summary.json",
-            {"name": config.name, "completed": False, "fault": None, "interruption": record},
+            {
+                "name": config.name,
+                "completed": False,
+                "fault": None,
+                "interruption": record,
+                "series": {"files": [], "rows": 0, "units": {}},  # stopped before the first tick
+            },
         )
 
 
@@ -297,7 +303,7 @@ def _summarize(
         summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
     report = getattr(parts.human, "repair_report", None)
     if report is not None:
-        summary["recording"] = report.as_dict()  # rows removed and why, gaps flagged
+        summary["recording"] = report.as_dict()  # rows read, kept, removed and why, gaps
     return summary
 
 

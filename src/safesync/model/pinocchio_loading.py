@@ -11,21 +11,24 @@ from __future__ import annotations
 
 import dataclasses
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from safesync.exceptions import (
+    InputError,
     InvalidInertiaError,
+    JointLockError,
     RobotModelError,
     TaskDimensionError,
     UnknownFrameError,
-    UnknownJointError,
     UrdfNotFoundError,
     UrdfParseError,
 )
 from safesync.model.robot_description import RobotDescription
+from safesync.settings.rules import POSITIVE
 from safesync.shipped import shipped_robots
 
 TASK_POINT_FRAME = "safesync_task_point"
@@ -243,55 +246,115 @@ def _check_joint_limits(root: ET.Element, path: Path) -> None:
                 )
 
 
+def _limit_override(key: str, values, joint_names: tuple[str, ...]) -> np.ndarray:
+    """An effort or velocity limit override: one finite number > 0 per (unlocked) joint, the
+    rule of the experiment file's ``robot.limits`` (:data:`safesync.settings.rules.POSITIVE`).
+
+    Raises:
+        RobotModelError: The wrong count, or a value that is not a finite number > 0 (naming
+            the key and the joint).
+    """
+    if len(values) != len(joint_names):
+        raise RobotModelError(
+            f"{key}: expected {len(joint_names)} values (one per joint: "
+            f"{', '.join(joint_names)}), got {len(values)}"
+        )
+    for joint, value in zip(joint_names, values, strict=True):
+        try:
+            POSITIVE.check(value, f"{key}: joint {joint!r}")
+        except InputError as error:
+            raise RobotModelError(str(error)) from None
+    return np.array(values, dtype=float)
+
+
 def _attributes(values: dict[str, float]) -> str:
     return " ".join(f"{k}={v:g}" for k, v in values.items())
 
 
+def _position_limits(model: pin.Model, joint: pin.JointModel) -> tuple[float, float] | None:
+    """The finite [lower, upper] position limits of a 1-DoF joint, or None (none given)."""
+    lower = float(model.lowerPositionLimit[joint.idx_q])
+    upper = float(model.upperPositionLimit[joint.idx_q])
+    if not (np.isfinite(lower) and np.isfinite(upper)) or max(abs(lower), abs(upper)) > 1e300:
+        return None
+    return lower, upper
+
+
+def _locked_value(model: pin.Model, jid: int, name: str, value: object, path: Path) -> None:
+    """Checks the angle ``value`` (None: neutral) a joint is to be locked at."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+        value_ok = False
+    else:
+        value_ok = bool(np.isfinite(value))
+    if not value_ok:
+        raise JointLockError(
+            f"{path}: cannot lock joint {name!r} at {value!r}: expected a finite angle [rad] "
+            "or None for the neutral value",
+            joint=name,
+        )
+    joint = model.joints[jid]
+    if joint.nq == 2 and joint.nv == 1:
+        return  # a continuous joint: every angle is within its (absent) limits
+    if joint.nq != 1:
+        raise JointLockError(
+            f"{path}: joint {name!r} has {joint.nq} configuration variables; "
+            "only 1-DoF joints can be locked at a given value (use null for neutral)",
+            joint=name,
+        )
+    limits = _position_limits(model, joint)
+    if limits is not None and not limits[0] <= float(value) <= limits[1]:
+        unit = "m" if joint.shortname().removeprefix("JointModel").startswith("P") else "rad"
+        raise JointLockError(
+            f"{path}: cannot lock joint {name!r} at {float(value):g} {unit}: outside its "
+            f"position limits [{limits[0]:g}, {limits[1]:g}] {unit}",
+            joint=name,
+        )
+
+
 def locked_joint_reference(
-    model: pin.Model, locked: dict, path: Path
+    model: pin.Model, locked: Mapping[str, float | None], path: Path
 ) -> tuple[list[int], np.ndarray]:
     """The joints to lock and the configuration they are locked at.
 
     Args:
         model: The full model parsed from the URDF.
-        locked: Joint name -> angle [rad] (None: the neutral value).
+        locked: Joint name -> angle [rad] (None: the neutral value), see
+            :func:`~safesync.model.joint_locks.lock_mapping`.
         path: The URDF (for messages).
 
     Returns:
         The sorted joint ids and the reference configuration q_ref (shape (model.nq,)) to pass
         to ``pin.buildReducedModel`` (for the kinematic model and its geometry models alike).
+
+    Raises:
+        JointLockError: An empty or unknown joint name (the message lists the joints), an angle
+            that is not finite or lies outside the joint's position limits (the message gives
+            them), or an angle for a joint of more than one configuration variable.
     """
     names = list(model.names)
+    joints = ", ".join(n for n in names if n != "universe")
     ids = []
     reference = pin.neutral(model)
     for name, value in locked.items():
+        if not str(name).strip():
+            raise JointLockError(
+                f"{path}: cannot lock a joint of empty name; name one of the joints: {joints}"
+            )
         if name not in names or name == "universe":
-            raise UnknownJointError(
-                f"{path}: cannot lock joint {name!r}: no such joint; joints: "
-                f"{', '.join(n for n in names if n != 'universe')}"
+            raise JointLockError(
+                f"{path}: cannot lock joint {name!r}: no such joint; joints: {joints}", joint=name
             )
         jid = names.index(name)
+        _locked_value(model, jid, name, value, path)
         ids.append(jid)
-        if value is not None and (
-            isinstance(value, bool)
-            or not isinstance(value, int | float | np.floating)
-            or not np.isfinite(value)
-        ):
-            raise UnknownJointError(
-                f"{path}: cannot lock joint {name!r} at {value!r}: expected a finite angle [rad] "
-                "or None for the neutral value"
-            )
         if value is not None:
             joint = model.joints[jid]
             if joint.nq == 1:
                 reference[joint.idx_q] = value
-            elif joint.nq == 2 and joint.nv == 1:
-                reference[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
             else:
-                raise UnknownJointError(
-                    f"{path}: joint {name!r} has {joint.nq} configuration variables; "
-                    "only 1-DoF joints can be locked at a given value (use null for neutral)"
-                )
+                reference[joint.idx_q : joint.idx_q + 2] = (np.cos(value), np.sin(value))
     return sorted(ids), reference
 
 
@@ -402,32 +465,16 @@ def _from_code(
     return Path(description.source), model, dynamics
 
 
-def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
-    """Builds and validates the true model of a robot description.
-
-    Args:
-        description: What to load and how to define its task space.
+def _add_task_frame(model: pin.Model, description: RobotDescription, path: Path) -> tuple[int, str]:
+    """Adds the task point frame (``TASK_POINT_FRAME``, at ``description.task_offset`` [m] in
+    the task frame, by default the model's last frame) to ``model``.
 
     Returns:
-        The loaded model.
+        The new frame's id and the name of the frame it is attached to.
 
     Raises:
-        UrdfNotFoundError: Missing file or unknown model name.
-        UrdfParseError: The URDF does not parse.
-        InvalidInertiaError: A link with mass <= 0 or a non positive definite inertia.
-        UnknownJointError: A joint to lock does not exist.
         UnknownFrameError: The task frame does not exist (the message lists those that do).
-        TaskDimensionError: The DoF count differs from the number of task axes.
     """
-    if description.source_kind == "model":
-        path, model, dynamics = _from_code(description)
-    else:
-        path = urdf_path_of(description)
-        model, dynamics = _parse_urdf(path)
-    model = _lock_joints(model, dict(description.locked_joints), path)
-    _validate_inertias(model, path)
-    model.gravity = pin.Motion(np.array(description.gravity, dtype=float), np.zeros(3))
-
     frame_names = [f.name for f in model.frames]
     parent_name = description.task_frame or frame_names[-1]
     if parent_name not in frame_names:
@@ -444,16 +491,19 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         parent.placement * offset,
         pin.FrameType.OP_FRAME,
     )
-    task_frame_id = model.addFrame(task_frame, False)
+    return model.addFrame(task_frame, False), parent_name
 
-    axes = description.task_axis_indices
-    if model.nv != len(axes):
-        raise TaskDimensionError(
-            f"{path}: the model has {model.nv} degrees of freedom (joints: "
-            f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
-            f"dimension {len(axes)}; lock joints or choose task axes so that they match"
-        )
 
+def _friction(
+    model: pin.Model, description: RobotDescription, dynamics: dict
+) -> tuple[np.ndarray, np.ndarray]:
+    """The viscous [N m s/rad] and Coulomb [N m] friction per joint: the URDF's ``<dynamics
+    damping friction>`` (``dynamics``: joint name -> (damping, friction)), replaced by the
+    description's friction override where it gives values.
+
+    Raises:
+        RobotModelError: An override with other than one value per joint.
+    """
     viscous = np.zeros(model.nv)
     coulomb = np.zeros(model.nv)
     for j in range(1, model.njoints):
@@ -472,18 +522,64 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
                     f"got {len(values)}"
                 )
             target[:] = values
+    return viscous, coulomb
+
+
+def _override_limits(model: pin.Model, description: RobotDescription) -> None:
+    """Replaces the model's effort [N m] and velocity [rad/s] limits by the description's,
+    where it gives them.
+
+    Raises:
+        RobotModelError: A list with other than one value per joint, or a value that is not a
+            finite number > 0.
+    """
     for name, values, target in (
         ("robot.limits.effort", description.effort_limits, model.effortLimit),
         ("robot.limits.velocity", description.velocity_limits, model.velocityLimit),
     ):
         if values is not None:
-            if len(values) != model.nv:
-                raise RobotModelError(
-                    f"{name}: expected {model.nv} values (one per joint: "
-                    f"{', '.join(model.names[1:])}), got {len(values)}"
-                )
-            target[:] = np.array(values, dtype=float)
-    smoothing = override.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
+            target[:] = _limit_override(name, values, tuple(model.names[1:]))
+
+
+def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
+    """Builds and validates the true model of a robot description.
+
+    Args:
+        description: What to load and how to define its task space.
+
+    Returns:
+        The loaded model.
+
+    Raises:
+        UrdfNotFoundError: Missing file or unknown model name.
+        UrdfParseError: The URDF does not parse.
+        InvalidInertiaError: A link with mass <= 0 or a non positive definite inertia.
+        JointLockError: A joint to lock does not exist or cannot be locked as asked.
+        UnknownFrameError: The task frame does not exist (the message lists those that do).
+        TaskDimensionError: The DoF count differs from the number of task axes.
+        RobotModelError: A friction or limit override with other than one value per joint.
+    """
+    if description.source_kind == "model":
+        path, model, dynamics = _from_code(description)
+    else:
+        path = urdf_path_of(description)
+        model, dynamics = _parse_urdf(path)
+    model = _lock_joints(model, dict(description.locked_joints), path)
+    _validate_inertias(model, path)
+    model.gravity = pin.Motion(np.array(description.gravity, dtype=float), np.zeros(3))
+    task_frame_id, parent_name = _add_task_frame(model, description, path)
+
+    axes = description.task_axis_indices
+    if model.nv != len(axes):
+        raise TaskDimensionError(
+            f"{path}: the model has {model.nv} degrees of freedom (joints: "
+            f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
+            f"dimension {len(axes)}; lock joints or choose task axes so that they match",
+            joints=tuple(model.names[1:]),
+        )
+    viscous, coulomb = _friction(model, description, dynamics)
+    _override_limits(model, description)
+    smoothing = description.friction.coulomb_smoothing or DEFAULT_COULOMB_SMOOTHING
     return LoadedModel(
         model=model,
         urdf_path=str(path),

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     import pinocchio as pin
 
 from safesync.model.dynamic_regressor import DynamicRegressor
+from safesync.model.joint_locks import lock_mapping
 from safesync.model.kinematic_regressor import KinematicRegressor
 from safesync.model.pinocchio_loading import LoadedModel, load_pinocchio_model
 from safesync.model.plant import RigidBodyPlant
@@ -141,8 +142,8 @@ def load_robot(
         The robot model.
     """
     description = resolve_robot(robot, search_dirs)
-    if lock is not None and not isinstance(lock, Mapping):
-        lock = {str(name): None for name in lock}
+    if lock is not None:
+        lock = lock_mapping(lock)
     if friction is not None and not isinstance(friction, FrictionConfig):
         friction = friction_from_mapping(friction)
     description = description.with_overrides(

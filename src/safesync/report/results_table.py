@@ -92,9 +92,33 @@ def select(rows: Iterable[Mapping[str, Any]], **where: Any) -> list[Mapping[str,
     return [r for r in rows if all(r.get(k) == v for k, v in where.items())]
 
 
+class RowCountError(LookupError):
+    """Not exactly one row of the results table matches a selection.
+
+    Attributes:
+        where: The selection (column -> value).
+        count: How many rows match.
+        studies: The studies of the rows searched (one, when they were a study's rows).
+    """
+
+    def __init__(
+        self, where: Mapping[str, Any], count: int, studies: Sequence[str] = ()
+    ) -> None:
+        self.where = dict(where)
+        self.count = count
+        self.studies = tuple(studies)
+        super().__init__(f"results table: {count} rows match {self.where}, expected 1")
+
+
 def one(rows: Iterable[Mapping[str, Any]], **where: Any) -> Mapping[str, Any]:
-    """The single row matching ``where`` (an error naming the selection otherwise)."""
+    """The single row matching ``where``.
+
+    Raises:
+        RowCountError: None or several match (naming the selection).
+    """
+    rows = list(rows)
     found = select(rows, **where)
     if len(found) != 1:
-        raise LookupError(f"results table: {len(found)} rows match {where}, expected 1")
+        studies = sorted({str(r["study"]) for r in rows if r.get("study") is not None})
+        raise RowCountError(where, len(found), studies)
     return found[0]
