@@ -13,6 +13,7 @@ errors, uncaught exceptions and network requests, evaluate JavaScript and take s
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import json
 import os
@@ -135,10 +136,8 @@ class HeadlessChromium:
                 self._process.kill()
                 self._process.wait(timeout=10)
         for fd in (self._to_browser, self._from_browser):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:
-                pass
         self._stderr.close()
         shutil.rmtree(self._profile, ignore_errors=True)
 
@@ -168,7 +167,11 @@ class HeadlessChromium:
         return json.loads(raw)
 
     def _send(
-        self, method: str, params: dict[str, Any] | None = None, *, session: bool = True,
+        self,
+        method: str,
+        params: dict[str, Any] | None = None,
+        *,
+        session: bool = True,
         wait: bool = True,
     ) -> dict[str, Any]:
         """Sends one command and returns its ``result`` (events meanwhile are recorded)."""
@@ -248,9 +251,9 @@ class HeadlessChromium:
     def next_frames(self, count: int = 2) -> None:
         """Waits until the page has drawn ``count`` more animation frames."""
         self.evaluate(
-            "new Promise(done => { let left = %d; const tick = () => "
+            f"new Promise(done => {{ let left = {int(count)}; const tick = () => "
             "(--left > 0 ? requestAnimationFrame(tick) : done(true)); "
-            "requestAnimationFrame(tick); })" % count
+            "requestAnimationFrame(tick); })"
         )
 
     def screenshot(self) -> np.ndarray:

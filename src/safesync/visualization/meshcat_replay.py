@@ -22,14 +22,17 @@ import contextlib
 import io
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from safesync.exceptions import InputError
 from safesync.model.pinocchio_loading import locked_joint_reference, reduced_model
-from safesync.model.robot_model import RobotModel
-from safesync.visualization.replay import RunReplay
+from safesync.visualization.replay import ReplayRobot, RunReplay
+
+if TYPE_CHECKING:
+    from safesync.model.robot_model import RobotModel
 
 ROBOT_NODE = "robot"
 SCENE_NODE = "safesync"
@@ -157,12 +160,12 @@ def _package_dirs(urdf: Path) -> list[str]:
     return [str(p) for p in urdf.resolve().parents]
 
 
-def visual_geometry(robot: RobotModel) -> pin.GeometryModel:
+def visual_geometry(robot: ReplayRobot | RobotModel) -> pin.GeometryModel:
     """The URDF's visual geometry, reduced with the robot's locked joints.
 
     The kinematic model is rebuilt from the same URDF and reduced with the same joints and
     reference configuration as :func:`safesync.model.pinocchio_loading.load_pinocchio_model`, so
-    the geometry's parent joints are those of ``robot.plant.model``.
+    the geometry's parent joints are those of ``robot.loaded.model``.
     """
     urdf = Path(robot.loaded.urdf_path)
     full = pin.buildModelFromUrdf(str(urdf))
@@ -179,7 +182,9 @@ def visual_geometry(robot: RobotModel) -> pin.GeometryModel:
     return reduced
 
 
-def stick_geometry(robot: RobotModel, radius: float | None = None) -> pin.GeometryModel:
+def stick_geometry(
+    robot: ReplayRobot | RobotModel, radius: float | None = None
+) -> pin.GeometryModel:
     """A stick model for URDFs without visual geometry: a cylinder from each joint's origin to
     the next joint's (or the task point), and a sphere at every joint.
 
@@ -190,7 +195,7 @@ def stick_geometry(robot: RobotModel, radius: float | None = None) -> pin.Geomet
     """
     import coal
 
-    model = robot.plant.model
+    model = robot.loaded.model
     geometry = pin.GeometryModel()
     task_frame = model.frames[robot.loaded.task_frame_id]
     children: dict[int, list[np.ndarray]] = {j: [] for j in range(1, model.njoints)}
@@ -268,7 +273,7 @@ def build_scene(replay: RunReplay) -> tuple[RecordingWindow, dict[str, int]]:
     from pinocchio.visualize import MeshcatVisualizer
 
     robot = replay.robot
-    model = robot.plant.model
+    model = robot.loaded.model
     geometry = visual_geometry(robot)
     meshes = sum(1 for g in geometry.geometryObjects if g.meshPath)
     if geometry.ngeoms == 0:
@@ -293,12 +298,15 @@ def build_scene(replay: RunReplay) -> tuple[RecordingWindow, dict[str, int]]:
         mg.MeshLambertMaterial(color=BOUND_RGB, transparent=True, opacity=0.15),
     )
     scene["human_path"].set_object(
-        mg.Line(mg.PointsGeometry(human.T.astype(np.float32)),
-                mg.LineBasicMaterial(color=HUMAN_RGB))
+        mg.Line(
+            mg.PointsGeometry(human.T.astype(np.float32)), mg.LineBasicMaterial(color=HUMAN_RGB)
+        )
     )
     scene["robot_path"].set_object(
-        mg.Line(mg.PointsGeometry(chain[:, -1, :].T.astype(np.float32)),
-                mg.LineBasicMaterial(color=0xE07B00))
+        mg.Line(
+            mg.PointsGeometry(chain[:, -1, :].T.astype(np.float32)),
+            mg.LineBasicMaterial(color=0xE07B00),
+        )
     )
     animation = meshcat.animation.Animation(default_framerate=replay.frame_rate)
     for k, q in enumerate(replay.q):

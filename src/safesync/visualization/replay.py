@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from safesync.exceptions import InputError
-from safesync.model.robot_model import RobotModel
+from safesync.model.pinocchio_loading import LoadedModel, load_pinocchio_model
+from safesync.model.robot_description import RobotDescription, resolve_robot
 
 RESOLVED_CONFIG = "config.resolved.yaml"
 SUMMARY_FILE = "summary.json"
@@ -34,13 +36,57 @@ class RunFolderError(InputError):
     """A run folder cannot be replayed (missing or incomplete files)."""
 
 
+class ReplayRobot(NamedTuple):
+    """The robot as a replay draws it: the run's kinematics (true model), no regressors.
+
+    A replay needs forward kinematics and the URDF's visual geometry, not W_j or W_y, so the
+    regressors (and their compiled kernels) are not built: what
+    :func:`safesync.model.robot_model.build_robot_model` adds on top of ``loaded``.
+
+    Attributes:
+        description: The robot file and task definition, with the config's overrides.
+        loaded: The Pinocchio model, reduced by the locked joints, with the task frame.
+    """
+
+    description: RobotDescription
+    loaded: LoadedModel
+
+    @property
+    def model(self):
+        """The Pinocchio model (``pinocchio.Model``)."""
+        return self.loaded.model
+
+    @property
+    def task_axes(self) -> str:
+        """Task axes, e.g. ``"xy"``."""
+        return self.description.task_axes
+
+
+def replay_robot(config) -> ReplayRobot:
+    """The kinematics of a config's robot (``robot:`` section, a ``RobotConfig``): the same file,
+    task frame, task offset, task axes and locked joints as
+    :func:`safesync.assembly.assembly.build_robot` gives the run, and its gravity; friction and
+    limits do not change a drawing and are left as the robot file has them.
+    """
+    source = str(config.file_path) if config.file_path is not None else config.file
+    lock = None if config.lock is None else dict(config.lock)
+    description = resolve_robot(source, (Path("robots"),)).with_overrides(
+        task_frame=config.task_frame,
+        task_offset=None if config.task_offset is None else tuple(config.task_offset),
+        task_axes=config.task_axes,
+        locked_joints=lock,
+        gravity=None if config.gravity is None else tuple(config.gravity),
+    )
+    return ReplayRobot(description, load_pinocchio_model(description))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class RunReplay:
     """The frames of a run to animate.
 
     Attributes:
         name: The run's name (``name:`` of its config).
-        robot: The robot (true model) the run simulated.
+        robot: The robot (true model) the run simulated, as drawn.
         delay_s: The delay T [s].
         bounds: k_m per task axis [m], shape (m,).
         time_s: Simulated time of each frame [s], shape (F,).
@@ -53,7 +99,7 @@ class RunReplay:
     """
 
     name: str
-    robot: RobotModel
+    robot: ReplayRobot
     delay_s: float
     bounds: np.ndarray
     time_s: np.ndarray
@@ -89,7 +135,7 @@ class RunReplay:
         Point 0 is the first joint's origin, then one per further joint, and the task point
         last (computed with Pinocchio's forward kinematics on the true model).
         """
-        model = self.robot.plant.model
+        model = self.robot.model
         data = model.createData()
         frame_id = self.robot.loaded.task_frame_id
         points = np.empty((self.frames, model.njoints, 3))
@@ -147,40 +193,53 @@ def frame_indices(time_s: np.ndarray, frame_rate: float, speed: float) -> np.nda
     return indices
 
 
-def load_replay(
-    run_dir: Path | str,
-    *,
-    frame_rate: float = 20.0,
-    speed: float = 1.0,
-    start_s: float | None = None,
-    end_s: float | None = None,
-) -> RunReplay:
-    """Reads a run folder and selects the frames of its animation.
+FRAME_RATE_RANGE = (0.01, 1000.0)
+"""The playback frame rates accepted, for every format [frames/s] (a GIF plays at most 50)."""
+REPLAY_SERIES = ("t", "q", "p", "p_h", "p_hT")
+"""The recorded series a replay draws (time, joints, task point, human, delayed human)."""
 
-    Args:
-        run_dir: A folder written by ``safesync run``.
-        frame_rate: Playback frames per second (> 0).
-        speed: Simulated seconds per playback second (> 0): 2 plays twice as fast.
-        start_s: First simulated time shown [s] (default: the start).
-        end_s: Last simulated time shown [s] (default: the end of the recording).
 
-    Returns:
-        The replay.
+def check_playback(frame_rate: float, speed: float) -> None:
+    """Refuses a frame rate outside :data:`FRAME_RATE_RANGE` or a speed that is not > 0.
 
     Raises:
-        RunFolderError: The folder or its files are missing, or the time window is empty.
-        InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
+        InputError: Naming ``--fps`` or ``--speed``, the value and the valid range.
     """
-    from safesync.assembly.assembly import build_robot
-    from safesync.experiment.config import load_experiment
-    from safesync.results.series_format import load_run
+    low, high = FRAME_RATE_RANGE
+    if not (np.isfinite(frame_rate) and low <= frame_rate <= high):
+        raise InputError(
+            f"animate: --fps must be a number of frames per second from {low:g} to {high:g}, "
+            f"got {frame_rate:g}"
+        )
+    if not (np.isfinite(speed) and speed > 0):
+        raise InputError(
+            f"animate: --speed (simulated seconds per playback second) must be a finite number "
+            f"> 0, got {speed:g}"
+        )
 
-    for key, value in (("frame rate", frame_rate), ("speed", speed)):
-        if not (np.isfinite(value) and value > 0):
-            raise InputError(f"animate: the {key} must be a finite number > 0, got {value}")
-    folder = Path(run_dir)
+
+def _read_summary(folder: Path) -> dict:
+    """``summary.json`` of a run folder as a mapping.
+
+    Raises:
+        RunFolderError: It does not read as a JSON object.
+    """
+    import json
+
+    path = folder / SUMMARY_FILE
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise RunFolderError(f"{path}: cannot be read as JSON (damaged?): {error}") from error
+    if not isinstance(summary, dict):
+        raise RunFolderError(f"{path}: expected a JSON object, got {type(summary).__name__}")
+    return summary
+
+
+def _check_run_folder(folder: Path) -> None:
     if not folder.is_dir():
-        raise RunFolderError(f"{folder}: not a run folder (no such directory)")
+        what = "a file" if folder.exists() else "no such directory"
+        raise RunFolderError(f"{folder}: not a run folder ({what})")
     for name in (RESOLVED_CONFIG, SUMMARY_FILE):
         if not (folder / name).is_file():
             raise RunFolderError(
@@ -188,14 +247,22 @@ def load_replay(
                 f"{RESOLVED_CONFIG}, {SUMMARY_FILE} and its series (timeseries.parquet, .csv, "
                 ".npz)"
             )
-    config = load_experiment(folder / RESOLVED_CONFIG)
-    robot = build_robot(config.robot)
-    run = load_run(folder, frame=False)
-    try:
-        series = {k: run.vector(k) for k in ("t", "q", "p", "p_h", "p_hT")}
-    except KeyError as exc:
-        raise RunFolderError(f"{folder}: the series lack what a replay needs: {exc}") from exc
-    t = series["t"]
+
+
+def _check_widths(series: dict[str, np.ndarray], robot: ReplayRobot, folder: Path) -> None:
+    """The series fit the robot of the config: nq joint columns, one column per task axis."""
+    expected = {"q": robot.model.nq, "p": len(robot.task_axes)}
+    expected["p_h"] = expected["p_hT"] = expected["p"]
+    for name, width in expected.items():
+        if series[name].shape[1] != width:
+            raise RunFolderError(
+                f"{folder}: series {name} has {series[name].shape[1]} columns but the robot of "
+                f"{RESOLVED_CONFIG} has {width}; was the config edited after the run?"
+            )
+
+
+def _time_window(t: np.ndarray, start_s: float | None, end_s: float | None, folder: Path):
+    """Indices of the samples within [start_s, end_s] (1 ns of slack at both ends)."""
     keep = np.ones(t.size, dtype=bool)
     if start_s is not None:
         keep &= t >= start_s - 1e-9
@@ -206,12 +273,58 @@ def load_replay(
             f"{folder}: no recorded sample between {start_s} s and {end_s} s "
             f"(the run covers {t[0] if t.size else 0.0:.3f} .. {t[-1] if t.size else 0.0:.3f} s)"
         )
-    window = np.flatnonzero(keep)
+    return np.flatnonzero(keep)
+
+
+def load_replay(
+    run_dir: Path | str,
+    *,
+    frame_rate: float = 20.0,
+    speed: float = 1.0,
+    start_s: float | None = None,
+    end_s: float | None = None,
+) -> RunReplay:
+    """Reads a run folder and selects the frames of its animation.
+
+    Only what a replay draws is read: the series of :data:`REPLAY_SERIES` (see
+    :mod:`safesync.visualization.replay_series`), the summary's fault, and the config (for the
+    robot, the delay and the bounds).
+
+    Args:
+        run_dir: A folder written by ``safesync run``.
+        frame_rate: Playback frames per second, in :data:`FRAME_RATE_RANGE`.
+        speed: Simulated seconds per playback second (> 0): 2 plays twice as fast.
+        start_s: First simulated time shown [s] (default: the start).
+        end_s: Last simulated time shown [s] (default: the end of the recording).
+
+    Returns:
+        The replay.
+
+    Raises:
+        RunFolderError: The folder or its files are missing or damaged, or the time window is
+            empty.
+        InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
+    """
+    from safesync.experiment.config import load_experiment
+    from safesync.visualization.replay_series import read_series
+
+    check_playback(frame_rate, speed)
+    folder = Path(run_dir)
+    _check_run_folder(folder)
+    summary = _read_summary(folder)
+    series = read_series(folder, REPLAY_SERIES)
+    t = series["t"]
+    if t.size and not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
+        raise RunFolderError(f"{folder}: the recorded times t are not finite and increasing")
+    window = _time_window(t, start_s, end_s, folder)
     chosen = window[frame_indices(t[window], frame_rate, speed)]
-    fault = run.summary.get("fault")
+    config = load_experiment(folder / RESOLVED_CONFIG)
+    robot = replay_robot(config.robot)
+    _check_widths(series, robot, folder)
     # The delayed reference is NaN on ticks a supervised run did not control (stopped): keep it
     # drawn at its last known value so the box does not vanish.
     delayed = _hold_last_finite(series["p_hT"])
+    fault = summary.get("fault")
     return RunReplay(
         name=config.name,
         robot=robot,
@@ -222,7 +335,7 @@ def load_replay(
         robot_position=series["p"][chosen],
         human_position=series["p_h"][chosen],
         delayed_reference=delayed[chosen],
-        fault=fault,
+        fault=fault if isinstance(fault, dict) else None,
         frame_rate=float(frame_rate),
     )
 
