@@ -3,7 +3,10 @@
 Checked against independent references: the planar arm's joint positions against the closed
 form (l1 = 0.85 m, l2 = 1.3 m from the URDF), the replayed task point against the recorded p(t),
 the meshcat scene decoded back from the HTML page, the reduced visual geometry against the full
-URDF model at the locked configuration, and (slow) a real headless Chromium screenshot.
+URDF model at the locked configuration, the replay's kinematics against the run's robot, and
+the blitted frames against a full redraw of the same figure. Refused input is in
+tests/test_animate_refusals.py, the GIF stream in tests/test_animate_gif.py, the HTML replay in
+a real browser in tests/test_animate_browser.py.
 """
 
 from __future__ import annotations
@@ -11,8 +14,6 @@ from __future__ import annotations
 import base64
 import importlib
 import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
 
-from safesync.exceptions import InputError
 from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.model.robot_model import load_robot
@@ -113,32 +113,91 @@ def test_window_and_bad_input_are_refused_clearly(planar_run, tmp_path, capsys):
     assert cli(["animate", str(tmp_path / "half")]) == 2
     assert "no summary.json" in capsys.readouterr().err
     assert cli(["animate", str(planar_run), "--fps", "0"]) == 2
-    assert "frame rate must be a finite number > 0" in capsys.readouterr().err
+    assert "--fps must be a number of frames per second from 0.01 to 1000, got 0" in (
+        capsys.readouterr().err
+    )
 
 
-def test_frame_counts_that_would_hang_or_exhaust_memory_are_refused_at_once(
-    planar_run, tmp_path, capsys, monkeypatch
-):
-    """Before: --fps 1e9 hung, --speed 1e-12 died with a 146 TiB MemoryError traceback."""
-    import time
-
-    import safesync.preflight.resources as resources
-    from safesync.visualization.figure_animation import gif_memory_bytes, write_video
-
-    start = time.perf_counter()
-    for flag, value in (("--fps", "1e9"), ("--speed", "1e-12")):
-        assert cli(["animate", str(planar_run), flag, value, "--out", str(tmp_path / "a.gif")]) == 2
+def test_frame_counts_that_would_hang_are_refused_at_once(planar_run, tmp_path, capsys):
+    """Before: --fps 1e9 hung, --speed 1e-12 died with a 146 TiB MemoryError traceback. Now
+    --fps is refused by its range and a frame count above 10^5 before any frame exists."""
+    cases = (
+        (["--fps", "1e9"], "--fps must be a number of frames per second from 0.01 to 1000"),
+        (["--speed", "1e-12"], "frames, more than 100000"),
+        (["--fps", "1000", "--speed", "0.0001", "--format", "mp4"], "frames, more than 100000"),
+    )
+    for flags, message in cases:
+        assert cli(["animate", str(planar_run), *flags, "--out", str(tmp_path / "a.gif")]) == 2
         err = capsys.readouterr().err
-        assert "frames, more than 100000" in err and len(err.strip().splitlines()) == 1, err
-    assert time.perf_counter() - start < 10.0
-    assert not (tmp_path / "a.gif").exists()
-    # A GIF keeps every frame (6.4 x 6 in at 100 dpi, 4 B per pixel) until it is written.
-    replay = load_replay(planar_run)
-    assert gif_memory_bytes(replay.frames) == replay.frames * 640 * 600 * 4
-    monkeypatch.setattr(resources, "available_memory_bytes", lambda: 10 * 640 * 600 * 4)
-    with pytest.raises(InputError, match="a GIF keeps every frame in memory"):
-        write_video(replay, tmp_path / "b.gif")
-    assert not (tmp_path / "b.gif").exists()
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_replay_kinematics_are_the_runs_robot(spatial_run):
+    """The replay builds only the kinematics (no regressors); its chain must be the run's robot's
+    (UR5 with three locked wrist joints, a task frame and offset) at every frame."""
+    from safesync.assembly.assembly import build_robot
+
+    replay = load_replay(spatial_run, frame_rate=10.0)
+    robot = build_robot(load_experiment(spatial_run / "config.resolved.yaml").robot)
+    model, data = robot.plant.model, robot.plant.model.createData()
+    chain = replay.chain_points()
+    assert replay.robot.model.nq == model.nq == 3
+    for k, q in enumerate(replay.q):
+        pin.forwardKinematics(model, data, q)
+        tip = pin.updateFramePlacement(model, data, robot.loaded.task_frame_id).translation
+        np.testing.assert_allclose(chain[k, -1], tip, atol=1e-12)
+    np.testing.assert_allclose(chain[:, -1, :], replay.robot_position, atol=1e-9)
+
+
+# --------------------------------------------------------------------------- frames drawn
+
+
+def test_blitted_frames_do_not_depend_on_the_frames_before(planar_run):
+    """Each frame restores the static background, so frame k drawn after frame k + 7 is the
+    same image, pixel for pixel, as frame k drawn first by a new renderer."""
+    from safesync.visualization.figure_animation import FrameRenderer
+
+    replay = load_replay(planar_run, frame_rate=20.0)
+    first, second = FrameRenderer(replay), FrameRenderer(replay)
+    fresh = first.render(3).copy()
+    second.render(10)
+    after = second.render(3).copy()
+    np.testing.assert_array_equal(after, fresh)
+    moved = np.count_nonzero(np.any(first.render(15) != fresh, axis=-1))
+    assert moved > 200  # the frames do differ (the arm moved, the numbers changed)
+
+
+def test_blitted_frame_matches_a_full_redraw(planar_run):
+    """Blitting draws the moving artists over the static ones; a full redraw of the same
+    figure (nothing animated) interleaves them by z-order. They may differ only where a
+    moving artist crosses the legend, the grid or the axes, a small part of the frame."""
+    from safesync.visualization.figure_animation import FrameRenderer, build_figure
+
+    replay = load_replay(planar_run, frame_rate=20.0)
+    k = replay.frames // 2
+    blitted = FrameRenderer(replay).render(k)[..., :3].astype(int)
+    figure = build_figure(replay)
+    figure.update(k)
+    figure.figure.canvas.draw()
+    full = np.asarray(figure.figure.canvas.buffer_rgba())[..., :3].astype(int)
+    differ = np.count_nonzero(np.any(np.abs(blitted - full) > 40, axis=-1))
+    assert differ < 0.01 * blitted.shape[0] * blitted.shape[1], differ
+    assert orange_pixels(blitted) > 500 and orange_pixels(full) > 500
+
+
+def test_caption_shows_the_recorded_time_and_bound_ratio(planar_run):
+    from safesync.visualization.figure_animation import build_figure
+
+    replay = load_replay(planar_run, frame_rate=10.0)
+    caption = build_figure(replay).caption
+    with np.load(planar_run / "timeseries.npz") as s:
+        t, ratio = s["t"], np.max(np.abs(s["e_pT"]) / [0.4, 1.4], axis=1)
+    for k in (0, 4, replay.frames - 1):
+        i = int(np.flatnonzero(np.isclose(t, replay.time_s[k]))[0])
+        text = caption.text_of(k)
+        assert f"t = {t[i]:.2f} s" in text and f"k_m,i = {ratio[i]:.2f}" in text, text
+    assert "fault" not in caption.text_of(replay.frames - 1)
 
 
 # --------------------------------------------------------------------------- GIF / MP4
@@ -233,50 +292,3 @@ def test_ur5_visual_meshes_follow_the_locked_model():
         i, j = geometry.getGeometryId(g.name), full_geometry.getGeometryId(g.name)
         np.testing.assert_allclose(gdata.oMg[i].homogeneous, fgdata.oMg[j].homogeneous,
                                    atol=1e-12)
-
-
-# --------------------------------------------------------------------------- real browser
-
-
-def browser() -> str | None:
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        found = shutil.which(name)
-        if found:
-            return found
-    return None
-
-
-def screenshot(page: Path, image: Path, exe: str) -> np.ndarray:
-    subprocess.run(
-        [exe, "--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-         "--use-angle=swiftshader", "--hide-scrollbars", "--window-size=900,700",
-         "--virtual-time-budget=3000", f"--screenshot={image}", page.resolve().as_uri()],
-        check=True, capture_output=True, timeout=120,
-    )
-    with Image.open(image) as shot:
-        return np.asarray(shot.convert("RGB"))
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("run", ["planar_run", "spatial_run"])
-def test_html_replay_shows_the_arm_in_headless_chromium(run, request, tmp_path):
-    exe = browser()
-    if exe is None:
-        pytest.skip("no Chromium on PATH (Debian: apt-get install chromium); the HTML replay "
-                    "is checked without a browser by test_html_replay_embeds_robot_and_animation")
-    pytest.importorskip("meshcat")
-    from safesync.visualization.meshcat_replay import ROBOT_NODE, build_scene
-
-    replay = load_replay(request.getfixturevalue(run), frame_rate=10.0)
-    window, counts = build_scene(replay)
-    with_arm = tmp_path / "with_arm.html"
-    with_arm.write_text(window.static_html())
-    window.tree["meshcat"].pop(ROBOT_NODE)  # the same page without the robot
-    without_arm = tmp_path / "without_arm.html"
-    without_arm.write_text(window.static_html())
-    shot = screenshot(with_arm, tmp_path / "with_arm.png", exe)
-    bare = screenshot(without_arm, tmp_path / "without_arm.png", exe)
-    changed = np.count_nonzero(np.any(np.abs(shot.astype(int) - bare) > 30, axis=-1))
-    assert changed > 2000, f"the arm covers only {changed} pixels of the screenshot"
-    if counts["meshes"] == 0:  # the stick model is drawn in the arm's orange
-        assert orange_pixels(shot) > 1000

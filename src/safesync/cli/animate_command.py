@@ -58,9 +58,10 @@ def execute(args: argparse.Namespace) -> int:
     """
     from safesync.experiment.interruption import InterruptionGuard
     from safesync.visualization.output_file import check_output_file
-    from safesync.visualization.replay import check_playback, load_replay
+    from safesync.visualization.replay import check_playback, check_run_folder, load_replay
 
     check_playback(args.fps, args.speed)
+    check_run_folder(args.run_dir)
     out = _output_path(args)
     check_output_file(out)
     with InterruptionGuard():

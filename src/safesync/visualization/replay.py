@@ -236,7 +236,12 @@ def _read_summary(folder: Path) -> dict:
     return summary
 
 
-def _check_run_folder(folder: Path) -> None:
+def check_run_folder(folder: Path) -> None:
+    """Refuses a path that is not a folder holding a resolved config and a summary.
+
+    Raises:
+        RunFolderError: Naming the folder and what it lacks.
+    """
     if not folder.is_dir():
         what = "a file" if folder.exists() else "no such directory"
         raise RunFolderError(f"{folder}: not a run folder ({what})")
@@ -310,7 +315,7 @@ def load_replay(
 
     check_playback(frame_rate, speed)
     folder = Path(run_dir)
-    _check_run_folder(folder)
+    check_run_folder(folder)
     summary = _read_summary(folder)
     series = read_series(folder, REPLAY_SERIES)
     t = series["t"]
