@@ -224,13 +224,19 @@ class HeadlessChromium:
     # ------------------------------------------------------------------ what the tests use
 
     def open(self, page: Path) -> None:
-        """Loads a local file and waits for its load event."""
+        """Loads a local file and waits until it has loaded (its ``load`` event has run)."""
         self.events = PageEvents()
         self._pending_events.clear()
-        self._send("Page.navigate", {"url": page.resolve().as_uri()})
+        url = page.resolve().as_uri()
+        navigated = self._send("Page.navigate", {"url": url})
+        if navigated.get("errorText"):
+            raise BrowserError(f"{url}: {navigated['errorText']}")
         deadline = time.monotonic() + self.timeout_s
-        while not any(e.get("method") == "Page.loadEventFired" for e in self._pending_events):
-            self._record(self._read_message(deadline))
+        loaded = f"document.readyState === 'complete' && location.href === {json.dumps(url)}"
+        while not self.evaluate(loaded):
+            if time.monotonic() > deadline:
+                raise BrowserError(f"{url} did not load in {self.timeout_s} s")
+            time.sleep(0.05)
 
     def evaluate(self, expression: str) -> Any:
         """The value of a JavaScript expression in the page (promises awaited).
