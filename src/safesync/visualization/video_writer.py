@@ -101,8 +101,7 @@ def _write_mp4(renderer, target: Path, frame_rate: float, progress: Progress | N
             encoder.stdin.write(renderer.render(k).tobytes())
             if progress is not None:
                 progress(k + 1, total)
-        encoder.stdin.close()
-        _, errors = encoder.communicate(timeout=600)
+        _, errors = encoder.communicate(timeout=600)  # closes ffmpeg's input, waits for it
     except BaseException:
         encoder.kill()
         encoder.wait()
