@@ -41,8 +41,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="repeats (medians)")
     args = parser.parse_args()
 
-    from safesync.experiment.config import load_experiment
     from safesync.experiment.runner import run_experiment
+    from safesync.settings import load_experiment
     from safesync.visualization.replay import load_replay
     from safesync.visualization.video_writer import write_video
 

@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from headless_chromium import BrowserError, HeadlessChromium, find_browser
-from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
+from safesync.settings import load_experiment
 from safesync.visualization.replay import RunReplay, load_replay
 
 ROOT = Path(__file__).resolve().parents[1]

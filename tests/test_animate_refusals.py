@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
+from safesync.settings import load_experiment
 from safesync.visualization.replay import load_replay
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,9 +15,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.results import plots
+from safesync.settings import load_experiment
 
 
 @pytest.fixture(scope="module")

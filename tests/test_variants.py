@@ -15,7 +15,7 @@ import pytest
 
 from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.exceptions import ConfigError
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
 from safesync.simulation.closed_loop import run_closed_loop
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +34,7 @@ def simulate(*overrides: str, config: Path = TUNED):
 
 def test_no_icl_is_the_paper_controller_with_k_zero():
     _, _, variant = simulate("controller.variant=no_icl")
-    _, _, k_zero = simulate("controller.k=0")
+    _, _, k_zero = simulate("controller.k_icl=0")
     for name in ("q", "tau", "zeta_j", "zeta_y", "e_pT"):
         np.testing.assert_array_equal(variant[name], k_zero[name])
 

@@ -310,7 +310,7 @@ def load_replay(
             empty.
         InputError: Bad frame rate or speed; a config that no longer loads (e.g. a moved URDF).
     """
-    from safesync.experiment.config import load_experiment
+    from safesync.settings import load_experiment
     from safesync.visualization.replay_series import read_series
 
     check_playback(frame_rate, speed)
