@@ -27,8 +27,8 @@ the batch advance it.
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-from typing import NamedTuple, TypeVar
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, ClassVar, Protocol, Self, TypeVar
 
 import numpy as np
 from numba import njit, types
@@ -39,18 +39,31 @@ from numba.np.arrayobj import make_array, populate_array
 
 from safesync.exceptions import InputError
 
-Record = TypeVar("Record", bound=NamedTuple)
+
+class _NamedTupleRecord(Protocol):
+    """What this module uses of a named-tuple record class (``typing.NamedTuple``)."""
+
+    _fields: ClassVar[tuple[str, ...]]
+
+    @classmethod
+    def _make(cls, iterable: Iterable[Any]) -> Self: ...
+
+    def __iter__(self) -> Iterator[Any]: ...
+
+
+Record = TypeVar("Record", bound=_NamedTupleRecord)
 
 
 def _stacked_field(name: str, values: Sequence[object]) -> np.ndarray:
     first = values[0]
     if isinstance(first, np.ndarray):
-        shapes = {np.shape(v) for v in values}
+        arrays = [np.asarray(v) for v in values]
+        shapes = {a.shape for a in arrays}
         if len(shapes) != 1:
             raise InputError(
                 f"cannot batch field {name!r}: its arrays have different shapes {sorted(shapes)}"
             )
-        return np.ascontiguousarray(np.stack(values), dtype=first.dtype)
+        return np.ascontiguousarray(np.stack(arrays), dtype=first.dtype)
     if isinstance(first, (bool, np.bool_)):
         return np.array(values, dtype=np.bool_)
     if isinstance(first, (int, np.integer)):
@@ -77,8 +90,8 @@ def stack_records(records: Sequence[Record]) -> Record:
     kind = type(records[0])
     if any(type(r) is not kind for r in records):
         raise InputError(f"cannot batch records of different classes with {kind.__name__}")
-    return kind(
-        *(_stacked_field(name, [getattr(r, name) for r in records]) for name in kind._fields)
+    return kind._make(
+        _stacked_field(name, [getattr(r, name) for r in records]) for name in kind._fields
     )
 
 
@@ -88,7 +101,7 @@ def member_views(batch: Record, k: int) -> Record:
     A scalar field is returned as a 0-d view only for arrays; a (K,) field gives its element
     (a numpy scalar), which the records treat as the scalar it stacked.
     """
-    return type(batch)(*(field[k] for field in batch))
+    return type(batch)._make(field[k] for field in batch)
 
 
 def _borrowed_view_codegen(axis: int):
@@ -163,18 +176,22 @@ def _borrowed_column(array, k):
     return lambda array, k: _borrowed_subcolumn(array, k)
 
 
-def _view_function(record_type: type, accessor: object, kind: str) -> object:
+def _view_function(
+    record_type: type[Record], accessor: Callable[[np.ndarray, int], object], kind: str
+) -> Callable[[Record, int], Record]:
     fields = record_type._fields
     body = ", ".join(f"accessor(batch.{name}, k)" for name in fields)
     name = f"{record_type.__name__.lower()}_{kind}"
     source = f"def {name}(batch, k):\n    return record_type({body})\n"
     namespace: dict[str, object] = {"record_type": record_type, "accessor": accessor}
     exec(compile(source, f"<{kind}_view {record_type.__name__}>", "exec"), namespace)  # noqa: S102
-    return njit(namespace[name])
+    view = namespace[name]
+    assert callable(view)  # the function the source above defines
+    return njit(view)
 
 
 @functools.cache
-def row_view(record_type: type) -> object:
+def row_view(record_type: type[Record]) -> Callable[[Record, int], Record]:
     """A compiled function ``view(batch, k)``: the ``record_type`` of the borrowed rows
     ``field[k]`` (:func:`borrowed_row`) of a batch stacked along its first axis.
 
@@ -186,7 +203,7 @@ def row_view(record_type: type) -> object:
 
 
 @functools.cache
-def column_view(record_type: type) -> object:
+def column_view(record_type: type[Record]) -> Callable[[Record, int], Record]:
     """As :func:`row_view`, for a time-major batch of series (every field (T, K, ...)): the
     ``record_type`` of the borrowed columns ``field[:, k]`` (:func:`borrowed_column`), member
     k's series, strided. A tick of K members then writes K adjacent rows of each series, not
