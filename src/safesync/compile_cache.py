@@ -84,7 +84,8 @@ def use_source_keyed_cache(package_dir: Path = PACKAGE_DIR) -> Path | None:
     os.environ["NUMBA_CACHE_DIR"] = str(folder)
     numba_config = sys.modules.get("numba.core.config")
     if numba_config is not None:  # numba has read its environment already
-        numba_config.CACHE_DIR = str(folder)
+        vars(numba_config)["CACHE_DIR"] = str(folder)  # the module's attributes (untyped: numba)
+
     _remove_old_folders(base, keep=folder)
     return folder
 

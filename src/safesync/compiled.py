@@ -14,11 +14,19 @@ on arrays the caller allocated itself or converted and checked, never on user in
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import ParamSpec, TypeVar
 
 import numba
+from numba.core.dispatcher import Dispatcher
+
+Parameters = ParamSpec("Parameters")
+Result = TypeVar("Result")
 
 
-def entry_point(dispatcher, *example_args: object) -> Callable[..., object]:
+def entry_point(
+    dispatcher: Dispatcher[Callable[Parameters, Result]], *example_args: object
+) -> Callable[Parameters, Result]:
+
     """The compiled overload of ``dispatcher`` for the types of ``example_args``.
 
     Compiles (or loads from numba's cache) the overload without running it.

@@ -20,7 +20,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from safesync.exceptions import InputError
 
@@ -200,7 +200,8 @@ def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, **arrays)
+            np.savez(handle, allow_pickle=True, **arrays)  # numpy's default, named for the types
+
             handle.flush()
             os.fsync(handle.fileno())
         umask = os.umask(0)
@@ -258,7 +259,7 @@ def build_report(
     seed: int,
     estimate_all: bool,
     export: str | None,
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """The JSON-ready summary of one inspection."""
     friction = robot.plant.friction
     return {
@@ -313,7 +314,7 @@ def _parameter_lines(names, values) -> list[str]:
     ]
 
 
-def format_report(report: dict[str, object]) -> str:
+def format_report(report: dict[str, Any]) -> str:
     """The human-readable report of :func:`build_report`'s summary."""
     robot = report["robot"]
     lines: list[str] = []

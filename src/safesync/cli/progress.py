@@ -67,7 +67,9 @@ class ProgressBar:
         if tenth == self._last_tenth:
             return
         self._last_tenth = tenth
-        elapsed = time.perf_counter() - self._start
+        start = time.perf_counter() if self._start is None else self._start  # set by __call__
+        elapsed = time.perf_counter() - start
+
         eta = elapsed * (total - step) / step if step > 0 else float("nan")
         eta_text = f", ETA {eta:.1f} s" if step < total and step > 0 else ""
         self.stream.write(

@@ -93,7 +93,8 @@ def damped_inverse(jacobian, jacobian_rate, damped, damping, threshold, inverse,
     Returns:
         (sigma_min [m/rad], lambda^2 [m^2/rad^2]); lambda^2 = 0 means the exact inverse.
     """
-    n = jacobian.shape[0]
+    n: int = jacobian.shape[0]
+
     factors = np.empty((2, n, n))
     left, right_t = factors[0], factors[1]
     sigma = np.empty(n)

@@ -10,11 +10,16 @@ physically meaningful (positive link lengths, masses) without changing the law i
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
 from safesync.exceptions import InputError
+
+Bounds = Sequence[float | None]
+"""One side of a box as a list: a number per parameter, None for unbounded."""
+
 
 
 class ParameterBox(NamedTuple):
@@ -29,22 +34,25 @@ class ParameterBox(NamedTuple):
     upper: np.ndarray
 
     @classmethod
-    def from_lists(cls, lower: object, upper: object, size: int, name: str = "box") -> ParameterBox:
+    def from_lists(
+        cls, lower: Bounds | None, upper: Bounds | None, size: int, name: str = "box"
+    ) -> ParameterBox:
         """Builds a box from lists (None entries = unbounded), checking sizes and order.
 
         Raises:
             InputError: Wrong length, NaN, or some lower > upper.
         """
 
-        def vector(values: object, fill: float, side: str) -> np.ndarray:
+        def vector(values: Bounds | None, fill: float, side: str) -> np.ndarray:
             if values is None:
                 return np.full(size, fill)
-            items = [fill if v is None else v for v in values]  # type: ignore[union-attr]
+            items = [fill if v is None else v for v in values]
             array = np.array(items, dtype=float).reshape(-1)
             if array.shape != (size,) or np.any(np.isnan(array)):
                 raise InputError(
                     f"{name}.{side}: expected {size} numbers (null = unbounded) for this robot, "
-                    f"got {list(values)}"  # type: ignore[call-overload]
+                    f"got {list(values)}"
+
                 )
             return array
 

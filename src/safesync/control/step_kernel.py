@@ -282,7 +282,9 @@ class StepReport(NamedTuple):
 
 
 @njit(cache=True)
-def compute_step(inputs, structure, settings, state, out):
+def compute_step(
+    inputs, structure, settings, state, out
+) -> tuple[int, int, float, float, float, float]:  # StepReport's fields
     """The command of one step from the measurement and the state; changes no state.
 
     Args:
@@ -430,7 +432,10 @@ def commit_step(adapt, position, settings, state, out):
 
 
 @njit(cache=True, inline="always")
-def controller_step(inputs, structure, settings, state, out, adapt):
+def controller_step(
+    inputs, structure, settings, state, out, adapt
+) -> tuple[int, int, float, float, float, float]:
+
     """:func:`compute_step`, then :func:`commit_step` if the step is ``STATUS_OK``.
 
     Inlined into its compiled callers (``inline="always"``): a compiled call that receives the

@@ -43,7 +43,7 @@ regressors and its own estimates only.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -203,7 +203,17 @@ class ControlOutput(NamedTuple):
     diagnostics: StepDiagnostics
 
 
+class EstimateProjector(Protocol):
+    """What :meth:`SynchronizationController.commit` asks of a projection (an
+    :class:`~safesync.control.projection.EstimateProjection`)."""
+
+    def apply(self, zeta_j: np.ndarray, zeta_y: np.ndarray) -> bool:
+        """Projects the estimates in place; whether one changed."""
+        ...
+
+
 class CommitReport(NamedTuple):
+
     """What :meth:`SynchronizationController.commit` did.
 
     Attributes:
@@ -425,7 +435,9 @@ class SynchronizationController:
         self._pending = (float(measurement.time), inputs, out)
         return self._output(report, out)
 
-    def commit(self, adapt: bool = True, projection: object | None = None) -> CommitReport:
+    def commit(
+        self, adapt: bool = True, projection: EstimateProjector | None = None
+    ) -> CommitReport:
         """Applies the step of the last :meth:`compute` to the state.
 
         Pushes (p, W_j) into the ICL window, integrates the update laws over one period when
@@ -453,7 +465,8 @@ class SynchronizationController:
         self.state.last_time[0] = time
         projected = False
         if adapt and projection is not None:
-            projected = bool(projection.apply(self.state.zeta_j, self.state.zeta_y))  # type: ignore[attr-defined]
+            projected = bool(projection.apply(self.state.zeta_j, self.state.zeta_y))
+
         return CommitReport(bool(adapt), projected, slot >= 0)
 
     def step(self, measurement: Measurement, adapt: bool = True) -> ControlOutput:

@@ -12,7 +12,8 @@ controller state unchanged. The compiled step is never reached with a wrong shap
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+import numbers
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from numba import njit
@@ -140,7 +141,7 @@ def _time(value: object, field: str) -> float:
         return value  # the fast path
     if not is_real(value):
         raise MeasurementError(f"measurement {field}: expected a real number, got {_short(value)}")
-    number = float(value)  # type: ignore[arg-type]
+    number = float(cast("numbers.Real", value))  # is_real: a numbers.Real
     if not math.isfinite(number):
         raise MeasurementError(f"measurement {field}: must be finite, got {shown(number)}")
     return number
@@ -167,8 +168,10 @@ def check_measurement(
         MeasurementError: Naming the field: wrong type, dtype or shape; a NaN or inf; a time
             not after ``last_time``; a human stamp after the measurement time.
     """
+    untrusted: Any = measurement  # duck-typed: any misfit below is a MeasurementError
     try:
-        time, q, qdot, position, human = measurement  # type: ignore[misc]
+        time, q, qdot, position, human = untrusted
+
         human_time = human.time
         human_arrays = (human.position, human.velocity, human.acceleration)
     except (TypeError, ValueError, AttributeError) as exc:

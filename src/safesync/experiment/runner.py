@@ -29,7 +29,7 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -82,7 +82,7 @@ class RunOutcome(NamedTuple):
     """
 
     folder: Path
-    summary: dict[str, object]
+    summary: dict[str, Any]  # a JSON document: its values' types vary by key
     result: SimulationResult
 
 
@@ -199,8 +199,10 @@ def _run_into(
                 progress,
             )  # fmt: skip
         finally:
-            if hasattr(progress, "close"):  # a progress bar ends with the simulation
-                progress.close()
+            close = getattr(progress, "close", None)
+            if close is not None:  # a progress bar ends with the simulation
+                close()
+
     except KeyboardInterrupt as exc:  # before the loop's own handler took over
         record_setup_interruption(folder, config, guard, getattr(exc, "signal_number", None))
         raise

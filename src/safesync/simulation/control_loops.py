@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import abc
 import time
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -34,6 +35,10 @@ from safesync.human.delay_line import DelayedSource
 from safesync.human.prediction import HumanPredictor, PredictionClamp
 from safesync.human.trajectory import HumanSample, HumanSamples
 from safesync.safety.torque_guard import clipped
+
+CompiledTick = Callable[..., tuple[int, int, float, float, float, float]]
+"""The compiled entry point of :func:`ideal_tick`: the fields of its :class:`StepReport`."""
+
 
 
 class ControllerRecord(NamedTuple):
@@ -80,7 +85,7 @@ def prediction_series(task_dimension: int) -> tuple[tuple[str, int | None], ...]
 
 @njit(cache=True)
 def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, settings, state, out,
-               adapt, record, applied):  # fmt: skip
+               adapt, record, applied) -> tuple[int, int, float, float, float, float]:  # fmt: skip
     """One tick of the ideal loop in one compiled call: the controller step on row ``j`` of the
     delayed reference block, recorded in ``row`` of ``record``, and the applied torque, the
     command clipped to the actuator limits (:func:`~safesync.safety.torque_guard.clipped`).
@@ -246,8 +251,9 @@ class IdealDelayLoop(ControlLoop):
         self.predictor = predictor
         self.clamp = clamp
         self.adapt = bool(adapt)
-        self.torque_limits = None if torque_limits is None else np.asarray(torque_limits, float)
-        self._lower_limits = None if torque_limits is None else -self.torque_limits
+        limits = None if torque_limits is None else np.asarray(torque_limits, float)
+        self.torque_limits = limits
+        self._lower_limits = None if limits is None else -limits
         self._series = controller_series(controller)
         if predictor is not None:
             self._series = (*self._series, *prediction_series(len(controller.kinematic.task_axes)))
@@ -256,7 +262,7 @@ class IdealDelayLoop(ControlLoop):
         self._reference: HumanSamples | None = None
         self._outputs: StepOutputs | None = None
         self._record: ControllerRecord | None = None
-        self._tick = None
+        self._tick: CompiledTick | None = None
         self._applied_torque = np.empty(0)
         self._limits = (np.empty(0), np.empty(0))
         self.step_durations_ns: list[int] | None = None
@@ -282,7 +288,7 @@ class IdealDelayLoop(ControlLoop):
         reference = self._reference
         j = row - self._reference_first_row
         announced = reference is not None and 0 <= j < reference.time.shape[0]
-        if announced and self._reference_times[j] == t:
+        if reference is not None and announced and self._reference_times[j] == t:
             return reference, j
         return self.delayed_human.delayed_samples(np.array([t])), 0
 
@@ -307,13 +313,13 @@ class IdealDelayLoop(ControlLoop):
         """What the controller follows at a tick: the delayed sample, or with a predictor the
         clamped prediction from it (a stateful predictor learns from it: call once per tick,
         in time order)."""
-        if self.predictor is None:
+        if self.predictor is None or self.clamp is None:  # both or neither (__init__)
             return delayed
         return self.clamp.apply(delayed, self.predictor.predict(delayed)).sample
 
     def _applied(self, torque: np.ndarray) -> np.ndarray:
         """The commanded torque clipped to the actuator limits (unchanged without limits)."""
-        if self.torque_limits is None:
+        if self.torque_limits is None or self._lower_limits is None:  # both or neither
             return torque
         return clipped(torque, self._lower_limits, self.torque_limits)
 
@@ -337,6 +343,7 @@ class IdealDelayLoop(ControlLoop):
         """
         controller = self.controller
         reference, j = self._delayed_block(row, t)
+        delayed = None
         if self.predictor is not None:
             delayed = reference.row(j)
             predicted = self.reference(delayed)
@@ -344,14 +351,17 @@ class IdealDelayLoop(ControlLoop):
         q = np.ascontiguousarray(q, dtype=np.float64)
         qdot = np.ascontiguousarray(qdot, dtype=np.float64)
         position = np.ascontiguousarray(position, dtype=np.float64)
-        record = self._record
-        if record is None or record.p_hT is not arrays["p_hT"]:
-            record = self._bind(arrays, q, qdot, position, reference)
-        out = self._outputs
+        record, out, compiled_tick = self._record, self._outputs, self._tick
+        if (
+            record is None or out is None or compiled_tick is None
+            or record.p_hT is not arrays["p_hT"]  # a new recorder
+        ):  # fmt: skip
+
+            record, out, compiled_tick = self._bind(arrays, q, qdot, position, reference)
         applied = self._applied_torque
         durations = self.step_durations_ns
         start = time.perf_counter_ns() if durations is not None else 0
-        report = self._tick(
+        report = compiled_tick(
             row, float(t), j, q, qdot, position, reference, self._limits, self._structure,
             self._settings, controller.state, out, self.adapt, record, applied,
         )  # fmt: skip
@@ -359,7 +369,7 @@ class IdealDelayLoop(ControlLoop):
             durations.append(time.perf_counter_ns() - start)
         if report[0] != step_kernel.STATUS_OK:
             controller.raise_step_fault(t, StepReport(*report), out)
-        if self.predictor is not None:
+        if delayed is not None:  # with a predictor
             arrays["p_pred"][row] = reference.position[0]
             arrays["p_hT"][row] = delayed.position
             arrays["e_pT"][row] = delayed.position - position  # the measured delayed error
@@ -372,7 +382,7 @@ class IdealDelayLoop(ControlLoop):
         qdot: np.ndarray,
         position: np.ndarray,
         reference: HumanSamples,
-    ) -> ControllerRecord:
+    ) -> tuple[ControllerRecord, StepOutputs, CompiledTick]:
         """Views of the recorder's arrays, the step's outputs and the compiled entry point of
         :func:`ideal_tick`, once per recorder."""
         controller = self.controller
@@ -381,19 +391,19 @@ class IdealDelayLoop(ControlLoop):
             if not (array.dtype == np.float64 and array.flags.c_contiguous):
                 raise InputError(f"recorder series {name}: expected a C-contiguous float64 array")
         n, rows = qdot.shape[0], position.shape[0]
-        self._outputs = StepOutputs.empty(
-            n, rows, controller.kinematic.size, controller.dynamic.size
-        )
+        out = StepOutputs.empty(n, rows, controller.kinematic.size, controller.dynamic.size)
+        self._outputs = out
         self._applied_torque = np.empty(n)
         unlimited = np.full(n, np.inf) if self.torque_limits is None else self.torque_limits
         self._limits = (-unlimited, np.array(unlimited, dtype=np.float64))
         reference = HumanSamples(*(np.ascontiguousarray(x, dtype=np.float64) for x in reference))
         self._structure = controller.step_structure  # fixed for the controller's life
         self._settings = controller.step_settings
-        self._tick = entry_point(
+        compiled_tick = entry_point(
             ideal_tick, 0, 0.0, 0, q, qdot, position, reference, self._limits, self._structure,
-            self._settings, controller.state, self._outputs, self.adapt, record,
-            self._applied_torque,
+            self._settings, controller.state, out, self.adapt, record, self._applied_torque,
         )  # fmt: skip
+        self._tick = compiled_tick
         self._record = record
-        return record
+        return record, out, compiled_tick
+
