@@ -61,7 +61,7 @@ def test_rows_equal_the_runs_made_one_by_one_and_bad_runs_are_rows(tmp_path):
         assert row["controller.k_r"] == point.values["controller.k_r"]
         assert json.loads(row["bounds.robot"]) == point.values["bounds.robot"]
         try:
-            summary = run_experiment(point.config, tmp_path / f"alone-{point.index}", plots=False)
+            summary = run_experiment(point.config, tmp_path / f"alone-{point.order}", plots=False)
         except InputError as exc:
             assert row["fault_kind"] == type(exc).__name__
             assert row["fault_reason"] == str(exc)

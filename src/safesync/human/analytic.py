@@ -15,6 +15,7 @@ available as :func:`paper_circle`.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -162,11 +163,17 @@ class LissajousTrajectory(HumanTrajectory):
         )
 
 
+def _untrusted(value: object) -> Any:
+    """A user's value as the checks below take it: unpacked or compared, any misfit raises
+    the TypeError or ValueError that they turn into an InputError."""
+    return value
+
+
 def _checked_plane(plane: object, dimension: int) -> tuple[int, int]:
     """Validates a pair of distinct axis indices in range(dimension)."""
     valid = f"two distinct axis indices in 0..{dimension - 1}, e.g. (0, 1)"
     try:
-        first, second = plane  # type: ignore[misc]
+        first, second = _untrusted(plane)
     except (TypeError, ValueError) as error:
         raise InputError(f"plane must be {valid}, got {plane!r}") from error
     for axis in (first, second):
@@ -231,7 +238,7 @@ def ellipse(
         raise InputError(f"center must have 2 or 3 components, got {dimension}: {center_vector!r}")
     first_axis, second_axis = _checked_plane(plane, dimension)
     try:
-        first_semi_axis, second_semi_axis = semi_axes  # type: ignore[misc]
+        first_semi_axis, second_semi_axis = _untrusted(semi_axes)
     except (TypeError, ValueError) as error:
         raise InputError(
             f"semi_axes must be a pair (A, B) of lengths [m], got {semi_axes!r}"

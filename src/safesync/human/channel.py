@@ -457,7 +457,9 @@ class SimulatedChannel:
         heapq.heappush(self._pending, (arrival, tick, self._sequence, message))
         self._sequence += 1
 
-    def _sensor_sample(self, tick: int) -> tuple[float, np.ndarray, object, object, bool]:
+    def _sensor_sample(
+        self, tick: int
+    ) -> tuple[float, np.ndarray, np.ndarray | None, np.ndarray | None, bool]:
         """(stamp, position copy, velocity, acceleration, malformed) of sensor sample ``tick``."""
         recording = self._recording
         if recording is None:
@@ -578,10 +580,13 @@ class SimulatedChannel:
         pending = self._pending
         delivered: list = []
         settings = self._settings
-        outage = settings.outage_start_s is not None
+        outage_start, outage_end = settings.outage_start_s, settings.outage_end_s  # or neither
+        if outage_start is None or outage_end is None:  # no outage: an empty window
+            outage_start = outage_end = -math.inf
         while pending and pending[0][0] <= horizon:
             arrival, _, _, message = heapq.heappop(pending)
-            if outage and settings.outage_start_s <= arrival < settings.outage_end_s:
+            if outage_start <= arrival < outage_end:
+
                 self._outage_dropped += 1
             elif arrival <= floor:
                 self._missed += 1

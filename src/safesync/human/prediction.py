@@ -156,7 +156,7 @@ class KalmanPredictor(HumanPredictor):
     def update(self, sample: HumanSample) -> None:
         """Propagates to the sample's time and fuses its position (a repeated stamp is fused
         without propagation, a stamp back in time is refused)."""
-        if self.state is None:
+        if self.state is None or self.covariance is None or self.time is None:  # set together
             start = self.use_derivatives_at_start
             zeros = np.zeros_like(sample.position)
             self.state = np.vstack(
@@ -182,13 +182,13 @@ class KalmanPredictor(HumanPredictor):
         s = P[0, 0] + self.position_std**2
         gain = P[:, 0] / s
         self.state = state + np.outer(gain, innovation)
-        self.covariance = P - np.outer(gain, P[0, :])
-        self.covariance = 0.5 * (self.covariance + self.covariance.T)
+        covariance = P - np.outer(gain, P[0, :])
+        self.covariance = 0.5 * (covariance + covariance.T)
         self.time = float(sample.time)
 
     def estimate(self) -> HumanSample:
         """The filtered state at the last sample's time."""
-        if self.state is None:
+        if self.state is None or self.time is None:
             raise InputError("KalmanPredictor: no sample yet")
         x = self.state
         return HumanSample(self.time, x[0].copy(), x[1].copy(), x[2].copy())
@@ -198,8 +198,13 @@ class KalmanPredictor(HumanPredictor):
         if self.time is None or delayed.time > self.time or self.state is None:
             self.update(delayed)
         F, _ = constant_acceleration_model(self.horizon_s, 0.0)
-        x = F @ self.state
-        return HumanSample(self.time + self.horizon_s, x[0], x[1], x[2])
+        state, time = self.state, self.time
+        if state is None or time is None:  # update sets both
+            raise InputError("KalmanPredictor: no sample yet")
+
+        x = F @ state
+        return HumanSample(time + self.horizon_s, x[0], x[1], x[2])
+
 
 
 class ClampedPrediction(NamedTuple):

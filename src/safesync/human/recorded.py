@@ -43,7 +43,7 @@ import csv
 import math
 import os
 import re
-from typing import NamedTuple
+from typing import NamedTuple, overload
 
 import numpy as np
 
@@ -212,7 +212,12 @@ class RecordingTable(NamedTuple):
     line_numbers: list[int]
     malformed: dict[int, str]
 
+    @overload
+    def columns(self, indices: tuple[int, ...]) -> np.ndarray: ...
+    @overload
+    def columns(self, indices: tuple[int, ...] | None) -> np.ndarray | None: ...
     def columns(self, indices: tuple[int, ...] | None) -> np.ndarray | None:
+
         """The table's columns ``indices`` (a quantity of :attr:`layout`), or None."""
         return None if indices is None else self.table[:, list(indices)]
 

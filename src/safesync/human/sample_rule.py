@@ -189,16 +189,18 @@ def interpolate_between_samples(
     Returns:
         The interpolated sample, with ``time == time`` (new arrays).
     """
-    rows = [
+    left_p, left_v, left_a, right_p, right_v, right_a = (
         np.ascontiguousarray(row, dtype=np.float64)
         for row in (left_position, left_velocity, left_acceleration, right_position,
                     right_velocity, right_acceleration)
-    ]  # fmt: skip
-    n = rows[0].shape[0]
+    )  # fmt: skip
+    n = left_p.shape[0]
     position, velocity, acceleration = np.empty(n), np.empty(n), np.empty(n)
     interpolate_row(
-        float(time), float(left_time), float(right_time), *rows, position, velocity, acceleration
-    )
+        float(time), float(left_time), float(right_time), left_p, left_v, left_a, right_p,
+        right_v, right_a, position, velocity, acceleration,
+    )  # fmt: skip
+
     return HumanSample(float(time), position, velocity, acceleration)
 
 

@@ -123,7 +123,11 @@ class KinematicRegressor:
         )
 
     @property
-    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+    def kernel_arrays(self) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+        np.ndarray, np.ndarray,
+    ]:  # fmt: skip
+
         """Structure arrays of the compiled kernels, in their argument order after the state:
         (idx_q, continuous, parent, fixed_rotation, axis, support, slot_frame, slot_component,
         rows). For callers that fuse W_j / J-hat into their own numba code."""

@@ -68,7 +68,8 @@ def urdf_path_of(description: RobotDescription) -> Path:
             raise UrdfNotFoundError(f"URDF file not found: {path}")
         return path
     try:
-        from example_robot_data.robots_loader import ROBOTS  # type: ignore[import-untyped]
+        from example_robot_data.robots_loader import ROBOTS
+
     except ImportError as exc:  # pragma: no cover - dependency is declared
         raise RobotModelError("example-robot-data is not installed") from exc
     name = description.source
@@ -113,7 +114,7 @@ def _parse_urdf(path: Path) -> tuple[pin.Model, dict[str, tuple[float, float]]]:
             continue
         mass = inertial.find("mass")
         try:
-            value = float(mass.get("value")) if mass is not None else 0.0
+            value = float(mass.get("value", "")) if mass is not None else 0.0  # "": no number
         except (TypeError, ValueError) as exc:
             raise UrdfParseError(
                 f"{path}: link {link.get('name')!r}: mass is not a number"
@@ -223,8 +224,8 @@ def _check_joint_limits(root: ET.Element, path: Path) -> None:
             continue
         name = joint.get("name")
         try:
-            values = {k: float(limit.get(k)) for k in ("lower", "upper", "effort", "velocity")
-                      if limit.get(k) is not None}  # fmt: skip
+            values = {k: float(text) for k in ("lower", "upper", "effort", "velocity")
+                      if (text := limit.get(k)) is not None}  # fmt: skip
         except ValueError as exc:
             raise UrdfParseError(f"{path}: joint {name!r}: <limit> values must be numbers") from exc
         if any(not np.isfinite(v) for v in values.values()):

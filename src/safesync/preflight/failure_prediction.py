@@ -204,7 +204,7 @@ def first_tick_findings(
         "controller.k_r": np.abs(velocity[joint]),
         "controller.k_phi": np.abs(barrier[joint]),
     }
-    key = max(contributions, key=contributions.get)
+    key = max(contributions, key=lambda name: contributions[name])
     if key == "initial.zeta_y":
         suggestion = "nominal  (with robot.nominal: {spread: 0.1} or the manufacturer URDF), or 0"
     elif key == "controller.k_r":

@@ -372,7 +372,7 @@ def memory_problem(estimate: MemoryEstimate, available: int | None) -> str | Non
     if available is None or estimate.peak_bytes <= available:
         return None
     parts = estimate.parts()
-    largest = max(parts, key=parts.get)
+    largest = max(parts, key=lambda name: parts[name])
     key, advice = _ADVICE[largest]
     listed = ", ".join(
         f"{name} {format_bytes(size)}" for name, size in parts.items() if size >= 2**20

@@ -32,7 +32,8 @@ def delay_figure(
     controller as a line; faulted runs are drawn as crosses."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     curves = [
-        (v, [r for r in rows if r["controller.variant"] == v], VARIANT_STYLE.get(v))
+        (v, [r for r in rows if r["controller.variant"] == v], VARIANT_STYLE[v])
+
         for v in dict.fromkeys(r["controller.variant"] for r in rows)
     ]
     curves.append(("tight", list(tight), ("0.45", "v", r"paper, bound $k_m-\delta$")))

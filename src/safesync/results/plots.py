@@ -286,6 +286,7 @@ def plot_errors(series, bounds, axes_names: str, context: RunContext):
     """Fig. 1(a): e_p and e_pT per axis with +-k_m; limits show the curves and the bounds."""
     t = series["t"]
     zoom = context.fault_time_s is not None and t.size > 2
+    grid = None
     if zoom:  # a narrow column shows the last samples before the fault at their own scale
         fig, grid = plt.subplots(
             len(bounds),
@@ -326,10 +327,10 @@ def plot_errors(series, bounds, axes_names: str, context: RunContext):
             )
         _mark_run(ax, context)
         ax.set_ylabel(f"{axes_names[i]} error [m]")
-        if zoom:
+        if grid is not None:
             _plot_last_samples(grid[i][1], t, (e_p, e_pT), bounds[i], context)
     _finish_time_figure(fig, axes, t, r"Synchronization errors and bounds $\pm k_m$", context)
-    if zoom:
+    if grid is not None:
         grid[0][1].set_title("last samples before the fault", fontsize=8)
         grid[-1][1].set_xlabel("t [s]")
     return fig
@@ -338,8 +339,11 @@ def plot_errors(series, bounds, axes_names: str, context: RunContext):
 def _plot_last_samples(ax, t, curves, bound: float, context: RunContext) -> None:
     """The final stretch before the fault (3 % of the run, at least 0.2 s), unclipped; a
     supervisor's stop does not end the run, so the stretch ends at the fault, not the run."""
+    fault_time_s = context.fault_time_s
+    if fault_time_s is None:  # plot_errors zooms only on a fault
+        return
     window = max(0.2, 0.03 * float(t[-1] - t[0]))
-    end = min(float(t[-1]), context.fault_time_s)
+    end = min(float(t[-1]), fault_time_s)
     keep = (t >= end - window) & (t <= end + 1e-9)
     if not keep.any():  # a fault before the first sample
         keep = t <= float(t[0])
@@ -351,7 +355,8 @@ def _plot_last_samples(ax, t, curves, bound: float, context: RunContext) -> None
         for sign in (1, -1):
             ax.axhline(sign * bound, color="k", lw=0.8, ls=":")
     _mark_run(ax, context, annotate=False)
-    ax.set_xlim(float(t[keep][0]), context.fault_time_s + 0.1 * window)
+    ax.set_xlim(float(t[keep][0]), fault_time_s + 0.1 * window)
+
     ax.grid(alpha=0.3)
     ax.tick_params(labelsize=7)
 

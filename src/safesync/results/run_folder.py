@@ -75,7 +75,7 @@ def _describe(error: OSError) -> str:
     return error.strerror or str(error)
 
 
-def _atomic_write(path: Path, write: Callable[[io.BufferedWriter], None]) -> None:
+def _atomic_write(path: Path, write: Callable[[io.BufferedWriter], object]) -> None:
     """Writes ``path`` through ``write(handle)`` atomically, with the umask's mode.
 
     Raises:
@@ -132,7 +132,7 @@ def write_yaml(path: Path, data: object) -> None:
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
     """Writes an .npz archive atomically."""
-    _atomic_write(path, lambda handle: np.savez(handle, **arrays))
+    _atomic_write(path, lambda handle: np.savez(handle, allow_pickle=True, **arrays))
 
 
 def write_csv(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -425,7 +425,7 @@ class RunFolder:
                 {"files": self.files, "folders": self.folders, "lock": LOCK_NAME},
             )
 
-    def write(self, relative: str, write: Callable[[io.BufferedWriter], None]) -> Path:
+    def write(self, relative: str, write: Callable[[io.BufferedWriter], object]) -> Path:
         """Declares and writes ``relative`` through ``write(handle)``; returns its path."""
         path = self.path / relative
         self.declare([relative])
@@ -446,7 +446,7 @@ class RunFolder:
 
     def write_npz(self, relative: str, arrays: dict[str, np.ndarray]) -> Path:
         """Writes an .npz archive."""
-        return self.write(relative, lambda handle: np.savez(handle, **arrays))
+        return self.write(relative, lambda handle: np.savez(handle, allow_pickle=True, **arrays))
 
     def write_csv(self, relative: str, arrays: dict[str, np.ndarray]) -> Path:
         """Writes time series as CSV (see :func:`write_csv`)."""

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -66,6 +66,10 @@ from safesync.human.trajectory import HumanSample, checked_time, stamp_tolerance
 _OK = 0
 _NON_FINITE = 1
 _SHAPE = 2  # dominates _NON_FINITE when a message has both faults
+
+_Fields = tuple[float, np.ndarray, np.ndarray | None, np.ndarray | None]
+"""A checked message's (stamp [s], p [m], v [m/s] or None, a [m/s^2] or None)."""
+
 
 
 class ReceiveReport(NamedTuple):
@@ -295,13 +299,14 @@ class SampleGate:
 
     # ------------------------------------------------------------------ receiving
 
-    def _classify(self, message: object) -> tuple[int, tuple | None]:
+    def _classify(self, message: object) -> tuple[int, _Fields | None]:
         """Status code and (stamp, p, v, a) of a message (v, a may be ``None``)."""
+        untrusted: Any = message  # duck-typed: a misfit is a _SHAPE rejection
         try:
-            stamp = message.stamp_s  # type: ignore[attr-defined]
-            position = message.position  # type: ignore[attr-defined]
-            velocity = message.velocity  # type: ignore[attr-defined]
-            acceleration = message.acceleration  # type: ignore[attr-defined]
+            stamp = untrusted.stamp_s
+            position = untrusted.position
+            velocity = untrusted.velocity
+            acceleration = untrusted.acceleration
         except AttributeError:
             return _SHAPE, None
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float, np.integer, np.floating)):
@@ -314,9 +319,10 @@ class SampleGate:
         if acceleration is not None:
             acceleration, status = _vector(acceleration, dimension)
             worst = max(worst, status)
-        if worst != _OK:
+        if worst != _OK or position is None:  # (None only with a status other than _OK)
             return worst, None
         stamp = float(stamp)
+
         if not math.isfinite(stamp):
             return _NON_FINITE, None
         return _OK, (stamp, position, velocity, acceleration)
@@ -343,11 +349,11 @@ class SampleGate:
         accepted = non_finite = shape = stale = future = 0
         for message in messages:
             status, fields = self._classify(message)
-            if status == _SHAPE:
-                shape += 1
-                continue
-            if status == _NON_FINITE:
-                non_finite += 1
+            if fields is None:  # rejected: _SHAPE dominates _NON_FINITE
+                if status == _SHAPE:
+                    shape += 1
+                else:
+                    non_finite += 1
                 continue
             stamp, position, velocity, acceleration = fields
             if future_limit is not None and stamp > future_limit:
@@ -377,20 +383,24 @@ class SampleGate:
     ) -> bool:
         """Completes the derivatives and pushes the sample; False if an estimate overflowed."""
         previous = self._newest
+        last_position, last_velocity = self._last_position, self._last_velocity  # set together
         velocity_informative = True
         if velocity is None:
-            if previous is None:
+            if previous is None or last_position is None:
                 velocity = self._zeros
                 velocity_informative = False
             else:
-                velocity = _difference(position, self._last_position, stamp - previous)
+                velocity = _difference(position, last_position, stamp - previous)
                 if velocity is None:
                     return False
         if acceleration is None:
-            if previous is None or not (velocity_informative and self._last_velocity_informative):
+            if (
+                previous is None or last_velocity is None
+                or not (velocity_informative and self._last_velocity_informative)
+            ):  # fmt: skip
                 acceleration = self._zeros
             else:
-                acceleration = _difference(velocity, self._last_velocity, stamp - previous)
+                acceleration = _difference(velocity, last_velocity, stamp - previous)
                 if acceleration is None:
                     return False
         # Validated above (shape, finite, stamp newer than the newest): the trusted push path.
@@ -449,14 +459,18 @@ class SampleGate:
                 # tau older than the retained history: only after stamps far ahead of t (a
                 # sender clock ahead; pass now_s to receive) or a query back in time. That data
                 # is gone: hold the oldest retained position and report it as not fresh.
-                oldest = line.at(line.oldest_time)
+                oldest_time = line.oldest_time
+                if oldest_time is None:  # nothing retained: cannot be after a sample
+                    raise
+                oldest = line.at(oldest_time)
                 zeros = np.zeros(self._dimension)
                 held = HumanSample(tau, oldest.position, zeros, zeros.copy())
                 return GateReference(held, False, age, newest)
-        if self._extrapolate:
-            velocity = self._last_velocity
+        velocity, last_position = self._last_velocity, self._last_position  # set with newest
+        if self._extrapolate and velocity is not None and last_position is not None:
             position = velocity * (tau - newest)
-            position += self._last_position
+            position += last_position
+
             if np.isfinite(position).all():
                 return GateReference(
                     HumanSample(tau, position, velocity.copy(), np.zeros(self._dimension)),

@@ -19,12 +19,15 @@ only clipped (pass ``initial_torque`` to rate-limit it against a known torque in
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numba.extending import register_jitable
 
 from safesync.exceptions import InputError
+
+if TYPE_CHECKING:
+    import pinocchio
 
 
 class GuardedTorque(NamedTuple):
@@ -56,7 +59,8 @@ def clipped(torque: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndar
     return np.minimum(np.maximum(torque, lower), upper)
 
 
-def effort_limits(model: object) -> np.ndarray:
+def effort_limits(model: pinocchio.Model) -> np.ndarray:
+
     """Per-joint torque limits [N m] from a Pinocchio model's ``effortLimit`` (URDF effort).
 
     Raises:

@@ -49,7 +49,7 @@ class ShippedItem(NamedTuple):
 
 def shipped_dir(kind: Kind) -> Path:
     """The folder of shipped ``configs`` or ``robots`` inside the installed package."""
-    return Path(str(files(__package__) / kind))
+    return Path(str(files(__name__) / kind))  # this package: its __init__ is the module
 
 
 def _summary(path: Path, limit: int = 100) -> str:

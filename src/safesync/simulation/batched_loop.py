@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 from numba import njit, prange
+from numba.core import config as numba_config
 
 from safesync.compiled import entry_point
 from safesync.control.step_kernel import (
@@ -372,7 +373,9 @@ def run_batched_closed_loop(
     t = 0.0
     recorded = 0  # ticks whose rows the active members have recorded
     numba_threads = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    most = vars(numba_config)["NUMBA_NUM_THREADS"]  # set from the environment at import
+    numba.set_num_threads(max(1, min(threads, most)))
+
     try:
         for k in range(total + 1):
             j = k - block.first
@@ -392,7 +395,8 @@ def run_batched_closed_loop(
                 structure, step_settings, states, outputs, adapt, records, applied, bases,
                 reports,
             )  # fmt: skip
-            for i in np.flatnonzero(active & (reports[:, 0] != STATUS_OK)) if failed else ():
+            failures = np.flatnonzero(active & (reports[:, 0] != STATUS_OK)) if failed else ()
+            for i in np.asarray(failures, dtype=int).tolist():
                 report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
                 try:
                     controllers[i].raise_step_fault(t, report, member_views(outputs, i))
@@ -411,10 +415,10 @@ def run_batched_closed_loop(
             if k == total:
                 break
             if not hold(applied):  # a stopped member is at rest: finite
-                for i in np.flatnonzero(~hold.finite):
+                for i in np.flatnonzero(~hold.finite).tolist():
                     stop(i, fault_record(non_finite_state(t), t))
     except (Exception, KeyboardInterrupt) as exc:
-        for i in np.flatnonzero(active):
+        for i in np.flatnonzero(active).tolist():
             stop(i, fault_record(exc, t))
     finally:
         numba.set_num_threads(numba_threads)

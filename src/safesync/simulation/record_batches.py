@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from typing import Any, ClassVar, Protocol, Self, TypeVar
+from typing import Any, Protocol, Self, TypeVar
 
 import numpy as np
 from numba import njit, types
@@ -43,7 +43,7 @@ from safesync.exceptions import InputError
 class _NamedTupleRecord(Protocol):
     """What this module uses of a named-tuple record class (``typing.NamedTuple``)."""
 
-    _fields: ClassVar[tuple[str, ...]]
+    _fields: tuple[str, ...]  # (a class attribute; pyright models it as an instance one)
 
     @classmethod
     def _make(cls, iterable: Iterable[Any]) -> Self: ...
@@ -162,7 +162,7 @@ def borrowed_row(array: np.ndarray, k: int) -> object:
 def _borrowed_row(array, k):
     if isinstance(array, types.Array) and array.ndim == 1:
         return lambda array, k: array[k]
-    return lambda array, k: _borrowed_subarray(array, k)
+    return lambda array, k: _borrowed_subarray(array, k)  # type: ignore[call-arg]  # numba's @intrinsic stub keeps typingctx in the call
 
 
 def borrowed_column(array: np.ndarray, k: int) -> object:
@@ -173,7 +173,8 @@ def borrowed_column(array: np.ndarray, k: int) -> object:
 
 @overload(borrowed_column)
 def _borrowed_column(array, k):
-    return lambda array, k: _borrowed_subcolumn(array, k)
+    return lambda array, k: _borrowed_subcolumn(array, k)  # type: ignore[call-arg]  # as above
+
 
 
 def _view_function(
@@ -183,10 +184,9 @@ def _view_function(
     body = ", ".join(f"accessor(batch.{name}, k)" for name in fields)
     name = f"{record_type.__name__.lower()}_{kind}"
     source = f"def {name}(batch, k):\n    return record_type({body})\n"
-    namespace: dict[str, object] = {"record_type": record_type, "accessor": accessor}
+    namespace: dict[str, Any] = {"record_type": record_type, "accessor": accessor}
     exec(compile(source, f"<{kind}_view {record_type.__name__}>", "exec"), namespace)  # noqa: S102
-    view = namespace[name]
-    assert callable(view)  # the function the source above defines
+    view: Callable[[Record, int], Record] = namespace[name]  # the function the source defines
     return njit(view)
 
 

@@ -10,7 +10,7 @@ branches.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -71,11 +71,14 @@ def solve_point(plant: RigidBodyPlant, target: np.ndarray, q: np.ndarray, iterat
             qq = pin.integrate(model, base, dq)
             return plant.task_kinematics(qq).jacobian @ pin.dIntegrate(model, base, dq, pin.ARG1)
 
+        # scipy has no annotations: pyright would take the type of `jac` from its default, a str
+        callable_jacobian: dict[str, Any] = {"jac": jacobian}
         fit = least_squares(
             residual,
             np.zeros(model.nv),
-            jac=jacobian,
+            **callable_jacobian,
             method="lm",
+
             xtol=1e-14,
             ftol=1e-14,
             gtol=1e-14,

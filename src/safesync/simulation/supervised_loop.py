@@ -20,9 +20,11 @@ first tick at or after each time, a stopped supervisor is re-armed (a running on
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
+from safesync.human.channel import HumanMessage
 from safesync.safety.supervisor import Mode, SafetySupervisor
 from safesync.simulation.control_loops import (
     ControlLoop,
@@ -62,6 +64,14 @@ def supervisor_series(dof: int) -> tuple[tuple[str, int | None], ...]:
     )
 
 
+class MessageSource(Protocol):
+    """What the loop asks of a channel (a :class:`~safesync.human.channel.SimulatedChannel`)."""
+
+    def deliveries(self, t_from: float, t_to: float) -> Sequence[HumanMessage]:
+        """The messages arriving in (t_from, t_to], in arrival order."""
+        ...
+
+
 class SupervisedLoop(ControlLoop):
     """Channel -> gate -> supervisor -> guarded torque, every control tick.
 
@@ -78,7 +88,7 @@ class SupervisedLoop(ControlLoop):
     def __init__(
         self,
         supervisor: SafetySupervisor,
-        channel: object,
+        channel: MessageSource,
         rearm_times: Sequence[float] = (),
     ) -> None:
         self.supervisor = supervisor
@@ -115,7 +125,8 @@ class SupervisedLoop(ControlLoop):
         supervisor = self.supervisor
         t_prev = t - supervisor.period_s if self._t_prev is None else self._t_prev
         self._t_prev = t
-        messages = self.channel.deliveries(t_prev, t)  # type: ignore[attr-defined]
+        messages = self.channel.deliveries(t_prev, t)
+
         self.delivered += len(messages)
         times = self.rearm_times
         while self._next_rearm < len(times) and times[self._next_rearm] <= t + 1e-12:

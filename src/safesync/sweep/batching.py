@@ -29,6 +29,7 @@ import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from safesync.assembly.variants import VARIANTS
 from safesync.experiment.config import ExperimentConfig
@@ -38,6 +39,10 @@ from safesync.results.run_folder import claim_run_folder, write_text
 from safesync.sweep.table import error_facts, run_facts, write_row
 from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_config
 from safesync.version import __version__
+
+if TYPE_CHECKING:
+    from safesync.experiment.runner import PreparedRun
+
 
 #: Loop kind of a batched run (the part of the key that says which loop it runs).
 IDEAL_LOOP = "ideal"
@@ -129,13 +134,14 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
 
     version = __version__
     records: dict[int, RunRecord] = {}
-    members: list[tuple[int, object, float, datetime.datetime]] = []
+    members: list[tuple[int, PreparedRun, float, datetime.datetime]] = []
+    task_folders: dict[int, Path] = {}
     with InterruptionGuard() as guard, contextlib.ExitStack() as folders:
         for index, task in enumerate(tasks):
             if task.folder is None:
                 raise ValueError("execute_batch needs tasks with a folder")
             start = time.perf_counter()
-            folder = Path(task.folder)
+            folder = task_folders[index] = Path(task.folder)
             folder.mkdir(parents=True, exist_ok=True)
             (folder / "error.txt").unlink(missing_ok=True)  # of an earlier, unfinished attempt
             try:
@@ -166,7 +172,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
             for index, prepared, _, _ in members:
                 task = tasks[index]
                 claimed.append(folders.enter_context(
-                    claim_run_folder(Path(task.folder), explicit=True, overwrite=True)
+                    claim_run_folder(task_folders[index], explicit=True, overwrite=True)
                 ))  # fmt: skip
                 begin_run(claimed[-1], prepared.config)
             results = run_batched_closed_loop(batch, members[0][1].parts.simulation, threads)
@@ -186,6 +192,6 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
                     continue
                 wall = setup_s + result.wall_s + time.perf_counter() - start
                 facts = run_facts(outcome.summary, wall, version)
-                write_row(Path(task.folder), task.key, facts)
+                write_row(task_folders[index], task.key, facts)
                 records[index] = RunRecord(task.key, facts, stored=True)
     return [records[i] for i in range(len(tasks))]

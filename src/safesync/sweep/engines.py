@@ -22,12 +22,14 @@ import abc
 import collections
 import concurrent.futures as cf
 import multiprocessing
+import multiprocessing.process
 import os
 import signal
 import sys
 import time
 import uuid
 from collections.abc import Iterator, Sequence
+from typing import Any
 
 from safesync.exceptions import InputError, SweepError, WorkerLost
 from safesync.experiment.interruption import RunInterrupted
@@ -432,11 +434,14 @@ class DaskEngine(Engine):
             ) from exc
         self._cluster = None
         if scheduler == "local":
+            # distributed annotates dashboard_address as str but documents None as no dashboard
+            no_dashboard: dict[str, Any] = {"dashboard_address": None}
+
             self._cluster = LocalCluster(
                 n_workers=max(1, workers or available_cores()),
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                **no_dashboard,
             )
             self._client = Client(self._cluster)
         else:
@@ -444,7 +449,8 @@ class DaskEngine(Engine):
                 self._client = Client(scheduler, timeout=30)
             except (OSError, TimeoutError) as exc:
                 raise SweepError(f"--scheduler {scheduler}: cannot reach it ({exc})") from exc
-        self.workers = max(1, sum(self._client.nthreads().values()))
+        threads = self._client.nthreads()  # a dict from a synchronous client
+        self.workers = max(1, sum(threads.values()) if isinstance(threads, dict) else 1)
         self._futures: list = []
         self._remaining = 0
 

@@ -35,15 +35,16 @@ class SweepPoint(NamedTuple):
     """One run of a sweep.
 
     Attributes:
-        index: Position in the expansion order (0-based).
+        order: Position in the expansion order (0-based; the summary's ``point``).
         values: Swept key path -> value, in the order of :attr:`SweepConfig.keys`.
         seed: The experiment ``seed`` of this run.
         config: The run's validated config (``sweep`` is None).
         key: :func:`~safesync.results.hashing.config_hash` of ``config`` (names its run folder).
     """
 
-    index: int
+    order: int
     values: dict[str, Any]
+
     seed: int
     config: ExperimentConfig
     key: str

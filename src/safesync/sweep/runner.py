@@ -167,7 +167,7 @@ def _write_spec(spec: SweepSpec, folder: Path) -> None:
             "experiment": spec.base.to_dict(),
             "keys": list(spec.keys),
             "points": [
-                {"point": p.index, "values": p.values, "seed": p.seed, "config_hash": p.key}
+                {"point": p.order, "values": p.values, "seed": p.seed, "config_hash": p.key}
                 for p in spec.points
             ],
         },
@@ -190,7 +190,7 @@ def collect_table(spec: SweepSpec, folder: Path):
         facts = read_row(run_folder(folder, point.key), point.key)
         if facts is None:
             continue
-        row = identity_columns(point.index, point.values, point.seed, point.key)
+        row = identity_columns(point.order, point.values, point.seed, point.key)
         row.update(facts)
         row["run_dir"] = str(Path(RUNS_DIR) / point.key)
         rows.append(row)

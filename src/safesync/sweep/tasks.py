@@ -26,6 +26,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from safesync.exceptions import InputError
 from safesync.experiment.config import experiment_from_dict
 from safesync.results.config_files import Bundle, unpack
 from safesync.results.run_folder import write_bytes, write_text, write_yaml
@@ -93,7 +94,10 @@ def load_task_config(task: RunTask):
         return experiment_from_dict(
             task.bundle.data, f"run {task.key}", base_dir=unpack(task.bundle)
         )
+    if task.config is None:
+        raise InputError(f"run {task.key}: the task has neither a config nor a bundle")
     return experiment_from_dict(task.config, f"run {task.key}")
+
 
 
 def _folder_files(folder: Path) -> dict[str, bytes]:
