@@ -129,7 +129,9 @@ def worker_pool(workers: int, preload: Sequence[str]) -> cf.ProcessPoolExecutor:
     main_file = getattr(main, "__file__", None)
     if main_file and getattr(main, "__spec__", None) is None:  # a script, re-run by each worker
         # resolved as multiprocessing resolves it
-        path = os.path.join(multiprocessing.process.ORIGINAL_DIR or os.getcwd(), main_file)
+        original_dir = vars(multiprocessing.process).get("ORIGINAL_DIR")  # not in typeshed
+        path = os.path.join(original_dir or os.getcwd(), main_file)
+
         if not os.path.isfile(path):
             raise InputError(
                 f"worker processes start by re-running the main script, and {main_file!r} is "

@@ -10,6 +10,7 @@ largest bound ratio max_i |e_pT,i| / k_m,i. A faulted run's last frame names the
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -22,6 +23,9 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from safesync.exceptions import InputError  # noqa: E402
 from safesync.visualization.replay import RunReplay  # noqa: E402
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d.art3d import Line3D
 
 ARM_COLOR = "#e07b00"
 HUMAN_COLOR = "#2a9d3c"
@@ -128,6 +132,16 @@ def _box_edges(center: np.ndarray, half: np.ndarray) -> np.ndarray:
     return np.array([[corners[a], corners[b]] for a, b in edges])
 
 
+def _line_3d(lines: list) -> Line3D:
+    """The one line of a 3-D ``plot`` (matplotlib types it a 2-D Line2D; it is a Line3D)."""
+    from mpl_toolkits.mplot3d.art3d import Line3D
+
+    (line,) = lines
+    if not isinstance(line, Line3D):
+        raise TypeError(f"expected the Line3D of a 3-D plot, got {type(line).__name__}")
+    return line
+
+
 def _spatial_figure(replay: RunReplay, chain: np.ndarray):
     from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
@@ -140,10 +154,16 @@ def _spatial_figure(replay: RunReplay, chain: np.ndarray):
     fig = plt.figure(figsize=FRAME_INCHES, dpi=FRAME_DPI)
     ax = fig.add_subplot(projection="3d")
     ax.plot(*human.T, color=HUMAN_COLOR, lw=0.8, alpha=0.35, label="human path $p_h$")
-    (robot_path,) = ax.plot([], [], [], color=ARM_COLOR, lw=1.0, alpha=0.6, label="task point path")
-    (links,) = ax.plot([], [], [], "-o", color=ARM_COLOR, lw=5, ms=6, mfc="white", label="arm")
-    (human_dot,) = ax.plot([], [], [], "o", color=HUMAN_COLOR, ms=9, label="human $p_h(t)$")
-    (delayed_dot,) = ax.plot([], [], [], "o", color=DELAYED_COLOR, ms=8, label="delayed $p_h(t-T)$")
+    robot_path = _line_3d(
+        ax.plot([], [], [], color=ARM_COLOR, lw=1.0, alpha=0.6, label="task point path")
+    )
+    links = _line_3d(
+        ax.plot([], [], [], "-o", color=ARM_COLOR, lw=5, ms=6, mfc="white", label="arm")
+    )
+    human_dot = _line_3d(ax.plot([], [], [], "o", color=HUMAN_COLOR, ms=9, label="human $p_h(t)$"))
+    delayed_dot = _line_3d(
+        ax.plot([], [], [], "o", color=DELAYED_COLOR, ms=8, label="delayed $p_h(t-T)$")
+    )
     box = Line3DCollection(
         _box_edges(delayed[0], half), colors=BOUND_COLOR, linewidths=1.0, linestyles="--",
         label=r"bounds $p_{hT}\pm k_m$",
@@ -171,7 +191,7 @@ def _spatial_figure(replay: RunReplay, chain: np.ndarray):
         robot_path.set_data_3d(robot[: k + 1, 0], robot[: k + 1, 1], robot[: k + 1, 2])
         human_dot.set_data_3d([human[k, 0]], [human[k, 1]], [human[k, 2]])
         delayed_dot.set_data_3d([delayed[k, 0]], [delayed[k, 1]], [delayed[k, 2]])
-        box.set_segments(_box_edges(delayed[k], half))
+        box.set_segments(list(_box_edges(delayed[k], half)))  # a list of (2, 3) segments
         box.set_color(BOUND_COLOR if ratio[k].max() < 1.0 else "black")
         title.set_text(_frame_title(replay, k, ratio))
         return links, robot_path, human_dot, delayed_dot, box, title
@@ -190,12 +210,14 @@ def build_figure(replay: RunReplay):
 def _writer(path: Path, frame_rate: float) -> tuple[animation.AbstractMovieWriter, dict]:
     """The movie writer for a file's suffix and the rc settings it needs while saving."""
     suffix = path.suffix.lower()
+    fps: Any = frame_rate  # matplotlib annotates fps as int; the writers take a float rate
     if suffix == ".gif":
-        return animation.PillowWriter(fps=frame_rate), {}
+        return animation.PillowWriter(fps=fps), {}
     if suffix == ".mp4":
         writer = animation.FFMpegWriter(
-            fps=frame_rate, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]
+            fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]
         )
+
         return writer, {"animation.ffmpeg_path": _ffmpeg_executable()}
     raise AnimationWriterError(
         f"{path}: unknown video format {suffix!r}; valid: .gif, .mp4 (or use --format html)"

@@ -22,6 +22,7 @@ import contextlib
 import io
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -118,7 +119,8 @@ class RecordingWindow:
             else:
                 self.tree = self._new_tree()
             return
-        node = self._find_node(self.tree, path)
+        # meshcat has no annotations: its TreeNode's fields, None at first, take bytes
+        node: Any = self._find_node(self.tree, path)
         if kind == "set_object":
             node.object = blob
             node.properties = []
@@ -292,15 +294,19 @@ def build_scene(replay: RunReplay) -> tuple[RecordingWindow, dict[str, int]]:
         mg.Box(2 * half),
         mg.MeshLambertMaterial(color=BOUND_RGB, transparent=True, opacity=0.15),
     )
+    # meshcat has no annotations: its Line's material and the frame rate are typed from their
+    # defaults (a MeshPhongMaterial, an int); a line material and a float rate are what it takes
+    line: Any = mg.Line
     scene["human_path"].set_object(
-        mg.Line(mg.PointsGeometry(human.T.astype(np.float32)),
-                mg.LineBasicMaterial(color=HUMAN_RGB))
+        line(mg.PointsGeometry(human.T.astype(np.float32)), mg.LineBasicMaterial(color=HUMAN_RGB))
     )
     scene["robot_path"].set_object(
-        mg.Line(mg.PointsGeometry(chain[:, -1, :].T.astype(np.float32)),
-                mg.LineBasicMaterial(color=0xE07B00))
+        line(mg.PointsGeometry(chain[:, -1, :].T.astype(np.float32)),
+             mg.LineBasicMaterial(color=0xE07B00))
     )
-    animation = meshcat.animation.Animation(default_framerate=replay.frame_rate)
+    frame_rate: Any = replay.frame_rate
+    animation = meshcat.animation.Animation(default_framerate=frame_rate)
+
     for k, q in enumerate(replay.q):
         with animation.at_frame(viewer, k) as frame:
             visualizer.viewer = frame  # the visualizer's own display() writes the keyframe
