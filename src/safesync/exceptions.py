@@ -13,7 +13,13 @@ class SafesyncError(Exception):
 
 
 class InputError(SafesyncError, ValueError):
-    """Bad input: a file, key or value given by the user is missing or invalid."""
+    """Bad input: a file, key or value given by the user is missing or invalid.
+
+    Attributes:
+        located: Whether the message already names the file and line of the key.
+    """
+
+    located: bool = False
 
 
 class RobotModelError(InputError):
@@ -54,7 +60,14 @@ class UnsupportedJointError(RobotModelError):
 
 
 class ConfigError(InputError):
-    """An experiment or robot YAML file is invalid (names the file, key and line)."""
+    """An experiment or robot YAML file is invalid (names the file, key and line).
+
+    Attributes:
+        problems: Every problem found, one message each (the message shows the first ones).
+    """
+
+    problems: list[str]
+
 
 
 class OutputPathError(InputError):

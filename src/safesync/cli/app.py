@@ -152,7 +152,12 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     return parser
 
 
+class _CliHandler(logging.StreamHandler):
+    """The stderr handler :func:`configure_logging` installs (and replaces on a second call)."""
+
+
 def configure_logging(verbosity: int, quiet: bool) -> None:
+
     """Sends the ``safesync`` logger to stderr: WARNING if quiet, INFO by default, DEBUG with -v.
 
     Idempotent: a second call (a second ``main`` in one process, as the tests do) replaces the
@@ -160,11 +165,10 @@ def configure_logging(verbosity: int, quiet: bool) -> None:
     """
     logger = logging.getLogger("safesync")
     for handler in list(logger.handlers):
-        if getattr(handler, "_safesync_cli", False):
+        if isinstance(handler, _CliHandler):
             logger.removeHandler(handler)
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _CliHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("safesync: %(message)s"))
-    handler._safesync_cli = True  # type: ignore[attr-defined]
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if quiet else logging.DEBUG if verbosity > 0 else logging.INFO)
     logger.propagate = False

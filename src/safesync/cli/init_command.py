@@ -47,7 +47,9 @@ def _offset(text: str | None) -> tuple[float, float, float] | None:
         raise InputError(f"--task-offset: expected x,y,z in metres, got {text!r}") from exc
     if len(values) != 3:
         raise InputError(f"--task-offset: expected 3 numbers x,y,z, got {text!r}")
-    return values  # type: ignore[return-value]
+    x, y, z = values
+    return x, y, z
+
 
 
 def _robot_text(robot: str, out: Path | None) -> str:

@@ -79,5 +79,5 @@ def execute(args: argparse.Namespace) -> int:
     print(json.dumps({k: s[k] for k in keys}, indent=2))
     interruption = s.get("interruption")
     if interruption is not None:
-        return int(interruption["exit_status"])  # type: ignore[index]
+        return int(interruption["exit_status"])
     return 0 if s["completed"] else 1

@@ -13,11 +13,16 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
+from typing import Any
 
 HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """The signals that interrupt a run instead of killing it."""
+
+PreviousHandler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
+"""What ``signal.signal`` returns: the handler it replaced (None: one not set from Python)."""
+
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -76,7 +81,7 @@ class InterruptionGuard:
         self.received: int | None = None
         self._deferring = False
         self._pending: int | None = None
-        self._previous: dict[int, object] = {}
+        self._previous: dict[int, PreviousHandler] = {}
 
     def __enter__(self) -> InterruptionGuard:
         if threading.current_thread() is threading.main_thread():
@@ -86,7 +91,9 @@ class InterruptionGuard:
 
     def __exit__(self, *exc_info: object) -> None:
         for number, handler in self._previous.items():
-            signal.signal(number, handler)  # type: ignore[arg-type]
+            if handler is not None:  # None: a handler not installed from Python, left alone
+                signal.signal(number, handler)
+
         self._previous.clear()
 
     def _handle(self, number: int, frame: FrameType | None) -> None:

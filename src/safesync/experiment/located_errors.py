@@ -14,7 +14,7 @@ import contextlib
 import functools
 import re
 from collections.abc import Callable, Iterator
-from typing import Any, TypeVar
+from typing import Concatenate, ParamSpec, TypeVar
 
 from safesync.exceptions import (
     ConfigError,
@@ -81,19 +81,25 @@ def located(config: ExperimentConfig) -> Iterator[None]:
             again = type(exc)(message)
         except TypeError:  # a subclass with another constructor
             again = InputError(message)
-        again.located = True  # type: ignore[attr-defined]
+        again.located = True
         raise again from exc
 
 
-F = TypeVar("F", bound=Callable[..., Any])
+Parameters = ParamSpec("Parameters")
+Result = TypeVar("Result")
 
 
-def located_in(function: F) -> F:
+def located_in(
+    function: Callable[Concatenate[ExperimentConfig, Parameters], Result],
+) -> Callable[Concatenate[ExperimentConfig, Parameters], Result]:
     """Decorates ``function(config, ...)`` with :func:`located`."""
 
     @functools.wraps(function)
-    def wrapper(config: ExperimentConfig, *args: Any, **kwargs: Any) -> Any:
+    def wrapper(
+        config: ExperimentConfig, *args: Parameters.args, **kwargs: Parameters.kwargs
+    ) -> Result:
         with located(config):
             return function(config, *args, **kwargs)
 
-    return wrapper  # type: ignore[return-value]
+    return wrapper
+

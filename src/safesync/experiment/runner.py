@@ -350,7 +350,7 @@ def _rewrite_summary(
 def _figure_context(
     config: ExperimentConfig,
     parts: ExperimentParts,
-    summary: dict[str, object],
+    summary: dict[str, Any],
     result: SimulationResult,
 ) -> RunContext:
     """Run name, robot, T, the fault (or first stop), the unreachable reference intervals and
@@ -370,8 +370,9 @@ def _figure_context(
         name=config.name,
         robot=Path(config.robot.file).stem,
         delay_s=config.delay.T,
-        fault_kind=fault.get("kind"),  # type: ignore[union-attr]
-        fault_time_s=fault.get("time_s"),  # type: ignore[union-attr]
+        fault_kind=fault.get("kind"),
+        fault_time_s=fault.get("time_s"),
+
         unreachable=tuple((iv.start_s, iv.end_s) for iv in reach),
         max_age_s=None if config.safety is None else config.safety.max_age_s,
         gaps=() if report is None else report.gaps,

@@ -26,6 +26,8 @@ skip them.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from safesync.safety.supervisor import Mode
@@ -94,7 +96,7 @@ def summarize(
     zeta_y_true: np.ndarray,
     duration_s: float,
     names: dict[str, tuple[str, ...]],
-    supervision: dict[str, object] | None = None,
+    supervision: dict[str, Any] | None = None,
     velocity_limits: np.ndarray | None = None,
 ) -> dict[str, object]:
     """Builds the summary dictionary of a run.
@@ -162,7 +164,8 @@ def summarize(
         "realtime_factor": simulated / result.wall_s if result.wall_s > 0 else None,
     }
     if supervision is not None:
-        faults = list(supervision["faults"])  # type: ignore[arg-type]
+        faults = list(supervision["faults"])
+
         summary["reached_duration"] = bool(result.completed)
         summary["completed"] = bool(result.completed) and not faults
         if fault is None and faults:

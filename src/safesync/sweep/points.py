@@ -153,7 +153,7 @@ def expand(base: ExperimentConfig, sweep: SweepConfig | None = None) -> list[Swe
             [f"... and {len(problems) - 20} more"] if len(problems) > 20 else []
         )
         error = ConfigError("\n".join(shown))
-        error.problems = problems  # type: ignore[attr-defined]
+        error.problems = problems
         raise error
     return points
 
