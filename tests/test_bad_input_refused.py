@@ -1,3 +1,4 @@
+
 """Every bad input refused with its key and line: resource bounds before allocation, errors
 found while the run is assembled (with file:line), robot files and URDFs, CLI flags, JSON."""
 
@@ -5,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import re
 import time
 from pathlib import Path
 
@@ -65,7 +67,7 @@ def test_memory_and_time_bombs_are_refused_at_once(setting, key, bound, tmp_path
 
 
 def test_the_step_bound_names_both_keys_and_an_estimate():
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=r"simulation\.plant_rate") as info:
         load_experiment(TUNED, ["simulation.duration=2e6"])  # 2e9 plant steps at 1 kHz
     text = str(info.value)
     assert "2e+09 plant steps" in text and "simulation.plant_rate" in text and " h" in text
@@ -142,7 +144,7 @@ def test_assembly_errors_name_the_key_and_where_it_was_set(config_file, override
     and line of the key (the robot-dependent checks run after validation)."""
     path, line_of = config_file
     cfg = load_experiment(path, [override])
-    with pytest.raises(InputError) as by_set:
+    with pytest.raises(InputError, match=re.escape(f"--set {override}: ")) as by_set:
         assemble(cfg)
     assert str(by_set.value).startswith(f"--set {override}: ") and expected in str(by_set.value)
     # The same value written into the file.
@@ -154,7 +156,7 @@ def test_assembly_errors_name_the_key_and_where_it_was_set(config_file, override
     line = next(i for i, row in enumerate(text.splitlines(), 1) if row.strip().startswith(
         f"{name}:") and i > next(j for j, r in enumerate(text.splitlines(), 1)
                                  if r.startswith(f"{section}:")))
-    with pytest.raises(InputError) as in_file:
+    with pytest.raises(InputError, match=re.escape(f"{path}:{line}: {key}: ")) as in_file:
         assemble(load_experiment(path))
     assert str(in_file.value).startswith(f"{path}:{line}: {key}: "), str(in_file.value)
     assert expected in str(in_file.value)
@@ -169,7 +171,7 @@ def test_a_missing_task_frame_keeps_its_type_and_names_the_key(config_file):
 
 def test_bounds_of_the_wrong_length_are_named_with_the_vector_that_disagrees(config_file):
     path, line_of = config_file
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=r"initial\.p: must have 3") as info:
         load_experiment(path, ["bounds={k_m: [0.4, 0.4, 0.4]}"])
     problems = info.value.problems
     where = f"{path}:{line_of('  p: [')}: initial.p: must have 3"
@@ -186,7 +188,7 @@ def test_robot_file_duplicate_keys_are_refused_with_both_lines(tmp_path: Path):
     robot = tmp_path / "robot.yaml"
     robot.write_text(f"urdf: {ROOT / 'robots' / 'planar_2dof.urdf'}\ngravity: [0, -9.81, 0]\n"
                      "task: {frame: tool, axes: xy}\ngravity: [0, 0, -9.81]\n")
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match="gravity") as info:
         load_robot(robot)
     assert "gravity" in str(info.value) and "2" in str(info.value) and "4" in str(info.value)
     assert "duplicate" in str(info.value)

@@ -145,7 +145,7 @@ def test_lyapunov_rate_is_e_phi_edot_along_a_path(axes, t):
 @pytest.mark.parametrize("error", [[0.1, 1.4], [0.1, -1.4], [0.1, 2.0], [0.1, -7.0]])
 def test_violation_at_and_beyond_the_bound(function, error):
     k = np.array([0.4, 1.4])
-    with pytest.raises(BarrierViolation) as raised:
+    with pytest.raises(BarrierViolation, match="axis 1") as raised:
         function(np.array(error), k)
     message = str(raised.value)
     assert "axis 1" in message

@@ -426,5 +426,5 @@ def test_settings_are_normalized_to_floats_and_frozen():
     settings = ChannelSettings(100, 0, jitter="uniform", jitter_high_s=1)
     assert isinstance(settings.sensor_rate_hz, float) and isinstance(settings.delay_s, float)
     assert settings.min_extra_delay_s == 0.0
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(dataclasses.FrozenInstanceError, match="delay_s"):
         settings.delay_s = 1.0  # type: ignore[misc]

@@ -47,7 +47,7 @@ def test_help_imports_nothing_heavy(argv):
 
 
 def test_version(capsys):
-    with pytest.raises(SystemExit) as info:
+    with pytest.raises(SystemExit, match="^0$") as info:
         app.main(["--version"])
     assert info.value.code == 0
     assert capsys.readouterr().out.strip() == f"safesync {__version__}"
@@ -56,7 +56,7 @@ def test_version(capsys):
 @pytest.mark.parametrize("command", [None, *app.COMMANDS])
 def test_help_lists_exit_statuses_and_quiet_verbose(command, capsys):
     argv = ["--help"] if command is None else [command, "--help"]
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit, match="^0$"):
         app.main(argv)
     out = capsys.readouterr().out
     assert "exit status:" in out
@@ -70,7 +70,7 @@ def test_help_lists_exit_statuses_and_quiet_verbose(command, capsys):
 def test_quiet_and_verbose_set_the_log_level_on_every_command(flag, level, capsys):
     for command in app.COMMANDS:
         argv = [command] + ([flag] if flag else []) + ["--help"]
-        with pytest.raises(SystemExit):
+        with pytest.raises(SystemExit, match="^0$"):
             app.main(argv)
     # the flag also works before the command
     assert app.main(([flag] if flag else []) + ["list"]) == 0
@@ -78,7 +78,7 @@ def test_quiet_and_verbose_set_the_log_level_on_every_command(flag, level, capsy
 
 
 def test_quiet_and_verbose_are_exclusive(capsys):
-    with pytest.raises(SystemExit) as info:
+    with pytest.raises(SystemExit, match="^2$") as info:
         app.main(["list", "-q", "-v"])
     assert info.value.code == 2
 

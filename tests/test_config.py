@@ -1,9 +1,11 @@
+
 """Tests of the experiment configuration layer (yaml_source + config)."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import string
 from pathlib import Path
 
@@ -121,7 +123,7 @@ def edit(text: str, old: str, new: str) -> str:
 
 
 def errors_of(path: Path, overrides: tuple[str, ...] = ()) -> ConfigError:
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=re.escape(path.name) + "|--set ") as info:
         load_experiment(path, overrides)
     return info.value
 
@@ -614,7 +616,7 @@ def test_multiple_errors_are_collected(workspace: Path) -> None:
 
 
 def test_experiment_from_dict_reports_with_the_source_name() -> None:
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match="<test>: missing required key") as info:
         experiment_from_dict({"name": "x"}, source="<test>")
     assert all(p.startswith("<test>: missing required key") for p in info.value.problems)
     assert len(info.value.problems) == 8
@@ -695,7 +697,7 @@ def test_override_errors_come_with_file_errors(workspace: Path) -> None:
 
 
 def test_overrides_must_be_a_sequence_of_strings(workspace: Path) -> None:
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="overrides must be a sequence"):
         load_experiment(write(workspace, FULL), "controller.k_r=1")  # type: ignore[arg-type]
 
 
@@ -730,7 +732,7 @@ def test_override_of_a_path_outside_the_schema_is_a_config_error(
     known = _schema_paths(load_experiment(path).to_dict())
     dotted = ".".join(segments)
     assume(dotted not in known and not dotted.startswith("robot.lock."))
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=re.escape(f"--set {dotted}=")) as info:
         load_experiment(path, [f"{dotted}={value}"])
     assert info.value.problems and all(isinstance(p, str) for p in info.value.problems)
     assert any(p.startswith(f"--set {dotted}=") for p in info.value.problems)

@@ -1,3 +1,4 @@
+
 """The config reference and the JSON Schema are generated from the loader's schema and cannot
 drift: the committed files equal the generated text, every key is documented, and the JSON Schema
 agrees with the loader on the shipped configs and on bad ones."""
@@ -5,6 +6,7 @@ agrees with the loader on the shipped configs and on bad ones."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import jsonschema
@@ -78,7 +80,7 @@ def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
 def test_json_schema_refuses_what_the_loader_refuses(override):
     """The loader (independently) refuses each edit; the JSON Schema must refuse it too."""
     base = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match=re.escape(f"--set {override}: ")):
         load_experiment(base, [override])
     data = yaml.safe_load(base.read_text())
     key, value = override.split("=")
@@ -87,5 +89,5 @@ def test_json_schema_refuses_what_the_loader_refuses(override):
     for part in parents:
         node = node.setdefault(part, {})
     node[last] = yaml.safe_load(value)
-    with pytest.raises(jsonschema.ValidationError):
+    with pytest.raises(jsonschema.ValidationError, match=re.escape(f"'{last}'")):
         jsonschema.validate(data, config_schema.json_schema())

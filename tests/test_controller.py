@@ -550,7 +550,7 @@ def test_barrier_violation_when_the_delayed_error_reaches_the_bound(planar, axis
     e = np.zeros(2)
     e[axis] = sign * factor * case["bounds"][axis]
     human = HumanSample(0.0, e, np.zeros(2), np.zeros(2))
-    with pytest.raises(BarrierViolation) as info:
+    with pytest.raises(BarrierViolation, match=f"on axis {axis}") as info:
         controller.step(Measurement(3 * DT, case["q"], case["qdot"], origin, human))
     assert isinstance(info.value, RuntimeFault)
     assert str(axis) in str(info.value)

@@ -94,10 +94,12 @@ def test_gains_are_refused_by_the_api_with_the_rule_the_yaml_states(
     change, field, rule, yaml_key, yaml_value
 ):
     """The same rule object decides, so both messages carry the same rule text."""
-    with pytest.raises(InputError) as api:
+    api_message = f"ControllerGains.{field}: must be {rule.describe()}"
+    with pytest.raises(InputError, match=re.escape(api_message)) as api:
         gains(**change)
     assert f"ControllerGains.{field}: must be {rule.describe()}" in str(api.value)
-    with pytest.raises(ConfigError) as yaml_error:
+    yaml_message = f"{yaml_key}={yaml_value}: must be {rule.describe()}"
+    with pytest.raises(ConfigError, match=re.escape(yaml_message)) as yaml_error:
         load_experiment(TUNED, [f"{yaml_key}={yaml_value}"])
     assert f"{yaml_key}={yaml_value}: must be {rule.describe()}" in str(yaml_error.value)
 
@@ -166,7 +168,9 @@ def test_every_bad_measurement_is_a_typed_error_naming_the_field_and_changes_not
     controller.step(good_measurement(planar, t=0.5))
     for description, measurement, field in bad_measurements(planar):
         before = state_snapshot(controller)
-        with pytest.raises(MeasurementError) as info:
+        named = "measurement" if field == "measurement" else f"measurement {field}"
+        with pytest.raises(MeasurementError, match=re.escape(named)) as info:
+
             controller.step(measurement)
         assert isinstance(info.value, RuntimeFault) and isinstance(info.value, ValueError)
         assert f"measurement {field}" in str(info.value) or field == "measurement", description
@@ -229,7 +233,7 @@ def test_a_supervisor_stops_on_a_bad_measurement_instead_of_crashing(planar):
     supervisor) handles it as one."""
     controller = make_controller(planar)
     bad = good_measurement(planar)._replace(qdot=np.array([1.0]))
-    with pytest.raises(RuntimeFault):
+    with pytest.raises(RuntimeFault, match="measurement qdot"):
         controller.step(bad)
     assert isinstance(controller.state, ControllerState)
     copy.deepcopy(controller.state)  # the state is intact and usable
@@ -251,10 +255,10 @@ def test_channel_and_simulation_settings_refuse_what_the_yaml_refuses(
     """Before, ChannelSettings(1e8, ...) and SimulationSettings(1e308) were accepted by the API
     (a hang, an OverflowError) while the YAML refused them; now one rule object decides both."""
     text = getattr(setting_rules, rule).describe()
-    with pytest.raises(InputError) as api:
+    with pytest.raises(InputError, match=re.escape(f"{field}: must be {text}")) as api:
         build(value)
     assert f"{field}: must be {text}" in str(api.value)
-    with pytest.raises(ConfigError) as yaml_error:
+    with pytest.raises(ConfigError, match=re.escape(f"must be {text}")) as yaml_error:
         load_experiment(TUNED, [f"{yaml_key}={value!r}"])
     assert f"must be {text}" in str(yaml_error.value)
 

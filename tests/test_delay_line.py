@@ -307,7 +307,7 @@ def test_empty_line_and_reset():
     line.push(first_samples()[0])
     line.reset()
     assert line.size == 0 and line.first_time is None and line.newest_time is None
-    with pytest.raises(RuntimeFault):
+    with pytest.raises(RuntimeFault, match="the delay line is empty"):
         line.delayed(1.0)
     line.push(first_samples()[1])
     assert line.first_time == 1.1
@@ -331,7 +331,7 @@ def test_delay_line_input_errors(arguments, fragment):
 
 
 def test_policy_error_lists_the_options():
-    with pytest.raises(InputError) as raised:
+    with pytest.raises(InputError, match="before_first_sample must be one of") as raised:
         DelayLine(0.1, 2, 1.0, before_first_sample="extrapolate")
     for option in BEFORE_FIRST_SAMPLE_POLICIES:
         assert option in str(raised.value)

@@ -173,7 +173,7 @@ def test_stack_feeds_from_the_integral_window_and_identifies_zeta():
 def test_reset_and_entries_are_read_only():
     stack = HistoryStack(2, 2)
     stack.offer(np.eye(2), np.ones(2))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         stack.entries[0].Y[0, 0] = 5.0
     stack.reset()
     assert stack.size == 0 and stack.min_eigenvalue == 0.0

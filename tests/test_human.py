@@ -1,8 +1,10 @@
+
 """Tests of the human trajectories: analytic (Lissajous, circle, ellipse, paper) and recorded."""
 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +130,7 @@ def test_lissajous_parameters_are_read_only_and_scalars_broadcast():
     trajectory = LissajousTrajectory([0.0, 1.0, 2.0], 0.5, 1.0)
     np.testing.assert_array_equal(trajectory.amplitude, [0.5, 0.5, 0.5])
     np.testing.assert_array_equal(trajectory.phase, [0.0, 0.0, 0.0])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         trajectory.center[0] = 5.0
 
 
@@ -326,7 +328,7 @@ GOOD_ROWS = "0,0,0\n0.1,1,1\n0.2,2,2\n0.3,3,3\n0.4,4,4\n"
 )
 def test_recorded_csv_errors_name_file_and_location(tmp_path, text, fragments):
     path = csv_lines(tmp_path, text)
-    with pytest.raises(InputError) as raised:
+    with pytest.raises(InputError, match=re.escape(str(path))) as raised:
         RecordedTrajectory.from_csv(path)
     message = str(raised.value)
     assert str(path) in message

@@ -72,7 +72,7 @@ def test_every_bad_urdf_is_covered() -> None:
 @pytest.mark.parametrize(("file", "error"), BAD_FILES, ids=[f for f, _ in BAD_FILES])
 def test_bad_urdf_raises_specific_error(file: str, error: type) -> None:
     path = BAD / file
-    with pytest.raises(error) as info:
+    with pytest.raises(error, match=re.escape(file)) as info:
         load_robot(path, task_axes="x")
     assert type(info.value) is error
     assert isinstance(info.value, ValueError)
@@ -86,7 +86,7 @@ def test_bad_urdf_through_robot_file(file: str, error: type, tmp_path: Path) -> 
     robot_file.write_text(
         f"urdf: {BAD / file}\ngravity: [0, 0, -9.81]\ntask: {{frame: link1, axes: x}}\n"
     )
-    with pytest.raises(error) as info:
+    with pytest.raises(error, match=re.escape(file)) as info:
         load_robot(robot_file)
     assert file in str(info.value)
 
@@ -182,7 +182,9 @@ GENERATED = [
 def test_generated_bad_urdf(stem: str, change: dict, error: type, tmp_path: Path) -> None:
     path = tmp_path / f"{stem}.urdf"
     path.write_text(ARM.format(**(GOOD | change)))
-    with pytest.raises(error) as info:
+    named = "prismatic" if error is UnsupportedJointError else re.escape(path.name)
+    with pytest.raises(error, match=named) as info:
+
         load_robot(path, task_axes="x", task_frame="tool")
     if error is not UnsupportedJointError:  # that one names the joint rather than the file
         assert path.name in str(info.value)
@@ -224,7 +226,7 @@ def test_empty_file(tmp_path: Path) -> None:
 
 
 def test_unknown_task_frame_lists_frames() -> None:
-    with pytest.raises(UnknownFrameError) as info:
+    with pytest.raises(UnknownFrameError, match="no_such_frame") as info:
         load_robot(PLANAR, task_frame="no_such_frame")
     message = str(info.value)
     assert "no_such_frame" in message
@@ -243,7 +245,7 @@ def test_task_frame_not_moved_by_every_joint() -> None:
     ("robot", "axes"), [(SPATIAL, "xy"), (SPATIAL, "x"), (PLANAR, "xyz"), (PLANAR, "z")]
 )
 def test_dof_differs_from_task_dimension(robot: Path, axes: str) -> None:
-    with pytest.raises(TaskDimensionError) as info:
+    with pytest.raises(TaskDimensionError, match=re.escape(robot.stem + ".urdf")) as info:
         load_robot(robot, task_axes=axes)
     message = str(info.value)
     assert robot.stem + ".urdf" in message
@@ -252,7 +254,7 @@ def test_dof_differs_from_task_dimension(robot: Path, axes: str) -> None:
 
 @pytest.mark.parametrize("axes", ["xx", "zy", "", "xw", "xyzx", "XY", " x"])
 def test_bad_task_axes_override(axes: str) -> None:
-    with pytest.raises(RobotModelError) as info:
+    with pytest.raises(RobotModelError, match=re.escape(repr(axes))) as info:
         load_robot(PLANAR, task_axes=axes)
     assert not isinstance(info.value, TaskDimensionError)
     assert repr(axes) in str(info.value)
@@ -264,26 +266,26 @@ def test_bad_task_axes_in_robot_file(axes: str, tmp_path: Path) -> None:
     robot_file.write_text(
         f"urdf: {ROBOTS_DIR / 'planar_2dof.urdf'}\ntask: {{frame: tool, axes: {axes}}}\n"
     )
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=r"bad_axes\.yaml") as info:
         load_robot(robot_file)
     assert "bad_axes.yaml" in str(info.value)
     assert isinstance(info.value, ValueError)
 
 
 def test_lock_unknown_joint_lists_joints() -> None:
-    with pytest.raises(UnknownJointError) as info:
+    with pytest.raises(UnknownJointError, match="no_such_joint") as info:
         load_robot(SPATIAL, lock={"no_such_joint": 0.1})
     message = str(info.value)
     assert "no_such_joint" in message
     for joint in ("joint1", "joint2", "joint3"):
         assert joint in message
     assert "universe" not in message
-    with pytest.raises(UnknownJointError):
+    with pytest.raises(UnknownJointError, match="cannot lock joint 'universe'"):
         load_robot(SPATIAL, lock=["universe"])
 
 
 def test_unknown_example_robot_data_name() -> None:
-    with pytest.raises(UrdfNotFoundError) as info:
+    with pytest.raises(UrdfNotFoundError, match="no_such_robot_zz") as info:
         load_robot("no_such_robot_zz", search_dirs=(ROBOTS_DIR,))
     message = str(info.value)
     assert "no_such_robot_zz" in message

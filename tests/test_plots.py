@@ -163,7 +163,7 @@ def test_formats_and_dpi(tmp_path, faulted):
 
 
 def test_figure_format_config_key_is_validated():
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigError, match=r"output\.figure_format") as info:
         load_experiment("paper_planar2dof_tuned", ["output.figure_format=[png, jpg]"])
     assert "output.figure_format" in str(info.value) and "svg" in str(info.value)
     config = load_experiment("paper_planar2dof_tuned", ["output.figure_format=[svg]",

@@ -1,7 +1,9 @@
+
 """A recorded hand trajectory (CSV of t and p only) drives a run like its analytic original."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +81,7 @@ def test_a_faulty_recording_lists_every_problem_with_its_line(tmp_path: Path):
     from safesync.exceptions import InputError
 
     csv, _ = _faulty_recording(tmp_path)
-    with pytest.raises(InputError) as info:
+    with pytest.raises(InputError, match="5 problems in the recording") as info:
         assemble(load_experiment(_config(tmp_path, csv, {"max_gap_s": 0.1})))
     text = str(info.value)
     assert "5 problems in the recording" in text
@@ -181,7 +183,9 @@ def test_channel_source_recorded_needs_a_recording_and_no_sensor_rate(tmp_path: 
 
     from safesync.exceptions import ConfigError
 
-    with pytest.raises(ConfigError) as info:
+    named = "--set channel.source=recorded: recorded sends the rows"
+    with pytest.raises(ConfigError, match=re.escape(named)) as info:
+
         load_experiment(ROOT / "configs/paper_planar2dof_tuned.yaml", ["channel.source=recorded"])
     assert "--set channel.source=recorded: recorded sends the rows" in str(
         info.value

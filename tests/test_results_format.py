@@ -211,7 +211,9 @@ def test_a_damaged_run_folder_is_a_typed_error_or_falls_back_to_a_good_series_fi
     np.testing.assert_array_equal(run.vector("q"), np.load(outcome.folder / "timeseries.npz")["q"])
     (folder / "timeseries.csv").write_text("t,q.joint1\n0,1,2,3\n")
     (folder / "timeseries.npz").write_bytes(b"PK\x03\x04 cut")
-    with pytest.raises(safesync.exceptions.InputError) as info:
+    named = "no series file could be read"
+    with pytest.raises(safesync.exceptions.InputError, match=named) as info:
+
         load_run(folder)
     text = str(info.value)
     assert "no series file could be read" in text

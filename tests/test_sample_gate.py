@@ -329,9 +329,9 @@ def test_infinite_max_age_disables_the_age_check_and_bad_times_raise():
     gate = SampleGate(2, 0.1, max_age_s=math.inf)
     gate.receive([truth(0.0)])
     assert not gate.age_exceeded(gate.reference(1e6))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="t must be a finite real number"):
         gate.reference(math.nan)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="after_time_s must be a finite real number"):
         gate.clear(math.inf)
 
 

@@ -67,11 +67,17 @@ def test_guard_never_emits_non_finite_values():
 
 
 @pytest.mark.parametrize(
-    ("limits", "rate", "period"),
-    [([1.0, 0.0], None, DT), ([1.0, np.nan], None, DT), ([1.0], -1.0, DT), ([1.0], 1.0, 0.0)],
+    ("limits", "rate", "period", "named"),
+    [
+        ([1.0, 0.0], None, DT, r"safety\.torque_limits: .* got \[1\.0, 0\.0\]"),
+        ([1.0, np.nan], None, DT, r"safety\.torque_limits: .* got \[1\.0, nan\]"),
+        ([1.0], -1.0, DT, r"safety\.torque_rate_limit: must be > 0 or null, got -1\.0"),
+        ([1.0], 1.0, 0.0, r"control period must be > 0, got 0\.0"),
+    ],
 )
-def test_guard_rejects_bad_settings(limits, rate, period):
-    with pytest.raises(InputError):
+def test_guard_rejects_bad_settings(limits, rate, period, named):
+    with pytest.raises(InputError, match=named):
+
         TorqueGuard(np.array(limits), rate, period)
 
 
@@ -86,7 +92,7 @@ def test_effort_limits_come_from_the_urdf_and_must_exist():
     np.testing.assert_array_equal(
         resolve_torque_limits(SafetySettings(torque_limits=7.0), Model.effortLimit), [7.0, 7.0]
     )
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"safety\.torque_limits: expected 2"):
         resolve_torque_limits(SafetySettings(torque_limits=(1.0, 2.0, 3.0)), Model.effortLimit)
 
 
@@ -202,7 +208,7 @@ def test_assembly_refuses_limits_and_boxes_that_do_not_fit_the_robot(tmp_path):
         with pytest.raises(InputError, match=message):
             build_control_loop(cfg, assemble(cfg))
         folder = tmp_path / "never"
-        with pytest.raises(InputError):
+        with pytest.raises(InputError, match=message):
             run_experiment(cfg, folder, plots=False)
         assert not folder.exists()
 

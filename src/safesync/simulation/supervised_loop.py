@@ -24,7 +24,7 @@ from typing import Protocol
 
 import numpy as np
 
-from safesync.human.channel import HumanMessage
+from safesync.human.messages import HumanMessage
 from safesync.safety.supervisor import Mode, SafetySupervisor
 from safesync.simulation.control_loops import (
     ControlLoop,
