@@ -35,23 +35,12 @@ from safesync.human import HumanSample, LissajousTrajectory
 from safesync.model import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANAR = ROOT / "robots" / "planar_2dof.yaml"
-SPATIAL = ROOT / "robots" / "spatial_3dof.yaml"
 OTHER_VALUES = ROOT / "tests" / "data" / "model" / "planar_2dof_other_values.yaml"
 
 HYP = settings(max_examples=80, deadline=None, derandomize=True)
 DT = 0.01
 EXACT = InverseSettings(method="exact")
 
-
-@pytest.fixture(scope="module")
-def planar():
-    return load_robot(PLANAR)
-
-
-@pytest.fixture(scope="module")
-def spatial():
-    return load_robot(SPATIAL)
 
 
 @pytest.fixture(scope="module")

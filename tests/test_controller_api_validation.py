@@ -33,21 +33,15 @@ from safesync.exceptions import (
 from safesync.experiment.config import load_experiment
 from safesync.human import HumanSample
 from safesync.human.channel import ChannelSettings
-from safesync.model import load_robot
 from safesync.safety.supervisor import SafetySettings
 from safesync.simulation.closed_loop import SimulationSettings
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANAR = ROOT / "robots" / "planar_2dof.yaml"
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
 DT = 0.01
 Q = np.array([0.4, 1.1])
 QDOT = np.array([0.3, -0.5])
 
-
-@pytest.fixture(scope="module")
-def planar():
-    return load_robot(PLANAR)
 
 
 def gains(**change):

@@ -31,15 +31,6 @@ OTHER_VALUES = ROOT / "tests" / "data" / "model" / "planar_2dof_other_values.yam
 ELLIPSE = ROOT / "configs" / "planar_2dof_ellipse.yaml"
 
 
-@pytest.fixture(scope="module")
-def planar():
-    return load_robot(PLANAR)
-
-
-@pytest.fixture(scope="module")
-def spatial():
-    return load_robot(SPATIAL)
-
 
 def test_identity_perturbation_gives_the_true_parameters(spatial):
     nominal = perturbed_nominal(spatial, PerturbationSpec(), seed=0)
