@@ -326,11 +326,10 @@ def test_zero_tolerance_fails(capsys, monkeypatch):
 # The library functions behind the command
 
 
-def test_sample_states_shapes_and_limits():
-    from safesync.model import load_robot
-
-    robot = load_robot(SPATIAL)
+def test_sample_states_shapes_and_limits(spatial):
+    robot = spatial
     states = identities.sample_states(robot, 100, 5)
+
     assert states.q.shape == (100, 3)
     assert states.v.shape == states.vr.shape == states.ar.shape == (100, 3)
     model = robot.plant.model
