@@ -69,15 +69,15 @@ def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
     jsonschema.validate(yaml.safe_load(path.read_text()), json.loads(SCHEMA_FILE.read_text()))
 
 
-@pytest.mark.parametrize("override", [
-    "controller.k_r=-1",            # bound
-    "delay.T=[1]",                  # type
-    "simulation.integrator=euler",  # option
-    "output.figure_format=[gif]",   # option in a list
-    "icl.N=0",                      # integer bound
-    "safety.nonsense=1",            # unknown key in an optional section
+@pytest.mark.parametrize(("override", "schema_says"), [
+    ("controller.k_r=-1", r"^-1 is less than or equal to the minimum of 0"),  # bound
+    ("delay.T=[1]", r"^\[1\] is not of type 'number'"),  # type
+    ("simulation.integrator=euler", r"^'euler' is not one of"),  # option
+    ("output.figure_format=[gif]", r"^'gif' is not one of"),  # option in a list
+    ("icl.N=0", r"^0 is less than the minimum of 1"),  # integer bound
+    ("safety.nonsense=1", r"'nonsense' was unexpected"),  # unknown key in an optional section
 ])
-def test_json_schema_refuses_what_the_loader_refuses(override):
+def test_json_schema_refuses_what_the_loader_refuses(override, schema_says):
     """The loader (independently) refuses each edit; the JSON Schema must refuse it too."""
     base = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
     with pytest.raises(ConfigError, match=re.escape(f"--set {override}: ")):
@@ -89,5 +89,6 @@ def test_json_schema_refuses_what_the_loader_refuses(override):
     for part in parents:
         node = node.setdefault(part, {})
     node[last] = yaml.safe_load(value)
-    with pytest.raises(jsonschema.ValidationError, match=re.escape(f"'{last}'")):
+    with pytest.raises(jsonschema.ValidationError, match=schema_says):
+
         jsonschema.validate(data, config_schema.json_schema())
