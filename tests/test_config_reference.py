@@ -15,8 +15,8 @@ import yaml
 
 from safesync.cli import app
 from safesync.exceptions import ConfigError
-from safesync.experiment import config_schema
-from safesync.experiment.config import load_experiment
+from safesync.settings import load_experiment
+from safesync.settings import schema as config_schema
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT / "docs" / "config_reference.md"
@@ -74,8 +74,11 @@ def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
     ("delay.T=[1]", r"^\[1\] is not of type 'number'"),  # type
     ("simulation.integrator=euler", r"^'euler' is not one of"),  # option
     ("output.figure_format=[gif]", r"^'gif' is not one of"),  # option in a list
-    ("icl.N=0", r"^0 is less than the minimum of 1"),  # integer bound
+    ("icl.stack_size=0", r"^0 is less than the minimum of 1"),  # integer bound
     ("safety.nonsense=1", r"'nonsense' was unexpected"),  # unknown key in an optional section
+    ("name=a/b", r"^'a/b' does not match"),  # not a folder name (issue 16)
+    ("name=" + "x" * 300, r"^'x{300}' is too long"),  # longer than the loader's 200 bytes
+    ("sweep.grid={delay.T: []}", r"^\[\] should be non-empty"),  # an empty grid list (issue 16)
 ])
 def test_json_schema_refuses_what_the_loader_refuses(override, schema_says):
     """The loader (independently) refuses each edit; the JSON Schema must refuse it too."""
@@ -83,7 +86,7 @@ def test_json_schema_refuses_what_the_loader_refuses(override, schema_says):
     with pytest.raises(ConfigError, match=re.escape(f"--set {override}: ")):
         load_experiment(base, [override])
     data = yaml.safe_load(base.read_text())
-    key, value = override.split("=")
+    key, value = override.split("=", 1)
     node = data
     *parents, last = key.split(".")
     for part in parents:

@@ -20,10 +20,10 @@ import pytest
 
 from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.exceptions import BarrierViolation
-from safesync.experiment.config import ExperimentConfig, load_experiment
 from safesync.experiment.runner import run_experiment
 from safesync.human.messages import HumanMessage
 from safesync.safety.supervisor import Mode
+from safesync.settings import ExperimentConfig, load_experiment
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop, LoopStep
 from safesync.simulation.supervised_loop import SupervisedLoop

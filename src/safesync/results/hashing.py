@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import json
 
-from safesync.experiment.config import ExperimentConfig
 from safesync.results.config_files import (
     ROBOT_KEYS,
     config_files,
@@ -27,6 +26,7 @@ from safesync.results.config_files import (
     robot_file_data,
     set_entry,
 )
+from safesync.settings import ExperimentConfig
 
 #: Hex digits of the key (64 bits: a collision needs ~4e9 runs in one folder).
 KEY_LENGTH = 16
