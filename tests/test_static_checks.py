@@ -43,7 +43,10 @@ PENDING_REWRITE = {
     "src/safesync/safety/supervisor.py": 1,
     "src/safesync/settings/engine.py": 1,
     "src/safesync/settings/sweep_section.py": 3,
+    # SweepPoint's field `index` overrides tuple.index (kept: the sweep merge reads it widely)
+    "src/safesync/sweep/points.py": 1,
 }
+
 
 
 

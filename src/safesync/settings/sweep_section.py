@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
+from safesync.settings import sweep_rules
 from safesync.settings.engine import (
     INVALID,
     Checker,
@@ -28,7 +29,7 @@ from safesync.settings.engine import (
     ok,
     suggestion,
 )
-from safesync.settings.rules import FINITE, IntegerRule, format_number
+from safesync.settings.rules import FINITE, IntegerRule
 from safesync.settings.yaml_source import KeyPath
 
 ANY = Number(FINITE)
@@ -183,6 +184,10 @@ class _GridValues(Checker):
             if spec is INVALID:
                 return INVALID
             start, stop, num = spec.start, spec.stop, spec.num
+            problem = sweep_rules.linspace_problem(start, stop, num)  # before a value is made
+            if problem is not None:
+                ctx.report(path, problem)
+                return INVALID
             if num == 1:
                 return (start,)
             return tuple(start + (stop - start) * i / (num - 1) for i in range(num))
@@ -193,7 +198,10 @@ class _GridValues(Checker):
                 f"{describe(value)}",
             )
             return INVALID
-        return tuple(value)
+        problems = sweep_rules.grid_values_problems(value)
+        for problem in problems:
+            ctx.report(path, problem)
+        return INVALID if problems else tuple(value)
 
     def dump(self, value: Any) -> Any:
         return [list(v) if isinstance(v, tuple) else v for v in value]
@@ -237,15 +245,11 @@ class _Distribution(Checker):
         distribution = Section(SweepDistribution).check(value, ctx, path)
         if distribution is INVALID:
             return INVALID
-        low, high = distribution.low, distribution.high
-        if not high > low:
-            ctx.report(
-                path,
-                f"high must be > low, got low {format_number(low)}, high {format_number(high)}",
-            )
-            return INVALID
-        if distribution.log and not low > 0:
-            ctx.report(path, f"a log-uniform range needs low > 0, got {format_number(low)}")
+        problem = sweep_rules.distribution_problem(
+            distribution.low, distribution.high, distribution.log
+        )
+        if problem is not None:
+            ctx.report(path, problem)
             return INVALID
         return distribution
 
@@ -301,6 +305,12 @@ def _check_sweep(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> Non
         if seeds is not None and "seed" in (*grid, *random):
             ctx.report((*path, "seeds"), "cannot be used when 'seed' itself is swept")
             values["seeds"] = INVALID
+    if ok(grid, random, samples, seeds):  # before any point is made (10^9 used to hang)
+        lengths = {key: len(grid_values) for key, grid_values in grid.items()}
+        problem = sweep_rules.count_problem(lengths, samples if random else None, seeds)
+        if problem is not None:
+            ctx.report(path, problem)
+            values["grid"] = INVALID
 
 
 SweepConfig.SECTION_CHECKS = (_check_sweep,)
