@@ -43,8 +43,8 @@ PENDING_REWRITE = {
     "src/safesync/safety/supervisor.py": 1,
     "src/safesync/settings/engine.py": 1,
     "src/safesync/settings/sweep_section.py": 3,
-    # SweepPoint's field `index` overrides tuple.index (kept: the sweep merge reads it widely)
-    "src/safesync/sweep/points.py": 1,
+    # two NamedTuples with a field `index`, which overrides tuple.index (the sweep reads it)
+    "src/safesync/sweep/points.py": 2,
 }
 
 
