@@ -1,3 +1,4 @@
+
 """The config reference and the JSON Schema are generated from the loader's schema and cannot
 drift: the committed files equal the generated text, every key is documented, and the JSON Schema
 agrees with the loader on the shipped configs and on bad ones."""
@@ -5,6 +6,7 @@ agrees with the loader on the shipped configs and on bad ones."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import jsonschema
@@ -67,21 +69,21 @@ def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
     jsonschema.validate(yaml.safe_load(path.read_text()), json.loads(SCHEMA_FILE.read_text()))
 
 
-@pytest.mark.parametrize("override", [
-    "controller.k_r=-1",            # bound
-    "delay.T=[1]",                  # type
-    "simulation.integrator=euler",  # option
-    "output.figure_format=[gif]",   # option in a list
-    "icl.stack_size=0",             # integer bound
-    "safety.nonsense=1",            # unknown key in an optional section
-    "name=a/b",                     # not a folder name (issue 16)
-    "name=" + "x" * 300,            # longer than the loader's 200 bytes (issue 16)
-    "sweep.grid={delay.T: []}",     # an empty grid list (issue 16)
+@pytest.mark.parametrize(("override", "schema_says"), [
+    ("controller.k_r=-1", r"^-1 is less than or equal to the minimum of 0"),  # bound
+    ("delay.T=[1]", r"^\[1\] is not of type 'number'"),  # type
+    ("simulation.integrator=euler", r"^'euler' is not one of"),  # option
+    ("output.figure_format=[gif]", r"^'gif' is not one of"),  # option in a list
+    ("icl.stack_size=0", r"^0 is less than the minimum of 1"),  # integer bound
+    ("safety.nonsense=1", r"'nonsense' was unexpected"),  # unknown key in an optional section
+    ("name=a/b", r"^'a/b' does not match"),  # not a folder name (issue 16)
+    ("name=" + "x" * 300, r"^'x{300}' is too long"),  # longer than the loader's 200 bytes
+    ("sweep.grid={delay.T: []}", r"^\[\] should be non-empty"),  # an empty grid list (issue 16)
 ])
-def test_json_schema_refuses_what_the_loader_refuses(override):
+def test_json_schema_refuses_what_the_loader_refuses(override, schema_says):
     """The loader (independently) refuses each edit; the JSON Schema must refuse it too."""
     base = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match=re.escape(f"--set {override}: ")):
         load_experiment(base, [override])
     data = yaml.safe_load(base.read_text())
     key, value = override.split("=", 1)
@@ -90,5 +92,6 @@ def test_json_schema_refuses_what_the_loader_refuses(override):
     for part in parents:
         node = node.setdefault(part, {})
     node[last] = yaml.safe_load(value)
-    with pytest.raises(jsonschema.ValidationError):
+    with pytest.raises(jsonschema.ValidationError, match=schema_says):
+
         jsonschema.validate(data, config_schema.json_schema())

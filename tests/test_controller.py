@@ -35,23 +35,12 @@ from safesync.model import load_robot
 from safesync.settings import ControllerConfig, IclConfig, InverseConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANAR = ROOT / "robots" / "planar_2dof.yaml"
-SPATIAL = ROOT / "robots" / "spatial_3dof.yaml"
 OTHER_VALUES = ROOT / "tests" / "data" / "model" / "planar_2dof_other_values.yaml"
 
 HYP = settings(max_examples=80, deadline=None, derandomize=True)
 DT = 0.01
 EXACT = InverseConfig(method="exact")
 
-
-@pytest.fixture(scope="module")
-def planar():
-    return load_robot(PLANAR)
-
-
-@pytest.fixture(scope="module")
-def spatial():
-    return load_robot(SPATIAL)
 
 
 @pytest.fixture(scope="module")
@@ -555,7 +544,7 @@ def test_barrier_violation_when_the_delayed_error_reaches_the_bound(planar, axis
     e = np.zeros(2)
     e[axis] = sign * factor * case["bounds"][axis]
     human = HumanSample(0.0, e, np.zeros(2), np.zeros(2))
-    with pytest.raises(BarrierViolation) as info:
+    with pytest.raises(BarrierViolation, match=f"on axis {axis}") as info:
         controller.step(Measurement(3 * DT, case["q"], case["qdot"], origin, human))
     assert isinstance(info.value, RuntimeFault)
     assert str(axis) in str(info.value)

@@ -24,6 +24,9 @@ HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 RESEND_DELAY_S = 0.01
 """How long after a finalizer swallowed a signal it is sent again [s]."""
+PreviousHandler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
+"""What ``signal.signal`` returns: the handler it replaced (None: one not set from Python)."""
+
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -88,7 +91,7 @@ class InterruptionGuard:
         self.received: int | None = None
         self._deferring = False
         self._pending: int | None = None
-        self._previous: dict[int, object] = {}
+        self._previous: dict[int, PreviousHandler] = {}
         self._previous_hook: Callable[[Any], object] | None = None
 
     def __enter__(self) -> InterruptionGuard:
@@ -100,7 +103,9 @@ class InterruptionGuard:
 
     def __exit__(self, *exc_info: object) -> None:
         for number, handler in self._previous.items():
-            signal.signal(number, handler)  # type: ignore[arg-type]
+            if handler is not None:  # None: a handler not installed from Python, left alone
+                signal.signal(number, handler)
+
         self._previous.clear()
         if self._previous_hook is not None:
             sys.unraisablehook, self._previous_hook = self._previous_hook, None

@@ -29,7 +29,7 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -82,7 +82,7 @@ class RunOutcome(NamedTuple):
     """
 
     folder: Path
-    summary: dict[str, object]
+    summary: dict[str, Any]  # a JSON document: its values' types vary by key
     result: SimulationResult
 
 
@@ -199,8 +199,10 @@ def _run_into(
                 progress,
             )  # fmt: skip
         finally:
-            if hasattr(progress, "close"):  # a progress bar ends with the simulation
-                progress.close()
+            close = getattr(progress, "close", None)
+            if close is not None:  # a progress bar ends with the simulation
+                close()
+
     except KeyboardInterrupt as exc:  # before the loop's own handler took over
         record_setup_interruption(folder, config, guard, getattr(exc, "signal_number", None))
         raise
@@ -354,7 +356,7 @@ def _rewrite_summary(
 def _figure_context(
     config: ExperimentConfig,
     parts: ExperimentParts,
-    summary: dict[str, object],
+    summary: dict[str, Any],
     result: SimulationResult,
 ) -> RunContext:
     """Run name, robot, T, the fault (or first stop), the unreachable reference intervals and
@@ -374,8 +376,9 @@ def _figure_context(
         name=config.name,
         robot=Path(config.robot.file).stem,
         delay_s=config.delay.T,
-        fault_kind=fault.get("kind"),  # type: ignore[union-attr]
-        fault_time_s=fault.get("time_s"),  # type: ignore[union-attr]
+        fault_kind=fault.get("kind"),
+        fault_time_s=fault.get("time_s"),
+
         unreachable=tuple((iv.start_s, iv.end_s) for iv in reach),
         max_age_s=None if config.safety is None else config.safety.max_age_s,
         gaps=() if report is None else report.gaps,

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import NamedTuple
+from typing import NamedTuple, overload
 
 import numpy as np
 
@@ -109,7 +109,12 @@ class RecordingTable(NamedTuple):
     line_numbers: list[int]
     malformed: dict[int, str]
 
+    @overload
+    def columns(self, indices: tuple[int, ...]) -> np.ndarray: ...
+    @overload
+    def columns(self, indices: tuple[int, ...] | None) -> np.ndarray | None: ...
     def columns(self, indices: tuple[int, ...] | None) -> np.ndarray | None:
+
         """The table's columns ``indices`` (a quantity of :attr:`layout`), or None."""
         return None if indices is None else self.table[:, list(indices)]
 

@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 from numba import njit, prange
+from numba.core import config as numba_config
 
 from safesync.compiled import entry_point
 from safesync.control.step_kernel import (
@@ -460,7 +461,9 @@ def run_batched_closed_loop(
     run = _LockstepRun(members, settings, threads)
     total = settings.control_steps
     numba_threads = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    most = vars(numba_config)["NUMBA_NUM_THREADS"]  # set from the environment at import
+    numba.set_num_threads(max(1, min(threads, most)))
+
     try:
         for k in range(total + 1):
             run.control_tick(k)

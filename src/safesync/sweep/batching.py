@@ -29,7 +29,7 @@ import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from safesync.experiment.interruption import InterruptionGuard
 from safesync.results.hashing import canonical_config
@@ -39,6 +39,10 @@ from safesync.settings.variants import VARIANTS
 from safesync.sweep.table import error_facts, run_facts, write_row
 from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_config
 from safesync.version import __version__
+
+if TYPE_CHECKING:
+    pass
+
 
 #: Loop kind of a batched run (the part of the key that says which loop it runs).
 IDEAL_LOOP = "ideal"

@@ -23,12 +23,14 @@ import collections
 import concurrent.futures as cf
 import itertools
 import multiprocessing
+import multiprocessing.process
 import os
 import signal
 import sys
 import time
 import uuid
 from collections.abc import Iterable, Iterator, Sequence
+from typing import Any
 
 from safesync.exceptions import InputError, SweepError, WorkerLost
 from safesync.experiment.interruption import RunInterrupted
@@ -170,7 +172,9 @@ def worker_pool(workers: int, preload: Sequence[str]) -> cf.ProcessPoolExecutor:
     main_file = getattr(main, "__file__", None)
     if main_file and getattr(main, "__spec__", None) is None:  # a script, re-run by each worker
         # resolved as multiprocessing resolves it
-        path = os.path.join(multiprocessing.process.ORIGINAL_DIR or os.getcwd(), main_file)
+        original_dir = vars(multiprocessing.process).get("ORIGINAL_DIR")  # not in typeshed
+        path = os.path.join(original_dir or os.getcwd(), main_file)
+
         if not os.path.isfile(path):
             raise InputError(
                 f"worker processes start by re-running the main script, and {main_file!r} is "
@@ -517,11 +521,14 @@ class DaskEngine(Engine):
             ) from exc
         self._cluster = None
         if scheduler == "local":
+            # distributed annotates dashboard_address as str but documents None as no dashboard
+            no_dashboard: dict[str, Any] = {"dashboard_address": None}
+
             self._cluster = LocalCluster(
                 n_workers=max(1, workers or available_cores()),
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                **no_dashboard,
             )
             self._client = Client(self._cluster)
         else:
@@ -529,7 +536,8 @@ class DaskEngine(Engine):
                 self._client = Client(scheduler, timeout=30)
             except (OSError, TimeoutError) as exc:
                 raise SweepError(f"--scheduler {scheduler}: cannot reach it ({exc})") from exc
-        self.workers = max(1, sum(self._client.nthreads().values()))
+        threads = self._client.nthreads()  # a dict from a synchronous client
+        self.workers = max(1, sum(threads.values()) if isinstance(threads, dict) else 1)
         self._futures: list = []
         self._remaining = 0
 

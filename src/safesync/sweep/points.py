@@ -47,6 +47,8 @@ class SweepPoint(NamedTuple):
 
     index: int
     values: dict[str, Any]
+
+
     seed: int
     config: ExperimentConfig
     key: str
@@ -226,7 +228,7 @@ def expand(
             [f"... and {len(problems) - 20} more"] if len(problems) > 20 else []
         )
         error = ConfigError("\n".join(shown))
-        error.problems = problems  # type: ignore[attr-defined]  # read by the CLI's listing
+        error.problems = problems
         raise error
     return points
 

@@ -20,12 +20,15 @@ selection): a :class:`~matplotlib.figure.Figure` on a
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from safesync.visualization.frame_caption import FrameCaption
 from safesync.visualization.replay import RunReplay
+
+if TYPE_CHECKING:
+    pass
 
 ARM_COLOR = "#e07b00"
 HUMAN_COLOR = "#2a9d3c"
