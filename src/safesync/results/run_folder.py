@@ -357,18 +357,31 @@ def check_output_location(path: Path, what: str = "run folder") -> None:
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputPathError(f"{what} {path} is a file, not a folder; choose another --out")
-    existing = path
+    check_creatable_below(path, path, f"{what} {path}")
+
+
+def check_creatable_below(path: Path, start: Path, label: str) -> None:
+    """Refuses a path whose deepest existing folder, from ``start`` upwards, is missing, a file,
+    a broken symbolic link or not writable; the one rule of every output safesync writes.
+
+    Args:
+        path: The output (file or folder) about to be made.
+        start: Where to begin the walk upwards (``path`` for a folder, its parent for a file).
+        label: How the message names the output, e.g. ``"run folder runs/x"``.
+
+    Raises:
+        OutputPathError: Naming ``label`` and the component that stops it.
+    """
+    existing = start
     while not existing.exists():
         if existing.is_symlink():
-            raise OutputPathError(f"{what} {path}: {existing} is a broken symbolic link")
+            raise OutputPathError(f"{label}: {existing} is a broken symbolic link")
         existing = existing.parent
     if not existing.is_dir():
-        raise OutputPathError(
-            f"{what} {path} cannot be created: {existing} is a file, not a folder"
-        )
+        raise OutputPathError(f"{label} cannot be created: {existing} is a file, not a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
         kind = "read-only" if _read_only_filesystem(existing) else "not writable"
-        raise OutputPathError(f"{what} {path} cannot be written: {existing} is {kind}")
+        raise OutputPathError(f"{label} cannot be written: {existing} is {kind}")
 
 
 def _read_only_filesystem(path: Path) -> bool:

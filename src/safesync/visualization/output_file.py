@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from safesync.exceptions import OutputPathError, OutputWriteError
-from safesync.results.run_folder import current_umask
+from safesync.results.run_folder import check_creatable_below, current_umask
 
 
 def check_output_file(path: Path, option: str = "--out") -> None:
@@ -37,17 +37,7 @@ def check_output_file(path: Path, option: str = "--out") -> None:
         raise OutputPathError(
             f"{option} {path} is a folder; give a file name, e.g. {path / 'animation.gif'}"
         )
-    existing = path.parent
-    while not existing.exists():
-        if existing.is_symlink():
-            raise OutputPathError(f"{option} {path}: {existing} is a broken symbolic link")
-        existing = existing.parent
-    if not existing.is_dir():
-        raise OutputPathError(
-            f"{option} {path} cannot be created: {existing} is a file, not a folder"
-        )
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise OutputPathError(f"{option} {path} cannot be written: {existing} is not writable")
+    check_creatable_below(path, path.parent, f"{option} {path}")
 
 
 def _describe(error: OSError) -> str:
