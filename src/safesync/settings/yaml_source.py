@@ -21,7 +21,7 @@ import re
 from collections.abc import Hashable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import yaml
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
@@ -134,6 +134,21 @@ MAX_YAML_BYTES = 4 * 2**20
 """The largest YAML file read (4 MiB): reading stops there (``/dev/zero`` is refused at once)."""
 
 
+READ_CHUNK_BYTES = 64 * 2**10
+"""Bytes read per call while reading a YAML file [B] (one ``read(MAX_YAML_BYTES + 1)`` would
+allocate its whole 4 MiB buffer up front, even for a file of a few kB)."""
+
+
+def _read_at_most(handle: BinaryIO, limit: int) -> bytes:
+    """The first ``limit`` bytes of ``handle`` (all of it if shorter), read in chunks."""
+    chunks: list[bytes] = []
+    size = 0
+    while size < limit and (chunk := handle.read(min(READ_CHUNK_BYTES, limit - size))):
+        chunks.append(chunk)
+        size += len(chunk)
+    return b"".join(chunks)
+
+
 def load_yaml(path: str | Path) -> YamlDocument:
     """Read and parse a YAML file, keeping line numbers.
 
@@ -154,7 +169,7 @@ def load_yaml(path: str | Path) -> YamlDocument:
             what = "a folder" if file.is_dir() else "not a regular file (a device or a pipe)"
             raise config_error([f"{name}: {what}; expected a YAML file"])
         with file.open("rb") as handle:
-            raw = handle.read(MAX_YAML_BYTES + 1)
+            raw = _read_at_most(handle, MAX_YAML_BYTES + 1)
         if len(raw) > MAX_YAML_BYTES:
             limit = MAX_YAML_BYTES // 2**20
             raise config_error(
