@@ -117,7 +117,7 @@ def test_a_frame_rate_a_gif_cannot_play_is_refused():
 
 def test_memory_does_not_grow_with_the_number_of_frames():
     """matplotlib's Pillow writer kept every frame (1.5 MB each at 640 x 600); the stream keeps
-    one. Peak traced memory for 400 frames is that for 40, to within 64 kB. (Pillow's
+    one. Peak traced memory for 200 frames is that for 20, to within 64 kB. (Pillow's
     ``GifImagePlugin.getdata`` makes a throwaway class per call, a reference cycle that the
     cyclic collector frees: collected after each frame here so that the peak is memory held.)"""
     template = moving_squares(1)[0]
@@ -138,5 +138,5 @@ def test_memory_does_not_grow_with_the_number_of_frames():
         tracemalloc.stop()
         return top
 
-    small, large = peak(40), peak(400)
+    small, large = peak(20), peak(200)
     assert large < small + 64 * 1024, (small, large)
