@@ -310,9 +310,8 @@ def kept_recording_rows(
     from safesync.human.recorded_window import WINDOW_MARGIN_ROWS, window_margin_s
 
     period = extent.sample_period_s
-    if period is None:
-        return extent.rows
-    assert extent.first_s is not None and extent.last_s is not None  # a period needs both
+    if period is None or extent.first_s is None or extent.last_s is None:
+        return extent.rows  # (a period is known only with both ends)
     margin = window_margin_s(lam, period)
     low, high = max(start_s - margin, extent.first_s), min(end_s + margin, extent.last_s)
     inside = 0 if high < low else math.floor((high - low) / period) + 1

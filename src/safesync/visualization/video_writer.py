@@ -14,7 +14,7 @@ import subprocess
 from collections.abc import Callable
 from pathlib import Path
 
-from safesync.exceptions import InputError
+from safesync.exceptions import InputError, OutputWriteError
 from safesync.visualization.output_file import replaced_at_end
 from safesync.visualization.replay import RunReplay
 
@@ -95,10 +95,13 @@ def _write_mp4(renderer, target: Path, frame_rate: float, progress: Progress | N
     ]  # fmt: skip
     total = renderer.replay.frames
     encoder = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    stdin = encoder.stdin
+    if stdin is None:  # stdin=PIPE always gives one; says so to the type checker
+        encoder.kill()
+        raise OutputWriteError(f"{target}: ffmpeg was started without its input pipe")
     try:
-        assert encoder.stdin is not None
         for k in range(total):
-            encoder.stdin.write(renderer.render(k).tobytes())
+            stdin.write(renderer.render(k).tobytes())
             if progress is not None:
                 progress(k + 1, total)
         _, errors = encoder.communicate(timeout=600)  # closes ffmpeg's input, waits for it
