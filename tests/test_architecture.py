@@ -14,7 +14,6 @@ import tomllib
 from pathlib import Path
 
 import grimp
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
@@ -132,9 +131,13 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _strongly_connected({"a": ["b"], "b": []}) == []
 
 
-@pytest.mark.parametrize("edge", sorted(_ignored_edges()))
-def test_each_transitional_exception_is_still_needed(edge):
-    """An exception whose import is gone must leave the list (import-linter would only warn)."""
+def test_each_transitional_exception_is_still_needed():
+    """An exception whose import is gone must leave the list (import-linter would only warn).
+    (None is left since the settings package landed; the check stays for the next one.)"""
     graph = grimp.build_graph("safesync")
-    importer, imported = edge
-    assert graph.direct_import_exists(importer=importer, imported=imported), edge
+    stale = [
+        (importer, imported)
+        for importer, imported in sorted(_ignored_edges())
+        if not graph.direct_import_exists(importer=importer, imported=imported)
+    ]
+    assert stale == [], f"ignored_imports that no longer exist: {stale}"
