@@ -124,7 +124,11 @@ def _planar_figure(replay: RunReplay, chain: np.ndarray) -> MovingFigure:
     ax.set_xlabel(f"{AXIS_NAMES[i]} [m]")
     ax.set_ylabel(f"{AXIS_NAMES[j]} [m]")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
+    # below the axes: drawn once with the static part, the moving artists would cover it inside
+    ax.legend(
+        loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, fontsize=7, framealpha=0.8,
+        markerscale=0.6,
+    )
     caption = FrameCaption(figure, replay)
 
     def update(k: int) -> None:
@@ -194,7 +198,7 @@ def _spatial_figure(replay: RunReplay, chain: np.ndarray) -> MovingFigure:
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.view_init(elev=25, azim=-60)
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
+    ax.legend(loc="upper left", fontsize=7, framealpha=0.8, markerscale=0.6)
     caption = FrameCaption(figure, replay)
 
     def update(k: int) -> None:
