@@ -80,6 +80,18 @@ class UnsupportedJointError(RobotModelError):
     """The model has a joint type the structural regressors do not support."""
 
 
+class MissingExtraError(InputError):
+    """A feature needs an optional extra that is not installed (``pip install 'safesync[X]'``).
+
+    Attributes:
+        extra: The extra's name (``mujoco``).
+    """
+
+    def __init__(self, message: str, extra: str) -> None:
+        super().__init__(message)
+        self.extra = extra
+
+
 class ConfigError(InputError):
     """An experiment or robot YAML file is invalid (names the file, key and line).
 

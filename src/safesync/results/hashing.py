@@ -4,7 +4,8 @@
 (keys sorted, floats as their shortest round-trip repr), first 16 hex digits (64 bits), with:
 
 * the ``output`` and ``sweep`` sections left out (where a run is written and which sweep it
-  belongs to do not change what it computes), and
+  belongs to do not change what it computes), and the ``plant`` section when it is the default
+  (the Pinocchio plant, no effect: runs made before the section existed keep their keys), and
 * every file path replaced by the file's content: the SHA-256 of a URDF's or a recorded
   trajectory's bytes, a robot file's data (with the URDF it names replaced by that URDF's
   digest), so a moved checkout keeps its keys and an edited URDF gets new ones.
@@ -27,6 +28,7 @@ from safesync.results.config_files import (
     set_entry,
 )
 from safesync.settings import ExperimentConfig
+from safesync.settings.plant_section import PlantConfig
 
 #: Hex digits of the key (64 bits: a collision needs ~4e9 runs in one folder).
 KEY_LENGTH = 16
@@ -37,6 +39,8 @@ def canonical_config(config: ExperimentConfig) -> dict:
     data = config.to_dict()
     data.pop("output", None)
     data.pop("sweep", None)
+    if config.plant == PlantConfig():  # the default plant keeps the keys of earlier runs
+        data.pop("plant", None)
     paths = {f.key: f.path for f in config_files(config)}
     for key, entry in ROBOT_KEYS:
         if key not in paths:

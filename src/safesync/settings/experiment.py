@@ -53,6 +53,7 @@ from safesync.settings.human_sections import (
     HumanLissajous,
 )
 from safesync.settings.overrides import apply_overrides
+from safesync.settings.plant_section import PlantConfig
 from safesync.settings.robot_sections import ROBOT, RobotConfig
 from safesync.settings.rules import IntegerRule, format_number
 from safesync.settings.supervision_sections import ChannelConfig, SafetyConfig
@@ -203,8 +204,22 @@ def check_nominal_needed(values: dict, raw: Mapping, ctx: Context, path: KeyPath
         values["controller"] = INVALID
 
 
+def check_plant_integrator(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
+    """The MuJoCo plant integrates with its own ``plant.integrator``: ``simulation.integrator``
+    must stay ``rk4`` (its ``scipy`` integrates the Pinocchio plant)."""
+    plant, simulation = values["plant"], values["simulation"]
+    if ok(plant, simulation) and plant.engine == "mujoco" and simulation.integrator != "rk4":
+        ctx.report(
+            ("simulation", "integrator"),
+            "plant.engine: mujoco integrates with plant.integrator (valid here: rk4; scipy "
+            f"integrates the Pinocchio plant), got {simulation.integrator!r}",
+        )
+        values["simulation"] = INVALID
+
+
 _EXPERIMENT_CHECKS = (
     check_task_dimension,
+    check_plant_integrator,
     check_supervision,
     check_channel_source,
     check_nominal_needed,
@@ -219,6 +234,8 @@ class ExperimentConfig(Validated):
         name: Name of the run (also the default output folder name).
         seed: Random seed, >= 0.
         robot, human, delay, controller, icl, bounds, initial, simulation, output: Sections.
+        plant: The true plant's simulator and its plant-only effects (default: Pinocchio,
+            none).
         channel: The simulated measurement channel, or None (the ideal delay of the paper).
         safety: The safety supervisor settings, or None. With neither ``channel`` nor
             ``safety`` the run uses the ideal delay loop; with either, the supervised loop.
@@ -244,6 +261,7 @@ class ExperimentConfig(Validated):
     bounds: Annotated[BoundsConfig, Section(BoundsConfig)]
     initial: Annotated[InitialConfig, Section(InitialConfig)]
     simulation: Annotated[SimulationConfig, Section(SimulationConfig)]
+    plant: Annotated[PlantConfig, Section(PlantConfig)] = PlantConfig()
     output: Annotated[OutputConfig, Section(OutputConfig)] = OutputConfig()
     channel: Annotated[ChannelConfig | None, Nullable(Section(ChannelConfig))] = None
     safety: Annotated[SafetyConfig | None, Nullable(Section(SafetyConfig))] = None

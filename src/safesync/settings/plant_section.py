@@ -1,0 +1,163 @@
+"""The ``plant:`` section: which simulator is the true plant, and what it adds that the
+controller's regressors do not model.
+
+``plant.engine: pinocchio`` (the default) is the rigid-body model of the URDF the regressors come
+from (:mod:`safesync.model.plant`). ``plant.engine: mujoco`` compiles the same URDF with MuJoCo's
+own parser and integrates it with MuJoCo (:mod:`safesync.model.mujoco_plant`); only then can the
+plant-only effects below be switched on. Each is off by default and each one switched on is
+named in the summary's ``plant_effects``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Annotated, ClassVar, Literal
+
+import numpy as np
+
+from safesync.settings.engine import (
+    INVALID,
+    Choice,
+    Context,
+    Nullable,
+    Number,
+    ScalarOrVector,
+    Section,
+    Validated,
+    Vector,
+    ok,
+)
+from safesync.settings.rules import FINITE, NON_NEGATIVE, POSITIVE
+from safesync.settings.yaml_source import KeyPath
+
+PerJoint = float | tuple[float, ...]
+"""One number for every joint, or one per (unlocked) joint."""
+
+PLANT_ENGINES = ("pinocchio", "mujoco")
+"""The simulators ``plant.engine`` names."""
+MUJOCO_INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
+"""``plant.integrator``: MuJoCo's integrators (``mjINT_*``); the Pinocchio plant has ``rk4``."""
+EFFECT_NAMES = (
+    "joint_damping",
+    "armature",
+    "coulomb_friction",
+    "payload",
+    "mass_scale",
+    "torque_limits",
+    "table",
+)
+"""The plant-only effects, in the order the summary's ``plant_effects`` lists them."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PayloadConfig(Validated):
+    """A point mass carried at the task point (plant only: the controller does not know it).
+
+    Attributes:
+        mass: The payload's mass [kg], >= 0; 0 = no payload.
+        offset: Its position relative to the task point, in the task frame [m].
+    """
+
+    KEY: ClassVar[KeyPath] = ("plant", "payload")
+    mass: Annotated[float, Number(NON_NEGATIVE)] = 0.0
+    offset: Annotated[tuple[float, ...], Vector(Number(FINITE), lengths=(3,))] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TableConfig(Validated):
+    """A horizontal table plane the task point can touch (contacts are on only with it).
+
+    The contact is between the plane z = ``height`` (world frame) and a sphere of ``radius``
+    around the task point; the links have no collision geometry.
+
+    Attributes:
+        height: Height of the table plane z [m] in the world frame.
+        radius: Radius of the task point's contact sphere [m], > 0.
+    """
+
+    KEY: ClassVar[KeyPath] = ("plant", "table")
+    height: Annotated[float, Number(FINITE)]
+    radius: Annotated[float, Number(POSITIVE)] = 0.01
+
+
+def check_plant(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
+    """The effects and MuJoCo's integrators need ``engine: mujoco``."""
+    engine = values["engine"]
+    if not ok(engine) or engine == "mujoco":
+        return
+    integrator = values["integrator"]
+    if ok(integrator) and integrator != "rk4":
+        ctx.report(
+            (*path, "integrator"),
+            f"{integrator!r} is a MuJoCo integrator: it needs plant.engine: mujoco (the "
+            "Pinocchio plant integrates with simulation.integrator, rk4 or scipy; valid here: "
+            "rk4)",
+        )
+        values["integrator"] = INVALID
+    for name in EFFECT_NAMES:
+        if name in raw and ok(values[name]) and effect_is_on(name, values[name]):
+            ctx.report(
+                (*path, name),
+                "is a plant-only effect of the MuJoCo plant: it needs plant.engine: mujoco "
+                f"(valid engines: {', '.join(PLANT_ENGINES)}), got plant.engine {engine!r}",
+            )
+            values[name] = INVALID
+
+
+def effect_is_on(name: str, value: object) -> bool:
+    """Whether the effect ``name`` with this value changes the plant (0, 1 and None do not)."""
+    if value is None:
+        return False
+    if name == "payload":
+        return isinstance(value, PayloadConfig) and value.mass > 0.0
+    if name == "mass_scale":
+        return value != 1.0
+    if name == "table":
+        return True
+    if name == "torque_limits":
+        return True
+    return bool(np.any(np.asarray(value, dtype=float) != 0.0))
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantConfig(Validated):
+    """The true plant: its simulator, its integrator and the effects the controller does not
+    model.
+
+    Attributes:
+        engine: ``"pinocchio"`` (default: the rigid-body model the regressors come from) or
+            ``"mujoco"`` (MuJoCo compiles the same URDF; needs the ``safesync[mujoco]`` extra).
+        integrator: The plant's integrator at ``simulation.plant_rate``: ``"rk4"`` (default),
+            or for ``engine: mujoco`` one of MuJoCo's ``euler``, ``implicit``, ``implicitfast``.
+        joint_damping: Extra viscous damping per joint [N m s/rad], >= 0, added to the robot's
+            own (URDF ``<dynamics damping>`` or ``robot.friction.viscous``).
+        armature: Rotor inertia per joint [kg m^2], >= 0, added to M(q)'s diagonal.
+        coulomb_friction: Extra dry friction per joint [N m], >= 0 (MuJoCo's ``frictionloss``),
+            added to the robot's own (URDF ``<dynamics friction>`` or
+            ``robot.friction.coulomb``, which the MuJoCo plant renders as dry friction too).
+        payload: A point mass at the task point (``mass`` [kg], ``offset`` [m]).
+        mass_scale: Factor on every link's mass and rotational inertia, > 0 (1 = the URDF's).
+        torque_limits: Actuator saturation [N m], > 0, one number or one per joint: the plant
+            applies clip(tau, -limit, limit); None = no saturation in the plant.
+        table: A table plane the task point can touch (``height``, ``radius`` [m]); None = no
+            table and no contacts.
+    """
+
+    KEY: ClassVar[KeyPath] = ("plant",)
+    SECTION_CHECKS = (check_plant,)
+    engine: Annotated[Literal["pinocchio", "mujoco"], Choice(PLANT_ENGINES)] = "pinocchio"
+    integrator: Annotated[str, Choice(MUJOCO_INTEGRATORS)] = "rk4"
+    joint_damping: Annotated[PerJoint, ScalarOrVector(Number(NON_NEGATIVE))] = 0.0
+    armature: Annotated[PerJoint, ScalarOrVector(Number(NON_NEGATIVE))] = 0.0
+    coulomb_friction: Annotated[PerJoint, ScalarOrVector(Number(NON_NEGATIVE))] = 0.0
+    payload: Annotated[PayloadConfig, Section(PayloadConfig)] = PayloadConfig()
+    mass_scale: Annotated[float, Number(POSITIVE)] = 1.0
+    torque_limits: Annotated[PerJoint | None, Nullable(ScalarOrVector(Number(POSITIVE)))] = None
+    table: Annotated[TableConfig | None, Nullable(Section(TableConfig))] = None
+
+    @property
+    def effects(self) -> tuple[str, ...]:
+        """The plant-only effects switched on, in :data:`EFFECT_NAMES` order (the summary's
+        ``plant_effects``)."""
+        return tuple(name for name in EFFECT_NAMES if effect_is_on(name, getattr(self, name)))
