@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from safesync.assembly.initial_estimates import resolve_initial_vector
+from safesync.assembly.true_plant import build_plant_hold
 from safesync.control.gain_design import DesignedGains, design_gains, path_samples
 from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import (
@@ -60,7 +61,7 @@ from safesync.simulation.control_loops import (
     prediction_series,
 )
 from safesync.simulation.initial_conditions import solve_initial_configuration
-from safesync.simulation.integrators import PlantState
+from safesync.simulation.integrators import MujocoHold, PlantState
 from safesync.simulation.reference_ik import follow_reference
 from safesync.simulation.supervised_loop import SupervisedLoop, supervisor_series
 
@@ -346,8 +347,9 @@ class ExperimentParts(NamedTuple):
     """Every object of a run.
 
     ``config`` is the resolved config (designed gains and initial estimates as numbers: what
-    ``config.resolved.yaml`` records), ``nominal`` the nominal model and ``designed_gains`` what
-    the gain design chose (None without ``auto`` gains).
+    ``config.resolved.yaml`` records), ``nominal`` the nominal model, ``designed_gains`` what
+    the gain design chose (None without ``auto`` gains) and ``plant_hold`` the MuJoCo plant's
+    integration (None: the Pinocchio plant, ``robot.plant``).
     """
 
     robot: RobotModel
@@ -359,6 +361,7 @@ class ExperimentParts(NamedTuple):
     config: ExperimentConfig | None = None
     nominal: NominalModel | None = None
     designed_gains: DesignedGains | None = None
+    plant_hold: MujocoHold | None = None
 
 
 def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
@@ -406,6 +409,7 @@ def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) ->
         config=resolved,
         nominal=nominal,
         designed_gains=designed,
+        plant_hold=build_plant_hold(resolved, robot),
     )
 
 

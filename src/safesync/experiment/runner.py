@@ -39,6 +39,7 @@ from safesync.assembly.assembly import (
     build_control_loop,
     build_experiment_robot,
 )
+from safesync.assembly.true_plant import plant_identity
 from safesync.exceptions import OutputWriteError
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
 from safesync.preflight.preflight import unreachable_intervals
@@ -196,7 +197,7 @@ def _run_into(
         try:
             result = run_closed_loop(
                 parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation,
-                progress,
+                progress, parts.plant_hold,
             )  # fmt: skip
         finally:
             close = getattr(progress, "close", None)
@@ -265,7 +266,10 @@ def finish_run(
     log.info("%s: writing the summary and the series to %s", config.name, folder.path)
     with guard.deferred():
         summary = _summarize(config, parts, loop, result)
-        summary["provenance"] = provenance(config_digest(config), started_utc)
+        engine = plant_identity(config.plant)
+        summary["provenance"] = provenance(config_digest(config), started_utc) | {
+            key: engine[key] for key in ("plant_engine", "plant_engine_version")
+        }
         interrupted = result.fault is not None and result.fault.kind == "interrupted"
         summary["interruption"] = (
             interruption_record(guard.received, "simulation") if interrupted else None
@@ -301,6 +305,7 @@ def _summarize(
     summary["name"] = config.name
     summary["robot"] = robot.loaded.urdf_path
     summary["task_axes"] = robot.task_axes
+    summary.update(plant_identity(config.plant))
     if parts.designed_gains is not None:
         summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
     report = getattr(parts.human, "repair_report", None)

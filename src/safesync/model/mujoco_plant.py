@@ -179,7 +179,8 @@ class MujocoPlant:
         self._add_task_point(spec, loaded, description, settings)
         spec.option.gravity = np.array(description.gravity, dtype=float)
         spec.option.timestep = float(step_s)
-        spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{settings.integrator.upper()}")
+        integrator = f"mjINT_{settings.integrator.upper()}"
+        spec.option.integrator = getattr(mujoco.mjtIntegrator, integrator)
         disabled = mujoco.mjtDisableBit.mjDSBL_LIMIT
         if settings.table is None:
             disabled |= mujoco.mjtDisableBit.mjDSBL_CONTACT

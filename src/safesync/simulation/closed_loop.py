@@ -251,16 +251,20 @@ def run_closed_loop(
     initial_state: PlantState,
     settings: SimulationSettings,
     progress: Callable[[int, int], None] | None = None,
+    plant_hold: Callable[[PlantState, np.ndarray], PlantState] | None = None,
 ) -> SimulationResult:
     """Runs plant and control loop on the integer tick time base.
 
     Args:
-        plant: The true plant.
+        plant: The true plant (with ``plant_hold``: its kinematics, which measure p(q)).
         loop: What computes the torque at each control tick.
         human: The true (undelayed) human trajectory, used only to log e_p = p_h(t) - p(t).
         initial_state: q(0), qdot(0).
         settings: Time base and integrator.
         progress: Optional callback(step, total) called every control step.
+        plant_hold: What advances the plant one control period with the torque held, in place
+            of ``settings.integrator`` on ``plant`` (the MuJoCo plant's
+            :class:`~safesync.simulation.integrators.MujocoHold`).
 
     Returns:
         The result; faults (barrier violation, non-finite state), Ctrl-C and unexpected errors
@@ -277,7 +281,9 @@ def run_closed_loop(
     fault: FaultRecord | None = None
     start = time.perf_counter()
     euclidean = plant.model.nq == plant.model.nv
-    hold = Rk4Hold(plant, h, per_control) if settings.integrator == "rk4" and euclidean else None
+    hold = plant_hold
+    if hold is None and settings.integrator == "rk4" and euclidean:
+        hold = Rk4Hold(plant, h, per_control)
     t = 0.0
     arrays = recorder.arrays
     base = BaseRecord(*(arrays[name] for name in BASE_SERIES))

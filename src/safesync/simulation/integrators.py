@@ -7,13 +7,15 @@ Two integrators:
   arithmetic between them is one compiled call per stage, on work arrays allocated once per
   run. Continuous joints (nq != nv) are handled by taking the stage configurations with
   ``pinocchio.integrate``.
+* :class:`MujocoHold` — the MuJoCo plant (``plant.engine: mujoco``) stepped by MuJoCo itself
+  (``mj_step``, ``plant.integrator`` at the plant step) for one control period.
 * :func:`scipy_hold` — tolerance-controlled ``scipy.integrate.solve_ivp`` (DOP853) over the
   period, for accuracy checks of the fixed-step run.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -24,6 +26,9 @@ from safesync.compiled import entry_point
 from safesync.exceptions import InputError
 from safesync.model.plant import RigidBodyPlant
 from safesync.simulation.record_batches import borrowed_row
+
+if TYPE_CHECKING:
+    from safesync.model.mujoco_plant import MujocoPlant
 
 
 class PlantState(NamedTuple):
@@ -160,6 +165,32 @@ class Rk4Hold:
             advance(2, aba(model, data, qs, vs, taus), work, h, smoothing)
             advance(3, aba(model, data, qs, vs, taus), work, h, smoothing)
         return PlantState(work[_Q].copy(), work[_V].copy())
+
+
+class MujocoHold:
+    """Integrates one control period of ``steps`` MuJoCo steps with a held torque.
+
+    MuJoCo's integrator (``plant.integrator``) at its timestep (the plant step h); the torque
+    goes in as ``qfrc_applied`` after the plant's torque limits (``plant.torque_limits``).
+
+    Args:
+        plant: The MuJoCo plant (:class:`~safesync.model.mujoco_plant.MujocoPlant`).
+        steps: Plant steps per control period.
+    """
+
+    def __init__(self, plant: MujocoPlant, steps: int) -> None:
+        self.plant = plant
+        self.steps = int(steps)
+
+    def __call__(self, state: PlantState, torque: np.ndarray) -> PlantState:
+        """The state one control period later (new arrays).
+
+        Args:
+            state: State at the start of the period.
+            torque: Held joint torque [N m] (commanded; the plant applies it limited).
+        """
+        q, v = self.plant.step(state.q, state.v, torque, self.steps)
+        return PlantState(q, v)
 
 
 @njit(cache=True)

@@ -1,0 +1,42 @@
+"""The true plant a run integrates, from ``plant:``: Pinocchio (the default, integrated by
+``simulation.integrator``) or MuJoCo (:class:`~safesync.model.mujoco_plant.MujocoPlant`,
+integrated by :class:`~safesync.simulation.integrators.MujocoHold`), and how the summary and
+the provenance name it (``plant_engine``, ``plant_engine_version``, ``plant_effects``)."""
+
+from __future__ import annotations
+
+import pinocchio as pin
+
+from safesync.model.mujoco_plant import MujocoPlant, mujoco_version
+from safesync.model.robot_model import RobotModel
+from safesync.settings import ExperimentConfig
+from safesync.settings.plant_section import PlantConfig
+from safesync.simulation.integrators import MujocoHold
+
+
+def build_mujoco_plant(config: ExperimentConfig, robot: RobotModel) -> MujocoPlant:
+    """MuJoCo's model of the run's robot with the config's ``plant:`` effects and plant step.
+
+    Raises:
+        MissingExtraError: MuJoCo is not installed.
+    """
+    return MujocoPlant(robot.loaded, robot.description, config.plant, config.simulation.plant_dt)
+
+
+def build_plant_hold(config: ExperimentConfig, robot: RobotModel) -> MujocoHold | None:
+    """What advances the plant one control period: MuJoCo's hold for ``plant.engine:
+    mujoco``, None for Pinocchio (the closed loop then integrates ``robot.plant`` itself)."""
+    if config.plant.engine != "mujoco":
+        return None
+    return MujocoHold(build_mujoco_plant(config, robot), config.simulation.substeps)
+
+
+def plant_identity(settings: PlantConfig) -> dict[str, object]:
+    """The summary's (and the provenance's) ``plant_engine`` and ``plant_engine_version``, and
+    the summary's ``plant_effects`` (the plant-only effects switched on, by name)."""
+    version = mujoco_version() if settings.engine == "mujoco" else str(pin.__version__)
+    return {
+        "plant_engine": settings.engine,
+        "plant_engine_version": version,
+        "plant_effects": list(settings.effects),
+    }
