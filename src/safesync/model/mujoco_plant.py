@@ -68,6 +68,41 @@ def mujoco_version() -> str:
     return str(import_mujoco().__version__)
 
 
+def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    """The URDF rotation of roll, pitch, yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])  # fmt: skip
+
+
+def matrix_rpy(rotation: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw [rad] of a rotation matrix (the inverse of :func:`rpy_matrix`, pitch in
+    [-pi/2, pi/2])."""
+    pitch = np.arctan2(-rotation[2, 0], np.hypot(rotation[0, 0], rotation[1, 0]))
+    roll = np.arctan2(rotation[2, 1], rotation[2, 2])
+    yaw = np.arctan2(rotation[1, 0], rotation[0, 0])
+    return np.array([roll, pitch, yaw])
+
+
+def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues' rotation by ``angle`` [rad] about the unit vector ``axis``."""
+    skew = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * skew + (1.0 - np.cos(angle)) * skew @ skew
+
+
+def quaternion_z_to(normal: np.ndarray) -> np.ndarray:
+    """The unit quaternion (w, x, y, z) turning the z axis onto the unit vector ``normal``."""
+    z = np.array([0.0, 0.0, 1.0])
+    cosine = float(z @ normal)
+    if cosine < -1.0 + 1e-12:
+        return np.array([0.0, 1.0, 0.0, 0.0])  # half a turn about x
+    quaternion = np.concatenate([[1.0 + cosine], np.cross(z, normal)])
+    return quaternion / np.linalg.norm(quaternion)
+
+
 def _lock_in_place(joint: ET.Element, angle: float) -> None:
     """Makes a URDF joint ``fixed`` at ``angle`` [rad or m]: the child frame's origin becomes
     origin * Rot(axis, angle) (revolute, continuous) or origin * Trans(axis angle) (prismatic)."""
@@ -84,13 +119,13 @@ def _lock_in_place(joint: ET.Element, angle: float) -> None:
     axis = np.array([float(v) for v in (axis_element.get("xyz", "1 0 0") if axis_element
                                         is not None else "1 0 0").split()])  # fmt: skip
     axis = axis / np.linalg.norm(axis)
-    rotation = pin.rpy.rpyToMatrix(rpy)
+    rotation = rpy_matrix(rpy)
     if kind == "prismatic":
         xyz = xyz + rotation @ (angle * axis)
     else:
-        rotation = rotation @ pin.AngleAxis(angle, axis).matrix()
+        rotation = rotation @ axis_angle_matrix(axis, angle)
     origin.set("xyz", " ".join(repr(float(v)) for v in xyz))
-    origin.set("rpy", " ".join(repr(float(v)) for v in pin.rpy.matrixToRpy(rotation)))
+    origin.set("rpy", " ".join(repr(float(v)) for v in matrix_rpy(rotation)))
 
 
 def mujoco_urdf_text(loaded: LoadedModel, description: RobotDescription) -> str:
@@ -219,10 +254,9 @@ class MujocoPlant:
         if table is not None:
             gravity = np.array(description.gravity, dtype=float)
             normal = -gravity / np.linalg.norm(gravity)
-            quaternion = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), normal)
             spec.worldbody.add_geom(
                 type=_mjgeom("mjGEOM_PLANE"), size=[0.0, 0.0, 1.0], pos=table.height * normal,
-                quat=[quaternion.w, quaternion.x, quaternion.y, quaternion.z],
+                quat=quaternion_z_to(normal),
             )  # fmt: skip
             body.add_geom(type=_mjgeom("mjGEOM_SPHERE"), size=[table.radius, 0.0, 0.0],
                           pos=offset, density=0.0)  # fmt: skip
