@@ -17,7 +17,7 @@ import pinocchio as pin
 import pytest
 
 from safesync.exceptions import ConfigError, InputError, MissingExtraError
-from safesync.experiment.runner import prepare_run
+from safesync.experiment.runner import prepare_run, run_experiment
 from safesync.model import load_robot
 from safesync.model.mujoco_plant import MujocoPlant, import_mujoco
 from safesync.settings import load_experiment
@@ -195,21 +195,25 @@ def test_dry_friction_resists_at_rest_where_smooth_friction_does_not(ur5):
 
 
 def test_table_stops_the_task_point():
-    """The planar arm falling under gravity (gravity -y): with a table at y = -0.5 m the task
-    point stays on it (within MuJoCo's soft-contact penetration), without one it falls through."""
+    """The planar arm falling under gravity (gravity -y) from horizontal: with a table at
+    y = -0.5 m the task point's sphere stops on it and rests there (MuJoCo's contact is soft: the
+    impact at about 4 m/s sinks it 2 cm into the plane for a moment), without one the tool swings
+    through."""
     robot = load_robot("planar_2dof")
     radius = 0.01
     heights = {}
-    for table in (None, TableConfig(height=0.5, radius=radius)):  # normal +y: plane y = -0.5
+    for table in (None, TableConfig(height=-0.5, radius=radius)):  # normal +y: plane y = -0.5
         plant = effect_plant(robot, table=table)
         q, qdot = np.array([0.0, 0.0]), np.zeros(2)
-        lowest = np.inf
+        path = []
         for _ in range(100):  # 1 s in 10 ms periods, no torque
             q, qdot = plant.step(q, qdot, np.zeros(2), 10)
-            lowest = min(lowest, float(plant.task_position(q)[1]))
-        heights[table is None] = lowest
-    assert heights[True] < -1.0  # no table: the tool swings down to y = -(l1 + l2)
-    assert heights[False] > -0.5 + radius - 5e-3
+            path.append(float(plant.task_position(q)[1]))
+        heights[table is None] = (min(path), path[-1])
+    assert heights[True][0] < -1.5  # no table: down to y = -(l1 + l2) = -2 m
+    lowest, final = heights[False]
+    assert -0.5 - 0.03 < lowest
+    assert -0.5 < final < -0.5 + radius + 0.002  # resting on the plane
 
 
 # ----------------------------------------------------------------------------- refusals
@@ -247,3 +251,43 @@ def test_effects_are_named_in_order():
         "coulomb_friction", "payload", "mass_scale"
     )
     assert MUJOCO.effects == ()
+
+
+# ----------------------------------------------------------------------------- runs
+
+
+@pytest.fixture(scope="module")
+def ur5_runs(tmp_path_factory):
+    """The done-when runs of issue 19 (30 s each): the UR5 on the MuJoCo plant friction-free,
+    and with robot.friction.coulomb 0.5 N m per joint (dry frictionloss in the plant, smooth
+    Coulomb columns in the controller), both from robot.nominal's estimates."""
+    nominal = ["robot.nominal.spread=0.1", "initial.zeta_j=nominal", "initial.zeta_y=nominal",
+               "plant.engine=mujoco"]  # fmt: skip
+    runs = {}
+    for name, extra in (("free", []), ("coulomb", ["robot.friction.coulomb=[0.5, 0.5, 0.5]"])):
+        config = load_experiment("ur5_3dof", [*nominal, *extra])
+        folder = tmp_path_factory.mktemp("runs") / name
+        runs[name] = run_experiment(config, folder, overwrite=False, plots=False).summary
+    return runs
+
+
+def test_ur5_with_dry_friction_keeps_its_bounds_and_tracks(ur5_runs):
+    free, coulomb = ur5_runs["free"], ur5_runs["coulomb"]
+    for summary in (free, coulomb):
+        assert summary["completed"] and summary["bounds_respected"]
+        assert max(summary["max_abs_ep_over_km"]) < 1.0
+    assert coulomb["rms_epT_last10s"] < 2.0 * free["rms_epT_last10s"]
+    assert coulomb["rms_epT_last10s"] != free["rms_epT_last10s"]  # the friction did act
+
+
+def test_summary_and_provenance_name_the_engine(ur5_runs):
+    import mujoco
+
+    summary = ur5_runs["free"]
+    assert summary["plant_engine"] == "mujoco"
+    assert summary["plant_engine_version"] == mujoco.__version__
+    assert summary["plant_effects"] == []
+    provenance = summary["provenance"]
+    assert (provenance["plant_engine"], provenance["plant_engine_version"]) == (
+        "mujoco", mujoco.__version__
+    )

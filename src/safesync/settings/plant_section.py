@@ -66,13 +66,15 @@ class PayloadConfig(Validated):
 
 @dataclass(frozen=True, kw_only=True)
 class TableConfig(Validated):
-    """A horizontal table plane the task point can touch (contacts are on only with it).
+    """A table plane the task point can touch (contacts are on only with it).
 
-    The contact is between the plane z = ``height`` (world frame) and a sphere of ``radius``
-    around the task point; the links have no collision geometry.
+    The plane is normal to gravity: {x : n . x = ``height``} with n = -g / |g| (up), so z =
+    height for gravity along -z, y = height for the planar arm's gravity along -y. The contact
+    is between the plane and a sphere of ``radius`` around the task point; the links have no
+    collision geometry.
 
     Attributes:
-        height: Height of the table plane z [m] in the world frame.
+        height: Height of the table plane along n = -g / |g| [m] (world frame).
         radius: Radius of the task point's contact sphere [m], > 0.
     """
 
@@ -127,7 +129,8 @@ class PlantConfig(Validated):
 
     Attributes:
         engine: ``"pinocchio"`` (default: the rigid-body model the regressors come from) or
-            ``"mujoco"`` (MuJoCo compiles the same URDF; needs the ``safesync[mujoco]`` extra).
+            ``"mujoco"`` (MuJoCo compiles the same URDF; needs the optional ``mujoco`` extra:
+            ``pip install 'safesync[mujoco]'``).
         integrator: The plant's integrator at ``simulation.plant_rate``: ``"rk4"`` (default),
             or for ``engine: mujoco`` one of MuJoCo's ``euler``, ``implicit``, ``implicitfast``.
         joint_damping: Extra viscous damping per joint [N m s/rad], >= 0, added to the robot's
