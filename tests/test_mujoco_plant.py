@@ -212,7 +212,7 @@ def test_table_stops_the_task_point():
         heights[table is None] = (min(path), path[-1])
     assert heights[True][0] < -1.5  # no table: down to y = -(l1 + l2) = -2 m
     lowest, final = heights[False]
-    assert -0.5 - 0.03 < lowest
+    assert lowest > -0.5 - 0.03
     assert -0.5 < final < -0.5 + radius + 0.002  # resting on the plane
 
 
