@@ -26,6 +26,7 @@ import numpy as np
 from safesync.assembly.assembly import ExperimentParts, build_controller, start_errors
 from safesync.preflight import failure_prediction
 from safesync.preflight.failure_prediction import DIVERGES, Finding
+from safesync.preflight.plant_findings import plant_findings
 from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
 
 
@@ -161,6 +162,7 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.joint_limit_findings(plant, motion, q0, start_key),
         *failure_prediction.missing_limit_findings(plant, motion),
         *failure_prediction.idle_gains_auto_findings(config),
+        *plant_findings(parts, configurations),
     ]
 
 

@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from safesync.report.plant_robustness import plant_friction_figure, plant_robustness_lines
 from safesync.report.results_table import one, read_table, select, write_table
 from safesync.report.studies import RunStudy, Study, load_studies, run_study_with_sweep
 from safesync.version import __version__
@@ -490,6 +491,7 @@ def page_lines(
         *_section_noisy_prediction(rows),
         *_section_learning(rows, figures_dir / "icl_convergence.png", page_dir),
         *_section_robustness(rows),
+        *plant_robustness_lines(rows, figures_dir / "plant_friction.png", page_dir),
     ]
 
 
@@ -529,5 +531,6 @@ def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> Re
     summary = json.loads((learning_runs["paper"] / "summary.json").read_text())
     zeta_true = np.array(summary["zeta_j_true"], dtype=float)
     written.append(learning_figure(learning_runs, zeta_true, figures_dir / "icl_convergence.png"))
+    written.append(plant_friction_figure(rows, figures_dir / "plant_friction.png"))
     write_text(page, "\n".join(lines))
     return ReportOutcome(page, table, written, rows)

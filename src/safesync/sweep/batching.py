@@ -5,7 +5,8 @@ Runs share a batch when they share the true plant and the time base: the batch k
 ``nominal`` model left out: it is the controller's, not the plant's), the simulation's rates,
 duration and integrator, and the loop kind. The ideal loop alone batches (a ``channel`` or
 ``safety`` section selects the supervised loop, which reacts to the channel tick by tick), and
-only with the fixed-step ``rk4`` integrator; such runs get no key and are made one by one (the
+only with the fixed-step ``rk4`` integrator and the Pinocchio plant (``plant.engine: mujoco`` steps
+MuJoCo run by run); such runs get no key and are made one by one (the
 process pool). A gain grid, a delay grid, seeds, perturbed initial estimates and nominal models,
 controller variants and torque limits all batch.
 
@@ -54,6 +55,8 @@ def batch_key(config: ExperimentConfig) -> str | None:
     See the module docstring for what the key holds.
     """
     if config.supervised or config.simulation.integrator != "rk4":
+        return None
+    if config.plant.engine != "pinocchio":  # the batch integrates Pinocchio's ABA in parallel
         return None
     robot = dict(canonical_config(config)["robot"])
     robot.pop("nominal", None)

@@ -1,0 +1,15 @@
+# The same dry friction as plant_friction_planar.yaml, given as the robot's own friction
+# (robot.friction.coulomb): the MuJoCo plant renders it as frictionloss and the dynamic
+# regressor gets its smooth Coulomb columns f_c tanh(qdot / epsilon).
+title: Dry friction with the regressor's Coulomb columns, planar 2-DoF (MuJoCo plant)
+experiment: ../paper_planar2dof_tuned.yaml
+set:
+  - plant.engine=mujoco
+  - robot.nominal.spread=0.1
+  - initial.zeta_j=nominal
+  - initial.zeta_y=nominal
+  - initial.zeta_y_convention=base
+quick: [simulation.duration=1]
+sweep:
+  grid:
+    robot.friction.coulomb: [[0.5, 0.5], [2.0, 2.0], [4.0, 4.0]]

@@ -1,0 +1,13 @@
+# A point mass at the task point of the MuJoCo plant, unknown to the controller.
+title: A payload the controller does not know, planar 2-DoF (MuJoCo plant)
+experiment: ../paper_planar2dof_tuned.yaml
+set:
+  - plant.engine=mujoco
+  - robot.nominal.spread=0.1
+  - initial.zeta_j=nominal
+  - initial.zeta_y=nominal
+  - initial.zeta_y_convention=base
+quick: [simulation.duration=1]
+sweep:
+  grid:
+    plant.payload.mass: [1.0, 5.0]

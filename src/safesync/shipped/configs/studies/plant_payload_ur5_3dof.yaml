@@ -1,0 +1,12 @@
+# A point mass at the task point of the MuJoCo plant, unknown to the controller.
+title: A payload the controller does not know, UR5 3-DoF (MuJoCo plant)
+experiment: ../ur5_3dof.yaml
+set:
+  - plant.engine=mujoco
+  - robot.nominal.spread=0.1
+  - initial.zeta_j=nominal
+  - initial.zeta_y=nominal
+quick: [simulation.duration=1]
+sweep:
+  grid:
+    plant.payload.mass: [1.0, 5.0]
