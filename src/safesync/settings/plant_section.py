@@ -129,8 +129,8 @@ class PlantConfig(Validated):
 
     Attributes:
         engine: ``"pinocchio"`` (default: the rigid-body model the regressors come from) or
-            ``"mujoco"`` (MuJoCo compiles the same URDF; needs the optional ``mujoco`` extra:
-            ``pip install 'safesync[mujoco]'``).
+            ``"mujoco"`` (MuJoCo compiles the same URDF; needs the package's optional
+            ``mujoco`` extra).
         integrator: The plant's integrator at ``simulation.plant_rate``: ``"rk4"`` (default),
             or for ``engine: mujoco`` one of MuJoCo's ``euler``, ``implicit``, ``implicitfast``.
         joint_damping: Extra viscous damping per joint [N m s/rad], >= 0, added to the robot's
