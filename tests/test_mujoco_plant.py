@@ -291,3 +291,48 @@ def test_summary_and_provenance_name_the_engine(ur5_runs):
     assert (provenance["plant_engine"], provenance["plant_engine_version"]) == (
         "mujoco", mujoco.__version__
     )
+
+
+def test_a_sweep_over_plant_effects_runs_on_the_process_pool(tmp_path):
+    """A grid over plant.coulomb_friction and plant.payload.mass: never batched (MuJoCo steps run
+    by run), the pool's rows equal the serial engine's, and each row names its effects."""
+    import pandas as pd
+
+    from safesync.sweep import SweepSpec, run_sweep
+    from safesync.sweep.batching import batch_key
+
+    grid = {"grid": {"plant.coulomb_friction": [0.0, 0.5], "plant.payload.mass": [0.0, 1.0]}}
+    spec = SweepSpec.from_file(
+        "paper_planar2dof_tuned", ["simulation.duration=0.3", "plant.engine=mujoco"], grid
+    )
+    assert all(batch_key(point.config) is None for point in spec.points)
+    serial = run_sweep(spec, tmp_path / "serial", engine="serial", figures=False)
+    pooled = run_sweep(spec, tmp_path / "pool", engine="process", workers=2, figures=False,
+                       series=False)  # fmt: skip
+    columns = [c for c in serial.table.columns if c not in {"wall_s", "realtime_factor",
+                                                            "run_wall_s"}]  # fmt: skip
+    pd.testing.assert_frame_equal(pooled.table[columns], serial.table[columns])
+    assert pooled.failed == 0 and len(pooled.table) == 4
+    assert set(pooled.table["plant_engine"]) == {"mujoco"}
+    assert pooled.table["rms_epT_last10s"].nunique() == 4  # four different plants
+
+
+def test_check_warns_of_plant_effects_the_design_does_not_see(capsys):
+    """``safesync check``: dry friction above the torque margin over gravity, a torque limit
+    below gravity plus friction, and dry friction the regressor has no column for; none of them
+    for the MuJoCo plant with every effect off."""
+    from safesync.cli.app import main
+
+    base = ["check", "ur5_3dof", "--set", "plant.engine=mujoco"]
+    main(base)
+    assert "plant" not in "".join(
+        line for line in capsys.readouterr().out.splitlines() if "WARN" in line
+    )
+    main([*base, "--set", "plant.coulomb_friction=[0.5, 60, 0.5]",
+          "--set", "plant.torque_limits=20"])  # fmt: skip
+    warnings = [line for line in capsys.readouterr().out.splitlines() if "WARN" in line]
+    assert any("exceeds the torque margin over gravity" in w and "shoulder_lift_joint" in w
+               and "set plant.coulomb_friction" in w for w in warnings)  # fmt: skip
+    assert any("below gravity plus dry friction" in w and "set plant.torque_limits" in w
+               for w in warnings)  # fmt: skip
+    assert any("no column for" in w and "robot.friction.coulomb" in w for w in warnings)

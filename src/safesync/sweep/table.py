@@ -48,6 +48,7 @@ _NOT_METRICS = frozenset(
         "zeta_j_names",
         "zeta_y_names",
         "provenance",  # versions, command line, start time: the run's record, not a measure
+        "plant_engine_version",  # a version, as in the provenance (plant_engine is a column)
         "series",  # the series files and their units
     }
 )
