@@ -295,7 +295,8 @@ def test_summary_and_provenance_name_the_engine(ur5_runs):
 
 def test_a_sweep_over_plant_effects_runs_on_the_process_pool(tmp_path):
     """A grid over plant.coulomb_friction and plant.payload.mass: never batched (MuJoCo steps run
-    by run), the pool's rows equal the serial engine's, and each row names its effects."""
+    by run), so the default engine with two workers makes every run on its process pool, and
+    its rows equal the serial engine's."""
     import pandas as pd
 
     from safesync.sweep import SweepSpec, run_sweep
@@ -307,8 +308,7 @@ def test_a_sweep_over_plant_effects_runs_on_the_process_pool(tmp_path):
     )
     assert all(batch_key(point.config) is None for point in spec.points)
     serial = run_sweep(spec, tmp_path / "serial", engine="serial", figures=False)
-    pooled = run_sweep(spec, tmp_path / "pool", engine="process", workers=2, figures=False,
-                       series=False)  # fmt: skip
+    pooled = run_sweep(spec, tmp_path / "pool", workers=2, figures=False, series=False)
     columns = [c for c in serial.table.columns if c not in {"wall_s", "realtime_factor",
                                                             "run_wall_s"}]  # fmt: skip
     pd.testing.assert_frame_equal(pooled.table[columns], serial.table[columns])

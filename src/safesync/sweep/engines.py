@@ -451,6 +451,8 @@ class BatchedEngine(Engine):
         """The records of each batch, as the batches finish."""
         from safesync.sweep.batching import execute_batch
 
+        if not chunks:  # every run was made one by one (e.g. all on the MuJoCo plant)
+            return
         if self.workers == 1 or len(chunks) == 1:
             for chunk in chunks:
                 self._running = len(chunk)
