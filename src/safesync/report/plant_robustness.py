@@ -102,6 +102,17 @@ def _verdict(robot: str, label: str, rows: Sequence[Mapping[str, Any]]) -> str:
             top = max((c for c, _ in mine), default=0.0)
             words.append(f"{what} every run up to {top:g} N m keeps its bound and tracks within "
                          f"{GROWTH_LIMIT:g}x the friction-free run")  # fmt: skip
+    stopped = [
+        f"{effect} {_fmt(r[key])} {unit}".strip() + f" ({_outcome(r)}, peak |τ| "
+        f"{_fmt(r['peak_torque'])} N m)"
+        for prefix, key, effect, unit in EFFECT_STUDIES
+        for r in sorted(select(rows, study=f"{prefix}_{robot}"), key=lambda r: r[key])
+        if not r["completed"] or (r["max_bound_ratio"] or 0) >= 1.0
+    ]
+    words.append(
+        "of the other effects " + ", ".join(stopped) + " lost the bound" if stopped
+        else "armature, payload and mass scale kept every bound"
+    )
     return f"**{label}**: " + "; ".join(words) + "."
 
 
@@ -162,7 +173,7 @@ def plant_friction_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(PLANT_ROBOTS), figsize=(9.0, 3.8), dpi=120)
+    fig, axes = plt.subplots(1, len(PLANT_ROBOTS), figsize=(10.0, 4.8), dpi=120)
     for ax, (robot, label) in zip(axes, PLANT_ROBOTS, strict=True):
         items = friction_rows(rows, robot)
         for columns, color, marker, name in CURVES:
@@ -170,9 +181,11 @@ def plant_friction_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path
             x = [c for c, r in mine if r["rms_epT"] is not None]
             y = [1e3 * r["rms_epT"] for _, r in mine if r["rms_epT"] is not None]
             ax.plot(x, y, marker=marker, color=color, label=name)
-            for c, r in mine:
-                if not r["completed"] and r["rms_epT"] is not None:
-                    ax.plot(c, 1e3 * r["rms_epT"], "x", color="black", ms=10)
+            stopped = [c for c, r in mine if not r["completed"]]
+            if stopped:  # drawn at the top edge: a stopped run has no RMS over its last 10 s
+                ax.plot(stopped, [0.96] * len(stopped), "x", color=color, ms=11, mew=2.5,
+                        transform=ax.get_xaxis_transform(), clip_on=False,
+                        label=f"{name}: barrier violated, run stopped")  # fmt: skip
         free = [r for c, _, r in items if c == 0.0]
         if free and free[0]["rms_epT"] is not None:
             ax.axhline(GROWTH_LIMIT * 1e3 * free[0]["rms_epT"], color="0.4", ls="--", lw=1,
@@ -182,7 +195,7 @@ def plant_friction_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path
         ax.set_ylabel("RMS $e_{pT}$, last 10 s [mm]")
         ax.set_title(f"{label}, MuJoCo plant", fontsize=10)
         ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
