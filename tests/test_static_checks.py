@@ -1,7 +1,6 @@
 """Types and lint in CI (issue 15, item 5): ruff over the sources, tests, benchmarks and examples,
-and basedpyright over ``src/`` with 0 errors (but for :data:`PENDING_REWRITE`), both run by the
-README's test command.
-
+basedpyright over ``src/`` with 0 errors, and at most five ``type: ignore``, each with its reason;
+all run by the README's test command.
 
 basedpyright runs in ``standard`` mode (``[tool.basedpyright]`` in pyproject.toml), against the
 packages installed in this interpreter's environment and the local stubs in ``typings/`` (the
@@ -14,9 +13,9 @@ Both tools come from the ``test`` extra (``pip install -e ".[test]"``), next to 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
-from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -25,38 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 LINTED = ["src", "tests", "benchmarks", "examples"]
 
-# The errors left, by file (0 everywhere else). Two sources: the files issue 15's other items are
-# still rewriting (generate_experiment, 144 lines, item 4: its for-else's possibly-unbound names;
-# the supervisor's state machine, item 3: an Optional field), and the settings package of item 1,
-# merged last, whose "auto" | number gains, Optional channel rates and optional recording path
-# reach assembly, failure prediction, the controller and the channel as unions. A file leaves the
-# table when it has no error; the test fails on an error beyond its count in any file, and on a
-# count that has gone down (lower it), so the table only shrinks.
-PENDING_REWRITE = {
-    # Counts after the session's last merges (issue 15's settings, issue 16's sweep, report,
-    # recorded-loader and animate work, which were written before this check ran): a ratchet, it
-    # can only go down (a lower count fails until the table is lowered with it).
-    "src/safesync/assembly/assembly.py": 8,
-    "src/safesync/control/synchronization_controller.py": 2,
-    "src/safesync/human/channel.py": 4,
-    "src/safesync/human/recorded_stream.py": 3,
-    "src/safesync/model/pinocchio_loading.py": 4,
-    "src/safesync/preflight/experiment_generator.py": 1,
-    "src/safesync/preflight/failure_prediction.py": 7,
-    "src/safesync/preflight/resources.py": 1,
-    "src/safesync/results/config_files.py": 1,
-    "src/safesync/results/series_format.py": 5,
-    "src/safesync/settings/engine.py": 1,
-    "src/safesync/settings/sweep_section.py": 3,
-    "src/safesync/simulation/batched_loop.py": 4,
-    # two NamedTuples with a field `index`, which overrides tuple.index (the sweep reads it)
-    "src/safesync/sweep/points.py": 2,
-    "src/safesync/sweep/batching.py": 7,
-    "src/safesync/visualization/figure_animation.py": 5,
-    "src/safesync/visualization/gif_stream.py": 1,
-}
-
-
+TYPE_IGNORE_LIMIT = 5
+"""At most this many ``type: ignore`` comments in src/ (issue 15), each with its reason."""
 
 
 def _tool(name: str) -> Path:
@@ -99,11 +68,33 @@ def test_basedpyright_finds_no_error_in_src() -> None:
                     f"{result.stdout}{result.stderr}")
     errors = [d for d in report["generalDiagnostics"] if d["severity"] == "error"]
     assert report["summary"]["filesAnalyzed"] >= 50, report["summary"]  # it read the package
-    by_file = Counter(str(Path(d["file"]).relative_to(ROOT)) for d in errors)
-    over = {name: count for name, count in by_file.items() if count > PENDING_REWRITE.get(name, 0)}
-    assert not over, f"basedpyright errors over src/ beyond PENDING_REWRITE ({over}):\n" + (
-        "\n".join(_diagnostic_line(d) for d in errors)
+    assert not errors, f"basedpyright: {len(errors)} errors over src/:\n" + "\n".join(
+        _diagnostic_line(d) for d in errors
     )
-    fixed = {name: count for name, count in PENDING_REWRITE.items() if by_file[name] < count}
-    assert not fixed, f"fewer errors than PENDING_REWRITE says, lower or remove: {fixed}"
+
+
+def _type_ignores() -> list[tuple[str, int, str]]:
+    """(file, line, text) of every ``type: ignore`` comment in src/."""
+    found = []
+    for path in sorted((ROOT / "src").rglob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for number, line in enumerate(lines, start=1):
+            if "# type: ignore" in line:
+                found.append((str(path.relative_to(ROOT)), number, line.strip()))
+    return found
+
+
+def test_type_ignores_are_few_and_each_gives_its_reason() -> None:
+    found = _type_ignores()
+    listing = "\n".join(f"{f}:{n}: {text}" for f, n, text in found)
+    assert len(found) <= TYPE_IGNORE_LIMIT, f"{len(found)} type: ignore in src/:\n{listing}"
+    # a reason: a rule in brackets and some words after it
+    unexplained = [
+        (f, n, text)
+        for f, n, text in found
+        if not re.search(r"# type: ignore\[[a-z-]+\]\s+(#\s*)?\S.{8,}", text)
+    ]
+    assert not unexplained, "type: ignore without a reason:\n" + "\n".join(
+        f"{f}:{n}: {text}" for f, n, text in unexplained
+    )
 

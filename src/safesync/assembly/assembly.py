@@ -49,7 +49,13 @@ from safesync.safety.supervisor import (
     SafetySupervisor,
     resolve_torque_limits,
 )
-from safesync.settings import ChannelConfig, ExperimentConfig, HumanConfig, RobotConfig
+from safesync.settings import (
+    ChannelConfig,
+    ExperimentConfig,
+    HumanConfig,
+    HumanRecorded,
+    RobotConfig,
+)
 from safesync.settings.located_errors import located_in
 from safesync.settings.variants import VARIANTS
 from safesync.simulation.closed_loop import SimulationSettings, layout_widths
@@ -563,6 +569,11 @@ def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> Simulated
     seed = config.seed if c is None or c.seed is None else c.seed
     recording = None
     if c is not None and c.source == "recorded":
+        if not isinstance(config.human, HumanRecorded):
+            raise InputError(
+                f"channel.source: recorded streams the recording of human.source: recorded; "
+                f"human.source is {config.human.source!r}"
+            )
         recording = RecordedStream.from_csv(
             config.human.file_path,
             human if settings.include_derivatives else None,

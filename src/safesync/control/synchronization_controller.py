@@ -114,12 +114,7 @@ def _check_controller_settings(settings: ControllerSettings) -> None:
         InputError: Naming the field and its rule.
     """
     s = settings
-    left = s.controller.auto_gains
-    if left:
-        raise InputError(
-            f"controller: {', '.join(left)} still 'auto'; resolve the config first "
-            "(safesync.assembly.assembly.resolve_config)"
-        )
+    s.controller.numbers()  # refuses a gain still ``auto``
     setting_rules.BOUND.check_each(s.bounds, "ControllerSettings.bounds")
     period = setting_rules.CONTROL_PERIOD.check(
         s.control_period_s, "ControllerSettings.control_period_s"
@@ -130,12 +125,16 @@ def _check_controller_settings(settings: ControllerSettings) -> None:
     )
 
 
-def diagonal(value: float | tuple[float, ...] | np.ndarray, size: int, key: str) -> np.ndarray:
+def diagonal(
+    value: float | tuple[float, ...] | np.ndarray | str, size: int, key: str
+) -> np.ndarray:
     """A diagonal gain as a vector of ``size`` entries (one number is broadcast).
 
     Raises:
-        InputError: A vector of another length.
+        InputError: A vector of another length, or a marker (``auto``) instead of numbers.
     """
+    if isinstance(value, str):
+        raise InputError(f"{key}: {value!r} is not a number; resolve the config first")
     array = np.asarray(value, dtype=float)
     if array.ndim == 0:
         return float(array) * np.ones(size)

@@ -148,7 +148,9 @@ class SimulatedChannel:
             self._noise_rng,
             self._corrupt_rng,
         ) = np.random.default_rng(self._seed).spawn(6)
-        self._rate = settings.sensor_rate_hz
+        # The sensor rate [Hz] (unused with a recording: its stamps are the send times).
+        self._rate = math.nan if settings.sensor_rate_hz is None else settings.sensor_rate_hz
+        self._delay_s = settings.delay_s
         self._min_extra = settings.min_extra_delay_s
         self._next_tick = 0
         self._next_send = self._send_time(0)
@@ -337,7 +339,7 @@ class SimulatedChannel:
             message = HumanMessage(stamp, position, velocity, acceleration)
         else:
             message = HumanMessage(stamp, position)
-        nominal = send + settings.delay_s
+        nominal = send + self._delay_s
         arrival = nominal + self._jitter_draws[2 * index]
         if self._reorder_draws[index] < settings.reorder_probability:
             arrival += settings.reorder_extra_delay_s
@@ -407,7 +409,7 @@ class SimulatedChannel:
         self._last_to = end
         horizon = end + stamp_tolerance(end)
         floor = start if start == -math.inf else start + stamp_tolerance(start)
-        min_latency = self._settings.delay_s
+        min_latency = self._delay_s
         min_extra = self._min_extra
         # Same association as the arrival (s_k + delay) + jitter, and jitter >= min_extra, so
         # no sample left ungenerated can arrive by the horizon (send times never decrease).

@@ -191,7 +191,7 @@ class RecordedStream:
             return None if indices is None else table[:, list(indices)]
 
         stamps = table[:, layout.time].copy()
-        positions = columns(layout.position)
+        positions = table[:, list(layout.position)]
         velocities = columns(layout.velocity)
         accelerations = columns(layout.acceleration)
         if derivatives_from is not None and (velocities is None or accelerations is None):

@@ -50,6 +50,7 @@ from safesync.human.recorded_csv import (
     read_blocks,
     read_header,
 )
+from safesync.settings.human_sections import NO_REPAIR, RecordedRepair
 from safesync.settings.rules import shown
 
 MAX_LISTED_PROBLEMS = 1000
@@ -85,29 +86,6 @@ class RecordingWindow(NamedTuple):
 
 WHOLE_RECORDING = RecordingWindow()
 """Every row of a recording (the loaders' default)."""
-
-
-class RecordedRepair(NamedTuple):
-    """What :meth:`RecordedTrajectory.from_csv` may repair in a recording with faults.
-
-    Attributes:
-        drop_bad_rows: Drop rows that are malformed or hold NaN/inf (else: an error).
-        sort: Sort the rows by stamp (else: stamps out of order are an error).
-        drop_duplicate_stamps: Keep the first of rows with the same stamp (else: an error).
-        max_gap_s: Largest allowed spacing of consecutive stamps [s], or None (no limit).
-        gaps: ``"error"``: a longer gap is an error; ``"flag"``: it is listed in the report
-            (and the summary) and bridged by interpolation.
-    """
-
-    drop_bad_rows: bool = False
-    sort: bool = False
-    drop_duplicate_stamps: bool = False
-    max_gap_s: float | None = None
-    gaps: str = "error"
-
-
-NO_REPAIR = RecordedRepair()
-"""Nothing repaired: every fault of a recording is an error."""
 
 
 class RepairReport(NamedTuple):

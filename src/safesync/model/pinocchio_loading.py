@@ -285,11 +285,11 @@ def _locked_value(model: pin.Model, jid: int, name: str, value: object, path: Pa
     """Checks the angle ``value`` (None: neutral) a joint is to be locked at."""
     if value is None:
         return
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-        value_ok = False
-    else:
-        value_ok = bool(np.isfinite(value))
-    if not value_ok:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float | np.floating)
+        or not np.isfinite(value)
+    ):
         raise JointLockError(
             f"{path}: cannot lock joint {name!r} at {value!r}: expected a finite angle [rad] "
             "or None for the neutral value",

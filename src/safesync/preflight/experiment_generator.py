@@ -43,7 +43,11 @@ from safesync.model.nominal import PerturbationSpec, perturbed_nominal
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.preflight.failure_prediction import suggested_limits
 from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
-from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
+from safesync.simulation.reference_ik import (
+    REACH_TOLERANCE_M,
+    ReferenceMotion,
+    follow_reference,
+)
 
 CANDIDATES = 300
 """Random configurations tried for the working configuration."""
@@ -224,7 +228,7 @@ class _Path(NamedTuple):
     amplitudes: np.ndarray
     frequencies: tuple[float, ...]
     phase: tuple[float, ...]
-    motion: object
+    motion: ReferenceMotion
     sigma_min: float
 
 

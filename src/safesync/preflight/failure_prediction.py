@@ -87,7 +87,7 @@ def velocity_loop_findings(
     config: ExperimentConfig, plant: RigidBodyPlant, configurations: np.ndarray
 ) -> list[Finding]:
     """k_r dt / lambda_min(M) along the configurations (see the module docstring)."""
-    c = config.controller
+    c = config.controller.numbers()
     dt = config.simulation.control_dt
     lam = min(float(np.linalg.eigvalsh(plant.mass_matrix(q))[0]) for q in configurations)
     ratio = c.k_r * dt / lam
@@ -115,7 +115,7 @@ def barrier_stiffness_findings(
     start_error: np.ndarray,
 ) -> list[Finding]:
     """(k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) (see the module docstring)."""
-    c = config.controller
+    c = config.controller.numbers()
     dt = config.simulation.control_dt
     bounds = np.array(config.bounds.k_m, dtype=float)
     lam = min(float(np.linalg.eigvalsh(plant.mass_matrix(q))[0]) for q in configurations)
@@ -175,7 +175,8 @@ def first_tick_findings(
     tau = out.torque
     d = out.diagnostics
     feedforward = robot.dynamic.regressor(state.q, state.v, d.qdot_r, d.qddot_r) @ zeta_y
-    velocity = config.controller.k_r * d.eta
+    gains = config.controller.numbers()
+    velocity = gains.k_r * d.eta
     barrier = tau - feedforward - velocity
     effort = np.asarray(plant.model.effortLimit, dtype=float)
     vlimit = np.asarray(plant.model.velocityLimit, dtype=float)
@@ -211,7 +212,7 @@ def first_tick_findings(
         target = 0.5 * (effort[joint] if limited[joint] else np.abs(tau[joint]))
         rest = np.abs(tau[joint] - velocity[joint])
         factor = max(0.0, target - rest) / max(np.abs(velocity[joint]), 1e-300)
-        suggestion = f"{config.controller.k_r * factor:.4g}  (or controller.gains: auto)"
+        suggestion = f"{gains.k_r * factor:.4g}  (or controller.gains: auto)"
     else:
         factor = (
             0.5
@@ -219,7 +220,7 @@ def first_tick_findings(
             / max(np.abs(barrier[joint]), 1e-300)
         )
         suggestion = (
-            f"{config.controller.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
+            f"{gains.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
         )
     return [Finding("first_tick_torque", severity, key, message, suggestion)]
 

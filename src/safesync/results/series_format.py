@@ -378,6 +378,11 @@ def _read_columns(folder: Path, recorded: Sequence[str]) -> tuple[Columns, dict[
     )
 
 
+
+def _json_object(value: object) -> dict:
+    """``value`` if it is a JSON object (a dict), else an empty one."""
+    return value if isinstance(value, dict) else {}
+
 def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
     """Loads a run folder written by ``safesync run``.
 
@@ -412,8 +417,8 @@ def load_run(path: str | Path, *, frame: bool | None = None) -> RunData:
         raise InputError(f"{summary_path}: cannot be read as JSON (damaged?): {error}") from error
     if not isinstance(summary, dict):
         raise InputError(f"{summary_path}: expected a JSON object, got {type(summary).__name__}")
-    recorded = summary.get("series") if isinstance(summary.get("series"), dict) else {}
-    recorded_units = recorded.get("units") if isinstance(recorded.get("units"), dict) else {}
+    recorded = _json_object(summary.get("series"))
+    recorded_units = _json_object(recorded.get("units"))
     if recorded.get("files") == [] and not any((folder / f).is_file() for f in SERIES_FILES):
         columns, units = {}, {}  # written without series (stopped in its set-up, summaries only)
     else:

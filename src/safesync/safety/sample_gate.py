@@ -60,7 +60,6 @@ import numpy as np
 
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayLine
-from safesync.human.messages import HumanMessage
 from safesync.human.trajectory import HumanSample, checked_time, stamp_tolerance
 
 _OK = 0
@@ -327,13 +326,13 @@ class SampleGate:
             return _NON_FINITE, None
         return _OK, (stamp, position, velocity, acceleration)
 
-    def receive(
-        self, messages: Sequence[HumanMessage], now_s: float | None = None
-    ) -> ReceiveReport:
+    def receive(self, messages: Sequence[object], now_s: float | None = None) -> ReceiveReport:
         """Validates the messages in arrival order and stores the accepted ones.
 
         Args:
-            messages: The messages that arrived since the previous call, in arrival order.
+            messages: The messages that arrived since the previous call, in arrival order
+                (:class:`~safesync.human.messages.HumanMessage` or anything with its fields:
+                the gate trusts no type; a misfit is counted in ``rejected_shape``).
             now_s: The receiver's current time [s] on the sender's clock (the simulation time);
                 when given, messages stamped later (beyond the stamp tolerance) are rejected as
                 ``rejected_future``. Pass it whenever the clocks are shared.

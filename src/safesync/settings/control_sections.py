@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, ClassVar, Literal, NamedTuple
 
+from safesync.exceptions import InputError
 from safesync.settings import setting_rules as rules
 from safesync.settings.engine import (
     AUTO,
@@ -116,6 +117,19 @@ GAIN_KEYS = ("k_r", "k_phi", "k1", "k_icl", "gamma_kinematic", "gamma_dynamic", 
 """The controller keys that ``gains: auto`` designs."""
 
 
+class NumericGains(NamedTuple):
+    """The gains of a resolved :class:`ControllerConfig`, typed as the numbers they are (same
+    names and meanings as its fields; :meth:`ControllerConfig.numbers` makes one)."""
+
+    k_r: float
+    k_phi: float
+    k1: float
+    k_icl: float
+    gamma_kinematic: Gain
+    gamma_dynamic: Gain
+    sigma: float
+
+
 def check_gains(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
     """``gains: auto`` fills every gain not given; without it every gain must be given."""
     auto = values["gains"] == AUTO
@@ -193,6 +207,22 @@ class ControllerConfig(Validated):
     gains: Annotated[str | None, Nullable(Choice((AUTO,)))] = None
     variant: Annotated[str, Choice(tuple(VARIANTS))] = "paper"
     prediction: Annotated[PredictionConfig, Section(PredictionConfig)] = PredictionConfig()
+
+    def numbers(self) -> NumericGains:
+        """The gains as numbers, once the ``auto`` markers are resolved.
+
+        Raises:
+            InputError: Naming the gains still ``auto`` (resolve the config first:
+                :func:`safesync.assembly.assembly.resolve_config`).
+        """
+        values = {name: getattr(self, name) for name in GAIN_KEYS}
+        left = [name for name, value in values.items() if isinstance(value, str)]
+        if left:
+            raise InputError(
+                f"controller: {', '.join(left)} still 'auto'; resolve the config first "
+                "(safesync.assembly.assembly.resolve_config)"
+            )
+        return NumericGains(**values)
 
     @property
     def auto_gains(self) -> tuple[str, ...]:

@@ -596,8 +596,8 @@ def section_keys(cls: type) -> tuple[Key, ...]:
         dump = next((m.function for m in metadata if isinstance(m, DumpWith)), None)
         default = f.default
         if default is dataclasses.MISSING:
-            has_factory = f.default_factory is not dataclasses.MISSING
-            default = f.default_factory() if has_factory else REQUIRED
+            factory = f.default_factory
+            default = REQUIRED if factory is dataclasses.MISSING else factory()
         keys.append(Key(f.name, checkers[0], default, dump))
     return tuple(keys)
 

@@ -327,11 +327,8 @@ def experiment_from_document(
     Raises:
         ConfigError: Listing every problem found (also in its ``problems`` attribute).
     """
-    if document.path is not None:
-        source: Path | None = Path(document.path).absolute()
-        base_dir = source.parent  # type: ignore[union-attr]
-    else:
-        source, base_dir = None, Path.cwd()
+    source = None if document.path is None else Path(document.path).absolute()
+    base_dir = Path.cwd() if source is None else source.parent
     ctx = Context(document.name, document.line_of, base_dir, check_files)
     config = _validate(document.data, ctx, overrides)
     lines = {}

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal, cast
 
 from safesync.settings.engine import (
     INVALID,
@@ -239,7 +239,9 @@ class HumanRecorded(Validated):
     KEY: ClassVar[KeyPath] = ("human",)
     source: Annotated[Literal["recorded"], Choice(("recorded",))] = "recorded"
     path: Annotated[str, Text(), file_dump("path", "file_path")] = field(compare=False)
-    file_path: Path | None = None
+    # Filled in by _derive at construction (from ``path``) when not given: never None on an
+    # instance, hence typed Path.
+    file_path: Path = cast(Path, None)
     smoothing: Annotated[float | None, Nullable(POS)] = None
     repair: Annotated[RecordedRepair, Section(RecordedRepair)] = NO_REPAIR
 

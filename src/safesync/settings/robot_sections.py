@@ -48,7 +48,11 @@ RIGID_BODY_QUANTITIES = ("mass", "inertia", "com", "length")
 ERD_NAME = re.compile(r"[A-Za-z0-9_\-]+")
 
 
-def robot_kind(file: str) -> str:
+RobotKind = Literal["robot_file", "urdf", "example_robot_data"]
+"""What a robot string names (:func:`robot_kind`)."""
+
+
+def robot_kind(file: str) -> RobotKind:
     """What a robot string names: ``robot_file``, ``urdf`` or ``example_robot_data``."""
     lowered = file.lower()
     if lowered.endswith((".yaml", ".yml")):
@@ -247,9 +251,9 @@ class RobotConfig(Validated):
         object.__setattr__(self, "source_key", key)
 
     @property
-    def kind(self) -> Literal["robot_file", "urdf", "example_robot_data"]:
+    def kind(self) -> RobotKind:
         """What ``file`` names: ``"robot_file"``, ``"urdf"`` or ``"example_robot_data"``."""
-        return robot_kind(self.file)  # type: ignore[return-value]
+        return robot_kind(self.file)
 
     @property
     def task_dim(self) -> int | None:

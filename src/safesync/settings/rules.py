@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from typing import SupportsInt, TypeGuard
 
 import numpy as np
 
@@ -23,7 +24,7 @@ def format_number(x: float) -> str:
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else repr(float(x))
 
 
-def is_real(value: object) -> bool:
+def is_real(value: object) -> TypeGuard[numbers.Real]:
     """A real number, not a boolean."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
@@ -85,7 +86,7 @@ class NumberRule:
         if not is_real(value):
             raise InputError(f"{key}: must be {self.describe()}, got {shown(value)}")
         try:
-            number = float(value)  # type: ignore[arg-type]
+            number = float(value)
         except (OverflowError, ValueError):
             number = math.inf
         if not self.accepts(number):
@@ -136,13 +137,13 @@ class IntegerRule:
             parts.append(f"<= {self.hi}")
         return "an integer" + ("" if not parts else " " + " and ".join(parts))
 
-    def integral(self, value: object) -> bool:
+    def integral(self, value: object) -> TypeGuard[SupportsInt]:
         """True when ``value`` is an integer or an integral finite float (not a boolean)."""
         if isinstance(value, bool | np.bool_):
             return False
         if isinstance(value, numbers.Integral):
             return True
-        return is_real(value) and math.isfinite(float(value)) and float(value).is_integer()  # type: ignore[arg-type]
+        return is_real(value) and math.isfinite(float(value)) and float(value).is_integer()
 
     def accepts(self, number: int) -> bool:
         """True when the integer ``number`` is inside the bounds."""
@@ -154,9 +155,9 @@ class IntegerRule:
         Raises:
             InputError: ``key: must be <rule>, got <value>``.
         """
-        if not self.integral(value) or not self.accepts(int(value)):  # type: ignore[call-overload]
+        if not self.integral(value) or not self.accepts(int(value)):
             raise InputError(f"{key}: must be {self.describe()}, got {shown(value)}")
-        return int(value)  # type: ignore[call-overload]
+        return int(value)
 
 
 FINITE = NumberRule()

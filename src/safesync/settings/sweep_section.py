@@ -53,52 +53,6 @@ class SweepDistribution(Validated):
     log: Annotated[bool, Flag()] = False
 
 
-@dataclass(frozen=True, kw_only=True)
-class SweepConfig(Validated):
-    """The ``sweep:`` section: a set of runs made from this experiment.
-
-    The points are the Cartesian product of the ``grid`` values (keys in the order written),
-    times ``samples`` random draws of the ``random`` keys (all drawn from one generator seeded by
-    ``random_seed``), times the ``seeds`` (each point is run once per seed, which sets the
-    experiment's ``seed``). Keys are dotted key paths of this schema (``delay.T``,
-    ``controller.k_r``, ``initial.zeta_j.1``), applied like ``--set``.
-
-    Attributes:
-        grid: Key path -> the values it takes (a list, or ``{start, stop, num}`` for
-            ``num`` evenly spaced numbers from start to stop inclusive).
-        random: Key path -> its distribution.
-        samples: Number of random draws, >= 1 (required with ``random``, refused without).
-        seeds: Seeds each point is run with: a count K (seeds ``seed``, ``seed + 1``, ...,
-            ``seed + K - 1``, see :meth:`seed_values`) or a tuple of distinct seeds >= 0.
-            None: the experiment's ``seed`` only.
-        random_seed: Seed of the random draws, >= 0.
-    """
-
-    KEY = ("sweep",)
-    grid: Annotated[dict[str, tuple[Any, ...]], _SweepKeys(_GridValues())] = field(
-        default_factory=dict
-    )
-    random: Annotated[dict[str, SweepDistribution], _SweepKeys(_Distribution())] = field(
-        default_factory=dict
-    )
-    samples: Annotated[int | None, Nullable(Integer(IntegerRule(1)))] = None
-    seeds: Annotated[tuple[int, ...] | int | None, Nullable(_Seeds())] = None
-    random_seed: Annotated[int, Integer(IntegerRule(0))] = 0
-
-    @property
-    def keys(self) -> tuple[str, ...]:
-        """The swept key paths: grid keys, then random keys."""
-        return (*self.grid, *self.random)
-
-    def seed_values(self, base_seed: int) -> tuple[int, ...]:
-        """The seeds each point runs with, given the experiment's ``seed``."""
-        if self.seeds is None:
-            return (base_seed,)
-        if isinstance(self.seeds, int):
-            return tuple(range(base_seed, base_seed + self.seeds))
-        return self.seeds
-
-
 SWEEP_FORBIDDEN_ROOTS = ("sweep", "output")
 """Top-level sections a sweep may not vary (a run's output place is the sweep's business)."""
 
@@ -313,7 +267,53 @@ def _check_sweep(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> Non
             values["grid"] = INVALID
 
 
-SweepConfig.SECTION_CHECKS = (_check_sweep,)
+@dataclass(frozen=True, kw_only=True)
+class SweepConfig(Validated):
+    """The ``sweep:`` section: a set of runs made from this experiment.
+
+    The points are the Cartesian product of the ``grid`` values (keys in the order written),
+    times ``samples`` random draws of the ``random`` keys (all drawn from one generator seeded by
+    ``random_seed``), times the ``seeds`` (each point is run once per seed, which sets the
+    experiment's ``seed``). Keys are dotted key paths of this schema (``delay.T``,
+    ``controller.k_r``, ``initial.zeta_j.1``), applied like ``--set``.
+
+    Attributes:
+        grid: Key path -> the values it takes (a list, or ``{start, stop, num}`` for
+            ``num`` evenly spaced numbers from start to stop inclusive).
+        random: Key path -> its distribution.
+        samples: Number of random draws, >= 1 (required with ``random``, refused without).
+        seeds: Seeds each point is run with: a count K (seeds ``seed``, ``seed + 1``, ...,
+            ``seed + K - 1``, see :meth:`seed_values`) or a tuple of distinct seeds >= 0.
+            None: the experiment's ``seed`` only.
+        random_seed: Seed of the random draws, >= 0.
+    """
+
+    KEY = ("sweep",)
+    SECTION_CHECKS = (_check_sweep,)
+    grid: Annotated[dict[str, tuple[Any, ...]], _SweepKeys(_GridValues())] = field(
+        default_factory=dict
+    )
+    random: Annotated[dict[str, SweepDistribution], _SweepKeys(_Distribution())] = field(
+        default_factory=dict
+    )
+    samples: Annotated[int | None, Nullable(Integer(IntegerRule(1)))] = None
+    seeds: Annotated[tuple[int, ...] | int | None, Nullable(_Seeds())] = None
+    random_seed: Annotated[int, Integer(IntegerRule(0))] = 0
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The swept key paths: grid keys, then random keys."""
+        return (*self.grid, *self.random)
+
+    def seed_values(self, base_seed: int) -> tuple[int, ...]:
+        """The seeds each point runs with, given the experiment's ``seed``."""
+        if self.seeds is None:
+            return (base_seed,)
+        if isinstance(self.seeds, int):
+            return tuple(range(base_seed, base_seed + self.seeds))
+        return self.seeds
+
+
 SWEEP = Section(SweepConfig)
 """The checker of the ``sweep`` section."""
 

@@ -76,7 +76,7 @@ def config_error(problems: Sequence[str]) -> ConfigError:
     else:
         message = f"{len(items)} problems:\n" + "\n".join(f"  {p}" for p in items)
     error = ConfigError(message)
-    error.problems = items  # type: ignore[attr-defined]
+    error.problems = items
     return error
 
 

@@ -392,7 +392,8 @@ class _LockstepRun:
         self.plant.task_positions(self.hold.q, self.task_position)
         failed = self.tick(k, j, t, *self._tick_arguments())
         reports = self.reports
-        for i in np.flatnonzero(self.active & (reports[:, 0] != STATUS_OK)) if failed else ():
+        faulted = self.active & (reports[:, 0] != STATUS_OK) if failed else ()
+        for i in np.flatnonzero(faulted).tolist():
             report = StepReport(int(reports[i, 0]), int(reports[i, 1]), *reports[i, 2:])
             try:
                 self.controllers[i].raise_step_fault(t, report, member_views(self.outputs, i))
@@ -413,7 +414,7 @@ class _LockstepRun:
         """The plants over one control period under the applied torques; a member whose state
         became non-finite stops (a stopped member is at rest: finite)."""
         if not self.hold(self.applied):
-            for i in np.flatnonzero(~self.hold.finite):
+            for i in np.flatnonzero(~self.hold.finite).tolist():
                 self.stop(i, fault_record(non_finite_state(self.t), self.t))
 
     def results(self, wall_s: float) -> list[SimulationResult]:
@@ -473,7 +474,7 @@ def run_batched_closed_loop(
                 break
             run.plant_interval()
     except (Exception, KeyboardInterrupt) as exc:
-        for i in np.flatnonzero(run.active):
+        for i in np.flatnonzero(run.active).tolist():
             run.stop(i, fault_record(exc, run.t))
     finally:
         numba.set_num_threads(numba_threads)

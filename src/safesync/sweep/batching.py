@@ -41,7 +41,7 @@ from safesync.sweep.tasks import INTERRUPTED, RunRecord, RunTask, load_task_conf
 from safesync.version import __version__
 
 if TYPE_CHECKING:
-    pass
+    from safesync.experiment.runner import PreparedRun
 
 
 #: Loop kind of a batched run (the part of the key that says which loop it runs).
@@ -150,7 +150,7 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
             try:
                 check_batch(batch, members[0].prepared.parts.simulation)
             except Exception:  # another plant or loop after all: one by one
-                alone = [member.index for member in members]
+                alone = [member.task_index for member in members]
                 members, batch = [], []
         for index in alone:
             records[index] = execute_task(tasks[index])
@@ -160,11 +160,11 @@ def execute_batch(tasks: Sequence[RunTask], threads: int = 1) -> list[RunRecord]
 
 
 class _Member(NamedTuple):
-    """A task of the batch that assembled: its index, the prepared run, the time it took [s]
-    and when it started."""
+    """A task of the batch that assembled: its index in the task list, the prepared run, the
+    time it took [s] and when it started."""
 
-    index: int
-    prepared: object
+    task_index: int
+    prepared: PreparedRun
     setup_s: float
     started: datetime.datetime
 
@@ -177,9 +177,16 @@ class _PreparationInterrupted(Exception):
         self.number = number
 
 
+def _task_folder(task: RunTask) -> Path:
+    """The run folder of a batched task (a batch writes its members' folders itself)."""
+    if task.folder is None:
+        raise ValueError("execute_batch needs tasks with a folder")
+    return Path(task.folder)
+
+
 def _prepare_member(
     task: RunTask, version: str
-) -> tuple[object, float, datetime.datetime] | RunRecord:
+) -> tuple[PreparedRun, float, datetime.datetime] | RunRecord:
     """Prepares one task's run in its folder: (prepared run, seconds taken, start time), or
     the ``error`` row of a config refused at assembly (written to the folder).
 
@@ -188,10 +195,8 @@ def _prepare_member(
     """
     from safesync.experiment.runner import prepare_run
 
-    if task.folder is None:
-        raise ValueError("execute_batch needs tasks with a folder")
     start = time.perf_counter()
-    folder = Path(task.folder)
+    folder = _task_folder(task)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "error.txt").unlink(missing_ok=True)  # of an earlier, unfinished attempt
     try:
@@ -224,14 +229,14 @@ def _run_members(
     records: dict[int, RunRecord] = {}
     claimed = []
     for member in members:
-        task = tasks[member.index]
+        task = tasks[member.task_index]
         claimed.append(folders.enter_context(
-            claim_run_folder(Path(task.folder), explicit=True, overwrite=True)
+            claim_run_folder(_task_folder(task), explicit=True, overwrite=True)
         ))  # fmt: skip
         begin_run(claimed[-1], member.prepared.config)
     results = run_batched_closed_loop(batch, members[0].prepared.parts.simulation, threads)
     for member, folder, result in zip(members, claimed, results, strict=True):
-        task = tasks[member.index]
+        task = tasks[member.task_index]
         start = time.perf_counter()
         outcome = finish_run(
             folder, member.prepared, result, guard, task.plots, member.started, task.series
@@ -240,10 +245,10 @@ def _run_members(
         interruption = outcome.summary.get("interruption")
         if interruption is not None or (fault and fault.get("kind") == INTERRUPTED):
             number = (interruption or {}).get("signal_number", guard.received)
-            records[member.index] = _interrupted(task, number)
+            records[member.task_index] = _interrupted(task, number)
             continue
         wall = member.setup_s + result.wall_s + time.perf_counter() - start
         facts = run_facts(outcome.summary, wall, version)
-        write_row(Path(task.folder), task.key, facts)
-        records[member.index] = RunRecord(task.key, facts, stored=True)
+        write_row(_task_folder(task), task.key, facts)
+        records[member.task_index] = RunRecord(task.key, facts, stored=True)
     return records

@@ -34,7 +34,8 @@ from safesync.settings import (
 from safesync.settings.sweep_rules import run_count
 
 
-class SweepPoint(NamedTuple):
+@dataclasses.dataclass(frozen=True, slots=True)
+class SweepPoint:
     """One run of a sweep.
 
     Attributes:
@@ -132,7 +133,8 @@ def point_config(
     return experiment_from_dict(data, source, overrides=overrides, base_dir=base_dir)
 
 
-class InvalidPoint(NamedTuple):
+@dataclasses.dataclass(frozen=True, slots=True)
+class InvalidPoint:
     """A point whose values make an invalid experiment, found while a large sweep streams (the
     first :data:`CHECKED_POINTS` are checked before anything runs). It is a row of status
     ``error`` (kind ``ConfigError``), made without a run.

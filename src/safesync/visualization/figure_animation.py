@@ -20,7 +20,7 @@ selection): a :class:`~matplotlib.figure.Figure` on a
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 
@@ -47,8 +47,12 @@ def drawing_colors() -> list[tuple[int, int, int]]:
     """The exact colours of the drawing (for a GIF's palette), as 8-bit RGB."""
     from matplotlib.colors import to_rgb
 
+    def eight_bit(name: str) -> tuple[int, int, int]:
+        red, green, blue = to_rgb(name)
+        return round(255 * red), round(255 * green), round(255 * blue)
+
     names = [ARM_COLOR, HUMAN_COLOR, DELAYED_COLOR, BOUND_COLOR, OUTSIDE_COLOR, "white", "0.25"]
-    return [tuple(int(round(255 * c)) for c in to_rgb(n)) for n in names]  # type: ignore[misc]
+    return [eight_bit(name) for name in names]
 
 
 class MovingFigure(NamedTuple):
@@ -165,7 +169,8 @@ def box_outline(center: np.ndarray, half: np.ndarray) -> np.ndarray:
 
 
 def _spatial_figure(replay: RunReplay, chain: np.ndarray) -> MovingFigure:
-    import mpl_toolkits.mplot3d  # noqa: F401  (registers the "3d" projection)
+    from mpl_toolkits.mplot3d import Axes3D  # (importing it registers the "3d" projection)
+    from mpl_toolkits.mplot3d.art3d import Line3D
 
     human = replay.world_points(replay.human_position, chain)
     delayed = replay.world_points(replay.delayed_reference, chain)
@@ -175,15 +180,21 @@ def _spatial_figure(replay: RunReplay, chain: np.ndarray) -> MovingFigure:
     ratio = replay.bound_ratio()
     outside = _outside(ratio)
     figure = _new_figure()
-    ax = figure.add_subplot(projection="3d")
+    ax = cast(Axes3D, figure.add_subplot(projection="3d"))
     ax.plot(*human.T, color=HUMAN_COLOR, lw=0.8, alpha=0.35, label="human path $p_h$")
-    (robot_path,) = ax.plot([], [], [], color=ARM_COLOR, lw=1.0, alpha=0.6, label="task point path")
-    (links,) = ax.plot([], [], [], "-o", color=ARM_COLOR, lw=5, ms=6, mfc="white", label="arm")
-    (human_dot,) = ax.plot([], [], [], "o", color=HUMAN_COLOR, ms=9, label="human $p_h(t)$")
-    (delayed_dot,) = ax.plot([], [], [], "o", color=DELAYED_COLOR, ms=8, label="delayed $p_h(t-T)$")
-    (box,) = ax.plot(
-        [], [], [], color=BOUND_COLOR, lw=1.0, ls="--", label=r"bounds $p_{hT}\pm k_m$"
-    )
+
+    def line(*style: str, **properties: Any) -> Line3D:
+        """An empty 3-D line (Axes3D.plot makes a Line3D; matplotlib types it Line2D)."""
+        (made,) = ax.plot([], [], [], *style, **properties)
+        if not isinstance(made, Line3D):
+            raise TypeError(f"Axes3D.plot made a {type(made).__name__}, not a Line3D")
+        return made
+
+    robot_path = line(color=ARM_COLOR, lw=1.0, alpha=0.6, label="task point path")
+    links = line("-o", color=ARM_COLOR, lw=5, ms=6, mfc="white", label="arm")
+    human_dot = line("o", color=HUMAN_COLOR, ms=9, label="human $p_h(t)$")
+    delayed_dot = line("o", color=DELAYED_COLOR, ms=8, label="delayed $p_h(t-T)$")
+    box = line(color=BOUND_COLOR, lw=1.0, ls="--", label=r"bounds $p_{hT}\pm k_m$")
     everything = np.concatenate(
         [chain.reshape(-1, 3), human, delayed - half, delayed + half, np.zeros((1, 3))], axis=0
     )

@@ -100,7 +100,10 @@ def fixed_palette(sample: np.ndarray, extra: Sequence[tuple[int, int, int]] = ()
     budget = TRANSPARENT_INDEX - extra_colors.shape[0]
     quantized = image.quantize(colors=budget, method=Image.Quantize.FASTOCTREE)
     used = len(quantized.getcolors(256) or [])
-    flat = np.array(quantized.getpalette()[: 3 * max(used, 1)], dtype=np.uint8).reshape(-1, 3)
+    palette = quantized.getpalette()
+    if palette is None:  # a "P" image from quantize always has one
+        raise ValueError("Image.quantize made an image without a palette")
+    flat = np.array(palette[: 3 * max(used, 1)], dtype=np.uint8).reshape(-1, 3)
     colors = np.unique(np.concatenate([extra_colors, flat[:budget]], axis=0), axis=0)
     return FixedPalette(colors, _nearest_entries(colors))
 

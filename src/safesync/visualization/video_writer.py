@@ -54,7 +54,7 @@ def _ffmpeg_executable() -> str:
     import shutil
 
     try:
-        import imageio_ffmpeg  # type: ignore[import-untyped]  (ships no type information)
+        import imageio_ffmpeg
 
         return imageio_ffmpeg.get_ffmpeg_exe()
     except (ImportError, RuntimeError):
