@@ -141,3 +141,20 @@ def test_each_transitional_exception_is_still_needed():
         if not graph.direct_import_exists(importer=importer, imported=imported)
     ]
     assert stale == [], f"ignored_imports that no longer exist: {stale}"
+
+
+def test_the_model_package_loads_its_kernels_only_when_asked():
+    """``safesync.model`` imports its names on first use: the structure (which the settings and
+    tools that only read a robot's layout need) comes without numba; a regressor brings it."""
+    probe = (
+        "import sys; import safesync.model.structure; print('numba' in sys.modules); "
+        "from safesync.model import KinematicRegressor; print('numba' in sys.modules)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert result.stdout.split() == ["False", "True"], result.stdout + result.stderr
+    import safesync.model as model
+
+    assert sorted(model.__all__) == sorted(model._HOMES)  # each exported name has its home
+    assert all(getattr(model, name) is not None for name in model.__all__)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import importlib
 import json
 import re
-import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,27 @@ def cli(argv: list[str]) -> int:
     return importlib.import_module("safesync.cli.app").main(argv)
 
 
+REFUSAL_PEAK_BYTES = 16 * 2**20
+"""A refusal allocates at most this much (a bomb would allocate its series, its samples or
+the file it reads: gigabytes); a bound on work, not on time."""
+
+
+def refused_without_allocating(argv: list[str], capsys: pytest.CaptureFixture[str]) -> int:
+    """``cli(argv)``, asserting its Python allocations peaked under REFUSAL_PEAK_BYTES (measured
+    on a second call: the first one imports the modules the command needs, which is not the
+    refusal's work; its output is discarded)."""
+    cli(argv)
+    capsys.readouterr()
+    tracemalloc.start()
+    try:
+        code = cli(argv)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < REFUSAL_PEAK_BYTES, f"{argv}: refused after allocating {peak / 2**20:.1f} MiB"
+    return code
+
+
 # --------------------------------------------------------------------------- resource bounds
 
 BOMBS = [
@@ -56,13 +77,11 @@ def test_memory_and_time_bombs_are_refused_at_once(setting, key, bound, tmp_path
     """Each used to hang or die with MemoryError/OverflowError; now one line, exit 2, in well
     under the time a run needs, and no folder."""
     out = tmp_path / "never"
-    start = time.perf_counter()
-    assert cli(["run", str(TUNED), "--set", setting, "--out", str(out), "--quiet"]) == 2
-    elapsed = time.perf_counter() - start
+    argv = ["run", str(TUNED), "--set", setting, "--out", str(out), "--quiet"]
+    assert refused_without_allocating(argv, capsys) == 2
     err = capsys.readouterr().err
     assert f"--set {setting}" in err and bound in err, err
     assert len(err.strip().splitlines()) == 1
-    assert elapsed < 5.0
     assert not out.exists()
 
 
@@ -101,11 +120,9 @@ def test_cli_flags_are_validated(capsys):
         (["inspect", str(PLANAR_FILE), "--samples", "1000000000"], "<= 100000"),
         (["check", "/dev/zero"], "/dev/zero: not a regular file"),
     ):
-        start = time.perf_counter()
-        assert cli(argv) == 2, argv
+        assert refused_without_allocating(argv, capsys) == 2, argv
         err = capsys.readouterr().err
         assert expected in err, (argv, err)
-        assert time.perf_counter() - start < 5.0
     assert cli(["check", str(TUNED), "--rate", "1000", "--set", "simulation.duration=2000"]) == 2
     assert "2e+06 reference samples" in capsys.readouterr().err
 
@@ -307,12 +324,11 @@ def test_a_run_needing_more_memory_than_available_is_refused_before_it_allocates
     available = available_memory_bytes()
     if available is None or available > 60 * 2**30:
         pytest.skip("needs /proc/meminfo and less than 60 GiB available")
-    start = time.perf_counter()
-    assert cli(["run", str(TUNED), "--set", "simulation.duration=1e6", "--quiet"]) == 2
+    argv = ["run", str(TUNED), "--set", "simulation.duration=1e6", "--quiet"]
+    assert refused_without_allocating(argv, capsys) == 2
     err = capsys.readouterr().err
     assert "--set simulation.duration=1e6: simulation.duration: the run needs about" in err
     assert "100000000 control steps" in err and "shorten simulation.duration" in err
-    assert time.perf_counter() - start < 30.0
 
 
 @pytest.mark.parametrize("overrides", [

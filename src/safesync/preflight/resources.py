@@ -78,7 +78,10 @@ SORT_ROW_BYTES = 24
 (measured: 20 B) [B]."""
 TRAJECTORY_BUILD_ROW_BYTES = 200
 """Per kept row and task axis, building the recorded trajectory: the copies of its arrays and
-the smoothing spline's systems (measured with tracemalloc) [B]."""
+the smoothing spline's systems [B]. An allowance, checked as a whole: loading a 2-axis
+recording that fits in one block (reading, repair and build together) peaks at 228 B per row
+and axis under tracemalloc, at 2e4 and at 8e4 rows alike; the reading's share is in
+:data:`LOADER_BLOCK_BYTES`."""
 MOTION_SAMPLE_BYTES = 200
 """A sample of a nominal reference motion besides its q, qdot, qddot [B]."""
 RASTER_PIXEL_BYTES = 7
