@@ -28,7 +28,7 @@ def test_example_runs(script: Path, tmp_path: Path):
         env=env,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=900,  # a hang guard, not a speed target (a loaded machine needs minutes)
     )
     assert completed.returncode == 0, completed.stdout + completed.stderr
     assert completed.stdout.strip(), "an example should report what it did"
