@@ -91,6 +91,19 @@ class ConfigError(InputError):
 
 
 
+class RosbagError(InputError):
+    """A ROS 2 bag cannot be used as a recorded human: the file is not a readable rosbag2
+    (sqlite3 or MCAP storage, or a bag folder), the topic is missing or empty, its message type
+    is not one of the supported ones, or a transform topic lacks the child frame. The message
+    names the bag and lists what it holds (topics with their types, frames) and the valid
+    choices."""
+
+
+class MissingExtraError(SafesyncError, ImportError):
+    """An optional dependency is not installed; the message names the package and the extra
+    that brings it (``pip install 'safesync[ros]'``)."""
+
+
 class OutputPathError(InputError):
     """The output folder cannot be used: it names a file, lies under a file, is not writable,
     is held by a live run, or is not empty (without ``--overwrite``)."""

@@ -31,6 +31,7 @@ from safesync.human.prediction import (
     TaylorPredictor,
 )
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
+from safesync.human.recorded_bag import bag_topic
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.recorded_window import WHOLE_RECORDING, RecordingWindow
 from safesync.human.trajectory import HumanTrajectory
@@ -211,8 +212,12 @@ def build_human(
         )
     if config.source == "recorded":
         lam = DEFAULT_SMOOTHING_LAM if config.smoothing is None else config.smoothing
-        return RecordedTrajectory.from_csv(
-            config.file_path, lam=lam, repair=config.repair, window=window
+        return RecordedTrajectory.from_file(
+            config.file_path,
+            bag=bag_topic(config),
+            lam=lam,
+            repair=config.repair,
+            window=window,
         )
     raise InputError(f"human.source: unknown source {config.source!r}")  # pragma: no cover
 
@@ -563,10 +568,11 @@ def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> Simulated
     seed = config.seed if c is None or c.seed is None else c.seed
     recording = None
     if c is not None and c.source == "recorded":
-        recording = RecordedStream.from_csv(
+        recording = RecordedStream.from_file(
             config.human.file_path,
             human if settings.include_derivatives else None,
             getattr(human, "window", WHOLE_RECORDING),
+            bag_topic(config.human),
         )
     return SimulatedChannel(human, settings, seed, recording=recording)
 

@@ -46,6 +46,7 @@ from typing import NamedTuple, overload
 import numpy as np
 
 from safesync.exceptions import InputError
+from safesync.human.recorded_bag import BagTopic
 from safesync.human.recorded_csv import BLOCK_BYTES, ColumnLayout, read_blocks, read_header
 from safesync.human.recorded_window import (
     NO_REPAIR,
@@ -66,6 +67,7 @@ from safesync.human.trajectory import (
 
 __all__ = [
     "DEFAULT_SMOOTHING_LAM",
+    "BagTopic",
     "MINIMUM_ROWS",
     "NO_REPAIR",
     "WHOLE_RECORDING",
@@ -319,11 +321,26 @@ class RecordedTrajectory(HumanTrajectory):
         repair: RecordedRepair = NO_REPAIR,
         window: RecordingWindow = WHOLE_RECORDING,
     ) -> RecordedTrajectory:
-        """Reads a recorded trajectory from a CSV file (format in the module docstring), a
-        block at a time, keeping the rows of ``window`` (:mod:`safesync.human.recorded_window`).
+        """Reads a recorded trajectory from a CSV file: :meth:`from_file` of a CSV file."""
+        return cls.from_file(path, lam=lam, repair=repair, window=window)
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        bag: BagTopic | None = None,
+        lam: float | None = DEFAULT_SMOOTHING_LAM,
+        repair: RecordedRepair = NO_REPAIR,
+        window: RecordingWindow = WHOLE_RECORDING,
+    ) -> RecordedTrajectory:
+        """Reads a recorded trajectory from a CSV file (format in the module docstring) or a
+        topic of a ROS 2 bag (:mod:`safesync.human.recorded_bag`), a block at a time, keeping
+        the rows of ``window`` (:mod:`safesync.human.recorded_window`).
 
         Args:
-            path: The CSV file.
+            path: The CSV file, or the bag (a ``.mcap`` or ``.db3`` file or a bag folder).
+            bag: For a bag: its topic, child frame, axes and stamp origin (None for a CSV).
             lam: Smoothing parameter [s^3] of the derivative estimate, or ``None`` for GCV.
             repair: What to repair (default nothing: every fault is an error). What was
                 repaired, read and kept is in the trajectory's ``repair_report``.
@@ -341,8 +358,12 @@ class RecordedTrajectory(HumanTrajectory):
                 do not strictly increase, or fewer than 4 rows. Messages name the file and the
                 line (1-based, in the file) and column. Every problem of the file is listed at
                 once (the first 1000 of them), each with its line, wherever the window is.
+                A bag's problems name the message instead of the line.
+            RosbagError: A bag that cannot be read, or whose topic, type or frame does not
+                fit (the valid ones listed).
+            MissingExtraError: A bag, without the ``ros`` extra (rosbags) installed.
         """
-        kept = scan_recording(path, repair, window, lam)
+        kept = scan_recording(path, repair, window, lam, bag=bag)
         name, layout = kept.header.source, kept.header.layout
         rows = kept.rows
         if rows < MINIMUM_ROWS:

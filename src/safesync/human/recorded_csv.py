@@ -56,6 +56,8 @@ class RecordingHeader(NamedTuple):
         layout: Where t, the position and the optional derivatives are.
         data_offset: Byte offset of the first line after the header.
         header_line: The header's file line (records before it are comments or blank).
+        row_word: What a row's number counts in messages: ``line`` (a CSV file's record),
+            ``message`` (a bag topic's message, :mod:`safesync.human.recorded_bag`).
     """
 
     source: str
@@ -63,6 +65,7 @@ class RecordingHeader(NamedTuple):
     layout: ColumnLayout
     data_offset: int
     header_line: int
+    row_word: str = "line"
 
 
 class CsvBlock(NamedTuple):

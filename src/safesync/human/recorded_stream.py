@@ -39,7 +39,8 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.human.recorded_csv import read_blocks, read_header
+from safesync.human.recorded_bag import BagTopic
+from safesync.human.recorded_source import open_recording
 from safesync.human.recorded_window import WHOLE_RECORDING, WINDOW_MARGIN_S, RecordingWindow
 from safesync.human.trajectory import HumanTrajectory
 
@@ -144,11 +145,23 @@ class RecordedStream:
         derivatives_from: HumanTrajectory | None = None,
         window: RecordingWindow = WHOLE_RECORDING,
     ) -> RecordedStream:
-        """Reads the rows of a recording, unrepaired (format: :mod:`safesync.human.recorded`),
-        a block at a time, up to the last row sent by the end of ``window``.
+        """Reads the rows of a CSV recording: :meth:`from_file` of a CSV file."""
+        return cls.from_file(path, derivatives_from, window)
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | os.PathLike[str],
+        derivatives_from: HumanTrajectory | None = None,
+        window: RecordingWindow = WHOLE_RECORDING,
+        bag: BagTopic | None = None,
+    ) -> RecordedStream:
+        """Reads the rows of a recording, unrepaired (format: :mod:`safesync.human.recorded`;
+        a bag topic's messages: :mod:`safesync.human.recorded_bag`), a block at a time, up to
+        the last row sent by the end of ``window``.
 
         Args:
-            path: The CSV file.
+            path: The CSV file, or the bag (a ``.mcap`` or ``.db3`` file or a bag folder).
             derivatives_from: The trajectory whose velocity and acceleration are sent where the
                 file has no such columns (the repaired recording), or None: those messages
                 carry positions only.
@@ -157,17 +170,19 @@ class RecordedStream:
                 :data:`~safesync.human.recorded_window.WINDOW_MARGIN_S` (send times never
                 decrease, so no later row can reach the run); the file is read no further.
                 Default: every row.
+            bag: For a bag: its topic, child frame, axes and stamp origin (None for a CSV).
 
         Raises:
             InputError: A missing or unreadable file, a bad header, a position dimension that
-                differs from ``derivatives_from``'s, or no row with a finite stamp.
+                differs from ``derivatives_from``'s, or no row with a finite stamp; for a bag,
+                a RosbagError (its topic, type or frame does not fit, or it is corrupt).
         """
-        header = read_header(path)
+        header, blocks = open_recording(path, bag)
         layout = header.layout
         last_send = window.end_s + WINDOW_MARGIN_S
         tables, lines, malformed = [], [], []
         latest = -math.inf  # the running maximum of the finite stamps: the send time
-        for block in read_blocks(header):
+        for block in blocks:
             stamps = block.table[:, layout.time]
             sends = np.maximum.accumulate(np.where(np.isfinite(stamps), stamps, -math.inf))
             sends = np.maximum(sends, latest)

@@ -43,13 +43,9 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.human.recorded_csv import (
-    BLOCK_BYTES,
-    CsvBlock,
-    RecordingHeader,
-    read_blocks,
-    read_header,
-)
+from safesync.human.recorded_bag import BagTopic
+from safesync.human.recorded_csv import BLOCK_BYTES, CsvBlock, RecordingHeader
+from safesync.human.recorded_source import open_recording
 from safesync.settings.rules import shown
 
 MAX_LISTED_PROBLEMS = 1000
@@ -267,7 +263,7 @@ class _Scan:
 
     def bad_rows(self, block: CsvBlock) -> np.ndarray:
         """Marks and reports the malformed and non-finite rows; returns the good ones' mask."""
-        table, name = block.table, self.header.source
+        table, name, word = block.table, self.header.source, self.header.row_word
         finite = np.isfinite(table)
         good = finite.all(axis=1)
         bad = np.flatnonzero(~good)
@@ -281,7 +277,7 @@ class _Scan:
                         continue
                     column = int(np.flatnonzero(~finite[row])[0])
                     yield (
-                        f"{name}, line {block.lines[row]}, column "
+                        f"{name}, {word} {block.lines[row]}, column "
                         f"{self.header.names[column]!r}: {shown(table[row, column])} is not a "
                         "finite number"
                     )
@@ -292,7 +288,7 @@ class _Scan:
     def in_file_order(self, t: np.ndarray, lines: np.ndarray) -> np.ndarray:
         """Without sorting: duplicates and stamps out of order against the previous good row;
         the gaps between distinct rows. Returns the duplicate mask."""
-        name, repair = self.header.source, self.repair
+        name, repair, word = self.header.source, self.repair, self.header.row_word
         if t.size == 0:
             return np.zeros(0, dtype=bool)
         before_t = np.concatenate(([self.previous[0]], t[:-1])) if self.previous else t[:-1]
@@ -312,15 +308,15 @@ class _Scan:
             for i in np.flatnonzero(flagged):
                 if equal[i]:
                     yield (
-                        f"{name}, line {current_line[i]}, column 't': stamp "
-                        f"{shown(current_t[i])} s repeats line {before_line[i]}; stamps must "
+                        f"{name}, {word} {current_line[i]}, column 't': stamp "
+                        f"{shown(current_t[i])} s repeats {word} {before_line[i]}; stamps must "
                         "strictly increase (human.repair.drop_duplicate_stamps keeps the first)"
                     )
                 else:
                     yield (
-                        f"{name}, line {current_line[i]}, column 't': time "
+                        f"{name}, {word} {current_line[i]}, column 't': time "
                         f"{shown(current_t[i])} s does not exceed the previous time "
-                        f"{shown(before_t[i])} s (line {before_line[i]}); stamps must strictly "
+                        f"{shown(before_t[i])} s ({word} {before_line[i]}); stamps must strictly "
                         "increase (human.repair.sort sorts them)"
                     )
 
@@ -343,11 +339,12 @@ class _Scan:
             self.gaps.extend((float(t[i]), float(t[i + 1])) for i in found)
             if self.repair.gaps == "error" and found.size:
                 limit, name = self.repair.max_gap_s, self.header.source
+                word = self.header.row_word
                 self.gap_problems.add(
                     int(found.size),
                     (
-                        f"{name}, line {lines[i + 1]}: a gap of {t[i + 1] - t[i]:g} s after "
-                        f"t = {t[i]:g} s (line {lines[i]}) exceeds max_gap_s = {limit:g} s"
+                        f"{name}, {word} {lines[i + 1]}: a gap of {t[i + 1] - t[i]:g} s after "
+                        f"t = {t[i]:g} s ({word} {lines[i]}) exceeds max_gap_s = {limit:g} s"
                         for i in found
                     ),
                 )
@@ -383,7 +380,7 @@ class _Scan:
 
     def sorted_order(self) -> int:
         """With ``sort``: duplicates and gaps in stamp order; returns the rows out of order."""
-        name, repair = self.header.source, self.repair
+        name, repair, word = self.header.source, self.repair, self.header.row_word
         t = np.concatenate(self.stamps) if self.stamps else np.empty(0)
         lines = np.concatenate(self.stamp_lines) if self.stamp_lines else np.empty(0, np.int64)
         self.stamps = self.stamp_lines = []
@@ -398,8 +395,8 @@ class _Scan:
             self.order_problems.add(
                 self.duplicates,
                 (
-                    f"{name}, line {lines[i]}, column 't': stamp {shown(t[i])} s repeats line "
-                    f"{lines[i - 1]}; stamps must strictly increase "
+                    f"{name}, {word} {lines[i]}, column 't': stamp {shown(t[i])} s repeats "
+                    f"{word} {lines[i - 1]}; stamps must strictly increase "
                     "(human.repair.drop_duplicate_stamps keeps the first)"
                     for i in np.flatnonzero(duplicate)
                 ),
@@ -473,6 +470,7 @@ def scan_recording(
     window: RecordingWindow = WHOLE_RECORDING,
     lam: float | None = None,
     block_bytes: int = BLOCK_BYTES,
+    bag: BagTopic | None = None,
 ) -> KeptRows:
     """Reads, checks and repairs a recording block by block; keeps the rows ``window`` needs.
 
@@ -482,6 +480,8 @@ def scan_recording(
         window: The times the run evaluates (default: the whole recording).
         lam: The smoothing parameter of the derivative estimate [s^3] (sets the margin).
         block_bytes: Bytes read per block (the result does not depend on it).
+        bag: What of a ROS 2 bag is the hand, when ``path`` is a bag
+            (:mod:`safesync.human.recorded_bag`; its messages are the rows).
 
     Returns:
         The kept rows in stamp order, one per stamp, and the report.
@@ -490,10 +490,10 @@ def scan_recording(
         InputError: A missing or unreadable file, a bad header, or every problem of the rows
             that the repair does not repair, each with its file line.
     """
-    header = read_header(path)
+    header, blocks = open_recording(path, bag, block_bytes)
     scan = _Scan(header, repair)
     time = header.layout.time
-    for block in read_blocks(header, block_bytes):
+    for block in blocks:
         scan.rows_read += block.table.shape[0]
         good = scan.bad_rows(block)
         if good.all():  # the common case: views, no copy of the block

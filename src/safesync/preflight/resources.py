@@ -53,6 +53,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 from safesync.exceptions import InputError
+from safesync.human.recorded_bag import BagTopic, bag_topic
 
 if TYPE_CHECKING:  # pragma: no cover
     from safesync.model.robot_model import RobotModel
@@ -271,13 +272,21 @@ def _stamp(line: bytes) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def recording_extent(path: Path) -> RecordingExtent:
+def recording_extent(path: Path, bag: BagTopic | None = None) -> RecordingExtent:
     """A CSV recording's lines, fields and first and last stamps: the lines counted, the first
-    and last data lines parsed, nothing else.
+    and last data lines parsed, nothing else. A ROS 2 bag's topic (``bag``): its message
+    count from the bag's index, its first message decoded, its last stamp estimated from the
+    receive times (:func:`~safesync.human.recorded_bag.bag_extent`).
 
     Raises:
-        InputError: ``human.path: ...`` when the file is not a regular, readable file.
+        InputError: ``human.path: ...`` when the file is not a regular, readable file; a
+            RosbagError for a bag that does not fit.
     """
+    if bag is not None:
+        from safesync.human.recorded_bag import bag_extent
+
+        extent = bag_extent(path, bag)
+        return RecordingExtent(max(extent.rows, 1), extent.fields, extent.first_s, extent.last_s)
     if not Path(path).is_file():
         raise InputError(f"human.path: {path} is not a regular file")
     lines, header, first = 0, b"", None
@@ -336,7 +345,7 @@ def recording_memory(config: ExperimentConfig, task_dimension: int) -> Recording
     human, m = config.human, task_dimension
     if not isinstance(human, HumanRecorded):  # pragma: no cover - called for recordings only
         raise TypeError(f"recording_memory: human.source is {human.source!r}, not 'recorded'")
-    extent = recording_extent(human.file_path)
+    extent = recording_extent(human.file_path, bag_topic(human))
     lam = DEFAULT_SMOOTHING_LAM if human.smoothing is None else human.smoothing
     T, duration = config.delay.T, config.simulation.duration
     kept = kept_recording_rows(extent, -T, duration, lam)

@@ -211,24 +211,76 @@ NO_REPAIR = RecordedRepair()
 """Nothing repaired: every fault of a recording is an error."""
 
 
+BAG_SUFFIXES = (".mcap", ".db3")
+"""File suffixes of a rosbag2 storage file (MCAP, sqlite3); a folder is a bag folder."""
+
+BAG_KEYS = ("topic", "child_frame", "axes", "stamp_origin")
+"""The keys of ``human`` (source: recorded) that only a ROS 2 bag reads."""
+
+BAG_AXES = ("x", "y", "z")
+
+
+def is_bag_path(path: str | Path) -> bool:
+    """Whether a recording's path names a ROS 2 bag: a folder (a rosbag2 bag folder, with its
+    ``metadata.yaml``) or a file ending in ``.mcap`` or ``.db3``; anything else is a CSV."""
+    candidate = Path(path)
+    return candidate.is_dir() or candidate.suffix.lower() in BAG_SUFFIXES
+
+
 def check_recorded_path(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
-    """``path`` resolved against the document's folder (and found, when files are checked)."""
+    """``path`` resolved against the document's folder (and found, when files are checked: a
+    file, or a bag folder); the bag keys only for a bag; ``axes`` distinct."""
     text = values["path"]
     if text is INVALID:
         values["file_path"] = INVALID
         return
     resolved = resolve(ctx, text)
-    values["file_path"] = resolved if check_file(ctx, (*path, "path"), text, resolved) else INVALID
+    if ctx.check_files and resolved.is_dir() and not (resolved / "metadata.yaml").is_file():
+        ctx.report(
+            (*path, "path"),
+            f"{resolved} is a folder without metadata.yaml: not a rosbag2 bag folder (a "
+            "recording is a CSV file, a .mcap or .db3 bag file, or a bag folder)",
+        )
+        values["file_path"] = INVALID
+    elif resolved.is_dir() or check_file(ctx, (*path, "path"), text, resolved):
+        values["file_path"] = resolved
+    else:
+        values["file_path"] = INVALID
+    if not is_bag_path(resolved):
+        for key in BAG_KEYS:
+            if raw.get(key) is not None:
+                ctx.report(
+                    (*path, key),
+                    f"only for a ROS 2 bag (a .mcap or .db3 file or a bag folder); {text!r} is "
+                    "read as a CSV file",
+                )
+                values[key] = INVALID
+    axes = values.get("axes")
+    if ok(axes) and axes is not None and len(set(axes)) != len(axes):
+        ctx.report((*path, "axes"), f"must name distinct axes, got {list(axes)}")
+        values["axes"] = INVALID
 
 
 @dataclass(frozen=True, kw_only=True)
 class HumanRecorded(Validated):
-    """A recorded human trajectory read from a file.
+    """A recorded human trajectory read from a CSV file or a topic of a ROS 2 bag.
 
     Attributes:
         source: ``recorded``.
-        path: The string written in the config.
+        path: The string written in the config: a CSV file, or a ROS 2 bag (a ``.mcap`` or
+            ``.db3`` storage file, or a rosbag2 bag folder with its ``metadata.yaml``).
         file_path: Absolute path (resolved relative to the config file).
+        topic: A bag's topic of the hand (``geometry_msgs/msg/PointStamped``, ``PoseStamped``,
+            ``TransformStamped`` or ``tf2_msgs/msg/TFMessage``); required for a bag, only for
+            a bag.
+        child_frame: The ``child_frame_id`` of the hand's transform, for a transform topic
+            (required for ``TFMessage``; for ``TransformStamped`` it keeps only that frame's
+            messages); only for a bag.
+        axes: The position components of a bag's message taken as the task axes, in order
+            (2 or 3 distinct of ``x``, ``y``, ``z``); null = ``[x, y, z]``; only for a bag.
+        stamp_origin: ``zero``: t [s] is the message header's stamp as recorded (seconds from
+            the run's start); ``first``: t is the stamp minus the first message's (a bag
+            recorded on the wall clock starts at t = 0); only for a bag.
         smoothing: Smoothing parameter lam [s^3] of the derivative-estimating spline, > 0;
             None = the recorded-trajectory loader's default.
         repair: What is repaired in a recording with faults (drop_bad_rows, sort,
@@ -242,6 +294,13 @@ class HumanRecorded(Validated):
     file_path: Path | None = None
     smoothing: Annotated[float | None, Nullable(POS)] = None
     repair: Annotated[RecordedRepair, Section(RecordedRepair)] = NO_REPAIR
+    topic: Annotated[str | None, Nullable(Text())] = None
+    child_frame: Annotated[str | None, Nullable(Text())] = None
+    axes: Annotated[
+        tuple[str, ...] | None,
+        Nullable(Vector(Choice(BAG_AXES), lengths=(2, 3), what="axis names")),
+    ] = None
+    stamp_origin: Annotated[Literal["zero", "first"], Choice(("zero", "first"))] = "zero"
 
     def _derive(self) -> None:
         if self.file_path is None:
