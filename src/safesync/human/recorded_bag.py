@@ -40,6 +40,7 @@ missing child frame (the frames present listed).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -121,8 +122,9 @@ def bag_topic(config: HumanRecorded) -> BagTopic | None:
     return BagTopic(config.topic, config.child_frame, axes, config.stamp_origin)
 
 
+@functools.cache
 def _rosbags() -> tuple[Any, Any]:
-    """The rosbags reader class and a typestore of the ROS 2 messages.
+    """The rosbags reader class and a typestore of the ROS 2 messages (built once).
 
     Raises:
         MissingExtraError: rosbags is not installed.
@@ -139,7 +141,7 @@ def _rosbags() -> tuple[Any, Any]:
 
 
 def short_type(msgtype: str) -> str:
-    """``geometry_msgs/msg/PointStamped`` as ROS 2 users write it: ``geometry_msgs/PointStamped``."""
+    """A type as ROS 2 users write it: ``geometry_msgs/PointStamped`` for ``.../msg/...``."""
     return msgtype.replace("/msg/", "/")
 
 
