@@ -99,9 +99,10 @@ class RosbagError(InputError):
     choices."""
 
 
-class MissingExtraError(SafesyncError, ImportError):
+class MissingExtraError(InputError, ImportError):
     """An optional dependency is not installed; the message names the package and the extra
-    that brings it (``pip install 'safesync[ros]'``)."""
+    that brings it (``pip install 'safesync[ros]'``). An :class:`InputError` (what was asked
+    cannot be done as installed: the commands exit 2) and an ``ImportError``."""
 
 
 class OutputPathError(InputError):

@@ -67,6 +67,10 @@ COMMANDS: dict[str, Command] = {
         "safesync.cli.animate_command",
         "Animate a run: GIF/MP4 (matplotlib) or an offline HTML replay (meshcat).",
     ),
+    "export": Command(
+        "safesync.cli.export_command",
+        "Export a run folder as ROS 2 messages (MCAP) for Foxglove and ros2 bag.",
+    ),
     "sweep": Command(
         "safesync.cli.sweep_command",
         "Run many variants of an experiment (grid, random, seeds) on all cores or a Dask cluster.",

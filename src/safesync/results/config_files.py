@@ -26,9 +26,13 @@ import yaml
 
 from safesync.model.robot_description import load_robot_file
 from safesync.settings import ExperimentConfig
+from safesync.settings.human_sections import BAG_SUFFIXES
 
 #: File name of a recording inside a bundle; robot files go to ``robot/`` and ``nominal/``.
 BUNDLED_RECORDING = "human.csv"
+#: Folder of a recording that is a ROS 2 bag folder inside a bundle (a bag file: ``human.mcap``
+#: or ``human.db3``).
+BUNDLED_BAG_FOLDER = "human_bag"
 
 #: The config keys that name a robot (a robot file, a URDF or an example-robot-data name),
 #: with the dotted path of their entry in ``to_dict()``.
@@ -105,8 +109,19 @@ def robot_file_data(path: Path, urdf_name: object) -> dict[str, Any]:
 
 
 def file_digest(path: Path) -> str:
-    """SHA-256 of a file's bytes (hex)."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """SHA-256 of a file's bytes (hex), read 1 MiB at a time. A folder (a ROS 2 bag folder):
+    SHA-256 over its files in name order, each its relative name, a NUL and its digest."""
+    if path.is_dir():
+        folder = hashlib.sha256()
+        for member in sorted(p for p in path.rglob("*") if p.is_file()):
+            name = member.relative_to(path).as_posix()
+            folder.update(name.encode() + b"\0" + bytes.fromhex(file_digest(member)))
+        return folder.hexdigest()
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        while chunk := stream.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 class Bundle(NamedTuple):
@@ -152,8 +167,18 @@ def pack(config: ExperimentConfig) -> Bundle:
             files[f"{folder}/{path.name}"] = path.read_bytes()
             set_entry(data, entry, f"{folder}/{path.name}")
     if "human.path" in by_key:
-        files[BUNDLED_RECORDING] = by_key["human.path"].read_bytes()
-        data["human"]["path"] = BUNDLED_RECORDING
+        recording = by_key["human.path"]
+        if recording.is_dir():  # a ROS 2 bag folder: its files under human_bag/
+            for member in sorted(p for p in recording.rglob("*") if p.is_file()):
+                name = member.relative_to(recording).as_posix()
+                files[f"{BUNDLED_BAG_FOLDER}/{name}"] = member.read_bytes()
+            data["human"]["path"] = BUNDLED_BAG_FOLDER
+        else:  # a CSV keeps its name; a bag file its suffix (.mcap, .db3), which says it is one
+            name = BUNDLED_RECORDING if recording.suffix.lower() not in BAG_SUFFIXES else (
+                f"human{recording.suffix.lower()}"
+            )
+            files[name] = recording.read_bytes()
+            data["human"]["path"] = name
     return Bundle(data, files)
 
 
