@@ -25,10 +25,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> tuple[Path, Path]:
-    """A supervised run driven by a bag that ends at 1.0 s of a 1.5 s run (the stream stops:
-    the supervisor holds, then stops: a fault), exported by the command."""
+    """A supervised run driven by a bag that ends at 0.8 s of a 1.5 s run (the stream stops:
+    the supervisor holds 5 periods, then stops: a fault), exported by the command."""
     folder = tmp_path_factory.mktemp("export")
-    stamps, positions = hand_samples(1.0)
+    stamps, positions = hand_samples(0.8)
     bag = write_bag(folder / "hand", "mcap", POINT, stamps, positions)
     config = yaml.safe_load((ROOT / "configs/paper_planar2dof_tuned.yaml").read_text())
     config["robot"]["file"] = str(ROOT / "robots/planar_2dof.yaml")
@@ -36,6 +36,7 @@ def exported(tmp_path_factory) -> tuple[Path, Path]:
                        "axes": ["x", "y"]}  # fmt: skip
     config["simulation"]["duration"] = 1.5
     config["channel"] = {"source": "recorded", "loss": "none", "delay_s": 0.4}
+    config["safety"] = {"max_hold": 5}
     path = folder / "run.yaml"
     path.write_text(yaml.safe_dump(config))
     run_experiment(load_experiment(path), folder / "run", plots=False)
@@ -73,6 +74,17 @@ def _expected(run_dir: Path) -> dict[str, list[tuple[int, dict]]]:
     return expected
 
 
+def _canonical(messages: list[tuple[int, dict]]) -> list[tuple[int, dict]]:
+    """Floats as their repr (exact, and NaN, the series after a stop, equal to itself)."""
+
+    def plain(value):
+        if isinstance(value, list):
+            return [plain(v) for v in value]
+        return repr(float(value)) if isinstance(value, float) else value
+
+    return [(ns, {k: plain(v) for k, v in fields.items()}) for ns, fields in messages]
+
+
 def _fields(topic: str, message) -> dict:
     if topic == "/safesync/joint_states":
         return {"name": list(message.name), "position": list(message.position),
@@ -105,11 +117,12 @@ def test_every_message_and_stamp_read_back_with_the_mcap_reader(exported):
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
         assert types == {topic.name: topic.msgtype for topic in TOPICS}
-        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+        messages = reader.iter_decoded_messages(log_time_order=False)
+        for _, channel, message, decoded in messages:
             assert message.log_time == message.publish_time == _stamp(channel.topic, decoded)
             got[channel.topic].append((message.log_time, _fields(channel.topic, decoded)))
     for topic in got:
-        assert got[topic] == expected[topic], topic
+        assert _canonical(got[topic]) == _canonical(expected[topic]), topic
 
 
 def test_the_export_reads_back_with_rosbags_as_a_rosbag2_file(exported):
@@ -131,7 +144,8 @@ def test_the_export_reads_back_with_rosbags_as_a_rosbag2_file(exported):
             assert timestamp == _stamp(connection.topic, decoded)
             got[connection.topic].append((timestamp, _fields(connection.topic, decoded)))
     for topic in got:  # rosbags orders by time; a tick's topics keep their order
-        assert sorted(got[topic], key=lambda m: m[0]) == expected[topic], topic
+        ordered = sorted(got[topic], key=lambda m: m[0])
+        assert _canonical(ordered) == _canonical(expected[topic]), topic
 
 
 def test_stamps_are_integer_nanoseconds_of_the_ticks():

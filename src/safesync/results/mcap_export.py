@@ -5,16 +5,16 @@ writes one message per recorded tick on each topic of :data:`TOPICS`, stamped wi
 simulated time t [s]: the header stamp and the MCAP log and publish times are
 s = round(t 10^9) ns (sec = s div 10^9, nanosec = s mod 10^9; a run starts at 0, the epoch).
 
-| topic | type | content |
-|---|---|---|
-| ``/safesync/joint_states`` | ``sensor_msgs/msg/JointState`` | q [rad], q̇ [rad/s], τ [N m]; ``name``: the joints |
-| ``/safesync/hand`` | ``geometry_msgs/msg/PointStamped`` | p_h(t) [m] |
-| ``/safesync/hand_delayed`` | ``geometry_msgs/msg/PointStamped`` | p_h(t − T) [m], the controller's reference |
-| ``/safesync/task_point`` | ``geometry_msgs/msg/PointStamped`` | p(q) [m] |
-| ``/safesync/error`` | ``geometry_msgs/msg/Vector3Stamped`` | e_p = p − p_h(t) [m] |
-| ``/safesync/error_delayed`` | ``geometry_msgs/msg/Vector3Stamped`` | e_pT = p − p_h(t − T) [m] |
-| ``/safesync/error_bound`` | ``geometry_msgs/msg/Vector3Stamped`` | k_m [m], the barrier's bound on each axis |
-| ``/rosout`` | ``rcl_interfaces/msg/Log`` | each fault of the run (level ERROR), at its time |
+* ``/safesync/joint_states``, ``sensor_msgs/msg/JointState``: q [rad] (``position``),
+  q̇ [rad/s] (``velocity``), τ [N m] (``effort``); ``name``: the joints;
+* ``/safesync/hand``, ``geometry_msgs/msg/PointStamped``: p_h(t) [m];
+* ``/safesync/hand_delayed``, ``PointStamped``: p_h(t − T) [m], the controller's reference;
+* ``/safesync/task_point``, ``PointStamped``: p(q) [m];
+* ``/safesync/error``, ``geometry_msgs/msg/Vector3Stamped``: e_p = p − p_h(t) [m];
+* ``/safesync/error_delayed``, ``Vector3Stamped``: e_pT = p − p_h(t − T) [m];
+* ``/safesync/error_bound``, ``Vector3Stamped``: k_m [m], the barrier's bound on each axis
+  (|e_pT,i| < k_m,i), every tick;
+* ``/rosout``, ``rcl_interfaces/msg/Log``: each fault of the run (level ERROR), at its time.
 
 Task vectors go to the components named by the run's task axes (``task_axes``, e.g. ``xy``:
 x and y, z = 0); the frame is ``world`` (the robot's base frame). The errors and the bound are
