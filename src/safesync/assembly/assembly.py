@@ -51,6 +51,7 @@ from safesync.safety.supervisor import (
     resolve_torque_limits,
 )
 from safesync.settings import ChannelConfig, ExperimentConfig, HumanConfig, RobotConfig
+from safesync.settings.human_sections import HumanRecorded
 from safesync.settings.located_errors import located_in
 from safesync.settings.variants import VARIANTS
 from safesync.simulation.closed_loop import SimulationSettings, layout_widths
@@ -567,12 +568,17 @@ def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> Simulated
     c = config.channel
     seed = config.seed if c is None or c.seed is None else c.seed
     recording = None
+    recorded = config.human
     if c is not None and c.source == "recorded":
+        if not isinstance(recorded, HumanRecorded) or recorded.file_path is None:
+            raise InputError(  # pragma: no cover - the settings refuse it (channel.source)
+                "channel.source: recorded needs human.source: recorded"
+            )
         recording = RecordedStream.from_file(
-            config.human.file_path,
+            recorded.file_path,
             human if settings.include_derivatives else None,
             getattr(human, "window", WHOLE_RECORDING),
-            bag_topic(config.human),
+            bag_topic(recorded),
         )
     return SimulatedChannel(human, settings, seed, recording=recording)
 

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -220,7 +221,7 @@ BAG_KEYS = ("topic", "child_frame", "axes", "stamp_origin")
 BAG_AXES = ("x", "y", "z")
 
 
-def is_bag_path(path: str | Path) -> bool:
+def is_bag_path(path: str | os.PathLike[str]) -> bool:
     """Whether a recording's path names a ROS 2 bag: a folder (a rosbag2 bag folder, with its
     ``metadata.yaml``) or a file ending in ``.mcap`` or ``.db3``; anything else is a CSV."""
     candidate = Path(path)
@@ -277,9 +278,9 @@ class HumanRecorded(Validated):
             (required for ``TFMessage``; for ``TransformStamped`` it keeps only that frame's
             messages); only for a bag.
         axes: The position components of a bag's message taken as the task axes, in order
-            (2 or 3 distinct of ``x``, ``y``, ``z``); null = ``[x, y, z]``; only for a bag.
-        stamp_origin: ``zero``: t [s] is the message header's stamp as recorded (seconds from
-            the run's start); ``first``: t is the stamp minus the first message's (a bag
+            (2 or 3 distinct of ``x``, ``y``, ``z``); null = all three, x, y, z; only for a bag.
+        stamp_origin: ``zero``: the time is the message header's stamp as recorded (seconds
+            from the run's start); ``first``: the stamp minus the first message's (a bag
             recorded on the wall clock starts at t = 0); only for a bag.
         smoothing: Smoothing parameter lam [s^3] of the derivative-estimating spline, > 0;
             None = the recorded-trajectory loader's default.
