@@ -1,10 +1,9 @@
 """``safesync export RUN --format mcap``: a run folder as ROS 2 messages, read back with the
 mcap reader (mcap-ros2-support's decoder) and with rosbags' reader, every message and stamp
-checked against the run's series; the refusals."""
+checked against the run's series (the refusals: tests/test_refusals_export.py)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,10 +12,8 @@ import yaml
 
 from rosbag_files import POINT, hand_samples, write_bag
 from safesync.cli import main
-from safesync.exceptions import InputError, MissingExtraError
 from safesync.experiment.runner import run_experiment
-from safesync.results import mcap_export
-from safesync.results.mcap_export import TOPICS, export_mcap, stamp_ns
+from safesync.results.mcap_export import TOPICS, stamp_ns
 from safesync.results.series_format import load_run
 from safesync.settings import load_experiment
 
@@ -151,19 +148,3 @@ def test_the_export_reads_back_with_rosbags_as_a_rosbag2_file(exported):
 def test_stamps_are_integer_nanoseconds_of_the_ticks():
     assert stamp_ns(0.01) == 10_000_000 and stamp_ns(1.5) == 1_500_000_000
     assert stamp_ns(2.0 / 3.0) == 666_666_667
-
-
-def test_the_refusals_name_the_folder_the_output_and_the_extra(exported, tmp_path, monkeypatch,
-                                                               capsys):  # fmt: skip
-    run_dir, _ = exported
-    with pytest.raises(InputError, match=r"no summary.json; is it a run folder"):
-        export_mcap(tmp_path, tmp_path / "x.mcap")
-    assert main(["export", str(tmp_path), "--out", str(tmp_path / "x.mcap")]) == 2
-    assert main(["export", str(run_dir), "--out", str(tmp_path)]) == 2
-    assert "is a folder; give a file name" in capsys.readouterr().err
-    assert not (tmp_path / "x.mcap").exists()
-    monkeypatch.setitem(sys.modules, "mcap.writer", None)
-    monkeypatch.setattr(mcap_export, "_ros_packages", mcap_export._ros_packages.__wrapped__)
-    with pytest.raises(MissingExtraError, match=r"pip install 'safesync\[ros\]'"):
-        export_mcap(run_dir, tmp_path / "y.mcap")
-    assert not (tmp_path / "y.mcap").exists()
