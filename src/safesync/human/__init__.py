@@ -4,6 +4,7 @@ from safesync.human.analytic import LissajousTrajectory, circle, ellipse, paper_
 from safesync.human.delay_line import BEFORE_FIRST_SAMPLE_POLICIES, DelayedSource, DelayLine
 from safesync.human.recorded import (
     DEFAULT_SMOOTHING_LAM,
+    BagTopic,
     RecordedTrajectory,
     smoothing_lam_for_cutoff,
 )
@@ -18,6 +19,7 @@ from safesync.human.trajectory import (
 
 __all__ = [
     "BEFORE_FIRST_SAMPLE_POLICIES",
+    "BagTopic",
     "DEFAULT_SMOOTHING_LAM",
     "STAMP_RELATIVE_TOLERANCE",
     "DelayLine",

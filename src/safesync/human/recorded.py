@@ -33,6 +33,11 @@ distance x from an end (decay length 0.045 s at 100 Hz: negligible after about 1
 exactly 4 rows (too few for the smoothing spline, which needs 5) the derivatives come from the
 interpolating cubic.
 
+A ROS 2 bag (a ``.mcap`` or ``.db3`` file or a bag folder) is read the same way, its topic's
+messages as the rows ``t, x, y[, z]`` (:meth:`RecordedTrajectory.from_file` with a
+:class:`~safesync.human.recorded_bag.BagTopic`; stamps from the message headers; see
+:mod:`safesync.human.recorded_bag`).
+
 Outside the recorded span the trajectory holds the first (before) or last (after) recorded
 position with zero velocity and acceleration: a hand at rest where it was first / last seen.
 """
