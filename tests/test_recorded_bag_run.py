@@ -4,6 +4,7 @@ the sample gate and the supervisor), series bit for bit; the YAML keys of a bag.
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -84,3 +85,38 @@ def test_the_bag_keys_are_refused_for_a_csv_and_a_bag_folder_needs_its_metadata(
     with pytest.raises(RosbagError, match=r"no human.topic given; the bag's topics are: /hand"):
         run_experiment(missing, tmp_path / "nohand", plots=False)
     assert not (tmp_path / "nohand").exists()
+
+
+@pytest.mark.parametrize("which", ["folder", "file"])
+def test_a_bag_travels_in_a_sweep_bundle_and_its_digest_is_its_content(
+    tmp_path: Path, recordings, which: str
+):
+    """A bag folder goes into the bundle file by file (a bag file keeps its suffix, which says
+    it is a bag); the unpacked experiment reads the same samples; the config digest changes
+    with the bag's bytes and not with its location."""
+    from safesync.assembly.assembly import build_human
+    from safesync.results.config_files import pack, unpack
+    from safesync.results.hashing import config_digest
+    from safesync.settings import experiment_from_dict
+
+    _, point, _ = recordings
+    path = point if which == "folder" else point / "point.mcap"
+    human = {"path": str(path), "topic": "/hand", "axes": ["x", "y"]}
+    config = load_experiment(_config(tmp_path, "bundle", human, False))
+    bundle = pack(config)
+    expected = {"human_bag/metadata.yaml", "human_bag/point.mcap"} if which == "folder" else {
+        "human.mcap"
+    }
+    assert expected <= set(bundle.files)
+    unpacked = experiment_from_dict(bundle.data, "run 0", base_dir=unpack(bundle, tmp_path / "c"))
+    a, b = build_human(config.human), build_human(unpacked.human)
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.times, b.times)
+    assert config_digest(unpacked) == config_digest(config)
+    copy = tmp_path / "copy"
+    shutil.copytree(point, copy / "point")
+    moved = copy / "point" if which == "folder" else copy / "point" / "point.mcap"
+    config_moved = load_experiment(_config(tmp_path, "moved", {**human, "path": str(moved)}, False))
+    assert config_digest(config_moved) == config_digest(config)
+    storage = copy / "point" / "point.mcap"
+    storage.write_bytes(storage.read_bytes() + b"\0")
+    assert config_digest(config_moved) != config_digest(config)
