@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from rosbag_files import POINT, TF, hand_samples, write_bag, write_csv
-from safesync.exceptions import ConfigError, RosbagError
+from safesync.exceptions import ConfigError, InputError, RosbagError
 from safesync.experiment.runner import run_experiment
 from safesync.settings import load_experiment
 
@@ -74,6 +74,11 @@ def test_the_bag_keys_are_refused_for_a_csv_and_a_bag_folder_needs_its_metadata(
     path = _config(tmp_path, "csv_topic", {"path": str(csv), "topic": "/hand"}, False)
     with pytest.raises(ConfigError, match=r"human.topic: only for a ROS 2 bag"):
         load_experiment(path)
+    from safesync.assembly.assembly import build_human
+    from safesync.settings import HumanRecorded
+
+    with pytest.raises(InputError, match=r"human.child_frame: only for a ROS 2 bag"):
+        build_human(HumanRecorded(path=str(csv), child_frame="hand"))  # the Python API
     folder = tmp_path / "not_a_bag"
     folder.mkdir()
     with pytest.raises(ConfigError, match=r"a folder without metadata.yaml: not a rosbag2"):

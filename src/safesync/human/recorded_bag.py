@@ -50,9 +50,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from safesync.exceptions import MissingExtraError, RosbagError
+from safesync.exceptions import InputError, MissingExtraError, RosbagError
 from safesync.human.recorded_csv import ColumnLayout, CsvBlock, RecordingHeader
-from safesync.settings.human_sections import BAG_AXES, HumanRecorded, is_bag_path
+from safesync.settings.human_sections import BAG_AXES, BAG_KEYS, HumanRecorded, is_bag_path
 
 BLOCK_ROWS = 1 << 16
 """Messages decoded into one block (65 536: 2 MiB for ``t, x, y, z`` and the lines)."""
@@ -115,8 +115,26 @@ class BagTopic(NamedTuple):
 
 def bag_topic(config: HumanRecorded) -> BagTopic | None:
     """What of a ROS 2 bag is the hand (``human.topic``, ``child_frame``, ``axes``,
-    ``stamp_origin``), or None when ``human.path`` is a CSV file."""
+    ``stamp_origin``), or None when ``human.path`` is a CSV file.
+
+    Raises:
+        InputError: A bag key given for a CSV file (the YAML loader refuses it at its line;
+            this is the same refusal for a section built in Python).
+    """
     if config.file_path is None or not is_bag_path(config.file_path):
+        given = [
+            key
+            for key in BAG_KEYS
+            if getattr(config, key) is not None and (key, getattr(config, key)) != (
+                "stamp_origin",
+                "zero",
+            )
+        ]
+        if given:
+            raise InputError(
+                f"human.{given[0]}: only for a ROS 2 bag (a .mcap or .db3 file or a bag "
+                f"folder); {config.path!r} is read as a CSV file"
+            )
         return None
     axes = BAG_AXES if config.axes is None else tuple(config.axes)
     return BagTopic(config.topic, config.child_frame, axes, config.stamp_origin)
