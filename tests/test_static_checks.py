@@ -36,7 +36,7 @@ PENDING_REWRITE = {
     # Counts after the session's last merges (issue 15's settings, issue 16's sweep, report,
     # recorded-loader and animate work, which were written before this check ran): a ratchet, it
     # can only go down (a lower count fails until the table is lowered with it).
-    "src/safesync/assembly/assembly.py": 8,
+    "src/safesync/assembly/assembly.py": 3,
     "src/safesync/control/synchronization_controller.py": 2,
     "src/safesync/human/channel.py": 4,
     "src/safesync/human/recorded_stream.py": 3,

@@ -248,8 +248,8 @@ def check_recorded_path(values: dict, raw: Mapping, ctx: Context, path: KeyPath)
     else:
         values["file_path"] = INVALID
     if not is_bag_path(resolved):
-        for key in BAG_KEYS:
-            if raw.get(key) is not None:
+        for key in BAG_KEYS:  # (a dumped config writes the defaults: null and zero)
+            if raw.get(key) is not None and (key, raw.get(key)) != ("stamp_origin", "zero"):
                 ctx.report(
                     (*path, key),
                     f"only for a ROS 2 bag (a .mcap or .db3 file or a bag folder); {text!r} is "
