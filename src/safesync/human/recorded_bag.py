@@ -65,20 +65,12 @@ STAMP_ORIGINS = ("zero", "first")
 _NANOSECONDS = 1_000_000_000
 
 
-def _point(field: str) -> Callable[[Any], Any]:
-    return lambda message: getattr(message, field)
-
-
-def _transforms(message: Any) -> list[Any]:
-    return list(message.transforms)
-
-
 class MessageKind(NamedTuple):
     """How to find the stamped positions in a message of one type.
 
     Attributes:
-        transforms: Whether a message holds transforms with a child frame (and how many: a
-            ``TFMessage`` several, a ``TransformStamped`` itself).
+        transforms: The transforms (with a child frame) of a message: a ``TFMessage``'s list,
+            a ``TransformStamped`` itself; None for a point or pose message (its own header).
         position: The position (an object with ``x, y, z``) of a message or a transform.
     """
 
@@ -87,12 +79,14 @@ class MessageKind(NamedTuple):
 
 
 SUPPORTED_TYPES: dict[str, MessageKind] = {
-    "geometry_msgs/msg/PointStamped": MessageKind(None, _point("point")),
+    "geometry_msgs/msg/PointStamped": MessageKind(None, lambda m: m.point),
     "geometry_msgs/msg/PoseStamped": MessageKind(None, lambda m: m.pose.position),
     "geometry_msgs/msg/TransformStamped": MessageKind(
         lambda m: [m], lambda t: t.transform.translation
     ),
-    "tf2_msgs/msg/TFMessage": MessageKind(_transforms, lambda t: t.transform.translation),
+    "tf2_msgs/msg/TFMessage": MessageKind(
+        lambda m: list(m.transforms), lambda t: t.transform.translation
+    ),
 }
 """The message types a recorded human may come from (module docstring)."""
 
