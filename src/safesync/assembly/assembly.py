@@ -50,8 +50,13 @@ from safesync.safety.supervisor import (
     SafetySupervisor,
     resolve_torque_limits,
 )
-from safesync.settings import ChannelConfig, ExperimentConfig, HumanConfig, RobotConfig
-from safesync.settings.human_sections import HumanRecorded
+from safesync.settings import (
+    ChannelConfig,
+    ExperimentConfig,
+    HumanConfig,
+    HumanRecorded,
+    RobotConfig,
+)
 from safesync.settings.located_errors import located_in
 from safesync.settings.variants import VARIANTS
 from safesync.simulation.closed_loop import SimulationSettings, layout_widths
@@ -571,8 +576,9 @@ def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> Simulated
     recorded = config.human
     if c is not None and c.source == "recorded":
         if not isinstance(recorded, HumanRecorded) or recorded.file_path is None:
-            raise InputError(  # pragma: no cover - the settings refuse it (channel.source)
-                "channel.source: recorded needs human.source: recorded"
+            raise InputError(
+                f"channel.source: recorded streams the recording of human.source: recorded; "
+                f"human.source is {recorded.source!r}"
             )
         recording = RecordedStream.from_file(
             recorded.file_path,
