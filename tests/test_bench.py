@@ -7,6 +7,7 @@ import importlib
 import json
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from safesync.benchmarking import time_scenario
@@ -22,6 +23,34 @@ def test_time_scenario_reports_consistent_numbers():
     assert timing.simulated_s == 1.0
     assert timing.wall_s > 0 and timing.floor_s > 0 and timing.controller_step_us > 0
     assert timing.ratio == timing.wall_s / timing.floor_s
+    assert timing.api_step_us > 0 and timing.api_reference_us > 0
+
+
+def test_the_public_api_replays_the_run_it_times():
+    """time_public_api's premise: a fresh controller stepped through the public API on a run's
+    recorded ticks commands the run's own torques, bit for bit, on every tick."""
+    from safesync.assembly.assembly import assemble, build_control_loop, build_controller
+    from safesync.benchmarking import time_public_api
+    from safesync.control.synchronization_controller import Measurement
+    from safesync.settings import load_experiment
+    from safesync.simulation.closed_loop import run_closed_loop
+
+    config = load_experiment(ROOT / "configs/ur5_3dof.yaml", ["simulation.duration=0.5"])
+    parts = assemble(config)
+    loop = build_control_loop(config, parts)
+    run = run_closed_loop(
+        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+    )
+    s = run.series
+    controller, source = build_controller(config, parts.robot), parts.delayed_human.fresh()
+    torques = [
+        controller.step(
+            Measurement(float(t), s["q"][k], s["qdot"][k], s["p"][k], source.delayed(float(t)))
+        ).torque
+        for k, t in enumerate(s["t"])
+    ]
+    np.testing.assert_array_equal(np.array(torques), s["tau"])
+    assert time_public_api(config, parts, s).ticks == s["t"].shape[0]
 
 
 def test_bench_cli_json(tmp_path, capsys):
@@ -34,7 +63,10 @@ def test_bench_cli_json(tmp_path, capsys):
     assert status == 0
     data = json.loads(capsys.readouterr().out)
     (scenario,) = data["scenarios"]
-    assert set(scenario) >= {"name", "dof", "wall_s", "floor_s", "ratio", "controller_step_us"}
+    assert set(scenario) >= {
+        "name", "dof", "wall_s", "floor_s", "ratio", "controller_step_us", "api_step_us",
+        "api_reference_us",
+    }  # fmt: skip
     assert scenario["name"] == "ur5_3dof" and scenario["dof"] == 3
     assert scenario["ratio"] > 0
 

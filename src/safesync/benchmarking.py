@@ -15,9 +15,15 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from safesync.assembly.assembly import assemble, build_control_loop
-from safesync.exceptions import InputError
-from safesync.settings import load_experiment
+from safesync.assembly.assembly import (
+    ExperimentParts,
+    assemble,
+    build_control_loop,
+    build_controller,
+)
+from safesync.control.synchronization_controller import Measurement
+from safesync.exceptions import InputError, SafesyncError
+from safesync.settings import ExperimentConfig, load_experiment
 from safesync.simulation.closed_loop import REFERENCE_BLOCK_TICKS, run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop
 from safesync.simulation.integrators import PlantState, Rk4Hold
@@ -36,6 +42,11 @@ class ScenarioTiming(NamedTuple):
         controller_step_us: Median compiled controller call inside the ideal loop (the step and
             its recording) [us]; NaN for a supervised loop.
         completed: Whether the run reached its end.
+        api_step_us: Median public :meth:`SynchronizationController.step` (inputs validated,
+            typed errors, state unchanged on error) called from Python on the run's recorded
+            states, by a fresh controller of the same config [us] (see :func:`time_public_api`).
+        api_reference_us: Median public ``DelayedSource.delayed(t)`` (the delayed human for one
+            tick, fed as the run goes) on a fresh source [us].
     """
 
     name: str
@@ -46,6 +57,8 @@ class ScenarioTiming(NamedTuple):
     ratio: float
     controller_step_us: float
     completed: bool
+    api_step_us: float = float("nan")
+    api_reference_us: float = float("nan")
 
 
 def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
@@ -86,6 +99,8 @@ def time_scenario(
         ratio=float(np.median([r.ratio for r in runs])),
         controller_step_us=float(np.median([r.controller_step_us for r in runs])),
         completed=all(r.completed for r in runs),
+        api_step_us=float(np.median([r.api_step_us for r in runs])),
+        api_reference_us=float(np.median([r.api_reference_us for r in runs])),
     )
 
 
@@ -100,6 +115,7 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
         parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
     )
     floor = plant_floor_s(parts, result.series)
+    api = time_public_api(config, parts, result.series)
     return ScenarioTiming(
         name=config.name,
         dof=parts.robot.dof,
@@ -109,6 +125,51 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
         ratio=result.wall_s / floor if floor > 0 else float("nan"),
         controller_step_us=float(np.median(durations)) / 1000.0 if durations else float("nan"),
         completed=result.completed,
+        api_step_us=api.step_us,
+        api_reference_us=api.reference_us,
+    )
+
+
+class ApiTiming(NamedTuple):
+    """Median cost of one call of the public own-loop API [us] over ``ticks`` ticks (see
+    :func:`time_public_api`)."""
+
+    step_us: float
+    reference_us: float
+    ticks: int
+
+
+def time_public_api(
+    config: ExperimentConfig, parts: ExperimentParts, series: dict[str, np.ndarray]
+) -> ApiTiming:
+    """Times what a user's own control loop calls each tick, on a run's recorded ticks: the
+    delayed human ``DelayedSource.delayed(t)`` of a fresh source, and the public
+    ``SynchronizationController.step`` of a fresh controller of the same config on the recorded
+    (t, q, qdot, p). The fresh controller sees what the run's did, so it takes the same steps; a
+    step it refuses (a run that left its bounds) ends the timing there.
+    """
+    controller = build_controller(config, parts.robot)
+    source = parts.delayed_human.fresh()
+    t, q, qdot, p = series["t"], series["q"], series["qdot"], series["p"]
+    step_ns: list[int] = []
+    reference_ns: list[int] = []
+    clock = time.perf_counter_ns
+    for k in range(t.shape[0]):
+        start = clock()
+        human = source.delayed(float(t[k]))
+        middle = clock()
+        try:
+            controller.step(Measurement(float(t[k]), q[k], qdot[k], p[k], human))
+        except SafesyncError:
+            break
+        end = clock()
+        reference_ns.append(middle - start)
+        step_ns.append(end - middle)
+    nan = float("nan")
+    return ApiTiming(
+        step_us=float(np.median(step_ns)) / 1000.0 if step_ns else nan,
+        reference_us=float(np.median(reference_ns)) / 1000.0 if reference_ns else nan,
+        ticks=len(step_ns),
     )
 
 

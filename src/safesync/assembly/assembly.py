@@ -373,10 +373,7 @@ def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
     Uses a fresh delayed source with the same settings, so ``parts`` is left untouched.
     """
     p0 = parts.robot.plant.task_position(parts.initial_state.q)
-    source = parts.delayed_human
-    fresh = DelayedSource(
-        parts.human, source.delay_s, source.sample_period_s, source.delay_line.before_first_sample
-    )
+    fresh = parts.delayed_human.fresh()
     return parts.human.sample(0.0).position - p0, fresh.delayed(0.0).position - p0
 
 

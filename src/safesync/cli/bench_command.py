@@ -56,6 +56,8 @@ def execute(args: argparse.Namespace) -> int:
                             "floor_s": t.floor_s,
                             "ratio": t.ratio,
                             "controller_step_us": t.controller_step_us,
+                            "api_step_us": t.api_step_us,
+                            "api_reference_us": t.api_reference_us,
                             "simulated_s": t.simulated_s,
                             "completed": t.completed,
                         }
@@ -68,11 +70,12 @@ def execute(args: argparse.Namespace) -> int:
         return 0
     print(
         f"{'scenario':32s} {'dof':>3s} {'sim [s]':>8s} {'wall [s]':>9s} {'floor [s]':>9s} "
-        f"{'ratio':>6s} {'ctrl step [us]':>14s}"
+        f"{'ratio':>6s} {'ctrl step [us]':>14s} {'api step [us]':>13s} {'api ref [us]':>12s}"
     )
     for t in timings:
         print(
             f"{t.name:32s} {t.dof:3d} {t.simulated_s:8.1f} {t.wall_s:9.3f} {t.floor_s:9.3f} "
-            f"{t.ratio:6.2f} {t.controller_step_us:14.1f}"
+            f"{t.ratio:6.2f} {t.controller_step_us:14.1f} {t.api_step_us:13.1f} "
+            f"{t.api_reference_us:12.1f}"
         )
     return 0

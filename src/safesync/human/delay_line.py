@@ -346,8 +346,22 @@ class DelayedSource:
             first_tick += 1
         self._first_tick = first_tick
         self._next_tick = self._first_tick
+        self._start_time_s = start
         history = delay + 4.0 * period if capacity_s is None else capacity_s
         self._line = DelayLine(delay, trajectory.dimension, history, before_first_sample)
+
+    def fresh(self) -> DelayedSource:
+        """A new source of the same trajectory with the same delay, period, policy, start and
+        capacity, nothing fed yet: what a look ahead uses so as not to move this one's line."""
+        line = self._line
+        return DelayedSource(
+            self._trajectory,
+            line.delay_s,
+            self._sample_period_s,
+            line.before_first_sample,
+            start_time_s=self._start_time_s,
+            capacity_s=line.capacity_s,
+        )
 
     @property
     def trajectory(self) -> HumanTrajectory:

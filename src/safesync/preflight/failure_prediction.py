@@ -33,7 +33,6 @@ from safesync.control.gain_design import (
 )
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.exceptions import RuntimeFault
-from safesync.human.delay_line import DelayedSource
 from safesync.model.plant import RigidBodyPlant
 from safesync.settings import GAIN_KEYS, ExperimentConfig
 from safesync.simulation.initial_conditions import joint_limits, limit_excess, wrap_into_limits
@@ -159,10 +158,7 @@ def first_tick_findings(
     robot = parts.robot
     plant = robot.plant
     state = parts.initial_state
-    source = parts.delayed_human
-    fresh = DelayedSource(
-        parts.human, source.delay_s, source.sample_period_s, source.delay_line.before_first_sample
-    )
+    fresh = parts.delayed_human.fresh()
     controller = controller_factory()
     zeta_y = controller.state.zeta_y.copy()
     p0 = plant.task_position(state.q)
