@@ -3,8 +3,9 @@
 ``config_hash(config)`` is the SHA-256 of the canonical JSON of :meth:`ExperimentConfig.to_dict`
 (keys sorted, floats as their shortest round-trip repr), first 16 hex digits (64 bits), with:
 
-* the ``output`` and ``sweep`` sections left out (where a run is written and which sweep it
-  belongs to do not change what it computes), and
+* the ``output``, ``sweep`` and ``live`` sections left out (where a run is written, which sweep
+  it belongs to and how ``safesync live`` receives the human do not change what a simulated run
+  computes), and
 * every file path replaced by the file's content: the SHA-256 of a URDF's or a recorded
   trajectory's bytes, a robot file's data (with the URDF it names replaced by that URDF's
   digest), so a moved checkout keeps its keys and an edited URDF gets new ones.
@@ -37,6 +38,7 @@ def canonical_config(config: ExperimentConfig) -> dict:
     data = config.to_dict()
     data.pop("output", None)
     data.pop("sweep", None)
+    data.pop("live", None)  # the receiver of safesync live: nothing a simulated run computes
     paths = {f.key: f.path for f in config_files(config)}
     for key, entry in ROBOT_KEYS:
         if key not in paths:

@@ -52,6 +52,7 @@ from safesync.settings.human_sections import (
     HumanEllipse,
     HumanLissajous,
 )
+from safesync.settings.live_section import LiveConfig
 from safesync.settings.overrides import apply_overrides
 from safesync.settings.robot_sections import ROBOT, RobotConfig
 from safesync.settings.rules import IntegerRule, format_number
@@ -224,6 +225,8 @@ class ExperimentConfig(Validated):
             ``safety`` the run uses the ideal delay loop; with either, the supervised loop.
         sweep: The runs ``safesync sweep`` makes from this experiment, or None; ``safesync
             run`` ignores it (it runs the experiment as written).
+        live: The receiver of ``safesync live`` (senders, queue, jump filter); ``safesync run``
+            ignores it.
         source_path: Absolute path of the config file; None when built from a dict.
         source_name: The config file as the user named it (in messages).
         key_lines: Line of each key path in the file (see :meth:`locate`).
@@ -248,6 +251,7 @@ class ExperimentConfig(Validated):
     channel: Annotated[ChannelConfig | None, Nullable(Section(ChannelConfig))] = None
     safety: Annotated[SafetyConfig | None, Nullable(Section(SafetyConfig))] = None
     sweep: Annotated[SweepConfig | None, Nullable(SWEEP)] = None
+    live: Annotated[LiveConfig, Section(LiveConfig)] = LiveConfig()
     source_path: Path | None = field(default=None, compare=False)
     source_name: str = field(default="<config>", compare=False, repr=False)
     key_lines: Mapping[KeyPath, int] = field(default_factory=dict, compare=False, repr=False)

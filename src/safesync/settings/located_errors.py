@@ -30,7 +30,7 @@ from safesync.settings.yaml_source import KeyPath
 
 SECTIONS = frozenset(
     ("name", "seed", "robot", "human", "delay", "controller", "icl", "bounds", "initial",
-     "simulation", "output", "channel", "safety")
+     "simulation", "output", "channel", "safety", "live")
 )  # fmt: skip
 """Top-level keys of an experiment (a message starting with one of them names a key)."""
 
