@@ -198,6 +198,15 @@ CASES: dict[tuple[State, Event], Case] = {
     ),
     (State.STOPPED, Event.REARM): ({}, lambda d: (d.tick(), d.rearm())[1], None),
     (State.ARMED, Event.REARM): ({}, Driver.rearm, None),
+    (State.STARTING, Event.OPERATOR_STOP): (  # after a first tick: q0 to hold
+        {},
+        lambda d: (d.tick(), d.supervisor.stop(d.t or START, INJECTED))[1],
+        "OperatorStop",
+    ),
+    **{
+        (s, Event.OPERATOR_STOP): ({}, lambda d: d.supervisor.stop(d.t, INJECTED), "OperatorStop")
+        for s in (State.RUNNING, State.HOLDING)
+    },
     (State.ARMED, Event.RESUME): ({}, lambda d: d.tick(after=0.1, messages=d.fresh), None),
     (State.ARMED, Event.REARM_TIMEOUT): ({}, lambda d: d.tick(after=0.26), "SampleTimeout"),
     (State.RUNNING, Event.SAMPLE_LOST): ({}, _sample_lost, "SampleTimeout"),
@@ -282,7 +291,7 @@ CASES: dict[tuple[State, Event], Case] = {
 
 def test_every_row_has_a_case_and_every_case_a_row():
     assert set(CASES) == {(row.source, row.event) for row in TRANSITIONS}
-    assert len(TRANSITIONS) == len(CASES) == 31
+    assert len(TRANSITIONS) == len(CASES) == 34
 
 
 def _driver(planar, options: dict[str, object]) -> Driver:
@@ -332,7 +341,7 @@ NOT_IN_TABLE = [
 
 
 def test_the_pairs_outside_the_table_are_the_expected_ones():
-    assert len(NOT_IN_TABLE) == len(State) * len(Event) - len(TRANSITIONS) == 39
+    assert len(NOT_IN_TABLE) == len(State) * len(Event) - len(TRANSITIONS) == 41
     assert all((s, Event.NON_FINITE_STATE) in NOT_IN_TABLE for s in (State.STOPPED, State.ARMED))
     assert (State.RUNNING, Event.REARM) in NOT_IN_TABLE  # only a stopped supervisor re-arms
 

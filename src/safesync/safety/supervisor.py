@@ -50,6 +50,8 @@ Faults, each a stop (their ``kind`` is the class name of the typed exceptions be
   min_i (1 - |e_pT,i| / k_m,i) of the reference about to be used is below
   ``barrier_margin_stop``: the supervisor stops *before* the bound, so the BLF is only ever
   evaluated strictly inside its domain;
+* ``OperatorStop``: the operator's :meth:`SafetySupervisor.stop` (``safesync live`` on a
+  signal);
 * ``BarrierViolation`` / ``RuntimeFault``: raised by the controller itself (it leaves its state
   unchanged), caught and turned into a stop.
 
@@ -100,6 +102,7 @@ from safesync.safety.supervisor_records import (
     HumanSampleGate,
     JointSpeedFault,
     NonFiniteState,
+    OperatorStop,
     SafetySettings,
     SampleTimeout,
     StaleSample,
@@ -783,6 +786,34 @@ class SafetySupervisor:
             raise InputError(f"{name} at t = {time:.4f} s: no finite robot state to resume from")
         self._taken.clear()
         self._take(Event.REARM, time)
+        return self._taken[0]
+
+    def stop(self, t: float, reason: str) -> Transition | None:
+        """The operator's stop: begins the controlled stop now (an ``OperatorStop`` fault).
+
+        ``safesync live`` calls it on SIGINT/SIGTERM/SIGHUP and keeps stepping the supervisor
+        (which then holds q_stop) until the arm has settled, before it writes the data.
+
+        Args:
+            t: Current time [s]: finite, not before the last step.
+            reason: Why, in words (the fault's reason).
+
+        Returns:
+            The transition taken (OPERATOR_STOP), or None when already stopped (STOPPED or
+            ARMED: nothing changes).
+
+        Raises:
+            InputError: ``t`` not a finite real number or before the last step.
+        """
+        name = "SafetySupervisor.stop"
+        time = _finite_time(t, name)
+        last = self.status.last_step_time_s
+        if last is not None and time < last:
+            raise InputError(f"{name}: t = {time!r} s is before the last step at t = {last!r} s")
+        if self.status.state.stopped:
+            return None
+        self._taken.clear()
+        self._take(Event.OPERATOR_STOP, time, OperatorStop(f"{reason} at t = {time:.4f} s"))
         return self._taken[0]
 
 

@@ -43,6 +43,10 @@ class SampleTimeout(SupervisorFault):
     """No fresh human sample for more than ``max_hold`` control periods."""
 
 
+class OperatorStop(SupervisorFault):
+    """The operator asked for a stop (``SafetySupervisor.stop``: a signal to ``safesync live``)."""
+
+
 class StaleSample(SupervisorFault):
     """The newest human sample is older (by its stamp) than ``max_age_s``."""
 

@@ -78,6 +78,7 @@ class Event(enum.Enum):
 
     NON_FINITE_STATE = "q, qdot or p has a NaN or inf entry"
     REARM = "the operator calls rearm(t), t >= the last step's, with a finite q_stop to hold"
+    OPERATOR_STOP = "the operator calls stop(t, reason), t >= the last step's (a signal to live)"
     RESUME = "re-armed, the robot state finite and a fresh sample stamped after the re-arm"
     REARM_TIMEOUT = "re-armed, no fresh sample and t - t_rearm > max_age_s"
     SAMPLE_LOST = "the gate has no sample although data arrived before (it was cleared)"
@@ -145,6 +146,7 @@ TRANSITIONS: tuple[Transition, ...] = (
     *_stops(Event.NON_FINITE_STATE, CONTROLLED_STATES),
     Transition(_STOPPED, Event.REARM, _ARMED, Action.REARM),
     Transition(_ARMED, Event.REARM, _ARMED, Action.REARM),
+    *_stops(Event.OPERATOR_STOP, CONTROLLED_STATES),
     Transition(_ARMED, Event.RESUME, _RUNNING, Action.RESUME),
     Transition(_ARMED, Event.REARM_TIMEOUT, _STOPPED, Action.STOP),
     *_stops(Event.SAMPLE_LOST, (_RUNNING, _HOLDING)),
