@@ -227,8 +227,8 @@ def test_a_real_socket_drops_a_foreign_sender_and_queues_the_newest():
         messages = receiver.deliveries(0.0, 1.0)
     counts = checks.counts
     assert counts.dropped["sender"] == 10 and counts.dropped["malformed"] == 1
-    assert counts.accepted == 10
     assert len(messages) == 4 and counts.dropped["stale"] == 6  # 6 replaced in the full queue
+    assert counts.accepted == 4 and counts.received == 4 + 6 + 10 + 1
     np.testing.assert_allclose(messages[-1].position, [0.1, 0.1 + 9e-4])
     assert all(np.allclose(m.position[0], 0.1) for m in messages)  # none of the stranger's
     assert receiver.error is None

@@ -59,6 +59,14 @@ COMMANDS: dict[str, Command] = {
         "Write a complete first experiment (YAML) for a robot nobody has tuned for.",
     ),
     "run": Command("safesync.cli.run_command", "Run one experiment (YAML) and write a run folder."),
+    "live": Command(
+        "safesync.cli.live_command",
+        "Run an experiment against the clock, the human received over UDP.",
+    ),
+    "stream": Command(
+        "safesync.cli.stream_command",
+        "Send an experiment's human over UDP (with delay, jitter, loss, ...).",
+    ),
     "bench": Command("safesync.cli.bench_command", "Benchmark the paper and a 3-DoF scenario."),
     "schema": Command(
         "safesync.cli.schema_command", "Print the JSON Schema (or key reference) of experiments."

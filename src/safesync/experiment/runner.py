@@ -249,10 +249,15 @@ def finish_run(
     plots: bool | None,
     started_utc: datetime.datetime,
     series: bool = True,
+    live: dict[str, object] | None = None,
 ) -> RunOutcome:
     """Writes a simulated run's folder: the summary, the series, the figures (see
     :func:`run_experiment` for the order and what a signal does); the simulation may have been
-    made one by one or in a batch (:mod:`safesync.simulation.batched_loop`)."""
+    made one by one or in a batch (:mod:`safesync.simulation.batched_loop`).
+
+    ``live``: the summary entries of a wall-clock run (:mod:`safesync.experiment.live_runner`),
+    its ``interruption`` included (the signal that stopped it, or None); its figures mark no
+    unreachable intervals (the true human is not known to the loop)."""
     config, parts, loop = prepared
     if result.fault is not None:
         log.warning(
@@ -270,6 +275,8 @@ def finish_run(
         summary["interruption"] = (
             interruption_record(guard.received, "simulation") if interrupted else None
         )
+        if live is not None:
+            summary.update(live)
         _write_results(folder, summary, result, column_names(parts), series)
     pending = guard.take_pending()
     if pending is not None and summary["interruption"] is None:
@@ -277,7 +284,7 @@ def finish_run(
         _rewrite_summary(folder, summary, guard)
     if (config.output.plots if plots is None else plots) and summary["interruption"] is None:
         log.info("%s: plotting the figures", config.name)
-        _write_figures(folder, summary, result, config, parts, guard)
+        _write_figures(folder, summary, result, config, parts, guard, human_known=live is None)
     log.info("%s: done, results in %s", config.name, folder.path)
     return RunOutcome(folder.path, summary, result)
 
@@ -358,14 +365,15 @@ def _figure_context(
     parts: ExperimentParts,
     summary: dict[str, Any],
     result: SimulationResult,
+    human_known: bool = True,
 ) -> RunContext:
     """Run name, robot, T, the fault (or first stop), the unreachable reference intervals and
-    the recording's flagged gaps."""
+    the recording's flagged gaps (neither when the human is not known: a live run)."""
     fault = summary.get("fault") or {}
-    report = getattr(parts.human, "repair_report", None)
+    report = getattr(parts.human, "repair_report", None) if human_known else None
     t = result.series["t"]
     end = float(t[-1]) if t.size else 0.0
-    reach = unreachable_intervals(
+    reach = () if not human_known else unreachable_intervals(
         parts.robot.plant,
         parts.human,
         max(end - config.delay.T, 0.0),
@@ -392,6 +400,7 @@ def _write_figures(
     config: ExperimentConfig,
     parts: ExperimentParts,
     guard: InterruptionGuard,
+    human_known: bool = True,
 ) -> None:
     """The figures, last; a signal stops them and is named in the summary."""
     robot = parts.robot
@@ -410,7 +419,7 @@ def _write_figures(
             robot.kinematic.zeta_true,
             robot.dynamic.zeta_true,
             robot.kinematic.names,
-            _figure_context(config, parts, summary, result),
+            _figure_context(config, parts, summary, result, human_known),
             formats,
             config.output.dpi,
         )

@@ -61,7 +61,8 @@ class DatagramCounts:
 
     Attributes:
         received: Datagrams read from the socket (accepted or dropped).
-        accepted: Datagrams that passed every check.
+        accepted: Datagrams that passed every check and were not replaced in the full queue
+            (received = accepted + the sum of the drops).
         lost: Sequence numbers skipped between consecutive accepted datagrams.
         dropped: Reason -> datagrams dropped for it (every reason of :data:`DROP_REASONS`).
     """
@@ -123,9 +124,11 @@ class DatagramFilter:
         host = str(address[0])
         return host in self.hosts or f"{host}:{address[1]}" in self.endpoints
 
-    def drop(self, reason: str) -> None:
-        """Counts one datagram dropped for ``reason`` (also used by the queue for ``stale``)."""
-        self.counts.dropped[reason] += 1
+    def evicted(self) -> None:
+        """Counts an accepted datagram that a newer one replaced in the full queue as a
+        ``stale`` drop instead (so received = accepted + every drop, always)."""
+        self.counts.accepted -= 1
+        self.counts.dropped["stale"] += 1
 
     def check(self, data: bytes, address: tuple, now_wall_s: float) -> HumanMessage | None:
         """The message of one received datagram, or None (dropped and counted).

@@ -108,7 +108,7 @@ class UdpReceiver:
 
     def __init__(self, host: str, port: int, checks: DatagramFilter, queue_size: int) -> None:
         self.checks = checks
-        self.queue = LatestQueue(queue_size, lambda: checks.drop("stale"))
+        self.queue = LatestQueue(queue_size, checks.evicted)
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._socket = socket.socket(family, socket.SOCK_DGRAM)
         try:

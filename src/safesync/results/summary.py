@@ -3,8 +3,9 @@
 * ``max_abs_ep_over_km``: max over time of |e_p,i(t)| / k_m,i per axis, with the *true*
   (undelayed) error e_p = p_h(t) - p(t): below 1 means the safety bound held (Section III's
   objective e_p in Z). Taken over the *controlled* part of the run (before the first
-  controlled stop); ``max_abs_ep_over_km_after_stop`` is the same over the time after it (null
-  when there was no stop).
+  controlled stop) and the rows where p_h is known (all of a simulated run; a live run's from
+  its first received sample on); ``max_abs_ep_over_km_after_stop`` is the same over the time
+  after it (null when there was no stop).
 * ``min_barrier_margin``: the smallest k_m,i - |e_pT,i| over the controlled part [m] (negative:
   the delayed error the barrier acts on crossed its bound).
 * ``max_joint_speed_over_limit``: max over the whole run and the joints of |qdot_i| / velocity
@@ -112,8 +113,11 @@ def _tracking_metrics(
     reached_end = simulated >= duration_s - END_TOLERANCE_S
     last = t >= duration_s - LAST_WINDOW_S if reached_end else np.zeros(t.size, dtype=bool)
     controlled = _controlled_part(s)
-    ratio = _bound_ratio(s["e_p"][controlled], bounds)
-    after_stop = None if np.all(controlled) else _bound_ratio(s["e_p"][~controlled], bounds)
+    # Rows without a known human (p_h NaN: a live run before its first sample) have no e_p.
+    known = np.all(np.isfinite(s["p_h"]), axis=1) if t.size else np.ones(0, dtype=bool)
+    ratio = _bound_ratio(s["e_p"][controlled & known], bounds)
+    after = ~controlled & known
+    after_stop = None if np.all(controlled) else _bound_ratio(s["e_p"][after], bounds)
     return {
         "max_abs_ep_over_km": ratio.tolist(),
         "max_abs_ep_over_km_after_stop": None if after_stop is None else after_stop.tolist(),
