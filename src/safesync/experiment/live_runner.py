@@ -23,6 +23,7 @@ signal number. A signal during the assembly ends the run before the robot moves.
 from __future__ import annotations
 
 import datetime
+from collections.abc import Callable
 import logging
 from pathlib import Path
 
@@ -45,17 +46,19 @@ from safesync.live.wall_clock_loop import (
 )
 from safesync.results.run_folder import check_output_location, claim_run_folder
 from safesync.settings import ExperimentConfig
+from safesync.simulation.supervised_loop import SupervisedLoop
 
 log = logging.getLogger(__name__)
 
 
-def prepare_live(config: ExperimentConfig) -> PreparedRun:
+def prepare_live(config: ExperimentConfig) -> tuple[PreparedRun, SupervisedLoop]:
     """The experiment's parts with the supervised loop (its channel is replaced by the
-    receiver when the loop runs)."""
+    receiver when the loop runs), and that loop."""
     robot = build_experiment_robot(config)
     parts = assemble(config, robot)
     config = parts.config if parts.config is not None else config
-    return PreparedRun(config, parts, build_supervised_loop(config, parts))
+    loop = build_supervised_loop(config, parts)
+    return PreparedRun(config, parts, loop), loop
 
 
 WARM_UP_S = 0.1
@@ -67,7 +70,7 @@ def warm_up(config: ExperimentConfig) -> None:
     experiment (no messages, the robot at its start), so that the first tick of the real loop
     finds every compiled function loaded and every overload resolved: measured, the first tick
     of a cold loop took over a second."""
-    config, parts, loop = prepare_live(config)
+    (config, parts, _), loop = prepare_live(config)
     plant = parts.robot.plant
     loop.channel = NoMessages()
     clock = LoopClock()
@@ -84,7 +87,7 @@ def run_live(
     *,
     overwrite: bool | None = None,
     plots: bool | None = None,
-    on_ready: object = None,
+    on_ready: Callable[[tuple[str, int]], None] | None = None,
 ) -> RunOutcome:
     """Runs the wall-clock loop with the human from ``udp://HOST:PORT`` and writes its folder.
 
@@ -110,8 +113,8 @@ def run_live(
     check_output_location(requested)
     started_utc = datetime.datetime.now(datetime.UTC)
     with InterruptionGuard() as guard:
-        prepared = prepare_live(config)
-        config, parts, loop = prepared
+        prepared, loop = prepare_live(config)
+        config, parts, _ = prepared
         robot_model = parts.robot
         max_age = safety_settings(config, robot_model).resolved_max_age_s(config.delay.T)
         workspace = config.bounds.human
@@ -134,9 +137,9 @@ def run_live(
                 plant = robot_model.plant
                 widths = live_widths(plant.nq, plant.nv, len(plant.task_axes), loop)
                 loop.channel = receiver
-                if callable(on_ready):
-                    on_ready(receiver.address)
                 warm_up(config)
+                if on_ready is not None:
+                    on_ready(receiver.address)
                 clock = LoopClock()
                 robot = SimulatedRobot(
                     plant, parts.initial_state, config.simulation.plant_rate, clock

@@ -71,7 +71,7 @@ class DatagramCounts:
         self.received = 0
         self.accepted = 0
         self.lost = 0
-        self.dropped = dict.fromkeys(DROP_REASONS, 0)
+        self.dropped: dict[str, int] = dict.fromkeys(DROP_REASONS, 0)
 
     def summary(self) -> dict[str, int]:
         """The summary keys: ``datagrams_received``, ``datagrams_accepted``, ``datagrams_lost``,

@@ -11,13 +11,17 @@ the receiver thread: the control thread hands them the messages it took, inside 
 A flood cannot starve the control thread: the queue holds at most ``live.queue_size`` messages
 and a new one evicts the oldest (the newest sample wins; the evicted one is counted as
 ``stale``), the receiver thread gives up the interpreter lock at every ``recvfrom`` (a blocking
-system call), and what the kernel cannot buffer it drops before Python sees it (counted by the
+system call; the live loop also shortens the interpreter's switch interval, see
+:mod:`~safesync.live.wall_clock_loop`, and the thread runs at a lower priority,
+:data:`RECEIVER_NICE`), and what the kernel cannot buffer it drops before Python sees it (counted by the
 sequence gaps, ``datagrams_lost``). The socket binds the loopback unless told otherwise.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
+import os
 import socket
 import threading
 import time
@@ -30,6 +34,9 @@ from safesync.live.datagram_filter import DatagramFilter
 
 POLL_S = 0.05
 """How often the receiver thread looks whether it should stop [s]."""
+RECEIVER_NICE = 10
+"""The receiver thread's nice increment (Linux): under a flood the kernel runs the control
+thread first when both want a core."""
 
 
 class LatestQueue:
@@ -135,6 +142,8 @@ class UdpReceiver:
     def _run(self) -> None:
         sock, checks, queue, stop = self._socket, self.checks, self.queue, self._stop
         wall = time.time
+        with contextlib.suppress(OSError, AttributeError):  # Linux: a thread has its own nice
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RECEIVER_NICE)
         try:
             while not stop.is_set():
                 try:

@@ -33,6 +33,7 @@ stop) to its duration, as in simulation.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
@@ -52,6 +53,10 @@ SETTLED_SPEED = 0.05
 """After an operator stop the loop ends once every |qdot_i| is below this [rad/s]..."""
 STOP_SETTLE_S = 2.0
 """... or this long after the stop began [s]."""
+SWITCH_INTERVAL_S = 2e-4
+"""The interpreter's thread switch interval while the loop runs [s] (Python's default is
+5 ms): a receiver thread busy with a flood holds the interpreter lock at most this long before
+the control thread, woken for its release, gets it."""
 LIVE_SERIES = (("tick_latency", None),)
 """The series the wall-clock loop adds."""
 
@@ -164,8 +169,9 @@ def live_widths(robot_nq: int, robot_nv: int, task_dimension: int, loop: Supervi
 class _Ticker:
     """The release grid and the timing counts."""
 
-    def __init__(self, period_s: float) -> None:
+    def __init__(self, period_s: float, last_release: int) -> None:
         self.period_s = period_s
+        self.last_release = last_release
         self.k = 0
         self.late = self.missed = self.skipped = 0
 
@@ -176,7 +182,7 @@ class _Ticker:
         if latency_s > period:
             self.missed += 1
             following = math.floor(done_s / period) + 1
-            self.skipped += following - self.k - 1
+            self.skipped += min(following, self.last_release + 1) - self.k - 1
             self.k = following
         else:
             self.k += 1
@@ -212,12 +218,14 @@ def run_wall_clock_loop(
     arrays = recorder.arrays
     tap = _Tap(loop.channel)
     loop.channel = tap
-    ticker = _Ticker(period)
+    ticker = _Ticker(period, total)
     stop_at: float | None = None
     settled: bool | None = None
     fault: FaultRecord | None = None
     t = 0.0
     started = time.perf_counter()
+    switch_interval = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
         while ticker.k <= total:
             t = ticker.k * period
@@ -244,6 +252,7 @@ def run_wall_clock_loop(
     except (Exception, KeyboardInterrupt) as exc:
         fault = fault_record(exc, t)
     finally:
+        sys.setswitchinterval(switch_interval)
         loop.channel = tap.source
         robot.close()
     wall = time.perf_counter() - started
