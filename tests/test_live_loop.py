@@ -21,7 +21,7 @@ import pytest
 
 from safesync.experiment.live_runner import run_live
 from safesync.live.datagram_filter import DROP_REASONS
-from safesync.live.streaming import Impairments, stream_positions
+from safesync.live.streaming import stream_positions
 from safesync.safety.supervisor_states import Mode
 from safesync.settings import load_experiment
 
@@ -141,8 +141,8 @@ def test_a_flood_is_dropped_by_reason_without_a_traceback(flooded):
     assert s["receiver_error"] is None and not (outcome.folder / "error.txt").exists()
     summary_counts_add_up(s)
     flood = sum(sent.values())
-    print(f"flood: {flood} datagrams sent in 1.6 s; summary: "
-          + json.dumps({k: s[k] for k in s if k.startswith(("datagrams", "tick_", "late", "missed"))}))  # fmt: skip
+    measured = {k: s[k] for k in s if k.startswith(("datagrams", "tick_", "late", "missed"))}
+    print(f"flood: {flood} datagrams sent in 1.6 s; summary: {json.dumps(measured)}")
     assert s["datagrams_received"] > 0.01 * flood
     for reason in ("malformed", "version", "non_finite", "sender", "workspace", "reordered"):
         assert s[f"datagrams_dropped_{reason}"] > 0, reason

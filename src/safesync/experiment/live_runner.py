@@ -23,8 +23,8 @@ signal number. A signal during the assembly ends the run before the robot moves.
 from __future__ import annotations
 
 import datetime
-from collections.abc import Callable
 import logging
+from collections.abc import Callable
 from pathlib import Path
 
 from safesync.assembly.assembly import (

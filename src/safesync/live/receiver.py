@@ -13,8 +13,9 @@ and a new one evicts the oldest (the newest sample wins; the evicted one is coun
 ``stale``), the receiver thread gives up the interpreter lock at every ``recvfrom`` (a blocking
 system call; the live loop also shortens the interpreter's switch interval, see
 :mod:`~safesync.live.wall_clock_loop`, and the thread runs at a lower priority,
-:data:`RECEIVER_NICE`), and what the kernel cannot buffer it drops before Python sees it (counted by the
-sequence gaps, ``datagrams_lost``). The socket binds the loopback unless told otherwise.
+:data:`RECEIVER_NICE`), and what the kernel cannot buffer it drops before Python sees it
+(counted by the sequence gaps, ``datagrams_lost``). The socket binds the loopback unless told
+otherwise.
 """
 
 from __future__ import annotations
