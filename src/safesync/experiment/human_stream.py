@@ -11,7 +11,12 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from safesync.assembly.assembly import build_human
-from safesync.live.streaming import Impairments, StreamReport, stream_positions
+from safesync.live.streaming import (
+    Impairments,
+    StreamReport,
+    check_lead_in,
+    stream_positions,
+)
 from safesync.settings import ExperimentConfig
 
 
@@ -39,6 +44,7 @@ def stream_experiment_human(
     Raises:
         InputError: A bad recording, rate, duration or lead-in.
     """
+    check_lead_in(lead_in_s)
     human = build_human(config.human)
     rate = stream_rate_hz(config) if rate_hz is None else rate_hz
     duration = config.simulation.duration + lead_in_s if duration_s is None else duration_s

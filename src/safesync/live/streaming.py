@@ -83,6 +83,12 @@ class StreamReport(NamedTuple):
     reordered: int
 
 
+def check_lead_in(lead_in_s: float) -> None:
+    """The lead-in is a finite number of seconds >= 0 (else InputError)."""
+    if not (math.isfinite(lead_in_s) and lead_in_s >= 0):
+        raise InputError(f"--lead-in must be a finite number of seconds >= 0, got {lead_in_s!r}")
+
+
 def stream_positions(
     position_at: Callable[[float], Sequence[float]],
     target: tuple[str, int],
@@ -114,8 +120,7 @@ def stream_positions(
         raise InputError(f"--rate must be a finite number of Hz > 0, got {rate_hz!r}")
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f"--duration must be a finite number of seconds > 0, got {duration_s!r}")
-    if not (math.isfinite(lead_in_s) and lead_in_s >= 0):
-        raise InputError(f"--lead-in must be a finite number of seconds >= 0, got {lead_in_s!r}")
+    check_lead_in(lead_in_s)
     sender = _Sender(impairments, 1.0 / rate_hz)
     start = time.time()
     sequence = int(start * 1e6) if first_sequence is None else int(first_sequence)
