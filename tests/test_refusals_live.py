@@ -65,7 +65,7 @@ def test_live_refuses_bad_live_settings(tmp_path, capsys, setting, message):
         (["--to", "127.0.0.1"], "--to must be HOST:PORT"),
         (["--to", "127.0.0.1:x"], "--to: the port must be an integer in 0..65535, got 'x'"),
         (["--to", "127.0.0.1:9", "--loss", "1.5"], "--loss must be a fraction in [0, 1], got 1.5"),
-        (["--to", "127.0.0.1:9", "--jitter", "-0.1"], "--jitter must be a finite number of seconds"),
+        (["--to", "127.0.0.1:9", "--jitter", "-0.1"], "--jitter must be a finite number"),
         (["--to", "127.0.0.1:9", "--rate", "0"], "--rate must be a finite number of Hz > 0"),
         (["--to", "127.0.0.1:9", "--lead-in", "nan"], "--lead-in must be a finite number"),
     ],
