@@ -22,6 +22,7 @@ import pytest
 from safesync.experiment.live_runner import run_live
 from safesync.live.datagram_filter import DROP_REASONS
 from safesync.live.streaming import stream_positions
+from safesync.results.series_format import load_run
 from safesync.safety.supervisor_states import Mode
 from safesync.settings import load_experiment
 
@@ -176,9 +177,14 @@ def test_the_flooded_run_folder_is_a_usual_one(flooded):
     assert s["ticks"] == s["series"]["rows"] == load_series(outcome.folder)["t"].size
     assert s["late_ticks"] >= s["missed_deadlines"] >= 0
     assert s["ticks"] + s["skipped_ticks"] == 201  # every release was run or skipped
-    assert {"config.resolved.yaml", "summary.json", "timeseries.npz"} <= {
+    assert {"config.resolved.yaml", "summary.json", "timeseries.npz", "manifest.json"} <= {
         p.name for p in outcome.folder.iterdir()
     }
+    run = load_run(outcome.folder, frame=False)  # what animate and report read
+    assert run.units["tick_latency"] == "s"
+    np.testing.assert_array_equal(
+        run.series["tick_latency"], load_series(outcome.folder)["tick_latency"]
+    )
 
 
 def test_killing_the_sender_process_stops_the_robot_and_keeps_every_series(tmp_path):

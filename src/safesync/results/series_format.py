@@ -80,6 +80,7 @@ SERIES_UNITS: dict[str, tuple[str, Components]] = {
     "sample_age": ("s", "index"),
     "used_stamp": ("s", "index"),
     "messages": ("1", "index"),
+    "tick_latency": ("s", "index"),  # safesync live: release to torque written
 }
 """Series name -> (unit, what its components are named after). ``count_*`` counters are "1"."""
 
