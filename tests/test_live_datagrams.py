@@ -232,3 +232,39 @@ def test_a_real_socket_drops_a_foreign_sender_and_queues_the_newest():
     np.testing.assert_allclose(messages[-1].position, [0.1, 0.1 + 9e-4])
     assert all(np.allclose(m.position[0], 0.1) for m in messages)  # none of the stranger's
     assert receiver.error is None
+
+
+@pytest.fixture(scope="module")
+def listening():
+    """A receiver thread on a real loopback socket and a sender socket (127.0.0.1)."""
+    checks = make_filter(epoch_wall_s=time.time() - 10.0)
+    receiver = UdpReceiver("127.0.0.1", 0, checks, queue_size=8)
+    receiver.start()
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    yield receiver, sender
+    sender.close()
+    receiver.close()
+
+
+live_forged = st.builds(
+    lambda sequence, age, position: encode(sequence, time.time() - age, position),
+    st.integers(0, 2**64 - 1),
+    st.one_of(st.floats(-0.1, 2.0), st.just(math.nan)),
+    st.lists(st.one_of(st.floats(), st.floats(-1.0, 1.0)), min_size=2, max_size=2),
+)
+
+
+@given(st.lists(st.one_of(st.binary(max_size=MAX_DATAGRAM_BYTES + 1), live_forged), max_size=30))
+@settings(max_examples=40, deadline=None)
+def test_fuzzed_datagrams_through_the_receiver_thread_are_each_counted_once(listening, stream):
+    receiver, sender = listening
+    counts = receiver.checks.counts
+    before = counts.received
+    for data in stream:
+        sender.sendto(data, receiver.address)
+    assert wait_for(lambda: counts.received == before + len(stream))
+    assert counts.received == counts.accepted + sum(counts.dropped.values())
+    for message in receiver.deliveries(0.0, 0.0):
+        assert np.isfinite(message.position).all()
+        assert np.all(np.abs(message.position) <= (0.75, 0.45))
+    assert receiver.error is None

@@ -34,7 +34,13 @@ from safesync.assembly.assembly import (
     safety_settings,
 )
 from safesync.experiment.interruption import InterruptionGuard, interruption_record, signal_name
-from safesync.experiment.runner import PreparedRun, RunOutcome, begin_run, finish_run
+from safesync.experiment.runner import (
+    PreparedRun,
+    RunOutcome,
+    begin_run,
+    finish_run,
+    record_setup_interruption,
+)
 from safesync.live.datagram_filter import DatagramFilter
 from safesync.live.receiver import UdpReceiver, parse_udp_url
 from safesync.live.robot import SimulatedRobot
@@ -46,6 +52,7 @@ from safesync.live.wall_clock_loop import (
 )
 from safesync.results.run_folder import check_output_location, claim_run_folder
 from safesync.settings import ExperimentConfig
+from safesync.simulation.closed_loop import SimulationResult
 from safesync.simulation.supervised_loop import SupervisedLoop
 
 log = logging.getLogger(__name__)
@@ -134,48 +141,59 @@ def run_live(
                 overwrite=config.output.overwrite if overwrite is None else overwrite,
             ) as folder:
                 begin_run(folder, config)
-                plant = robot_model.plant
-                widths = live_widths(plant.nq, plant.nv, len(plant.task_axes), loop)
-                loop.channel = receiver
-                warm_up(config)
-                if on_ready is not None:
-                    on_ready(receiver.address)
-                clock = LoopClock()
-                robot = SimulatedRobot(
-                    plant, parts.initial_state, config.simulation.plant_rate, clock
-                )
-                with guard.deferred():
-                    clock.restart()
-                    checks.epoch_wall_s = clock.epoch_wall_s
-                    receiver.start()
-                    log.info(
-                        "%s: live for %.1f s at %.0f Hz, the human from udp://%s:%d",
-                        config.name, config.simulation.duration, config.simulation.control_rate,
-                        *receiver.address,
-                    )  # fmt: skip
-
-                    def stop_requested() -> str | None:
-                        number = guard.received
-                        return None if number is None else f"{signal_name(number)} received"
-
-                    live = run_wall_clock_loop(
-                        robot, loop, clock, config.simulation.duration, widths, stop_requested
-                    )
-                    receiver.close()
-                signal_number = guard.take_pending()
-                entries: dict[str, object] = {
-                    "human_source": human_url,
-                    **live.timing.summary(live.result.series["tick_latency"]),
-                    **checks.counts.summary(),
-                    "receiver_error": receiver.error,
-                    "interruption": None
-                    if signal_number is None
-                    else interruption_record(signal_number, "live loop"),
-                }
-                if live.timing.stop_requested_at_s is not None:
-                    entries["settled_after_stop"] = live.timing.settled
-                return finish_run(
-                    folder, prepared, live.result, guard, plots, started_utc, live=entries
-                )
+                try:
+                    warm_up(config)
+                    if on_ready is not None:
+                        on_ready(receiver.address)
+                except KeyboardInterrupt as exc:  # before the robot moved
+                    number = getattr(exc, "signal_number", None)
+                    record_setup_interruption(folder, config, guard, number)
+                    raise
+                result, entries = _run_loop(prepared, loop, receiver, guard)
+                entries = {"human_source": human_url, **entries}
+                return finish_run(folder, prepared, result, guard, plots, started_utc, live=entries)
         finally:
             receiver.close()
+
+
+def _run_loop(
+    prepared: PreparedRun, loop: SupervisedLoop, receiver: UdpReceiver, guard: InterruptionGuard
+) -> tuple[SimulationResult, dict[str, object]]:
+    """The loop itself, signals deferred (read once per tick), and its summary entries."""
+    config, parts, _ = prepared
+    plant = parts.robot.plant
+    widths = live_widths(plant.nq, plant.nv, len(plant.task_axes), loop)
+    loop.channel = receiver
+    clock = LoopClock()
+    robot = SimulatedRobot(plant, parts.initial_state, config.simulation.plant_rate, clock)
+    checks = receiver.checks
+
+    def stop_requested() -> str | None:
+        number = guard.received
+        return None if number is None else f"{signal_name(number)} received"
+
+    with guard.deferred():
+        clock.restart()
+        checks.epoch_wall_s = clock.epoch_wall_s
+        receiver.start()
+        log.info(
+            "%s: live for %.1f s at %.0f Hz, the human from udp://%s:%d",
+            config.name, config.simulation.duration, config.simulation.control_rate,
+            *receiver.address,
+        )  # fmt: skip
+        live = run_wall_clock_loop(
+            robot, loop, clock, config.simulation.duration, widths, stop_requested
+        )
+        receiver.close()
+    signal_number = guard.take_pending()
+    entries: dict[str, object] = {
+        **live.timing.summary(live.result.series["tick_latency"]),
+        **checks.counts.summary(),
+        "receiver_error": receiver.error,
+        "interruption": None
+        if signal_number is None
+        else interruption_record(signal_number, "live loop"),
+    }
+    if live.timing.stop_requested_at_s is not None:
+        entries["settled_after_stop"] = live.timing.settled
+    return live.result, entries
