@@ -117,6 +117,9 @@ def test_each_reason_is_counted_by_its_own_counter():
         before = checks.counts.dropped[reason]
         assert checks.check(data, LOCAL, now) is None
         assert checks.counts.dropped[reason] == before + 1, reason
+    # a number far ahead (more than 1 + 1e6 per second of stamps): forged
+    assert checks.check(encode(10 + 10**5, now - 0.08, (0.1, 0.1)), LOCAL, now) is None
+    assert checks.counts.dropped["jump"] == 2
     assert checks.check(encode(15, now - 0.09, (0.11, 0.1)), LOCAL, now) is not None
     counts = checks.counts
     assert counts.accepted == 2 and counts.lost == 15 - 10 - 1

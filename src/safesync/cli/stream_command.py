@@ -1,5 +1,6 @@
-"""``safesync stream SOURCE --to HOST:PORT [--rate HZ] [--duration S] [--lead-in S] [--delay S]
-[--jitter S] [--loss FRACTION] [--duplicate FRACTION] [--reorder FRACTION] [--seed N]``.
+"""``safesync stream SOURCE --to HOST:PORT [--from HOST:PORT] [--rate HZ] [--duration S]
+[--lead-in S] [--delay S] [--jitter S] [--loss FRACTION] [--duplicate FRACTION]
+[--reorder FRACTION] [--seed N]``.
 
 Sends the human of an experiment (a YAML file or a shipped name; an analytic path or a
 recording) as version-1 datagrams (docs/live.md) to a ``safesync live`` receiver, at its rate,
@@ -17,6 +18,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync stream``."""
     parser.add_argument("source", help="experiment YAML file or shipped name whose human to send")
     parser.add_argument("--to", required=True, metavar="HOST:PORT", help="the receiver")
+    parser.add_argument(
+        "--from",
+        dest="source_address",
+        default=None,
+        metavar="HOST:PORT",
+        help="send from this address (pin it in the receiver's live.senders)",
+    )
     parser.add_argument("--rate", type=float, default=None, help="samples per second [Hz]")
     parser.add_argument(
         "--duration", type=float, default=None, help="seconds to send (default: the run's)"
@@ -51,10 +59,15 @@ def execute(args: argparse.Namespace) -> int:
     from safesync.live.streaming import Impairments
     from safesync.settings import load_experiment
 
-    host, sep, port_text = str(args.to).rpartition(":")
-    if not sep or not host:
-        raise InputError(f"--to must be HOST:PORT (e.g. 127.0.0.1:9870), got {args.to!r}")
-    target = (host, parse_port(port_text, "--to"))
+    def address(text: str, flag: str) -> tuple[str, int]:
+        host, sep, port_text = str(text).rpartition(":")
+        if not sep or not host:
+            raise InputError(f"{flag} must be HOST:PORT (e.g. 127.0.0.1:9870), got {text!r}")
+        return host, parse_port(port_text, flag)
+
+    target = address(args.to, "--to")
+    host = target[0]
+    bind = None if args.source_address is None else address(args.source_address, "--from")
     impairments = Impairments(
         args.delay, args.jitter, args.loss, args.duplicate, args.reorder, args.seed
     )
@@ -65,7 +78,7 @@ def execute(args: argparse.Namespace) -> int:
             if not args.quiet:
                 print(f"streaming {config.name}'s human to udp://{host}:{target[1]}", flush=True)
             report = stream_experiment_human(
-                config, target, impairments, args.rate, args.duration, args.lead_in
+                config, target, impairments, args.rate, args.duration, args.lead_in, bind=bind
             )
     except RunInterrupted as exc:
         print(f"stream stopped: {exc}", flush=True)

@@ -38,6 +38,7 @@ def stream_experiment_human(
     duration_s: float | None = None,
     lead_in_s: float = 0.0,
     should_stop: Callable[[], bool] = lambda: False,
+    bind: tuple[str, int] | None = None,
 ) -> StreamReport:
     """Streams the experiment's human to ``target`` (see the module docstring).
 
@@ -53,5 +54,6 @@ def stream_experiment_human(
         return human.sample(tau).position.tolist()
 
     return stream_positions(
-        position_at, target, rate, duration, impairments, lead_in_s, should_stop=should_stop
-    )
+        position_at, target, rate, duration, impairments, lead_in_s, should_stop=should_stop,
+        bind=bind,
+    )  # fmt: skip

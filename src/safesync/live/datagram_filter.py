@@ -11,14 +11,18 @@ check names the drop reason, each reason has its own counter):
 5. ``workspace``: a position outside the human workspace |p_i| <= k_h,i (``bounds.human``; no
    check when the bounds are given as ``k_m`` only);
 6. ``reordered``: a sequence number not above the newest accepted one (a duplicate, a late or a
-   replayed datagram; a forged high number makes every later one ``reordered``, which stops the
-   robot through the lost stream, never moves it);
+   replayed datagram);
 7. ``stale``: a stamp older than ``max_age_s`` on arrival, more than :data:`CLOCK_TOLERANCE_S` in
    the future (a sender clock ahead, a forged stamp), or not after the newest accepted stamp;
    also a valid sample that a newer one replaced in the full queue before the control thread
    took it (:class:`~safesync.live.receiver.LatestQueue`);
 8. ``jump``: |p - p_last| / (t - t_last) > ``live.max_human_speed`` against the newest accepted
-   sample: faster than a human hand moves.
+   sample: faster than a human hand moves; or a sequence number further ahead of the newest
+   accepted one than 1 + :data:`MAX_SEQUENCE_RATE` (t - t_last): a forged number that would
+   make every later true datagram ``reordered``.
+
+The first datagram accepted starts the stream: a sender that can use an accepted address before
+the true one could start it (give ``live.senders`` as ``HOST:PORT`` to accept one socket only).
 
 A datagram that passes becomes a :class:`~safesync.human.messages.HumanMessage` stamped on the
 loop's time base (sender stamp minus the wall-clock time of the loop's start). The filter is
@@ -51,6 +55,10 @@ DROP_REASONS = (
 )
 """The drop reasons, each a summary key ``datagrams_dropped_<reason>``."""
 
+MAX_SEQUENCE_RATE = 1e6
+"""The fastest a sender's sequence number may advance [per second of its stamps]: a sender
+counts one per sample, and restarts at its start's wall-clock time in microseconds (docs/live.md),
+so a number further ahead than this is forged."""
 CLOCK_TOLERANCE_S = 0.005
 """How far a stamp may be ahead of the receiver's wall clock [s] (clocks of two hosts agree to a
 few ms under NTP; on one host they are the same clock)."""
@@ -174,9 +182,11 @@ class DatagramFilter:
             return "stale"
         if not stamp > self._last_stamp:
             return "stale"
-        last = self._last_position
-        if last is not None:
-            distance = math.dist(position, last)
-            if distance > self.max_speed * (stamp - self._last_stamp):
+        last, last_sequence = self._last_position, self._last_sequence
+        if last is not None and last_sequence is not None:
+            elapsed = stamp - self._last_stamp
+            if math.dist(position, last) > self.max_speed * elapsed:
                 return "jump"
+            if sequence - last_sequence > 1 + MAX_SEQUENCE_RATE * elapsed:
+                return "jump"  # a forged number far ahead would lock out the true sender
         return sequence, stamp, position

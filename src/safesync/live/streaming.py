@@ -128,7 +128,10 @@ def stream_positions(
     samples = 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         if bind is not None:
-            sock.bind(bind)
+            try:
+                sock.bind(bind)
+            except (OSError, OverflowError) as exc:
+                raise InputError(f"--from: cannot send from {bind[0]}:{bind[1]}: {exc}") from exc
         while not should_stop():
             sender.send_due(sock, target, time.time())
             stamp = start + samples * period
