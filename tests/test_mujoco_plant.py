@@ -238,9 +238,8 @@ def test_per_joint_effect_of_the_wrong_length_is_refused(ur5):
 
 def test_missing_mujoco_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # `import mujoco` raises ImportError
-    with pytest.raises(MissingExtraError, match=r"pip install 'safesync\[mujoco\]'") as caught:
+    with pytest.raises(MissingExtraError, match=r"pip install 'safesync\[mujoco\]'"):
         import_mujoco()
-    assert caught.value.extra == "mujoco"
 
 
 def test_effects_are_named_in_order():

@@ -80,18 +80,6 @@ class UnsupportedJointError(RobotModelError):
     """The model has a joint type the structural regressors do not support."""
 
 
-class MissingExtraError(InputError):
-    """A feature needs an optional extra that is not installed (``pip install 'safesync[X]'``).
-
-    Attributes:
-        extra: The extra's name (``mujoco``).
-    """
-
-    def __init__(self, message: str, extra: str) -> None:
-        super().__init__(message)
-        self.extra = extra
-
-
 class ConfigError(InputError):
     """An experiment or robot YAML file is invalid (names the file, key and line).
 
@@ -101,6 +89,20 @@ class ConfigError(InputError):
 
     problems: list[str]
 
+
+
+class RosbagError(InputError):
+    """A ROS 2 bag cannot be used as a recorded human: the file is not a readable rosbag2
+    (sqlite3 or MCAP storage, or a bag folder), the topic is missing or empty, its message type
+    is not one of the supported ones, or a transform topic lacks the child frame. The message
+    names the bag and lists what it holds (topics with their types, frames) and the valid
+    choices."""
+
+
+class MissingExtraError(InputError, ImportError):
+    """An optional dependency is not installed; the message names the package and the extra
+    that brings it (``pip install 'safesync[ros]'``). An :class:`InputError` (what was asked
+    cannot be done as installed: the commands exit 2) and an ``ImportError``."""
 
 
 class OutputPathError(InputError):

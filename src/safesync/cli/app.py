@@ -59,6 +59,14 @@ COMMANDS: dict[str, Command] = {
         "Write a complete first experiment (YAML) for a robot nobody has tuned for.",
     ),
     "run": Command("safesync.cli.run_command", "Run one experiment (YAML) and write a run folder."),
+    "live": Command(
+        "safesync.cli.live_command",
+        "Run an experiment against the clock, the human received over UDP.",
+    ),
+    "stream": Command(
+        "safesync.cli.stream_command",
+        "Send an experiment's human over UDP (with delay, jitter, loss, ...).",
+    ),
     "bench": Command("safesync.cli.bench_command", "Benchmark the paper and a 3-DoF scenario."),
     "schema": Command(
         "safesync.cli.schema_command", "Print the JSON Schema (or key reference) of experiments."
@@ -66,6 +74,10 @@ COMMANDS: dict[str, Command] = {
     "animate": Command(
         "safesync.cli.animate_command",
         "Animate a run: GIF/MP4 (matplotlib) or an offline HTML replay (meshcat).",
+    ),
+    "export": Command(
+        "safesync.cli.export_command",
+        "Export a run folder as ROS 2 messages (MCAP) for Foxglove and ros2 bag.",
     ),
     "sweep": Command(
         "safesync.cli.sweep_command",

@@ -33,6 +33,11 @@ distance x from an end (decay length 0.045 s at 100 Hz: negligible after about 1
 exactly 4 rows (too few for the smoothing spline, which needs 5) the derivatives come from the
 interpolating cubic.
 
+A ROS 2 bag (a ``.mcap`` or ``.db3`` file or a bag folder) is read the same way, its topic's
+messages as the rows ``t, x, y[, z]`` (:meth:`RecordedTrajectory.from_file` with a
+:class:`~safesync.human.recorded_bag.BagTopic`; stamps from the message headers; see
+:mod:`safesync.human.recorded_bag`).
+
 Outside the recorded span the trajectory holds the first (before) or last (after) recorded
 position with zero velocity and acceleration: a hand at rest where it was first / last seen.
 """
@@ -46,6 +51,7 @@ from typing import NamedTuple, overload
 import numpy as np
 
 from safesync.exceptions import InputError
+from safesync.human.recorded_bag import BagTopic
 from safesync.human.recorded_csv import BLOCK_BYTES, ColumnLayout, read_blocks, read_header
 from safesync.human.recorded_window import (
     NO_REPAIR,
@@ -66,6 +72,7 @@ from safesync.human.trajectory import (
 
 __all__ = [
     "DEFAULT_SMOOTHING_LAM",
+    "BagTopic",
     "MINIMUM_ROWS",
     "NO_REPAIR",
     "WHOLE_RECORDING",
@@ -319,11 +326,26 @@ class RecordedTrajectory(HumanTrajectory):
         repair: RecordedRepair = NO_REPAIR,
         window: RecordingWindow = WHOLE_RECORDING,
     ) -> RecordedTrajectory:
-        """Reads a recorded trajectory from a CSV file (format in the module docstring), a
-        block at a time, keeping the rows of ``window`` (:mod:`safesync.human.recorded_window`).
+        """Reads a recorded trajectory from a CSV file: :meth:`from_file` of a CSV file."""
+        return cls.from_file(path, lam=lam, repair=repair, window=window)
+
+    @classmethod
+    def from_file(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        bag: BagTopic | None = None,
+        lam: float | None = DEFAULT_SMOOTHING_LAM,
+        repair: RecordedRepair = NO_REPAIR,
+        window: RecordingWindow = WHOLE_RECORDING,
+    ) -> RecordedTrajectory:
+        """Reads a recorded trajectory from a CSV file (format in the module docstring) or a
+        topic of a ROS 2 bag (:mod:`safesync.human.recorded_bag`), a block at a time, keeping
+        the rows of ``window`` (:mod:`safesync.human.recorded_window`).
 
         Args:
-            path: The CSV file.
+            path: The CSV file, or the bag (a ``.mcap`` or ``.db3`` file or a bag folder).
+            bag: For a bag: its topic, child frame, axes and stamp origin (None for a CSV).
             lam: Smoothing parameter [s^3] of the derivative estimate, or ``None`` for GCV.
             repair: What to repair (default nothing: every fault is an error). What was
                 repaired, read and kept is in the trajectory's ``repair_report``.
@@ -341,8 +363,12 @@ class RecordedTrajectory(HumanTrajectory):
                 do not strictly increase, or fewer than 4 rows. Messages name the file and the
                 line (1-based, in the file) and column. Every problem of the file is listed at
                 once (the first 1000 of them), each with its line, wherever the window is.
+                A bag's problems name the message instead of the line.
+            RosbagError: A bag that cannot be read, or whose topic, type or frame does not
+                fit (the valid ones listed).
+            MissingExtraError: A bag, without the ``ros`` extra (rosbags) installed.
         """
-        kept = scan_recording(path, repair, window, lam)
+        kept = scan_recording(path, repair, window, lam, bag=bag)
         name, layout = kept.header.source, kept.header.layout
         rows = kept.rows
         if rows < MINIMUM_ROWS:

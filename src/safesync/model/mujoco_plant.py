@@ -57,8 +57,7 @@ def import_mujoco() -> ModuleType:
     except ImportError as exc:
         raise MissingExtraError(
             f"plant.engine: mujoco needs MuJoCo 4 ({exc}); install it with "
-            "`pip install 'safesync[mujoco]'` (or use plant.engine: pinocchio)",
-            extra="mujoco",
+            "`pip install 'safesync[mujoco]'` (or use plant.engine: pinocchio)"
         ) from exc
     return mujoco
 
