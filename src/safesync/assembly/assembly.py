@@ -279,10 +279,13 @@ def build_predictor(config: ExperimentConfig) -> HumanPredictor | None:
     return TaylorPredictor(config.delay.T)
 
 
-def build_controller(config: ExperimentConfig, robot: RobotModel) -> SynchronizationController:
+def build_controller(
+    config: ExperimentConfig, robot: RobotModel, initial_q: np.ndarray | None = None
+) -> SynchronizationController:
     """The synchronization controller of a resolved config (:func:`resolve_config`: no ``auto``
     gain, no ``nominal`` estimate), with its initial estimates, after the switches of
-    ``controller.variant`` (:mod:`safesync.settings.variants`)."""
+    ``controller.variant`` (:mod:`safesync.settings.variants`). ``initial_q`` is q(0)
+    (Pinocchio layout), the home of ``controller.null_space.posture: start``."""
     c = config.controller
     if c.auto_gains:
         raise InputError(
@@ -300,6 +303,8 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
         bounds=bounds if clamp is None else clamp.tightened_bounds(bounds),
         control_period_s=1.0 / config.simulation.control_rate,
         lyapunov="barrier" if variant.barrier else "quadratic",
+        posture_home=posture_home(config, robot, initial_q),
+        joint_limits=robot.joint_position_limits(),
     )
     zeta_j0 = resolve_initial_vector(
         config.initial.zeta_j, robot.kinematic.names, None, "initial.zeta_j"
@@ -309,6 +314,17 @@ def build_controller(config: ExperimentConfig, robot: RobotModel) -> Synchroniza
         zeta_j0 = np.array(robot.kinematic.zeta_true, dtype=float)
         zeta_y0 = np.array(robot.dynamic.zeta_true, dtype=float)
     return SynchronizationController(robot.kinematic, robot.dynamic, settings, zeta_j0, zeta_y0)
+
+
+def posture_home(
+    config: ExperimentConfig, robot: RobotModel, initial_q: np.ndarray | None
+) -> np.ndarray | None:
+    """q_home of ``controller.null_space.posture`` as n angles [rad]: q(0) for ``start`` (None
+    if q(0) is not given), else the listed angles (their count is checked by the controller)."""
+    posture = config.controller.null_space.posture
+    if isinstance(posture, str):
+        return None if initial_q is None else robot.joint_angles(initial_q)
+    return np.array(posture, dtype=float)
 
 
 def initial_plant_state(config: ExperimentConfig, robot: RobotModel) -> PlantState:
@@ -388,10 +404,10 @@ def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) ->
     human = build_human(
         config.human, RecordingWindow(-config.delay.T, config.simulation.duration)
     )
-    if human.dimension != robot.dof:
+    if human.dimension != robot.task_dimension:
         raise InputError(
             f"human: the trajectory has dimension {human.dimension} but the task space "
-            f"{robot.task_axes!r} has dimension {robot.dof}"
+            f"{robot.task_axes!r} has dimension {robot.task_dimension}"
         )
     check_recording_span(config, human)
     initial_state = initial_plant_state(config, robot)
@@ -400,7 +416,7 @@ def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) ->
         robot=robot,
         human=human,
         delayed_human=build_delayed_source(resolved, human),
-        controller=build_controller(resolved, robot),
+        controller=build_controller(resolved, robot, initial_state.q),
         initial_state=initial_state,
         simulation=simulation_settings(resolved),
         config=resolved,
@@ -421,10 +437,10 @@ def assemble(config: ExperimentConfig, robot: RobotModel | None = None) -> Exper
     parts = assemble_parts(config, robot)
     robot = parts.robot
     bounds = np.array(config.bounds.k_m, dtype=float)
-    if bounds.size != robot.dof:
+    if bounds.size != robot.task_dimension:
         key = "bounds.k_m" if config.bounds.human is None else "bounds.human"
         raise InputError(
-            f"{key}: expected {robot.dof} bounds for task axes {robot.task_axes!r}, got "
+            f"{key}: expected {robot.task_dimension} bounds for task axes {robot.task_axes!r}, got "
             f"{bounds.size}"
         )
     _, delayed_error = start_errors(parts)
@@ -582,7 +598,7 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
     settings = safety_settings(config, robot)
     delay = config.delay.T
     gate = SampleGate(
-        robot.dof,
+        robot.task_dimension,
         delay,
         settings.resolved_max_age_s(delay),
         capacity_s=gate_capacity_s(delay),

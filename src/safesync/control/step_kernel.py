@@ -7,8 +7,9 @@ delayed error, barrier  e_pT = p_hT - p; phi, phi e, D, V_1, margin  ``barrier.b
 chain, W_j              joint frames at (q, qdot), W_j(q, qdot)     ``model.kernels``
 kinematic rate          zeta_j' (ICL)                               ``update_laws.kinematic_rate``
 J-hat and its rate      along (qdot, zeta_j')                       ``model.kernels``
-robust inverse          J#, d/dt J#                                 ``damped_inverse``
+robust inverse          J#, d/dt J# (right inverse when n > m)     ``damped_inverse``
 reference motion        qdot_r, qddot_r, eta_T                      ``torque_law``
+null-space term         + P nu, + Pdot nu + P nudot (n > m only)    ``null_space``
 W_yT, torque            tau                                         ``torque_law.control_torque``
 dynamic rate            zeta_y'                                     ``update_laws.dynamic_rate``
 =====================  ==========================================  ============================
@@ -56,6 +57,15 @@ from safesync.control.barrier import barrier_terms, quadratic_terms
 from safesync.control.damped_inverse import damped_inverse
 from safesync.control.history_stack import stack_offer
 from safesync.control.integral_window import window_push
+from safesync.control.null_space import (
+    OBJECTIVE_MANIPULABILITY,
+    OBJECTIVE_NONE,
+    add_null_space_term,
+    jacobian_partials,
+    joint_angles,
+    manipulability_gradient,
+    posture_objective,
+)
 from safesync.control.torque_law import control_torque, reference_acceleration, reference_velocity
 from safesync.control.update_laws import (
     dynamic_rate,
@@ -119,7 +129,7 @@ class StepSettings(NamedTuple):
     """Gains and settings of the step (see ``ControllerSettings`` for their meaning and units).
 
     Attributes:
-        bounds: k_m [m], (n,).
+        bounds: k_m [m], (m,) (m task axes; n joints below).
         gamma_kinematic: Diagonal of Gamma_1, (m_1,).
         gamma_dynamic: Diagonal of Gamma_2, (m_2,).
         k_r: Auxiliary-error gain [N m s/rad].
@@ -134,6 +144,12 @@ class StepSettings(NamedTuple):
         analytic_acceleration: qddot_r analytic (True) or finite difference of qdot_r (False).
         window_steps: Control steps per ICL window.
         min_increment: Relative lambda_min gain a stack replacement must exceed (icl.min_increment).
+        null_space_objective: ``null_space.OBJECTIVE_*`` (0: none, the paper's law; the term is
+            used only when n > m).
+        null_space_gain: k_nu [1/s] (posture, joint limits; manipulability: [rad^2/(m^m s)]).
+        null_space_target: q_home (posture) or the middle of each joint's range (joint limits)
+            [rad], (n,).
+        null_space_weights: w_i of the objective (1 for posture), (n,).
         barrier: The BLF's phi(e) (True, the paper) or phi = I, a quadratic Lyapunov function
             (False, the ``no_barrier`` variant: :func:`~safesync.control.barrier.quadratic_terms`).
     """
@@ -153,6 +169,10 @@ class StepSettings(NamedTuple):
     analytic_acceleration: bool
     window_steps: int
     min_increment: float
+    null_space_objective: int
+    null_space_gain: float
+    null_space_target: np.ndarray
+    null_space_weights: np.ndarray
     barrier: bool = True
 
 
@@ -236,8 +256,8 @@ class StepOutputs(NamedTuple):
     """What :func:`compute_step` writes (and :func:`commit_step` reads back).
 
     Attributes:
-        torque: tau [N m], (n,).
-        error: e_pT [m], (n,).
+        torque: tau [N m], (n,) (n joints, m task axes = rows).
+        error: e_pT [m], (rows,).
         eta: eta_T [rad/s], (n,).
         qdot_r: Reference velocity [rad/s], (n,).
         qddot_r: Reference acceleration [rad/s^2], (n,).
@@ -305,15 +325,16 @@ def compute_step(
         cannot interrupt the boxing (the named tuple's constructor is Python code).
     """
     n = inputs.qdot.shape[0]
+    m = inputs.position.shape[0]
     m1 = state.zeta_j.shape[0]
     s = structure
     qdot = inputs.qdot
     error = out.error
-    for i in range(n):
+    for i in range(m):
         error[i] = inputs.human_position[i] - inputs.position[i]
 
     # Barrier terms, eqs. (phi), (BLF).
-    vectors = np.empty((3, n))
+    vectors = np.empty((3, m))
     gain, term, slope = vectors[0], vectors[1], vectors[2]
     if settings.barrier:
         axis, value, margin = barrier_terms(error, settings.bounds, gain, term, slope)
@@ -343,8 +364,10 @@ def compute_step(
     )  # fmt: skip
 
     # J-hat, its derivative along (qdot, zeta_j') and the singularity-robust inverse.
-    matrices = np.empty((4, n, n))
-    J, J_rate, inverse, inverse_rate = matrices[0], matrices[1], matrices[2], matrices[3]
+    task_by_joint = np.empty((2, m, n))
+    joint_by_task = np.empty((2, n, m))
+    J, J_rate = task_by_joint[0], task_by_joint[1]
+    inverse, inverse_rate = joint_by_task[0], joint_by_task[1]
     jacobian_from_chain(
         R, z, w, state.zeta_j, out.zeta_j_rate, s.support, s.kinematic_slot_frame,
         s.kinematic_slot_component, s.task_rows, J, J_rate, True, scratch,
@@ -354,7 +377,7 @@ def compute_step(
     )
 
     # Reference velocity and acceleration, auxiliary error, eq. (eta_T).
-    u = np.empty(n)
+    u = np.empty(m)
     qdot_r = out.qdot_r
     qddot_r = out.qddot_r
     reference_velocity(inverse, inputs.human_velocity, term, settings.k1, u, qdot_r)
@@ -363,12 +386,14 @@ def compute_step(
             J, inverse, inverse_rate, qdot, inputs.human_velocity, inputs.human_acceleration,
             slope, u, settings.k1, qddot_r,
         )  # fmt: skip
-    elif state.steps[0] > 0:
-        for i in range(n):
-            qddot_r[i] = (qdot_r[i] - state.previous_qdot_r[i]) / settings.period_s
-    else:
-        for i in range(n):
+    if n > m and settings.null_space_objective != OBJECTIVE_NONE:
+        null_space_reference(inputs, s, settings, state, R, z, J, J_rate, inverse,
+                             inverse_rate, scratch, qdot_r, qddot_r)  # fmt: skip
+    if not settings.analytic_acceleration:
+        for i in range(n):  # the finite difference of qdot_r (0 at the first step)
             qddot_r[i] = 0.0
+            if state.steps[0] > 0:
+                qddot_r[i] = (qdot_r[i] - state.previous_qdot_r[i]) / settings.period_s
     for i in range(n):
         out.eta[i] = qdot_r[i] - qdot[i]
 
@@ -392,6 +417,31 @@ def compute_step(
         finite = finite and np.isfinite(out.zeta_j_rate[a])
     status = STATUS_OK if finite else STATUS_NON_FINITE
     return (status, -1, value, margin, sigma_min, damping_sq)
+
+
+@njit(cache=True)
+def null_space_reference(inputs, structure, settings, state, R, z, J, J_rate, inverse,
+                         inverse_rate, scratch, qdot_r, qddot_r):  # fmt: skip
+    """Adds the null-space term of a redundant arm to qdot_r (and to qddot_r when analytic):
+    nu of ``settings.null_space_objective`` (:mod:`safesync.control.null_space`), projected by
+    P = I - J# J-hat."""
+    n = J.shape[1]
+    joint = np.empty((3, n))
+    angles, nu, nu_rate = joint[0], joint[1], joint[2]
+    if settings.null_space_objective == OBJECTIVE_MANIPULABILITY:
+        partials = np.empty((n, J.shape[0], n))
+        jacobian_partials(R, z, state.zeta_j, structure, partials, scratch)
+        manipulability_gradient(J, partials, settings.null_space_gain, nu, nu_rate)
+    else:
+        joint_angles(inputs.q, structure.idx_q, structure.continuous, angles)
+        posture_objective(
+            angles, inputs.qdot, settings.null_space_target, settings.null_space_weights,
+            structure.continuous, settings.null_space_gain, nu, nu_rate,
+        )  # fmt: skip
+    add_null_space_term(
+        J, J_rate, inverse, inverse_rate, nu, nu_rate, qdot_r, qddot_r,
+        settings.analytic_acceleration,
+    )  # fmt: skip
 
 
 @njit(cache=True)

@@ -48,7 +48,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from safesync.compiled import entry_point
-from safesync.control import step_kernel, validation
+from safesync.control import null_space, step_kernel, validation
 from safesync.control.step_kernel import (
     ControllerState,
     StepInputs,
@@ -84,11 +84,15 @@ class ControllerSettings:
     Attributes:
         controller: The gains (numbers; an ``auto`` left is refused), the inverse and qddot_r.
         icl: N, Delta t and the minimum increment of the ICL history stack.
-        bounds: k_m, the barrier bounds on each delayed task error [m], shape (n,).
+        bounds: k_m, the barrier bounds on each delayed task error [m], shape (m,).
         control_period_s: Control period dt [s] (the update laws are integrated with it).
         lyapunov: ``"barrier"`` (the paper's BLF, phi(e) = diag(1 / (k_m,i^2 - e_i^2))) or
             ``"quadratic"`` (phi = I, the ``no_barrier`` variant: nothing keeps e_pT inside
             k_m; the bounds only measure the margin).
+        posture_home: q_home of ``controller.null_space.posture`` resolved to n angles [rad]
+            (``start``: q(0)); None: the ``posture`` objective refuses to start.
+        joint_limits: (lower, upper) joint position limits [rad], (n,) each, for the
+            ``joint_limits`` objective (an infinite pair: the joint has no weight).
     """
 
     controller: ControllerConfig
@@ -96,6 +100,8 @@ class ControllerSettings:
     bounds: np.ndarray
     control_period_s: float
     lyapunov: str = "barrier"
+    posture_home: np.ndarray | None = None
+    joint_limits: tuple[np.ndarray, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         _check_controller_settings(self)
@@ -128,6 +134,45 @@ def _check_controller_settings(settings: ControllerSettings) -> None:
     setting_rules.check_choice(
         s.lyapunov, setting_rules.LYAPUNOV_FUNCTIONS, "ControllerSettings.lyapunov"
     )
+
+
+def null_space_arrays(settings: ControllerSettings, dof: int) -> tuple[int, np.ndarray, np.ndarray]:
+    """The null-space objective as the compiled step reads it: (code, target, weights).
+
+    ``posture``: target q_home, weights 1. ``joint_limits``: target the middle c_i of each
+    joint's range, weights w_i = (rho / r_i)^2 with r_i the half range and rho the smallest
+    finite r_i (0 for a joint without limits). ``none``/``manipulability``: zeros.
+
+    Raises:
+        InputError: ``posture`` without ``posture_home`` of n angles, or ``joint_limits``
+            without limits of n joints.
+    """
+    config = settings.controller.null_space
+    code = null_space.OBJECTIVE_CODES[config.objective]
+    target = np.zeros(dof)
+    weights = np.zeros(dof)
+    if config.objective == "posture":
+        home = settings.posture_home
+        if home is None or np.shape(home) != (dof,) or not np.all(np.isfinite(home)):
+            raise InputError(
+                f"controller.null_space.posture: expected {dof} finite joint angles [rad] for "
+                f"this robot (or 'start'), got {None if home is None else np.asarray(home).tolist()}"
+            )
+        target[:] = home
+        weights[:] = 1.0
+    elif config.objective == "joint_limits":
+        if settings.joint_limits is None or np.shape(settings.joint_limits[0]) != (dof,):
+            raise InputError(
+                "controller.null_space.objective: 'joint_limits' needs the joint position limits "
+                f"of the {dof} joints (ControllerSettings.joint_limits)"
+            )
+        lower, upper = (np.asarray(v, dtype=float) for v in settings.joint_limits)
+        limited = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
+        half = np.where(limited, 0.5 * (upper - lower), np.inf)
+        target[:] = np.where(limited, 0.5 * (upper + lower), 0.0)
+        if limited.any():
+            weights[:] = np.where(limited, (half[limited].min() / half) ** 2, 0.0)
+    return code, target, weights
 
 
 def diagonal(value: float | tuple[float, ...] | np.ndarray, size: int, key: str) -> np.ndarray:
@@ -284,10 +329,11 @@ class SynchronizationController:
             gains.gamma_kinematic, kinematic.size, "controller.gamma_kinematic"
         )
         gamma_dynamic = diagonal(gains.gamma_dynamic, dynamic.size, "controller.gamma_dynamic")
+        rows = len(kinematic.task_axes)
         for name, value, size in (
             ("initial.zeta_j", zeta_j0, kinematic.size),
             ("initial.zeta_y", zeta_y0, dynamic.size),
-            ("bounds.k_m", settings.bounds, n),
+            ("bounds.k_m", settings.bounds, rows),
         ):
             array = np.asarray(value, dtype=float)
             if array.shape != (size,) or not np.all(np.isfinite(array)):
@@ -300,6 +346,7 @@ class SynchronizationController:
         self._bounds = np.array(settings.bounds, dtype=float)
         self._zeta_j0 = np.array(zeta_j0, dtype=float)
         self._zeta_y0 = np.array(zeta_y0, dtype=float)
+        objective, target, weights = null_space_arrays(settings, n)
         self._step_settings = StepSettings(
             bounds=self._bounds,
             gamma_kinematic=gamma_kinematic,
@@ -316,16 +363,21 @@ class SynchronizationController:
             analytic_acceleration=gains.qddot_r == "analytic",
             window_steps=int(settings.window_steps),
             min_increment=float(settings.icl.min_increment),
+            null_space_objective=objective,
+            null_space_gain=float(gains.null_space.gain),
+            null_space_target=target,
+            null_space_weights=weights,
             barrier=settings.lyapunov == "barrier",
         )
         self._structure = StepStructure.from_regressors(kinematic, dynamic)
-        rows = len(kinematic.task_axes)
         self._sizes = (n, rows, kinematic.size, dynamic.size)
         self._layout = validation.MeasurementLayout(kinematic.structure.nq, n, rows)
         self.state = self._initial_state()
         self._pending: tuple[float, StepInputs, StepOutputs] | None = None
         example = self._new_outputs()
-        inputs = StepInputs(np.zeros(kinematic.structure.nq), *(np.zeros(n) for _ in range(5)))
+        inputs = StepInputs(
+            np.zeros(kinematic.structure.nq), np.zeros(n), *(np.zeros(rows) for _ in range(4))
+        )
         self._compute_step = entry_point(
             step_kernel.compute_step,
             inputs, self._structure, self._step_settings, self.state, example,

@@ -38,9 +38,9 @@ def reference_acceleration(
     """qddot_r = (d/dt J#) u + J# (pddot_hT + k1 D (pdot_hT - J-hat qdot)) (out).
 
     Args:
-        jacobian: J-hat, (n, n) [m/rad].
-        inverse: J#, (n, n) [rad/m].
-        inverse_rate: d/dt J#, (n, n) [rad/(m s)].
+        jacobian: J-hat, (m, n) [m/rad] (m task axes, n >= m joints).
+        inverse: J#, (n, m) [rad/m].
+        inverse_rate: d/dt J#, (n, m) [rad/(m s)].
         qdot: Joint velocity [rad/s].
         human_velocity: pdot_hT [m/s].
         human_acceleration: pddot_hT [m/s^2].
@@ -49,11 +49,13 @@ def reference_acceleration(
         k1: Task-space error gain [m^2/s].
         qddot_r: Out [rad/s^2].
     """
-    n = u.shape[0]
-    work = np.empty((3, n))
-    task_velocity, u_rate, tmp = work[0], work[1], work[2]
+    m = u.shape[0]
+    n = qddot_r.shape[0]
+    work = np.empty((2, m))
+    task_velocity, u_rate = work[0], work[1]
+    tmp = np.empty(n)
     matvec_into(jacobian, qdot, task_velocity)
-    for i in range(n):
+    for i in range(m):
         u_rate[i] = human_acceleration[i] + k1 * barrier_slope[i] * (
             human_velocity[i] - task_velocity[i]
         )

@@ -557,7 +557,7 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
         InvalidInertiaError: A link with mass <= 0 or a non positive definite inertia.
         JointLockError: A joint to lock does not exist or cannot be locked as asked.
         UnknownFrameError: The task frame does not exist (the message lists those that do).
-        TaskDimensionError: The DoF count differs from the number of task axes.
+        TaskDimensionError: Fewer degrees of freedom than task axes (n >= m is needed).
         RobotModelError: A friction or limit override with other than one value per joint.
     """
     if description.source_kind == "model":
@@ -571,11 +571,12 @@ def load_pinocchio_model(description: RobotDescription) -> LoadedModel:
     task_frame_id, parent_name = _add_task_frame(model, description, path)
 
     axes = description.task_axis_indices
-    if model.nv != len(axes):
+    if model.nv < len(axes):
         raise TaskDimensionError(
             f"{path}: the model has {model.nv} degrees of freedom (joints: "
             f"{', '.join(model.names[1:])}) but the task space {description.task_axes!r} has "
-            f"dimension {len(axes)}; lock joints or choose task axes so that they match",
+            f"dimension {len(axes)}: at least as many joints as task axes are needed; choose "
+            "fewer task axes or unlock joints",
             joints=tuple(model.names[1:]),
         )
     viscous, coulomb = _friction(model, description, dynamics)

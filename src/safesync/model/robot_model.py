@@ -54,13 +54,48 @@ class RobotModel:
 
     @property
     def dof(self) -> int:
-        """Degrees of freedom n (= task dimension)."""
+        """Degrees of freedom n (every joint not locked; n >= the task dimension m)."""
         return self.structure.dof
+
+    @property
+    def task_dimension(self) -> int:
+        """Task dimension m (the number of task axes, 2 or 3; m <= n)."""
+        return len(self.loaded.task_axes)
+
+    @property
+    def redundant(self) -> bool:
+        """Whether the arm has more joints than task axes (n > m): a null space to use."""
+        return self.dof > self.task_dimension
 
     @property
     def task_axes(self) -> str:
         """Task axes, e.g. ``"xy"``."""
         return self.description.task_axes
+
+    def joint_angles(self, q: np.ndarray) -> np.ndarray:
+        """The n joint angles [rad] of a configuration in Pinocchio's layout (continuous joints,
+        stored as cos and sin, read as atan2)."""
+        s = self.structure
+        q = np.asarray(q, dtype=float)
+        return np.array(
+            [
+                np.arctan2(q[k + 1], q[k]) if s.continuous[i] else q[k]
+                for i, k in enumerate(s.idx_q)
+            ]
+        )
+
+    def joint_position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) URDF position limits of the n joints [rad] (-inf, inf for a continuous
+        joint or one without finite limits)."""
+        model = self.plant.model
+        s = self.structure
+        lower = np.full(self.dof, -np.inf)
+        upper = np.full(self.dof, np.inf)
+        for i, k in enumerate(s.idx_q):
+            lo, hi = float(model.lowerPositionLimit[k]), float(model.upperPositionLimit[k])
+            if not s.continuous[i] and np.isfinite(lo) and np.isfinite(hi) and hi > lo:
+                lower[i], upper[i] = lo, hi
+        return lower, upper
 
     @property
     def gravity(self) -> np.ndarray:

@@ -156,7 +156,7 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.velocity_loop_findings(config, plant, configurations),
         *failure_prediction.barrier_stiffness_findings(config, plant, configurations, start_error),
         *failure_prediction.first_tick_findings(
-            config, parts, lambda: build_controller(config, parts.robot)
+            config, parts, lambda: build_controller(config, parts.robot, parts.initial_state.q)
         ),
         *failure_prediction.joint_limit_findings(plant, motion, q0, start_key),
         *failure_prediction.missing_limit_findings(plant, motion),

@@ -22,6 +22,7 @@ from safesync.settings.control_sections import (
     InitialConfig,
     InverseConfig,
     OutputConfig,
+    NullSpaceConfig,
     PredictionConfig,
     SimulationConfig,
 )
@@ -79,6 +80,7 @@ __all__ = [
     "LimitsConfig",
     "NominalConfig",
     "OutputConfig",
+    "NullSpaceConfig",
     "PredictionConfig",
     "ProjectionBoxConfig",
     "ProjectionConfig",

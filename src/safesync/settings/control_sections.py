@@ -30,6 +30,7 @@ from safesync.settings.engine import (
     Text,
     Validated,
     Vector,
+    WordOr,
     ok,
 )
 from safesync.settings.human_sections import same_lengths
@@ -88,6 +89,33 @@ class InverseConfig(Validated):
     method: Annotated[Literal["damped", "exact"], Choice(rules.INVERSE_METHODS)] = "damped"
     damping: Annotated[float, Number(rules.DAMPING)] = 0.01
     threshold: Annotated[float, Number(rules.THRESHOLD)] = 0.05
+
+
+@dataclass(frozen=True, kw_only=True)
+class NullSpaceConfig(Validated):
+    """The secondary objective of a redundant arm (n joints > m task axes), in the null space
+    of J-hat: qdot_r = J# u + (I - J# J-hat) nu (:mod:`safesync.control.null_space`). Unused
+    when n = m (the paper's law).
+
+    Attributes:
+        objective: ``"none"`` (nu = 0: the minimum-norm reference), ``"posture"`` (toward
+            ``posture``), ``"joint_limits"`` (toward the middle of each joint's range, weighted
+            by 1 / range^2) or ``"manipulability"`` (up the gradient of sqrt(det(J-hat
+            J-hat^T))).
+        gain: k_nu, the objective's gain, > 0 [1/s for posture and joint_limits].
+        posture: The home configuration q_home of ``posture`` [rad], one angle per joint, or
+            ``"start"`` (default): q(0).
+    """
+
+    KEY: ClassVar[KeyPath] = ("controller", "null_space")
+    objective: Annotated[
+        Literal["none", "posture", "joint_limits", "manipulability"],
+        Choice(rules.NULL_SPACE_OBJECTIVES),
+    ] = "none"
+    gain: Annotated[float, Number(rules.NULL_SPACE_GAIN)] = 1.0
+    posture: Annotated[
+        tuple[float, ...] | str, WordOr("start", "the start configuration q(0)", Vector(ANY))
+    ] = "start"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,6 +197,7 @@ class ControllerConfig(Validated):
         variant: ``paper``, ``no_barrier``, ``no_icl``, ``known_model`` or ``predictive``
             (:data:`safesync.settings.variants.VARIANTS`).
         prediction: Settings of the ``predictive`` variant.
+        null_space: The secondary objective of a redundant arm (n > m).
     """
 
     KEY: ClassVar[KeyPath] = ("controller",)
@@ -193,6 +222,7 @@ class ControllerConfig(Validated):
     gains: Annotated[str | None, Nullable(Choice((AUTO,)))] = None
     variant: Annotated[str, Choice(tuple(VARIANTS))] = "paper"
     prediction: Annotated[PredictionConfig, Section(PredictionConfig)] = PredictionConfig()
+    null_space: Annotated[NullSpaceConfig, Section(NullSpaceConfig)] = NullSpaceConfig()
 
     @property
     def auto_gains(self) -> tuple[str, ...]:

@@ -521,6 +521,38 @@ class AutoOr(Checker):
 
 
 @dataclass(frozen=True)
+class WordOr(Checker):
+    """The fixed word ``word`` (its meaning in ``meaning``) or a value accepted by ``inner``."""
+
+    word: str
+    meaning: str
+    inner: Checker
+
+    def check(self, value: Any, ctx: Context, path: KeyPath) -> Any:
+        if isinstance(value, str) and value == self.word:
+            return self.word
+        if isinstance(value, str):
+            kind, _ = self.inner.words()
+            ctx.report(
+                path,
+                f"expected {kind} or '{self.word}' ({self.meaning}), got {describe(value)}"
+                + suggestion(value, (self.word,)),
+            )
+            return INVALID
+        return self.inner.check(value, ctx, path)
+
+    def dump(self, value: Any) -> Any:
+        return value if isinstance(value, str) and value == self.word else self.inner.dump(value)
+
+    def schema(self) -> dict[str, Any]:
+        return {"anyOf": [{"const": self.word}, self.inner.schema()]}
+
+    def words(self) -> tuple[str, str]:
+        kind, bounds = self.inner.words()
+        return f"`{self.word}` or {kind}", bounds
+
+
+@dataclass(frozen=True)
 class InitialVector(Checker):
     """a list of numbers, one number, a mapping parameter name -> number, or `nominal`"""
 

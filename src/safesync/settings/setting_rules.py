@@ -56,6 +56,10 @@ REFERENCE_ACCELERATIONS = ("analytic", "finite_difference")
 """The ways qddot_r is computed."""
 LYAPUNOV_FUNCTIONS = ("barrier", "quadratic")
 """``ControllerSettings.lyapunov``: the paper's BLF or phi = I (the ``no_barrier`` variant)."""
+NULL_SPACE_OBJECTIVES = ("none", "posture", "joint_limits", "manipulability")
+"""The secondary objectives of a redundant arm (``controller.null_space.objective``)."""
+NULL_SPACE_GAIN = POSITIVE
+"""k_nu, the gain of the null-space objective: > 0."""
 INVERSE_METHODS = ("damped", "exact")
 """The ways J-hat is inverted."""
 

@@ -77,8 +77,9 @@ def solve_point(plant: RigidBodyPlant, target: np.ndarray, q: np.ndarray, iterat
             residual,
             np.zeros(model.nv),
             **callable_jacobian,
-            method="lm",
-
+            # Levenberg-Marquardt needs at least as many residuals as unknowns (m >= n); a
+            # redundant arm (n > m) takes the trust-region reflective method
+            method="lm" if target.size >= model.nv else "trf",
             xtol=1e-14,
             ftol=1e-14,
             gtol=1e-14,

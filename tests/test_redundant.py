@@ -1,0 +1,195 @@
+"""Redundant arms (n joints > m task axes): the right inverse, the null-space term, the regressors
+of n joints, and the controller step (issue 17).
+
+Random serial chains are built in code (Pinocchio models with random joint axes, offsets and
+inertias) and checked against Pinocchio's frame Jacobian and RNEA, finite differences and the
+algebraic identities of the law: J J# = I, J-hat (I - J# J-hat) nu = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from safesync.control.damped_inverse import robust_inverse
+from safesync.control.null_space import (
+    add_null_space_term,
+    jacobian_partials,
+    manipulability_gradient,
+)
+from safesync.control.step_kernel import StepStructure
+from safesync.exceptions import InputError
+from safesync.model.kernels import SCRATCH_ROWS, chain_rotations
+from safesync.model.robot_model import RobotModel, load_robot
+from safesync.settings import InverseConfig
+
+EXACT = InverseConfig(method="exact")
+JOINT_AXES = (pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
+
+
+def random_chain(rng: np.random.Generator, joints: int) -> pin.Model:
+    """A serial chain of ``joints`` revolute joints with random axes, offsets and inertias."""
+    model = pin.Model()
+    parent = 0
+    for j in range(joints):
+        axis = JOINT_AXES[int(rng.integers(3))]()
+        placement = pin.SE3(
+            pin.rpy.rpyToMatrix(*rng.uniform(-0.5, 0.5, 3)),
+            rng.uniform(-0.3, 0.3, 3) if j else np.zeros(3),
+        )
+        parent = model.addJoint(parent, axis, placement, f"joint{j}")
+        inertia = pin.Inertia(
+            float(rng.uniform(0.5, 3.0)),
+            rng.uniform(-0.1, 0.1, 3),
+            np.diag(rng.uniform(0.03, 0.05, 3)),  # I1 + I2 >= I3
+        )
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+        model.addBodyFrame(f"link{j}", parent, pin.SE3.Identity(), 0)
+    model.lowerPositionLimit[:] = -np.pi
+    model.upperPositionLimit[:] = np.pi
+    return model
+
+
+def chain_robot(seed: int, joints: int) -> RobotModel:
+    rng = np.random.default_rng(seed)
+    model = random_chain(rng, joints)
+    return load_robot(
+        model, task_frame=f"link{joints - 1}", task_offset=rng.uniform(-0.2, 0.2, 3),
+        task_axes="xyz", gravity=(0.0, 0.0, -9.81),
+    )  # fmt: skip
+
+
+CHAINS = st.tuples(st.integers(0, 10_000), st.integers(4, 7))
+SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def state(robot: RobotModel, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed + 1)
+    q = pin.integrate(robot.plant.model, pin.neutral(robot.plant.model), rng.uniform(-2, 2, robot.dof))
+    qdot = rng.uniform(-1.0, 1.0, robot.dof)
+    zeta = robot.kinematic.zeta_true * (1.0 + rng.uniform(-0.3, 0.3, robot.kinematic.size))
+    return q, qdot, zeta
+
+
+@SETTINGS
+@given(chain=CHAINS)
+def test_regressors_of_n_joints_match_pinocchio(chain) -> None:
+    """J q-dot = W_j zeta_j (Pinocchio's frame Jacobian) and W_y zeta_y = RNEA, for n > m."""
+    seed, joints = chain
+    robot = chain_robot(seed, joints)
+    assert robot.dof == joints > robot.task_dimension == 3
+    q, qdot, _ = state(robot, seed)
+    rng = np.random.default_rng(seed + 2)
+    jacobian = robot.plant.task_kinematics(q).jacobian
+    assert jacobian.shape == (3, joints)
+    W_j = robot.kinematic.regressor(q, qdot)
+    np.testing.assert_allclose(W_j @ robot.kinematic.zeta_true, jacobian @ qdot, atol=1e-12)
+    np.testing.assert_allclose(
+        robot.kinematic.jacobian(q, robot.kinematic.zeta_true), jacobian, atol=1e-12
+    )
+    qddot = rng.uniform(-2.0, 2.0, joints)
+    W_y = robot.dynamic.regressor(q, qdot, qdot, qddot)
+    assert W_y.shape == (joints, robot.dynamic.size)
+    torque = pin.rnea(robot.plant.model, robot.plant.data, q, qdot, qddot)
+    np.testing.assert_allclose(W_y @ robot.dynamic.zeta_true, torque, atol=1e-9, rtol=1e-9)
+
+
+@SETTINGS
+@given(chain=CHAINS)
+def test_right_inverse_and_null_space_term(chain) -> None:
+    """J-hat J# = I, J-hat (I - J# J-hat) nu = 0 and its rate = 0, to rounding."""
+    seed, joints = chain
+    robot = chain_robot(seed, joints)
+    q, qdot, zeta = state(robot, seed)
+    zeta_rate = np.random.default_rng(seed + 3).uniform(-0.1, 0.1, zeta.size)
+    J, J_rate = robot.kinematic.jacobian_and_rate(q, qdot, zeta, zeta_rate)
+    assume(np.linalg.svd(J, compute_uv=False)[-1] > 0.05)
+    result = robust_inverse(J, J_rate, EXACT)
+    np.testing.assert_allclose(J @ result.inverse, np.eye(3), atol=1e-10)
+    np.testing.assert_allclose(result.inverse, np.linalg.pinv(J), atol=1e-9)
+    np.testing.assert_allclose(result.sigma_min, np.linalg.svd(J, compute_uv=False)[-1])
+
+    def inverse_at(t):  # J# along q(t) = q + t qdot, zeta(t) = zeta + t zeta_rate
+        qt = pin.integrate(robot.plant.model, q, t * qdot)
+        return np.linalg.pinv(robot.kinematic.jacobian(qt, zeta + t * zeta_rate))
+
+    h = 1e-6
+    numeric = (inverse_at(h) - inverse_at(-h)) / (2 * h)
+    np.testing.assert_allclose(result.rate, numeric, atol=1e-5 * max(1.0, np.abs(numeric).max()))
+
+    rng = np.random.default_rng(seed + 4)
+    nu, nu_rate = rng.uniform(-1, 1, joints), rng.uniform(-1, 1, joints)
+    u = rng.uniform(-1, 1, 3)
+    qdot_r = result.inverse @ u
+    qddot_r = np.zeros(joints)
+    task_before = J @ qdot_r
+    add_null_space_term(J, J_rate, result.inverse, result.rate, nu, nu_rate, qdot_r, qddot_r, True)
+    np.testing.assert_allclose(J @ qdot_r, task_before, atol=1e-12 * max(1.0, np.abs(nu).max()))
+    assert np.linalg.norm(qdot_r - result.inverse @ u) > 1e-3  # the term did move the joints
+    # d/dt (J P nu) = Jdot P nu + J (Pdot nu + P nudot) = 0: the task acceleration is unchanged
+    P_nu = qdot_r - result.inverse @ u
+    np.testing.assert_allclose(J_rate @ P_nu + J @ qddot_r, 0.0, atol=1e-9)
+
+
+def test_damped_right_inverse_matches_the_square_formula_and_stays_bounded() -> None:
+    """The damped right inverse J^T (J J^T + lambda^2 I)^{-1} equals (J^T J + lambda^2)^{-1} J^T,
+    and its norm stays <= 1 / (2 lambda) at a singular J-hat."""
+    robot = chain_robot(7, 6)
+    q, qdot, zeta = state(robot, 7)
+    J, J_rate = robot.kinematic.jacobian_and_rate(q, qdot, zeta, np.zeros(zeta.size))
+    sigma = np.linalg.svd(J, compute_uv=False)
+    config = InverseConfig(method="damped", damping=0.05, threshold=2.0 * sigma[-1])
+    result = robust_inverse(J, J_rate, config)
+    lam2 = result.damping_squared
+    assert lam2 > 0.0
+    np.testing.assert_allclose(
+        result.inverse, np.linalg.solve(J.T @ J + lam2 * np.eye(6), J.T), atol=1e-10
+    )
+    singular = J.copy()
+    singular[2] = singular[1]
+    damped = robust_inverse(singular, J_rate, InverseConfig(damping=0.05, threshold=0.1))
+    assert damped.sigma_min < 1e-7
+    assert np.linalg.norm(damped.inverse, 2) <= 1.0 / (2 * 0.05) + 1e-9
+
+
+def test_robust_inverse_refuses_a_tall_jacobian() -> None:
+    with pytest.raises(InputError, match=r"n >= m"):
+        robust_inverse(np.ones((3, 2)), np.ones((3, 2)), EXACT)
+
+
+def test_manipulability_gradient_by_finite_differences() -> None:
+    """nu = k grad sqrt(det(J-hat J-hat^T)) against central differences of w(q)."""
+    robot = chain_robot(11, 6)
+    q, _, zeta = state(robot, 11)
+    s = StepStructure.from_regressors(robot.kinematic, robot.dynamic)
+    n = robot.dof
+
+    def chain_at(qq):
+        R, z = np.empty((n, 3, 3)), np.empty((n, 3))
+        chain_rotations(qq, s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, R, z)
+        return R, z
+
+    R, z = chain_at(q)
+    partials = np.empty((n, 3, n))
+    jacobian_partials(R, z, zeta, s, partials, np.empty((SCRATCH_ROWS, 3)))
+    J = robot.kinematic.jacobian(q, zeta)
+    nu, nu_rate = np.empty(n), np.empty(n)
+    manipulability_gradient(J, partials, 2.0, nu, nu_rate)
+
+    def w(qq):
+        Jq = robot.kinematic.jacobian(qq, zeta)
+        return np.sqrt(np.linalg.det(Jq @ Jq.T))
+
+    h = 1e-6
+    numeric = np.array(
+        [
+            (w(pin.integrate(robot.plant.model, q, h * e)) - w(pin.integrate(robot.plant.model, q, -h * e)))
+            / (2 * h)
+            for e in np.eye(n)
+        ]
+    )
+    np.testing.assert_allclose(nu, 2.0 * numeric, atol=1e-7)
+    np.testing.assert_array_equal(nu_rate, 0.0)
