@@ -2,8 +2,11 @@
 
 From the robot alone (its URDF, read as the manufacturer's model) the generator chooses:
 
-* **task axes** — all three for a 3-DoF arm; for a 2-DoF arm the two world axes the task point
-  moves along most over random configurations;
+* **task axes** — all three for an arm of 3 or more joints; for a 2-DoF arm the two world axes
+  the task point moves along most over random configurations. Every joint not locked is
+  controlled: an arm of n > m joints (a 6-joint UR5, a 7-joint Panda) is redundant and gets the
+  null-space objective ``posture`` toward its start (``controller.null_space``, gain
+  NULL_SPACE_GAIN);
 * **a working configuration q_c** — among seeded random configurations within the joint limits,
   the one that maximizes sigma_min(J_p) times the distance to the nearest joint limit (capped at
   LIMIT_MARGIN_RAD): well-conditioned and away from the limits;
@@ -63,6 +66,9 @@ START_OFFSET_FRACTION = 0.1
 NOMINAL_SPREAD = 0.1
 NOMINAL_SEED = 1
 SHRINK_STEPS = 6
+NULL_SPACE_GAIN = 1.0
+"""k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
+to q(0) with a time constant of 1 s, slower than the task loop."""
 PATH_CHECK_RATE_HZ = 10.0
 
 
@@ -91,13 +97,14 @@ class GeneratedExperiment:
     velocity_limits: tuple[float, ...] | None
     reach_m: float
     sigma_min_path: float
+    null_space_objective: str = "none"
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
     kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": dict(lock) or None}
     if task_axes is not None:
         model = load_robot(robot, task_axes=task_axes, **kwargs)
-        if model.dof not in (2, 3):
+        if model.task_dimension not in (2, 3):
             raise _joint_count_error(robot, lock, model.plant.model.names[1:])
         return model
     remaining: tuple[str, ...] = ()
@@ -120,17 +127,17 @@ def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
 
 
 def _joint_count_error(robot: str, lock: Mapping[str, float | None], remaining) -> InputError:
-    """The refusal of a model with other than 2 or 3 joints (after locking ``lock``)."""
+    """The refusal of a model with fewer than 2 joints (after locking ``lock``), or of task
+    axes other than 2 or 3."""
     count = len(remaining)
     joints = f"{count} joint{'s' * (count != 1)} ({', '.join(remaining)})" if count else "no joint"
-    needed = "safesync controls 2 or 3 task axes with as many joints"
+    needed = "safesync controls 2 or 3 task axes with at least as many joints"
     if not lock:
-        return InputError(f"{robot}: it has {joints}; {needed}; lock joints (--lock J,...) so "
-                          "that 2 or 3 remain")  # fmt: skip
+        return InputError(f"{robot}: it has {joints}; {needed}")
     every = ", ".join([*lock, *remaining])
     return JointLockError(
-        f"{robot}: locking {', '.join(lock)} leaves {joints}; {needed}: lock joints so that 2 "
-        f"or 3 of the joints {every} remain",
+        f"{robot}: locking {', '.join(lock)} leaves {joints}; {needed}: lock fewer of the "
+        f"joints {every}",
         joint=", ".join(lock),
     )
 
@@ -246,7 +253,7 @@ def _find_path(
     """
     speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
     speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
-    dim = model.dof
+    dim = model.task_dimension
     phase = (0.0, -np.pi / 2, 0.0)[:dim]
     for index in order[:5]:
         q_c = candidates[index]
@@ -346,7 +353,7 @@ def generate_experiment(
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
     human = path.human
-    dim = model.dof
+    dim = model.task_dimension
     omega = path.frequencies[0]
     speed = float(
         np.max(
@@ -383,6 +390,7 @@ def generate_experiment(
         velocity_limits=velocity_limits,
         reach_m=reach_m,
         sigma_min_path=float(path.sigma_min),
+        null_space_objective="posture" if model.redundant else "none",
     )
 
 
@@ -402,6 +410,19 @@ def yaml_number(value: float, digits: int | None = None) -> str:
 
 def _list(values) -> str:
     return "[" + ", ".join(yaml_number(v, 6) for v in values) + "]"
+
+
+def _null_space_lines(spec: GeneratedExperiment) -> list[str]:
+    """The ``controller.null_space`` lines of a redundant arm (none for n = m)."""
+    if spec.null_space_objective == "none":
+        return []
+    return [
+        f"  # {len(spec.ik_seed)} joints for {len(spec.task_axes)} task axes: the self-motion "
+        "in the null space of J-hat",
+        "  # returns to the start configuration (safesync.control.null_space).",
+        f"  null_space: {{objective: {spec.null_space_objective}, gain: "
+        f"{yaml_number(NULL_SPACE_GAIN)}, posture: start}}",
+    ]
 
 
 def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
@@ -462,6 +483,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         "  # Designed from the nominal model, the control rate and the bounds",
         "  # (safesync.control.gain_design); `safesync run` prints the values it chose.",
         "  gains: auto",
+        *_null_space_lines(spec),
         "icl:",
         "  stack_size: 25",
         "  window: 0.2",
