@@ -68,7 +68,8 @@ SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[Healt
 
 def state(robot: RobotModel, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed + 1)
-    q = pin.integrate(robot.plant.model, pin.neutral(robot.plant.model), rng.uniform(-2, 2, robot.dof))
+    model = robot.plant.model
+    q = pin.integrate(model, pin.neutral(model), rng.uniform(-2, 2, robot.dof))
     qdot = rng.uniform(-1.0, 1.0, robot.dof)
     zeta = robot.kinematic.zeta_true * (1.0 + rng.uniform(-0.3, 0.3, robot.kinematic.size))
     return q, qdot, zeta
@@ -184,10 +185,10 @@ def test_manipulability_gradient_by_finite_differences() -> None:
         return np.sqrt(np.linalg.det(Jq @ Jq.T))
 
     h = 1e-6
+    model = robot.plant.model
     numeric = np.array(
         [
-            (w(pin.integrate(robot.plant.model, q, h * e)) - w(pin.integrate(robot.plant.model, q, -h * e)))
-            / (2 * h)
+            (w(pin.integrate(model, q, h * e)) - w(pin.integrate(model, q, -h * e))) / (2 * h)
             for e in np.eye(n)
         ]
     )

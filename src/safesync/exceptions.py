@@ -68,8 +68,9 @@ class JointLockError(UnknownJointError):
 
 
 class TaskDimensionError(RobotModelError):
-    """The number of actuated degrees of freedom differs from the task-space dimension.
-    ``joints`` names the model's joints (after locking), when known."""
+    """The model has fewer actuated degrees of freedom than the task space has axes, or a joint
+    that does not move the task point. ``joints`` names the model's joints (after locking), when
+    known."""
 
     def __init__(self, message: str, joints: tuple[str, ...] = ()) -> None:
         super().__init__(message)
@@ -77,7 +78,13 @@ class TaskDimensionError(RobotModelError):
 
 
 class UnsupportedJointError(RobotModelError):
-    """The model has a joint type the structural regressors do not support."""
+    """The model has a joint type the structural regressors do not support. ``joint`` names it
+    and ``prismatic`` says whether it is prismatic or helical (it could be locked)."""
+
+    def __init__(self, message: str, joint: str = "", prismatic: bool = False) -> None:
+        super().__init__(message)
+        self.joint = joint
+        self.prismatic = prismatic
 
 
 class ConfigError(InputError):

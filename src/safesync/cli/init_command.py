@@ -34,7 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", default=None, help="experiment name")
     parser.add_argument("--delay", type=float, default=0.3, help="delay T [s]")
     parser.add_argument("--duration", type=float, default=30.0, help="run length [s]")
-    parser.add_argument("--control-rate", type=float, default=100.0, help="control rate [Hz]")
+    parser.add_argument(
+        "--control-rate",
+        type=float,
+        default=None,
+        help="control rate [Hz] (default 100; for a redundant arm the rate its velocity loop "
+        "needs, up to 1000)",
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
 
 
@@ -75,7 +81,8 @@ def execute(args: argparse.Namespace) -> int:
     # The experiment schema's rules for the keys these flags become (one definition each).
     DELAY.check(args.delay, "--delay")
     DURATION.check(args.duration, "--duration")
-    CONTROL_RATE.check(args.control_rate, "--control-rate")
+    if args.control_rate is not None:
+        CONTROL_RATE.check(args.control_rate, "--control-rate")
     if args.out is not None:
         if args.out.exists() and not args.out.is_file():
             raise OutputPathError(f"--out: {args.out} exists and is not a file")
@@ -93,7 +100,7 @@ def execute(args: argparse.Namespace) -> int:
             delay_s=args.delay,
             duration_s=args.duration,
             control_rate_hz=args.control_rate,
-            plant_rate_hz=10.0 * args.control_rate,
+            plant_rate_hz=None if args.control_rate is None else 10.0 * args.control_rate,
             name=args.name,
         )
     text = render_experiment(spec, _robot_text(args.robot, args.out))

@@ -11,13 +11,12 @@ so that J-hat qdot_r = u exactly when J# is the exact right inverse (lambda = 0:
 and the task-space loop of the paper is not changed by nu; only the joints' self-motion is.
 nu is the secondary objective, a joint velocity [rad/s] with gain k_nu = ``null_space.gain``:
 
-==================  ======================================================  ================
-``posture``         nu = -k_nu (q - q_home)             (q_home = q(0) by default)   nudot = -k_nu qdot
-``joint_limits``    nu_i = -k_nu w_i (q_i - c_i),  c_i the middle of joint i's range,  nudot_i = -k_nu w_i qdot_i
-                    w_i = (rho / r_i)^2, r_i its half range, rho the smallest r_i
-                    (the gradient of H = 1/2 sum (rho (q_i - c_i) / r_i)^2; w_i = 0 without limits)
-``manipulability``  nu = k_nu grad_q w(q),  w = sqrt(det(J-hat J-hat^T))         nudot = 0 (see below)
-==================  ======================================================  ================
+* ``posture``: nu = -k_nu (q - q_home) (q_home = q(0) by default), nudot = -k_nu qdot;
+* ``joint_limits``: nu_i = -k_nu w_i (q_i - c_i), c_i the middle of joint i's range,
+  w_i = (rho / r_i)^2 with r_i its half range and rho the smallest r_i (the gradient of
+  H = 1/2 sum (rho (q_i - c_i) / r_i)^2; w_i = 0 for a joint without limits),
+  nudot_i = -k_nu w_i qdot_i;
+* ``manipulability``: nu = k_nu grad_q w(q), w = sqrt(det(J-hat J-hat^T)), nudot = 0 (below).
 
 For ``manipulability`` the gradient is formed from the SVD J-hat = U diag(sigma) V^T and the
 partial derivatives dJ/dq_k (the estimated Jacobian's rate along the unit velocity e_k):

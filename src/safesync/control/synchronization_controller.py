@@ -136,7 +136,9 @@ def _check_controller_settings(settings: ControllerSettings) -> None:
     )
 
 
-def null_space_arrays(settings: ControllerSettings, dof: int) -> tuple[int, np.ndarray, np.ndarray]:
+def null_space_arrays(
+    settings: ControllerSettings, dof: int
+) -> tuple[int, np.ndarray, np.ndarray]:
     """The null-space objective as the compiled step reads it: (code, target, weights).
 
     ``posture``: target q_home, weights 1. ``joint_limits``: target the middle c_i of each
@@ -154,9 +156,10 @@ def null_space_arrays(settings: ControllerSettings, dof: int) -> tuple[int, np.n
     if config.objective == "posture":
         home = settings.posture_home
         if home is None or np.shape(home) != (dof,) or not np.all(np.isfinite(home)):
+            given = None if home is None else np.asarray(home).tolist()
             raise InputError(
                 f"controller.null_space.posture: expected {dof} finite joint angles [rad] for "
-                f"this robot (or 'start'), got {None if home is None else np.asarray(home).tolist()}"
+                f"this robot (or 'start'), got {given}"
             )
         target[:] = home
         weights[:] = 1.0

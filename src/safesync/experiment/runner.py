@@ -41,6 +41,7 @@ from safesync.assembly.assembly import (
 )
 from safesync.exceptions import OutputWriteError
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
+from safesync.model.robot_model import RobotModel
 from safesync.preflight.preflight import unreachable_intervals
 from safesync.preflight.resources import (
     available_memory_bytes,
@@ -62,7 +63,7 @@ from safesync.results.series_format import (
     series_table,
     write_series,
 )
-from safesync.results.summary import summarize
+from safesync.results.summary import JointPositionLimits, summarize
 from safesync.settings import ExperimentConfig
 from safesync.settings.located_errors import located
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
@@ -282,6 +283,15 @@ def finish_run(
     return RunOutcome(folder.path, summary, result)
 
 
+def position_limits(robot: RobotModel) -> JointPositionLimits:
+    """The limited joints of ``robot`` as the summary reads them."""
+    lower, upper = robot.joint_position_limits()
+    limited = np.isfinite(lower) & np.isfinite(upper)
+    return JointPositionLimits(
+        np.asarray(robot.structure.idx_q, dtype=np.int64)[limited], lower[limited], upper[limited]
+    )
+
+
 def _summarize(
     config: ExperimentConfig, parts: ExperimentParts, loop: ControlLoop, result: SimulationResult
 ) -> dict[str, object]:
@@ -297,8 +307,10 @@ def _summarize(
         names,
         supervision,
         velocity_limits=np.asarray(robot.plant.model.velocityLimit, dtype=float),
+        position_limits=position_limits(robot),
     )
     summary["name"] = config.name
+    summary["null_space_objective"] = config.controller.null_space.objective
     summary["robot"] = robot.loaded.urdf_path
     summary["task_axes"] = robot.task_axes
     if parts.designed_gains is not None:

@@ -150,7 +150,9 @@ def _revolute_axis(model: pin.Model, jid: int) -> tuple[np.ndarray, bool]:
         raise UnsupportedJointError(
             f"joint {model.names[jid]!r} ({joint.shortname()}) is not revolute (motion subspace "
             f"{np.array2string(subspace, precision=3)}); prismatic and helical joints are not "
-            "supported by the structural regressors"
+            "supported by the structural regressors (lock it: robot.lock)",
+            joint=model.names[jid],
+            prismatic=True,
         )
     return angular / np.linalg.norm(angular), joint.nq == 2
 

@@ -22,6 +22,13 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   solved on the path's own IK branch (``ik_branch: nearest``);
 * **the nominal model** — a +-10 % perturbation of the robot (``robot.nominal: {spread: 0.1}``),
   which gives ``initial.zeta_j``, ``initial.zeta_y`` (``nominal``) and ``controller.gains: auto``;
+* **the control rate** (when not given) — 100 Hz, raised for a redundant arm to the first of
+  CONTROL_RATES_HZ at which the velocity loop the gain design allows,
+  omega_v = VELOCITY_LOOP_RATIO lambda_min(M-hat) rate / lambda_max(M-hat) over the path (the
+  n-joint nominal inertia), is LOOP_BANDWIDTH_FACTOR times the path's highest angular
+  frequency: a wrist joint's small inertia bounds k_r (the sampled-data rule) and with it the
+  whole task loop; the plant rate is 10 times the control rate;
+* **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
   (:func:`safesync.preflight.failure_prediction.suggested_limits`).
@@ -39,7 +46,13 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from safesync.exceptions import InputError, JointLockError, TaskDimensionError
+from safesync.control.gain_design import VELOCITY_LOOP_RATIO
+from safesync.exceptions import (
+    InputError,
+    JointLockError,
+    TaskDimensionError,
+    UnsupportedJointError,
+)
 from safesync.human.analytic import LissajousTrajectory
 from safesync.model.joint_locks import lock_mapping
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
@@ -66,6 +79,12 @@ START_OFFSET_FRACTION = 0.1
 NOMINAL_SPREAD = 0.1
 NOMINAL_SEED = 1
 SHRINK_STEPS = 6
+MAX_AUTOMATIC_LOCKS = 8
+"""Prismatic joints (gripper fingers) :func:`_load` locks at most before giving up."""
+CONTROL_RATES_HZ = (100.0, 200.0, 500.0, 1000.0)
+"""The control rates the generator chooses from for a redundant arm [Hz]."""
+LOOP_BANDWIDTH_FACTOR = 2.0
+"""omega_v at least this many times the path's highest angular frequency."""
 NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
@@ -101,6 +120,19 @@ class GeneratedExperiment:
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
+    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers) are added to
+    ``lock`` (in place, at neutral) when it has any: the structural regressors are revolute."""
+    for _ in range(MAX_AUTOMATIC_LOCKS):
+        try:
+            return _load_locked(robot, task_frame, task_offset, task_axes, lock)
+        except UnsupportedJointError as error:
+            if not error.prismatic or not error.joint or error.joint in lock:
+                raise
+            lock[error.joint] = None
+    return _load_locked(robot, task_frame, task_offset, task_axes, lock)
+
+
+def _load_locked(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
     kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": dict(lock) or None}
     if task_axes is not None:
         model = load_robot(robot, task_axes=task_axes, **kwargs)
@@ -315,6 +347,22 @@ def _missing_limits(
     return effort_limits, velocity_limits
 
 
+def _control_rate(model: RobotModel, motion, frequencies, given: float | None) -> float:
+    """The control rate [Hz]: ``given``, or the rule of the module docstring."""
+    if given is not None:
+        return float(given)
+    if not model.redundant:
+        return CONTROL_RATES_HZ[0]
+    nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
+    eig = np.array([np.linalg.eigvalsh(nominal.plant.mass_matrix(q))[[0, -1]] for q in motion.q])
+    ratio = float(eig[:, 0].min() / eig[:, 1].max())
+    needed = LOOP_BANDWIDTH_FACTOR * max(frequencies)
+    for rate in CONTROL_RATES_HZ:
+        if VELOCITY_LOOP_RATIO * ratio * rate >= needed:
+            return rate
+    return CONTROL_RATES_HZ[-1]
+
+
 def generate_experiment(
     robot: str,
     *,
@@ -324,8 +372,8 @@ def generate_experiment(
     lock: Mapping[str, float | None] | Sequence[str] = (),
     delay_s: float = 0.3,
     duration_s: float = 30.0,
-    control_rate_hz: float = 100.0,
-    plant_rate_hz: float = 1000.0,
+    control_rate_hz: float | None = None,
+    plant_rate_hz: float | None = None,
     seed: int = 0,
     name: str | None = None,
 ) -> GeneratedExperiment:
@@ -335,7 +383,8 @@ def generate_experiment(
         robot: A URDF path, an example-robot-data name or a robot file (as for ``inspect``).
         task_frame, task_offset, task_axes: As for ``inspect``.
         lock: Joints to lock: name -> angle [rad] (None: neutral), or names (at neutral).
-        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz].
+        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz]
+            (None: the control rate of the module docstring's rule, the plant 10 times it).
         seed: Seed of the random configurations.
         name: Experiment name (default: from the robot).
 
@@ -367,6 +416,8 @@ def generate_experiment(
     start = np.array(human.sample(0.0).position, dtype=float)
     start[0] += START_OFFSET_FRACTION * bound
     effort_limits, velocity_limits = _missing_limits(model, path.motion)
+    control_rate_hz = _control_rate(model, path.motion, path.frequencies, control_rate_hz)
+    plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
     stem = Path(robot).stem if Path(robot).suffix else robot
     return GeneratedExperiment(
         name=name or f"{stem}_init",

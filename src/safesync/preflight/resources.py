@@ -372,7 +372,7 @@ def estimate_experiment_memory(
 
     sim = config.simulation
     control_steps = int(math.floor(sim.duration * sim.control_rate + 1e-9))
-    m, n = robot.dof, robot.plant.nq
+    m, n = robot.task_dimension, robot.plant.nq
     draw = config.output.plots if plots is None else plots
     window_steps = check_window_steps(config.icl.window, 1.0 / sim.control_rate, "icl.window")
     controller = controller_memory_bytes(

@@ -9,6 +9,10 @@
   the delayed error the barrier acts on crossed its bound).
 * ``max_joint_speed_over_limit``: max over the whole run and the joints of |qdot_i| / velocity
   limit_i (null when the URDF has no velocity limits).
+* ``min_joint_limit_margin_rad``: min over the whole run and the limited joints of
+  min(q_i - q_min,i, q_max,i - q_i) [rad]: >= 0 while every joint is inside its URDF position
+  limits (null when no joint has limits).
+* ``min_jacobian_singular_value``: the smallest sigma_min(J-hat) the controller met [m/rad].
 * ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the
   requested duration (or the whole run if shorter), the ultimate bound of e_p and the convergence
   of e_pT; null when the run stopped before reaching that window.
@@ -33,7 +37,7 @@ skip them.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -45,6 +49,19 @@ LAST_WINDOW_S = 10.0
 
 END_TOLERANCE_S = 1e-6
 """A run whose last sample is this close to the requested duration reached its end [s]."""
+
+
+class JointPositionLimits(NamedTuple):
+    """The URDF position limits of the limited revolute joints, by their column of q.
+
+    Attributes:
+        columns: Index of each limited joint's angle in q (Pinocchio layout), int.
+        lower, upper: Its limits [rad].
+    """
+
+    columns: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 def _rms(errors: np.ndarray) -> float | None:
@@ -94,6 +111,14 @@ def _speed_ratio(qdot: np.ndarray, limits: np.ndarray | None) -> float | None:
     if not np.any(limited):
         return None
     return float(np.max(np.abs(qdot[:, limited]) / limits[limited]))
+
+
+def _limit_margin(q: np.ndarray, limits: JointPositionLimits | None) -> float | None:
+    """min over time and limited joints of the distance to the nearer position limit [rad]."""
+    if limits is None or q.shape[0] == 0 or limits.columns.size == 0:
+        return None
+    angles = q[:, limits.columns]
+    return float(np.min(np.minimum(angles - limits.lower, limits.upper - angles)))
 
 
 def _tracking_metrics(
@@ -158,7 +183,7 @@ def _step_metrics(s: dict[str, np.ndarray]) -> dict[str, object]:
     damping = _finite(s["damping_sq"])
     return {
         "lambda_min_final": float(lambda_min[-1]) if lambda_min.size else None,
-        "sigma_min_min": float(np.min(sigma_min)) if sigma_min.size else None,
+        "min_jacobian_singular_value": float(np.min(sigma_min)) if sigma_min.size else None,
         "damped_fraction": float(np.mean(damping > 0)) if damping.size else None,
         "max_abs_tau": np.max(np.abs(s["tau"]), axis=0).tolist() if s["t"].size else None,
     }
@@ -173,6 +198,7 @@ def summarize(
     names: dict[str, tuple[str, ...]],
     supervision: dict[str, Any] | None = None,
     velocity_limits: np.ndarray | None = None,
+    position_limits: JointPositionLimits | None = None,
 ) -> dict[str, object]:
     """Builds the summary dictionary of a run.
 
@@ -186,6 +212,8 @@ def summarize(
         supervision: ``SupervisedLoop.report()`` of a supervised run, else None.
         velocity_limits: The joint velocity limits [rad/s] (<= 0: none), for
             ``max_joint_speed_over_limit``.
+        position_limits: The limited joints' columns of q and their limits, for
+            ``min_joint_limit_margin_rad``.
     """
     s = result.series
     t = s["t"]
@@ -203,6 +231,7 @@ def summarize(
         "duration_s": duration_s,
         "simulated_s": simulated,
         **_tracking_metrics(s, bounds, duration_s, simulated, velocity_limits),
+        "min_joint_limit_margin_rad": _limit_margin(s["q"], position_limits),
         **_estimate_metrics(s, zeta_j_true, zeta_y_true, names),
         **_step_metrics(s),
         "wall_s": result.wall_s,

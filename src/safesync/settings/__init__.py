@@ -21,8 +21,8 @@ from safesync.settings.control_sections import (
     IclConfig,
     InitialConfig,
     InverseConfig,
-    OutputConfig,
     NullSpaceConfig,
+    OutputConfig,
     PredictionConfig,
     SimulationConfig,
 )
