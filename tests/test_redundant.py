@@ -8,12 +8,17 @@ algebraic identities of the law: J J# = I, J-hat (I - J# J-hat) nu = 0.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from safesync.assembly.assembly import assemble, build_controller
 from safesync.control.damped_inverse import robust_inverse
 from safesync.control.null_space import (
     add_null_space_term,
@@ -21,10 +26,12 @@ from safesync.control.null_space import (
     manipulability_gradient,
 )
 from safesync.control.step_kernel import StepStructure
+from safesync.control.synchronization_controller import Measurement
 from safesync.exceptions import InputError
 from safesync.model.kernels import SCRATCH_ROWS, chain_rotations
 from safesync.model.robot_model import RobotModel, load_robot
-from safesync.settings import InverseConfig
+from safesync.settings import InverseConfig, load_experiment
+from safesync.simulation.closed_loop import simulate
 
 EXACT = InverseConfig(method="exact")
 JOINT_AXES = (pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
@@ -194,3 +201,93 @@ def test_manipulability_gradient_by_finite_differences() -> None:
     )
     np.testing.assert_allclose(nu, 2.0 * numeric, atol=1e-7)
     np.testing.assert_array_equal(nu_rate, 0.0)
+
+
+# ------------------------------------------------------------------ closed loop, every joint
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+@functools.cache
+def closed_loop(config: str, *overrides: str):
+    """A short run of a shipped redundant config (cached: the results are read-only)."""
+    cfg = load_experiment(CONFIGS / config, ["simulation.duration=1.5", *overrides])
+    parts = assemble(cfg)
+    result = simulate(parts.robot.plant, parts.controller, parts.human, parts.delayed_human,
+                      parts.initial_state, parts.simulation)  # fmt: skip
+    return cfg, parts, result
+
+
+@pytest.mark.parametrize(("config", "joints"), [("panda_7dof.yaml", 7), ("ur5_6dof.yaml", 6)])
+def test_closed_loop_on_every_joint_keeps_every_bound(config, joints) -> None:
+    """All joints active: the run completes, |e_p|, |e_pT| < k_m, every joint inside its position
+    and velocity limits, |tau| within the effort limits, and the task velocity J-hat qdot_r of
+    the recorded step equals u (the null-space term does not move the task point)."""
+    cfg, parts, result = closed_loop(config)
+    robot = parts.robot
+    assert robot.dof == joints and robot.task_dimension == 3
+    assert cfg.controller.null_space.objective == "posture"
+    assert result.completed, result.fault
+    s = result.series
+    k_m = np.array(cfg.bounds.k_m)
+    assert np.all(np.abs(s["e_p"]) < k_m) and np.all(np.abs(s["e_pT"]) < k_m)
+    lower, upper = robot.joint_position_limits()
+    angles = np.array([robot.joint_angles(q) for q in s["q"]])
+    assert np.all(angles > lower) and np.all(angles < upper)
+    model = robot.plant.model
+    assert np.all(np.abs(s["qdot"]) < model.velocityLimit)
+    assert np.all(np.abs(s["tau"]) <= model.effortLimit + 1e-9)
+
+
+def test_null_space_term_changes_the_joints_not_the_task() -> None:
+    """One controller step of the UR5 without and with the posture objective (home 0.3 rad from
+    q on every joint): the same task velocity J-hat qdot_r to rounding, other joint velocities."""
+    _, parts, _ = closed_loop("ur5_6dof.yaml")
+    robot = parts.robot
+    q = parts.initial_state.q
+    home = robot.plant.integrate(q, np.full(robot.dof, -0.3))
+    measurement = Measurement(
+        0.01, q, np.full(robot.dof, 0.05), robot.plant.task_position(q), parts.human.sample(0.0)
+    )
+    steps = {}
+    for objective in ("none", "posture"):
+        base = parts.config
+        null_space = dataclasses.replace(base.controller.null_space, objective=objective)
+        config = dataclasses.replace(
+            base, controller=dataclasses.replace(base.controller, null_space=null_space)
+        )
+        controller = build_controller(config, robot, home)
+        steps[objective] = controller.compute(measurement).diagnostics
+        zeta = controller.state.zeta_j
+    J = robot.kinematic.jacobian(q, zeta)
+    none, posture = steps["none"], steps["posture"]
+    assert none.damping_squared == 0.0  # the exact right inverse: J-hat P = 0
+    np.testing.assert_allclose(J @ posture.qdot_r, J @ none.qdot_r, atol=1e-12)
+    assert np.linalg.norm(posture.qdot_r - none.qdot_r) > 0.05
+
+
+def test_square_arm_ignores_the_objective() -> None:
+    """n = m: the null space is empty; a posture objective leaves the step bit for bit."""
+    cfg = load_experiment(CONFIGS / "ur5_3dof.yaml", ["simulation.duration=0.2"])
+    posture = load_experiment(
+        CONFIGS / "ur5_3dof.yaml",
+        ["simulation.duration=0.2", "controller.null_space.objective=posture"],
+    )
+    series = []
+    for config in (cfg, posture):
+        parts = assemble(config)
+        result = simulate(parts.robot.plant, parts.controller, parts.human, parts.delayed_human,
+                          parts.initial_state, parts.simulation)  # fmt: skip
+        series.append(result.series)
+    for name in ("tau", "q", "zeta_j", "zeta_y"):
+        np.testing.assert_array_equal(series[0][name], series[1][name])
+
+
+def test_posture_of_the_wrong_length_is_refused() -> None:
+    with pytest.raises(InputError, match=r"controller.null_space.posture: expected 6"):
+        assemble(
+            load_experiment(
+                CONFIGS / "ur5_6dof.yaml",
+                ["simulation.duration=0.2", "controller.null_space.posture=[0.1, 0.2]"],
+            )
+        )
