@@ -95,6 +95,11 @@ def _print_report(config, robot, report, warnings: list[str], bounds, memory_lin
         f"  Jacobian along the reference: min sigma_min {report.sigma_min_min:.4f} m/rad, "
         f"max condition number {report.condition_max:.1f}"
     )
+    if report.min_joint_limit_margin_rad is not None:
+        print(
+            "  joint limits along the reference's IK: smallest margin "
+            f"{report.min_joint_limit_margin_rad:.4f} rad"
+        )
     print(memory_line)
     for line in warnings:
         label = "FAIL" if line.startswith("predicted divergence") else "WARN"

@@ -266,6 +266,17 @@ def _robot_summary(robot: RobotModel, argument: str) -> dict[str, object]:
     }
 
 
+def _joint_limit_rows(robot: RobotModel) -> list[list[float] | None]:
+    """[lower, upper] position limits [rad] per joint (None: unlimited or continuous)."""
+    import numpy as np
+
+    lower, upper = robot.joint_position_limits()
+    return [
+        [float(lo), float(hi)] if np.isfinite(lo) and np.isfinite(hi) else None
+        for lo, hi in zip(lower, upper, strict=True)
+    ]
+
+
 def build_report(
     robot: RobotModel,
     argument: str,
@@ -309,7 +320,13 @@ def build_report(
             },
             "first_joint": robot.structure.joint_names[0],
             "distance_from_first_joint": [extent.min_distance, extent.max_distance],
+            "jacobian_singular_value": {
+                "min": extent.sigma_min_lowest,
+                "median": extent.sigma_min_median,
+            },
         },
+        "task_dimension": robot.task_dimension,
+        "joint_limits": _joint_limit_rows(robot),
         "samples": samples,
         "seed": seed,
         "identities": {r.name: _json_float(r.worst_residual) for r in results},
@@ -351,7 +368,13 @@ def format_report(report: dict[str, Any]) -> str:
             for name, angle in robot["locked_joints"].items()
         )
         row("locked", locked)
-    row("dof", str(report["dof"]))
+    redundancy = report["dof"] - report["task_dimension"]
+    row(
+        "dof",
+        f"{report['dof']}"
+        + (f" (redundant: a {redundancy}-D null space for {report['task_dimension']} task axes)"
+           if redundancy > 0 else ""),
+    )
     row("joints", ", ".join(report["joint_names"]))
     row(
         "task",
@@ -385,6 +408,13 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"  {axis}  [{lo: .4f}, {hi: .4f}] m")
     d_lo, d_hi = extent["distance_from_first_joint"]
     lines.append(f"  distance from the {extent['first_joint']} origin  [{d_lo:.4f}, {d_hi:.4f}] m")
+    sigma = extent["jacobian_singular_value"]
+    lines.append(
+        f"  sigma_min(J_p) over them: min {sigma['min']:.4f}, median {sigma['median']:.4f} m/rad"
+    )
+    lines.append("joint position limits [rad]")
+    for name, limits in zip(report["joint_names"], report["joint_limits"], strict=True):
+        lines.append(f"  {name}  " + ("unlimited" if limits is None else _vec(limits)))
 
     lines.append("")
     lines.append(f"identities ({report['samples']} random states, seed {report['seed']})")

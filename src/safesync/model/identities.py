@@ -120,6 +120,9 @@ class ReachableExtent(NamedTuple):
         min_distance: Smallest 3-D distance of the task point from the first joint's origin [m].
         max_distance: Largest such distance [m].
         samples: Number of configurations used.
+        sigma_min_lowest: Smallest sigma_min(J_p) over the configurations [m/rad].
+        sigma_min_median: Median sigma_min(J_p) over them [m/rad] (J_p is m x n: for a
+            redundant arm the smallest singular value of the wide Jacobian).
     """
 
     axes: str
@@ -128,6 +131,8 @@ class ReachableExtent(NamedTuple):
     min_distance: float
     max_distance: float
     samples: int
+    sigma_min_lowest: float
+    sigma_min_median: float
 
 
 def _joint_angles(robot: RobotModel, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -194,6 +199,9 @@ def reachable_extent(robot: RobotModel, samples: int, seed: int) -> ReachableExt
     points = np.array([plant.task_position_3d(q) for q in qs])
     task = points[:, list(plant.task_axes)]
     distance = np.linalg.norm(points - origin, axis=1)
+    sigma = np.array(
+        [np.linalg.svd(plant.task_kinematics(q).jacobian, compute_uv=False)[-1] for q in qs]
+    )
     return ReachableExtent(
         axes=robot.task_axes,
         minimum=task.min(axis=0),
@@ -201,6 +209,8 @@ def reachable_extent(robot: RobotModel, samples: int, seed: int) -> ReachableExt
         min_distance=float(distance.min()),
         max_distance=float(distance.max()),
         samples=samples,
+        sigma_min_lowest=float(sigma.min()),
+        sigma_min_median=float(np.median(sigma)),
     )
 
 

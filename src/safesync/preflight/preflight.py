@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 
 from safesync.assembly.assembly import ExperimentParts, build_controller, start_errors
+from safesync.model.robot_model import RobotModel
 from safesync.preflight import failure_prediction
 from safesync.preflight.failure_prediction import DIVERGES, Finding
 from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
@@ -55,6 +56,10 @@ class PreflightReport:
         near_singular_intervals: Where sigma_min < threshold, with the smallest sigma_min.
         samples: Number of reference samples checked.
         findings: Predicted problems, each with the key to change and a passing value.
+        min_joint_limit_margin_rad: Smallest distance of any joint to its URDF position limit
+            along the reference's inverse kinematics [rad] (negative: the IK leaves a limit;
+            None: no joint has limits). For a redundant arm the IK is the minimum-norm
+            continuation, not the controller's null-space motion: an estimate.
     """
 
     start_error: list[float]
@@ -69,6 +74,7 @@ class PreflightReport:
     near_singular_intervals: list[Interval]
     samples: int
     findings: list[Finding] = dataclasses.field(default_factory=list)
+    min_joint_limit_margin_rad: float | None = None
 
     @property
     def diverges(self) -> bool:
@@ -94,6 +100,12 @@ class PreflightReport:
             out.append(
                 f"reference unreachable for t in [{iv.start_s:.2f}, {iv.end_s:.2f}] s "
                 f"(up to {iv.worst:.4f} m outside the workspace)"
+            )
+        margin = self.min_joint_limit_margin_rad
+        if margin is not None and margin < 0:
+            out.append(
+                f"the reference's inverse kinematics leaves a joint position limit by "
+                f"{-margin:.4f} rad"
             )
         for iv in self.near_singular_intervals:
             out.append(
@@ -216,4 +228,16 @@ def preflight(
         condition_max=float(condition.max()),
         near_singular_intervals=_intervals(t, singular, sigma, np.min),
         samples=int(t.size),
+        min_joint_limit_margin_rad=_limit_margin(parts.robot, motion.q),
     )
+
+
+def _limit_margin(robot: RobotModel, configurations: np.ndarray) -> float | None:
+    """min over the configurations and the limited joints of the distance to the nearer URDF
+    position limit [rad] (None when no joint has limits)."""
+    lower, upper = robot.joint_position_limits()
+    limited = np.isfinite(lower) & np.isfinite(upper)
+    if not limited.any() or configurations.shape[0] == 0:
+        return None
+    angles = np.array([robot.joint_angles(q) for q in configurations])[:, limited]
+    return float(np.min(np.minimum(angles - lower[limited], upper[limited] - angles)))
