@@ -99,10 +99,12 @@ def test_init_writes_limits_where_the_urdf_has_none(tmp_path):
     ]
 
 
-def test_init_refuses_a_robot_with_too_many_joints(tmp_path, capsys):
-    assert cli(["init", "ur5", "--out", str(tmp_path / "x.yaml")]) == 2
-    assert "lock joints" in capsys.readouterr().err
-    assert not (tmp_path / "x.yaml").exists()
+def test_init_refuses_a_robot_with_fewer_joints_than_task_axes(tmp_path, capsys):
+    out = tmp_path / "x.yaml"
+    argv = ["init", str(ROOT / "robots" / "planar_2dof.yaml"), "--task-axes", "xyz"]
+    assert cli([*argv, "--out", str(out)]) == 2
+    assert "at least as many" in capsys.readouterr().err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(
@@ -219,11 +221,10 @@ def test_so100_with_its_gripper_locked_matches_the_full_urdf_model(frame):
         )
 
 
-def test_so100_with_only_its_gripper_locked_is_refused_naming_the_joints_to_lock():
-    from safesync.exceptions import TaskDimensionError
-
-    with pytest.raises(TaskDimensionError, match=r"5 degrees of freedom.*wrist_roll.*lock joints"):
-        load_robot("so100", lock=["gripper"], task_axes="xyz")
+def test_so100_with_only_its_gripper_locked_is_a_redundant_arm_of_five_joints():
+    robot = load_robot("so100", lock=["gripper"], task_axes="xyz")
+    assert robot.dof == 5 and robot.task_dimension == 3 and robot.redundant
+    assert "wrist_roll" in robot.structure.joint_names
 
 
 def test_init_locks_joints_at_given_angles_as_inspect_does(tmp_path, capsys):

@@ -266,7 +266,6 @@ def test_json_with_export_prints_one_object(capsys, tmp_path):
         ([PLANAR, "--task-frame", "nope"], ["'nope'", "frames:", "tool", "link2", "base_link"]),
         ([str(ROBOTS / "missing.urdf")], ["not found", "missing.urdf"]),
         ([PLANAR, "--task-axes", "xyz"], ["'xyz'", "2 degrees of freedom", "dimension 3"]),
-        ([SPATIAL, "--task-axes", "xy"], ["'xy'", "3 degrees of freedom", "dimension 2"]),
         ([PLANAR, "--task-axes", "xq"], ["--task-axes", "'xq'"]),
         ([PLANAR, "--lock", "elbow"], ["'elbow'", "joint1", "joint2"]),
         ([PLANAR, "--lock", "joint1=abc"], ["--lock", "'joint1=abc'"]),

@@ -241,15 +241,17 @@ def test_task_frame_not_moved_by_every_joint() -> None:
         load_robot(PLANAR, task_frame="link1")
 
 
-@pytest.mark.parametrize(
-    ("robot", "axes"), [(SPATIAL, "xy"), (SPATIAL, "x"), (PLANAR, "xyz"), (PLANAR, "z")]
-)
-def test_dof_differs_from_task_dimension(robot: Path, axes: str) -> None:
-    with pytest.raises(TaskDimensionError, match=re.escape(robot.stem + ".urdf")) as info:
-        load_robot(robot, task_axes=axes)
+def test_fewer_joints_than_task_axes_is_refused() -> None:
+    with pytest.raises(TaskDimensionError, match=re.escape(PLANAR.stem + ".urdf")) as info:
+        load_robot(PLANAR, task_axes="xyz")
     message = str(info.value)
-    assert robot.stem + ".urdf" in message
-    assert repr(axes) in message
+    assert "'xyz'" in message and "at least as many joints as task axes" in message
+
+
+@pytest.mark.parametrize(("robot", "axes"), [(SPATIAL, "xy"), (SPATIAL, "x"), (PLANAR, "z")])
+def test_more_joints_than_task_axes_is_a_redundant_arm(robot: Path, axes: str) -> None:
+    model = load_robot(robot, task_axes=axes)
+    assert model.task_dimension == len(axes) < model.dof and model.redundant
 
 
 @pytest.mark.parametrize("axes", ["xx", "zy", "", "xw", "xyzx", "XY", " x"])
@@ -356,9 +358,9 @@ def test_lock_list_means_neutral() -> None:
     np.testing.assert_array_equal(as_list.dynamic.zeta_true, as_file.dynamic.zeta_true)
 
 
-def test_ur5_unlocked_is_a_dimension_error() -> None:
-    with pytest.raises(TaskDimensionError, match="6 degrees of freedom"):
-        load_robot("ur5", task_axes="xyz", task_frame="tool0")
+def test_ur5_unlocked_is_a_redundant_arm_of_six_joints() -> None:
+    robot = load_robot("ur5", task_axes="xyz", task_frame="tool0")
+    assert (robot.dof, robot.task_dimension) == (6, 3)
 
 
 # --------------------------------------------------------------------------------------
