@@ -188,6 +188,7 @@ def test_the_table_names_every_compiled_law_of_the_step():
     law_modules = (
         "barrier",
         "damped_inverse",
+        "null_space",
         "torque_law",
         "update_laws",
         "integral_window",
