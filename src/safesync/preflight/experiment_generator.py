@@ -27,7 +27,8 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   omega_v = VELOCITY_LOOP_RATIO lambda_min(M-hat) rate / lambda_max(M-hat) over the path (the
   n-joint nominal inertia), is LOOP_BANDWIDTH_FACTOR times the path's highest angular
   frequency: a wrist joint's small inertia bounds k_r (the sampled-data rule) and with it the
-  whole task loop; the plant rate is 10 times the control rate;
+  whole task loop; where 1 kHz is not enough, the path's frequencies are scaled down until it
+  is (the same curve, slower); the plant rate is 10 times the control rate;
 * **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
@@ -347,20 +348,34 @@ def _missing_limits(
     return effort_limits, velocity_limits
 
 
-def _control_rate(model: RobotModel, motion, frequencies, given: float | None) -> float:
-    """The control rate [Hz]: ``given``, or the rule of the module docstring."""
-    if given is not None:
-        return float(given)
-    if not model.redundant:
-        return CONTROL_RATES_HZ[0]
+def _inertia_ratio(model: RobotModel, motion) -> float:
+    """min lambda_min(M-hat) / max lambda_max(M-hat) of the nominal model along ``motion``."""
     nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
     eig = np.array([np.linalg.eigvalsh(nominal.plant.mass_matrix(q))[[0, -1]] for q in motion.q])
-    ratio = float(eig[:, 0].min() / eig[:, 1].max())
-    needed = LOOP_BANDWIDTH_FACTOR * max(frequencies)
+    return float(eig[:, 0].min() / eig[:, 1].max())
+
+
+def _control_rate(model: RobotModel, path: _Path, given: float | None) -> tuple[float, _Path]:
+    """The control rate [Hz] and the path: ``given`` and the path as found, or the rule of the
+    module docstring; when even the fastest rate leaves omega_v below LOOP_BANDWIDTH_FACTOR
+    times the path's highest frequency, every frequency of the path is scaled down to fit (the
+    same curve, traversed more slowly)."""
+    if given is not None:
+        return float(given), path
+    if not model.redundant:
+        return CONTROL_RATES_HZ[0], path
+    ratio = _inertia_ratio(model, path.motion)
+    needed = LOOP_BANDWIDTH_FACTOR * max(path.frequencies)
     for rate in CONTROL_RATES_HZ:
         if VELOCITY_LOOP_RATIO * ratio * rate >= needed:
-            return rate
-    return CONTROL_RATES_HZ[-1]
+            return rate, path
+    rate = CONTROL_RATES_HZ[-1]
+    scale = VELOCITY_LOOP_RATIO * ratio * rate / needed
+    frequencies = tuple(float(f * scale) for f in path.frequencies)
+    human = LissajousTrajectory(
+        tuple(path.center), tuple(path.amplitudes), frequencies, path.phase
+    )
+    return rate, path._replace(human=human, frequencies=frequencies)
 
 
 def generate_experiment(
@@ -401,6 +416,8 @@ def generate_experiment(
     rng = np.random.default_rng(seed)
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
+    control_rate_hz, path = _control_rate(model, path, control_rate_hz)
+    plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
     human = path.human
     dim = model.task_dimension
     omega = path.frequencies[0]
@@ -416,8 +433,6 @@ def generate_experiment(
     start = np.array(human.sample(0.0).position, dtype=float)
     start[0] += START_OFFSET_FRACTION * bound
     effort_limits, velocity_limits = _missing_limits(model, path.motion)
-    control_rate_hz = _control_rate(model, path.motion, path.frequencies, control_rate_hz)
-    plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
     stem = Path(robot).stem if Path(robot).suffix else robot
     return GeneratedExperiment(
         name=name or f"{stem}_init",
