@@ -9,7 +9,8 @@ floor measured in the same process (4 ``pin.aba`` per RK4 step plus one frame Ja
 control step), their ratio (taken per repetition) and the median controller step.
 
 Targets: wall <= 2 x floor; controller step <= 10 us on the planar arm (issue 8; issue 3 asked
-15 us) and <= 30 us (3-DoF).
+15 us) and <= 30 us (3-DoF); for the redundant arms (6 and 7 joints, every joint active) within
+2 x the fastest 3-joint step of the same run (issue 17).
 """
 
 from __future__ import annotations
@@ -26,8 +27,12 @@ SCENARIOS = (
     "configs/ur5_3dof.yaml",
     "configs/spatial_3dof_lissajous.yaml",
     "configs/paper_planar2dof_tuned_channel.yaml",
+    "configs/ur5_6dof.yaml",
+    "configs/panda_7dof.yaml",
 )
 STEP_TARGET_US = {2: 10.0, 3: 30.0}
+"""Step targets by joint count; a redundant arm's target is twice the 3-joint step measured in
+the same process (issue 17: the 7-joint step within 2x the 3-joint one)."""
 
 
 def main() -> int:
@@ -43,8 +48,10 @@ def main() -> int:
     print("| scenario | dof | simulated [s] | wall [s] | floor [s] | wall / floor | "
           "controller step [µs] | step target met | 2x floor met |")
     print("|---|---:|---:|---:|---:|---:|---:|---|---|")
+    three = [t.controller_step_us for t in timings if t.dof == 3]
+    redundant_target = 2.0 * min(three) if three else float("inf")
     for t in timings:
-        step_ok = t.controller_step_us <= STEP_TARGET_US.get(t.dof, float("inf"))
+        step_ok = t.controller_step_us <= STEP_TARGET_US.get(t.dof, redundant_target)
         print(f"| {t.name} | {t.dof} | {t.simulated_s:.0f} | {t.wall_s:.3f} | {t.floor_s:.3f} | "
               f"{t.ratio:.2f} | {t.controller_step_us:.1f} | {'yes' if step_ok else 'no'} | "
               f"{'yes' if t.ratio <= 2.0 else 'no'} |")
