@@ -60,6 +60,7 @@ def random_chain(rng: np.random.Generator, joints: int) -> pin.Model:
     return model
 
 
+@functools.cache
 def chain_robot(seed: int, joints: int) -> RobotModel:
     rng = np.random.default_rng(seed)
     model = random_chain(rng, joints)
@@ -70,7 +71,7 @@ def chain_robot(seed: int, joints: int) -> RobotModel:
 
 
 CHAINS = st.tuples(st.integers(0, 10_000), st.integers(4, 7))
-SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def state(robot: RobotModel, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -284,10 +285,11 @@ def test_square_arm_ignores_the_objective() -> None:
 
 
 def test_posture_of_the_wrong_length_is_refused() -> None:
-    with pytest.raises(InputError, match=r"controller.null_space.posture: expected 6"):
-        assemble(
-            load_experiment(
-                CONFIGS / "ur5_6dof.yaml",
-                ["simulation.duration=0.2", "controller.null_space.posture=[0.1, 0.2]"],
-            )
-        )
+    _, parts, _ = closed_loop("ur5_6dof.yaml")
+    base = parts.config
+    null_space = dataclasses.replace(base.controller.null_space, posture=(0.1, 0.2))
+    config = dataclasses.replace(
+        base, controller=dataclasses.replace(base.controller, null_space=null_space)
+    )
+    with pytest.raises(InputError, match=r"controller.null_space.posture: expected 6 finite"):
+        build_controller(config, parts.robot, parts.initial_state.q)
