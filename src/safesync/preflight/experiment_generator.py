@@ -27,8 +27,7 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   omega_v = VELOCITY_LOOP_RATIO lambda_min(M-hat) rate / lambda_max(M-hat) over the path (the
   n-joint nominal inertia), is LOOP_BANDWIDTH_FACTOR times the path's highest angular
   frequency: a wrist joint's small inertia bounds k_r (the sampled-data rule) and with it the
-  whole task loop; where 1 kHz is not enough, the path's frequencies are scaled down until it
-  is (the same curve, slower); the plant rate is 10 times the control rate;
+  whole task loop; the plant rate is 10 times the control rate;
 * **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
@@ -359,27 +358,23 @@ def _inertia_ratio(model: RobotModel, motion) -> float:
     return float(eig[:, 0].min() / eig[:, 1].max())
 
 
-def _control_rate(model: RobotModel, path: _Path, given: float | None) -> tuple[float, _Path]:
-    """The control rate [Hz] and the path: ``given`` and the path as found, or the rule of the
-    module docstring; when even the fastest rate leaves omega_v below LOOP_BANDWIDTH_FACTOR
-    times the path's highest frequency, every frequency of the path is scaled down to fit (the
-    same curve, traversed more slowly)."""
+def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
+    """The control rate [Hz]: ``given``, or the rule of the module docstring (the fastest of
+    CONTROL_RATES_HZ when none is enough).
+
+    Slowing the path instead was tried and refused: a path slow enough for the Panda's or the
+    UR10's velocity loop hardly excites zeta_j within a run, the designed ICL gain then grows
+    to 1e7-6e9 and the stack's first offers kick the torque into saturation."""
     if given is not None:
-        return float(given), path
+        return float(given)
     if not model.redundant:
-        return CONTROL_RATES_HZ[0], path
+        return CONTROL_RATES_HZ[0]
     ratio = _inertia_ratio(model, path.motion)
     needed = LOOP_BANDWIDTH_FACTOR * max(path.frequencies)
     for rate in CONTROL_RATES_HZ:
         if VELOCITY_LOOP_RATIO * ratio * rate >= needed:
-            return rate, path
-    rate = CONTROL_RATES_HZ[-1]
-    scale = VELOCITY_LOOP_RATIO * ratio * rate / needed
-    frequencies = tuple(float(f * scale) for f in path.frequencies)
-    human = LissajousTrajectory(
-        tuple(path.center), tuple(path.amplitudes), frequencies, path.phase
-    )
-    return rate, path._replace(human=human, frequencies=frequencies)
+            return rate
+    return CONTROL_RATES_HZ[-1]
 
 
 def generate_experiment(
@@ -420,7 +415,7 @@ def generate_experiment(
     rng = np.random.default_rng(seed)
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
-    control_rate_hz, path = _control_rate(model, path, control_rate_hz)
+    control_rate_hz = _control_rate(model, path, control_rate_hz)
     plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
     human = path.human
     dim = model.task_dimension
