@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from safesync.assembly.assembly import assemble, build_controller
+from safesync.assembly.assembly import assemble, build_control_loop, build_controller
 from safesync.control.damped_inverse import robust_inverse
 from safesync.control.null_space import (
     add_null_space_term,
@@ -31,7 +31,7 @@ from safesync.exceptions import InputError
 from safesync.model.kernels import SCRATCH_ROWS, chain_rotations
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.settings import InverseConfig, load_experiment
-from safesync.simulation.closed_loop import simulate
+from safesync.simulation.closed_loop import run_closed_loop, simulate
 
 EXACT = InverseConfig(method="exact")
 JOINT_AXES = (pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ)
@@ -211,11 +211,14 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 @functools.cache
 def closed_loop(config: str, *overrides: str):
-    """A short run of a shipped redundant config (cached: the results are read-only)."""
+    """A short run of a shipped redundant config through the loop ``safesync run`` builds (the
+    URDF effort limits applied), cached: the results are read-only."""
     cfg = load_experiment(CONFIGS / config, ["simulation.duration=1.5", *overrides])
     parts = assemble(cfg)
-    result = simulate(parts.robot.plant, parts.controller, parts.human, parts.delayed_human,
-                      parts.initial_state, parts.simulation)  # fmt: skip
+    loop = build_control_loop(cfg, parts)
+    result = run_closed_loop(
+        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+    )
     return cfg, parts, result
 
 
