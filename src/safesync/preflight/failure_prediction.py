@@ -34,6 +34,7 @@ from safesync.control.gain_design import (
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.exceptions import RuntimeFault
 from safesync.human.delay_line import DelayedSource
+from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
 from safesync.settings import GAIN_KEYS, ExperimentConfig
 from safesync.simulation.initial_conditions import joint_limits, limit_excess, wrap_into_limits
@@ -58,7 +59,8 @@ class Finding:
 
     Attributes:
         check: Which check found it (``velocity_loop``, ``barrier_stiffness``,
-            ``first_tick_torque``, ``joint_limits``, ``missing_limits``, ``gains_auto``).
+            ``first_tick_torque``, ``joint_limits``, ``missing_limits``, ``gains_auto``,
+            ``task_bandwidth``).
         severity: ``"diverges"`` (the run is predicted to fail) or ``"warning"``.
         key: The config key to change, e.g. ``controller.k_r``.
         message: What was found, with numbers.
@@ -223,6 +225,44 @@ def first_tick_findings(
             f"{gains.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
         )
     return [Finding("first_tick_torque", severity, key, message, suggestion)]
+
+
+TASK_BANDWIDTH_CHECK = 1.0
+"""The task loop's rate k1 / min k_m^2 below this many times the path's bandwidth: warned."""
+
+
+def task_bandwidth_findings(
+    config: ExperimentConfig, human: HumanTrajectory, times: np.ndarray
+) -> list[Finding]:
+    """A task loop slower than the human path: the current error e_p then lags by about the
+    path's motion over one loop time constant and leaves k_m, whatever the barrier does for
+    e_pT (measured on the redundant example-robot-data arms, whose n-joint inertia bounds
+    k_r: UR5 omega_e / omega_h = 2.8, e_p within 0.26 k_m; Panda 0.64, 1.06 k_m; Z1 0.20,
+    1.20 k_m; UR10 0.04, a barrier violation at 7.2 s). omega_e = k1 / min k_m^2 is the gain
+    design's linearization near e = 0; omega_h = max ||pddot_h|| / max ||pdot_h|| over the run
+    (the highest angular frequency of a Lissajous path). A warning: the threshold rests on
+    these four runs, not on a proof."""
+    k1 = config.controller.k1
+    if not isinstance(k1, int | float) or times.size < 2:
+        return []
+    samples = [human.sample(float(t)) for t in times]
+    speed = max(float(np.linalg.norm(s.velocity)) for s in samples)
+    acceleration = max(float(np.linalg.norm(s.acceleration)) for s in samples)
+    if not speed > 0:
+        return []
+    omega_h = acceleration / speed
+    omega_e = float(k1) / float(np.min(config.bounds.k_m)) ** 2
+    if omega_e >= TASK_BANDWIDTH_CHECK * omega_h:
+        return []
+    rate = config.simulation.control_rate * TASK_BANDWIDTH_CHECK * omega_h / omega_e
+    message = (
+        f"the task loop (k1 / k_m^2 = {omega_e:.3g} rad/s) is slower than the human path "
+        f"({omega_h:.3g} rad/s): e_p will lag and may leave k_m (for designed gains the loop "
+        "rate grows with the control rate)"
+    )
+    return [
+        Finding("task_bandwidth", WARNING, "simulation.control_rate", message, f"{rate:.4g}")
+    ]
 
 
 def joint_limit_findings(

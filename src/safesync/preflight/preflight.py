@@ -173,6 +173,7 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.joint_limit_findings(plant, motion, q0, start_key),
         *failure_prediction.missing_limit_findings(plant, motion),
         *failure_prediction.idle_gains_auto_findings(config),
+        *failure_prediction.task_bandwidth_findings(config, parts.human, motion.t),
     ]
 
 
