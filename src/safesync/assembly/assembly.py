@@ -31,6 +31,7 @@ from safesync.human.prediction import (
     TaylorPredictor,
 )
 from safesync.human.recorded import DEFAULT_SMOOTHING_LAM, RecordedTrajectory
+from safesync.human.recorded_bag import bag_topic
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.recorded_window import WHOLE_RECORDING, RecordingWindow
 from safesync.human.trajectory import HumanTrajectory
@@ -217,8 +218,12 @@ def build_human(
         )
     if config.source == "recorded":
         lam = DEFAULT_SMOOTHING_LAM if config.smoothing is None else config.smoothing
-        return RecordedTrajectory.from_csv(
-            config.file_path, lam=lam, repair=config.repair, window=window
+        return RecordedTrajectory.from_file(
+            config.file_path,
+            bag=bag_topic(config),
+            lam=lam,
+            repair=config.repair,
+            window=window,
         )
     raise InputError(f"human.source: unknown source {config.source!r}")  # pragma: no cover
 
@@ -389,10 +394,7 @@ def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
     Uses a fresh delayed source with the same settings, so ``parts`` is left untouched.
     """
     p0 = parts.robot.plant.task_position(parts.initial_state.q)
-    source = parts.delayed_human
-    fresh = DelayedSource(
-        parts.human, source.delay_s, source.sample_period_s, source.delay_line.before_first_sample
-    )
+    fresh = parts.delayed_human.fresh()
     return parts.human.sample(0.0).position - p0, fresh.delayed(0.0).position - p0
 
 
@@ -584,16 +586,18 @@ def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> Simulated
     c = config.channel
     seed = config.seed if c is None or c.seed is None else c.seed
     recording = None
+    recorded = config.human
     if c is not None and c.source == "recorded":
-        if not isinstance(config.human, HumanRecorded):
+        if not isinstance(recorded, HumanRecorded) or recorded.file_path is None:
             raise InputError(
                 f"channel.source: recorded streams the recording of human.source: recorded; "
-                f"human.source is {config.human.source!r}"
+                f"human.source is {recorded.source!r}"
             )
-        recording = RecordedStream.from_csv(
-            config.human.file_path,
+        recording = RecordedStream.from_file(
+            recorded.file_path,
             human if settings.include_derivatives else None,
             getattr(human, "window", WHOLE_RECORDING),
+            bag_topic(recorded),
         )
     return SimulatedChannel(human, settings, seed, recording=recording)
 
