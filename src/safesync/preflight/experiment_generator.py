@@ -2,8 +2,11 @@
 
 From the robot alone (its URDF, read as the manufacturer's model) the generator chooses:
 
-* **task axes** — all three for a 3-DoF arm; for a 2-DoF arm the two world axes the task point
-  moves along most over random configurations;
+* **task axes** — all three for an arm of 3 or more joints; for a 2-DoF arm the two world axes
+  the task point moves along most over random configurations. Every joint not locked is
+  controlled: an arm of n > m joints (a 6-joint UR5, a 7-joint Panda) is redundant and gets the
+  null-space objective ``posture`` toward its start (``controller.null_space``, gain
+  NULL_SPACE_GAIN);
 * **a working configuration q_c** — among seeded random configurations within the joint limits,
   the one that maximizes sigma_min(J_p) times the distance to the nearest joint limit (capped at
   LIMIT_MARGIN_RAD): well-conditioned and away from the limits;
@@ -19,6 +22,13 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   solved on the path's own IK branch (``ik_branch: nearest``);
 * **the nominal model** — a +-10 % perturbation of the robot (``robot.nominal: {spread: 0.1}``),
   which gives ``initial.zeta_j``, ``initial.zeta_y`` (``nominal``) and ``controller.gains: auto``;
+* **the control rate** (when not given) — 100 Hz, raised for a redundant arm to the first of
+  CONTROL_RATES_HZ at which the velocity loop the gain design allows,
+  omega_v = VELOCITY_LOOP_RATIO lambda_min(M-hat) rate / lambda_max(M-hat) over the path (the
+  n-joint nominal inertia), is LOOP_BANDWIDTH_FACTOR times the path's highest angular
+  frequency: a wrist joint's small inertia bounds k_r (the sampled-data rule) and with it the
+  whole task loop; the plant rate is 10 times the control rate;
+* **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
   (:func:`safesync.preflight.failure_prediction.suggested_limits`).
@@ -36,7 +46,13 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from safesync.exceptions import InputError, JointLockError, TaskDimensionError
+from safesync.control.gain_design import VELOCITY_LOOP_RATIO
+from safesync.exceptions import (
+    InputError,
+    JointLockError,
+    TaskDimensionError,
+    UnsupportedJointError,
+)
 from safesync.human.analytic import LissajousTrajectory
 from safesync.model.joint_locks import lock_mapping
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
@@ -67,6 +83,15 @@ START_OFFSET_FRACTION = 0.1
 NOMINAL_SPREAD = 0.1
 NOMINAL_SEED = 1
 SHRINK_STEPS = 6
+MAX_AUTOMATIC_LOCKS = 8
+"""Prismatic joints (gripper fingers) :func:`_load` locks at most before giving up."""
+CONTROL_RATES_HZ = (100.0, 200.0, 500.0, 1000.0)
+"""The control rates the generator chooses from for a redundant arm [Hz]."""
+LOOP_BANDWIDTH_FACTOR = 2.0
+"""omega_v at least this many times the path's highest angular frequency."""
+NULL_SPACE_GAIN = 1.0
+"""k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
+to q(0) with a time constant of 1 s, slower than the task loop."""
 PATH_CHECK_RATE_HZ = 10.0
 
 
@@ -95,13 +120,27 @@ class GeneratedExperiment:
     velocity_limits: tuple[float, ...] | None
     reach_m: float
     sigma_min_path: float
+    null_space_objective: str = "none"
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
+    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers) are added to
+    ``lock`` (in place, at neutral) when it has any: the structural regressors are revolute."""
+    for _ in range(MAX_AUTOMATIC_LOCKS):
+        try:
+            return _load_locked(robot, task_frame, task_offset, task_axes, lock)
+        except UnsupportedJointError as error:
+            if not error.prismatic or not error.joint or error.joint in lock:
+                raise
+            lock[error.joint] = None
+    return _load_locked(robot, task_frame, task_offset, task_axes, lock)
+
+
+def _load_locked(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
     kwargs = {"task_frame": task_frame, "task_offset": task_offset, "lock": dict(lock) or None}
     if task_axes is not None:
         model = load_robot(robot, task_axes=task_axes, **kwargs)
-        if model.dof not in (2, 3):
+        if model.task_dimension not in (2, 3):
             raise _joint_count_error(robot, lock, model.plant.model.names[1:])
         return model
     remaining: tuple[str, ...] = ()
@@ -124,17 +163,17 @@ def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
 
 
 def _joint_count_error(robot: str, lock: Mapping[str, float | None], remaining) -> InputError:
-    """The refusal of a model with other than 2 or 3 joints (after locking ``lock``)."""
+    """The refusal of a model with fewer than 2 joints (after locking ``lock``), or of task
+    axes other than 2 or 3."""
     count = len(remaining)
     joints = f"{count} joint{'s' * (count != 1)} ({', '.join(remaining)})" if count else "no joint"
-    needed = "safesync controls 2 or 3 task axes with as many joints"
+    needed = "safesync controls 2 or 3 task axes with at least as many joints"
     if not lock:
-        return InputError(f"{robot}: it has {joints}; {needed}; lock joints (--lock J,...) so "
-                          "that 2 or 3 remain")  # fmt: skip
+        return InputError(f"{robot}: it has {joints}; {needed}")
     every = ", ".join([*lock, *remaining])
     return JointLockError(
-        f"{robot}: locking {', '.join(lock)} leaves {joints}; {needed}: lock joints so that 2 "
-        f"or 3 of the joints {every} remain",
+        f"{robot}: locking {', '.join(lock)} leaves {joints}; {needed}: lock fewer of the "
+        f"joints {every}",
         joint=", ".join(lock),
     )
 
@@ -250,7 +289,7 @@ def _find_path(
     """
     speed_limits = np.asarray(model.plant.model.velocityLimit, dtype=float)
     speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
-    dim = model.dof
+    dim = model.task_dimension
     phase = (0.0, -np.pi / 2, 0.0)[:dim]
     for index in order[:5]:
         q_c = candidates[index]
@@ -312,6 +351,32 @@ def _missing_limits(
     return effort_limits, velocity_limits
 
 
+def _inertia_ratio(model: RobotModel, motion) -> float:
+    """min lambda_min(M-hat) / max lambda_max(M-hat) of the nominal model along ``motion``."""
+    nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
+    eig = np.array([np.linalg.eigvalsh(nominal.plant.mass_matrix(q))[[0, -1]] for q in motion.q])
+    return float(eig[:, 0].min() / eig[:, 1].max())
+
+
+def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
+    """The control rate [Hz]: ``given``, or the rule of the module docstring (the fastest of
+    CONTROL_RATES_HZ when none is enough).
+
+    Slowing the path instead was tried and refused: a path slow enough for the Panda's or the
+    UR10's velocity loop hardly excites zeta_j within a run, the designed ICL gain then grows
+    to 1e7-6e9 and the stack's first offers kick the torque into saturation."""
+    if given is not None:
+        return float(given)
+    if not model.redundant:
+        return CONTROL_RATES_HZ[0]
+    ratio = _inertia_ratio(model, path.motion)
+    needed = LOOP_BANDWIDTH_FACTOR * max(path.frequencies)
+    for rate in CONTROL_RATES_HZ:
+        if VELOCITY_LOOP_RATIO * ratio * rate >= needed:
+            return rate
+    return CONTROL_RATES_HZ[-1]
+
+
 def generate_experiment(
     robot: str,
     *,
@@ -321,8 +386,8 @@ def generate_experiment(
     lock: Mapping[str, float | None] | Sequence[str] = (),
     delay_s: float = 0.3,
     duration_s: float = 30.0,
-    control_rate_hz: float = 100.0,
-    plant_rate_hz: float = 1000.0,
+    control_rate_hz: float | None = None,
+    plant_rate_hz: float | None = None,
     seed: int = 0,
     name: str | None = None,
 ) -> GeneratedExperiment:
@@ -332,7 +397,8 @@ def generate_experiment(
         robot: A URDF path, an example-robot-data name or a robot file (as for ``inspect``).
         task_frame, task_offset, task_axes: As for ``inspect``.
         lock: Joints to lock: name -> angle [rad] (None: neutral), or names (at neutral).
-        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz].
+        delay_s: Delay T [s]. duration_s: Run length [s]. control_rate_hz, plant_rate_hz: [Hz]
+            (None: the control rate of the module docstring's rule, the plant 10 times it).
         seed: Seed of the random configurations.
         name: Experiment name (default: from the robot).
 
@@ -349,8 +415,10 @@ def generate_experiment(
     rng = np.random.default_rng(seed)
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
+    control_rate_hz = _control_rate(model, path, control_rate_hz)
+    plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
     human = path.human
-    dim = model.dof
+    dim = model.task_dimension
     omega = path.frequencies[0]
     speed = float(
         np.max(
@@ -387,6 +455,7 @@ def generate_experiment(
         velocity_limits=velocity_limits,
         reach_m=reach_m,
         sigma_min_path=float(path.sigma_min),
+        null_space_objective="posture" if model.redundant else "none",
     )
 
 
@@ -406,6 +475,19 @@ def yaml_number(value: float, digits: int | None = None) -> str:
 
 def _list(values) -> str:
     return "[" + ", ".join(yaml_number(v, 6) for v in values) + "]"
+
+
+def _null_space_lines(spec: GeneratedExperiment) -> list[str]:
+    """The ``controller.null_space`` lines of a redundant arm (none for n = m)."""
+    if spec.null_space_objective == "none":
+        return []
+    return [
+        f"  # {len(spec.ik_seed)} joints for {len(spec.task_axes)} task axes: the self-motion "
+        "in the null space of J-hat",
+        "  # returns to the start configuration (safesync.control.null_space).",
+        f"  null_space: {{objective: {spec.null_space_objective}, gain: "
+        f"{yaml_number(NULL_SPACE_GAIN)}, posture: start}}",
+    ]
 
 
 def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
@@ -466,6 +548,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         "  # Designed from the nominal model, the control rate and the bounds",
         "  # (safesync.control.gain_design); `safesync run` prints the values it chose.",
         "  gains: auto",
+        *_null_space_lines(spec),
         "icl:",
         "  stack_size: 25",
         "  window: 0.2",

@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 
 from safesync.assembly.assembly import ExperimentParts, build_controller, start_errors
+from safesync.model.robot_model import RobotModel
 from safesync.preflight import failure_prediction
 from safesync.preflight.failure_prediction import DIVERGES, Finding
 from safesync.preflight.plant_findings import plant_findings
@@ -56,6 +57,10 @@ class PreflightReport:
         near_singular_intervals: Where sigma_min < threshold, with the smallest sigma_min.
         samples: Number of reference samples checked.
         findings: Predicted problems, each with the key to change and a passing value.
+        min_joint_limit_margin_rad: Smallest distance of any joint to its URDF position limit
+            along the reference's inverse kinematics [rad] (negative: the IK leaves a limit;
+            None: no joint has limits). For a redundant arm the IK is the minimum-norm
+            continuation, not the controller's null-space motion: an estimate.
     """
 
     start_error: list[float]
@@ -70,6 +75,7 @@ class PreflightReport:
     near_singular_intervals: list[Interval]
     samples: int
     findings: list[Finding] = dataclasses.field(default_factory=list)
+    min_joint_limit_margin_rad: float | None = None
 
     @property
     def diverges(self) -> bool:
@@ -95,6 +101,12 @@ class PreflightReport:
             out.append(
                 f"reference unreachable for t in [{iv.start_s:.2f}, {iv.end_s:.2f}] s "
                 f"(up to {iv.worst:.4f} m outside the workspace)"
+            )
+        margin = self.min_joint_limit_margin_rad
+        if margin is not None and margin < 0:
+            out.append(
+                f"the reference's inverse kinematics leaves a joint position limit by "
+                f"{-margin:.4f} rad"
             )
         for iv in self.near_singular_intervals:
             out.append(
@@ -157,12 +169,13 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.velocity_loop_findings(config, plant, configurations),
         *failure_prediction.barrier_stiffness_findings(config, plant, configurations, start_error),
         *failure_prediction.first_tick_findings(
-            config, parts, lambda: build_controller(config, parts.robot)
+            config, parts, lambda: build_controller(config, parts.robot, parts.initial_state.q)
         ),
         *failure_prediction.joint_limit_findings(plant, motion, q0, start_key),
         *failure_prediction.missing_limit_findings(plant, motion),
         *failure_prediction.idle_gains_auto_findings(config),
         *plant_findings(parts, configurations),
+        *failure_prediction.task_bandwidth_findings(config, parts.human, motion.t),
     ]
 
 
@@ -218,4 +231,16 @@ def preflight(
         condition_max=float(condition.max()),
         near_singular_intervals=_intervals(t, singular, sigma, np.min),
         samples=int(t.size),
+        min_joint_limit_margin_rad=_limit_margin(parts.robot, motion.q),
     )
+
+
+def _limit_margin(robot: RobotModel, configurations: np.ndarray) -> float | None:
+    """min over the configurations and the limited joints of the distance to the nearer URDF
+    position limit [rad] (None when no joint has limits)."""
+    lower, upper = robot.joint_position_limits()
+    limited = np.isfinite(lower) & np.isfinite(upper)
+    if not limited.any() or configurations.shape[0] == 0:
+        return None
+    angles = np.array([robot.joint_angles(q) for q in configurations])[:, limited]
+    return float(np.min(np.minimum(angles - lower[limited], upper[limited] - angles)))
