@@ -16,7 +16,8 @@ CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 
 def test_there_are_configs_for_every_shipped_robot():
     robots = {load_experiment(path).robot.file_path.name for path in CONFIGS}
-    assert robots == {"planar_2dof.yaml", "spatial_3dof.yaml", "ur5_3dof.yaml"}
+    shipped = {path.name for path in (ROOT / "robots").glob("*.yaml")}
+    assert robots == shipped and len(shipped) >= 5  # the 2/3-joint arms and the 6/7-joint ones
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
