@@ -25,11 +25,13 @@ from safesync.settings.plant_section import PayloadConfig, PlantConfig, TableCon
 from safesync.simulation.closed_loop import run_closed_loop
 from safesync.simulation.integrators import MujocoHold, PlantState, Rk4Hold
 
-ROBOTS = ("planar_2dof", "spatial_3dof", "ur5_3dof")
-SCENARIOS = {  # a shipped scenario per shipped robot
+ROBOTS = ("planar_2dof", "spatial_3dof", "ur5_3dof", "ur5_6dof", "panda_7dof")
+SCENARIOS = {  # a shipped scenario per shipped robot (the 6/7-joint arms with every joint)
     "planar_2dof": "paper_planar2dof_tuned",
     "spatial_3dof": "spatial_3dof_lissajous",
     "ur5_3dof": "ur5_3dof",
+    "ur5_6dof": "ur5_6dof",
+    "panda_7dof": "panda_7dof",
 }
 MUJOCO = PlantConfig(engine="mujoco")
 STEP_S = 1e-3
@@ -91,7 +93,8 @@ def test_closed_loop_states_agree(robot_name):
             plant_hold=parts.plant_hold,
         ).series  # fmt: skip
     a, b = runs["pinocchio"], runs["mujoco"]
-    assert a["q"].shape == b["q"].shape and a["q"].shape[0] == 101
+    ticks = round(1.0 * config.simulation.control_rate) + 1  # 1 s at the control rate
+    assert a["q"].shape == b["q"].shape and a["q"].shape[0] == ticks
     assert np.abs(a["q"] - b["q"]).max() < 1e-9
     assert np.abs(a["qdot"] - b["qdot"]).max() < 1e-9
     assert np.abs(a["tau"] - b["tau"]).max() < 1e-6 * (1 + np.abs(a["tau"]).max())
