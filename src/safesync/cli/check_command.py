@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
+from safesync.cli.shared_arguments import add_overrides
 from safesync.exceptions import InputError
 
 MAX_PREFLIGHT_SAMPLES = 10**6
@@ -27,14 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "config", help="experiment YAML file, or the name of a shipped one (safesync list)"
     )
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="override a config value",
-    )
+    add_overrides(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--strict", action="store_true", help="exit 1 on any warning")
     parser.add_argument("--rate", type=float, default=20.0, help="reference samples per second")

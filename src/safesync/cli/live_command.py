@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+
+from safesync.cli.shared_arguments import add_overrides, add_run_folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,21 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, help="seconds to run (simulation.duration)"
     )
-    parser.add_argument("--out", type=Path, default=None, help="run folder (default runs/<name>)")
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="override a config value (YAML syntax)",
-    )
-    parser.add_argument(
-        "--overwrite", action="store_true", default=None, help="allow a non-empty run folder"
-    )
-    parser.add_argument(
-        "--no-plots", dest="plots", action="store_false", default=None, help="skip the figures"
-    )
+    add_run_folder(parser)
+    add_overrides(parser)
 
 
 SUMMARY_KEYS = (

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 
+from safesync.cli.shared_arguments import add_overrides
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Registers the flags of ``safesync stream``."""
@@ -40,14 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--reorder", type=float, default=0.0, help="fraction held back two periods")
     parser.add_argument("--seed", type=int, default=None, help="seed of the impairments")
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="override a config value (YAML syntax)",
-    )
+    add_overrides(parser)
 
 
 def execute(args: argparse.Namespace) -> int:

@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from safesync.cli.shared_arguments import add_overrides
 from safesync.exceptions import ConfigError, InputError, SweepError, SweepInterrupted
 
 log = logging.getLogger("safesync.sweep")
@@ -53,10 +54,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--random-seed", type=int, default=None, help="seed of the random draws (default 0)"
     )
-    parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-        help="a fixed override for every run (YAML syntax), as in safesync run",
-    )  # fmt: skip
+    add_overrides(parser, "a fixed override for every run (YAML syntax), as in safesync run")
     parser.add_argument(
         "--workers", type=int, default=None, help="local processes (default: all cores)"
     )
