@@ -50,9 +50,9 @@ OTHER_PLANAR = DATA_DIR / "planar_2dof_other_values.yaml"
 REL = 1e-10
 HYP = settings(max_examples=40, deadline=None, derandomize=True)
 
-# rows: joint angles [rad], qdot, qdot_r [rad/s], qddot_r [rad/s^2] (first n columns used)
+# rows: joint angles [rad], qdot, qdot_r [rad/s], qddot_r [rad/s^2] (first n columns used; n <= 7)
 STATES = hnp.arrays(
-    np.float64, (4, 3), elements=st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+    np.float64, (4, 7), elements=st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 )
 
 
@@ -362,7 +362,7 @@ def test_estimate_all_has_more_parameters_and_same_torques(name: str) -> None:
     assert full.kinematic.size >= base.kinematic.size
     rng = np.random.default_rng(3)
     for _ in range(20):
-        state = rng.uniform(-3, 3, (4, 3))
+        state = rng.uniform(-3, 3, (4, 7))
         q, v, vr, ar = unpack(ref, state)
         expected, scale = slotine_li_reference(ref, q, v, vr, ar)
         W = full.dynamic.regressor(q, v, vr, ar)
@@ -378,8 +378,8 @@ def test_regressor_is_linear_in_the_reference_signals(name: str) -> None:
     """W_y(q, v, vr, ar) is affine in (vr, ar) for fixed (q, v): a structural property."""
     r, ref = robot(name), reference(name)
     rng = np.random.default_rng(5)
-    q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 3)))
-    _, _, vr2, ar2 = unpack(ref, rng.uniform(-3, 3, (4, 3)))
+    q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 7)))
+    _, _, vr2, ar2 = unpack(ref, rng.uniform(-3, 3, (4, 7)))
     W = r.dynamic.regressor
     lhs = W(q, v, vr + vr2, ar + ar2) + W(q, v, 0 * vr, 0 * ar)
     rhs = W(q, v, vr, ar) + W(q, v, vr2, ar2)
@@ -457,7 +457,7 @@ def test_same_structure_gives_identical_regressors(pair: str, request) -> None:
     assert not np.allclose(a.dynamic.zeta_true, b.dynamic.zeta_true)
     rng = np.random.default_rng(13)
     for _ in range(20):
-        q, v, vr, ar = unpack(ref_b, rng.uniform(-3, 3, (4, 3)))
+        q, v, vr, ar = unpack(ref_b, rng.uniform(-3, 3, (4, 7)))
         Wj_a, Wj_b = a.kinematic.regressor(q, v), b.kinematic.regressor(q, v)
         np.testing.assert_allclose(Wj_a, Wj_b, rtol=0, atol=1e-12)
         Wy_a, Wy_b = a.dynamic.regressor(q, v, vr, ar), b.dynamic.regressor(q, v, vr, ar)
@@ -525,7 +525,7 @@ def test_armature_model_matches_reference() -> None:
     assert any("armature" in n for n in dynamic.table.names)
     rng = np.random.default_rng(17)
     for _ in range(20):
-        q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 3)))
+        q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 7)))
         # reference: the armature-free fresh model plus diag(armature) added here
         expected, scale = slotine_li_reference(ref, q, v, vr, ar)
         expected = expected + armature * ar
@@ -537,7 +537,7 @@ def test_armature_model_matches_reference() -> None:
         tau = ref.rnea(q, v, ar) + armature * ar + ref.friction(v)
         np.testing.assert_allclose(plant.forward_dynamics(q, v, tau), ar, rtol=0, atol=1e-9)
     # the armature-free regressor cannot explain these torques
-    q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 3)))
+    q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 7)))
     expected, scale = slotine_li_reference(ref, q, v, vr, ar)
     assert (
         np.abs(
@@ -654,7 +654,7 @@ def test_continuous_joint_model(continuous_planar) -> None:
     revolute = robot("planar_2dof")
     rng = np.random.default_rng(19)
     for _ in range(25):
-        state = rng.uniform(-3, 3, (4, 3))
+        state = rng.uniform(-3, 3, (4, 7))
         q, v, vr, ar = unpack(ref, state)
         assert q.shape == (4,)
         expected, scale = slotine_li_reference(ref, q, v, vr, ar)
@@ -689,7 +689,7 @@ def test_coulomb_friction_override() -> None:
     assert any("coulomb" in n for n in r.dynamic.names)
     rng = np.random.default_rng(23)
     for _ in range(20):
-        q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 3)) * [[1], [0.1], [1], [1]])
+        q, v, vr, ar = unpack(ref, rng.uniform(-3, 3, (4, 7)) * [[1], [0.1], [1], [1]])
         f = np.array(viscous) * v + np.array(coulomb) * np.tanh(v / eps)
         M, C, G = ref.mass(q), ref.coriolis(q, v), ref.gravity(q)
         expected = M @ ar + C @ vr + G + f

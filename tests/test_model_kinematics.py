@@ -38,8 +38,8 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 HYP = settings(max_examples=40, deadline=None, derandomize=True)
 FLOATS = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
-# rows: joint angles [rad], qdot [rad/s] (first n columns used)
-STATES = hnp.arrays(np.float64, (2, 3), elements=FLOATS)
+# rows: joint angles [rad], qdot [rad/s] (first n columns used; n <= 7)
+STATES = hnp.arrays(np.float64, (2, 7), elements=FLOATS)
 # zeta estimates and their rates (first m_1 entries used); kinematic sizes are <= 6
 ZETAS = hnp.arrays(np.float64, (2, 6), elements=st.floats(-1.0, 1.0, allow_nan=False))
 
@@ -178,7 +178,7 @@ def test_estimated_jacobian(name, offset, state, zetas) -> None:
     np.testing.assert_allclose(J_hat_true, J_ref[ref.axes], rtol=0, atol=1e-12)
     zeta = zetas[0, :m1]
     J_hat = r.kinematic.jacobian(q, zeta)
-    assert J_hat.shape == (n, n)
+    assert J_hat.shape == (len(ref.axes), n)  # m task axes by n joints (m <= n)
     np.testing.assert_allclose(
         J_hat @ v, r.kinematic.regressor(q, v) @ zeta, rtol=0, atol=1e-12 * (1 + np.abs(v).max())
     )

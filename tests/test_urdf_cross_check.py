@@ -299,8 +299,9 @@ def test_robot_file_is_consistent(robot_file: Path) -> None:
     assert len(spec["task"]["offset"]) == 3
     axes = spec["task"]["axes"]
     assert set(axes) <= set("xyz") and len(set(axes)) == len(axes)
-    lock = spec["lock"] or {}
+    lock = spec.get("lock") or {}
     for name, value in lock.items():
         assert model.existJointName(name)
         assert value is None or isinstance(value, float | int)
-    assert model.nv - len(lock) == len(axes), "fully actuated: one task axis per free joint"
+    # fully actuated, as many free joints as task axes or more (a redundant arm, n > m)
+    assert model.nv - len(lock) >= len(axes), "fewer free joints than task axes"

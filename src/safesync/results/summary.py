@@ -138,8 +138,10 @@ def _tracking_metrics(
     reached_end = simulated >= duration_s - END_TOLERANCE_S
     last = t >= duration_s - LAST_WINDOW_S if reached_end else np.zeros(t.size, dtype=bool)
     controlled = _controlled_part(s)
-    # Rows without a known human (p_h NaN: a live run before its first sample) have no e_p.
-    known = np.all(np.isfinite(s["p_h"]), axis=1) if t.size else np.ones(0, dtype=bool)
+    # Rows without a known human (p_h NaN: a live run before its first sample) have no e_p; a
+    # series without a p_h column (built by hand) has e_p on every row.
+    p_h = s.get("p_h")
+    known = np.all(np.isfinite(p_h), axis=1) if p_h is not None else np.ones(t.size, dtype=bool)
     ratio = _bound_ratio(s["e_p"][controlled & known], bounds)
     after = ~controlled & known
     after_stop = None if np.all(controlled) else _bound_ratio(s["e_p"][after], bounds)
