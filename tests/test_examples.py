@@ -11,6 +11,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
+# Flags beyond --duration that keep an example short: the delay sweep's 11 delays on two arms
+# (22 runs, the suite's slowest test) become 3 on each, the same code path.
+SHORTER = {"delay_sweep.py": ["--delays", "3"]}
 
 
 def test_there_are_examples():
@@ -23,7 +26,7 @@ def test_there_are_examples():
 def test_example_runs(script: Path, tmp_path: Path):
     env = dict(os.environ, MPLBACKEND="Agg")
     completed = subprocess.run(
-        [sys.executable, str(script), "--duration", "2"],
+        [sys.executable, str(script), "--duration", "2", *SHORTER.get(script.name, [])],
         cwd=tmp_path,  # examples must not depend on the working directory
         env=env,
         capture_output=True,
