@@ -173,16 +173,12 @@ def null_space_arrays(
     return code, target, weights
 
 
-def diagonal(
-    value: float | tuple[float, ...] | np.ndarray | str, size: int, key: str
-) -> np.ndarray:
+def diagonal(value: float | tuple[float, ...] | np.ndarray, size: int, key: str) -> np.ndarray:
     """A diagonal gain as a vector of ``size`` entries (one number is broadcast).
 
     Raises:
-        InputError: A vector of another length, or a marker (``auto``) instead of numbers.
+        InputError: A vector of another length.
     """
-    if isinstance(value, str):
-        raise InputError(f"{key}: {value!r} is not a number; resolve the config first")
     array = np.asarray(value, dtype=float)
     if array.ndim == 0:
         return float(array) * np.ones(size)
@@ -326,7 +322,8 @@ class SynchronizationController:
         self.dynamic = dynamic
         self.settings = settings
         n = kinematic.structure.dof
-        gains = settings.controller
+        config = settings.controller
+        gains = config.numbers()  # (ControllerSettings refused an ``auto`` left already)
         gamma_kinematic = diagonal(
             gains.gamma_kinematic, kinematic.size, "controller.gamma_kinematic"
         )
@@ -359,14 +356,14 @@ class SynchronizationController:
             k_icl=float(gains.k_icl),
             sigma=float(gains.sigma),
             period_s=float(settings.control_period_s),
-            damped=gains.inverse.method == "damped",
-            damping=float(gains.inverse.damping),
-            threshold=float(gains.inverse.threshold),
-            analytic_acceleration=gains.qddot_r == "analytic",
+            damped=config.inverse.method == "damped",
+            damping=float(config.inverse.damping),
+            threshold=float(config.inverse.threshold),
+            analytic_acceleration=config.qddot_r == "analytic",
             window_steps=int(settings.window_steps),
             min_increment=float(settings.icl.min_increment),
             null_space_objective=objective,
-            null_space_gain=float(gains.null_space.gain),
+            null_space_gain=float(config.null_space.gain),
             null_space_target=target,
             null_space_weights=weights,
             barrier=settings.lyapunov == "barrier",
