@@ -43,12 +43,12 @@ regressors and its own estimates only.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, cast
 
 import numpy as np
 
 from safesync.compiled import entry_point
-from safesync.control import null_space, step_kernel, validation
+from safesync.control import checked_step, null_space, step_kernel, validation
 from safesync.control.step_kernel import (
     ControllerState,
     StepInputs,
@@ -66,6 +66,7 @@ from safesync.settings import ControllerConfig, IclConfig, setting_rules
 
 __all__ = [
     "CommitReport",
+    "ControlBuffer",
     "ControlOutput",
     "ControllerSettings",
     "ControllerState",
@@ -252,6 +253,123 @@ class ControlOutput(NamedTuple):
     diagnostics: StepDiagnostics
 
 
+class ControlBuffer:
+    """Outputs of one controller step that the caller owns: what
+    :meth:`SynchronizationController.step_into` and :meth:`~SynchronizationController.compute_into`
+    write, preallocated once (:meth:`SynchronizationController.new_buffer`) and **overwritten
+    by the next step** into the same buffer (copy what must outlive the tick).
+
+    The arrays (``torque``, ``error_delayed``, ``eta``, ``qdot_r``, ``qddot_r``,
+    ``zeta_j_rate``, ``zeta_y_rate``) are the buffer's own, the same array objects every tick;
+    the scalars of :class:`StepDiagnostics` are read as properties (Python floats, ``int`` for
+    ``stack_size``). :meth:`output` copies everything into a :class:`ControlOutput`. After a
+    refused or failed step the buffer's contents are unspecified.
+
+    Args:
+        dof: n joints; rows: m task axes; kinematic_size: m_1; dynamic_size: m_2.
+    """
+
+    __slots__ = ("_outputs", "_scalars", "_sizes")
+
+    def __init__(self, dof: int, rows: int, kinematic_size: int, dynamic_size: int) -> None:
+        self._sizes = (int(dof), int(rows), int(kinematic_size), int(dynamic_size))
+        self._outputs = StepOutputs.empty(*self._sizes)
+        self._scalars = checked_step.empty_scalars()
+
+    @property
+    def sizes(self) -> tuple[int, int, int, int]:
+        """(n, m, m_1, m_2): the controller sizes this buffer fits."""
+        return self._sizes
+
+    @property
+    def torque(self) -> np.ndarray:
+        """tau [N m], (n,)."""
+        return self._outputs.torque
+
+    @property
+    def error_delayed(self) -> np.ndarray:
+        """e_pT [m], (m,)."""
+        return self._outputs.error
+
+    @property
+    def eta(self) -> np.ndarray:
+        """eta_T [rad/s], (n,)."""
+        return self._outputs.eta
+
+    @property
+    def qdot_r(self) -> np.ndarray:
+        """Reference velocity [rad/s], (n,)."""
+        return self._outputs.qdot_r
+
+    @property
+    def qddot_r(self) -> np.ndarray:
+        """Reference acceleration [rad/s^2], (n,)."""
+        return self._outputs.qddot_r
+
+    @property
+    def zeta_j_rate(self) -> np.ndarray:
+        """d zeta_j / dt, (m_1,)."""
+        return self._outputs.zeta_j_rate
+
+    @property
+    def zeta_y_rate(self) -> np.ndarray:
+        """d zeta_y / dt, (m_2,)."""
+        return self._outputs.zeta_y_rate
+
+    @property
+    def barrier_value(self) -> float:
+        """V1(e_pT), the BLF."""
+        return float(self._scalars[0])
+
+    @property
+    def barrier_margin(self) -> float:
+        """min_i (1 - |e_i| / k_m,i)."""
+        return float(self._scalars[1])
+
+    @property
+    def sigma_min(self) -> float:
+        """Smallest singular value of J-hat [m/rad]."""
+        return float(self._scalars[2])
+
+    @property
+    def damping_squared(self) -> float:
+        """lambda^2 of the robust inverse (0: exact inverse)."""
+        return float(self._scalars[3])
+
+    @property
+    def min_eigenvalue(self) -> float:
+        """lambda_min of the history stack (after the commit of ``step_into``; before it for
+        ``compute_into``)."""
+        return float(self._scalars[4])
+
+    @property
+    def stack_size(self) -> int:
+        """Entries in the history stack (as ``min_eigenvalue``)."""
+        return int(self._scalars[5])
+
+    def output(self) -> ControlOutput:
+        """The step as a :class:`ControlOutput` of copies (it outlives the next step)."""
+        out = self._outputs
+        diagnostics = StepDiagnostics(
+            error_delayed=out.error.copy(),
+            barrier_value=self.barrier_value,
+            barrier_margin=self.barrier_margin,
+            eta=out.eta.copy(),
+            qdot_r=out.qdot_r.copy(),
+            qddot_r=out.qddot_r.copy(),
+            sigma_min=self.sigma_min,
+            damping_squared=self.damping_squared,
+            zeta_j_rate=out.zeta_j_rate.copy(),
+            zeta_y_rate=out.zeta_y_rate.copy(),
+            min_eigenvalue=self.min_eigenvalue,
+            stack_size=self.stack_size,
+        )
+        return ControlOutput(out.torque.copy(), diagnostics)
+
+    def __repr__(self) -> str:
+        return f"ControlBuffer(dof={self._sizes[0]}, rows={self._sizes[1]})"
+
+
 class EstimateProjector(Protocol):
     """What :meth:`SynchronizationController.commit` asks of a projection (an
     :class:`~safesync.control.projection.EstimateProjection`)."""
@@ -372,22 +490,24 @@ class SynchronizationController:
         self._sizes = (n, rows, kinematic.size, dynamic.size)
         self._layout = validation.MeasurementLayout(kinematic.structure.nq, n, rows)
         self.state = self._initial_state()
-        self._pending: tuple[float, StepInputs, StepOutputs] | None = None
-        example = self._new_outputs()
-        inputs = StepInputs(
-            np.zeros(kinematic.structure.nq), np.zeros(n), *(np.zeros(rows) for _ in range(4))
-        )
-        self._compute_step = entry_point(
-            step_kernel.compute_step,
-            inputs, self._structure, self._step_settings, self.state, example,
+        self._pending: tuple[float, np.ndarray, ControlBuffer] | None = None
+        """The computed step awaiting :meth:`commit`: (t, p, its buffer)."""
+        example = self.new_buffer()
+        vector = np.zeros(n)
+        arrays = (np.zeros(kinematic.structure.nq), vector, *(np.zeros(rows) for _ in range(4)))
+        records = (self._structure, self._step_settings, self.state, example._outputs)
+        self._nq = int(kinematic.structure.nq)
+        self._checked_compute = entry_point(
+            checked_step.checked_compute, 0.0, 0.0, *arrays, self._nq, *records,
+            example._scalars,
+        )  # fmt: skip
+        self._checked_step = entry_point(
+            checked_step.checked_step, 0.0, 0.0, *arrays, self._nq, *records, example._scalars,
+            True,
         )  # fmt: skip
         self._commit_step = entry_point(
-            step_kernel.commit_step, True, inputs.position, self._step_settings, self.state,
-            example,
-        )  # fmt: skip
-        self._controller_step = entry_point(
-            step_kernel.controller_step,
-            inputs, self._structure, self._step_settings, self.state, example, True,
+            step_kernel.commit_step, True, arrays[2], self._step_settings, self.state,
+            example._outputs,
         )  # fmt: skip
 
     @property
@@ -411,9 +531,10 @@ class SynchronizationController:
             self.settings.icl.stack_size,
         )
 
-    def _new_outputs(self) -> StepOutputs:
-        n, rows, m1, m2 = self._sizes
-        return StepOutputs.empty(n, rows, m1, m2)
+    def new_buffer(self) -> ControlBuffer:
+        """A :class:`ControlBuffer` of this controller's sizes, for :meth:`step_into` and
+        :meth:`compute_into` (allocate it once, outside the control loop)."""
+        return ControlBuffer(*self._sizes)
 
     def reset(self) -> None:
         """Returns to the initial estimates with an empty ICL window and stack."""
@@ -428,13 +549,6 @@ class SynchronizationController:
         """
         step_kernel.reset_transients(self.state)
         self._pending = None
-
-    def _step_inputs(self, measurement: Measurement) -> StepInputs:
-        """The measurement, checked (:func:`safesync.control.validation.check_measurement`), as
-        the compiled step's record: float64, C-contiguous, 1-D arrays of the robot's sizes (the
-        precondition of the compiled entry points)."""
-        last_time = float(self.state.last_time[0])
-        return validation.check_measurement(measurement, self._layout, last_time).inputs
 
     def raise_step_fault(self, time: float, report: StepReport, out: StepOutputs) -> None:
         """Raises the typed fault of a failed compiled step (the state was not changed).
@@ -463,28 +577,101 @@ class SynchronizationController:
                 f"(sigma_min of J-hat = {report.sigma_min:.3e})"
             )
 
-    def _output(self, report: StepReport, out: StepOutputs) -> ControlOutput:
-        state = self.state
-        diagnostics = StepDiagnostics(
-            error_delayed=out.error,
-            barrier_value=float(report.barrier_value),
-            barrier_margin=float(report.barrier_margin),
-            eta=out.eta,
-            qdot_r=out.qdot_r,
-            qddot_r=out.qddot_r,
-            sigma_min=float(report.sigma_min),
-            damping_squared=float(report.damping_squared),
-            zeta_j_rate=out.zeta_j_rate,
-            zeta_y_rate=out.zeta_y_rate,
-            min_eigenvalue=float(state.min_eigenvalue[0]),
-            stack_size=int(state.stack_size[0]),
+    def _checked_call(
+        self, measurement: Measurement, buffer: ControlBuffer, commit: bool, adapt: bool
+    ) -> tuple[float, np.ndarray]:
+        """:func:`~safesync.control.checked_step.checked_step` (``commit``) or
+        :func:`~safesync.control.checked_step.checked_compute` on the measurement, into
+        ``buffer``; raises the typed error of a refused or failed step (the state unchanged).
+
+        Python checks only the compiled call's types: an exact
+        :class:`ControlBuffer` of this controller's sizes, float times and 1-D float64 C
+        arrays (converted when given as lists or integers; the fast path takes them as they
+        are); the values are checked inside the call.
+
+        Returns:
+            The accepted measurement's time t [s] and position p (the compiled call's arrays).
+        """
+        if type(buffer) is not ControlBuffer or buffer._sizes != self._sizes:
+            raise InputError(
+                f"buffer: expected a ControlBuffer of this controller's sizes {self._sizes} "
+                f"(SynchronizationController.new_buffer()), got {buffer!r}"
+            )
+        time = human_time = 0.0
+        arrays: tuple[object, ...] = ()
+        try:
+            time, q, qdot, position, human = measurement
+            human_time = human.time
+            arrays = (q, qdot, position, human.position, human.velocity, human.acceleration)
+            trusted = type(time) is float and type(human_time) is float and _trusted(*arrays)
+        except (TypeError, ValueError, AttributeError):
+            trusted = False  # typed_measurement names what is wrong
+        if not trusted:
+            typed = validation.typed_measurement(measurement, self._layout)
+            time, human_time, arrays = typed.checked.time, typed.human_time, typed.checked.inputs
+        q, qdot, position, human_position, human_velocity, human_acceleration = cast(
+            "tuple[np.ndarray, ...]", arrays
         )
-        return ControlOutput(out.torque, diagnostics)
+        structure, settings, state, out = (
+            self._structure, self._step_settings, self.state, buffer._outputs
+        )  # fmt: skip
+        if commit:
+            status, detail = self._checked_step(
+                time, human_time, q, qdot, position, human_position, human_velocity,
+                human_acceleration, self._nq, structure, settings, state, out, buffer._scalars,
+                adapt,
+            )  # fmt: skip
+        else:
+            status, detail = self._checked_compute(
+                time, human_time, q, qdot, position, human_position, human_velocity,
+                human_acceleration, self._nq, structure, settings, state, out, buffer._scalars,
+            )  # fmt: skip
+        if status != step_kernel.STATUS_OK:
+            self._refuse(status, detail, time, human_time, arrays, buffer)
+        return time, position
+
+    def _refuse(
+        self, status: int, detail: int, time: float, human_time: float,
+        arrays: tuple[object, ...], buffer: ControlBuffer,
+    ) -> None:  # fmt: skip
+        """Raises the typed error of a refused (``STATUS_REFUSED``) or failed step."""
+        if status == checked_step.STATUS_REFUSED:
+            checked = validation.CheckedMeasurement(
+                time, StepInputs(*cast("tuple[np.ndarray, ...]", arrays))
+            )
+            last_time = float(self.state.last_time[0])
+            raise validation.refusal_error(detail, checked, human_time, self._layout, last_time)
+        scalars = buffer._scalars
+        report = StepReport(status, detail, *(float(v) for v in scalars[:4]))
+        self.raise_step_fault(time, report, buffer._outputs)
+        raise RuntimeFault(f"controller step: unknown status {status} at t = {time:.4f} s")
+
+    def compute_into(self, measurement: Measurement, buffer: ControlBuffer) -> ControlBuffer:
+        """:meth:`compute` into a buffer the caller owns: no NumPy array is allocated (when the
+        measurement's arrays are 1-D float64 C arrays, e.g. the caller's own, reused).
+
+        Args:
+            measurement: As :meth:`compute`.
+            buffer: From :meth:`new_buffer`; overwritten (see :class:`ControlBuffer`).
+
+        Returns:
+            ``buffer``, holding the command and the diagnostics (the stack's before the commit).
+
+        Raises:
+            InputError: ``buffer`` not a :class:`ControlBuffer` of this controller's sizes.
+            MeasurementError, BarrierViolation, RuntimeFault: As :meth:`compute`; the state is
+                left unchanged.
+        """
+        self._pending = None
+        time, position = self._checked_call(measurement, buffer, commit=False, adapt=False)
+        self._pending = (time, position, buffer)
+        return buffer
 
     def compute(self, measurement: Measurement) -> ControlOutput:
         """The torque of one step from the measurement; the state is not changed.
 
-        The step is pending until :meth:`commit` (a new ``compute`` replaces it).
+        The step is pending until :meth:`commit` (a new ``compute`` replaces it). A thin
+        wrapper over :meth:`compute_into` with a new buffer (every output a new array).
 
         Args:
             measurement: Time, joint state, measured task position and delayed human sample.
@@ -499,15 +686,9 @@ class SynchronizationController:
             BarrierViolation: Some |e_pT,i| >= k_m,i (the BLF is undefined there).
             RuntimeFault: A non-finite torque or update rate.
         """
-        self._pending = None
-        inputs = self._step_inputs(measurement)
-        out = self._new_outputs()
-        report = StepReport(
-            *self._compute_step(inputs, self._structure, self._step_settings, self.state, out)
-        )
-        self.raise_step_fault(measurement.time, report, out)
-        self._pending = (float(measurement.time), inputs, out)
-        return self._output(report, out)
+        buffer = self.new_buffer()
+        self.compute_into(measurement, buffer)
+        return _buffer_output(buffer)
 
     def commit(
         self, adapt: bool = True, projection: EstimateProjector | None = None
@@ -533,9 +714,11 @@ class SynchronizationController:
         """
         if self._pending is None:
             raise InputError("commit: no computed step is pending (call compute first)")
-        time, inputs, out = self._pending
+        time, position, buffer = self._pending
         self._pending = None
-        slot = self._commit_step(bool(adapt), inputs.position, self._step_settings, self.state, out)
+        slot = self._commit_step(
+            bool(adapt), position, self._step_settings, self.state, buffer._outputs
+        )
         self.state.last_time[0] = time
         projected = False
         if adapt and projection is not None:
@@ -543,8 +726,42 @@ class SynchronizationController:
 
         return CommitReport(bool(adapt), projected, slot >= 0)
 
+    def step_into(
+        self, measurement: Measurement, buffer: ControlBuffer, adapt: bool = True
+    ) -> ControlBuffer:
+        """:meth:`step` into a buffer the caller owns, the own-loop form: one compiled call
+        checks the measurement and steps, and no NumPy array is allocated (when the
+        measurement's arrays are 1-D float64 C arrays, e.g. the caller's own, reused; lists or
+        integer arrays are accepted and converted, which allocates)::
+
+            buffer = controller.new_buffer()          # once
+            for each tick:
+                controller.step_into(measurement, buffer)
+                send(buffer.torque)                   # overwritten by the next step
+
+        Args:
+            measurement: Time, joint state, measured task position and delayed human sample.
+            buffer: From :meth:`new_buffer`; overwritten (see :class:`ControlBuffer`).
+            adapt: Integrate the update laws (see :meth:`commit`).
+
+        Returns:
+            ``buffer``, holding the torque [N m] and the diagnostics (the stack's after the
+            commit).
+
+        Raises:
+            InputError: ``buffer`` not a :class:`ControlBuffer` of this controller's sizes.
+            MeasurementError, BarrierViolation, RuntimeFault: As :meth:`step`; the state is
+                left unchanged.
+        """
+        self._pending = None
+        self._checked_call(measurement, buffer, commit=True, adapt=bool(adapt))
+        return buffer
+
     def step(self, measurement: Measurement, adapt: bool = True) -> ControlOutput:
         """One control step: :meth:`compute` and :meth:`commit` in one compiled call.
+
+        A thin wrapper over :meth:`step_into` with a new buffer (every output a new array;
+        the own-loop form that allocates nothing is :meth:`step_into`).
 
         Args:
             measurement: Time, joint state, measured task position and delayed human sample.
@@ -559,14 +776,50 @@ class SynchronizationController:
                 left unchanged.
             RuntimeFault: A non-finite torque or update rate; the state is left unchanged.
         """
-        self._pending = None
-        inputs = self._step_inputs(measurement)
-        out = self._new_outputs()
-        report = StepReport(
-            *self._controller_step(
-                inputs, self._structure, self._step_settings, self.state, out, bool(adapt)
-            )
-        )
-        self.raise_step_fault(measurement.time, report, out)
-        self.state.last_time[0] = float(measurement.time)
-        return self._output(report, out)
+        buffer = self.new_buffer()
+        self.step_into(measurement, buffer, adapt)
+        return _buffer_output(buffer)
+
+
+_FLOAT64 = np.dtype(np.float64)
+_UNIT_STRIDE = (8,)
+
+
+def _trusted(q: object, qdot: object, position: object, human_position: object,
+             human_velocity: object, human_acceleration: object) -> bool:  # fmt: skip
+    """Whether every array of a measurement is already of the compiled call's type (a 1-D
+    float64 C array: its dtype, number of dimensions and contiguity are the type the entry
+    point was resolved with; it trusts them)."""
+    f, u = _FLOAT64, _UNIT_STRIDE
+    return (
+        type(q) is np.ndarray and q.dtype is f and q.strides == u
+        and type(qdot) is np.ndarray and qdot.dtype is f and qdot.strides == u
+        and type(position) is np.ndarray and position.dtype is f and position.strides == u
+        and type(human_position) is np.ndarray and human_position.dtype is f
+        and human_position.strides == u
+        and type(human_velocity) is np.ndarray and human_velocity.dtype is f
+        and human_velocity.strides == u
+        and type(human_acceleration) is np.ndarray and human_acceleration.dtype is f
+        and human_acceleration.strides == u
+    )  # fmt: skip
+
+
+def _buffer_output(buffer: ControlBuffer) -> ControlOutput:
+    """A new buffer's step as a :class:`ControlOutput` (its arrays are the new buffer's own:
+    no copy needed, nobody else writes them)."""
+    out = buffer._outputs
+    diagnostics = StepDiagnostics(
+        error_delayed=out.error,
+        barrier_value=buffer.barrier_value,
+        barrier_margin=buffer.barrier_margin,
+        eta=out.eta,
+        qdot_r=out.qdot_r,
+        qddot_r=out.qddot_r,
+        sigma_min=buffer.sigma_min,
+        damping_squared=buffer.damping_squared,
+        zeta_j_rate=out.zeta_j_rate,
+        zeta_y_rate=out.zeta_y_rate,
+        min_eigenvalue=buffer.min_eigenvalue,
+        stack_size=buffer.stack_size,
+    )
+    return ControlOutput(out.torque, diagnostics)

@@ -69,6 +69,7 @@ class CheckedMeasurement(NamedTuple):
 
 
 _FLOAT64 = np.dtype(np.float64)
+_UNIT_STRIDE = (8,)
 
 
 def float_vector(value: object, name: str, size: int | None = None) -> np.ndarray:
@@ -96,11 +97,13 @@ def float_vector(value: object, name: str, size: int | None = None) -> np.ndarra
 
 
 def _vector(value: object, size: int, field: str) -> np.ndarray:
+    """``value`` as a 1-D float64 C array (the compiled check's type; its length, ``size``, and
+    its finiteness are checked by :func:`measurement_refusal`)."""
     if (
         type(value) is np.ndarray
         and value.dtype is _FLOAT64
-        and value.shape == (size,)
-        and value.strides == (8,)
+        and value.ndim == 1
+        and value.strides == _UNIT_STRIDE
     ):
         return value  # the fast path: already what the compiled step takes
     try:
@@ -111,7 +114,7 @@ def _vector(value: object, size: int, field: str) -> np.ndarray:
         raise MeasurementError(
             f"measurement {field}: expected real numbers, got dtype {array.dtype} ({_short(value)})"
         )
-    if array.shape != (size,):
+    if array.ndim != 1:
         raise MeasurementError(
             f"measurement {field}: expected shape ({size},) for this robot, got shape {array.shape}"
         )
@@ -123,17 +126,9 @@ def _short(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-@njit(cache=True)
-def _first_non_finite(a, b, c, d, e, f):  # pragma: no cover - compiled
-    """Index (0..5) of the first array with a non-finite entry, or -1."""
-    for index, array in enumerate((a, b, c, d, e, f)):
-        for value in array:
-            if not math.isfinite(value):
-                return index
-    return -1
-
-
-_FIELDS = (
+FIELDS = (
+    "time",
+    "human.time",
     "q",
     "qdot",
     "position",
@@ -141,39 +136,119 @@ _FIELDS = (
     "human.velocity",
     "human.acceleration",
 )
+"""The fields of a measurement, in the order :func:`measurement_refusal` numbers them."""
 
-
-def _time(value: object, field: str) -> float:
-    if type(value) is float and math.isfinite(value):
-        return value  # the fast path
-    if not is_real(value):
-        raise MeasurementError(f"measurement {field}: expected a real number, got {_short(value)}")
-    number = float(cast("numbers.Real", value))  # is_real: a numbers.Real
-    if not math.isfinite(number):
-        raise MeasurementError(f"measurement {field}: must be finite, got {shown(number)}")
-    return number
-
+REFUSAL_NONE = -1
+"""What :func:`measurement_refusal` returns for a measurement it accepts."""
+REASON_NON_FINITE = 0
+REASON_LENGTH = 1
+REASON_ORDER = 2
+REASON_FUTURE = 3
+REASONS = 4
+"""A refusal is ``field * REASONS + reason`` (field: an index into :data:`FIELDS`)."""
 
 STAMP_ALLOWANCE = 1e-9
 """A human stamp may exceed the measurement time by this much relative rounding [s/s]."""
 
 
-def check_measurement(
-    measurement: object, layout: MeasurementLayout, last_time: float
-) -> CheckedMeasurement:
-    """Checks a measurement before the controller uses it.
+@njit(cache=True)
+def _refusal(field, reason):  # pragma: no cover - compiled
+    return field * REASONS + reason
 
-    Args:
-        measurement: A :class:`~safesync.control.synchronization_controller.Measurement`.
-        layout: The robot's sizes.
-        last_time: Time of the last accepted step [s] (``-inf`` before the first).
+
+@njit(cache=True)
+def measurement_refusal(time, human_time, last_time, q, qdot, position, human_position,
+                        human_velocity, human_acceleration, nq, nv, task):  # fmt: skip
+    """The first rule a measurement breaks, after its types (float times, 1-D float64 C
+    arrays) were checked: each time finite, t > ``last_time``, the human stamp not after t
+    (within :data:`STAMP_ALLOWANCE`), then every array of its length (nq, nv, then ``task``)
+    and every array finite, field by field in the order of :data:`FIELDS`.
 
     Returns:
-        The measurement as contiguous float64 arrays (no copy when already so).
+        ``field * REASONS + reason`` (``REASON_NON_FINITE``, ``REASON_LENGTH``,
+        ``REASON_ORDER``, ``REASON_FUTURE``), or ``REFUSAL_NONE``.
+    """
+    if not math.isfinite(time):
+        return _refusal(0, REASON_NON_FINITE)
+    if not time > last_time:
+        return _refusal(0, REASON_ORDER)
+    if not math.isfinite(human_time):
+        return _refusal(1, REASON_NON_FINITE)
+    if human_time > time + STAMP_ALLOWANCE * max(1.0, abs(time)):
+        return _refusal(1, REASON_FUTURE)
+    arrays = (q, qdot, position, human_position, human_velocity, human_acceleration)
+    sizes = (nq, nv, task, task, task, task)
+    for index in range(6):
+        if arrays[index].shape[0] != sizes[index]:
+            return _refusal(index + 2, REASON_LENGTH)
+    for index in range(6):
+        for value in arrays[index]:
+            if not math.isfinite(value):
+                return _refusal(index + 2, REASON_NON_FINITE)
+    return REFUSAL_NONE
+
+
+def refusal_error(
+    refusal: int, checked: CheckedMeasurement, human_time: float, layout: MeasurementLayout,
+    last_time: float,
+) -> MeasurementError:  # fmt: skip
+    """The typed error of a refusal of :func:`measurement_refusal`, naming the field, the rule
+    and the value given."""
+    field, reason = divmod(refusal, REASONS)
+    name = FIELDS[field]
+    if field == 0 and reason == REASON_ORDER:
+        return MeasurementError(
+            f"measurement time: must increase from step to step, got t = {checked.time!r} s "
+            f"after t = {last_time!r} s"
+        )
+    if field == 1 and reason == REASON_FUTURE:
+        return MeasurementError(
+            f"measurement human.time: the human sample is stamped {human_time!r} s, after the "
+            f"measurement time {checked.time!r} s (a sample from the future)"
+        )
+    if field < 2:
+        value = checked.time if field == 0 else human_time
+        return MeasurementError(f"measurement {name}: must be finite, got {shown(value)}")
+    array = checked.inputs[field - 2]
+    if reason == REASON_LENGTH:
+        size = (layout.nq, layout.nv)[field - 2] if field < 4 else layout.task
+        return MeasurementError(
+            f"measurement {name}: expected shape ({size},) for this robot, got shape "
+            f"{array.shape}"
+        )
+    return MeasurementError(f"measurement {name}: must be finite, got {shown(array)}")
+
+
+def _time(value: object, field: str) -> float:
+    if type(value) is float:
+        return value  # the fast path (its finiteness: measurement_refusal)
+    if not is_real(value):
+        raise MeasurementError(f"measurement {field}: expected a real number, got {_short(value)}")
+    try:
+        return float(cast("numbers.Real", value))  # is_real: a numbers.Real
+    except OverflowError:  # an int beyond the float range
+        return math.inf
+
+
+class TypedMeasurement(NamedTuple):
+    """A measurement whose types are the compiled check's (its values not checked yet).
+
+    Attributes:
+        checked: Time and arrays (float, 1-D float64 C arrays; no copy when already so).
+        human_time: The human sample's stamp [s].
+    """
+
+    checked: CheckedMeasurement
+    human_time: float
+
+
+def typed_measurement(measurement: object, layout: MeasurementLayout) -> TypedMeasurement:
+    """The types of a measurement checked (and converted: lists, integer arrays) for the
+    compiled check :func:`measurement_refusal`.
 
     Raises:
-        MeasurementError: Naming the field: wrong type, dtype or shape; a NaN or inf; a time
-            not after ``last_time``; a human stamp after the measurement time.
+        MeasurementError: Not a Measurement of a HumanSample, a time that is not a real
+            number, an array that is not of real numbers or not 1-D; naming the field.
     """
     untrusted: Any = measurement  # duck-typed: any misfit below is a MeasurementError
     try:
@@ -187,19 +262,9 @@ def check_measurement(
             f"HumanSample(time, position, velocity, acceleration), got {_short(measurement)}"
         ) from exc
     t = _time(time, "time")
-    if not t > last_time:
-        raise MeasurementError(
-            f"measurement time: must increase from step to step, got t = {t!r} s after "
-            f"t = {last_time!r} s"
-        )
     stamp = _time(human_time, "human.time")
-    if stamp > t + STAMP_ALLOWANCE * max(1.0, abs(t)):
-        raise MeasurementError(
-            f"measurement human.time: the human sample is stamped {stamp!r} s, after the "
-            f"measurement time {t!r} s (a sample from the future)"
-        )
     m = layout.task
-    arrays = (
+    arrays = StepInputs(
         _vector(q, layout.nq, "q"),
         _vector(qdot, layout.nv, "qdot"),
         _vector(position, m, "position"),
@@ -207,9 +272,34 @@ def check_measurement(
         _vector(human_arrays[1], m, "human.velocity"),
         _vector(human_arrays[2], m, "human.acceleration"),
     )
-    bad = _first_non_finite(*arrays)
-    if bad >= 0:
-        raise MeasurementError(
-            f"measurement {_FIELDS[bad]}: must be finite, got {shown(arrays[bad])}"
-        )
-    return CheckedMeasurement(t, StepInputs(*arrays))
+    return TypedMeasurement(CheckedMeasurement(t, arrays), stamp)
+
+
+def check_measurement(
+    measurement: object, layout: MeasurementLayout, last_time: float
+) -> CheckedMeasurement:
+    """Checks a measurement before the controller uses it: its types
+    (:func:`typed_measurement`), then its values (:func:`measurement_refusal`, the compiled
+    rule that the controller's checked step also runs).
+
+    Args:
+        measurement: A :class:`~safesync.control.synchronization_controller.Measurement`.
+        layout: The robot's sizes.
+        last_time: Time of the last accepted step [s] (``-inf`` before the first).
+
+    Returns:
+        The measurement as contiguous float64 arrays (no copy when already so).
+
+    Raises:
+        MeasurementError: Naming the field: wrong type, dtype or shape; a NaN or inf; a time
+            not after ``last_time``; a human stamp after the measurement time.
+    """
+    typed = typed_measurement(measurement, layout)
+    checked = typed.checked
+    refusal = measurement_refusal(
+        checked.time, typed.human_time, last_time, *checked.inputs, layout.nq, layout.nv,
+        layout.task,
+    )  # fmt: skip
+    if refusal != REFUSAL_NONE:
+        raise refusal_error(refusal, checked, typed.human_time, layout, last_time)
+    return checked

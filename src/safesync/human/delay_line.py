@@ -18,7 +18,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
+from safesync.compiled import entry_point
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.sample_rule import UNAVAILABLE_NONE, empty_samples, samples_at
 from safesync.human.trajectory import (
@@ -35,6 +37,92 @@ BEFORE_FIRST_SAMPLE_POLICIES = ("hold", "first_sample")
 """Valid values of ``before_first_sample`` (see :class:`DelayLine`)."""
 
 _INITIAL_SLOTS = 64
+
+PUSHED = 0
+"""What :func:`ring_push` returns when the sample was stored."""
+RING_FULL = 1
+"""What :func:`ring_push` returns when the ring must grow first (nothing stored; the samples
+that fell out of the history were dropped)."""
+OUT_OF_ORDER = 2
+"""What :func:`ring_push` returns for a sample not newer than the newest (nothing changed)."""
+
+FED = -1
+"""What :func:`feed_and_query` returns when every due tick was pushed and ``out`` written."""
+NEED_BLOCK = -2
+"""What :func:`feed_and_query` returns when the block of trajectory samples ran out."""
+NEED_ROOM = -3
+"""What :func:`feed_and_query` returns when the ring is full (grow it and call again)."""
+
+SOURCE_BLOCK_TICKS = 1024
+"""Trajectory samples a :class:`DelayedSource` evaluates at once for
+:meth:`~DelayedSource.delayed_into` (the trajectory's block form, bit for bit its per-sample
+form)."""
+
+
+@njit(cache=True)
+def ring_push(table, ring, capacity_s, time, position, velocity, acceleration):
+    """Appends a sample to the ring buffer of a :class:`DelayLine` (the one body of
+    :meth:`DelayLine.push` and of the delayed source's feed).
+
+    Logical sample i lives in slot (head + i) mod slots, ``ring = [head, count]``. Before the
+    sample is stored, the samples no longer needed are dropped: a sample is kept while the
+    next one is newer than ``time - capacity_s``.
+
+    Returns:
+        ``PUSHED``; ``RING_FULL`` (grow the table and push again); ``OUT_OF_ORDER`` when
+        ``time`` is not after the newest stamp by more than its tolerance (nothing changed).
+    """
+    slots = table.time.shape[0]
+    head, count = ring[0], ring[1]
+    if count:
+        newest = table.time[(head + count - 1) % slots]
+        if time <= newest + stamp_tolerance(newest):
+            return OUT_OF_ORDER
+        horizon = time - capacity_s
+        while count >= 2 and table.time[(head + 1) % slots] <= horizon:
+            head = (head + 1) % slots
+            count -= 1
+        ring[0], ring[1] = head, count
+        if count == slots:
+            return RING_FULL
+    else:
+        head = 0
+        ring[0] = 0
+    slot = (head + count) % slots
+    table.time[slot] = time
+    table.position[slot] = position
+    table.velocity[slot] = velocity
+    table.acceleration[slot] = acceleration
+    ring[1] = count + 1
+    return PUSHED
+
+
+@njit(cache=True)
+def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, last_tick,
+                   first, hold_before_first, query, out):  # fmt: skip
+    """The delayed source's tick in one call: the trajectory samples of ticks
+    ``next_tick[0]`` .. ``last_tick`` pushed from ``block`` (row i: tick
+    ``block_first_tick + i``) into the ring (:func:`ring_push`), then the rule
+    :func:`~safesync.human.sample_rule.samples_at` at ``query[0]`` into ``out``.
+
+    Returns:
+        ``FED``, ``NEED_BLOCK`` or ``NEED_ROOM`` (``next_tick`` counts what was pushed; call
+        again after refilling the block or growing the ring), or the ``samples_at`` code of a
+        query older than the retained history (0).
+    """
+    while next_tick[0] <= last_tick:
+        row = next_tick[0] - block_first_tick
+        if row < 0 or row >= block.time.shape[0]:
+            return NEED_BLOCK
+        pushed = ring_push(
+            table, ring, capacity_s, block.time[row], block.position[row], block.velocity[row],
+            block.acceleration[row],
+        )  # fmt: skip
+        if pushed == RING_FULL:
+            return NEED_ROOM
+        next_tick[0] += 1
+    unavailable = samples_at(table, ring[0], ring[1], first, hold_before_first, query, out)
+    return FED if unavailable == UNAVAILABLE_NONE else unavailable
 
 
 def _checked_policy(policy: object) -> str:
@@ -121,9 +209,9 @@ class DelayLine:
 
     def _allocate(self, slots: int) -> None:
         self._table = empty_samples(slots, self._dimension)
-        self._times, self._positions, self._velocities, self._accelerations = self._table
-        self._head = 0
-        self._count = 0
+        self._times = self._table.time
+        self._ring = np.zeros(2, dtype=np.int64)
+        """[head, count]: the slot of the oldest retained sample, and how many are retained."""
 
     @property
     def delay_s(self) -> float:
@@ -148,10 +236,10 @@ class DelayLine:
     @property
     def size(self) -> int:
         """Number of samples currently retained."""
-        return self._count
+        return int(self._ring[1])
 
     def __len__(self) -> int:
-        return self._count
+        return int(self._ring[1])
 
     @property
     def first_time(self) -> float | None:
@@ -161,19 +249,20 @@ class DelayLine:
     @property
     def oldest_time(self) -> float | None:
         """Stamp of the oldest retained sample [s] (``None`` when empty)."""
-        return None if self._count == 0 else float(self._times[self._head])
+        head, count = self._ring
+        return None if count == 0 else float(self._times[head])
 
     @property
     def newest_time(self) -> float | None:
         """Stamp of the newest sample [s] (``None`` when empty)."""
-        if self._count == 0:
+        head, count = self._ring
+        if count == 0:
             return None
-        return float(self._times[(self._head + self._count - 1) % self._times.shape[0]])
+        return float(self._times[(head + count - 1) % self._times.shape[0]])
 
     def reset(self) -> None:
         """Forgets every sample (including the first one)."""
-        self._head = 0
-        self._count = 0
+        self._ring[:] = 0
         self._first = None
 
     def push(self, sample: HumanSample) -> None:
@@ -197,50 +286,38 @@ class DelayLine:
     def _push_checked(
         self, time: float, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray
     ) -> None:
-        """:meth:`push` after validation (also the path of trusted, already valid sources)."""
-        slots = self._times.shape[0]
-        if self._count:
-            newest = float(self._times[(self._head + self._count - 1) % slots])
-            if time <= newest + stamp_tolerance(newest):
-                raise InputError(
-                    f"sample.time = {time!r} s must be greater than the newest stored time "
-                    f"{newest!r} s (out-of-order or duplicate samples are not supported)"
-                )
-            horizon = time - self._capacity_s
-            while self._count >= 2 and self._times[(self._head + 1) % slots] <= horizon:
-                self._head = (self._head + 1) % slots
-                self._count -= 1
-            if self._count == slots:
-                self._grow()
-                slots = self._times.shape[0]
-        else:
-            self._head = 0
+        """:meth:`push` after validation (:func:`ring_push`, growing the ring when full)."""
         if self._first is None:
             self._first = HumanSample(time, position.copy(), velocity.copy(), acceleration.copy())
             self._first_row = HumanSamples(
                 np.array([time]), position[np.newaxis].copy(), velocity[np.newaxis].copy(),
                 acceleration[np.newaxis].copy(),
             )  # fmt: skip
-        slot = (self._head + self._count) % slots
-        self._times[slot] = time
-        self._positions[slot] = position
-        self._velocities[slot] = velocity
-        self._accelerations[slot] = acceleration
-        self._count += 1
+        pushed = ring_push(
+            self._table, self._ring, self._capacity_s, time, position, velocity, acceleration
+        )
+        if pushed == RING_FULL:
+            self._grow()
+            pushed = ring_push(
+                self._table, self._ring, self._capacity_s, time, position, velocity, acceleration
+            )
+        if pushed == OUT_OF_ORDER:
+            newest = self.newest_time
+            raise InputError(
+                f"sample.time = {time!r} s must be greater than the newest stored time "
+                f"{newest!r} s (out-of-order or duplicate samples are not supported)"
+            )
 
     def _grow(self) -> None:
+        """Doubles the ring's storage, the retained samples moved to slots 0..count-1."""
         slots = self._times.shape[0]
-        order = (self._head + np.arange(self._count)) % slots
-        arrays = (self._times, self._positions, self._velocities, self._accelerations)
-        count = self._count
+        head, count = (int(v) for v in self._ring)
+        order = (head + np.arange(count)) % slots
+        old = self._table
         self._allocate(2 * slots)
-        for new, old in zip(
-            (self._times, self._positions, self._velocities, self._accelerations),
-            arrays,
-            strict=True,
-        ):
-            new[:count] = old[order]
-        self._count = count
+        for new_field, old_field in zip(self._table, old, strict=True):
+            new_field[:count] = old_field[order]
+        self._ring[1] = count
 
     def delayed(self, t: float) -> HumanSample:
         """The human state at t - T (see the class docstring for every case).
@@ -276,24 +353,76 @@ class DelayLine:
         if self._first is None:
             raise RuntimeFault("the delay line is empty: push a human sample before querying it")
         out = empty_samples(1, self._dimension)
+        head, count = (int(v) for v in self._ring)
         unavailable = samples_at(
-            self._table, self._head, self._count, self._first_row, self._policy == "hold",
+            self._table, head, count, self._first_row, self._policy == "hold",
             np.array([tau]), out,
         )  # fmt: skip
         if unavailable != UNAVAILABLE_NONE:
-            oldest = float(self._times[self._head])
-            raise InputError(
-                f"time {tau!r} s is older than the retained history (oldest sample "
-                f"{oldest!r} s, capacity_s = {self._capacity_s!r} s); increase capacity_s"
-            )
+            raise self._unavailable(tau)
         return out.row(0)
+
+    def _unavailable(self, tau: float) -> InputError:
+        """The error of a query older than the retained history."""
+        oldest = self.oldest_time
+        return InputError(
+            f"time {tau!r} s is older than the retained history (oldest sample "
+            f"{oldest!r} s, capacity_s = {self._capacity_s!r} s); increase capacity_s"
+        )
 
     def __repr__(self) -> str:
         return (
             f"DelayLine(delay_s={self._delay_s!r}, dimension={self._dimension}, "
             f"capacity_s={self._capacity_s!r}, before_first_sample={self._policy!r}, "
-            f"size={self._count})"
+            f"size={self.size})"
         )
+
+
+class HumanSampleBuffer:
+    """The delayed human of one tick, in arrays the caller owns: what
+    :meth:`DelayedSource.delayed_into` writes, preallocated once
+    (:meth:`DelayedSource.new_buffer`) and **overwritten by the next call**.
+
+    Attributes:
+        dimension: Task-space dimension n.
+        row: The one-row :class:`~safesync.human.trajectory.HumanSamples` the compiled rule
+            writes.
+        position: p_h(t - T) [m], (n,), a view of ``row``.
+        velocity: pdot_h(t - T) [m/s], (n,), a view of ``row``.
+        acceleration: pddot_h(t - T) [m/s^2], (n,), a view of ``row``.
+        query: The query time t - T [s], (1,).
+    """
+
+    __slots__ = ("acceleration", "dimension", "position", "query", "row", "velocity")
+
+    def __init__(self, dimension: int) -> None:
+        self.dimension = int(dimension)
+        self.row = empty_samples(1, self.dimension)
+        self.position = self.row.position[0]
+        self.velocity = self.row.velocity[0]
+        self.acceleration = self.row.acceleration[0]
+        self.query = np.zeros(1)
+
+    def __repr__(self) -> str:
+        return f"HumanSampleBuffer(dimension={self.dimension})"
+
+
+_FEED_AND_QUERY = []
+
+
+def _feed_and_query():
+    """:func:`feed_and_query` resolved once for its argument types (the types do not depend on
+    the dimension): the dispatcher's type look-up of its records costs more than the call."""
+    if not _FEED_AND_QUERY:
+        table = empty_samples(2, 1)
+        ring, tick = np.zeros(2, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        _FEED_AND_QUERY.append(
+            entry_point(
+                feed_and_query, table, ring, 1.0, table, 0, tick, 0, table, True, np.zeros(1),
+                table,
+            )  # fmt: skip
+        )
+    return _FEED_AND_QUERY[0]
 
 
 class DelayedSource:
@@ -345,7 +474,10 @@ class DelayedSource:
         elif float(first_tick) * period < start:
             first_tick += 1
         self._first_tick = first_tick
-        self._next_tick = self._first_tick
+        self._next_tick = np.full(1, first_tick, dtype=np.int64)
+        """The next tick to push into the line."""
+        self._block = empty_samples(0, trajectory.dimension)
+        self._block_first_tick = first_tick
         self._start_time_s = start
         history = delay + 4.0 * period if capacity_s is None else capacity_s
         self._line = DelayLine(delay, trajectory.dimension, history, before_first_sample)
@@ -387,8 +519,16 @@ class DelayedSource:
         """Time [s] of sample ``tick``: ``float(tick) * h``."""
         return float(tick) * self._sample_period_s
 
+    def new_buffer(self) -> HumanSampleBuffer:
+        """A :class:`HumanSampleBuffer` of this source's dimension, for :meth:`delayed_into`
+        (allocate it once, outside the control loop)."""
+        return HumanSampleBuffer(self._line.dimension)
+
     def delayed(self, t: float) -> HumanSample:
         """The delayed human state p_h(t - T), pdot_h(t - T), pddot_h(t - T).
+
+        A thin wrapper over :meth:`delayed_into` with a new buffer (new arrays every call; the
+        own-loop form that allocates nothing per tick is :meth:`delayed_into`).
 
         Args:
             t: Current time t [s].
@@ -399,18 +539,84 @@ class DelayedSource:
         Raises:
             InputError: If ``t`` is not finite or t - T is older than the retained history.
         """
-        time = checked_time(t)
-        tau = time - self._line.delay_s
-        last_needed = max(math.floor(tau / self._sample_period_s) + 1, self._first_tick)
-        while self._next_tick <= last_needed:
-            # The trajectory's samples are valid by construction (finite, right shape, ticks
-            # strictly increasing): skip the per-sample validation of the public push.
-            sample = self._trajectory.sample(self.tick_time(self._next_tick))
-            self._line._push_checked(
-                sample.time, sample.position, sample.velocity, sample.acceleration
+        return self.delayed_into(t, self.new_buffer())
+
+    def delayed_into(self, t: float, buffer: HumanSampleBuffer) -> HumanSample:
+        """:meth:`delayed` into a buffer the caller owns: one compiled call feeds the line up
+        to t - T and evaluates it (:func:`feed_and_query`), and no NumPy array is allocated
+        but once per :data:`SOURCE_BLOCK_TICKS` ticks, when the next block of the trajectory
+        is evaluated (its block form, bit for bit the per-sample one)::
+
+            reference = source.new_buffer()            # once
+            for each tick:
+                human = source.delayed_into(t, reference)   # arrays overwritten next tick
+
+        Args:
+            t: Current time t [s].
+            buffer: From :meth:`new_buffer`.
+
+        Returns:
+            p_h(t - T), pdot_h(t - T), pddot_h(t - T) as a :class:`HumanSample` whose arrays
+            are the buffer's (``buffer.position``, ...), overwritten by the next call.
+
+        Raises:
+            InputError: ``t`` not finite, t - T older than the retained history, or
+                ``buffer`` not a :class:`HumanSampleBuffer` of this source's dimension.
+        """
+        line = self._line
+        if type(buffer) is not HumanSampleBuffer or buffer.dimension != line.dimension:
+            raise InputError(
+                f"buffer: expected a HumanSampleBuffer of dimension {line.dimension} "
+                f"(DelayedSource.new_buffer()), got {buffer!r}"
             )
-            self._next_tick += 1
-        return self._line._at(tau)
+        time = t if type(t) is float and math.isfinite(t) else checked_time(t)
+        tau = time - line.delay_s
+        last_needed = max(math.floor(tau / self._sample_period_s) + 1, self._first_tick)
+        if line._first is None:
+            self._push_first_tick()
+        buffer.query[0] = tau
+        while True:
+            code = _feed_and_query()(
+                line._table, line._ring, line.capacity_s, self._block, self._block_first_tick,
+                self._next_tick, last_needed, line._first_row, line.before_first_sample == "hold",
+                buffer.query, buffer.row,
+            )  # fmt: skip
+            if code == NEED_BLOCK:
+                self._evaluate_block(int(self._next_tick[0]))
+            elif code == NEED_ROOM:
+                line._grow()
+            elif code == FED:
+                return HumanSample(
+                    buffer.row.time.item(0), buffer.position, buffer.velocity,
+                    buffer.acceleration,
+                )  # fmt: skip
+            else:
+                raise line._unavailable(tau)
+
+    def _evaluate_block(self, first_tick: int) -> None:
+        """The trajectory's samples at the next :data:`SOURCE_BLOCK_TICKS` ticks from
+        ``first_tick``, in its block form (:meth:`HumanTrajectory.samples`: bit for bit
+        :meth:`HumanTrajectory.sample` at ``float(k) * h``)."""
+        ticks = first_tick + np.arange(SOURCE_BLOCK_TICKS, dtype=np.int64)
+        block = self._trajectory.samples(ticks.astype(np.float64) * self._sample_period_s)
+        self._block = HumanSamples(
+            *(np.ascontiguousarray(field, dtype=np.float64) for field in block)
+        )
+        self._block_first_tick = first_tick
+
+    def _push_first_tick(self) -> None:
+        """The first tick's sample into the empty line (it keeps the first sample aside)."""
+        tick = int(self._next_tick[0])
+        row = tick - self._block_first_tick
+        if not 0 <= row < self._block.time.shape[0]:
+            self._evaluate_block(tick)
+            row = 0
+        block = self._block
+        self._line._push_checked(
+            float(block.time[row]), block.position[row], block.velocity[row],
+            block.acceleration[row],
+        )  # fmt: skip
+        self._next_tick[0] = tick + 1
 
     def delayed_samples(self, times: np.ndarray) -> HumanSamples:
         """:meth:`delayed` at every time of a block (the block form, without feeding the line).
