@@ -490,7 +490,7 @@ class SynchronizationController:
         self._sizes = (n, rows, kinematic.size, dynamic.size)
         self._layout = validation.MeasurementLayout(kinematic.structure.nq, n, rows)
         self.state = self._initial_state()
-        self._pending: tuple[float, np.ndarray, ControlBuffer] | None = None
+        self._pending: tuple[float, object, ControlBuffer] | None = None
         """The computed step awaiting :meth:`commit`: (t, p, its buffer)."""
         example = self.new_buffer()
         vector = np.zeros(n)
@@ -579,7 +579,7 @@ class SynchronizationController:
 
     def _checked_call(
         self, measurement: Measurement, buffer: ControlBuffer, commit: bool, adapt: bool
-    ) -> tuple[float, np.ndarray]:
+    ) -> tuple[float, object]:
         """:func:`~safesync.control.checked_step.checked_step` (``commit``) or
         :func:`~safesync.control.checked_step.checked_compute` on the measurement, into
         ``buffer``; raises the typed error of a refused or failed step (the state unchanged).
@@ -598,7 +598,7 @@ class SynchronizationController:
                 f"(SynchronizationController.new_buffer()), got {buffer!r}"
             )
         time = human_time = 0.0
-        arrays: tuple[object, ...] = ()
+        arrays: tuple[object, ...] = (None,) * 6
         try:
             time, q, qdot, position, human = measurement
             human_time = human.time
@@ -609,9 +609,7 @@ class SynchronizationController:
         if not trusted:
             typed = validation.typed_measurement(measurement, self._layout)
             time, human_time, arrays = typed.checked.time, typed.human_time, typed.checked.inputs
-        q, qdot, position, human_position, human_velocity, human_acceleration = cast(
-            "tuple[np.ndarray, ...]", arrays
-        )
+        q, qdot, position, human_position, human_velocity, human_acceleration = arrays
         structure, settings, state, out = (
             self._structure, self._step_settings, self.state, buffer._outputs
         )  # fmt: skip

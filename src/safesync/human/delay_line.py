@@ -99,11 +99,13 @@ def ring_push(table, ring, capacity_s, time, position, velocity, acceleration):
 
 @njit(cache=True)
 def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, last_tick,
-                   first, hold_before_first, query, out):  # fmt: skip
+                   first, hold_before_first, tau, out):  # fmt: skip
     """The delayed source's tick in one call: the trajectory samples of ticks
     ``next_tick[0]`` .. ``last_tick`` pushed from ``block`` (row i: tick
     ``block_first_tick + i``) into the ring (:func:`ring_push`), then the rule
-    :func:`~safesync.human.sample_rule.samples_at` at ``query[0]`` into ``out``.
+    :func:`~safesync.human.sample_rule.samples_at` at ``tau`` into the one row of ``out``
+    (the query time is passed in ``out.time`` itself: ``samples_at`` reads a query before it
+    writes its row).
 
     Returns:
         ``FED``, ``NEED_BLOCK`` or ``NEED_ROOM`` (``next_tick`` counts what was pushed; call
@@ -121,7 +123,8 @@ def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, 
         if pushed == RING_FULL:
             return NEED_ROOM
         next_tick[0] += 1
-    unavailable = samples_at(table, ring[0], ring[1], first, hold_before_first, query, out)
+    out.time[0] = tau
+    unavailable = samples_at(table, ring[0], ring[1], first, hold_before_first, out.time, out)
     return FED if unavailable == UNAVAILABLE_NONE else unavailable
 
 
@@ -390,10 +393,10 @@ class HumanSampleBuffer:
         position: p_h(t - T) [m], (n,), a view of ``row``.
         velocity: pdot_h(t - T) [m/s], (n,), a view of ``row``.
         acceleration: pddot_h(t - T) [m/s^2], (n,), a view of ``row``.
-        query: The query time t - T [s], (1,).
+        times: The time of the answer [s], (1,) (``row.time``).
     """
 
-    __slots__ = ("acceleration", "dimension", "position", "query", "row", "velocity")
+    __slots__ = ("acceleration", "dimension", "position", "row", "times", "velocity")
 
     def __init__(self, dimension: int) -> None:
         self.dimension = int(dimension)
@@ -401,11 +404,14 @@ class HumanSampleBuffer:
         self.position = self.row.position[0]
         self.velocity = self.row.velocity[0]
         self.acceleration = self.row.acceleration[0]
-        self.query = np.zeros(1)
+        self.times = self.row.time
 
     def __repr__(self) -> str:
         return f"HumanSampleBuffer(dimension={self.dimension})"
 
+
+_new_sample = tuple.__new__
+"""Builds a named tuple from a tuple without its Python ``__new__`` (the per-tick answer)."""
 
 _FEED_AND_QUERY = []
 
@@ -417,10 +423,8 @@ def _feed_and_query():
         table = empty_samples(2, 1)
         ring, tick = np.zeros(2, dtype=np.int64), np.zeros(1, dtype=np.int64)
         _FEED_AND_QUERY.append(
-            entry_point(
-                feed_and_query, table, ring, 1.0, table, 0, tick, 0, table, True, np.zeros(1),
-                table,
-            )  # fmt: skip
+            entry_point(feed_and_query, table, ring, 1.0, table, 0, tick, 0, table, True, 0.0,
+                        table)
         )
     return _FEED_AND_QUERY[0]
 
@@ -481,6 +485,12 @@ class DelayedSource:
         self._start_time_s = start
         history = delay + 4.0 * period if capacity_s is None else capacity_s
         self._line = DelayLine(delay, trajectory.dimension, history, before_first_sample)
+        line = self._line
+        self._dimension, self._delay_s, self._capacity_s = (
+            line.dimension, line.delay_s, line.capacity_s
+        )  # fmt: skip
+        self._hold = line.before_first_sample == "hold"
+        self._feed_and_query = _feed_and_query()
 
     def fresh(self) -> DelayedSource:
         """A new source of the same trajectory with the same delay, period, policy, start and
@@ -563,35 +573,46 @@ class DelayedSource:
             InputError: ``t`` not finite, t - T older than the retained history, or
                 ``buffer`` not a :class:`HumanSampleBuffer` of this source's dimension.
         """
-        line = self._line
-        if type(buffer) is not HumanSampleBuffer or buffer.dimension != line.dimension:
+        if type(buffer) is not HumanSampleBuffer or buffer.dimension != self._dimension:
             raise InputError(
-                f"buffer: expected a HumanSampleBuffer of dimension {line.dimension} "
+                f"buffer: expected a HumanSampleBuffer of dimension {self._dimension} "
                 f"(DelayedSource.new_buffer()), got {buffer!r}"
             )
-        time = t if type(t) is float and math.isfinite(t) else checked_time(t)
-        tau = time - line.delay_s
-        last_needed = max(math.floor(tau / self._sample_period_s) + 1, self._first_tick)
+        if type(t) is not float or not math.isfinite(t):
+            t = checked_time(t)
+        tau = t - self._delay_s
+        last_needed = math.floor(tau / self._sample_period_s) + 1
+        if last_needed < self._first_tick:
+            last_needed = self._first_tick
+        line = self._line
         if line._first is None:
             self._push_first_tick()
-        buffer.query[0] = tau
-        while True:
-            code = _feed_and_query()(
-                line._table, line._ring, line.capacity_s, self._block, self._block_first_tick,
-                self._next_tick, last_needed, line._first_row, line.before_first_sample == "hold",
-                buffer.query, buffer.row,
-            )  # fmt: skip
+        code = self._feed_and_query(
+            line._table, line._ring, self._capacity_s, self._block, self._block_first_tick,
+            self._next_tick, last_needed, line._first_row, self._hold, tau, buffer.row,
+        )  # fmt: skip
+        if code != FED:
+            self._feed_slowly(code, tau, last_needed, buffer)
+        return _new_sample(
+            HumanSample, (buffer.times.item(0), buffer.position, buffer.velocity,
+                          buffer.acceleration),
+        )  # fmt: skip
+
+    def _feed_slowly(self, code: int, tau: float, last_needed: int, buffer: HumanSampleBuffer):
+        """The rest of :meth:`delayed_into` after a call that needed a new block of the
+        trajectory or a larger ring (or found the query older than the retained history)."""
+        line = self._line
+        while code != FED:
             if code == NEED_BLOCK:
                 self._evaluate_block(int(self._next_tick[0]))
             elif code == NEED_ROOM:
                 line._grow()
-            elif code == FED:
-                return HumanSample(
-                    buffer.row.time.item(0), buffer.position, buffer.velocity,
-                    buffer.acceleration,
-                )  # fmt: skip
             else:
                 raise line._unavailable(tau)
+            code = self._feed_and_query(
+                line._table, line._ring, self._capacity_s, self._block, self._block_first_tick,
+                self._next_tick, last_needed, line._first_row, self._hold, tau, buffer.row,
+            )  # fmt: skip
 
     def _evaluate_block(self, first_tick: int) -> None:
         """The trajectory's samples at the next :data:`SOURCE_BLOCK_TICKS` ticks from
