@@ -42,11 +42,12 @@ class ScenarioTiming(NamedTuple):
         controller_step_us: Median compiled controller call inside the ideal loop (the step and
             its recording) [us]; NaN for a supervised loop.
         completed: Whether the run reached its end.
-        api_step_us: Median public :meth:`SynchronizationController.step` (inputs validated,
-            typed errors, state unchanged on error) called from Python on the run's recorded
-            states, by a fresh controller of the same config [us] (see :func:`time_public_api`).
-        api_reference_us: Median public ``DelayedSource.delayed(t)`` (the delayed human for one
-            tick, fed as the run goes) on a fresh source [us].
+        api_step_us: Median public :meth:`SynchronizationController.step_into` (inputs
+            validated, typed errors, state unchanged on error; outputs in the caller's buffer)
+            called from Python on the run's recorded states, by a fresh controller of the same
+            config [us] (see :func:`time_public_api`).
+        api_reference_us: Median public ``DelayedSource.delayed_into(t, buffer)`` (the delayed
+            human for one tick, fed as the run goes) on a fresh source [us].
     """
 
     name: str
@@ -142,24 +143,29 @@ class ApiTiming(NamedTuple):
 def time_public_api(
     config: ExperimentConfig, parts: ExperimentParts, series: dict[str, np.ndarray]
 ) -> ApiTiming:
-    """Times what a user's own control loop calls each tick, on a run's recorded ticks: the
-    delayed human ``DelayedSource.delayed(t)`` of a fresh source, and the public
-    ``SynchronizationController.step`` of a fresh controller of the same config on the recorded
-    (t, q, qdot, p). The fresh controller sees what the run's did, so it takes the same steps; a
-    step it refuses (a run that left its bounds) ends the timing there.
+    """Times what a user's own control loop calls each tick, on a run's recorded ticks, in the
+    own-loop forms that write into buffers the caller owns: the delayed human
+    ``DelayedSource.delayed_into(t, buffer)`` of a fresh source, and the public
+    ``SynchronizationController.step_into(measurement, buffer)`` (validated, typed errors,
+    the state unchanged on error) of a fresh controller of the same config on the recorded
+    (t, q, qdot, p). The fresh controller sees what the run's did, so it takes the same steps
+    (the allocating ``step`` and ``delayed`` are thin wrappers over the same functions); a step
+    it refuses (a run that left its bounds) ends the timing there.
     """
     controller = build_controller(config, parts.robot)
     source = parts.delayed_human.fresh()
+    buffer, reference = controller.new_buffer(), source.new_buffer()
     t, q, qdot, p = series["t"], series["q"], series["qdot"], series["p"]
     step_ns: list[int] = []
     reference_ns: list[int] = []
     clock = time.perf_counter_ns
     for k in range(t.shape[0]):
+        tick, q_k, qdot_k, p_k = float(t[k]), q[k], qdot[k], p[k]
         start = clock()
-        human = source.delayed(float(t[k]))
+        human = source.delayed_into(tick, reference)
         middle = clock()
         try:
-            controller.step(Measurement(float(t[k]), q[k], qdot[k], p[k], human))
+            controller.step_into(Measurement(tick, q_k, qdot_k, p_k, human), buffer)
         except SafesyncError:
             break
         end = clock()

@@ -98,8 +98,8 @@ def ring_push(table, ring, capacity_s, time, position, velocity, acceleration):
 
 
 @njit(cache=True)
-def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, last_tick,
-                   first, hold_before_first, tau, out):  # fmt: skip
+def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, first,
+                   hold_before_first, last_tick, tau, out):  # fmt: skip
     """The delayed source's tick in one call: the trajectory samples of ticks
     ``next_tick[0]`` .. ``last_tick`` pushed from ``block`` (row i: tick
     ``block_first_tick + i``) into the ring (:func:`ring_push`), then the rule
@@ -394,9 +394,10 @@ class HumanSampleBuffer:
         velocity: pdot_h(t - T) [m/s], (n,), a view of ``row``.
         acceleration: pddot_h(t - T) [m/s^2], (n,), a view of ``row``.
         times: The time of the answer [s], (1,) (``row.time``).
+        arrays: (position, velocity, acceleration).
     """
 
-    __slots__ = ("acceleration", "dimension", "position", "row", "times", "velocity")
+    __slots__ = ("acceleration", "arrays", "dimension", "position", "row", "times", "velocity")
 
     def __init__(self, dimension: int) -> None:
         self.dimension = int(dimension)
@@ -405,6 +406,7 @@ class HumanSampleBuffer:
         self.velocity = self.row.velocity[0]
         self.acceleration = self.row.acceleration[0]
         self.times = self.row.time
+        self.arrays = (self.position, self.velocity, self.acceleration)
 
     def __repr__(self) -> str:
         return f"HumanSampleBuffer(dimension={self.dimension})"
@@ -423,7 +425,7 @@ def _feed_and_query():
         table = empty_samples(2, 1)
         ring, tick = np.zeros(2, dtype=np.int64), np.zeros(1, dtype=np.int64)
         _FEED_AND_QUERY.append(
-            entry_point(feed_and_query, table, ring, 1.0, table, 0, tick, 0, table, True, 0.0,
+            entry_point(feed_and_query, table, ring, 1.0, table, 0, tick, table, True, 0, 0.0,
                         table)
         )
     return _FEED_AND_QUERY[0]
@@ -491,6 +493,7 @@ class DelayedSource:
         )  # fmt: skip
         self._hold = line.before_first_sample == "hold"
         self._feed_and_query = _feed_and_query()
+        self._arguments: tuple = (None,)
 
     def fresh(self) -> DelayedSource:
         """A new source of the same trajectory with the same delay, period, policy, start and
@@ -584,19 +587,26 @@ class DelayedSource:
         last_needed = math.floor(tau / self._sample_period_s) + 1
         if last_needed < self._first_tick:
             last_needed = self._first_tick
+        arguments = self._arguments
+        if arguments[0] is not self._line._table or self._line._first is None:
+            arguments = self._refresh_arguments()
+        code = self._feed_and_query(*arguments, last_needed, tau, buffer.row)
+        if code != FED:
+            self._feed_slowly(code, tau, last_needed, buffer)
+        return _new_sample(HumanSample, (buffer.times.item(0), *buffer.arrays))
+
+    def _refresh_arguments(self) -> tuple:
+        """The leading arguments of :func:`feed_and_query` (the line's table, ring and first
+        sample, the block and the tick), kept between ticks and refreshed when one of them is
+        replaced (the first sample pushed, a new block, the ring grown)."""
         line = self._line
         if line._first is None:
             self._push_first_tick()
-        code = self._feed_and_query(
+        self._arguments = (
             line._table, line._ring, self._capacity_s, self._block, self._block_first_tick,
-            self._next_tick, last_needed, line._first_row, self._hold, tau, buffer.row,
+            self._next_tick, line._first_row, self._hold,
         )  # fmt: skip
-        if code != FED:
-            self._feed_slowly(code, tau, last_needed, buffer)
-        return _new_sample(
-            HumanSample, (buffer.times.item(0), buffer.position, buffer.velocity,
-                          buffer.acceleration),
-        )  # fmt: skip
+        return self._arguments
 
     def _feed_slowly(self, code: int, tau: float, last_needed: int, buffer: HumanSampleBuffer):
         """The rest of :meth:`delayed_into` after a call that needed a new block of the
@@ -609,10 +619,7 @@ class DelayedSource:
                 line._grow()
             else:
                 raise line._unavailable(tau)
-            code = self._feed_and_query(
-                line._table, line._ring, self._capacity_s, self._block, self._block_first_tick,
-                self._next_tick, last_needed, line._first_row, self._hold, tau, buffer.row,
-            )  # fmt: skip
+            code = self._feed_and_query(*self._refresh_arguments(), last_needed, tau, buffer.row)
 
     def _evaluate_block(self, first_tick: int) -> None:
         """The trajectory's samples at the next :data:`SOURCE_BLOCK_TICKS` ticks from
