@@ -79,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     # 3. The human and the delay: p_h(t - T) at the control rate.
     human = ellipse(center=[0.9, 0.4], semi_axes=[0.25, 0.15], angular_frequency=0.5)
     delayed = DelayedSource(human, delay_s=args.delay, sample_period_s=control_dt)
+    # The own-loop forms write into buffers allocated once and overwritten every tick
+    # (controller.step and delayed.delayed are the same calls, returning new arrays).
+    buffer, reference = controller.new_buffer(), delayed.new_buffer()
 
     # 4. Our own "robot": start near the hand, at rest.
     start = human.sample(0.0).position + np.array([0.05, -0.03])
@@ -96,17 +99,18 @@ def main(argv: list[str] | None = None) -> int:
         t = k * control_dt
         p = robot.plant.task_position(q)  # what our sensors would measure
         try:
-            out = controller.step(Measurement(t, q, v, p, delayed.delayed(t)))
+            human_delayed = delayed.delayed_into(t, reference)
+            controller.step_into(Measurement(t, q, v, p, human_delayed), buffer)
         except RuntimeFault as fault:  # e.g. BarrierViolation: stop the robot, report
             print(f"controller fault at t = {t:.2f} s: {fault}")
             return 1
         e_p = human.sample(t).position - p  # the true (undelayed) error, for the report only
-        e_pT = out.diagnostics.error_delayed
+        e_pT = buffer.error_delayed  # the buffer's array: the last tick's at the end
         worst_ratio = np.maximum(worst_ratio, np.abs(e_p) / bounds)
         if k == steps:
             break
         for _ in range(substeps):  # semi-implicit Euler with the torque held
-            v = v + h * robot.plant.forward_dynamics(q, v, out.torque)
+            v = v + h * robot.plant.forward_dynamics(q, v, buffer.torque)
             q = robot.plant.integrate(q, h * v)
 
     print(f"after {t:.2f} s with T = {args.delay} s:")
