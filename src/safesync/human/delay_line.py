@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import register_jitable
 
 from safesync.compiled import entry_point
 from safesync.exceptions import InputError, RuntimeFault
@@ -57,6 +58,24 @@ SOURCE_BLOCK_TICKS = 1024
 """Trajectory samples a :class:`DelayedSource` evaluates at once for
 :meth:`~DelayedSource.delayed_into` (the trajectory's block form, bit for bit its per-sample
 form)."""
+
+
+def packed_samples(rows: int, dimension: int) -> np.ndarray:
+    """Storage for ``rows`` samples packed in one array, (rows, 1 + 3 n): per row the stamp,
+    then position, velocity and acceleration (:func:`unpacked` gives the record of views)."""
+    return np.zeros((rows, 1 + 3 * dimension))
+
+
+@register_jitable
+def unpacked(packed):
+    """The :class:`~safesync.human.trajectory.HumanSamples` of views of a packed table (the
+    record the rule :func:`~safesync.human.sample_rule.samples_at` reads; one array to pass to
+    a compiled call instead of four)."""
+    n = (packed.shape[1] - 1) // 3
+    return HumanSamples(
+        packed[:, 0], packed[:, 1 : 1 + n], packed[:, 1 + n : 1 + 2 * n],
+        packed[:, 1 + 2 * n : 1 + 3 * n],
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -98,8 +117,8 @@ def ring_push(table, ring, capacity_s, time, position, velocity, acceleration):
 
 
 @njit(cache=True)
-def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, first,
-                   hold_before_first, last_tick, tau, out):  # fmt: skip
+def feed_and_query(packed_table, ring, capacity_s, packed_block, block_first_tick, next_tick,
+                   packed_first, hold_before_first, last_tick, tau, packed_out):  # fmt: skip
     """The delayed source's tick in one call: the trajectory samples of ticks
     ``next_tick[0]`` .. ``last_tick`` pushed from ``block`` (row i: tick
     ``block_first_tick + i``) into the ring (:func:`ring_push`), then the rule
@@ -107,11 +126,16 @@ def feed_and_query(table, ring, capacity_s, block, block_first_tick, next_tick, 
     (the query time is passed in ``out.time`` itself: ``samples_at`` reads a query before it
     writes its row).
 
+    The four tables arrive packed (:func:`packed_samples`): an argument of a compiled call
+    costs its unboxing, about the same for one array as for one field of a record.
+
     Returns:
         ``FED``, ``NEED_BLOCK`` or ``NEED_ROOM`` (``next_tick`` counts what was pushed; call
         again after refilling the block or growing the ring), or the ``samples_at`` code of a
         query older than the retained history (0).
     """
+    table, block = unpacked(packed_table), unpacked(packed_block)
+    first, out = unpacked(packed_first), unpacked(packed_out)
     while next_tick[0] <= last_tick:
         row = next_tick[0] - block_first_tick
         if row < 0 or row >= block.time.shape[0]:
@@ -211,7 +235,8 @@ class DelayLine:
         self._first: HumanSample | None = None
 
     def _allocate(self, slots: int) -> None:
-        self._table = empty_samples(slots, self._dimension)
+        self._packed = packed_samples(slots, self._dimension)
+        self._table = unpacked(self._packed)
         self._times = self._table.time
         self._ring = np.zeros(2, dtype=np.int64)
         """[head, count]: the slot of the oldest retained sample, and how many are retained."""
@@ -292,10 +317,12 @@ class DelayLine:
         """:meth:`push` after validation (:func:`ring_push`, growing the ring when full)."""
         if self._first is None:
             self._first = HumanSample(time, position.copy(), velocity.copy(), acceleration.copy())
-            self._first_row = HumanSamples(
-                np.array([time]), position[np.newaxis].copy(), velocity[np.newaxis].copy(),
-                acceleration[np.newaxis].copy(),
-            )  # fmt: skip
+            self._first_packed = packed_samples(1, self._dimension)
+            self._first_row = unpacked(self._first_packed)
+            self._first_row.time[0] = time
+            self._first_row.position[0] = position
+            self._first_row.velocity[0] = velocity
+            self._first_row.acceleration[0] = acceleration
         pushed = ring_push(
             self._table, self._ring, self._capacity_s, time, position, velocity, acceleration
         )
@@ -388,8 +415,9 @@ class HumanSampleBuffer:
 
     Attributes:
         dimension: Task-space dimension n.
-        row: The one-row :class:`~safesync.human.trajectory.HumanSamples` the compiled rule
-            writes.
+        packed: The answer packed in one array, (1, 1 + 3 n) (:func:`packed_samples`).
+        row: The :class:`~safesync.human.trajectory.HumanSamples` of views of ``packed`` the
+            compiled rule writes.
         position: p_h(t - T) [m], (n,), a view of ``row``.
         velocity: pdot_h(t - T) [m/s], (n,), a view of ``row``.
         acceleration: pddot_h(t - T) [m/s^2], (n,), a view of ``row``.
@@ -397,11 +425,14 @@ class HumanSampleBuffer:
         arrays: (position, velocity, acceleration).
     """
 
-    __slots__ = ("acceleration", "arrays", "dimension", "position", "row", "times", "velocity")
+    __slots__ = (
+        "acceleration", "arrays", "dimension", "packed", "position", "row", "times", "velocity"
+    )
 
     def __init__(self, dimension: int) -> None:
         self.dimension = int(dimension)
-        self.row = empty_samples(1, self.dimension)
+        self.packed = packed_samples(1, self.dimension)
+        self.row = unpacked(self.packed)
         self.position = self.row.position[0]
         self.velocity = self.row.velocity[0]
         self.acceleration = self.row.acceleration[0]
@@ -422,7 +453,7 @@ def _feed_and_query():
     """:func:`feed_and_query` resolved once for its argument types (the types do not depend on
     the dimension): the dispatcher's type look-up of its records costs more than the call."""
     if not _FEED_AND_QUERY:
-        table = empty_samples(2, 1)
+        table = packed_samples(2, 1)
         ring, tick = np.zeros(2, dtype=np.int64), np.zeros(1, dtype=np.int64)
         _FEED_AND_QUERY.append(
             entry_point(feed_and_query, table, ring, 1.0, table, 0, tick, table, True, 0, 0.0,
@@ -482,7 +513,7 @@ class DelayedSource:
         self._first_tick = first_tick
         self._next_tick = np.full(1, first_tick, dtype=np.int64)
         """The next tick to push into the line."""
-        self._block = empty_samples(0, trajectory.dimension)
+        self._block = packed_samples(0, trajectory.dimension)
         self._block_first_tick = first_tick
         self._start_time_s = start
         history = delay + 4.0 * period if capacity_s is None else capacity_s
@@ -588,9 +619,9 @@ class DelayedSource:
         if last_needed < self._first_tick:
             last_needed = self._first_tick
         arguments = self._arguments
-        if arguments[0] is not self._line._table or self._line._first is None:
+        if arguments[0] is not self._line._packed or self._line._first is None:
             arguments = self._refresh_arguments()
-        code = self._feed_and_query(*arguments, last_needed, tau, buffer.row)
+        code = self._feed_and_query(*arguments, last_needed, tau, buffer.packed)
         if code != FED:
             self._feed_slowly(code, tau, last_needed, buffer)
         return _new_sample(HumanSample, (buffer.times.item(0), *buffer.arrays))
@@ -603,8 +634,8 @@ class DelayedSource:
         if line._first is None:
             self._push_first_tick()
         self._arguments = (
-            line._table, line._ring, self._capacity_s, self._block, self._block_first_tick,
-            self._next_tick, line._first_row, self._hold,
+            line._packed, line._ring, self._capacity_s, self._block, self._block_first_tick,
+            self._next_tick, line._first_packed, self._hold,
         )  # fmt: skip
         return self._arguments
 
@@ -619,27 +650,27 @@ class DelayedSource:
                 line._grow()
             else:
                 raise line._unavailable(tau)
-            code = self._feed_and_query(*self._refresh_arguments(), last_needed, tau, buffer.row)
+            code = self._feed_and_query(*self._refresh_arguments(), last_needed, tau, buffer.packed)
 
     def _evaluate_block(self, first_tick: int) -> None:
         """The trajectory's samples at the next :data:`SOURCE_BLOCK_TICKS` ticks from
         ``first_tick``, in its block form (:meth:`HumanTrajectory.samples`: bit for bit
         :meth:`HumanTrajectory.sample` at ``float(k) * h``)."""
         ticks = first_tick + np.arange(SOURCE_BLOCK_TICKS, dtype=np.int64)
-        block = self._trajectory.samples(ticks.astype(np.float64) * self._sample_period_s)
-        self._block = HumanSamples(
-            *(np.ascontiguousarray(field, dtype=np.float64) for field in block)
-        )
+        samples = self._trajectory.samples(ticks.astype(np.float64) * self._sample_period_s)
+        self._block = packed_samples(SOURCE_BLOCK_TICKS, self._dimension)
+        for packed_field, field in zip(unpacked(self._block), samples, strict=True):
+            packed_field[:] = field
         self._block_first_tick = first_tick
 
     def _push_first_tick(self) -> None:
         """The first tick's sample into the empty line (it keeps the first sample aside)."""
         tick = int(self._next_tick[0])
         row = tick - self._block_first_tick
-        if not 0 <= row < self._block.time.shape[0]:
+        if not 0 <= row < self._block.shape[0]:
             self._evaluate_block(tick)
             row = 0
-        block = self._block
+        block = unpacked(self._block)
         self._line._push_checked(
             float(block.time[row]), block.position[row], block.velocity[row],
             block.acceleration[row],
