@@ -53,6 +53,11 @@ NEED_BLOCK = -2
 """What :func:`feed_and_query` returns when the block of trajectory samples ran out."""
 NEED_ROOM = -3
 """What :func:`feed_and_query` returns when the ring is full (grow it and call again)."""
+BAD_TIME = -4
+"""What :func:`feed_and_query` returns for a time that is not finite or beyond the tick range."""
+
+_TICK_RANGE = 2.0**62
+"""|t - T| / h beyond this has no int64 tick (:func:`feed_and_query` refuses it)."""
 
 SOURCE_BLOCK_TICKS = 1024
 """Trajectory samples a :class:`DelayedSource` evaluates at once for
@@ -118,22 +123,28 @@ def ring_push(table, ring, capacity_s, time, position, velocity, acceleration):
 
 @njit(cache=True)
 def feed_and_query(packed_table, ring, capacity_s, packed_block, block_first_tick, next_tick,
-                   packed_first, hold_before_first, last_tick, tau, packed_out):  # fmt: skip
-    """The delayed source's tick in one call: the trajectory samples of ticks
-    ``next_tick[0]`` .. ``last_tick`` pushed from ``block`` (row i: tick
-    ``block_first_tick + i``) into the ring (:func:`ring_push`), then the rule
-    :func:`~safesync.human.sample_rule.samples_at` at ``tau`` into the one row of ``out``
-    (the query time is passed in ``out.time`` itself: ``samples_at`` reads a query before it
-    writes its row).
+                   packed_first, hold_before_first, delay_s, period_s, first_tick, t,
+                   packed_out):  # fmt: skip
+    """The delayed source's tick in one call: tau = t - T; the trajectory samples of ticks
+    ``next_tick[0]`` .. max(floor(tau / h) + 1, ``first_tick``) pushed from ``block`` (row i:
+    tick ``block_first_tick + i``) into the ring (:func:`ring_push`), then the rule
+    :func:`~safesync.human.sample_rule.samples_at` at tau into the one row of ``out`` (the
+    query time is passed in ``out.time`` itself: ``samples_at`` reads a query before it writes
+    its row).
 
     The four tables arrive packed (:func:`packed_samples`): an argument of a compiled call
     costs its unboxing, about the same for one array as for one field of a record.
 
     Returns:
         ``FED``, ``NEED_BLOCK`` or ``NEED_ROOM`` (``next_tick`` counts what was pushed; call
-        again after refilling the block or growing the ring), or the ``samples_at`` code of a
-        query older than the retained history (0).
+        again after refilling the block or growing the ring), ``BAD_TIME``, or the
+        ``samples_at`` code of a query older than the retained history (0).
     """
+    tau = t - delay_s
+    ticks = tau / period_s
+    if not abs(ticks) < _TICK_RANGE:  # NaN included
+        return BAD_TIME
+    last_tick = max(math.floor(ticks) + 1, first_tick)
     table, block = unpacked(packed_table), unpacked(packed_block)
     first, out = unpacked(packed_first), unpacked(packed_out)
     while next_tick[0] <= last_tick:
@@ -456,8 +467,8 @@ def _feed_and_query():
         table = packed_samples(2, 1)
         ring, tick = np.zeros(2, dtype=np.int64), np.zeros(1, dtype=np.int64)
         _FEED_AND_QUERY.append(
-            entry_point(feed_and_query, table, ring, 1.0, table, 0, tick, table, True, 0, 0.0,
-                        table)
+            entry_point(feed_and_query, table, ring, 1.0, table, 0, tick, table, True, 0.0, 1.0, 0,
+                        0.0, table)
         )
     return _FEED_AND_QUERY[0]
 
@@ -612,18 +623,15 @@ class DelayedSource:
                 f"buffer: expected a HumanSampleBuffer of dimension {self._dimension} "
                 f"(DelayedSource.new_buffer()), got {buffer!r}"
             )
-        if type(t) is not float or not math.isfinite(t):
+        if type(t) is not float:
             t = checked_time(t)
-        tau = t - self._delay_s
-        last_needed = math.floor(tau / self._sample_period_s) + 1
-        if last_needed < self._first_tick:
-            last_needed = self._first_tick
         arguments = self._arguments
         if arguments[0] is not self._line._packed or self._line._first is None:
+            checked_time(t)  # before the first sample is pushed: a bad t changes nothing
             arguments = self._refresh_arguments()
-        code = self._feed_and_query(*arguments, last_needed, tau, buffer.packed)
+        code = self._feed_and_query(*arguments, t, buffer.packed)
         if code != FED:
-            self._feed_slowly(code, tau, last_needed, buffer)
+            self._feed_slowly(code, t, buffer)
         return _new_sample(HumanSample, (buffer.times.item(0), *buffer.arrays))
 
     def _refresh_arguments(self) -> tuple:
@@ -635,11 +643,12 @@ class DelayedSource:
             self._push_first_tick()
         self._arguments = (
             line._packed, line._ring, self._capacity_s, self._block, self._block_first_tick,
-            self._next_tick, line._first_packed, self._hold,
+            self._next_tick, line._first_packed, self._hold, self._delay_s,
+            self._sample_period_s, self._first_tick,
         )  # fmt: skip
         return self._arguments
 
-    def _feed_slowly(self, code: int, tau: float, last_needed: int, buffer: HumanSampleBuffer):
+    def _feed_slowly(self, code: int, t: float, buffer: HumanSampleBuffer) -> None:
         """The rest of :meth:`delayed_into` after a call that needed a new block of the
         trajectory or a larger ring (or found the query older than the retained history)."""
         line = self._line
@@ -648,9 +657,12 @@ class DelayedSource:
                 self._evaluate_block(int(self._next_tick[0]))
             elif code == NEED_ROOM:
                 line._grow()
+            elif code == BAD_TIME:
+                checked_time(t)  # not finite: its InputError
+                raise InputError(f"t = {t!r} s is beyond the range of the source's ticks")
             else:
-                raise line._unavailable(tau)
-            code = self._feed_and_query(*self._refresh_arguments(), last_needed, tau, buffer.packed)
+                raise line._unavailable(t - self._delay_s)
+            code = self._feed_and_query(*self._refresh_arguments(), t, buffer.packed)
 
     def _evaluate_block(self, first_tick: int) -> None:
         """The trajectory's samples at the next :data:`SOURCE_BLOCK_TICKS` ticks from
