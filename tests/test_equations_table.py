@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from safesync.control import step_kernel
+from safesync.control import checked_step, step_kernel
 from safesync.control.synchronization_controller import SynchronizationController
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,10 +154,13 @@ STEP = reachable(step_kernel.controller_step)
 
 
 def test_the_step_reaches_its_laws_through_the_controller():
-    """SynchronizationController.step runs controller_step; compute and commit its halves."""
-    assert id(step_kernel.controller_step) in reachable(SynchronizationController.__init__)
+    """SynchronizationController.step_into (``step`` its wrapper) runs checked_step, the
+    composition of controller_step's two halves written out; compute and commit its halves."""
+    reached = reachable(SynchronizationController.__init__)
+    assert id(checked_step.checked_step) in reached
     for half in (step_kernel.compute_step, step_kernel.commit_step):
         assert id(python_function(half)) in STEP
+        assert id(python_function(half)) in reached
 
 
 @pytest.mark.parametrize("row", table_rows(), ids=lambda row: row[1] + " " + row[0][:30])
