@@ -220,7 +220,89 @@ def _lumped_torques(
     f_k = m a_k + wd_k x h_w + w_k x (w_k x h_w), n_k = I_w wd_k + w_k x I_w w_k + h_w x a_k and
     p_k - p_i = sum over the offset slots between joints i and k of d_s b_s. Each lumped product
     (I_c, h_c, h_c d_s, m d_s, m d_s d_t) gets the coefficient that multiplies it.
+
+    Each column belongs to one parameter kind, so the kinds are written in separate passes over
+    the table, one inlined function each (the friction and armature columns are the caller's).
+    A call per column instead costs 2-2.7x the whole regressor (numba increfs every array
+    argument of every call); see docs/performance.md.
     """
+    minus_g = scratch[13]
+    for r in range(3):
+        minus_g[r] = -gravity[r]
+    _inertia_columns(R, z, w, wd, support, table, sign, out, scratch)
+    _first_moment_columns(R, z, support, table, minus_g, sign, out, scratch)
+    _offset_columns(
+        R, z, w, wd, support, slot_frame, slot_component, slot_joint, table, minus_g, sign, out,
+        scratch,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _inertia_columns(R, z, w, wd, support, table, sign, out, scratch):
+    """The KIND_INERTIA columns: z_i . R_k (E_c wd_b + w_b x E_c w_b), body-frame rates."""
+    n = z.shape[0]
+    wb = scratch[8]
+    wdb = scratch[9]
+    Ew = scratch[10]
+    Ewd = scratch[11]
+    nb = scratch[12]
+    for p in range(table.shape[0]):
+        if table[p, 0] != KIND_INERTIA:
+            continue
+        k = table[p, 1]
+        c = table[p, 2]
+        for r in range(3):
+            wb[r] = R[k, 0, r] * w[k, 0] + R[k, 1, r] * w[k, 1] + R[k, 2, r] * w[k, 2]
+            wdb[r] = R[k, 0, r] * wd[k, 0] + R[k, 1, r] * wd[k, 1] + R[k, 2, r] * wd[k, 2]
+        ea = INERTIA_ENTRIES[c, 0]
+        eb = INERTIA_ENTRIES[c, 1]
+        for r in range(3):
+            Ew[r] = 0.0
+            Ewd[r] = 0.0
+        Ew[ea] += wb[eb]
+        Ewd[ea] += wdb[eb]
+        if ea != eb:
+            Ew[eb] += wb[ea]
+            Ewd[eb] += wdb[ea]
+        _cross(wb, Ew, nb)
+        for r in range(3):
+            nb[r] += Ewd[r]
+        for i in range(n):
+            if support[k, i]:
+                # (R_k^T z_i) . n_b
+                acc = 0.0
+                for r in range(3):
+                    acc += (
+                        R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]
+                    ) * nb[r]  # noqa: E501
+                out[i, p] += sign * acc
+
+
+@njit(cache=True, inline="always")
+def _first_moment_columns(R, z, support, table, minus_g, sign, out, scratch):
+    """The KIND_FIRST_MOMENT columns: z_i . (u_c x -g), u_c = R_k e_c."""
+    n = z.shape[0]
+    u = scratch[0]
+    tmp = scratch[2]
+    for p in range(table.shape[0]):
+        if table[p, 0] != KIND_FIRST_MOMENT:
+            continue
+        k = table[p, 1]
+        c = table[p, 2]
+        for r in range(3):
+            u[r] = R[k, r, c]
+        _cross(u, minus_g, tmp)
+        for i in range(n):
+            if support[k, i]:
+                out[i, p] += sign * _dot(z[i], tmp)
+
+
+@njit(cache=True, inline="always")
+def _offset_columns(
+    R, z, w, wd, support, slot_frame, slot_component, slot_joint, table, minus_g, sign, out,
+    scratch,
+):  # fmt: skip
+    """The columns with at least one offset slot s: h_c d_s, m d_s and m d_s d_t."""
     n = z.shape[0]
     u = scratch[0]
     f_c = scratch[1]
@@ -230,58 +312,14 @@ def _lumped_torques(
     bt = scratch[5]
     beta_s = scratch[6]
     beta_t = scratch[7]
-    wb = scratch[8]
-    wdb = scratch[9]
-    Ew = scratch[10]
-    Ewd = scratch[11]
-    nb = scratch[12]
-    minus_g = scratch[13]
-    for r in range(3):
-        minus_g[r] = -gravity[r]
     for p in range(table.shape[0]):
         kind = table[p, 0]
+        if kind < KIND_FIRST_MOMENT_OFFSET or kind > KIND_MASS_OFFSET_OFFSET:
+            continue
         k = table[p, 1]
         c = table[p, 2]
         s = table[p, 3]
         t = table[p, 4]
-        if kind >= KIND_VISCOUS:
-            continue
-        if kind == KIND_INERTIA:
-            for r in range(3):
-                wb[r] = R[k, 0, r] * w[k, 0] + R[k, 1, r] * w[k, 1] + R[k, 2, r] * w[k, 2]
-                wdb[r] = R[k, 0, r] * wd[k, 0] + R[k, 1, r] * wd[k, 1] + R[k, 2, r] * wd[k, 2]
-            ea = INERTIA_ENTRIES[c, 0]
-            eb = INERTIA_ENTRIES[c, 1]
-            for r in range(3):
-                Ew[r] = 0.0
-                Ewd[r] = 0.0
-            Ew[ea] += wb[eb]
-            Ewd[ea] += wdb[eb]
-            if ea != eb:
-                Ew[eb] += wb[ea]
-                Ewd[eb] += wdb[ea]
-            _cross(wb, Ew, nb)
-            for r in range(3):
-                nb[r] += Ewd[r]
-            for i in range(n):
-                if support[k, i]:
-                    # (R_k^T z_i) . n_b
-                    acc = 0.0
-                    for r in range(3):
-                        acc += (
-                            R[k, 0, r] * z[i, 0] + R[k, 1, r] * z[i, 1] + R[k, 2, r] * z[i, 2]
-                        ) * nb[r]  # noqa: E501
-                    out[i, p] += sign * acc
-            continue
-        if kind == KIND_FIRST_MOMENT:
-            for r in range(3):
-                u[r] = R[k, r, c]
-            _cross(u, minus_g, tmp)
-            for i in range(n):
-                if support[k, i]:
-                    out[i, p] += sign * _dot(z[i], tmp)
-            continue
-        # kinds with at least one offset slot s
         fs = slot_frame[s]
         js = slot_joint[s]
         for r in range(3):
