@@ -28,3 +28,29 @@ def planar() -> RobotModel:
 def spatial() -> RobotModel:
     """The spatial 3-DOF arm of ``robots/spatial_3dof.yaml`` (task axes xyz)."""
     return load_robot(ROBOTS / "spatial_3dof.yaml")
+
+
+SLOWEST_FILES = (
+    "test_install.py",
+    "test_sweep_runs.py",
+    "test_examples.py",
+    "test_animate_gif.py",
+    "test_docs_run.py",
+    "test_tutorial.py",
+    "test_report.py",
+    "test_run_folder.py",
+    "test_static_checks.py",
+    "test_memory_estimate.py",
+    "test_animate.py",
+)
+"""The test files that take longest (clean-clone CI, `--durations`), slowest first.
+
+The README's test command runs the suite on two workers, a file per worker at a time
+(``--dist loadfile``): these start first, so that the last minutes are not one long file
+running while the other worker idles. An unlisted file keeps its place after them."""
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Moves the files of :data:`SLOWEST_FILES` to the front, in that order (a stable sort)."""
+    rank = {name: position for position, name in enumerate(SLOWEST_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))

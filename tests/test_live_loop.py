@@ -26,6 +26,8 @@ from safesync.results.series_format import load_run
 from safesync.safety.supervisor_states import Mode
 from safesync.settings import load_experiment
 
+pytestmark = pytest.mark.wallclock  # alone, after the parallel run (README's test command)
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 ENV = {**os.environ, "PYTHONPATH": str(SRC)}

@@ -137,7 +137,7 @@ def _rows(folder: Path) -> list[Path]:
     return list(folder.glob("runs/*/row.json"))
 
 
-def _wait_for_rows(folder: Path, count: int, process: subprocess.Popen, timeout: float = 120):
+def _wait_for_rows(folder: Path, count: int, process: subprocess.Popen, timeout: float = 600):
     deadline = time.monotonic() + timeout
     while len(_rows(folder)) < count:
         assert process.poll() is None, process.communicate()
