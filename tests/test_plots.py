@@ -257,3 +257,52 @@ def test_the_runner_passes_the_recording_s_flagged_gaps_to_the_figures(tmp_path)
     result = SimulationResult({"t": np.arange(3) * 0.01}, True, None, 0.0, parts.initial_state)
     context = _figure_context(cfg, parts, {"fault": None}, result)
     assert context.gaps == ((1.49, 2.0),)
+
+
+@pytest.mark.parametrize("objective", ["posture", "joint_limits", "manipulability"])
+def test_the_null_space_figure_shows_limit_margins_and_the_objective_s_coordinate(objective):
+    """Two limited joints in columns 1 and 3 of q (column 0 and 2 are not plotted): the upper
+    panel is min(q - lower, upper - q), the lower one the objective's own coordinate, each
+    recomputed here from the closed form of the series."""
+    t = np.linspace(0.0, 2.0, 50)
+    q = np.column_stack([np.cos(t), 0.5 * np.sin(t), t, 0.2 + 0.1 * t])
+    lower, upper = np.array([-1.0, -0.5]), np.array([1.0, 1.5])
+    home = np.array([0.1, 0.3])
+    view = plots.NullSpaceView(objective, np.array([1, 3]), ("a", "b"), lower, upper, home)
+    context = plots.RunContext("run", "arm", 0.3)
+    fig = plots.plot_null_space({"t": t, "q": q}, view, context)
+    margin_axes, driven_axes = fig.axes[:2]
+    angles = q[:, [1, 3]]
+    expected_driven = {
+        "posture": angles - home,
+        "joint_limits": (angles - np.array([0.0, 0.5])) / np.array([1.0, 1.0]),
+        "manipulability": angles - angles[0],
+    }[objective]
+    for i in range(2):
+        margin = np.minimum(angles[:, i] - lower[i], upper[i] - angles[:, i])
+        drawn_margin = margin_axes.get_lines()[i].get_ydata()
+        drawn_driven = driven_axes.get_lines()[i].get_ydata()
+        np.testing.assert_allclose(drawn_margin, margin, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(drawn_driven, expected_driven[:, i], rtol=0, atol=1e-15)
+    texts = [fig.axes[0].get_title(), *(text.get_text() for text in fig.texts)]
+    assert any(f"objective: {objective}" in text for text in texts), texts
+    plt.close(fig)
+
+
+def test_a_redundant_run_gets_the_null_space_figure_and_a_square_one_does_not(planar):
+    from safesync.experiment.runner import null_space_view
+    from safesync.model import load_robot
+
+    root = Path(__file__).resolve().parents[1]
+    config = load_experiment(root / "configs" / "ur5_6dof.yaml")
+    robot = load_robot(root / "robots" / "ur5_6dof.yaml")
+    q = np.tile(np.linspace(-0.5, 0.5, robot.loaded.model.nq), (4, 1))
+    view = null_space_view(config, robot, {"t": np.arange(4.0), "q": q})
+    assert view is not None and view.objective == "posture"  # the shipped config's, q_home = start
+    assert view.joint_names == tuple(robot.structure.joint_names)  # all six have limits
+    np.testing.assert_array_equal(view.columns, robot.structure.idx_q)
+    np.testing.assert_array_equal(view.posture, q[0, view.columns])  # q_home = q(0)
+    assert plots.NULL_SPACE_STEM + ".png" in plots.figure_files(("png",), False, True)
+    assert plots.NULL_SPACE_STEM + ".png" not in plots.figure_files(("png",), True)
+    square = load_experiment("paper_planar2dof_tuned")
+    assert null_space_view(square, planar, {"t": np.arange(4.0), "q": np.zeros((4, 2))}) is None

@@ -50,7 +50,7 @@ from safesync.preflight.resources import (
     estimate_experiment_memory,
 )
 from safesync.results.hashing import config_digest
-from safesync.results.plots import RunContext, figure_files, write_figures
+from safesync.results.plots import NullSpaceView, RunContext, figure_files, write_figures
 from safesync.results.provenance import provenance, resolved_config_document
 from safesync.results.run_folder import (
     FIGURES_DIR,
@@ -303,6 +303,26 @@ def position_limits(robot: RobotModel) -> JointPositionLimits:
     )
 
 
+def null_space_view(
+    config: ExperimentConfig, robot: RobotModel, series: dict[str, np.ndarray]
+) -> NullSpaceView | None:
+    """The null-space figure's inputs: a redundant arm (n > m) with limited joints, else None."""
+    lower, upper = robot.joint_position_limits()
+    limited = np.isfinite(lower) & np.isfinite(upper)
+    if not robot.redundant or not limited.any() or series["q"].shape[0] == 0:
+        return None
+    columns = np.asarray(robot.structure.idx_q, dtype=np.int64)[limited]
+    settings = config.controller.null_space
+    posture = None
+    if settings.objective == "posture":
+        home = settings.posture
+        posture = series["q"][0, columns] if home == "start" else np.asarray(home)[limited]
+    names = tuple(np.asarray(robot.structure.joint_names, dtype=object)[limited])
+    return NullSpaceView(
+        settings.objective, columns, names, lower[limited], upper[limited], posture
+    )
+
+
 def _summarize(
     config: ExperimentConfig, parts: ExperimentParts, loop: ControlLoop, result: SimulationResult
 ) -> dict[str, object]:
@@ -422,9 +442,12 @@ def _write_figures(
     """The figures, last; a signal stops them and is named in the summary."""
     robot = parts.robot
     formats = config.output.figure_format
+    null_space = null_space_view(config, robot, result.series)
     folder.declare(
         f"{FIGURES_DIR}/{name}"
-        for name in figure_files(formats, supervised="mode" in result.series)
+        for name in figure_files(
+            formats, supervised="mode" in result.series, redundant=null_space is not None
+        )
     )
     try:
         written = write_figures(
@@ -439,6 +462,7 @@ def _write_figures(
             _figure_context(config, parts, summary, result, human_known),
             formats,
             config.output.dpi,
+            null_space,
         )
     except KeyboardInterrupt as exc:
         summary["interruption"] = interruption_record(

@@ -53,6 +53,8 @@ FIGURE_STEMS = (
 """The figures every run writes (``supervisor`` is added for supervised runs)."""
 
 SUPERVISOR_STEM = "supervisor"
+NULL_SPACE_STEM = "null_space"
+"""The figure of a redundant arm's joints (n > m): limit margins and the null-space objective."""
 
 FIGURES = tuple(f"{stem}.png" for stem in FIGURE_STEMS)
 """The figure files of a run with the default ``figure_format: [png]``."""
@@ -80,6 +82,7 @@ PANEL_HEIGHTS = {
     "zeta_j": 2.8,
     "excitation": 1.9,
     SUPERVISOR_STEM: 1.7,
+    NULL_SPACE_STEM: 2.2,
 }
 
 
@@ -98,6 +101,7 @@ def largest_figure_inches(task_dimension: int, dof: int) -> tuple[float, float]:
         time_figure_inches(1, "zeta_j"),
         time_figure_inches(2, "excitation"),
         time_figure_inches(3, SUPERVISOR_STEM),
+        time_figure_inches(2, NULL_SPACE_STEM),
         PATH_SIZE,
     ]
     return max(sizes, key=lambda size: size[0] * size[1])
@@ -483,14 +487,73 @@ def plot_supervisor(series, context: RunContext):
     return fig
 
 
+class NullSpaceView(NamedTuple):
+    """What the null-space figure shows of a redundant arm (n joints > m task axes).
+
+    Attributes:
+        objective: ``controller.null_space.objective`` (``none``, ``posture``, ``joint_limits``,
+            ``manipulability``).
+        columns: Column in q (Pinocchio layout) of each joint with position limits, int.
+        joint_names: Their names.
+        lower, upper: Their URDF position limits [rad].
+        posture: The ``posture`` objective's q_home of those joints [rad] (None for the others).
+    """
+
+    objective: str
+    columns: np.ndarray
+    joint_names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    posture: np.ndarray | None = None
+
+
+def plot_null_space(series, view: NullSpaceView, context: RunContext):
+    """Each limited joint's distance to its nearer limit, and what the secondary objective drives.
+
+    The lower panel is the objective's own coordinate: q_i - q_home,i [rad] for ``posture``, the
+    position in the range (q_i - c_i) / r_i [1] (c_i the middle, r_i the half range; +-1 are the
+    limits) for ``joint_limits``, and the self-motion q_i - q_i(0) [rad] otherwise.
+    """
+    t = series["t"]
+    angles = series["q"][:, view.columns]
+    fig, (a, b) = _time_axes(2, context, NULL_SPACE_STEM)
+    margin = np.minimum(angles - view.lower, view.upper - angles)
+    middle, half = 0.5 * (view.upper + view.lower), 0.5 * (view.upper - view.lower)
+    if view.objective == "posture" and view.posture is not None:
+        driven, label = angles - view.posture, "$q_i - q_{home,i}$\n[rad]"
+    elif view.objective == "joint_limits":
+        driven, label = (angles - middle) / half, "$(q_i - c_i) / r_i$\n[1]"
+    else:
+        driven, label = angles - angles[0], "self-motion\n$q_i - q_i(0)$ [rad]"
+    for i, name in enumerate(view.joint_names):
+        a.plot(t, margin[:, i], color=f"C{i % 10}", label=name)
+        b.plot(t, driven[:, i], color=f"C{i % 10}")
+    a.axhline(0.0, color=FAULT_COLOR, ls=":", lw=0.8, label="limit")
+    a.set_ylabel("distance to the\nnearer limit [rad]", fontsize=8)
+    if view.objective == "joint_limits":
+        for edge in (-1.0, 1.0):
+            b.axhline(edge, color=FAULT_COLOR, ls=":", lw=0.8)
+    b.set_ylabel(label, fontsize=8)
+    for ax in (a, b):
+        _mark_run(ax, context)
+    title = f"Joints of a redundant arm (null-space objective: {view.objective})"
+    _finish_time_figure(fig, [a, b], t, title, context)
+    return fig
+
+
 # ---------------------------------------------------------------------------------------------
 # Writing
 # ---------------------------------------------------------------------------------------------
 
 
-def figure_files(formats: Sequence[str], supervised: bool) -> list[str]:
-    """The file names :func:`write_figures` writes for these formats."""
-    stems = (*FIGURE_STEMS, SUPERVISOR_STEM) if supervised else FIGURE_STEMS
+def figure_files(formats: Sequence[str], supervised: bool, redundant: bool = False) -> list[str]:
+    """The file names :func:`write_figures` writes for these formats (``redundant``: with a
+    :class:`NullSpaceView`)."""
+    stems = (
+        *FIGURE_STEMS,
+        *((SUPERVISOR_STEM,) if supervised else ()),
+        *((NULL_SPACE_STEM,) if redundant else ()),
+    )
     return [f"{stem}.{fmt}" for stem in stems for fmt in formats]
 
 
@@ -519,6 +582,7 @@ def write_figures(
     context: RunContext | None = None,
     formats: Sequence[str] = ("png",),
     dpi: float = 150.0,
+    null_space: NullSpaceView | None = None,
 ) -> list[str]:
     """Writes every figure into ``folder``; returns the file names.
 
@@ -534,6 +598,8 @@ def write_figures(
         context: Run name, robot, T, fault and unreachable intervals (default: none known).
         formats: File formats (``png``, ``svg``, ``pdf``).
         dpi: Resolution of raster formats [dots per inch].
+        null_space: A redundant arm's limited joints and objective (the ``null_space``
+            figure), or None (m = n, or no joint with limits).
     """
     folder.mkdir(parents=True, exist_ok=True)
     if series["t"].size < 2:
@@ -554,6 +620,8 @@ def write_figures(
     ]
     if "mode" in series:
         figures.append((SUPERVISOR_STEM, lambda: plot_supervisor(series, context)))
+    if null_space is not None:
+        figures.append((NULL_SPACE_STEM, lambda: plot_null_space(series, null_space, context)))
     written: list[str] = []
     for stem, draw in figures:
         written += _save(draw(), folder, stem, formats, dpi)
