@@ -349,6 +349,12 @@ def _parameter_lines(names, values) -> list[str]:
 
 def format_report(report: dict[str, Any]) -> str:
     """The human-readable report of :func:`build_report`'s summary."""
+    sections = (_robot_lines, _parameter_sections, _extent_lines, _identity_lines)
+    return "\n".join(line for section in sections for line in section(report))
+
+
+def _robot_lines(report: dict[str, Any]) -> list[str]:
+    """What was loaded: the source, locks, joints, task, gravity and friction."""
     robot = report["robot"]
     lines: list[str] = []
     label = 10
@@ -389,21 +395,30 @@ def format_report(report: dict[str, Any]) -> str:
     row("friction", f"viscous {_vec(friction['viscous'])} N m s/rad, {coulomb}")
     if report["estimate_all"]:
         row("estimate", "all parameters (structural zeros included)")
+    return lines
 
+
+def _parameter_sections(report: dict[str, Any]) -> list[str]:
+    """The kinematic and dynamic base parameters with their true values."""
     zj, zy = report["zeta_j"], report["zeta_y"]
-    lines.append("")
-    lines.append(f"zeta_j: {len(zj['values'])} kinematic base parameters [m]")
-    lines.extend(_parameter_lines(zj["names"], zj["values"]))
-    lines.append("")
-    lines.append(f"zeta_y: {len(zy['values'])} dynamic base parameters [SI units]")
-    lines.extend(_parameter_lines(zy["names"], zy["values"]))
+    return [
+        "",
+        f"zeta_j: {len(zj['values'])} kinematic base parameters [m]",
+        *_parameter_lines(zj["names"], zj["values"]),
+        "",
+        f"zeta_y: {len(zy['values'])} dynamic base parameters [SI units]",
+        *_parameter_lines(zy["names"], zy["values"]),
+    ]
 
+
+def _extent_lines(report: dict[str, Any]) -> list[str]:
+    """The reachable task-space extent, sigma_min(J_p) and the joint position limits."""
     extent = report["reachable_extent"]
-    lines.append("")
-    lines.append(
+    lines = [
+        "",
         f"reachable task-space extent ({extent['samples']} random configurations within the "
-        "joint limits)"
-    )
+        "joint limits)",
+    ]
     for axis, (lo, hi) in extent["axes"].items():
         lines.append(f"  {axis}  [{lo: .4f}, {hi: .4f}] m")
     d_lo, d_hi = extent["distance_from_first_joint"]
@@ -415,12 +430,18 @@ def format_report(report: dict[str, Any]) -> str:
     lines.append("joint position limits [rad]")
     for name, limits in zip(report["joint_names"], report["joint_limits"], strict=True):
         lines.append(f"  {name}  " + ("unlimited" if limits is None else _vec(limits)))
+    return lines
 
-    lines.append("")
-    lines.append(f"identities ({report['samples']} random states, seed {report['seed']})")
+
+def _identity_lines(report: dict[str, Any]) -> list[str]:
+    """The identity checks' table, the verdict and the export."""
     names = list(report["identities"])
     width = max(len(n) for n in names)
-    lines.append(f"  {'identity':<{width}}  {'worst residual':>14}  {'tolerance':>9}  result")
+    lines = [
+        "",
+        f"identities ({report['samples']} random states, seed {report['seed']})",
+        f"  {'identity':<{width}}  {'worst residual':>14}  {'tolerance':>9}  result",
+    ]
     for name in names:
         residual = report["identities"][name]
         shown = "nan" if residual is None else f"{residual:.2e}"
@@ -437,7 +458,7 @@ def format_report(report: dict[str, Any]) -> str:
         )
     if report["export"]:
         lines.append(f"exported {report['samples']} states to {report['export']}")
-    return "\n".join(lines)
+    return lines
 
 
 # --------------------------------------------------------------------------------------------

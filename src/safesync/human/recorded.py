@@ -193,6 +193,17 @@ def _derivative_estimate(
     return result
 
 
+def _checked_smoothing(lam: object, source: str) -> float | None:
+    """The smoothing parameter lam [s^3] as a float >= 0, or None (cross-validation)."""
+    if lam is None:
+        return None
+    if isinstance(lam, bool) or not isinstance(lam, (int, float, np.integer, np.floating)):
+        raise InputError(f"{source}: lam must be a number >= 0 [s^3] or None, got {lam!r}")
+    if not (math.isfinite(float(lam)) and lam >= 0.0):
+        raise InputError(f"{source}: lam must be a number >= 0 [s^3] or None, got {lam!r}")
+    return float(lam)
+
+
 class RecordedTrajectory(HumanTrajectory):
     """A trajectory stored as samples (t_k, p_k, v_k, a_k), evaluated with the shared rule.
 
@@ -232,26 +243,9 @@ class RecordedTrajectory(HumanTrajectory):
         """
         self.repair_report = repair_report
         self.window = window
-        if lam is not None:
-            if isinstance(lam, bool) or not isinstance(lam, (int, float, np.integer, np.floating)):
-                raise InputError(f"{source}: lam must be a number >= 0 [s^3] or None, got {lam!r}")
-            if not (math.isfinite(float(lam)) and lam >= 0.0):
-                raise InputError(f"{source}: lam must be a number >= 0 [s^3] or None, got {lam!r}")
-            lam = float(lam)
-        time_array = self._checked_table(times, "t", source, None)[:, 0]
+        lam = _checked_smoothing(lam, source)
+        time_array = self._checked_times(times, source)
         rows = time_array.shape[0]
-        if rows < MINIMUM_ROWS:
-            raise InputError(
-                f"{source}: {rows} sample row(s); a recorded trajectory needs at least "
-                f"{MINIMUM_ROWS}"
-            )
-        steps = np.diff(time_array)
-        if not (steps > 0.0).all():
-            row = int(np.flatnonzero(~(steps > 0.0))[0]) + 1
-            raise InputError(
-                f"{source}: column 't' is not strictly increasing at row {row}: "
-                f"t[{row - 1}] = {time_array[row - 1]!r} s, t[{row}] = {time_array[row]!r} s"
-            )
         position_array = self._checked_table(positions, "position", source, rows)
         dimension = position_array.shape[1]
         velocity_array = (
@@ -286,6 +280,25 @@ class RecordedTrajectory(HumanTrajectory):
             array.setflags(write=False)
         self._table = HumanSamples(time_array, position_array, velocity_array, acceleration_array)
         self._first_row = HumanSamples(*(field[:1] for field in self._table))
+
+    @classmethod
+    def _checked_times(cls, times: object, source: str) -> np.ndarray:
+        """The stamps as a (rows,) float array: at least MINIMUM_ROWS, strictly increasing."""
+        time_array = cls._checked_table(times, "t", source, None)[:, 0]
+        rows = time_array.shape[0]
+        if rows < MINIMUM_ROWS:
+            raise InputError(
+                f"{source}: {rows} sample row(s); a recorded trajectory needs at least "
+                f"{MINIMUM_ROWS}"
+            )
+        steps = np.diff(time_array)
+        if not (steps > 0.0).all():
+            row = int(np.flatnonzero(~(steps > 0.0))[0]) + 1
+            raise InputError(
+                f"{source}: column 't' is not strictly increasing at row {row}: "
+                f"t[{row - 1}] = {time_array[row - 1]!r} s, t[{row}] = {time_array[row]!r} s"
+            )
+        return time_array
 
     @staticmethod
     def _checked_table(
