@@ -205,7 +205,7 @@ def test_rk4_at_1khz_agrees_with_scipy():
     """
     _, _, rk4 = run("planar_2dof_ellipse.yaml", "simulation.duration=2")
     _, _, ref = run("planar_2dof_ellipse.yaml", "simulation.duration=2",
-                    "simulation.integrator=scipy")
+                    "plant.integrator=scipy")
     assert rk4.completed and ref.completed
     np.testing.assert_allclose(rk4.series["q"], ref.series["q"], rtol=0, atol=1e-8)
     np.testing.assert_allclose(rk4.series["qdot"], ref.series["qdot"], rtol=0, atol=1e-7)
@@ -215,7 +215,7 @@ def test_rk4_at_1khz_agrees_with_scipy():
 def test_rk4_converges_at_fourth_order():
     """Halving the plant step divides the error against a tight DOP853 reference by ~2^4 = 16."""
     reference = run("planar_2dof_ellipse.yaml", "simulation.duration=2",
-                    "simulation.integrator=scipy", "simulation.rtol=1e-12",
+                    "plant.integrator=scipy", "simulation.rtol=1e-12",
                     "simulation.atol=1e-14")[2].series["q"]
     errors = []
     for rate in (100, 200):

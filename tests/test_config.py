@@ -86,9 +86,10 @@ simulation:
   duration: 50.0
   plant_rate: 1000
   control_rate: 100
-  integrator: scipy
   rtol: 1.0e-9
   atol: 1.0e-11
+plant:
+  integrator: scipy
 output:
   dir: runs/custom
   plots: false
@@ -175,7 +176,7 @@ def test_full_config_loads_with_the_right_values(workspace: Path) -> None:
     assert cfg.initial.zeta_y_convention == "paper_2link"
     s = cfg.simulation
     assert (s.duration, s.plant_rate, s.control_rate, s.substeps) == (50.0, 1000.0, 100.0, 10)
-    assert (s.integrator, s.rtol, s.atol) == ("scipy", 1e-9, 1e-11)
+    assert (cfg.plant.integrator, s.rtol, s.atol) == ("scipy", 1e-9, 1e-11)
     assert s.control_dt == pytest.approx(0.01) and s.plant_dt == pytest.approx(0.001)
     assert cfg.output.dir == "runs/custom" and not cfg.output.plots and cfg.output.overwrite
     assert cfg.output_dir == Path("runs/custom")
@@ -211,7 +212,7 @@ simulation: {duration: 1}
     assert cfg.initial.qdot is None and cfg.initial.ik_branch == "elbow_up"
     assert cfg.initial.zeta_y_convention == "base"
     s = cfg.simulation
-    assert (s.plant_rate, s.control_rate, s.integrator) == (1000.0, 100.0, "rk4")
+    assert (s.plant_rate, s.control_rate, cfg.plant.integrator) == (1000.0, 100.0, "rk4")
     assert cfg.output.dir is None and cfg.output.plots and not cfg.output.overwrite
     assert cfg.output_dir == Path("runs") / "minimal"
 
@@ -344,6 +345,48 @@ def test_an_old_spelling_in_set_is_read_as_the_new_key(workspace: Path) -> None:
     ):
         cfg = load_experiment(write(workspace, FULL), ["controller.alpha=1e-3"])
     assert cfg.controller.sigma == 0.001
+
+
+def moved_integrator(text: str) -> str:
+    """``text`` with ``plant.integrator`` in its old spelling, ``simulation.integrator``."""
+    text = edit(text, "plant:\n  integrator: scipy\n", "")
+    return edit(text, "  control_rate: 100\n", "  control_rate: 100\n  integrator: scipy\n")
+
+
+def test_simulation_integrator_is_read_as_plant_integrator_with_a_warning(
+    workspace: Path,
+) -> None:
+    """A key moved to another section (simulation.integrator -> plant.integrator) is an old
+    spelling like a renamed one: read as the new key, located at its own line."""
+    text = moved_integrator(FULL)
+    path = write(workspace, text)
+    with pytest.warns(RenamedSettingWarning) as caught:
+        cfg = load_experiment(path)
+    expected = [
+        f"{path}:{line_no(text, '  integrator: scipy')}: simulation.integrator: renamed to "
+        "plant.integrator (the old name works for one release)"
+    ]
+    assert [str(w.message) for w in caught] == expected == list(cfg.warnings)
+    assert cfg.plant == load_experiment(write(workspace, FULL, "new.yaml")).plant
+    assert cfg.plant.integrator == "scipy"
+
+
+def test_simulation_integrator_refusals_name_the_new_key_at_the_old_line(
+    workspace: Path,
+) -> None:
+    bad = edit(moved_integrator(FULL), "  integrator: scipy", "  integrator: rk45")
+    path = write(workspace, bad)
+    with pytest.warns(RenamedSettingWarning, match="renamed to plant.integrator"):
+        message = single_problem(path)
+    assert_at(message, path, line_no(bad, "integrator: rk45"), "plant.integrator")
+    both = edit(FULL, "  control_rate: 100\n", "  control_rate: 100\n  integrator: rk4\n")
+    path = write(workspace, both, "both.yaml")
+    message = single_problem(path)
+    assert_at(message, path, line_no(both, "integrator: rk4"), "simulation.integrator")
+    assert "is the old name of plant.integrator, which is given too" in message
+    with pytest.warns(RenamedSettingWarning, match=r"--set simulation.integrator=rk4: renamed"):
+        cfg = load_experiment(write(workspace, FULL), ["simulation.integrator=rk4"])
+    assert cfg.plant.integrator == "rk4"  # a --set wins over the file's new spelling
 
 
 def test_duplicate_key_names_both_lines(workspace: Path) -> None:
@@ -523,9 +566,9 @@ def test_error_in_block_list_points_at_the_element_line(workspace: Path) -> None
         ),
         (
             "integrator: scipy",
-            "integrator: euler",
-            "simulation.integrator",
-            "must be one of rk4, scipy; got the string 'euler'",
+            "integrator: rk45",
+            "plant.integrator",
+            "must be one of rk4, scipy, euler, implicit, implicitfast; got the string 'rk45'",
         ),
         ("method: damped", "method: pinv", "controller.inverse.method", "one of damped, exact"),
         (
@@ -769,7 +812,7 @@ def test_unknown_override_key(workspace: Path) -> None:
         ("controller..k_r=3", "expected key.path=value"),
         ("controller.k_r.x=3", "cannot set 'x': controller.k_r holds 0.1, not a mapping"),
         ("initial.zeta_j.7=3", "initial.zeta_j is a list of 2 elements"),
-        ("simulation.integrator=euler", "must be one of rk4, scipy"),
+        ("plant.integrator=rk45", "must be one of rk4, scipy, euler, implicit, implicitfast"),
         (
             "delay.T=.inf",
             "--set delay.T=.inf: must be a finite number >= 0 and <= 10000 s, got inf",

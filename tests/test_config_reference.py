@@ -72,7 +72,7 @@ def test_shipped_configs_point_to_the_schema_and_satisfy_it(path):
 @pytest.mark.parametrize(("override", "schema_says"), [
     ("controller.k_r=-1", r"^-1 is less than or equal to the minimum of 0"),  # bound
     ("delay.T=[1]", r"^\[1\] is not of type 'number'"),  # type
-    ("simulation.integrator=euler", r"^'euler' is not one of"),  # option
+    ("plant.integrator=rk45", r"^'rk45' is not one of"),  # option
     ("output.figure_format=[gif]", r"^'gif' is not one of"),  # option in a list
     ("icl.stack_size=0", r"^0 is less than the minimum of 1"),  # integer bound
     ("safety.nonsense=1", r"'nonsense' was unexpected"),  # unknown key in an optional section

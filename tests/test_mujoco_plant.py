@@ -225,10 +225,10 @@ def test_table_stops_the_task_point():
 def test_effects_need_the_mujoco_engine():
     with pytest.raises(ConfigError, match=r"plant\.armature.*needs plant\.engine: mujoco"):
         load_experiment("ur5_3dof", ["plant.armature=0.1"])
-    with pytest.raises(ConfigError, match=r"plant\.integrator.*'euler' is a MuJoCo integrator"):
+    with pytest.raises(ConfigError, match=r"plant\.integrator.*'euler' integrates the mujoco"):
         load_experiment("ur5_3dof", ["plant.integrator=euler"])
-    with pytest.raises(ConfigError, match=r"simulation\.integrator.*plant\.integrator"):
-        load_experiment("ur5_3dof", ["plant.engine=mujoco", "simulation.integrator=scipy"])
+    with pytest.raises(ConfigError, match=r"plant\.integrator.*'scipy' integrates the pinocchio"):
+        load_experiment("ur5_3dof", ["plant.engine=mujoco", "plant.integrator=scipy"])
     with pytest.raises(ConfigError, match=r"engine=bullet: must be one of pinocchio, mujoco"):
         load_experiment("ur5_3dof", ["plant.engine=bullet"])
 

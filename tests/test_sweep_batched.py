@@ -250,7 +250,7 @@ def test_batch_keys_group_by_robot_and_time_base_not_by_gains_or_nominal_model()
     assert base != key(PLANAR, "simulation.control_rate=200")
     assert base != key(PLANAR, "controller.variant=predictive")
     assert base != key(ROOT / "configs" / "ur5_3dof.yaml")
-    assert key(PLANAR, "simulation.integrator=scipy") is None
+    assert key(PLANAR, "plant.integrator=scipy") is None
     assert key(CHANNEL) is None
 
 

@@ -36,6 +36,7 @@ from safesync.human.recorded_bag import bag_topic
 from safesync.human.recorded_stream import RecordedStream
 from safesync.human.recorded_window import WHOLE_RECORDING, RecordingWindow
 from safesync.human.trajectory import HumanTrajectory
+from safesync.model.mujoco_plant import per_joint
 from safesync.model.nominal import (
     NominalModel,
     PerturbationSpec,
@@ -363,11 +364,11 @@ def initial_plant_state(config: ExperimentConfig, robot: RobotModel) -> PlantSta
 
 
 def simulation_settings(config: ExperimentConfig) -> SimulationSettings:
-    """The time base of a config."""
-    s = config.simulation
-    return SimulationSettings(
-        s.duration, s.plant_rate, s.control_rate, s.integrator, s.rtol, s.atol
-    )
+    """The time base of a config, with the Pinocchio plant's integrator (``plant.integrator``;
+    the MuJoCo plant integrates in its own hold, and the loop's integrator stays ``rk4``)."""
+    s, plant = config.simulation, config.plant
+    integrator = plant.integrator if plant.engine == "pinocchio" else "rk4"
+    return SimulationSettings(s.duration, s.plant_rate, s.control_rate, integrator, s.rtol, s.atol)
 
 
 class ExperimentParts(NamedTuple):
@@ -561,13 +562,14 @@ def build_joint_safety(config: ExperimentConfig, parts: ExperimentParts) -> Join
 
 def actuator_torque_limits(config: ExperimentConfig, robot: RobotModel) -> np.ndarray | None:
     """The ideal loop's actuator limits: the URDF effort limits (``simulation.torque_limits:
-    urdf``, the default) or None (``none``: the paper's unlimited torque).
+    urdf``, the default) or None (``none``: the paper's unlimited torque), lowered to
+    ``plant.torque_limits`` where it is given (:func:`within_plant_limits`).
 
     Raises:
         InputError: A joint whose effort limit is zero or missing.
     """
     if config.simulation.torque_limits == "none":
-        return None
+        return plant_torque_limits(config, robot)
     effort = np.asarray(robot.plant.model.effortLimit, dtype=float)
     bad = [
         robot.structure.joint_names[i]
@@ -578,7 +580,26 @@ def actuator_torque_limits(config: ExperimentConfig, robot: RobotModel) -> np.nd
             f"simulation.torque_limits: urdf needs effort limits > 0, and the URDF has none (or 0) "
             f"for {bad}; give robot.limits.effort, or set simulation.torque_limits: none"
         )
-    return effort
+    return within_plant_limits(effort, config, robot)
+
+
+def plant_torque_limits(config: ExperimentConfig, robot: RobotModel) -> np.ndarray | None:
+    """``plant.torque_limits`` per joint [N m] (the MuJoCo plant's actuator saturation), or
+    None without one."""
+    limits = config.plant.torque_limits
+    return None if limits is None else per_joint(limits, robot.dof, "torque_limits")
+
+
+def within_plant_limits(
+    limits: np.ndarray, config: ExperimentConfig, robot: RobotModel
+) -> np.ndarray:
+    """``limits`` [N m], lowered to ``plant.torque_limits`` where the plant saturates below
+    them: the loop (and the supervisor's torque guard) then commands only what the actuator
+    applies, so the anti-windup sees the saturation and the recorded ``tau`` is the applied
+    torque. The actuator's rating is a datasheet number a real arm's safety layer is set up
+    with, not a model error the controller should not know."""
+    plant = plant_torque_limits(config, robot)
+    return limits if plant is None else np.minimum(limits, plant)
 
 
 def build_channel(config: ExperimentConfig, human: HumanTrajectory) -> SimulatedChannel:
@@ -624,7 +645,9 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
         before_first_sample=config.delay.before_first_sample,
         extrapolate=settings.extrapolate,
     )
-    limits = resolve_torque_limits(settings, robot.plant.model.effortLimit)
+    limits = within_plant_limits(
+        resolve_torque_limits(settings, robot.plant.model.effortLimit), config, robot
+    )
     supervisor = SafetySupervisor(
         parts.controller, gate, settings, limits, build_joint_safety(config, parts)
     )

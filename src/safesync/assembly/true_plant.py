@@ -1,10 +1,11 @@
 """The true plant a run integrates, from ``plant:``: Pinocchio (the default, integrated by
-``simulation.integrator``) or MuJoCo (:class:`~safesync.model.mujoco_plant.MujocoPlant`,
+``plant.integrator``) or MuJoCo (:class:`~safesync.model.mujoco_plant.MujocoPlant`,
 integrated by :class:`~safesync.simulation.integrators.MujocoHold`), and how the summary and
 the provenance name it (``plant_engine``, ``plant_engine_version``, ``plant_effects``)."""
 
 from __future__ import annotations
 
+import numpy as np
 import pinocchio as pin
 
 from safesync.model.mujoco_plant import MujocoPlant, mujoco_version
@@ -31,12 +32,20 @@ def build_plant_hold(config: ExperimentConfig, robot: RobotModel) -> MujocoHold 
     return MujocoHold(build_mujoco_plant(config, robot), config.simulation.substeps)
 
 
-def plant_identity(settings: PlantConfig) -> dict[str, object]:
+def plant_identity(settings: PlantConfig, robot: RobotModel | None = None) -> dict[str, object]:
     """The summary's (and the provenance's) ``plant_engine`` and ``plant_engine_version``, and
-    the summary's ``plant_effects`` (the plant-only effects switched on, by name)."""
+    the summary's ``plant_effects``: the plant-only effects switched on, by name, and with the
+    MuJoCo plant ``robot_coulomb_friction`` first when the robot has Coulomb friction of its
+    own (``robot.friction.coulomb`` or the URDF's, which MuJoCo renders as dry
+    ``frictionloss``, not the regressor's smooth model); ``robot`` None: no such entry."""
     version = mujoco_version() if settings.engine == "mujoco" else str(pin.__version__)
+    own = (
+        settings.engine == "mujoco"
+        and robot is not None
+        and bool(np.any(np.asarray(robot.loaded.coulomb, dtype=float) != 0.0))
+    )
     return {
         "plant_engine": settings.engine,
         "plant_engine_version": version,
-        "plant_effects": list(settings.effects),
+        "plant_effects": [*(("robot_coulomb_friction",) if own else ()), *settings.effects],
     }

@@ -42,6 +42,7 @@ from safesync.assembly.assembly import (
 from safesync.assembly.true_plant import plant_identity
 from safesync.exceptions import OutputWriteError
 from safesync.experiment.interruption import InterruptionGuard, interruption_record
+from safesync.model.plant_parameters import plant_parameters
 from safesync.model.robot_model import RobotModel
 from safesync.preflight.preflight import unreachable_intervals
 from safesync.preflight.resources import (
@@ -309,11 +310,12 @@ def _summarize(
     robot = parts.robot
     supervision = loop.report() if isinstance(loop, SupervisedLoop) else None
     names = {"zeta_j": robot.kinematic.names, "zeta_y": robot.dynamic.names}
+    plant = plant_parameters(robot, config.plant)  # the URDF's zeta_y unless an effect moves it
     summary = summarize(
         result,
         np.array(config.bounds.k_m, dtype=float),
         robot.kinematic.zeta_true,
-        robot.dynamic.zeta_true,
+        plant.zeta_y,
         config.simulation.duration,
         names,
         supervision,
@@ -324,7 +326,8 @@ def _summarize(
     summary["null_space_objective"] = config.controller.null_space.objective
     summary["robot"] = robot.loaded.urdf_path
     summary["task_axes"] = robot.task_axes
-    summary.update(plant_identity(config.plant))
+    summary.update(plant_identity(config.plant, robot))
+    summary["plant_unmodelled"] = list(plant.unmodelled)
     if parts.designed_gains is not None:
         summary["designed_gains"] = dataclasses.asdict(parts.designed_gains)
     report = getattr(parts.human, "repair_report", None)

@@ -247,6 +247,7 @@ class MujocoPlant:
         if payload.mass > 0.0:
             mass = body.add_body(name=PAYLOAD_BODY, pos=offset + np.array(payload.offset))
             mass.mass = float(payload.mass)
+            mass.ipos = [0.0, 0.0, 0.0]  # at the body's origin (MjSpec's default copies pos)
             mass.inertia = [0.0, 0.0, 0.0]  # a point mass
             mass.explicitinertial = True
         table = settings.table

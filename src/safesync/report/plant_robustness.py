@@ -68,6 +68,16 @@ def _outcome(row: Mapping[str, Any]) -> str:
     return f"{row['fault_kind']} at t = {_fmt(row['fault_time_s'])} s"
 
 
+def crossed(row: Mapping[str, Any]) -> bool:
+    """Whether the run's error crossed its bound while the controller ran (before any stop)."""
+    return (row["max_bound_ratio"] or 0.0) >= 1.0
+
+
+def stopped(row: Mapping[str, Any]) -> bool:
+    """Whether the supervisor stopped the run before its error crossed a bound."""
+    return not row["completed"] and not crossed(row)
+
+
 def _mm(value: Any) -> str:
     return "n/a" if value is None else f"{1e3 * value:.3g}"
 
@@ -75,8 +85,16 @@ def _mm(value: Any) -> str:
 def _row(effect: str, value: str, row: Mapping[str, Any]) -> str:
     return (
         f"| {effect} | {value} | {_outcome(row)} | {_fmt(row['max_bound_ratio'])} "
-        f"| {_mm(row['rms_epT'])} | {_fmt(row['zeta_j_error'])} | {_fmt(row['peak_torque'])} |"
+        f"| {_fmt(row.get('bound_ratio_after_stop'))} | {_mm(row['rms_epT'])} "
+        f"| {_fmt(row['zeta_j_error'])} | {_fmt(row['peak_torque'])} |"
     )
+
+
+def _stop_words(row: Mapping[str, Any]) -> str:
+    """How a stopped run ended, for the verdict."""
+    after = row.get("bound_ratio_after_stop")
+    held = "" if after is None else f", then held at up to {_fmt(after)} k_m"
+    return f"{row['fault_kind']} at {_fmt(row['fault_time_s'])} s{held}"
 
 
 def _verdict(robot: str, label: str, rows: Sequence[Mapping[str, Any]]) -> str:
@@ -87,32 +105,42 @@ def _verdict(robot: str, label: str, rows: Sequence[Mapping[str, Any]]) -> str:
     words = []
     for columns in (False, True):
         mine = [(c, r) for c, on, r in items if on == columns and c > 0.0]
-        broken = [c for c, r in mine if not r["completed"] or (r["max_bound_ratio"] or 0) >= 1.0]
-        grown = [c for c, r in mine if r["rms_epT"] is None or reference is None
-                 or r["rms_epT"] > GROWTH_LIMIT * reference]  # fmt: skip
+        lost = [c for c, r in mine if crossed(r)]
+        halted = [(c, r) for c, r in mine if stopped(r)]
+        grown = [c for c, r in mine if r["completed"] and (r["rms_epT"] is None or reference is None
+                 or r["rms_epT"] > GROWTH_LIMIT * reference)]  # fmt: skip
         what = "with the Coulomb columns" if columns else "without a Coulomb column"
-        if broken:
-            words.append(f"{what} the bound is lost from {min(broken):g} N m")
-        elif grown:
-            words.append(
-                f"{what} every run keeps its bound, but from {min(grown):g} N m RMS e_pT is more "
-                f"than {GROWTH_LIMIT:g}x the friction-free run's"
-            )
-        else:
+        parts = []
+        if lost:
+            parts.append(f"the bound is crossed from {min(lost):g} N m")
+        if halted:
+            first, row = min(halted, key=lambda item: item[0])
+            parts.append(f"from {first:g} N m the supervisor stops the run before the bound "
+                         f"({_stop_words(row)})")  # fmt: skip
+        if grown:
+            parts.append(f"from {min(grown):g} N m RMS e_pT is more than {GROWTH_LIMIT:g}x "
+                         "the friction-free run's")  # fmt: skip
+        if not parts:
             top = max((c for c, _ in mine), default=0.0)
-            words.append(f"{what} every run up to {top:g} N m keeps its bound and tracks within "
-                         f"{GROWTH_LIMIT:g}x the friction-free run")  # fmt: skip
-    stopped = [
-        f"{effect} {_fmt(r[key])} {unit}".strip() + f" ({_outcome(r)}, peak |τ| "
-        f"{_fmt(r['peak_torque'])} N m)"
+            parts.append(f"every run up to {top:g} N m completes inside its bound and tracks "
+                         f"within {GROWTH_LIMIT:g}x the friction-free run")  # fmt: skip
+        words.append(f"{what} " + ", ".join(parts))
+    others = [
+        (f"{effect} {_fmt(r[key])} {unit}".strip(), r)
         for prefix, key, effect, unit in EFFECT_STUDIES
         for r in sorted(select(rows, study=f"{prefix}_{robot}"), key=lambda r: r[key])
-        if not r["completed"] or (r["max_bound_ratio"] or 0) >= 1.0
+        if not r["completed"] or crossed(r)
     ]
-    words.append(
-        "of the other effects " + ", ".join(stopped) + " lost the bound" if stopped
-        else "armature, payload and mass scale kept every bound"
-    )
+    crossing = [f"{name} (peak |τ| {_fmt(r['peak_torque'])} N m)" for name, r in others
+                if crossed(r)]  # fmt: skip
+    halting = [f"{name} ({_stop_words(r)}, peak |τ| {_fmt(r['peak_torque'])} N m)"
+               for name, r in others if stopped(r)]  # fmt: skip
+    if crossing:
+        words.append("of the other effects " + ", ".join(crossing) + " crossed the bound")
+    if halting:
+        words.append("the supervisor stopped " + ", ".join(halting) + " before the bound")
+    if not others:
+        words.append("armature, payload and mass scale completed inside every bound")
     return f"**{label}**: " + "; ".join(words) + "."
 
 
@@ -132,7 +160,13 @@ def plant_robustness_lines(
         "represent: *without a Coulomb column* it is `plant.coulomb_friction` (the plant alone "
         "has it), *with the Coulomb columns* the same friction is `robot.friction.coulomb` (the "
         "plant renders it as `frictionloss`, the dynamic regressor gets its columns). Armature, "
-        "payload and mass scale are plant-only (no regressor column changes).",
+        "payload and mass scale are plant-only (no regressor column changes). Every run goes "
+        "through the safety supervisor (`safety:` with its defaults: the torque guard at the "
+        "URDF effort limits, or `plant.torque_limits` where lower, 1000 N m/s rate limit, "
+        "anti-windup; the stop on the barrier margin predicted two periods ahead, below 0.02; "
+        "the velocity brake at 0.9 of the URDF speed limits), so a run either completes or is "
+        "stopped; *after the stop* is max_i max_t |e_p,i| / k_m,i while the arm is held where "
+        "it stopped (it no longer follows the human, and the barrier no longer acts).",
         "",
         f"![RMS e_pT against dry friction]({figure.relative_to(page_dir)})",
         "",
@@ -141,9 +175,9 @@ def plant_robustness_lines(
         lines += [
             f"### {label}",
             "",
-            "| effect | value | outcome | max_i max_t \\|e_p,i\\|/k_m,i | RMS e_pT [mm] "
-            "| ζ̂_j error | peak \\|τ\\| [N m] |",
-            "|---|---|---|---|---|---|---|",
+            "| effect | value | outcome | max_i max_t \\|e_p,i\\|/k_m,i | after the stop "
+            "| RMS e_pT [mm] | ζ̂_j error | peak \\|τ\\| [N m] |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for coefficient, columns, row in friction_rows(rows, robot):
             effect = "dry friction, Coulomb columns" if columns else "dry friction, no column"
@@ -157,7 +191,12 @@ def plant_robustness_lines(
     lines += [
         "Where the guarantees stop holding. The barrier's proof covers the plant its regressors "
         "describe; against the effects above it holds only as far as the controller's "
-        "robustness absorbs the model error, which the tables measure:",
+        "robustness absorbs the model error, which the tables measure. Beyond that the "
+        "supervisor's promise is weaker: it stops the controller *before* the bound (the "
+        "predicted margin is model-free: it needs no friction or torque model), but the stop "
+        "only holds the arm where it is, so the error to the moving human grows after it, and "
+        "an arm whose hold torque saturates (the payload beyond the actuators' rating) sags "
+        "past the bound under gravity:",
         "",
         *(f"- {_verdict(robot, label, rows)}" for robot, label in PLANT_ROBOTS),
         "",
@@ -181,11 +220,11 @@ def plant_friction_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path
             x = [c for c, r in mine if r["rms_epT"] is not None]
             y = [1e3 * r["rms_epT"] for _, r in mine if r["rms_epT"] is not None]
             ax.plot(x, y, marker=marker, color=color, label=name)
-            stopped = [c for c, r in mine if not r["completed"]]
-            if stopped:  # drawn at the top edge: a stopped run has no RMS over its last 10 s
-                ax.plot(stopped, [0.96] * len(stopped), "x", color=color, ms=11, mew=2.5,
+            ended = [c for c, r in mine if not r["completed"]]
+            if ended:  # drawn at the top edge: a stopped run has no RMS over its last 10 s
+                ax.plot(ended, [0.96] * len(ended), "x", color=color, ms=11, mew=2.5,
                         transform=ax.get_xaxis_transform(), clip_on=False,
-                        label=f"{name}: barrier violated, run stopped")  # fmt: skip
+                        label=f"{name}: stopped by the supervisor")  # fmt: skip
         free = [r for c, _, r in items if c == 0.0]
         if free and free[0]["rms_epT"] is not None:
             ax.axhline(GROWTH_LIMIT * 1e3 * free[0]["rms_epT"], color="0.4", ls="--", lw=1,

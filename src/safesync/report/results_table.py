@@ -28,6 +28,7 @@ METRIC_COLUMNS = (
     "zeta_j_error",
     "peak_torque",
     "lambda_min_final",
+    "bound_ratio_after_stop",
 )
 
 

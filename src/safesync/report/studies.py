@@ -218,7 +218,9 @@ def row_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
 
     ``max_bound_ratio`` is max_i max_t |e_p,i| / k_m,i (the true error against its bound),
     ``rms_ep`` and ``rms_epT`` the RMS errors over the last 10 s, ``zeta_j_error`` the largest
-    relative error of zeta_j-hat at the end, ``peak_torque`` max_i max_t |tau_i| [N m].
+    relative error of zeta_j-hat at the end, ``peak_torque`` max_i max_t |tau_i| [N m],
+    ``bound_ratio_after_stop`` the same ratio as ``max_bound_ratio`` after a supervisor's stop
+    (the arm held, no longer synchronized; None without a stop).
     """
     fault = summary.get("fault") or {}
 
@@ -237,6 +239,7 @@ def row_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
         "zeta_j_error": summary.get("zeta_j_max_rel_err"),
         "peak_torque": largest("max_abs_tau"),
         "lambda_min_final": summary.get("lambda_min_final"),
+        "bound_ratio_after_stop": largest("max_abs_ep_over_km_after_stop"),
     }
 
 

@@ -6,7 +6,10 @@
 * the ``output``, ``sweep`` and ``live`` sections left out (where a run is written, which sweep
   it belongs to and how ``safesync live`` receives the human do not change what a simulated run
   computes), and the ``plant`` section when it is the default (the Pinocchio plant, no effect:
-  runs made before the section existed keep their keys), and
+  runs made before the section existed keep their keys),
+* the Pinocchio plant's ``plant.integrator`` hashed where it was before the key moved, as
+  ``simulation.integrator`` (the MuJoCo plant's stays ``plant.integrator``, with
+  ``simulation.integrator: rk4`` beside it, as before): every run keeps its key, and
 * every file path replaced by the file's content: the SHA-256 of a URDF's or a recorded
   trajectory's bytes, a robot file's data (with the URDF it names replaced by that URDF's
   digest), so a moved checkout keeps its keys and an edited URDF gets new ones.
@@ -18,6 +21,7 @@ resumed sweep skips every key whose row exists. The safesync version is not part
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 
@@ -41,7 +45,13 @@ def canonical_config(config: ExperimentConfig) -> dict:
     data.pop("output", None)
     data.pop("sweep", None)
     data.pop("live", None)  # the receiver of safesync live: nothing a simulated run computes
-    if config.plant == PlantConfig():  # the default plant keeps the keys of earlier runs
+    plant = config.plant
+    pinocchio = plant.engine == "pinocchio"  # its integrator was simulation.integrator
+    data["simulation"]["integrator"] = plant.integrator if pinocchio else "rk4"
+    if pinocchio:
+        plant = dataclasses.replace(plant, integrator="rk4")
+        data["plant"]["integrator"] = "rk4"
+    if plant == PlantConfig():  # the default plant keeps the keys of earlier runs
         data.pop("plant", None)
     paths = {f.key: f.path for f in config_files(config)}
     for key, entry in ROBOT_KEYS:

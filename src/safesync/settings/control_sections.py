@@ -452,15 +452,15 @@ def check_rates(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None
 
 @dataclass(frozen=True, kw_only=True)
 class SimulationConfig(Validated):
-    """Simulation length, rates and integrator.
+    """Simulation length, rates and actuator limits (the plant's integrator is
+    ``plant.integrator``; ``simulation.integrator`` is its old spelling).
 
     Attributes:
         duration: Simulated time [s], > 0.
         plant_rate: Plant integration rate [Hz], > 0, an integer multiple of control_rate.
         control_rate: Controller rate [Hz], > 0.
-        integrator: ``"rk4"`` (fixed step at plant_rate) or ``"scipy"`` (adaptive).
-        rtol: Relative tolerance of the scipy integrator, > 0.
-        atol: Absolute tolerance of the scipy integrator, > 0.
+        rtol: Relative tolerance of the scipy integrator (``plant.integrator: scipy``), > 0.
+        atol: Absolute tolerance of the scipy integrator (``plant.integrator: scipy``), > 0.
         torque_limits: Actuator limits of the ideal loop: ``"urdf"`` (the URDF effort limits, or
             ``robot.limits.effort``; a zero limit is an error) or ``"none"`` (the paper's
             unlimited torque; the supervised loop has its own ``safety.torque_limits``).
@@ -476,7 +476,6 @@ class SimulationConfig(Validated):
     duration: Annotated[float, Number(rules.DURATION)]
     plant_rate: Annotated[float, Number(rules.PLANT_RATE)] = 1000.0
     control_rate: Annotated[float, Number(rules.CONTROL_RATE)] = 100.0
-    integrator: Annotated[Literal["rk4", "scipy"], Choice(("rk4", "scipy"))] = "rk4"
     rtol: Annotated[float, POS] = 1e-9
     atol: Annotated[float, POS] = 1e-11
     torque_limits: Annotated[Literal["urdf", "none"], Choice(("urdf", "none"))] = "urdf"

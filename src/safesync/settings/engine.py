@@ -735,31 +735,37 @@ class Section(Checker):
         return build(self.cls, values)
 
     def _renamed(self, value: Mapping, ctx: Context, path: KeyPath) -> Mapping:
-        """``value`` with each old spelling moved to its new key (a warning each)."""
-        old_keys = [key for key in value if key in self.renamed]
+        """``value`` with each old spelling moved to its new key (a warning each).
+
+        An old or new spelling may be a dotted path inside the section (``RENAMED`` of the
+        top level: ``"simulation.integrator": "plant.integrator"``, a key moved to another
+        section); the mappings along the new path are made when the document has none.
+        """
+        old_keys = [old for old in self.renamed if _nested(value, old.split(".")) is not _ABSENT]
         if not old_keys:
             return value
-        value = dict(value)
+        value = _copied_along(value, [old.split(".") for old in old_keys])
         for old in old_keys:
             new = self.renamed[old]
-            old_path, new_path = (*path, old), (*path, new)
+            old_parts, new_parts = old.split("."), new.split(".")
+            old_path, new_path = (*path, *old_parts), (*path, *new_parts)
             old_set, new_set = old_path in ctx.origins, new_path in ctx.origins
-            if new in value and not (old_set or new_set):  # both spellings in the file
+            given = _nested(value, new_parts) is not _ABSENT
+            if given and not (old_set or new_set):  # both spellings in the file
                 ctx.report(
                     old_path,
                     f"is the old name of {format_key_path(new_path)}, which is given too; "
                     f"give {new!r} only",
                 )
-                value.pop(old)
+                _pop_nested(value, old_parts)
                 continue
             ctx.warn(
                 old_path,
                 f"renamed to {format_key_path(new_path)} (the old name works for one release)",
             )
-            item = value.pop(old)
-            if new not in value or (old_set and not new_set):  # a --set wins over the file
-                value[new] = item
-                ctx.aliases[new_path] = old_path
+            item = _pop_nested(value, old_parts)
+            if (not given or (old_set and not new_set)) and _set_nested(value, new_parts, item):
+                ctx.aliases[new_path] = old_path  # a --set wins over the file
         return value
 
     def dump(self, value: Any) -> Any:
@@ -773,6 +779,54 @@ class Section(Checker):
 
     def words(self) -> tuple[str, str]:
         return "section", "see below"
+
+
+_ABSENT = object()
+"""What :func:`_nested` returns for a key path the document does not hold."""
+
+
+def _nested(value: Any, parts: Sequence[str]) -> Any:
+    """The entry at the key path ``parts`` of nested mappings, or ``_ABSENT``."""
+    for part in parts:
+        if not isinstance(value, Mapping) or part not in value:
+            return _ABSENT
+        value = value[part]
+    return value
+
+
+def _copied_along(value: Mapping, paths: Sequence[Sequence[str]]) -> dict:
+    """``value`` as a dict whose mappings along each of ``paths`` are copies (the renames
+    below change them, not the caller's document)."""
+    top = dict(value)
+    for parts in paths:
+        here = top
+        for part in parts[:-1]:
+            here[part] = dict(here[part])
+            here = here[part]
+    return top
+
+
+def _pop_nested(value: dict, parts: Sequence[str]) -> Any:
+    """Removes and returns the entry at ``parts`` (present, along copied mappings); a mapping
+    left empty by it stays (an empty section is the default one)."""
+    for part in parts[:-1]:
+        value = value[part]
+    return value.pop(parts[-1])
+
+
+def _set_nested(value: dict, parts: Sequence[str], item: Any) -> bool:
+    """Sets the entry at ``parts``, making (copied) mappings along the way; False (nothing
+    set) when a value on the way is not a mapping (its own check reports it)."""
+    for part in parts[:-1]:
+        inner = value.get(part)
+        if inner is None:
+            inner = {}
+        elif not isinstance(inner, Mapping):
+            return False
+        value[part] = inner = dict(inner)
+        value = inner
+    value[parts[-1]] = item
+    return True
 
 
 @dataclass(frozen=True)

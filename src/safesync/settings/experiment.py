@@ -5,7 +5,8 @@ applies ``--set key.path=value`` overrides, validates *everything* and returns a
 :class:`ExperimentConfig`. Every problem found is reported at once, in one
 :class:`~safesync.exceptions.ConfigError` whose message lists one problem per line as
 ``file:line: dotted.key: rule, got value`` (the list is also in ``error.problems``). A key
-written in an old spelling (``controller.k``, ``alpha``, ``Gamma1``, ``Gamma2``, ``icl.N``) is
+written in an old spelling (``controller.k``, ``alpha``, ``Gamma1``, ``Gamma2``, ``icl.N``,
+``simulation.integrator``) is
 read as its new name with a warning (:attr:`ExperimentConfig.warnings`, and a
 :class:`~safesync.exceptions.RenamedSettingWarning`) naming the new key and the file:line.
 
@@ -205,22 +206,8 @@ def check_nominal_needed(values: dict, raw: Mapping, ctx: Context, path: KeyPath
         values["controller"] = INVALID
 
 
-def check_plant_integrator(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
-    """The MuJoCo plant integrates with its own ``plant.integrator``: ``simulation.integrator``
-    must stay ``rk4`` (its ``scipy`` integrates the Pinocchio plant)."""
-    plant, simulation = values["plant"], values["simulation"]
-    if ok(plant, simulation) and plant.engine == "mujoco" and simulation.integrator != "rk4":
-        ctx.report(
-            ("simulation", "integrator"),
-            "plant.engine: mujoco integrates with plant.integrator (valid here: rk4; scipy "
-            f"integrates the Pinocchio plant), got {simulation.integrator!r}",
-        )
-        values["simulation"] = INVALID
-
-
 _EXPERIMENT_CHECKS = (
     check_task_dimension,
-    check_plant_integrator,
     check_supervision,
     check_channel_source,
     check_nominal_needed,
@@ -253,6 +240,7 @@ class ExperimentConfig(Validated):
     """
 
     KEY: ClassVar[KeyPath] = ()
+    RENAMED: ClassVar[Mapping[str, str]] = {"simulation.integrator": "plant.integrator"}
     SECTION_CHECKS = _EXPERIMENT_CHECKS
     name: Annotated[str, RUN_NAME]
     seed: Annotated[int, Integer(IntegerRule(0))] = 0

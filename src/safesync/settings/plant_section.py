@@ -36,8 +36,15 @@ PerJoint = float | tuple[float, ...]
 
 PLANT_ENGINES = ("pinocchio", "mujoco")
 """The simulators ``plant.engine`` names."""
+PINOCCHIO_INTEGRATORS = ("rk4", "scipy")
+"""``plant.integrator`` of the Pinocchio plant: safesync's fixed-step RK4 at the plant step, or
+scipy's adaptive ``solve_ivp`` (``simulation.rtol``, ``simulation.atol``)."""
 MUJOCO_INTEGRATORS = ("rk4", "euler", "implicit", "implicitfast")
-"""``plant.integrator``: MuJoCo's integrators (``mjINT_*``); the Pinocchio plant has ``rk4``."""
+"""``plant.integrator`` of the MuJoCo plant: MuJoCo's integrators (``mjINT_*``)."""
+PLANT_INTEGRATORS = ("rk4", "scipy", "euler", "implicit", "implicitfast")
+"""Every value of ``plant.integrator`` (which ones an engine takes: the two above)."""
+ENGINE_INTEGRATORS = {"pinocchio": PINOCCHIO_INTEGRATORS, "mujoco": MUJOCO_INTEGRATORS}
+"""The integrators of each ``plant.engine``."""
 EFFECT_NAMES = (
     "joint_damping",
     "armature",
@@ -84,19 +91,21 @@ class TableConfig(Validated):
 
 
 def check_plant(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None:
-    """The effects and MuJoCo's integrators need ``engine: mujoco``."""
+    """An integrator of the engine; the effects need ``engine: mujoco``."""
     engine = values["engine"]
-    if not ok(engine) or engine == "mujoco":
+    if not ok(engine):
         return
-    integrator = values["integrator"]
-    if ok(integrator) and integrator != "rk4":
+    integrator, valid = values["integrator"], ENGINE_INTEGRATORS[engine]
+    if ok(integrator) and integrator not in valid:
+        other = next(name for name, names in ENGINE_INTEGRATORS.items() if integrator in names)
         ctx.report(
             (*path, "integrator"),
-            f"{integrator!r} is a MuJoCo integrator: it needs plant.engine: mujoco (the "
-            "Pinocchio plant integrates with simulation.integrator, rk4 or scipy; valid here: "
-            "rk4)",
+            f"{integrator!r} integrates the {other} plant: it needs plant.engine: {other} "
+            f"(valid with plant.engine {engine!r}: {', '.join(valid)})",
         )
         values["integrator"] = INVALID
+    if engine == "mujoco":
+        return
     for name in EFFECT_NAMES:
         if name in raw and ok(values[name]) and effect_is_on(name, values[name]):
             ctx.report(
@@ -131,8 +140,11 @@ class PlantConfig(Validated):
         engine: ``"pinocchio"`` (default: the rigid-body model the regressors come from) or
             ``"mujoco"`` (MuJoCo compiles the same URDF; needs the package's optional
             ``mujoco`` extra).
-        integrator: The plant's integrator at ``simulation.plant_rate``: ``"rk4"`` (default),
-            or for ``engine: mujoco`` one of MuJoCo's ``euler``, ``implicit``, ``implicitfast``.
+        integrator: The plant's integrator at ``simulation.plant_rate``: ``"rk4"`` (default:
+            fixed step, safesync's for Pinocchio, MuJoCo's for MuJoCo); for ``engine:
+            pinocchio`` also ``"scipy"`` (adaptive, ``simulation.rtol`` / ``atol``), for
+            ``engine: mujoco`` MuJoCo's ``euler``, ``implicit``, ``implicitfast``. Old
+            spelling: ``simulation.integrator``.
         joint_damping: Extra viscous damping per joint [N m s/rad], >= 0, added to the robot's
             own (URDF ``<dynamics damping>`` or ``robot.friction.viscous``).
         armature: Rotor inertia per joint [kg m^2], >= 0, added to M(q)'s diagonal.
@@ -150,7 +162,9 @@ class PlantConfig(Validated):
     KEY: ClassVar[KeyPath] = ("plant",)
     SECTION_CHECKS = (check_plant,)
     engine: Annotated[Literal["pinocchio", "mujoco"], Choice(PLANT_ENGINES)] = "pinocchio"
-    integrator: Annotated[str, Choice(MUJOCO_INTEGRATORS)] = "rk4"
+    integrator: Annotated[
+        Literal["rk4", "scipy", "euler", "implicit", "implicitfast"], Choice(PLANT_INTEGRATORS)
+    ] = "rk4"
     joint_damping: Annotated[PerJoint, ScalarOrVector(Number(NON_NEGATIVE))] = 0.0
     armature: Annotated[PerJoint, ScalarOrVector(Number(NON_NEGATIVE))] = 0.0
     coulomb_friction: Annotated[PerJoint, ScalarOrVector(Number(NON_NEGATIVE))] = 0.0

@@ -82,7 +82,8 @@ class SimulationSettings:
             )
         if self.integrator not in ("rk4", "scipy"):
             raise InputError(
-                f"simulation.integrator: must be 'rk4' or 'scipy', got {self.integrator!r}"
+                "plant.integrator: must be 'rk4' or 'scipy' (the Pinocchio plant), got "
+                f"{self.integrator!r}"
             )
 
     @property

@@ -393,7 +393,7 @@ def scipy_hold(
     model = plant.model
     if model.nq != model.nv:
         raise InputError(
-            "simulation.integrator: 'scipy' needs nq == nv (no continuous joints); use 'rk4'"
+            "plant.integrator: 'scipy' needs nq == nv (no continuous joints); use 'rk4'"
         )
     n = model.nv
 

@@ -54,7 +54,7 @@ def batch_key(config: ExperimentConfig) -> str | None:
 
     See the module docstring for what the key holds.
     """
-    if config.supervised or config.simulation.integrator != "rk4":
+    if config.supervised or config.plant.integrator != "rk4":
         return None
     if config.plant.engine != "pinocchio":  # the batch integrates Pinocchio's ABA in parallel
         return None
@@ -63,7 +63,7 @@ def batch_key(config: ExperimentConfig) -> str | None:
     s = config.simulation
     data = {
         "robot": robot,
-        "simulation": [s.duration, s.plant_rate, s.control_rate, s.integrator],
+        "simulation": [s.duration, s.plant_rate, s.control_rate, config.plant.integrator],
         "loop": IDEAL_LOOP,
         "prediction": VARIANTS[config.controller.variant].prediction,
     }

@@ -5,6 +5,7 @@ title: Dry friction with the regressor's Coulomb columns, planar 2-DoF (MuJoCo p
 experiment: ../paper_planar2dof_tuned.yaml
 set:
   - plant.engine=mujoco
+  - safety.barrier_margin_stop=0.02
   - robot.nominal.spread=0.1
   - initial.zeta_j=nominal
   - initial.zeta_y=nominal

@@ -5,6 +5,7 @@ title: Dry friction with the regressor's Coulomb columns, UR5 3-DoF (MuJoCo plan
 experiment: ../ur5_3dof.yaml
 set:
   - plant.engine=mujoco
+  - safety.barrier_margin_stop=0.02
   - robot.nominal.spread=0.1
   - initial.zeta_j=nominal
   - initial.zeta_y=nominal

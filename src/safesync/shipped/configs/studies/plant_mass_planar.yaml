@@ -4,6 +4,7 @@ title: Link masses off by a factor, planar 2-DoF (MuJoCo plant)
 experiment: ../paper_planar2dof_tuned.yaml
 set:
   - plant.engine=mujoco
+  - safety.barrier_margin_stop=0.02
   - robot.nominal.spread=0.1
   - initial.zeta_j=nominal
   - initial.zeta_y=nominal

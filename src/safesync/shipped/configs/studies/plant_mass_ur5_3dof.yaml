@@ -4,6 +4,7 @@ title: Link masses off by a factor, UR5 3-DoF (MuJoCo plant)
 experiment: ../ur5_3dof.yaml
 set:
   - plant.engine=mujoco
+  - safety.barrier_margin_stop=0.02
   - robot.nominal.spread=0.1
   - initial.zeta_j=nominal
   - initial.zeta_y=nominal

@@ -3,6 +3,7 @@ title: A payload the controller does not know, planar 2-DoF (MuJoCo plant)
 experiment: ../paper_planar2dof_tuned.yaml
 set:
   - plant.engine=mujoco
+  - safety.barrier_margin_stop=0.02
   - robot.nominal.spread=0.1
   - initial.zeta_j=nominal
   - initial.zeta_y=nominal

@@ -3,6 +3,7 @@ title: A payload the controller does not know, UR5 3-DoF (MuJoCo plant)
 experiment: ../ur5_3dof.yaml
 set:
   - plant.engine=mujoco
+  - safety.barrier_margin_stop=0.02
   - robot.nominal.spread=0.1
   - initial.zeta_j=nominal
   - initial.zeta_y=nominal
