@@ -198,6 +198,7 @@ def test_caption_shows_the_recorded_time_and_bound_ratio(planar_run):
         text = caption.text_of(k)
         assert f"t = {t[i]:.2f} s" in text and f"k_m,i = {ratio[i]:.2f}" in text, text
     assert "fault" not in caption.text_of(replay.frames - 1)
+    assert caption.text_of(0).startswith("paper_planar2dof_tuned   T = ")  # the default plant
 
 
 # --------------------------------------------------------------------------- GIF / MP4

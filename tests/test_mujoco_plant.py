@@ -270,6 +270,7 @@ def ur5_runs(tmp_path_factory):
         config = load_experiment("ur5_3dof", [*nominal, *extra])
         folder = tmp_path_factory.mktemp("runs") / name
         runs[name] = run_experiment(config, folder, overwrite=False, plots=False).summary
+        runs[f"{name}_folder"] = folder
     return runs
 
 
@@ -295,10 +296,28 @@ def test_summary_and_provenance_name_the_engine(ur5_runs):
     )
 
 
-def test_a_sweep_over_plant_effects_runs_on_the_process_pool(tmp_path):
+def test_the_robots_own_dry_friction_is_named_in_the_summary(ur5_runs):
+    free, coulomb = ur5_runs["free"], ur5_runs["coulomb"]
+    assert (free["plant_effects"], free["plant_unmodelled"]) == ([], [])
+    assert coulomb["plant_effects"] == ["robot_coulomb_friction"]
+    (words,) = coulomb["plant_unmodelled"]
+    assert "robot.friction.coulomb is dry friction in the plant" in words
+
+
+def test_the_animation_caption_names_the_plant_engine(ur5_runs):
+    from safesync.visualization.figure_animation import build_figure
+    from safesync.visualization.replay import load_replay
+
+    replay = load_replay(ur5_runs["free_folder"], frame_rate=2.0, end_s=1.0)
+    assert replay.plant_engine == "mujoco"
+    assert build_figure(replay).caption.text_of(0).startswith("ur5_3dof (mujoco plant)   T = ")
+
+
+def test_a_sweep_over_plant_effects_runs_on_the_process_pool_and_dask(tmp_path):
     """A grid over plant.coulomb_friction and plant.payload.mass: never batched (MuJoCo steps run
     by run), so the default engine with two workers makes every run on its process pool, and
-    its rows equal the serial engine's."""
+    its rows equal the serial engine's; the Dask engine (a LocalCluster of one worker, as
+    ``tests/test_sweep_dask.py`` starts it) gives the same rows."""
     import pandas as pd
 
     from safesync.sweep import SweepSpec, run_sweep
@@ -317,6 +336,10 @@ def test_a_sweep_over_plant_effects_runs_on_the_process_pool(tmp_path):
     assert pooled.failed == 0 and len(pooled.table) == 4
     assert set(pooled.table["plant_engine"]) == {"mujoco"}
     assert pooled.table["rms_epT_last10s"].nunique() == 4  # four different plants
+    dasked = run_sweep(spec, tmp_path / "dask", scheduler="local", workers=1, figures=False,
+                       series=False)  # fmt: skip
+    pd.testing.assert_frame_equal(dasked.table[columns], pooled.table[columns])
+    assert dasked.failed == 0
 
 
 def test_check_warns_of_plant_effects_the_design_does_not_see(capsys):

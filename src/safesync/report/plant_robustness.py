@@ -211,6 +211,7 @@ def plant_friction_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
     fig, axes = plt.subplots(1, len(PLANT_ROBOTS), figsize=(10.0, 4.8), dpi=120)
     for ax, (robot, label) in zip(axes, PLANT_ROBOTS, strict=True):
@@ -230,6 +231,9 @@ def plant_friction_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path
             ax.axhline(GROWTH_LIMIT * 1e3 * free[0]["rms_epT"], color="0.4", ls="--", lw=1,
                        label=f"{GROWTH_LIMIT:g}x friction-free")  # fmt: skip
         ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("dry joint friction (frictionloss) [N m]")
         ax.set_ylabel("RMS $e_{pT}$, last 10 s [mm]")
         ax.set_title(f"{label}, MuJoCo plant", fontsize=10)

@@ -1,8 +1,10 @@
 """The caption line of an animation frame: the words drawn once, only the two numbers per frame.
 
 The caption reads ``NAME   T = 0.45 s   t =  12.34 s   max |e_pT,i|/k_m,i = 0.53`` (and, on a
-faulted run's last frame, a line above naming the fault). Drawing text is most of the cost of
-a blitted frame (each glyph is rasterised by FreeType), so the caption is four texts: the fixed
+faulted run's last frame, a line above naming the fault); a run on another plant than the
+default Pinocchio one names it after the run's name, ``NAME (mujoco plant)``. Drawing text is
+most of the cost of a blitted frame (each glyph is rasterised by FreeType), so the caption is
+four texts: the fixed
 words (``NAME ... t =`` and ``max ... =``) are static and land in the background drawn once;
 the time and the ratio are short animated texts at fixed places: the time right-aligned at the
 end of a field as wide as the widest time of the replay, the ratio after the second words.
@@ -32,6 +34,13 @@ def fault_text(replay: RunReplay) -> str:
     time_s = replay.fault.get("time_s")
     when = f" at t = {time_s:.2f} s" if isinstance(time_s, (int, float)) else ""
     return f"fault: {replay.fault.get('kind')}{when}"
+
+
+def run_words(replay: RunReplay) -> str:
+    """``NAME   T = 0.45 s   t = ``: the run's name (with its plant engine when it is not the
+    default Pinocchio one) and its delay."""
+    engine = "" if replay.plant_engine == "pinocchio" else f" ({replay.plant_engine} plant)"
+    return f"{replay.name}{engine}   T = {replay.delay_s:g} s   t = "
 
 
 def largest_ratio(ratio: np.ndarray) -> np.ndarray:
@@ -67,7 +76,7 @@ class FrameCaption:
                 va="baseline", **style,
             )  # fmt: skip
 
-        head = text(CAPTION_MARGIN_PX, baseline, f"{replay.name}   T = {replay.delay_s:g} s   t =")
+        head = text(CAPTION_MARGIN_PX, baseline, run_words(replay).rstrip())
         widest = text(0, baseline, self._time_text(float(np.max(np.abs(replay.time_s)))))
         field_end = (
             head.get_window_extent(renderer).x1 + 4 + widest.get_window_extent(renderer).width
@@ -94,8 +103,8 @@ class FrameCaption:
     def text_of(self, k: int) -> str:
         """The caption of frame k as one line of plain text (what the frame shows)."""
         self.update(k)
-        words = f"{self.replay.name}   T = {self.replay.delay_s:g} s   t = "
-        text = f"{words}{self._time.get_text()}   max |e_pT,i|/k_m,i = {self._value.get_text()}"
+        ratio = f"max |e_pT,i|/k_m,i = {self._value.get_text()}"
+        text = f"{run_words(self.replay)}{self._time.get_text()}   {ratio}"
         if self._fault.get_visible():
             text += f"\n{self._fault.get_text()}"
         return text

@@ -96,6 +96,8 @@ class RunReplay:
         delayed_reference: The delayed human p_h(t - T) that the controller used [m], (F, m).
         fault: ``summary.json``'s fault (kind, reason, time_s) or None.
         frame_rate: Playback frames per second.
+        plant_engine: The true plant's simulator (``plant.engine``: ``pinocchio``, the
+            default, or ``mujoco``).
     """
 
     name: str
@@ -109,6 +111,7 @@ class RunReplay:
     delayed_reference: np.ndarray
     fault: dict | None
     frame_rate: float
+    plant_engine: str = "pinocchio"
 
     @property
     def frames(self) -> int:
@@ -342,6 +345,7 @@ def load_replay(
         delayed_reference=delayed[chosen],
         fault=fault if isinstance(fault, dict) else None,
         frame_rate=float(frame_rate),
+        plant_engine=config.plant.engine,
     )
 
 
