@@ -4,10 +4,10 @@ The caption reads ``NAME   T = 0.45 s   t =  12.34 s   max |e_pT,i|/k_m,i = 0.53
 faulted run's last frame, a line above naming the fault); a run on another plant than the
 default Pinocchio one names it after the run's name, ``NAME (mujoco plant)``. Drawing text is
 most of the cost of a blitted frame (each glyph is rasterised by FreeType), so the caption is
-four texts: the fixed
-words (``NAME ... t =`` and ``max ... =``) are static and land in the background drawn once;
-the time and the ratio are short animated texts at fixed places: the time right-aligned at the
-end of a field as wide as the widest time of the replay, the ratio after the second words.
+four texts: the fixed words (``NAME ... t =`` and ``max ... =``) are static and land in the
+background drawn once; the time and the ratio are short animated texts at fixed places: the
+time right-aligned at the end of a field as wide as the widest time of the replay, the ratio
+after the second words.
 Positions are in canvas pixels, measured once with the canvas's renderer.
 """
 
