@@ -1053,3 +1053,18 @@ def test_outage_needs_both_ends(workspace: Path) -> None:
     message = single_problem(path)
     assert_at(message, path, line_no(text, "outage_start_s"), "channel.outage_start_s")
     assert "needs outage_end_s too" in message
+
+
+def test_the_run_key_hashes_the_integrator_where_it_was_before_the_move() -> None:
+    """plant.integrator of the Pinocchio plant is hashed as simulation.integrator (the default
+    plant section left out), the MuJoCo plant's in its own section beside simulation.integrator
+    rk4: the canonical data of every config is what it was with the two keys, so runs made before
+    the move keep their keys."""
+    from safesync.results.hashing import canonical_config
+
+    scipy = canonical_config(load_experiment("paper_planar2dof_tuned", ["plant.integrator=scipy"]))
+    assert scipy["simulation"]["integrator"] == "scipy" and "plant" not in scipy
+    euler = canonical_config(
+        load_experiment("paper_planar2dof_tuned", ["plant.engine=mujoco", "plant.integrator=euler"])
+    )
+    assert euler["simulation"]["integrator"] == "rk4" and euler["plant"]["integrator"] == "euler"
