@@ -35,6 +35,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from safesync.settings.markers import AUTO, INVALID, NOMINAL, REQUIRED, ok
+from safesync.settings.nested_mappings import ABSENT, copied_along, entry_at, pop_entry, set_entry
 from safesync.settings.rules import IntegerRule, NumberRule, is_real
 from safesync.settings.section_schema import section_schema
 from safesync.settings.yaml_source import KeyPath, config_error, format_key_path
@@ -741,30 +742,30 @@ class Section(Checker):
         top level: ``"simulation.integrator": "plant.integrator"``, a key moved to another
         section); the mappings along the new path are made when the document has none.
         """
-        old_keys = [old for old in self.renamed if _nested(value, old.split(".")) is not _ABSENT]
+        old_keys = [old for old in self.renamed if entry_at(value, old.split(".")) is not ABSENT]
         if not old_keys:
             return value
-        value = _copied_along(value, [old.split(".") for old in old_keys])
+        value = copied_along(value, [old.split(".") for old in old_keys])
         for old in old_keys:
             new = self.renamed[old]
             old_parts, new_parts = old.split("."), new.split(".")
             old_path, new_path = (*path, *old_parts), (*path, *new_parts)
             old_set, new_set = old_path in ctx.origins, new_path in ctx.origins
-            given = _nested(value, new_parts) is not _ABSENT
+            given = entry_at(value, new_parts) is not ABSENT
             if given and not (old_set or new_set):  # both spellings in the file
                 ctx.report(
                     old_path,
                     f"is the old name of {format_key_path(new_path)}, which is given too; "
                     f"give {new!r} only",
                 )
-                _pop_nested(value, old_parts)
+                pop_entry(value, old_parts)
                 continue
             ctx.warn(
                 old_path,
                 f"renamed to {format_key_path(new_path)} (the old name works for one release)",
             )
-            item = _pop_nested(value, old_parts)
-            if (not given or (old_set and not new_set)) and _set_nested(value, new_parts, item):
+            item = pop_entry(value, old_parts)
+            if (not given or (old_set and not new_set)) and set_entry(value, new_parts, item):
                 ctx.aliases[new_path] = old_path  # a --set wins over the file
         return value
 
@@ -779,54 +780,6 @@ class Section(Checker):
 
     def words(self) -> tuple[str, str]:
         return "section", "see below"
-
-
-_ABSENT = object()
-"""What :func:`_nested` returns for a key path the document does not hold."""
-
-
-def _nested(value: Any, parts: Sequence[str]) -> Any:
-    """The entry at the key path ``parts`` of nested mappings, or ``_ABSENT``."""
-    for part in parts:
-        if not isinstance(value, Mapping) or part not in value:
-            return _ABSENT
-        value = value[part]
-    return value
-
-
-def _copied_along(value: Mapping, paths: Sequence[Sequence[str]]) -> dict:
-    """``value`` as a dict whose mappings along each of ``paths`` are copies (the renames
-    below change them, not the caller's document)."""
-    top = dict(value)
-    for parts in paths:
-        here = top
-        for part in parts[:-1]:
-            here[part] = dict(here[part])
-            here = here[part]
-    return top
-
-
-def _pop_nested(value: dict, parts: Sequence[str]) -> Any:
-    """Removes and returns the entry at ``parts`` (present, along copied mappings); a mapping
-    left empty by it stays (an empty section is the default one)."""
-    for part in parts[:-1]:
-        value = value[part]
-    return value.pop(parts[-1])
-
-
-def _set_nested(value: dict, parts: Sequence[str], item: Any) -> bool:
-    """Sets the entry at ``parts``, making (copied) mappings along the way; False (nothing
-    set) when a value on the way is not a mapping (its own check reports it)."""
-    for part in parts[:-1]:
-        inner = value.get(part)
-        if inner is None:
-            inner = {}
-        elif not isinstance(inner, Mapping):
-            return False
-        value[part] = inner = dict(inner)
-        value = inner
-    value[parts[-1]] = item
-    return True
 
 
 @dataclass(frozen=True)
