@@ -275,7 +275,8 @@ def test_update_laws_against_their_equations(n, m1, m2, seed):
 @given(st.integers(1, 3), st.integers(1, 8), st.integers(0, 2**31 - 1))
 def test_reference_motion_and_torque_against_their_equations(n, m2, seed):
     """qdot_r = J# u, qddot_r = (d/dt J#) u + J# (pddot_h + k1 D (pdot_h - J qdot)), eq. (eta_T);
-    tau = W_y zeta_y + k_r eta + k_phi J^T phi e, eq. (robot_input); a NaN torque is reported."""
+    tau = W_y zeta_y + K_r eta + k_phi J^T phi e with a diagonal K_r, eq. (robot_input); a NaN
+    torque is reported."""
     rng = np.random.default_rng(seed)
     J, inverse, inverse_rate = (rng.standard_normal((n, n)) for _ in range(3))
     qdot, hv, ha, term, slope = (rng.standard_normal(n) for _ in range(5))
@@ -289,7 +290,7 @@ def test_reference_motion_and_torque_against_their_equations(n, m2, seed):
     np.testing.assert_allclose(qddot_r, expected, rtol=1e-12, atol=1e-12)
     W_y, zeta_y = rng.standard_normal((n, m2)), rng.standard_normal(m2)
     eta = qdot_r - qdot
-    k_r, k_phi = rng.uniform(0.1, 30.0), rng.uniform(0.0, 5.0)
+    k_r, k_phi = rng.uniform(0.1, 30.0, n), rng.uniform(0.0, 5.0)
     torque = np.empty(n)
     assert control_torque(W_y, zeta_y, eta, J, term, k_r, k_phi, torque)
     np.testing.assert_allclose(

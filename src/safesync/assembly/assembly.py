@@ -304,6 +304,7 @@ def build_controller(
             f"controller: {', '.join(c.auto_gains)} still 'auto'; resolve the config first "
             "(safesync.assembly.assembly.resolve_config)"
         )
+    check_joint_gain(c.k_r, robot, "controller.k_r")
     variant = VARIANTS[c.variant]
     if not variant.concurrent_learning:
         c = dataclasses.replace(c, k_icl=0.0)
@@ -326,6 +327,23 @@ def build_controller(
         zeta_j0 = np.array(robot.kinematic.zeta_true, dtype=float)
         zeta_y0 = np.array(robot.dynamic.zeta_true, dtype=float)
     return SynchronizationController(robot.kinematic, robot.dynamic, settings, zeta_j0, zeta_y0)
+
+
+def check_joint_gain(value: object, robot: RobotModel, key: str) -> None:
+    """A per-joint gain (a number, or one entry per active joint) against the robot.
+
+    Raises:
+        InputError: A list of another length than the robot's active joints, naming ``key``,
+            the expected length and the joints (located with the config's file and line by
+            :func:`assemble_parts`).
+    """
+    if not isinstance(value, tuple | list) or len(value) == robot.dof:
+        return
+    names = ", ".join(robot.structure.joint_names)
+    raise InputError(
+        f"{key}: expected a number or {robot.dof} numbers, one per active joint ({names}), got "
+        f"{len(value)}"
+    )
 
 
 def posture_home(

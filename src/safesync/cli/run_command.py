@@ -60,10 +60,17 @@ def execute(args: argparse.Namespace) -> int:
         print(f"WARN {finding}")
     designed = s.get("designed_gains")
     if designed is not None:
-        chosen = ", ".join(f"{k} = {designed[k]:.4g}" for k in GAIN_KEYS)
+        chosen = ", ".join(f"{k} = {_gain_text(designed[k])}" for k in GAIN_KEYS)
         print(f"designed gains (controller.gains: auto; config.resolved.yaml): {chosen}")
     print(json.dumps({k: s[k] for k in keys}, indent=2))
     interruption = s.get("interruption")
     if interruption is not None:
         return int(interruption["exit_status"])
     return 0 if s["completed"] else 1
+
+
+def _gain_text(value: float | list[float]) -> str:
+    """A designed gain: a number, or a diagonal (``controller.k_r`` of a redundant arm)."""
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(f"{v:.4g}" for v in value) + "]"
+    return f"{value:.4g}"

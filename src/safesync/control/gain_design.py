@@ -1,42 +1,77 @@
-"""Gains that fit the robot: k_r, k_phi, k1, k, Gamma1, Gamma2 and alpha from a nominal model.
+"""Gains that fit the robot: K_r, k_phi, k1, k, Gamma1, Gamma2 and alpha from a nominal model.
 
 The rule (``controller.gains: auto``; every number below is a named constant of this module):
 
 1. **Velocity loop, sampled-data limit.** Near e = 0 the torque acts on eta = qdot_r - qdot like
-   a damper k_r on the inertia M(q): with a zero-order hold at period dt the loop
-   M (eta+ - eta) / dt = -k_r eta is stable only for k_r dt / lambda_min(M) < 2. The design takes
+   a damper K_r on the inertia M(q): with a zero-order hold at period dt the loop
+   M (eta+ - eta) / dt = -K_r eta, i.e. eta+ = (I - dt M^{-1} K_r) eta, is stable iff the
+   spectral radius of I - dt M^{-1} K_r is below 1. For a diagonal K_r > 0, M^{-1} K_r is
+   similar to K_r^{1/2} M^{-1} K_r^{1/2} (symmetric positive definite), so its eigenvalues mu
+   are real and positive and the condition is
+
+       dt max_q mu_max(M^{-1}(q) K_r) < 2,       mu = 1 / lambda(K_r^{-1/2} M K_r^{-1/2}).
+
+   (a) **m = n** (the paper's scalar k_r, K_r = k_r I, mu_max = k_r / lambda_min(M)):
 
        k_r = VELOCITY_LOOP_RATIO * min_q lambda_min(M-hat(q)) / dt,
 
    the minimum over the nominal inverse kinematics of the reference path, so the discrete loop
    is a factor 2 / VELOCITY_LOOP_RATIO inside its limit on the nominal model (and still inside
    it when the true inertia is smaller by the nominal model's error).
+
+   (b) **n > m** (a redundant arm: the smallest eigenvalue of the n-joint inertia belongs to a
+   wrist joint, 0.0065 kg m^2 on the Panda against 2-3 kg m^2 at the shoulder, and a scalar
+   k_r bounded by it leaves the shoulder's loop a thousand times slower than the control rate).
+   One gain per joint, the shape D = min_q diag(M-hat(q)) (each joint's own inertia, Jacobi
+   scaling), scaled to the same margin:
+
+       K_r = VELOCITY_LOOP_RATIO / (dt mu_D) * D,     mu_D = max_q lambda_max(M-hat(q)^{-1} D),
+
+   so dt max_q mu_max(M-hat^{-1} K_r) = VELOCITY_LOOP_RATIO exactly as in (a) (which is (b)
+   with D = I). The slowest velocity-loop rate is
+
+       omega_v = min_q mu_min(M-hat^{-1} K_r) = VELOCITY_LOOP_RATIO / dt * nu_D / mu_D,
+       nu_D = min_q lambda_min(M-hat^{-1} D),
+
+   1 / (dt cond) with the condition number of the Jacobi-scaled inertia D^{-1/2} M D^{-1/2}
+   instead of that of M (within a factor n of the best diagonal scaling, van der Sluis).
+   :func:`velocity_loop_spectrum` computes mu_min and mu_max. The rule keeps m = n unchanged
+   (bit-identical gains): the paper's law has a scalar k_r and its square arms are
+   well conditioned.
 2. **Task loop, inside the velocity loop and the control rate.** qdot_r carries k1 phi(e) e;
    near e = 0, phi e ~ e / k_m^2, so the task error closes at the rate omega_e = k1 / k_m^2.
-   It must not be faster than the velocity loop of the slowest mode,
-   omega_v = k_r / max_q lambda_max(M-hat) (the cascade's linearization then has damping ratio
+   It must not be faster than the slowest velocity-loop mode, omega_v (step 1; for m = n
+   k_r / max_q lambda_max(M-hat); the cascade's linearization then has damping ratio
    sqrt(omega_v / omega_e) / 2 >= 1/2), nor than TASK_BANDWIDTH_PERIODS / dt:
 
        k1 = min(omega_v, TASK_BANDWIDTH_PERIODS / dt) * min_i k_m,i^2.
 
-3. **Barrier term.** k_phi J-hat^T phi e adds the stiffness k_phi ||J-hat||^2 D(e) with
-   D(e) = (k_m^2 + e^2) / (k_m^2 - e^2)^2. The design makes it a fraction BARRIER_SHARE of the
-   velocity-loop stiffness k_r k1 / k_m^2 at e = 0:
+3. **Barrier term.** k_phi J-hat^T phi e adds the stiffness k_phi J-hat^T D(e) J-hat with
+   D(e) = (k_m^2 + e^2) / (k_m^2 - e^2)^2; the velocity loop adds K_r J# k1 D(e) J-hat. In the
+   metric of the inertia (the undamped zero-order-hold oscillator diverges at
+   dt^2 lambda_max(M^{-1} K) = 4) their sizes are
 
-       k_phi = BARRIER_SHARE * k_r * k1 / max_q ||J-hat(q)||^2,
+       velocity part  k1 D(e) dt^2 r_v,   r_v = max_q mu_max(M-hat^{-1} K_r)   (= k_r / lambda_min),
+       barrier part   k_phi D(e) dt^2 r_b,
 
-   within a budget: at |e| = BARRIER_CHECK_FRACTION k_m the total joint stiffness
-   K = (k_r k1 + k_phi ||J-hat||^2) D(e) must keep K dt^2 / lambda_min(M-hat) <= STIFFNESS_LIMIT
-   (the undamped zero-order-hold oscillator diverges at 4); k1 takes at most half of that
-   budget, k_phi at most the rest. :func:`sampled_data_margins` computes the two ratios, and the
-   preflight applies the same test with the true plant.
+   with r_b = ||J-hat||^2 / lambda_min(M-hat) for m = n (the scalar rule) and
+   r_b = max_q lambda_max(J-hat M-hat^{-1} J-hat^T) (the inverse task-space inertia, never
+   larger) for n > m. The design makes the barrier part a fraction BARRIER_SHARE of the
+   velocity part at e = 0 (for m = n: k_phi = BARRIER_SHARE k_r k1 / max ||J-hat||^2),
+   within a budget: at |e| = BARRIER_CHECK_FRACTION k_m the sum must stay
+   <= STIFFNESS_LIMIT; k1 takes at most half of that budget, k_phi at most the rest.
+   :func:`sampled_data_margins` computes the two ratios, and the preflight applies the same
+   test with the true plant.
 4. **Dynamic adaptation, a critically damped integral action.** zeta_y' = Gamma2 W_y^T eta
    acts on the torque like an integral gain W_y Gamma2 W_y^T on eta; the PI velocity loop
-   M s^2 + k_r s + K_I is critically damped at K_I = k_r^2 / (4 lambda_max(M)). With a scalar
-   Gamma2 and the NORM_PERCENTILE-th percentile of ||W_y||^2 along the reference (at
-   qdot = qdot_r, qddot_r from the IK):
+   M s^2 + k_r s + K_I is critically damped at K_I = k_r^2 / (4 lambda_max(M)), i.e. at the
+   rate K_I / lambda_max = omega_v^2 / 4 of its slowest mode. With a scalar Gamma2 and the
+   NORM_PERCENTILE-th percentile of ||W_y||^2 along the reference (at qdot = qdot_r, qddot_r
+   from the IK):
 
-       Gamma2 = INTEGRAL_SHARE * k_r^2 / (4 max lambda_max(M-hat) max ||W_y||_2^2).
+       Gamma2 = INTEGRAL_SHARE * omega_v^2 max lambda_max(M-hat) / (4 max ||W_y||_2^2)
+
+   (for m = n the same number as k_r^2 / (4 max lambda_max(M-hat) max ||W_y||^2)).
 
 5. **Kinematic adaptation (ICL).** The history stack holds N windows of the path; its
    information S = sum Y_i^T Y_i is estimated as N times the mean Y^T Y of the windows of the
@@ -112,16 +147,18 @@ class DesignedGains:
     """The gains of the rule with the numbers they came from.
 
     Attributes:
-        k_r: k_r [N m s/rad]. k_phi: k_phi, the barrier gain. k1: k_1 [m^2/s]. k_icl: k, the
+        k_r: k_r [N m s/rad]: a number (m = n) or the diagonal of K_r, one entry per joint
+            (n > m). k_phi: k_phi, the barrier gain. k1: k_1 [m^2/s]. k_icl: k, the
             ICL gain. gamma_kinematic, gamma_dynamic: Gamma_1, Gamma_2, scalar adaptation
             gains. sigma: sigma, the sigma-modification.
         lambda_min: min over the path of lambda_min(M-hat) [kg m^2].
         lambda_max: max over the path of lambda_max(M-hat) [kg m^2].
         jacobian_norm_max: max ||J-hat||_2 [m/rad].
         icl_lambda_min: lambda_min of the estimated history-stack information.
+        omega_v: The slowest velocity-loop rate min_q lambda_min(M-hat^{-1} K_r) [1/s].
     """
 
-    k_r: float
+    k_r: float | tuple[float, ...]
     k_phi: float
     k1: float
     k_icl: float
@@ -132,8 +169,9 @@ class DesignedGains:
     lambda_max: float
     jacobian_norm_max: float
     icl_lambda_min: float
+    omega_v: float = float("nan")
 
-    def as_config(self) -> dict[str, float]:
+    def as_config(self) -> dict[str, float | tuple[float, ...]]:
         """The gains under their config keys (``controller.*``)."""
         return {
             "k_r": self.k_r,
@@ -217,6 +255,101 @@ def icl_information(
     return stack_size * np.einsum("kij,kil->jl", Y, Y) / count
 
 
+def velocity_loop_spectrum(mass_matrix: np.ndarray, k_r: np.ndarray) -> tuple[float, float]:
+    """The smallest and largest eigenvalue of M^{-1} K_r [1/s] for a diagonal K_r > 0.
+
+    M^{-1} K_r is similar to K_r^{1/2} M^{-1} K_r^{1/2}, symmetric positive definite, so its
+    eigenvalues are real and positive: mu = 1 / lambda(K_r^{-1/2} M K_r^{-1/2}).
+
+    Args:
+        mass_matrix: M(q), (n, n) [kg m^2].
+        k_r: The diagonal of K_r, (n,) [N m s/rad] (a scalar k_r as k_r * ones(n)).
+    """
+    scale = 1.0 / np.sqrt(np.asarray(k_r, dtype=float))
+    normalized = mass_matrix * np.outer(scale, scale)
+    eig = np.linalg.eigvalsh(normalized)
+    return float(1.0 / eig[-1]), float(1.0 / eig[0])
+
+
+class VelocityLoopShape(NamedTuple):
+    """The per-joint velocity loop of a redundant arm before its scale (rule step 1b).
+
+    Attributes:
+        diagonal: D, the smallest M-hat_ii(q) of each joint along the path, (n,) [kg m^2].
+        mu_max: max_q lambda_max(M-hat(q)^{-1} D) (dimensionless).
+        mu_min: min_q lambda_min(M-hat(q)^{-1} D) (dimensionless).
+    """
+
+    diagonal: np.ndarray
+    mu_max: float
+    mu_min: float
+
+    @property
+    def ratio(self) -> float:
+        """omega_v dt / VELOCITY_LOOP_RATIO of the scaled design: mu_min / mu_max (for the
+        scalar rule lambda_min / lambda_max)."""
+        return self.mu_min / self.mu_max
+
+
+def velocity_loop_shape(mass_matrices: list[np.ndarray] | np.ndarray) -> VelocityLoopShape:
+    """D = min_q diag(M-hat(q)) and the extreme eigenvalues of M-hat^{-1} D along the path
+    (module docstring, step 1b)."""
+    diagonal = np.min([np.diag(M) for M in mass_matrices], axis=0)
+    spectra = np.array([velocity_loop_spectrum(M, diagonal) for M in mass_matrices])
+    return VelocityLoopShape(diagonal, float(spectra[:, 1].max()), float(spectra[:, 0].min()))
+
+
+class VelocityLoop(NamedTuple):
+    """K_r and the numbers the other gains take from it (module docstring, steps 1-4).
+
+    Attributes:
+        k_r: The scalar k_r (m = n) or the diagonal of K_r (n > m) [N m s/rad].
+        omega_v: The slowest velocity-loop rate min_q lambda_min(M-hat^{-1} K_r) [1/s].
+        damping_rate: max_q lambda_max(M-hat^{-1} K_r) [1/s] (times dt: VELOCITY_LOOP_RATIO).
+        barrier_inertia: max_q of the barrier's 1/inertia, ||J-hat||^2 / lambda_min(M-hat)
+            (m = n) or lambda_max(J-hat M-hat^{-1} J-hat^T) (n > m) [m^2/(kg m^2)].
+    """
+
+    k_r: float | np.ndarray
+    omega_v: float
+    damping_rate: float
+    barrier_inertia: float
+
+
+def velocity_loop(samples: list[PathSample], dt: float) -> VelocityLoop:
+    """Step 1 of the rule: the scalar k_r of a square arm (1a), the diagonal K_r of a redundant
+    one (1b).
+
+    Raises:
+        InputError: A nominal inertia that is not positive definite along the path.
+    """
+    masses = [s.mass_matrix for s in samples]
+    eig = np.array([np.linalg.eigvalsh(M)[[0, -1]] for M in masses])
+    lambda_min, lambda_max = float(eig[:, 0].min()), float(eig[:, 1].max())
+    if not lambda_min > 0:
+        raise InputError(
+            "controller.k_r: 'auto' needs a positive definite nominal inertia along the path, got "
+            f"lambda_min(M-hat) = {lambda_min:.3g}; give controller.k_r"
+        )
+    jacobian = samples[0].jacobian
+    if jacobian.shape[1] <= jacobian.shape[0]:  # m = n: the scalar rule, unchanged
+        k_r = VELOCITY_LOOP_RATIO * lambda_min / dt
+        jac_norm = max(float(np.linalg.norm(s.jacobian, 2)) for s in samples)
+        return VelocityLoop(k_r, k_r / lambda_max, k_r / lambda_min, jac_norm**2 / lambda_min)
+    shape = velocity_loop_shape(masses)
+    k_r_diagonal = (VELOCITY_LOOP_RATIO / (dt * shape.mu_max)) * shape.diagonal
+    barrier_inertia = max(
+        float(np.linalg.eigvalsh(s.jacobian @ np.linalg.solve(s.mass_matrix, s.jacobian.T))[-1])
+        for s in samples
+    )
+    return VelocityLoop(
+        k_r_diagonal,
+        VELOCITY_LOOP_RATIO * shape.ratio / dt,
+        VELOCITY_LOOP_RATIO / dt,
+        barrier_inertia,
+    )
+
+
 def design_gains(
     samples: list[PathSample],
     bounds: np.ndarray,
@@ -240,24 +373,54 @@ def design_gains(
     Raises:
         InputError: When a rule cannot be applied (the message names the key to set by hand).
     """
+    loop = velocity_loop(samples, dt)
     eig = np.array([np.linalg.eigvalsh(s.mass_matrix)[[0, -1]] for s in samples])
     lambda_min, lambda_max = float(eig[:, 0].min()), float(eig[:, 1].max())
-    if not lambda_min > 0:
-        raise InputError(
-            "controller.k_r: 'auto' needs a positive definite nominal inertia along the path, got "
-            f"lambda_min(M-hat) = {lambda_min:.3g}; give controller.k_r"
-        )
     bound_min = float(np.min(bounds))
-    k_r = VELOCITY_LOOP_RATIO * lambda_min / dt
-    omega_v = k_r / lambda_max
-    k1 = min(omega_v, TASK_BANDWIDTH_PERIODS / dt) * bound_min**2
     jac_norm = max(float(np.linalg.norm(s.jacobian, 2)) for s in samples)
     slope = barrier_slope(BARRIER_CHECK_FRACTION * bound_min, bound_min)
-    allowed = STIFFNESS_LIMIT * lambda_min / (dt**2 * slope)
-    k1 = min(k1, 0.5 * allowed / k_r)
-    k_phi = min(BARRIER_SHARE * k_r * k1, allowed - k_r * k1) / jac_norm**2
-    wy = float(np.percentile([s.dynamic_regressor_norm for s in samples], NORM_PERCENTILE))
-    gamma2 = INTEGRAL_SHARE * k_r**2 / (4.0 * lambda_max * max(wy, 1e-12) ** 2)
+    wy = max(float(np.percentile([s.dynamic_regressor_norm for s in samples], NORM_PERCENTILE)),
+             1e-12)  # fmt: skip
+    if np.ndim(loop.k_r) == 0:  # m = n: the scalar rule's own expressions, unchanged
+        k_r = float(loop.k_r)
+        allowed = STIFFNESS_LIMIT * lambda_min / (dt**2 * slope)
+        k1 = min(loop.omega_v, TASK_BANDWIDTH_PERIODS / dt) * bound_min**2
+        k1 = min(k1, 0.5 * allowed / k_r)
+        k_phi = min(BARRIER_SHARE * k_r * k1, allowed - k_r * k1) / jac_norm**2
+        gamma2 = INTEGRAL_SHARE * k_r**2 / (4.0 * lambda_max * wy**2)
+    else:  # n > m: steps 2-4 in the loop's rates (equal to the scalar ones for K_r = k_r I)
+        allowed = STIFFNESS_LIMIT / (dt**2 * slope)
+        k1 = min(loop.omega_v, TASK_BANDWIDTH_PERIODS / dt) * bound_min**2
+        k1 = min(k1, 0.5 * allowed / loop.damping_rate)
+        velocity_part = loop.damping_rate * k1
+        k_phi = min(BARRIER_SHARE * velocity_part, allowed - velocity_part) / loop.barrier_inertia
+        gamma2 = INTEGRAL_SHARE * loop.omega_v**2 * lambda_max / (4.0 * wy**2)
+    gamma1, k = _kinematic_adaptation(samples, bound_min, dt, icl_window_s, stack_size, sample_dt)
+    return DesignedGains(
+        k_r=float(loop.k_r) if np.ndim(loop.k_r) == 0 else tuple(float(v) for v in loop.k_r),
+        k_phi=float(k_phi),
+        k1=float(k1),
+        k_icl=float(k[0]),
+        gamma_kinematic=float(gamma1),
+        gamma_dynamic=float(gamma2),
+        sigma=float(LEAK_RATE / gamma2),
+        lambda_min=lambda_min,
+        lambda_max=lambda_max,
+        jacobian_norm_max=jac_norm,
+        icl_lambda_min=k[1],
+        omega_v=float(loop.omega_v),
+    )
+
+
+def _kinematic_adaptation(
+    samples: list[PathSample],
+    bound_min: float,
+    dt: float,
+    icl_window_s: float,
+    stack_size: int,
+    sample_dt: float,
+) -> tuple[float, tuple[float, float]]:
+    """Step 5: Gamma_1 and (k, lambda_min of the estimated stack information)."""
     wj = np.array([s.kinematic_regressor for s in samples])
     wj_norm = float(np.percentile([np.linalg.norm(w, 2) for w in wj], NORM_PERCENTILE))
     gamma1 = min(1.0, GRADIENT_STEP * bound_min**2 / (dt * max(wj_norm, 1e-12) ** 2))
@@ -273,20 +436,7 @@ def design_gains(
             "joint"
         )
     tau = ICL_TIME_CONSTANT_PERIODS * dt
-    k = 1.0 / (tau * gamma1 * icl_lambda)
-    return DesignedGains(
-        k_r=float(k_r),
-        k_phi=float(k_phi),
-        k1=float(k1),
-        k_icl=float(k),
-        gamma_kinematic=float(gamma1),
-        gamma_dynamic=float(gamma2),
-        sigma=float(LEAK_RATE / gamma2),
-        lambda_min=lambda_min,
-        lambda_max=lambda_max,
-        jacobian_norm_max=jac_norm,
-        icl_lambda_min=icl_lambda,
-    )
+    return gamma1, (1.0 / (tau * gamma1 * icl_lambda), icl_lambda)
 
 
 def path_samples(

@@ -132,7 +132,8 @@ class StepSettings(NamedTuple):
         bounds: k_m [m], (m,) (m task axes; n joints below).
         gamma_kinematic: Diagonal of Gamma_1, (m_1,).
         gamma_dynamic: Diagonal of Gamma_2, (m_2,).
-        k_r: Auxiliary-error gain [N m s/rad].
+        k_r: Diagonal of K_r, the auxiliary-error gain [N m s/rad], (n,) (a scalar k_r of the
+            config is broadcast: K_r = k_r I).
         k_phi: Barrier feedback gain.
         k1: Task-space error gain [m^2/s].
         k_icl: ICL gain k.
@@ -157,7 +158,7 @@ class StepSettings(NamedTuple):
     bounds: np.ndarray
     gamma_kinematic: np.ndarray
     gamma_dynamic: np.ndarray
-    k_r: float
+    k_r: np.ndarray
     k_phi: float
     k1: float
     k_icl: float

@@ -350,7 +350,7 @@ class SynchronizationController:
             bounds=self._bounds,
             gamma_kinematic=gamma_kinematic,
             gamma_dynamic=gamma_dynamic,
-            k_r=float(gains.k_r),
+            k_r=diagonal(gains.k_r, n, "controller.k_r"),
             k_phi=float(gains.k_phi),
             k1=float(gains.k1),
             k_icl=float(gains.k_icl),

@@ -8,7 +8,9 @@ With the delayed error e = e_pT, its barrier term phi e and slope D = d(phi e)/d
     qdot_r   = J# u                                           [rad/s]     eq. (eta_T)
     qddot_r  = (d/dt J#) u + J# (pddot_hT + k1 D (pdot_hT - J-hat qdot))  [rad/s^2]
     eta_T    = qdot_r - qdot                                   [rad/s]
-    tau      = W_yT zeta_y + k_r eta_T + k_phi J-hat^T phi(e) e   [N m]   eq. (robot_input)
+    tau      = W_yT zeta_y + K_r eta_T + k_phi J-hat^T phi(e) e   [N m]   eq. (robot_input)
+
+(K_r = diag(k_r,1 ... k_r,n): the paper's scalar k_r broadcast, or one gain per joint.)
 
 (qddot_r is d/dt qdot_r with edot = pdot_hT - J-hat qdot: the task velocity the current
 kinematic estimate implies, ``docs/deviations.md`` section 2.) Outputs are written in place.
@@ -67,7 +69,7 @@ def reference_acceleration(
 
 @njit(cache=True)
 def control_torque(regressor, zeta_y, eta, jacobian, barrier_term, k_r, k_phi, torque):
-    """tau = W_yT zeta_y + k_r eta_T + k_phi J-hat^T phi e (out); returns whether it is finite.
+    """tau = W_yT zeta_y + K_r eta_T + k_phi J-hat^T phi e (out); returns whether it is finite.
 
     Args:
         regressor: W_yT(q, qdot, qdot_r, qddot_r), (n, m_2).
@@ -75,13 +77,13 @@ def control_torque(regressor, zeta_y, eta, jacobian, barrier_term, k_r, k_phi, t
         eta: eta_T [rad/s].
         jacobian: J-hat [m/rad].
         barrier_term: phi(e) e [1/m].
-        k_r: Auxiliary-error gain [N m s/rad].
+        k_r: Diagonal of K_r, the auxiliary-error gain [N m s/rad], (n,).
         k_phi: Barrier feedback gain.
         torque: Out [N m].
     """
     finite = True
     for i in range(torque.shape[0]):
-        t = k_r * eta[i]
+        t = k_r[i] * eta[i]
         for a in range(zeta_y.shape[0]):
             t += regressor[i, a] * zeta_y[a]
         for j in range(barrier_term.shape[0]):

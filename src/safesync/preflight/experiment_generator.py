@@ -23,11 +23,12 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
 * **the nominal model** — a +-10 % perturbation of the robot (``robot.nominal: {spread: 0.1}``),
   which gives ``initial.zeta_j``, ``initial.zeta_y`` (``nominal``) and ``controller.gains: auto``;
 * **the control rate** (when not given) — 100 Hz, raised for a redundant arm to the first of
-  CONTROL_RATES_HZ at which the velocity loop the gain design allows,
-  omega_v = VELOCITY_LOOP_RATIO lambda_min(M-hat) rate / lambda_max(M-hat) over the path (the
-  n-joint nominal inertia), is LOOP_BANDWIDTH_FACTOR times the path's highest angular
-  frequency: a wrist joint's small inertia bounds k_r (the sampled-data rule) and with it the
-  whole task loop; the plant rate is 10 times the control rate;
+  CONTROL_RATES_HZ at which the slowest mode of the velocity loop the gain design allows
+  (its per-joint K_r, :mod:`safesync.control.gain_design` step 1b),
+  omega_v = VELOCITY_LOOP_RATIO rate min_q lambda_min(M-hat^{-1} D) / max_q lambda_max(M-hat^{-1}
+  D) over the path (the n-joint nominal inertia, D its smallest diagonal), is
+  LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
+  the control rate;
 * **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
@@ -46,7 +47,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from safesync.control.gain_design import VELOCITY_LOOP_RATIO
+from safesync.control.gain_design import VELOCITY_LOOP_RATIO, velocity_loop_shape
 from safesync.exceptions import (
     InputError,
     JointLockError,
@@ -352,10 +353,11 @@ def _missing_limits(
 
 
 def _inertia_ratio(model: RobotModel, motion) -> float:
-    """min lambda_min(M-hat) / max lambda_max(M-hat) of the nominal model along ``motion``."""
+    """omega_v dt / VELOCITY_LOOP_RATIO of the per-joint K_r the gain design gives the nominal
+    model along ``motion``: min_q lambda_min(M-hat^{-1} D) / max_q lambda_max(M-hat^{-1} D),
+    D = min_q diag(M-hat) (:func:`safesync.control.gain_design.velocity_loop_shape`)."""
     nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
-    eig = np.array([np.linalg.eigvalsh(nominal.plant.mass_matrix(q))[[0, -1]] for q in motion.q])
-    return float(eig[:, 0].min() / eig[:, 1].max())
+    return velocity_loop_shape([nominal.plant.mass_matrix(q) for q in motion.q]).ratio
 
 
 def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:

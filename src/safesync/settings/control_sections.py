@@ -149,7 +149,7 @@ class NumericGains(NamedTuple):
     """The gains of a resolved :class:`ControllerConfig`, typed as the numbers they are (same
     names and meanings as its fields; :meth:`ControllerConfig.numbers` makes one)."""
 
-    k_r: float
+    k_r: Gain
     k_phi: float
     k1: float
     k_icl: float
@@ -193,7 +193,9 @@ class ControllerConfig(Validated):
     the controller refuses a marker left.
 
     Attributes:
-        k_r: k_r, the auxiliary-error gain [N m s/rad], > 0.
+        k_r: K_r, the auxiliary-error gain [N m s/rad], > 0: a number (K_r = k_r I, the
+            paper's) or the diagonal, one entry per active joint (its length is checked
+            against the robot when the run is assembled).
         k_phi: k_phi, the barrier feedback gain, >= 0.
         k1: k_1, the task-space error gain [m^2/s] (it multiplies phi(e) e, in 1/m), > 0.
         k_icl: k, the ICL gain, >= 0 (the paper's k; YAML before 0.x: ``k``).
@@ -222,7 +224,7 @@ class ControllerConfig(Validated):
         "alpha": "sigma",
     }
     SECTION_CHECKS = (check_gains,)
-    k_r: Annotated[float | str, _gain(rules.K_R)] = UNSET
+    k_r: Annotated[Gain | str, _diagonal_gain(rules.K_R)] = UNSET
     k_phi: Annotated[float | str, _gain(rules.K_PHI)] = UNSET
     k1: Annotated[float | str, _gain(rules.K1)] = UNSET
     k_icl: Annotated[float | str, _gain(rules.K_ICL)] = UNSET
