@@ -422,8 +422,14 @@ def test_unknown_key_for_the_human_source(workspace: Path) -> None:
     ("old", "new", "key", "expected"),
     [
         ("k_r: 0.1", 'k_r: "0.1"', "controller.k_r", "expected a number, got the string '0.1'"),
-        ("k_r: 0.1", "k_r: true", "controller.k_r", "expected a number, got the boolean true"),
-        ("k_r: 0.1", "k_r: null", "controller.k_r", "expected a number, got null"),
+        (
+            "k_r: 0.1",
+            "k_r: true",
+            "controller.k_r",
+            "expected a number or a list of numbers, got the boolean true",
+        ),
+        ("k_r: 0.1", "k_r: null", "controller.k_r", "expected a number or a list of numbers, got null"),
+        ("k_r: 0.1", "k_r: [0.1, -1.0]", "controller.k_r[1]", "must be a finite number > 0, got -1.0"),
         ("k_r: 0.1", "k_r: -1.0", "controller.k_r", "must be a finite number > 0, got -1.0"),
         ("k_r: 0.1", "k_r: 0", "controller.k_r", "must be a finite number > 0, got 0"),
         ("k_phi: 1.0", "k_phi: -0.5", "controller.k_phi", "must be a finite number >= 0, got -0.5"),

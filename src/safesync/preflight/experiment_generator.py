@@ -28,7 +28,8 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   omega_v = VELOCITY_LOOP_RATIO rate min_q lambda_min(M-hat^{-1} D) / max_q lambda_max(M-hat^{-1}
   D) over the path (the n-joint nominal inertia, D its smallest diagonal), is
   LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
-  the control rate;
+  the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
+  joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO;
 * **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
@@ -94,6 +95,11 @@ NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
 PATH_CHECK_RATE_HZ = 10.0
+PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
+"""Plant steps per control period the generator chooses from (the first that resolves the
+joint damping, :func:`_plant_rate`)."""
+PLANT_DAMPING_RATIO = 1.0
+"""Largest dt_p lambda_max(M^{-1} F_v) of the plant integrator (its RK4 limit is 2.785)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -379,6 +385,30 @@ def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
     return CONTROL_RATES_HZ[-1]
 
 
+def _plant_rate(model: RobotModel, path: _Path, control_rate_hz: float) -> float:
+    """The plant rate [Hz]: the first of PLANT_SUBSTEPS times the control rate at which the
+    fixed-step RK4 plant resolves the URDF's joint damping, dt_p max_q lambda_max(M^{-1} F_v)
+    <= PLANT_DAMPING_RATIO (RK4 on x' = -a x diverges beyond a dt = 2.785; the xArm7's wrist
+    has f_v = 2 N m s/rad on 1.4e-4 kg m^2, 14 500 1/s)."""
+    viscous = np.asarray(model.plant.friction.viscous, dtype=float)
+    if not np.any(viscous > 0):
+        return PLANT_SUBSTEPS[0] * control_rate_hz
+    rate = max(
+        float(
+            np.max(
+                np.linalg.eigvals(
+                    np.linalg.solve(model.plant.mass_matrix(q), np.diag(viscous))
+                ).real
+            )
+        )
+        for q in path.motion.q
+    )
+    for substeps in PLANT_SUBSTEPS:
+        if rate / (substeps * control_rate_hz) <= PLANT_DAMPING_RATIO:
+            return substeps * control_rate_hz
+    return PLANT_SUBSTEPS[-1] * control_rate_hz
+
+
 def generate_experiment(
     robot: str,
     *,
@@ -418,7 +448,8 @@ def generate_experiment(
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
     control_rate_hz = _control_rate(model, path, control_rate_hz)
-    plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
+    if plant_rate_hz is None:
+        plant_rate_hz = _plant_rate(model, path, control_rate_hz)
     human = path.human
     dim = model.task_dimension
     omega = path.frequencies[0]

@@ -3,11 +3,13 @@
 Evaluated with the *true* plant along the initial state and the inverse kinematics of the
 reference (the user checking their own robot and config):
 
-* **velocity loop** — k_r dt / lambda_min(M(q)): the zero-order-hold damper diverges at 2
-  (:mod:`safesync.control.gain_design`, step 1); a passing value is the design rule's;
-* **barrier stiffness** — (k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) at
-  |e| = BARRIER_CHECK_FRACTION k_m (and at the start error if larger); the undamped ZOH
-  oscillator diverges at 4;
+* **velocity loop** — dt max_q lambda_max(M(q)^{-1} K_r) (k_r dt / lambda_min(M) for a scalar
+  k_r): the zero-order-hold damper diverges at 2 (:mod:`safesync.control.gain_design`,
+  step 1); a passing value is the design rule's;
+* **barrier stiffness** — (k1 lambda_max(M^{-1} K_r) + k_phi r_J) D(e) dt^2 at
+  |e| = BARRIER_CHECK_FRACTION k_m (and at the start error if larger), r_J = ||J||^2 /
+  lambda_min(M) for m = n, lambda_max(J M^{-1} J^T) for n > m (gain design, step 3); the
+  undamped ZOH oscillator diverges at 4;
 * **first-tick torque** — the controller's first command against the URDF effort limits, split
   into its parts (W_y zeta_y, k_r eta, the barrier term); when the first control period alone
   would accelerate a joint past its velocity limit, the run is predicted to diverge;
@@ -30,6 +32,7 @@ from safesync.control.gain_design import (
     STIFFNESS_LIMIT,
     VELOCITY_LOOP_RATIO,
     barrier_slope,
+    velocity_loop_spectrum,
 )
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
 from safesync.exceptions import RuntimeFault
@@ -43,7 +46,7 @@ DIVERGES = "diverges"
 WARNING = "warning"
 
 ZOH_DAMPING_LIMIT = 2.0
-"""k_r dt / lambda_min at which the sampled velocity loop diverges."""
+"""dt lambda_max(M^{-1} K_r) at which the sampled velocity loop diverges."""
 ZOH_STIFFNESS_LIMIT = 4.0
 """K dt^2 / lambda_min at which the sampled undamped oscillator diverges."""
 DEFAULT_VELOCITY_SCALE = 10.0
@@ -84,27 +87,40 @@ def _reached(motion: ReferenceMotion) -> np.ndarray:
     return motion.q[motion.residual <= REACH_TOLERANCE_M]
 
 
+def _joint_gain(value: float | tuple[float, ...], n: int) -> np.ndarray:
+    """A scalar or per-joint gain as its n diagonal entries."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+
+
+def _gain_text(values: np.ndarray, scalar: bool) -> str:
+    return f"{float(values[0]):.4g}" if scalar else _fmt(values)
+
+
 def velocity_loop_findings(
     config: ExperimentConfig, plant: RigidBodyPlant, configurations: np.ndarray
 ) -> list[Finding]:
-    """k_r dt / lambda_min(M) along the configurations (see the module docstring)."""
+    """dt max_q mu_max(M(q)^{-1} K_r) along the configurations (for K_r = k_r I:
+    k_r dt / lambda_min(M); see the module docstring)."""
     c = config.controller.numbers()
     dt = config.simulation.control_dt
-    lam = min(float(np.linalg.eigvalsh(plant.mass_matrix(q))[0]) for q in configurations)
-    ratio = c.k_r * dt / lam
+    scalar = np.ndim(c.k_r) == 0
+    k_r = _joint_gain(c.k_r, plant.nv)
+    mu_max = max(velocity_loop_spectrum(plant.mass_matrix(q), k_r)[1] for q in configurations)
+    ratio = mu_max * dt
     if ratio < 1.0:
         return []
-    passing = VELOCITY_LOOP_RATIO * lam / dt
+    passing = k_r * (VELOCITY_LOOP_RATIO / ratio)
     severity = DIVERGES if ratio >= ZOH_DAMPING_LIMIT else WARNING
+    quantity = "k_r dt / lambda_min(M)" if scalar else "dt lambda_max(M^-1 K_r)"
     return [
         Finding(
             "velocity_loop",
             severity,
             "controller.k_r",
-            f"sampled-data velocity loop: k_r dt / lambda_min(M) = {c.k_r:.4g} * {dt:.4g} / "
-            f"{lam:.4g} = {ratio:.3g} (the zero-order-hold loop diverges at "
+            f"sampled-data velocity loop: {quantity} = {ratio:.3g} with k_r = "
+            f"{_gain_text(k_r, scalar)}, dt = {dt:.4g} s (the zero-order-hold loop diverges at "
             f"{ZOH_DAMPING_LIMIT:g})",
-            f"{passing:.4g}  (or controller.gains: auto)",
+            f"{_gain_text(passing, scalar)}  (or controller.gains: auto)",
         )
     ]
 
@@ -115,33 +131,45 @@ def barrier_stiffness_findings(
     configurations: np.ndarray,
     start_error: np.ndarray,
 ) -> list[Finding]:
-    """(k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) (see the module docstring)."""
+    """(k1 r_v + k_phi r_b) D(e) dt^2 (see the module docstring; for m = n and K_r = k_r I
+    (k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M))."""
     c = config.controller.numbers()
     dt = config.simulation.control_dt
     bounds = np.array(config.bounds.k_m, dtype=float)
-    lam = min(float(np.linalg.eigvalsh(plant.mass_matrix(q))[0]) for q in configurations)
-    jac = max(float(np.linalg.norm(plant.task_kinematics(q).jacobian, 2)) for q in configurations)
+    k_r = _joint_gain(c.k_r, plant.nv)
+    masses = [plant.mass_matrix(q) for q in configurations]
+    jacobians = [plant.task_kinematics(q).jacobian for q in configurations]
+    lam = min(float(np.linalg.eigvalsh(M)[0]) for M in masses)
+    jac = max(float(np.linalg.norm(J, 2)) for J in jacobians)
+    velocity_rate = max(velocity_loop_spectrum(M, k_r)[1] for M in masses)
+    if jacobians[0].shape[1] > jacobians[0].shape[0]:  # n > m: the inverse task inertia
+        barrier_rate = max(
+            float(np.linalg.eigvalsh(J @ np.linalg.solve(M, J.T))[-1])
+            for M, J in zip(masses, jacobians, strict=True)
+        )
+    else:
+        barrier_rate = jac**2 / lam
     fraction = max(BARRIER_CHECK_FRACTION, float(np.max(np.abs(start_error) / bounds)))
     fraction = min(fraction, 0.999)
     bound = float(np.min(bounds))
     slope = barrier_slope(fraction * bound, bound)
-    stiffness = (c.k_r * c.k1 + c.k_phi * jac**2) * slope
-    ratio = stiffness * dt**2 / lam
+    ratio = (c.k1 * velocity_rate + c.k_phi * barrier_rate) * slope * dt**2
     if ratio < STIFFNESS_LIMIT:
         return []
-    allowed = STIFFNESS_LIMIT * lam / (dt**2 * slope)
+    allowed = STIFFNESS_LIMIT / (dt**2 * slope)
     severity = DIVERGES if ratio >= ZOH_STIFFNESS_LIMIT else WARNING
     message = (
-        f"sampled-data barrier stiffness: (k_r k1 + k_phi ||J||^2) D(e) dt^2 / lambda_min(M) = "
-        f"{ratio:.3g} at |e| = {fraction:.2f} k_m (||J|| = {jac:.4g} m/rad, lambda_min = "
-        f"{lam:.4g} kg m^2; the zero-order-hold oscillator diverges near {ZOH_STIFFNESS_LIMIT:g})"
+        f"sampled-data barrier stiffness: (k1 lambda_max(M^-1 K_r) + k_phi r_J) D(e) dt^2 = "
+        f"{ratio:.3g} at |e| = {fraction:.2f} k_m (r_J = {barrier_rate:.4g} 1/kg, ||J|| = "
+        f"{jac:.4g} m/rad, lambda_min = {lam:.4g} kg m^2; the zero-order-hold oscillator "
+        f"diverges near {ZOH_STIFFNESS_LIMIT:g})"
     )
-    if c.k_r * c.k1 < 0.5 * allowed:
-        passing = max(0.0, (allowed - c.k_r * c.k1) / jac**2)
+    if c.k1 * velocity_rate < 0.5 * allowed:
+        passing = max(0.0, (allowed - c.k1 * velocity_rate) / barrier_rate)
         return [
             Finding("barrier_stiffness", severity, "controller.k_phi", message, f"{passing:.4g}")
         ]
-    passing = 0.5 * allowed / c.k_r
+    passing = 0.5 * allowed / velocity_rate
     return [Finding("barrier_stiffness", severity, "controller.k1", message, f"{passing:.4g}")]
 
 
@@ -174,7 +202,8 @@ def first_tick_findings(
     d = out.diagnostics
     feedforward = robot.dynamic.regressor(state.q, state.v, d.qdot_r, d.qddot_r) @ zeta_y
     gains = config.controller.numbers()
-    velocity = gains.k_r * d.eta
+    k_r = _joint_gain(gains.k_r, robot.dof)
+    velocity = k_r * d.eta
     barrier = tau - feedforward - velocity
     effort = np.asarray(plant.model.effortLimit, dtype=float)
     vlimit = np.asarray(plant.model.velocityLimit, dtype=float)
@@ -210,16 +239,16 @@ def first_tick_findings(
         target = 0.5 * (effort[joint] if limited[joint] else np.abs(tau[joint]))
         rest = np.abs(tau[joint] - velocity[joint])
         factor = max(0.0, target - rest) / max(np.abs(velocity[joint]), 1e-300)
-        suggestion = f"{gains.k_r * factor:.4g}  (or controller.gains: auto)"
+        suggestion = (
+            f"{_gain_text(k_r * factor, np.ndim(gains.k_r) == 0)}  (or controller.gains: auto)"
+        )
     else:
         factor = (
             0.5
             * (effort[joint] if limited[joint] else np.abs(tau[joint]))
             / max(np.abs(barrier[joint]), 1e-300)
         )
-        suggestion = (
-            f"{gains.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
-        )
+        suggestion = f"{gains.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
     return [Finding("first_tick_torque", severity, key, message, suggestion)]
 
 
@@ -256,9 +285,7 @@ def task_bandwidth_findings(
         f"({omega_h:.3g} rad/s): e_p will lag and may leave k_m (for designed gains the loop "
         "rate grows with the control rate)"
     )
-    return [
-        Finding("task_bandwidth", WARNING, "simulation.control_rate", message, f"{rate:.4g}")
-    ]
+    return [Finding("task_bandwidth", WARNING, "simulation.control_rate", message, f"{rate:.4g}")]
 
 
 def joint_limit_findings(
