@@ -313,6 +313,10 @@ def compute_step(
 ) -> tuple[int, int, float, float, float, float]:  # StepReport's fields
     """The command of one step from the measurement and the state; changes no state.
 
+    The composition of the module docstring's table, in its order, each row a named step
+    below (inlined into this one compiled function: no call, no reference counting between
+    them).
+
     Args:
         inputs: :class:`StepInputs`.
         structure: :class:`StepStructure`.
@@ -327,65 +331,94 @@ def compute_step(
     """
     n = inputs.qdot.shape[0]
     m = inputs.position.shape[0]
-    m1 = state.zeta_j.shape[0]
-    s = structure
-    qdot = inputs.qdot
-    error = out.error
-    for i in range(m):
-        error[i] = inputs.human_position[i] - inputs.position[i]
-
-    # Barrier terms, eqs. (phi), (BLF).
-    vectors = np.empty((3, m))
-    gain, term, slope = vectors[0], vectors[1], vectors[2]
-    if settings.barrier:
-        axis, value, margin = barrier_terms(error, settings.bounds, gain, term, slope)
-    else:
-        axis, value, margin = quadratic_terms(error, settings.bounds, gain, term, slope)
+    vectors = np.empty((3, m))  # phi, phi e, D
+    term = vectors[1]
+    axis, value, margin = _error_and_barrier(inputs, settings, out.error, vectors)
     if axis >= 0:
         return (STATUS_BARRIER, axis, value, margin, np.nan, 0.0)
-
-    # The chain at (q, qdot), computed once for W_j, J-hat and its rate, and W_y.
     R = np.empty((n, 3, 3))
     chain = np.empty((4, n, 3))
-    z, w, wd, w_scratch = chain[0], chain[1], chain[2], chain[3]
     scratch = np.empty((SCRATCH_ROWS, 3))
+    _chain_and_kinematic_regressor(inputs, structure, R, chain, out.kinematic_regressor)
+    # ICL rate, eq. (ICLUpdateLaw).
+    kinematic_rate(
+        out.kinematic_regressor, term, state.information_matrix, state.information_vector,
+        state.zeta_j, settings.gamma_kinematic, settings.k_icl, out.kinematic_gradient,
+        np.empty(state.zeta_j.shape[0]), out.zeta_j_rate,
+    )  # fmt: skip
+    task_by_joint = np.empty((2, m, n))
+    joint_by_task = np.empty((2, n, m))
+    sigma_min, damping_sq = _jacobian_and_inverse(
+        structure, settings, state, R, chain, out.zeta_j_rate, task_by_joint, joint_by_task,
+        scratch,
+    )  # fmt: skip
+    _reference_motion(inputs, structure, settings, state, R, chain[0], task_by_joint,
+                      joint_by_task, vectors, scratch, out)  # fmt: skip
+    finite = _torque_and_dynamic_rate(
+        inputs, structure, settings, state, R, chain, task_by_joint[0], term, scratch, out
+    )
+    status = STATUS_OK if finite else STATUS_NON_FINITE
+    return (status, -1, value, margin, sigma_min, damping_sq)
+
+
+@njit(cache=True, inline="always")
+def _error_and_barrier(inputs, settings, error, vectors):
+    """e_pT = p_hT - p (into ``error``) and the barrier terms phi, phi e, D (rows of
+    ``vectors``), eqs. (phi), (BLF); returns (violated axis or -1, V_1, margin)."""
+    for i in range(error.shape[0]):
+        error[i] = inputs.human_position[i] - inputs.position[i]
+    gain, term, slope = vectors[0], vectors[1], vectors[2]
+    if settings.barrier:
+        return barrier_terms(error, settings.bounds, gain, term, slope)
+    return quadratic_terms(error, settings.bounds, gain, term, slope)
+
+
+@njit(cache=True, inline="always")
+def _chain_and_kinematic_regressor(inputs, s, R, chain, W_j):
+    """The chain at (q, qdot) (rotations R, axes z = chain[0], rates w = chain[1]), computed
+    once for W_j, J-hat and its rate, and W_y; W_j(q, qdot) into ``W_j``."""
+    z, w, w_scratch = chain[0], chain[1], chain[3]
     chain_rotations(inputs.q, s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, R, z)
-    chain_rates(qdot, qdot, s.parent, z, w, w_scratch)
-    W_j = out.kinematic_regressor
+    chain_rates(inputs.qdot, inputs.qdot, s.parent, z, w, w_scratch)
     kinematic_columns_from_chain(
         R, w, s.kinematic_slot_frame, s.kinematic_slot_component, s.task_rows, W_j
     )
 
-    # ICL rate, eq. (ICLUpdateLaw).
-    icl_term = np.empty(m1)
-    kinematic_rate(
-        W_j, term, state.information_matrix, state.information_vector, state.zeta_j,
-        settings.gamma_kinematic, settings.k_icl, out.kinematic_gradient, icl_term,
-        out.zeta_j_rate,
-    )  # fmt: skip
 
-    # J-hat, its derivative along (qdot, zeta_j') and the singularity-robust inverse.
-    task_by_joint = np.empty((2, m, n))
-    joint_by_task = np.empty((2, n, m))
+@njit(cache=True, inline="always")
+def _jacobian_and_inverse(s, settings, state, R, chain, zeta_j_rate, task_by_joint,
+                          joint_by_task, scratch):  # fmt: skip
+    """J-hat and its rate along (qdot, zeta_j') into ``task_by_joint``, the singularity-robust
+    inverse J# and its rate into ``joint_by_task``; returns (sigma_min, lambda^2)."""
     J, J_rate = task_by_joint[0], task_by_joint[1]
-    inverse, inverse_rate = joint_by_task[0], joint_by_task[1]
     jacobian_from_chain(
-        R, z, w, state.zeta_j, out.zeta_j_rate, s.support, s.kinematic_slot_frame,
+        R, chain[0], chain[1], state.zeta_j, zeta_j_rate, s.support, s.kinematic_slot_frame,
         s.kinematic_slot_component, s.task_rows, J, J_rate, True, scratch,
     )  # fmt: skip
-    sigma_min, damping_sq = damped_inverse(
-        J, J_rate, settings.damped, settings.damping, settings.threshold, inverse, inverse_rate
-    )
+    return damped_inverse(
+        J, J_rate, settings.damped, settings.damping, settings.threshold, joint_by_task[0],
+        joint_by_task[1],
+    )  # fmt: skip
 
-    # Reference velocity and acceleration, auxiliary error, eq. (eta_T).
+
+@njit(cache=True, inline="always")
+def _reference_motion(inputs, s, settings, state, R, z, task_by_joint, joint_by_task, vectors,
+                      scratch, out):  # fmt: skip
+    """qdot_r, qddot_r (analytic, or the finite difference of qdot_r), the null-space term of
+    a redundant arm, and eta_T = qdot_r - qdot, eq. (eta_T), into ``out``."""
+    n = inputs.qdot.shape[0]
+    m = inputs.position.shape[0]
+    J, J_rate = task_by_joint[0], task_by_joint[1]
+    inverse, inverse_rate = joint_by_task[0], joint_by_task[1]
+    term, slope = vectors[1], vectors[2]
     u = np.empty(m)
     qdot_r = out.qdot_r
     qddot_r = out.qddot_r
     reference_velocity(inverse, inputs.human_velocity, term, settings.k1, u, qdot_r)
     if settings.analytic_acceleration:
         reference_acceleration(
-            J, inverse, inverse_rate, qdot, inputs.human_velocity, inputs.human_acceleration,
-            slope, u, settings.k1, qddot_r,
+            J, inverse, inverse_rate, inputs.qdot, inputs.human_velocity,
+            inputs.human_acceleration, slope, u, settings.k1, qddot_r,
         )  # fmt: skip
     if n > m and settings.null_space_objective != OBJECTIVE_NONE:
         null_space_reference(inputs, s, settings, state, R, z, J, J_rate, inverse,
@@ -396,15 +429,20 @@ def compute_step(
             if state.steps[0] > 0:
                 qddot_r[i] = (qdot_r[i] - state.previous_qdot_r[i]) / settings.period_s
     for i in range(n):
-        out.eta[i] = qdot_r[i] - qdot[i]
+        out.eta[i] = qdot_r[i] - inputs.qdot[i]
 
-    # Torque, eq. (robot_input), and the dynamic rate, eq. (zeta_y_update).
+
+@njit(cache=True, inline="always")
+def _torque_and_dynamic_rate(inputs, s, settings, state, R, chain, J, term, scratch, out):
+    """W_y(q, qdot, qdot_r, qddot_r), the torque, eq. (robot_input), and the dynamic rate, eq.
+    (zeta_y_update), into ``out``; returns whether the torque and both rates are finite."""
+    n = inputs.qdot.shape[0]
     W_y = np.empty((n, state.zeta_y.shape[0]))
     half = np.empty((3, n))
     slotine_li_from_chain(
-        R, z, qdot, qdot_r, qddot_r, s.gravity, s.parent, s.support, s.dynamic_slot_frame,
-        s.dynamic_slot_component, s.dynamic_slot_joint, s.dynamic_parameter_rows,
-        s.coulomb_smoothing, W_y, w, wd, half, scratch,
+        R, chain[0], inputs.qdot, out.qdot_r, out.qddot_r, s.gravity, s.parent, s.support,
+        s.dynamic_slot_frame, s.dynamic_slot_component, s.dynamic_slot_joint,
+        s.dynamic_parameter_rows, s.coulomb_smoothing, W_y, chain[1], chain[2], half, scratch,
     )  # fmt: skip
     finite = control_torque(
         W_y, state.zeta_y, out.eta, J, term, settings.k_r, settings.k_phi, out.torque
@@ -414,10 +452,9 @@ def compute_step(
     )
     for a in range(out.zeta_y_rate.shape[0]):
         finite = finite and np.isfinite(out.zeta_y_rate[a])
-    for a in range(m1):
+    for a in range(out.zeta_j_rate.shape[0]):
         finite = finite and np.isfinite(out.zeta_j_rate[a])
-    status = STATUS_OK if finite else STATUS_NON_FINITE
-    return (status, -1, value, margin, sigma_min, damping_sq)
+    return finite
 
 
 @njit(cache=True)
