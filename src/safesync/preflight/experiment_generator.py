@@ -59,7 +59,11 @@ from safesync.human.analytic import LissajousTrajectory
 from safesync.model.joint_locks import lock_mapping
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
 from safesync.model.robot_model import RobotModel, load_robot
-from safesync.preflight.failure_prediction import suggested_limits
+from safesync.preflight.failure_prediction import (
+    PLANT_DAMPING_RATIO,
+    plant_damping_rate,
+    suggested_limits,
+)
 from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
 from safesync.simulation.reference_ik import (
     REACH_TOLERANCE_M,
@@ -98,8 +102,7 @@ PATH_CHECK_RATE_HZ = 10.0
 PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
 """Plant steps per control period the generator chooses from (the first that resolves the
 joint damping, :func:`_plant_rate`)."""
-PLANT_DAMPING_RATIO = 1.0
-"""Largest dt_p lambda_max(M^{-1} F_v) of the plant integrator (its RK4 limit is 2.785)."""
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -388,21 +391,9 @@ def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
 def _plant_rate(model: RobotModel, path: _Path, control_rate_hz: float) -> float:
     """The plant rate [Hz]: the first of PLANT_SUBSTEPS times the control rate at which the
     fixed-step RK4 plant resolves the URDF's joint damping, dt_p max_q lambda_max(M^{-1} F_v)
-    <= PLANT_DAMPING_RATIO (RK4 on x' = -a x diverges beyond a dt = 2.785; the xArm7's wrist
-    has f_v = 2 N m s/rad on 1.4e-4 kg m^2, 14 500 1/s)."""
-    viscous = np.asarray(model.plant.friction.viscous, dtype=float)
-    if not np.any(viscous > 0):
-        return PLANT_SUBSTEPS[0] * control_rate_hz
-    rate = max(
-        float(
-            np.max(
-                np.linalg.eigvals(
-                    np.linalg.solve(model.plant.mass_matrix(q), np.diag(viscous))
-                ).real
-            )
-        )
-        for q in path.motion.q
-    )
+    <= PLANT_DAMPING_RATIO (:func:`~safesync.preflight.failure_prediction.plant_damping_rate`;
+    ``check`` predicts divergence beyond RK4_DAMPING_LIMIT)."""
+    rate = plant_damping_rate(model.plant, path.motion.q)
     for substeps in PLANT_SUBSTEPS:
         if rate / (substeps * control_rate_hz) <= PLANT_DAMPING_RATIO:
             return substeps * control_rate_hz

@@ -13,6 +13,8 @@ reference (the user checking their own robot and config):
 * **first-tick torque** — the controller's first command against the URDF effort limits, split
   into its parts (W_y zeta_y, k_r eta, the barrier term); when the first control period alone
   would accelerate a joint past its velocity limit, the run is predicted to diverge;
+* **plant integrator** — the fixed-step RK4 plant against the URDF's viscous joint friction,
+  dt_p max_q lambda_max(M^{-1} F_v): it diverges at RK4_DAMPING_LIMIT;
 * **joint limits** — the IK of the reference (and the start) outside the position limits;
 * **missing limits** — effort or velocity limits that are zero or missing in the URDF.
 
@@ -49,6 +51,11 @@ ZOH_DAMPING_LIMIT = 2.0
 """dt lambda_max(M^{-1} K_r) at which the sampled velocity loop diverges."""
 ZOH_STIFFNESS_LIMIT = 4.0
 """K dt^2 / lambda_min at which the sampled undamped oscillator diverges."""
+RK4_DAMPING_LIMIT = 2.785
+"""dt a at which the fixed-step RK4 on x' = -a x diverges (its stability region on the real
+axis ends at -2.785)."""
+PLANT_DAMPING_RATIO = 1.0
+"""Largest dt_p lambda_max(M^{-1} F_v) accepted without a warning (and what ``init`` writes)."""
 DEFAULT_VELOCITY_SCALE = 10.0
 """Joint speed [rad/s] the first-period check uses where the URDF has no velocity limit."""
 EFFORT_FROM_GRAVITY = 3.0
@@ -62,7 +69,7 @@ class Finding:
     Attributes:
         check: Which check found it (``velocity_loop``, ``barrier_stiffness``,
             ``first_tick_torque``, ``joint_limits``, ``missing_limits``, ``gains_auto``,
-            ``task_bandwidth``).
+            ``task_bandwidth``, ``plant_integrator``).
         severity: ``"diverges"`` (the run is predicted to fail) or ``"warning"``.
         key: The config key to change, e.g. ``controller.k_r``.
         message: What was found, with numbers.
@@ -171,6 +178,51 @@ def barrier_stiffness_findings(
         ]
     passing = 0.5 * allowed / velocity_rate
     return [Finding("barrier_stiffness", severity, "controller.k1", message, f"{passing:.4g}")]
+
+
+def plant_damping_rate(plant: RigidBodyPlant, configurations: np.ndarray) -> float:
+    """max_q lambda_max(M(q)^{-1} F_v) [1/s]: the fastest mode of the URDF's viscous joint
+    friction F_v = diag(f_v) on the inertia, which the fixed-step plant must resolve (the
+    xArm7's wrist: f_v = 2 N m s/rad on 1.4e-4 kg m^2, 14 500 1/s). 0 without friction."""
+    viscous = np.asarray(plant.friction.viscous, dtype=float)
+    if not np.any(viscous > 0):
+        return 0.0
+    return max(largest_damping_rate(plant.mass_matrix(q), viscous)
+               for q in configurations)  # fmt: skip
+
+
+def largest_damping_rate(mass_matrix: np.ndarray, viscous: np.ndarray) -> float:
+    """lambda_max(M^{-1} F_v) for F_v = diag(viscous) >= 0 (M^{-1} F_v is similar to the
+    symmetric F_v^{1/2} M^{-1} F_v^{1/2})."""
+    root = np.sqrt(viscous)
+    return float(np.linalg.eigvalsh(root[:, None] * np.linalg.inv(mass_matrix) * root)[-1])
+
+
+def plant_integrator_findings(
+    config: ExperimentConfig, plant: RigidBodyPlant, configurations: np.ndarray
+) -> list[Finding]:
+    """The fixed-step RK4 plant (``plant.engine: pinocchio``, ``simulation.integrator: rk4``)
+    against the URDF's viscous joint friction: dt_p max lambda_max(M^{-1} F_v) beyond
+    RK4_DAMPING_LIMIT diverges (the run's plant state turns non-finite), beyond
+    PLANT_DAMPING_RATIO a warning."""
+    if config.plant.engine != "pinocchio" or config.simulation.integrator != "rk4":
+        return []
+    rate = plant_damping_rate(plant, configurations)
+    dt_plant = 1.0 / config.simulation.plant_rate
+    ratio = rate * dt_plant
+    if ratio <= PLANT_DAMPING_RATIO:
+        return []
+    control = config.simulation.control_rate
+    passing = control * np.ceil(rate / (PLANT_DAMPING_RATIO * control))
+    severity = DIVERGES if ratio >= RK4_DAMPING_LIMIT else WARNING
+    message = (
+        f"the fixed-step plant does not resolve the URDF's joint damping: dt_p "
+        f"lambda_max(M^-1 F_v) = {dt_plant:.4g} s * {rate:.4g} 1/s = {ratio:.3g} (RK4 diverges "
+        f"at {RK4_DAMPING_LIMIT:g})"
+    )
+    return [
+        Finding("plant_integrator", severity, "simulation.plant_rate", message, f"{passing:.6g}")
+    ]
 
 
 def first_tick_findings(
