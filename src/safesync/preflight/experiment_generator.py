@@ -9,13 +9,14 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   NULL_SPACE_GAIN);
 * **a working configuration q_c** — among seeded random configurations within the joint limits,
   the one that maximizes sigma_min(J_p) times the distance to the nearest joint limit (capped at
-  LIMIT_MARGIN_RAD): well-conditioned and away from the limits;
+  LIMIT_MARGIN_RAD), among those where gravity takes at most GRAVITY_FRACTION of every URDF
+  effort limit: well-conditioned, away from the limits, and held by the actuators;
 * **the human path** — a Lissajous curve around p(q_c) (an ellipse in 2-D, a figure-eight in
   3-D) with amplitude AMPLITUDE_FRACTION of the arm's reach and angular frequency
   ANGULAR_FREQUENCY; amplitude and frequency are halved until the inverse kinematics along the
   path stays reachable, within the joint limits (by LIMIT_MARGIN_RAD / 2), away from
-  singularities (sigma_min >= SINGULAR_FRACTION sigma_min(q_c)) and below VELOCITY_FRACTION of
-  the velocity limits;
+  singularities (sigma_min >= SINGULAR_FRACTION sigma_min(q_c)), below VELOCITY_FRACTION of
+  the velocity limits and with gravity within GRAVITY_FRACTION of the effort limits;
 * **bounds** — k_m = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * T * peak
   hand speed), the same on every axis;
 * **the start** — p(0) = p_h(0) offset by START_OFFSET_FRACTION k_m along the first axis,
@@ -81,6 +82,10 @@ ANGULAR_FREQUENCY = 0.6
 """Angular frequency of the path [rad/s] before any halving."""
 SINGULAR_FRACTION = 0.4
 """Smallest sigma_min along the path as a fraction of sigma_min at the working configuration."""
+GRAVITY_FRACTION = 0.5
+"""Largest |G_i(q)| / effort limit_i at the working configuration and along the path: the
+actuators hold the arm with half their torque left for the motion and the feedback (the
+Bravo 7's shoulder needs 10.7 N m of its 9 N m at some random configurations)."""
 VELOCITY_FRACTION = 0.3
 """Largest joint speed along the path as a fraction of the velocity limit."""
 BOUND_AMPLITUDE_FRACTION = 0.5
@@ -241,9 +246,20 @@ def _path_ok(robot: RobotModel, human, q_c, duration, sigma_floor, margin_floor,
         return None
     if np.any(np.max(np.abs(motion.qdot), axis=0) > speed_cap):
         return None
+    if max(_gravity_share(robot, q) for q in motion.q) > GRAVITY_FRACTION:
+        return None
     if np.any(limit_excess(model, motion.q[0]) > 0):
         return None
     return motion, sigma
+
+
+def _gravity_share(robot: RobotModel, q: np.ndarray) -> float:
+    """max_i |G_i(q)| / effort_i over the joints with an effort limit (0 without any)."""
+    effort = np.asarray(robot.plant.model.effortLimit, dtype=float)
+    limited = np.isfinite(effort) & (effort > 0)
+    if not np.any(limited):
+        return 0.0
+    return float(np.max(np.abs(robot.plant.gravity_torque(q))[limited] / effort[limited]))
 
 
 def _ranked_candidates(
@@ -261,7 +277,8 @@ def _ranked_candidates(
     for q in candidates:
         s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
         margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
-        scores.append(s * max(margin, 0.0))
+        holds = _gravity_share(model, q) <= GRAVITY_FRACTION
+        scores.append(s * max(margin, 0.0) * holds)
         reach.append(
             np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
         )

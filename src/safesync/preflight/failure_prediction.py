@@ -15,6 +15,8 @@ reference (the user checking their own robot and config):
   would accelerate a joint past its velocity limit, the run is predicted to diverge;
 * **plant integrator** — the fixed-step RK4 plant against the URDF's viscous joint friction,
   dt_p max_q lambda_max(M^{-1} F_v): it diverges at RK4_DAMPING_LIMIT;
+* **gravity hold** — the gravity torque along the path against the URDF effort limits: at the
+  limit the arm cannot be held (predicted to diverge);
 * **joint limits** — the IK of the reference (and the start) outside the position limits;
 * **missing limits** — effort or velocity limits that are zero or missing in the URDF.
 
@@ -69,7 +71,7 @@ class Finding:
     Attributes:
         check: Which check found it (``velocity_loop``, ``barrier_stiffness``,
             ``first_tick_torque``, ``joint_limits``, ``missing_limits``, ``gains_auto``,
-            ``task_bandwidth``, ``plant_integrator``).
+            ``task_bandwidth``, ``plant_integrator``, ``gravity_hold``).
         severity: ``"diverges"`` (the run is predicted to fail) or ``"warning"``.
         key: The config key to change, e.g. ``controller.k_r``.
         message: What was found, with numbers.
@@ -223,6 +225,41 @@ def plant_integrator_findings(
     return [
         Finding("plant_integrator", severity, "simulation.plant_rate", message, f"{passing:.6g}")
     ]
+
+
+GRAVITY_WARNING_SHARE = 0.8
+"""|G_i| / effort_i along the path above which ``check`` warns (at 1 the arm cannot be held)."""
+
+
+def gravity_hold_findings(
+    config: ExperimentConfig, plant: RigidBodyPlant, configurations: np.ndarray
+) -> list[Finding]:
+    """Gravity along the start and the reference against the URDF effort limits (with
+    ``simulation.torque_limits: urdf``): a joint whose gravity torque reaches its limit cannot
+    hold the arm there, whatever the gains (the run is predicted to diverge); above
+    GRAVITY_WARNING_SHARE of it, little is left for the motion (a warning)."""
+    effort = np.asarray(plant.model.effortLimit, dtype=float)
+    limited = np.isfinite(effort) & (effort > 0)
+    if config.simulation.torque_limits != "urdf" or not np.any(limited):
+        return []
+    gravity = np.max([np.abs(plant.gravity_torque(q)) for q in configurations], axis=0)
+    share = np.where(limited, gravity / np.where(limited, effort, 1.0), 0.0)
+    joint = int(np.argmax(share))
+    if share[joint] < GRAVITY_WARNING_SHARE:
+        return []
+    names = tuple(plant.model.names[1:])
+    severity = DIVERGES if share[joint] >= 1.0 else WARNING
+    message = (
+        f"gravity along the path needs {gravity[joint]:.4g} N m at joint {names[joint]!r}, "
+        f"{share[joint]:.3g} of its effort limit {effort[joint]:.4g} N m (at 1 the actuator "
+        "cannot hold the arm)"
+    )
+    return [
+        Finding(
+            "gravity_hold", severity, "human", message,
+            "a path where the arm is held with torque to spare (safesync init chooses one)",
+        )
+    ]  # fmt: skip
 
 
 def first_tick_findings(

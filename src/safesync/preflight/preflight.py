@@ -169,6 +169,7 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.velocity_loop_findings(config, plant, configurations),
         *failure_prediction.barrier_stiffness_findings(config, plant, configurations, start_error),
         *failure_prediction.plant_integrator_findings(config, plant, configurations),
+        *failure_prediction.gravity_hold_findings(config, plant, configurations),
         *failure_prediction.first_tick_findings(
             config, parts, lambda: build_controller(config, parts.robot, parts.initial_state.q)
         ),
