@@ -120,14 +120,19 @@ def velocity_loop_findings(
         return []
     passing = k_r * (VELOCITY_LOOP_RATIO / ratio)
     severity = DIVERGES if ratio >= ZOH_DAMPING_LIMIT else WARNING
-    quantity = "k_r dt / lambda_min(M)" if scalar else "dt lambda_max(M^-1 K_r)"
+    if scalar:  # mu_max = k_r / lambda_min(M)
+        lam = float(k_r[0]) / mu_max
+        found = (
+            f"k_r dt / lambda_min(M) = {float(k_r[0]):.4g} * {dt:.4g} / {lam:.4g} = {ratio:.3g}"
+        )
+    else:
+        found = f"dt max lambda_max(M^-1 K_r) = {ratio:.3g} (k_r = {_fmt(k_r)}, dt = {dt:.4g} s)"
     return [
         Finding(
             "velocity_loop",
             severity,
             "controller.k_r",
-            f"sampled-data velocity loop: {quantity} = {ratio:.3g} with k_r = "
-            f"{_gain_text(k_r, scalar)}, dt = {dt:.4g} s (the zero-order-hold loop diverges at "
+            f"sampled-data velocity loop: {found} (the zero-order-hold loop diverges at "
             f"{ZOH_DAMPING_LIMIT:g})",
             f"{_gain_text(passing, scalar)}  (or controller.gains: auto)",
         )
