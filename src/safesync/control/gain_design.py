@@ -63,15 +63,24 @@ The rule (``controller.gains: auto``; every number below is a named constant of 
    :func:`sampled_data_margins` computes the two ratios, and the preflight applies the same
    test with the true plant.
 4. **Dynamic adaptation, a critically damped integral action.** zeta_y' = Gamma2 W_y^T eta
-   acts on the torque like an integral gain W_y Gamma2 W_y^T on eta; the PI velocity loop
-   M s^2 + k_r s + K_I is critically damped at K_I = k_r^2 / (4 lambda_max(M)), i.e. at the
-   rate K_I / lambda_max = omega_v^2 / 4 of its slowest mode. With a scalar Gamma2 and the
-   NORM_PERCENTILE-th percentile of ||W_y||^2 along the reference (at qdot = qdot_r, qddot_r
-   from the IK):
+   acts on the torque like an integral gain K_I = W_y Gamma2 W_y^T on eta; the PI velocity loop
+   M s^2 + K_r s + K_I. With a scalar Gamma2 and the NORM_PERCENTILE-th percentile of
+   ||W_y||^2 along the reference (at qdot = qdot_r, qddot_r from the IK):
 
-       Gamma2 = INTEGRAL_SHARE * omega_v^2 max lambda_max(M-hat) / (4 max ||W_y||_2^2)
+   (a) m = n: critically damped at K_I = k_r^2 / (4 lambda_max(M)) (the slowest mode),
 
-   (for m = n the same number as k_r^2 / (4 max lambda_max(M-hat) max ||W_y||^2)).
+       Gamma2 = INTEGRAL_SHARE * k_r^2 / (4 max lambda_max(M-hat) max ||W_y||_2^2);
+
+   (b) n > m: the integral action's rate in the inertia metric,
+       lambda_max(M^{-1} K_I) <= Gamma2 ||W_y||^2 / lambda_min(M), at most the critical value
+       omega_v^2 / 4 of the slowest velocity-loop mode (so no mode is underdamped):
+
+       Gamma2 = INTEGRAL_SHARE * omega_v^2 min lambda_min(M-hat) / (4 max ||W_y||_2^2).
+
+   (b) is the conservative form: with the per-joint K_r, omega_v is 25 times the scalar rule's on
+   the UR5 at 1 kHz, and (a)'s form omega_v^2 lambda_max / (4 ||W_y||^2) gave Gamma2 = 23 there,
+   an adaptation that drove the wrist to 100 rad/s within 0.5 s (measured; (b) gives 0.15 and the
+   run keeps every bound).
 
 5. **Kinematic adaptation (ICL).** The history stack holds N windows of the path; its
    information S = sum Y_i^T Y_i is estimated as N times the mean Y^T Y of the windows of the
@@ -394,7 +403,7 @@ def design_gains(
         k1 = min(k1, 0.5 * allowed / loop.damping_rate)
         velocity_part = loop.damping_rate * k1
         k_phi = min(BARRIER_SHARE * velocity_part, allowed - velocity_part) / loop.barrier_inertia
-        gamma2 = INTEGRAL_SHARE * loop.omega_v**2 * lambda_max / (4.0 * wy**2)
+        gamma2 = INTEGRAL_SHARE * loop.omega_v**2 * lambda_min / (4.0 * wy**2)
     gamma1, k = _kinematic_adaptation(samples, bound_min, dt, icl_window_s, stack_size, sample_dt)
     return DesignedGains(
         k_r=float(loop.k_r) if np.ndim(loop.k_r) == 0 else tuple(float(v) for v in loop.k_r),
