@@ -223,15 +223,14 @@ def closed_loop(config: str, *overrides: str):
 
 
 @pytest.mark.parametrize(
-    ("config", "joints", "current_error_inside"),
-    [("panda_7dof.yaml", 7, False), ("ur5_6dof.yaml", 6, True)],
+    ("config", "joints"), [("panda_7dof.yaml", 7), ("ur5_6dof.yaml", 6)]
 )
-def test_closed_loop_on_every_joint_keeps_every_bound(config, joints, current_error_inside) -> None:
+def test_closed_loop_on_every_joint_keeps_every_bound(config, joints) -> None:
     """All joints active: the run completes, |e_pT| < k_m (the barrier), every joint inside its
-    position and velocity limits, |tau| within the effort limits; on the UR5 also the current
-    error |e_p| < k_m. The Panda's e_p leaves k_m on z (1.05 k_m at 1.5 s): its joint 7's
-    inertia (0.0065 kg m^2) bounds the scalar k_r and the task loop is slower than the path
-    (docs/theory.md, "Sampled data with n joints")."""
+    position and velocity limits, |tau| within the effort limits, and the current error
+    |e_p| < k_m. (With one scalar k_r, bounded by the Panda's joint-7 inertia of 0.0065 kg m^2,
+    the Panda's e_p left k_m on z, 1.05 k_m at 1.5 s; the designed per-joint K_r keeps it
+    inside: docs/theory.md, "Sampled data with n joints".)"""
     cfg, parts, result = closed_loop(config)
     robot = parts.robot
     assert robot.dof == joints and robot.task_dimension == 3
@@ -240,7 +239,7 @@ def test_closed_loop_on_every_joint_keeps_every_bound(config, joints, current_er
     s = result.series
     k_m = np.array(cfg.bounds.k_m)
     assert np.all(np.abs(s["e_pT"]) < k_m)
-    assert np.all(np.abs(s["e_p"]) < k_m) == current_error_inside
+    assert np.all(np.abs(s["e_p"]) < k_m)
     lower, upper = robot.joint_position_limits()
     angles = np.array([robot.joint_angles(q) for q in s["q"]])
     assert np.all(angles > lower) and np.all(angles < upper)
