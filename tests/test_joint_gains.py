@@ -54,7 +54,8 @@ def test_designed_k_r_keeps_the_sampled_velocity_loop_stable(n, seed, dt):
     for M in masses:
         mu = scipy.linalg.eigh(np.diag(k_r), M, eigvals_only=True)  # K_r v = mu M v
         low, high = gain_design.velocity_loop_spectrum(M, k_r)
-        assert low == pytest.approx(mu.min(), rel=1e-9) and high == pytest.approx(mu.max(), rel=1e-9)
+        assert low == pytest.approx(mu.min(), rel=1e-9)
+        assert high == pytest.approx(mu.max(), rel=1e-9)
         step = np.eye(n) - dt * np.linalg.solve(M, np.diag(k_r))
         assert np.max(np.abs(np.linalg.eigvals(step))) < 1.0
         eta = rng.standard_normal(n)

@@ -406,7 +406,7 @@ def design_gains(
         gamma2 = INTEGRAL_SHARE * loop.omega_v**2 * lambda_min / (4.0 * wy**2)
     gamma1, k = _kinematic_adaptation(samples, bound_min, dt, icl_window_s, stack_size, sample_dt)
     return DesignedGains(
-        k_r=float(loop.k_r) if np.ndim(loop.k_r) == 0 else tuple(float(v) for v in loop.k_r),
+        k_r=_gain_value(loop.k_r),
         k_phi=float(k_phi),
         k1=float(k1),
         k_icl=float(k[0]),
@@ -419,6 +419,13 @@ def design_gains(
         icl_lambda_min=k[1],
         omega_v=float(loop.omega_v),
     )
+
+
+def _gain_value(value: float | np.ndarray) -> float | tuple[float, ...]:
+    """A designed gain as the config takes it: a number, or a tuple of per-joint numbers."""
+    if isinstance(value, np.ndarray):
+        return tuple(float(v) for v in value)
+    return float(value)
 
 
 def _kinematic_adaptation(
