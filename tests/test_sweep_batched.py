@@ -181,7 +181,9 @@ def test_stacked_records_keep_types_and_members_view_the_batch():
                 for k in (0.1, 0.2)]  # fmt: skip
     batch = stack_records(settings)
     assert isinstance(batch, StepSettings)
-    assert batch.k_r.dtype == np.float64 and batch.k_r.tolist() == [0.1, 0.2]
+    # k_r is the per-joint diagonal (n,): K of them stack to (K, n); a scalar field to (K,)
+    assert batch.k_r.dtype == np.float64 and batch.k_r.tolist() == [[0.1, 0.1], [0.2, 0.2]]
+    assert batch.k1.dtype == np.float64 and batch.k1.shape == (2,)
     assert batch.damped.dtype == np.bool_ and batch.window_steps.dtype == np.int64
     assert batch.bounds.shape == (2, 2) and batch.bounds.flags.c_contiguous
     view = member_views(batch, 1)
@@ -198,7 +200,7 @@ def _borrowed_rows_written(batch, k):
     view = _settings_row(batch, k)
     view.bounds[1] = -view.bounds[0]
     row = borrowed_row(batch.bounds, k)
-    return view.k_r, view.window_steps, row[0], row.shape[0], row.flags.c_contiguous
+    return view.k_r[1], view.window_steps, row[0], row.shape[0], row.flags.c_contiguous
 
 
 _settings_row = row_view(StepSettings)
@@ -212,7 +214,7 @@ def test_borrowed_rows_read_and_write_the_members_rows_and_leave_the_batch_alive
     before = sys.getrefcount(batch.bounds)
     for k in range(3):
         k_r, window, first, size, contiguous = _borrowed_rows_written(batch, k)
-        assert (k_r, window, size, contiguous) == (settings[k].k_r, settings[k].window_steps,
+        assert (k_r, window, size, contiguous) == (settings[k].k_r[1], settings[k].window_steps,
                                                    2, True)  # fmt: skip
         assert first == settings[k].bounds[0]
     after = sys.getrefcount(batch.bounds)
