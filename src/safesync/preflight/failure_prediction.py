@@ -208,11 +208,11 @@ def largest_damping_rate(mass_matrix: np.ndarray, viscous: np.ndarray) -> float:
 def plant_integrator_findings(
     config: ExperimentConfig, plant: RigidBodyPlant, configurations: np.ndarray
 ) -> list[Finding]:
-    """The fixed-step RK4 plant (``plant.engine: pinocchio``, ``simulation.integrator: rk4``)
+    """The fixed-step RK4 plant (``plant.engine: pinocchio``, ``plant.integrator: rk4``)
     against the URDF's viscous joint friction: dt_p max lambda_max(M^{-1} F_v) beyond
     RK4_DAMPING_LIMIT diverges (the run's plant state turns non-finite), beyond
     PLANT_DAMPING_RATIO a warning."""
-    if config.plant.engine != "pinocchio" or config.simulation.integrator != "rk4":
+    if config.plant.engine != "pinocchio" or config.plant.integrator != "rk4":
         return []
     rate = plant_damping_rate(plant, configurations)
     dt_plant = 1.0 / config.simulation.plant_rate
