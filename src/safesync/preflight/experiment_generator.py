@@ -9,13 +9,14 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   NULL_SPACE_GAIN);
 * **a working configuration q_c** — among seeded random configurations within the joint limits,
   the one that maximizes sigma_min(J_p) times the distance to the nearest joint limit (capped at
-  LIMIT_MARGIN_RAD): well-conditioned and away from the limits;
+  LIMIT_MARGIN_RAD), among those where gravity takes at most GRAVITY_FRACTION of every URDF
+  effort limit: well-conditioned, away from the limits, and held by the actuators;
 * **the human path** — a Lissajous curve around p(q_c) (an ellipse in 2-D, a figure-eight in
   3-D) with amplitude AMPLITUDE_FRACTION of the arm's reach and angular frequency
   ANGULAR_FREQUENCY; amplitude and frequency are halved until the inverse kinematics along the
   path stays reachable, within the joint limits (by LIMIT_MARGIN_RAD / 2), away from
-  singularities (sigma_min >= SINGULAR_FRACTION sigma_min(q_c)) and below VELOCITY_FRACTION of
-  the velocity limits;
+  singularities (sigma_min >= SINGULAR_FRACTION sigma_min(q_c)), below VELOCITY_FRACTION of
+  the velocity limits and with gravity within GRAVITY_FRACTION of the effort limits;
 * **bounds** — k_m = max(BOUND_AMPLITUDE_FRACTION * amplitude, BOUND_DELAY_FACTOR * T * peak
   hand speed), the same on every axis;
 * **the start** — p(0) = p_h(0) offset by START_OFFSET_FRACTION k_m along the first axis,
@@ -23,11 +24,13 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
 * **the nominal model** — a +-10 % perturbation of the robot (``robot.nominal: {spread: 0.1}``),
   which gives ``initial.zeta_j``, ``initial.zeta_y`` (``nominal``) and ``controller.gains: auto``;
 * **the control rate** (when not given) — 100 Hz, raised for a redundant arm to the first of
-  CONTROL_RATES_HZ at which the velocity loop the gain design allows,
-  omega_v = VELOCITY_LOOP_RATIO lambda_min(M-hat) rate / lambda_max(M-hat) over the path (the
-  n-joint nominal inertia), is LOOP_BANDWIDTH_FACTOR times the path's highest angular
-  frequency: a wrist joint's small inertia bounds k_r (the sampled-data rule) and with it the
-  whole task loop; the plant rate is 10 times the control rate;
+  CONTROL_RATES_HZ at which the slowest mode of the velocity loop the gain design allows
+  (its per-joint K_r, :mod:`safesync.control.gain_design` step 1b),
+  omega_v = VELOCITY_LOOP_RATIO rate min_q lambda_min(M-hat^{-1} D) / max_q lambda_max(M-hat^{-1}
+  D) over the path (the n-joint nominal inertia, D its smallest diagonal), is
+  LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
+  the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
+  joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO;
 * **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
@@ -46,7 +49,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from safesync.control.gain_design import VELOCITY_LOOP_RATIO
+from safesync.control.gain_design import VELOCITY_LOOP_RATIO, velocity_loop_shape
 from safesync.exceptions import (
     InputError,
     JointLockError,
@@ -57,7 +60,11 @@ from safesync.human.analytic import LissajousTrajectory
 from safesync.model.joint_locks import lock_mapping
 from safesync.model.nominal import PerturbationSpec, perturbed_nominal
 from safesync.model.robot_model import RobotModel, load_robot
-from safesync.preflight.failure_prediction import suggested_limits
+from safesync.preflight.failure_prediction import (
+    PLANT_DAMPING_RATIO,
+    plant_damping_rate,
+    suggested_limits,
+)
 from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
 from safesync.simulation.reference_ik import (
     REACH_TOLERANCE_M,
@@ -75,6 +82,10 @@ ANGULAR_FREQUENCY = 0.6
 """Angular frequency of the path [rad/s] before any halving."""
 SINGULAR_FRACTION = 0.4
 """Smallest sigma_min along the path as a fraction of sigma_min at the working configuration."""
+GRAVITY_FRACTION = 0.5
+"""Largest |G_i(q)| / effort limit_i at the working configuration and along the path: the
+actuators hold the arm with half their torque left for the motion and the feedback (the
+Bravo 7's shoulder needs 10.7 N m of its 9 N m at some random configurations)."""
 VELOCITY_FRACTION = 0.3
 """Largest joint speed along the path as a fraction of the velocity limit."""
 BOUND_AMPLITUDE_FRACTION = 0.5
@@ -93,6 +104,10 @@ NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
 PATH_CHECK_RATE_HZ = 10.0
+PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
+"""Plant steps per control period the generator chooses from (the first that resolves the
+joint damping, :func:`_plant_rate`)."""
+
 
 
 @dataclasses.dataclass(frozen=True)
@@ -231,9 +246,20 @@ def _path_ok(robot: RobotModel, human, q_c, duration, sigma_floor, margin_floor,
         return None
     if np.any(np.max(np.abs(motion.qdot), axis=0) > speed_cap):
         return None
+    if max(_gravity_share(robot, q) for q in motion.q) > GRAVITY_FRACTION:
+        return None
     if np.any(limit_excess(model, motion.q[0]) > 0):
         return None
     return motion, sigma
+
+
+def _gravity_share(robot: RobotModel, q: np.ndarray) -> float:
+    """max_i |G_i(q)| / effort_i over the joints with an effort limit (0 without any)."""
+    effort = np.asarray(robot.plant.model.effortLimit, dtype=float)
+    limited = np.isfinite(effort) & (effort > 0)
+    if not np.any(limited):
+        return 0.0
+    return float(np.max(np.abs(robot.plant.gravity_torque(q))[limited] / effort[limited]))
 
 
 def _ranked_candidates(
@@ -251,7 +277,8 @@ def _ranked_candidates(
     for q in candidates:
         s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
         margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
-        scores.append(s * max(margin, 0.0))
+        holds = _gravity_share(model, q) <= GRAVITY_FRACTION
+        scores.append(s * max(margin, 0.0) * holds)
         reach.append(
             np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
         )
@@ -352,10 +379,11 @@ def _missing_limits(
 
 
 def _inertia_ratio(model: RobotModel, motion) -> float:
-    """min lambda_min(M-hat) / max lambda_max(M-hat) of the nominal model along ``motion``."""
+    """omega_v dt / VELOCITY_LOOP_RATIO of the per-joint K_r the gain design gives the nominal
+    model along ``motion``: min_q lambda_min(M-hat^{-1} D) / max_q lambda_max(M-hat^{-1} D),
+    D = min_q diag(M-hat) (:func:`safesync.control.gain_design.velocity_loop_shape`)."""
     nominal = perturbed_nominal(model, PerturbationSpec.uniform(NOMINAL_SPREAD), NOMINAL_SEED)
-    eig = np.array([np.linalg.eigvalsh(nominal.plant.mass_matrix(q))[[0, -1]] for q in motion.q])
-    return float(eig[:, 0].min() / eig[:, 1].max())
+    return velocity_loop_shape([nominal.plant.mass_matrix(q) for q in motion.q]).ratio
 
 
 def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
@@ -375,6 +403,18 @@ def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
         if VELOCITY_LOOP_RATIO * ratio * rate >= needed:
             return rate
     return CONTROL_RATES_HZ[-1]
+
+
+def _plant_rate(model: RobotModel, path: _Path, control_rate_hz: float) -> float:
+    """The plant rate [Hz]: the first of PLANT_SUBSTEPS times the control rate at which the
+    fixed-step RK4 plant resolves the URDF's joint damping, dt_p max_q lambda_max(M^{-1} F_v)
+    <= PLANT_DAMPING_RATIO (:func:`~safesync.preflight.failure_prediction.plant_damping_rate`;
+    ``check`` predicts divergence beyond RK4_DAMPING_LIMIT)."""
+    rate = plant_damping_rate(model.plant, path.motion.q)
+    for substeps in PLANT_SUBSTEPS:
+        if rate / (substeps * control_rate_hz) <= PLANT_DAMPING_RATIO:
+            return substeps * control_rate_hz
+    return PLANT_SUBSTEPS[-1] * control_rate_hz
 
 
 def generate_experiment(
@@ -416,7 +456,8 @@ def generate_experiment(
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
     control_rate_hz = _control_rate(model, path, control_rate_hz)
-    plant_rate_hz = 10.0 * control_rate_hz if plant_rate_hz is None else plant_rate_hz
+    if plant_rate_hz is None:
+        plant_rate_hz = _plant_rate(model, path, control_rate_hz)
     human = path.human
     dim = model.task_dimension
     omega = path.frequencies[0]
