@@ -10,12 +10,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from safesync.model import load_robot
 from safesync.model.robot_model import RobotModel
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = ROOT / "robots"
+
+# Every property test draws the same examples on every run and machine (a failure found in CI
+# is found again by whoever runs the suite): the house rule ``derandomize=True``, for all.
+settings.register_profile("safesync", derandomize=True)
+settings.load_profile("safesync")
 
 
 @pytest.fixture(scope="session")

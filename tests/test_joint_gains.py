@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from safesync.assembly.assembly import assemble
@@ -40,6 +40,7 @@ def random_inertias(rng: np.random.Generator, n: int, count: int) -> list[np.nda
 
 @settings(max_examples=40, deadline=None)
 @given(n=st.integers(4, 7), seed=st.integers(0, 2**31 - 1), dt=st.sampled_from([1e-3, 1e-2]))
+@example(n=4, seed=45649267, dt=1e-3)  # Jacobi scaling slower than none: the rule takes D = I
 def test_designed_k_r_keeps_the_sampled_velocity_loop_stable(n, seed, dt):
     """K_r = VELOCITY_LOOP_RATIO / (dt mu_D) D: dt max mu(M^{-1} K_r) = VELOCITY_LOOP_RATIO on
     every sampled inertia (scipy's eigh(K_r, M) as the independent spectrum), so the spectral

@@ -34,7 +34,10 @@ The rule (``controller.gains: auto``; every number below is a named constant of 
        nu_D = min_q lambda_min(M-hat^{-1} D),
 
    1 / (dt cond) with the condition number of the Jacobi-scaled inertia D^{-1/2} M D^{-1/2}
-   instead of that of M (within a factor n of the best diagonal scaling, van der Sluis).
+   instead of that of M (within a factor n of the best diagonal scaling, van der Sluis). Jacobi
+   scaling is not always better than none: the rule takes, of D = min_q diag(M-hat) and D = I
+   (the scalar rule), the one whose nu_D / mu_D is larger, so that the per-joint loop is never
+   slower than the scalar k_r of (a) on the same path.
    :func:`velocity_loop_spectrum` computes mu_min and mu_max. The rule keeps m = n unchanged
    (bit-identical gains): the paper's law has a scalar k_r and its square arms are
    well conditioned.
@@ -284,7 +287,8 @@ class VelocityLoopShape(NamedTuple):
     """The per-joint velocity loop of a redundant arm before its scale (rule step 1b).
 
     Attributes:
-        diagonal: D, the smallest M-hat_ii(q) of each joint along the path, (n,) [kg m^2].
+        diagonal: D, the smallest M-hat_ii(q) of each joint along the path [kg m^2], or ones
+            (the scalar rule's shape), (n,).
         mu_max: max_q lambda_max(M-hat(q)^{-1} D) (dimensionless).
         mu_min: min_q lambda_min(M-hat(q)^{-1} D) (dimensionless).
     """
@@ -301,11 +305,17 @@ class VelocityLoopShape(NamedTuple):
 
 
 def velocity_loop_shape(mass_matrices: list[np.ndarray] | np.ndarray) -> VelocityLoopShape:
-    """D = min_q diag(M-hat(q)) and the extreme eigenvalues of M-hat^{-1} D along the path
-    (module docstring, step 1b)."""
-    diagonal = np.min([np.diag(M) for M in mass_matrices], axis=0)
-    spectra = np.array([velocity_loop_spectrum(M, diagonal) for M in mass_matrices])
-    return VelocityLoopShape(diagonal, float(spectra[:, 1].max()), float(spectra[:, 0].min()))
+    """D and the extreme eigenvalues of M-hat^{-1} D along the path: D = min_q diag(M-hat(q)),
+    or D = I where that gives the slowest mode a larger share of the fastest (module
+    docstring, step 1b)."""
+    jacobi = np.min([np.diag(M) for M in mass_matrices], axis=0)
+    shapes = []
+    for diagonal in (jacobi, np.ones_like(jacobi)):  # D = I: the scalar rule's shape
+        spectra = np.array([velocity_loop_spectrum(M, diagonal) for M in mass_matrices])
+        shapes.append(
+            VelocityLoopShape(diagonal, float(spectra[:, 1].max()), float(spectra[:, 0].min()))
+        )
+    return max(shapes, key=lambda shape: shape.ratio)  # the first on a tie: Jacobi
 
 
 class VelocityLoop(NamedTuple):
