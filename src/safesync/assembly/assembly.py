@@ -15,7 +15,12 @@ import pinocchio as pin
 
 from safesync.assembly.initial_estimates import resolve_initial_vector
 from safesync.assembly.true_plant import build_plant_hold
-from safesync.control.gain_design import DesignedGains, design_gains, path_samples
+from safesync.control.gain_design import (
+    DesignedGains,
+    StartTransient,
+    design_gains,
+    path_samples,
+)
 from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import (
     ControllerSettings,
@@ -154,6 +159,32 @@ def design_controller_gains(
         config.icl.window,
         config.icl.stack_size,
         sample_dt,
+        design_start(config, nominal, human, initial_state),
+    )
+
+
+def design_start(
+    config: ExperimentConfig,
+    nominal: NominalModel,
+    human: HumanTrajectory,
+    initial_state: PlantState,
+) -> StartTransient | None:
+    """The start as the gain design sees it (rule step 4c): the nominal model at q(0) and the
+    delayed human sample at t = 0; None for a start outside the bounds (which the start
+    checks refuse)."""
+    plant = nominal.plant
+    q0 = initial_state.q
+    sample = build_delayed_source(config, human).delayed(0.0)
+    error = np.asarray(sample.position, dtype=float) - plant.task_position(q0)
+    if np.any(np.abs(error) >= np.asarray(config.bounds.k_m, dtype=float)):
+        return None
+    return StartTransient(
+        plant.mass_matrix(q0),
+        plant.task_kinematics(q0).jacobian,
+        np.asarray(initial_state.v, dtype=float),
+        np.asarray(sample.velocity, dtype=float),
+        error,
+        float(np.linalg.norm(nominal.zeta_y)),
     )
 
 

@@ -134,8 +134,54 @@ any k; a fast ICL term keeps the gradient term's bias on zeta_j small)."""
 NORM_PERCENTILE = 90.0
 """Percentile of ||W_y|| and ||W_j|| along the path used as "the largest" (robust to the
 finite-difference spikes of an IK that changes branch)."""
+EXCURSION_SHARE = 0.5
+"""Largest Lyapunov bound on the start transient's parameter excursion,
+sqrt(Gamma2 eta(0)^T M-hat eta(0)), as a share of ||zeta_y-hat nominal|| (rule step 4c)."""
 LEAK_RATE = 1e-3
 """alpha Gamma2 [1/s]: the paper's leak (alpha = 0.002, Gamma2 = 0.5)."""
+
+
+class StartTransient(NamedTuple):
+    """The start as the nominal model sees it: the pieces of the first auxiliary error
+    eta(0) = J-hat#(q0) (pdot_hT(0) + k1 phi(e_pT(0)) e_pT(0)) - qdot(0) (rule step 4c).
+
+    Attributes:
+        mass_matrix: M-hat(q0), (n, n) [kg m^2].
+        jacobian: J-hat(q0), (m, n) [m/rad].
+        joint_velocity: qdot(0), (n,) [rad/s].
+        human_velocity: pdot_hT(0), the delayed human velocity at t = 0, (m,) [m/s].
+        error: e_pT(0) = p_h(-T) - p(0), (m,) [m] (inside the bounds).
+        parameter_norm: ||zeta_y-hat|| of the nominal model (the scale of the dynamic
+            parameters the adaptation moves).
+    """
+
+    mass_matrix: np.ndarray
+    jacobian: np.ndarray
+    joint_velocity: np.ndarray
+    human_velocity: np.ndarray
+    error: np.ndarray
+    parameter_norm: float
+
+
+def start_kinetic_term(start: StartTransient, k1: float, bounds: np.ndarray) -> float:
+    """eta(0)^T M-hat(q0) eta(0) [kg m^2/s^2] with the designed k1 (rule step 4c): twice the
+    kinetic part of the Lyapunov function at t = 0. The null-space term of a redundant arm is
+    left out (zero at its default home, the start posture)."""
+    shaped = start.error / (bounds**2 - start.error**2)  # phi(e) e of the barrier law
+    eta = np.linalg.pinv(start.jacobian) @ (start.human_velocity + k1 * shaped)
+    eta = eta - start.joint_velocity
+    return float(eta @ start.mass_matrix @ eta)
+
+
+def start_transient_gamma_dynamic(
+    start: StartTransient, k1: float, bounds: np.ndarray
+) -> float:
+    """The largest Gamma2 of rule step 4c: EXCURSION_SHARE^2 ||zeta_y||^2 / eta(0)^T M eta(0)
+    (infinite when the start has eta(0) = 0)."""
+    kinetic = start_kinetic_term(start, k1, bounds)
+    if not kinetic > 0:
+        return float("inf")
+    return EXCURSION_SHARE**2 * start.parameter_norm**2 / kinetic
 
 
 class PathSample(NamedTuple):
@@ -377,6 +423,7 @@ def design_gains(
     icl_window_s: float,
     stack_size: int,
     sample_dt: float,
+    start: StartTransient | None = None,
 ) -> DesignedGains:
     """Applies the rule of this module.
 
@@ -388,6 +435,7 @@ def design_gains(
         icl_window_s: ICL window [s].
         stack_size: History stack size N.
         sample_dt: Spacing of ``samples`` [s].
+        start: The start's first auxiliary error (step 4c); None leaves Gamma2 uncapped.
 
     Raises:
         InputError: When a rule cannot be applied (the message names the key to set by hand).
@@ -414,6 +462,8 @@ def design_gains(
         velocity_part = loop.damping_rate * k1
         k_phi = min(BARRIER_SHARE * velocity_part, allowed - velocity_part) / loop.barrier_inertia
         gamma2 = INTEGRAL_SHARE * loop.omega_v**2 * lambda_min / (4.0 * wy**2)
+    if start is not None:
+        gamma2 = min(gamma2, start_transient_gamma_dynamic(start, k1, np.asarray(bounds)))
     gamma1, k = _kinematic_adaptation(samples, bound_min, dt, icl_window_s, stack_size, sample_dt)
     return DesignedGains(
         k_r=_gain_value(loop.k_r),
