@@ -13,6 +13,12 @@ reference (the user checking their own robot and config):
 * **first-tick torque** — the controller's first command against the URDF effort limits, split
   into its parts (W_y zeta_y, k_r eta, the barrier term); when the first control period alone
   would accelerate a joint past its velocity limit, the run is predicted to diverge;
+* **adaptation transient** — the Lyapunov bound on the dynamic parameters' excursion from the
+  start, sqrt(max Gamma2 eta(0)^T M(q0) eta(0)), against ||zeta_y-hat(0)||: above
+  EXCURSION_LIMIT times it zeta_y-hat winds up during the start transient (faster still when the
+  first command saturates), and the adapted model's velocity feedback M-hat(zeta_y-hat) qddot_r
+  exceeds the zero-order-hold limit: the torque alternates sign on consecutive ticks (predicted
+  to oscillate; gain design step 4c);
 * **plant integrator** — the fixed-step RK4 plant against the URDF's viscous joint friction,
   dt_p max_q lambda_max(M^{-1} F_v): it diverges at RK4_DAMPING_LIMIT;
 * **gravity hold** — the gravity torque along the path against the URDF effort limits: at the
@@ -33,6 +39,7 @@ import numpy as np
 from safesync.assembly.assembly import ExperimentParts
 from safesync.control.gain_design import (
     BARRIER_CHECK_FRACTION,
+    EXCURSION_SHARE,
     STIFFNESS_LIMIT,
     VELOCITY_LOOP_RATIO,
     barrier_slope,
@@ -71,7 +78,7 @@ class Finding:
     Attributes:
         check: Which check found it (``velocity_loop``, ``barrier_stiffness``,
             ``first_tick_torque``, ``joint_limits``, ``missing_limits``, ``gains_auto``,
-            ``task_bandwidth``, ``plant_integrator``, ``gravity_hold``).
+            ``task_bandwidth``, ``plant_integrator``, ``gravity_hold``, ``adaptation_transient``).
         severity: ``"diverges"`` (the run is predicted to fail) or ``"warning"``.
         key: The config key to change, e.g. ``controller.k_r``.
         message: What was found, with numbers.
@@ -282,16 +289,10 @@ def first_tick_findings(
     robot = parts.robot
     plant = robot.plant
     state = parts.initial_state
-    fresh = parts.delayed_human.fresh()
-    controller = controller_factory()
-    zeta_y = controller.state.zeta_y.copy()
-    p0 = plant.task_position(state.q)
-    try:
-        out = controller.step(
-            Measurement(0.0, state.q, state.v, p0, fresh.delayed(0.0)), adapt=False
-        )
-    except RuntimeFault:
+    first = _first_command(parts, controller_factory)
+    if first is None:
         return []  # a start outside the bounds: reported (and refused) by the preflight itself
+    out, zeta_y = first
     tau = out.torque
     d = out.diagnostics
     feedforward = robot.dynamic.regressor(state.q, state.v, d.qdot_r, d.qddot_r) @ zeta_y
@@ -333,17 +334,105 @@ def first_tick_findings(
         target = 0.5 * (effort[joint] if limited[joint] else np.abs(tau[joint]))
         rest = np.abs(tau[joint] - velocity[joint])
         factor = max(0.0, target - rest) / max(np.abs(velocity[joint]), 1e-300)
-        suggestion = (
-            f"{_gain_text(k_r * factor, np.ndim(gains.k_r) == 0)}  (or controller.gains: auto)"
-        )
+        suggestion = f"{_gain_text(k_r * factor, np.ndim(gains.k_r) == 0)}" + _auto_hint(parts)
+        if factor <= 0.0:  # no k_r passes (k_r = 0 leaves no damping): k_r eta(0) and the
+            # barrier term both grow with the start error e_pT(0)
+            key, suggestion = _start_key(config), _START_SUGGESTION
     else:
         factor = (
             0.5
             * (effort[joint] if limited[joint] else np.abs(tau[joint]))
             / max(np.abs(barrier[joint]), 1e-300)
         )
-        suggestion = f"{gains.k_phi * min(factor, 1.0):.4g}  (or controller.gains: auto)"
+        suggestion = f"{gains.k_phi * min(factor, 1.0):.4g}" + _auto_hint(parts)
     return [Finding("first_tick_torque", severity, key, message, suggestion)]
+
+
+_START_SUGGESTION = (
+    "a start nearer p_h(-T) (k_r eta(0) and the barrier term grow with e_pT(0); the rest of the "
+    "first command alone exceeds half the effort limit, so no k_r > 0 passes)"
+)
+
+
+def _start_key(config: ExperimentConfig) -> str:
+    return "initial.q" if config.initial.q is not None else "initial.p"
+
+
+def _auto_hint(parts: ExperimentParts) -> str:
+    """The alternative a first-tick suggestion names: ``gains: auto`` when the gains were given,
+    a start nearer the delayed human when they were designed (k_r eta(0) grows with k1 e_pT(0)
+    and with the control rate)."""
+    if parts.designed_gains is None:
+        return "  (or controller.gains: auto)"
+    return "  (the gains are designed: or start nearer p_h(-T), initial.p)"
+
+
+EXCURSION_LIMIT = 1.0
+"""sqrt(Gamma2 eta(0)^T M eta(0)) / ||zeta_y-hat(0)|| above which the start transient is predicted
+to wind the dynamic estimate up into a sign-alternating torque. Measured on the UR5 with its
+wrist locked at 1 kHz: 0.9 ran clean, 1.4 and above chattered for the whole run; the gain
+design keeps EXCURSION_SHARE = 0.5."""
+
+
+def adaptation_transient_findings(
+    config: ExperimentConfig,
+    parts: ExperimentParts,
+    controller_factory: Callable[[], SynchronizationController],
+) -> list[Finding]:
+    """The start transient's Lyapunov bound on the zeta_y-hat excursion (module docstring).
+
+    Args:
+        config: The resolved config.
+        parts: The assembled experiment (its controller is not touched).
+        controller_factory: () -> a fresh controller of the same config.
+    """
+    first = _first_command(parts, controller_factory)
+    if first is None:
+        return []
+    out, zeta_y = first
+    state = parts.initial_state
+    eta = out.diagnostics.eta
+    kinetic = float(eta @ parts.robot.plant.mass_matrix(state.q) @ eta)
+    gamma = float(np.max(np.asarray(config.controller.numbers().gamma_dynamic, dtype=float)))
+    scale = float(np.linalg.norm(zeta_y))
+    if not (kinetic > 0 and scale > 0):
+        return []
+    excursion = float(np.sqrt(gamma * kinetic))
+    if excursion <= EXCURSION_LIMIT * scale:
+        return []
+    passing = EXCURSION_SHARE**2 * scale**2 / kinetic
+    effort = np.asarray(parts.robot.plant.model.effortLimit, dtype=float)
+    saturated = bool(np.any((effort > 0) & (np.abs(out.torque) > effort)))
+    message = (
+        f"the dynamic adaptation winds up at the start: sqrt(gamma_dynamic eta(0)^T M eta(0)) = "
+        f"sqrt({gamma:.4g} * {kinetic:.4g}) = {excursion:.3g} > {EXCURSION_LIMIT:g} * "
+        f"||zeta_y(0)|| = {scale:.3g}"
+        + (" and the first command saturates" if saturated else "")
+        + "; the adapted model's velocity feedback then exceeds the zero-order-hold limit and "
+        "the torque alternates sign on consecutive ticks (predicted to oscillate)"
+    )
+    suggestion = f"{passing:.4g}" + (
+        "  (what controller.gains: auto now designs)" if parts.designed_gains is None else ""
+    )
+    return [Finding("adaptation_transient", DIVERGES, "controller.gamma_dynamic", message,
+                    suggestion)]  # fmt: skip
+
+
+def _first_command(parts: ExperimentParts, controller_factory):
+    """The first control output (adaptation off) and zeta_y-hat(0); None for a start outside
+    the bounds (reported by the preflight itself)."""
+    state = parts.initial_state
+    controller = controller_factory()
+    zeta_y = controller.state.zeta_y.copy()
+    p0 = parts.robot.plant.task_position(state.q)
+    fresh = parts.delayed_human.fresh()
+    try:
+        out = controller.step(
+            Measurement(0.0, state.q, state.v, p0, fresh.delayed(0.0)), adapt=False
+        )
+    except RuntimeFault:
+        return None
+    return out, zeta_y
 
 
 TASK_BANDWIDTH_CHECK = 1.0

@@ -173,6 +173,9 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.first_tick_findings(
             config, parts, lambda: build_controller(config, parts.robot, parts.initial_state.q)
         ),
+        *failure_prediction.adaptation_transient_findings(
+            config, parts, lambda: build_controller(config, parts.robot, parts.initial_state.q)
+        ),
         *failure_prediction.joint_limit_findings(plant, motion, q0, start_key),
         *failure_prediction.missing_limit_findings(plant, motion),
         *failure_prediction.idle_gains_auto_findings(config),
