@@ -85,6 +85,28 @@ The rule (``controller.gains: auto``; every number below is a named constant of 
    an adaptation that drove the wrist to 100 rad/s within 0.5 s (measured; (b) gives 0.15 and the
    run keeps every bound).
 
+   (c) **The start transient** (both cases). (a) and (b) are linearizations at eta = 0 along
+   the nominal reference, and (a) grows as k_r^2 ~ 1/dt^2 (49 on the UR5 with its wrist locked
+   at 1 kHz, 100 times its 100 Hz value). The start's auxiliary error
+   eta(0) = J-hat#(q0) (pdot_hT(0) + k1 phi(e_pT(0)) e_pT(0)) - qdot(0) (k1 ~ 1/dt too) then
+   winds zeta_y-hat up: with V = eta^T M eta / 2 + zeta_y-tilde^T Gamma2^{-1} zeta_y-tilde / 2
+   non-increasing, ||zeta_y-hat(t) - zeta_y-hat(0)|| <~ sqrt(Gamma2 eta(0)^T M eta(0)) (the
+   kinetic part of V(0); the barrier's part and a saturated first command, during which V is
+   not non-increasing, are left out). Measured on that arm: the first command 667 N m against
+   the 150 N m limit, zeta_y-hat from ||5.5|| to ||470|| in 30 ms, the adapted inertia
+   M-hat(zeta_y-hat) 130-470 times the true one, fed back through qddot_r's k1 D(e) J-hat qdot
+   term far past the zero-order-hold limit: a torque of +-150 N m alternating on consecutive
+   ticks for the whole run (with that zeta_y-hat frozen and a start on the path it chatters
+   from the first tick; with zeta_y-hat adapting from a start on the path it does not). The
+   rule caps the excursion at a share of the nominal parameters' size:
+
+       Gamma2 <= EXCURSION_SHARE^2 ||zeta_y-hat nominal||^2 / (eta(0)^T M-hat(q0) eta(0)),
+
+   (:func:`start_transient_gamma_dynamic`, with the nominal model at q(0) and the delayed human
+   sample at t = 0; the null-space term of a redundant arm, zero at its default home, is left
+   out). On that arm sqrt(Gamma2 eta^T M eta) / ||zeta_y|| = 0.94 (Gamma2 = 2) ran clean and
+   1.49 (Gamma2 = 5) chattered; EXCURSION_SHARE = 0.5 gives Gamma2 = 0.27 there.
+
 5. **Kinematic adaptation (ICL).** The history stack holds N windows of the path; its
    information S = sum Y_i^T Y_i is estimated as N times the mean Y^T Y of the windows of the
    nominal reference motion. The gradient term -Gamma1 W_j^T phi e is integrated explicitly;
