@@ -37,23 +37,26 @@ def spatial() -> RobotModel:
 
 
 SLOWEST_FILES = (
-    "test_install.py",
     "test_sweep_runs.py",
-    "test_examples.py",
+    "test_install.py",
     "test_animate_gif.py",
     "test_docs_run.py",
-    "test_tutorial.py",
     "test_report.py",
-    "test_run_folder.py",
+    "test_sweep_batched.py",
+    "test_examples.py",
+    "test_tutorial.py",
     "test_static_checks.py",
+    "test_run_folder.py",
     "test_memory_estimate.py",
     "test_animate.py",
 )
 """The test files that take longest (clean-clone CI, `--durations`), slowest first.
 
 The README's test command runs the suite on two workers, a file per worker at a time
-(``--dist loadfile``): these start first, so that the last minutes are not one long file
-running while the other worker idles. An unlisted file keeps its place after them."""
+(``--dist loadfile``; ``--no-loadscope-reorder`` keeps this order, where xdist would otherwise
+start the files with the most tests first): these start first, so that the last minutes are not
+one long file running while the other worker idles. An unlisted file keeps its place after
+them."""
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
