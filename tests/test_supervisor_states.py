@@ -159,10 +159,11 @@ REACH: dict[State, Callable[[Driver], None]] = {
 
 
 def inject_controller_fault(d: Driver) -> None:
-    def compute(measurement: object) -> None:
+    def compute_into(measurement: object, buffer: object) -> None:
         raise BarrierViolation(INJECTED)
 
-    d.supervisor.controller.compute = compute  # a controller that faults
+    # a controller that faults (the supervisor computes into its own buffer)
+    d.supervisor.controller.compute_into = compute_into
 
 
 # What takes each row from its source state: (settings, action on the driver, fault kind).

@@ -79,12 +79,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
 from safesync.control.projection import EstimateProjection
 from safesync.control.synchronization_controller import (
+    ControlBuffer,
     Measurement,
     StepDiagnostics,
     SynchronizationController,
@@ -93,6 +94,7 @@ from safesync.control.validation import float_vector
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.records import FaultRecord
+from safesync.safety.finite_check import all_finite3
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference
@@ -275,6 +277,10 @@ class SafetySupervisor:
             Action.RUN: self._run,
             Action.HOLD: self._hold,
         }
+        self._nq = int(structure.nq)
+        self._m = len(controller.kinematic.task_axes)
+        self._buffer = controller.new_buffer()
+        """The controller's outputs of the tick (``compute_into``; copied into the output)."""
         self._gravity_regressor = np.empty((n, controller.dynamic.size))
         self._zeros = np.zeros(n)
         self._nan_torque = np.full(n, np.nan)
@@ -524,20 +530,21 @@ class SafetySupervisor:
                 f"{name}: t must increase from step to step, got t = {time!r} s after the step "
                 f"at t = {last!r} s"
             )
-        structure = self.controller.kinematic.structure
-        m = len(self.controller.kinematic.task_axes)
-        q = float_vector(q, f"{name}: q", structure.nq)
-        qdot = float_vector(qdot, f"{name}: qdot", self._n)
-        position = float_vector(position, f"{name}: position", m)
-        if isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence):
+        if not _is_vector(q, self._nq):
+            q = float_vector(q, f"{name}: q", self._nq)
+        if not _is_vector(qdot, self._n):
+            qdot = float_vector(qdot, f"{name}: qdot", self._n)
+        if not _is_vector(position, self._m):
+            position = float_vector(position, f"{name}: position", self._m)
+        if type(messages) is not list and (
+            isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
+        ):
             raise InputError(
                 f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
                 f"got {messages!r}"
             )
-        finite = bool(
-            np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(position).all()
-        )
-        return _Inputs(time, q, qdot, position, messages, finite)
+        vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
+        return _Inputs(time, *vectors, messages, bool(all_finite3(*vectors)))
 
     def step(
         self,
@@ -629,11 +636,7 @@ class SafetySupervisor:
         newest, last = reference.newest_stamp_s, status.last_used_stamp_s
         if last is not None and newest is not None and newest < last:
             fresh = False  # the gate guarantees this never happens
-        if not (
-            np.isfinite(sample.position).all()
-            and np.isfinite(sample.velocity).all()
-            and np.isfinite(sample.acceleration).all()
-        ):
+        if not _finite_sample(sample):
             fresh = False  # defensive: the gate only serves finite samples
             sample = HumanSample(
                 t, np.array(inputs.position, dtype=float), self._zeros, self._zeros
@@ -711,20 +714,22 @@ class SafetySupervisor:
         t, sample = inputs.t, choice.sample
         adapt = self.status.state.mode == Mode.RUNNING
         controller = self.controller
+        buffer = self._buffer
         try:
             measurement = Measurement(t, inputs.q, inputs.qdot, inputs.position, sample)
-            out = controller.compute(measurement)
+            controller.compute_into(measurement, buffer)
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
             self._take(Event.CONTROLLER_FAULT, t, exc)
             return self._stopped_step(inputs, float(reference.age_s))
+        torque = buffer.torque
         braking = checked.braking
-        braked = self._braked(out.torque, braking)
+        braked = self._braked(torque, braking)
         guarded = self.guard.apply(braked)
         if braking:
-            guarded = guarded._replace(saturated=guarded.saturated | (braked != out.torque))
+            guarded = guarded._replace(saturated=guarded.saturated | (braked != torque))
         self._count_guard(guarded)
         c = self.counters
-        if out.diagnostics.damping_squared > 0.0:
+        if buffer.damping_squared > 0.0:
             c.singular_steps += 1
         adapted = adapt and not guarded.limited
         if adapt and not adapted:
@@ -735,13 +740,13 @@ class SafetySupervisor:
         if commit.projected:
             c.projections += 1
         state = controller.state
-        diagnostics = out.diagnostics._replace(
-            min_eigenvalue=float(state.min_eigenvalue[0]), stack_size=int(state.stack_size[0])
+        diagnostics = _committed_diagnostics(
+            buffer, float(state.min_eigenvalue[0]), int(state.stack_size[0])
         )
         if not choice.startup and reference.newest_stamp_s is not None:
             self.status.last_used_stamp_s = float(reference.newest_stamp_s)
         return self._output(
-            guarded, out.torque, diagnostics, sample, adapted, float(reference.age_s)
+            guarded, torque.copy(), diagnostics, sample, adapted, float(reference.age_s)
         )
 
     # ------------------------------------------------------------------ re-arm
@@ -815,6 +820,50 @@ class SafetySupervisor:
         self._taken.clear()
         self._take(Event.OPERATOR_STOP, time, OperatorStop(f"{reason} at t = {time:.4f} s"))
         return self._taken[0]
+
+
+_FLOAT64 = np.dtype(np.float64)
+_UNIT_STRIDE = (8,)
+
+
+def _is_vector(value: object, size: int) -> bool:
+    """Whether ``value`` is already what :func:`~safesync.control.validation.float_vector`
+    returns for it (a 1-D float64 C array of ``size`` entries: it would return it unchanged)."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype is _FLOAT64
+        and value.shape == (size,)
+        and value.strides == _UNIT_STRIDE
+    )
+
+
+def _finite_sample(sample: HumanSample) -> bool:
+    """Whether the sample's position, velocity and acceleration are all finite."""
+    vectors = (sample.position, sample.velocity, sample.acceleration)
+    if all(type(v) is np.ndarray and v.dtype is _FLOAT64 and v.ndim == 1 for v in vectors):
+        return bool(all_finite3(*vectors))
+    return bool(all(np.isfinite(v).all() for v in vectors))
+
+
+def _committed_diagnostics(
+    buffer: ControlBuffer, min_eigenvalue: float, stack_size: int
+) -> StepDiagnostics:
+    """The diagnostics of the step in ``buffer`` (copies: they outlive the tick) with the
+    history stack's values after the commit."""
+    return StepDiagnostics(
+        error_delayed=buffer.error_delayed.copy(),
+        barrier_value=buffer.barrier_value,
+        barrier_margin=buffer.barrier_margin,
+        eta=buffer.eta.copy(),
+        qdot_r=buffer.qdot_r.copy(),
+        qddot_r=buffer.qddot_r.copy(),
+        sigma_min=buffer.sigma_min,
+        damping_squared=buffer.damping_squared,
+        zeta_j_rate=buffer.zeta_j_rate.copy(),
+        zeta_y_rate=buffer.zeta_y_rate.copy(),
+        min_eigenvalue=min_eigenvalue,
+        stack_size=stack_size,
+    )
 
 
 def _check_boxes(controller: SynchronizationController, settings: SafetySettings) -> None:

@@ -22,6 +22,7 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numba import njit
 from numba.extending import register_jitable
 
 from safesync.exceptions import InputError
@@ -146,6 +147,9 @@ class TorqueGuard:
     def apply(self, torque: np.ndarray) -> GuardedTorque:
         """Guards one command; the result becomes the previous torque of the next call.
 
+        The three steps of the module docstring in one compiled call (:func:`guard_into`);
+        the result's four arrays are new.
+
         Args:
             torque: The command [N m], shape (n,); may hold NaN or inf.
 
@@ -153,25 +157,59 @@ class TorqueGuard:
             The guarded torque and which joints were clipped, rate-limited or non-finite.
         """
         command = np.array(torque, dtype=float).reshape(-1)
-        if command.shape != self.limits.shape:
-            raise InputError(f"torque: expected {self.limits.size} values, got {command.size}")
+        limits = self.limits
+        if command.shape != limits.shape:
+            raise InputError(f"torque: expected {limits.size} values, got {command.size}")
+        n = limits.shape[0]
+        out = np.empty(n)
+        saturated, rate_limited, non_finite = (np.empty(n, dtype=bool) for _ in range(3))
         previous = self._previous
-        non_finite = ~np.isfinite(command)
-        if non_finite.any():
-            command[non_finite] = 0.0 if previous is None else previous[non_finite]
-        limits, lower = self.limits, self._lower
-        saturated = np.abs(command) > limits
-        target = clipped(command, lower, limits)
-        if previous is None or self.max_step == math.inf:
-            rate_limited = np.zeros(limits.shape, dtype=bool)
-            out = target
-        else:
-            change = target - previous
-            rate_limited = np.abs(change) > self.max_step
-            np.maximum(change, -self.max_step, out=change)
-            np.minimum(change, self.max_step, out=change)
-            out = previous + change
-            np.maximum(out, lower, out=out)  # rounding only: previous is inside
-            np.minimum(out, limits, out=out)
-        self._previous = out.copy()
+        has_previous = previous is not None
+        if previous is None:
+            previous = self._previous = np.zeros(n)
+        guard_into(
+            command, previous, has_previous, limits, self._lower, self.max_step, out,
+            saturated, rate_limited, non_finite,
+        )  # fmt: skip
         return GuardedTorque(out, saturated, rate_limited, non_finite)
+
+
+@njit(cache=True)
+def guard_into(command, previous, has_previous, limits, lower, max_step, out, saturated,
+               rate_limited, non_finite):  # fmt: skip  # pragma: no cover - compiled
+    """The guard's three steps per joint (module docstring), in the order and with the
+    operations of NumPy's ``maximum``/``minimum`` (``a if a >= b else b`` and
+    ``a if a <= b else b`` for non-NaN operands), so the result is bit for bit that of the
+    array form; ``previous`` (the last guarded torque, read only when ``has_previous``) is
+    overwritten with ``out``.
+
+    Args:
+        command: The command [N m], (n,); overwritten (its non-finite entries replaced).
+        previous, limits, lower: (n,) [N m] (``lower`` = -``limits``).
+        max_step: rate * dt [N m] (inf: no rate limit).
+        out, saturated, rate_limited, non_finite: Out, (n,).
+    """
+    limit_rate = has_previous and max_step != math.inf
+    for i in range(command.shape[0]):
+        value = command[i]
+        bad = not math.isfinite(value)
+        non_finite[i] = bad
+        if bad:
+            value = previous[i] if has_previous else 0.0
+            command[i] = value
+        saturated[i] = abs(value) > limits[i]
+        target = value if value >= lower[i] else lower[i]
+        target = target if target <= limits[i] else limits[i]
+        if limit_rate:
+            change = target - previous[i]
+            rate_limited[i] = abs(change) > max_step
+            change = change if change >= -max_step else -max_step
+            change = change if change <= max_step else max_step
+            result = previous[i] + change
+            result = result if result >= lower[i] else lower[i]  # rounding only
+            out[i] = result if result <= limits[i] else limits[i]
+        else:
+            rate_limited[i] = False
+            out[i] = target
+    for i in range(command.shape[0]):
+        previous[i] = out[i]
