@@ -63,7 +63,8 @@ def main() -> None:
     warm = ticks[100:]
     warm.sort()
     print(
-        f"{args.config} {args.duration:g} s, load {os.getloadavg()[0]:.2f}: {len(warm)} warm ticks, "
+        f"{args.config} {args.duration:g} s, load {os.getloadavg()[0]:.2f}: "
+        f"{len(warm)} warm ticks, "
         f"median {statistics.median(warm):.1f} us, p10 {warm[len(warm) // 10]:.1f} us, "
         f"p90 {warm[9 * len(warm) // 10]:.1f} us"
     )

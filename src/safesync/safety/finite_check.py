@@ -22,7 +22,7 @@ def all_finite3(a, b, c):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _all_finite(vector):  # pragma: no cover - compiled
-    for i in range(vector.shape[0]):
+    for i in range(vector.shape[0]):  # noqa: SIM110 - a generator does not compile
         if not math.isfinite(vector[i]):
             return False
     return True

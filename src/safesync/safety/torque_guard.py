@@ -61,7 +61,6 @@ def clipped(torque: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndar
 
 
 def effort_limits(model: pinocchio.Model) -> np.ndarray:
-
     """Per-joint torque limits [N m] from a Pinocchio model's ``effortLimit`` (URDF effort).
 
     Raises:
