@@ -123,7 +123,7 @@ from safesync.safety.supervisor_states import (
     State,
     Transition,
 )
-from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, checked_limits
+from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
 from safesync.settings.rules import is_real, shown
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
@@ -458,14 +458,20 @@ class SafetySupervisor:
         c.rejected_stale = int(gate.rejected_stale)
         c.rejected_future = int(gate.rejected_future)
 
-    def _count_guard(self, guarded: GuardedTorque) -> None:
+    def _count_guard(self, guarded: GuardedTorque) -> bool:
+        """Counts the guard's interventions; returns ``guarded.limited`` (one compiled call
+        for the three masks)."""
         c = self.counters
-        if guarded.saturated.any():
+        saturated, rate_limited, non_finite = any_each(
+            guarded.saturated, guarded.rate_limited, guarded.non_finite
+        )
+        if saturated:
             c.saturated_steps += 1
-        if guarded.rate_limited.any():
+        if rate_limited:
             c.rate_limited_steps += 1
-        if guarded.non_finite.any():
+        if non_finite:
             c.non_finite_torques += 1
+        return saturated or rate_limited or non_finite
 
     def _output(
         self,
@@ -727,11 +733,11 @@ class SafetySupervisor:
         guarded = self.guard.apply(braked)
         if braking:
             guarded = guarded._replace(saturated=guarded.saturated | (braked != torque))
-        self._count_guard(guarded)
+        limited = self._count_guard(guarded)
         c = self.counters
         if buffer.damping_squared > 0.0:
             c.singular_steps += 1
-        adapted = adapt and not guarded.limited
+        adapted = adapt and not limited
         if adapt and not adapted:
             c.frozen_adaptive_steps += 1
         commit = controller.commit(
@@ -896,6 +902,8 @@ def _finite_time(value: float, name: str) -> float:
     Raises:
         InputError: Not a real number (booleans included), or not finite; names ``name``.
     """
+    if type(value) is float and math.isfinite(value):  # the common case, as below
+        return value
     try:
         time = float(value) if is_real(value) else math.nan
     except OverflowError:  # an int beyond the float range

@@ -212,3 +212,18 @@ def guard_into(command, previous, has_previous, limits, lower, max_step, out, sa
             out[i] = target
     for i in range(command.shape[0]):
         previous[i] = out[i]
+
+
+@njit(cache=True)
+def any_each(saturated, rate_limited, non_finite):  # pragma: no cover - compiled
+    """(saturated.any(), rate_limited.any(), non_finite.any()) of a :class:`GuardedTorque`'s
+    masks (1-D bool arrays), in one call; their ``or`` is :attr:`GuardedTorque.limited`."""
+    return _any(saturated), _any(rate_limited), _any(non_finite)
+
+
+@njit(cache=True)
+def _any(mask):  # pragma: no cover - compiled
+    for i in range(mask.shape[0]):  # noqa: SIM110 - a generator does not compile
+        if mask[i]:
+            return True
+    return False
