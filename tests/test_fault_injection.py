@@ -469,14 +469,15 @@ def test_o_approaching_the_barrier_is_a_typed_fault_and_a_stop(monkeypatch):
     # A BarrierViolation raised by the controller itself is caught the same way.
     cfg, parts, loop = build(("channel.delay_s=0.45",))
     controller = loop.supervisor.controller
-    real_compute = controller.compute  # the supervisor computes, guards, then commits
+    # the supervisor computes (into its own buffer), guards, then commits
+    real_compute_into = controller.compute_into
 
-    def compute(measurement):
+    def compute_into(measurement, buffer):
         if measurement.time >= 1.0:
             raise BarrierViolation("barrier violated (injected)")
-        return real_compute(measurement)
+        return real_compute_into(measurement, buffer)
 
-    monkeypatch.setattr(controller, "compute", compute)
+    monkeypatch.setattr(controller, "compute_into", compute_into)
     injected = simulate(cfg, parts, loop)
     assert [f.kind for f in injected.faults] == ["BarrierViolation"]
     assert injected.faults[0].time_s == pytest.approx(1.0)
