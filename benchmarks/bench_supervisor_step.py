@@ -20,15 +20,26 @@ import tempfile
 import time
 from pathlib import Path
 
+from safesync.control.synchronization_controller import SynchronizationController
 from safesync.experiment.runner import run_experiment
 from safesync.safety.supervisor import SafetySupervisor
 from safesync.settings.experiment import load_experiment
 
 
-def timed_run(config_name: str, duration: float, profile: bool) -> list[float]:
+def timed_run(config_name: str, duration: float, profile: bool) -> tuple[list[float], list[float]]:
+    """Per-tick CPU times [us] of ``SafetySupervisor.step`` and, inside it, of the controller's
+    ``compute_into`` (empty when the tree's supervisor does not call it)."""
     config = load_experiment(config_name, [f"simulation.duration={duration}"])
     ticks: list[float] = []
+    computes: list[float] = []
     original = SafetySupervisor.step
+    original_compute = SynchronizationController.compute_into
+
+    def timed_compute(self, *args, **kwargs):
+        start = time.thread_time_ns()
+        out = original_compute(self, *args, **kwargs)
+        computes.append((time.thread_time_ns() - start) / 1e3)
+        return out
 
     profiler = cProfile.Profile()
 
@@ -43,6 +54,8 @@ def timed_run(config_name: str, duration: float, profile: bool) -> list[float]:
         return out
 
     SafetySupervisor.step = timed  # type: ignore[method-assign]
+    if not profile:
+        SynchronizationController.compute_into = timed_compute  # type: ignore[method-assign]
     try:
         with tempfile.TemporaryDirectory() as folder:
             run_experiment(config, Path(folder) / "run", plots=False, series=False)
@@ -50,7 +63,43 @@ def timed_run(config_name: str, duration: float, profile: bool) -> list[float]:
                 pstats.Stats(profiler).sort_stats("tottime").print_stats(40)
     finally:
         SafetySupervisor.step = original  # type: ignore[method-assign]
-    return ticks
+        SynchronizationController.compute_into = original_compute  # type: ignore[method-assign]
+    return ticks, computes
+
+
+PHASES = (
+    ("safesync.safety.supervisor", "SafetySupervisor", "_checked_inputs"),
+    ("safesync.safety.sample_gate", "SampleGate", "receive"),
+    ("safesync.safety.sample_gate", "SampleGate", "reference"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_choose_reference"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_check_reference"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_controlled_step"),
+    ("safesync.control.synchronization_controller", "SynchronizationController", "commit"),
+    ("safesync.safety.torque_guard", "TorqueGuard", "apply"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_output"),
+)
+"""The methods ``--phases`` times (class attributes wrapped by a timer; nested ones overlap)."""
+
+
+def wrap_phases() -> dict[str, list[float]]:
+    """Wraps the methods of :data:`PHASES` with ``thread_time_ns`` timers; returns their lists."""
+    import importlib
+
+    times: dict[str, list[float]] = {}
+    for module_name, class_name, method in PHASES:
+        owner = getattr(importlib.import_module(module_name), class_name)
+        inner = getattr(owner, method)
+        values: list[float] = []
+        times[f"{class_name}.{method}"] = values
+
+        def timed(*args, _inner=inner, _values=values, **kwargs):
+            start = time.thread_time_ns()
+            out = _inner(*args, **kwargs)
+            _values.append((time.thread_time_ns() - start) / 1e3)
+            return out
+
+        setattr(owner, method, timed)
+    return times
 
 
 def main() -> None:
@@ -58,10 +107,21 @@ def main() -> None:
     parser.add_argument("--config", default="paper_planar2dof_tuned_channel")
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--phases", action="store_true", help="median per-call of PHASES")
     args = parser.parse_args()
-    ticks = timed_run(args.config, args.duration, args.profile)
+    phases = wrap_phases() if args.phases else {}
+    ticks, computes = timed_run(args.config, args.duration, args.profile)
+    for name, values in phases.items():
+        if len(values) > 100:
+            print(
+                f"  {name}: median {statistics.median(values[100:]):.1f} us ({len(values)} calls)"
+            )
     warm = ticks[100:]
     warm.sort()
+    if len(computes) > 100:
+        print(
+            f"controller compute_into inside it: median {statistics.median(computes[100:]):.1f} us"
+        )
     print(
         f"{args.config} {args.duration:g} s, load {os.getloadavg()[0]:.2f}: "
         f"{len(warm)} warm ticks, "

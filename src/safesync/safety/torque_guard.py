@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
+from safesync.compiled import entry_point
 from safesync.exceptions import InputError
 
 if TYPE_CHECKING:
@@ -115,7 +116,9 @@ class TorqueGuard:
         period_s: float,
         initial_torque: np.ndarray | None = None,
     ) -> None:
-        self.limits = checked_limits(limits, np.asarray(limits).reshape(-1).size)
+        self.limits = np.ascontiguousarray(
+            checked_limits(limits, np.asarray(limits).reshape(-1).size), dtype=np.float64
+        )
         self._lower = -self.limits
         if rate_limit is not None and not (math.isfinite(rate_limit) and rate_limit > 0):
             raise InputError(f"safety.torque_rate_limit: must be > 0 or null, got {rate_limit!r}")
@@ -126,6 +129,14 @@ class TorqueGuard:
         self.max_step = math.inf if rate_limit is None else float(rate_limit) * float(period_s)
         self._previous: np.ndarray | None = None
         self.reset(initial_torque)
+        n = self.limits.shape[0]
+        vector, mask = np.zeros(n), np.zeros(n, dtype=bool)
+        self._guard_into = entry_point(
+            guard_into, vector, vector, True, self.limits, self._lower, 1.0, vector, mask,
+            mask, mask,
+        )  # fmt: skip
+        """:func:`guard_into` resolved once for the types :meth:`apply` passes (1-D float64
+        and bool C arrays it makes itself)."""
 
     @property
     def previous(self) -> np.ndarray | None:
@@ -166,7 +177,7 @@ class TorqueGuard:
         has_previous = previous is not None
         if previous is None:
             previous = self._previous = np.zeros(n)
-        guard_into(
+        self._guard_into(
             command, previous, has_previous, limits, self._lower, self.max_step, out,
             saturated, rate_limited, non_finite,
         )  # fmt: skip
