@@ -70,6 +70,7 @@ _Fields = tuple[float, np.ndarray, np.ndarray | None, np.ndarray | None]
 """A checked message's (stamp [s], p [m], v [m/s] or None, a [m/s^2] or None)."""
 
 
+
 class ReceiveReport(NamedTuple):
     """What one :meth:`SampleGate.receive` call did with its messages.
 

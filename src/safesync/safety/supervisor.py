@@ -85,7 +85,6 @@ import numpy as np
 
 from safesync.control.projection import EstimateProjection
 from safesync.control.synchronization_controller import (
-    ControlBuffer,
     Measurement,
     StepDiagnostics,
     SynchronizationController,
@@ -123,8 +122,13 @@ from safesync.safety.supervisor_states import (
     State,
     Transition,
 )
+from safesync.safety.tick_values import (
+    committed_diagnostics,
+    finite_sample,
+    finite_time,
+    is_step_vector,
+)
 from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
-from safesync.settings.rules import is_real, shown
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
     "AGE_TOLERANCE_S",
@@ -529,18 +533,18 @@ class SafetySupervisor:
         """The inputs of :meth:`step` as floats and float vectors of the robot's sizes, before
         anything (Pinocchio included) sees them."""
         name = "SafetySupervisor.step"
-        time = _finite_time(t, name)
+        time = finite_time(t, name)
         last = self.status.last_step_time_s
         if last is not None and not time > last:
             raise InputError(
                 f"{name}: t must increase from step to step, got t = {time!r} s after the step "
                 f"at t = {last!r} s"
             )
-        if not _is_vector(q, self._nq):
+        if not is_step_vector(q, self._nq):
             q = float_vector(q, f"{name}: q", self._nq)
-        if not _is_vector(qdot, self._n):
+        if not is_step_vector(qdot, self._n):
             qdot = float_vector(qdot, f"{name}: qdot", self._n)
-        if not _is_vector(position, self._m):
+        if not is_step_vector(position, self._m):
             position = float_vector(position, f"{name}: position", self._m)
         if type(messages) is not list and (
             isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
@@ -642,7 +646,7 @@ class SafetySupervisor:
         newest, last = reference.newest_stamp_s, status.last_used_stamp_s
         if last is not None and newest is not None and newest < last:
             fresh = False  # the gate guarantees this never happens
-        if not _finite_sample(sample):
+        if not finite_sample(sample):
             fresh = False  # defensive: the gate only serves finite samples
             sample = HumanSample(
                 t, np.array(inputs.position, dtype=float), self._zeros, self._zeros
@@ -746,7 +750,7 @@ class SafetySupervisor:
         if commit.projected:
             c.projections += 1
         state = controller.state
-        diagnostics = _committed_diagnostics(
+        diagnostics = committed_diagnostics(
             buffer, float(state.min_eigenvalue[0]), int(state.stack_size[0])
         )
         if not choice.startup and reference.newest_stamp_s is not None:
@@ -779,7 +783,7 @@ class SafetySupervisor:
                 ``NonFiniteState`` stop is still there). The state is unchanged.
         """
         name = "SafetySupervisor.rearm"
-        time = _finite_time(t, name)
+        time = finite_time(t, name)
         status = self.status
         last = status.last_step_time_s
         if last is not None and time < last:
@@ -817,7 +821,7 @@ class SafetySupervisor:
             InputError: ``t`` not a finite real number or before the last step.
         """
         name = "SafetySupervisor.stop"
-        time = _finite_time(t, name)
+        time = finite_time(t, name)
         last = self.status.last_step_time_s
         if last is not None and time < last:
             raise InputError(f"{name}: t = {time!r} s is before the last step at t = {last!r} s")
@@ -826,50 +830,6 @@ class SafetySupervisor:
         self._taken.clear()
         self._take(Event.OPERATOR_STOP, time, OperatorStop(f"{reason} at t = {time:.4f} s"))
         return self._taken[0]
-
-
-_FLOAT64 = np.dtype(np.float64)
-_UNIT_STRIDE = (8,)
-
-
-def _is_vector(value: object, size: int) -> bool:
-    """Whether ``value`` is already what :func:`~safesync.control.validation.float_vector`
-    returns for it (a 1-D float64 C array of ``size`` entries: it would return it unchanged)."""
-    return (
-        type(value) is np.ndarray
-        and value.dtype is _FLOAT64
-        and value.shape == (size,)
-        and value.strides == _UNIT_STRIDE
-    )
-
-
-def _finite_sample(sample: HumanSample) -> bool:
-    """Whether the sample's position, velocity and acceleration are all finite."""
-    vectors = (sample.position, sample.velocity, sample.acceleration)
-    if all(type(v) is np.ndarray and v.dtype is _FLOAT64 and v.ndim == 1 for v in vectors):
-        return bool(all_finite3(*vectors))
-    return bool(all(np.isfinite(v).all() for v in vectors))
-
-
-def _committed_diagnostics(
-    buffer: ControlBuffer, min_eigenvalue: float, stack_size: int
-) -> StepDiagnostics:
-    """The diagnostics of the step in ``buffer`` (copies: they outlive the tick) with the
-    history stack's values after the commit."""
-    return StepDiagnostics(
-        error_delayed=buffer.error_delayed.copy(),
-        barrier_value=buffer.barrier_value,
-        barrier_margin=buffer.barrier_margin,
-        eta=buffer.eta.copy(),
-        qdot_r=buffer.qdot_r.copy(),
-        qddot_r=buffer.qddot_r.copy(),
-        sigma_min=buffer.sigma_min,
-        damping_squared=buffer.damping_squared,
-        zeta_j_rate=buffer.zeta_j_rate.copy(),
-        zeta_y_rate=buffer.zeta_y_rate.copy(),
-        min_eigenvalue=min_eigenvalue,
-        stack_size=stack_size,
-    )
 
 
 def _check_boxes(controller: SynchronizationController, settings: SafetySettings) -> None:
@@ -894,23 +854,6 @@ def _check_boxes(controller: SynchronizationController, settings: SafetySettings
                 f"safety.projection.{name}: the initial estimate {initial.tolist()} is not "
                 "inside the box"
             )
-
-
-def _finite_time(value: float, name: str) -> float:
-    """``value`` as a finite float [s].
-
-    Raises:
-        InputError: Not a real number (booleans included), or not finite; names ``name``.
-    """
-    if type(value) is float and math.isfinite(value):  # the common case, as below
-        return value
-    try:
-        time = float(value) if is_real(value) else math.nan
-    except OverflowError:  # an int beyond the float range
-        time = math.inf
-    if not math.isfinite(time):
-        raise InputError(f"{name}: t must be a real number [s] (finite), got {shown(value)}")
-    return time
 
 
 def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.ndarray:
