@@ -18,6 +18,7 @@ import pstats
 import statistics
 import tempfile
 import time
+import tracemalloc
 from pathlib import Path
 
 from safesync.control.synchronization_controller import SynchronizationController
@@ -26,9 +27,12 @@ from safesync.safety.supervisor import SafetySupervisor
 from safesync.settings.experiment import load_experiment
 
 
-def timed_run(config_name: str, duration: float, profile: bool) -> tuple[list[float], list[float]]:
+def timed_run(
+    config_name: str, duration: float, profile: bool, memory: bool = False
+) -> tuple[list[float], list[float]]:
     """Per-tick CPU times [us] of ``SafetySupervisor.step`` and, inside it, of the controller's
-    ``compute_into`` (empty when the tree's supervisor does not call it)."""
+    ``compute_into`` (empty when the tree's supervisor does not call it); with ``memory`` the
+    traced peak of each step [B] (tracemalloc) instead of its time."""
     config = load_experiment(config_name, [f"simulation.duration={duration}"])
     ticks: list[float] = []
     computes: list[float] = []
@@ -44,6 +48,12 @@ def timed_run(config_name: str, duration: float, profile: bool) -> tuple[list[fl
     profiler = cProfile.Profile()
 
     def timed(self, *args, **kwargs):
+        if memory:
+            before = tracemalloc.get_traced_memory()[0]
+            tracemalloc.reset_peak()
+            out = original(self, *args, **kwargs)
+            ticks.append(float(tracemalloc.get_traced_memory()[1] - before))
+            return out
         if profile and len(ticks) >= 100:  # warm ticks only
             out = profiler.runcall(original, self, *args, **kwargs)
             ticks.append(0.0)
@@ -54,7 +64,7 @@ def timed_run(config_name: str, duration: float, profile: bool) -> tuple[list[fl
         return out
 
     SafetySupervisor.step = timed  # type: ignore[method-assign]
-    if not profile:
+    if not (profile or memory):
         SynchronizationController.compute_into = timed_compute  # type: ignore[method-assign]
     try:
         with tempfile.TemporaryDirectory() as folder:
@@ -107,10 +117,19 @@ def main() -> None:
     parser.add_argument("--config", default="paper_planar2dof_tuned_channel")
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--memory", action="store_true", help="traced peak per step [B]")
     parser.add_argument("--phases", action="store_true", help="median per-call of PHASES")
     args = parser.parse_args()
     phases = wrap_phases() if args.phases else {}
-    ticks, computes = timed_run(args.config, args.duration, args.profile)
+    if args.memory:
+        tracemalloc.start()
+    ticks, computes = timed_run(args.config, args.duration, args.profile, args.memory)
+    if args.memory:
+        peaks = ticks[100:]
+        print(
+            f"traced peak per step: median {statistics.median(peaks):.0f} B, max {max(peaks):.0f} B"
+        )
+        return
     for name, values in phases.items():
         if len(values) > 100:
             print(
