@@ -79,7 +79,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -93,6 +93,7 @@ from safesync.control.validation import float_vector
 from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.trajectory import HumanSample
 from safesync.records import FaultRecord
+from safesync.safety.finite_check import all_finite3
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference
@@ -121,8 +122,13 @@ from safesync.safety.supervisor_states import (
     State,
     Transition,
 )
-from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, checked_limits
-from safesync.settings.rules import is_real, shown
+from safesync.safety.tick_values import (
+    committed_diagnostics,
+    finite_sample,
+    finite_time,
+    is_step_vector,
+)
+from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
     "AGE_TOLERANCE_S",
@@ -275,6 +281,10 @@ class SafetySupervisor:
             Action.RUN: self._run,
             Action.HOLD: self._hold,
         }
+        self._nq = int(structure.nq)
+        self._m = len(controller.kinematic.task_axes)
+        self._buffer = controller.new_buffer()
+        """The controller's outputs of the tick (``compute_into``; copied into the output)."""
         self._gravity_regressor = np.empty((n, controller.dynamic.size))
         self._zeros = np.zeros(n)
         self._nan_torque = np.full(n, np.nan)
@@ -452,14 +462,20 @@ class SafetySupervisor:
         c.rejected_stale = int(gate.rejected_stale)
         c.rejected_future = int(gate.rejected_future)
 
-    def _count_guard(self, guarded: GuardedTorque) -> None:
+    def _count_guard(self, guarded: GuardedTorque) -> bool:
+        """Counts the guard's interventions; returns ``guarded.limited`` (one compiled call
+        for the three masks)."""
         c = self.counters
-        if guarded.saturated.any():
+        saturated, rate_limited, non_finite = any_each(
+            guarded.saturated, guarded.rate_limited, guarded.non_finite
+        )
+        if saturated:
             c.saturated_steps += 1
-        if guarded.rate_limited.any():
+        if rate_limited:
             c.rate_limited_steps += 1
-        if guarded.non_finite.any():
+        if non_finite:
             c.non_finite_torques += 1
+        return saturated or rate_limited or non_finite
 
     def _output(
         self,
@@ -517,27 +533,28 @@ class SafetySupervisor:
         """The inputs of :meth:`step` as floats and float vectors of the robot's sizes, before
         anything (Pinocchio included) sees them."""
         name = "SafetySupervisor.step"
-        time = _finite_time(t, name)
+        time = finite_time(t, name)
         last = self.status.last_step_time_s
         if last is not None and not time > last:
             raise InputError(
                 f"{name}: t must increase from step to step, got t = {time!r} s after the step "
                 f"at t = {last!r} s"
             )
-        structure = self.controller.kinematic.structure
-        m = len(self.controller.kinematic.task_axes)
-        q = float_vector(q, f"{name}: q", structure.nq)
-        qdot = float_vector(qdot, f"{name}: qdot", self._n)
-        position = float_vector(position, f"{name}: position", m)
-        if isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence):
+        if not is_step_vector(q, self._nq):
+            q = float_vector(q, f"{name}: q", self._nq)
+        if not is_step_vector(qdot, self._n):
+            qdot = float_vector(qdot, f"{name}: qdot", self._n)
+        if not is_step_vector(position, self._m):
+            position = float_vector(position, f"{name}: position", self._m)
+        if type(messages) is not list and (
+            isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
+        ):
             raise InputError(
                 f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
                 f"got {messages!r}"
             )
-        finite = bool(
-            np.isfinite(q).all() and np.isfinite(qdot).all() and np.isfinite(position).all()
-        )
-        return _Inputs(time, q, qdot, position, messages, finite)
+        vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
+        return _Inputs(time, *vectors, messages, bool(all_finite3(*vectors)))
 
     def step(
         self,
@@ -629,11 +646,7 @@ class SafetySupervisor:
         newest, last = reference.newest_stamp_s, status.last_used_stamp_s
         if last is not None and newest is not None and newest < last:
             fresh = False  # the gate guarantees this never happens
-        if not (
-            np.isfinite(sample.position).all()
-            and np.isfinite(sample.velocity).all()
-            and np.isfinite(sample.acceleration).all()
-        ):
+        if not finite_sample(sample):
             fresh = False  # defensive: the gate only serves finite samples
             sample = HumanSample(
                 t, np.array(inputs.position, dtype=float), self._zeros, self._zeros
@@ -711,22 +724,24 @@ class SafetySupervisor:
         t, sample = inputs.t, choice.sample
         adapt = self.status.state.mode == Mode.RUNNING
         controller = self.controller
+        buffer = self._buffer
         try:
             measurement = Measurement(t, inputs.q, inputs.qdot, inputs.position, sample)
-            out = controller.compute(measurement)
+            controller.compute_into(measurement, buffer)
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
             self._take(Event.CONTROLLER_FAULT, t, exc)
             return self._stopped_step(inputs, float(reference.age_s))
+        torque = buffer.torque
         braking = checked.braking
-        braked = self._braked(out.torque, braking)
+        braked = self._braked(torque, braking)
         guarded = self.guard.apply(braked)
         if braking:
-            guarded = guarded._replace(saturated=guarded.saturated | (braked != out.torque))
-        self._count_guard(guarded)
+            guarded = guarded._replace(saturated=guarded.saturated | (braked != torque))
+        limited = self._count_guard(guarded)
         c = self.counters
-        if out.diagnostics.damping_squared > 0.0:
+        if buffer.damping_squared > 0.0:
             c.singular_steps += 1
-        adapted = adapt and not guarded.limited
+        adapted = adapt and not limited
         if adapt and not adapted:
             c.frozen_adaptive_steps += 1
         commit = controller.commit(
@@ -735,13 +750,13 @@ class SafetySupervisor:
         if commit.projected:
             c.projections += 1
         state = controller.state
-        diagnostics = out.diagnostics._replace(
-            min_eigenvalue=float(state.min_eigenvalue[0]), stack_size=int(state.stack_size[0])
+        diagnostics = committed_diagnostics(
+            buffer, float(state.min_eigenvalue[0]), int(state.stack_size[0])
         )
         if not choice.startup and reference.newest_stamp_s is not None:
             self.status.last_used_stamp_s = float(reference.newest_stamp_s)
         return self._output(
-            guarded, out.torque, diagnostics, sample, adapted, float(reference.age_s)
+            guarded, torque.copy(), diagnostics, sample, adapted, float(reference.age_s)
         )
 
     # ------------------------------------------------------------------ re-arm
@@ -768,7 +783,7 @@ class SafetySupervisor:
                 ``NonFiniteState`` stop is still there). The state is unchanged.
         """
         name = "SafetySupervisor.rearm"
-        time = _finite_time(t, name)
+        time = finite_time(t, name)
         status = self.status
         last = status.last_step_time_s
         if last is not None and time < last:
@@ -806,7 +821,7 @@ class SafetySupervisor:
             InputError: ``t`` not a finite real number or before the last step.
         """
         name = "SafetySupervisor.stop"
-        time = _finite_time(t, name)
+        time = finite_time(t, name)
         last = self.status.last_step_time_s
         if last is not None and time < last:
             raise InputError(f"{name}: t = {time!r} s is before the last step at t = {last!r} s")
@@ -839,21 +854,6 @@ def _check_boxes(controller: SynchronizationController, settings: SafetySettings
                 f"safety.projection.{name}: the initial estimate {initial.tolist()} is not "
                 "inside the box"
             )
-
-
-def _finite_time(value: float, name: str) -> float:
-    """``value`` as a finite float [s].
-
-    Raises:
-        InputError: Not a real number (booleans included), or not finite; names ``name``.
-    """
-    try:
-        time = float(value) if is_real(value) else math.nan
-    except OverflowError:  # an int beyond the float range
-        time = math.inf
-    if not math.isfinite(time):
-        raise InputError(f"{name}: t must be a real number [s] (finite), got {shown(value)}")
-    return time
 
 
 def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.ndarray:

@@ -22,8 +22,10 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numba import njit
 from numba.extending import register_jitable
 
+from safesync.compiled import entry_point
 from safesync.exceptions import InputError
 
 if TYPE_CHECKING:
@@ -60,7 +62,6 @@ def clipped(torque: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndar
 
 
 def effort_limits(model: pinocchio.Model) -> np.ndarray:
-
     """Per-joint torque limits [N m] from a Pinocchio model's ``effortLimit`` (URDF effort).
 
     Raises:
@@ -115,7 +116,9 @@ class TorqueGuard:
         period_s: float,
         initial_torque: np.ndarray | None = None,
     ) -> None:
-        self.limits = checked_limits(limits, np.asarray(limits).reshape(-1).size)
+        self.limits = np.ascontiguousarray(
+            checked_limits(limits, np.asarray(limits).reshape(-1).size), dtype=np.float64
+        )
         self._lower = -self.limits
         if rate_limit is not None and not (math.isfinite(rate_limit) and rate_limit > 0):
             raise InputError(f"safety.torque_rate_limit: must be > 0 or null, got {rate_limit!r}")
@@ -126,6 +129,14 @@ class TorqueGuard:
         self.max_step = math.inf if rate_limit is None else float(rate_limit) * float(period_s)
         self._previous: np.ndarray | None = None
         self.reset(initial_torque)
+        n = self.limits.shape[0]
+        vector, mask = np.zeros(n), np.zeros(n, dtype=bool)
+        self._guard_into = entry_point(
+            guard_into, vector, vector, True, self.limits, self._lower, 1.0, vector, mask,
+            mask, mask,
+        )  # fmt: skip
+        """:func:`guard_into` resolved once for the types :meth:`apply` passes (1-D float64
+        and bool C arrays it makes itself)."""
 
     @property
     def previous(self) -> np.ndarray | None:
@@ -146,6 +157,9 @@ class TorqueGuard:
     def apply(self, torque: np.ndarray) -> GuardedTorque:
         """Guards one command; the result becomes the previous torque of the next call.
 
+        The three steps of the module docstring in one compiled call (:func:`guard_into`);
+        the result's four arrays are new.
+
         Args:
             torque: The command [N m], shape (n,); may hold NaN or inf.
 
@@ -153,25 +167,74 @@ class TorqueGuard:
             The guarded torque and which joints were clipped, rate-limited or non-finite.
         """
         command = np.array(torque, dtype=float).reshape(-1)
-        if command.shape != self.limits.shape:
-            raise InputError(f"torque: expected {self.limits.size} values, got {command.size}")
+        limits = self.limits
+        if command.shape != limits.shape:
+            raise InputError(f"torque: expected {limits.size} values, got {command.size}")
+        n = limits.shape[0]
+        out = np.empty(n)
+        saturated, rate_limited, non_finite = (np.empty(n, dtype=bool) for _ in range(3))
         previous = self._previous
-        non_finite = ~np.isfinite(command)
-        if non_finite.any():
-            command[non_finite] = 0.0 if previous is None else previous[non_finite]
-        limits, lower = self.limits, self._lower
-        saturated = np.abs(command) > limits
-        target = clipped(command, lower, limits)
-        if previous is None or self.max_step == math.inf:
-            rate_limited = np.zeros(limits.shape, dtype=bool)
-            out = target
-        else:
-            change = target - previous
-            rate_limited = np.abs(change) > self.max_step
-            np.maximum(change, -self.max_step, out=change)
-            np.minimum(change, self.max_step, out=change)
-            out = previous + change
-            np.maximum(out, lower, out=out)  # rounding only: previous is inside
-            np.minimum(out, limits, out=out)
-        self._previous = out.copy()
+        has_previous = previous is not None
+        if previous is None:
+            previous = self._previous = np.zeros(n)
+        self._guard_into(
+            command, previous, has_previous, limits, self._lower, self.max_step, out,
+            saturated, rate_limited, non_finite,
+        )  # fmt: skip
         return GuardedTorque(out, saturated, rate_limited, non_finite)
+
+
+@njit(cache=True)
+def guard_into(command, previous, has_previous, limits, lower, max_step, out, saturated,
+               rate_limited, non_finite):  # fmt: skip  # pragma: no cover - compiled
+    """The guard's three steps per joint (module docstring), in the order and with the
+    operations of NumPy's ``maximum``/``minimum`` (``a if a >= b else b`` and
+    ``a if a <= b else b`` for non-NaN operands), so the result is bit for bit that of the
+    array form; ``previous`` (the last guarded torque, read only when ``has_previous``) is
+    overwritten with ``out``.
+
+    Args:
+        command: The command [N m], (n,); overwritten (its non-finite entries replaced).
+        previous, limits, lower: (n,) [N m] (``lower`` = -``limits``).
+        max_step: rate * dt [N m] (inf: no rate limit).
+        out, saturated, rate_limited, non_finite: Out, (n,).
+    """
+    limit_rate = has_previous and max_step != math.inf
+    for i in range(command.shape[0]):
+        value = command[i]
+        bad = not math.isfinite(value)
+        non_finite[i] = bad
+        if bad:
+            value = previous[i] if has_previous else 0.0
+            command[i] = value
+        saturated[i] = abs(value) > limits[i]
+        target = value if value >= lower[i] else lower[i]
+        target = target if target <= limits[i] else limits[i]
+        if limit_rate:
+            change = target - previous[i]
+            rate_limited[i] = abs(change) > max_step
+            change = change if change >= -max_step else -max_step
+            change = change if change <= max_step else max_step
+            result = previous[i] + change
+            result = result if result >= lower[i] else lower[i]  # rounding only
+            out[i] = result if result <= limits[i] else limits[i]
+        else:
+            rate_limited[i] = False
+            out[i] = target
+    for i in range(command.shape[0]):
+        previous[i] = out[i]
+
+
+@njit(cache=True)
+def any_each(saturated, rate_limited, non_finite):  # pragma: no cover - compiled
+    """(saturated.any(), rate_limited.any(), non_finite.any()) of a :class:`GuardedTorque`'s
+    masks (1-D bool arrays), in one call; their ``or`` is :attr:`GuardedTorque.limited`."""
+    return _any(saturated), _any(rate_limited), _any(non_finite)
+
+
+@njit(cache=True)
+def _any(mask):  # pragma: no cover - compiled
+    for i in range(mask.shape[0]):  # noqa: SIM110 - a generator does not compile
+        if mask[i]:
+            return True
+    return False

@@ -1,0 +1,153 @@
+"""Per-tick cost of ``SafetySupervisor.step`` (issue 18, item 1) inside a supervised run.
+
+Runs a shipped supervised config (default: the tuned paper channel scenario, 10 s) with the
+supervisor's ``step`` wrapped by a timer (``time.thread_time_ns``: CPU time of this thread, which
+the other processes on shared cores inflate less than the wall clock) and prints the median,
+p90 and the count of ticks per mode; ``--profile`` runs cProfile over the same run instead and
+prints the functions under ``SafetySupervisor.step`` by own time.
+
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_supervisor_step.py [--duration 10] [--profile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import statistics
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+from safesync.control.synchronization_controller import SynchronizationController
+from safesync.experiment.runner import run_experiment
+from safesync.safety.supervisor import SafetySupervisor
+from safesync.settings.experiment import load_experiment
+
+
+def timed_run(
+    config_name: str, duration: float, profile: bool, memory: bool = False
+) -> tuple[list[float], list[float]]:
+    """Per-tick CPU times [us] of ``SafetySupervisor.step`` and, inside it, of the controller's
+    ``compute_into`` (empty when the tree's supervisor does not call it); with ``memory`` the
+    traced peak of each step [B] (tracemalloc) instead of its time."""
+    config = load_experiment(config_name, [f"simulation.duration={duration}"])
+    ticks: list[float] = []
+    computes: list[float] = []
+    original = SafetySupervisor.step
+    original_compute = SynchronizationController.compute_into
+
+    def timed_compute(self, *args, **kwargs):
+        start = time.thread_time_ns()
+        out = original_compute(self, *args, **kwargs)
+        computes.append((time.thread_time_ns() - start) / 1e3)
+        return out
+
+    profiler = cProfile.Profile()
+
+    def timed(self, *args, **kwargs):
+        if memory:
+            before = tracemalloc.get_traced_memory()[0]
+            tracemalloc.reset_peak()
+            out = original(self, *args, **kwargs)
+            ticks.append(float(tracemalloc.get_traced_memory()[1] - before))
+            return out
+        if profile and len(ticks) >= 100:  # warm ticks only
+            out = profiler.runcall(original, self, *args, **kwargs)
+            ticks.append(0.0)
+            return out
+        start = time.thread_time_ns()
+        out = original(self, *args, **kwargs)
+        ticks.append((time.thread_time_ns() - start) / 1e3)
+        return out
+
+    SafetySupervisor.step = timed  # type: ignore[method-assign]
+    if not (profile or memory):
+        SynchronizationController.compute_into = timed_compute  # type: ignore[method-assign]
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            run_experiment(config, Path(folder) / "run", plots=False, series=False)
+            if profile:
+                pstats.Stats(profiler).sort_stats("tottime").print_stats(40)
+    finally:
+        SafetySupervisor.step = original  # type: ignore[method-assign]
+        SynchronizationController.compute_into = original_compute  # type: ignore[method-assign]
+    return ticks, computes
+
+
+PHASES = (
+    ("safesync.safety.supervisor", "SafetySupervisor", "_checked_inputs"),
+    ("safesync.safety.sample_gate", "SampleGate", "receive"),
+    ("safesync.safety.sample_gate", "SampleGate", "reference"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_choose_reference"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_check_reference"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_controlled_step"),
+    ("safesync.control.synchronization_controller", "SynchronizationController", "commit"),
+    ("safesync.safety.torque_guard", "TorqueGuard", "apply"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_output"),
+)
+"""The methods ``--phases`` times (class attributes wrapped by a timer; nested ones overlap)."""
+
+
+def wrap_phases() -> dict[str, list[float]]:
+    """Wraps the methods of :data:`PHASES` with ``thread_time_ns`` timers; returns their lists."""
+    import importlib
+
+    times: dict[str, list[float]] = {}
+    for module_name, class_name, method in PHASES:
+        owner = getattr(importlib.import_module(module_name), class_name)
+        inner = getattr(owner, method)
+        values: list[float] = []
+        times[f"{class_name}.{method}"] = values
+
+        def timed(*args, _inner=inner, _values=values, **kwargs):
+            start = time.thread_time_ns()
+            out = _inner(*args, **kwargs)
+            _values.append((time.thread_time_ns() - start) / 1e3)
+            return out
+
+        setattr(owner, method, timed)
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--config", default="paper_planar2dof_tuned_channel")
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--memory", action="store_true", help="traced peak per step [B]")
+    parser.add_argument("--phases", action="store_true", help="median per-call of PHASES")
+    args = parser.parse_args()
+    phases = wrap_phases() if args.phases else {}
+    if args.memory:
+        tracemalloc.start()
+    ticks, computes = timed_run(args.config, args.duration, args.profile, args.memory)
+    if args.memory:
+        peaks = ticks[100:]
+        print(
+            f"traced peak per step: median {statistics.median(peaks):.0f} B, max {max(peaks):.0f} B"
+        )
+        return
+    for name, values in phases.items():
+        if len(values) > 100:
+            print(
+                f"  {name}: median {statistics.median(values[100:]):.1f} us ({len(values)} calls)"
+            )
+    warm = ticks[100:]
+    warm.sort()
+    if len(computes) > 100:
+        print(
+            f"controller compute_into inside it: median {statistics.median(computes[100:]):.1f} us"
+        )
+    print(
+        f"{args.config} {args.duration:g} s, load {os.getloadavg()[0]:.2f}: "
+        f"{len(warm)} warm ticks, "
+        f"median {statistics.median(warm):.1f} us, p10 {warm[len(warm) // 10]:.1f} us, "
+        f"p90 {warm[9 * len(warm) // 10]:.1f} us"
+    )
+
+
+if __name__ == "__main__":
+    main()
