@@ -347,10 +347,17 @@ class ControlBuffer:
         """Entries in the history stack (as ``min_eigenvalue``)."""
         return int(self._scalars[5])
 
-    def output(self) -> ControlOutput:
-        """The step as a :class:`ControlOutput` of copies (it outlives the next step)."""
+    def diagnostics(
+        self, min_eigenvalue: float | None = None, stack_size: int | None = None
+    ) -> StepDiagnostics:
+        """The step's :class:`StepDiagnostics` as copies (they outlive the next step).
+
+        Args:
+            min_eigenvalue, stack_size: The history stack's values to report instead of the
+                buffer's (the supervisor's, after its commit); None = the buffer's.
+        """
         out = self._outputs
-        diagnostics = StepDiagnostics(
+        return StepDiagnostics(
             error_delayed=out.error.copy(),
             barrier_value=self.barrier_value,
             barrier_margin=self.barrier_margin,
@@ -361,10 +368,13 @@ class ControlBuffer:
             damping_squared=self.damping_squared,
             zeta_j_rate=out.zeta_j_rate.copy(),
             zeta_y_rate=out.zeta_y_rate.copy(),
-            min_eigenvalue=self.min_eigenvalue,
-            stack_size=self.stack_size,
+            min_eigenvalue=self.min_eigenvalue if min_eigenvalue is None else min_eigenvalue,
+            stack_size=self.stack_size if stack_size is None else stack_size,
         )
-        return ControlOutput(out.torque.copy(), diagnostics)
+
+    def output(self) -> ControlOutput:
+        """The step as a :class:`ControlOutput` of copies (it outlives the next step)."""
+        return ControlOutput(self._outputs.torque.copy(), self.diagnostics())
 
     def __repr__(self) -> str:
         return f"ControlBuffer(dof={self._sizes[0]}, rows={self._sizes[1]})"

@@ -49,20 +49,7 @@ def committed_diagnostics(
 ) -> StepDiagnostics:
     """The diagnostics of the step in ``buffer`` (copies: they outlive the tick) with the
     history stack's values after the commit."""
-    return StepDiagnostics(
-        error_delayed=buffer.error_delayed.copy(),
-        barrier_value=buffer.barrier_value,
-        barrier_margin=buffer.barrier_margin,
-        eta=buffer.eta.copy(),
-        qdot_r=buffer.qdot_r.copy(),
-        qddot_r=buffer.qddot_r.copy(),
-        sigma_min=buffer.sigma_min,
-        damping_squared=buffer.damping_squared,
-        zeta_j_rate=buffer.zeta_j_rate.copy(),
-        zeta_y_rate=buffer.zeta_y_rate.copy(),
-        min_eigenvalue=min_eigenvalue,
-        stack_size=stack_size,
-    )
+    return buffer.diagnostics(min_eigenvalue, stack_size)
 
 
 def finite_time(value: float, name: str) -> float:
