@@ -200,10 +200,20 @@ def start_transient_gamma_dynamic(
 ) -> float:
     """The largest Gamma2 of rule step 4c: EXCURSION_SHARE^2 ||zeta_y||^2 / eta(0)^T M eta(0)
     (infinite when the start has eta(0) = 0)."""
-    kinetic = start_kinetic_term(start, k1, bounds)
+    return excursion_gamma_dynamic(start.parameter_norm, start_kinetic_term(start, k1, bounds))
+
+
+def excursion_gamma_dynamic(parameter_norm: float, kinetic: float) -> float:
+    """Gamma2 = EXCURSION_SHARE^2 ||zeta_y||^2 / (eta(0)^T M eta(0)), the largest the
+    excursion bound of rule step 4c allows (infinite when eta(0)^T M eta(0) = 0).
+
+    Args:
+        parameter_norm: ||zeta_y-hat(0)||.
+        kinetic: eta(0)^T M eta(0) [kg m^2/s^2].
+    """
     if not kinetic > 0:
         return float("inf")
-    return EXCURSION_SHARE**2 * start.parameter_norm**2 / kinetic
+    return EXCURSION_SHARE**2 * parameter_norm**2 / kinetic
 
 
 class PathSample(NamedTuple):

@@ -39,10 +39,10 @@ import numpy as np
 from safesync.assembly.assembly import ExperimentParts
 from safesync.control.gain_design import (
     BARRIER_CHECK_FRACTION,
-    EXCURSION_SHARE,
     STIFFNESS_LIMIT,
     VELOCITY_LOOP_RATIO,
     barrier_slope,
+    excursion_gamma_dynamic,
     velocity_loop_spectrum,
 )
 from safesync.control.synchronization_controller import Measurement, SynchronizationController
@@ -400,7 +400,7 @@ def adaptation_transient_findings(
     excursion = float(np.sqrt(gamma * kinetic))
     if excursion <= EXCURSION_LIMIT * scale:
         return []
-    passing = EXCURSION_SHARE**2 * scale**2 / kinetic
+    passing = excursion_gamma_dynamic(scale, kinetic)
     effort = np.asarray(parts.robot.plant.model.effortLimit, dtype=float)
     saturated = bool(np.any((effort > 0) & (np.abs(out.torque) > effort)))
     message = (
