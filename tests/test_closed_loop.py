@@ -19,6 +19,7 @@ from safesync.assembly.assembly import assemble
 from safesync.experiment.runner import run_experiment
 from safesync.settings import load_experiment
 from safesync.simulation.closed_loop import simulate
+from safesync.simulation.integrators import ScipyHold
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
@@ -36,7 +37,7 @@ def run(config: str, *overrides: str):
     cfg = load_experiment(CONFIGS / config, list(overrides))
     parts = assemble(cfg)
     result = simulate(parts.robot.plant, parts.controller, parts.human, parts.delayed_human,
-                      parts.initial_state, parts.simulation)
+                      parts.initial_state, parts.simulation, plant_hold=parts.plant_hold)
     return cfg, parts, result
 
 
@@ -203,10 +204,12 @@ def test_rk4_at_1khz_agrees_with_scipy():
     amplifying them much (a stable loop), so 1e-8 rad and 1e-7 rad/s bound both errors with a
     margin of 10x, while a wrong RK4 stage weight (an O(h^2) error, ~1e-6) would fail.
     """
-    _, _, rk4 = run("planar_2dof_ellipse.yaml", "simulation.duration=2")
-    _, _, ref = run("planar_2dof_ellipse.yaml", "simulation.duration=2",
-                    "plant.integrator=scipy")
+    _, rk4_parts, rk4 = run("planar_2dof_ellipse.yaml", "simulation.duration=2")
+    _, parts, ref = run("planar_2dof_ellipse.yaml", "simulation.duration=2",
+                        "plant.integrator=scipy")
+    assert rk4_parts.plant_hold is None and isinstance(parts.plant_hold, ScipyHold)
     assert rk4.completed and ref.completed
+    assert not np.array_equal(rk4.series["q"], ref.series["q"])  # two integrators ran
     np.testing.assert_allclose(rk4.series["q"], ref.series["q"], rtol=0, atol=1e-8)
     np.testing.assert_allclose(rk4.series["qdot"], ref.series["qdot"], rtol=0, atol=1e-7)
     np.testing.assert_allclose(rk4.series["tau"], ref.series["tau"], rtol=0, atol=1e-6)

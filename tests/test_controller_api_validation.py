@@ -28,16 +28,16 @@ from safesync.exceptions import (
     SafesyncError,
 )
 from safesync.human import HumanSample
-from safesync.safety.supervisor import SafetySettings
 from safesync.settings import (
     ChannelConfig,
     ControllerConfig,
     IclConfig,
     InverseConfig,
+    SafetyConfig,
+    SimulationConfig,
     load_experiment,
     setting_rules,
 )
-from safesync.simulation.closed_loop import SimulationSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
@@ -129,11 +129,11 @@ def test_settings_objects_enforce_their_rules():
     with pytest.raises(InputError, match="missing required key 'k_r' in controller"):
         ControllerConfig(k_phi=1.0)
     with pytest.raises(InputError, match="safety.stop_kp"):
-        SafetySettings(stop_kp=(40.0, -1.0))
+        SafetyConfig(stop_kp=(40.0, -1.0))
     with pytest.raises(InputError, match="safety.torque_rate_limit"):
-        SafetySettings(torque_rate_limit=math.nan)
+        SafetyConfig(torque_rate_limit=math.nan)
     with pytest.raises(InputError, match="safety.max_hold"):
-        SafetySettings(max_hold=True)
+        SafetyConfig(max_hold=True)
 
 
 # --------------------------------------------------------------------------- measurements
@@ -252,16 +252,17 @@ def test_a_supervisor_stops_on_a_bad_measurement_instead_of_crashing(planar):
     (lambda v: ChannelConfig(sensor_rate_hz=100.0, delay_s=v), "channel.delay_s", "DELAY",
      "channel.delay_s",
      1e308),
-    (lambda v: SimulationSettings(1.0, plant_rate_hz=v), "SimulationSettings.plant_rate_hz",
+    (lambda v: SimulationConfig(duration=1.0, plant_rate=v), "simulation.plant_rate",
      "PLANT_RATE", "simulation.plant_rate", 1e9),
-    (lambda v: SimulationSettings(v), "SimulationSettings.duration_s", "DURATION",
+    (lambda v: SimulationConfig(duration=v), "simulation.duration", "DURATION",
      "simulation.duration", 1e308),
 ])  # fmt: skip
 def test_channel_and_simulation_settings_refuse_what_the_yaml_refuses(
     build, field, rule, yaml_key, value
 ):
     """Before, ChannelSettings(1e8, ...) and SimulationSettings(1e308) were accepted by the API
-    (a hang, an OverflowError) while the YAML refused them; now one rule object decides both."""
+    (a hang, an OverflowError) while the YAML refused them; now the API takes the sections the
+    YAML loads (``ChannelConfig``, ``SimulationConfig``), one rule object for both."""
     text = getattr(setting_rules, rule).describe()
     with pytest.raises(InputError, match=re.escape(f"{field}: must be {text}")) as api:
         build(value)
@@ -269,6 +270,15 @@ def test_channel_and_simulation_settings_refuse_what_the_yaml_refuses(
     with pytest.raises(ConfigError, match=re.escape(f"must be {text}")) as yaml_error:
         load_experiment(TUNED, [f"{yaml_key}={value!r}"])
     assert f"must be {text}" in str(yaml_error.value)
+
+
+def test_the_time_base_refuses_what_the_loader_refuses():
+    """The simulator's time base is the ``simulation`` section: its cross checks (the step
+    bound, plant_rate a multiple of control_rate) hold for an object built in Python too."""
+    with pytest.raises(ConfigError, match=r"simulation\.duration: .*plant steps"):
+        SimulationConfig(duration=2e5, plant_rate=1e4)
+    with pytest.raises(ConfigError, match=r"simulation\.plant_rate: must be an integer multiple"):
+        SimulationConfig(duration=1.0, plant_rate=150.0, control_rate=100.0)
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.human import DelayedSource, HumanSample, LissajousTrajectory, RecordedTrajectory
 from safesync.human.sample_rule import interpolate_between_samples
-from safesync.settings import load_experiment
-from safesync.simulation.closed_loop import SimulationSettings, run_closed_loop
+from safesync.settings import SimulationConfig, load_experiment
+from safesync.simulation.closed_loop import run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop
 
 HYP = settings(max_examples=40, deadline=None, derandomize=True)
@@ -143,7 +143,7 @@ def test_interpolation_reproduces_a_cubic(coefficients, left_time, step, fractio
 
 
 def test_tick_times_are_the_integer_tick_base():
-    settings_ = SimulationSettings(duration_s=10.0, plant_rate_hz=600.0, control_rate_hz=60.0)
+    settings_ = SimulationConfig(duration=10.0, plant_rate=600.0, control_rate=60.0)
     np.testing.assert_array_equal(
         settings_.tick_times(3, 700), np.array([k / 60.0 for k in range(3, 700)])
     )

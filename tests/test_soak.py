@@ -32,8 +32,8 @@ import pytest
 from safesync.assembly.assembly import assemble
 from safesync.human.channel import SimulatedChannel
 from safesync.safety.sample_gate import SampleGate
-from safesync.safety.supervisor import Mode, SafetySettings, SafetySupervisor
-from safesync.settings import ChannelConfig, load_experiment
+from safesync.safety.supervisor import Mode, SafetySupervisor
+from safesync.settings import ChannelConfig, SafetyConfig, load_experiment
 from safesync.simulation.integrators import PlantState, rk4_hold
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,7 +77,7 @@ def soak(steps: int = STEPS) -> dict[str, float]:
         ),
         seed=11,
     )
-    settings = SafetySettings()
+    settings = SafetyConfig()
     gate = SampleGate(2, delay, settings.resolved_max_age_s(delay), capacity_s=2.0)
     supervisor = SafetySupervisor(
         parts.controller, gate, settings, np.array(plant.model.effortLimit)

@@ -22,12 +22,16 @@ from safesync.human.messages import HumanMessage
 from safesync.safety.sample_gate import SampleGate
 from safesync.safety.supervisor import (
     Mode,
-    SafetySettings,
     SafetySupervisor,
     resolve_torque_limits,
 )
 from safesync.safety.torque_guard import TorqueGuard, effort_limits
-from safesync.settings import load_experiment
+from safesync.settings import (
+    ProjectionBoxConfig,
+    ProjectionConfig,
+    SafetyConfig,
+    load_experiment,
+)
 from safesync.simulation.integrators import PlantState, rk4_hold
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -90,10 +94,10 @@ def test_effort_limits_come_from_the_urdf_and_must_exist():
     Model.effortLimit = np.array([50.0, 30.0])
     np.testing.assert_array_equal(effort_limits(Model()), [50.0, 30.0])
     np.testing.assert_array_equal(
-        resolve_torque_limits(SafetySettings(torque_limits=7.0), Model.effortLimit), [7.0, 7.0]
+        resolve_torque_limits(SafetyConfig(torque_limits=7.0), Model.effortLimit), [7.0, 7.0]
     )
     with pytest.raises(InputError, match=r"safety\.torque_limits: expected 2"):
-        resolve_torque_limits(SafetySettings(torque_limits=(1.0, 2.0, 3.0)), Model.effortLimit)
+        resolve_torque_limits(SafetyConfig(torque_limits=(1.0, 2.0, 3.0)), Model.effortLimit)
 
 
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -150,7 +154,7 @@ def planar():
 def make_supervisor(planar, delay=0.05, **safety):
     cfg, parts = planar
     controller = build_controller(cfg, parts.robot)
-    settings = SafetySettings(**safety)
+    settings = SafetyConfig(**safety)
     gate = SampleGate(
         2, delay, settings.resolved_max_age_s(delay), extrapolate=settings.extrapolate
     )
@@ -164,7 +168,7 @@ def make_supervisor(planar, delay=0.05, **safety):
 )
 def test_safety_settings_are_validated(field, value):
     with pytest.raises(InputError, match=field):
-        SafetySettings(**{field: value})
+        SafetyConfig(**{field: value})
 
 
 def test_supervisor_refuses_inconsistent_settings(planar):
@@ -172,9 +176,13 @@ def test_supervisor_refuses_inconsistent_settings(planar):
         make_supervisor(planar, delay=0.3, max_age_s=0.2)
     with pytest.raises(InputError, match="stop_kp"):
         make_supervisor(planar, stop_kp=(1.0, 2.0, 3.0))
-    box = ParameterBox.from_lists([0.6, 0.0], [1.0, 2.0], 2)  # zeta_j(0) = [0.5, 0.25]
-    with pytest.raises(InputError, match="not inside the box"):
-        make_supervisor(planar, zeta_j_box=box)
+    box = ProjectionBoxConfig(lower=(0.6, 0.0), upper=(1.0, 2.0))  # zeta_j(0) = [0.5, 0.25]
+    with pytest.raises(InputError, match=r"safety\.projection\.zeta_j: .* not inside the box"):
+        make_supervisor(planar, projection=ProjectionConfig(zeta_j=box))
+    wrong_size = ProjectionBoxConfig(lower=(0.0, 0.0, 0.0))
+    expected = r"safety\.projection\.zeta_y\.lower: expected \d+ numbers"
+    with pytest.raises(InputError, match=expected):
+        make_supervisor(planar, projection=ProjectionConfig(zeta_y=wrong_size))
 
 
 def test_rearm_is_refused_unless_stopped(planar):

@@ -19,7 +19,6 @@ from safesync.human.messages import HumanMessage
 from safesync.safety.joint_safety import joint_safety
 from safesync.safety.sample_gate import GateReference, SampleGate
 from safesync.safety.supervisor import (
-    SafetySettings,
     SafetySupervisor,
     SupervisedOutput,
     resolve_torque_limits,
@@ -38,7 +37,7 @@ from safesync.safety.supervisor_states import (
     state_table_markdown,
     transition_table_markdown,
 )
-from safesync.settings import load_experiment
+from safesync.settings import SafetyConfig, load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "configs" / "paper_planar2dof_tuned.yaml"
@@ -77,7 +76,7 @@ class Driver:
 
     def __init__(self, planar, with_joint_safety: bool = False, **safety: object) -> None:
         config, parts = planar
-        settings = SafetySettings(**safety)
+        settings = SafetyConfig(**safety)
         self.gate = ScriptedGate(SampleGate(2, DELAY, settings.resolved_max_age_s(DELAY)))
         limits = resolve_torque_limits(settings, parts.robot.plant.model.effortLimit)
         self.q0 = np.array(parts.initial_state.q, dtype=float)

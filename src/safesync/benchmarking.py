@@ -66,7 +66,7 @@ def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
     """Times 4 ``aba`` per plant step and one FK+J per control step over the recorded states."""
     plant = parts.robot.plant
     model, data = plant.model, plant.data
-    per_control = parts.simulation.plant_steps_per_control
+    per_control = parts.simulation.substeps
     frame = plant.task_frame_id
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     qs, vs, taus = series["q"], series["qdot"], series["tau"]
@@ -227,7 +227,7 @@ def breakdown_scenario(config_path: Path | str, overrides: tuple[str, ...] = ())
     floor = plant_floor_s(parts, series)
     plant, simulation = parts.robot.plant, parts.simulation
     times, qs, vs, taus = series["t"], series["q"], series["qdot"], series["tau"]
-    hold = Rk4Hold(plant, 1.0 / simulation.plant_rate_hz, simulation.plant_steps_per_control)
+    hold = Rk4Hold(plant, simulation.plant_dt, simulation.substeps)
     start = time.perf_counter()
     for k in range(times.size - 1):
         hold(PlantState(qs[k], vs[k]), taus[k])

@@ -21,7 +21,6 @@ from safesync.control.gain_design import (
     design_gains,
     path_samples,
 )
-from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import (
     ControllerSettings,
     SynchronizationController,
@@ -52,21 +51,19 @@ from safesync.model.robot_model import RobotModel, load_robot
 from safesync.model.two_link_convention import two_link_to_base_matrix
 from safesync.safety.joint_safety import JointSafety, joint_safety
 from safesync.safety.sample_gate import SampleGate
-from safesync.safety.supervisor import (
-    SafetySettings,
-    SafetySupervisor,
-    resolve_torque_limits,
-)
+from safesync.safety.supervisor import SafetySupervisor, resolve_torque_limits
 from safesync.settings import (
     ChannelConfig,
     ExperimentConfig,
     HumanConfig,
     HumanRecorded,
     RobotConfig,
+    SafetyConfig,
+    SimulationConfig,
 )
 from safesync.settings.located_errors import located_in
 from safesync.settings.variants import VARIANTS
-from safesync.simulation.closed_loop import SimulationSettings, layout_widths
+from safesync.simulation.closed_loop import layout_widths
 from safesync.simulation.control_loops import (
     ControlLoop,
     IdealDelayLoop,
@@ -74,7 +71,7 @@ from safesync.simulation.control_loops import (
     prediction_series,
 )
 from safesync.simulation.initial_conditions import solve_initial_configuration
-from safesync.simulation.integrators import MujocoHold, PlantState
+from safesync.simulation.integrators import PlantHold, PlantState
 from safesync.simulation.reference_ik import follow_reference
 from safesync.simulation.supervised_loop import SupervisedLoop, supervisor_series
 
@@ -412,21 +409,15 @@ def initial_plant_state(config: ExperimentConfig, robot: RobotModel) -> PlantSta
     return PlantState(q, qdot)
 
 
-def simulation_settings(config: ExperimentConfig) -> SimulationSettings:
-    """The time base of a config, with the Pinocchio plant's integrator (``plant.integrator``;
-    the MuJoCo plant integrates in its own hold, and the loop's integrator stays ``rk4``)."""
-    s, plant = config.simulation, config.plant
-    integrator = plant.integrator if plant.engine == "pinocchio" else "rk4"
-    return SimulationSettings(s.duration, s.plant_rate, s.control_rate, integrator, s.rtol, s.atol)
-
-
 class ExperimentParts(NamedTuple):
     """Every object of a run.
 
     ``config`` is the resolved config (designed gains and initial estimates as numbers: what
     ``config.resolved.yaml`` records), ``nominal`` the nominal model, ``designed_gains`` what
-    the gain design chose (None without ``auto`` gains) and ``plant_hold`` the MuJoCo plant's
-    integration (None: the Pinocchio plant, ``robot.plant``).
+    the gain design chose (None without ``auto`` gains), ``simulation`` the time base (the
+    ``simulation`` section) and ``plant_hold`` what integrates the plant over a control period
+    (None: RK4 on ``robot.plant`` at ``simulation.plant_rate``; see
+    :func:`~safesync.assembly.true_plant.build_plant_hold`).
     """
 
     robot: RobotModel
@@ -434,11 +425,11 @@ class ExperimentParts(NamedTuple):
     delayed_human: DelayedSource
     controller: SynchronizationController
     initial_state: PlantState
-    simulation: SimulationSettings
+    simulation: SimulationConfig
     config: ExperimentConfig | None = None
     nominal: NominalModel | None = None
     designed_gains: DesignedGains | None = None
-    plant_hold: MujocoHold | None = None
+    plant_hold: PlantHold | None = None
 
 
 def start_errors(parts: ExperimentParts) -> tuple[np.ndarray, np.ndarray]:
@@ -479,7 +470,7 @@ def assemble_parts(config: ExperimentConfig, robot: RobotModel | None = None) ->
         delayed_human=build_delayed_source(resolved, human),
         controller=build_controller(resolved, robot, initial_state.q),
         initial_state=initial_state,
-        simulation=simulation_settings(resolved),
+        simulation=resolved.simulation,
         config=resolved,
         nominal=nominal,
         designed_gains=designed,
@@ -554,32 +545,9 @@ def channel_settings(config: ExperimentConfig) -> ChannelConfig:
     return dataclasses.replace(c, sensor_rate_hz=rate, delay_s=delay)
 
 
-def safety_settings(config: ExperimentConfig, robot: RobotModel) -> SafetySettings:
-    """The supervisor settings of a config (defaults without a ``safety`` section); the
-    projection boxes are checked against the robot's parameter counts."""
-    s = config.safety
-    if s is None:
-        return SafetySettings()
-    boxes: dict[str, ParameterBox | None] = {"zeta_j": None, "zeta_y": None}
-    if s.projection is not None:
-        for name, size in (("zeta_j", robot.kinematic.size), ("zeta_y", robot.dynamic.size)):
-            box = getattr(s.projection, name)
-            if box is not None:
-                boxes[name] = ParameterBox.from_lists(
-                    box.lower, box.upper, size, f"safety.projection.{name}"
-                )
-    return SafetySettings(
-        max_hold=s.max_hold,
-        max_age_s=s.max_age_s,
-        extrapolate=s.extrapolate,
-        torque_limits=s.torque_limits,
-        torque_rate_limit=s.torque_rate_limit,
-        barrier_margin_stop=s.barrier_margin_stop,
-        stop_kp=s.stop_kp,
-        stop_kd=s.stop_kd,
-        zeta_j_box=boxes["zeta_j"],
-        zeta_y_box=boxes["zeta_y"],
-    )
+def safety_settings(config: ExperimentConfig) -> SafetyConfig:
+    """The ``safety`` section of a config, or its defaults (``SafetyConfig()``) without one."""
+    return config.safety if config.safety is not None else SafetyConfig()
 
 
 #: Rate [Hz] of the nominal reference motion whose inertias size the velocity brake.
@@ -684,7 +652,7 @@ def build_supervised_loop(config: ExperimentConfig, parts: ExperimentParts) -> S
             robot (before anything runs).
     """
     robot = parts.robot
-    settings = safety_settings(config, robot)
+    settings = safety_settings(config)
     delay = config.delay.T
     gate = SampleGate(
         robot.task_dimension,

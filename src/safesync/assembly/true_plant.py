@@ -12,7 +12,7 @@ from safesync.model.mujoco_plant import MujocoPlant, mujoco_version
 from safesync.model.robot_model import RobotModel
 from safesync.settings import ExperimentConfig
 from safesync.settings.plant_section import PlantConfig
-from safesync.simulation.integrators import MujocoHold
+from safesync.simulation.integrators import MujocoHold, PlantHold, ScipyHold
 
 
 def build_mujoco_plant(config: ExperimentConfig, robot: RobotModel) -> MujocoPlant:
@@ -24,12 +24,20 @@ def build_mujoco_plant(config: ExperimentConfig, robot: RobotModel) -> MujocoPla
     return MujocoPlant(robot.loaded, robot.description, config.plant, config.simulation.plant_dt)
 
 
-def build_plant_hold(config: ExperimentConfig, robot: RobotModel) -> MujocoHold | None:
+def build_plant_hold(config: ExperimentConfig, robot: RobotModel) -> PlantHold | None:
     """What advances the plant one control period: MuJoCo's hold for ``plant.engine:
-    mujoco``, None for Pinocchio (the closed loop then integrates ``robot.plant`` itself)."""
-    if config.plant.engine != "mujoco":
-        return None
-    return MujocoHold(build_mujoco_plant(config, robot), config.simulation.substeps)
+    mujoco``, ``solve_ivp`` on ``robot.plant`` for ``plant.integrator: scipy``, None for RK4
+    (the closed loop then integrates ``robot.plant`` itself at ``simulation.plant_rate``).
+
+    Raises:
+        InputError: ``scipy`` on a model with continuous joints.
+    """
+    s = config.simulation
+    if config.plant.engine == "mujoco":
+        return MujocoHold(build_mujoco_plant(config, robot), s.substeps)
+    if config.plant.integrator == "scipy":
+        return ScipyHold(robot.plant, s.control_dt, s.rtol, s.atol)
+    return None
 
 
 def plant_identity(settings: PlantConfig, robot: RobotModel | None = None) -> dict[str, object]:

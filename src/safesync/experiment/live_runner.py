@@ -123,7 +123,7 @@ def run_live(
         prepared, loop = prepare_live(config)
         config, parts, _ = prepared
         robot_model = parts.robot
-        max_age = safety_settings(config, robot_model).resolved_max_age_s(config.delay.T)
+        max_age = safety_settings(config).resolved_max_age_s(config.delay.T)
         workspace = config.bounds.human
         checks = DatagramFilter(
             len(robot_model.task_axes),

@@ -206,7 +206,7 @@ def preflight(
     state = parts.initial_state
     e0, eT0 = start_errors(parts)
     inside = bool(np.all(np.abs(e0) < bounds) and np.all(np.abs(eT0) < bounds))
-    duration = parts.simulation.duration_s
+    duration = parts.simulation.duration
     t = np.linspace(0.0, duration, int(duration * sample_rate_hz) + 1)
     motion = follow_reference(plant, parts.human, t, state.q, seed)
     residual = motion.residual

@@ -159,7 +159,7 @@ def estimate_run_memory(
     """Adds up the parts of a run's memory.
 
     Args:
-        control_steps: Control periods (``SimulationSettings.control_steps``).
+        control_steps: Control periods (``SimulationConfig.control_steps``).
         widths: Recorded series and their widths (None: a scalar).
         phase_factor: Peak of the series in multiples of the recorder.
         controller_bytes, delay_line_bytes, gate_bytes, channel_bytes, supervisor_bytes,

@@ -83,7 +83,7 @@ from typing import NamedTuple, cast
 
 import numpy as np
 
-from safesync.control.projection import EstimateProjection
+from safesync.control.projection import EstimateProjection, ParameterBox
 from safesync.control.synchronization_controller import (
     Measurement,
     StepDiagnostics,
@@ -98,13 +98,11 @@ from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference
 from safesync.safety.supervisor_records import (
-    DEFAULT_AGE_MARGIN_S,
     BarrierMarginFault,
     HumanSampleGate,
     JointSpeedFault,
     NonFiniteState,
     OperatorStop,
-    SafetySettings,
     SampleTimeout,
     StaleSample,
     SupervisedOutput,
@@ -129,17 +127,16 @@ from safesync.safety.tick_values import (
     is_step_vector,
 )
 from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
+from safesync.settings.supervision_sections import ProjectionBoxConfig, SafetyConfig
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
     "AGE_TOLERANCE_S",
-    "DEFAULT_AGE_MARGIN_S",
     "BarrierMarginFault",
     "HumanSampleGate",
     "IllegalTransition",
     "JointSpeedFault",
     "Mode",
     "NonFiniteState",
-    "SafetySettings",
     "SafetySupervisor",
     "SampleTimeout",
     "StaleSample",
@@ -208,7 +205,12 @@ class SafetySupervisor:
         controller: The controller (its state advances in place).
         gate: The sample gate (a :class:`~safesync.safety.sample_gate.SampleGate`, or any
             :class:`HumanSampleGate`).
-        settings: Safety settings.
+        settings: The ``safety`` section (``SafetyConfig()``: its defaults); the supervisor
+            reads ``max_hold``, ``max_age_s``, ``extrapolate`` (through the gate),
+            ``torque_limits`` (through ``torque_limits`` below), ``torque_rate_limit``,
+            ``barrier_margin_stop``, ``stop_kp``, ``stop_kd`` and ``projection``; the stop law
+            and margin horizon reach it as ``joint_safety``, the re-arm times through its
+            caller.
         torque_limits: Per-joint torque limits [N m] actually applied (the URDF effort limits
             or ``settings.torque_limits``; see :func:`resolve_torque_limits`).
         joint_safety: Velocity limits, brake, stop law and margin horizon, or None (the
@@ -222,7 +224,7 @@ class SafetySupervisor:
         self,
         controller: SynchronizationController,
         gate: HumanSampleGate,
-        settings: SafetySettings,
+        settings: SafetyConfig,
         torque_limits: np.ndarray,
         joint_safety: JointSafety | None = None,
     ) -> None:
@@ -264,8 +266,7 @@ class SafetySupervisor:
         fixed_kp = _vector_or_scalar(settings.stop_kp, n, "stop_kp")
         fixed_kd = _vector_or_scalar(settings.stop_kd, n, "stop_kd")
         self._fixed_stop = (fixed_kp.copy(), fixed_kd.copy())
-        _check_boxes(controller, settings)
-        self.projection = EstimateProjection(settings.zeta_j_box, settings.zeta_y_box)
+        self.projection = _projection(controller, settings)
         self.counters = SupervisorCounters()
         self.faults: list[FaultRecord] = []
         self.table = SUPERVISOR_TABLE
@@ -832,35 +833,45 @@ class SafetySupervisor:
         return self._taken[0]
 
 
-def _check_boxes(controller: SynchronizationController, settings: SafetySettings) -> None:
-    """The projection boxes fit the robot and contain the initial estimates.
+def _projection(
+    controller: SynchronizationController, settings: SafetyConfig
+) -> EstimateProjection:
+    """The projection of ``settings.projection``'s boxes, sized for the controller's robot.
 
     Raises:
         InputError: A box of another size, or an initial estimate outside its box.
     """
-    for name, box, size, initial in (
-        ("zeta_j", settings.zeta_j_box, controller.kinematic.size, controller.state.zeta_j),
-        ("zeta_y", settings.zeta_y_box, controller.dynamic.size, controller.state.zeta_y),
-    ):
-        if box is None:
-            continue
-        if box.lower.shape != (size,) or box.upper.shape != (size,):
-            raise InputError(
-                f"safety.projection.{name}: expected {size} bounds for this robot, got "
-                f"{box.lower.size}"
-            )
-        if not box.contains(initial):
-            raise InputError(
-                f"safety.projection.{name}: the initial estimate {initial.tolist()} is not "
-                "inside the box"
-            )
+    boxes = settings.projection
+    if boxes is None:
+        return EstimateProjection(None, None)
+    return EstimateProjection(
+        _parameter_box("zeta_j", boxes.zeta_j, controller.state.zeta_j),
+        _parameter_box("zeta_y", boxes.zeta_y, controller.state.zeta_y),
+    )
 
 
-def resolve_torque_limits(settings: SafetySettings, effort: np.ndarray) -> np.ndarray:
+def _parameter_box(
+    name: str, box: ProjectionBoxConfig | None, initial: np.ndarray
+) -> ParameterBox | None:
+    """One estimate's box (``initial.size`` bounds per side), or None without one.
+
+    Raises:
+        InputError: A box of another size, or ``initial`` outside it.
+    """
+    if box is None:
+        return None
+    key = f"safety.projection.{name}"
+    built = ParameterBox.from_lists(box.lower, box.upper, initial.size, key)
+    if not built.contains(initial):
+        raise InputError(f"{key}: the initial estimate {initial.tolist()} is not inside the box")
+    return built
+
+
+def resolve_torque_limits(settings: SafetyConfig, effort: np.ndarray) -> np.ndarray:
     """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.
 
     Args:
-        settings: Safety settings.
+        settings: The ``safety`` section.
         effort: The model's effort limits [N m] (``plant.model.effortLimit``).
 
     Raises:

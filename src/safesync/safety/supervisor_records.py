@@ -1,7 +1,9 @@
-"""What the safety supervisor is given, counts, remembers and returns, as typed records.
+"""What the safety supervisor counts, remembers and returns, as typed records.
 
-:class:`SafetySettings` (what it guards and how it stops), the faults it detects itself (each a
-:class:`~safesync.exceptions.RuntimeFault`, recorded by class name), :class:`SupervisorCounters`
+What it is given is the settings layer's
+:class:`~safesync.settings.supervision_sections.SafetyConfig` (the ``safety`` section). Here: the
+faults it detects itself (each a :class:`~safesync.exceptions.RuntimeFault`, recorded by class
+name), :class:`SupervisorCounters`
 (cumulative counts), :class:`HumanSampleGate` (what it needs of its sample gate),
 :class:`SupervisorStatus` (its memory between ticks, the state of its machine included) and
 :class:`SupervisedOutput` (one tick's result). The machine itself is
@@ -17,7 +19,6 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from safesync.control.projection import ParameterBox
 from safesync.control.synchronization_controller import StepDiagnostics
 from safesync.exceptions import BarrierViolation, RuntimeFault
 from safesync.human.trajectory import HumanSample
@@ -25,10 +26,6 @@ from safesync.records import FaultRecord
 from safesync.safety.sample_gate import GateReference, ReceiveReport
 from safesync.safety.supervisor_states import Mode, State, Transition
 from safesync.safety.torque_guard import GuardedTorque
-from safesync.settings import setting_rules
-
-#: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
-DEFAULT_AGE_MARGIN_S = 0.2
 
 
 class SupervisorFault(RuntimeFault):
@@ -57,64 +54,6 @@ class BarrierMarginFault(BarrierViolation):
 
 class JointSpeedFault(SupervisorFault):
     """A joint's speed, predicted one margin horizon ahead, exceeds its velocity limit."""
-
-
-def _check_safety_settings(settings: SafetySettings) -> None:
-    """The rules of :class:`~safesync.safety.supervisor.SafetySettings`."""
-    s = settings
-    setting_rules.MAX_HOLD.check(s.max_hold, "safety.max_hold")
-    if s.max_age_s is not None:
-        setting_rules.MAX_AGE.check(s.max_age_s, "safety.max_age_s")
-    if s.torque_limits is not None:
-        setting_rules.check_scalar_or_each(
-            setting_rules.TORQUE_LIMIT, s.torque_limits, "safety.torque_limits"
-        )
-    if s.torque_rate_limit is not None:
-        setting_rules.TORQUE_RATE_LIMIT.check(s.torque_rate_limit, "safety.torque_rate_limit")
-    setting_rules.BARRIER_MARGIN_STOP.check(s.barrier_margin_stop, "safety.barrier_margin_stop")
-    setting_rules.check_scalar_or_each(setting_rules.STOP_GAIN, s.stop_kp, "safety.stop_kp")
-    setting_rules.check_scalar_or_each(setting_rules.STOP_GAIN, s.stop_kd, "safety.stop_kd")
-
-
-@dataclasses.dataclass(frozen=True)
-class SafetySettings:
-    """What the supervisor guards and how it stops.
-
-    Attributes:
-        max_hold: Consecutive control periods without a fresh sample that are bridged by
-            holding (or extrapolating) the last one before the controlled stop, >= 0 (default
-            20, like Franka's 20 lost 1 kHz packets).
-        max_age_s: Largest sample age t - stamp [s] (it includes the delay, so >= T); None =
-            T + 0.2 s.
-        extrapolate: Extrapolate a missing sample at constant velocity instead of holding it.
-        torque_limits: Per-joint torque limits [N m] (a number or one per joint); None = the
-            URDF effort limits.
-        torque_rate_limit: Torque-rate limit [N m/s], > 0 (libfranka's 1000 N m/s); None = off.
-        barrier_margin_stop: Stop when min_i (1 - |e_pT,i| / k_m,i) falls below this, in
-            [0, 1) (0 = only at the bound itself).
-        stop_kp: Position gain of the controlled stop [N m/rad] (a number or one per joint).
-        stop_kd: Damping gain of the controlled stop [N m s/rad] (a number or one per joint).
-        zeta_j_box: Projection box of zeta_j-hat, or None.
-        zeta_y_box: Projection box of zeta_y-hat, or None.
-    """
-
-    max_hold: int = 20
-    max_age_s: float | None = None
-    extrapolate: bool = False
-    torque_limits: float | tuple[float, ...] | None = None
-    torque_rate_limit: float | None = 1000.0
-    barrier_margin_stop: float = 0.02
-    stop_kp: float | tuple[float, ...] = 50.0
-    stop_kd: float | tuple[float, ...] = 3.0
-    zeta_j_box: ParameterBox | None = None
-    zeta_y_box: ParameterBox | None = None
-
-    def __post_init__(self) -> None:
-        _check_safety_settings(self)
-
-    def resolved_max_age_s(self, delay_s: float) -> float:
-        """``max_age_s``, or T + 0.2 s when not given."""
-        return delay_s + DEFAULT_AGE_MARGIN_S if self.max_age_s is None else float(self.max_age_s)
 
 
 @dataclasses.dataclass

@@ -8,9 +8,12 @@ checked by the same rules, with the same words) and the source of the JSON Schem
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal, NamedTuple
+
+import numpy as np
 
 from safesync.exceptions import InputError
 from safesync.settings import setting_rules as rules
@@ -496,6 +499,17 @@ class SimulationConfig(Validated):
     def control_dt(self) -> float:
         """Control period [s]."""
         return 1.0 / self.control_rate
+
+    @property
+    def control_steps(self) -> int:
+        """Control periods in the run: floor(duration x control_rate) (ticks 0..control_steps,
+        the last at most ``duration``)."""
+        return int(math.floor(self.duration * self.control_rate + 1e-9))
+
+    def tick_times(self, first_tick: int, stop_tick: int) -> np.ndarray:
+        """Times t_k = k / control_rate [s] of the ticks first_tick <= k < stop_tick, each the
+        correctly rounded quotient (exactly ``k / control_rate``, no accumulated sum)."""
+        return np.arange(first_tick, stop_tick, dtype=np.int64) / self.control_rate
 
 
 @dataclass(frozen=True, kw_only=True)

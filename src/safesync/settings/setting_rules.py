@@ -2,8 +2,8 @@
 
 The section dataclasses (:mod:`safesync.settings.control_sections`, ...) carry these objects in
 their fields' metadata, so the YAML loader, the Python API and the JSON Schema apply the same
-rule; ``ControllerSettings`` and ``SafetySettings`` (objects of the control and safety layers)
-check their remaining fields with these rules. This module imports nothing heavy (no numba, no
+rule; ``ControllerSettings`` (the control layer's object) checks its remaining fields with these
+rules. This module imports nothing heavy (no numba, no
 Pinocchio) and nothing above the settings.
 """
 

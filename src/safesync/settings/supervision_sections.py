@@ -232,11 +232,15 @@ def check_rearm(values: dict, raw: Mapping, ctx: Context, path: KeyPath) -> None
         values["rearm_at"] = INVALID
 
 
+#: Default extra sample age [s] allowed beyond the configured delay T (max_age_s = T + this).
+DEFAULT_AGE_MARGIN_S = 0.2
+
+
 @dataclass(frozen=True, kw_only=True)
 class SafetyConfig(Validated):
-    """The safety supervisor (optional; its presence selects the supervised loop).
-
-    See :class:`safesync.safety.supervisor.SafetySettings` for the semantics.
+    """The safety supervisor (optional; its presence selects the supervised loop); the object
+    :class:`~safesync.safety.supervisor.SafetySupervisor` takes (``SafetyConfig()`` gives the
+    defaults of a config without the section).
 
     Attributes:
         max_hold: Control periods a missing sample may be held before the controlled stop,
@@ -279,3 +283,11 @@ class SafetyConfig(Validated):
         Literal["critically_damped", "fixed"], Choice(("critically_damped", "fixed"))
     ] = "critically_damped"
     margin_horizon_s: Annotated[float | None, Nullable(NONNEG)] = None
+
+    def resolved_max_age_s(self, delay_s: float) -> float:
+        """``max_age_s`` [s], or T + :data:`DEFAULT_AGE_MARGIN_S` when not given.
+
+        Args:
+            delay_s: The configured delay T [s].
+        """
+        return delay_s + DEFAULT_AGE_MARGIN_S if self.max_age_s is None else float(self.max_age_s)

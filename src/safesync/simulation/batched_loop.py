@@ -55,12 +55,12 @@ from safesync.exceptions import InputError, RuntimeFault
 from safesync.human.trajectory import HumanSamples, HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
 from safesync.records import FaultRecord, fault_record
+from safesync.settings import SimulationConfig
 from safesync.simulation.closed_loop import (
     BASE_SERIES,
     REFERENCE_BLOCK_TICKS,
     BaseRecord,
     SimulationResult,
-    SimulationSettings,
     non_finite_state,
     record_base_row,
     series_widths,
@@ -263,12 +263,10 @@ def same_plant(a: RigidBodyPlant, b: RigidBodyPlant) -> bool:
     )
 
 
-def check_batch(members: Sequence[BatchMember], settings: SimulationSettings) -> None:
+def check_batch(members: Sequence[BatchMember], settings: SimulationConfig) -> None:
     """Raises InputError unless ``members`` can run as one batch with ``settings``."""
     if not members:
         raise InputError("a batch needs at least one member")
-    if settings.integrator != "rk4":
-        raise InputError(f"a batch integrates with rk4, not {settings.integrator!r}")
     first = members[0]
     if first.plant.model.nq != first.plant.model.nv:
         raise InputError("a batch needs a Euclidean configuration (no continuous joints)")
@@ -290,7 +288,7 @@ class _LockstepRun:
     count, fault and final state, and ``t`` [s], ``recorded`` of the last tick.
     """
 
-    def __init__(self, members: Sequence[BatchMember], settings: SimulationSettings, threads):
+    def __init__(self, members: Sequence[BatchMember], settings: SimulationConfig, threads):
         size = len(members)
         first = members[0]
         self.members, self.settings, self.plant = members, settings, first.plant
@@ -306,7 +304,7 @@ class _LockstepRun:
         self.controllers = [m.loop.controller for m in members]
         m_rows, n = first.human.dimension, self.plant.nv
         self.hold = BatchedRk4Hold(
-            self.plant, 1.0 / settings.plant_rate_hz, settings.plant_steps_per_control, size,
+            self.plant, settings.plant_dt, settings.substeps, size,
             threads,
         )  # fmt: skip
         self.hold.load(
@@ -438,7 +436,7 @@ class _LockstepRun:
 
 def run_batched_closed_loop(
     members: Sequence[BatchMember],
-    settings: SimulationSettings,
+    settings: SimulationConfig,
     threads: int = 1,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[SimulationResult]:

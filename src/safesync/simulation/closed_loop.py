@@ -1,9 +1,10 @@
 """The closed loop: true plant, delayed human, controller, on an integer tick time base.
 
 Time is ``t_k = k / control_rate`` for integer k (no accumulated floating-point drift,
-:meth:`SimulationSettings.tick_times`). At each control tick the simulator measures q, qdot and
-p(q) from the plant, asks the control loop for a torque (the ideal loop gives the controller the
-delayed human sample p_h(t_k - T)) and holds it over ``plant_rate / control_rate`` plant steps.
+:meth:`~safesync.settings.SimulationConfig.tick_times`). At each control tick the simulator
+measures q, qdot and p(q) from the plant, asks the control loop for a torque (the ideal loop
+gives the controller the delayed human sample p_h(t_k - T)) and holds it over
+``plant_rate / control_rate`` plant steps.
 Everything the summary and plots need is recorded at the control rate into preallocated arrays,
 so a run that faults or is interrupted still returns its data up to that moment.
 
@@ -16,8 +17,6 @@ precomputes its delayed reference the same way; memory stays bounded for long ru
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import time
 from collections.abc import Callable
 from typing import NamedTuple
@@ -27,85 +26,20 @@ from numba import njit
 
 from safesync.compiled import entry_point
 from safesync.control.synchronization_controller import SynchronizationController
-from safesync.exceptions import InputError, RuntimeFault
+from safesync.exceptions import RuntimeFault
 from safesync.human.delay_line import DelayedSource
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
 from safesync.records import FaultRecord, fault_record
-from safesync.settings.setting_rules import (
-    CONTROL_RATE,
-    DURATION,
-    PLANT_RATE,
-    check_step_count,
-)
+from safesync.settings import SimulationConfig
 from safesync.simulation.control_loops import ControlLoop, IdealDelayLoop
 from safesync.simulation.integrators import (
+    PlantHold,
     PlantState,
     Rk4Hold,
     rk4_hold,
-    scipy_hold,
     state_is_finite,
 )
-
-
-@dataclasses.dataclass(frozen=True)
-class SimulationSettings:
-    """Time base of a run.
-
-    Attributes:
-        duration_s: Simulated time [s].
-        plant_rate_hz: Plant integration rate [Hz] (RK4 step = 1 / plant_rate).
-        control_rate_hz: Control rate [Hz]; plant_rate must be an integer multiple of it.
-        integrator: ``"rk4"`` or ``"scipy"``.
-        rtol: Relative tolerance of the scipy integrator.
-        atol: Absolute tolerance of the scipy integrator.
-    """
-
-    duration_s: float
-    plant_rate_hz: float = 1000.0
-    control_rate_hz: float = 100.0
-    integrator: str = "rk4"
-    rtol: float = 1e-9
-    atol: float = 1e-11
-
-    def __post_init__(self) -> None:
-        # The YAML's rules (simulation.duration, plant_rate, control_rate and the step bound).
-        DURATION.check(self.duration_s, "SimulationSettings.duration_s")
-        PLANT_RATE.check(self.plant_rate_hz, "SimulationSettings.plant_rate_hz")
-        CONTROL_RATE.check(self.control_rate_hz, "SimulationSettings.control_rate_hz")
-        check_step_count(self.duration_s, self.plant_rate_hz)
-        ratio = self.plant_rate_hz / self.control_rate_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise InputError(
-                f"simulation: plant_rate ({self.plant_rate_hz} Hz) must be an integer multiple "
-                f"of control_rate ({self.control_rate_hz} Hz)"
-            )
-        if self.integrator not in ("rk4", "scipy"):
-            raise InputError(
-                "plant.integrator: must be 'rk4' or 'scipy' (the Pinocchio plant), got "
-                f"{self.integrator!r}"
-            )
-
-    @property
-    def plant_steps_per_control(self) -> int:
-        """Plant steps per control period."""
-        return int(round(self.plant_rate_hz / self.control_rate_hz))
-
-    @property
-    def control_steps(self) -> int:
-        """Number of control periods in the run."""
-        return int(math.floor(self.duration_s * self.control_rate_hz + 1e-9))
-
-    @property
-    def control_period_s(self) -> float:
-        """Control period [s]."""
-        return 1.0 / self.control_rate_hz
-
-    def tick_times(self, first_tick: int, stop_tick: int) -> np.ndarray:
-        """Times t_k = k / control_rate [s] of the ticks first_tick <= k < stop_tick, each the
-        correctly rounded quotient (exactly ``k / control_rate_hz``, no accumulated sum)."""
-        return np.arange(first_tick, stop_tick, dtype=np.int64) / self.control_rate_hz
-
 
 REFERENCE_BLOCK_TICKS = 1024
 """Ticks of open-loop human reference evaluated at once (see the module docstring)."""
@@ -199,8 +133,9 @@ def simulate(
     human: HumanTrajectory,
     delayed_human: DelayedSource,
     initial_state: PlantState,
-    settings: SimulationSettings,
+    settings: SimulationConfig,
     progress: Callable[[int, int], None] | None = None,
+    plant_hold: PlantHold | None = None,
 ) -> SimulationResult:
     """Runs the paper's closed loop: the controller gets p_h(t - T) every tick.
 
@@ -210,15 +145,16 @@ def simulate(
         human: The true (undelayed) human trajectory, used only to log e_p.
         delayed_human: What reaches the controller: p_h(t - T).
         initial_state: q(0), qdot(0).
-        settings: Time base and integrator.
+        settings: The time base (the ``simulation`` section).
         progress: Optional callback(step, total) called every control step.
+        plant_hold: What integrates the plant over a control period (an assembled run's
+            ``parts.plant_hold``); None: RK4 on ``plant`` at ``settings.plant_rate``.
 
     Returns:
         The result (see :func:`run_closed_loop`).
     """
-    return run_closed_loop(
-        plant, IdealDelayLoop(controller, delayed_human), human, initial_state, settings, progress
-    )
+    loop = IdealDelayLoop(controller, delayed_human)
+    return run_closed_loop(plant, loop, human, initial_state, settings, progress, plant_hold)
 
 
 def series_widths(plant: RigidBodyPlant, loop: ControlLoop) -> dict[str, int | None]:
@@ -250,9 +186,9 @@ def run_closed_loop(
     loop: ControlLoop,
     human: HumanTrajectory,
     initial_state: PlantState,
-    settings: SimulationSettings,
+    settings: SimulationConfig,
     progress: Callable[[int, int], None] | None = None,
-    plant_hold: Callable[[PlantState, np.ndarray], PlantState] | None = None,
+    plant_hold: PlantHold | None = None,
 ) -> SimulationResult:
     """Runs plant and control loop on the integer tick time base.
 
@@ -261,11 +197,13 @@ def run_closed_loop(
         loop: What computes the torque at each control tick.
         human: The true (undelayed) human trajectory, used only to log e_p = p_h(t) - p(t).
         initial_state: q(0), qdot(0).
-        settings: Time base and integrator.
+        settings: The time base (the ``simulation`` section: duration, plant and control rate).
         progress: Optional callback(step, total) called every control step.
         plant_hold: What advances the plant one control period with the torque held, in place
-            of ``settings.integrator`` on ``plant`` (the MuJoCo plant's
-            :class:`~safesync.simulation.integrators.MujocoHold`).
+            of RK4 at ``plant_rate`` on ``plant`` (the MuJoCo plant's
+            :class:`~safesync.simulation.integrators.MujocoHold`, or
+            :class:`~safesync.simulation.integrators.ScipyHold` for ``plant.integrator:
+            scipy``).
 
     Returns:
         The result; faults (barrier violation, non-finite state), Ctrl-C and unexpected errors
@@ -276,14 +214,13 @@ def run_closed_loop(
     state = PlantState(
         np.array(initial_state.q, dtype=float), np.array(initial_state.v, dtype=float)
     )
-    h = 1.0 / settings.plant_rate_hz
-    per_control = settings.plant_steps_per_control
-    period = settings.control_period_s
+    h = settings.plant_dt
+    per_control = settings.substeps
     fault: FaultRecord | None = None
     start = time.perf_counter()
     euclidean = plant.model.nq == plant.model.nv
     hold = plant_hold
-    if hold is None and settings.integrator == "rk4" and euclidean:
+    if hold is None and euclidean:
         hold = Rk4Hold(plant, h, per_control)
     t = 0.0
     arrays = recorder.arrays
@@ -315,10 +252,8 @@ def run_closed_loop(
                 break
             if hold is not None:
                 state = hold(state, torque)
-            elif settings.integrator == "rk4":
-                state = rk4_hold(plant, state, torque, h, per_control)
             else:
-                state = scipy_hold(plant, state, torque, period, settings.rtol, settings.atol)
+                state = rk4_hold(plant, state, torque, h, per_control)
             if not finite(state.q, state.v):
                 raise non_finite_state(t)
     except (Exception, KeyboardInterrupt) as exc:

@@ -9,13 +9,17 @@ Two integrators:
   ``pinocchio.integrate``.
 * :class:`MujocoHold` — the MuJoCo plant (``plant.engine: mujoco``) stepped by MuJoCo itself
   (``mj_step``, ``plant.integrator`` at the plant step) for one control period.
-* :func:`scipy_hold` — tolerance-controlled ``scipy.integrate.solve_ivp`` (DOP853) over the
-  period, for accuracy checks of the fixed-step run.
+* :class:`ScipyHold` (and the one-shot :func:`scipy_hold`) — tolerance-controlled
+  ``scipy.integrate.solve_ivp`` (DOP853) over the period (``plant.integrator: scipy``), for
+  accuracy checks of the fixed-step run.
+
+Each hold is a :class:`PlantHold`: the closed loop calls ``hold(state, torque)`` once per
+control period; without one it integrates RK4 at the plant rate.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -38,9 +42,16 @@ class PlantState(NamedTuple):
     v: np.ndarray
 
 
+class PlantHold(Protocol):
+    """What advances the plant one control period with the torque held."""
+
+    def __call__(self, state: PlantState, torque: np.ndarray) -> PlantState:
+        """The state one control period after ``state`` [rad, rad/s] under ``torque`` [N m]."""
+        ...
+
+
 # Rows of the RK4 work array.
 _Q, _V, _TAU, _QS, _VS, _TAUS, _SUM_Q, _SUM_V, _VISCOUS, _COULOMB = range(10)
-
 
 @njit(cache=True, inline="always")
 def _rk4_advance(stage, acceleration, work, h, smoothing):
@@ -377,6 +388,10 @@ def _rk4_hold_manifold(
     return PlantState(q, v)
 
 
+#: The refusal of the scipy integrator for a model with continuous joints.
+SCIPY_NEEDS_EUCLIDEAN = "plant.integrator: 'scipy' needs nq == nv (no continuous joints); use 'rk4'"
+
+
 def scipy_hold(
     plant: RigidBodyPlant,
     state: PlantState,
@@ -392,9 +407,7 @@ def scipy_hold(
     """
     model = plant.model
     if model.nq != model.nv:
-        raise InputError(
-            "plant.integrator: 'scipy' needs nq == nv (no continuous joints); use 'rk4'"
-        )
+        raise InputError(SCIPY_NEEDS_EUCLIDEAN)
     n = model.nv
 
     def rhs(_t, y):
@@ -410,3 +423,27 @@ def scipy_hold(
     )
     y = solution.y[:, -1]
     return PlantState(y[:n].copy(), y[n:].copy())
+
+
+class ScipyHold:
+    """:func:`scipy_hold` over one control period, as a :class:`PlantHold`
+    (``plant.integrator: scipy``).
+
+    Args:
+        plant: The true plant (Euclidean configuration, nq == nv).
+        period_s: Control period [s].
+        rtol: Relative tolerance of ``solve_ivp`` (``simulation.rtol``).
+        atol: Absolute tolerance (``simulation.atol``).
+
+    Raises:
+        InputError: For models with continuous joints.
+    """
+
+    def __init__(self, plant: RigidBodyPlant, period_s: float, rtol: float, atol: float) -> None:
+        if plant.model.nq != plant.model.nv:
+            raise InputError(SCIPY_NEEDS_EUCLIDEAN)
+        self.plant, self.period_s, self.rtol, self.atol = plant, float(period_s), rtol, atol
+
+    def __call__(self, state: PlantState, torque: np.ndarray) -> PlantState:
+        """The state one control period later (see :func:`scipy_hold`)."""
+        return scipy_hold(self.plant, state, torque, self.period_s, self.rtol, self.atol)
