@@ -150,12 +150,12 @@ def reachable(root: object, owner: type | None = None) -> set[int]:
     return seen
 
 
-STEP = reachable(step_kernel.controller_step)
+STEP = reachable(checked_step.checked_step)
 
 
 def test_the_step_reaches_its_laws_through_the_controller():
-    """SynchronizationController.step_into (``step`` its wrapper) runs checked_step, the
-    composition of controller_step's two halves written out; compute and commit its halves."""
+    """SynchronizationController.step_into (``step`` its wrapper) runs checked_step, which
+    runs the step's two halves, compute and commit."""
     reached = reachable(SynchronizationController.__init__)
     assert id(checked_step.checked_step) in reached
     for half in (step_kernel.compute_step, step_kernel.commit_step):

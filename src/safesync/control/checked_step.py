@@ -94,9 +94,9 @@ def checked_step(time, human_time, q, qdot, position, human_position, human_velo
     :func:`~safesync.control.step_kernel.commit_step` (``adapt``: integrate the update laws)
     and ``state.last_time = time``; ``scalars`` holds the stack's values after the commit.
 
-    The composition :func:`~safesync.control.step_kernel.controller_step` written out, as in
-    the ideal loop's tick (:func:`~safesync.simulation.control_loops.ideal_tick`): every
-    compiled level that receives the records increfs and decrefs their arrays.
+    The step's composition (compute, then commit if ``STATUS_OK``) written out, as in the ideal
+    loop's tick (:func:`~safesync.simulation.control_loops.ideal_tick`): every compiled level
+    that receives the records increfs and decrefs their arrays.
 
     Returns:
         (status, detail) as :func:`checked_compute`.

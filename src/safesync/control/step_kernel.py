@@ -18,10 +18,13 @@ dynamic rate            zeta_y'                                     ``update_law
 window push (``integral_window.window_push``), the integration of the update laws when
 adapting (``update_laws.integrate_dynamic``, ``update_laws.integrate_kinematic``), the step
 counter, and once per window the offer of (Y, U) to the history stack
-(``history_stack.stack_offer``). :func:`controller_step` is the two in one compiled call. No
-law has a body here: each lives once, in the module named, and its Python wrapper
-(``Barrier`` functions, ``robust_inverse``, ``IntegralWindow``, ``HistoryStack``) calls the same
-compiled function.
+(``history_stack.stack_offer``). The step is the two, the commit only after a ``STATUS_OK``
+computation; each compiled caller writes that composition out (the validated API in
+:func:`~safesync.control.checked_step.checked_step`, the ideal loop's tick in
+:func:`~safesync.simulation.control_loops.ideal_tick`), because every compiled level that
+receives the records, inlined or not, increfs and decrefs their arrays. No law has a body
+here: each lives once, in the module named, and its Python wrapper (``Barrier`` functions,
+``robust_inverse``, ``IntegralWindow``, ``HistoryStack``) calls the same compiled function.
 
 Records. Every input travels as a :class:`typing.NamedTuple` of arrays and scalars
 (:class:`StepInputs`, :class:`StepStructure`, :class:`StepSettings`, :class:`ControllerState`,
@@ -38,9 +41,9 @@ for controller k on the views ``ControllerState(*(field[k] for field in batch))`
 compiled loop (numba builds such a named tuple of views without copying), for example
 
     for k in range(K):
-        report = controller_step(StepInputs(*(f[k] for f in inputs)), structure,
-                                 settings, ControllerState(*(f[k] for f in states)),
-                                 StepOutputs(*(f[k] for f in outputs)), adapt[k])
+        report = compute_step(StepInputs(*(f[k] for f in inputs)), structure, settings,
+                              ControllerState(*(f[k] for f in states)),
+                              StepOutputs(*(f[k] for f in outputs)))
 
 Status codes: ``STATUS_OK``, ``STATUS_BARRIER`` (some |e_i| >= k_m,i; nothing is changed),
 ``STATUS_NON_FINITE`` (a non-finite torque or rate; nothing is changed).
@@ -522,27 +525,6 @@ def commit_step(adapt, position, settings, state, out):
         state.information_matrix, state.information_vector, state.stack_size,
         state.min_eigenvalue, settings.min_increment,
     )  # fmt: skip
-
-
-@njit(cache=True, inline="always")
-def controller_step(
-    inputs, structure, settings, state, out, adapt
-) -> tuple[int, int, float, float, float, float]:
-
-    """:func:`compute_step`, then :func:`commit_step` if the step is ``STATUS_OK``.
-
-    Inlined into its compiled callers (``inline="always"``): a compiled call that receives the
-    records increfs and decrefs every array in them (about 50, each an atomic operation), which
-    for this two-line composition cost as much as a law; inlined, only the two halves pay it.
-
-    Returns:
-        The fields of the computation's :class:`StepReport` (a plain tuple, see
-        :func:`compute_step`).
-    """
-    report = compute_step(inputs, structure, settings, state, out)
-    if report[0] == STATUS_OK:
-        commit_step(adapt, inputs.position, settings, state, out)
-    return report
 
 
 def reset_transients(state: ControllerState) -> None:

@@ -90,8 +90,9 @@ def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, setti
     delayed reference block, recorded in ``row`` of ``record``, and the applied torque, the
     command clipped to the actuator limits (:func:`~safesync.safety.torque_guard.clipped`).
 
-    The step is :func:`~safesync.control.step_kernel.controller_step`'s composition written
-    out (:func:`~safesync.control.step_kernel.compute_step`, then
+    The step is the controller's composition written out, as in the validated API's
+    :func:`~safesync.control.checked_step.checked_step`
+    (:func:`~safesync.control.step_kernel.compute_step`, then
     :func:`~safesync.control.step_kernel.commit_step` if it is ``STATUS_OK``), because every
     compiled level that receives the records, inlined or not, increfs and decrefs their ~60
     arrays (atomic operations, about 1 us per tick); ``tests/test_control_laws.py`` checks
@@ -109,8 +110,9 @@ def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, setti
         reference: The delayed human samples (:class:`~safesync.human.trajectory.HumanSamples`),
             p_h(t - T), pdot_h(t - T), pddot_h(t - T) in row ``j``.
         limits: (lower, upper) actuator limits [N m] (+-inf: none).
-        structure, settings, state, out, adapt: As
-            :func:`~safesync.control.step_kernel.controller_step`.
+        structure, settings, state, out: As
+            :func:`~safesync.control.step_kernel.compute_step`; adapt: as
+            :func:`~safesync.control.step_kernel.commit_step`.
         record: The :class:`ControllerRecord` of the run's recorder.
         applied: Out, the applied torque [N m], (n,) (written when the step is ``STATUS_OK``).
 
