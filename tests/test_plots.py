@@ -306,3 +306,11 @@ def test_a_redundant_run_gets_the_null_space_figure_and_a_square_one_does_not(pl
     assert plots.NULL_SPACE_STEM + ".png" not in plots.figure_files(("png",), True)
     square = load_experiment("paper_planar2dof_tuned")
     assert null_space_view(square, planar, {"t": np.arange(4.0), "q": np.zeros((4, 2))}) is None
+
+
+def test_the_title_names_the_robot_once():
+    """A config named after its robot file (``ur5_6dof`` on ``ur5_6dof``) is not titled twice."""
+    assert plots.RunContext("paper", "planar_2dof", 0.45).title == (
+        "paper \u2014 planar_2dof \u2014 T = 0.45 s"
+    )
+    assert plots.RunContext("ur5_6dof", "ur5_6dof", 0.1).title == "ur5_6dof \u2014 T = 0.1 s"

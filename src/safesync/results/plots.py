@@ -135,8 +135,10 @@ class RunContext(NamedTuple):
 
     @property
     def title(self) -> str:
-        """``name — robot — T = 0.45 s``."""
-        return f"{self.name} \u2014 {self.robot} \u2014 T = {self.delay_s:g} s"
+        """``name — robot — T = 0.45 s`` (the robot left out where it is the name: a config
+        named after its robot file)."""
+        names = (self.name,) if self.robot == self.name else (self.name, self.robot)
+        return " \u2014 ".join((*names, f"T = {self.delay_s:g} s"))
 
 
 # ---------------------------------------------------------------------------------------------
