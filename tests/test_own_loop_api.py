@@ -38,7 +38,7 @@ def ur5():
 
 
 def _ticks(parts, count):
-    period = 1.0 / parts.simulation.control_rate_hz
+    period = parts.simulation.control_dt
     return [float(k) * period for k in range(count)]
 
 

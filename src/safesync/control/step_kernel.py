@@ -316,9 +316,9 @@ def compute_step(
 ) -> tuple[int, int, float, float, float, float]:  # StepReport's fields
     """The command of one step from the measurement and the state; changes no state.
 
-    The composition of the module docstring's table, in its order, each row a named step
-    below (inlined into this one compiled function: no call, no reference counting between
-    them).
+    The composition of the module docstring's table, in its order. The named steps below are
+    inlined and take arrays, not the records: a record handed to a function, inlined or not,
+    costs a reference count per array in it (about 1 us per step for the five records).
 
     Args:
         inputs: :class:`StepInputs`.
@@ -334,118 +334,64 @@ def compute_step(
     """
     n = inputs.qdot.shape[0]
     m = inputs.position.shape[0]
+    s = structure
     vectors = np.empty((3, m))  # phi, phi e, D
-    term = vectors[1]
-    axis, value, margin = _error_and_barrier(inputs, settings, out.error, vectors)
+    term, slope = vectors[1], vectors[2]
+    axis, value, margin = _error_and_barrier(
+        inputs.human_position, inputs.position, settings.barrier, settings.bounds, out.error,
+        vectors,
+    )  # fmt: skip
     if axis >= 0:
         return (STATUS_BARRIER, axis, value, margin, np.nan, 0.0)
+    # The chain at (q, qdot) (rotations R, axes z, rates w), once for W_j, J-hat and W_y.
     R = np.empty((n, 3, 3))
     chain = np.empty((4, n, 3))
+    z, w = chain[0], chain[1]
     scratch = np.empty((SCRATCH_ROWS, 3))
-    _chain_and_kinematic_regressor(inputs, structure, R, chain, out.kinematic_regressor)
-    # ICL rate, eq. (ICLUpdateLaw).
-    kinematic_rate(
-        out.kinematic_regressor, term, state.information_matrix, state.information_vector,
-        state.zeta_j, settings.gamma_kinematic, settings.k_icl, out.kinematic_gradient,
-        np.empty(state.zeta_j.shape[0]), out.zeta_j_rate,
-    )  # fmt: skip
-    task_by_joint = np.empty((2, m, n))
-    joint_by_task = np.empty((2, n, m))
-    sigma_min, damping_sq = _jacobian_and_inverse(
-        structure, settings, state, R, chain, out.zeta_j_rate, task_by_joint, joint_by_task,
-        scratch,
-    )  # fmt: skip
-    _reference_motion(inputs, structure, settings, state, R, chain[0], task_by_joint,
-                      joint_by_task, vectors, scratch, out)  # fmt: skip
-    finite = _torque_and_dynamic_rate(
-        inputs, structure, settings, state, R, chain, task_by_joint[0], term, scratch, out
-    )
-    status = STATUS_OK if finite else STATUS_NON_FINITE
-    return (status, -1, value, margin, sigma_min, damping_sq)
-
-
-@njit(cache=True, inline="always")
-def _error_and_barrier(inputs, settings, error, vectors):
-    """e_pT = p_hT - p (into ``error``) and the barrier terms phi, phi e, D (rows of
-    ``vectors``), eqs. (phi), (BLF); returns (violated axis or -1, V_1, margin)."""
-    for i in range(error.shape[0]):
-        error[i] = inputs.human_position[i] - inputs.position[i]
-    gain, term, slope = vectors[0], vectors[1], vectors[2]
-    if settings.barrier:
-        return barrier_terms(error, settings.bounds, gain, term, slope)
-    return quadratic_terms(error, settings.bounds, gain, term, slope)
-
-
-@njit(cache=True, inline="always")
-def _chain_and_kinematic_regressor(inputs, s, R, chain, W_j):
-    """The chain at (q, qdot) (rotations R, axes z = chain[0], rates w = chain[1]), computed
-    once for W_j, J-hat and its rate, and W_y; W_j(q, qdot) into ``W_j``."""
-    z, w, w_scratch = chain[0], chain[1], chain[3]
     chain_rotations(inputs.q, s.idx_q, s.continuous, s.parent, s.fixed_rotation, s.axis, R, z)
-    chain_rates(inputs.qdot, inputs.qdot, s.parent, z, w, w_scratch)
+    chain_rates(inputs.qdot, inputs.qdot, s.parent, z, w, chain[3])
+    W_j = out.kinematic_regressor
     kinematic_columns_from_chain(
         R, w, s.kinematic_slot_frame, s.kinematic_slot_component, s.task_rows, W_j
     )
-
-
-@njit(cache=True, inline="always")
-def _jacobian_and_inverse(s, settings, state, R, chain, zeta_j_rate, task_by_joint,
-                          joint_by_task, scratch):  # fmt: skip
-    """J-hat and its rate along (qdot, zeta_j') into ``task_by_joint``, the singularity-robust
-    inverse J# and its rate into ``joint_by_task``; returns (sigma_min, lambda^2)."""
-    J, J_rate = task_by_joint[0], task_by_joint[1]
-    jacobian_from_chain(
-        R, chain[0], chain[1], state.zeta_j, zeta_j_rate, s.support, s.kinematic_slot_frame,
-        s.kinematic_slot_component, s.task_rows, J, J_rate, True, scratch,
+    # ICL rate, eq. (ICLUpdateLaw).
+    kinematic_rate(
+        W_j, term, state.information_matrix, state.information_vector, state.zeta_j,
+        settings.gamma_kinematic, settings.k_icl, out.kinematic_gradient,
+        np.empty(state.zeta_j.shape[0]), out.zeta_j_rate,
     )  # fmt: skip
-    return damped_inverse(
-        J, J_rate, settings.damped, settings.damping, settings.threshold, joint_by_task[0],
-        joint_by_task[1],
-    )  # fmt: skip
-
-
-@njit(cache=True, inline="always")
-def _reference_motion(inputs, s, settings, state, R, z, task_by_joint, joint_by_task, vectors,
-                      scratch, out):  # fmt: skip
-    """qdot_r, qddot_r (analytic, or the finite difference of qdot_r), the null-space term of
-    a redundant arm, and eta_T = qdot_r - qdot, eq. (eta_T), into ``out``."""
-    n = inputs.qdot.shape[0]
-    m = inputs.position.shape[0]
+    # J-hat and its rate along (qdot, zeta_j'), the singularity-robust inverse J# and its rate.
+    task_by_joint = np.empty((2, m, n))
+    joint_by_task = np.empty((2, n, m))
     J, J_rate = task_by_joint[0], task_by_joint[1]
     inverse, inverse_rate = joint_by_task[0], joint_by_task[1]
-    term, slope = vectors[1], vectors[2]
-    u = np.empty(m)
-    qdot_r = out.qdot_r
-    qddot_r = out.qddot_r
-    reference_velocity(inverse, inputs.human_velocity, term, settings.k1, u, qdot_r)
-    if settings.analytic_acceleration:
-        reference_acceleration(
-            J, inverse, inverse_rate, inputs.qdot, inputs.human_velocity,
-            inputs.human_acceleration, slope, u, settings.k1, qddot_r,
-        )  # fmt: skip
+    jacobian_from_chain(
+        R, z, w, state.zeta_j, out.zeta_j_rate, s.support, s.kinematic_slot_frame,
+        s.kinematic_slot_component, s.task_rows, J, J_rate, True, scratch,
+    )  # fmt: skip
+    sigma_min, damping_sq = damped_inverse(
+        J, J_rate, settings.damped, settings.damping, settings.threshold, inverse, inverse_rate
+    )
+    # qdot_r, qddot_r (with a redundant arm's null-space term) and eta_T, eq. (eta_T).
+    qdot_r, qddot_r = out.qdot_r, out.qddot_r
+    _task_reference(
+        J, inverse, inverse_rate, inputs.qdot, inputs.human_velocity, inputs.human_acceleration,
+        term, slope, settings.k1, settings.analytic_acceleration, qdot_r, qddot_r,
+    )  # fmt: skip
     if n > m and settings.null_space_objective != OBJECTIVE_NONE:
         null_space_reference(inputs, s, settings, state, R, z, J, J_rate, inverse,
                              inverse_rate, scratch, qdot_r, qddot_r)  # fmt: skip
-    if not settings.analytic_acceleration:
-        for i in range(n):  # the finite difference of qdot_r (0 at the first step)
-            qddot_r[i] = 0.0
-            if state.steps[0] > 0:
-                qddot_r[i] = (qdot_r[i] - state.previous_qdot_r[i]) / settings.period_s
-    for i in range(n):
-        out.eta[i] = qdot_r[i] - inputs.qdot[i]
-
-
-@njit(cache=True, inline="always")
-def _torque_and_dynamic_rate(inputs, s, settings, state, R, chain, J, term, scratch, out):
-    """W_y(q, qdot, qdot_r, qddot_r), the torque, eq. (robot_input), and the dynamic rate, eq.
-    (zeta_y_update), into ``out``; returns whether the torque and both rates are finite."""
-    n = inputs.qdot.shape[0]
+    _finish_reference(
+        inputs.qdot, settings.analytic_acceleration, state.steps[0], state.previous_qdot_r,
+        settings.period_s, qdot_r, qddot_r, out.eta,
+    )  # fmt: skip
+    # W_y(q, qdot, qdot_r, qddot_r), the torque, eq. (robot_input), the rate, eq. (zeta_y_update).
     W_y = np.empty((n, state.zeta_y.shape[0]))
-    half = np.empty((3, n))
     slotine_li_from_chain(
-        R, chain[0], inputs.qdot, out.qdot_r, out.qddot_r, s.gravity, s.parent, s.support,
+        R, z, inputs.qdot, qdot_r, qddot_r, s.gravity, s.parent, s.support,
         s.dynamic_slot_frame, s.dynamic_slot_component, s.dynamic_slot_joint,
-        s.dynamic_parameter_rows, s.coulomb_smoothing, W_y, chain[1], chain[2], half, scratch,
+        s.dynamic_parameter_rows, s.coulomb_smoothing, W_y, w, chain[2], np.empty((3, n)),
+        scratch,
     )  # fmt: skip
     finite = control_torque(
         W_y, state.zeta_y, out.eta, J, term, settings.k_r, settings.k_phi, out.torque
@@ -453,11 +399,59 @@ def _torque_and_dynamic_rate(inputs, s, settings, state, R, chain, J, term, scra
     dynamic_rate(
         W_y, out.eta, state.zeta_y, settings.gamma_dynamic, settings.sigma, out.zeta_y_rate
     )
-    for a in range(out.zeta_y_rate.shape[0]):
-        finite = finite and np.isfinite(out.zeta_y_rate[a])
-    for a in range(out.zeta_j_rate.shape[0]):
-        finite = finite and np.isfinite(out.zeta_j_rate[a])
-    return finite
+    finite = finite and _all_finite(out.zeta_y_rate) and _all_finite(out.zeta_j_rate)
+    status = STATUS_OK if finite else STATUS_NON_FINITE
+    return (status, -1, value, margin, sigma_min, damping_sq)
+
+
+@njit(cache=True, inline="always")
+def _error_and_barrier(human_position, position, barrier, bounds, error, vectors):
+    """e_pT = p_hT - p (into ``error``) and the barrier terms phi, phi e, D (rows of
+    ``vectors``), eqs. (phi), (BLF), or the quadratic ones without ``barrier``; returns
+    (violated axis or -1, V_1, margin)."""
+    for i in range(error.shape[0]):
+        error[i] = human_position[i] - position[i]
+    gain, term, slope = vectors[0], vectors[1], vectors[2]
+    if barrier:
+        return barrier_terms(error, bounds, gain, term, slope)
+    return quadratic_terms(error, bounds, gain, term, slope)
+
+
+@njit(cache=True, inline="always")
+def _task_reference(J, inverse, inverse_rate, qdot, human_velocity, human_acceleration, term,
+                    slope, k1, analytic, qdot_r, qddot_r):  # fmt: skip
+    """qdot_r = J# (pdot_hT + k_1 phi e), eq. (qdot_r), into ``qdot_r``, and with ``analytic``
+    its derivative into ``qddot_r`` (:mod:`safesync.control.torque_law`)."""
+    u = np.empty(human_velocity.shape[0])
+    reference_velocity(inverse, human_velocity, term, k1, u, qdot_r)
+    if analytic:
+        reference_acceleration(
+            J, inverse, inverse_rate, qdot, human_velocity, human_acceleration, slope, u, k1,
+            qddot_r,
+        )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _finish_reference(qdot, analytic, steps, previous_qdot_r, period_s, qdot_r, qddot_r, eta):
+    """Without ``analytic``, qddot_r as the finite difference of qdot_r over ``period_s``
+    (0 at the first step); then eta_T = qdot_r - qdot, eq. (eta_T), into ``eta``."""
+    n = qdot.shape[0]
+    if not analytic:
+        for i in range(n):
+            qddot_r[i] = 0.0
+            if steps > 0:
+                qddot_r[i] = (qdot_r[i] - previous_qdot_r[i]) / period_s
+    for i in range(n):
+        eta[i] = qdot_r[i] - qdot[i]
+
+
+@njit(cache=True, inline="always")
+def _all_finite(values):
+    """Whether every entry of ``values`` is finite (a loop: numba compiles no generator)."""
+    for a in range(values.shape[0]):  # noqa: SIM110
+        if not np.isfinite(values[a]):
+            return False
+    return True
 
 
 @njit(cache=True)
