@@ -53,6 +53,25 @@ def test_the_public_api_replays_the_run_it_times():
     assert time_public_api(config, parts, s).ticks == s["t"].shape[0]
 
 
+def test_the_public_api_is_timed_on_the_designed_controller_of_an_auto_config():
+    """``gains: auto`` on a redundant arm (the shipped ur5_6dof, its posture home the start):
+    the timed controller is built from the resolved config and q(0), as the run's, and takes
+    every one of the run's ticks; before, ``bench`` refused every auto config (an InputError
+    naming the 'auto' gains)."""
+    from safesync.assembly.assembly import assemble, build_control_loop
+    from safesync.benchmarking import time_public_api
+    from safesync.settings import load_experiment
+    from safesync.simulation.closed_loop import run_closed_loop
+
+    config = load_experiment(ROOT / "configs/ur5_6dof.yaml", ["simulation.duration=2"])
+    assert config.controller.auto_gains
+    parts = assemble(config)
+    run = run_closed_loop(parts.robot.plant, build_control_loop(config, parts), parts.human,
+                          parts.initial_state, parts.simulation)  # fmt: skip
+    timing = time_public_api(config, parts, run.series)
+    assert timing.ticks == run.series["t"].shape[0] and timing.step_us > 0
+
+
 def test_bench_cli_json(tmp_path, capsys):
     config = yaml.safe_load((ROOT / "configs/ur5_3dof.yaml").read_text())
     config["robot"]["file"] = str(ROOT / "robots/ur5_3dof.yaml")

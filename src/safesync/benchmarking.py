@@ -150,9 +150,11 @@ def time_public_api(
     the state unchanged on error) of a fresh controller of the same config on the recorded
     (t, q, qdot, p). The fresh controller sees what the run's did, so it takes the same steps
     (the allocating ``step`` and ``delayed`` are thin wrappers over the same functions); a step
-    it refuses (a run that left its bounds) ends the timing there.
+    it refuses (a run that left its bounds) ends the timing there. The controller is built
+    from the resolved config (``parts.config``: ``gains: auto`` designed, as the run's).
     """
-    controller = build_controller(config, parts.robot)
+    resolved = parts.config if parts.config is not None else config
+    controller = build_controller(resolved, parts.robot, parts.initial_state.q)
     source = parts.delayed_human.fresh()
     buffer, reference = controller.new_buffer(), source.new_buffer()
     t, q, qdot, p = series["t"], series["q"], series["qdot"], series["p"]
