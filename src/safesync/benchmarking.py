@@ -66,7 +66,7 @@ def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
     """Times 4 ``aba`` per plant step and one FK+J per control step over the recorded states."""
     plant = parts.robot.plant
     model, data = plant.model, plant.data
-    per_control = parts.simulation.plant_steps_per_control
+    per_control = parts.simulation.substeps
     frame = plant.task_frame_id
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     qs, vs, taus = series["q"], series["qdot"], series["tau"]
@@ -150,9 +150,11 @@ def time_public_api(
     the state unchanged on error) of a fresh controller of the same config on the recorded
     (t, q, qdot, p). The fresh controller sees what the run's did, so it takes the same steps
     (the allocating ``step`` and ``delayed`` are thin wrappers over the same functions); a step
-    it refuses (a run that left its bounds) ends the timing there.
+    it refuses (a run that left its bounds) ends the timing there. The controller is built
+    from the resolved config (``parts.config``: ``gains: auto`` designed, as the run's).
     """
-    controller = build_controller(config, parts.robot)
+    resolved = parts.config if parts.config is not None else config
+    controller = build_controller(resolved, parts.robot, parts.initial_state.q)
     source = parts.delayed_human.fresh()
     buffer, reference = controller.new_buffer(), source.new_buffer()
     t, q, qdot, p = series["t"], series["q"], series["qdot"], series["p"]
@@ -227,7 +229,7 @@ def breakdown_scenario(config_path: Path | str, overrides: tuple[str, ...] = ())
     floor = plant_floor_s(parts, series)
     plant, simulation = parts.robot.plant, parts.simulation
     times, qs, vs, taus = series["t"], series["q"], series["qdot"], series["tau"]
-    hold = Rk4Hold(plant, 1.0 / simulation.plant_rate_hz, simulation.plant_steps_per_control)
+    hold = Rk4Hold(plant, simulation.plant_dt, simulation.substeps)
     start = time.perf_counter()
     for k in range(times.size - 1):
         hold(PlantState(qs[k], vs[k]), taus[k])
