@@ -324,11 +324,21 @@ def null_space_view(
     )
 
 
+def applied_torque_limits(loop: ControlLoop) -> np.ndarray | None:
+    """The torque limits ``loop`` applies [N m]: the supervisor's torque guard, the ideal loop's
+    actuator clip (``torque_limits``), or None (no limit)."""
+    if isinstance(loop, SupervisedLoop):
+        return np.asarray(loop.supervisor.guard.limits, dtype=float)
+    limits = getattr(loop, "torque_limits", None)
+    return None if limits is None else np.asarray(limits, dtype=float)
+
+
 def _summarize(
     config: ExperimentConfig, parts: ExperimentParts, loop: ControlLoop, result: SimulationResult
 ) -> dict[str, object]:
     robot = parts.robot
     supervision = loop.report() if isinstance(loop, SupervisedLoop) else None
+    torque_limits = applied_torque_limits(loop)
     names = {"zeta_j": robot.kinematic.names, "zeta_y": robot.dynamic.names}
     plant = plant_parameters(robot, config.plant)  # the URDF's zeta_y unless an effect moves it
     summary = summarize(
@@ -341,7 +351,10 @@ def _summarize(
         supervision,
         velocity_limits=np.asarray(robot.plant.model.velocityLimit, dtype=float),
         position_limits=position_limits(robot),
+        torque_limits=torque_limits,
     )
+    if supervision is None:  # a supervised run's report names its guard's limits already
+        summary["torque_limits"] = None if torque_limits is None else torque_limits.tolist()
     summary["name"] = config.name
     summary["null_space_objective"] = config.controller.null_space.objective
     summary["robot"] = robot.loaded.urdf_path

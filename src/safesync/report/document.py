@@ -19,6 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from safesync.report.joint_locking import joint_locking_figure, joint_locking_lines
 from safesync.report.plant_robustness import plant_friction_figure, plant_robustness_lines
 from safesync.report.results_table import one, read_table, select, write_table
 from safesync.report.studies import RunStudy, Study, load_studies, run_study_with_sweep
@@ -492,6 +493,7 @@ def page_lines(
         *_section_learning(rows, figures_dir / "icl_convergence.png", page_dir),
         *_section_robustness(rows),
         *plant_robustness_lines(rows, figures_dir / "plant_friction.png", page_dir),
+        *joint_locking_lines(rows, figures_dir / "joint_locking.png", page_dir),
     ]
 
 
@@ -532,5 +534,6 @@ def render_report(page: Path, table: Path, runs_dir: Path, *, quick: bool) -> Re
     zeta_true = np.array(summary["zeta_j_true"], dtype=float)
     written.append(learning_figure(learning_runs, zeta_true, figures_dir / "icl_convergence.png"))
     written.append(plant_friction_figure(rows, figures_dir / "plant_friction.png"))
+    written.append(joint_locking_figure(rows, runs_dir, figures_dir / "joint_locking.png"))
     write_text(page, "\n".join(lines))
     return ReportOutcome(page, table, written, rows)

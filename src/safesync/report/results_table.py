@@ -14,7 +14,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from safesync.report.studies import StudyRow
+from safesync.report.studies import SUMMARY_METRICS, StudyRow
 
 FIXED_COLUMNS = ("study", "index", "seed")
 METRIC_COLUMNS = (
@@ -29,6 +29,7 @@ METRIC_COLUMNS = (
     "peak_torque",
     "lambda_min_final",
     "bound_ratio_after_stop",
+    *SUMMARY_METRICS,
 )
 
 

@@ -33,6 +33,13 @@ from safesync.exceptions import ConfigError
 
 STUDY_KEYS = ("title", "experiment", "set", "quick", "quick_seeds", "sweep", "figures")
 SWEEP_KEYS = ("grid", "seeds")
+SUMMARY_METRICS = (
+    "min_joint_limit_margin_rad",
+    "max_joint_speed_over_limit",
+    "max_torque_over_limit",
+    "torque_saturated_rows",
+)
+"""Summary keys the results table takes as they are (one number each)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -220,7 +227,9 @@ def row_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
     ``rms_ep`` and ``rms_epT`` the RMS errors over the last 10 s, ``zeta_j_error`` the largest
     relative error of zeta_j-hat at the end, ``peak_torque`` max_i max_t |tau_i| [N m],
     ``bound_ratio_after_stop`` the same ratio as ``max_bound_ratio`` after a supervisor's stop
-    (the arm held, no longer synchronized; None without a stop).
+    (the arm held, no longer synchronized; None without a stop); ``min_joint_limit_margin_rad``,
+    ``max_joint_speed_over_limit``, ``max_torque_over_limit`` and ``torque_saturated_rows`` are
+    the summary's (:mod:`safesync.results.summary`; None in a summary written before they were).
     """
     fault = summary.get("fault") or {}
 
@@ -240,6 +249,7 @@ def row_metrics(summary: Mapping[str, Any]) -> dict[str, Any]:
         "peak_torque": largest("max_abs_tau"),
         "lambda_min_final": summary.get("lambda_min_final"),
         "bound_ratio_after_stop": largest("max_abs_ep_over_km_after_stop"),
+        **{key: summary.get(key) for key in SUMMARY_METRICS},
     }
 
 

@@ -14,6 +14,14 @@
   min(q_i - q_min,i, q_max,i - q_i) [rad]: >= 0 while every joint is inside its URDF position
   limits (null when no joint has limits).
 * ``min_jacobian_singular_value``: the smallest sigma_min(J-hat) the controller met [m/rad].
+* ``max_torque_over_limit``: max over the whole run and the joints of |tau_i| / tau_max,i, with
+  tau_max the torque limits the loop applies (``torque_limits``: the URDF effort limits, lowered
+  to ``plant.torque_limits``, or ``safety.torque_limits`` in a supervised run); 1 where a
+  command was clipped; null when the loop applies none (``simulation.torque_limits: none``).
+* ``torque_saturated_rows``: the number of rows of the series where some |tau_i| is at (or
+  beyond) its limit tau_max,i (null without limits). A supervised run's
+  ``counters.saturated_steps`` counts the guard's clips of the *commanded* torque; this counts the
+  recorded (applied) torque, in the ideal loop as in the supervised one.
 * ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the
   requested duration (or the whole run if shorter), the ultimate bound of e_p and the convergence
   of e_pT; null when the run stopped before reaching that window.
@@ -122,6 +130,27 @@ def _limit_margin(q: np.ndarray, limits: JointPositionLimits | None) -> float | 
     return float(np.min(np.minimum(angles - limits.lower, limits.upper - angles)))
 
 
+SATURATION_TOLERANCE = 1e-12
+"""A torque within this relative distance of its limit is at the limit (a clipped value)."""
+
+
+def _torque_metrics(tau: np.ndarray, limits: np.ndarray | None) -> dict[str, object]:
+    """``max_torque_over_limit`` (max over rows and joints of |tau_i| / tau_max,i) and
+    ``torque_saturated_rows`` (rows with some |tau_i| >= tau_max,i (1 - SATURATION_TOLERANCE)),
+    rows with a non-finite torque skipped; both None without limits or rows."""
+    if limits is None or tau.shape[0] == 0:
+        return {"max_torque_over_limit": None, "torque_saturated_rows": None}
+    finite = tau[np.all(np.isfinite(tau), axis=1)]
+    ratio = np.abs(finite) / np.asarray(limits, dtype=float)
+    if ratio.shape[0] == 0:
+        return {"max_torque_over_limit": None, "torque_saturated_rows": None}
+    at_limit = np.any(ratio >= 1.0 - SATURATION_TOLERANCE, axis=1)
+    return {
+        "max_torque_over_limit": float(np.max(ratio)),
+        "torque_saturated_rows": int(np.count_nonzero(at_limit)),
+    }
+
+
 def _tracking_metrics(
     s: dict[str, np.ndarray],
     bounds: np.ndarray,
@@ -205,6 +234,7 @@ def summarize(
     supervision: dict[str, Any] | None = None,
     velocity_limits: np.ndarray | None = None,
     position_limits: JointPositionLimits | None = None,
+    torque_limits: np.ndarray | None = None,
 ) -> dict[str, object]:
     """Builds the summary dictionary of a run.
 
@@ -220,6 +250,8 @@ def summarize(
             ``max_joint_speed_over_limit``.
         position_limits: The limited joints' columns of q and their limits, for
             ``min_joint_limit_margin_rad``.
+        torque_limits: The torque limits the loop applies [N m] (None: none), for
+            ``max_torque_over_limit`` and ``torque_saturated_rows``.
     """
     s = result.series
     t = s["t"]
@@ -240,6 +272,7 @@ def summarize(
         "min_joint_limit_margin_rad": _limit_margin(s["q"], position_limits),
         **_estimate_metrics(s, zeta_j_true, zeta_y_true, names),
         **_step_metrics(s),
+        **_torque_metrics(s["tau"], torque_limits),
         "wall_s": result.wall_s,
         "realtime_factor": simulated / result.wall_s if result.wall_s > 0 else None,
     }
