@@ -11,7 +11,7 @@ are read from the results table; the figure from the two runs' series.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,10 @@ def _micro(value: Any) -> str:
     return "n/a" if value is None else f"{1e6 * value:.3g}"
 
 
+def _micrometres(value: Any) -> str:
+    return "n/a" if value is None else f"{1e6 * value:.3g} µm"
+
+
 def _percent(value: Any) -> str:
     return "n/a" if value is None else f"{100 * value:.2g} %"
 
@@ -61,6 +65,7 @@ def _table(arms: Sequence[tuple[str, int, Mapping[str, Any]]]) -> list[str]:
     for label, joints, row in arms:
         lines.append(
             f"| {label} | {joints} | {_outcome(row)} | {_fmt(row['max_bound_ratio'])} "
+            f"| {_fmt(row['rms_ep'])} "
             f"| {_micro(row['rms_epT'])} | {_fmt(row['peak_torque'])} "
             f"| {_fmt(row['max_torque_over_limit'])} | {_fmt(row['torque_saturated_rows'])} "
             f"| {_fmt(row['min_joint_limit_margin_rad'])} "
@@ -69,16 +74,17 @@ def _table(arms: Sequence[tuple[str, int, Mapping[str, Any]]]) -> list[str]:
     return lines
 
 
-def _compare(mine: Any, theirs: Any, what: str, unit: str = "") -> str:
-    """``what`` of the six-joint arm against the locked one, with the factor between them."""
+def _compare(mine: Any, theirs: Any, what: str, show: Callable[[Any], str] = _fmt) -> str:
+    """``what`` of the six-joint arm against the locked one (each shown by ``show``), with the
+    factor between them."""
     if mine is None or theirs is None:
-        return f"{what}: {_fmt(mine)} against {_fmt(theirs)}"
+        return f"{what}: {show(mine)} against {show(theirs)}"
     if mine == theirs:
-        return f"{what} the same, {_fmt(mine)}{unit}"
+        return f"{what} the same, {show(mine)}"
     word = "higher" if mine > theirs else "lower"
     factor = max(mine, theirs) / min(mine, theirs) if min(mine, theirs) > 0 else None
     times = f", {factor:.2g}x {word}" if factor is not None else f", {word}"
-    return f"{what} {_fmt(mine)}{unit} against {_fmt(theirs)}{unit}{times}"
+    return f"{what} {show(mine)} against {show(theirs)}{times}"
 
 
 def _paragraph(six: Mapping[str, Any], three: Mapping[str, Any]) -> str:
@@ -90,7 +96,6 @@ def _paragraph(six: Mapping[str, Any], three: Mapping[str, Any]) -> str:
         if both and held
         else f"All six joints: {_outcome(six)}; wrist locked: {_outcome(three)}"
     )
-    rms = [None if r["rms_epT"] is None else 1e6 * r["rms_epT"] for r in (six, three)]
     ratios = (six["max_bound_ratio"], three["max_bound_ratio"])
     alike = None not in ratios and abs(ratios[0] - ratios[1]) <= 0.05 * max(ratios)
     bound = (
@@ -106,8 +111,9 @@ def _paragraph(six: Mapping[str, Any], three: Mapping[str, Any]) -> str:
     )
     return (
         bound + "With all six joints, "
-        f"{_compare(rms[0], rms[1], 'RMS e_pT is', ' µm')}; "
-        f"{_compare(six['zeta_j_error'], three['zeta_j_error'], 'the ζ̂_j error is')}; the "
+        f"{_compare(six['rms_epT'], three['rms_epT'], 'RMS e_pT is', _micrometres)}; "
+        f"{_compare(six['zeta_j_error'], three['zeta_j_error'], 'the ζ̂_j error is', _percent)}; "
+        "the "
         "gains differ, each designed from its own arm's nominal model (`gains: auto`). The "
         f"torque reaches a limit on {_fmt(six['torque_saturated_rows'])} rows with six joints "
         f"and {_fmt(three['torque_saturated_rows'])} locked (peak \\|τ_i\\|/τ_max,i "
