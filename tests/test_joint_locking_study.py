@@ -135,3 +135,14 @@ def test_a_stopped_arm_is_said_so(table_rows, tmp_path):
     assert "wrist locked: JointSpeedFault at t = 0.25 s" in text
     assert "Both arms complete" not in text
     assert "RMS e_pT is: 11.2 µm against n/a" in text
+
+
+def test_a_sweep_row_takes_the_designed_per_joint_gains():
+    """A redundant arm's ``gains: auto`` summary holds its per-joint k_r as a tuple in memory
+    (the designed gains' dataclass); the sweep's row flattens it like a list (it raised
+    TypeError, so a study of ``ur5_6dof`` could not run)."""
+    from safesync.sweep.table import run_facts
+
+    summary = {"completed": True, "fault": None, "designed_gains": {"k_r": (149.2, 296.0, 3.1)}}
+    facts = run_facts(summary, 1.0, "0")
+    assert [facts[f"designed_gains.k_r.{i}"] for i in range(3)] == [149.2, 296.0, 3.1]

@@ -76,7 +76,7 @@ def _flatten(summary: Mapping[str, Any], prefix: str, value: Any, out: dict[str,
         for key, item in value.items():
             _flatten(summary, f"{prefix}.{key}", item, out)
     elif (
-        isinstance(value, list)
+        isinstance(value, list | tuple)  # a tuple: a dataclass field in memory (designed k_r)
         and value
         and all(isinstance(v, int | float) and not isinstance(v, bool) or v is None for v in value)
     ):
@@ -86,7 +86,7 @@ def _flatten(summary: Mapping[str, Any], prefix: str, value: Any, out: dict[str,
         if prefix.startswith("max_") or prefix.endswith("_err"):  # a worst case of components
             finite = [float(v) for v in value if v is not None and math.isfinite(float(v))]
             out[f"{prefix}.max"] = max(finite) if finite else None
-    elif isinstance(value, list):
+    elif isinstance(value, list | tuple):
         if not all(isinstance(v, str) for v in value):  # names lists are not measurements
             out[prefix] = json.dumps(value)
     elif isinstance(value, bool | str) or value is None:
