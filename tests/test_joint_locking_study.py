@@ -102,6 +102,7 @@ def table_rows(tmp_path):
                  tau=tau)  # fmt: skip
         limits = [150.0] * 3 + [28.0] * (joints - 3)
         folder.joinpath("summary.json").write_text(json.dumps({**summary, "torque_limits": limits}))
+        folder.joinpath("config.resolved.yaml").write_text("delay:\n  T: 0.3\n")
         rows.append(StudyRow(study, {}, None, folder, row_metrics(summary)))
     table = write_table(rows, tmp_path / "results.csv", tmp_path / "runs")
     return read_table(table)

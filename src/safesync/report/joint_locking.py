@@ -161,9 +161,13 @@ def joint_locking_figure(rows: Sequence[Mapping[str, Any]], runs_dir: Path, path
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from safesync.settings.yaml_source import load_yaml
+
     fig, (errors, torques) = plt.subplots(2, 1, figsize=(8.0, 6.4), dpi=120, sharex=True)
+    delays = set()
     for study, label, _, color in ARMS:
         folder = runs_dir / one(rows, study=study)["folder"]
+        delays.add(float(load_yaml(folder / "config.resolved.yaml").data["delay"]["T"]))
         series = np.load(folder / "timeseries.npz")
         limits = json.loads((folder / "summary.json").read_text())["torque_limits"]
         t = series["t"]
@@ -172,6 +176,9 @@ def joint_locking_figure(rows: Sequence[Mapping[str, Any]], runs_dir: Path, path
                     lw=1.0, label=label)  # fmt: skip
         ratio = np.max(np.abs(series["tau"]) / np.asarray(limits, dtype=float), axis=1)
         torques.plot(t[shown], ratio[shown], color=color, lw=1.0, label=label)
+    for ax in (errors, torques):
+        for delay in sorted(delays):
+            ax.axvline(delay, color="0.5", ls=":", lw=1, label=f"t = T = {delay:g} s")
     errors.set_yscale("log")
     errors.set_ylabel(r"$\|e_{pT}\|$ [m]")
     errors.set_title("UR5 on the same hand path: all six joints against the wrist locked",
