@@ -137,9 +137,10 @@ def joint_locking_lines(
         "The shipped `configs/ur5_6dof.yaml` (six active joints for a 3-D position task, the "
         "right inverse of Ĵ plus the null-space term returning the self-motion to the start "
         "posture) against the same file with the three wrist joints locked "
-        "(`robot.lock`, three active joints: the paper's square law); "
-        "`configs/studies/joints_ur5_*.yaml`. Both run the same hand path, delay, bounds, "
-        "start position, 1 kHz control and 10 kHz plant; `gains: auto` designs each arm's gains "
+        "at the angles the six-joint run starts from (`robot.lock`, three active joints: the "
+        "paper's square law); `configs/studies/joints_ur5_*.yaml`. Both run the same hand path, "
+        "delay, bounds, start configuration, 1 kHz control and 10 kHz plant; `gains: auto` "
+        "designs each arm's gains "
         "from its own nominal model (±10 %). τ_max are the URDF effort limits the loop clips "
         "to; the joint-limit margin is min_t min_i of the distance to the nearer URDF position "
         "limit; RMS over the last 10 s; ζ̂_j error at the end.",
