@@ -163,6 +163,21 @@ def feed_and_query(packed_table, ring, capacity_s, packed_block, block_first_tic
     return FED if unavailable == UNAVAILABLE_NONE else unavailable
 
 
+@njit(cache=True)
+def query_packed(packed_table, ring, packed_first, hold_before_first, tau, packed_out):
+    """The rule :func:`~safesync.human.sample_rule.samples_at` at one time tau [s] into the one
+    row of ``packed_out`` (the query passed in ``out.time`` itself, as in
+    :func:`feed_and_query`): :meth:`DelayLine.at_into`, one compiled call on packed tables.
+
+    Returns:
+        ``UNAVAILABLE_NONE``, or 0 when tau is older than the retained history (nothing
+        written but the query).
+    """
+    table, first, out = unpacked(packed_table), unpacked(packed_first), unpacked(packed_out)
+    out.time[0] = tau
+    return samples_at(table, ring[0], ring[1], first, hold_before_first, out.time, out)
+
+
 def _checked_policy(policy: object) -> str:
     if policy not in BEFORE_FIRST_SAMPLE_POLICIES:
         raise InputError(
@@ -403,6 +418,33 @@ class DelayLine:
             raise self._unavailable(tau)
         return out.row(0)
 
+    def at_into(self, tau: float, buffer: HumanSampleBuffer) -> HumanSample:
+        """:meth:`at` into a buffer the caller owns, for a tau already checked (a finite
+        float): one compiled call (:func:`query_packed`), no NumPy array allocated; the same
+        answer bit for bit.
+
+        Args:
+            tau: The time [s] to evaluate (finite; the caller checked it).
+            buffer: A :class:`HumanSampleBuffer` of this line's dimension (the caller's).
+
+        Returns:
+            The sample at tau, its arrays the buffer's (``buffer.position``, ...), overwritten
+            by the next call into the same buffer.
+
+        Raises:
+            InputError: tau older than the retained history.
+            RuntimeFault: If no sample has been pushed yet.
+        """
+        if self._first is None:
+            raise RuntimeFault("the delay line is empty: push a human sample before querying it")
+        unavailable = _query_packed()(
+            self._packed, self._ring, self._first_packed, self._policy == "hold", tau,
+            buffer.packed,
+        )  # fmt: skip
+        if unavailable != UNAVAILABLE_NONE:
+            raise self._unavailable(tau)
+        return _new_sample(HumanSample, (buffer.times.item(0), *buffer.arrays))
+
     def _unavailable(self, tau: float) -> InputError:
         """The error of a query older than the retained history."""
         oldest = self.oldest_time
@@ -458,6 +500,20 @@ _new_sample = tuple.__new__
 """Builds a named tuple from a tuple without its Python ``__new__`` (the per-tick answer)."""
 
 _FEED_AND_QUERY = []
+
+
+_QUERY_PACKED = []
+
+
+def _query_packed():
+    """:func:`query_packed` resolved once for its argument types (they do not depend on the
+    dimension)."""
+    if not _QUERY_PACKED:
+        table = packed_samples(2, 1)
+        _QUERY_PACKED.append(
+            entry_point(query_packed, table, np.zeros(2, dtype=np.int64), table, True, 0.0, table)
+        )
+    return _QUERY_PACKED[0]
 
 
 def _feed_and_query():

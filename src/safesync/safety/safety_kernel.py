@@ -274,6 +274,17 @@ class SafetyChecks:
         )
         return bool(engaged)
 
+    def speed_reason(self, t: float, qdot: np.ndarray, joint: int, name: str) -> str:
+        """Why the last check stopped on ``joint`` (its predicted speed, in the outputs, over
+        the stop fraction of its velocity limit), in words: the ``JointSpeedFault``'s reason."""
+        p = self.parameters
+        predicted = self.outputs.predicted_speed[joint]
+        return (
+            f"joint {name!r} predicted at {predicted:.4g} rad/s in "
+            f"{p.speed_horizon_s:.3g} s, above {p.speed_stop_fraction:g} of its velocity limit "
+            f"{p.velocity_limits[joint]:.4g} rad/s (now {qdot[joint]:.4g} rad/s) at t = {t:.4f} s"
+        )
+
     def reset(self) -> None:
         """Forgets the history (after a stop)."""
         reset_safety_state(self.state)

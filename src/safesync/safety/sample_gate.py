@@ -59,7 +59,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from safesync.exceptions import InputError
-from safesync.human.delay_line import DelayLine
+from safesync.human.delay_line import DelayLine, HumanSampleBuffer
 from safesync.human.trajectory import HumanSample, checked_time, stamp_tolerance
 
 _OK = 0
@@ -209,6 +209,8 @@ class SampleGate:
         self._extrapolate = bool(extrapolate)
         self._zeros = np.zeros(self._dimension)
         self._zeros.flags.writeable = False
+        self._query = HumanSampleBuffer(self._dimension)
+        """The gate's own query buffer (:meth:`reference` copies its sample out)."""
         self._threshold: float | None = None
         self._forget()
         self._accepted = 0
@@ -435,6 +437,9 @@ class SampleGate:
     def reference(self, t: float) -> GateReference:
         """The human state the controller should use at time t (see the module docstring).
 
+        A wrapper over :meth:`reference_into` with the gate's own query buffer, whose sample
+        it copies (new arrays every call: the sample outlives the next query).
+
         Args:
             t: Current time t [s].
 
@@ -444,7 +449,44 @@ class SampleGate:
         Raises:
             InputError: If ``t`` is not finite.
         """
-        time = checked_time(t)
+        reference = self.reference_into(t, self._query)
+        sample = reference.sample
+        if sample is None:
+            return reference
+        copied = HumanSample(
+            sample.time, sample.position.copy(), sample.velocity.copy(),
+            sample.acceleration.copy(),
+        )  # fmt: skip
+        return GateReference(copied, reference.fresh, reference.age_s, reference.newest_stamp_s)
+
+    def new_buffer(self) -> HumanSampleBuffer:
+        """A :class:`~safesync.human.delay_line.HumanSampleBuffer` of this gate's dimension,
+        for :meth:`reference_into` (allocate it once, outside the control loop)."""
+        return HumanSampleBuffer(self._dimension)
+
+    def reference_into(self, t: float, buffer: HumanSampleBuffer) -> GateReference:
+        """:meth:`reference` into a buffer the caller owns: the delay line's answer is one
+        compiled call (:meth:`~safesync.human.delay_line.DelayLine.at_into`) and no NumPy
+        array is allocated on the data and hold paths (the same answers bit for bit).
+
+        Args:
+            t: Current time t [s].
+            buffer: From :meth:`new_buffer`.
+
+        Returns:
+            As :meth:`reference`; the sample's arrays are the buffer's (``buffer.position``,
+            ...), overwritten by the next call into it.
+
+        Raises:
+            InputError: If ``t`` is not finite, or ``buffer`` is not a
+                :class:`~safesync.human.delay_line.HumanSampleBuffer` of this dimension.
+        """
+        if type(buffer) is not HumanSampleBuffer or buffer.dimension != self._dimension:
+            raise InputError(
+                f"buffer: expected a HumanSampleBuffer of dimension {self._dimension} "
+                f"(SampleGate.new_buffer()), got {buffer!r}"
+            )
+        time = t if type(t) is float and math.isfinite(t) else checked_time(t)
         newest = self._newest
         if newest is None:
             return GateReference(None, False, math.inf, None)
@@ -453,7 +495,7 @@ class SampleGate:
         line = self._line
         if tau <= newest + stamp_tolerance(newest):
             try:
-                return GateReference(line.at(tau), True, age, newest)
+                return GateReference(line.at_into(tau, buffer), True, age, newest)
             except InputError:
                 # tau older than the retained history: only after stamps far ahead of t (a
                 # sender clock ahead; pass now_s to receive) or a query back in time. That data
@@ -461,23 +503,26 @@ class SampleGate:
                 oldest_time = line.oldest_time
                 if oldest_time is None:  # nothing retained: cannot be after a sample
                     raise
-                oldest = line.at(oldest_time)
-                zeros = np.zeros(self._dimension)
-                held = HumanSample(tau, oldest.position, zeros, zeros.copy())
+                oldest = line.at_into(oldest_time, buffer)
+                oldest.velocity[:] = 0.0
+                oldest.acceleration[:] = 0.0
+                held = HumanSample(tau, oldest.position, oldest.velocity, oldest.acceleration)
                 return GateReference(held, False, age, newest)
         velocity, last_position = self._last_velocity, self._last_position  # set with newest
         if self._extrapolate and velocity is not None and last_position is not None:
-            position = velocity * (tau - newest)
+            position = np.multiply(velocity, tau - newest, out=buffer.position)
             position += last_position
 
             if np.isfinite(position).all():
+                buffer.velocity[:] = velocity
+                buffer.acceleration[:] = 0.0
                 return GateReference(
-                    HumanSample(tau, position, velocity.copy(), np.zeros(self._dimension)),
+                    HumanSample(tau, position, buffer.velocity, buffer.acceleration),
                     False,
                     age,
                     newest,
                 )
-        return GateReference(line.at(tau), False, age, newest)
+        return GateReference(line.at_into(tau, buffer), False, age, newest)
 
     def age_exceeded(self, reference: GateReference) -> bool:
         """Whether a reference's sample age is beyond ``max_age_s`` (always true without data)."""

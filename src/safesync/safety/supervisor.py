@@ -79,24 +79,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import NamedTuple, cast
+from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 
 from safesync.control.projection import EstimateProjection
 from safesync.control.synchronization_controller import (
     Measurement,
-    StepDiagnostics,
     SynchronizationController,
 )
-from safesync.control.validation import float_vector
 from safesync.exceptions import InputError, RuntimeFault
+from safesync.human.delay_line import HumanSampleBuffer
 from safesync.human.trajectory import HumanSample
 from safesync.records import FaultRecord
-from safesync.safety.finite_check import all_finite3
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
-from safesync.safety.sample_gate import GateReference
+from safesync.safety.sample_gate import GateReference, SampleGate
+from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.supervisor_records import (
     DEFAULT_AGE_MARGIN_S,
     BarrierMarginFault,
@@ -123,10 +123,10 @@ from safesync.safety.supervisor_states import (
     Transition,
 )
 from safesync.safety.tick_values import (
-    committed_diagnostics,
+    TickInputs,
+    checked_tick_inputs,
     finite_sample,
     finite_time,
-    is_step_vector,
 )
 from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
 
@@ -166,17 +166,6 @@ def _vector_or_scalar(value: float | Sequence[float], size: int, name: str) -> n
             f"{np.asarray(value).tolist()}"
         )
     return array
-
-
-class _Inputs(NamedTuple):
-    """The checked inputs of one tick (float64 vectors of the robot's sizes)."""
-
-    t: float
-    q: np.ndarray
-    qdot: np.ndarray
-    position: np.ndarray
-    messages: Sequence[object]
-    finite: bool
 
 
 class _Checked(NamedTuple):
@@ -288,6 +277,7 @@ class SafetySupervisor:
         self._gravity_regressor = np.empty((n, controller.dynamic.size))
         self._zeros = np.zeros(n)
         self._nan_torque = np.full(n, np.nan)
+        self._fast_paths()
 
     # ------------------------------------------------------------------ state
 
@@ -427,17 +417,6 @@ class SafetySupervisor:
             gains = self.joint_safety.stop_gains(status.q_stop)
         status.stop_kp, status.stop_kd = self._fixed_stop if gains is None else (gains.kp, gains.kd)
 
-    def _speed_fault(self, t: float, qdot: np.ndarray, joint: int) -> JointSpeedFault:
-        """The fault of a joint whose predicted speed (in the checks' outputs) is over the limit."""
-        p = self.checks.parameters
-        predicted = self.checks.outputs.predicted_speed[joint]
-        name = self.controller.kinematic.structure.joint_names[joint]
-        return JointSpeedFault(
-            f"joint {name!r} predicted at {predicted:.4g} rad/s in "
-            f"{p.speed_horizon_s:.3g} s, above {p.speed_stop_fraction:g} of its velocity limit "
-            f"{p.velocity_limits[joint]:.4g} rad/s (now {qdot[joint]:.4g} rad/s) at t = {t:.4f} s"
-        )
-
     def _margin_fault(self, t: float, margin: float, error: np.ndarray) -> BarrierMarginFault:
         """The fault of a (predicted) barrier margin below ``barrier_margin_stop``."""
         what = "barrier margin" if self.joint_safety is None else "predicted barrier margin"
@@ -452,7 +431,9 @@ class SafetySupervisor:
     def _braked(self, torque: np.ndarray, engaged: bool) -> np.ndarray:
         """torque - b, the velocity brake the checks wrote (:mod:`safesync.safety.velocity_guard`),
         or the torque itself when the brake is not engaged."""
-        return torque - self.checks.outputs.brake if engaged else torque
+        if not engaged:
+            return torque
+        return np.subtract(torque, self.checks.outputs.brake, out=self._braked_torque)
 
     def _sync_gate_counters(self) -> None:
         gate, c = self.gate, self.counters
@@ -477,15 +458,16 @@ class SafetySupervisor:
             c.non_finite_torques += 1
         return saturated or rate_limited or non_finite
 
-    def _output(
+    def _finish(
         self,
-        guarded: GuardedTorque,
+        out: SupervisedBuffer,
         unguarded: np.ndarray,
-        diagnostics: StepDiagnostics | None,
         reference: HumanSample | None,
         adapted: bool,
         age: float,
-    ) -> SupervisedOutput:
+    ) -> SupervisedBuffer:
+        """Counts the tick's mode and writes the rest of the tick into ``out`` (the guard has
+        written its part; ``out.controlled`` is set by the caller)."""
         c = self.counters
         state = self.status.state
         mode = state.mode
@@ -496,23 +478,21 @@ class SafetySupervisor:
         else:
             c.stopped_steps += 1
         c.steps += 1
-        return SupervisedOutput(
-            torque=guarded.torque,
-            mode=mode,
-            fault=self.fault,
-            diagnostics=diagnostics,
-            counters=c.snapshot(),
-            reference=reference,
-            unguarded_torque=unguarded,
-            guard=guarded,
-            adapted=adapted,
-            sample_age_s=age,
-            used_stamp_s=self.status.last_used_stamp_s,
-            state=state,
-            transitions=tuple(self._taken),
-        )
+        out.unguarded_torque[:] = unguarded
+        out.keep_reference(reference)
+        out.mode = mode
+        out.fault = self.fault
+        out.counters = c
+        out.adapted = adapted
+        out.sample_age_s = age
+        out.used_stamp_s = self.status.last_used_stamp_s
+        out.state = state
+        out.transitions = tuple(self._taken)
+        return out
 
-    def _stopped_step(self, inputs: _Inputs, age: float) -> SupervisedOutput:
+    def _stopped_step(
+        self, inputs: TickInputs, age: float, out: SupervisedBuffer
+    ) -> SupervisedBuffer:
         """A tick of the controlled stop: the stop law through the brake and the guard."""
         status = self.status
         q, qdot = inputs.q, inputs.qdot
@@ -521,40 +501,12 @@ class SafetySupervisor:
             self._design_stop()
         q_stop = status.q_stop
         unguarded = self._nan_torque if q_stop is None else self._stop_torque(q_stop, q, qdot)
-        guarded = self.guard.apply(self._braked(unguarded, self.checks.brake(qdot)))
+        guarded = self.guard.apply_into(self._braked(unguarded, self.checks.brake(qdot)), out.guard)
         self._count_guard(guarded)
-        return self._output(guarded, unguarded, None, None, False, age)
+        out.controlled = False
+        return self._finish(out, unguarded, None, False, age)
 
     # ------------------------------------------------------------------ the step
-
-    def _checked_inputs(
-        self, t: float, q: object, qdot: object, position: object, messages: object
-    ) -> _Inputs:
-        """The inputs of :meth:`step` as floats and float vectors of the robot's sizes, before
-        anything (Pinocchio included) sees them."""
-        name = "SafetySupervisor.step"
-        time = finite_time(t, name)
-        last = self.status.last_step_time_s
-        if last is not None and not time > last:
-            raise InputError(
-                f"{name}: t must increase from step to step, got t = {time!r} s after the step "
-                f"at t = {last!r} s"
-            )
-        if not is_step_vector(q, self._nq):
-            q = float_vector(q, f"{name}: q", self._nq)
-        if not is_step_vector(qdot, self._n):
-            qdot = float_vector(qdot, f"{name}: qdot", self._n)
-        if not is_step_vector(position, self._m):
-            position = float_vector(position, f"{name}: position", self._m)
-        if type(messages) is not list and (
-            isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
-        ):
-            raise InputError(
-                f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
-                f"got {messages!r}"
-            )
-        vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
-        return _Inputs(time, *vectors, messages, bool(all_finite3(*vectors)))
 
     def step(
         self,
@@ -565,6 +517,9 @@ class SafetySupervisor:
         messages: Sequence[object] = (),
     ) -> SupervisedOutput:
         """One supervised control tick.
+
+        A thin wrapper over :meth:`step_into` with the supervisor's own buffer, copied out
+        (new arrays every tick; the own-loop form that allocates none is :meth:`step_into`).
 
         Args:
             t: Time [s], finite, increasing from call to call.
@@ -583,25 +538,83 @@ class SafetySupervisor:
                 the supervisor's state is unchanged (NaN/inf values in q, qdot or p are not
                 errors: they stop the arm as a ``NonFiniteState`` fault).
         """
-        inputs = self._checked_inputs(t, q, qdot, position, messages)
+        out = self._own_buffer
+        if out is None:
+            out = self._own_buffer = self.new_buffer()
+        return self.step_into(t, q, qdot, position, messages, out).output()
+
+    def new_buffer(self) -> SupervisedBuffer:
+        """A :class:`~safesync.safety.supervised_buffer.SupervisedBuffer` for
+        :meth:`step_into` (allocate it once, outside the control loop)."""
+        return SupervisedBuffer(self.controller.new_buffer(), self._m)
+
+    def step_into(
+        self,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        messages: Sequence[object],
+        out: SupervisedBuffer,
+    ) -> SupervisedBuffer:
+        """:meth:`step` into a buffer the caller owns: a running or holding tick allocates no
+        NumPy array once warm (q, qdot and p 1-D float64 C arrays, e.g. reused)::
+
+            out = supervisor.new_buffer()            # once
+            for each tick:
+                supervisor.step_into(t, q, qdot, p, messages, out)
+                send(out.torque)                     # overwritten by the next step
+
+        Args:
+            t, q, qdot, position, messages: As :meth:`step`.
+            out: From :meth:`new_buffer`; overwritten (see
+                :class:`~safesync.safety.supervised_buffer.SupervisedBuffer`).
+
+        Returns:
+            ``out``: the guarded torque and what happened (``out.output()`` copies it into
+            the :class:`SupervisedOutput` :meth:`step` returns).
+
+        Raises:
+            InputError: As :meth:`step`; ``out`` not a buffer of this supervisor's sizes.
+        """
+        if type(out) is not SupervisedBuffer or out.control.sizes != self._buffer.sizes:
+            raise InputError(
+                "out: expected a SupervisedBuffer of this supervisor "
+                f"(SafetySupervisor.new_buffer()), got {out!r}"
+            )
+        last = self.status.last_step_time_s
+        inputs = checked_tick_inputs(t, q, qdot, position, messages, last, self._input_sizes)
         self._taken.clear()
         t = inputs.t
         self.status.last_step_time_s = t
         self.gate.receive(inputs.messages, now_s=t)
         self._sync_gate_counters()
         self._note_robot_state(inputs)
-        reference = self.gate.reference(t)
+        reference = self._gate_reference(t)
         age = float(reference.age_s)
         self._supervise_the_stop(inputs, reference)
         if self.status.state.stopped:
-            return self._stopped_step(inputs, age)
+            return self._stopped_step(inputs, age, out)
         choice = self._choose_reference(inputs, reference)
         checked = None if choice is None else self._check_reference(inputs, choice, reference)
         if choice is None or checked is None:
-            return self._stopped_step(inputs, age)
-        return self._controlled_step(inputs, choice, checked, reference)
+            return self._stopped_step(inputs, age, out)
+        return self._controlled_step(inputs, choice, checked, reference, out)
 
-    def _note_robot_state(self, inputs: _Inputs) -> None:
+    def _fast_paths(self) -> None:
+        """The per-tick buffers: the gate's query (into the supervisor's buffer with a
+        :class:`SampleGate`; any other gate answers ``reference``), ``step``'s own output."""
+        gate = self.gate
+        self._gate_reference: Callable[[float], GateReference] = (
+            partial(gate.reference_into, buffer=HumanSampleBuffer(self._m))
+            if type(gate) is SampleGate
+            else gate.reference
+        )
+        self._own_buffer: SupervisedBuffer | None = None
+        self._braked_torque = np.empty(self._n)
+        self._input_sizes = (self._nq, self._n, self._m)
+
+    def _note_robot_state(self, inputs: TickInputs) -> None:
         """Keeps the last finite q (the stop holds it) and, at the first tick, the start pose."""
         status = self.status
         if inputs.finite:
@@ -614,7 +627,7 @@ class SafetySupervisor:
             if inputs.finite:
                 status.start_position = inputs.position.copy()
 
-    def _supervise_the_stop(self, inputs: _Inputs, reference: GateReference) -> None:
+    def _supervise_the_stop(self, inputs: TickInputs, reference: GateReference) -> None:
         """NON_FINITE_STATE in a controlled state; RESUME or REARM_TIMEOUT when ARMED."""
         t, status = inputs.t, self.status
         if status.state in CONTROLLED_STATES and not inputs.finite:
@@ -634,7 +647,7 @@ class SafetySupervisor:
             )
             self._take(Event.REARM_TIMEOUT, t, fault)
 
-    def _choose_reference(self, inputs: _Inputs, reference: GateReference) -> _Choice | None:
+    def _choose_reference(self, inputs: TickInputs, reference: GateReference) -> _Choice | None:
         """The reference of a controlled tick: the start pose (STARTING, AWAITING_FIRST_SAMPLE),
         fresh data (FRESH_SAMPLE) or a held sample (NO_FRESH_SAMPLE); None after a stop
         (SAMPLE_LOST, STARTUP_TIMEOUT, HOLD_TIMEOUT)."""
@@ -685,7 +698,7 @@ class SafetySupervisor:
         return _Choice(HumanSample(t, start_position.copy(), self._zeros, self._zeros), True)
 
     def _check_reference(
-        self, inputs: _Inputs, choice: _Choice, reference: GateReference
+        self, inputs: TickInputs, choice: _Choice, reference: GateReference
     ) -> _Checked | None:
         """The checks of the reference about to be used; None after a stop (STALE_SAMPLE,
         JOINT_SPEED, BARRIER_MARGIN).
@@ -708,7 +721,9 @@ class SafetySupervisor:
         error = np.ascontiguousarray(choice.sample.position - inputs.position, dtype=np.float64)
         margin, speed_joint, braking = self.checks.check(error, inputs.qdot)
         if speed_joint >= 0:
-            self._take(Event.JOINT_SPEED, t, self._speed_fault(t, inputs.qdot, speed_joint))
+            name = self.controller.kinematic.structure.joint_names[speed_joint]
+            reason = self.checks.speed_reason(t, inputs.qdot, speed_joint, name)
+            self._take(Event.JOINT_SPEED, t, JointSpeedFault(reason))
             return None
         if not margin >= self.settings.barrier_margin_stop:
             self._take(Event.BARRIER_MARGIN, t, self._margin_fault(t, margin, error))
@@ -716,27 +731,32 @@ class SafetySupervisor:
         return _Checked(braking)
 
     def _controlled_step(
-        self, inputs: _Inputs, choice: _Choice, checked: _Checked, reference: GateReference
-    ) -> SupervisedOutput:
+        self,
+        inputs: TickInputs,
+        choice: _Choice,
+        checked: _Checked,
+        reference: GateReference,
+        out: SupervisedBuffer,
+    ) -> SupervisedBuffer:
         """The controller's command (adaptation only while RUNNING or STARTING), the brake and
         the guard, then the commit: an adaptive step whose torque the guard limited commits
         without adapting (anti-windup). A controller fault stops (CONTROLLER_FAULT)."""
         t, sample = inputs.t, choice.sample
         adapt = self.status.state.mode == Mode.RUNNING
         controller = self.controller
-        buffer = self._buffer
+        buffer = out.control
         try:
             measurement = Measurement(t, inputs.q, inputs.qdot, inputs.position, sample)
             controller.compute_into(measurement, buffer)
         except RuntimeFault as exc:  # BarrierViolation included; the state is unchanged
             self._take(Event.CONTROLLER_FAULT, t, exc)
-            return self._stopped_step(inputs, float(reference.age_s))
+            return self._stopped_step(inputs, float(reference.age_s), out)
         torque = buffer.torque
         braking = checked.braking
         braked = self._braked(torque, braking)
-        guarded = self.guard.apply(braked)
+        guarded = self.guard.apply_into(braked, out.guard)
         if braking:
-            guarded = guarded._replace(saturated=guarded.saturated | (braked != torque))
+            np.logical_or(guarded.saturated, braked != torque, out=guarded.saturated)
         limited = self._count_guard(guarded)
         c = self.counters
         if buffer.damping_squared > 0.0:
@@ -750,14 +770,12 @@ class SafetySupervisor:
         if commit.projected:
             c.projections += 1
         state = controller.state
-        diagnostics = committed_diagnostics(
-            buffer, float(state.min_eigenvalue[0]), int(state.stack_size[0])
-        )
+        out.controlled = True
+        out.min_eigenvalue = float(state.min_eigenvalue[0])
+        out.stack_size = int(state.stack_size[0])
         if not choice.startup and reference.newest_stamp_s is not None:
             self.status.last_used_stamp_s = float(reference.newest_stamp_s)
-        return self._output(
-            guarded, torque.copy(), diagnostics, sample, adapted, float(reference.age_s)
-        )
+        return self._finish(out, torque, sample, adapted, float(reference.age_s))
 
     # ------------------------------------------------------------------ re-arm
 

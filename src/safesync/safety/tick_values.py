@@ -10,16 +10,24 @@ exactly what its slower general form answers (``float_vector``, ``np.isfinite(..
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import NamedTuple, cast
 
 import numpy as np
 
-from safesync.control.synchronization_controller import ControlBuffer, StepDiagnostics
+from safesync.control.validation import float_vector
 from safesync.exceptions import InputError
 from safesync.human.trajectory import HumanSample
 from safesync.safety.finite_check import all_finite3
 from safesync.settings.rules import is_real, shown
 
-__all__ = ["committed_diagnostics", "finite_sample", "finite_time", "is_step_vector"]
+__all__ = [
+    "TickInputs",
+    "checked_tick_inputs",
+    "finite_sample",
+    "finite_time",
+    "is_step_vector",
+]
 
 _FLOAT64 = np.dtype(np.float64)
 _UNIT_STRIDE = (8,)
@@ -44,14 +52,6 @@ def finite_sample(sample: HumanSample) -> bool:
     return bool(all(np.isfinite(v).all() for v in vectors))
 
 
-def committed_diagnostics(
-    buffer: ControlBuffer, min_eigenvalue: float, stack_size: int
-) -> StepDiagnostics:
-    """The diagnostics of the step in ``buffer`` (copies: they outlive the tick) with the
-    history stack's values after the commit."""
-    return buffer.diagnostics(min_eigenvalue, stack_size)
-
-
 def finite_time(value: float, name: str) -> float:
     """``value`` as a finite float [s].
 
@@ -67,3 +67,60 @@ def finite_time(value: float, name: str) -> float:
     if not math.isfinite(time):
         raise InputError(f"{name}: t must be a real number [s] (finite), got {shown(value)}")
     return time
+
+
+class TickInputs(NamedTuple):
+    """The checked inputs of one supervised tick (float64 vectors of the robot's sizes).
+
+    Attributes:
+        t: Time [s]; q, qdot, position: the robot's state and measured task position;
+        messages: The human messages (unvalidated); finite: whether q, qdot, p are finite.
+    """
+
+    t: float
+    q: np.ndarray
+    qdot: np.ndarray
+    position: np.ndarray
+    messages: Sequence[object]
+    finite: bool
+
+
+def checked_tick_inputs(
+    t: float,
+    q: object,
+    qdot: object,
+    position: object,
+    messages: object,
+    last_step_time_s: float | None,
+    sizes: tuple[int, int, int],
+) -> TickInputs:
+    """The inputs of ``SafetySupervisor.step`` as floats and float vectors of the robot's
+    sizes (``sizes`` = (nq, n, m)), before anything (Pinocchio included) sees them; vectors
+    already of the step's type are taken as they are.
+
+    Raises:
+        InputError: As ``SafetySupervisor.step`` (its name in the message).
+    """
+    name = "SafetySupervisor.step"
+    nq, n, m = sizes
+    time = finite_time(t, name)
+    if last_step_time_s is not None and not time > last_step_time_s:
+        raise InputError(
+            f"{name}: t must increase from step to step, got t = {time!r} s after the step "
+            f"at t = {last_step_time_s!r} s"
+        )
+    if not is_step_vector(q, nq):
+        q = float_vector(q, f"{name}: q", nq)
+    if not is_step_vector(qdot, n):
+        qdot = float_vector(qdot, f"{name}: qdot", n)
+    if not is_step_vector(position, m):
+        position = float_vector(position, f"{name}: position", m)
+    if type(messages) is not list and (
+        isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
+    ):
+        raise InputError(
+            f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
+            f"got {messages!r}"
+        )
+    vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
+    return TickInputs(time, *vectors, messages, bool(all_finite3(*vectors)))

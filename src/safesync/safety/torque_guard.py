@@ -137,6 +137,8 @@ class TorqueGuard:
         )  # fmt: skip
         """:func:`guard_into` resolved once for the types :meth:`apply` passes (1-D float64
         and bool C arrays it makes itself)."""
+        self._command = np.empty(n)
+        """:meth:`apply_into`'s copy of the command (the compiled call overwrites it)."""
 
     @property
     def previous(self) -> np.ndarray | None:
@@ -154,11 +156,17 @@ class TorqueGuard:
         value[~np.isfinite(value)] = 0.0
         self._previous = np.clip(value, -self.limits, self.limits)
 
+    def new_output(self) -> GuardedTorque:
+        """A :class:`GuardedTorque` of new arrays of this guard's size, for :meth:`apply_into`
+        (allocate it once, outside the control loop)."""
+        n = self.limits.shape[0]
+        return GuardedTorque(np.zeros(n), *(np.zeros(n, dtype=bool) for _ in range(3)))
+
     def apply(self, torque: np.ndarray) -> GuardedTorque:
         """Guards one command; the result becomes the previous torque of the next call.
 
         The three steps of the module docstring in one compiled call (:func:`guard_into`);
-        the result's four arrays are new.
+        the result's four arrays are new (:meth:`apply_into` with :meth:`new_output`).
 
         Args:
             torque: The command [N m], shape (n,); may hold NaN or inf.
@@ -166,22 +174,39 @@ class TorqueGuard:
         Returns:
             The guarded torque and which joints were clipped, rate-limited or non-finite.
         """
-        command = np.array(torque, dtype=float).reshape(-1)
+        return self.apply_into(torque, self.new_output())
+
+    def apply_into(self, torque: np.ndarray, out: GuardedTorque) -> GuardedTorque:
+        """:meth:`apply` into arrays the caller owns (from :meth:`new_output`, overwritten):
+        no NumPy array is allocated when ``torque`` is a float64 vector of the guard's size.
+
+        Args:
+            torque: The command [N m], shape (n,); may hold NaN or inf (not changed).
+            out: The guarded torque and the three masks, written in place.
+
+        Returns:
+            ``out``.
+        """
         limits = self.limits
-        if command.shape != limits.shape:
-            raise InputError(f"torque: expected {limits.size} values, got {command.size}")
-        n = limits.shape[0]
-        out = np.empty(n)
-        saturated, rate_limited, non_finite = (np.empty(n, dtype=bool) for _ in range(3))
+        command = self._command
+        if type(torque) is np.ndarray and torque.dtype == np.float64 and torque.ndim == 1:
+            if torque.shape != limits.shape:
+                raise InputError(f"torque: expected {limits.size} values, got {torque.size}")
+            command[:] = torque
+        else:
+            value = np.array(torque, dtype=float).reshape(-1)
+            if value.shape != limits.shape:
+                raise InputError(f"torque: expected {limits.size} values, got {value.size}")
+            command[:] = value
         previous = self._previous
         has_previous = previous is not None
         if previous is None:
-            previous = self._previous = np.zeros(n)
+            previous = self._previous = np.zeros(limits.shape[0])
         self._guard_into(
-            command, previous, has_previous, limits, self._lower, self.max_step, out,
-            saturated, rate_limited, non_finite,
+            command, previous, has_previous, limits, self._lower, self.max_step, out.torque,
+            out.saturated, out.rate_limited, out.non_finite,
         )  # fmt: skip
-        return GuardedTorque(out, saturated, rate_limited, non_finite)
+        return out
 
 
 @njit(cache=True)
