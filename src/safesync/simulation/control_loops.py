@@ -26,6 +26,7 @@ from safesync.compiled import entry_point
 from safesync.control import step_kernel
 from safesync.control.step_kernel import StepInputs, StepOutputs, StepReport
 from safesync.control.synchronization_controller import (
+    ControlBuffer,
     Measurement,
     StepDiagnostics,
     SynchronizationController,
@@ -141,18 +142,25 @@ def ideal_tick(row, t, j, q, qdot, position, reference, limits, structure, setti
     return report
 
 
-def diagnostics_values(diagnostics: StepDiagnostics) -> dict[str, object]:
-    """The recorded values of one controller step's diagnostics (see :func:`controller_series`)."""
+def diagnostics_values(
+    diagnostics: StepDiagnostics | ControlBuffer,
+    min_eigenvalue: float | None = None,
+    stack_size: int | None = None,
+) -> dict[str, object]:
+    """The recorded values of one controller step's diagnostics (see :func:`controller_series`),
+    from its :class:`StepDiagnostics` or straight from the :class:`ControlBuffer` it was
+    computed into (its arrays, not copies); ``min_eigenvalue`` and ``stack_size``: the history
+    stack's values to record instead (after a later commit), None = the diagnostics' own."""
     d = diagnostics
     return {
         "e_pT": d.error_delayed,
         "eta": d.eta,
-        "lambda_min": d.min_eigenvalue,
+        "lambda_min": d.min_eigenvalue if min_eigenvalue is None else min_eigenvalue,
         "sigma_min": d.sigma_min,
         "damping_sq": d.damping_squared,
         "barrier_value": d.barrier_value,
         "barrier_margin": d.barrier_margin,
-        "stack_size": d.stack_size,
+        "stack_size": d.stack_size if stack_size is None else stack_size,
     }
 
 

@@ -25,6 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from safesync.human.messages import HumanMessage
+from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.supervisor import Mode, SafetySupervisor
 from safesync.simulation.control_loops import (
     ControlLoop,
@@ -102,6 +103,7 @@ class SupervisedLoop(ControlLoop):
         n = controller.kinematic.structure.dof
         self._series = (*controller_series(controller), *supervisor_series(n))
         self.mode_steps = {mode: 0 for mode in Mode}
+        self._out: SupervisedBuffer | None = None
 
     @property
     def series(self) -> tuple[tuple[str, int | None], ...]:
@@ -121,7 +123,44 @@ class SupervisedLoop(ControlLoop):
         return list(self.supervisor.faults)
 
     def step(self, t: float, q: np.ndarray, qdot: np.ndarray, position: np.ndarray) -> LoopStep:
-        """Delivers the messages of (t_prev, t], re-arms if scheduled, steps the supervisor."""
+        """Delivers the messages of (t_prev, t], re-arms if scheduled, steps the supervisor
+        (the values are copies: they outlive the tick)."""
+        torque, values = self._advance(t, q, qdot, position)
+        copied = {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in values.items()}
+        return LoopStep(torque.copy(), copied)
+
+    def tick(
+        self,
+        row: int,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        arrays: dict[str, np.ndarray],
+    ) -> np.ndarray:
+        """:meth:`step` recorded in ``row``: the supervisor steps into the loop's own buffer
+        (:meth:`SafetySupervisor.step_into`) and its arrays are written into the rows; the
+        torque returned is the buffer's, held until the next tick."""
+        torque, values = self._advance(t, q, qdot, position, arrays, row)
+        for name, value in values.items():
+            arrays[name][row] = value
+        return torque
+
+    def _advance(
+        self,
+        t: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        arrays: dict[str, np.ndarray] | None = None,
+        row: int = 0,
+    ) -> tuple[np.ndarray, dict[str, object]]:
+        """The tick: messages, scheduled re-arms, the estimates before the step (into
+        ``arrays[...][row]`` when given, else copied into the values), then ``step_into``.
+
+        Returns:
+            The guarded torque and the tick's values (the buffer's arrays, not copies).
+        """
         supervisor = self.supervisor
         t_prev = t - supervisor.period_s if self._t_prev is None else self._t_prev
         self._t_prev = t
@@ -136,31 +175,34 @@ class SupervisedLoop(ControlLoop):
                     supervisor.rearm(t)
                 except Exception as exc:  # refused: keep the stop, note why
                     self.rearm_refusals.append(f"t = {t:.4f} s: {exc}")
-        zeta_j = supervisor.controller.state.zeta_j.copy()
-        zeta_y = supervisor.controller.state.zeta_y.copy()
-        out = supervisor.step(t, q, qdot, position, messages)
+        state = supervisor.controller.state
+        values: dict[str, object] = {}
+        if arrays is None:
+            values["zeta_j"], values["zeta_y"] = state.zeta_j.copy(), state.zeta_y.copy()
+        else:
+            arrays["zeta_j"][row], arrays["zeta_y"][row] = state.zeta_j, state.zeta_y
+        if self._out is None:
+            self._out = supervisor.new_buffer()
+        out = supervisor.step_into(t, q, qdot, position, messages, self._out)
         self.mode_steps[out.mode] += 1
         guard = out.guard
-        values: dict[str, object] = {
-            "zeta_j": zeta_j,
-            "zeta_y": zeta_y,
-            "mode": int(out.mode),
-            "tau_unguarded": out.unguarded_torque,
-            "saturated": int(np.count_nonzero(guard.saturated | guard.rate_limited)),
-            "adapted": 1.0 if out.adapted else 0.0,
-            "sample_age": out.sample_age_s,
-            "used_stamp": np.nan if out.used_stamp_s is None else out.used_stamp_s,
-            "messages": len(messages),
-        }
-        if out.reference is not None:
-            values["p_hT"] = out.reference.position
-            values["e_pT"] = out.reference.position - position
-        if out.diagnostics is not None:
-            values.update(diagnostics_values(out.diagnostics))
+        values["mode"] = int(out.mode)
+        values["tau_unguarded"] = out.unguarded_torque
+        values["saturated"] = int(np.count_nonzero(guard.saturated | guard.rate_limited))
+        values["adapted"] = 1.0 if out.adapted else 0.0
+        values["sample_age"] = out.sample_age_s
+        values["used_stamp"] = np.nan if out.used_stamp_s is None else out.used_stamp_s
+        values["messages"] = len(messages)
+        if out.has_reference:
+            reference = out.sample.position
+            values["p_hT"] = reference
+            values["e_pT"] = reference - position
+        if out.controlled:
+            values.update(diagnostics_values(out.control, out.min_eigenvalue, out.stack_size))
         counters = out.counters
         for name in RECORDED_COUNTERS:
             values[f"count_{name}"] = getattr(counters, name)
-        return LoopStep(out.torque, values)
+        return out.torque, values
 
     def report(self) -> dict[str, object]:
         """What the run summary needs: faults, counters, mode fractions, channel counters."""
