@@ -36,7 +36,9 @@ def timed_run(
     config = load_experiment(config_name, [f"simulation.duration={duration}"])
     ticks: list[float] = []
     computes: list[float] = []
-    original = SafetySupervisor.step
+    # what the supervised loop calls: step_into (a tree before it: step)
+    method = "step_into" if hasattr(SafetySupervisor, "step_into") else "step"
+    original = getattr(SafetySupervisor, method)
     original_compute = SynchronizationController.compute_into
 
     def timed_compute(self, *args, **kwargs):
@@ -63,7 +65,7 @@ def timed_run(
         ticks.append((time.thread_time_ns() - start) / 1e3)
         return out
 
-    SafetySupervisor.step = timed  # type: ignore[method-assign]
+    setattr(SafetySupervisor, method, timed)
     if not (profile or memory):
         SynchronizationController.compute_into = timed_compute  # type: ignore[method-assign]
     try:
@@ -72,23 +74,28 @@ def timed_run(
             if profile:
                 pstats.Stats(profiler).sort_stats("tottime").print_stats(40)
     finally:
-        SafetySupervisor.step = original  # type: ignore[method-assign]
+        setattr(SafetySupervisor, method, original)
         SynchronizationController.compute_into = original_compute  # type: ignore[method-assign]
     return ticks, computes
 
 
 PHASES = (
     ("safesync.safety.supervisor", "SafetySupervisor", "_checked_inputs"),
+    ("safesync.safety.supervisor", None, "checked_tick_inputs"),
     ("safesync.safety.sample_gate", "SampleGate", "receive"),
     ("safesync.safety.sample_gate", "SampleGate", "reference"),
+    ("safesync.safety.sample_gate", "SampleGate", "reference_into"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_choose_reference"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_check_reference"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_controlled_step"),
     ("safesync.control.synchronization_controller", "SynchronizationController", "commit"),
     ("safesync.safety.torque_guard", "TorqueGuard", "apply"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_output"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_finish"),
 )
-"""The methods ``--phases`` times (class attributes wrapped by a timer; nested ones overlap)."""
+"""The methods ``--phases`` times (class attributes, or module functions where the class is
+None, wrapped by a timer; nested ones overlap; a name the tree does not have is skipped, so
+one script times the trees before and after a change)."""
 
 
 def wrap_phases() -> dict[str, list[float]]:
@@ -97,10 +104,13 @@ def wrap_phases() -> dict[str, list[float]]:
 
     times: dict[str, list[float]] = {}
     for module_name, class_name, method in PHASES:
-        owner = getattr(importlib.import_module(module_name), class_name)
-        inner = getattr(owner, method)
+        module = importlib.import_module(module_name)
+        owner = module if class_name is None else getattr(module, class_name)
+        inner = getattr(owner, method, None)
+        if inner is None:
+            continue
         values: list[float] = []
-        times[f"{class_name}.{method}"] = values
+        times[f"{class_name or module_name}.{method}"] = values
 
         def timed(*args, _inner=inner, _values=values, **kwargs):
             start = time.thread_time_ns()

@@ -92,9 +92,9 @@ class SupervisedBuffer:
             return
         sample = self.sample
         sample.times[0] = reference.time
-        sample.position[:] = reference.position
-        sample.velocity[:] = reference.velocity
-        sample.acceleration[:] = reference.acceleration
+        np.copyto(sample.position, reference.position)
+        np.copyto(sample.velocity, reference.velocity)
+        np.copyto(sample.acceleration, reference.acceleration)
         self.has_reference = True
 
     def diagnostics(self) -> StepDiagnostics | None:

@@ -478,7 +478,7 @@ class SafetySupervisor:
         else:
             c.stopped_steps += 1
         c.steps += 1
-        out.unguarded_torque[:] = unguarded
+        np.copyto(out.unguarded_torque, unguarded)
         out.keep_reference(reference)
         out.mode = mode
         out.fault = self.fault
@@ -612,6 +612,7 @@ class SafetySupervisor:
         )
         self._own_buffer: SupervisedBuffer | None = None
         self._braked_torque = np.empty(self._n)
+        self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
 
     def _note_robot_state(self, inputs: TickInputs) -> None:
@@ -621,7 +622,7 @@ class SafetySupervisor:
             if status.last_finite_q is None:
                 status.last_finite_q = inputs.q.copy()
             else:
-                status.last_finite_q[:] = inputs.q
+                np.copyto(status.last_finite_q, inputs.q)
         if status.start_time_s is None:
             status.start_time_s = inputs.t
             if inputs.finite:
@@ -718,7 +719,7 @@ class SafetySupervisor:
             )
             self._take(Event.STALE_SAMPLE, t, fault)
             return None
-        error = np.ascontiguousarray(choice.sample.position - inputs.position, dtype=np.float64)
+        error = np.subtract(choice.sample.position, inputs.position, out=self._error)
         margin, speed_joint, braking = self.checks.check(error, inputs.qdot)
         if speed_joint >= 0:
             name = self.controller.kinematic.structure.joint_names[speed_joint]

@@ -192,7 +192,7 @@ class TorqueGuard:
         if type(torque) is np.ndarray and torque.dtype == np.float64 and torque.ndim == 1:
             if torque.shape != limits.shape:
                 raise InputError(f"torque: expected {limits.size} values, got {torque.size}")
-            command[:] = torque
+            np.copyto(command, torque)
         else:
             value = np.array(torque, dtype=float).reshape(-1)
             if value.shape != limits.shape:
