@@ -89,6 +89,16 @@ def state_is_finite(q, v):
     return True
 
 
+def _is_vector(value: object) -> bool:
+    """Whether ``value`` is a 1-D float64 C array (what :func:`_rk4_begin`'s entry takes)."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.ndim == 1
+        and value.flags.c_contiguous
+    )
+
+
 @njit(cache=True)
 def _rk4_begin(work, q, v, torque, smoothing):
     """Loads the state and the held torque into ``work`` and prepares the first stage."""
@@ -145,6 +155,9 @@ class Rk4Hold:
             self._advance = _rk4_advance
         else:
             self._advance = entry_point(_rk4_advance, 0, example, work, self.step_s, 1.0)
+        self._begin = entry_point(_rk4_begin, work, work[_Q], work[_V], work[_TAU], 1.0)
+        """:func:`_rk4_begin` resolved once (the state and torque are 1-D float64 C arrays:
+        :meth:`__call__` converts any other)."""
 
     def __call__(self, state: PlantState, torque: np.ndarray) -> PlantState:
         """The state one control period later (new arrays).
@@ -155,7 +168,10 @@ class Rk4Hold:
         """
         work = self._work
         smoothing = self._smoothing
-        _rk4_begin(work, state.q, state.v, torque, smoothing)
+        q, v = state.q, state.v
+        if not (_is_vector(q) and _is_vector(v) and _is_vector(torque)):
+            q, v, torque = (np.ascontiguousarray(x, dtype=np.float64) for x in (q, v, torque))
+        self._begin(work, q, v, torque, smoothing)
         model, data = self.plant.model, self.plant.data
         qs, vs, taus = self._stage_rows
         aba, advance, h = pin.aba, self._advance, self.step_s
@@ -164,7 +180,8 @@ class Rk4Hold:
             advance(1, aba(model, data, qs, vs, taus), work, h, smoothing)
             advance(2, aba(model, data, qs, vs, taus), work, h, smoothing)
             advance(3, aba(model, data, qs, vs, taus), work, h, smoothing)
-        return PlantState(work[_Q].copy(), work[_V].copy())
+        state = work[_Q : _V + 1].copy()  # one copy of both rows (new arrays, as before)
+        return PlantState(state[0], state[1])
 
 
 class MujocoHold:

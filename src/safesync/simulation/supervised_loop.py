@@ -140,11 +140,11 @@ class SupervisedLoop(ControlLoop):
     ) -> np.ndarray:
         """:meth:`step` recorded in ``row``: the supervisor steps into the loop's own buffer
         (:meth:`SafetySupervisor.step_into`) and its arrays are written into the rows; the
-        torque returned is the buffer's, held until the next tick."""
+        torque returned is a copy (a driver may keep it while the next tick runs)."""
         torque, values = self._advance(t, q, qdot, position, arrays, row)
         for name, value in values.items():
             arrays[name][row] = value
-        return torque
+        return torque.copy()
 
     def _advance(
         self,
