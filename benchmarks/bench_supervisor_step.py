@@ -1,10 +1,13 @@
-"""Per-tick cost of ``SafetySupervisor.step`` (issue 18, item 1) inside a supervised run.
+"""Per-tick cost of the supervisor's step (issue 18, item 1) inside a supervised run.
 
 Runs a shipped supervised config (default: the tuned paper channel scenario, 10 s) with the
-supervisor's ``step`` wrapped by a timer (``time.thread_time_ns``: CPU time of this thread, which
-the other processes on shared cores inflate less than the wall clock) and prints the median,
-p90 and the count of ticks per mode; ``--profile`` runs cProfile over the same run instead and
-prints the functions under ``SafetySupervisor.step`` by own time.
+method the supervised loop calls, ``SafetySupervisor.step_into`` (``step`` in a tree before it),
+wrapped by a timer (``time.thread_time_ns``: CPU time of this thread, which the other processes
+on shared cores inflate less than the wall clock; about 1 us per reading on this machine) and
+prints the median, p10 and p90; ``--phases`` times the methods of :data:`PHASES` too,
+``--profile`` runs cProfile over the same run instead and prints the functions under the step
+by own time, ``--memory`` the traced peak per step. The same script times the trees before and
+after a change (``PYTHONPATH=<tree>/src``), alternated one process each.
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_supervisor_step.py [--duration 10] [--profile]
 """
@@ -90,6 +93,7 @@ PHASES = (
     ("safesync.safety.supervisor", "SafetySupervisor", "_controlled_step"),
     ("safesync.control.synchronization_controller", "SynchronizationController", "commit"),
     ("safesync.safety.torque_guard", "TorqueGuard", "apply"),
+    ("safesync.safety.torque_guard", "TorqueGuard", "apply_into"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_output"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_finish"),
 )
