@@ -180,8 +180,8 @@ class Rk4Hold:
             advance(1, aba(model, data, qs, vs, taus), work, h, smoothing)
             advance(2, aba(model, data, qs, vs, taus), work, h, smoothing)
             advance(3, aba(model, data, qs, vs, taus), work, h, smoothing)
-        state = work[_Q : _V + 1].copy()  # one copy of both rows (new arrays, as before)
-        return PlantState(state[0], state[1])
+        rows = work[_Q : _V + 1].copy()  # one copy of both rows (new arrays, as before)
+        return PlantState(rows[0], rows[1])
 
 
 class MujocoHold:
