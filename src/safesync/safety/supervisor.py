@@ -127,6 +127,7 @@ from safesync.safety.tick_values import (
     checked_tick_inputs,
     finite_sample,
     finite_time,
+    joint_error,
 )
 from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
 
@@ -379,19 +380,6 @@ class SafetySupervisor:
 
     # ------------------------------------------------------------------ helpers
 
-    def _joint_error(self, target: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """target (-) q per joint [rad] (wrapped to (-pi, pi] for continuous joints)."""
-        if self._simple_q:
-            return target - q
-        error = np.empty(self._n)
-        for i, k in enumerate(self._idx_q):
-            if self._continuous[i]:
-                angle = math.atan2(target[k + 1], target[k]) - math.atan2(q[k + 1], q[k])
-                error[i] = math.remainder(angle, 2.0 * math.pi)
-            else:
-                error[i] = target[k] - q[k]
-        return error
-
     def _stop_torque(self, q_stop: np.ndarray, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """tau = G-hat(q) + Kp (q_stop - q) - Kd qdot [N m] (NaN if q is not finite); G-hat the
         nominal gravity of the joint safety record, else the controller's estimate
@@ -405,7 +393,9 @@ class SafetySupervisor:
             zeros = self._zeros
             self.controller.dynamic.regressor_into(q, zeros, zeros, zeros, self._gravity_regressor)
             torque = self._gravity_regressor @ self.controller.state.zeta_y
-        torque += self.status.stop_kp * self._joint_error(q_stop, q)
+        torque += self.status.stop_kp * joint_error(
+            q_stop, q, self._idx_q, self._continuous, self._simple_q
+        )
         torque -= self.status.stop_kd * qdot
         return torque
 
@@ -587,8 +577,9 @@ class SafetySupervisor:
         self._taken.clear()
         t = inputs.t
         self.status.last_step_time_s = t
-        self.gate.receive(inputs.messages, now_s=t)
-        self._sync_gate_counters()
+        if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
+            self.gate.receive(inputs.messages, now_s=t)
+            self._sync_gate_counters()
         self._note_robot_state(inputs)
         reference = self._gate_reference(t)
         age = float(reference.age_s)
@@ -602,9 +593,10 @@ class SafetySupervisor:
         return self._controlled_step(inputs, choice, checked, reference, out)
 
     def _fast_paths(self) -> None:
-        """The per-tick buffers: the gate's query (into the supervisor's buffer with a
-        :class:`SampleGate`; any other gate answers ``reference``), ``step``'s own output."""
+        """Per tick: a :class:`SampleGate` answers into the supervisor's buffer and is not asked
+        to receive an empty list (after the first tick); ``step``'s own output buffer."""
         gate = self.gate
+        self._plain_gate = type(gate) is SampleGate
         self._gate_reference: Callable[[float], GateReference] = (
             partial(gate.reference_into, buffer=HumanSampleBuffer(self._m))
             if type(gate) is SampleGate

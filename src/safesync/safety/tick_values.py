@@ -124,3 +124,21 @@ def checked_tick_inputs(
         )
     vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
     return TickInputs(time, *vectors, messages, bool(all_finite3(*vectors)))
+
+
+def joint_error(
+    target: np.ndarray, q: np.ndarray, idx_q: np.ndarray, continuous: np.ndarray, simple: bool
+) -> np.ndarray:
+    """target (-) q per joint [rad] (the stop law's position error): wrapped to (-pi, pi] for
+    continuous joints (cos, sin at ``idx_q``, ``idx_q`` + 1), a plain difference otherwise
+    (``simple``: no continuous joint, nq = n)."""
+    if simple:
+        return target - q
+    error = np.empty(idx_q.shape[0])
+    for i, k in enumerate(idx_q):
+        if continuous[i]:
+            angle = math.atan2(target[k + 1], target[k]) - math.atan2(q[k + 1], q[k])
+            error[i] = math.remainder(angle, 2.0 * math.pi)
+        else:
+            error[i] = target[k] - q[k]
+    return error
