@@ -1,10 +1,13 @@
-"""Per-tick cost of ``SafetySupervisor.step`` (issue 18, item 1) inside a supervised run.
+"""Per-tick cost of the supervisor's step (issue 18, item 1) inside a supervised run.
 
 Runs a shipped supervised config (default: the tuned paper channel scenario, 10 s) with the
-supervisor's ``step`` wrapped by a timer (``time.thread_time_ns``: CPU time of this thread, which
-the other processes on shared cores inflate less than the wall clock) and prints the median,
-p90 and the count of ticks per mode; ``--profile`` runs cProfile over the same run instead and
-prints the functions under ``SafetySupervisor.step`` by own time.
+method the supervised loop calls, ``SafetySupervisor.step_into`` (``step`` in a tree before it),
+wrapped by a timer (``time.thread_time_ns``: CPU time of this thread, which the other processes
+on shared cores inflate less than the wall clock; about 1 us per reading on this machine) and
+prints the median, p10 and p90; ``--phases`` times the methods of :data:`PHASES` too,
+``--profile`` runs cProfile over the same run instead and prints the functions under the step
+by own time, ``--memory`` the traced peak per step. The same script times the trees before and
+after a change (``PYTHONPATH=<tree>/src``), alternated one process each.
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_supervisor_step.py [--duration 10] [--profile]
 """
@@ -36,7 +39,9 @@ def timed_run(
     config = load_experiment(config_name, [f"simulation.duration={duration}"])
     ticks: list[float] = []
     computes: list[float] = []
-    original = SafetySupervisor.step
+    # what the supervised loop calls: step_into (a tree before it: step)
+    method = "step_into" if hasattr(SafetySupervisor, "step_into") else "step"
+    original = getattr(SafetySupervisor, method)
     original_compute = SynchronizationController.compute_into
 
     def timed_compute(self, *args, **kwargs):
@@ -63,7 +68,7 @@ def timed_run(
         ticks.append((time.thread_time_ns() - start) / 1e3)
         return out
 
-    SafetySupervisor.step = timed  # type: ignore[method-assign]
+    setattr(SafetySupervisor, method, timed)
     if not (profile or memory):
         SynchronizationController.compute_into = timed_compute  # type: ignore[method-assign]
     try:
@@ -72,23 +77,29 @@ def timed_run(
             if profile:
                 pstats.Stats(profiler).sort_stats("tottime").print_stats(40)
     finally:
-        SafetySupervisor.step = original  # type: ignore[method-assign]
+        setattr(SafetySupervisor, method, original)
         SynchronizationController.compute_into = original_compute  # type: ignore[method-assign]
     return ticks, computes
 
 
 PHASES = (
     ("safesync.safety.supervisor", "SafetySupervisor", "_checked_inputs"),
+    ("safesync.safety.supervisor", None, "checked_tick_inputs"),
     ("safesync.safety.sample_gate", "SampleGate", "receive"),
     ("safesync.safety.sample_gate", "SampleGate", "reference"),
+    ("safesync.safety.sample_gate", "SampleGate", "reference_into"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_choose_reference"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_check_reference"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_controlled_step"),
     ("safesync.control.synchronization_controller", "SynchronizationController", "commit"),
     ("safesync.safety.torque_guard", "TorqueGuard", "apply"),
+    ("safesync.safety.torque_guard", "TorqueGuard", "apply_into"),
     ("safesync.safety.supervisor", "SafetySupervisor", "_output"),
+    ("safesync.safety.supervisor", "SafetySupervisor", "_finish"),
 )
-"""The methods ``--phases`` times (class attributes wrapped by a timer; nested ones overlap)."""
+"""The methods ``--phases`` times (class attributes, or module functions where the class is
+None, wrapped by a timer; nested ones overlap; a name the tree does not have is skipped, so
+one script times the trees before and after a change)."""
 
 
 def wrap_phases() -> dict[str, list[float]]:
@@ -97,10 +108,13 @@ def wrap_phases() -> dict[str, list[float]]:
 
     times: dict[str, list[float]] = {}
     for module_name, class_name, method in PHASES:
-        owner = getattr(importlib.import_module(module_name), class_name)
-        inner = getattr(owner, method)
+        module = importlib.import_module(module_name)
+        owner = module if class_name is None else getattr(module, class_name)
+        inner = getattr(owner, method, None)
+        if inner is None:
+            continue
         values: list[float] = []
-        times[f"{class_name}.{method}"] = values
+        times[f"{class_name or module_name}.{method}"] = values
 
         def timed(*args, _inner=inner, _values=values, **kwargs):
             start = time.thread_time_ns()
