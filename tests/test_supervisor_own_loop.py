@@ -52,7 +52,7 @@ def recorded():
     parts = assemble(config)
     loop = build_control_loop(config, parts)
     supervisor, plant = loop.supervisor, parts.robot.plant
-    dt, h = supervisor.period_s, 1.0 / parts.simulation.plant_rate_hz
+    dt, h = supervisor.period_s, parts.simulation.plant_dt
     state = PlantState(np.array(parts.initial_state.q), np.array(parts.initial_state.v))
     ticks = []
     for k in range(TICKS):
@@ -61,7 +61,7 @@ def recorded():
         messages = list(loop.channel.deliveries(t - dt, t))
         out = supervisor.step(t, state.q, state.v, p, messages)
         ticks.append((t, state.q.copy(), state.v.copy(), p, messages))
-        state = rk4_hold(plant, state, out.torque, h, parts.simulation.plant_steps_per_control)
+        state = rk4_hold(plant, state, out.torque, h, parts.simulation.substeps)
     counters = supervisor.counters
     assert counters.running_steps == TICKS - 1 and counters.holding_steps == 1
     assert counters.accepted > 50 and counters.startup_steps > 0

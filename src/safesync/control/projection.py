@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from safesync.exceptions import InputError
+from safesync.settings.supervision_sections import ProjectionBoxConfig, ProjectionConfig
 
 Bounds = Sequence[float | None]
 """One side of a box as a list: a number per parameter, None for unbounded."""
@@ -87,6 +88,23 @@ class EstimateProjection:
         self.zeta_y = zeta_y
         self.projections = 0
 
+    @classmethod
+    def from_config(
+        cls, config: ProjectionConfig | None, zeta_j: np.ndarray, zeta_y: np.ndarray
+    ) -> EstimateProjection:
+        """The boxes of ``safety.projection`` sized for the initial estimates ``zeta_j``,
+        ``zeta_y`` (one bound per parameter and side), each of which must lie in its box.
+
+        Raises:
+            InputError: A box of another size, or an initial estimate outside its box.
+        """
+        if config is None:
+            return cls(None, None)
+        return cls(
+            _configured_box("zeta_j", config.zeta_j, zeta_j),
+            _configured_box("zeta_y", config.zeta_y, zeta_y),
+        )
+
     @property
     def active(self) -> bool:
         """Whether any box is configured."""
@@ -104,3 +122,21 @@ class EstimateProjection:
         if changed:
             self.projections += 1
         return changed
+
+
+def _configured_box(
+    name: str, box: ProjectionBoxConfig | None, initial: np.ndarray
+) -> ParameterBox | None:
+    """One estimate's box of ``safety.projection.<name>`` (``initial.size`` bounds per side),
+    or None without one.
+
+    Raises:
+        InputError: A box of another size, or ``initial`` outside it.
+    """
+    if box is None:
+        return None
+    key = f"safety.projection.{name}"
+    built = ParameterBox.from_lists(box.lower, box.upper, initial.size, key)
+    if not built.contains(initial):
+        raise InputError(f"{key}: the initial estimate {initial.tolist()} is not inside the box")
+    return built

@@ -84,7 +84,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from safesync.control.projection import EstimateProjection, ParameterBox
+from safesync.control.projection import EstimateProjection
 from safesync.control.synchronization_controller import (
     Measurement,
     SynchronizationController,
@@ -128,7 +128,7 @@ from safesync.safety.tick_values import (
     joint_error,
 )
 from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
-from safesync.settings.supervision_sections import ProjectionBoxConfig, SafetyConfig
+from safesync.settings.supervision_sections import SafetyConfig
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
     "AGE_TOLERANCE_S",
@@ -256,7 +256,10 @@ class SafetySupervisor:
         fixed_kp = _vector_or_scalar(settings.stop_kp, n, "stop_kp")
         fixed_kd = _vector_or_scalar(settings.stop_kd, n, "stop_kd")
         self._fixed_stop = (fixed_kp.copy(), fixed_kd.copy())
-        self.projection = _projection(controller, settings)
+        state = controller.state
+        self.projection = EstimateProjection.from_config(
+            settings.projection, state.zeta_j, state.zeta_y
+        )
         self.counters = SupervisorCounters()
         self.faults: list[FaultRecord] = []
         self.table = SUPERVISOR_TABLE
@@ -842,40 +845,6 @@ class SafetySupervisor:
         self._taken.clear()
         self._take(Event.OPERATOR_STOP, time, OperatorStop(f"{reason} at t = {time:.4f} s"))
         return self._taken[0]
-
-
-def _projection(
-    controller: SynchronizationController, settings: SafetyConfig
-) -> EstimateProjection:
-    """The projection of ``settings.projection``'s boxes, sized for the controller's robot.
-
-    Raises:
-        InputError: A box of another size, or an initial estimate outside its box.
-    """
-    boxes = settings.projection
-    if boxes is None:
-        return EstimateProjection(None, None)
-    return EstimateProjection(
-        _parameter_box("zeta_j", boxes.zeta_j, controller.state.zeta_j),
-        _parameter_box("zeta_y", boxes.zeta_y, controller.state.zeta_y),
-    )
-
-
-def _parameter_box(
-    name: str, box: ProjectionBoxConfig | None, initial: np.ndarray
-) -> ParameterBox | None:
-    """One estimate's box (``initial.size`` bounds per side), or None without one.
-
-    Raises:
-        InputError: A box of another size, or ``initial`` outside it.
-    """
-    if box is None:
-        return None
-    key = f"safety.projection.{name}"
-    built = ParameterBox.from_lists(box.lower, box.upper, initial.size, key)
-    if not built.contains(initial):
-        raise InputError(f"{key}: the initial estimate {initial.tolist()} is not inside the box")
-    return built
 
 
 def resolve_torque_limits(settings: SafetyConfig, effort: np.ndarray) -> np.ndarray:

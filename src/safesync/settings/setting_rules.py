@@ -130,18 +130,6 @@ MAX_PLANT_STEPS = 10**9
 """The largest number of plant steps (duration x plant_rate) a run may take."""
 
 
-def check_step_count(duration_s: float, plant_rate_hz: float) -> int:
-    """The plant steps of a run, at most :data:`MAX_PLANT_STEPS`.
-
-    Raises:
-        InputError: ``simulation.duration: the run would take ... plant steps ...``.
-    """
-    steps = duration_s * plant_rate_hz
-    if steps > MAX_PLANT_STEPS:
-        raise InputError(step_count_problem(duration_s, plant_rate_hz))
-    return int(steps)
-
-
 def step_count_problem(duration_s: float, plant_rate_hz: float) -> str:
     """The message of a run with too many plant steps (names the keys to change)."""
     steps = duration_s * plant_rate_hz
