@@ -5,7 +5,7 @@ One control step of paper Section III is the composition, in this order, of
 =====================  ==========================================  ============================
 delayed error, barrier  e_pT = p_hT - p; phi, phi e, D, V_1, margin  ``barrier.barrier_terms``
 chain, W_j              joint frames at (q, qdot), W_j(q, qdot)     ``model.kernels``
-kinematic rate          zeta_j' (ICL)                               ``update_laws.kinematic_rate``
+kinematic rate          zeta_j' (ICL; n > m: the step's own rate)   ``update_laws.kinematic_rate``
 J-hat and its rate      along (qdot, zeta_j')                       ``model.kernels``
 robust inverse          J#, d/dt J# (right inverse when n > m)     ``damped_inverse``
 reference motion        qdot_r, qddot_r, eta_T                      ``torque_law``
@@ -72,6 +72,7 @@ from safesync.control.update_laws import (
     integrate_dynamic,
     integrate_kinematic,
     kinematic_rate,
+    semi_implicit_rate,
 )
 from safesync.control.validation import StepInputs as StepInputs  # the step's input record
 from safesync.model.kernels import (
@@ -346,6 +347,9 @@ def compute_step(
         state.zeta_j, settings.gamma_kinematic, settings.k_icl, out.kinematic_gradient,
         np.empty(state.zeta_j.shape[0]), out.zeta_j_rate,
     )  # fmt: skip
+    if n > m:  # J-hat's rate along the step's own motion of zeta_j (docs/theory.md)
+        semi_implicit_rate(out.zeta_j_rate, state.information_matrix,
+                           settings.gamma_kinematic, settings.k_icl, settings.period_s)  # fmt: skip
     task_by_joint = np.empty((2, m, n))
     joint_by_task = np.empty((2, n, m))
     sigma_min, damping_sq = _jacobian_and_inverse(

@@ -12,9 +12,15 @@ zeta_j semi-implicitly,
 
     (I + dt k Gamma1 S) zeta_j+ = zeta_j + dt Gamma1 (-W_j^T phi e + k b),
 
-which is stable whatever k lambda_max(S) dt is. Gamma1, Gamma2 are diagonal (their diagonals
-are passed). Every function writes into its outputs and allocates nothing but the small
-system of :func:`integrate_kinematic`.
+which is stable whatever k lambda_max(S) dt is. Over that period zeta_j moves at
+
+    (zeta_j+ - zeta_j) / dt = (I + dt k Gamma1 S)^{-1} zeta_j'        (the step's own rate),
+
+which is zeta_j' while dt k Gamma1 lambda_max(S) << 1 and far smaller where the ICL term is
+stiff (:func:`semi_implicit_rate`; a redundant arm's J-hat rate uses it, docs/theory.md).
+Gamma1, Gamma2 are diagonal (their diagonals are passed). Every function writes into its
+outputs and allocates nothing but the small systems of :func:`integrate_kinematic` and
+:func:`semi_implicit_rate`.
 """
 
 from __future__ import annotations
@@ -52,6 +58,34 @@ def kinematic_rate(
             g -= regressor[i, a] * barrier_term[i]
         gradient[a] = g
         rate[a] = gamma[a] * (g + k_icl * icl_term[a])
+
+
+@njit(cache=True)
+def semi_implicit_rate(rate, information_matrix, gamma, k_icl, period_s):
+    """rate <- (I + dt k Gamma1 S)^{-1} rate, in place: the rate at which the semi-implicit
+    step of :func:`integrate_kinematic` moves zeta_j over the period, given the law's
+    zeta_j' (from :func:`kinematic_rate`).
+
+    From (I + dt k Gamma1 S) zeta_j+ = zeta_j + dt Gamma1 (g + k b):
+    zeta_j+ - zeta_j = dt (I + dt k Gamma1 S)^{-1} Gamma1 (g + k (b - S zeta_j)). Along an
+    eigendirection of Gamma1 S with eigenvalue lambda the factor is 1 / (1 + dt k lambda): 1
+    for an empty stack, about 1 / (dt k lambda) where the ICL term closes its gap within a
+    period (the law's zeta_j' is then that many times the estimate's actual motion).
+
+    Args:
+        rate: zeta_j' of eq. (ICLUpdateLaw) (in/out), (m_1,) [m/s].
+        information_matrix: S, (m_1, m_1).
+        gamma: Diagonal of Gamma_1, (m_1,).
+        k_icl: The ICL gain k.
+        period_s: dt [s].
+    """
+    m = rate.shape[0]
+    lhs = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            lhs[a, b] = period_s * k_icl * gamma[a] * information_matrix[a, b]
+        lhs[a, a] += 1.0
+    solve_in_place(lhs, rate)
 
 
 @njit(cache=True)
