@@ -98,8 +98,13 @@ MAX_AUTOMATIC_LOCKS = 8
 """Prismatic joints (gripper fingers) :func:`_load` locks at most before giving up."""
 CONTROL_RATES_HZ = (100.0, 200.0, 500.0, 1000.0)
 """The control rates the generator chooses from for a redundant arm [Hz]."""
-LOOP_BANDWIDTH_FACTOR = 2.0
-"""omega_v at least this many times the path's highest angular frequency."""
+LOOP_BANDWIDTH_FACTOR = 4.0
+"""omega_v at least this many times the path's highest angular frequency. The control rate it
+sets also sets the accuracy of the ICL data: Y = integral W_j is the trapezoidal rule over the
+control samples, and the residual U - Y zeta_j of the closed loop's windows falls as dt^2
+(measured on the Kinova: 4.4e-4 of |U| at 100 Hz, 1.0e-4 at 200 Hz). At 2 the Kinova ran at
+100 Hz (ratio 3.6) and its smallest kinematic parameters (2.5 and 9.8 mm) ended 1.26 % and
+0.22 % off (0.13 % at 200 Hz); the Z1 (ratio 2.5) 0.48 %. Measured, not derived."""
 NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
