@@ -160,7 +160,21 @@ def design_controller_gains(
         config.icl.stack_size,
         sample_dt,
         design_start(config, nominal, human, initial_state),
+        given_gains(config),
     )
+
+
+def given_gains(config: ExperimentConfig) -> dict[str, float]:
+    """The ICL gains the config gives as numbers beside ``auto`` ones: the design takes
+    ``k_icl`` and ``gamma_kinematic`` from here instead of designing them (a diagonal
+    ``gamma_kinematic`` as its largest entry, the one a designed k must not outrun)."""
+    controller = config.controller
+    out = {}
+    for name in ("k_icl", "gamma_kinematic"):
+        value = getattr(controller, name)
+        if not isinstance(value, str):  # a number or a diagonal, not ``auto``
+            out[name] = float(np.max(np.asarray(value, dtype=float)))
+    return out
 
 
 def design_start(

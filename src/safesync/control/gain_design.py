@@ -128,7 +128,7 @@ A rule that cannot be applied (a reference that does not excite zeta_j, a singul
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
 import numpy as np
@@ -456,6 +456,7 @@ def design_gains(
     stack_size: int,
     sample_dt: float,
     start: StartTransient | None = None,
+    given: Mapping[str, float] | None = None,
 ) -> DesignedGains:
     """Applies the rule of this module.
 
@@ -468,6 +469,10 @@ def design_gains(
         stack_size: History stack size N.
         sample_dt: Spacing of ``samples`` [s].
         start: The start's first auxiliary error (step 4c); None leaves Gamma2 uncapped.
+        given: Gains the config gives as numbers (``k_icl``, ``gamma_kinematic``): step 5
+            takes them instead of designing them, so that giving ``controller.k_icl`` (and
+            ``gamma_kinematic``) is how a path that does not excite every kinematic parameter
+            still gets the other gains designed.
 
     Raises:
         InputError: When a rule cannot be applied (the message names the key to set by hand).
@@ -496,7 +501,9 @@ def design_gains(
         gamma2 = INTEGRAL_SHARE * loop.omega_v**2 * lambda_min / (4.0 * wy**2)
     if start is not None:
         gamma2 = min(gamma2, start_transient_gamma_dynamic(start, k1, np.asarray(bounds)))
-    gamma1, k = _kinematic_adaptation(samples, bound_min, dt, icl_window_s, stack_size, sample_dt)
+    gamma1, k = _kinematic_adaptation(
+        samples, bound_min, dt, icl_window_s, stack_size, sample_dt, dict(given or {})
+    )
     return DesignedGains(
         k_r=_gain_value(loop.k_r),
         k_phi=float(k_phi),
@@ -527,21 +534,27 @@ def _kinematic_adaptation(
     icl_window_s: float,
     stack_size: int,
     sample_dt: float,
+    given: dict[str, float],
 ) -> tuple[float, tuple[float, float]]:
-    """Step 5: Gamma_1 and (k, lambda_min of the estimated stack information)."""
+    """Step 5: Gamma_1 and (k, lambda_min of the estimated stack information); a given
+    ``gamma_kinematic`` or ``k_icl`` is taken as it is (k is then not designed, and a path
+    that does not excite every parameter is no obstacle)."""
     wj = np.array([s.kinematic_regressor for s in samples])
     wj_norm = float(np.percentile([np.linalg.norm(w, 2) for w in wj], NORM_PERCENTILE))
     gamma1 = min(1.0, GRADIENT_STEP * bound_min**2 / (dt * max(wj_norm, 1e-12) ** 2))
+    gamma1 = float(given.get("gamma_kinematic", gamma1))
     window_steps = max(1, int(round(icl_window_s / sample_dt)))
     information = icl_information(wj, sample_dt, window_steps, stack_size)
     icl_lambda = float(np.linalg.eigvalsh(information)[0]) if information.size else 0.0
+    if "k_icl" in given:
+        return gamma1, (float(given["k_icl"]), icl_lambda)
     scale = float(np.trace(information)) if information.size else 0.0
     if not icl_lambda > 1e-9 * max(scale, 1e-300):
         raise InputError(
             "controller.k_icl: 'auto' needs a reference path that excites every kinematic "
             f"parameter (estimated lambda_min of the history stack {icl_lambda:.3g}); give "
-            "controller.k_icl and controller.gamma_kinematic, or a human path that moves every "
-            "joint"
+            "controller.k_icl a number (the other gains are still designed), or a human path "
+            "that moves every joint"
         )
     tau = ICL_TIME_CONSTANT_PERIODS * dt
     return gamma1, (1.0 / (tau * gamma1 * icl_lambda), icl_lambda)
