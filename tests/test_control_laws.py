@@ -38,6 +38,7 @@ from safesync.control.update_laws import (
     integrate_dynamic,
     integrate_kinematic,
     kinematic_rate,
+    semi_implicit_rate,
 )
 from safesync.human import HumanSample
 from safesync.model import load_robot
@@ -259,6 +260,18 @@ def test_update_laws_against_their_equations(n, m1, m2, seed):
     integrate_kinematic(after, gradient, S, b, gamma_j, k, dt)
     implicit = zeta_j + dt * gamma_j * (gradient + k * (b - S @ after))
     np.testing.assert_allclose(after, implicit, rtol=1e-11, atol=1e-12)
+    # The step's own rate (a redundant arm's J-hat rate): (zeta+ - zeta) / dt, which is the
+    # law's rate shrunk by (I + dt k Gamma1 S)^-1 (equal to it for an empty stack).
+    own = rate.copy()
+    semi_implicit_rate(own, S, gamma_j, k, dt)
+    np.testing.assert_allclose(own, (after - zeta_j) / dt, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(
+        own, np.linalg.solve(np.eye(m1) + dt * k * gamma_j[:, None] * S, rate), rtol=1e-10,
+        atol=1e-11,
+    )  # fmt: skip
+    empty = rate.copy()
+    semi_implicit_rate(empty, np.zeros_like(S), gamma_j, k, dt)
+    assert np.array_equal(empty, rate)
     W_y, eta = rng.standard_normal((n, m2)), rng.standard_normal(n)
     zeta_y, gamma_y, sigma = rng.standard_normal(m2), rng.uniform(0.1, 2.0, m2), 0.3
     rate_y = np.empty(m2)

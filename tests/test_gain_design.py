@@ -106,6 +106,45 @@ def test_auto_without_excitation_names_the_key(tmp_path):
         assemble(load_experiment(ELLIPSE, AUTO + still))
 
 
+def test_auto_without_excitation_follows_its_own_advice():
+    """The refusal's advice works: with controller.k_icl given a number the same still path
+    assembles, the other gains designed (k_r by step 1: 0.5 lambda_min / dt) and k taken as it
+    is; a given gamma_kinematic is also taken, the rest still designed."""
+    still = [
+        "human={source: lissajous, center: [0.9, 0.4], amplitude: [0.0, 0.0], "
+        "angular_frequency: [0.5, 0.5], phase: [0.0, 0.0]}",
+        "initial.p=[0.9, 0.4]",
+        "simulation.duration=2.0",
+    ]
+    parts = assemble(
+        load_experiment(
+            ELLIPSE, [*AUTO, *still, "controller.k_icl=50", "controller.gamma_kinematic=0.3"]
+        )
+    )
+    controller, designed = parts.config.controller, parts.designed_gains
+    assert controller.k_icl == 50 and controller.gamma_kinematic == 0.3
+    assert controller.k_r == designed.k_r
+    assert designed.k_r * 0.01 / designed.lambda_min == pytest.approx(
+        gain_design.VELOCITY_LOOP_RATIO
+    )
+    assert controller.auto_gains == ()
+
+
+def test_a_given_gamma_kinematic_is_the_one_the_designed_k_uses():
+    """Step 5 with gamma_kinematic given: k = 1 / (tau Gamma1 lambda_min(S)) with the given
+    Gamma1, so k Gamma1 (the ICL term's rate) is the same whatever Gamma1 is given."""
+    rates = []
+    for gamma in (0.2, 0.8):
+        designed = assemble(
+            load_experiment(
+                TUNED, [*AUTO, "simulation.duration=5", f"controller.gamma_kinematic={gamma}"]
+            )
+        ).designed_gains
+        rates.append(designed.k_icl * gamma)
+        assert designed.gamma_kinematic == gamma
+    assert rates[0] == pytest.approx(rates[1], rel=1e-12)
+
+
 def test_gains_auto_that_designs_nothing_is_said_once_by_check_and_by_run(tmp_path, capsys):
     """``controller.gains: auto`` on a config that gives every gain a number designs nothing:
     ``check`` reports it as a warning naming the key (exit 0, 1 with --strict), ``run`` prints

@@ -301,3 +301,65 @@ def test_posture_of_the_wrong_length_is_refused() -> None:
     )
     with pytest.raises(InputError, match=r"controller.null_space.posture: expected 6 finite"):
         build_controller(config, parts.robot, parts.initial_state.q)
+
+
+# ------------------------------------------------------------------ the ICL rate in J-hat's rate
+
+
+def _rates_with_a_stack(config: str, *overrides: str):
+    """One step's zeta_j' with an empty stack (the gradient term alone) and with a stack S, b
+    written into the state (the ICL term stiff: dt k Gamma1 lambda_max(S) >> 1)."""
+    _, parts, _ = closed_loop(config, *overrides)
+    robot, q = parts.robot, parts.initial_state.q
+    controller = build_controller(parts.config, robot, q)
+    measurement = Measurement(
+        0.01, q, np.full(robot.dof, 0.05), robot.plant.task_position(q) + 0.003,
+        parts.human.sample(0.0),
+    )  # fmt: skip
+    gradient_only = controller.compute(measurement).diagnostics.zeta_j_rate.copy()
+    rng = np.random.default_rng(5)
+    Y = rng.standard_normal((3 * robot.kinematic.size, robot.kinematic.size))
+    S, b = Y.T @ Y, Y.T @ rng.standard_normal(Y.shape[0])
+    controller.state.information_matrix[:] = S
+    controller.state.information_vector[:] = b
+    with_stack = controller.compute(measurement).diagnostics.zeta_j_rate.copy()
+    settings_ = controller.step_settings
+    gamma, k, dt = settings_.gamma_kinematic, settings_.k_icl, settings_.period_s
+    law = gradient_only + gamma * k * (b - S @ controller.state.zeta_j)  # eq. (ICLUpdateLaw)
+    stiffness = dt * k * np.linalg.eigvalsh(gamma[:, None] * S).max()
+    return with_stack, law, np.eye(S.shape[0]) + dt * k * gamma[:, None] * S, stiffness
+
+
+def test_a_redundant_step_takes_the_semi_implicit_rate_and_a_square_one_the_law() -> None:
+    """J-hat's rate in qddot_r: for n > m along the motion of zeta_j the semi-implicit step
+    makes, (I + dt k Gamma1 S)^-1 zeta_j' (the Bravo 7's 9.4x wrist spike came from the law's
+    zeta_j', 8 times that motion when its stack first became full rank); for m = n the law's
+    zeta_j' itself (the paper's; the shipped square results unchanged)."""
+    rate, law, shrink, stiffness = _rates_with_a_stack("ur5_6dof.yaml")
+    assert stiffness > 10.0  # the two differ
+    np.testing.assert_allclose(shrink @ rate, law, rtol=1e-9, atol=1e-12)
+    assert np.linalg.norm(rate) < 0.5 * np.linalg.norm(law)
+    rate, law, _, stiffness = _rates_with_a_stack("ur5_3dof.yaml", "controller.k_icl=1e5")
+    assert stiffness > 10.0
+    np.testing.assert_allclose(rate, law, rtol=1e-12, atol=1e-12)
+
+
+FIRST_TRY = Path(__file__).resolve().parent / "data" / "first_try"
+
+
+def test_bravo7_first_try_keeps_every_joint_inside_its_speed_limit() -> None:
+    """`safesync init bravo7_no_ee` (no flags; written for 2 s, for which the design gives
+    k = 4.5e10): with the law's zeta_j' in J-hat's rate the run left its bound at 0.44 s, the
+    wrist at 29 times its velocity limit; with the step's own rate it completes with every joint
+    below a third of its limit and every bound kept."""
+    cfg = load_experiment(FIRST_TRY / "bravo7_no_ee_init.yaml")
+    parts = assemble(cfg)
+    loop = build_control_loop(cfg, parts)
+    result = run_closed_loop(
+        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+    )
+    assert result.completed, result.fault
+    s = result.series
+    assert np.all(np.abs(s["e_p"]) < np.array(cfg.bounds.k_m))
+    speed = np.abs(s["qdot"]) / parts.robot.plant.model.velocityLimit
+    assert speed.max() < 0.5
