@@ -70,11 +70,15 @@ class JointLockError(UnknownJointError):
 class TaskDimensionError(RobotModelError):
     """The model has fewer actuated degrees of freedom than the task space has axes, or a joint
     that does not move the task point. ``joints`` names the model's joints (after locking), when
-    known."""
+    known; ``off_task`` the joints that do not move the task point (a gripper's on another
+    branch of the tree), when that is the problem."""
 
-    def __init__(self, message: str, joints: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self, message: str, joints: tuple[str, ...] = (), off_task: tuple[str, ...] = ()
+    ) -> None:
         super().__init__(message)
         self.joints = tuple(joints)
+        self.off_task = tuple(off_task)
 
 
 class UnsupportedJointError(RobotModelError):

@@ -193,7 +193,10 @@ def extract_structure(loaded: LoadedModel) -> tuple[ChainStructure, TrueGeometry
         ]
         raise TaskDimensionError(
             f"{loaded.urdf_path}: not every joint moves the task point (frame "
-            f"{loaded.task_parent_frame!r}); joints that do: {moving}; lock the others"
+            f"{loaded.task_parent_frame!r}); joints that do: {moving}; lock the others",
+            off_task=tuple(
+                model.names[i + 1] for i in range(n) if model.names[i + 1] not in moving
+            ),
         )
     joint_slots = []
     joint_values = []

@@ -31,7 +31,8 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
   the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
   joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO;
-* **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
+* **prismatic joints** (a gripper's fingers) and **joints that do not move the task point** (a
+  gripper on another branch, the Talos arm's) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
   (:func:`safesync.preflight.failure_prediction.suggested_limits`).
@@ -144,8 +145,10 @@ class GeneratedExperiment:
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
-    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers) are added to
-    ``lock`` (in place, at neutral) when it has any: the structural regressors are revolute."""
+    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers) and the joints
+    that do not move the task point (a gripper on another branch of the tree, the Talos arm's)
+    are added to ``lock`` (in place, at neutral) when it has any: the structural regressors are
+    revolute, and the controller moves the task point."""
     for _ in range(MAX_AUTOMATIC_LOCKS):
         try:
             return _load_locked(robot, task_frame, task_offset, task_axes, lock)
@@ -153,6 +156,10 @@ def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
             if not error.prismatic or not error.joint or error.joint in lock:
                 raise
             lock[error.joint] = None
+        except TaskDimensionError as error:
+            if not error.off_task or any(joint in lock for joint in error.off_task):
+                raise
+            lock.update(dict.fromkeys(error.off_task))
     return _load_locked(robot, task_frame, task_offset, task_axes, lock)
 
 
@@ -168,6 +175,8 @@ def _load_locked(robot: str, task_frame, task_offset, task_axes, lock) -> RobotM
         try:
             model = load_robot(robot, task_axes=axes, **kwargs)
         except TaskDimensionError as error:
+            if error.off_task:  # not a joint count: :func:`_load` locks them
+                raise
             remaining = error.joints
             continue
         if len(axes) != 2:
