@@ -131,3 +131,19 @@ def test_lock_mapping_keeps_the_order_and_the_angles():
     assert list(lock_mapping(pairs).items()) == pairs
     assert lock_mapping(["a", " b "]) == {"a": None, "b": None}
     assert lock_mapping({"a": 1.0}) == {"a": 1.0}
+
+
+def test_init_locks_the_joints_that_do_not_move_the_task_point():
+    """The Talos arm's URDF has its gripper joint on another branch than the task frame: `load`
+    refuses it naming the joints that do move the task point, and `init` locks the others at
+    neutral (as it does a gripper's prismatic fingers) instead of answering "it has no joint"."""
+    from safesync.exceptions import TaskDimensionError
+    from safesync.preflight.experiment_generator import _load
+
+    with pytest.raises(TaskDimensionError, match="not every joint moves the task point") as caught:
+        load_robot("talos_arm", task_axes="xyz")
+    assert caught.value.off_task == ("gripper_left_joint",)
+    lock: dict[str, float | None] = {}
+    model = _load("talos_arm", None, None, None, lock)
+    assert lock == {"gripper_left_joint": None}
+    assert model.dof == 6 and model.redundant
