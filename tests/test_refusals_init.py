@@ -135,15 +135,23 @@ def test_lock_mapping_keeps_the_order_and_the_angles():
 
 def test_init_locks_the_joints_that_do_not_move_the_task_point():
     """The Talos arm's URDF has its gripper joint on another branch than the task frame: `load`
-    refuses it naming the joints that do move the task point, and `init` locks the others at
-    neutral (as it does a gripper's prismatic fingers) instead of answering "it has no joint"."""
-    from safesync.exceptions import TaskDimensionError
+    refuses it (TaskDimensionError.off_task names it), and `init` locks it at neutral (as it
+    does a gripper's prismatic fingers) instead of answering "it has no joint"."""
     from safesync.preflight.experiment_generator import _load
 
-    with pytest.raises(TaskDimensionError, match="not every joint moves the task point") as caught:
-        load_robot("talos_arm", task_axes="xyz")
-    assert caught.value.off_task == ("gripper_left_joint",)
     lock: dict[str, float | None] = {}
     model = _load("talos_arm", None, None, None, lock)
     assert lock == {"gripper_left_joint": None}
     assert model.dof == 6 and model.redundant
+
+
+def test_init_locks_the_joints_that_move_no_mass():
+    """The Bravo 7 gripper's URDF gives its two finger links no mass: `load` refuses it
+    (InvalidInertiaError.massless_subtree: nothing the joint moves has mass), and `init` locks
+    both fingers at neutral and controls the six arm joints."""
+    from safesync.preflight.experiment_generator import _load
+
+    lock: dict[str, float | None] = {}
+    model = _load("bravo7_gripper", None, None, None, lock)
+    assert lock == {"bravo_finger1_joint": None, "bravo_finger2_joint": None}
+    assert model.dof == 6

@@ -41,7 +41,14 @@ class UrdfParseError(RobotModelError):
 
 
 class InvalidInertiaError(RobotModelError):
-    """A link has a non-positive mass or a non positive definite inertia tensor."""
+    """A link has a non-positive mass or a non positive definite inertia tensor. ``joint``
+    names the joint that moves it, when known; ``massless_subtree`` says that nothing that
+    joint moves has mass (a gripper's finger without inertial data: it could be locked)."""
+
+    def __init__(self, message: str, joint: str = "", massless_subtree: bool = False) -> None:
+        super().__init__(message)
+        self.joint = joint
+        self.massless_subtree = massless_subtree
 
 
 class NominalModelError(RobotModelError):

@@ -170,9 +170,12 @@ def _validate_inertias(model: pin.Model, path: Path) -> None:
     for j in range(1, model.njoints):
         inertia = model.inertias[j]
         if not inertia.mass > 0.0:
+            moved = [model.inertias[k].mass for k in model.subtrees[j]]
             raise InvalidInertiaError(
                 f"{path}: the body moved by joint {model.names[j]!r} has non-positive mass "
-                f"{inertia.mass}"
+                f"{inertia.mass}",
+                joint=model.names[j],
+                massless_subtree=not any(mass > 0.0 for mass in moved),
             )
         problem = inertia_problem(inertia.mass, np.asarray(inertia.inertia))
         if problem is not None:

@@ -31,8 +31,9 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
   the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
   joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO;
-* **prismatic joints** (a gripper's fingers) and **joints that do not move the task point** (a
-  gripper on another branch, the Talos arm's) are locked at neutral (``robot.lock``);
+* **prismatic joints** (a gripper's fingers), **joints that do not move the task point** (a
+  gripper on another branch, the Talos arm's) and **joints that move no mass** (the Bravo 7
+  gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
   (:func:`safesync.preflight.failure_prediction.suggested_limits`).
@@ -53,6 +54,7 @@ import pinocchio as pin
 from safesync.control.gain_design import VELOCITY_LOOP_RATIO, velocity_loop_shape
 from safesync.exceptions import (
     InputError,
+    InvalidInertiaError,
     JointLockError,
     TaskDimensionError,
     UnsupportedJointError,
@@ -145,10 +147,11 @@ class GeneratedExperiment:
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
-    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers) and the joints
+    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers), the joints
     that do not move the task point (a gripper on another branch of the tree, the Talos arm's)
-    are added to ``lock`` (in place, at neutral) when it has any: the structural regressors are
-    revolute, and the controller moves the task point."""
+    and the joints that move no mass (the Bravo 7 gripper's fingers) are added to ``lock`` (in
+    place, at neutral) when it has any: the structural regressors are revolute, the controller
+    moves the task point, and a massless joint has no inertia to control."""
     for _ in range(MAX_AUTOMATIC_LOCKS):
         try:
             return _load_locked(robot, task_frame, task_offset, task_axes, lock)
@@ -160,6 +163,10 @@ def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
             if not error.off_task or any(joint in lock for joint in error.off_task):
                 raise
             lock.update(dict.fromkeys(error.off_task))
+        except InvalidInertiaError as error:
+            if not error.massless_subtree or not error.joint or error.joint in lock:
+                raise
+            lock[error.joint] = None
     return _load_locked(robot, task_frame, task_offset, task_axes, lock)
 
 
