@@ -178,6 +178,7 @@ class Model:
     frames: _StdVec[Frame]
     joints: _StdVec[JointModel]
     parents: _StdVec[int]
+    subtrees: _StdVec[_StdVec[int]]
     jointPlacements: _StdVec[SE3]
     inertias: _StdVec[Inertia]
     gravity: Motion
