@@ -31,7 +31,9 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
   the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
   joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO;
-* **prismatic joints** (a gripper's fingers) are locked at neutral (``robot.lock``);
+* **prismatic joints** (a gripper's fingers), **joints that do not move the task point** (a
+  gripper on another branch, the Talos arm's) and **joints that move no mass** (the Bravo 7
+  gripper's fingers) are locked at neutral (``robot.lock``);
 * **limits** — where the URDF's effort or velocity limits are zero or missing, explicit values
   (``robot.limits``) derived from the nominal model and the path
   (:func:`safesync.preflight.failure_prediction.suggested_limits`).
@@ -52,6 +54,7 @@ import pinocchio as pin
 from safesync.control.gain_design import VELOCITY_LOOP_RATIO, velocity_loop_shape
 from safesync.exceptions import (
     InputError,
+    InvalidInertiaError,
     JointLockError,
     TaskDimensionError,
     UnsupportedJointError,
@@ -98,8 +101,13 @@ MAX_AUTOMATIC_LOCKS = 8
 """Prismatic joints (gripper fingers) :func:`_load` locks at most before giving up."""
 CONTROL_RATES_HZ = (100.0, 200.0, 500.0, 1000.0)
 """The control rates the generator chooses from for a redundant arm [Hz]."""
-LOOP_BANDWIDTH_FACTOR = 2.0
-"""omega_v at least this many times the path's highest angular frequency."""
+LOOP_BANDWIDTH_FACTOR = 4.0
+"""omega_v at least this many times the path's highest angular frequency. The control rate it
+sets also sets the accuracy of the ICL data: Y = integral W_j is the trapezoidal rule over the
+control samples, and the residual U - Y zeta_j of the closed loop's windows falls as dt^2
+(measured on the Kinova: 4.4e-4 of |U| at 100 Hz, 1.0e-4 at 200 Hz). At 2 the Kinova ran at
+100 Hz (ratio 3.6) and its smallest kinematic parameters (2.5 and 9.8 mm) ended 1.26 % and
+0.22 % off (0.13 % at 200 Hz); the Z1 (ratio 2.5) 0.48 %. Measured, not derived."""
 NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
@@ -139,13 +147,24 @@ class GeneratedExperiment:
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
-    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers) are added to
-    ``lock`` (in place, at neutral) when it has any: the structural regressors are revolute."""
+    """The robot with ``lock`` locked; its prismatic joints (a gripper's fingers), the joints
+    that do not move the task point (a gripper on another branch of the tree, the Talos arm's)
+    and the joints that move no mass (the Bravo 7 gripper's fingers) are added to ``lock`` (in
+    place, at neutral) when it has any: the structural regressors are revolute, the controller
+    moves the task point, and a massless joint has no inertia to control."""
     for _ in range(MAX_AUTOMATIC_LOCKS):
         try:
             return _load_locked(robot, task_frame, task_offset, task_axes, lock)
         except UnsupportedJointError as error:
             if not error.prismatic or not error.joint or error.joint in lock:
+                raise
+            lock[error.joint] = None
+        except TaskDimensionError as error:
+            if not error.off_task or any(joint in lock for joint in error.off_task):
+                raise
+            lock.update(dict.fromkeys(error.off_task))
+        except InvalidInertiaError as error:
+            if not error.massless_subtree or not error.joint or error.joint in lock:
                 raise
             lock[error.joint] = None
     return _load_locked(robot, task_frame, task_offset, task_axes, lock)
@@ -163,6 +182,8 @@ def _load_locked(robot: str, task_frame, task_offset, task_axes, lock) -> RobotM
         try:
             model = load_robot(robot, task_axes=axes, **kwargs)
         except TaskDimensionError as error:
+            if error.off_task:  # not a joint count: :func:`_load` locks them
+                raise
             remaining = error.joints
             continue
         if len(axes) != 2:
