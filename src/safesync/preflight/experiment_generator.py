@@ -112,6 +112,9 @@ NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
 PATH_CHECK_RATE_HZ = 10.0
+PATH_CANDIDATES = 5
+"""The best-ranked working configurations a path is tried around, every one at the full
+amplitude before any is tried at a smaller one (:func:`_find_path`)."""
 PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
 """Plant steps per control period the generator chooses from (the first that resolves the
 joint damping, :func:`_plant_rate`)."""
@@ -327,10 +330,15 @@ def _find_path(
     reach_m: float,
     duration_s: float,
 ) -> _Path:
-    """A Lissajous path around one of the five best candidates that the arm follows (reachable,
-    ``LIMIT_MARGIN_RAD`` / 2 from the limits, sigma_min above ``SINGULAR_FRACTION`` of the
-    centre's, within the speed cap): amplitude ``AMPLITUDE_FRACTION`` of the reach, halved
-    and the frequency cut by 3/4 up to ``SHRINK_STEPS`` times.
+    """A Lissajous path around one of the ``PATH_CANDIDATES`` best candidates that the arm
+    follows (reachable, ``LIMIT_MARGIN_RAD`` / 2 from the limits, sigma_min above
+    ``SINGULAR_FRACTION`` of the centre's, within the speed cap and the gravity share):
+    amplitude ``AMPLITUDE_FRACTION`` of the reach, halved and the frequency cut by 3/4 up to
+    ``SHRINK_STEPS`` times. The amplitude is the outer loop: the largest path any of the
+    candidates allows, around the best-ranked of those that allow it. (With the candidate as
+    the outer loop the Bravo 7 gripper's best candidate, at 0.497 of its shoulder's effort in
+    gravity alone, kept the path only at 1/16 of the amplitude, 4 mm with a 2 mm bound, where
+    the third candidate takes 32 mm.)
 
     Raises:
         InputError: No candidate has such a path.
@@ -339,17 +347,23 @@ def _find_path(
     speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
     dim = model.task_dimension
     phase = (0.0, -np.pi / 2, 0.0)[:dim]
-    for index in order[:5]:
+    margin_floor = (
+        0.5 * LIMIT_MARGIN_RAD if np.isfinite(joint_limits(model.plant.model).lower).any()
+        else -np.inf
+    )  # fmt: skip
+    centers = []
+    for index in order[:PATH_CANDIDATES]:
         q_c = candidates[index]
-        center = model.plant.task_position(q_c)
         sigma_c = float(
             np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1]
         )
-        amplitude = AMPLITUDE_FRACTION * reach_m
-        omega = ANGULAR_FREQUENCY
-        for _ in range(SHRINK_STEPS):
-            frequencies = (omega, omega, 2 * omega)[:dim]
-            amplitudes = np.full(dim, amplitude)
+        centers.append((q_c, model.plant.task_position(q_c), sigma_c))
+    amplitude = AMPLITUDE_FRACTION * reach_m
+    omega = ANGULAR_FREQUENCY
+    for _ in range(SHRINK_STEPS):  # the largest path first, then the best candidate
+        frequencies = (omega, omega, 2 * omega)[:dim]
+        amplitudes = np.full(dim, amplitude)
+        for q_c, center, sigma_c in centers:
             # p_h(t) = p(q_c) + A sin(w t + phase): the path circles the working point.
             human = LissajousTrajectory(tuple(center), tuple(amplitudes), frequencies, phase)
             found = _path_ok(
@@ -358,16 +372,14 @@ def _find_path(
                 q_c,
                 min(duration_s, 2 * np.pi / omega),
                 SINGULAR_FRACTION * sigma_c,
-                0.5 * LIMIT_MARGIN_RAD
-                if np.isfinite(joint_limits(model.plant.model).lower).any()
-                else -np.inf,
+                margin_floor,
                 speed_cap,
             )
             if found is not None:
                 motion, sigma_path = found
                 return _Path(human, center, amplitudes, frequencies, phase, motion, sigma_path)
-            amplitude *= 0.5
-            omega *= 0.75
+        amplitude *= 0.5
+        omega *= 0.75
     raise InputError(
         f"{robot}: no path found that stays reachable, within the joint limits and away from "
         "singular configurations; check the joint limits and the task frame"
