@@ -74,6 +74,7 @@ def execute(args: argparse.Namespace) -> int:
 
     from safesync.cli.inspect_command import lock_flag_errors, parse_lock
     from safesync.preflight.experiment_generator import generate_experiment, render_experiment
+    from safesync.preflight.friction_chatter import CHATTER_RESIDUAL_LIMIT
     from safesync.results.run_folder import check_output_location, write_text
     from safesync.settings import experiment_from_dict
     from safesync.settings.setting_rules import CONTROL_RATE, DELAY, DURATION
@@ -104,6 +105,14 @@ def execute(args: argparse.Namespace) -> int:
             name=args.name,
         )
     text = render_experiment(spec, _robot_text(args.robot, args.out))
+    if spec.friction_chatter > CHATTER_RESIDUAL_LIMIT:
+        log.warning(
+            "even at %g Hz the fixed-step plant does not resolve the URDF's smoothed Coulomb "
+            "friction: its chatter biases the ICL data by about %.2g of a window's displacement "
+            "(limit %g), and zeta_j-hat may converge off the truth (safesync check names a "
+            "plant rate that does not)",
+            spec.plant_rate_hz, spec.friction_chatter, CHATTER_RESIDUAL_LIMIT,
+        )  # fmt: skip
     base = Path.cwd() if args.out is None else args.out.parent
     # What `safesync run` would refuse (a --name that cannot name a folder, ...) is not written.
     try:

@@ -30,7 +30,9 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   D) over the path (the n-joint nominal inertia, D its smallest diagonal), is
   LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
   the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
-  joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO;
+  joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO, and the chatter of
+  the Coulomb modes it leaves unresolved biases the ICL data by at most CHATTER_RESIDUAL_LIMIT
+  (:mod:`safesync.preflight.friction_chatter`);
 * **prismatic joints** (a gripper's fingers), **joints that do not move the task point** (a
   gripper on another branch, the Talos arm's) and **joints that move no mass** (the Bravo 7
   gripper's fingers) are locked at neutral (``robot.lock``);
@@ -67,6 +69,11 @@ from safesync.preflight.failure_prediction import (
     PLANT_DAMPING_RATIO,
     plant_damping_rate,
     suggested_limits,
+)
+from safesync.preflight.friction_chatter import (
+    CHATTER_RESIDUAL_LIMIT,
+    path_speed,
+    plant_chatter,
 )
 from safesync.simulation.initial_conditions import joint_angles, joint_limits, limit_excess
 from safesync.simulation.reference_ik import (
@@ -115,10 +122,11 @@ PATH_CHECK_RATE_HZ = 10.0
 PATH_CANDIDATES = 5
 """The best-ranked working configurations a path is tried around, every one at the full
 amplitude before any is tried at a smaller one (:func:`_find_path`)."""
+ICL_WINDOW_S = 0.2
+"""icl.window [s] written (the ICL data's integration window)."""
 PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
 """Plant steps per control period the generator chooses from (the first that resolves the
 joint damping, :func:`_plant_rate`)."""
-
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,6 +155,9 @@ class GeneratedExperiment:
     reach_m: float
     sigma_min_path: float
     null_space_objective: str = "none"
+    friction_chatter: float = 0.0
+    """rho of :mod:`safesync.preflight.friction_chatter` at the chosen plant rate (0 when the
+    plant rate was given)."""
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
@@ -438,16 +449,31 @@ def _control_rate(model: RobotModel, path: _Path, given: float | None) -> float:
     return CONTROL_RATES_HZ[-1]
 
 
-def _plant_rate(model: RobotModel, path: _Path, control_rate_hz: float) -> float:
-    """The plant rate [Hz]: the first of PLANT_SUBSTEPS times the control rate at which the
-    fixed-step RK4 plant resolves the URDF's joint damping, dt_p max_q lambda_max(M^{-1} F_v)
-    <= PLANT_DAMPING_RATIO (:func:`~safesync.preflight.failure_prediction.plant_damping_rate`;
-    ``check`` predicts divergence beyond RK4_DAMPING_LIMIT)."""
+def _plant_rate(model: RobotModel, path: _Path, control_rate_hz: float) -> tuple[float, float]:
+    """The plant rate [Hz] and the ICL chatter residual rho it leaves: the first of
+    PLANT_SUBSTEPS times the control rate at which the fixed-step RK4 plant resolves the URDF's
+    joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO
+    (:func:`~safesync.preflight.failure_prediction.plant_damping_rate`; ``check`` predicts
+    divergence beyond RK4_DAMPING_LIMIT), and the Coulomb modes whose chatter would bias the
+    ICL data by more than CHATTER_RESIDUAL_LIMIT
+    (:mod:`safesync.preflight.friction_chatter`; the Talos arm: 5 kHz -> 25 kHz, zeta_j-hat
+    2.88 -> 0.08 %); the largest when none is enough."""
     rate = plant_damping_rate(model.plant, path.motion.q)
+    speed = path_speed(path.human, path.motion.t)
     for substeps in PLANT_SUBSTEPS:
-        if rate / (substeps * control_rate_hz) <= PLANT_DAMPING_RATIO:
-            return substeps * control_rate_hz
-    return PLANT_SUBSTEPS[-1] * control_rate_hz
+        plant_rate = substeps * control_rate_hz
+        if rate / plant_rate > PLANT_DAMPING_RATIO:
+            continue
+        chatter = plant_chatter(
+            model.plant, path.motion.q, speed, ICL_WINDOW_S, control_rate_hz, plant_rate
+        )
+        if chatter.residual <= CHATTER_RESIDUAL_LIMIT:
+            return plant_rate, chatter.residual
+    plant_rate = PLANT_SUBSTEPS[-1] * control_rate_hz
+    chatter = plant_chatter(
+        model.plant, path.motion.q, speed, ICL_WINDOW_S, control_rate_hz, plant_rate
+    )
+    return plant_rate, chatter.residual
 
 
 def generate_experiment(
@@ -489,8 +515,9 @@ def generate_experiment(
     candidates, order, reach_m = _ranked_candidates(model, rng)
     path = _find_path(robot, model, candidates, order, reach_m, duration_s)
     control_rate_hz = _control_rate(model, path, control_rate_hz)
+    chatter = 0.0
     if plant_rate_hz is None:
-        plant_rate_hz = _plant_rate(model, path, control_rate_hz)
+        plant_rate_hz, chatter = _plant_rate(model, path, control_rate_hz)
     human = path.human
     dim = model.task_dimension
     omega = path.frequencies[0]
@@ -530,6 +557,7 @@ def generate_experiment(
         reach_m=reach_m,
         sigma_min_path=float(path.sigma_min),
         null_space_objective="posture" if model.redundant else "none",
+        friction_chatter=chatter,
     )
 
 
@@ -561,6 +589,21 @@ def _null_space_lines(spec: GeneratedExperiment) -> list[str]:
         "  # returns to the start configuration (safesync.control.null_space).",
         f"  null_space: {{objective: {spec.null_space_objective}, gain: "
         f"{yaml_number(NULL_SPACE_GAIN)}, posture: start}}",
+    ]
+
+
+def _chatter_lines(spec: GeneratedExperiment) -> list[str]:
+    """The note above ``plant_rate`` when even the fastest plant rate init chooses leaves the
+    smoothed Coulomb friction's chatter above CHATTER_RESIDUAL_LIMIT (none otherwise)."""
+    if not spec.friction_chatter > CHATTER_RESIDUAL_LIMIT:
+        return []
+    return [
+        "  # Even at this rate the fixed-step plant does not resolve the URDF's smoothed Coulomb",
+        f"  # friction: its chatter biases the ICL data by about {spec.friction_chatter:.2g} of "
+        "a window's",
+        f"  # displacement (limit {CHATTER_RESIDUAL_LIMIT:g}), and zeta_j-hat may converge off "
+        "the truth",
+        "  # (safesync.preflight.friction_chatter; `safesync check` names a rate that does not).",
     ]
 
 
@@ -625,7 +668,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         *_null_space_lines(spec),
         "icl:",
         "  stack_size: 25",
-        "  window: 0.2",
+        f"  window: {yaml_number(ICL_WINDOW_S)}",
         "bounds:",
         "  # |e_i| < k_m,i: half the path amplitude, and at least 4 T times the peak hand speed.",
         f"  k_m: {_list(spec.bounds)}",
@@ -638,6 +681,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         "  zeta_y: nominal",
         "simulation:",
         f"  duration: {yaml_number(spec.duration_s)}",
+        *_chatter_lines(spec),
         f"  plant_rate: {yaml_number(spec.plant_rate_hz)}",
         f"  control_rate: {yaml_number(spec.control_rate_hz)}",
         "",

@@ -27,6 +27,7 @@ from safesync.assembly.assembly import ExperimentParts, build_controller, start_
 from safesync.model.robot_model import RobotModel
 from safesync.preflight import failure_prediction
 from safesync.preflight.failure_prediction import DIVERGES, Finding
+from safesync.preflight.friction_chatter import friction_chatter_findings
 from safesync.preflight.plant_findings import plant_findings
 from safesync.simulation.reference_ik import REACH_TOLERANCE_M, follow_reference
 
@@ -169,6 +170,7 @@ def _findings(parts: ExperimentParts, motion, start_error: np.ndarray) -> list[F
         *failure_prediction.velocity_loop_findings(config, plant, configurations),
         *failure_prediction.barrier_stiffness_findings(config, plant, configurations, start_error),
         *failure_prediction.plant_integrator_findings(config, plant, configurations),
+        *friction_chatter_findings(config, plant, configurations, parts.human, motion.t),
         *failure_prediction.gravity_hold_findings(config, plant, configurations),
         *failure_prediction.first_tick_findings(
             config, parts, lambda: build_controller(config, parts.robot, parts.initial_state.q)

@@ -1,0 +1,241 @@
+"""The fixed-step plant against the smoothed Coulomb friction, and the ICL data it biases.
+
+The true plant's joint friction f_i(qdot) = f_v,i qdot_i + f_c,i tanh(qdot_i / eps)
+(:mod:`safesync.model.friction`) has at rest the slope
+
+    F = diag(f_v + f_c / eps)   [N m s/rad]:
+
+near qdot = 0 the friction is a damper F on the inertia M(q). Its modes are the generalized
+eigenpairs F v_k = mu_k M v_k (M^{-1} F is similar to the symmetric L^{-1} F L^{-T}, M = L L^T:
+mu_k real, >= 0 [1/s]). The fixed-step RK4 plant damps a mode stably only while
+dt_p mu_k < RK4_DAMPING_LIMIT (2.785, the stability interval of the classical RK4 step on
+the negative real axis). A Coulomb mode beyond it does not blow up (outside
+|qdot_i| < eps the tanh saturates and the slope is gone) but chatters: whenever the joints of
+the mode rest or turn, their velocity flips by about eps from plant step to plant step. The
+Talos arm (f_c = 1 N m on every joint, eps = 0.01 rad/s) at 5 kHz has a mode at dt_p mu = 10.7;
+the RMS second difference of its wrist velocities over the run was 5.7e-3 rad/s, against
+7.5e-5 at 50 kHz (dt_p mu = 1.07), where the same arm is smooth.
+
+The controller samples that chatter once per control period. ICL's window integral
+Y = trapz(W_j) (:mod:`safesync.control.integral_window`) over L = window / dt_c samples then
+carries, per unresolved mode, an error of about dt_c eps g_k per sample with a random sign,
+g_k = ||J v_k|| / ||v_k||_inf [m/rad] (the task-point speed of the mode when its fastest joint
+moves at 1 rad/s), while U = p(t) - p(t - window) is exact. Against the window's displacement
+v_p L dt_c (v_p the path's RMS speed [m/s]) the ICL data's relative residual is
+
+    rho = eps sum_{k: dt_p mu_k > RK4_DAMPING_LIMIT} g_k / (v_p sqrt(L))
+
+(:func:`chatter_residual`, the largest over the path's configurations). Predicted against the
+residual |U - Y zeta_j| / |U| of the closed loop's own windows (median): the Talos arm at
+500 / 5000 Hz 1.0e-3 against 1.3e-3 measured (9e-6 without its Coulomb friction; zeta_j-hat
+2.88 % off at the end of 10 s, 0.05 % without it, 0.075 % at a 20 kHz plant, 0.81 % at 10 kHz);
+the Z1 at 200 / 4000 Hz 1.6e-4 against 9.7e-5 (4.2e-5 without: zeta_j 0.21 %, 0.03 % without);
+the xArm7 at 200 / 20000 Hz 3.9e-5 against 9.3e-5 (7.3e-5 without: zeta_j 0.10 %, 0.05 %
+without). The modes
+the plant leaves unresolved there belong to the flange joints (g_k 2-5 mm/rad, the Talos
+wrist's 26 mm/rad). A residual rho of the ICL data moves zeta_j-hat by the stack's conditioning
+times rho: the Kinova's trapezoid residual 4.4e-4 of |U| ended 1.26 % off, 1.0e-4 0.13 %
+(``experiment_generator.LOOP_BANDWIDTH_FACTOR``). CHATTER_RESIDUAL_LIMIT is the largest rho
+`init`'s plant rate accepts and `check` passes without a warning. Measured, not derived.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from safesync.human.trajectory import HumanTrajectory
+from safesync.model.friction import FrictionModel
+from safesync.model.plant import RigidBodyPlant
+from safesync.preflight.failure_prediction import RK4_DAMPING_LIMIT, WARNING, Finding
+from safesync.settings import ExperimentConfig
+
+CHATTER_RESIDUAL_LIMIT = 2e-4
+"""Largest predicted relative residual rho of the ICL data from the plant's unresolved Coulomb
+modes (module docstring)."""
+
+
+class FrictionModes(NamedTuple):
+    """The modes of the friction's slope at rest on the inertia, at one configuration.
+
+    Attributes:
+        rates: mu_k [1/s], ascending, (n,).
+        task_gains: g_k = ||J v_k|| / ||v_k||_inf [m/rad], (n,).
+    """
+
+    rates: np.ndarray
+    task_gains: np.ndarray
+
+
+def friction_slope(friction: FrictionModel) -> np.ndarray:
+    """F = f_v + f_c / eps [N m s/rad], (n,): the slope of the joint friction at qdot = 0."""
+    return np.asarray(friction.viscous, dtype=float) + (
+        np.asarray(friction.coulomb, dtype=float) / friction.smoothing
+    )
+
+
+def friction_modes(
+    mass_matrix: np.ndarray, slope: np.ndarray, jacobian: np.ndarray
+) -> FrictionModes:
+    """The generalized eigenpairs F v = mu M v, F = diag(slope), and their task gains.
+
+    With M = L L^T, mu and u are the eigenpairs of the symmetric L^{-1} F L^{-T} and
+    v = L^{-T} u.
+
+    Args:
+        mass_matrix: M(q), (n, n) [kg m^2], positive definite.
+        slope: The diagonal of F, (n,) [N m s/rad], >= 0.
+        jacobian: J(q) on the task axes, (m, n) [m/rad].
+    """
+    lower = np.linalg.cholesky(mass_matrix)
+    inverse = np.linalg.inv(lower)
+    rates, vectors = np.linalg.eigh((inverse * slope) @ inverse.T)
+    modes = inverse.T @ vectors
+    gains = np.linalg.norm(jacobian @ modes, axis=0) / np.max(np.abs(modes), axis=0)
+    return FrictionModes(np.maximum(rates, 0.0), gains)
+
+
+def residual_scale(smoothing: float, path_speed: float, window_samples: float) -> float:
+    """eps / (v_p sqrt(L)) [rad/m]: rho per unit g_k of an unresolved mode.
+
+    Args:
+        smoothing: eps [rad/s].
+        path_speed: v_p, the RMS speed of the path [m/s], > 0.
+        window_samples: L, control samples per ICL window.
+    """
+    return smoothing / (path_speed * np.sqrt(max(window_samples, 1.0)))
+
+
+def chatter_residual(modes: list[FrictionModes], plant_rate_hz: float, scale: float) -> float:
+    """rho of the module docstring: the largest over ``modes`` (one entry per configuration)
+    of scale * sum of g_k over the modes with mu_k / plant_rate > RK4_DAMPING_LIMIT."""
+    worst = 0.0
+    for mode in modes:
+        unresolved = mode.rates > RK4_DAMPING_LIMIT * plant_rate_hz
+        worst = max(worst, scale * float(np.sum(mode.task_gains[unresolved])))
+    return worst
+
+
+def resolving_plant_rate(modes: list[FrictionModes], scale: float) -> float:
+    """The smallest plant rate [Hz] at which :func:`chatter_residual` is at most
+    CHATTER_RESIDUAL_LIMIT: at each configuration the fastest modes may stay unresolved while
+    their summed rho stays within the limit, the next one must satisfy
+    mu / rate <= RK4_DAMPING_LIMIT (0 when every mode may stay unresolved)."""
+    needed = 0.0
+    for mode in modes:
+        order = np.argsort(mode.rates)[::-1]  # fastest first: the first left unresolved
+        shares = np.cumsum(scale * mode.task_gains[order])
+        allowed = int(np.searchsorted(shares, CHATTER_RESIDUAL_LIMIT, side="right"))
+        if allowed < order.size:
+            needed = max(needed, float(mode.rates[order[allowed]]) / RK4_DAMPING_LIMIT)
+    return needed
+
+
+class ChatterPrediction(NamedTuple):
+    """The plant's Coulomb chatter along a path (module docstring).
+
+    Attributes:
+        residual: rho at the plant rate given to :func:`predict_chatter`.
+        resolving_rate_hz: The smallest plant rate with rho <= CHATTER_RESIDUAL_LIMIT [Hz].
+    """
+
+    residual: float
+    resolving_rate_hz: float
+
+
+def predict_chatter(
+    friction: FrictionModel,
+    mass_matrices: list[np.ndarray],
+    jacobians: list[np.ndarray],
+    path_speed: float,
+    window_samples: float,
+    plant_rate_hz: float,
+) -> ChatterPrediction:
+    """rho and the rate that resolves it, for a plant with this friction along a path.
+
+    Args:
+        friction: The true plant's joint friction.
+        mass_matrices: M(q_k) along the path, each (n, n) [kg m^2].
+        jacobians: J(q_k) along the path, each (m, n) [m/rad].
+        path_speed: v_p, the RMS speed of the human path [m/s].
+        window_samples: L = icl.window / control period.
+        plant_rate_hz: The plant rate the residual is predicted at [Hz].
+
+    Returns:
+        (0, 0) without Coulomb friction (an unresolved viscous mode diverges instead:
+        ``check``'s ``plant_integrator``) or without a moving path.
+    """
+    if not np.any(np.asarray(friction.coulomb) > 0) or not path_speed > 0:
+        return ChatterPrediction(0.0, 0.0)
+    slope = friction_slope(friction)
+    modes = [friction_modes(M, slope, J) for M, J in zip(mass_matrices, jacobians, strict=True)]
+    scale = residual_scale(friction.smoothing, path_speed, window_samples)
+    return ChatterPrediction(
+        chatter_residual(modes, plant_rate_hz, scale), resolving_plant_rate(modes, scale)
+    )
+
+
+def path_speed(human: HumanTrajectory, times: np.ndarray) -> float:
+    """v_p = sqrt(mean_k ||pdot_h(t_k)||^2) [m/s], the RMS speed of the human path."""
+    velocities = np.array([np.asarray(human.sample(float(t)).velocity) for t in times])
+    return float(np.sqrt(np.mean(np.sum(velocities**2, axis=1)))) if velocities.size else 0.0
+
+
+def plant_chatter(
+    plant: RigidBodyPlant,
+    configurations: np.ndarray,
+    speed: float,
+    window_s: float,
+    control_rate_hz: float,
+    plant_rate_hz: float,
+) -> ChatterPrediction:
+    """:func:`predict_chatter` of ``plant`` along ``configurations`` with the ICL window
+    ``window_s`` [s] sampled at ``control_rate_hz``."""
+    if not np.any(np.asarray(plant.friction.coulomb) > 0):
+        return ChatterPrediction(0.0, 0.0)
+    masses = [plant.mass_matrix(q) for q in configurations]
+    jacobians = [plant.task_kinematics(q).jacobian for q in configurations]
+    return predict_chatter(
+        plant.friction, masses, jacobians, speed, window_s * control_rate_hz, plant_rate_hz
+    )
+
+
+def friction_chatter_findings(
+    config: ExperimentConfig,
+    plant: RigidBodyPlant,
+    configurations: np.ndarray,
+    human: HumanTrajectory,
+    times: np.ndarray,
+) -> list[Finding]:
+    """``check``'s warning when the fixed-step plant (``plant.engine: pinocchio``,
+    ``plant.integrator: rk4``) leaves Coulomb modes unresolved whose chatter biases the ICL
+    data by more than CHATTER_RESIDUAL_LIMIT (module docstring), with the plant rate that
+    resolves them (a multiple of the control rate).
+
+    Args:
+        config: The experiment.
+        plant: The true plant.
+        configurations: q(0) and the reached configurations of the reference path, (K, nq).
+        human: The human trajectory p_h(t).
+        times: The reference's sample times [s].
+    """
+    if config.plant.engine != "pinocchio" or config.plant.integrator != "rk4":
+        return []
+    simulation = config.simulation
+    prediction = plant_chatter(
+        plant, configurations, path_speed(human, times), config.icl.window,
+        simulation.control_rate, simulation.plant_rate,
+    )  # fmt: skip
+    if prediction.residual <= CHATTER_RESIDUAL_LIMIT:
+        return []
+    control = simulation.control_rate
+    passing = control * np.ceil(prediction.resolving_rate_hz / control)
+    message = (
+        f"the fixed-step plant at {simulation.plant_rate:g} Hz does not resolve the smoothed "
+        f"Coulomb friction (f_c tanh(qdot / {plant.friction.smoothing:g})): its chatter biases "
+        f"the ICL data by about {prediction.residual:.2g} of each window's displacement "
+        f"(limit {CHATTER_RESIDUAL_LIMIT:g}; the Talos arm's 1.3e-3 left zeta_j-hat 2.9 % off), "
+        "so zeta_j-hat converges off the truth"
+    )
+    return [Finding("friction_chatter", WARNING, "simulation.plant_rate", message, f"{passing:g}")]
