@@ -9,16 +9,20 @@ near qdot = 0 the friction is a damper F on the inertia M(q). Its modes are the 
 eigenpairs F v_k = mu_k M v_k (M^{-1} F is similar to the symmetric L^{-1} F L^{-T}, M = L L^T:
 mu_k real, >= 0 [1/s]). The fixed-step RK4 plant damps a mode stably only while
 dt_p mu_k < RK4_DAMPING_LIMIT (2.785, the stability interval of the classical RK4 step on
-the negative real axis). A Coulomb mode beyond it does not blow up (outside
-|qdot_i| < eps the tanh saturates and the slope is gone) but chatters: whenever the joints of
-the mode rest or turn, their velocity flips by about eps from plant step to plant step. The
-Talos arm (f_c = 1 N m on every joint, eps = 0.01 rad/s) at 5 kHz has a mode at dt_p mu = 10.7;
-the RMS second difference of its wrist velocities over the run was 5.7e-3 rad/s, against
-7.5e-5 at 50 kHz (dt_p mu = 1.07), where the same arm is smooth.
+the negative real axis). A Coulomb mode beyond it does not blow up (outside |qdot_i| < eps the
+tanh saturates and the slope is gone), but whenever the joints of the mode rest or turn the
+step settles on a spurious motion, a fixed point or a flip from step to step, in which the
+position advances at a rate that differs from the velocity by a share of eps: on the paper's
+planar arm with 1 N m on each joint, held against gravity plus 0.5 N m, (q_k+1 - q_k) / dt_p
+and (v_k + v_k+1) / 2 agree to 1e-9 eps at dt_p mu_max = 2.6, differ by 0.15 eps at 3.0 and
+by 1.0 eps at 6.0 (``tests/test_friction_chatter.py``). The Talos arm (f_c = 1 N m on every
+joint, eps = 0.01 rad/s) at 5 kHz has a mode at dt_p mu = 10.7; the RMS second difference of
+its wrist velocities over the run was 5.7e-3 rad/s, against 7.5e-5 at 50 kHz (dt_p mu = 1.07).
 
-The controller samples that chatter once per control period. ICL's window integral
+The controller samples that velocity once per control period. ICL's window integral
 Y = trapz(W_j) (:mod:`safesync.control.integral_window`) over L = window / dt_c samples then
-carries, per unresolved mode, an error of about dt_c eps g_k per sample with a random sign,
+carries, per unresolved mode, an error of about dt_c eps g_k per sample, taken with a random
+sign (a fit, not derived: the spurious motions come and go as the joints rest and turn),
 g_k = ||J v_k|| / ||v_k||_inf [m/rad] (the task-point speed of the mode when its fastest joint
 moves at 1 rad/s), while U = p(t) - p(t - window) is exact. Against the window's displacement
 v_p L dt_c (v_p the path's RMS speed [m/s]) the ICL data's relative residual is
@@ -31,12 +35,12 @@ residual |U - Y zeta_j| / |U| of the closed loop's own windows (median): the Tal
 2.88 % off at the end of 10 s, 0.05 % without it, 0.075 % at a 20 kHz plant, 0.81 % at 10 kHz);
 the Z1 at 200 / 4000 Hz 1.6e-4 against 9.7e-5 (4.2e-5 without: zeta_j 0.21 %, 0.03 % without);
 the xArm7 at 200 / 20000 Hz 3.9e-5 against 9.3e-5 (7.3e-5 without: zeta_j 0.10 %, 0.05 %
-without). The modes
-the plant leaves unresolved there belong to the flange joints (g_k 2-5 mm/rad, the Talos
-wrist's 26 mm/rad). A residual rho of the ICL data moves zeta_j-hat by the stack's conditioning
-times rho: the Kinova's trapezoid residual 4.4e-4 of |U| ended 1.26 % off, 1.0e-4 0.13 %
-(``experiment_generator.LOOP_BANDWIDTH_FACTOR``). CHATTER_RESIDUAL_LIMIT is the largest rho
-`init`'s plant rate accepts and `check` passes without a warning. Measured, not derived.
+without). The modes the plant leaves unresolved there belong to the flange joints (g_k 2-5
+mm/rad, the Talos wrist's 26 mm/rad). A residual rho of the ICL data moves zeta_j-hat by
+the stack's conditioning times rho: the Kinova's trapezoid residual 4.4e-4 of |U| ended
+1.26 % off, 1.0e-4 0.13 % (``experiment_generator.LOOP_BANDWIDTH_FACTOR``).
+CHATTER_RESIDUAL_LIMIT is the largest rho `init`'s plant rate accepts and `check` passes
+without a warning. Measured, not derived.
 """
 
 from __future__ import annotations
@@ -128,7 +132,10 @@ def resolving_plant_rate(modes: list[FrictionModes], scale: float) -> float:
         shares = np.cumsum(scale * mode.task_gains[order])
         allowed = int(np.searchsorted(shares, CHATTER_RESIDUAL_LIMIT, side="right"))
         if allowed < order.size:
-            needed = max(needed, float(mode.rates[order[allowed]]) / RK4_DAMPING_LIMIT)
+            rate = float(mode.rates[order[allowed]]) / RK4_DAMPING_LIMIT
+            while RK4_DAMPING_LIMIT * rate < mode.rates[order[allowed]]:  # rounding
+                rate = float(np.nextafter(rate, np.inf))
+            needed = max(needed, rate)
     return needed
 
 
