@@ -146,3 +146,40 @@ def test_an_unresolved_coulomb_mode_moves_q_off_its_velocity(rough_arm, ratio, l
     eps = plant.friction.smoothing
     assert np.all(np.abs(vs) < 10 * eps)  # bounded: a few eps, not a divergence
     assert least * eps <= mismatch < most * eps
+
+
+@pytest.fixture(scope="module")
+def talos_init():
+    """`safesync init talos_arm --duration 10` (no other flag): its rules' choices."""
+    from safesync.preflight.experiment_generator import generate_experiment
+
+    return generate_experiment("talos_arm", duration_s=10.0)
+
+
+def test_init_resolves_the_talos_arms_coulomb_modes_and_check_names_the_old_rate(
+    talos_init, tmp_path, capsys
+) -> None:
+    """The Talos arm's URDF gives every joint 1 N m of Coulomb friction (smoothed over
+    0.01 rad/s): at the 5 kHz of the viscous rule alone its wrist mode (dt_p mu = 10.7) moved
+    q off its velocity and left zeta_j-hat 2.88 % off. init now chooses 25 kHz (the first
+    multiple of 500 Hz with the predicted residual within the limit); `check` warns on the old
+    5 kHz with a rate in between (dt_p mu_max <= 2.785)."""
+    import importlib
+    import json
+
+    from safesync.preflight.experiment_generator import render_experiment
+
+    assert talos_init.control_rate_hz == 500.0
+    assert talos_init.plant_rate_hz == 25000.0
+    assert talos_init.friction_chatter <= CHATTER_RESIDUAL_LIMIT
+    main = importlib.import_module("safesync.cli.app").main
+    path = tmp_path / "talos_5k.yaml"
+    text = render_experiment(talos_init, "talos_arm")
+    path.write_text(text.replace("plant_rate: 25000", "plant_rate: 5000"))
+    capsys.readouterr()
+    assert main(["check", str(path), "--json", "--rate", "5"]) == 0  # a warning only
+    report = json.loads(capsys.readouterr().out)
+    (warning,) = [f for f in report["findings"] if f["check"] == "friction_chatter"]
+    assert warning["severity"] == "warning" and warning["key"] == "simulation.plant_rate"
+    assert 5000.0 < float(warning["suggestion"]) <= talos_init.plant_rate_hz
+    assert "0.001 of each window" in warning["message"]
