@@ -157,14 +157,19 @@ def test_init_locks_the_joints_that_move_no_mass():
     assert model.dof == 6
 
 
-def test_init_takes_the_largest_path_any_of_the_best_working_configurations_allows():
-    """The Bravo 7 gripper's best-ranked working configuration needs 0.497 of its shoulder's
-    effort for gravity alone: with the candidate as the outer loop, init kept it and shrank the
-    path to 1/16 of the amplitude (4 mm, k_m 2 mm: e_p reached 0.999 k_m, zeta_j-hat 2.29 %
-    off). The amplitude is now the outer loop: the first halving (32 mm) fits around another of
-    the five best candidates."""
-    from safesync.preflight.experiment_generator import AMPLITUDE_FRACTION, generate_experiment
+def test_init_leaves_the_path_room_below_the_gravity_share():
+    """The Bravo 7 gripper's best-ranked working configuration needed 0.497 of its shoulder's
+    effort for gravity alone (the cap along the path is 0.5): init kept it and shrank the path
+    to 1/16 of the amplitude (4 mm, k_m 2 mm: e_p reached 0.999 k_m, zeta_j-hat 2.29 % off).
+    A working configuration now takes at most 0.45: the next one (0.305) takes the first
+    halving, 32 mm."""
+    from safesync.preflight.experiment_generator import (
+        AMPLITUDE_FRACTION,
+        WORKING_GRAVITY_FRACTION,
+        generate_experiment,
+    )
 
+    assert WORKING_GRAVITY_FRACTION < 0.497
     spec = generate_experiment("bravo7_gripper", duration_s=10.0)
     assert spec.amplitude[0] == pytest.approx(0.5 * AMPLITUDE_FRACTION * spec.reach_m)
     assert min(spec.bounds) > 0.03

@@ -9,8 +9,9 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   NULL_SPACE_GAIN);
 * **a working configuration q_c** — among seeded random configurations within the joint limits,
   the one that maximizes sigma_min(J_p) times the distance to the nearest joint limit (capped at
-  LIMIT_MARGIN_RAD), among those where gravity takes at most GRAVITY_FRACTION of every URDF
-  effort limit: well-conditioned, away from the limits, and held by the actuators;
+  LIMIT_MARGIN_RAD), among those where gravity takes at most WORKING_GRAVITY_FRACTION of every
+  URDF effort limit: well-conditioned, away from the limits, and held by the actuators with
+  room for a path;
 * **the human path** — a Lissajous curve around p(q_c) (an ellipse in 2-D, a figure-eight in
   3-D) with amplitude AMPLITUDE_FRACTION of the arm's reach and angular frequency
   ANGULAR_FREQUENCY; amplitude and frequency are halved until the inverse kinematics along the
@@ -96,6 +97,12 @@ GRAVITY_FRACTION = 0.5
 """Largest |G_i(q)| / effort limit_i at the working configuration and along the path: the
 actuators hold the arm with half their torque left for the motion and the feedback (the
 Bravo 7's shoulder needs 10.7 N m of its 9 N m at some random configurations)."""
+WORKING_GRAVITY_FRACTION = 0.9 * GRAVITY_FRACTION
+"""Largest |G_i(q_c)| / effort limit_i at the working configuration itself: the path around it
+needs room below GRAVITY_FRACTION. (The Bravo 7 gripper's best-ranked configuration took 0.497
+of its shoulder's effort at rest; every path around it but one of 1/16 of the amplitude went
+past 0.5, and init wrote a 4 mm path with a 2 mm bound: e_p reached 0.999 k_m, zeta_j-hat ended
+2.29 % off. The next candidate, at 0.305, takes the first halving: 32 mm, zeta_j 0.10 %.)"""
 VELOCITY_FRACTION = 0.3
 """Largest joint speed along the path as a fraction of the velocity limit."""
 BOUND_AMPLITUDE_FRACTION = 0.5
@@ -119,9 +126,6 @@ NULL_SPACE_GAIN = 1.0
 """k_nu [1/s] of the ``posture`` objective written for a redundant arm: the self-motion returns
 to q(0) with a time constant of 1 s, slower than the task loop."""
 PATH_CHECK_RATE_HZ = 10.0
-PATH_CANDIDATES = 5
-"""The best-ranked working configurations a path is tried around, every one at the full
-amplitude before any is tried at a smaller one (:func:`_find_path`)."""
 ICL_WINDOW_S = 0.2
 """icl.window [s] written (the ICL data's integration window)."""
 PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
@@ -312,7 +316,7 @@ def _ranked_candidates(
     for q in candidates:
         s = np.linalg.svd(model.plant.task_kinematics(q).jacobian, compute_uv=False)[-1]
         margin = min(_limit_margin(model, q), LIMIT_MARGIN_RAD)
-        holds = _gravity_share(model, q) <= GRAVITY_FRACTION
+        holds = _gravity_share(model, q) <= WORKING_GRAVITY_FRACTION
         scores.append(s * max(margin, 0.0) * holds)
         reach.append(
             np.linalg.norm(model.plant.task_position_3d(q)[list(axes)] - first_joint[list(axes)])
@@ -341,15 +345,10 @@ def _find_path(
     reach_m: float,
     duration_s: float,
 ) -> _Path:
-    """A Lissajous path around one of the ``PATH_CANDIDATES`` best candidates that the arm
-    follows (reachable, ``LIMIT_MARGIN_RAD`` / 2 from the limits, sigma_min above
-    ``SINGULAR_FRACTION`` of the centre's, within the speed cap and the gravity share):
-    amplitude ``AMPLITUDE_FRACTION`` of the reach, halved and the frequency cut by 3/4 up to
-    ``SHRINK_STEPS`` times. The amplitude is the outer loop: the largest path any of the
-    candidates allows, around the best-ranked of those that allow it. (With the candidate as
-    the outer loop the Bravo 7 gripper's best candidate, at 0.497 of its shoulder's effort in
-    gravity alone, kept the path only at 1/16 of the amplitude, 4 mm with a 2 mm bound, where
-    the third candidate takes 32 mm.)
+    """A Lissajous path around one of the five best candidates that the arm follows (reachable,
+    ``LIMIT_MARGIN_RAD`` / 2 from the limits, sigma_min above ``SINGULAR_FRACTION`` of the
+    centre's, within the speed cap): amplitude ``AMPLITUDE_FRACTION`` of the reach, halved
+    and the frequency cut by 3/4 up to ``SHRINK_STEPS`` times.
 
     Raises:
         InputError: No candidate has such a path.
@@ -358,23 +357,17 @@ def _find_path(
     speed_cap = np.where(speed_limits > 0, VELOCITY_FRACTION * speed_limits, np.inf)
     dim = model.task_dimension
     phase = (0.0, -np.pi / 2, 0.0)[:dim]
-    margin_floor = (
-        0.5 * LIMIT_MARGIN_RAD if np.isfinite(joint_limits(model.plant.model).lower).any()
-        else -np.inf
-    )  # fmt: skip
-    centers = []
-    for index in order[:PATH_CANDIDATES]:
+    for index in order[:5]:
         q_c = candidates[index]
+        center = model.plant.task_position(q_c)
         sigma_c = float(
             np.linalg.svd(model.plant.task_kinematics(q_c).jacobian, compute_uv=False)[-1]
         )
-        centers.append((q_c, model.plant.task_position(q_c), sigma_c))
-    amplitude = AMPLITUDE_FRACTION * reach_m
-    omega = ANGULAR_FREQUENCY
-    for _ in range(SHRINK_STEPS):  # the largest path first, then the best candidate
-        frequencies = (omega, omega, 2 * omega)[:dim]
-        amplitudes = np.full(dim, amplitude)
-        for q_c, center, sigma_c in centers:
+        amplitude = AMPLITUDE_FRACTION * reach_m
+        omega = ANGULAR_FREQUENCY
+        for _ in range(SHRINK_STEPS):
+            frequencies = (omega, omega, 2 * omega)[:dim]
+            amplitudes = np.full(dim, amplitude)
             # p_h(t) = p(q_c) + A sin(w t + phase): the path circles the working point.
             human = LissajousTrajectory(tuple(center), tuple(amplitudes), frequencies, phase)
             found = _path_ok(
@@ -383,14 +376,16 @@ def _find_path(
                 q_c,
                 min(duration_s, 2 * np.pi / omega),
                 SINGULAR_FRACTION * sigma_c,
-                margin_floor,
+                0.5 * LIMIT_MARGIN_RAD
+                if np.isfinite(joint_limits(model.plant.model).lower).any()
+                else -np.inf,
                 speed_cap,
             )
             if found is not None:
                 motion, sigma_path = found
                 return _Path(human, center, amplitudes, frequencies, phase, motion, sigma_path)
-        amplitude *= 0.5
-        omega *= 0.75
+            amplitude *= 0.5
+            omega *= 0.75
     raise InputError(
         f"{robot}: no path found that stays reachable, within the joint limits and away from "
         "singular configurations; check the joint limits and the task frame"
