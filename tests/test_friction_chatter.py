@@ -183,3 +183,18 @@ def test_init_resolves_the_talos_arms_coulomb_modes_and_check_names_the_old_rate
     assert warning["severity"] == "warning" and warning["key"] == "simulation.plant_rate"
     assert 5000.0 < float(warning["suggestion"]) <= talos_init.plant_rate_hz
     assert "0.001 of each window" in warning["message"]
+
+
+def test_init_says_so_when_no_plant_rate_resolves_the_friction(talos_init) -> None:
+    """Where even 200 plant steps per control period leave rho above the limit, the written
+    config says so above its plant rate, with rho; below the limit it says nothing."""
+    import dataclasses
+
+    from safesync.preflight.experiment_generator import render_experiment
+
+    assert "does not resolve" not in render_experiment(talos_init, "talos_arm")
+    rough = dataclasses.replace(talos_init, friction_chatter=1.3e-3)
+    text = render_experiment(rough, "talos_arm")
+    comment, rate = text.split("does not resolve", 1)[1].split("plant_rate:", 1)
+    assert "about 0.0013 of a window's" in comment
+    assert rate.strip().startswith("25000")
