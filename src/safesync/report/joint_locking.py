@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from safesync.report.cell_format import cell, outcome
 from safesync.report.results_table import one
 
 ARMS = (
@@ -25,15 +26,6 @@ ARMS = (
 )
 """(study, label, active joints, colour) of the two arms, the redundant one first."""
 
-
-def _fmt(value: Any, digits: int = 3) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    return f"{value:.{digits}g}"
 
 
 def _micro(value: Any) -> str:
@@ -48,11 +40,6 @@ def _percent(value: Any) -> str:
     return "n/a" if value is None else f"{100 * value:.2g} %"
 
 
-def _outcome(row: Mapping[str, Any]) -> str:
-    if row["completed"]:
-        return "completed"
-    return f"{row['fault_kind']} at t = {_fmt(row['fault_time_s'])} s"
-
 
 def _table(arms: Sequence[tuple[str, int, Mapping[str, Any]]]) -> list[str]:
     lines = [
@@ -64,17 +51,17 @@ def _table(arms: Sequence[tuple[str, int, Mapping[str, Any]]]) -> list[str]:
     ]
     for label, joints, row in arms:
         lines.append(
-            f"| {label} | {joints} | {_outcome(row)} | {_fmt(row['max_bound_ratio'])} "
-            f"| {_fmt(row['rms_ep'])} "
-            f"| {_micro(row['rms_epT'])} | {_fmt(row['peak_torque'])} "
-            f"| {_fmt(row['max_torque_over_limit'])} | {_fmt(row['torque_saturated_rows'])} "
-            f"| {_fmt(row['min_joint_limit_margin_rad'])} "
-            f"| {_fmt(row['max_joint_speed_over_limit'])} | {_percent(row['zeta_j_error'])} |"
+            f"| {label} | {joints} | {outcome(row)} | {cell(row['max_bound_ratio'])} "
+            f"| {cell(row['rms_ep'])} "
+            f"| {_micro(row['rms_epT'])} | {cell(row['peak_torque'])} "
+            f"| {cell(row['max_torque_over_limit'])} | {cell(row['torque_saturated_rows'])} "
+            f"| {cell(row['min_joint_limit_margin_rad'])} "
+            f"| {cell(row['max_joint_speed_over_limit'])} | {_percent(row['zeta_j_error'])} |"
         )
     return lines
 
 
-def _compare(mine: Any, theirs: Any, what: str, show: Callable[[Any], str] = _fmt) -> str:
+def _compare(mine: Any, theirs: Any, what: str, show: Callable[[Any], str] = cell) -> str:
     """``what`` of the six-joint arm against the locked one (each shown by ``show``), with the
     factor between them."""
     if mine is None or theirs is None:
@@ -94,15 +81,15 @@ def _paragraph(six: Mapping[str, Any], three: Mapping[str, Any]) -> str:
     start = (
         "Both arms complete the run inside every task bound"
         if both and held
-        else f"All six joints: {_outcome(six)}; wrist locked: {_outcome(three)}"
+        else f"All six joints: {outcome(six)}; wrist locked: {outcome(three)}"
     )
     ratios = (six["max_bound_ratio"], three["max_bound_ratio"])
     alike = None not in ratios and abs(ratios[0] - ratios[1]) <= 0.05 * max(ratios)
     bound = (
-        f"{start}. The worst bound ratio is {_fmt(ratios[0])} with six joints and "
-        f"{_fmt(ratios[1])} locked"
+        f"{start}. The worst bound ratio is {cell(ratios[0])} with six joints and "
+        f"{cell(ratios[1])} locked"
         + (
-            f", RMS e_p {_fmt(six['rms_ep'])} m and {_fmt(three['rms_ep'])} m: the true error "
+            f", RMS e_p {cell(six['rms_ep'])} m and {cell(three['rms_ep'])} m: the true error "
             "is the delay's (the hand moves on for T s before the arm knows), whichever joints "
             "move. "
             if alike
@@ -115,14 +102,14 @@ def _paragraph(six: Mapping[str, Any], three: Mapping[str, Any]) -> str:
         f"{_compare(six['zeta_j_error'], three['zeta_j_error'], 'the ζ̂_j error is', _percent)}; "
         "the "
         "gains differ, each designed from its own arm's nominal model (`gains: auto`). The "
-        f"torque reaches a limit on {_fmt(six['torque_saturated_rows'])} rows with six joints "
-        f"and {_fmt(three['torque_saturated_rows'])} locked (peak \\|τ_i\\|/τ_max,i "
-        f"{_fmt(six['max_torque_over_limit'])} and {_fmt(three['max_torque_over_limit'])}). "
+        f"torque reaches a limit on {cell(six['torque_saturated_rows'])} rows with six joints "
+        f"and {cell(three['torque_saturated_rows'])} locked (peak \\|τ_i\\|/τ_max,i "
+        f"{cell(six['max_torque_over_limit'])} and {cell(three['max_torque_over_limit'])}). "
         "The six joints keep a smallest distance to a URDF position limit of "
-        f"{_fmt(six['min_joint_limit_margin_rad'])} rad against "
-        f"{_fmt(three['min_joint_limit_margin_rad'])} rad locked, and a largest joint speed of "
-        f"{_fmt(six['max_joint_speed_over_limit'])} against "
-        f"{_fmt(three['max_joint_speed_over_limit'])} of its limit."
+        f"{cell(six['min_joint_limit_margin_rad'])} rad against "
+        f"{cell(three['min_joint_limit_margin_rad'])} rad locked, and a largest joint speed of "
+        f"{cell(six['max_joint_speed_over_limit'])} against "
+        f"{cell(three['max_joint_speed_over_limit'])} of its limit."
     )
 
 

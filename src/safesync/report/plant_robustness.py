@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from safesync.report.cell_format import cell, outcome
 from safesync.report.results_table import one, select
 
 PLANT_ROBOTS = (("planar", "planar 2-DoF"), ("ur5_3dof", "UR5 3-DoF"))
@@ -54,20 +55,6 @@ def friction_rows(rows: Sequence[Mapping[str, Any]], robot: str):
     return sorted(off + on, key=lambda item: (item[0], item[1]))
 
 
-def _fmt(value: Any, digits: int = 3) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    return f"{value:.{digits}g}"
-
-
-def _outcome(row: Mapping[str, Any]) -> str:
-    if row["completed"]:
-        return "completed"
-    return f"{row['fault_kind']} at t = {_fmt(row['fault_time_s'])} s"
-
-
 def crossed(row: Mapping[str, Any]) -> bool:
     """Whether the run's error crossed its bound while the controller ran (before any stop)."""
     return (row["max_bound_ratio"] or 0.0) >= 1.0
@@ -84,17 +71,17 @@ def _mm(value: Any) -> str:
 
 def _row(effect: str, value: str, row: Mapping[str, Any]) -> str:
     return (
-        f"| {effect} | {value} | {_outcome(row)} | {_fmt(row['max_bound_ratio'])} "
-        f"| {_fmt(row.get('bound_ratio_after_stop'))} | {_mm(row['rms_epT'])} "
-        f"| {_fmt(row['zeta_j_error'])} | {_fmt(row['peak_torque'])} |"
+        f"| {effect} | {value} | {outcome(row)} | {cell(row['max_bound_ratio'])} "
+        f"| {cell(row.get('bound_ratio_after_stop'))} | {_mm(row['rms_epT'])} "
+        f"| {cell(row['zeta_j_error'])} | {cell(row['peak_torque'])} |"
     )
 
 
 def _stop_words(row: Mapping[str, Any]) -> str:
     """How a stopped run ended, for the verdict."""
     after = row.get("bound_ratio_after_stop")
-    held = "" if after is None else f", then held at up to {_fmt(after)} k_m"
-    return f"{row['fault_kind']} at {_fmt(row['fault_time_s'])} s{held}"
+    held = "" if after is None else f", then held at up to {cell(after)} k_m"
+    return f"{row['fault_kind']} at {cell(row['fault_time_s'])} s{held}"
 
 
 def _verdict(robot: str, label: str, rows: Sequence[Mapping[str, Any]]) -> str:
@@ -126,14 +113,14 @@ def _verdict(robot: str, label: str, rows: Sequence[Mapping[str, Any]]) -> str:
                          f"within {GROWTH_LIMIT:g}x the friction-free run")  # fmt: skip
         words.append(f"{what} " + ", ".join(parts))
     others = [
-        (f"{effect} {_fmt(r[key])} {unit}".strip(), r)
+        (f"{effect} {cell(r[key])} {unit}".strip(), r)
         for prefix, key, effect, unit in EFFECT_STUDIES
         for r in sorted(select(rows, study=f"{prefix}_{robot}"), key=lambda r: r[key])
         if not r["completed"] or crossed(r)
     ]
-    crossing = [f"{name} (peak |τ| {_fmt(r['peak_torque'])} N m)" for name, r in others
+    crossing = [f"{name} (peak |τ| {cell(r['peak_torque'])} N m)" for name, r in others
                 if crossed(r)]  # fmt: skip
-    halting = [f"{name} ({_stop_words(r)}, peak |τ| {_fmt(r['peak_torque'])} N m)"
+    halting = [f"{name} ({_stop_words(r)}, peak |τ| {cell(r['peak_torque'])} N m)"
                for name, r in others if stopped(r)]  # fmt: skip
     if crossing:
         words.append("of the other effects " + ", ".join(crossing) + " crossed the bound")
@@ -186,7 +173,7 @@ def plant_robustness_lines(
             lines.append(_row(effect, f"{coefficient:g} N m" if coefficient else "", row))
         for prefix, key, effect, unit in EFFECT_STUDIES:
             for row in sorted(select(rows, study=f"{prefix}_{robot}"), key=lambda r: r[key]):
-                lines.append(_row(effect, f"{_fmt(row[key])} {unit}".strip(), row))
+                lines.append(_row(effect, f"{cell(row[key])} {unit}".strip(), row))
         lines.append("")
     lines += [
         "Where the guarantees stop holding. The barrier's proof covers the plant its regressors "
