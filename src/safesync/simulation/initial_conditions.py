@@ -5,12 +5,24 @@ The initial configuration is a property of the plant, so it is solved on the tru
 
 * ``elbow_up`` / ``elbow_down``: among the solutions, the one whose elbow (the origin of the last
   joint) is highest / lowest along -gravity;
-* ``nearest``: the solution closest to ``ik_seed`` (joint space).
+* ``nearest``: the solution closest to ``ik_seed`` in joint space, ||q - q_seed||_2 over the
+  joint angles. It starts with a local solve from the seed (damped Newton). On a redundant arm
+  (n joints > m task axes) the solutions form an (n - m)-dimensional self-motion manifold, and
+  the Newton point is only near the closest one: it is then slid along the manifold toward the
+  seed (steps along (I - J^+ J)(q_seed - q), each projected back onto p(q) = p(0) by Newton,
+  kept only when the distance decreases) until (I - J^+ J)(q_seed - q) vanishes, the
+  first-order condition of min ||q - q_seed|| subject to p(q) = p(0). The multi-start
+  solutions compete too; the nearest inside the limits wins, so the answer is never farther
+  from the seed than the local solve's.
 
-Only solutions inside the URDF's joint position limits count: every revolute angle is first
-wrapped to (-pi, pi] and, where that leaves its limits, shifted by a multiple of 2 pi into them
-(continuous joints, stored as (cos, sin), need no wrapping). When every solution violates a
-limit, the error says which joint and by how much.
+Only solutions inside the URDF's joint position limits count. For ``elbow_up`` /
+``elbow_down`` every revolute angle is first wrapped to (-pi, pi] and, where that leaves its
+limits, shifted by a multiple of 2 pi into them; for ``nearest`` each angle takes the
+representative angle + 2 pi k inside its limits that is nearest the seed's angle (a joint with
+a range of +-2 pi has two, which are the same pose but not the same joint-space start: the
+distance to the limits and the controller's posture differ). Continuous joints, stored as
+(cos, sin), need no wrapping. When every solution violates a limit, the error says which joint
+and by how much.
 """
 
 from __future__ import annotations
@@ -81,6 +93,32 @@ def wrap_into_limits(model: pin.Model, q: np.ndarray) -> np.ndarray:
     return q
 
 
+def representative_near(model: pin.Model, q: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """q with each revolute angle shifted by 2 pi k to the value inside its limits nearest the
+    same joint's angle in ``reference`` (the same physical configuration); a joint with no such
+    value keeps the one nearest the reference (it is then outside its limits)."""
+    limits = joint_limits(model)
+    q = np.array(q, dtype=float)
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        if joint.nq != 1:
+            continue
+        k, v = joint.idx_q, joint.idx_v
+        nearest = q[k] - 2.0 * np.pi * np.round((q[k] - reference[k]) / (2.0 * np.pi))
+        candidates = sorted(
+            (nearest + 2.0 * np.pi * turns for turns in range(-2, 3)),
+            key=lambda angle: abs(angle - reference[k]),
+        )
+        inside = [a for a in candidates if limits.lower[v] <= a <= limits.upper[v]]
+        q[k] = inside[0] if inside else nearest
+    return q
+
+
+def joint_distance(model: pin.Model, reference: np.ndarray, q: np.ndarray) -> float:
+    """||q - reference||_2 over the joint angles [rad] (continuous joints by their angle)."""
+    return float(np.linalg.norm(pin.difference(model, reference, q)))
+
+
 def limit_excess(model: pin.Model, q: np.ndarray) -> np.ndarray:
     """How far each joint is outside its position limits [rad] (0 inside), nv entries."""
     limits = joint_limits(model)
@@ -98,6 +136,46 @@ def _newton(plant: RigidBodyPlant, target: np.ndarray, q: np.ndarray, iterations
         q = pin.integrate(plant.model, q, step)
     p = plant.task_position(q)
     return q, bool(np.linalg.norm(target - p) < 1e-9)
+
+
+def slide_toward(
+    plant: RigidBodyPlant,
+    target: np.ndarray,
+    q: np.ndarray,
+    reference: np.ndarray,
+    iterations: int = 200,
+) -> np.ndarray:
+    """The point of the self-motion manifold {p(q) = target} nearest ``reference``, reached from
+    the solution ``q`` by projected steps (a local minimum of ||q - reference||; q itself for a
+    square arm, whose solutions are isolated).
+
+    Each step moves along t = (I - J^+ J)(reference - q), the part of the way to the reference
+    that leaves p unchanged to first order, and Newton projects the result back onto
+    p(q) = target; a step is kept only when the distance to the reference decreases (its length
+    halves until it does, and doubles after a success, at most 1). Stops when
+    ||t|| < 1e-10 (1 + ||reference - q||), the first-order optimality condition.
+    """
+    model = plant.model
+    if plant.nv <= target.size:
+        return q
+    distance = joint_distance(model, reference, q)
+    length = 1.0
+    for _ in range(iterations):
+        jacobian = plant.task_kinematics(q).jacobian
+        toward = pin.difference(model, q, reference)
+        tangent = toward - np.linalg.pinv(jacobian, rcond=1e-12) @ (jacobian @ toward)
+        if np.linalg.norm(tangent) < 1e-10 * (1.0 + distance):
+            break
+        while length > 1e-8:
+            trial, converged = _newton(plant, target, pin.integrate(model, q, length * tangent))
+            trial_distance = joint_distance(model, reference, trial) if converged else np.inf
+            if trial_distance < distance:
+                q, distance, length = trial, trial_distance, min(1.0, 2.0 * length)
+                break
+            length *= 0.5
+        else:
+            break
+    return q
 
 
 def _elbow_height(plant: RigidBodyPlant, q: np.ndarray) -> float:
@@ -124,7 +202,8 @@ def solve_initial_configuration(
         plant: The true plant.
         position: Desired task position p(0) [m].
         branch: ``elbow_up``, ``elbow_down`` or ``nearest``.
-        seed_configuration: Joint angles for ``nearest`` (and a first starting point).
+        seed_configuration: Joint angles for ``nearest``: the reference of the distance and the
+            start of the local solve.
         attempts: Random starting points tried.
         seed: Seed of the starting points.
 
@@ -136,49 +215,74 @@ def solve_initial_configuration(
     """
     if branch not in BRANCHES:
         raise InputError(f"initial.ik_branch: must be one of {list(BRANCHES)}, got {branch!r}")
+    model = plant.model
     target = np.asarray(position, dtype=float)
     rng = np.random.default_rng(seed)
-    starts = []
+    neutral = pin.neutral(model)
+    seeded = None
     if seed_configuration is not None:
-        q0 = pin.neutral(plant.model)
-        q0 = pin.integrate(plant.model, q0, np.asarray(seed_configuration, dtype=float))
-        starts.append(q0)
-    neutral = pin.neutral(plant.model)
+        seeded = pin.integrate(model, neutral, np.asarray(seed_configuration, dtype=float))
+    reference = neutral if seeded is None else seeded
+    starts = [] if seeded is None else [seeded]
     starts += [
-        pin.integrate(plant.model, neutral, rng.uniform(-np.pi, np.pi, plant.nv))
+        pin.integrate(model, neutral, rng.uniform(-np.pi, np.pi, plant.nv))
         for _ in range(attempts)
     ]
     solutions = []
     outside = []
-    for start in starts:
+    for index, start in enumerate(starts):
         q, ok = _newton(plant, target, start)
-        if ok:
-            q = wrap_into_limits(plant.model, q)
-            (solutions if not np.any(limit_excess(plant.model, q) > 0) else outside).append(q)
-    if not solutions and not outside:
-        raise InputError(
-            f"initial.p: {target.tolist()} is not reachable by the robot (no IK solution found)"
-        )
+        if not ok:
+            continue
+        if branch == "nearest":
+            if index == 0 and seeded is not None:
+                q = _slid_inside_limits(plant, target, q, reference)
+            q = representative_near(model, q, reference)
+        else:
+            q = wrap_into_limits(model, q)
+        (solutions if not np.any(limit_excess(model, q) > 0) else outside).append(q)
     if not solutions:
-        excess = [limit_excess(plant.model, q) for q in outside]
-        best = int(np.argmin([e.sum() for e in excess]))
-        limits = joint_limits(plant.model)
-        angles = joint_angles(plant.model, outside[best])
-        detail = ", ".join(
-            f"{limits.names[i]} = {angles[i]:.4f} rad outside [{limits.lower[i]:.4f}, "
-            f"{limits.upper[i]:.4f}]"
-            for i in np.flatnonzero(excess[best] > 0)
-        )
-        raise InputError(
-            f"initial.p: {target.tolist()} is reachable only outside the joint limits (closest "
-            f"solution: {detail}); move initial.p or give initial.q within the limits"
-        )
+        raise _unreachable_error(plant, target, outside)
     if branch == "nearest":
-        reference = starts[0] if seed_configuration is not None else pin.neutral(plant.model)
-        return min(
-            solutions,
-            key=lambda q: float(np.linalg.norm(pin.difference(plant.model, reference, q))),
-        )
+        return min(solutions, key=lambda q: joint_distance(model, reference, q))
     heights = [_elbow_height(plant, q) for q in solutions]
     index = int(np.argmax(heights) if branch == "elbow_up" else np.argmin(heights))
     return solutions[index]
+
+
+def _slid_inside_limits(
+    plant: RigidBodyPlant, target: np.ndarray, q: np.ndarray, reference: np.ndarray
+) -> np.ndarray:
+    """The local solve's solution slid toward the seed (:func:`slide_toward`), unless the slide
+    ends outside the joint limits where the solution itself was inside (then q itself)."""
+    model = plant.model
+    slid = slide_toward(plant, target, q, reference)
+    if np.any(limit_excess(model, representative_near(model, slid, reference)) > 0) and not (
+        np.any(limit_excess(model, representative_near(model, q, reference)) > 0)
+    ):
+        return q
+    return slid
+
+
+def _unreachable_error(
+    plant: RigidBodyPlant, target: np.ndarray, outside: list[np.ndarray]
+) -> InputError:
+    """The error when no solution lies inside the limits: unreachable, or which joint of the
+    solution closest to the limits leaves them and by how much."""
+    if not outside:
+        return InputError(
+            f"initial.p: {target.tolist()} is not reachable by the robot (no IK solution found)"
+        )
+    excess = [limit_excess(plant.model, q) for q in outside]
+    best = int(np.argmin([e.sum() for e in excess]))
+    limits = joint_limits(plant.model)
+    angles = joint_angles(plant.model, outside[best])
+    detail = ", ".join(
+        f"{limits.names[i]} = {angles[i]:.4f} rad outside [{limits.lower[i]:.4f}, "
+        f"{limits.upper[i]:.4f}]"
+        for i in np.flatnonzero(excess[best] > 0)
+    )
+    return InputError(
+        f"initial.p: {target.tolist()} is reachable only outside the joint limits (closest "
+        f"solution: {detail}); move initial.p or give initial.q within the limits"
+    )
