@@ -225,8 +225,7 @@ def solve_initial_configuration(
     reference = neutral if seeded is None else seeded
     starts = [] if seeded is None else [seeded]
     starts += [
-        pin.integrate(model, neutral, rng.uniform(-np.pi, np.pi, plant.nv))
-        for _ in range(attempts)
+        pin.integrate(model, neutral, rng.uniform(-np.pi, np.pi, plant.nv)) for _ in range(attempts)
     ]
     solutions = []
     outside = []
