@@ -17,8 +17,15 @@ import pinocchio as pin
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from scipy.optimize import minimize
 
-from safesync.assembly.assembly import assemble, build_control_loop, build_controller
+from safesync.assembly.assembly import (
+    assemble,
+    build_control_loop,
+    build_controller,
+    build_experiment_robot,
+    initial_plant_state,
+)
 from safesync.control.damped_inverse import robust_inverse
 from safesync.control.null_space import (
     add_null_space_term,
@@ -29,8 +36,11 @@ from safesync.control.step_kernel import StepStructure
 from safesync.control.synchronization_controller import Measurement
 from safesync.exceptions import InputError
 from safesync.model.kernels import SCRATCH_ROWS, chain_rotations
+from safesync.model.pinocchio_loading import LoadedModel
+from safesync.model.plant import RigidBodyPlant
 from safesync.model.robot_model import RobotModel, load_robot
 from safesync.settings import InverseConfig, load_experiment
+from safesync.simulation import initial_conditions
 from safesync.simulation.closed_loop import run_closed_loop, simulate
 
 EXACT = InverseConfig(method="exact")
@@ -222,9 +232,7 @@ def closed_loop(config: str, *overrides: str):
     return cfg, parts, result
 
 
-@pytest.mark.parametrize(
-    ("config", "joints"), [("panda_7dof.yaml", 7), ("ur5_6dof.yaml", 6)]
-)
+@pytest.mark.parametrize(("config", "joints"), [("panda_7dof.yaml", 7), ("ur5_6dof.yaml", 6)])
 def test_closed_loop_on_every_joint_keeps_every_bound(config, joints) -> None:
     """All joints active: the run completes, |e_pT| < k_m (the barrier), every joint inside its
     position and velocity limits, |tau| within the effort limits, and the current error
@@ -363,3 +371,86 @@ def test_bravo7_first_try_keeps_every_joint_inside_its_speed_limit() -> None:
     assert np.all(np.abs(s["e_p"]) < np.array(cfg.bounds.k_m))
     speed = np.abs(s["qdot"]) / parts.robot.plant.model.velocityLimit
     assert speed.max() < 0.5
+
+
+# ------------------------------------------------------- the start nearest initial.ik_seed
+
+
+def _local_solve(plant: RigidBodyPlant, target: np.ndarray, seed_q: np.ndarray):
+    """The plain local solve from the seed (damped Newton), its angles taken near the seed."""
+    q, converged = initial_conditions._newton(plant, target, seed_q)
+    return initial_conditions.representative_near(plant.model, q, seed_q), converged
+
+
+def chain_plant(seed: int, joints: int) -> RigidBodyPlant:
+    """The kinematics of :func:`random_chain` with a task point off its last link, without the
+    regressors :func:`chain_robot` builds (1-3 s a chain)."""
+    rng = np.random.default_rng(seed)
+    model = random_chain(rng, joints)
+    offset = pin.SE3(np.eye(3), rng.uniform(-0.2, 0.2, 3))
+    frame = model.addFrame(pin.Frame("tip", joints, 0, offset, pin.FrameType.OP_FRAME))
+    zeros = np.zeros(joints)
+    names = tuple(f"link{j}" for j in range(joints))
+    return RigidBodyPlant(LoadedModel(model, "", frame, "tip", (0, 1, 2), zeros, zeros, 0.0, names))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    chain=CHAINS,
+    angles_seed=st.integers(0, 10_000),
+    spread=st.floats(0.02, 0.4),
+)
+def test_nearest_start_is_no_farther_from_the_seed_than_the_local_solve(
+    chain, angles_seed, spread
+) -> None:
+    """Random redundant chains, a solution q*, a seed near it: ``nearest`` returns q with
+    p(q) = p(q*) to 1e-9 m inside the limits, no farther from the seed than the local solve
+    from the seed, at a point where the self-motion no longer approaches the seed
+    ((I - J^+ J)(q_seed - q) = 0) and no farther than SLSQP's constrained minimum of
+    ||q - q_seed|| started from the local solve (an independent optimizer)."""
+    seed, joints = chain
+    plant = chain_plant(seed, joints)
+    model = plant.model
+    rng = np.random.default_rng(angles_seed)
+    solution = rng.uniform(-2.0, 2.0, joints)
+    target = plant.task_position(solution)
+    seed_q = solution + spread * rng.uniform(-1.0, 1.0, joints)
+    local, converged = _local_solve(plant, target, seed_q)
+    assume(converged and not np.any(initial_conditions.limit_excess(model, local) > 0))
+    q = initial_conditions.solve_initial_configuration(plant, target, "nearest", seed_q, attempts=8)
+    assert np.linalg.norm(plant.task_position(q) - target) < 1e-9
+    assert not np.any(initial_conditions.limit_excess(model, q) > 0)
+    distance = initial_conditions.joint_distance(model, seed_q, q)
+    assert distance <= initial_conditions.joint_distance(model, seed_q, local) + 1e-12
+    jacobian = plant.task_kinematics(q).jacobian
+    toward = seed_q - q
+    tangent = toward - np.linalg.pinv(jacobian) @ (jacobian @ toward)
+    assert np.linalg.norm(tangent) < 1e-6
+    fit = minimize(
+        lambda x: float(np.sum((x - seed_q) ** 2)),
+        local,
+        jac=lambda x: 2.0 * (x - seed_q),
+        constraints=[{"type": "eq", "fun": lambda x: plant.task_position(x) - target}],
+        method="SLSQP",
+        options={"ftol": 1e-14, "maxiter": 200},
+    )
+    if fit.success and np.linalg.norm(plant.task_position(fit.x) - target) < 1e-9:
+        assert distance <= float(np.linalg.norm(fit.x - seed_q)) + 1e-7
+
+
+@pytest.mark.parametrize("config", ["ur5_6dof.yaml", "panda_7dof.yaml"])
+def test_shipped_redundant_start_is_on_the_seed_branch(config) -> None:
+    """The shipped ``ik_seed`` (the path's own IK, whose FK is 11.9 mm from initial.p): the start
+    is within 0.04 rad of it. (The UR5's joint 1 at 5.39 rad, inside its +-2 pi limits, was
+    wrapped to -0.89 rad, and a random solution 2.8 rad away on joint 1 was taken instead.)"""
+    cfg = load_experiment(CONFIGS / config)
+    robot = build_experiment_robot(cfg)
+    model = robot.plant.model
+    seed_q = pin.integrate(model, pin.neutral(model), np.array(cfg.initial.ik_seed))
+    q0 = initial_plant_state(cfg, robot).q
+    target = np.array(cfg.initial.p)
+    local, converged = _local_solve(robot.plant, target, seed_q)
+    assert converged
+    distance = initial_conditions.joint_distance(model, seed_q, q0)
+    assert distance <= initial_conditions.joint_distance(model, seed_q, local) + 1e-12
+    assert distance < 0.04

@@ -143,7 +143,7 @@ def slide_toward(
     target: np.ndarray,
     q: np.ndarray,
     reference: np.ndarray,
-    iterations: int = 200,
+    iterations: int = 100,
 ) -> np.ndarray:
     """The point of the self-motion manifold {p(q) = target} nearest ``reference``, reached from
     the solution ``q`` by projected steps (a local minimum of ||q - reference||; q itself for a
@@ -153,7 +153,8 @@ def slide_toward(
     that leaves p unchanged to first order, and Newton projects the result back onto
     p(q) = target; a step is kept only when the distance to the reference decreases (its length
     halves until it does, and doubles after a success, at most 1). Stops when
-    ||t|| < 1e-10 (1 + ||reference - q||), the first-order optimality condition.
+    ||t|| < 1e-8 (1 + ||reference - q||), the first-order optimality condition (the Newton
+    projection's 1e-12 m leaves ||t|| at about 3e-10), or when no step of length 1e-4 helps.
     """
     model = plant.model
     if plant.nv <= target.size:
@@ -164,9 +165,9 @@ def slide_toward(
         jacobian = plant.task_kinematics(q).jacobian
         toward = pin.difference(model, q, reference)
         tangent = toward - np.linalg.pinv(jacobian, rcond=1e-12) @ (jacobian @ toward)
-        if np.linalg.norm(tangent) < 1e-10 * (1.0 + distance):
+        if np.linalg.norm(tangent) < 1e-8 * (1.0 + distance):
             break
-        while length > 1e-8:
+        while length > 1e-4:
             trial, converged = _newton(plant, target, pin.integrate(model, q, length * tangent))
             trial_distance = joint_distance(model, reference, trial) if converged else np.inf
             if trial_distance < distance:
