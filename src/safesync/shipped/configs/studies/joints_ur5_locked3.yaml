@@ -3,11 +3,12 @@
 # the angles the six-joint run starts from, and the IK of the three active joints seeded at the
 # six-joint start's first three angles: both arms start from the same configuration (to 1e-9
 # rad; tests/test_report.py checks it). gains: auto designs the gains for the 3-joint model.
-# The six-joint start is the IK solution of initial.p from ur5_6dof's ik_seed, not the ik_seed
-# itself, whose wrist angles (2.48538, -2.59739, 3.36342) are another configuration.
+# The six-joint start is the IK solution of initial.p nearest ur5_6dof's ik_seed (0.032 rad from
+# it: the seed's own position is 11.9 mm from initial.p), so these angles are the seed's to
+# 0.006 rad.
 title: UR5, the three wrist joints locked at the six-joint start (configs/ur5_6dof.yaml)
 experiment: ../ur5_6dof.yaml
 set:
-  - "robot.lock={wrist_1_joint: 1.76430103, wrist_2_joint: -1.82211685, wrist_3_joint: 1.68170881}"
-  - "initial.ik_seed=[2.56588249, 1.92336028, 2.22759859]"
+  - "robot.lock={wrist_1_joint: 2.48812515, wrist_2_joint: -2.59143224, wrist_3_joint: 3.36342000}"
+  - "initial.ik_seed=[5.39086492, -0.48389286, 2.25038139]"
 quick: [simulation.duration=0.5]
