@@ -404,8 +404,11 @@ class InitialConfig(Validated):
 
     Attributes:
         p: Task-space start [m] (solved by IK), or None.
-        ik_branch: IK branch for ``p``: ``"elbow_up"``, ``"elbow_down"`` or ``"nearest"``.
-        ik_seed: Seed joint angles [rad] of the ``nearest`` branch, or None.
+        ik_branch: IK branch for ``p``: ``"elbow_up"`` / ``"elbow_down"`` (the solution with
+            the highest / lowest elbow), or ``"nearest"``: the solution nearest ``ik_seed`` in
+            joint space (a local solve from the seed, slid along a redundant arm's self-motion
+            to the nearest point, with each angle's 2 pi turn taken nearest the seed's).
+        ik_seed: Seed joint angles [rad] of the ``nearest`` branch (None: the zero angles).
         q: Joint-space start [rad], or None.
         qdot: Initial joint velocities [rad/s]; None = zeros.
         zeta_j: Initial kinematic parameter estimate zeta_j-hat(0): a list in base order, one
