@@ -232,7 +232,9 @@ def closed_loop(config: str, *overrides: str):
     return cfg, parts, result
 
 
-@pytest.mark.parametrize(("config", "joints"), [("panda_7dof.yaml", 7), ("ur5_6dof.yaml", 6)])
+@pytest.mark.parametrize(
+    ("config", "joints"), [("panda_7dof.yaml", 7), ("ur5_6dof.yaml", 6)]
+)
 def test_closed_loop_on_every_joint_keeps_every_bound(config, joints) -> None:
     """All joints active: the run completes, |e_pT| < k_m (the barrier), every joint inside its
     position and velocity limits, |tau| within the effort limits, and the current error

@@ -90,9 +90,24 @@ def _print_report(config, robot, report, warnings: list[str], bounds, memory_lin
         f"max condition number {report.condition_max:.1f}"
     )
     if report.min_joint_limit_margin_rad is not None:
+        redundant = robot.redundant
         print(
-            "  joint limits along the reference's IK: smallest margin "
-            f"{report.min_joint_limit_margin_rad:.4f} rad"
+            "  joint limits along the reference's "
+            + ("minimum-norm " if redundant else "")
+            + f"IK: smallest margin {report.min_joint_limit_margin_rad:.4f} rad "
+            f"({report.min_joint_limit_margin_joint})"
+            + (
+                "; the run's self-motion is not predicted and can come closer "
+                '(docs/theory.md, "What check cannot predict on a redundant arm")'
+                if redundant
+                else ""
+            )
+        )
+    if report.self_motion_joints:
+        print(
+            "  joints the task does not move (zero Jacobian column along the reference): "
+            + ", ".join(report.self_motion_joints)
+            + "; only the null-space objective holds them, through k_r"
         )
     print(memory_line)
     for line in warnings:

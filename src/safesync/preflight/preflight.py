@@ -59,8 +59,16 @@ class PreflightReport:
         findings: Predicted problems, each with the key to change and a passing value.
         min_joint_limit_margin_rad: Smallest distance of any joint to its URDF position limit
             along the reference's inverse kinematics [rad] (negative: the IK leaves a limit;
-            None: no joint has limits). For a redundant arm the IK is the minimum-norm
-            continuation, not the controller's null-space motion: an estimate.
+            None: no joint has limits). For a redundant arm this is the reference path's
+            margin, along the minimum-norm IK continuation from q(0), not a prediction of the
+            run's: the closed loop's self-motion is set by the null-space objective through the
+            velocity loop, q_i - q_home,i ~ (torque model error)_i / (k_r,i k_nu) in steady
+            state, which no kinematic check sees (docs/theory.md, "What check cannot predict
+            on a redundant arm").
+        min_joint_limit_margin_joint: The joint of that margin (None with it).
+        self_motion_joints: Joints whose task-Jacobian column is zero at every reached sample
+            (the task point on their axes): they move only by self-motion, held only by the
+            null-space objective, and the reference IK never moves them.
     """
 
     start_error: list[float]
@@ -76,6 +84,8 @@ class PreflightReport:
     samples: int
     findings: list[Finding] = dataclasses.field(default_factory=list)
     min_joint_limit_margin_rad: float | None = None
+    min_joint_limit_margin_joint: str | None = None
+    self_motion_joints: list[str] = dataclasses.field(default_factory=list)
 
     @property
     def diverges(self) -> bool:
@@ -221,6 +231,7 @@ def preflight(
     unreachable = residual > REACH_TOLERANCE_M
     singular = (sigma < singular_threshold) & ~unreachable
     findings = _findings(parts, motion, np.asarray(eT0))
+    margin, margin_joint = _limit_margin(parts.robot, motion.q)
     return PreflightReport(
         findings=findings,
         start_error=e0.tolist(),
@@ -236,16 +247,32 @@ def preflight(
         condition_max=float(condition.max()),
         near_singular_intervals=_intervals(t, singular, sigma, np.min),
         samples=int(t.size),
-        min_joint_limit_margin_rad=_limit_margin(parts.robot, motion.q),
+        min_joint_limit_margin_rad=margin,
+        min_joint_limit_margin_joint=margin_joint,
+        self_motion_joints=_self_motion_joints(parts.robot, motion.q[~unreachable]),
     )
 
 
-def _limit_margin(robot: RobotModel, configurations: np.ndarray) -> float | None:
+def _limit_margin(robot: RobotModel, configurations: np.ndarray) -> tuple[float | None, str | None]:
     """min over the configurations and the limited joints of the distance to the nearer URDF
-    position limit [rad] (None when no joint has limits)."""
+    position limit [rad], and that joint's name ((None, None) when no joint has limits)."""
     lower, upper = robot.joint_position_limits()
-    limited = np.isfinite(lower) & np.isfinite(upper)
-    if not limited.any() or configurations.shape[0] == 0:
-        return None
+    limited = np.flatnonzero(np.isfinite(lower) & np.isfinite(upper))
+    if not limited.size or configurations.shape[0] == 0:
+        return None, None
     angles = np.array([robot.joint_angles(q) for q in configurations])[:, limited]
-    return float(np.min(np.minimum(angles - lower[limited], upper[limited] - angles)))
+    margins = np.minimum(angles - lower[limited], upper[limited] - angles)
+    joint = limited[int(np.argmin(margins.min(axis=0)))]
+    return float(margins.min()), robot.plant.model.names[int(joint) + 1]
+
+
+def _self_motion_joints(robot: RobotModel, configurations: np.ndarray) -> list[str]:
+    """The joints whose column of J_p is zero (norm below 1e-9 m/rad) at every configuration
+    (none for a square arm, whose J_p is invertible along a checked path)."""
+    if not robot.redundant or configurations.shape[0] == 0:
+        return []
+    columns = np.max(
+        [np.linalg.norm(robot.plant.task_kinematics(q).jacobian, axis=0) for q in configurations],
+        axis=0,
+    )
+    return [robot.plant.model.names[int(i) + 1] for i in np.flatnonzero(columns < 1e-9)]
