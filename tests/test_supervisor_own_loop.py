@@ -210,6 +210,7 @@ def _wrap_compiled(supervisor, outside, monkeypatch):
     for owner, name in (
         (controller, "_checked_compute"), (controller, "_commit_step"),
         (supervisor.guard, "_guard_into"), (supervisor.checks, "_check"),
+        (supervisor.steady, "_call"),
     ):  # fmt: skip
         monkeypatch.setattr(owner, name, outside.wrap(getattr(owner, name)))
     delay_line._query_packed()

@@ -282,6 +282,13 @@ class ControlBuffer:
         return self._sizes
 
     @property
+    def records(self) -> tuple[StepOutputs, np.ndarray]:
+        """The arrays the compiled step writes: its :class:`StepOutputs` and the scalars
+        vector (:data:`~safesync.control.checked_step.SCALAR_FIELDS`), for a caller's own
+        compiled call (the supervisor's steady tick)."""
+        return self._outputs, self._scalars
+
+    @property
     def torque(self) -> np.ndarray:
         """tau [N m], (n,)."""
         return self._outputs.torque

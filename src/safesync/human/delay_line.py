@@ -445,6 +445,15 @@ class DelayLine:
             raise self._unavailable(tau)
         return _new_sample(HumanSample, (buffer.times.item(0), *buffer.arrays))
 
+    def query_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None:
+        """What :func:`query_packed` reads of this line, for a caller's own compiled call
+        (the supervisor's steady tick): (packed table, ring, packed first sample, hold before
+        the first), or None while the line is empty. The arrays are the line's own (a push
+        that grows the ring replaces them: ask again per query)."""
+        if self._first is None:
+            return None
+        return self._packed, self._ring, self._first_packed, self._policy == "hold"
+
     def _unavailable(self, tau: float) -> InputError:
         """The error of a query older than the retained history."""
         oldest = self.oldest_time

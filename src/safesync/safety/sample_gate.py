@@ -57,6 +57,7 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba.extending import register_jitable
 
 from safesync.exceptions import InputError
 from safesync.human.delay_line import DelayLine, HumanSampleBuffer
@@ -149,6 +150,14 @@ def _difference(new: np.ndarray, old: np.ndarray, step: float) -> np.ndarray | N
     if not all(map(math.isfinite, values)):
         return None
     return np.array(values)
+
+
+@register_jitable
+def covers(newest_stamp_s: float, tau: float) -> bool:
+    """Whether data stamped up to ``newest_stamp_s`` [s] covers tau = t - T [s] (within the
+    stamp tolerance): the rule of a fresh reference (:meth:`SampleGate.reference_into`; also
+    called from the supervisor's compiled steady tick)."""
+    return tau <= newest_stamp_s + stamp_tolerance(newest_stamp_s)
 
 
 def _positive_duration(value: object, name: str, allow_infinite: bool) -> float:
@@ -493,7 +502,7 @@ class SampleGate:
         tau = time - self._delay_s
         age = time - newest
         line = self._line
-        if tau <= newest + stamp_tolerance(newest):
+        if covers(newest, tau):
             try:
                 return GateReference(line.at_into(tau, buffer), True, age, newest)
             except InputError:
@@ -523,6 +532,19 @@ class SampleGate:
                     newest,
                 )
         return GateReference(line.at_into(tau, buffer), False, age, newest)
+
+    def query_arguments(
+        self,
+    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, bool] | None:
+        """What a fresh :meth:`reference_into` reads, for the supervisor's compiled steady
+        tick: (newest accepted stamp [s], then :meth:`DelayLine.query_arguments
+        <safesync.human.delay_line.DelayLine.query_arguments>`), or None before any sample.
+        The arrays are the gate's own: ask again per tick."""
+        newest = self._newest
+        if newest is None:
+            return None
+        line = self._line.query_arguments()
+        return None if line is None else (newest, *line)
 
     def age_exceeded(self, reference: GateReference) -> bool:
         """Whether a reference's sample age is beyond ``max_age_s`` (always true without data)."""

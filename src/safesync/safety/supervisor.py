@@ -80,7 +80,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from functools import partial
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -96,6 +96,7 @@ from safesync.records import FaultRecord
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference, SampleGate
+from safesync.safety.steady_tick import STEADY, SteadyTick
 from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.supervisor_records import (
     BarrierMarginFault,
@@ -460,8 +461,15 @@ class SafetySupervisor:
         adapted: bool,
         age: float,
     ) -> SupervisedBuffer:
-        """Counts the tick's mode and writes the rest of the tick into ``out`` (the guard has
-        written its part; ``out.controlled`` is set by the caller)."""
+        """Copies the unguarded torque and the reference into ``out``, then :meth:`_record`."""
+        np.copyto(out.unguarded_torque, unguarded)
+        out.keep_reference(reference)
+        return self._record(out, adapted, age)
+
+    def _record(self, out: SupervisedBuffer, adapted: bool, age: float) -> SupervisedBuffer:
+        """Counts the tick's mode and writes the rest of the tick into ``out`` (the guard, the
+        unguarded torque and the reference are written; ``out.controlled`` is set by the
+        caller)."""
         c = self.counters
         state = self.status.state
         mode = state.mode
@@ -472,8 +480,6 @@ class SafetySupervisor:
         else:
             c.stopped_steps += 1
         c.steps += 1
-        np.copyto(out.unguarded_torque, unguarded)
-        out.keep_reference(reference)
         out.mode = mode
         out.fault = self.fault
         out.counters = c
@@ -584,6 +590,11 @@ class SafetySupervisor:
         if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
             self._sync_gate_counters()
+        steady = self.steady
+        if steady is not None and self.status.state is State.RUNNING and inputs.finite:
+            last_finite_q = self.status.last_finite_q
+            if last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
+                return out
         self._note_robot_state(inputs)
         reference = self._gate_reference(t)
         age = float(reference.age_s)
@@ -601,8 +612,9 @@ class SafetySupervisor:
         to receive an empty list (after the first tick); ``step``'s own output buffer."""
         gate = self.gate
         self._plain_gate = type(gate) is SampleGate
+        query = HumanSampleBuffer(self._m)
         self._gate_reference: Callable[[float], GateReference] = (
-            partial(gate.reference_into, buffer=HumanSampleBuffer(self._m))
+            partial(gate.reference_into, buffer=query)
             if type(gate) is SampleGate
             else gate.reference
         )
@@ -610,6 +622,45 @@ class SafetySupervisor:
         self._braked_torque = np.empty(self._n)
         self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
+        self.steady: SteadyTick | None = None
+        """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
+        if type(gate) is SampleGate:
+            self.steady = SteadyTick(
+                self.controller, gate, self.checks, self.guard,
+                query,
+                self.max_age_s + AGE_TOLERANCE_S, self.settings.barrier_margin_stop, self._nq,
+            )  # fmt: skip
+
+    def _steady_step(
+        self, inputs: TickInputs, last_finite_q: np.ndarray, out: SupervisedBuffer
+    ) -> bool:
+        """A RUNNING tick on fresh data that no guard stops, in one compiled call; False (and
+        nothing changed) when the tick is any other: the Python path then runs it whole. On a
+        steady tick the state machine takes its row (FRESH_SAMPLE) here, as the Python path
+        would, and the counters, the projection and the scalars follow."""
+        t = inputs.t
+        status = self.status
+        steady = cast("SteadyTick", self.steady)
+        result, age, newest = steady.run(
+            t, inputs.q, inputs.qdot, inputs.position, status.last_used_stamp_s, last_finite_q,
+            out,
+        )  # fmt: skip
+        if result != STEADY:
+            return False
+        self._take(Event.FRESH_SAMPLE, t)
+        c = self.counters
+        if out.control.damping_squared > 0.0:
+            c.singular_steps += 1
+        state = self.controller.state
+        if self.projection.active and self.projection.apply(state.zeta_j, state.zeta_y):
+            c.projections += 1
+        out.controlled = True
+        out.min_eigenvalue = float(state.min_eigenvalue[0])
+        out.stack_size = int(state.stack_size[0])
+        out.has_reference = True
+        status.last_used_stamp_s = float(newest)
+        self._record(out, True, age)
+        return True
 
     def _note_robot_state(self, inputs: TickInputs) -> None:
         """Keeps the last finite q (the stop holds it) and, at the first tick, the start pose."""

@@ -156,6 +156,18 @@ class TorqueGuard:
         value[~np.isfinite(value)] = 0.0
         self._previous = np.clip(value, -self.limits, self.limits)
 
+    def compiled_arguments(
+        self,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
+        """What :meth:`apply_into` passes to :func:`guard_into` after the first command, for a
+        caller's own compiled call (the supervisor's steady tick): (the command scratch, the
+        previous guarded torque, limits, lower limits, max_step); None before the first
+        command (no previous torque)."""
+        previous = self._previous
+        if previous is None:
+            return None
+        return self._command, previous, self.limits, self._lower, self.max_step
+
     def new_output(self) -> GuardedTorque:
         """A :class:`GuardedTorque` of new arrays of this guard's size, for :meth:`apply_into`
         (allocate it once, outside the control loop)."""
