@@ -30,29 +30,25 @@ committed, so the Python path then runs the whole tick from the start and takes 
 transition the tick has (the state machine and its table stay the one place transitions
 happen). What is left to Python on a steady tick: the transition's row
 (:meth:`SafetySupervisor._take`), the counters, the projection (a Python rule) and the
-tick's scalars in the buffer.
+tick's scalars in the buffer. :class:`~safesync.safety.steady_path.SteadyTick` holds the call's
+records and scratch (a module of its own: an edit of Python code does not invalidate the
+compiled cache of this one).
 """
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 from numba import njit
 
-from safesync.compiled import entry_point
 from safesync.control import step_kernel
 from safesync.control.checked_step import checked_compute
-from safesync.control.synchronization_controller import SynchronizationController
-from safesync.human.delay_line import HumanSampleBuffer, query_packed
+from safesync.human.delay_line import query_packed
 from safesync.human.sample_rule import UNAVAILABLE_NONE
 from safesync.safety.finite_check import all_finite3
-from safesync.safety.safety_kernel import SafetyChecks, SafetyState, safety_check
-from safesync.safety.sample_gate import SampleGate, covers
-from safesync.safety.supervised_buffer import SupervisedBuffer
-from safesync.safety.torque_guard import TorqueGuard, any_each, guard_into
+from safesync.safety.safety_kernel import safety_check
+from safesync.safety.sample_gate import covers
+from safesync.safety.torque_guard import any_each, guard_into
 
-__all__ = ["LEFT_REASONS", "STEADY", "SteadyTick", "steady_tick"]
+__all__ = ["FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick"]
 
 STEADY = 0
 """The steady tick was done (torque guarded, step committed, buffer written)."""
@@ -83,6 +79,23 @@ LEFT_REASONS = {
 }
 """Why :func:`steady_tick` left the tick to the Python path, by its return value."""
 
+FIXED_FIELDS = (
+    "delay_s", "max_age_s", "margin_stop", "nq", "query", "human_position", "human_velocity",
+    "human_acceleration", "error", "checks_parameters", "checks_state", "checks_outputs",
+    "saved_checks", "structure", "settings", "command", "limits", "lower", "max_step",
+    "saved_previous",
+)  # fmt: skip
+"""The ``fixed`` tuple of :func:`steady_tick`: T [s], max_age_s plus the age rounding allowance
+[s], barrier_margin_stop, nq; the supervisor's query buffer (packed) and its three views; the
+checks' scratch e_pT, records and a scratch copy of their state; the controller's structure and
+settings records; the guard's command scratch, limits, lower limits, rate * dt and a scratch
+copy of its previous torque."""
+
+WRITTEN_FIELDS = ("control", "scalars", "guarded", "unguarded", "sample")
+"""The ``written`` tuple of :func:`steady_tick`: the buffer's controller outputs and scalars,
+its :class:`~safesync.safety.torque_guard.GuardedTorque`, unguarded torque and packed
+reference."""
+
 
 @njit(cache=True)
 def _save_checks(state, saved):  # pragma: no cover - compiled
@@ -92,34 +105,29 @@ def _save_checks(state, saved):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def steady_tick(time, q, qdot, position, newest, last_used, delay_s, max_age_s, table, ring,
-                first, hold_before_first, query, human_position, human_velocity,
-                human_acceleration, error, checks_parameters, checks_state, checks_outputs,
-                saved_checks, margin_stop, nq, structure, settings, state, control, scalars,
-                command, previous, limits, lower, max_step, guarded, saved_previous,
-                unguarded, sample, last_finite_q):  # fmt: skip  # pragma: no cover - compiled
+def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
+                hold_before_first, state, previous, last_finite_q, fixed,
+                written):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed.
 
     Args:
         time, q, qdot, position: The tick's checked inputs (finite, 1-D float64 C arrays).
         newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
-        delay_s, max_age_s: T and max_age_s plus the age rounding allowance [s].
         table, ring, first, hold_before_first: The gate's delay line
-            (``SampleGate.query_arguments``).
-        query, human_position, human_velocity, human_acceleration: The supervisor's query
-            buffer (packed) and its three views.
-        error, checks_parameters, checks_state, checks_outputs, saved_checks, margin_stop: The
-            checks' scratch e_pT, records, a scratch copy of their state, barrier_margin_stop.
-        nq, structure, settings, state, control, scalars: The controller's compiled records.
-        command, previous, limits, lower, max_step: The guard's (``compiled_arguments``).
-        guarded, saved_previous: The buffer's :class:`GuardedTorque`; a scratch copy of
-            ``previous``.
-        unguarded, sample, last_finite_q: The buffer's unguarded torque and packed reference,
-            the supervisor's last finite q.
+            (``SampleGate.query_arguments``; asked per tick, a push may replace them).
+        state, previous: The controller's state record and the guard's previous guarded
+            torque (asked per tick: a reset replaces them).
+        last_finite_q: The supervisor's last finite q (written).
+        fixed: What does not change over a run, one tuple (:data:`FIXED_FIELDS`).
+        written: The tick buffer's arrays, one tuple per buffer (:data:`WRITTEN_FIELDS`).
 
     Returns:
         (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
     """
+    (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
+     human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
+     structure, settings, command, limits, lower, max_step, saved_previous) = fixed
+    control, scalars, guarded, unguarded, sample = written
     age = time - newest
     tau = time - delay_s
     if not covers(newest, tau):
@@ -174,103 +182,3 @@ def steady_tick(time, q, qdot, position, newest, last_used, delay_s, max_age_s, 
     sample[0, :] = query[0, :]
     last_finite_q[:] = q
     return STEADY, age
-
-
-class SteadyTick:
-    """:func:`steady_tick` for one supervisor: its scratch and the entry point resolved once.
-
-    Args:
-        controller, gate, checks, guard: The supervisor's parts (``gate`` a
-            :class:`~safesync.safety.sample_gate.SampleGate`).
-        query: The supervisor's own query buffer of the gate.
-        max_age_s: The supervisor's max_age_s plus the age rounding allowance [s].
-        margin_stop: ``safety.barrier_margin_stop``.
-        nq: The configuration size.
-
-    Attributes:
-        steady_ticks: Ticks this object did (diagnostics and tests).
-        left: Ticks it left to the Python path, per ``LEFT_*`` reason.
-    """
-
-    def __init__(
-        self,
-        controller: SynchronizationController,
-        gate: SampleGate,
-        checks: SafetyChecks,
-        guard: TorqueGuard,
-        query: HumanSampleBuffer,
-        max_age_s: float,
-        margin_stop: float,
-        nq: int,
-    ) -> None:
-        self.controller, self.gate, self.checks, self.guard = controller, gate, checks, guard
-        self.query = query
-        self.max_age_s = float(max_age_s)
-        self.margin_stop = float(margin_stop)
-        self.delay_s = float(gate.delay_s)
-        self.nq = int(nq)
-        n, m = guard.limits.shape[0], query.dimension
-        self._error = np.empty(m)
-        self._saved_checks = SafetyState.empty(n, checks.parameters.bounds.shape[0])
-        self._saved_previous = np.empty(n)
-        self.steady_ticks = 0
-        self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
-        self._call = self._resolved(n)
-
-    def _resolved(self, n: int):
-        """:func:`steady_tick` resolved for the types :meth:`run` passes."""
-        controller, query = self.controller, self.query
-        vector = np.zeros(n)
-        buffer = SupervisedBuffer(controller.new_buffer(), query.dimension)
-        outputs, scalars = buffer.control.records
-        table = query.packed
-        return entry_point(
-            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0, 0.0, 0.0,
-            table, np.zeros(2, dtype=np.int64), table, True, table, query.position,
-            query.velocity, query.acceleration, self._error, self.checks.parameters,
-            self.checks.state, self.checks.outputs, self._saved_checks, 0.0, self.nq,
-            controller.step_structure, controller.step_settings, controller.state, outputs,
-            scalars, vector, vector, vector, vector, 1.0, buffer.guard, vector, vector,
-            buffer.sample.packed, vector,
-        )  # fmt: skip
-
-    def run(
-        self,
-        time: float,
-        q: np.ndarray,
-        qdot: np.ndarray,
-        position: np.ndarray,
-        last_used: float | None,
-        last_finite_q: np.ndarray,
-        out: SupervisedBuffer,
-    ) -> tuple[int, float, float]:
-        """One :func:`steady_tick` on the parts' current arrays.
-
-        Returns:
-            (status, age [s], newest stamp [s]); ``LEFT_NOT_READY`` before any sample or
-            any guarded torque (nothing called).
-        """
-        gate_arguments = self.gate.query_arguments()
-        guard_arguments = self.guard.compiled_arguments()
-        if gate_arguments is None or guard_arguments is None:
-            self.left[LEFT_NOT_READY] += 1
-            return LEFT_NOT_READY, math.inf, math.nan
-        newest, table, ring, first, hold = gate_arguments
-        command, previous, limits, lower, max_step = guard_arguments
-        controller, checks, query = self.controller, self.checks, self.query
-        outputs, scalars = out.control.records
-        status, age = self._call(
-            time, q, qdot, position, newest, -math.inf if last_used is None else last_used,
-            self.delay_s, self.max_age_s, table, ring, first, hold, query.packed,
-            query.position, query.velocity, query.acceleration, self._error,
-            checks.parameters, checks.state, checks.outputs, self._saved_checks,
-            self.margin_stop, self.nq, controller.step_structure, controller.step_settings,
-            controller.state, outputs, scalars, command, previous, limits, lower, max_step,
-            out.guard, self._saved_previous, out.unguarded_torque, out.sample.packed,
-            last_finite_q,
-        )  # fmt: skip
-        if status == STEADY:
-            self.steady_ticks += 1
-        else:
-            self.left[status] += 1
-        return status, age, newest

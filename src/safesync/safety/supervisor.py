@@ -96,7 +96,8 @@ from safesync.records import FaultRecord
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference, SampleGate
-from safesync.safety.steady_tick import STEADY, SteadyTick
+from safesync.safety.steady_path import SteadyTick
+from safesync.safety.steady_tick import STEADY
 from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.supervisor_records import (
     BarrierMarginFault,

@@ -156,16 +156,19 @@ class TorqueGuard:
         value[~np.isfinite(value)] = 0.0
         self._previous = np.clip(value, -self.limits, self.limits)
 
-    def compiled_arguments(
-        self,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
-        """What :meth:`apply_into` passes to :func:`guard_into` after the first command, for a
-        caller's own compiled call (the supervisor's steady tick): (the command scratch, the
-        previous guarded torque, limits, lower limits, max_step); None before the first
-        command (no previous torque)."""
-        previous = self._previous
-        if previous is None:
-            return None
+    @property
+    def previous_torque(self) -> np.ndarray | None:
+        """The guard's own previous guarded torque (not a copy: :func:`guard_into` overwrites
+        it), for a caller's own compiled call (the supervisor's steady tick); None before the
+        first command."""
+        return self._previous
+
+    def arguments_after(
+        self, previous: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """What :meth:`apply_into` passes to :func:`guard_into` once a previous torque exists,
+        for a caller's own compiled call: (the command scratch, ``previous``, limits, lower
+        limits, rate * dt [N m]); the arrays are the guard's own (never replaced)."""
         return self._command, previous, self.limits, self._lower, self.max_step
 
     def new_output(self) -> GuardedTorque:

@@ -1,0 +1,126 @@
+"""The supervisor's side of its compiled steady tick
+(:func:`~safesync.safety.steady_tick.steady_tick`): the call's records and scratch, built once,
+and the per-tick arrays asked of the parts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from safesync.compiled import entry_point
+from safesync.control.synchronization_controller import SynchronizationController
+from safesync.human.delay_line import HumanSampleBuffer
+from safesync.safety.safety_kernel import SafetyChecks, SafetyState
+from safesync.safety.sample_gate import SampleGate
+from safesync.safety.steady_tick import LEFT_NOT_READY, LEFT_REASONS, STEADY, steady_tick
+from safesync.safety.supervised_buffer import SupervisedBuffer
+from safesync.safety.torque_guard import TorqueGuard
+
+__all__ = ["SteadyTick"]
+
+
+class SteadyTick:
+    """:func:`steady_tick` for one supervisor: its scratch and the entry point resolved once.
+
+    Args:
+        controller, gate, checks, guard: The supervisor's parts (``gate`` a
+            :class:`~safesync.safety.sample_gate.SampleGate`).
+        query: The supervisor's own query buffer of the gate.
+        max_age_s: The supervisor's max_age_s plus the age rounding allowance [s].
+        margin_stop: ``safety.barrier_margin_stop``.
+        nq: The configuration size.
+
+    Attributes:
+        steady_ticks: Ticks this object did (diagnostics and tests).
+        left: Ticks it left to the Python path, per ``LEFT_*`` reason.
+    """
+
+    def __init__(
+        self,
+        controller: SynchronizationController,
+        gate: SampleGate,
+        checks: SafetyChecks,
+        guard: TorqueGuard,
+        query: HumanSampleBuffer,
+        max_age_s: float,
+        margin_stop: float,
+        nq: int,
+    ) -> None:
+        self.controller, self.gate, self.checks, self.guard = controller, gate, checks, guard
+        self.query = query
+        self.max_age_s = float(max_age_s)
+        self.margin_stop = float(margin_stop)
+        self.delay_s = float(gate.delay_s)
+        self.nq = int(nq)
+        n, m = guard.limits.shape[0], query.dimension
+        command, _, limits, lower, max_step = guard.arguments_after(np.zeros(n))
+        self._fixed = (
+            self.delay_s, self.max_age_s, self.margin_stop, self.nq, query.packed,
+            query.position, query.velocity, query.acceleration, np.empty(m), checks.parameters,
+            checks.state, checks.outputs,
+            SafetyState.empty(n, checks.parameters.bounds.shape[0]), controller.step_structure,
+            controller.step_settings, command, limits, lower, max_step, np.empty(n),
+        )  # fmt: skip
+        """:data:`~safesync.safety.steady_tick.FIXED_FIELDS` (built once: none is replaced)."""
+        self._written: tuple[SupervisedBuffer | None, tuple[object, ...]] = (None, ())
+        """The last buffer stepped into and its :data:`WRITTEN_FIELDS` tuple."""
+        self.steady_ticks = 0
+        self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
+        self._call = self._resolved(n)
+
+    @staticmethod
+    def _written_of(out: SupervisedBuffer) -> tuple[object, ...]:
+        outputs, scalars = out.control.records
+        return outputs, scalars, out.guard, out.unguarded_torque, out.sample.packed
+
+    def _resolved(self, n: int):
+        """:func:`steady_tick` resolved for the types :meth:`run` passes."""
+        controller, query = self.controller, self.query
+        vector = np.zeros(n)
+        buffer = SupervisedBuffer(controller.new_buffer(), query.dimension)
+        table = query.packed
+        return entry_point(
+            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0, table,
+            np.zeros(2, dtype=np.int64), table, True, controller.state, vector, vector,
+            self._fixed, self._written_of(buffer),
+        )  # fmt: skip
+
+    def run(
+        self,
+        time: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        position: np.ndarray,
+        last_used: float | None,
+        last_finite_q: np.ndarray,
+        out: SupervisedBuffer,
+    ) -> tuple[int, float, float]:
+        """One :func:`steady_tick` on the parts' current arrays.
+
+        Returns:
+            (status, age [s], newest stamp [s]); ``LEFT_NOT_READY`` before any sample or
+            any guarded torque (nothing called).
+        """
+        gate_arguments = self.gate.query_arguments()
+        previous = self.guard.previous_torque
+        if gate_arguments is None or previous is None:
+            self.left[LEFT_NOT_READY] += 1
+            return LEFT_NOT_READY, math.inf, math.nan
+        newest, table, ring, first, hold = gate_arguments
+        del gate_arguments  # (not alive with the call's own records)
+        last_out, written = self._written
+        if last_out is not out:
+            written = self._written_of(out)
+            self._written = (out, written)
+        status, age = self._call(
+            time, q, qdot, position, newest, -math.inf if last_used is None else last_used,
+            table, ring, first, hold, self.controller.state, previous, last_finite_q,
+            self._fixed, written,
+        )  # fmt: skip
+        if status == STEADY:
+            self.steady_ticks += 1
+        else:
+            self.left[status] += 1
+        return status, age, newest
