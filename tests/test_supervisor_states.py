@@ -74,10 +74,15 @@ class Driver:
     """A supervisor of the planar arm at rest at q0, driven tick by tick: the robot state is
     given, not simulated (the supervisor only reads it), so each guard is met exactly."""
 
-    def __init__(self, planar, with_joint_safety: bool = False, **safety: object) -> None:
+    def __init__(
+        self, planar, with_joint_safety: bool = False, real_gate: bool = False, **safety: object
+    ) -> None:
         config, parts = planar
         settings = SafetyConfig(**safety)
-        self.gate = ScriptedGate(SampleGate(2, DELAY, settings.resolved_max_age_s(DELAY)))
+        gate = SampleGate(2, DELAY, settings.resolved_max_age_s(DELAY))
+        self.gate = gate if real_gate else ScriptedGate(gate)
+        """``real_gate``: the SampleGate itself, so that the supervisor's compiled steady tick
+        (safety/steady_tick.py) runs; else a ScriptedGate (the Python path only)."""
         limits = resolve_torque_limits(settings, parts.robot.plant.model.effortLimit)
         self.q0 = np.array(parts.initial_state.q, dtype=float)
         self.p0 = np.array(parts.robot.plant.task_position(self.q0), dtype=float)
@@ -163,6 +168,9 @@ def inject_controller_fault(d: Driver) -> None:
 
     # a controller that faults (the supervisor computes into its own buffer)
     d.supervisor.controller.compute_into = compute_into
+    # and whose compiled step refuses every measurement (a last step at t = inf), so that the
+    # compiled steady tick, which calls the compiled step itself, meets the fault too
+    d.supervisor.controller.state.last_time[0] = math.inf
 
 
 # What takes each row from its source state: (settings, action on the driver, fault kind).
@@ -177,7 +185,7 @@ def _controller_fault(d: Driver, messages: bool) -> SupervisedOutput:
 
 def _sample_lost(d: Driver) -> SupervisedOutput:
     assert d.t is not None
-    d.gate.inner.clear(d.t)  # the gate forgets its data (as a re-arm does)
+    getattr(d.gate, "inner", d.gate).clear(d.t)  # the gate forgets its data (as a re-arm does)
     return d.tick()
 
 
@@ -294,16 +302,28 @@ def test_every_row_has_a_case_and_every_case_a_row():
     assert len(TRANSITIONS) == len(CASES) == 34
 
 
-def _driver(planar, options: dict[str, object]) -> Driver:
+def _driver(planar, options: dict[str, object], real_gate: bool = False) -> Driver:
     options = dict(options)
     with_joint_safety = bool(options.pop("with_joint_safety", False))
-    return Driver(planar, with_joint_safety, **options)
+    return Driver(planar, with_joint_safety, real_gate, **options)
 
 
+SCRIPTED_ONLY = {(State.RUNNING, Event.STALE_SAMPLE)}
+"""Rows only a scripted gate reaches: a real gate's fresh sample is at most T old (its newest
+stamp covers t - T), so it is never stale while fresh (the Python path keeps the guard)."""
+
+
+@pytest.mark.parametrize("real_gate", [False, True], ids=["scripted_gate", "sample_gate"])
 @pytest.mark.parametrize("row", TRANSITIONS, ids=lambda r: f"{r.source.name}-{r.event.name}")
-def test_every_transition_is_taken_through_its_guard(planar, row: Transition):
+def test_every_transition_is_taken_through_its_guard(planar, row: Transition, real_gate: bool):
+    """Every row, with the Python path alone (a scripted gate) and with the compiled steady
+    tick on (the real SampleGate): the steady tick hides no row."""
+    if real_gate and (row.source, row.event) in SCRIPTED_ONLY:
+        pytest.skip("a real gate is never stale while fresh")
     options, trigger, fault_kind = CASES[(row.source, row.event)]
-    d = _driver(planar, options)
+    d = _driver(planar, options, real_gate)
+    steady = d.supervisor.steady
+    assert (steady is not None) is real_gate
     REACH[row.source](d)
     supervisor = d.supervisor
     assert supervisor.state is row.source
@@ -330,6 +350,8 @@ def test_every_transition_is_taken_through_its_guard(planar, row: Transition):
         np.testing.assert_array_equal(supervisor.q_stop, d.q0)
     else:
         assert fault_kind is None and len(supervisor.faults) == faults_before
+    if steady is not None and row == (State.RUNNING, Event.FRESH_SAMPLE, State.RUNNING, Action.RUN):
+        assert steady.steady_ticks == 1  # this row, taken by the compiled steady tick
 
 
 NOT_IN_TABLE = [
