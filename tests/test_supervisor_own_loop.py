@@ -105,6 +105,30 @@ def test_step_into_gives_steps_ticks_bit_for_bit(recorded):
         np.testing.assert_array_equal(a, b)
 
 
+def test_the_steady_tick_gives_the_python_paths_ticks_bit_for_bit(recorded):
+    """The recorded closed loop (start-up, a hold, running ticks with and without messages)
+    through a supervisor with the compiled steady tick and one without (``steady = None``):
+    every tick equal field by field, the controllers' and checks' states equal at the end; the
+    steady tick did most running ticks (so the comparison is of the two paths)."""
+    config, ticks = recorded
+    fast, python = _fresh(config).supervisor, _fresh(config).supervisor
+    python.steady = None
+    steady = fast.steady
+    assert steady is not None
+    for t, q, qdot, p, messages in ticks:
+        expected = python.step(t, q, qdot, p, messages)
+        got = fast.step(t, q, qdot, p, messages)
+        for field in expected._fields:
+            _same(getattr(got, field), getattr(expected, field), field)
+    assert steady.steady_ticks > TICKS // 2
+    assert fast.counters.as_dict() == python.counters.as_dict()
+    for a, b in zip(fast.controller.state, python.controller.state, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(fast.checks.state, python.checks.state, strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(fast.guard.previous, python.guard.previous)
+
+
 def test_reference_into_answers_references_sample_bit_for_bit(recorded):
     config, ticks = recorded
     loop = _fresh(config)

@@ -18,6 +18,13 @@ from safesync.exceptions import BarrierViolation, InputError
 from safesync.human.messages import HumanMessage
 from safesync.safety.joint_safety import joint_safety
 from safesync.safety.sample_gate import GateReference, SampleGate
+from safesync.safety.steady_tick import (
+    LEFT_CONTROLLER,
+    LEFT_GUARD,
+    LEFT_JOINT_SPEED,
+    LEFT_MARGIN,
+    LEFT_NOT_FRESH,
+)
 from safesync.safety.supervisor import (
     SafetySupervisor,
     SupervisedOutput,
@@ -618,3 +625,78 @@ def test_the_docs_print_the_tables_the_code_has():
     assert body == state_table_markdown() + "\n" + transition_table_markdown()
     for row in TRANSITIONS:  # and the Markdown rows name what the rows hold
         assert f"| {row.source.name} | {row.event.name} | {row.event.guard} |" in body
+
+
+def _same(a: object, b: object, name: str) -> None:
+    """a and b equal bit for bit (arrays, named tuples field by field, NaN == NaN)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        assert type(a) is type(b), name
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    elif isinstance(a, tuple) and hasattr(a, "_fields"):
+        assert type(a) is type(b), name
+        for field in a._fields:
+            _same(getattr(a, field), getattr(b, field), f"{name}.{field}")
+    else:
+        assert a == b or (a != a and b != b), name
+
+
+def _refused_from_now(d: Driver) -> None:
+    """The compiled controller step refuses every measurement from now (a last step at
+    t = inf): a genuine controller fault, met by both paths."""
+    d.supervisor.controller.state.last_time[0] = math.inf
+
+
+GUARDS = {
+    "hold": ({}, None, Driver.tick, LEFT_NOT_FRESH, State.HOLDING),
+    "barrier_margin": (
+        {}, None, lambda d: d.tick(messages=lambda t: d.fresh(t, NEAR_BOUND)), LEFT_MARGIN,
+        State.STOPPED,
+    ),
+    "joint_speed": (
+        {"with_joint_safety": True}, None, lambda d: d.tick(messages=d.fresh, qdot=FAST),
+        LEFT_JOINT_SPEED, State.STOPPED,
+    ),
+    "controller": (
+        {}, _refused_from_now, lambda d: d.tick(messages=d.fresh), LEFT_CONTROLLER,
+        State.STOPPED,
+    ),
+    "torque_guard": (  # a command far from the last one: the rate limit clips it
+        {"torque_rate_limit": 1.0}, None,
+        lambda d: d.tick(messages=lambda t: d.fresh(t, np.array([0.2, 0.0]))), LEFT_GUARD,
+        State.RUNNING,
+    ),
+    "non_finite_state": ({}, None, lambda d: d.tick(q=NAN_Q), None, State.STOPPED),
+}  # fmt: skip
+"""What makes a RUNNING tick leave the steady tick: (settings, a preparation, the tick, the
+reason it reports, or None when it is not even tried, and the state after)."""
+
+
+@pytest.mark.parametrize("guard", list(GUARDS))
+def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guard):
+    """Three fresh RUNNING ticks are done by the compiled steady tick; the guard's tick is left
+    to the Python path (its reason counted) and takes its row there; every tick is bit for bit
+    the tick of the same supervisor without the steady tick."""
+    options, prepare, trigger, reason, after = GUARDS[guard]
+    fast, python = _driver(planar, options, True), _driver(planar, options, True)
+    python.supervisor.steady = None  # the Python path alone
+    steady = fast.supervisor.steady
+    assert steady is not None
+    outputs: list[list[SupervisedOutput]] = [[], []]
+    for k, d in enumerate((fast, python)):
+        to_running(d)
+        for _ in range(3):
+            outputs[k].append(d.tick(messages=d.fresh))
+        if d is fast:
+            assert steady.steady_ticks == 3 and sum(steady.left.values()) == 0
+        if prepare is not None:
+            prepare(d)
+        outputs[k].append(trigger(d))
+    assert steady.steady_ticks == 3
+    assert {k: v for k, v in steady.left.items() if v} == ({} if reason is None else {reason: 1})
+    assert fast.supervisor.state is python.supervisor.state is after
+    for i, (a, b) in enumerate(zip(*outputs, strict=True)):
+        _same(a, b, f"tick {i}")
+    _same(fast.supervisor.counters.snapshot(), python.supervisor.counters.snapshot(), "counters")
+    for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time"):
+        a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
+        np.testing.assert_array_equal(a, b, err_msg=name)
