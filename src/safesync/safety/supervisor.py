@@ -77,7 +77,6 @@ fault: the singularity-robust inverse handles it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from functools import partial
 from typing import NamedTuple, cast
@@ -129,7 +128,12 @@ from safesync.safety.tick_values import (
     finite_time,
     joint_error,
 )
-from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
+from safesync.safety.torque_guard import (
+    GuardedTorque,
+    TorqueGuard,
+    any_each,
+    resolve_torque_limits,
+)
 from safesync.settings.supervision_sections import SafetyConfig
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
@@ -627,25 +631,21 @@ class SafetySupervisor:
         """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
         if type(gate) is SampleGate:
             self.steady = SteadyTick(
-                self.controller, gate, self.checks, self.guard,
-                query,
+                self.controller, gate, self.checks, self.guard, query,
                 self.max_age_s + AGE_TOLERANCE_S, self.settings.barrier_margin_stop, self._nq,
             )  # fmt: skip
 
     def _steady_step(
         self, inputs: TickInputs, last_finite_q: np.ndarray, out: SupervisedBuffer
     ) -> bool:
-        """A RUNNING tick on fresh data that no guard stops, in one compiled call; False (and
-        nothing changed) when the tick is any other: the Python path then runs it whole. On a
-        steady tick the state machine takes its row (FRESH_SAMPLE) here, as the Python path
-        would, and the counters, the projection and the scalars follow."""
-        t = inputs.t
-        status = self.status
-        steady = cast("SteadyTick", self.steady)
+        """A RUNNING tick on fresh data no guard stops, in one compiled call; False (nothing
+        changed) for any other tick, which the Python path then runs whole. A steady tick
+        takes its row (FRESH_SAMPLE) here; the counters, projection and scalars follow."""
+        t, status, steady = inputs.t, self.status, cast("SteadyTick", self.steady)
+        last_used = status.last_used_stamp_s
         result, age, newest = steady.run(
-            t, inputs.q, inputs.qdot, inputs.position, status.last_used_stamp_s, last_finite_q,
-            out,
-        )  # fmt: skip
+            t, inputs.q, inputs.qdot, inputs.position, last_used, last_finite_q, out
+        )
         if result != STEADY:
             return False
         self._take(Event.FRESH_SAMPLE, t)
@@ -897,26 +897,3 @@ class SafetySupervisor:
         self._taken.clear()
         self._take(Event.OPERATOR_STOP, time, OperatorStop(f"{reason} at t = {time:.4f} s"))
         return self._taken[0]
-
-
-def resolve_torque_limits(settings: SafetyConfig, effort: np.ndarray) -> np.ndarray:
-    """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.
-
-    Args:
-        settings: The ``safety`` section.
-        effort: The model's effort limits [N m] (``plant.model.effortLimit``).
-
-    Raises:
-        InputError: No usable limit (see :func:`safesync.safety.torque_guard.effort_limits`)
-            or a wrong count.
-    """
-    effort = np.asarray(effort, dtype=float).reshape(-1)
-    if settings.torque_limits is None:
-        bad = [i for i, x in enumerate(effort) if not (math.isfinite(x) and x > 0)]
-        if bad:
-            raise InputError(
-                f"the robot has no usable effort limit on joint(s) {bad} (URDF effort "
-                f"{effort.tolist()}); give safety.torque_limits"
-            )
-        return effort.copy()
-    return checked_limits(settings.torque_limits, effort.size)

@@ -31,6 +31,8 @@ from safesync.exceptions import InputError
 if TYPE_CHECKING:
     import pinocchio
 
+    from safesync.settings.supervision_sections import SafetyConfig
+
 
 class GuardedTorque(NamedTuple):
     """Result of :meth:`TorqueGuard.apply`.
@@ -93,6 +95,29 @@ def checked_limits(limits: object, size: int) -> np.ndarray:
             f"{np.asarray(limits).tolist()}"
         )
     return array
+
+
+def resolve_torque_limits(settings: SafetyConfig, effort: np.ndarray) -> np.ndarray:
+    """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.
+
+    Args:
+        settings: The ``safety`` section.
+        effort: The model's effort limits [N m] (``plant.model.effortLimit``).
+
+    Raises:
+        InputError: No usable limit (see :func:`safesync.safety.torque_guard.effort_limits`)
+            or a wrong count.
+    """
+    effort = np.asarray(effort, dtype=float).reshape(-1)
+    if settings.torque_limits is None:
+        bad = [i for i, x in enumerate(effort) if not (math.isfinite(x) and x > 0)]
+        if bad:
+            raise InputError(
+                f"the robot has no usable effort limit on joint(s) {bad} (URDF effort "
+                f"{effort.tolist()}); give safety.torque_limits"
+            )
+        return effort.copy()
+    return checked_limits(settings.torque_limits, effort.size)
 
 
 class TorqueGuard:
