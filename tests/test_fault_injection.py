@@ -12,6 +12,7 @@ saturated), and the counters agree with the recorded modes.
 from __future__ import annotations
 
 import functools
+import math
 from pathlib import Path
 from typing import NamedTuple
 
@@ -478,6 +479,18 @@ def test_o_approaching_the_barrier_is_a_typed_fault_and_a_stop(monkeypatch):
         return real_compute_into(measurement, buffer)
 
     monkeypatch.setattr(controller, "compute_into", compute_into)
+    # the compiled steady tick calls the compiled step itself, not compute_into: from t = 1 s
+    # that step refuses every measurement (a last step at t = inf), so the steady tick leaves
+    # the tick to the Python path, where the injected fault is raised
+    steady = loop.supervisor.steady
+    real_run = steady.run
+
+    def run(time, *args):
+        if time >= 1.0:
+            controller.state.last_time[0] = math.inf
+        return real_run(time, *args)
+
+    monkeypatch.setattr(steady, "run", run)
     injected = simulate(cfg, parts, loop)
     assert [f.kind for f in injected.faults] == ["BarrierViolation"]
     assert injected.faults[0].time_s == pytest.approx(1.0)
