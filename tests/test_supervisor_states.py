@@ -674,8 +674,9 @@ reason it reports, or None when it is not even tried, and the state after)."""
 @pytest.mark.parametrize("guard", list(GUARDS))
 def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guard):
     """Three fresh RUNNING ticks are done by the compiled steady tick; the guard's tick is left
-    to the Python path (its reason counted) and takes its row there; every tick is bit for bit
-    the tick of the same supervisor without the steady tick."""
+    to the Python path (its reason counted) and takes its row there, and the tick after it is
+    not tried (stopped, holding, or after a tick the torque guard limited); every tick is bit
+    for bit the tick of the same supervisor without the steady tick."""
     options, prepare, trigger, reason, after = GUARDS[guard]
     fast, python = _driver(planar, options, True), _driver(planar, options, True)
     python.supervisor.steady = None  # the Python path alone
@@ -691,6 +692,7 @@ def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guar
         if prepare is not None:
             prepare(d)
         outputs[k].append(trigger(d))
+        outputs[k].append(trigger(d))  # stopped, holding, or (the guard) not tried again
     assert steady.steady_ticks == 3
     assert {k: v for k, v in steady.left.items() if v} == ({} if reason is None else {reason: 1})
     assert fast.supervisor.state is python.supervisor.state is after

@@ -1,6 +1,9 @@
 """The supervisor's side of its compiled steady tick
 (:func:`~safesync.safety.steady_tick.steady_tick`): the call's records and scratch, built once,
-and the per-tick arrays asked of the parts.
+and the per-tick arrays asked of the parts. The supervisor does not try the steady tick on the
+tick after one whose torque guard limited the command (``_guard_limited``): a run whose torque
+saturates would otherwise pay the compiled attempt and the Python path on every tick; the first
+tick the guard leaves alone (in the Python path) lets the next one try again.
 """
 
 from __future__ import annotations

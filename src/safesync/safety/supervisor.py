@@ -595,7 +595,7 @@ class SafetySupervisor:
         if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
             self._sync_gate_counters()
-        steady = self.steady
+        steady = None if self._guard_limited else self.steady  # (the guard limited the last)
         if steady is not None and self.status.state is State.RUNNING and inputs.finite:
             last_finite_q = self.status.last_finite_q
             if last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
@@ -627,6 +627,7 @@ class SafetySupervisor:
         self._braked_torque = np.empty(self._n)
         self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
+        self._guard_limited = False  # the last controlled tick's guard limited its torque
         self.steady: SteadyTick | None = None
         """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
         if type(gate) is SampleGate:
@@ -806,7 +807,7 @@ class SafetySupervisor:
         guarded = self.guard.apply_into(braked, out.guard)
         if braking:
             np.logical_or(guarded.saturated, braked != torque, out=guarded.saturated)
-        limited = self._count_guard(guarded)
+        limited = self._guard_limited = self._count_guard(guarded)
         c = self.counters
         if buffer.damping_squared > 0.0:
             c.singular_steps += 1
