@@ -18,6 +18,13 @@ from safesync.exceptions import BarrierViolation, InputError
 from safesync.human.messages import HumanMessage
 from safesync.safety.joint_safety import joint_safety
 from safesync.safety.sample_gate import GateReference, SampleGate
+from safesync.safety.steady_tick import (
+    LEFT_CONTROLLER,
+    LEFT_GUARD,
+    LEFT_JOINT_SPEED,
+    LEFT_MARGIN,
+    LEFT_NOT_FRESH,
+)
 from safesync.safety.supervisor import (
     SafetySupervisor,
     SupervisedOutput,
@@ -74,10 +81,15 @@ class Driver:
     """A supervisor of the planar arm at rest at q0, driven tick by tick: the robot state is
     given, not simulated (the supervisor only reads it), so each guard is met exactly."""
 
-    def __init__(self, planar, with_joint_safety: bool = False, **safety: object) -> None:
+    def __init__(
+        self, planar, with_joint_safety: bool = False, real_gate: bool = False, **safety: object
+    ) -> None:
         config, parts = planar
         settings = SafetyConfig(**safety)
-        self.gate = ScriptedGate(SampleGate(2, DELAY, settings.resolved_max_age_s(DELAY)))
+        gate = SampleGate(2, DELAY, settings.resolved_max_age_s(DELAY))
+        self.gate = gate if real_gate else ScriptedGate(gate)
+        """``real_gate``: the SampleGate itself, so that the supervisor's compiled steady tick
+        (safety/steady_tick.py) runs; else a ScriptedGate (the Python path only)."""
         limits = resolve_torque_limits(settings, parts.robot.plant.model.effortLimit)
         self.q0 = np.array(parts.initial_state.q, dtype=float)
         self.p0 = np.array(parts.robot.plant.task_position(self.q0), dtype=float)
@@ -163,6 +175,9 @@ def inject_controller_fault(d: Driver) -> None:
 
     # a controller that faults (the supervisor computes into its own buffer)
     d.supervisor.controller.compute_into = compute_into
+    # and whose compiled step refuses every measurement (a last step at t = inf), so that the
+    # compiled steady tick, which calls the compiled step itself, meets the fault too
+    d.supervisor.controller.state.last_time[0] = math.inf
 
 
 # What takes each row from its source state: (settings, action on the driver, fault kind).
@@ -177,7 +192,7 @@ def _controller_fault(d: Driver, messages: bool) -> SupervisedOutput:
 
 def _sample_lost(d: Driver) -> SupervisedOutput:
     assert d.t is not None
-    d.gate.inner.clear(d.t)  # the gate forgets its data (as a re-arm does)
+    getattr(d.gate, "inner", d.gate).clear(d.t)  # the gate forgets its data (as a re-arm does)
     return d.tick()
 
 
@@ -294,16 +309,28 @@ def test_every_row_has_a_case_and_every_case_a_row():
     assert len(TRANSITIONS) == len(CASES) == 34
 
 
-def _driver(planar, options: dict[str, object]) -> Driver:
+def _driver(planar, options: dict[str, object], real_gate: bool = False) -> Driver:
     options = dict(options)
     with_joint_safety = bool(options.pop("with_joint_safety", False))
-    return Driver(planar, with_joint_safety, **options)
+    return Driver(planar, with_joint_safety, real_gate, **options)
 
 
+SCRIPTED_ONLY = {(State.RUNNING, Event.STALE_SAMPLE)}
+"""Rows only a scripted gate reaches: a real gate's fresh sample is at most T old (its newest
+stamp covers t - T), so it is never stale while fresh (the Python path keeps the guard)."""
+
+
+@pytest.mark.parametrize("real_gate", [False, True], ids=["scripted_gate", "sample_gate"])
 @pytest.mark.parametrize("row", TRANSITIONS, ids=lambda r: f"{r.source.name}-{r.event.name}")
-def test_every_transition_is_taken_through_its_guard(planar, row: Transition):
+def test_every_transition_is_taken_through_its_guard(planar, row: Transition, real_gate: bool):
+    """Every row, with the Python path alone (a scripted gate) and with the compiled steady
+    tick on (the real SampleGate): the steady tick hides no row."""
+    if real_gate and (row.source, row.event) in SCRIPTED_ONLY:
+        pytest.skip("a real gate is never stale while fresh")
     options, trigger, fault_kind = CASES[(row.source, row.event)]
-    d = _driver(planar, options)
+    d = _driver(planar, options, real_gate)
+    steady = d.supervisor.steady
+    assert (steady is not None) is real_gate
     REACH[row.source](d)
     supervisor = d.supervisor
     assert supervisor.state is row.source
@@ -330,6 +357,8 @@ def test_every_transition_is_taken_through_its_guard(planar, row: Transition):
         np.testing.assert_array_equal(supervisor.q_stop, d.q0)
     else:
         assert fault_kind is None and len(supervisor.faults) == faults_before
+    if steady is not None and row == (State.RUNNING, Event.FRESH_SAMPLE, State.RUNNING, Action.RUN):
+        assert steady.steady_ticks == 1  # this row, taken by the compiled steady tick
 
 
 NOT_IN_TABLE = [
@@ -596,3 +625,80 @@ def test_the_docs_print_the_tables_the_code_has():
     assert body == state_table_markdown() + "\n" + transition_table_markdown()
     for row in TRANSITIONS:  # and the Markdown rows name what the rows hold
         assert f"| {row.source.name} | {row.event.name} | {row.event.guard} |" in body
+
+
+def _same(a: object, b: object, name: str) -> None:
+    """a and b equal bit for bit (arrays, named tuples field by field, NaN == NaN)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        assert type(a) is type(b), name
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    elif isinstance(a, tuple) and hasattr(a, "_fields"):
+        assert type(a) is type(b), name
+        for field in a._fields:
+            _same(getattr(a, field), getattr(b, field), f"{name}.{field}")
+    else:
+        assert a == b or (a != a and b != b), name
+
+
+def _refused_from_now(d: Driver) -> None:
+    """The compiled controller step refuses every measurement from now (a last step at
+    t = inf): a genuine controller fault, met by both paths."""
+    d.supervisor.controller.state.last_time[0] = math.inf
+
+
+GUARDS = {
+    "hold": ({}, None, Driver.tick, LEFT_NOT_FRESH, State.HOLDING),
+    "barrier_margin": (
+        {}, None, lambda d: d.tick(messages=lambda t: d.fresh(t, NEAR_BOUND)), LEFT_MARGIN,
+        State.STOPPED,
+    ),
+    "joint_speed": (
+        {"with_joint_safety": True}, None, lambda d: d.tick(messages=d.fresh, qdot=FAST),
+        LEFT_JOINT_SPEED, State.STOPPED,
+    ),
+    "controller": (
+        {}, _refused_from_now, lambda d: d.tick(messages=d.fresh), LEFT_CONTROLLER,
+        State.STOPPED,
+    ),
+    "torque_guard": (  # a command far from the last one: the rate limit clips it
+        {"torque_rate_limit": 1.0}, None,
+        lambda d: d.tick(messages=lambda t: d.fresh(t, np.array([0.2, 0.0]))), LEFT_GUARD,
+        State.RUNNING,
+    ),
+    "non_finite_state": ({}, None, lambda d: d.tick(q=NAN_Q), None, State.STOPPED),
+}  # fmt: skip
+"""What makes a RUNNING tick leave the steady tick: (settings, a preparation, the tick, the
+reason it reports, or None when it is not even tried, and the state after)."""
+
+
+@pytest.mark.parametrize("guard", list(GUARDS))
+def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guard):
+    """Three fresh RUNNING ticks are done by the compiled steady tick; the guard's tick is left
+    to the Python path (its reason counted) and takes its row there, and the tick after it is
+    not tried (stopped, holding, or after a tick the torque guard limited); every tick is bit
+    for bit the tick of the same supervisor without the steady tick."""
+    options, prepare, trigger, reason, after = GUARDS[guard]
+    fast, python = _driver(planar, options, True), _driver(planar, options, True)
+    python.supervisor.steady = None  # the Python path alone
+    steady = fast.supervisor.steady
+    assert steady is not None
+    outputs: list[list[SupervisedOutput]] = [[], []]
+    for k, d in enumerate((fast, python)):
+        to_running(d)
+        for _ in range(3):
+            outputs[k].append(d.tick(messages=d.fresh))
+        if d is fast:
+            assert steady.steady_ticks == 3 and sum(steady.left.values()) == 0
+        if prepare is not None:
+            prepare(d)
+        outputs[k].append(trigger(d))
+        outputs[k].append(trigger(d))  # stopped, holding, or (the guard) not tried again
+    assert steady.steady_ticks == 3
+    assert {k: v for k, v in steady.left.items() if v} == ({} if reason is None else {reason: 1})
+    assert fast.supervisor.state is python.supervisor.state is after
+    for i, (a, b) in enumerate(zip(*outputs, strict=True)):
+        _same(a, b, f"tick {i}")
+    _same(fast.supervisor.counters.snapshot(), python.supervisor.counters.snapshot(), "counters")
+    for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time"):
+        a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
+        np.testing.assert_array_equal(a, b, err_msg=name)

@@ -1,0 +1,184 @@
+"""The supervisor's steady tick in one compiled call: a RUNNING tick on fresh data that no
+guard stops, or nothing at all.
+
+Most ticks of a supervised run are the same tick: the state RUNNING, the robot state finite,
+the gate's newest sample covering t - T, the checks passing, the guard not limiting, no
+transition but RUNNING -FRESH_SAMPLE-> RUNNING. :func:`steady_tick` runs that tick's compiled
+parts in one call, each the function the Python path of
+:meth:`SafetySupervisor.step_into <safesync.safety.supervisor.SafetySupervisor.step_into>`
+calls (no second body of any rule):
+
+1. the gate's freshness (:func:`~safesync.safety.sample_gate.covers`) and query
+   (:func:`~safesync.human.delay_line.query_packed`, into the supervisor's query buffer);
+2. the stamp order (the newest stamp not before the last used one), the sample's finiteness
+   (:func:`~safesync.safety.finite_check.all_finite3`) and its age, t - newest <= max_age_s
+   (plus the rounding allowance);
+3. the checks (:func:`~safesync.safety.safety_kernel.safety_check`: predicted margin, joint
+   speeds, brake) on e_pT = p_h(t - T) - p;
+4. the controller's compute (:func:`~safesync.control.checked_step.checked_compute`), the
+   guard (:func:`~safesync.safety.torque_guard.guard_into`, :func:`any_each`), the adaptive
+   commit (:func:`~safesync.control.step_kernel.commit_step`, ``last_time = t``);
+5. the copies the Python path makes into the tick's buffer (the unguarded torque, the
+   reference) and of q (the last finite q a stop would hold).
+
+It returns :data:`STEADY` only when every one of these is the steady case: fresh, in order,
+finite, not stale, no speed stop, margin >= barrier_margin_stop, no brake, the controller OK,
+the guard not limiting. Otherwise it returns the first reason (``LEFT_*``) and **changes no
+state**: the checks' memory (:class:`~safesync.safety.safety_kernel.SafetyState`) and the
+guard's previous torque are restored from copies taken before they advanced, and nothing was
+committed, so the Python path then runs the whole tick from the start and takes whatever
+transition the tick has (the state machine and its table stay the one place transitions
+happen). What is left to Python on a steady tick: the transition's row
+(:meth:`SafetySupervisor._take`), the counters, the projection (a Python rule) and the
+tick's scalars in the buffer. :class:`~safesync.safety.steady_path.SteadyTick` holds the call's
+records and scratch (a module of its own: an edit of Python code does not invalidate the
+compiled cache of this one).
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from safesync.control import step_kernel
+from safesync.control.checked_step import checked_compute
+from safesync.human.delay_line import query_packed
+from safesync.human.sample_rule import UNAVAILABLE_NONE
+from safesync.safety.finite_check import all_finite3
+from safesync.safety.safety_kernel import safety_check
+from safesync.safety.sample_gate import covers
+from safesync.safety.torque_guard import any_each, guard_into
+
+__all__ = ["FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick"]
+
+STEADY = 0
+"""The steady tick was done (torque guarded, step committed, buffer written)."""
+LEFT_NOT_FRESH = 1
+LEFT_UNAVAILABLE = 2
+LEFT_STAMP_ORDER = 3
+LEFT_NON_FINITE_SAMPLE = 4
+LEFT_STALE = 5
+LEFT_JOINT_SPEED = 6
+LEFT_MARGIN = 7
+LEFT_BRAKE = 8
+LEFT_CONTROLLER = 9
+LEFT_GUARD = 10
+LEFT_NOT_READY = 11
+
+LEFT_REASONS = {
+    LEFT_NOT_FRESH: "the newest sample does not cover t - T (a hold)",
+    LEFT_UNAVAILABLE: "t - T older than the gate's retained history",
+    LEFT_STAMP_ORDER: "the newest stamp is before the last used one",
+    LEFT_NON_FINITE_SAMPLE: "the reference sample is not finite",
+    LEFT_STALE: "the newest sample's age exceeds max_age_s",
+    LEFT_JOINT_SPEED: "a predicted joint speed is over its stop fraction",
+    LEFT_MARGIN: "the predicted barrier margin is below barrier_margin_stop",
+    LEFT_BRAKE: "the velocity brake is engaged",
+    LEFT_CONTROLLER: "the controller refused or failed the step",
+    LEFT_GUARD: "the torque guard limited the command",
+    LEFT_NOT_READY: "no sample yet, or no previous guarded torque",
+}
+"""Why :func:`steady_tick` left the tick to the Python path, by its return value."""
+
+FIXED_FIELDS = (
+    "delay_s", "max_age_s", "margin_stop", "nq", "query", "human_position", "human_velocity",
+    "human_acceleration", "error", "checks_parameters", "checks_state", "checks_outputs",
+    "saved_checks", "structure", "settings", "command", "limits", "lower", "max_step",
+    "saved_previous",
+)  # fmt: skip
+"""The ``fixed`` tuple of :func:`steady_tick`: T [s], max_age_s plus the age rounding allowance
+[s], barrier_margin_stop, nq; the supervisor's query buffer (packed) and its three views; the
+checks' scratch e_pT, records and a scratch copy of their state; the controller's structure and
+settings records; the guard's command scratch, limits, lower limits, rate * dt and a scratch
+copy of its previous torque."""
+
+WRITTEN_FIELDS = ("control", "scalars", "guarded", "unguarded", "sample")
+"""The ``written`` tuple of :func:`steady_tick`: the buffer's controller outputs and scalars,
+its :class:`~safesync.safety.torque_guard.GuardedTorque`, unguarded torque and packed
+reference."""
+
+
+@njit(cache=True)
+def _save_checks(state, saved):  # pragma: no cover - compiled
+    saved.previous_error[:] = state.previous_error
+    saved.qdot_history[:] = state.qdot_history
+    saved.filled[:] = state.filled
+
+
+@njit(cache=True)
+def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
+                hold_before_first, state, previous, last_finite_q, fixed,
+                written):  # fmt: skip  # pragma: no cover - compiled
+    """One steady supervised tick (module docstring), or nothing changed.
+
+    Args:
+        time, q, qdot, position: The tick's checked inputs (finite, 1-D float64 C arrays).
+        newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
+        table, ring, first, hold_before_first: The gate's delay line
+            (``SampleGate.query_arguments``; asked per tick, a push may replace them).
+        state, previous: The controller's state record and the guard's previous guarded
+            torque (asked per tick: a reset replaces them).
+        last_finite_q: The supervisor's last finite q (written).
+        fixed: What does not change over a run, one tuple (:data:`FIXED_FIELDS`).
+        written: The tick buffer's arrays, one tuple per buffer (:data:`WRITTEN_FIELDS`).
+
+    Returns:
+        (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
+    """
+    (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
+     human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
+     structure, settings, command, limits, lower, max_step, saved_previous) = fixed
+    control, scalars, guarded, unguarded, sample = written
+    age = time - newest
+    tau = time - delay_s
+    if not covers(newest, tau):
+        return LEFT_NOT_FRESH, age
+    if query_packed(table, ring, first, hold_before_first, tau, query) != UNAVAILABLE_NONE:
+        return LEFT_UNAVAILABLE, age
+    if newest < last_used:
+        return LEFT_STAMP_ORDER, age
+    if not all_finite3(human_position, human_velocity, human_acceleration):
+        return LEFT_NON_FINITE_SAMPLE, age
+    if age > max_age_s:
+        return LEFT_STALE, age
+    for i in range(error.shape[0]):
+        error[i] = human_position[i] - position[i]
+    _save_checks(checks_state, saved_checks)
+    margin, speed_joint, braking = safety_check(
+        error, qdot, checks_parameters, checks_state, checks_outputs
+    )
+    left = STEADY
+    if speed_joint >= 0:
+        left = LEFT_JOINT_SPEED
+    elif not margin >= margin_stop:
+        left = LEFT_MARGIN
+    elif braking:
+        left = LEFT_BRAKE
+    else:
+        status, _ = checked_compute(
+            time, query[0, 0], q, qdot, position, human_position, human_velocity,
+            human_acceleration, nq, structure, settings, state, control, scalars,
+        )  # fmt: skip
+        if status != step_kernel.STATUS_OK:
+            left = LEFT_CONTROLLER
+    if left == STEADY:
+        saved_previous[:] = previous
+        command[:] = control.torque
+        guard_into(command, previous, True, limits, lower, max_step, guarded.torque,
+                   guarded.saturated, guarded.rate_limited, guarded.non_finite)  # fmt: skip
+        saturated, rate_limited, non_finite = any_each(
+            guarded.saturated, guarded.rate_limited, guarded.non_finite
+        )
+        if saturated or rate_limited or non_finite:
+            previous[:] = saved_previous
+            left = LEFT_GUARD
+    if left != STEADY:
+        checks_state.previous_error[:] = saved_checks.previous_error
+        checks_state.qdot_history[:] = saved_checks.qdot_history
+        checks_state.filled[:] = saved_checks.filled
+        return left, age
+    step_kernel.commit_step(True, position, settings, state, control)
+    state.last_time[0] = time
+    unguarded[:] = control.torque
+    sample[0, :] = query[0, :]
+    last_finite_q[:] = q
+    return STEADY, age
