@@ -77,10 +77,9 @@ fault: the singularity-robust inverse handles it.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from functools import partial
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -96,6 +95,8 @@ from safesync.records import FaultRecord
 from safesync.safety.joint_safety import JointSafety
 from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference, SampleGate
+from safesync.safety.steady_path import SteadyTick
+from safesync.safety.steady_tick import STEADY
 from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.supervisor_records import (
     BarrierMarginFault,
@@ -127,7 +128,12 @@ from safesync.safety.tick_values import (
     finite_time,
     joint_error,
 )
-from safesync.safety.torque_guard import GuardedTorque, TorqueGuard, any_each, checked_limits
+from safesync.safety.torque_guard import (
+    GuardedTorque,
+    TorqueGuard,
+    any_each,
+    resolve_torque_limits,
+)
 from safesync.settings.supervision_sections import SafetyConfig
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
@@ -460,8 +466,15 @@ class SafetySupervisor:
         adapted: bool,
         age: float,
     ) -> SupervisedBuffer:
-        """Counts the tick's mode and writes the rest of the tick into ``out`` (the guard has
-        written its part; ``out.controlled`` is set by the caller)."""
+        """Copies the unguarded torque and the reference into ``out``, then :meth:`_record`."""
+        np.copyto(out.unguarded_torque, unguarded)
+        out.keep_reference(reference)
+        return self._record(out, adapted, age)
+
+    def _record(self, out: SupervisedBuffer, adapted: bool, age: float) -> SupervisedBuffer:
+        """Counts the tick's mode and writes the rest of the tick into ``out`` (the guard, the
+        unguarded torque and the reference are written; ``out.controlled`` is set by the
+        caller)."""
         c = self.counters
         state = self.status.state
         mode = state.mode
@@ -472,8 +485,6 @@ class SafetySupervisor:
         else:
             c.stopped_steps += 1
         c.steps += 1
-        np.copyto(out.unguarded_torque, unguarded)
-        out.keep_reference(reference)
         out.mode = mode
         out.fault = self.fault
         out.counters = c
@@ -584,6 +595,11 @@ class SafetySupervisor:
         if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
             self._sync_gate_counters()
+        steady = None if self._guard_limited else self.steady  # (the guard limited the last)
+        if steady is not None and self.status.state is State.RUNNING and inputs.finite:
+            last_finite_q = self.status.last_finite_q
+            if last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
+                return out
         self._note_robot_state(inputs)
         reference = self._gate_reference(t)
         age = float(reference.age_s)
@@ -601,8 +617,9 @@ class SafetySupervisor:
         to receive an empty list (after the first tick); ``step``'s own output buffer."""
         gate = self.gate
         self._plain_gate = type(gate) is SampleGate
+        query = HumanSampleBuffer(self._m)
         self._gate_reference: Callable[[float], GateReference] = (
-            partial(gate.reference_into, buffer=HumanSampleBuffer(self._m))
+            partial(gate.reference_into, buffer=query)
             if type(gate) is SampleGate
             else gate.reference
         )
@@ -610,6 +627,42 @@ class SafetySupervisor:
         self._braked_torque = np.empty(self._n)
         self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
+        self._guard_limited = False  # the last controlled tick's guard limited its torque
+        self.steady: SteadyTick | None = None
+        """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
+        if type(gate) is SampleGate:
+            self.steady = SteadyTick(
+                self.controller, gate, self.checks, self.guard, query,
+                self.max_age_s + AGE_TOLERANCE_S, self.settings.barrier_margin_stop, self._nq,
+            )  # fmt: skip
+
+    def _steady_step(
+        self, inputs: TickInputs, last_finite_q: np.ndarray, out: SupervisedBuffer
+    ) -> bool:
+        """A RUNNING tick on fresh data no guard stops, in one compiled call; False (nothing
+        changed) for any other tick, which the Python path then runs whole. A steady tick
+        takes its row (FRESH_SAMPLE) here; the counters, projection and scalars follow."""
+        t, status, steady = inputs.t, self.status, cast("SteadyTick", self.steady)
+        last_used = status.last_used_stamp_s
+        result, age, newest = steady.run(
+            t, inputs.q, inputs.qdot, inputs.position, last_used, last_finite_q, out
+        )
+        if result != STEADY:
+            return False
+        self._take(Event.FRESH_SAMPLE, t)
+        c = self.counters
+        if out.control.damping_squared > 0.0:
+            c.singular_steps += 1
+        state = self.controller.state
+        if self.projection.active and self.projection.apply(state.zeta_j, state.zeta_y):
+            c.projections += 1
+        out.controlled = True
+        out.min_eigenvalue = float(state.min_eigenvalue[0])
+        out.stack_size = int(state.stack_size[0])
+        out.has_reference = True
+        status.last_used_stamp_s = float(newest)
+        self._record(out, True, age)
+        return True
 
     def _note_robot_state(self, inputs: TickInputs) -> None:
         """Keeps the last finite q (the stop holds it) and, at the first tick, the start pose."""
@@ -754,7 +807,7 @@ class SafetySupervisor:
         guarded = self.guard.apply_into(braked, out.guard)
         if braking:
             np.logical_or(guarded.saturated, braked != torque, out=guarded.saturated)
-        limited = self._count_guard(guarded)
+        limited = self._guard_limited = self._count_guard(guarded)
         c = self.counters
         if buffer.damping_squared > 0.0:
             c.singular_steps += 1
@@ -845,26 +898,3 @@ class SafetySupervisor:
         self._taken.clear()
         self._take(Event.OPERATOR_STOP, time, OperatorStop(f"{reason} at t = {time:.4f} s"))
         return self._taken[0]
-
-
-def resolve_torque_limits(settings: SafetyConfig, effort: np.ndarray) -> np.ndarray:
-    """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.
-
-    Args:
-        settings: The ``safety`` section.
-        effort: The model's effort limits [N m] (``plant.model.effortLimit``).
-
-    Raises:
-        InputError: No usable limit (see :func:`safesync.safety.torque_guard.effort_limits`)
-            or a wrong count.
-    """
-    effort = np.asarray(effort, dtype=float).reshape(-1)
-    if settings.torque_limits is None:
-        bad = [i for i, x in enumerate(effort) if not (math.isfinite(x) and x > 0)]
-        if bad:
-            raise InputError(
-                f"the robot has no usable effort limit on joint(s) {bad} (URDF effort "
-                f"{effort.tolist()}); give safety.torque_limits"
-            )
-        return effort.copy()
-    return checked_limits(settings.torque_limits, effort.size)

@@ -31,6 +31,8 @@ from safesync.exceptions import InputError
 if TYPE_CHECKING:
     import pinocchio
 
+    from safesync.settings.supervision_sections import SafetyConfig
+
 
 class GuardedTorque(NamedTuple):
     """Result of :meth:`TorqueGuard.apply`.
@@ -95,6 +97,29 @@ def checked_limits(limits: object, size: int) -> np.ndarray:
     return array
 
 
+def resolve_torque_limits(settings: SafetyConfig, effort: np.ndarray) -> np.ndarray:
+    """The torque limits to apply: ``settings.torque_limits`` if given, else the URDF effort.
+
+    Args:
+        settings: The ``safety`` section.
+        effort: The model's effort limits [N m] (``plant.model.effortLimit``).
+
+    Raises:
+        InputError: No usable limit (see :func:`safesync.safety.torque_guard.effort_limits`)
+            or a wrong count.
+    """
+    effort = np.asarray(effort, dtype=float).reshape(-1)
+    if settings.torque_limits is None:
+        bad = [i for i, x in enumerate(effort) if not (math.isfinite(x) and x > 0)]
+        if bad:
+            raise InputError(
+                f"the robot has no usable effort limit on joint(s) {bad} (URDF effort "
+                f"{effort.tolist()}); give safety.torque_limits"
+            )
+        return effort.copy()
+    return checked_limits(settings.torque_limits, effort.size)
+
+
 class TorqueGuard:
     """Clips torques to per-joint limits and to a rate limit per control period.
 
@@ -155,6 +180,21 @@ class TorqueGuard:
             raise InputError(f"torque: expected {self.limits.size} values, got {value.size}")
         value[~np.isfinite(value)] = 0.0
         self._previous = np.clip(value, -self.limits, self.limits)
+
+    @property
+    def previous_torque(self) -> np.ndarray | None:
+        """The guard's own previous guarded torque (not a copy: :func:`guard_into` overwrites
+        it), for a caller's own compiled call (the supervisor's steady tick); None before the
+        first command."""
+        return self._previous
+
+    def arguments_after(
+        self, previous: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """What :meth:`apply_into` passes to :func:`guard_into` once a previous torque exists,
+        for a caller's own compiled call: (the command scratch, ``previous``, limits, lower
+        limits, rate * dt [N m]); the arrays are the guard's own (never replaced)."""
+        return self._command, previous, self.limits, self._lower, self.max_step
 
     def new_output(self) -> GuardedTorque:
         """A :class:`GuardedTorque` of new arrays of this guard's size, for :meth:`apply_into`
