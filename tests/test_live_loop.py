@@ -264,3 +264,11 @@ def test_a_signal_stops_the_robot_first_then_keeps_the_data(tmp_path, signal_num
     assert series["mode"][-1] == int(Mode.STOPPED)
     assert np.all(np.abs(series["qdot"][-1]) < 0.05)  # at rest when the loop ended
     assert s["datagrams_accepted"] > 0
+
+
+def test_the_warm_up_runs_the_supervisors_steady_tick():
+    """The warm-up feeds a held hand for T + 0.1 s, so the real loop's first fresh sample
+    finds the steady tick and the message paths compiled (a cold cache stalled it 4 s)."""
+    from safesync.experiment.live_runner import warm_up
+
+    assert warm_up(config(1.0)) > 0

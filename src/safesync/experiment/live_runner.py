@@ -45,8 +45,8 @@ from safesync.live.datagram_filter import DatagramFilter
 from safesync.live.receiver import UdpReceiver, parse_udp_url
 from safesync.live.robot import SimulatedRobot
 from safesync.live.wall_clock_loop import (
+    HeldHand,
     LoopClock,
-    NoMessages,
     live_widths,
     run_wall_clock_loop,
 )
@@ -69,22 +69,27 @@ def prepare_live(config: ExperimentConfig) -> tuple[PreparedRun, SupervisedLoop]
 
 
 WARM_UP_S = 0.1
-"""How long the warm-up loop runs [s] (see :func:`warm_up`)."""
+"""How long the warm-up loop runs [s] beyond the delay T (see :func:`warm_up`)."""
 
 
-def warm_up(config: ExperimentConfig) -> None:
-    """Runs the wall-clock loop for :data:`WARM_UP_S` on a second, throw-away assembly of the
-    experiment (no messages, the robot at its start), so that the first tick of the real loop
-    finds every compiled function loaded and every overload resolved: measured, the first tick
-    of a cold loop took over a second."""
+def warm_up(config: ExperimentConfig) -> int:
+    """Runs the wall-clock loop for T + :data:`WARM_UP_S` on a second, throw-away assembly of
+    the experiment (the hand held at p_h(0), one message a tick; the robot from its start), so
+    that the first tick of the real loop, and its first fresh sample, find every compiled
+    function loaded and every overload resolved: measured, the first tick of a cold loop took
+    over a second, and with a cold cache the first fresh sample of a run stalled it 4 s (the
+    supervisor's steady tick and the message paths compiled inside the loop: a
+    ``BarrierMarginFault``). Returns the warm-up's steady ticks (> 0: that path ran)."""
     (config, parts, _), loop = prepare_live(config)
     plant = parts.robot.plant
-    loop.channel = NoMessages()
+    loop.channel = HeldHand(parts.human.sample(0.0).position)
     clock = LoopClock()
     robot = SimulatedRobot(plant, parts.initial_state, config.simulation.plant_rate, clock)
     widths = live_widths(plant.nq, plant.nv, len(plant.task_axes), loop)
     clock.restart()
-    run_wall_clock_loop(robot, loop, clock, WARM_UP_S, widths, lambda: None)
+    run_wall_clock_loop(robot, loop, clock, config.delay.T + WARM_UP_S, widths, lambda: None)
+    steady = loop.supervisor.steady
+    return 0 if steady is None else steady.steady_ticks
 
 
 def run_live(

@@ -126,11 +126,16 @@ class LiveResult(NamedTuple):
     timing: LiveTiming
 
 
-class NoMessages:
-    """A message source that never delivers (the warm-up's)."""
+class HeldHand:
+    """A message source that delivers the hand held at ``position`` [m], one message per call
+    stamped at its end ``t_to`` [s] (the warm-up's: every path of a message, a fresh reference
+    and the supervisor's steady tick runs, and compiles, before the real loop's clock starts)."""
+
+    def __init__(self, position: np.ndarray) -> None:
+        self.position = np.array(position, dtype=float)
 
     def deliveries(self, t_from: float, t_to: float) -> Sequence[HumanMessage]:
-        return ()
+        return (HumanMessage(float(t_to), self.position.copy()),)
 
 
 class _Tap:
