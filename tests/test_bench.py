@@ -93,3 +93,26 @@ def test_bench_cli_json(tmp_path, capsys):
 def test_bench_rejects_a_bad_repeat(capsys):
     assert app.main(["bench", "--repeat", "0"]) == 2
     assert "--repeat" in capsys.readouterr().err
+
+
+def test_a_scenario_runs_on_the_plant_its_config_names(monkeypatch):
+    """``plant.engine: mujoco``: the timed loop is integrated by MuJoCo's hold on every control
+    period (before, bench timed Pinocchio's RK4 whatever the config said), and the floor, four
+    Pinocchio ``aba`` per RK4 step, is not claimed for it."""
+    from safesync.simulation.integrators import MujocoHold
+
+    calls = []
+    advance = MujocoHold.__call__
+
+    def counted(self, state, torque):
+        calls.append(1)
+        return advance(self, state, torque)
+
+    monkeypatch.setattr(MujocoHold, "__call__", counted)
+    overrides = ("plant.engine=mujoco", "plant.integrator=rk4", "simulation.duration=0.2")
+    timing = time_scenario(ROOT / "configs/ur5_3dof.yaml", overrides)
+    assert timing.plant == "mujoco/rk4" and timing.completed
+    config = yaml.safe_load((ROOT / "configs/ur5_3dof.yaml").read_text())
+    control_rate = float(config["simulation"]["control_rate"])
+    assert len(calls) == round(0.2 * control_rate)
+    assert np.isnan(timing.floor_s) and np.isnan(timing.ratio) and timing.wall_s > 0

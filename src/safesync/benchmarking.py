@@ -4,6 +4,11 @@ The *plant floor* of a run is the time of the bare Pinocchio calls that any simu
 plant must make, measured in the same process right after the run: four ``aba`` per RK4 step
 plus one frame Jacobian (FK + J) per control step. The ratio wall / floor says how much the
 rest (controller, delay line, recording, Python) costs on top.
+
+A scenario runs on the plant its config names (``plant.engine``, ``plant.integrator``), as
+``safesync run`` would; the floor is defined for safesync's RK4 on the Pinocchio plant only, so
+on MuJoCo or ``solve_ivp`` the floor and the ratio are NaN (the wall time and the controller's
+step are still measured, on that plant).
 """
 
 from __future__ import annotations
@@ -34,11 +39,14 @@ class ScenarioTiming(NamedTuple):
 
     Attributes:
         name: Experiment name.
+        plant: What integrated the plant, ``"<plant.engine>/<plant.integrator>"`` (e.g.
+            ``"pinocchio/rk4"``, ``"mujoco/implicitfast"``).
         dof: Degrees of freedom.
         simulated_s: Simulated time [s].
         wall_s: Wall time of the closed loop [s].
-        floor_s: Plant floor [s] (see module docstring).
-        ratio: wall_s / floor_s.
+        floor_s: Plant floor [s] (see module docstring); NaN on a plant other than
+            Pinocchio's RK4.
+        ratio: wall_s / floor_s (NaN without a floor).
         controller_step_us: Median compiled controller call inside the ideal loop (the step and
             its recording) [us]; NaN for a supervised loop.
         completed: Whether the run reached its end.
@@ -51,6 +59,7 @@ class ScenarioTiming(NamedTuple):
     """
 
     name: str
+    plant: str
     dof: int
     simulated_s: float
     wall_s: float
@@ -113,17 +122,24 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
     if isinstance(loop, IdealDelayLoop):
         loop.step_durations_ns = durations
     result = run_closed_loop(
-        parts.robot.plant, loop, parts.human, parts.initial_state, parts.simulation
+        parts.robot.plant,
+        loop,
+        parts.human,
+        parts.initial_state,
+        parts.simulation,
+        plant_hold=parts.plant_hold,
     )
-    floor = plant_floor_s(parts, result.series)
+    # the floor is four aba per RK4 step: defined for the plant the loop integrates itself
+    floor = plant_floor_s(parts, result.series) if parts.plant_hold is None else float("nan")
     api = time_public_api(config, parts, result.series)
     return ScenarioTiming(
         name=config.name,
+        plant=f"{config.plant.engine}/{config.plant.integrator}",
         dof=parts.robot.dof,
         simulated_s=float(result.series["t"][-1]) if result.series["t"].size else 0.0,
         wall_s=result.wall_s,
         floor_s=floor,
-        ratio=result.wall_s / floor if floor > 0 else float("nan"),
+        ratio=result.wall_s / floor if floor > 0 else float("nan"),  # NaN > 0 is False
         controller_step_us=float(np.median(durations)) / 1000.0 if durations else float("nan"),
         completed=result.completed,
         api_step_us=api.step_us,

@@ -51,6 +51,7 @@ def execute(args: argparse.Namespace) -> int:
                     "scenarios": [
                         {
                             "name": t.name,
+                            "plant": t.plant,
                             "dof": t.dof,
                             "wall_s": t.wall_s,
                             "floor_s": t.floor_s,
@@ -69,13 +70,14 @@ def execute(args: argparse.Namespace) -> int:
         )
         return 0
     print(
-        f"{'scenario':32s} {'dof':>3s} {'sim [s]':>8s} {'wall [s]':>9s} {'floor [s]':>9s} "
-        f"{'ratio':>6s} {'ctrl step [us]':>14s} {'api step [us]':>13s} {'api ref [us]':>12s}"
+        f"{'scenario':32s} {'plant':>14s} {'dof':>3s} {'sim [s]':>8s} {'wall [s]':>9s} "
+        f"{'floor [s]':>9s} {'ratio':>6s} {'ctrl step [us]':>14s} {'api step [us]':>13s} "
+        f"{'api ref [us]':>12s}"
     )
     for t in timings:
         print(
-            f"{t.name:32s} {t.dof:3d} {t.simulated_s:8.1f} {t.wall_s:9.3f} {t.floor_s:9.3f} "
-            f"{t.ratio:6.2f} {t.controller_step_us:14.1f} {t.api_step_us:13.1f} "
+            f"{t.name:32s} {t.plant:>14s} {t.dof:3d} {t.simulated_s:8.1f} {t.wall_s:9.3f} "
+            f"{t.floor_s:9.3f} {t.ratio:6.2f} {t.controller_step_us:14.1f} {t.api_step_us:13.1f} "
             f"{t.api_reference_us:12.1f}"
         )
     return 0
