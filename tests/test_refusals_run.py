@@ -20,7 +20,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from safesync.experiment import runner
+from safesync.experiment import interruption, runner
 from safesync.experiment.interruption import InterruptionGuard, RunInterrupted
 from safesync.results.series_format import load_run
 from safesync.simulation import closed_loop
@@ -127,10 +127,16 @@ def test_a_real_sigterm_30_ms_after_the_run_starts(tmp_path):
         assert np.load(out / "timeseries.npz")["t"].shape == (rows,)
 
 
-def test_a_signal_that_lands_in_a_finalizer_is_not_lost(capsys):
+@pytest.mark.parametrize("resend_delay_s", [interruption.RESEND_DELAY_S, 0.0])
+def test_a_signal_that_lands_in_a_finalizer_is_not_lost(capsys, monkeypatch, resend_delay_s):
     """Python cannot raise out of a ``__del__`` (numba's llvmlite objects are finalized while it
     compiles): the signal used to be printed as "Exception ignored in ..." with a traceback and
-    then forgotten. The guard sends it again once the finalizer is over."""
+    then forgotten. The guard sends it again once the finalizer is over.
+
+    With no delay the signal sent again lands while the guard's hook still runs, as it did with
+    the 10 ms delay on a loaded CI machine (the hook waited in ``threading.Timer.start``, the
+    handler raised there, and the signal was lost: 0 of 20 raised)."""
+    monkeypatch.setattr(interruption, "RESEND_DELAY_S", resend_delay_s)
 
     class Finalized:
         def __del__(self):

@@ -10,11 +10,13 @@ interrupted run is the shell's convention 128 + signal number: 130, 143, 129.
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from types import FrameType
 from typing import Any
@@ -71,6 +73,17 @@ def interruption_record(signal_number: int | None, during: str) -> dict[str, obj
     }
 
 
+def _send_later(number: int) -> None:
+    """Sends signal ``number`` to this process :data:`RESEND_DELAY_S` from now, from a thread
+    started without waiting for it (``_thread``: ``threading`` waits until the thread runs)."""
+    _thread.start_new_thread(_sleep_then_kill, (RESEND_DELAY_S, os.getpid(), number))
+
+
+def _sleep_then_kill(delay_s: float, pid: int, number: int) -> None:
+    time.sleep(delay_s)
+    os.kill(pid, number)
+
+
 class InterruptionGuard:
     """Turns SIGINT, SIGTERM and SIGHUP into :class:`RunInterrupted` while active.
 
@@ -81,7 +94,11 @@ class InterruptionGuard:
     while numba compiles, for one) cannot interrupt anything there: Python would print
     "Exception ignored in ..." with a traceback and carry on as if no signal had come. While
     the guard is active, ``sys.unraisablehook`` takes such a :class:`RunInterrupted` silently and
-    the signal is sent again :data:`RESEND_DELAY_S` later, when the finalizer is over.
+    the signal is sent again :data:`RESEND_DELAY_S` later, when the finalizer is over. The hook
+    is no place to raise either: a signal that lands while it runs (the one sent again, when
+    the machine is so loaded that the hook outlasts the delay) is sent again in turn; and the
+    hook starts the sending thread without waiting for it (``threading.Timer.start`` waits,
+    and a signal handled in that wait was lost).
 
     Attributes:
         received: The last signal received while active, or None.
@@ -90,6 +107,7 @@ class InterruptionGuard:
     def __init__(self) -> None:
         self.received: int | None = None
         self._deferring = False
+        self._in_unraisable_hook = False
         self._pending: int | None = None
         self._previous: dict[int, PreviousHandler] = {}
         self._previous_hook: Callable[[Any], object] | None = None
@@ -114,11 +132,11 @@ class InterruptionGuard:
         """A :class:`RunInterrupted` raised in a finalizer: sent again once it is over."""
         error = unraisable.exc_value
         if isinstance(error, RunInterrupted):
-            resend = threading.Timer(
-                RESEND_DELAY_S, os.kill, (os.getpid(), error.signal_number)
-            )
-            resend.daemon = True
-            resend.start()
+            self._in_unraisable_hook = True
+            try:
+                _send_later(error.signal_number)
+            finally:
+                self._in_unraisable_hook = False  # no bytecode after it runs a handler
             return
         hook = self._previous_hook or sys.__unraisablehook__
         hook(unraisable)
@@ -127,6 +145,9 @@ class InterruptionGuard:
         self.received = number
         if self._deferring:
             self._pending = number
+            return
+        if self._in_unraisable_hook:  # raised here, it would be lost with the signal
+            _send_later(number)
             return
         raise RunInterrupted(number)
 
