@@ -29,7 +29,7 @@ import logging
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -51,7 +51,6 @@ from safesync.preflight.resources import (
     estimate_experiment_memory,
 )
 from safesync.results.hashing import config_digest
-from safesync.results.plots import NullSpaceView, RunContext, figure_files, write_figures
 from safesync.results.provenance import provenance, resolved_config_document
 from safesync.results.run_folder import (
     FIGURES_DIR,
@@ -71,6 +70,9 @@ from safesync.settings.located_errors import located
 from safesync.simulation.closed_loop import SimulationResult, run_closed_loop
 from safesync.simulation.control_loops import ControlLoop
 from safesync.simulation.supervised_loop import SupervisedLoop
+
+if TYPE_CHECKING:  # matplotlib (0.5 s to import) only when figures are drawn
+    from safesync.results.plots import NullSpaceView, RunContext
 
 log = logging.getLogger(__name__)
 
@@ -308,6 +310,8 @@ def null_space_view(
     config: ExperimentConfig, robot: RobotModel, series: dict[str, np.ndarray]
 ) -> NullSpaceView | None:
     """The null-space figure's inputs: a redundant arm (n > m) with limited joints, else None."""
+    from safesync.results.plots import NullSpaceView
+
     lower, upper = robot.joint_position_limits()
     limited = np.isfinite(lower) & np.isfinite(upper)
     if not robot.redundant or not limited.any() or series["q"].shape[0] == 0:
@@ -422,6 +426,8 @@ def _figure_context(
 ) -> RunContext:
     """Run name, robot, T, the fault (or first stop), the unreachable reference intervals and
     the recording's flagged gaps (neither when the human is not known: a live run)."""
+    from safesync.results.plots import RunContext
+
     fault = summary.get("fault") or {}
     report = getattr(parts.human, "repair_report", None) if human_known else None
     t = result.series["t"]
@@ -456,6 +462,8 @@ def _write_figures(
     human_known: bool = True,
 ) -> None:
     """The figures, last; a signal stops them and is named in the summary."""
+    from safesync.results.plots import figure_files, write_figures
+
     robot = parts.robot
     formats = config.output.figure_format
     null_space = null_space_view(config, robot, result.series)

@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol
 import numpy as np
 import pinocchio as pin
 from numba import njit
-from scipy.integrate import solve_ivp
 
 from safesync.compiled import entry_point
 from safesync.exceptions import InputError
@@ -422,6 +421,8 @@ def scipy_hold(
     Raises:
         InputError: For models with continuous joints (the state must be Euclidean).
     """
+    from scipy.integrate import solve_ivp  # 0.6 s to import: only for this integrator
+
     model = plant.model
     if model.nq != model.nv:
         raise InputError(SCIPY_NEEDS_EUCLIDEAN)

@@ -14,7 +14,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import least_squares
 
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.plant import RigidBodyPlant
@@ -61,6 +60,8 @@ def solve_point(plant: RigidBodyPlant, target: np.ndarray, q: np.ndarray, iterat
         step = np.linalg.solve(J.T @ J + 1e-4 * np.eye(J.shape[1]), J.T @ error)
         q = pin.integrate(plant.model, q, step)
     if best > REACH_TOLERANCE_M:
+        from scipy.optimize import least_squares  # 0.26 s to import: only off the workspace
+
         model = plant.model
         base = best_q
 
