@@ -10,7 +10,7 @@ J-hat and its rate      along (qdot, zeta_j')                       ``model.kern
 robust inverse          J#, d/dt J# (right inverse when n > m)     ``damped_inverse``
 reference motion        qdot_r, qddot_r, eta_T                      ``torque_law``
 null-space term         + P nu, + Pdot nu + P nudot (n > m only)    ``null_space``
-W_yT, torque            tau                                         ``torque_law.control_torque``
+W_yT, torque            tau (friction at qdot or qdot_r)            ``torque_law.control_torque``
 dynamic rate            zeta_y'                                     ``update_laws.dynamic_rate``
 =====================  ==========================================  ============================
 
@@ -82,6 +82,7 @@ from safesync.model.kernels import (
     SCRATCH_ROWS,
     chain_rates,
     chain_rotations,
+    friction_velocity,
     jacobian_from_chain,
     kinematic_columns_from_chain,
     slotine_li_from_chain,
@@ -157,6 +158,9 @@ class StepSettings(NamedTuple):
         null_space_weights: w_i of the objective (1 for posture), (n,).
         barrier: The BLF's phi(e) (True, the paper) or phi = I, a quadratic Lyapunov function
             (False, the ``no_barrier`` variant: :func:`~safesync.control.barrier.quadratic_terms`).
+        friction_at_reference: W_y's friction columns at qdot_r (True,
+            ``controller.friction_velocity: reference``) or at the measured qdot (False, the
+            paper): :func:`~safesync.model.kernels.friction_velocity`.
     """
 
     bounds: np.ndarray
@@ -179,6 +183,7 @@ class StepSettings(NamedTuple):
     null_space_target: np.ndarray
     null_space_weights: np.ndarray
     barrier: bool = True
+    friction_at_reference: bool = False
 
 
 class ControllerState(NamedTuple):
@@ -389,10 +394,13 @@ def compute_step(
         inputs.qdot, settings.analytic_acceleration, state.steps[0], state.previous_qdot_r,
         settings.period_s, qdot_r, qddot_r, out.eta,
     )  # fmt: skip
-    # W_y(q, qdot, qdot_r, qddot_r), the torque, eq. (robot_input), the rate, eq. (zeta_y_update).
+    # W_y(q, qdot, qdot_r, qddot_r) (its friction at qdot or qdot_r), the torque,
+    # eq. (robot_input), the rate, eq. (zeta_y_update).
     W_y = np.empty((n, state.zeta_y.shape[0]))
     slotine_li_from_chain(
-        R, z, inputs.qdot, qdot_r, qddot_r, s.gravity, s.parent, s.support,
+        R, z, inputs.qdot, qdot_r, qddot_r,
+        friction_velocity(settings.friction_at_reference, inputs.qdot, qdot_r),
+        s.gravity, s.parent, s.support,
         s.dynamic_slot_frame, s.dynamic_slot_component, s.dynamic_slot_joint,
         s.dynamic_parameter_rows, s.coulomb_smoothing, W_y, w, chain[2], np.empty((3, n)),
         scratch,

@@ -502,6 +502,7 @@ class SynchronizationController:
             null_space_target=target,
             null_space_weights=weights,
             barrier=settings.lyapunov == "barrier",
+            friction_at_reference=config.friction_velocity == "reference",
         )
         self._structure = StepStructure.from_regressors(kinematic, dynamic)
         self._sizes = (n, rows, kinematic.size, dynamic.size)

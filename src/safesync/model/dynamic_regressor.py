@@ -29,6 +29,7 @@ from safesync.model.structure import (
     TrueGeometry,
     random_configurations,
 )
+from safesync.settings.setting_rules import FRICTION_VELOCITIES, check_choice
 
 
 class DynamicKernelArrays(NamedTuple):
@@ -233,6 +234,7 @@ class DynamicRegressor:
                 v,
                 vr,
                 ar,
+                False,
                 gravity,
                 structure.idx_q,
                 structure.continuous,
@@ -286,31 +288,48 @@ class DynamicRegressor:
         return self.base.names
 
     def regressor(
-        self, q: np.ndarray, qdot: np.ndarray, qdot_r: np.ndarray, qddot_r: np.ndarray
+        self,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        qdot_r: np.ndarray,
+        qddot_r: np.ndarray,
+        friction_velocity: str = "measured",
     ) -> np.ndarray:
-        """W_y with W_y zeta_y = M qddot_r + C(q, qdot) qdot_r + f(qdot) + G.
+        """W_y with W_y zeta_y = M qddot_r + C(q, qdot) qdot_r + f(v_f) + G, v_f = qdot
+        (``friction_velocity="measured"``, the paper's) or qdot_r (``"reference"``).
 
         Args:
             q: Configuration in Pinocchio's layout, shape (nq,).
             qdot: Joint velocities, shape (n,) [rad/s].
             qdot_r: Reference velocities, shape (n,) [rad/s].
             qddot_r: Reference accelerations, shape (n,) [rad/s^2].
+            friction_velocity: ``controller.friction_velocity``: ``measured`` or ``reference``.
 
         Returns:
             W_y, shape (n, m_2); W_y zeta_y is a joint torque [N m].
+
+        Raises:
+            InputError: ``friction_velocity`` is neither (the message names the two).
         """
         out = np.empty((self.structure.dof, self.size))
-        self.regressor_into(q, qdot, qdot_r, qddot_r, out)
+        self.regressor_into(q, qdot, qdot_r, qddot_r, out, friction_velocity)
         return out
 
-    def regressor_into(self, q, qdot, qdot_r, qddot_r, out: np.ndarray) -> None:
+    def regressor_into(
+        self, q, qdot, qdot_r, qddot_r, out: np.ndarray, friction_velocity: str = "measured"
+    ) -> None:
         """Same as :meth:`regressor`, writing into a preallocated (n, m_2) float array."""
         s = self.structure
+        at_reference = (
+            check_choice(friction_velocity, FRICTION_VELOCITIES, "controller.friction_velocity")
+            == "reference"
+        )
         kernels.slotine_li_regressor_kernel(
             np.asarray(q, dtype=float),
             np.asarray(qdot, dtype=float),
             np.asarray(qdot_r, dtype=float),
             np.asarray(qddot_r, dtype=float),
+            at_reference,
             self.gravity,
             s.idx_q,
             s.continuous,

@@ -364,6 +364,7 @@ def _check_base_reproduces_full(robot, states, rng):
             v,
             vr,
             ar,
+            False,
             dyn.gravity,
             s.idx_q,
             s.continuous,

@@ -369,17 +369,29 @@ def _offset_columns(
                 out[i, p] += sign * acc
 
 
+@njit(cache=True, inline="always")
+def friction_velocity(at_reference, qdot, qdot_r):
+    """The velocity at which W_y's friction columns are evaluated: the measured qdot (the
+    paper's law, ``controller.friction_velocity: measured``) or the reference qdot_r
+    (``reference``). With f monotone per joint, (f(qdot) - f(qdot_r))^T (qdot - qdot_r) >= 0,
+    so the difference the compensation leaves is passive (docs/theory.md)."""
+    return qdot_r if at_reference else qdot
+
+
 @njit(cache=True)
 def slotine_li_from_chain(
-    R, z, v, vr, ar, gravity, parent, support, slot_frame, slot_component, slot_joint, table,
-    coulomb_smoothing, out, w, wd, half, scratch,
+    R, z, v, vr, ar, vf, gravity, parent, support, slot_frame, slot_component, slot_joint,
+    table, coulomb_smoothing, out, w, wd, half, scratch,
 ):  # fmt: skip
-    """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(v) + G (Christoffel C).
+    """W_y(q, v, vr, ar) with W_y zeta_y = M ar + C(q, v) vr + f(vf) + G (Christoffel C).
 
     The Newton-Euler regressor Y(q, v, a, g) = M a + h(q, v) + G is evaluated twice and
     polarized: h((v + vr)/2) - h((v - vr)/2) = C(q, v) vr for the Christoffel-consistent C, so
     W_y = Y(q, (v + vr)/2, ar, g) - Y(q, (v - vr)/2, 0, 0) + friction and armature columns.
-    ``w``, ``wd`` (n, 3) and ``half`` (3, n) are work arrays; R, z come from chain_rotations.
+    The friction columns (f_v,i vf_i, f_c,i tanh(vf_i / eps)) are taken at ``vf``: the
+    measured v in the paper's law, or vr (``controller.friction_velocity: reference``,
+    :func:`friction_velocity`). ``w``, ``wd`` (n, 3) and ``half`` (3, n) are work arrays;
+    R, z come from chain_rotations.
     """
     n = parent.shape[0]
     half_sum = half[0]
@@ -410,9 +422,9 @@ def slotine_li_from_chain(
         kind = table[p, 0]
         k = table[p, 1]
         if kind == KIND_VISCOUS:
-            out[k, p] = v[k]
+            out[k, p] = vf[k]
         elif kind == KIND_COULOMB:
-            out[k, p] = np.tanh(v[k] / coulomb_smoothing)
+            out[k, p] = np.tanh(vf[k] / coulomb_smoothing)
         elif kind == KIND_ARMATURE:
             out[k, p] = ar[k]
 
@@ -482,6 +494,7 @@ def slotine_li_regressor_kernel(
     v,
     vr,
     ar,
+    friction_at_reference,
     gravity,
     idx_q,
     continuous,
@@ -496,7 +509,8 @@ def slotine_li_regressor_kernel(
     coulomb_smoothing,
     out,
 ):
-    """W_y(q, v, vr, ar); see :func:`slotine_li_from_chain`."""
+    """W_y(q, v, vr, ar), its friction columns at vr when ``friction_at_reference`` (else at
+    v: :func:`friction_velocity`); see :func:`slotine_li_from_chain`."""
     n = parent.shape[0]
     R = np.empty((n, 3, 3))
     z = np.empty((n, 3))
@@ -510,6 +524,7 @@ def slotine_li_regressor_kernel(
         v,
         vr,
         ar,
+        friction_velocity(friction_at_reference, v, vr),
         gravity,
         parent,
         support,

@@ -295,7 +295,12 @@ def first_tick_findings(
     out, zeta_y = first
     tau = out.torque
     d = out.diagnostics
-    feedforward = robot.dynamic.regressor(state.q, state.v, d.qdot_r, d.qddot_r) @ zeta_y
+    feedforward = (
+        robot.dynamic.regressor(
+            state.q, state.v, d.qdot_r, d.qddot_r, config.controller.friction_velocity
+        )
+        @ zeta_y
+    )
     gains = config.controller.numbers()
     k_r = _joint_gain(gains.k_r, robot.dof)
     velocity = k_r * d.eta

@@ -212,6 +212,11 @@ class ControllerConfig(Validated):
         inverse: Inverse of J-hat.
         qddot_r: How the reference joint acceleration is computed: ``"analytic"`` or
             ``"finite_difference"``.
+        friction_velocity: The velocity at which W_y's friction columns (viscous f_v qdot,
+            smoothed Coulomb f_c tanh(qdot / eps)) are evaluated: ``"measured"`` (the paper's
+            law, f(qdot)) or ``"reference"`` (f(qdot_r): passive for a monotone friction, and
+            it holds a friction-dominated joint whose stiff Coulomb mode the sampled loop
+            cannot follow; docs/theory.md, docs/deviations.md).
         gains: ``"auto"`` or None (every gain must then be given).
         variant: ``paper``, ``no_barrier``, ``no_icl``, ``known_model`` or ``predictive``
             (:data:`safesync.settings.variants.VARIANTS`).
@@ -238,6 +243,9 @@ class ControllerConfig(Validated):
     qddot_r: Annotated[
         Literal["analytic", "finite_difference"], Choice(rules.REFERENCE_ACCELERATIONS)
     ] = "analytic"
+    friction_velocity: Annotated[
+        Literal["measured", "reference"], Choice(rules.FRICTION_VELOCITIES)
+    ] = "measured"
     gains: Annotated[str | None, Nullable(Choice((AUTO,)))] = None
     variant: Annotated[str, Choice(tuple(VARIANTS))] = "paper"
     prediction: Annotated[PredictionConfig, Section(PredictionConfig)] = PredictionConfig()

@@ -56,6 +56,9 @@ REFERENCE_ACCELERATIONS = ("analytic", "finite_difference")
 """The ways qddot_r is computed."""
 LYAPUNOV_FUNCTIONS = ("barrier", "quadratic")
 """``ControllerSettings.lyapunov``: the paper's BLF or phi = I (the ``no_barrier`` variant)."""
+FRICTION_VELOCITIES = ("measured", "reference")
+"""``controller.friction_velocity``: where W_y's friction columns are evaluated, the measured
+qdot (the paper's law) or the reference qdot_r."""
 NULL_SPACE_OBJECTIVES = ("none", "posture", "joint_limits", "manipulability")
 """The secondary objectives of a redundant arm (``controller.null_space.objective``)."""
 NULL_SPACE_GAIN = POSITIVE
