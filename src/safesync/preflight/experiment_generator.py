@@ -31,9 +31,12 @@ From the robot alone (its URDF, read as the manufacturer's model) the generator 
   D) over the path (the n-joint nominal inertia, D its smallest diagonal), is
   LOOP_BANDWIDTH_FACTOR times the path's highest angular frequency; the plant rate is 10 times
   the control rate, or more (PLANT_SUBSTEPS) until the fixed-step plant resolves the URDF's
-  joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO, and the chatter of
-  the Coulomb modes it leaves unresolved biases the ICL data by at most CHATTER_RESIDUAL_LIMIT
+  joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO, and every mode of
+  its smoothed Coulomb friction, dt_p max_q mu_max <= COULOMB_STEP_RATIO
   (:mod:`safesync.preflight.friction_chatter`);
+* **the friction compensation** — ``controller.friction_velocity: reference`` (W_y's friction
+  columns at qdot_r) for an arm whose URDF has Coulomb friction, the paper's ``measured``
+  otherwise (:func:`friction_velocity_for`);
 * **prismatic joints** (a gripper's fingers), **joints that do not move the task point** (a
   gripper on another branch, the Talos arm's) and **joints that move no mass** (the Bravo 7
   gripper's fingers) are locked at neutral (``robot.lock``);
@@ -73,6 +76,8 @@ from safesync.preflight.failure_prediction import (
 )
 from safesync.preflight.friction_chatter import (
     CHATTER_RESIDUAL_LIMIT,
+    coulomb_mode_rate,
+    coulomb_resolving_substeps,
     path_speed,
     plant_chatter,
 )
@@ -131,6 +136,9 @@ ICL_WINDOW_S = 0.2
 PLANT_SUBSTEPS = (10, 20, 50, 100, 200)
 """Plant steps per control period the generator chooses from (the first that resolves the
 joint damping, :func:`_plant_rate`)."""
+MAX_PLANT_SUBSTEPS = 2000
+"""The most plant steps per control period the Coulomb rule writes (the xArm7 needs 1500 at
+200 Hz: 300 kHz); beyond it the YAML says that the friction is not resolved."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -162,6 +170,9 @@ class GeneratedExperiment:
     friction_chatter: float = 0.0
     """rho of :mod:`safesync.preflight.friction_chatter` at the chosen plant rate (0 when the
     plant rate was given)."""
+    friction_velocity: str = "measured"
+    """``controller.friction_velocity``: ``reference`` for an arm whose URDF has Coulomb
+    friction (:func:`friction_velocity_for`), else the paper's ``measured``."""
 
 
 def _load(robot: str, task_frame, task_offset, task_axes, lock) -> RobotModel:
@@ -449,22 +460,20 @@ def _plant_rate(model: RobotModel, path: _Path, control_rate_hz: float) -> tuple
     PLANT_SUBSTEPS times the control rate at which the fixed-step RK4 plant resolves the URDF's
     joint damping, dt_p max_q lambda_max(M^{-1} F_v) <= PLANT_DAMPING_RATIO
     (:func:`~safesync.preflight.failure_prediction.plant_damping_rate`; ``check`` predicts
-    divergence beyond RK4_DAMPING_LIMIT), and the Coulomb modes whose chatter would bias the
-    ICL data by more than CHATTER_RESIDUAL_LIMIT
-    (:mod:`safesync.preflight.friction_chatter`; the Talos arm: 5 kHz -> 25 kHz, zeta_j-hat
-    2.88 -> 0.08 %); the largest when none is enough."""
+    divergence beyond RK4_DAMPING_LIMIT), or more, up to MAX_PLANT_SUBSTEPS, until every mode
+    of the smoothed Coulomb friction is resolved, dt_p max_q mu_max <= COULOMB_STEP_RATIO
+    (:func:`~safesync.preflight.friction_chatter.coulomb_resolving_substeps`; the Z1: 4 kHz ->
+    140 kHz, the gripper held instead of leaving its limit)."""
     rate = plant_damping_rate(model.plant, path.motion.q)
+    viscous = next(
+        (n for n in PLANT_SUBSTEPS if rate / (n * control_rate_hz) <= PLANT_DAMPING_RATIO),
+        PLANT_SUBSTEPS[-1],
+    )
+    coulomb = coulomb_resolving_substeps(
+        coulomb_mode_rate(model.plant, path.motion.q), control_rate_hz
+    )
+    plant_rate = max(viscous, min(coulomb, MAX_PLANT_SUBSTEPS)) * control_rate_hz
     speed = path_speed(path.human, path.motion.t)
-    for substeps in PLANT_SUBSTEPS:
-        plant_rate = substeps * control_rate_hz
-        if rate / plant_rate > PLANT_DAMPING_RATIO:
-            continue
-        chatter = plant_chatter(
-            model.plant, path.motion.q, speed, ICL_WINDOW_S, control_rate_hz, plant_rate
-        )
-        if chatter.residual <= CHATTER_RESIDUAL_LIMIT:
-            return plant_rate, chatter.residual
-    plant_rate = PLANT_SUBSTEPS[-1] * control_rate_hz
     chatter = plant_chatter(
         model.plant, path.motion.q, speed, ICL_WINDOW_S, control_rate_hz, plant_rate
     )
@@ -553,7 +562,20 @@ def generate_experiment(
         sigma_min_path=float(path.sigma_min),
         null_space_objective="posture" if model.redundant else "none",
         friction_chatter=chatter,
+        friction_velocity=friction_velocity_for(model),
     )
+
+
+def friction_velocity_for(model: RobotModel) -> str:
+    """``reference`` where the URDF gives some joint Coulomb friction, else ``measured``.
+
+    With W_y's friction at the measured qdot, a joint whose Coulomb level dominates its other
+    torques (the Z1's gripper: f_c = 1 N m against |G_7| <= 0.04 N m) is at an equilibrium at
+    nearly every velocity, and the sampled loop's mismatch moves it (1.3 rad in 30 s, past its
+    limit); at qdot_r the compensation holds it, and the difference f(qdot) - f(qdot_r) is
+    passive (docs/theory.md). Viscous friction alone is linear: it enters the loop as a
+    damping either way, and the paper's law is kept."""
+    return "reference" if bool(np.any(np.asarray(model.plant.friction.coulomb) > 0)) else "measured"
 
 
 def yaml_number(value: float, digits: int | None = None) -> str:
@@ -584,6 +606,18 @@ def _null_space_lines(spec: GeneratedExperiment) -> list[str]:
         "  # returns to the start configuration (safesync.control.null_space).",
         f"  null_space: {{objective: {spec.null_space_objective}, gain: "
         f"{yaml_number(NULL_SPACE_GAIN)}, posture: start}}",
+    ]
+
+
+def _friction_velocity_lines(spec: GeneratedExperiment) -> list[str]:
+    """The ``controller.friction_velocity`` line of an arm with URDF Coulomb friction (none
+    with the paper's default, ``measured``)."""
+    if spec.friction_velocity == "measured":
+        return []
+    return [
+        "  # The URDF gives joints Coulomb friction: W_y compensates it at qdot_r, not at the",
+        "  # measured qdot (a friction-dominated joint would drift; docs/theory.md).",
+        f"  friction_velocity: {spec.friction_velocity}",
     ]
 
 
@@ -660,6 +694,7 @@ def render_experiment(spec: GeneratedExperiment, robot_text: str) -> str:
         "  # Designed from the nominal model, the control rate and the bounds",
         "  # (safesync.control.gain_design); `safesync run` prints the values it chose.",
         "  gains: auto",
+        *_friction_velocity_lines(spec),
         *_null_space_lines(spec),
         "icl:",
         "  stack_size: 25",

@@ -39,8 +39,23 @@ without). The modes the plant leaves unresolved there belong to the flange joint
 mm/rad, the Talos wrist's 26 mm/rad). A residual rho of the ICL data moves zeta_j-hat by
 the stack's conditioning times rho: the Kinova's trapezoid residual 4.4e-4 of |U| ended
 1.26 % off, 1.0e-4 0.13 % (``experiment_generator.LOOP_BANDWIDTH_FACTOR``).
-CHATTER_RESIDUAL_LIMIT is the largest rho `init`'s plant rate accepts and `check` passes
-without a warning. Measured, not derived.
+CHATTER_RESIDUAL_LIMIT was the largest rho `init`'s plant rate accepted. Measured, not derived.
+
+*Every Coulomb mode resolved* (issue 17, the Z1). rho counts a mode by its task gain g_k, but
+a mode of zero task gain still chatters in qdot: the Z1's joint6 and gripper (their Jacobian
+columns are zero, g_k ~ 2-5 mm/rad with the URDF's geometry) have mu = 1.2e5 and 3.5e5 1/s
+(f_c / (eps M_ii), M_77 = 3.2e-4 kg m^2), a time constant of 3-8 us that the 4 kHz plant
+(dt_p mu = 86) does not resolve. Their sampled qdot chatters (the stuck gripper's read
+-0.25 rad/s while q_7 stayed put): with W_y's friction at the measured qdot the gripper drifted
+1.3 rad in 30 s, past its limit; with it at qdot_r, the chatter entered W_j's columns (which are
+not zero one by one) and zeta_j-hat ended 16 % off. The plant must therefore resolve every
+Coulomb mode, whatever its task gain: ``init`` writes a plant rate with
+dt_p max_q mu_max <= COULOMB_STEP_RATIO (:func:`coulomb_resolving_substeps`) and ``check``
+warns beyond it (:func:`friction_chatter_findings`). Inside RK4's stability interval the
+at-rest mode decays monotonically (the RK4 factor R(-x) = 1 - x + x^2/2 - x^3/6 + x^4/24 is
+in (0.27, 1) for 0 < x < 2.785) and, away from rest, the tanh's slope is smaller still, so
+the step's motion is the ODE's (``tests/test_friction_chatter.py``: 1e-9 eps at 2.6).
+The accuracy of the fast transient itself does not matter: it lasts microseconds.
 """
 
 from __future__ import annotations
@@ -52,12 +67,25 @@ import numpy as np
 from safesync.human.trajectory import HumanTrajectory
 from safesync.model.friction import FrictionModel
 from safesync.model.plant import RigidBodyPlant
-from safesync.preflight.failure_prediction import RK4_DAMPING_LIMIT, WARNING, Finding
+from safesync.preflight.failure_prediction import (
+    RK4_DAMPING_LIMIT,
+    WARNING,
+    Finding,
+    largest_damping_rate,
+)
 from safesync.settings import ExperimentConfig
 
 CHATTER_RESIDUAL_LIMIT = 2e-4
 """Largest predicted relative residual rho of the ICL data from the plant's unresolved Coulomb
 modes (module docstring)."""
+COULOMB_STEP_RATIO = 2.5
+"""Largest dt_p mu_max of the friction's slope at rest on the inertia (max over the path) that
+``init`` writes and ``check`` passes: inside RK4's stability limit RK4_DAMPING_LIMIT = 2.785,
+with 10 % left for the configurations the self-motion visits off the reference path (the Z1's
+mu_max over random configurations spans 3.2-3.6e5 1/s)."""
+SUBSTEP_DIGITS = 2
+"""The plant steps per control period that the Coulomb rule writes are rounded up to this many
+significant digits (691 -> 700)."""
 
 
 class FrictionModes(NamedTuple):
@@ -183,6 +211,31 @@ def predict_chatter(
     )
 
 
+def coulomb_mode_rate(plant: RigidBodyPlant, configurations: np.ndarray) -> float:
+    """max over ``configurations`` of mu_max [1/s], the fastest mode of the friction's slope at
+    rest F = diag(f_v + f_c / eps) on M(q) (:func:`friction_modes`); 0 without Coulomb
+    friction (a viscous mode is ``plant_integrator``'s)."""
+    if not np.any(np.asarray(plant.friction.coulomb) > 0):
+        return 0.0
+    slope = friction_slope(plant.friction)
+    return max(largest_damping_rate(plant.mass_matrix(q), slope) for q in configurations)
+
+
+def coulomb_resolving_substeps(mode_rate: float, control_rate_hz: float) -> int:
+    """The fewest plant steps per control period with dt_p mu_max <= COULOMB_STEP_RATIO,
+    rounded up to SUBSTEP_DIGITS significant digits (0 when ``mode_rate`` is 0).
+
+    Args:
+        mode_rate: mu_max [1/s] (:func:`coulomb_mode_rate`).
+        control_rate_hz: The control rate [Hz].
+    """
+    if not mode_rate > 0:
+        return 0
+    least = int(np.ceil(mode_rate / (COULOMB_STEP_RATIO * control_rate_hz)))
+    unit = 10 ** max(len(str(least)) - SUBSTEP_DIGITS, 0)
+    return int(-(-least // unit) * unit)
+
+
 def path_speed(human: HumanTrajectory, times: np.ndarray) -> float:
     """v_p = sqrt(mean_k ||pdot_h(t_k)||^2) [m/s], the RMS speed of the human path."""
     velocities = np.array([np.asarray(human.sample(float(t)).velocity) for t in times])
@@ -216,9 +269,10 @@ def friction_chatter_findings(
     times: np.ndarray,
 ) -> list[Finding]:
     """``check``'s warning when the fixed-step plant (``plant.engine: pinocchio``,
-    ``plant.integrator: rk4``) leaves Coulomb modes unresolved whose chatter biases the ICL
-    data by more than CHATTER_RESIDUAL_LIMIT (module docstring), with the plant rate that
-    resolves them (a multiple of the control rate).
+    ``plant.integrator: rk4``) leaves a Coulomb mode unresolved, dt_p mu_max >
+    COULOMB_STEP_RATIO along the path (module docstring: the joint velocities chatter, whatever
+    the mode's task gain), with the plant rate ``init`` would write (a multiple of the control
+    rate) and the chatter's predicted bias rho of the ICL data.
 
     Args:
         config: The experiment.
@@ -230,19 +284,24 @@ def friction_chatter_findings(
     if config.plant.engine != "pinocchio" or config.plant.integrator != "rk4":
         return []
     simulation = config.simulation
+    mode_rate = coulomb_mode_rate(plant, configurations)
+    ratio = mode_rate / simulation.plant_rate
+    if not ratio > COULOMB_STEP_RATIO:
+        return []
     prediction = plant_chatter(
         plant, configurations, path_speed(human, times), config.icl.window,
         simulation.control_rate, simulation.plant_rate,
     )  # fmt: skip
-    if prediction.residual <= CHATTER_RESIDUAL_LIMIT:
-        return []
     control = simulation.control_rate
-    passing = control * np.ceil(prediction.resolving_rate_hz / control)
+    passing = control * coulomb_resolving_substeps(mode_rate, control)
     message = (
         f"the fixed-step plant at {simulation.plant_rate:g} Hz does not resolve the smoothed "
-        f"Coulomb friction (f_c tanh(qdot / {plant.friction.smoothing:g})): its chatter biases "
-        f"the ICL data by about {prediction.residual:.2g} of each window's displacement "
-        f"(limit {CHATTER_RESIDUAL_LIMIT:g}; the Talos arm's 1.3e-3 left zeta_j-hat 2.9 % off), "
-        "so zeta_j-hat converges off the truth"
+        f"Coulomb friction (f_c tanh(qdot / {plant.friction.smoothing:g})): its fastest mode at "
+        f"rest, mu_max = {mode_rate:.3g} 1/s, has dt_p mu_max = {ratio:.3g} (RK4 is stable "
+        f"below {RK4_DAMPING_LIMIT:g}; init writes at most {COULOMB_STEP_RATIO:g}), so the "
+        "joint velocities chatter: a friction-dominated joint drifts (the Z1's gripper left its "
+        "limit) and the ICL data are biased by about "
+        f"{prediction.residual:.2g} of each window's displacement (the Talos arm's 1.3e-3 "
+        "left zeta_j-hat 2.9 % off), more where a chattering joint's own W_j columns are not zero"
     )
     return [Finding("friction_chatter", WARNING, "simulation.plant_rate", message, f"{passing:g}")]
