@@ -613,6 +613,23 @@ def test_unknown_enum_value_lists_options(
     assert expected in message
 
 
+def test_friction_velocity_is_measured_by_default_and_refuses_another_value(
+    workspace: Path,
+) -> None:
+    """``controller.friction_velocity``: the paper's ``measured`` unless given; ``reference``
+    loads; another word names the key, its line and the two choices."""
+    assert load_experiment(write(workspace, FULL)).controller.friction_velocity == "measured"
+    given = edit(FULL, "  qddot_r: finite_difference\n",
+                 "  qddot_r: finite_difference\n  friction_velocity: reference\n")  # fmt: skip
+    loaded = load_experiment(write(workspace, given, "given.yaml"))
+    assert loaded.controller.friction_velocity == "reference"
+    text = given.replace("friction_velocity: reference", "friction_velocity: desired")
+    path = write(workspace, text, "bad.yaml")
+    message = single_problem(path)
+    assert_at(message, path, line_no(text, "friction_velocity:"), "controller.friction_velocity")
+    assert "must be one of measured, reference; got the string 'desired'" in message
+
+
 def test_missing_required_key_names_the_section_and_its_line(workspace: Path) -> None:
     text = edit(FULL, "  k1: 0.8\n", "")
     path = write(workspace, text)

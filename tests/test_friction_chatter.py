@@ -14,9 +14,11 @@ from hypothesis import strategies as st
 
 from safesync.model.friction import FrictionModel
 from safesync.model.robot_model import load_robot
+from safesync.preflight.experiment_generator import yaml_number
 from safesync.preflight.failure_prediction import RK4_DAMPING_LIMIT, largest_damping_rate
 from safesync.preflight.friction_chatter import (
     CHATTER_RESIDUAL_LIMIT,
+    COULOMB_STEP_RATIO,
     FrictionModes,
     chatter_residual,
     friction_modes,
@@ -161,33 +163,40 @@ def test_init_resolves_the_talos_arms_coulomb_modes_and_check_names_the_old_rate
 ) -> None:
     """The Talos arm's URDF gives every joint 1 N m of Coulomb friction (smoothed over
     0.01 rad/s): at the 5 kHz of the viscous rule alone its wrist mode (dt_p mu = 10.7) moved
-    q off its velocity and left zeta_j-hat 2.88 % off. init now chooses 25 kHz (the first
-    multiple of 500 Hz with the predicted residual within the limit); `check` warns on the old
-    5 kHz with a rate in between (dt_p mu_max <= 2.785)."""
+    q off its velocity and left zeta_j-hat 2.88 % off. init now resolves every Coulomb mode
+    (dt_p mu_max <= COULOMB_STEP_RATIO along the path: 21.5 kHz) and compensates the friction
+    at qdot_r; `check` passes init's rate and warns on the old 5 kHz, naming init's rate."""
     import importlib
     import json
 
     from safesync.preflight.experiment_generator import render_experiment
 
     assert talos_init.control_rate_hz == 500.0
-    assert talos_init.plant_rate_hz == 25000.0
-    assert talos_init.friction_chatter <= CHATTER_RESIDUAL_LIMIT
+    assert talos_init.friction_velocity == "reference"
+    assert talos_init.friction_chatter == 0.0  # no mode left unresolved
     main = importlib.import_module("safesync.cli.app").main
-    path = tmp_path / "talos_5k.yaml"
     text = render_experiment(talos_init, "talos_arm")
-    path.write_text(text.replace("plant_rate: 25000", "plant_rate: 5000"))
-    capsys.readouterr()
-    assert main(["check", str(path), "--json", "--rate", "5"]) == 0  # a warning only
-    report = json.loads(capsys.readouterr().out)
-    (warning,) = [f for f in report["findings"] if f["check"] == "friction_chatter"]
+    assert "  friction_velocity: reference\n" in text
+    rate = yaml_number(talos_init.plant_rate_hz)
+    reports = {}
+    for name, written in (("init", rate), ("5k", "5000")):
+        path = tmp_path / f"talos_{name}.yaml"
+        path.write_text(text.replace(f"plant_rate: {rate}\n", f"plant_rate: {written}\n"))
+        capsys.readouterr()
+        assert main(["check", str(path), "--json", "--rate", "5"]) == 0  # a warning at most
+        reports[name] = json.loads(capsys.readouterr().out)
+    assert not [f for f in reports["init"]["findings"] if f["check"] == "friction_chatter"]
+    (warning,) = [f for f in reports["5k"]["findings"] if f["check"] == "friction_chatter"]
     assert warning["severity"] == "warning" and warning["key"] == "simulation.plant_rate"
-    assert 5000.0 < float(warning["suggestion"]) <= talos_init.plant_rate_hz
-    assert "0.001 of each window" in warning["message"]
+    assert float(warning["suggestion"]) == talos_init.plant_rate_hz
+    mode_rate = float(warning["message"].split("mu_max = ")[1].split(" 1/s")[0])
+    assert mode_rate / talos_init.plant_rate_hz <= COULOMB_STEP_RATIO < mode_rate / 5000.0
+    assert "the joint velocities chatter" in warning["message"]
 
 
 def test_init_says_so_when_no_plant_rate_resolves_the_friction(talos_init) -> None:
-    """Where even 200 plant steps per control period leave rho above the limit, the written
-    config says so above its plant rate, with rho; below the limit it says nothing."""
+    """Where even MAX_PLANT_SUBSTEPS plant steps per control period leave rho above the
+    limit, the written config says so above its plant rate, with rho; below it, nothing."""
     import dataclasses
 
     from safesync.preflight.experiment_generator import render_experiment
@@ -197,4 +206,4 @@ def test_init_says_so_when_no_plant_rate_resolves_the_friction(talos_init) -> No
     text = render_experiment(rough, "talos_arm")
     comment, rate = text.split("does not resolve", 1)[1].split("plant_rate:", 1)
     assert "about 0.0013 of a window's" in comment
-    assert rate.strip().startswith("25000")
+    assert rate.strip().startswith(yaml_number(talos_init.plant_rate_hz))

@@ -165,6 +165,30 @@ def test_members_sharing_a_reference_equal_those_computing_their_own():
             assert np.array_equal(a.series[name], b.series[name], equal_nan=True), name
 
 
+def test_a_batch_compensates_friction_at_each_members_own_velocity():
+    """controller.friction_velocity is a member's setting: with Coulomb and viscous friction on
+    the planar arm, members at ``measured`` and at ``reference`` run side by side as they run
+    one by one, and the two differ (the setting reaches the batch's compiled step)."""
+    friction = [
+        "robot.friction.viscous=[0.2, 0.1]", "robot.friction.coulomb=[0.5, 0.3]",
+        "robot.nominal.spread=0.1", "initial.zeta_y=nominal", "initial.zeta_y_convention=base",
+    ]  # fmt: skip (the paper's 7-parameter zeta_y has no friction column)
+    group = [[*friction, f"controller.friction_velocity={v}"] for v in ("measured", "reference")]
+    one = []
+    for overrides in group:
+        parts = _prepared(overrides).parts
+        one.append(run_closed_loop(parts.robot.plant, _prepared(overrides).loop, parts.human,
+                                   parts.initial_state, parts.simulation))  # fmt: skip
+    results = run_batched_closed_loop(
+        [_member(_prepared(o)) for o in group], _prepared(group[0]).parts.simulation
+    )
+    for a, b in zip(one, results, strict=True):
+        assert a.completed and b.completed
+        for name in a.series:
+            assert _close(a.series[name], b.series[name]), name
+    assert not np.allclose(one[0].series["tau"], one[1].series["tau"], rtol=1e-6)
+
+
 def test_a_batch_refuses_members_of_another_plant_or_loop():
     planar = _prepared([])
     other = prepare_run(load_experiment(ROOT / "configs" / "ur5_3dof.yaml",

@@ -622,8 +622,9 @@ def _friction_velocity_lines(spec: GeneratedExperiment) -> list[str]:
 
 
 def _chatter_lines(spec: GeneratedExperiment) -> list[str]:
-    """The note above ``plant_rate`` when even the fastest plant rate init chooses leaves the
-    smoothed Coulomb friction's chatter above CHATTER_RESIDUAL_LIMIT (none otherwise)."""
+    """The note above ``plant_rate`` when even MAX_PLANT_SUBSTEPS plant steps per control
+    period leave the smoothed Coulomb friction's chatter above CHATTER_RESIDUAL_LIMIT (none
+    otherwise)."""
     if not spec.friction_chatter > CHATTER_RESIDUAL_LIMIT:
         return []
     return [
