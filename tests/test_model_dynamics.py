@@ -302,6 +302,7 @@ def full_lumped_regressor(dynamic: DynamicRegressor, q, v, vr, ar) -> np.ndarray
         np.asarray(v, float),
         np.asarray(vr, float),
         np.asarray(ar, float),
+        False,  # friction at v (the paper's W_y)
         dynamic.gravity,
         s.idx_q,
         s.continuous,
