@@ -48,8 +48,8 @@ columns are zero, g_k ~ 2-5 mm/rad with the URDF's geometry) have mu = 1.2e5 and
 (dt_p mu = 86) does not resolve. Their sampled qdot chatters (the stuck gripper's read
 -0.25 rad/s while q_7 stayed put): with W_y's friction at the measured qdot the gripper drifted
 1.9 rad in 30 s, 0.94 rad past its limit; with it at qdot_r, the chatter entered W_j's columns
-(which are not zero one by one) and zeta_j-hat ended 16 % off (10 s). The plant must therefore resolve every
-Coulomb mode, whatever its task gain: ``init`` writes a plant rate with
+(which are not zero one by one) and zeta_j-hat ended 16 % off (10 s). The plant must therefore
+resolve every Coulomb mode, whatever its task gain: ``init`` writes a plant rate with
 dt_p max_q mu_max <= COULOMB_STEP_RATIO (:func:`coulomb_resolving_substeps`) and ``check``
 warns beyond it (:func:`friction_chatter_findings`). Inside RK4's stability interval the
 at-rest mode decays monotonically (the RK4 factor R(-x) = 1 - x + x^2/2 - x^3/6 + x^4/24 is
