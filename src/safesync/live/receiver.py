@@ -23,6 +23,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import os
+import select
 import socket
 import threading
 import time
@@ -139,6 +140,12 @@ class UdpReceiver:
     def start(self) -> None:
         """Starts the receiver thread."""
         self._thread.start()
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        """Waits until a datagram is waiting on the socket (none is read: the thread reads
+        it), at most ``timeout_s`` [s]; whether one is. Before :meth:`start` only."""
+        readable, _, _ = select.select([self._socket], [], [], max(float(timeout_s), 0.0))
+        return bool(readable)
 
     def _run(self) -> None:
         sock, checks, queue, stop = self._socket, self.checks, self.queue, self._stop

@@ -32,6 +32,7 @@ stop) to its duration, as in simulation.
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -57,6 +58,11 @@ SWITCH_INTERVAL_S = 2e-4
 """The interpreter's thread switch interval while the loop runs [s] (Python's default is
 5 ms): a receiver thread busy with a flood holds the interpreter lock at most this long before
 the control thread, woken for its release, gets it."""
+YOUNG_OBJECTS_COLLECTED = 700
+"""While the loop runs the garbage collector is disabled; between ticks (before the sleep)
+the two young generations are collected once this many objects were allocated since the last
+collection (Python's own generation-0 threshold), so that no collection runs inside a tick and
+none scans the old generation (frozen after the warm-up: :func:`gc.freeze`)."""
 LIVE_SERIES = (("tick_latency", None),)
 """The series the wall-clock loop adds."""
 
@@ -124,18 +130,6 @@ class LiveResult(NamedTuple):
 
     result: SimulationResult
     timing: LiveTiming
-
-
-class HeldHand:
-    """A message source that delivers the hand held at ``position`` [m], one message per call
-    stamped at its end ``t_to`` [s] (the warm-up's: every path of a message, a fresh reference
-    and the supervisor's steady tick runs, and compiles, before the real loop's clock starts)."""
-
-    def __init__(self, position: np.ndarray) -> None:
-        self.position = np.array(position, dtype=float)
-
-    def deliveries(self, t_from: float, t_to: float) -> Sequence[HumanMessage]:
-        return (HumanMessage(float(t_to), self.position.copy()),)
 
 
 class _Tap:
@@ -231,9 +225,13 @@ def run_wall_clock_loop(
     started = time.perf_counter()
     switch_interval = sys.getswitchinterval()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         while ticker.k <= total:
             t = ticker.k * period
+            if gc.get_count()[0] >= YOUNG_OBJECTS_COLLECTED:
+                gc.collect(1)
             robot.idle(t)
             sleep_until(clock, t)
             reason = stop_requested() if stop_at is None else None
@@ -257,6 +255,8 @@ def run_wall_clock_loop(
     except (Exception, KeyboardInterrupt) as exc:
         fault = fault_record(exc, t)
     finally:
+        if collecting:
+            gc.enable()
         sys.setswitchinterval(switch_interval)
         loop.channel = tap.source
         robot.close()
