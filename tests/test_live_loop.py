@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from safesync.experiment import live_runner
 from safesync.experiment.live_runner import run_live
 from safesync.live.datagram_filter import DROP_REASONS
 from safesync.live.streaming import stream_positions
@@ -116,30 +117,61 @@ FLOODER = textwrap.dedent(
 )
 
 
+class WarmUpWatch:
+    """Records the receivers a live run builds (its own first, then the warm-up's), the
+    warm-up's passes and, when the run is ready, the run receiver's counts."""
+
+    def __init__(self, patch: pytest.MonkeyPatch) -> None:
+        self.receivers: list = []
+        self.passes: list = []
+        self.counts_at_ready: dict | None = None
+        build, warm = live_runner.build_receiver, live_runner.warm_up
+
+        def built(*args, **kwargs):
+            receiver = build(*args, **kwargs)
+            self.receivers.append(receiver)
+            return receiver
+
+        def warmed(*args, **kwargs):
+            self.passes = warm(*args, **kwargs)
+            return self.passes
+
+        patch.setattr(live_runner, "build_receiver", built)
+        patch.setattr(live_runner, "warm_up", warmed)
+
+    def ready(self) -> None:
+        self.counts_at_ready = self.receivers[0].checks.counts.summary()
+
+
 @pytest.fixture(scope="module")
 def flooded(tmp_path_factory):
-    """A 2 s live run with the hand from a thread and a flood from another process."""
+    """A 2 s live run with the hand from a thread and a flood from another process (and what
+    its warm-up did)."""
     out = tmp_path_factory.mktemp("flood") / "run"
     hand = HandSender()
     flood: dict[str, subprocess.Popen] = {}
 
-    def ready(address: tuple[str, int]) -> None:
-        hand.start(address)
-        flood["process"] = subprocess.Popen(
-            [sys.executable, "-c", FLOODER, str(address[1]), "1.6"],
-            env=ENV, stdout=subprocess.PIPE, text=True,
-        )  # fmt: skip
+    with pytest.MonkeyPatch.context() as patch:
+        watch = WarmUpWatch(patch)
 
-    try:
-        outcome = run_live(config(2.0), "udp://127.0.0.1:0", out, on_ready=ready)
-    finally:
-        hand.close()
+        def ready(address: tuple[str, int]) -> None:
+            watch.ready()
+            hand.start(address)
+            flood["process"] = subprocess.Popen(
+                [sys.executable, "-c", FLOODER, str(address[1]), "1.6"],
+                env=ENV, stdout=subprocess.PIPE, text=True,
+            )  # fmt: skip
+
+        try:
+            outcome = run_live(config(2.0), "udp://127.0.0.1:0", out, on_ready=ready)
+        finally:
+            hand.close()
     stdout, _ = flood["process"].communicate(timeout=30)
-    return outcome, json.loads(stdout)
+    return outcome, json.loads(stdout), watch
 
 
 def test_a_flood_is_dropped_by_reason_without_a_traceback(flooded):
-    outcome, sent = flooded
+    outcome, sent, _ = flooded
     s = outcome.summary
     assert s["receiver_error"] is None and not (outcome.folder / "error.txt").exists()
     summary_counts_add_up(s)
@@ -154,7 +186,7 @@ def test_a_flood_is_dropped_by_reason_without_a_traceback(flooded):
 
 
 def test_the_robot_is_never_commanded_towards_a_dropped_sample(flooded):
-    outcome, _ = flooded
+    outcome, _, _ = flooded
     series = load_series(outcome.folder)
     p_h, p_hT = series["p_h"], series["p_hT"]
     known = np.all(np.isfinite(p_h), axis=1)
@@ -172,7 +204,7 @@ def test_the_robot_is_never_commanded_towards_a_dropped_sample(flooded):
 
 
 def test_the_flooded_run_folder_is_a_usual_one(flooded):
-    outcome, _ = flooded
+    outcome, _, _ = flooded
     s = outcome.summary
     for key in ("tick_latency_p50_s", "tick_latency_p99_s", "tick_latency_max_s"):
         assert s[key] is not None and s[key] > 0
@@ -266,9 +298,23 @@ def test_a_signal_stops_the_robot_first_then_keeps_the_data(tmp_path, signal_num
     assert s["datagrams_accepted"] > 0
 
 
-def test_the_warm_up_runs_the_supervisors_steady_tick():
-    """The warm-up feeds a held hand for T + 0.1 s, so the real loop's first fresh sample
-    finds the steady tick and the message paths compiled (a cold cache stalled it 4 s)."""
-    from safesync.experiment.live_runner import warm_up
-
-    assert warm_up(config(1.0)) > 0
+def test_the_warm_up_sends_datagrams_through_a_receiver_of_its_own(flooded):
+    """The warm-up runs the real receiver thread, filter and queue on real datagrams, and the
+    steady tick, a hold and a stop, before the clock starts (with a cold compile cache the
+    first fresh sample stalled the loop 4 s, then 0.5-1.5 s: the second sample's push compiled
+    in the loop); the run's own receiver has counted nothing when the loop starts, so the
+    summary's counts are the run's datagrams only."""
+    outcome, _, watch = flooded
+    run_receiver, *warm_up_receivers = watch.receivers
+    assert watch.counts_at_ready == dict.fromkeys(watch.counts_at_ready, 0)
+    assert watch.passes and len(warm_up_receivers) == len(watch.passes)
+    last = watch.passes[-1]
+    assert last.steady_ticks > 0 and last.holds > 0 and last.stops == 1
+    assert last.missed_deadlines == 0 or len(watch.passes) == live_runner.WARM_UP_PASSES
+    for receiver, done in zip(warm_up_receivers, watch.passes, strict=True):
+        counts = receiver.checks.counts
+        assert counts.accepted == done.accepted > 0  # through the filter and the queue
+        assert counts.received == counts.accepted + sum(counts.dropped.values())
+        assert receiver.checks.endpoints and not receiver.checks.hosts  # its sender only
+    s = outcome.summary
+    assert s["datagrams_received"] == run_receiver.checks.counts.received

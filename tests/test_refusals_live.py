@@ -44,6 +44,15 @@ def test_live_refuses_a_port_in_use_before_writing_anything(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("wait", ["-1", "nan", "inf"])
+def test_live_refuses_a_bad_wait(tmp_path, capsys, wait):
+    argv = ["live", "paper_planar2dof_tuned", "--human", "udp://127.0.0.1:0", "--wait", wait]
+    assert cli([*argv, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert f"--wait must be a finite number of seconds >= 0, got {float(wait)!r}" in err
+    assert "Traceback" not in err and not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize(
     ("setting", "message"),
     [
