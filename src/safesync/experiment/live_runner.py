@@ -338,11 +338,14 @@ def _receive_and_run(
     widths = live_widths(plant.nq, plant.nv, len(plant.task_axes), loop)
     loop.channel = channel
     robot = SimulatedRobot(plant, parts.initial_state, config.simulation.plant_rate, clock)
-    clock.restart()
-    receiver.checks.epoch_wall_s = clock.epoch_wall_s
-    receiver.start()
+
+    def start() -> None:
+        clock.restart()
+        receiver.checks.epoch_wall_s = clock.epoch_wall_s
+        receiver.start()
+
     try:
-        return run_wall_clock_loop(robot, loop, clock, duration_s, widths, stop_requested)
+        return run_wall_clock_loop(robot, loop, clock, duration_s, widths, stop_requested, start)
     finally:
         receiver.close()
 

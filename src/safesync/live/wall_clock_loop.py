@@ -194,6 +194,7 @@ def run_wall_clock_loop(
     duration_s: float,
     widths: dict[str, int | None],
     stop_requested: Callable[[], str | None],
+    start: Callable[[], None],
 ) -> LiveResult:
     """Runs the loop for ``duration_s`` of its clock (see the module docstring).
 
@@ -205,6 +206,9 @@ def run_wall_clock_loop(
         widths: The series widths (:func:`live_widths`).
         stop_requested: Called once per tick: why to stop (e.g. ``"SIGTERM received"``), or
             None to go on.
+        start: Called once, after the series are allocated and just before the first tick:
+            starts the clock (t = 0) and the receiver. (Measured: allocating the series after
+            the clock had started made the first tick about 4 ms late, 7 ms in all.)
 
     Returns:
         The series up to the end, the fault that ended the loop early (None when it ran to
@@ -215,6 +219,7 @@ def run_wall_clock_loop(
     total = int(math.floor(duration_s / period + 1e-9))
     recorder = TimeSeriesRecorder(total + 1, widths)
     arrays = recorder.arrays
+    start()
     tap = _Tap(loop.channel)
     loop.channel = tap
     ticker = _Ticker(period, total)
