@@ -313,7 +313,10 @@ def run_live(
                     number = getattr(exc, "signal_number", None)
                     record_setup_interruption(folder, config, guard, number)
                     raise
-                result, entries = _run_loop(prepared, loop, receiver, guard)
+                try:
+                    result, entries = _run_loop(prepared, loop, receiver, guard)
+                finally:
+                    gc.unfreeze()  # (frozen by the warm-up; the process may go on)
                 entries = {"human_source": human_url, **entries}
                 return finish_run(folder, prepared, result, guard, plots, started_utc, live=entries)
         finally:
