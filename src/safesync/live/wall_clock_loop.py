@@ -32,6 +32,7 @@ stop) to its duration, as in simulation.
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -57,6 +58,11 @@ SWITCH_INTERVAL_S = 2e-4
 """The interpreter's thread switch interval while the loop runs [s] (Python's default is
 5 ms): a receiver thread busy with a flood holds the interpreter lock at most this long before
 the control thread, woken for its release, gets it."""
+YOUNG_OBJECTS_COLLECTED = 700
+"""While the loop runs the garbage collector is disabled; between ticks (before the sleep)
+the two young generations are collected once this many objects were allocated since the last
+collection (Python's own generation-0 threshold), so that no collection runs inside a tick and
+none scans the old generation (frozen after the warm-up: :func:`gc.freeze`)."""
 LIVE_SERIES = (("tick_latency", None),)
 """The series the wall-clock loop adds."""
 
@@ -126,18 +132,6 @@ class LiveResult(NamedTuple):
     timing: LiveTiming
 
 
-class HeldHand:
-    """A message source that delivers the hand held at ``position`` [m], one message per call
-    stamped at its end ``t_to`` [s] (the warm-up's: every path of a message, a fresh reference
-    and the supervisor's steady tick runs, and compiles, before the real loop's clock starts)."""
-
-    def __init__(self, position: np.ndarray) -> None:
-        self.position = np.array(position, dtype=float)
-
-    def deliveries(self, t_from: float, t_to: float) -> Sequence[HumanMessage]:
-        return (HumanMessage(float(t_to), self.position.copy()),)
-
-
 class _Tap:
     """The receiver as the supervised loop's message source, remembering the newest message."""
 
@@ -200,6 +194,7 @@ def run_wall_clock_loop(
     duration_s: float,
     widths: dict[str, int | None],
     stop_requested: Callable[[], str | None],
+    start: Callable[[], None],
 ) -> LiveResult:
     """Runs the loop for ``duration_s`` of its clock (see the module docstring).
 
@@ -211,6 +206,9 @@ def run_wall_clock_loop(
         widths: The series widths (:func:`live_widths`).
         stop_requested: Called once per tick: why to stop (e.g. ``"SIGTERM received"``), or
             None to go on.
+        start: Called once, after the series are allocated and just before the first tick:
+            starts the clock (t = 0) and the receiver. (Measured: allocating the series after
+            the clock had started made the first tick about 4 ms late, 7 ms in all.)
 
     Returns:
         The series up to the end, the fault that ended the loop early (None when it ran to
@@ -221,6 +219,7 @@ def run_wall_clock_loop(
     total = int(math.floor(duration_s / period + 1e-9))
     recorder = TimeSeriesRecorder(total + 1, widths)
     arrays = recorder.arrays
+    start()
     tap = _Tap(loop.channel)
     loop.channel = tap
     ticker = _Ticker(period, total)
@@ -231,9 +230,13 @@ def run_wall_clock_loop(
     started = time.perf_counter()
     switch_interval = sys.getswitchinterval()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    collecting = gc.isenabled()
+    gc.disable()
     try:
         while ticker.k <= total:
             t = ticker.k * period
+            if gc.get_count()[0] >= YOUNG_OBJECTS_COLLECTED:
+                gc.collect(1)
             robot.idle(t)
             sleep_until(clock, t)
             reason = stop_requested() if stop_at is None else None
@@ -257,6 +260,8 @@ def run_wall_clock_loop(
     except (Exception, KeyboardInterrupt) as exc:
         fault = fault_record(exc, t)
     finally:
+        if collecting:
+            gc.enable()
         sys.setswitchinterval(switch_interval)
         loop.channel = tap.source
         robot.close()
