@@ -26,6 +26,7 @@ import yaml
 from safesync.exceptions import OutputPathError
 from safesync.experiment import runner
 from safesync.experiment.runner import run_experiment
+from safesync.results import plots
 from safesync.results.run_folder import (
     LOCK_NAME,
     MANIFEST_NAME,
@@ -133,22 +134,27 @@ def test_sigint_sigterm_sighup_in_the_loop_keep_series_and_summary(tmp_path: Pat
             "timeseries.csv"}
 
 
-def _send_during(monkeypatch, function_name: str, sig: signal.Signals) -> None:
-    """Makes runner.<function_name> deliver a real signal to this process halfway through."""
-    original = getattr(runner, function_name)
+def _send_during(
+    monkeypatch, function_name: str, sig: signal.Signals, module: object = runner
+) -> None:
+    """Makes module.<function_name> (default the runner's) deliver a real signal to this
+    process halfway through."""
+    original = getattr(module, function_name)
 
     def interrupted(*args, **kwargs):
         os.kill(os.getpid(), sig)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(runner, function_name, interrupted)
+    monkeypatch.setattr(module, function_name, interrupted)
 
 
 def test_sigterm_while_plotting_keeps_summary_and_series(tmp_path: Path, monkeypatch):
     """A real SIGTERM delivered as the figures start: the summary (already written) is
     rewritten naming the interruption; the series are complete; exit status 143."""
     before = signal.getsignal(signal.SIGTERM)
-    _send_during(monkeypatch, "write_figures", signal.SIGTERM)
+    # The runner imports the figures' module when it draws them (matplotlib is not imported
+    # at start-up): its write_figures is looked up there at that moment.
+    _send_during(monkeypatch, "write_figures", signal.SIGTERM, module=plots)
     out = tmp_path / "plotting"
     assert cli(["run", str(TUNED), "--out", str(out), "--set", "simulation.duration=2",
                 "--quiet"]) == 143
