@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -100,6 +101,9 @@ def test_summary_keys_and_values_match_the_series(tuned_run):
     np.testing.assert_allclose(summary["zeta_j_true"], [0.85, 1.3], rtol=1e-15)
     np.testing.assert_allclose(summary["zeta_j_rel_err"],
                                np.abs(s["zeta_j"][-1] - [0.85, 1.3]) / [0.85, 1.3], rtol=1e-9)
+    error = s["zeta_j"][-1] - [0.85, 1.3]  # the vector's relative error, by hand
+    assert summary["zeta_j_norm_rel_err"] == pytest.approx(
+        math.sqrt(error[0] ** 2 + error[1] ** 2) / math.sqrt(0.85**2 + 1.3**2), rel=1e-9)
     np.testing.assert_allclose(summary["max_abs_tau"], np.max(np.abs(s["tau"]), axis=0), rtol=0)
     assert summary["wall_s"] > 0
     assert summary["realtime_factor"] == pytest.approx(12.0 / summary["wall_s"], rel=1e-9)

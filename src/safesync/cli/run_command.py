@@ -52,6 +52,7 @@ def execute(args: argparse.Namespace) -> int:
         "zeta_j_final",
         "zeta_j_true",
         "zeta_j_max_rel_err",
+        "zeta_j_norm_rel_err",
         "wall_s",
         "realtime_factor",
     )

@@ -25,7 +25,12 @@
 * ``rms_ep_last10s`` / ``rms_epT_last10s``: sqrt(mean ||e||^2) over the last 10 s of the
   requested duration (or the whole run if shorter), the ultimate bound of e_p and the convergence
   of e_pT; null when the run stopped before reaching that window.
-* ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end.
+* ``zeta_j_rel_err``: |zeta_j-hat - zeta_j| / |zeta_j| per base parameter at the end, and
+  ``zeta_j_max_rel_err`` its largest entry (inf for a parameter whose true value is 0, and large
+  for one near 0: a URDF's rounding leaves base parameters of 1e-7 m).
+* ``zeta_j_norm_rel_err``: ||zeta_j-hat - zeta_j|| / ||zeta_j|| (Euclidean norms [m] / [m]) at
+  the end: the error measured against the parameter vector's own scale, finite whatever a single
+  parameter's size (null when every true parameter is 0).
 
 A recorded human (``human.source: recorded``) adds ``recording``: ``rows_read`` (data rows in
 the file), ``rows_kept`` (rows of the trajectory: the run's window -T .. duration, its margins
@@ -192,18 +197,21 @@ def _estimate_metrics(
     names: dict[str, tuple[str, ...]],
 ) -> dict[str, object]:
     """The parameter entries of the summary: the final estimates, the true values and the
-    relative error |zeta_j - zeta_j,true| / |zeta_j,true| of the kinematic ones."""
+    relative errors of the kinematic ones, per parameter and of the vector (its norm)."""
     t = s["t"]
     zeta_j_final = s["zeta_j"][-1] if t.size else np.full(zeta_j_true.shape, np.nan)
     zeta_y_final = s["zeta_y"][-1] if t.size else np.full(zeta_y_true.shape, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.abs(zeta_j_final - zeta_j_true) / np.abs(zeta_j_true)
+    scale = float(np.linalg.norm(zeta_j_true))
+    norm_rel = float(np.linalg.norm(zeta_j_final - zeta_j_true)) / scale if scale > 0 else None
     return {
         "zeta_j_names": list(names["zeta_j"]),
         "zeta_j_final": zeta_j_final.tolist(),
         "zeta_j_true": zeta_j_true.tolist(),
         "zeta_j_rel_err": rel.tolist(),
         "zeta_j_max_rel_err": float(np.max(rel)) if rel.size else None,
+        "zeta_j_norm_rel_err": norm_rel,
         "zeta_y_names": list(names["zeta_y"]),
         "zeta_y_final": zeta_y_final.tolist(),
         "zeta_y_true": zeta_y_true.tolist(),
