@@ -82,7 +82,11 @@ def test_sigint_sigterm_sighup_in_the_loop_keep_series_and_summary(tmp_path: Pat
     """Three runs at once, each sent one signal in its loop: exit 130 / 143 / 129, a summary
     naming the signal, the series up to that moment, no figures, no lock left. While the
     SIGTERM run holds its folder, a second run with --overwrite on it is refused."""
-    long = ["--set", "simulation.duration=1000"]  # about 20 s of wall time: never finishes
+    # 1000 s with a 4 kHz plant: over a minute of wall time for three runs on two cores, so none
+    # finishes before its signal (at the config's 1 kHz plant a fast machine finished the 900 s
+    # after the 10 % mark before the intruder's refusal and the signals: completed, exit 130
+    # from the figures).
+    long = ["--set", "simulation.duration=1000", "--set", "simulation.plant_rate=4000"]
     runs = {}
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         out = tmp_path / sig.name
