@@ -8,6 +8,9 @@ parts in one call, each the function the Python path of
 :meth:`SafetySupervisor.step_into <safesync.safety.supervisor.SafetySupervisor.step_into>`
 calls (no second body of any rule):
 
+0. the finiteness of the robot's state q, qdot, p
+   (:func:`~safesync.safety.finite_check.all_finite3`, the supervisor's own test, which its
+   Python path then makes when this one fails);
 1. the gate's freshness (:func:`~safesync.safety.sample_gate.covers`) and query
    (:func:`~safesync.human.delay_line.query_packed`, into the supervisor's query buffer);
 2. the stamp order (the newest stamp not before the last used one), the sample's finiteness
@@ -63,6 +66,7 @@ LEFT_BRAKE = 8
 LEFT_CONTROLLER = 9
 LEFT_GUARD = 10
 LEFT_NOT_READY = 11
+LEFT_NON_FINITE_STATE = 12
 
 LEFT_REASONS = {
     LEFT_NOT_FRESH: "the newest sample does not cover t - T (a hold)",
@@ -76,6 +80,7 @@ LEFT_REASONS = {
     LEFT_CONTROLLER: "the controller refused or failed the step",
     LEFT_GUARD: "the torque guard limited the command",
     LEFT_NOT_READY: "no sample yet, or no previous guarded torque",
+    LEFT_NON_FINITE_STATE: "q, qdot or p has a NaN or inf entry",
 }
 """Why :func:`steady_tick` left the tick to the Python path, by its return value."""
 
@@ -111,7 +116,8 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
     """One steady supervised tick (module docstring), or nothing changed.
 
     Args:
-        time, q, qdot, position: The tick's checked inputs (finite, 1-D float64 C arrays).
+        time, q, qdot, position: The tick's checked inputs (1-D float64 C arrays; their
+            finiteness is this call's first test).
         newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
         table, ring, first, hold_before_first: The gate's delay line
             (``SampleGate.query_arguments``; asked per tick, a push may replace them).
@@ -129,6 +135,8 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
      structure, settings, command, limits, lower, max_step, saved_previous) = fixed
     control, scalars, guarded, unguarded, sample = written
     age = time - newest
+    if not all_finite3(q, qdot, position):
+        return LEFT_NON_FINITE_STATE, age
     tau = time - delay_s
     if not covers(newest, tau):
         return LEFT_NOT_FRESH, age

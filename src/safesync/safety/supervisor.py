@@ -127,6 +127,7 @@ from safesync.safety.tick_values import (
     finite_sample,
     finite_time,
     joint_error,
+    with_finiteness,
 )
 from safesync.safety.torque_guard import (
     GuardedTorque,
@@ -286,8 +287,7 @@ class SafetySupervisor:
         self._buffer = controller.new_buffer()
         """The controller's outputs of the tick (``compute_into``; copied into the output)."""
         self._gravity_regressor = np.empty((n, controller.dynamic.size))
-        self._zeros = np.zeros(n)
-        self._nan_torque = np.full(n, np.nan)
+        self._zeros, self._nan_torque = np.zeros(n), np.full(n, np.nan)
         self._fast_paths()
 
     # ------------------------------------------------------------------ state
@@ -587,19 +587,20 @@ class SafetySupervisor:
                 "out: expected a SupervisedBuffer of this supervisor "
                 f"(SafetySupervisor.new_buffer()), got {out!r}"
             )
-        last = self.status.last_step_time_s
-        inputs = checked_tick_inputs(t, q, qdot, position, messages, last, self._input_sizes)
+        status, last_finite_q = self.status, self.status.last_finite_q
+        steady = self.steady is not None and not self._guard_limited  # (see _fast_paths)
+        steady = steady and status.state is State.RUNNING and last_finite_q is not None
+        inputs = checked_tick_inputs(  # a steady tick tests the finiteness itself
+            t, q, qdot, position, messages, status.last_step_time_s, self._input_sizes, not steady
+        )
         self._taken.clear()
-        t = inputs.t
-        self.status.last_step_time_s = t
+        t = status.last_step_time_s = inputs.t
         if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
             self._sync_gate_counters()
-        steady = None if self._guard_limited else self.steady  # (the guard limited the last)
-        if steady is not None and self.status.state is State.RUNNING and inputs.finite:
-            last_finite_q = self.status.last_finite_q
-            if last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
-                return out
+        if steady and last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
+            return out
+        inputs = with_finiteness(inputs)
         self._note_robot_state(inputs)
         reference = self._gate_reference(t)
         age = float(reference.age_s)
@@ -656,10 +657,9 @@ class SafetySupervisor:
         state = self.controller.state
         if self.projection.active and self.projection.apply(state.zeta_j, state.zeta_y):
             c.projections += 1
-        out.controlled = True
+        out.controlled = out.has_reference = True
         out.min_eigenvalue = float(state.min_eigenvalue[0])
         out.stack_size = int(state.stack_size[0])
-        out.has_reference = True
         status.last_used_stamp_s = float(newest)
         self._record(out, True, age)
         return True

@@ -46,6 +46,8 @@ class Mode(enum.IntEnum):
 class State(enum.Enum):
     """A named state of the supervisor (its value is the lower-case name)."""
 
+    __hash__ = object.__hash__  # (members compare by identity; Enum's hash is Python code)
+
     STARTING = "starting"
     RUNNING = "running"
     HOLDING = "holding"
@@ -76,6 +78,8 @@ class Event(enum.Enum):
     """What can happen to the supervisor; the value is the guard, in words (t: the tick's time
     [s], T: the configured delay [s], q, qdot, p: the robot's measured state)."""
 
+    __hash__ = object.__hash__  # (as State's: the table's look-up per tick)
+
     NON_FINITE_STATE = "q, qdot or p has a NaN or inf entry"
     REARM = "the operator calls rearm(t), t >= the last step's, with a finite q_stop to hold"
     OPERATOR_STOP = "the operator calls stop(t, reason), t >= the last step's (a signal to live)"
@@ -100,6 +104,8 @@ class Event(enum.Enum):
 
 class Action(enum.Enum):
     """What the supervisor does on a transition (one method each, see the value)."""
+
+    __hash__ = object.__hash__  # (as State's)
 
     STOP = "begin the controlled stop: record the fault, hold q_stop (the last finite q)"
     REARM = "clear the gate (stamps <= t stale), reset the controller's transients"

@@ -27,6 +27,7 @@ __all__ = [
     "finite_sample",
     "finite_time",
     "is_step_vector",
+    "with_finiteness",
 ]
 
 _FLOAT64 = np.dtype(np.float64)
@@ -74,7 +75,9 @@ class TickInputs(NamedTuple):
 
     Attributes:
         t: Time [s]; q, qdot, position: the robot's state and measured task position;
-        messages: The human messages (unvalidated); finite: whether q, qdot, p are finite.
+        messages: The human messages (unvalidated); finite: whether q, qdot, p are finite
+        (None: not tested yet; the steady tick tests it in its compiled call, else
+        :func:`with_finiteness`).
     """
 
     t: float
@@ -82,7 +85,14 @@ class TickInputs(NamedTuple):
     qdot: np.ndarray
     position: np.ndarray
     messages: Sequence[object]
-    finite: bool
+    finite: bool | None
+
+
+def with_finiteness(inputs: TickInputs) -> TickInputs:
+    """``inputs`` with ``finite`` tested (itself when it was)."""
+    if inputs.finite is not None:
+        return inputs
+    return inputs._replace(finite=bool(all_finite3(inputs.q, inputs.qdot, inputs.position)))
 
 
 def checked_tick_inputs(
@@ -93,10 +103,12 @@ def checked_tick_inputs(
     messages: object,
     last_step_time_s: float | None,
     sizes: tuple[int, int, int],
+    test_finite: bool = True,
 ) -> TickInputs:
     """The inputs of ``SafetySupervisor.step`` as floats and float vectors of the robot's
     sizes (``sizes`` = (nq, n, m)), before anything (Pinocchio included) sees them; vectors
-    already of the step's type are taken as they are.
+    already of the step's type are taken as they are. Without ``test_finite`` their
+    finiteness is left untested (``finite`` None: the caller's compiled steady tick tests it).
 
     Raises:
         InputError: As ``SafetySupervisor.step`` (its name in the message).
@@ -123,7 +135,8 @@ def checked_tick_inputs(
             f"got {messages!r}"
         )
     vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
-    return TickInputs(time, *vectors, messages, bool(all_finite3(*vectors)))
+    finite = bool(all_finite3(*vectors)) if test_finite else None
+    return TickInputs(time, *vectors, messages, finite)
 
 
 def joint_error(
