@@ -23,6 +23,7 @@ from safesync.safety.steady_tick import (
     LEFT_GUARD,
     LEFT_JOINT_SPEED,
     LEFT_MARGIN,
+    LEFT_NON_FINITE_STATE,
     LEFT_NOT_FRESH,
 )
 from safesync.safety.supervisor import (
@@ -665,7 +666,9 @@ GUARDS = {
         lambda d: d.tick(messages=lambda t: d.fresh(t, np.array([0.2, 0.0]))), LEFT_GUARD,
         State.RUNNING,
     ),
-    "non_finite_state": ({}, None, lambda d: d.tick(q=NAN_Q), None, State.STOPPED),
+    "non_finite_state": (  # the steady tick's own first test (the Python path's all_finite3)
+        {}, None, lambda d: d.tick(q=NAN_Q), LEFT_NON_FINITE_STATE, State.STOPPED,
+    ),
 }  # fmt: skip
 """What makes a RUNNING tick leave the steady tick: (settings, a preparation, the tick, the
 reason it reports, or None when it is not even tried, and the state after)."""
