@@ -454,6 +454,15 @@ class DelayLine:
             return None
         return self._packed, self._ring, self._first_packed, self._policy == "hold"
 
+    def push_arguments(self) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """What :func:`ring_push` needs of this line, packed, for a caller's own compiled push
+        of a checked sample (the sample gate's receive): (packed table, ring, capacity_s [s]),
+        or None while the line is empty (its first sample takes :meth:`_push_checked`). The
+        arrays are the line's own (growing replaces them: ask again per push)."""
+        if self._first is None:
+            return None
+        return self._packed, self._ring, self._capacity_s
+
     def _unavailable(self, tau: float) -> InputError:
         """The error of a query older than the retained history."""
         oldest = self.oldest_time

@@ -47,7 +47,12 @@ than the control loop, the ticks between two samples are holds (not fresh).
 ``age_s = t - t_n`` is the age of the newest accepted sample on the sender's clock; it includes
 the delay, so :meth:`SampleGate.age_exceeded` against ``max_age_s`` (>= T) flags data that stopped
 coming. Per message the cost is a few small-vector checks and one ring-buffer push (about 5 us);
-per reference one binary search and one interpolation (about 4 us); both O(1) amortized.
+per reference one binary search and one interpolation (about 4 us); both O(1) amortized. A
+:class:`~safesync.human.messages.HumanMessage` of the step's types (a float stamp, the three
+vectors as 1-D float64 C arrays) after the line's first sample takes rules 2 to 5 in one
+compiled call (:func:`receive_checked`: the same :func:`admission` and
+:func:`~safesync.human.delay_line.ring_push` as the Python path; a ring that must grow, and
+every other message, take the Python path).
 """
 
 from __future__ import annotations
@@ -57,19 +62,33 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 from numba.extending import register_jitable
 
+from safesync.compiled import entry_point
 from safesync.exceptions import InputError
-from safesync.human.delay_line import DelayLine, HumanSampleBuffer
+from safesync.human.delay_line import (
+    PUSHED,
+    DelayLine,
+    HumanSampleBuffer,
+    packed_samples,
+    ring_push,
+    unpacked,
+)
+from safesync.human.messages import HumanMessage
 from safesync.human.trajectory import HumanSample, checked_time, stamp_tolerance
+from safesync.safety.finite_check import all_finite3
+from safesync.safety.tick_values import is_step_vector
 
-_OK = 0
+_OK = 0  # a message's verdict, also the index of its count in receive
 _NON_FINITE = 1
 _SHAPE = 2  # dominates _NON_FINITE when a message has both faults
+_FUTURE = 3
+_STALE = 4
+_NOT_PUSHED = 5  # (the compiled push: the ring must grow, the Python path stores it)
 
 _Fields = tuple[float, np.ndarray, np.ndarray | None, np.ndarray | None]
 """A checked message's (stamp [s], p [m], v [m/s] or None, a [m/s^2] or None)."""
-
 
 
 class ReceiveReport(NamedTuple):
@@ -158,6 +177,53 @@ def covers(newest_stamp_s: float, tau: float) -> bool:
     stamp tolerance): the rule of a fresh reference (:meth:`SampleGate.reference_into`; also
     called from the supervisor's compiled steady tick)."""
     return tau <= newest_stamp_s + stamp_tolerance(newest_stamp_s)
+
+
+@register_jitable
+def admission(stamp: float, future_limit: float, threshold: float, has_threshold: bool) -> int:
+    """Rules 3 and 4 of :meth:`SampleGate.receive` for a well-formed finite stamp [s]:
+    ``_FUTURE`` after ``future_limit`` (now_s plus its tolerance, inf without now_s),
+    ``_STALE`` at or before ``threshold`` (within its tolerance; ``has_threshold`` False:
+    nothing accepted or cleared yet), else ``_OK`` (also called from the compiled push)."""
+    if stamp > future_limit:
+        return _FUTURE
+    if has_threshold and stamp <= threshold + stamp_tolerance(threshold):
+        return _STALE
+    return _OK
+
+
+@njit(cache=True)
+def receive_checked(  # pragma: no cover - compiled
+    stamp, position, velocity, acceleration, future_limit, threshold, has_threshold,
+    packed_table, ring, capacity_s,
+):  # fmt: skip
+    """Rules 2 to 5 of :meth:`SampleGate.receive` for a message of the step's types (a float
+    stamp, the three vectors given, 1-D float64 C arrays of the gate's dimension) in one call:
+    the verdict (``_OK``: pushed into the ring, :func:`~safesync.human.delay_line.ring_push`),
+    or ``_NOT_PUSHED`` when the ring must grow (nothing stored: the Python path stores it)."""
+    if not (math.isfinite(stamp) and all_finite3(position, velocity, acceleration)):
+        return _NON_FINITE
+    verdict = admission(stamp, future_limit, threshold, has_threshold)
+    if verdict != _OK:
+        return verdict
+    table = unpacked(packed_table)
+    pushed = ring_push(table, ring, capacity_s, stamp, position, velocity, acceleration)
+    return _OK if pushed == PUSHED else _NOT_PUSHED
+
+
+_RECEIVE_CHECKED = []
+
+
+def _receive_checked():
+    """:func:`receive_checked` resolved once for its argument types (they do not depend on the
+    dimension)."""
+    if not _RECEIVE_CHECKED:
+        vector = np.zeros(1)
+        _RECEIVE_CHECKED.append(
+            entry_point(receive_checked, 0.0, vector, vector, vector, 0.0, 0.0, True,
+                        packed_samples(2, 1), np.zeros(2, dtype=np.int64), 1.0)  # fmt: skip
+        )
+    return _RECEIVE_CHECKED[0]
 
 
 def _positive_duration(value: object, name: str, allow_infinite: bool) -> float:
@@ -355,34 +421,62 @@ class SampleGate:
             InputError: If ``now_s`` is given and not a finite number.
         """
         now = None if now_s is None else checked_time(now_s, "now_s")
-        future_limit = None if now is None else now + stamp_tolerance(now)
-        accepted = non_finite = shape = stale = future = 0
+        future_limit = math.inf if now is None else now + stamp_tolerance(now)
+        counts = [0, 0, 0, 0, 0]  # by verdict: accepted, non-finite, shape, future, stale
         for message in messages:
-            status, fields = self._classify(message)
-            if fields is None:  # rejected: _SHAPE dominates _NON_FINITE
-                if status == _SHAPE:
-                    shape += 1
-                else:
-                    non_finite += 1
-                continue
-            stamp, position, velocity, acceleration = fields
-            if future_limit is not None and stamp > future_limit:
-                future += 1
-                continue
-            threshold = self._threshold
-            if threshold is not None and stamp <= threshold + stamp_tolerance(threshold):
-                stale += 1
-                continue
-            if not self._store(stamp, position, velocity, acceleration):
-                non_finite += 1
-                continue
-            accepted += 1
+            verdict = self._receive_compiled(message, future_limit)
+            if verdict is None:
+                verdict = self._receive_one(message, future_limit)
+            counts[verdict] += 1
+        accepted, non_finite, shape, future, stale = counts
         self._accepted += accepted
         self._rejected_non_finite += non_finite
         self._rejected_shape += shape
         self._rejected_stale += stale
         self._rejected_future += future
         return ReceiveReport(accepted, non_finite, shape, stale, future, self._newest)
+
+    def _receive_one(self, message: object, future_limit: float) -> int:
+        """The verdict of one message (rules 1 to 5); an accepted one is stored."""
+        status, fields = self._classify(message)
+        if fields is None:  # rejected: _SHAPE dominates _NON_FINITE
+            return status
+        stamp, position, velocity, acceleration = fields
+        threshold = self._threshold
+        verdict = admission(
+            stamp, future_limit, -math.inf if threshold is None else threshold,
+            threshold is not None,
+        )  # fmt: skip
+        if verdict != _OK:
+            return verdict
+        return _OK if self._store(stamp, position, velocity, acceleration) else _NON_FINITE
+
+    def _receive_compiled(self, message: object, future_limit: float) -> int | None:
+        """:meth:`_receive_one` in one compiled call (:func:`receive_checked`) for a
+        :class:`~safesync.human.messages.HumanMessage` of the step's types after the line's
+        first sample; None (nothing done) for any other message, or a ring that must grow."""
+        if type(message) is not HumanMessage:
+            return None
+        stamp, position, velocity, acceleration = message
+        m = self._dimension
+        if type(stamp) is not float or not (
+            is_step_vector(position, m) and is_step_vector(velocity, m)
+            and is_step_vector(acceleration, m)
+        ):  # fmt: skip
+            return None
+        line = self._line.push_arguments()
+        if line is None:
+            return None
+        threshold = self._threshold
+        verdict = _receive_checked()(
+            stamp, position, velocity, acceleration, future_limit,
+            -math.inf if threshold is None else threshold, threshold is not None, *line,
+        )  # fmt: skip
+        if verdict == _NOT_PUSHED:
+            return None
+        if verdict == _OK:
+            self._stored(stamp, position, velocity, True)
+        return verdict
 
     def _store(
         self,
@@ -415,12 +509,19 @@ class SampleGate:
                     return False
         # Validated above (shape, finite, stamp newer than the newest): the trusted push path.
         self._line._push_checked(stamp, position, velocity, acceleration)
+        self._stored(stamp, position, velocity, velocity_informative)
+        return True
+
+    def _stored(
+        self, stamp: float, position: np.ndarray, velocity: np.ndarray, informative: bool
+    ) -> None:
+        """The gate's memory of the sample just pushed (the newest stamp, the stale threshold,
+        the last position and velocity for the next derivative estimates)."""
         self._newest = stamp
         self._threshold = stamp
         self._last_position = position.copy()
         self._last_velocity = velocity.copy()
-        self._last_velocity_informative = velocity_informative
-        return True
+        self._last_velocity_informative = informative
 
     def clear(self, after_time_s: float) -> None:
         """Forgets every stored sample; afterwards stamps <= ``after_time_s`` are stale.

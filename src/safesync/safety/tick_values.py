@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple, cast
+from typing import NamedTuple, TypeGuard, cast
 
 import numpy as np
 
@@ -34,7 +34,7 @@ _FLOAT64 = np.dtype(np.float64)
 _UNIT_STRIDE = (8,)
 
 
-def is_step_vector(value: object, size: int) -> bool:
+def is_step_vector(value: object, size: int) -> TypeGuard[np.ndarray]:
     """Whether ``value`` is already what :func:`~safesync.control.validation.float_vector`
     returns for it (a 1-D float64 C array of ``size`` entries: it would return it unchanged)."""
     return (
