@@ -7,7 +7,12 @@ on shared cores inflate less than the wall clock; about 1 us per reading on this
 prints the median, p10 and p90; ``--phases`` times the methods of :data:`PHASES` too,
 ``--profile`` runs cProfile over the same run instead and prints the functions under the step
 by own time, ``--memory`` the traced peak per step. The same script times the trees before and
-after a change (``PYTHONPATH=<tree>/src``), alternated one process each.
+after a change (``PYTHONPATH=<tree>/src``), alternated one process each. ``--ideal CONFIG``
+times instead the reference of issue 18's target in the same measure: the ideal loop's tick
+(``IdealDelayLoop.tick``: the compiled controller step, its commit and its recording in one
+call, and the Python around it) of an unsupervised config (``paper_planar2dof_tuned``: the same
+robot, gains and human), and the compiled call alone (``IdealDelayLoop.step_durations_ns``,
+wall clock).
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_supervisor_step.py [--duration 10] [--profile]
 """
@@ -28,6 +33,7 @@ from safesync.control.synchronization_controller import SynchronizationControlle
 from safesync.experiment.runner import run_experiment
 from safesync.safety.supervisor import SafetySupervisor
 from safesync.settings.experiment import load_experiment
+from safesync.simulation.control_loops import IdealDelayLoop
 
 
 def timed_run(
@@ -82,6 +88,36 @@ def timed_run(
     return ticks, computes
 
 
+def timed_ideal_run(config_name: str, duration: float) -> tuple[list[float], list[float]]:
+    """Per-tick CPU times [us] of ``IdealDelayLoop.tick`` and the wall times [us] of its
+    compiled call (``step_durations_ns``) in a run of an unsupervised config."""
+    config = load_experiment(config_name, [f"simulation.duration={duration}"])
+    ticks: list[float] = []
+    durations: list[int] = []
+    original = IdealDelayLoop.tick
+    original_init = IdealDelayLoop.__init__
+
+    def collecting_init(self, *args, **kwargs):
+        original_init(self, *args, **kwargs)
+        self.step_durations_ns = durations
+
+    def timed(self, *args, **kwargs):
+        start = time.thread_time_ns()
+        out = original(self, *args, **kwargs)
+        ticks.append((time.thread_time_ns() - start) / 1e3)
+        return out
+
+    IdealDelayLoop.tick = timed  # type: ignore[method-assign]  # the benchmark's timer
+    IdealDelayLoop.__init__ = collecting_init  # type: ignore[method-assign]  # (as above)
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            run_experiment(config, Path(folder) / "run", plots=False, series=False)
+    finally:
+        IdealDelayLoop.tick = original  # type: ignore[method-assign]
+        IdealDelayLoop.__init__ = original_init  # type: ignore[method-assign]
+    return ticks, [d / 1e3 for d in durations]
+
+
 PHASES = (
     ("safesync.safety.supervisor", "SafetySupervisor", "_checked_inputs"),
     ("safesync.safety.supervisor", None, "checked_tick_inputs"),
@@ -133,7 +169,18 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--memory", action="store_true", help="traced peak per step [B]")
     parser.add_argument("--phases", action="store_true", help="median per-call of PHASES")
+    parser.add_argument("--ideal", metavar="CONFIG", help="time the ideal loop's tick instead")
     args = parser.parse_args()
+    if args.ideal:
+        ticks, calls = timed_ideal_run(args.ideal, args.duration)
+        warm, compiled = sorted(ticks[100:]), calls[100:]
+        print(
+            f"{args.ideal} {args.duration:g} s, load {os.getloadavg()[0]:.2f}: ideal loop tick "
+            f"(CPU time) median {statistics.median(warm):.1f} us, p10 {warm[len(warm) // 10]:.1f}"
+            f" us, p90 {warm[9 * len(warm) // 10]:.1f} us; its compiled call (wall) median "
+            f"{statistics.median(compiled):.1f} us ({len(warm)} warm ticks)"
+        )
+        return
     phases = wrap_phases() if args.phases else {}
     if args.memory:
         tracemalloc.start()

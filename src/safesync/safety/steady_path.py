@@ -17,7 +17,13 @@ from safesync.control.synchronization_controller import SynchronizationControlle
 from safesync.human.delay_line import HumanSampleBuffer
 from safesync.safety.safety_kernel import SafetyChecks, SafetyState
 from safesync.safety.sample_gate import SampleGate
-from safesync.safety.steady_tick import LEFT_NOT_READY, LEFT_REASONS, STEADY, steady_tick
+from safesync.safety.steady_tick import (
+    LEFT_NOT_READY,
+    LEFT_REASONS,
+    STEADY,
+    held_records,
+    steady_tick,
+)
 from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.torque_guard import TorqueGuard
 
@@ -67,8 +73,9 @@ class SteadyTick:
             controller.step_settings, command, limits, lower, max_step, np.empty(n),
         )  # fmt: skip
         """:data:`~safesync.safety.steady_tick.FIXED_FIELDS` (built once: none is replaced)."""
-        self._written: tuple[SupervisedBuffer | None, tuple[object, ...]] = (None, ())
-        """The last buffer stepped into and its :data:`WRITTEN_FIELDS` tuple."""
+        self._held: tuple[SupervisedBuffer | None, object] = (None, None)
+        """The last buffer stepped into and :func:`held_records` of the fixed tuple and the
+        buffer's :data:`WRITTEN_FIELDS` tuple (built again for another buffer)."""
         self.steady_ticks = 0
         self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
         self._call = self._resolved(n)
@@ -87,7 +94,7 @@ class SteadyTick:
         return entry_point(
             steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0, table,
             np.zeros(2, dtype=np.int64), table, True, controller.state, vector, vector,
-            self._fixed, self._written_of(buffer),
+            held_records(self._fixed, self._written_of(buffer)),
         )  # fmt: skip
 
     def run(
@@ -113,14 +120,13 @@ class SteadyTick:
             return LEFT_NOT_READY, math.inf, math.nan
         newest, table, ring, first, hold = gate_arguments
         del gate_arguments  # (not alive with the call's own records)
-        last_out, written = self._written
+        last_out, held = self._held
         if last_out is not out:
-            written = self._written_of(out)
-            self._written = (out, written)
+            held = held_records(self._fixed, self._written_of(out))
+            self._held = (out, held)
         status, age = self._call(
             time, q, qdot, position, newest, -math.inf if last_used is None else last_used,
-            table, ring, first, hold, self.controller.state, previous, last_finite_q,
-            self._fixed, written,
+            table, ring, first, hold, self.controller.state, previous, last_finite_q, held,
         )  # fmt: skip
         if status == STEADY:
             self.steady_ticks += 1

@@ -41,6 +41,7 @@ compiled cache of this one).
 from __future__ import annotations
 
 from numba import njit
+from numba.typed.typedlist import List
 
 from safesync.control import step_kernel
 from safesync.control.checked_step import checked_compute
@@ -110,9 +111,21 @@ def _save_checks(state, saved):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def held_records(fixed, written):  # pragma: no cover - compiled
+    """The ``fixed`` and ``written`` tuples held on the compiled side: a typed list of the one
+    pair ``(fixed, written)``, which :func:`steady_tick` receives as one pointer instead of
+    unboxing their ~70 arrays and numbers per call (about 65 ns each). The list holds the
+    same arrays (their data is shared, not copied: a write on either side is seen by the
+    other); build it again whenever an array of either tuple is replaced."""
+    box = List()
+    box.append((fixed, written))
+    return box
+
+
+@njit(cache=True)
 def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
-                hold_before_first, state, previous, last_finite_q, fixed,
-                written):  # fmt: skip  # pragma: no cover - compiled
+                hold_before_first, state, previous, last_finite_q,
+                held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed.
 
     Args:
@@ -124,12 +137,14 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
         state, previous: The controller's state record and the guard's previous guarded
             torque (asked per tick: a reset replaces them).
         last_finite_q: The supervisor's last finite q (written).
-        fixed: What does not change over a run, one tuple (:data:`FIXED_FIELDS`).
-        written: The tick buffer's arrays, one tuple per buffer (:data:`WRITTEN_FIELDS`).
+        held: :func:`held_records` of ``fixed``, what does not change over a run, one tuple
+            (:data:`FIXED_FIELDS`), and ``written``, the tick buffer's arrays, one tuple per
+            buffer (:data:`WRITTEN_FIELDS`).
 
     Returns:
         (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
     """
+    fixed, written = held[0]
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
      structure, settings, command, limits, lower, max_step, saved_previous) = fixed
