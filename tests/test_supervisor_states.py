@@ -705,3 +705,33 @@ def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guar
     for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time"):
         a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
         np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_the_steady_tick_follows_a_replaced_controller_state_and_buffer(planar):
+    """The steady tick holds the controller's state record and the tick buffer on the
+    compiled side (``held_records``): after ``controller.reset()`` (a new state record) and
+    with another buffer it steps the new ones, tick for tick the Python path's."""
+    fast, python = _driver(planar, {}, True), _driver(planar, {}, True)
+    python.supervisor.steady = None
+    steady = fast.supervisor.steady
+    assert steady is not None
+    outputs: list[list[SupervisedOutput]] = [[], []]
+    for k, d in enumerate((fast, python)):
+        to_running(d)
+        for _ in range(3):
+            outputs[k].append(d.tick(messages=d.fresh))
+        old_state = d.supervisor.controller.state
+        d.supervisor.controller.reset()
+        assert d.supervisor.controller.state is not old_state
+        for _ in range(3):
+            outputs[k].append(d.tick(messages=d.fresh))
+        d.supervisor._own_buffer = None  # step's next tick: a new buffer
+        for _ in range(2):
+            outputs[k].append(d.tick(messages=d.fresh))
+        assert d.supervisor.controller.state.steps[0] > 0  # the new record was stepped
+    assert steady.steady_ticks == 8 and sum(steady.left.values()) == 0
+    for i, (a, b) in enumerate(zip(*outputs, strict=True)):
+        _same(a, b, f"tick {i}")
+    for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time", "steps"):
+        a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
+        np.testing.assert_array_equal(a, b, err_msg=name)

@@ -73,9 +73,10 @@ class SteadyTick:
             controller.step_settings, command, limits, lower, max_step, np.empty(n),
         )  # fmt: skip
         """:data:`~safesync.safety.steady_tick.FIXED_FIELDS` (built once: none is replaced)."""
-        self._held: tuple[SupervisedBuffer | None, object] = (None, None)
-        """The last buffer stepped into and :func:`held_records` of the fixed tuple and the
-        buffer's :data:`WRITTEN_FIELDS` tuple (built again for another buffer)."""
+        self._held: tuple[SupervisedBuffer | None, object, object] = (None, None, None)
+        """The last buffer stepped into, the controller's state record then, and
+        :func:`held_records` of the fixed tuple, the buffer's :data:`WRITTEN_FIELDS` tuple and
+        that state (built again for another buffer or state record)."""
         self.steady_ticks = 0
         self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
         self._call = self._resolved(n)
@@ -93,8 +94,8 @@ class SteadyTick:
         table = query.packed
         return entry_point(
             steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0, table,
-            np.zeros(2, dtype=np.int64), table, True, controller.state, vector, vector,
-            held_records(self._fixed, self._written_of(buffer)),
+            np.zeros(2, dtype=np.int64), table, True, vector, vector,
+            held_records(self._fixed, self._written_of(buffer), controller.state),
         )  # fmt: skip
 
     def run(
@@ -120,13 +121,14 @@ class SteadyTick:
             return LEFT_NOT_READY, math.inf, math.nan
         newest, table, ring, first, hold = gate_arguments
         del gate_arguments  # (not alive with the call's own records)
-        last_out, held = self._held
-        if last_out is not out:
-            held = held_records(self._fixed, self._written_of(out))
-            self._held = (out, held)
+        last_out, last_state, held = self._held
+        state = self.controller.state
+        if last_out is not out or last_state is not state:
+            held = held_records(self._fixed, self._written_of(out), state)
+            self._held = (out, state, held)
         status, age = self._call(
             time, q, qdot, position, newest, -math.inf if last_used is None else last_used,
-            table, ring, first, hold, self.controller.state, previous, last_finite_q, held,
+            table, ring, first, hold, previous, last_finite_q, held,
         )  # fmt: skip
         if status == STEADY:
             self.steady_ticks += 1

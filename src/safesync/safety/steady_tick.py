@@ -111,20 +111,21 @@ def _save_checks(state, saved):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def held_records(fixed, written):  # pragma: no cover - compiled
-    """The ``fixed`` and ``written`` tuples held on the compiled side: a typed list of the one
-    pair ``(fixed, written)``, which :func:`steady_tick` receives as one pointer instead of
-    unboxing their ~70 arrays and numbers per call (about 65 ns each). The list holds the
-    same arrays (their data is shared, not copied: a write on either side is seen by the
-    other); build it again whenever an array of either tuple is replaced."""
+def held_records(fixed, written, state):  # pragma: no cover - compiled
+    """The ``fixed`` and ``written`` tuples and the controller's ``state`` record held on the
+    compiled side: a typed list of the one triple, which :func:`steady_tick` receives as one
+    pointer instead of unboxing their ~90 arrays and numbers per call (about 65 ns each). The
+    list holds the same arrays (their data is shared, not copied: a write on either side is
+    seen by the other); build it again whenever an array of them is replaced (another buffer,
+    a reset controller state)."""
     box = List()
-    box.append((fixed, written))
+    box.append((fixed, written, state))
     return box
 
 
 @njit(cache=True)
 def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
-                hold_before_first, state, previous, last_finite_q,
+                hold_before_first, previous, last_finite_q,
                 held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed.
 
@@ -134,17 +135,17 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
         newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
         table, ring, first, hold_before_first: The gate's delay line
             (``SampleGate.query_arguments``; asked per tick, a push may replace them).
-        state, previous: The controller's state record and the guard's previous guarded
-            torque (asked per tick: a reset replaces them).
+        previous: The guard's previous guarded torque (asked per tick: a reset replaces it).
         last_finite_q: The supervisor's last finite q (written).
         held: :func:`held_records` of ``fixed``, what does not change over a run, one tuple
-            (:data:`FIXED_FIELDS`), and ``written``, the tick buffer's arrays, one tuple per
-            buffer (:data:`WRITTEN_FIELDS`).
+            (:data:`FIXED_FIELDS`), ``written``, the tick buffer's arrays, one tuple per
+            buffer (:data:`WRITTEN_FIELDS`), and the controller's state record (a reset
+            replaces it: held again then).
 
     Returns:
         (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
     """
-    fixed, written = held[0]
+    fixed, written, state = held[0]
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
      structure, settings, command, limits, lower, max_step, saved_previous) = fixed
