@@ -40,8 +40,13 @@ compiled cache of this one).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, cast
+
 from numba import njit
-from numba.typed.typedlist import List
+from numba.core import types
+from numba.experimental import structref
+from numba.extending import overload
 
 from safesync.control import step_kernel
 from safesync.control.checked_step import checked_compute
@@ -110,17 +115,51 @@ def _save_checks(state, saved):  # pragma: no cover - compiled
     saved.filled[:] = state.filled
 
 
+@structref.register
+class HeldType(types.StructRef):
+    """The numba type of :class:`Held`: one field, ``records``, of the held tuple's type."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class Held(structref.StructRefProxy):
+    """Records held on the compiled side (:func:`held_records`); Python only passes it on."""
+
+
+structref.define_boxing(HeldType, Held)
+
+
+_allocate = cast("Callable[[HeldType], Any]", structref.new)
+"""numba's ``structref.new`` (an intrinsic: its typing context is not an argument of the call)."""
+
+
+def _new_held(records: object) -> Held:  # pragma: no cover - its overload in compiled code
+    """A :class:`Held` of ``records`` (compiled code only: :func:`held_records`)."""
+    raise NotImplementedError("compiled code only (held_records)")
+
+
+@overload(_new_held)
+def _new_held_overload(records):
+    held_type = HeldType(fields=(("records", records),))
+
+    def build(records):  # pragma: no cover - compiled
+        held = _allocate(held_type)
+        held.records = records
+        return held
+
+    return build
+
+
 @njit(cache=True)
 def held_records(fixed, written, state):  # pragma: no cover - compiled
     """The ``fixed`` and ``written`` tuples and the controller's ``state`` record held on the
-    compiled side: a typed list of the one triple, which :func:`steady_tick` receives as one
-    pointer instead of unboxing their ~90 arrays and numbers per call (about 65 ns each). The
-    list holds the same arrays (their data is shared, not copied: a write on either side is
-    seen by the other); build it again whenever an array of them is replaced (another buffer,
-    a reset controller state)."""
-    box = List()
-    box.append((fixed, written, state))
-    return box
+    compiled side: a :class:`Held` of the one triple, which :func:`steady_tick` receives as one
+    pointer (about 0.4 us) instead of unboxing their ~90 arrays and numbers per call (about
+    65 ns each; a typed list of the triple costs 2.3 us). It holds the same arrays (their data
+    is shared, not copied: a write on either side is seen by the other); build it again
+    whenever an array of them is replaced (another buffer, a reset controller state)."""
+    return _new_held((fixed, written, state))
 
 
 @njit(cache=True)
@@ -145,7 +184,7 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
     Returns:
         (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
     """
-    fixed, written, state = held[0]
+    fixed, written, state = held.records
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
      structure, settings, command, limits, lower, max_step, saved_previous) = fixed
