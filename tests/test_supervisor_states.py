@@ -23,6 +23,7 @@ from safesync.safety.steady_tick import (
     LEFT_GUARD,
     LEFT_JOINT_SPEED,
     LEFT_MARGIN,
+    LEFT_NON_FINITE_STATE,
     LEFT_NOT_FRESH,
 )
 from safesync.safety.supervisor import (
@@ -665,7 +666,9 @@ GUARDS = {
         lambda d: d.tick(messages=lambda t: d.fresh(t, np.array([0.2, 0.0]))), LEFT_GUARD,
         State.RUNNING,
     ),
-    "non_finite_state": ({}, None, lambda d: d.tick(q=NAN_Q), None, State.STOPPED),
+    "non_finite_state": (  # the steady tick's own first test (the Python path's all_finite3)
+        {}, None, lambda d: d.tick(q=NAN_Q), LEFT_NON_FINITE_STATE, State.STOPPED,
+    ),
 }  # fmt: skip
 """What makes a RUNNING tick leave the steady tick: (settings, a preparation, the tick, the
 reason it reports, or None when it is not even tried, and the state after)."""
@@ -700,5 +703,35 @@ def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guar
         _same(a, b, f"tick {i}")
     _same(fast.supervisor.counters.snapshot(), python.supervisor.counters.snapshot(), "counters")
     for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time"):
+        a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
+        np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_the_steady_tick_follows_a_replaced_controller_state_and_buffer(planar):
+    """The steady tick holds the controller's state record and the tick buffer on the
+    compiled side (``held_records``): after ``controller.reset()`` (a new state record) and
+    with another buffer it steps the new ones, tick for tick the Python path's."""
+    fast, python = _driver(planar, {}, True), _driver(planar, {}, True)
+    python.supervisor.steady = None
+    steady = fast.supervisor.steady
+    assert steady is not None
+    outputs: list[list[SupervisedOutput]] = [[], []]
+    for k, d in enumerate((fast, python)):
+        to_running(d)
+        for _ in range(3):
+            outputs[k].append(d.tick(messages=d.fresh))
+        old_state = d.supervisor.controller.state
+        d.supervisor.controller.reset()
+        assert d.supervisor.controller.state is not old_state
+        for _ in range(3):
+            outputs[k].append(d.tick(messages=d.fresh))
+        d.supervisor._own_buffer = None  # step's next tick: a new buffer
+        for _ in range(2):
+            outputs[k].append(d.tick(messages=d.fresh))
+        assert d.supervisor.controller.state.steps[0] > 0  # the new record was stepped
+    assert steady.steady_ticks == 8 and sum(steady.left.values()) == 0
+    for i, (a, b) in enumerate(zip(*outputs, strict=True)):
+        _same(a, b, f"tick {i}")
+    for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time", "steps"):
         a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
         np.testing.assert_array_equal(a, b, err_msg=name)

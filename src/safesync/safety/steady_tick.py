@@ -8,6 +8,9 @@ parts in one call, each the function the Python path of
 :meth:`SafetySupervisor.step_into <safesync.safety.supervisor.SafetySupervisor.step_into>`
 calls (no second body of any rule):
 
+0. the finiteness of the robot's state q, qdot, p
+   (:func:`~safesync.safety.finite_check.all_finite3`, the supervisor's own test, which its
+   Python path then makes when this one fails);
 1. the gate's freshness (:func:`~safesync.safety.sample_gate.covers`) and query
    (:func:`~safesync.human.delay_line.query_packed`, into the supervisor's query buffer);
 2. the stamp order (the newest stamp not before the last used one), the sample's finiteness
@@ -37,7 +40,13 @@ compiled cache of this one).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, cast
+
 from numba import njit
+from numba.core import types
+from numba.experimental import structref
+from numba.extending import overload
 
 from safesync.control import step_kernel
 from safesync.control.checked_step import checked_compute
@@ -63,6 +72,7 @@ LEFT_BRAKE = 8
 LEFT_CONTROLLER = 9
 LEFT_GUARD = 10
 LEFT_NOT_READY = 11
+LEFT_NON_FINITE_STATE = 12
 
 LEFT_REASONS = {
     LEFT_NOT_FRESH: "the newest sample does not cover t - T (a hold)",
@@ -76,6 +86,7 @@ LEFT_REASONS = {
     LEFT_CONTROLLER: "the controller refused or failed the step",
     LEFT_GUARD: "the torque guard limited the command",
     LEFT_NOT_READY: "no sample yet, or no previous guarded torque",
+    LEFT_NON_FINITE_STATE: "q, qdot or p has a NaN or inf entry",
 }
 """Why :func:`steady_tick` left the tick to the Python path, by its return value."""
 
@@ -104,31 +115,83 @@ def _save_checks(state, saved):  # pragma: no cover - compiled
     saved.filled[:] = state.filled
 
 
+@structref.register
+class HeldType(types.StructRef):
+    """The numba type of :class:`Held`: one field, ``records``, of the held tuple's type."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class Held(structref.StructRefProxy):
+    """Records held on the compiled side (:func:`held_records`); Python only passes it on."""
+
+
+structref.define_boxing(HeldType, Held)
+
+
+_allocate = cast("Callable[[HeldType], Any]", structref.new)
+"""numba's ``structref.new`` (an intrinsic: its typing context is not an argument of the call)."""
+
+
+def _new_held(records: object) -> Held:  # pragma: no cover - its overload in compiled code
+    """A :class:`Held` of ``records`` (compiled code only: :func:`held_records`)."""
+    raise NotImplementedError("compiled code only (held_records)")
+
+
+@overload(_new_held)
+def _new_held_overload(records):
+    held_type = HeldType(fields=(("records", records),))
+
+    def build(records):  # pragma: no cover - compiled
+        held = _allocate(held_type)
+        held.records = records
+        return held
+
+    return build
+
+
+@njit(cache=True)
+def held_records(fixed, written, state):  # pragma: no cover - compiled
+    """The ``fixed`` and ``written`` tuples and the controller's ``state`` record held on the
+    compiled side: a :class:`Held` of the one triple, which :func:`steady_tick` receives as one
+    pointer (about 0.4 us) instead of unboxing their ~90 arrays and numbers per call (about
+    65 ns each; a typed list of the triple costs 2.3 us). It holds the same arrays (their data
+    is shared, not copied: a write on either side is seen by the other); build it again
+    whenever an array of them is replaced (another buffer, a reset controller state)."""
+    return _new_held((fixed, written, state))
+
+
 @njit(cache=True)
 def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
-                hold_before_first, state, previous, last_finite_q, fixed,
-                written):  # fmt: skip  # pragma: no cover - compiled
+                hold_before_first, previous, last_finite_q,
+                held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed.
 
     Args:
-        time, q, qdot, position: The tick's checked inputs (finite, 1-D float64 C arrays).
+        time, q, qdot, position: The tick's checked inputs (1-D float64 C arrays; their
+            finiteness is this call's first test).
         newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
         table, ring, first, hold_before_first: The gate's delay line
             (``SampleGate.query_arguments``; asked per tick, a push may replace them).
-        state, previous: The controller's state record and the guard's previous guarded
-            torque (asked per tick: a reset replaces them).
+        previous: The guard's previous guarded torque (asked per tick: a reset replaces it).
         last_finite_q: The supervisor's last finite q (written).
-        fixed: What does not change over a run, one tuple (:data:`FIXED_FIELDS`).
-        written: The tick buffer's arrays, one tuple per buffer (:data:`WRITTEN_FIELDS`).
+        held: :func:`held_records` of ``fixed``, what does not change over a run, one tuple
+            (:data:`FIXED_FIELDS`), ``written``, the tick buffer's arrays, one tuple per
+            buffer (:data:`WRITTEN_FIELDS`), and the controller's state record (a reset
+            replaces it: held again then).
 
     Returns:
         (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
     """
+    fixed, written, state = held.records
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
      structure, settings, command, limits, lower, max_step, saved_previous) = fixed
     control, scalars, guarded, unguarded, sample = written
     age = time - newest
+    if not all_finite3(q, qdot, position):
+        return LEFT_NON_FINITE_STATE, age
     tau = time - delay_s
     if not covers(newest, tau):
         return LEFT_NOT_FRESH, age
