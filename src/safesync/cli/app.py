@@ -79,6 +79,10 @@ COMMANDS: dict[str, Command] = {
         "safesync.cli.export_command",
         "Export a run folder as ROS 2 messages (MCAP) for Foxglove and ros2 bag.",
     ),
+    "compare": Command(
+        "safesync.cli.compare_command",
+        "Compare two run folders: series column by column, summaries key by key.",
+    ),
     "sweep": Command(
         "safesync.cli.sweep_command",
         "Run many variants of an experiment (grid, random, seeds) on all cores or a Dask cluster.",
