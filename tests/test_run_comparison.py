@@ -109,11 +109,10 @@ def test_a_summary_value_is_compared_but_the_machine_keys_are_not(runs, tmp_path
     summary["new_key"] = {"nested": [1, 2]}
     (copy / "summary.json").write_text(json.dumps(summary))
     differences = compare_runs(runs["a"], copy).summary
-    assert [d.key for d in differences] == ["max_abs_ep_over_km.1", "new_key.nested.0",
-                                            "new_key.nested.1"]  # fmt: skip
+    assert [d.key for d in differences] == ["max_abs_ep_over_km.1", "new_key"]
     assert differences[0].b - differences[0].a == pytest.approx(1e-15, rel=0.2)
-    assert differences[1].a is None and differences[1].b == 1
-    assert compare_runs(runs["a"], copy, rtol=1e-9).summary[0].key == "new_key.nested.0"
+    assert differences[1] == ("new_key", None, {"nested": [1, 2]})
+    assert [d.key for d in compare_runs(runs["a"], copy, rtol=1e-9).summary] == ["new_key"]
 
 
 def test_bad_input_is_refused_with_the_folder_or_value_named(runs, tmp_path, capsys):

@@ -221,22 +221,11 @@ def _max_abs_difference(a: np.ndarray, b: np.ndarray, same: np.ndarray) -> float
     return float(gap.max())
 
 
-def _flattened(value: Any, prefix: str, out: dict[str, Any]) -> dict[str, Any]:
-    """``value``'s leaves by dotted key (dict keys and list indices)."""
-    if isinstance(value, Mapping):
-        for key, item in value.items():
-            _flattened(item, f"{prefix}.{key}" if prefix else str(key), out)
-    elif isinstance(value, list):
-        for index, item in enumerate(value):
-            _flattened(item, f"{prefix}.{index}", out)
-        if not value:
-            out[prefix] = []
-    else:
-        out[prefix] = value
-    return out
+_MISSING = object()
 
 
 def _same_leaf(a: Any, b: Any, rtol: float, atol: float) -> bool:
+    """Two JSON values the same: numbers by the module's rule, anything else by ``==``."""
     numbers = (int, float)
     if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool) \
             and not isinstance(b, bool):  # fmt: skip
@@ -246,19 +235,32 @@ def _same_leaf(a: Any, b: Any, rtol: float, atol: float) -> bool:
     return type(a) is type(b) and a == b
 
 
+def _walk(
+    a: Any, b: Any, key: str, rtol: float, atol: float, out: list[SummaryDifference]
+) -> None:
+    """Appends the differences of two JSON values at ``key``: objects key by key, lists of one
+    length entry by entry (``key.index``), anything else (a missing key, lists of two lengths,
+    a leaf) as one difference."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        for name in sorted(a.keys() | b.keys()):
+            _walk(a.get(name, _MISSING), b.get(name, _MISSING),
+                  f"{key}.{name}" if key else str(name), rtol, atol, out)  # fmt: skip
+    elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for index, (x, y) in enumerate(zip(a, b, strict=True)):
+            _walk(x, y, f"{key}.{index}", rtol, atol, out)
+    elif a is _MISSING or b is _MISSING or not _same_leaf(a, b, rtol, atol):
+        out.append(SummaryDifference(key, None if a is _MISSING else a,
+                                     None if b is _MISSING else b))  # fmt: skip
+
+
 def _summary_differences(
     a: Mapping[str, Any], b: Mapping[str, Any], rtol: float, atol: float
 ) -> list[SummaryDifference]:
-    kept_a = {key: value for key, value in a.items() if key not in MACHINE_KEYS}
-    kept_b = {key: value for key, value in b.items() if key not in MACHINE_KEYS}
-    flat_a, flat_b = _flattened(kept_a, "", {}), _flattened(kept_b, "", {})
-    missing = object()
-    differences = []
-    for key in sorted(flat_a.keys() | flat_b.keys()):
-        x, y = flat_a.get(key, missing), flat_b.get(key, missing)
-        if x is missing or y is missing or not _same_leaf(x, y, rtol, atol):
-            differences.append(SummaryDifference(
-                key, None if x is missing else x, None if y is missing else y))  # fmt: skip
+    """The summaries' differences, :data:`MACHINE_KEYS` left out, sorted by key."""
+    differences: list[SummaryDifference] = []
+    _walk({key: value for key, value in a.items() if key not in MACHINE_KEYS},
+          {key: value for key, value in b.items() if key not in MACHINE_KEYS},
+          "", rtol, atol, differences)  # fmt: skip
     return differences
 
 
