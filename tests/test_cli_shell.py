@@ -174,3 +174,18 @@ def test_a_run_announces_its_stages(tmp_path, caplog):
     for stage in ("assembling", "simulating", "writing the summary and the series", "plotting",
                   "done"):
         assert stage in text
+
+
+def test_a_reader_that_closes_the_output_ends_the_command_without_a_traceback():
+    """`safesync schema | head -1`, made certain: the pipe's read end is closed before the
+    command writes (its ~40 kB schema fills no pipe buffer otherwise): exit 141, no traceback,
+    nothing printed about the flush at exit."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "safesync.cli.app", "schema"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    assert process.stdout is not None
+    process.stdout.close()
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 141, stderr
+    assert b"Traceback" not in stderr and b"BrokenPipeError" not in stderr, stderr

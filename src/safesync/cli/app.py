@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -99,7 +100,8 @@ EXIT_STATUSES = """exit status:
   2    invalid input (file, key or value) or an unusable output folder; nothing was run
   3    a file of the run folder could not be written (disk full; summary.json is written first)
   129  interrupted by SIGHUP, 130 by SIGINT (Ctrl-C), 143 by SIGTERM (the run folder keeps
-       what was recorded up to then)"""
+       what was recorded up to then)
+  141  the reader of the output closed it (e.g. `| head`); the rest of the output dropped"""
 
 
 def _common_flags() -> argparse.ArgumentParser:
@@ -224,6 +226,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         status = int(getattr(exc, "exit_status", 130))
         print(f"safesync {args.command}: {exc or 'interrupted'}", file=sys.stderr)
         return status
+    except BrokenPipeError:
+        # The reader of stdout went away (`safesync compare A B | head`): what it read was
+        # written, the rest is dropped without a traceback, as a Unix tool does (128 + SIGPIPE).
+        _drop_stdout()
+        return 141
+
+
+def _drop_stdout() -> None:
+    """Points stdout at /dev/null, so that the interpreter's flush at exit does not meet the
+    closed pipe again (and print 'Exception ignored ... BrokenPipeError')."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (a caller's stream): nothing to redirect
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover
