@@ -46,6 +46,9 @@ def _npz_only_copy(source: Path, target: Path) -> Path:
 
 
 def test_two_runs_of_one_config_are_identical_and_the_exit_status_says_so(runs, capsys):
+    import safesync
+
+    assert safesync.compare_runs is compare_runs  # the package's lazy name, the same function
     comparison = compare_runs(runs["a"], runs["b"])
     assert comparison.identical and comparison.same_config is True
     assert comparison.rows_a == comparison.rows_b == 51

@@ -11,13 +11,18 @@ from safesync.version import __version__
 
 _use_source_keyed_cache()  # before any compiled function is made (see safesync.compile_cache)
 
-__all__ = ["__version__", "load_run"]
+__all__ = ["__version__", "compare_runs", "load_run"]
 
 
 def __getattr__(name: str):
-    """``safesync.load_run`` without importing numpy at ``import safesync`` (PEP 562)."""
+    """``safesync.load_run`` and ``safesync.compare_runs`` without importing numpy at
+    ``import safesync`` (PEP 562)."""
     if name == "load_run":
         from safesync.results.series_format import load_run
 
         return load_run
+    if name == "compare_runs":
+        from safesync.results.run_comparison import compare_runs
+
+        return compare_runs
     raise AttributeError(f"module 'safesync' has no attribute {name!r}")
