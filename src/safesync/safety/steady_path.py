@@ -73,11 +73,10 @@ class SteadyTick:
             controller.step_settings, command, limits, lower, max_step, np.empty(n),
         )  # fmt: skip
         """:data:`~safesync.safety.steady_tick.FIXED_FIELDS` (built once: none is replaced)."""
-        self._held: tuple[object, ...] = (None,) * 8
-        """The last buffer stepped into, the controller's state record, the gate's table, ring
-        and first sample, the guard's previous torque and the last finite q then, and
-        :func:`held_records` of the fixed tuple, the buffer's :data:`WRITTEN_FIELDS` tuple,
-        that state and the :data:`LINE_FIELDS` tuple (built again when one is replaced)."""
+        self._held: tuple[SupervisedBuffer | None, object, object] = (None, None, None)
+        """The last buffer stepped into, the controller's state record then, and
+        :func:`held_records` of the fixed tuple, the buffer's :data:`WRITTEN_FIELDS` tuple and
+        that state (built again for another buffer or state record)."""
         self.steady_ticks = 0
         self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
         self._call = self._resolved(n)
@@ -93,10 +92,10 @@ class SteadyTick:
         vector = np.zeros(n)
         buffer = SupervisedBuffer(controller.new_buffer(), query.dimension)
         table = query.packed
-        line = (table, np.zeros(2, dtype=np.int64), table, True, vector, np.zeros(self.nq))
         return entry_point(
-            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0,
-            held_records(self._fixed, self._written_of(buffer), controller.state, line),
+            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0, table,
+            np.zeros(2, dtype=np.int64), table, True, vector, vector,
+            held_records(self._fixed, self._written_of(buffer), controller.state),
         )  # fmt: skip
 
     def run(
@@ -121,18 +120,16 @@ class SteadyTick:
             self.left[LEFT_NOT_READY] += 1
             return LEFT_NOT_READY, math.inf, math.nan
         newest, table, ring, first, hold = gate_arguments
-        out_, state_, table_, ring_, first_, previous_, last_q, held = self._held
+        del gate_arguments  # (not alive with the call's own records)
+        last_out, last_state, held = self._held
         state = self.controller.state
-        if (
-            out_ is not out or state_ is not state or table_ is not table or ring_ is not ring
-            or first_ is not first or previous_ is not previous or last_q is not last_finite_q
-        ):  # fmt: skip
-            line = (table, ring, first, hold, previous, last_finite_q)
-            held = held_records(self._fixed, self._written_of(out), state, line)
-            self._held = (out, state, table, ring, first, previous, last_finite_q, held)
+        if last_out is not out or last_state is not state:
+            held = held_records(self._fixed, self._written_of(out), state)
+            self._held = (out, state, held)
         status, age = self._call(
-            time, q, qdot, position, newest, -math.inf if last_used is None else last_used, held
-        )
+            time, q, qdot, position, newest, -math.inf if last_used is None else last_used,
+            table, ring, first, hold, previous, last_finite_q, held,
+        )  # fmt: skip
         if status == STEADY:
             self.steady_ticks += 1
         else:

@@ -57,7 +57,7 @@ from safesync.safety.safety_kernel import safety_check
 from safesync.safety.sample_gate import covers
 from safesync.safety.torque_guard import any_each, guard_into
 
-__all__ = ["FIXED_FIELDS", "LEFT_REASONS", "LINE_FIELDS", "STEADY", "WRITTEN_FIELDS", "steady_tick"]
+__all__ = ["FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick"]
 
 STEADY = 0
 """The steady tick was done (torque guarded, step committed, buffer written)."""
@@ -101,11 +101,6 @@ FIXED_FIELDS = (
 checks' scratch e_pT, records and a scratch copy of their state; the controller's structure and
 settings records; the guard's command scratch, limits, lower limits, rate * dt and a scratch
 copy of its previous torque."""
-
-LINE_FIELDS = ("table", "ring", "first", "hold_before_first", "previous", "last_finite_q")
-"""The ``line`` tuple of :func:`steady_tick`: the gate's delay line
-(``SampleGate.query_arguments``: a push that grows the ring replaces its arrays), the guard's
-previous guarded torque (a reset replaces it) and the supervisor's last finite q (written)."""
 
 WRITTEN_FIELDS = ("control", "scalars", "guarded", "unguarded", "sample")
 """The ``written`` tuple of :func:`steady_tick`: the buffer's controller outputs and scalars,
@@ -157,19 +152,19 @@ def _new_held_overload(records):
 
 
 @njit(cache=True)
-def held_records(fixed, written, state, line):  # pragma: no cover - compiled
-    """The ``fixed`` and ``written`` tuples, the controller's ``state`` record and the ``line``
-    tuple (:data:`LINE_FIELDS`) held on the compiled side: a :class:`Held` of the four, which
-    :func:`steady_tick` receives as one pointer (about 0.4 us) instead of unboxing their ~95
-    arrays and numbers per call (about 65 ns each; a typed list of them costs 2.3 us). It
-    holds the same arrays (their data is shared, not copied: a write on either side is seen by
-    the other); build it again whenever an array of them is replaced (another buffer, a reset
-    controller state or guard, a ring that grew)."""
-    return _new_held((fixed, written, state, line))
+def held_records(fixed, written, state):  # pragma: no cover - compiled
+    """The ``fixed`` and ``written`` tuples and the controller's ``state`` record held on the
+    compiled side: a :class:`Held` of the one triple, which :func:`steady_tick` receives as one
+    pointer (about 0.4 us) instead of unboxing their ~90 arrays and numbers per call (about
+    65 ns each; a typed list of the triple costs 2.3 us). It holds the same arrays (their data
+    is shared, not copied: a write on either side is seen by the other); build it again
+    whenever an array of them is replaced (another buffer, a reset controller state)."""
+    return _new_held((fixed, written, state))
 
 
 @njit(cache=True)
-def steady_tick(time, q, qdot, position, newest, last_used,
+def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
+                hold_before_first, previous, last_finite_q,
                 held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed.
 
@@ -177,18 +172,19 @@ def steady_tick(time, q, qdot, position, newest, last_used,
         time, q, qdot, position: The tick's checked inputs (1-D float64 C arrays; their
             finiteness is this call's first test).
         newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
+        table, ring, first, hold_before_first: The gate's delay line
+            (``SampleGate.query_arguments``; asked per tick, a push may replace them).
+        previous: The guard's previous guarded torque (asked per tick: a reset replaces it).
+        last_finite_q: The supervisor's last finite q (written).
         held: :func:`held_records` of ``fixed``, what does not change over a run, one tuple
             (:data:`FIXED_FIELDS`), ``written``, the tick buffer's arrays, one tuple per
-            buffer (:data:`WRITTEN_FIELDS`), the controller's state record (a reset
-            replaces it: held again then) and ``line`` (:data:`LINE_FIELDS`: the gate's delay
-            line, the guard's previous torque, the supervisor's last finite q, which is
-            written; held again when one is replaced).
+            buffer (:data:`WRITTEN_FIELDS`), and the controller's state record (a reset
+            replaces it: held again then).
 
     Returns:
         (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
     """
-    fixed, written, state, line = held.records
-    table, ring, first, hold_before_first, previous, last_finite_q = line
+    fixed, written, state = held.records
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
      structure, settings, command, limits, lower, max_step, saved_previous) = fixed

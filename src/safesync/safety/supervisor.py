@@ -79,7 +79,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from functools import partial
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -587,9 +587,9 @@ class SafetySupervisor:
                 "out: expected a SupervisedBuffer of this supervisor "
                 f"(SafetySupervisor.new_buffer()), got {out!r}"
             )
-        status, last_q, steady = self.status, self.status.last_finite_q, self.steady
-        if self._guard_limited or status.state is not State.RUNNING or last_q is None:
-            steady = None  # (see _fast_paths)
+        status, last_finite_q = self.status, self.status.last_finite_q
+        steady = self.steady is not None and not self._guard_limited  # (see _fast_paths)
+        steady = steady and status.state is State.RUNNING and last_finite_q is not None
         inputs = checked_tick_inputs(  # a steady tick tests the finiteness itself
             t, q, qdot, position, messages, status.last_step_time_s, self._input_sizes, not steady
         )
@@ -598,7 +598,7 @@ class SafetySupervisor:
         if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
             self._sync_gate_counters()
-        if steady and last_q is not None and self._steady_step(steady, inputs, last_q, out):
+        if steady and last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
             return out
         inputs = with_finiteness(inputs)
         self._note_robot_state(inputs)
@@ -638,15 +638,15 @@ class SafetySupervisor:
             )  # fmt: skip
 
     def _steady_step(
-        self, steady: SteadyTick, inputs: TickInputs, last_q: np.ndarray, out: SupervisedBuffer
+        self, inputs: TickInputs, last_finite_q: np.ndarray, out: SupervisedBuffer
     ) -> bool:
         """A RUNNING tick on fresh data no guard stops, in one compiled call; False (nothing
         changed) for any other tick, which the Python path then runs whole. A steady tick
         takes its row (FRESH_SAMPLE) here; the counters, projection and scalars follow."""
-        t, status = inputs.t, self.status
+        t, status, steady = inputs.t, self.status, cast("SteadyTick", self.steady)
         last_used = status.last_used_stamp_s
         result, age, newest = steady.run(
-            t, inputs.q, inputs.qdot, inputs.position, last_used, last_q, out
+            t, inputs.q, inputs.qdot, inputs.position, last_used, last_finite_q, out
         )
         if result != STEADY:
             return False
