@@ -172,10 +172,15 @@ def _rows(series: Mapping[str, np.ndarray]) -> int:
     return max((len(column) for column in series.values()), default=0)
 
 
+def _numeric(a: np.ndarray, b: np.ndarray) -> bool:
+    """Both columns of numbers (float, int, unsigned, bool)."""
+    return a.dtype.kind in "fiub" and b.dtype.kind in "fiub"
+
+
 def _same_values(a: np.ndarray, b: np.ndarray, rtol: float, atol: float) -> np.ndarray:
-    """Row by row, whether a and b (same length) are the same (module docstring's rule)."""
-    numeric = a.dtype.kind in "fiub" and b.dtype.kind in "fiub"
-    if not numeric:
+    """Row by row, whether a and b (same length) are the same: the module docstring's rule, for
+    the series' columns and the summaries' numbers alike."""
+    if not _numeric(a, b):
         return np.array([x == y for x, y in zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
     if rtol == 0.0 and atol == 0.0:
         x, y = a.astype(np.float64), b.astype(np.float64)
@@ -211,7 +216,7 @@ def _column_difference(
 
 def _max_abs_difference(a: np.ndarray, b: np.ndarray, same: np.ndarray) -> float:
     """The largest |a - b| over the differing rows (inf where only one value is finite)."""
-    if not (a.dtype.kind in "fiub" and b.dtype.kind in "fiub"):
+    if not _numeric(a, b):
         return math.nan
     x, y = a[~same].astype(np.float64), b[~same].astype(np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
@@ -225,13 +230,13 @@ _MISSING = object()
 
 
 def _same_leaf(a: Any, b: Any, rtol: float, atol: float) -> bool:
-    """Two JSON values the same: numbers by the module's rule, anything else by ``==``."""
+    """Two JSON values the same: numbers by the series' rule (:func:`_same_values`), anything
+    else (strings, booleans, null) by type and ``==``."""
     numbers = (int, float)
     if isinstance(a, numbers) and isinstance(b, numbers) and not isinstance(a, bool) \
             and not isinstance(b, bool):  # fmt: skip
-        if rtol == 0.0 and atol == 0.0:
-            return type(a) is type(b) and (a == b or (a != a and b != b))
-        return bool(np.isclose(a, b, rtol=rtol, atol=atol, equal_nan=True))
+        return bool(_same_values(np.array([a], dtype=np.float64),
+                                 np.array([b], dtype=np.float64), rtol, atol)[0])  # fmt: skip
     return type(a) is type(b) and a == b
 
 
