@@ -674,6 +674,16 @@ GUARDS = {
 reason it reports, or None when it is not even tried, and the state after)."""
 
 
+def _steady_and_python_drivers(planar, options: dict):
+    """Two drivers of one setting: one with the steady tick, one on the Python path alone,
+    and the first one's steady tick."""
+    fast, python = _driver(planar, options, True), _driver(planar, options, True)
+    python.supervisor.steady = None  # the Python path alone
+    steady = fast.supervisor.steady
+    assert steady is not None
+    return fast, python, steady
+
+
 @pytest.mark.parametrize("guard", list(GUARDS))
 def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guard):
     """Three fresh RUNNING ticks are done by the compiled steady tick; the guard's tick is left
@@ -681,10 +691,7 @@ def test_the_steady_tick_runs_steady_ticks_and_leaves_on_each_guard(planar, guar
     not tried (stopped, holding, or after a tick the torque guard limited); every tick is bit
     for bit the tick of the same supervisor without the steady tick."""
     options, prepare, trigger, reason, after = GUARDS[guard]
-    fast, python = _driver(planar, options, True), _driver(planar, options, True)
-    python.supervisor.steady = None  # the Python path alone
-    steady = fast.supervisor.steady
-    assert steady is not None
+    fast, python, steady = _steady_and_python_drivers(planar, options)
     outputs: list[list[SupervisedOutput]] = [[], []]
     for k, d in enumerate((fast, python)):
         to_running(d)
@@ -711,10 +718,7 @@ def test_the_steady_tick_follows_a_replaced_controller_state_and_buffer(planar):
     """The steady tick holds the controller's state record and the tick buffer on the
     compiled side (``held_records``): after ``controller.reset()`` (a new state record) and
     with another buffer it steps the new ones, tick for tick the Python path's."""
-    fast, python = _driver(planar, {}, True), _driver(planar, {}, True)
-    python.supervisor.steady = None
-    steady = fast.supervisor.steady
-    assert steady is not None
+    fast, python, steady = _steady_and_python_drivers(planar, {})
     outputs: list[list[SupervisedOutput]] = [[], []]
     for k, d in enumerate((fast, python)):
         to_running(d)
