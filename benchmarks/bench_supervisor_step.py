@@ -12,7 +12,11 @@ times instead the reference of issue 18's target in the same measure: the ideal 
 (``IdealDelayLoop.tick``: the compiled controller step, its commit and its recording in one
 call, and the Python around it) of an unsupervised config (``paper_planar2dof_tuned``: the same
 robot, gains and human), and the compiled call alone (``IdealDelayLoop.step_durations_ns``,
-wall clock).
+wall clock). ``--paired ROUNDS`` runs both in one process, alternated ROUNDS times (a
+supervised run, then an ideal run, per round), and prints each round's medians and their
+ratio: the two sides of a round see the same machine (this machine's speed changes by up to
+1.6x between processes and from one minute to the next: a ratio of two separate processes
+carries that noise).
 
     PYTHONPATH=src .venv/bin/python benchmarks/bench_supervisor_step.py [--duration 10] [--profile]
 """
@@ -118,6 +122,28 @@ def timed_ideal_run(config_name: str, duration: float) -> tuple[list[float], lis
     return ticks, [d / 1e3 for d in durations]
 
 
+def paired_rounds(config_name: str, ideal_name: str, duration: float, rounds: int) -> None:
+    """``--paired``: per round the supervised run's tick median, the ideal run's, and the
+    ratio; then the median of the ratios and the ratio of the medians."""
+    ratios, supervised, ideal = [], [], []
+    for round_number in range(1, rounds + 1):
+        ticks, _ = timed_run(config_name, duration, profile=False)
+        ideal_ticks, _ = timed_ideal_run(ideal_name, duration)
+        supervised.append(statistics.median(ticks[100:]))
+        ideal.append(statistics.median(ideal_ticks[100:]))
+        ratios.append(supervised[-1] / ideal[-1])
+        print(
+            f"round {round_number}, load {os.getloadavg()[0]:.2f}: supervisor {supervised[-1]:.1f}"
+            f" us, ideal {ideal[-1]:.1f} us, ratio {ratios[-1]:.2f}"
+        )
+    print(
+        f"{config_name} against {ideal_name}, {duration:g} s, {rounds} rounds: median of the "
+        f"ratios {statistics.median(ratios):.2f} (range {min(ratios):.2f}-{max(ratios):.2f}); "
+        f"medians {statistics.median(supervised):.1f} / {statistics.median(ideal):.1f} us = "
+        f"{statistics.median(supervised) / statistics.median(ideal):.2f}"
+    )
+
+
 PHASES = (
     ("safesync.safety.supervisor", "SafetySupervisor", "_checked_inputs"),
     ("safesync.safety.supervisor", None, "checked_tick_inputs"),
@@ -170,7 +196,16 @@ def main() -> None:
     parser.add_argument("--memory", action="store_true", help="traced peak per step [B]")
     parser.add_argument("--phases", action="store_true", help="median per-call of PHASES")
     parser.add_argument("--ideal", metavar="CONFIG", help="time the ideal loop's tick instead")
+    parser.add_argument(
+        "--paired", type=int, metavar="ROUNDS", help="alternate with --ideal (default: "
+        "paper_planar2dof_tuned) in one process, ROUNDS rounds, and print the ratios",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.paired:
+        paired_rounds(
+            args.config, args.ideal or "paper_planar2dof_tuned", args.duration, args.paired
+        )
+        return
     if args.ideal:
         ticks, calls = timed_ideal_run(args.ideal, args.duration)
         warm, compiled = sorted(ticks[100:]), calls[100:]

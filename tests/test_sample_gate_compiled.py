@@ -99,12 +99,17 @@ def retained(gate: SampleGate) -> list[bytes]:
 def memory(gate: SampleGate) -> tuple:
     """Everything of the gate's state a later message or query reads."""
     line = gate._line
-    last = [None if a is None else a.tobytes() for a in (gate._last_position, gate._last_velocity)]
+    kept = gate.memory
+    last = (  # the newest sample's position, velocity and flag: meaningful with a newest stamp
+        ()
+        if gate.newest_stamp_s is None
+        else (kept.last_position.tobytes(), kept.last_velocity.tobytes(), kept.informative[0])
+    )
     return (
         gate.accepted, gate.rejected_non_finite, gate.rejected_shape, gate.rejected_stale,
         gate.rejected_future, gate.newest_stamp_s, gate.stale_threshold_s, gate.size,
         line.first_time, line.oldest_time, line.newest_time, line._packed.shape,
-        gate._last_velocity_informative, *last, retained(gate),
+        kept.counts.tobytes(), *last, retained(gate),
     )  # fmt: skip
 
 
@@ -191,7 +196,7 @@ def test_the_compiled_receive_takes_every_verdict_and_the_ring_growth(monkeypatc
     taken = set(verdicts)
     assert {
         sample_gate._OK, sample_gate._NON_FINITE, sample_gate._FUTURE, sample_gate._STALE,
-        sample_gate._NOT_PUSHED,
+        sample_gate.NOT_PUSHED,
     } <= taken  # fmt: skip
     assert verdicts.count(sample_gate._OK) >= 40
 

@@ -50,9 +50,12 @@ coming. Per message the cost is a few small-vector checks and one ring-buffer pu
 per reference one binary search and one interpolation (about 4 us); both O(1) amortized. A
 :class:`~safesync.human.messages.HumanMessage` of the step's types (a float stamp, the three
 vectors as 1-D float64 C arrays) after the line's first sample takes rules 2 to 5 in one
-compiled call (:func:`receive_checked`: the same :func:`admission` and
-:func:`~safesync.human.delay_line.ring_push` as the Python path; a ring that must grow, and
-every other message, take the Python path).
+compiled call (:func:`receive_checked`: the same :func:`admission`,
+:func:`~safesync.human.delay_line.ring_push` and :func:`remember` as the Python path; a ring
+that must grow, and every other message, take the Python path). What the gate remembers
+between messages (the newest stamp, the stale threshold, the newest sample's position and
+velocity, the counts by verdict) lives in arrays (:class:`GateMemory`) both paths write, so
+that a compiled caller (the supervisor's steady tick) can receive a message in its own call.
 """
 
 from __future__ import annotations
@@ -85,10 +88,54 @@ _NON_FINITE = 1
 _SHAPE = 2  # dominates _NON_FINITE when a message has both faults
 _FUTURE = 3
 _STALE = 4
-_NOT_PUSHED = 5  # (the compiled push: the ring must grow, the Python path stores it)
+NOT_PUSHED = 5  # (the compiled push: the ring must grow, the Python path stores it)
+
+VERDICTS = ("accepted", "rejected_non_finite", "rejected_shape", "rejected_future",
+            "rejected_stale")  # fmt: skip
+"""The counters of :attr:`GateMemory.counts`, by verdict (``_OK``, ``_NON_FINITE``, ...)."""
+
+_NEWEST, _THRESHOLD = 0, 1  # the entries of GateMemory.stamps
 
 _Fields = tuple[float, np.ndarray, np.ndarray | None, np.ndarray | None]
 """A checked message's (stamp [s], p [m], v [m/s] or None, a [m/s^2] or None)."""
+
+_StepFields = tuple[float, np.ndarray, np.ndarray, np.ndarray]
+"""A message of the step's types: (stamp [s], p [m], v [m/s], a [m/s^2]), 1-D float64 C."""
+
+
+class GateMemory(NamedTuple):
+    """What a :class:`SampleGate` remembers between messages, in arrays both of its receive
+    paths write (the compiled one, :func:`receive_checked`, and the Python one).
+
+    Attributes:
+        stamps: (2,) float64: the newest accepted stamp and the stale threshold [s] (NaN:
+            none, since construction or the last ``clear`` for the newest stamp).
+        last_position: (n,) the newest accepted sample's position p [m] (meaningful with a
+            newest stamp).
+        last_velocity: (n,) its velocity [m/s] (sent, estimated, or the first sample's zero).
+        informative: (1,) bool: whether that velocity is informative (sent, or a difference).
+        counts: (5,) int64: messages since construction by verdict, in the order of
+            :data:`VERDICTS`.
+    """
+
+    stamps: np.ndarray
+    last_position: np.ndarray
+    last_velocity: np.ndarray
+    informative: np.ndarray
+    counts: np.ndarray
+
+    @classmethod
+    def empty(cls, dimension: int) -> GateMemory:
+        """A memory with nothing accepted, cleared or counted."""
+        return cls(
+            np.full(2, np.nan), np.zeros(dimension), np.zeros(dimension), np.zeros(1, bool),
+            np.zeros(len(VERDICTS), np.int64),
+        )  # fmt: skip
+
+
+def _stamp(value: float) -> float | None:
+    """A stamp of :attr:`GateMemory.stamps` as a float [s], or None for its NaN (none)."""
+    return None if math.isnan(value) else float(value)
 
 
 class ReceiveReport(NamedTuple):
@@ -192,23 +239,47 @@ def admission(stamp: float, future_limit: float, threshold: float, has_threshold
     return _OK
 
 
+@register_jitable
+def remember(memory, stamp, position, velocity, informative):
+    """The gate's memory of the sample just pushed (the newest stamp, the stale threshold, the
+    last position and velocity for the next derivative estimates): the one body of both
+    receive paths (the Python path calls it as a Python function)."""
+    memory.stamps[_NEWEST] = stamp
+    memory.stamps[_THRESHOLD] = stamp
+    memory.last_position[:] = position
+    memory.last_velocity[:] = velocity
+    memory.informative[0] = informative
+
+
 @njit(cache=True)
 def receive_checked(  # pragma: no cover - compiled
-    stamp, position, velocity, acceleration, future_limit, threshold, has_threshold,
-    packed_table, ring, capacity_s,
+    stamp, position, velocity, acceleration, future_limit, memory, packed_table, ring,
+    capacity_s,
 ):  # fmt: skip
     """Rules 2 to 5 of :meth:`SampleGate.receive` for a message of the step's types (a float
     stamp, the three vectors given, 1-D float64 C arrays of the gate's dimension) in one call:
-    the verdict (``_OK``: pushed into the ring, :func:`~safesync.human.delay_line.ring_push`),
-    or ``_NOT_PUSHED`` when the ring must grow (nothing stored: the Python path stores it)."""
+    the verdict, counted in ``memory.counts`` (``_OK``: pushed into the ring,
+    :func:`~safesync.human.delay_line.ring_push`, and remembered, :func:`remember`), or
+    ``NOT_PUSHED`` when the ring must grow (nothing stored or counted: the Python path
+    stores it). Also called from the supervisor's compiled steady tick."""
     if not (math.isfinite(stamp) and all_finite3(position, velocity, acceleration)):
+        memory.counts[_NON_FINITE] += 1
         return _NON_FINITE
-    verdict = admission(stamp, future_limit, threshold, has_threshold)
+    threshold = memory.stamps[_THRESHOLD]
+    has_threshold = not math.isnan(threshold)
+    verdict = admission(
+        stamp, future_limit, threshold if has_threshold else -math.inf, has_threshold
+    )
     if verdict != _OK:
+        memory.counts[verdict] += 1
         return verdict
     table = unpacked(packed_table)
     pushed = ring_push(table, ring, capacity_s, stamp, position, velocity, acceleration)
-    return _OK if pushed == PUSHED else _NOT_PUSHED
+    if pushed != PUSHED:
+        return NOT_PUSHED
+    remember(memory, stamp, position, velocity, True)
+    memory.counts[_OK] += 1
+    return _OK
 
 
 _RECEIVE_CHECKED = []
@@ -220,8 +291,9 @@ def _receive_checked():
     if not _RECEIVE_CHECKED:
         vector = np.zeros(1)
         _RECEIVE_CHECKED.append(
-            entry_point(receive_checked, 0.0, vector, vector, vector, 0.0, 0.0, True,
-                        packed_samples(2, 1), np.zeros(2, dtype=np.int64), 1.0)  # fmt: skip
+            entry_point(receive_checked, 0.0, vector, vector, vector, 0.0,
+                        GateMemory.empty(1), packed_samples(2, 1), np.zeros(2, dtype=np.int64),
+                        1.0)  # fmt: skip
         )
     return _RECEIVE_CHECKED[0]
 
@@ -286,20 +358,21 @@ class SampleGate:
         self._zeros.flags.writeable = False
         self._query = HumanSampleBuffer(self._dimension)
         """The gate's own query buffer (:meth:`reference` copies its sample out)."""
-        self._threshold: float | None = None
+        self.memory = GateMemory.empty(self._dimension)
+        """What the gate remembers between messages (:class:`GateMemory`; its arrays are
+        never replaced: a compiled caller may hold them)."""
         self._forget()
-        self._accepted = 0
-        self._rejected_non_finite = 0
-        self._rejected_shape = 0
-        self._rejected_stale = 0
-        self._rejected_future = 0
 
     def _forget(self) -> None:
         self._line.reset()
-        self._newest: float | None = None
-        self._last_position: np.ndarray | None = None
-        self._last_velocity: np.ndarray | None = None
-        self._last_velocity_informative = False
+        self.memory.stamps[_NEWEST] = math.nan
+        self.memory.informative[0] = False
+
+    def _newest(self) -> float | None:
+        return _stamp(self.memory.stamps[_NEWEST])
+
+    def _threshold(self) -> float | None:
+        return _stamp(self.memory.stamps[_THRESHOLD])
 
     # ------------------------------------------------------------------ properties
 
@@ -336,12 +409,12 @@ class SampleGate:
     @property
     def newest_stamp_s(self) -> float | None:
         """The newest accepted stamp [s] since construction or the last clear (or ``None``)."""
-        return self._newest
+        return self._newest()
 
     @property
     def stale_threshold_s(self) -> float | None:
         """Stamps <= this [s] are rejected as stale (``None``: nothing accepted or cleared)."""
-        return self._threshold
+        return self._threshold()
 
     @property
     def size(self) -> int:
@@ -351,27 +424,27 @@ class SampleGate:
     @property
     def accepted(self) -> int:
         """Messages accepted since construction."""
-        return self._accepted
+        return int(self.memory.counts[_OK])
 
     @property
     def rejected_non_finite(self) -> int:
         """Messages rejected for a NaN/inf value since construction."""
-        return self._rejected_non_finite
+        return int(self.memory.counts[_NON_FINITE])
 
     @property
     def rejected_shape(self) -> int:
         """Malformed messages rejected since construction."""
-        return self._rejected_shape
+        return int(self.memory.counts[_SHAPE])
 
     @property
     def rejected_stale(self) -> int:
         """Stale (duplicate, reordered, replayed) messages rejected since construction."""
-        return self._rejected_stale
+        return int(self.memory.counts[_STALE])
 
     @property
     def rejected_future(self) -> int:
         """Messages stamped after ``now_s`` rejected since construction."""
-        return self._rejected_future
+        return int(self.memory.counts[_FUTURE])
 
     # ------------------------------------------------------------------ receiving
 
@@ -424,17 +497,13 @@ class SampleGate:
         future_limit = math.inf if now is None else now + stamp_tolerance(now)
         counts = [0, 0, 0, 0, 0]  # by verdict: accepted, non-finite, shape, future, stale
         for message in messages:
-            verdict = self._receive_compiled(message, future_limit)
+            verdict = self._receive_compiled(message, future_limit)  # (counted by the call)
             if verdict is None:
                 verdict = self._receive_one(message, future_limit)
+                self.memory.counts[verdict] += 1
             counts[verdict] += 1
         accepted, non_finite, shape, future, stale = counts
-        self._accepted += accepted
-        self._rejected_non_finite += non_finite
-        self._rejected_shape += shape
-        self._rejected_stale += stale
-        self._rejected_future += future
-        return ReceiveReport(accepted, non_finite, shape, stale, future, self._newest)
+        return ReceiveReport(accepted, non_finite, shape, stale, future, self._newest())
 
     def _receive_one(self, message: object, future_limit: float) -> int:
         """The verdict of one message (rules 1 to 5); an accepted one is stored."""
@@ -442,7 +511,7 @@ class SampleGate:
         if fields is None:  # rejected: _SHAPE dominates _NON_FINITE
             return status
         stamp, position, velocity, acceleration = fields
-        threshold = self._threshold
+        threshold = self._threshold()
         verdict = admission(
             stamp, future_limit, -math.inf if threshold is None else threshold,
             threshold is not None,
@@ -451,10 +520,10 @@ class SampleGate:
             return verdict
         return _OK if self._store(stamp, position, velocity, acceleration) else _NON_FINITE
 
-    def _receive_compiled(self, message: object, future_limit: float) -> int | None:
-        """:meth:`_receive_one` in one compiled call (:func:`receive_checked`) for a
-        :class:`~safesync.human.messages.HumanMessage` of the step's types after the line's
-        first sample; None (nothing done) for any other message, or a ring that must grow."""
+    def step_fields(self, message: object) -> _StepFields | None:
+        """(stamp, p, v, a) of a :class:`~safesync.human.messages.HumanMessage` of the step's
+        types (a float stamp, the three vectors 1-D float64 C arrays of the gate's dimension):
+        a message :func:`receive_checked` may take; None for any other message."""
         if type(message) is not HumanMessage:
             return None
         stamp, position, velocity, acceleration = message
@@ -464,19 +533,18 @@ class SampleGate:
             and is_step_vector(acceleration, m)
         ):  # fmt: skip
             return None
+        return stamp, position, velocity, acceleration
+
+    def _receive_compiled(self, message: object, future_limit: float) -> int | None:
+        """:meth:`_receive_one` in one compiled call (:func:`receive_checked`, which counts
+        the verdict) for a message of :meth:`step_fields` after the line's first sample; None
+        (nothing done or counted) for any other message, or a ring that must grow."""
+        fields = self.step_fields(message)
         line = self._line.push_arguments()
-        if line is None:
+        if fields is None or line is None:
             return None
-        threshold = self._threshold
-        verdict = _receive_checked()(
-            stamp, position, velocity, acceleration, future_limit,
-            -math.inf if threshold is None else threshold, threshold is not None, *line,
-        )  # fmt: skip
-        if verdict == _NOT_PUSHED:
-            return None
-        if verdict == _OK:
-            self._stored(stamp, position, velocity, True)
-        return verdict
+        verdict = _receive_checked()(*fields, future_limit, self.memory, *line)
+        return None if verdict == NOT_PUSHED else verdict
 
     def _store(
         self,
@@ -486,11 +554,11 @@ class SampleGate:
         acceleration: np.ndarray | None,
     ) -> bool:
         """Completes the derivatives and pushes the sample; False if an estimate overflowed."""
-        previous = self._newest
-        last_position, last_velocity = self._last_position, self._last_velocity  # set together
+        previous, memory = self._newest(), self.memory
+        last_position, last_velocity = memory.last_position, memory.last_velocity  # with newest
         velocity_informative = True
         if velocity is None:
-            if previous is None or last_position is None:
+            if previous is None:
                 velocity = self._zeros
                 velocity_informative = False
             else:
@@ -498,10 +566,7 @@ class SampleGate:
                 if velocity is None:
                     return False
         if acceleration is None:
-            if (
-                previous is None or last_velocity is None
-                or not (velocity_informative and self._last_velocity_informative)
-            ):  # fmt: skip
+            if previous is None or not (velocity_informative and memory.informative[0]):
                 acceleration = self._zeros
             else:
                 acceleration = _difference(velocity, last_velocity, stamp - previous)
@@ -509,19 +574,8 @@ class SampleGate:
                     return False
         # Validated above (shape, finite, stamp newer than the newest): the trusted push path.
         self._line._push_checked(stamp, position, velocity, acceleration)
-        self._stored(stamp, position, velocity, velocity_informative)
+        remember(memory, stamp, position, velocity, velocity_informative)
         return True
-
-    def _stored(
-        self, stamp: float, position: np.ndarray, velocity: np.ndarray, informative: bool
-    ) -> None:
-        """The gate's memory of the sample just pushed (the newest stamp, the stale threshold,
-        the last position and velocity for the next derivative estimates)."""
-        self._newest = stamp
-        self._threshold = stamp
-        self._last_position = position.copy()
-        self._last_velocity = velocity.copy()
-        self._last_velocity_informative = informative
 
     def clear(self, after_time_s: float) -> None:
         """Forgets every stored sample; afterwards stamps <= ``after_time_s`` are stale.
@@ -538,8 +592,8 @@ class SampleGate:
             InputError: If ``after_time_s`` is not finite.
         """
         after = checked_time(after_time_s, "after_time_s")
-        threshold = self._threshold
-        self._threshold = after if threshold is None else max(threshold, after)
+        threshold = self._threshold()
+        self.memory.stamps[_THRESHOLD] = after if threshold is None else max(threshold, after)
         self._forget()
 
     # ------------------------------------------------------------------ serving
@@ -597,7 +651,7 @@ class SampleGate:
                 f"(SampleGate.new_buffer()), got {buffer!r}"
             )
         time = t if type(t) is float and math.isfinite(t) else checked_time(t)
-        newest = self._newest
+        newest = self._newest()
         if newest is None:
             return GateReference(None, False, math.inf, None)
         tau = time - self._delay_s
@@ -618,8 +672,9 @@ class SampleGate:
                 oldest.acceleration[:] = 0.0
                 held = HumanSample(tau, oldest.position, oldest.velocity, oldest.acceleration)
                 return GateReference(held, False, age, newest)
-        velocity, last_position = self._last_velocity, self._last_position  # set with newest
-        if self._extrapolate and velocity is not None and last_position is not None:
+        memory = self.memory
+        velocity, last_position = memory.last_velocity, memory.last_position  # set with newest
+        if self._extrapolate:
             position = np.multiply(velocity, tau - newest, out=buffer.position)
             position += last_position
 
@@ -634,18 +689,13 @@ class SampleGate:
                 )
         return GateReference(line.at_into(tau, buffer), False, age, newest)
 
-    def query_arguments(
-        self,
-    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, bool] | None:
-        """What a fresh :meth:`reference_into` reads, for the supervisor's compiled steady
-        tick: (newest accepted stamp [s], then :meth:`DelayLine.query_arguments
-        <safesync.human.delay_line.DelayLine.query_arguments>`), or None before any sample.
-        The arrays are the gate's own: ask again per tick."""
-        newest = self._newest
-        if newest is None:
-            return None
-        line = self._line.query_arguments()
-        return None if line is None else (newest, *line)
+    def query_arguments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None:
+        """What a fresh :meth:`reference_into` reads besides :attr:`memory`, for the
+        supervisor's compiled steady tick: :meth:`DelayLine.query_arguments
+        <safesync.human.delay_line.DelayLine.query_arguments>` (None before any sample: the
+        line is empty exactly when there is no newest stamp). The arrays are the gate's own
+        (a push that grows the ring replaces them): ask again per tick."""
+        return self._line.query_arguments()
 
     def age_exceeded(self, reference: GateReference) -> bool:
         """Whether a reference's sample age is beyond ``max_age_s`` (always true without data)."""

@@ -1,6 +1,9 @@
 """The supervisor's side of its compiled steady tick
 (:func:`~safesync.safety.steady_tick.steady_tick`): the call's records and scratch, built once,
-and the per-tick arrays asked of the parts. The supervisor does not try the steady tick on the
+and the per-tick arrays asked of the parts. :meth:`SteadyTick.run` receives the tick's messages:
+one message of the step's types (:meth:`SampleGate.step_fields
+<safesync.safety.sample_gate.SampleGate.step_fields>`) inside the compiled call, any other
+list through ``SampleGate.receive`` before it. The supervisor does not try the steady tick on the
 tick after one whose torque guard limited the command (``_guard_limited``): a run whose torque
 saturates would otherwise pay the compiled attempt and the Python path on every tick; the first
 tick the guard leaves alone (in the Python path) lets the next one try again.
@@ -9,6 +12,7 @@ tick the guard leaves alone (in the Python path) lets the next one try again.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -20,6 +24,7 @@ from safesync.safety.sample_gate import SampleGate
 from safesync.safety.steady_tick import (
     LEFT_NOT_READY,
     LEFT_REASONS,
+    LEFT_RING_FULL,
     STEADY,
     held_records,
     steady_tick,
@@ -71,6 +76,7 @@ class SteadyTick:
             checks.state, checks.outputs,
             SafetyState.empty(n, checks.parameters.bounds.shape[0]), controller.step_structure,
             controller.step_settings, command, limits, lower, max_step, np.empty(n),
+            gate.memory, gate.capacity_s,
         )  # fmt: skip
         """:data:`~safesync.safety.steady_tick.FIXED_FIELDS` (built once: none is replaced)."""
         self._held: tuple[SupervisedBuffer | None, object, object] = (None, None, None)
@@ -79,6 +85,8 @@ class SteadyTick:
         that state (built again for another buffer or state record)."""
         self.steady_ticks = 0
         self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
+        self._no_message = (False, 0.0, query.position, query.velocity, query.acceleration)
+        """The message arguments of a tick without one (placeholders, not read)."""
         self._call = self._resolved(n)
 
     @staticmethod
@@ -93,8 +101,8 @@ class SteadyTick:
         buffer = SupervisedBuffer(controller.new_buffer(), query.dimension)
         table = query.packed
         return entry_point(
-            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, 0.0, 0.0, table,
-            np.zeros(2, dtype=np.int64), table, True, vector, vector,
+            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, *self._no_message,
+            0.0, table, np.zeros(2, dtype=np.int64), table, True, vector, vector,
             held_records(self._fixed, self._written_of(buffer), controller.state),
         )  # fmt: skip
 
@@ -104,32 +112,46 @@ class SteadyTick:
         q: np.ndarray,
         qdot: np.ndarray,
         position: np.ndarray,
+        messages: Sequence[object],
         last_used: float | None,
         last_finite_q: np.ndarray,
         out: SupervisedBuffer,
     ) -> tuple[int, float, float]:
-        """One :func:`steady_tick` on the parts' current arrays.
+        """The tick's ``messages`` received (whatever it returns: as ``SampleGate.receive``
+        with ``now_s = time``), then one :func:`steady_tick` on the parts' current arrays.
 
         Returns:
             (status, age [s], newest stamp [s]); ``LEFT_NOT_READY`` before any sample or
             any guarded torque (nothing called).
         """
-        gate_arguments = self.gate.query_arguments()
+        gate = self.gate
+        message = None
+        if messages:
+            message = gate.step_fields(messages[0]) if len(messages) == 1 else None
+            if message is None:
+                gate.receive(messages, now_s=time)
+        gate_arguments = gate.query_arguments()
         previous = self.guard.previous_torque
         if gate_arguments is None or previous is None:
+            if message is not None:
+                gate.receive(messages, now_s=time)
             self.left[LEFT_NOT_READY] += 1
             return LEFT_NOT_READY, math.inf, math.nan
-        newest, table, ring, first, hold = gate_arguments
+        table, ring, first, hold = gate_arguments
         del gate_arguments  # (not alive with the call's own records)
         last_out, last_state, held = self._held
         state = self.controller.state
         if last_out is not out or last_state is not state:
             held = held_records(self._fixed, self._written_of(out), state)
             self._held = (out, state, held)
-        status, age = self._call(
-            time, q, qdot, position, newest, -math.inf if last_used is None else last_used,
-            table, ring, first, hold, previous, last_finite_q, held,
+        status, age, newest = self._call(
+            time, q, qdot, position,
+            *(self._no_message if message is None else (True, *message)),
+            -math.inf if last_used is None else last_used, table, ring, first, hold, previous,
+            last_finite_q, held,
         )  # fmt: skip
+        if status == LEFT_RING_FULL:
+            gate.receive(messages, now_s=time)
         if status == STEADY:
             self.steady_ticks += 1
         else:

@@ -8,7 +8,12 @@ parts in one call, each the function the Python path of
 :meth:`SafetySupervisor.step_into <safesync.safety.supervisor.SafetySupervisor.step_into>`
 calls (no second body of any rule):
 
-0. the finiteness of the robot's state q, qdot, p
+0. the tick's one message, when the caller passes one of the step's types
+   (:func:`~safesync.safety.sample_gate.receive_checked`, the gate's own compiled receive,
+   into its :class:`~safesync.safety.sample_gate.GateMemory`: the message is received
+   whatever the tick then does, as ``SampleGate.receive`` would before the tick; a ring that
+   must grow returns :data:`LEFT_RING_FULL` at once, nothing received), then
+   the finiteness of the robot's state q, qdot, p
    (:func:`~safesync.safety.finite_check.all_finite3`, the supervisor's own test, which its
    Python path then makes when this one fails);
 1. the gate's freshness (:func:`~safesync.safety.sample_gate.covers`) and query
@@ -27,9 +32,11 @@ calls (no second body of any rule):
 It returns :data:`STEADY` only when every one of these is the steady case: fresh, in order,
 finite, not stale, no speed stop, margin >= barrier_margin_stop, no brake, the controller OK,
 the guard not limiting. Otherwise it returns the first reason (``LEFT_*``) and **changes no
-state**: the checks' memory (:class:`~safesync.safety.safety_kernel.SafetyState`) and the
+state but the message's receipt** (the gate's ring and memory, as ``SampleGate.receive`` before
+the tick would have changed them): the checks' memory (:class:`~safesync.safety.safety_kernel.SafetyState`) and the
 guard's previous torque are restored from copies taken before they advanced, and nothing was
-committed, so the Python path then runs the whole tick from the start and takes whatever
+committed, so the Python path then runs the whole tick from the start (the message already
+received) and takes whatever
 transition the tick has (the state machine and its table stay the one place transitions
 happen). What is left to Python on a steady tick: the transition's row
 (:meth:`SafetySupervisor._take`), the counters, the projection (a Python rule) and the
@@ -40,6 +47,7 @@ compiled cache of this one).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any, cast
 
@@ -52,9 +60,10 @@ from safesync.control import step_kernel
 from safesync.control.checked_step import checked_compute
 from safesync.human.delay_line import query_packed
 from safesync.human.sample_rule import UNAVAILABLE_NONE
+from safesync.human.trajectory import stamp_tolerance
 from safesync.safety.finite_check import all_finite3
 from safesync.safety.safety_kernel import safety_check
-from safesync.safety.sample_gate import covers
+from safesync.safety.sample_gate import NOT_PUSHED, covers, receive_checked
 from safesync.safety.torque_guard import any_each, guard_into
 
 __all__ = ["FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick"]
@@ -73,6 +82,7 @@ LEFT_CONTROLLER = 9
 LEFT_GUARD = 10
 LEFT_NOT_READY = 11
 LEFT_NON_FINITE_STATE = 12
+LEFT_RING_FULL = 13
 
 LEFT_REASONS = {
     LEFT_NOT_FRESH: "the newest sample does not cover t - T (a hold)",
@@ -87,6 +97,7 @@ LEFT_REASONS = {
     LEFT_GUARD: "the torque guard limited the command",
     LEFT_NOT_READY: "no sample yet, or no previous guarded torque",
     LEFT_NON_FINITE_STATE: "q, qdot or p has a NaN or inf entry",
+    LEFT_RING_FULL: "the message needs a larger ring (the gate's Python path receives it)",
 }
 """Why :func:`steady_tick` left the tick to the Python path, by its return value."""
 
@@ -94,13 +105,14 @@ FIXED_FIELDS = (
     "delay_s", "max_age_s", "margin_stop", "nq", "query", "human_position", "human_velocity",
     "human_acceleration", "error", "checks_parameters", "checks_state", "checks_outputs",
     "saved_checks", "structure", "settings", "command", "limits", "lower", "max_step",
-    "saved_previous",
+    "saved_previous", "gate_memory", "capacity_s",
 )  # fmt: skip
 """The ``fixed`` tuple of :func:`steady_tick`: T [s], max_age_s plus the age rounding allowance
 [s], barrier_margin_stop, nq; the supervisor's query buffer (packed) and its three views; the
 checks' scratch e_pT, records and a scratch copy of their state; the controller's structure and
 settings records; the guard's command scratch, limits, lower limits, rate * dt and a scratch
-copy of its previous torque."""
+copy of its previous torque; the gate's :class:`~safesync.safety.sample_gate.GateMemory` and
+its line's capacity_s [s]."""
 
 WRITTEN_FIELDS = ("control", "scalars", "guarded", "unguarded", "sample")
 """The ``written`` tuple of :func:`steady_tick`: the buffer's controller outputs and scalars,
@@ -163,15 +175,20 @@ def held_records(fixed, written, state):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
-                hold_before_first, previous, last_finite_q,
-                held):  # fmt: skip  # pragma: no cover - compiled
-    """One steady supervised tick (module docstring), or nothing changed.
+def steady_tick(time, q, qdot, position, message, stamp, message_position, message_velocity,
+                message_acceleration, last_used, table, ring, first, hold_before_first,
+                previous, last_finite_q, held):  # fmt: skip  # pragma: no cover - compiled
+    """One steady supervised tick (module docstring), or nothing changed but the message
+    received.
 
     Args:
         time, q, qdot, position: The tick's checked inputs (1-D float64 C arrays; their
-            finiteness is this call's first test).
-        newest, last_used: The gate's newest stamp and the last used stamp [s] (-inf: none).
+            finiteness is tested after the message is received).
+        message: Whether the tick brings a message of the step's types (else the next four
+            are placeholders and nothing is received).
+        stamp, message_position, message_velocity, message_acceleration: The message (a
+            float stamp [s], 1-D float64 C arrays of the gate's dimension), unvalidated.
+        last_used: The last used stamp [s] (-inf: none).
         table, ring, first, hold_before_first: The gate's delay line
             (``SampleGate.query_arguments``; asked per tick, a push may replace them).
         previous: The guard's previous guarded torque (asked per tick: a reset replaces it).
@@ -182,27 +199,37 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
             replaces it: held again then).
 
     Returns:
-        (status, age): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age t - newest [s].
+        (status, age, newest): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age
+        t - newest [s]; the gate's newest stamp [s] after the message.
     """
     fixed, written, state = held.records
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
-     structure, settings, command, limits, lower, max_step, saved_previous) = fixed
+     structure, settings, command, limits, lower, max_step, saved_previous, gate_memory,
+     capacity_s) = fixed
     control, scalars, guarded, unguarded, sample = written
+    if message:
+        verdict = receive_checked(
+            stamp, message_position, message_velocity, message_acceleration,
+            time + stamp_tolerance(time), gate_memory, table, ring, capacity_s,
+        )  # fmt: skip
+        if verdict == NOT_PUSHED:
+            return LEFT_RING_FULL, math.inf, math.nan
+    newest = gate_memory.stamps[0]
     age = time - newest
     if not all_finite3(q, qdot, position):
-        return LEFT_NON_FINITE_STATE, age
+        return LEFT_NON_FINITE_STATE, age, newest
     tau = time - delay_s
     if not covers(newest, tau):
-        return LEFT_NOT_FRESH, age
+        return LEFT_NOT_FRESH, age, newest
     if query_packed(table, ring, first, hold_before_first, tau, query) != UNAVAILABLE_NONE:
-        return LEFT_UNAVAILABLE, age
+        return LEFT_UNAVAILABLE, age, newest
     if newest < last_used:
-        return LEFT_STAMP_ORDER, age
+        return LEFT_STAMP_ORDER, age, newest
     if not all_finite3(human_position, human_velocity, human_acceleration):
-        return LEFT_NON_FINITE_SAMPLE, age
+        return LEFT_NON_FINITE_SAMPLE, age, newest
     if age > max_age_s:
-        return LEFT_STALE, age
+        return LEFT_STALE, age, newest
     for i in range(error.shape[0]):
         error[i] = human_position[i] - position[i]
     _save_checks(checks_state, saved_checks)
@@ -238,10 +265,10 @@ def steady_tick(time, q, qdot, position, newest, last_used, table, ring, first,
         checks_state.previous_error[:] = saved_checks.previous_error
         checks_state.qdot_history[:] = saved_checks.qdot_history
         checks_state.filled[:] = saved_checks.filled
-        return left, age
+        return left, age, newest
     step_kernel.commit_step(True, position, settings, state, control)
     state.last_time[0] = time
     unguarded[:] = control.torque
     sample[0, :] = query[0, :]
     last_finite_q[:] = q
-    return STEADY, age
+    return STEADY, age, newest

@@ -437,6 +437,10 @@ class SafetySupervisor:
 
     def _sync_gate_counters(self) -> None:
         gate, c = self.gate, self.counters
+        if self._plain_gate:  # (the counts array's order: sample_gate.VERDICTS)
+            (c.accepted, c.rejected_non_finite, c.rejected_shape, c.rejected_future,
+             c.rejected_stale) = cast("SampleGate", gate).memory.counts.tolist()  # fmt: skip
+            return
         c.accepted = int(gate.accepted)
         c.rejected_non_finite = int(gate.rejected_non_finite)
         c.rejected_shape = int(gate.rejected_shape)
@@ -595,11 +599,12 @@ class SafetySupervisor:
         )
         self._taken.clear()
         t = status.last_step_time_s = inputs.t
-        if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
+        if steady and last_finite_q is not None:  # (it receives the messages, steady or not)
+            if self._steady_step(inputs, last_finite_q, out):
+                return out
+        elif inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
             self._sync_gate_counters()
-        if steady and last_finite_q is not None and self._steady_step(inputs, last_finite_q, out):
-            return out
         inputs = with_finiteness(inputs)
         self._note_robot_state(inputs)
         reference = self._gate_reference(t)
@@ -645,9 +650,12 @@ class SafetySupervisor:
         takes its row (FRESH_SAMPLE) here; the counters, projection and scalars follow."""
         t, status, steady = inputs.t, self.status, cast("SteadyTick", self.steady)
         last_used = status.last_used_stamp_s
+        messages = inputs.messages
         result, age, newest = steady.run(
-            t, inputs.q, inputs.qdot, inputs.position, last_used, last_finite_q, out
+            t, inputs.q, inputs.qdot, inputs.position, messages, last_used, last_finite_q, out
         )
+        if messages:
+            self._sync_gate_counters()
         if result != STEADY:
             return False
         self._take(Event.FRESH_SAMPLE, t)
