@@ -32,11 +32,11 @@ calls (no second body of any rule):
 It returns :data:`STEADY` only when every one of these is the steady case: fresh, in order,
 finite, not stale, no speed stop, margin >= barrier_margin_stop, no brake, the controller OK,
 the guard not limiting. Otherwise it returns the first reason (``LEFT_*``) and **changes no
-state but the message's receipt** (the gate's ring and memory, as ``SampleGate.receive`` before
-the tick would have changed them): the checks' memory (:class:`~safesync.safety.safety_kernel.SafetyState`) and the
-guard's previous torque are restored from copies taken before they advanced, and nothing was
-committed, so the Python path then runs the whole tick from the start (the message already
-received) and takes whatever
+state but the message's receipt** (the gate's ring and memory, as ``SampleGate.receive``
+before the tick would have changed them): the checks' memory
+(:class:`~safesync.safety.safety_kernel.SafetyState`) and the guard's previous torque are
+restored from copies taken before they advanced, and nothing was committed, so the Python
+path then runs the whole tick from the start (the message already received) and takes whatever
 transition the tick has (the state machine and its table stay the one place transitions
 happen). What is left to Python on a steady tick: the transition's row
 (:meth:`SafetySupervisor._take`), the counters, the projection (a Python rule) and the
