@@ -28,6 +28,7 @@ from safesync.safety.steady_tick import (
     STEADY,
     held_records,
     steady_tick,
+    steady_tick_receiving,
 )
 from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.torque_guard import TorqueGuard
@@ -85,9 +86,7 @@ class SteadyTick:
         that state (built again for another buffer or state record)."""
         self.steady_ticks = 0
         self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
-        self._no_message = (False, 0.0, query.position, query.velocity, query.acceleration)
-        """The message arguments of a tick without one (placeholders, not read)."""
-        self._call = self._resolved(n)
+        self._call, self._call_receiving = self._resolved(n)
 
     @staticmethod
     def _written_of(out: SupervisedBuffer) -> tuple[object, ...]:
@@ -95,16 +94,22 @@ class SteadyTick:
         return outputs, scalars, out.guard, out.unguarded_torque, out.sample.packed
 
     def _resolved(self, n: int):
-        """:func:`steady_tick` resolved for the types :meth:`run` passes."""
+        """:func:`steady_tick` and :func:`steady_tick_receiving` resolved for the types
+        :meth:`run` passes."""
         controller, query = self.controller, self.query
         vector = np.zeros(n)
         buffer = SupervisedBuffer(controller.new_buffer(), query.dimension)
         table = query.packed
-        return entry_point(
-            steady_tick, 0.0, np.zeros(self.nq), vector, query.position, *self._no_message,
+        inputs = (0.0, np.zeros(self.nq), vector, query.position)
+        message = (0.0, query.position, query.position, query.position)
+        rest = (
             0.0, table, np.zeros(2, dtype=np.int64), table, True, vector, vector,
             held_records(self._fixed, self._written_of(buffer), controller.state),
         )  # fmt: skip
+        return (
+            entry_point(steady_tick, *inputs, *rest),
+            entry_point(steady_tick_receiving, *inputs, *message, *rest),
+        )
 
     def run(
         self,
@@ -116,13 +121,14 @@ class SteadyTick:
         last_used: float | None,
         last_finite_q: np.ndarray,
         out: SupervisedBuffer,
-    ) -> tuple[int, float, float]:
+    ) -> tuple[int, float, float, float, float, int]:
         """The tick's ``messages`` received (whatever it returns: as ``SampleGate.receive``
         with ``now_s = time``), then one :func:`steady_tick` on the parts' current arrays.
 
         Returns:
-            (status, age [s], newest stamp [s]); ``LEFT_NOT_READY`` before any sample or
-            any guarded torque (nothing called).
+            What :func:`steady_tick` returns (status, age [s], newest stamp [s], lambda^2,
+            lambda_min, stack size); ``LEFT_NOT_READY`` before any sample or any guarded
+            torque (nothing called).
         """
         gate = self.gate
         message = None
@@ -136,7 +142,7 @@ class SteadyTick:
             if message is not None:
                 gate.receive(messages, now_s=time)
             self.left[LEFT_NOT_READY] += 1
-            return LEFT_NOT_READY, math.inf, math.nan
+            return LEFT_NOT_READY, math.inf, math.nan, 0.0, math.nan, 0
         table, ring, first, hold = gate_arguments
         del gate_arguments  # (not alive with the call's own records)
         last_out, last_state, held = self._held
@@ -144,16 +150,22 @@ class SteadyTick:
         if last_out is not out or last_state is not state:
             held = held_records(self._fixed, self._written_of(out), state)
             self._held = (out, state, held)
-        status, age, newest = self._call(
-            time, q, qdot, position,
-            *(self._no_message if message is None else (True, *message)),
-            -math.inf if last_used is None else last_used, table, ring, first, hold, previous,
-            last_finite_q, held,
-        )  # fmt: skip
+        used = -math.inf if last_used is None else last_used
+        if message is None:
+            result = self._call(
+                time, q, qdot, position, used, table, ring, first, hold, previous,
+                last_finite_q, held,
+            )  # fmt: skip
+        else:
+            result = self._call_receiving(
+                time, q, qdot, position, *message, used, table, ring, first, hold, previous,
+                last_finite_q, held,
+            )  # fmt: skip
+        status = result[0]
         if status == LEFT_RING_FULL:
             gate.receive(messages, now_s=time)
         if status == STEADY:
             self.steady_ticks += 1
         else:
             self.left[status] += 1
-        return status, age, newest
+        return result

@@ -66,7 +66,10 @@ from safesync.safety.safety_kernel import safety_check
 from safesync.safety.sample_gate import NOT_PUSHED, covers, receive_checked
 from safesync.safety.torque_guard import any_each, guard_into
 
-__all__ = ["FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick"]
+__all__ = [
+    "FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick",
+    "steady_tick_receiving",
+]  # fmt: skip
 
 STEADY = 0
 """The steady tick was done (torque guarded, step committed, buffer written)."""
@@ -175,9 +178,36 @@ def held_records(fixed, written, state):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def steady_tick(time, q, qdot, position, message, stamp, message_position, message_velocity,
-                message_acceleration, last_used, table, ring, first, hold_before_first,
+def steady_tick(time, q, qdot, position, last_used, table, ring, first, hold_before_first,
                 previous, last_finite_q, held):  # fmt: skip  # pragma: no cover - compiled
+    """:func:`steady_tick_receiving` of a tick without a message (nothing received; its
+    arguments but the message's, its result)."""
+    fixed = held.records[0]
+    return _tick(
+        time, q, qdot, position, False, 0.0, fixed[5], fixed[6], fixed[7], last_used, table,
+        ring, first, hold_before_first, previous, last_finite_q, held,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def steady_tick_receiving(time, q, qdot, position, stamp, message_position, message_velocity,
+                          message_acceleration, last_used, table, ring, first,
+                          hold_before_first, previous, last_finite_q,
+                          held):  # fmt: skip  # pragma: no cover - compiled
+    """One steady supervised tick (module docstring) that brings one message, received first;
+    or nothing changed but the message received. The one body of both entry points
+    (:func:`_tick`; :func:`steady_tick` without a message)."""
+    return _tick(
+        time, q, qdot, position, True, stamp, message_position, message_velocity,
+        message_acceleration, last_used, table, ring, first, hold_before_first, previous,
+        last_finite_q, held,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _tick(time, q, qdot, position, message, stamp, message_position, message_velocity,
+          message_acceleration, last_used, table, ring, first, hold_before_first, previous,
+          last_finite_q, held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed but the message
     received.
 
@@ -199,8 +229,10 @@ def steady_tick(time, q, qdot, position, message, stamp, message_position, messa
             replaces it: held again then).
 
     Returns:
-        (status, age, newest): :data:`STEADY` or a ``LEFT_*`` reason; the sample's age
-        t - newest [s]; the gate's newest stamp [s] after the message.
+        (status, age, newest, damping_squared, min_eigenvalue, stack_size): :data:`STEADY`
+        or a ``LEFT_*`` reason; the sample's age t - newest [s]; the gate's newest stamp [s]
+        after the message; on a steady tick the controller's lambda^2 (its scalars' entry)
+        and, after the commit, the history stack's lambda_min and size (else 0, NaN, 0).
     """
     fixed, written, state = held.records
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
@@ -214,22 +246,22 @@ def steady_tick(time, q, qdot, position, message, stamp, message_position, messa
             time + stamp_tolerance(time), gate_memory, table, ring, capacity_s,
         )  # fmt: skip
         if verdict == NOT_PUSHED:
-            return LEFT_RING_FULL, math.inf, math.nan
+            return LEFT_RING_FULL, math.inf, math.nan, 0.0, math.nan, 0
     newest = gate_memory.stamps[0]
     age = time - newest
     if not all_finite3(q, qdot, position):
-        return LEFT_NON_FINITE_STATE, age, newest
+        return LEFT_NON_FINITE_STATE, age, newest, 0.0, math.nan, 0
     tau = time - delay_s
     if not covers(newest, tau):
-        return LEFT_NOT_FRESH, age, newest
+        return LEFT_NOT_FRESH, age, newest, 0.0, math.nan, 0
     if query_packed(table, ring, first, hold_before_first, tau, query) != UNAVAILABLE_NONE:
-        return LEFT_UNAVAILABLE, age, newest
+        return LEFT_UNAVAILABLE, age, newest, 0.0, math.nan, 0
     if newest < last_used:
-        return LEFT_STAMP_ORDER, age, newest
+        return LEFT_STAMP_ORDER, age, newest, 0.0, math.nan, 0
     if not all_finite3(human_position, human_velocity, human_acceleration):
-        return LEFT_NON_FINITE_SAMPLE, age, newest
+        return LEFT_NON_FINITE_SAMPLE, age, newest, 0.0, math.nan, 0
     if age > max_age_s:
-        return LEFT_STALE, age, newest
+        return LEFT_STALE, age, newest, 0.0, math.nan, 0
     for i in range(error.shape[0]):
         error[i] = human_position[i] - position[i]
     _save_checks(checks_state, saved_checks)
@@ -265,10 +297,10 @@ def steady_tick(time, q, qdot, position, message, stamp, message_position, messa
         checks_state.previous_error[:] = saved_checks.previous_error
         checks_state.qdot_history[:] = saved_checks.qdot_history
         checks_state.filled[:] = saved_checks.filled
-        return left, age, newest
+        return left, age, newest, 0.0, math.nan, 0
     step_kernel.commit_step(True, position, settings, state, control)
     state.last_time[0] = time
     unguarded[:] = control.torque
     sample[0, :] = query[0, :]
     last_finite_q[:] = q
-    return STEADY, age, newest
+    return STEADY, age, newest, scalars[3], state.min_eigenvalue[0], state.stack_size[0]

@@ -16,9 +16,12 @@ Kd dt / m = 2 omega dt <= 0.4).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+
+from safesync.exceptions import InputError
 
 STOP_BANDWIDTH_PERIODS = 0.2
 """Largest omega dt of the stop."""
@@ -56,3 +59,21 @@ def critically_damped_stop(inertia_diagonal: np.ndarray, bandwidth: float) -> St
     """Kp = omega^2 m_ii, Kd = 2 omega m_ii."""
     m = np.asarray(inertia_diagonal, dtype=float)
     return StopGains(bandwidth**2 * m, 2.0 * bandwidth * m, float(bandwidth))
+
+
+def fixed_stop_gain(value: float | Sequence[float], size: int, name: str) -> np.ndarray:
+    """``safety.stop_kp`` or ``safety.stop_kd`` (``name``) as ``size`` gains, finite and >= 0
+    (one number: the same for every joint), the stop's gains without a nominal model.
+
+    Raises:
+        InputError: Not one number or ``size`` of them, finite and >= 0; names the key.
+    """
+    array = np.array(value, dtype=float).reshape(-1)
+    if array.size == 1:
+        array = np.full(size, float(array[0]))
+    if array.shape != (size,) or not np.all(np.isfinite(array)) or np.any(array < 0):
+        raise InputError(
+            f"safety.{name}: expected a number or {size} finite numbers >= 0, got "
+            f"{np.asarray(value).tolist()}"
+        )
+    return array

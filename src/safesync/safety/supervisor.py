@@ -79,7 +79,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from functools import partial
-from typing import NamedTuple, cast
+from typing import NamedTuple
 
 import numpy as np
 
@@ -97,6 +97,7 @@ from safesync.safety.safety_kernel import SafetyChecks, neutral_parameters
 from safesync.safety.sample_gate import GateReference, SampleGate
 from safesync.safety.steady_path import SteadyTick
 from safesync.safety.steady_tick import STEADY
+from safesync.safety.stop_law_design import fixed_stop_gain
 from safesync.safety.supervised_buffer import SupervisedBuffer
 from safesync.safety.supervisor_records import (
     BarrierMarginFault,
@@ -159,18 +160,6 @@ __all__ = [  # the supervisor, and the records and states it re-exports (one nam
 
 #: Rounding allowance [s] of the age check (t - stamp is a difference of two floats).
 AGE_TOLERANCE_S = 1e-9
-
-
-def _vector_or_scalar(value: float | Sequence[float], size: int, name: str) -> np.ndarray:
-    array = np.array(value, dtype=float).reshape(-1)
-    if array.size == 1:
-        array = np.full(size, float(array[0]))
-    if array.shape != (size,) or not np.all(np.isfinite(array)) or np.any(array < 0):
-        raise InputError(
-            f"safety.{name}: expected a number or {size} finite numbers >= 0, got "
-            f"{np.asarray(value).tolist()}"
-        )
-    return array
 
 
 class _Checked(NamedTuple):
@@ -260,8 +249,8 @@ class SafetySupervisor:
             raise InputError(
                 f"safety.torque_limits: expected {n} limits, got {self.guard.limits.size}"
             )
-        fixed_kp = _vector_or_scalar(settings.stop_kp, n, "stop_kp")
-        fixed_kd = _vector_or_scalar(settings.stop_kd, n, "stop_kd")
+        fixed_kp = fixed_stop_gain(settings.stop_kp, n, "stop_kp")
+        fixed_kd = fixed_stop_gain(settings.stop_kd, n, "stop_kd")
         self._fixed_stop = (fixed_kp.copy(), fixed_kd.copy())
         state = controller.state
         self.projection = EstimateProjection.from_config(
@@ -436,16 +425,12 @@ class SafetySupervisor:
         return np.subtract(torque, self.checks.outputs.brake, out=self._braked_torque)
 
     def _sync_gate_counters(self) -> None:
-        gate, c = self.gate, self.counters
-        if self._plain_gate:  # (the counts array's order: sample_gate.VERDICTS)
-            (c.accepted, c.rejected_non_finite, c.rejected_shape, c.rejected_future,
-             c.rejected_stale) = cast("SampleGate", gate).memory.counts.tolist()  # fmt: skip
-            return
-        c.accepted = int(gate.accepted)
-        c.rejected_non_finite = int(gate.rejected_non_finite)
-        c.rejected_shape = int(gate.rejected_shape)
-        c.rejected_stale = int(gate.rejected_stale)
-        c.rejected_future = int(gate.rejected_future)
+        """The gate's counts into the counters (a SampleGate's array: sample_gate.VERDICTS)."""
+        g, c, counts = self.gate, self.counters, self._gate_counts
+        (c.accepted, c.rejected_non_finite, c.rejected_shape, c.rejected_future,
+         c.rejected_stale) = counts.tolist() if counts is not None else (
+            int(g.accepted), int(g.rejected_non_finite), int(g.rejected_shape),
+            int(g.rejected_future), int(g.rejected_stale))  # fmt: skip
 
     def _count_guard(self, guarded: GuardedTorque) -> bool:
         """Counts the guard's interventions; returns ``guarded.limited`` (one compiled call
@@ -586,21 +571,23 @@ class SafetySupervisor:
         Raises:
             InputError: As :meth:`step`; ``out`` not a buffer of this supervisor's sizes.
         """
-        if type(out) is not SupervisedBuffer or out.control.sizes != self._buffer.sizes:
-            raise InputError(
-                "out: expected a SupervisedBuffer of this supervisor "
-                f"(SafetySupervisor.new_buffer()), got {out!r}"
-            )
-        status, last_finite_q = self.status, self.status.last_finite_q
-        steady = self.steady is not None and not self._guard_limited  # (see _fast_paths)
-        steady = steady and status.state is State.RUNNING and last_finite_q is not None
+        if out is not self._checked_out:  # (a buffer's sizes never change)
+            if type(out) is not SupervisedBuffer or out.control.sizes != self._buffer.sizes:
+                raise InputError(
+                    "out: expected a SupervisedBuffer of this supervisor "
+                    f"(SafetySupervisor.new_buffer()), got {out!r}"
+                )
+            self._checked_out = out
+        status, last_finite_q, steady = self.status, self.status.last_finite_q, self.steady
+        if self._guard_limited or status.state is not State.RUNNING or last_finite_q is None:
+            steady = None  # (see _fast_paths)
         inputs = checked_tick_inputs(  # a steady tick tests the finiteness itself
             t, q, qdot, position, messages, status.last_step_time_s, self._input_sizes, not steady
         )
         self._taken.clear()
         t = status.last_step_time_s = inputs.t
-        if steady and last_finite_q is not None:  # (it receives the messages, steady or not)
-            if self._steady_step(inputs, last_finite_q, out):
+        if steady is not None and last_finite_q is not None:  # (it receives the messages)
+            if self._steady_step(steady, inputs, last_finite_q, out):
                 return out
         elif inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
             self.gate.receive(inputs.messages, now_s=t)
@@ -634,8 +621,10 @@ class SafetySupervisor:
         self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
         self._guard_limited = False  # the last controlled tick's guard limited its torque
+        self._checked_out: SupervisedBuffer | None = None  # the last buffer step_into checked
         self.steady: SteadyTick | None = None
         """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
+        self._gate_counts = gate.memory.counts if type(gate) is SampleGate else None
         if type(gate) is SampleGate:
             self.steady = SteadyTick(
                 self.controller, gate, self.checks, self.guard, query,
@@ -643,15 +632,17 @@ class SafetySupervisor:
             )  # fmt: skip
 
     def _steady_step(
-        self, inputs: TickInputs, last_finite_q: np.ndarray, out: SupervisedBuffer
-    ) -> bool:
+        self, steady: SteadyTick, inputs: TickInputs, last_finite_q: np.ndarray,
+        out: SupervisedBuffer,
+    ) -> bool:  # fmt: skip
         """A RUNNING tick on fresh data no guard stops, in one compiled call; False (nothing
-        changed) for any other tick, which the Python path then runs whole. A steady tick
-        takes its row (FRESH_SAMPLE) here; the counters, projection and scalars follow."""
-        t, status, steady = inputs.t, self.status, cast("SteadyTick", self.steady)
+        changed but the messages received) for any other tick, which the Python path then
+        runs whole. A steady tick takes its row (FRESH_SAMPLE) here; the counters, projection
+        and scalars follow."""
+        t, status = inputs.t, self.status
         last_used = status.last_used_stamp_s
         messages = inputs.messages
-        result, age, newest = steady.run(
+        result, age, newest, damping_squared, min_eigenvalue, stack_size = steady.run(
             t, inputs.q, inputs.qdot, inputs.position, messages, last_used, last_finite_q, out
         )
         if messages:
@@ -660,15 +651,15 @@ class SafetySupervisor:
             return False
         self._take(Event.FRESH_SAMPLE, t)
         c = self.counters
-        if out.control.damping_squared > 0.0:
+        if damping_squared > 0.0:
             c.singular_steps += 1
         state = self.controller.state
         if self.projection.active and self.projection.apply(state.zeta_j, state.zeta_y):
             c.projections += 1
         out.controlled = out.has_reference = True
-        out.min_eigenvalue = float(state.min_eigenvalue[0])
-        out.stack_size = int(state.stack_size[0])
-        status.last_used_stamp_s = float(newest)
+        out.min_eigenvalue, out.stack_size, status.last_used_stamp_s = (
+            min_eigenvalue, stack_size, newest
+        )
         self._record(out, True, age)
         return True
 

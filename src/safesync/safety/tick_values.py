@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple, TypeGuard, cast
+from typing import NamedTuple, TypeGuard
 
 import numpy as np
 
@@ -121,12 +121,11 @@ def checked_tick_inputs(
             f"{name}: t must increase from step to step, got t = {time!r} s after the step "
             f"at t = {last_step_time_s!r} s"
         )
-    if not is_step_vector(q, nq):
-        q = float_vector(q, f"{name}: q", nq)
-    if not is_step_vector(qdot, n):
-        qdot = float_vector(qdot, f"{name}: qdot", n)
-    if not is_step_vector(position, m):
-        position = float_vector(position, f"{name}: position", m)
+    q_vector = q if is_step_vector(q, nq) else float_vector(q, f"{name}: q", nq)
+    qdot_vector = qdot if is_step_vector(qdot, n) else float_vector(qdot, f"{name}: qdot", n)
+    position_vector = (
+        position if is_step_vector(position, m) else float_vector(position, f"{name}: position", m)
+    )
     if type(messages) is not list and (
         isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
     ):
@@ -134,9 +133,8 @@ def checked_tick_inputs(
             f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
             f"got {messages!r}"
         )
-    vectors = cast("tuple[np.ndarray, np.ndarray, np.ndarray]", (q, qdot, position))
-    finite = bool(all_finite3(*vectors)) if test_finite else None
-    return TickInputs(time, *vectors, messages, finite)
+    finite = bool(all_finite3(q_vector, qdot_vector, position_vector)) if test_finite else None
+    return TickInputs(time, q_vector, qdot_vector, position_vector, messages, finite)
 
 
 def joint_error(
