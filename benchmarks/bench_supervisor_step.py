@@ -39,6 +39,9 @@ from safesync.safety.supervisor import SafetySupervisor
 from safesync.settings.experiment import load_experiment
 from safesync.simulation.control_loops import IdealDelayLoop
 
+CLOCK = [time.thread_time_ns]
+"""The timer of :func:`timed_run` and :func:`timed_ideal_run` (``--paired``: the wall clock)."""
+
 
 def timed_run(
     config_name: str, duration: float, profile: bool, memory: bool = False
@@ -55,9 +58,9 @@ def timed_run(
     original_compute = SynchronizationController.compute_into
 
     def timed_compute(self, *args, **kwargs):
-        start = time.thread_time_ns()
+        start = CLOCK[0]()
         out = original_compute(self, *args, **kwargs)
-        computes.append((time.thread_time_ns() - start) / 1e3)
+        computes.append((CLOCK[0]() - start) / 1e3)
         return out
 
     profiler = cProfile.Profile()
@@ -73,9 +76,9 @@ def timed_run(
             out = profiler.runcall(original, self, *args, **kwargs)
             ticks.append(0.0)
             return out
-        start = time.thread_time_ns()
+        start = CLOCK[0]()
         out = original(self, *args, **kwargs)
-        ticks.append((time.thread_time_ns() - start) / 1e3)
+        ticks.append((CLOCK[0]() - start) / 1e3)
         return out
 
     setattr(SafetySupervisor, method, timed)
@@ -106,9 +109,9 @@ def timed_ideal_run(config_name: str, duration: float) -> tuple[list[float], lis
         self.step_durations_ns = durations
 
     def timed(self, *args, **kwargs):
-        start = time.thread_time_ns()
+        start = CLOCK[0]()
         out = original(self, *args, **kwargs)
-        ticks.append((time.thread_time_ns() - start) / 1e3)
+        ticks.append((CLOCK[0]() - start) / 1e3)
         return out
 
     IdealDelayLoop.tick = timed  # type: ignore[method-assign]  # the benchmark's timer
@@ -123,25 +126,30 @@ def timed_ideal_run(config_name: str, duration: float) -> tuple[list[float], lis
 
 
 def paired_rounds(config_name: str, ideal_name: str, duration: float, rounds: int) -> None:
-    """``--paired``: per round the supervised run's tick median, the ideal run's, and the
-    ratio; then the median of the ratios and the ratio of the medians."""
-    ratios, supervised, ideal = [], [], []
+    """``--paired``: per round, on the wall clock (``perf_counter_ns``: one clock for the three
+    figures; a reading costs about 0.1 us, ``thread_time_ns`` about 1 us), the supervised run's
+    ``step_into`` median, the ideal run's tick median and its compiled call's, and the ratios
+    of the first to the other two; then the median of each ratio over the rounds."""
+    CLOCK[0] = time.perf_counter_ns
+    to_tick, to_call = [], []
     for round_number in range(1, rounds + 1):
         ticks, _ = timed_run(config_name, duration, profile=False)
-        ideal_ticks, _ = timed_ideal_run(ideal_name, duration)
-        supervised.append(statistics.median(ticks[100:]))
-        ideal.append(statistics.median(ideal_ticks[100:]))
-        ratios.append(supervised[-1] / ideal[-1])
+        ideal_ticks, calls = timed_ideal_run(ideal_name, duration)
+        step, tick = statistics.median(ticks[100:]), statistics.median(ideal_ticks[100:])
+        call = statistics.median(calls[100:])
+        to_tick.append(step / tick)
+        to_call.append(step / call)
         print(
-            f"round {round_number}, load {os.getloadavg()[0]:.2f}: supervisor {supervised[-1]:.1f}"
-            f" us, ideal {ideal[-1]:.1f} us, ratio {ratios[-1]:.2f}"
+            f"round {round_number}, load {os.getloadavg()[0]:.2f}: supervisor step {step:.1f} us,"
+            f" ideal tick {tick:.1f} us, its compiled call {call:.1f} us; ratios "
+            f"{to_tick[-1]:.2f} (tick), {to_call[-1]:.2f} (call)"
         )
-    print(
-        f"{config_name} against {ideal_name}, {duration:g} s, {rounds} rounds: median of the "
-        f"ratios {statistics.median(ratios):.2f} (range {min(ratios):.2f}-{max(ratios):.2f}); "
-        f"medians {statistics.median(supervised):.1f} / {statistics.median(ideal):.1f} us = "
-        f"{statistics.median(supervised) / statistics.median(ideal):.2f}"
-    )
+    for name, ratios in (("ideal tick", to_tick), ("compiled call", to_call)):
+        print(
+            f"{config_name} against {ideal_name}'s {name}, {duration:g} s, {rounds} rounds, wall "
+            f"clock: median ratio {statistics.median(ratios):.2f} (range {min(ratios):.2f}-"
+            f"{max(ratios):.2f})"
+        )
 
 
 PHASES = (
@@ -179,9 +187,9 @@ def wrap_phases() -> dict[str, list[float]]:
         times[f"{class_name or module_name}.{method}"] = values
 
         def timed(*args, _inner=inner, _values=values, **kwargs):
-            start = time.thread_time_ns()
+            start = CLOCK[0]()
             out = _inner(*args, **kwargs)
-            _values.append((time.thread_time_ns() - start) / 1e3)
+            _values.append((CLOCK[0]() - start) / 1e3)
             return out
 
         setattr(owner, method, timed)

@@ -621,7 +621,7 @@ class SafetySupervisor:
         self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
         self._guard_limited = False  # the last controlled tick's guard limited its torque
-        self._checked_out: SupervisedBuffer | None = None  # the last buffer step_into checked
+        self._checked_out: object = object()  # the last buffer step_into checked (none yet)
         self.steady: SteadyTick | None = None
         """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
         self._gate_counts = gate.memory.counts if type(gate) is SampleGate else None
