@@ -25,6 +25,7 @@ from safesync.safety.steady_tick import (
     LEFT_MARGIN,
     LEFT_NON_FINITE_STATE,
     LEFT_NOT_FRESH,
+    LEFT_RING_FULL,
 )
 from safesync.safety.supervisor import (
     SafetySupervisor,
@@ -739,3 +740,70 @@ def test_the_steady_tick_follows_a_replaced_controller_state_and_buffer(planar):
     for name in ("zeta_j", "zeta_y", "previous_qdot_r", "last_time", "steps"):
         a, b = (getattr(d.supervisor.controller.state, name) for d in (fast, python))
         np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def _message_kinds(d: Driver, kind: str) -> Callable[[float], list[HumanMessage]]:
+    """The messages of one tick at t: ``fresh`` (one of the step's types), ``duplicate`` (the
+    last fresh stamp again: stale), ``future`` (stamped 1 s after t), ``nan`` (a NaN position),
+    ``two`` (two fresh messages, the gate's Python receive), ``int_stamp`` (an int stamp: not
+    of the step's types)."""
+
+    def messages(t: float) -> list[HumanMessage]:
+        (fresh,) = d.fresh(t)
+        if kind == "duplicate":
+            return [fresh._replace(stamp_s=t - DT - DELAY)]
+        if kind == "future":
+            return [fresh._replace(stamp_s=t + 1.0)]
+        if kind == "nan":
+            return [fresh._replace(position=np.array([math.nan, 0.0]))]
+        if kind == "two":
+            return [fresh._replace(stamp_s=t - DELAY - DT / 2), fresh]
+        if kind == "int_stamp":
+            return [fresh._replace(stamp_s=round(t - DELAY))]
+        return [fresh]
+
+    return messages
+
+
+def test_the_steady_tick_receives_its_message_as_the_gate_would(planar):
+    """A RUNNING tick with one message of the step's types receives it inside the compiled
+    call (``steady_tick_receiving``: the gate's own ``receive_checked``, every verdict), any
+    other list through ``SampleGate.receive`` first, and a message that must grow the ring
+    leaves it (``LEFT_RING_FULL``) for the gate's Python path: tick for tick, counter for
+    counter, the supervisor without the steady tick, the gates' counts and retained samples
+    equal."""
+    fast, python, steady = _steady_and_python_drivers(planar, {})
+    calls = []
+    receiving = steady._call_receiving
+
+    def spy(*arguments):
+        calls.append(arguments[4])  # the message's stamp
+        return receiving(*arguments)
+
+    steady._call_receiving = spy
+    pattern = ("fresh",) * 3 + ("duplicate", "fresh", "fresh", "future", "fresh", "fresh", "nan")
+    pattern += ("fresh", "fresh", "two", "fresh", "int_stamp", "fresh")
+    kinds = [pattern[i % len(pattern)] for i in range(260)]  # (past the ring's 64 and 128 slots)
+    outputs: list[list[SupervisedOutput]] = [[], []]
+    received_inside: set[str] = set()  # the kinds whose tick passed its message to the call
+    for k, d in enumerate((fast, python)):
+        to_running(d)
+        for kind in kinds:
+            before = len(calls)
+            outputs[k].append(d.tick(messages=_message_kinds(d, kind)))
+            if len(calls) > before:
+                received_inside.add(kind)
+    assert received_inside == {"fresh", "duplicate", "future", "nan"}
+    for i, (a, b) in enumerate(zip(*outputs, strict=True)):
+        _same(a, b, f"tick {i} ({kinds[i]})")
+    _same(fast.supervisor.counters.snapshot(), python.supervisor.counters.snapshot(), "counters")
+    gates = [d.supervisor.gate for d in (fast, python)]
+    assert isinstance(gates[0], SampleGate) and isinstance(gates[1], SampleGate)
+    np.testing.assert_array_equal(gates[0].memory.counts, gates[1].memory.counts)
+    np.testing.assert_array_equal(gates[0].memory.last_position, gates[1].memory.last_position)
+    assert gates[0].size == gates[1].size and gates[0].newest_stamp_s == gates[1].newest_stamp_s
+    counts = fast.supervisor.counters
+    assert counts.rejected_stale > 0 and counts.rejected_future > 0
+    assert counts.rejected_non_finite > 0
+    assert steady.left[LEFT_RING_FULL] >= 1  # the ring grew: the gate's Python path took it
+    assert steady.steady_ticks > 100
