@@ -326,7 +326,10 @@ class SafetySupervisor:
         Raises:
             IllegalTransition: No such row (a defect of the supervisor, not of its input).
         """
-        row = self.table.take(self.status.state, event)
+        self._take_row(self.table.take(self.status.state, event), t, fault)
+
+    def _take_row(self, row: Transition, t: float, fault: RuntimeFault | None = None) -> None:
+        """:meth:`_take` of a row already looked up in the table (the steady tick's)."""
         self.status.state = row.target
         self._taken.append(row)
         self._actions[row.action](t, fault)
@@ -612,10 +615,9 @@ class SafetySupervisor:
         self._plain_gate = type(gate) is SampleGate
         query = HumanSampleBuffer(self._m)
         self._gate_reference: Callable[[float], GateReference] = (
-            partial(gate.reference_into, buffer=query)
-            if type(gate) is SampleGate
+            partial(gate.reference_into, buffer=query) if type(gate) is SampleGate
             else gate.reference
-        )
+        )  # fmt: skip
         self._own_buffer: SupervisedBuffer | None = None
         self._braked_torque = np.empty(self._n)
         self._error = np.empty(self._m)
@@ -625,6 +627,7 @@ class SafetySupervisor:
         self.steady: SteadyTick | None = None
         """The compiled steady tick (:mod:`safesync.safety.steady_tick`), with a SampleGate."""
         self._gate_counts = gate.memory.counts if type(gate) is SampleGate else None
+        self._steady_row = self.table.take(State.RUNNING, Event.FRESH_SAMPLE)  # (RUNNING)
         if type(gate) is SampleGate:
             self.steady = SteadyTick(
                 self.controller, gate, self.checks, self.guard, query,
@@ -635,27 +638,25 @@ class SafetySupervisor:
         self, steady: SteadyTick, inputs: TickInputs, last_finite_q: np.ndarray,
         out: SupervisedBuffer,
     ) -> bool:  # fmt: skip
-        """A RUNNING tick on fresh data no guard stops, in one compiled call; False (nothing
-        changed but the messages received) for any other tick, which the Python path then
-        runs whole. A steady tick takes its row (FRESH_SAMPLE) here; the counters, projection
-        and scalars follow."""
-        t, status = inputs.t, self.status
-        last_used = status.last_used_stamp_s
-        messages = inputs.messages
+        """A RUNNING tick on fresh data no guard stops, in one compiled call, its row
+        (FRESH_SAMPLE), counters, projection and scalars; False (nothing changed but the
+        messages received) for any other tick, which the Python path then runs whole."""
+        t, status, messages = inputs.t, self.status, inputs.messages
         result, age, newest, damping_squared, min_eigenvalue, stack_size = steady.run(
-            t, inputs.q, inputs.qdot, inputs.position, messages, last_used, last_finite_q, out
-        )
+            t, inputs.q, inputs.qdot, inputs.position, messages, status.last_used_stamp_s,
+            last_finite_q, out,
+        )  # fmt: skip
         if messages:
             self._sync_gate_counters()
         if result != STEADY:
             return False
-        self._take(Event.FRESH_SAMPLE, t)
-        c = self.counters
+        self._take_row(self._steady_row, t)
+        c, projection = self.counters, self.projection
         if damping_squared > 0.0:
             c.singular_steps += 1
-        state = self.controller.state
-        if self.projection.active and self.projection.apply(state.zeta_j, state.zeta_y):
-            c.projections += 1
+        if projection.active:
+            state = self.controller.state
+            c.projections += projection.apply(state.zeta_j, state.zeta_y)
         out.controlled = out.has_reference = True
         out.min_eigenvalue, out.stack_size, status.last_used_stamp_s = (
             min_eigenvalue, stack_size, newest

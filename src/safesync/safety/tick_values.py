@@ -31,6 +31,7 @@ __all__ = [
 ]
 
 _FLOAT64 = np.dtype(np.float64)
+_new_tuple = tuple.__new__
 _UNIT_STRIDE = (8,)
 
 
@@ -134,7 +135,9 @@ def checked_tick_inputs(
             f"got {messages!r}"
         )
     finite = bool(all_finite3(q_vector, qdot_vector, position_vector)) if test_finite else None
-    return TickInputs(time, q_vector, qdot_vector, position_vector, messages, finite)
+    return _new_tuple(  # TickInputs(...) of these fields (its __new__ is Python: 0.2 us)
+        TickInputs, (time, q_vector, qdot_vector, position_vector, messages, finite)
+    )
 
 
 def joint_error(
