@@ -24,6 +24,29 @@ def test_time_scenario_reports_consistent_numbers():
     assert timing.wall_s > 0 and timing.floor_s > 0 and timing.controller_step_us > 0
     assert timing.ratio == timing.wall_s / timing.floor_s
     assert timing.api_step_us > 0 and timing.api_reference_us > 0
+    assert np.isnan(timing.supervisor_step_us)  # an ideal loop: no supervisor
+
+
+def test_a_supervised_scenario_reports_its_supervisor_step():
+    """A supervised config: the median of ``SafetySupervisor.step_into`` timed in its loop,
+    one duration per control tick; no compiled controller step of an ideal loop."""
+    from safesync.assembly.assembly import assemble, build_control_loop
+    from safesync.settings import load_experiment
+    from safesync.simulation.closed_loop import run_closed_loop
+    from safesync.simulation.supervised_loop import SupervisedLoop
+
+    path = ROOT / "configs/paper_planar2dof_tuned_channel.yaml"
+    timing = time_scenario(path, ("simulation.duration=0.5",))
+    assert timing.completed and timing.supervisor_step_us > 0
+    assert np.isnan(timing.controller_step_us)
+    config = load_experiment(path, ["simulation.duration=0.5"])
+    parts = assemble(config)
+    loop = build_control_loop(config, parts)
+    assert isinstance(loop, SupervisedLoop)
+    loop.step_durations_ns = durations = []
+    run = run_closed_loop(parts.robot.plant, loop, parts.human, parts.initial_state,
+                          parts.simulation)  # fmt: skip
+    assert len(durations) == run.series["t"].shape[0] and min(durations) > 0
 
 
 def test_the_public_api_replays_the_run_it_times():
@@ -84,7 +107,7 @@ def test_bench_cli_json(tmp_path, capsys):
     (scenario,) = data["scenarios"]
     assert set(scenario) >= {
         "name", "dof", "wall_s", "floor_s", "ratio", "controller_step_us", "api_step_us",
-        "api_reference_us",
+        "api_reference_us", "supervisor_step_us",
     }  # fmt: skip
     assert scenario["name"] == "ur5_3dof" and scenario["dof"] == 3
     assert scenario["ratio"] > 0

@@ -32,6 +32,7 @@ from safesync.settings import ExperimentConfig, load_experiment
 from safesync.simulation.closed_loop import REFERENCE_BLOCK_TICKS, run_closed_loop
 from safesync.simulation.control_loops import IdealDelayLoop
 from safesync.simulation.integrators import PlantState, Rk4Hold
+from safesync.simulation.supervised_loop import SupervisedLoop
 
 
 class ScenarioTiming(NamedTuple):
@@ -56,6 +57,12 @@ class ScenarioTiming(NamedTuple):
             config [us] (see :func:`time_public_api`).
         api_reference_us: Median public ``DelayedSource.delayed_into(t, buffer)`` (the delayed
             human for one tick, fed as the run goes) on a fresh source [us].
+        supervisor_step_us: Median public :meth:`SafetySupervisor.step_into
+            <safesync.safety.supervisor.SafetySupervisor.step_into>` inside the supervised
+            loop, every tick (inputs validated, the gate's receive, the checks, the state
+            machine; wall clock) [us]; NaN for an ideal loop. Its reference is the
+            ``controller_step_us`` of the same robot and gains without supervision (e.g.
+            ``paper_planar2dof_tuned`` for ``paper_planar2dof_tuned_channel``).
     """
 
     name: str
@@ -69,6 +76,7 @@ class ScenarioTiming(NamedTuple):
     completed: bool
     api_step_us: float = float("nan")
     api_reference_us: float = float("nan")
+    supervisor_step_us: float = float("nan")
 
 
 def plant_floor_s(parts, series: dict[str, np.ndarray]) -> float:
@@ -111,6 +119,7 @@ def time_scenario(
         completed=all(r.completed for r in runs),
         api_step_us=float(np.median([r.api_step_us for r in runs])),
         api_reference_us=float(np.median([r.api_reference_us for r in runs])),
+        supervisor_step_us=float(np.median([r.supervisor_step_us for r in runs])),
     )
 
 
@@ -119,7 +128,7 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
     parts = assemble(config)
     loop = build_control_loop(config, parts)
     durations: list[int] = []
-    if isinstance(loop, IdealDelayLoop):
+    if isinstance(loop, IdealDelayLoop | SupervisedLoop):
         loop.step_durations_ns = durations
     result = run_closed_loop(
         parts.robot.plant,
@@ -130,7 +139,8 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
         plant_hold=parts.plant_hold,
     )
     # the floor is four aba per RK4 step: defined for the plant the loop integrates itself
-    floor = plant_floor_s(parts, result.series) if parts.plant_hold is None else float("nan")
+    nan = float("nan")
+    floor = plant_floor_s(parts, result.series) if parts.plant_hold is None else nan
     api = time_public_api(config, parts, result.series)
     return ScenarioTiming(
         name=config.name,
@@ -139,12 +149,18 @@ def _time_once(config_path: Path | str, overrides: tuple[str, ...]) -> ScenarioT
         simulated_s=float(result.series["t"][-1]) if result.series["t"].size else 0.0,
         wall_s=result.wall_s,
         floor_s=floor,
-        ratio=result.wall_s / floor if floor > 0 else float("nan"),  # NaN > 0 is False
-        controller_step_us=float(np.median(durations)) / 1000.0 if durations else float("nan"),
+        ratio=result.wall_s / floor if floor > 0 else nan,  # NaN > 0 is False
+        controller_step_us=_median_us(durations) if isinstance(loop, IdealDelayLoop) else nan,
         completed=result.completed,
         api_step_us=api.step_us,
         api_reference_us=api.reference_us,
+        supervisor_step_us=_median_us(durations) if isinstance(loop, SupervisedLoop) else nan,
     )
+
+
+def _median_us(durations_ns: list[int]) -> float:
+    """The median of durations [ns] in us (NaN for none)."""
+    return float(np.median(durations_ns)) / 1000.0 if durations_ns else float("nan")
 
 
 class ApiTiming(NamedTuple):

@@ -7,7 +7,7 @@ import json
 
 from safesync.exceptions import InputError
 
-DEFAULT_SCENARIOS = ("paper_planar2dof_tuned", "ur5_3dof")
+DEFAULT_SCENARIOS = ("paper_planar2dof_tuned", "paper_planar2dof_tuned_channel", "ur5_3dof")
 """Shipped experiments timed when no ``--config`` is given (found from any folder)."""
 
 
@@ -59,6 +59,7 @@ def execute(args: argparse.Namespace) -> int:
                             "controller_step_us": t.controller_step_us,
                             "api_step_us": t.api_step_us,
                             "api_reference_us": t.api_reference_us,
+                            "supervisor_step_us": t.supervisor_step_us,
                             "simulated_s": t.simulated_s,
                             "completed": t.completed,
                         }
@@ -72,12 +73,12 @@ def execute(args: argparse.Namespace) -> int:
     print(
         f"{'scenario':32s} {'plant':>14s} {'dof':>3s} {'sim [s]':>8s} {'wall [s]':>9s} "
         f"{'floor [s]':>9s} {'ratio':>6s} {'ctrl step [us]':>14s} {'api step [us]':>13s} "
-        f"{'api ref [us]':>12s}"
+        f"{'api ref [us]':>12s} {'sup step [us]':>13s}"
     )
     for t in timings:
         print(
             f"{t.name:32s} {t.plant:>14s} {t.dof:3d} {t.simulated_s:8.1f} {t.wall_s:9.3f} "
             f"{t.floor_s:9.3f} {t.ratio:6.2f} {t.controller_step_us:14.1f} {t.api_step_us:13.1f} "
-            f"{t.api_reference_us:12.1f}"
+            f"{t.api_reference_us:12.1f} {t.supervisor_step_us:13.1f}"
         )
     return 0

@@ -19,6 +19,7 @@ first tick at or after each time, a stopped supervisor is re-armed (a running on
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -104,6 +105,9 @@ class SupervisedLoop(ControlLoop):
         self._series = (*controller_series(controller), *supervisor_series(n))
         self.mode_steps = {mode: 0 for mode in Mode}
         self._out: SupervisedBuffer | None = None
+        self.step_durations_ns: list[int] | None = None
+        """Set to a list to collect the wall time [ns] of each
+        :meth:`SafetySupervisor.step_into` (the benchmark's supervisor step)."""
 
     @property
     def series(self) -> tuple[tuple[str, int | None], ...]:
@@ -183,7 +187,11 @@ class SupervisedLoop(ControlLoop):
             arrays["zeta_j"][row], arrays["zeta_y"][row] = state.zeta_j, state.zeta_y
         if self._out is None:
             self._out = supervisor.new_buffer()
+        durations = self.step_durations_ns
+        start = time.perf_counter_ns() if durations is not None else 0
         out = supervisor.step_into(t, q, qdot, position, messages, self._out)
+        if durations is not None:
+            durations.append(time.perf_counter_ns() - start)
         self.mode_steps[out.mode] += 1
         guard = out.guard
         values["mode"] = int(out.mode)
