@@ -32,7 +32,7 @@ HEADLINE_METRICS = {
     "max_abs_ep_over_km.max": "max_t,i |e_p,i| / k_m,i (1 = bound)",
     "rms_ep_last10s": "RMS e_p, last 10 s [m]",
     "rms_epT_last10s": "RMS e_pT, last 10 s [m]",
-    "zeta_j_max_rel_err": "max_i |zeta_j,i error| / |zeta_j,i|",
+    "zeta_j_norm_rel_err": "||zeta_j error|| / ||zeta_j|| (the vector, at the end)",
     "max_abs_tau.max": "max |tau| [N m]",
     "min_barrier_margin": "min barrier margin [m]",
     "max_joint_speed_over_limit": "max |qdot_i| / limit_i",
