@@ -39,16 +39,14 @@ from safesync.safety.supervisor import SafetySupervisor
 from safesync.settings.experiment import load_experiment
 from safesync.simulation.control_loops import IdealDelayLoop
 
-CLOCK = [time.thread_time_ns]
-"""The timer of :func:`timed_run` and :func:`timed_ideal_run` (``--paired``: the wall clock)."""
-
 
 def timed_run(
-    config_name: str, duration: float, profile: bool, memory: bool = False
-) -> tuple[list[float], list[float]]:
-    """Per-tick CPU times [us] of ``SafetySupervisor.step`` and, inside it, of the controller's
-    ``compute_into`` (empty when the tree's supervisor does not call it); with ``memory`` the
-    traced peak of each step [B] (tracemalloc) instead of its time."""
+    config_name: str, duration: float, profile: bool, memory: bool = False,
+    clock=time.thread_time_ns,
+) -> tuple[list[float], list[float]]:  # fmt: skip
+    """Per-tick times [us] on ``clock`` (CPU time by default) of ``SafetySupervisor.step`` and,
+    inside it, of the controller's ``compute_into`` (empty when the tree's supervisor does not
+    call it); with ``memory`` the traced peak of each step [B] (tracemalloc) instead."""
     config = load_experiment(config_name, [f"simulation.duration={duration}"])
     ticks: list[float] = []
     computes: list[float] = []
@@ -58,9 +56,9 @@ def timed_run(
     original_compute = SynchronizationController.compute_into
 
     def timed_compute(self, *args, **kwargs):
-        start = CLOCK[0]()
+        start = clock()
         out = original_compute(self, *args, **kwargs)
-        computes.append((CLOCK[0]() - start) / 1e3)
+        computes.append((clock() - start) / 1e3)
         return out
 
     profiler = cProfile.Profile()
@@ -76,9 +74,9 @@ def timed_run(
             out = profiler.runcall(original, self, *args, **kwargs)
             ticks.append(0.0)
             return out
-        start = CLOCK[0]()
+        start = clock()
         out = original(self, *args, **kwargs)
-        ticks.append((CLOCK[0]() - start) / 1e3)
+        ticks.append((clock() - start) / 1e3)
         return out
 
     setattr(SafetySupervisor, method, timed)
@@ -95,7 +93,9 @@ def timed_run(
     return ticks, computes
 
 
-def timed_ideal_run(config_name: str, duration: float) -> tuple[list[float], list[float]]:
+def timed_ideal_run(
+    config_name: str, duration: float, clock=time.thread_time_ns
+) -> tuple[list[float], list[float]]:
     """Per-tick CPU times [us] of ``IdealDelayLoop.tick`` and the wall times [us] of its
     compiled call (``step_durations_ns``) in a run of an unsupervised config."""
     config = load_experiment(config_name, [f"simulation.duration={duration}"])
@@ -109,9 +109,9 @@ def timed_ideal_run(config_name: str, duration: float) -> tuple[list[float], lis
         self.step_durations_ns = durations
 
     def timed(self, *args, **kwargs):
-        start = CLOCK[0]()
+        start = clock()
         out = original(self, *args, **kwargs)
-        ticks.append((CLOCK[0]() - start) / 1e3)
+        ticks.append((clock() - start) / 1e3)
         return out
 
     IdealDelayLoop.tick = timed  # type: ignore[method-assign]  # the benchmark's timer
@@ -130,11 +130,10 @@ def paired_rounds(config_name: str, ideal_name: str, duration: float, rounds: in
     figures; a reading costs about 0.1 us, ``thread_time_ns`` about 1 us), the supervised run's
     ``step_into`` median, the ideal run's tick median and its compiled call's, and the ratios
     of the first to the other two; then the median of each ratio over the rounds."""
-    CLOCK[0] = time.perf_counter_ns
     to_tick, to_call = [], []
     for round_number in range(1, rounds + 1):
-        ticks, _ = timed_run(config_name, duration, profile=False)
-        ideal_ticks, calls = timed_ideal_run(ideal_name, duration)
+        ticks, _ = timed_run(config_name, duration, profile=False, clock=time.perf_counter_ns)
+        ideal_ticks, calls = timed_ideal_run(ideal_name, duration, clock=time.perf_counter_ns)
         step, tick = statistics.median(ticks[100:]), statistics.median(ideal_ticks[100:])
         call = statistics.median(calls[100:])
         to_tick.append(step / tick)
@@ -187,9 +186,9 @@ def wrap_phases() -> dict[str, list[float]]:
         times[f"{class_name or module_name}.{method}"] = values
 
         def timed(*args, _inner=inner, _values=values, **kwargs):
-            start = CLOCK[0]()
+            start = time.thread_time_ns()
             out = _inner(*args, **kwargs)
-            _values.append((CLOCK[0]() - start) / 1e3)
+            _values.append((time.thread_time_ns() - start) / 1e3)
             return out
 
         setattr(owner, method, timed)

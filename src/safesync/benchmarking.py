@@ -205,10 +205,9 @@ def time_public_api(
         end = clock()
         reference_ns.append(middle - start)
         step_ns.append(end - middle)
-    nan = float("nan")
     return ApiTiming(
-        step_us=float(np.median(step_ns)) / 1000.0 if step_ns else nan,
-        reference_us=float(np.median(reference_ns)) / 1000.0 if reference_ns else nan,
+        step_us=_median_us(step_ns),
+        reference_us=_median_us(reference_ns),
         ticks=len(step_ns),
     )
 

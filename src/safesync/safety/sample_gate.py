@@ -227,14 +227,22 @@ def covers(newest_stamp_s: float, tau: float) -> bool:
 
 
 @register_jitable
-def admission(stamp: float, future_limit: float, threshold: float, has_threshold: bool) -> int:
+def future_limit_of(now_s: float) -> float:
+    """The latest stamp [s] a message received at ``now_s`` [s] may carry (rule 3: now_s plus
+    its stamp tolerance; the Python path and the supervisor's compiled steady tick alike)."""
+    return now_s + stamp_tolerance(now_s)
+
+
+@register_jitable
+def admission(stamp: float, future_limit: float, threshold: float) -> int:
     """Rules 3 and 4 of :meth:`SampleGate.receive` for a well-formed finite stamp [s]:
     ``_FUTURE`` after ``future_limit`` (now_s plus its tolerance, inf without now_s),
-    ``_STALE`` at or before ``threshold`` (within its tolerance; ``has_threshold`` False:
-    nothing accepted or cleared yet), else ``_OK`` (also called from the compiled push)."""
+    ``_STALE`` at or before ``threshold``, the stale threshold of :attr:`GateMemory.stamps`
+    (within its tolerance; NaN: nothing accepted or cleared yet), else ``_OK`` (the Python
+    path and the compiled push alike)."""
     if stamp > future_limit:
         return _FUTURE
-    if has_threshold and stamp <= threshold + stamp_tolerance(threshold):
+    if not math.isnan(threshold) and stamp <= threshold + stamp_tolerance(threshold):
         return _STALE
     return _OK
 
@@ -265,11 +273,7 @@ def receive_checked(  # pragma: no cover - compiled
     if not (math.isfinite(stamp) and all_finite3(position, velocity, acceleration)):
         memory.counts[_NON_FINITE] += 1
         return _NON_FINITE
-    threshold = memory.stamps[_THRESHOLD]
-    has_threshold = not math.isnan(threshold)
-    verdict = admission(
-        stamp, future_limit, threshold if has_threshold else -math.inf, has_threshold
-    )
+    verdict = admission(stamp, future_limit, memory.stamps[_THRESHOLD])
     if verdict != _OK:
         memory.counts[verdict] += 1
         return verdict
@@ -494,7 +498,7 @@ class SampleGate:
             InputError: If ``now_s`` is given and not a finite number.
         """
         now = None if now_s is None else checked_time(now_s, "now_s")
-        future_limit = math.inf if now is None else now + stamp_tolerance(now)
+        future_limit = math.inf if now is None else future_limit_of(now)
         counts = [0, 0, 0, 0, 0]  # by verdict: accepted, non-finite, shape, future, stale
         for message in messages:
             verdict = self._receive_compiled(message, future_limit)  # (counted by the call)
@@ -511,11 +515,7 @@ class SampleGate:
         if fields is None:  # rejected: _SHAPE dominates _NON_FINITE
             return status
         stamp, position, velocity, acceleration = fields
-        threshold = self._threshold()
-        verdict = admission(
-            stamp, future_limit, -math.inf if threshold is None else threshold,
-            threshold is not None,
-        )  # fmt: skip
+        verdict = admission(stamp, future_limit, self.memory.stamps[_THRESHOLD])
         if verdict != _OK:
             return verdict
         return _OK if self._store(stamp, position, velocity, acceleration) else _NON_FINITE

@@ -60,10 +60,9 @@ from safesync.control import step_kernel
 from safesync.control.checked_step import checked_compute
 from safesync.human.delay_line import query_packed
 from safesync.human.sample_rule import UNAVAILABLE_NONE
-from safesync.human.trajectory import stamp_tolerance
 from safesync.safety.finite_check import all_finite3
 from safesync.safety.safety_kernel import safety_check
-from safesync.safety.sample_gate import NOT_PUSHED, covers, receive_checked
+from safesync.safety.sample_gate import NOT_PUSHED, covers, future_limit_of, receive_checked
 from safesync.safety.torque_guard import any_each, guard_into
 
 __all__ = [
@@ -243,7 +242,7 @@ def _tick(time, q, qdot, position, message, stamp, message_position, message_vel
     if message:
         verdict = receive_checked(
             stamp, message_position, message_velocity, message_acceleration,
-            time + stamp_tolerance(time), gate_memory, table, ring, capacity_s,
+            future_limit_of(time), gate_memory, table, ring, capacity_s,
         )  # fmt: skip
         if verdict == NOT_PUSHED:
             return LEFT_RING_FULL, math.inf, math.nan, 0.0, math.nan, 0
