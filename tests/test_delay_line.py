@@ -20,6 +20,7 @@ from safesync.human import (
     paper_circle,
     same_stamp,
 )
+from safesync.human.delay_line import HumanSampleBuffer, query_packed
 from safesync.human.trajectory import stamp_tolerance
 
 HYP = settings(max_examples=60, deadline=None, derandomize=True)
@@ -350,3 +351,32 @@ def test_delayed_source_grid_and_errors():
         DelayedSource("circle", 0.1, 0.01)  # type: ignore[arg-type]
     with pytest.raises(InputError, match="t must be"):
         source.delayed(math.nan)
+
+
+def test_query_arguments_are_one_tuple_until_an_array_of_them_is_replaced():
+    """``query_arguments`` (what the supervisor's steady tick holds and compares by identity)
+    is the same tuple until the ring grows or a reset line takes a first sample again; through
+    every push it reads, with ``query_packed`` (the steady tick's own read), what ``delayed``
+    answers: the tuple never holds a replaced array."""
+    delay = 0.05
+    line = DelayLine(delay_s=delay, dimension=2, capacity_s=100.0)
+    assert line.query_arguments() is None
+    tuples = []
+    buffer = HumanSampleBuffer(2)
+    for round_number in range(2):
+        for k in range(150):  # past the initial 64 slots: the ring grows twice
+            t = 0.01 * k
+            line.push(HumanSample(t, np.array([t, -2 * t]), np.array([1.0, -2.0]), np.zeros(2)))
+            arguments = line.query_arguments()
+            assert arguments is not None and line.query_arguments() is arguments
+            if not tuples or tuples[-1] is not arguments:
+                tuples.append(arguments)
+            query_packed(*arguments, t + 0.005 - delay, buffer.packed)
+            expected = line.delayed(t + 0.005)
+            for got, want in zip(buffer.arrays, expected[1:], strict=True):
+                np.testing.assert_array_equal(got, want)
+        if round_number == 0:
+            line.reset()
+            assert line.query_arguments() is None
+    # per round: the first sample's tuple, and one per growth (64 -> 128 -> 256 slots)
+    assert len(tuples) == 4 and len({id(a) for a in tuples}) == 4

@@ -20,6 +20,7 @@ import pytest
 
 import safesync.human.delay_line as delay_line
 import safesync.safety.supervisor as supervisor_module
+import safesync.safety.supervisor_records as supervisor_records
 import safesync.safety.tick_values as tick_values
 from safesync.assembly.assembly import assemble, build_control_loop
 from safesync.control.synchronization_controller import CommitReport, Measurement
@@ -240,7 +241,7 @@ def _wrap_compiled(supervisor, outside, monkeypatch):
     delay_line._query_packed()
     monkeypatch.setattr(delay_line, "_QUERY_PACKED", [outside.wrap(delay_line._QUERY_PACKED[0])])
     for module, name in (
-        (tick_values, "all_finite3"), (supervisor_module, "any_each"), (delay_line, "ring_push")
+        (tick_values, "all_finite3"), (supervisor_records, "any_each"), (delay_line, "ring_push")
     ):
         monkeypatch.setattr(module, name, outside.wrap(getattr(module, name)))
 

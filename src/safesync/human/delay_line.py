@@ -261,6 +261,7 @@ class DelayLine:
         self._first: HumanSample | None = None
 
     def _allocate(self, slots: int) -> None:
+        self._query_arguments: tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None = None
         self._packed = packed_samples(slots, self._dimension)
         self._table = unpacked(self._packed)
         self._times = self._table.time
@@ -344,6 +345,7 @@ class DelayLine:
         if self._first is None:
             self._first = HumanSample(time, position.copy(), velocity.copy(), acceleration.copy())
             self._first_packed = packed_samples(1, self._dimension)
+            self._query_arguments = None  # (a new first sample's array)
             self._first_row = unpacked(self._first_packed)
             self._first_row.time[0] = time
             self._first_row.position[0] = position
@@ -449,10 +451,16 @@ class DelayLine:
         """What :func:`query_packed` reads of this line, for a caller's own compiled call
         (the supervisor's steady tick): (packed table, ring, packed first sample, hold before
         the first), or None while the line is empty. The arrays are the line's own (a push
-        that grows the ring replaces them: ask again per query)."""
+        that grows the ring replaces them: ask again per query); the tuple is the same object
+        until one of them is replaced, so a caller that holds them may compare it by identity."""
         if self._first is None:
             return None
-        return self._packed, self._ring, self._first_packed, self._policy == "hold"
+        arguments = self._query_arguments
+        if arguments is None:
+            arguments = self._query_arguments = (
+                self._packed, self._ring, self._first_packed, self._policy == "hold"
+            )
+        return arguments
 
     def push_arguments(self) -> tuple[np.ndarray, np.ndarray, float] | None:
         """What :func:`ring_push` needs of this line, packed, for a caller's own compiled push

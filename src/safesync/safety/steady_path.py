@@ -80,10 +80,14 @@ class SteadyTick:
             gate.memory, gate.capacity_s,
         )  # fmt: skip
         """:data:`~safesync.safety.steady_tick.FIXED_FIELDS` (built once: none is replaced)."""
-        self._held: tuple[SupervisedBuffer | None, object, object] = (None, None, None)
-        """The last buffer stepped into, the controller's state record then, and
-        :func:`held_records` of the fixed tuple, the buffer's :data:`WRITTEN_FIELDS` tuple and
-        that state (built again for another buffer or state record)."""
+        self._held_of: tuple[object, ...] = (None,) * 5
+        """What :attr:`_held` holds besides the fixed tuple: the buffer stepped into, the
+        controller's state record, the gate's query arguments, the guard's previous torque and
+        the last finite q (the objects, compared by identity per tick)."""
+        self._held: object = None
+        """:func:`held_records` of the fixed tuple, the buffer's :data:`WRITTEN_FIELDS`
+        tuple, that state and the :data:`REPLACED_FIELDS` tuple (built again whenever one of
+        :attr:`_held_of` is another object)."""
         self.steady_ticks = 0
         self.left: dict[int, int] = dict.fromkeys(LEFT_REASONS, 0)
         self._call, self._call_receiving = self._resolved(n)
@@ -102,10 +106,10 @@ class SteadyTick:
         table = query.packed
         inputs = (0.0, np.zeros(self.nq), vector, query.position)
         message = (0.0, query.position, query.position, query.position)
+        replaced = (table, np.zeros(2, dtype=np.int64), table, True, vector, vector)
         rest = (
-            0.0, table, np.zeros(2, dtype=np.int64), table, True, vector, vector,
-            held_records(self._fixed, self._written_of(buffer), controller.state),
-        )  # fmt: skip
+            0.0, held_records(self._fixed, self._written_of(buffer), controller.state, replaced)
+        )
         return (
             entry_point(steady_tick, *inputs, *rest),
             entry_point(steady_tick_receiving, *inputs, *message, *rest),
@@ -136,31 +140,28 @@ class SteadyTick:
             message = gate.step_fields(messages[0]) if len(messages) == 1 else None
             if message is None:
                 gate.receive(messages, now_s=time)
-        gate_arguments = gate.query_arguments()
+        arguments = gate.query_arguments()
         previous = self.guard.previous_torque
-        if gate_arguments is None or previous is None:
+        if arguments is None or previous is None:
             if message is not None:
                 gate.receive(messages, now_s=time)
             self.left[LEFT_NOT_READY] += 1
             return LEFT_NOT_READY, math.inf, math.nan, 0.0, math.nan, 0
-        table, ring, first, hold = gate_arguments
-        del gate_arguments  # (not alive with the call's own records)
-        last_out, last_state, held = self._held
         state = self.controller.state
-        if last_out is not out or last_state is not state:
-            held = held_records(self._fixed, self._written_of(out), state)
-            self._held = (out, state, held)
+        held_of = self._held_of
+        if (
+            held_of[0] is not out or held_of[1] is not state or held_of[2] is not arguments
+            or held_of[3] is not previous or held_of[4] is not last_finite_q
+        ):  # fmt: skip
+            self._held = held_records(
+                self._fixed, self._written_of(out), state, (*arguments, previous, last_finite_q)
+            )
+            self._held_of = (out, state, arguments, previous, last_finite_q)
         used = -math.inf if last_used is None else last_used
         if message is None:
-            result = self._call(
-                time, q, qdot, position, used, table, ring, first, hold, previous,
-                last_finite_q, held,
-            )  # fmt: skip
+            result = self._call(time, q, qdot, position, used, self._held)
         else:
-            result = self._call_receiving(
-                time, q, qdot, position, *message, used, table, ring, first, hold, previous,
-                last_finite_q, held,
-            )  # fmt: skip
+            result = self._call_receiving(time, q, qdot, position, *message, used, self._held)
         status = result[0]
         if status == LEFT_RING_FULL:
             gate.receive(messages, now_s=time)

@@ -66,8 +66,8 @@ from safesync.safety.sample_gate import NOT_PUSHED, covers, future_limit_of, rec
 from safesync.safety.torque_guard import any_each, guard_into
 
 __all__ = [
-    "FIXED_FIELDS", "LEFT_REASONS", "STEADY", "WRITTEN_FIELDS", "steady_tick",
-    "steady_tick_receiving",
+    "FIXED_FIELDS", "LEFT_REASONS", "REPLACED_FIELDS", "STEADY", "WRITTEN_FIELDS",
+    "steady_tick", "steady_tick_receiving",
 ]  # fmt: skip
 
 STEADY = 0
@@ -121,6 +121,12 @@ WRITTEN_FIELDS = ("control", "scalars", "guarded", "unguarded", "sample")
 its :class:`~safesync.safety.torque_guard.GuardedTorque`, unguarded torque and packed
 reference."""
 
+REPLACED_FIELDS = ("table", "ring", "first", "hold_before_first", "previous", "last_finite_q")
+"""The ``replaced`` tuple of :func:`steady_tick`: the gate's delay line
+(``SampleGate.query_arguments``: a ring that grows replaces its arrays), the guard's previous
+guarded torque (a reset replaces it) and the supervisor's last finite q (written): held with
+the rest, and held again whenever one of them is another object."""
+
 
 @njit(cache=True)
 def _save_checks(state, saved):  # pragma: no cover - compiled
@@ -166,47 +172,43 @@ def _new_held_overload(records):
 
 
 @njit(cache=True)
-def held_records(fixed, written, state):  # pragma: no cover - compiled
-    """The ``fixed`` and ``written`` tuples and the controller's ``state`` record held on the
-    compiled side: a :class:`Held` of the one triple, which :func:`steady_tick` receives as one
-    pointer (about 0.4 us) instead of unboxing their ~90 arrays and numbers per call (about
-    65 ns each; a typed list of the triple costs 2.3 us). It holds the same arrays (their data
-    is shared, not copied: a write on either side is seen by the other); build it again
-    whenever an array of them is replaced (another buffer, a reset controller state)."""
-    return _new_held((fixed, written, state))
+def held_records(fixed, written, state, replaced):  # pragma: no cover - compiled
+    """The ``fixed``, ``written`` and ``replaced`` tuples and the controller's ``state``
+    record held on the compiled side: a :class:`Held` of the four, which :func:`steady_tick`
+    receives as one pointer (about 0.4 us) instead of unboxing their ~100 arrays and numbers
+    per call (about 65 ns each; a typed list of them costs 2.3 us). It holds the same arrays
+    (their data is shared, not copied: a write on either side is seen by the other); build it
+    again whenever an array of them is replaced (another buffer, a reset controller state, a
+    grown ring, a reset guard)."""
+    return _new_held((fixed, written, state, replaced))
 
 
 @njit(cache=True)
-def steady_tick(time, q, qdot, position, last_used, table, ring, first, hold_before_first,
-                previous, last_finite_q, held):  # fmt: skip  # pragma: no cover - compiled
+def steady_tick(time, q, qdot, position, last_used, held):  # pragma: no cover - compiled
     """:func:`steady_tick_receiving` of a tick without a message (nothing received; its
     arguments but the message's, its result)."""
     fixed = held.records[0]
     return _tick(
-        time, q, qdot, position, False, 0.0, fixed[5], fixed[6], fixed[7], last_used, table,
-        ring, first, hold_before_first, previous, last_finite_q, held,
-    )  # fmt: skip
+        time, q, qdot, position, False, 0.0, fixed[5], fixed[6], fixed[7], last_used, held
+    )
 
 
 @njit(cache=True)
 def steady_tick_receiving(time, q, qdot, position, stamp, message_position, message_velocity,
-                          message_acceleration, last_used, table, ring, first,
-                          hold_before_first, previous, last_finite_q,
+                          message_acceleration, last_used,
                           held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring) that brings one message, received first;
     or nothing changed but the message received. The one body of both entry points
     (:func:`_tick`; :func:`steady_tick` without a message)."""
     return _tick(
         time, q, qdot, position, True, stamp, message_position, message_velocity,
-        message_acceleration, last_used, table, ring, first, hold_before_first, previous,
-        last_finite_q, held,
+        message_acceleration, last_used, held,
     )  # fmt: skip
 
 
 @njit(cache=True)
 def _tick(time, q, qdot, position, message, stamp, message_position, message_velocity,
-          message_acceleration, last_used, table, ring, first, hold_before_first, previous,
-          last_finite_q, held):  # fmt: skip  # pragma: no cover - compiled
+          message_acceleration, last_used, held):  # fmt: skip  # pragma: no cover - compiled
     """One steady supervised tick (module docstring), or nothing changed but the message
     received.
 
@@ -218,14 +220,12 @@ def _tick(time, q, qdot, position, message, stamp, message_position, message_vel
         stamp, message_position, message_velocity, message_acceleration: The message (a
             float stamp [s], 1-D float64 C arrays of the gate's dimension), unvalidated.
         last_used: The last used stamp [s] (-inf: none).
-        table, ring, first, hold_before_first: The gate's delay line
-            (``SampleGate.query_arguments``; asked per tick, a push may replace them).
-        previous: The guard's previous guarded torque (asked per tick: a reset replaces it).
-        last_finite_q: The supervisor's last finite q (written).
         held: :func:`held_records` of ``fixed``, what does not change over a run, one tuple
             (:data:`FIXED_FIELDS`), ``written``, the tick buffer's arrays, one tuple per
-            buffer (:data:`WRITTEN_FIELDS`), and the controller's state record (a reset
-            replaces it: held again then).
+            buffer (:data:`WRITTEN_FIELDS`), the controller's state record (a reset
+            replaces it) and ``replaced``, the gate's line, the guard's previous torque and
+            the supervisor's last finite q (:data:`REPLACED_FIELDS`): held again whenever
+            one of these is another object.
 
     Returns:
         (status, age, newest, damping_squared, min_eigenvalue, stack_size): :data:`STEADY`
@@ -233,7 +233,8 @@ def _tick(time, q, qdot, position, message, stamp, message_position, message_vel
         after the message; on a steady tick the controller's lambda^2 (its scalars' entry)
         and, after the commit, the history stack's lambda_min and size (else 0, NaN, 0).
     """
-    fixed, written, state = held.records
+    fixed, written, state, replaced = held.records
+    table, ring, first, hold_before_first, previous, last_finite_q = replaced
     (delay_s, max_age_s, margin_stop, nq, query, human_position, human_velocity,
      human_acceleration, error, checks_parameters, checks_state, checks_outputs, saved_checks,
      structure, settings, command, limits, lower, max_step, saved_previous, gate_memory,

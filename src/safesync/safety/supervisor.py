@@ -127,15 +127,11 @@ from safesync.safety.tick_values import (
     checked_tick_inputs,
     finite_sample,
     finite_time,
+    is_step_tick,
     joint_error,
     with_finiteness,
 )
-from safesync.safety.torque_guard import (
-    GuardedTorque,
-    TorqueGuard,
-    any_each,
-    resolve_torque_limits,
-)
+from safesync.safety.torque_guard import TorqueGuard, resolve_torque_limits
 from safesync.settings.supervision_sections import SafetyConfig
 
 __all__ = [  # the supervisor, and the records and states it re-exports (one name each)
@@ -160,6 +156,8 @@ __all__ = [  # the supervisor, and the records and states it re-exports (one nam
 
 #: Rounding allowance [s] of the age check (t - stamp is a difference of two floats).
 AGE_TOLERANCE_S = 1e-9
+
+_RUNNING, _HOLDING = Mode.RUNNING, Mode.HOLDING  # (per tick: an Enum's class lookup is ~60 ns)
 
 
 class _Checked(NamedTuple):
@@ -427,29 +425,6 @@ class SafetySupervisor:
             return torque
         return np.subtract(torque, self.checks.outputs.brake, out=self._braked_torque)
 
-    def _sync_gate_counters(self) -> None:
-        """The gate's counts into the counters (a SampleGate's array: sample_gate.VERDICTS)."""
-        g, c, counts = self.gate, self.counters, self._gate_counts
-        (c.accepted, c.rejected_non_finite, c.rejected_shape, c.rejected_future,
-         c.rejected_stale) = counts.tolist() if counts is not None else (
-            int(g.accepted), int(g.rejected_non_finite), int(g.rejected_shape),
-            int(g.rejected_future), int(g.rejected_stale))  # fmt: skip
-
-    def _count_guard(self, guarded: GuardedTorque) -> bool:
-        """Counts the guard's interventions; returns ``guarded.limited`` (one compiled call
-        for the three masks)."""
-        c = self.counters
-        saturated, rate_limited, non_finite = any_each(
-            guarded.saturated, guarded.rate_limited, guarded.non_finite
-        )
-        if saturated:
-            c.saturated_steps += 1
-        if rate_limited:
-            c.rate_limited_steps += 1
-        if non_finite:
-            c.non_finite_torques += 1
-        return saturated or rate_limited or non_finite
-
     def _finish(
         self,
         out: SupervisedBuffer,
@@ -470,9 +445,9 @@ class SafetySupervisor:
         c = self.counters
         state = self.status.state
         mode = state.mode
-        if mode == Mode.RUNNING:
+        if mode is _RUNNING:
             c.running_steps += 1
-        elif mode == Mode.HOLDING:
+        elif mode is _HOLDING:
             c.holding_steps += 1
         else:
             c.stopped_steps += 1
@@ -499,7 +474,7 @@ class SafetySupervisor:
         q_stop = status.q_stop
         unguarded = self._nan_torque if q_stop is None else self._stop_torque(q_stop, q, qdot)
         guarded = self.guard.apply_into(self._braked(unguarded, self.checks.brake(qdot)), out.guard)
-        self._count_guard(guarded)
+        self.counters.count_guard(guarded)
         out.controlled = False
         return self._finish(out, unguarded, None, False, age)
 
@@ -555,7 +530,9 @@ class SafetySupervisor:
         out: SupervisedBuffer,
     ) -> SupervisedBuffer:
         """:meth:`step` into a buffer the caller owns: a running or holding tick allocates no
-        NumPy array once warm (q, qdot and p 1-D float64 C arrays, e.g. reused)::
+        NumPy array once warm (q, qdot and p 1-D float64 C arrays, e.g. reused; with t a
+        float and messages a list, a steady RUNNING tick is one compiled call,
+        :mod:`safesync.safety.steady_tick`, any other input is checked as by :meth:`step`)::
 
             out = supervisor.new_buffer()            # once
             for each tick:
@@ -581,21 +558,42 @@ class SafetySupervisor:
                     f"(SafetySupervisor.new_buffer()), got {out!r}"
                 )
             self._checked_out = out
-        status, last_finite_q, steady = self.status, self.status.last_finite_q, self.steady
-        if self._guard_limited or status.state is not State.RUNNING or last_finite_q is None:
-            steady = None  # (see _fast_paths)
-        inputs = checked_tick_inputs(  # a steady tick tests the finiteness itself
-            t, q, qdot, position, messages, status.last_step_time_s, self._input_sizes, not steady
+        status, steady = self.status, self.steady
+        last_finite_q = status.last_finite_q
+        if (
+            steady is not None and status.state is State.RUNNING and not self._guard_limited
+            and last_finite_q is not None
+            and is_step_tick(t, q, qdot, position, messages, status.last_step_time_s,
+                             self._input_shapes)
+        ):  # fmt: skip  # the steady tick's case (see _fast_paths): inputs taken as they are
+            self._taken.clear()
+            status.last_step_time_s = t
+            if self._steady_step(steady, t, q, qdot, position, messages, last_finite_q, out):
+                return out
+            inputs = TickInputs(t, q, qdot, position, messages, None)  # (received)
+        else:
+            inputs = self._received_inputs(t, q, qdot, position, messages)
+        return self._python_step(with_finiteness(inputs), out)
+
+    def _received_inputs(
+        self, t: float, q: object, qdot: object, position: object, messages: object
+    ) -> TickInputs:
+        """The tick's inputs checked (:func:`checked_tick_inputs`), the tick begun (its time
+        kept) and its messages received by the gate."""
+        status = self.status
+        inputs = checked_tick_inputs(
+            t, q, qdot, position, messages, status.last_step_time_s, self._input_sizes
         )
         self._taken.clear()
-        t = status.last_step_time_s = inputs.t
-        if steady is not None and last_finite_q is not None:  # (it receives the messages)
-            if self._steady_step(steady, inputs, last_finite_q, out):
-                return out
-        elif inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
-            self.gate.receive(inputs.messages, now_s=t)
-            self._sync_gate_counters()
-        inputs = with_finiteness(inputs)
+        status.last_step_time_s = inputs.t
+        if inputs.messages or not self._plain_gate or not self.counters.steps:  # (_fast_paths)
+            self.gate.receive(inputs.messages, now_s=inputs.t)
+            self.counters.take_gate_counts(self.gate, self._gate_counts)
+        return inputs
+
+    def _python_step(self, inputs: TickInputs, out: SupervisedBuffer) -> SupervisedBuffer:
+        """The tick in Python (its messages received): every state, event and fault."""
+        t = inputs.t
         self._note_robot_state(inputs)
         reference = self._gate_reference(t)
         age = float(reference.age_s)
@@ -622,6 +620,7 @@ class SafetySupervisor:
         self._braked_torque = np.empty(self._n)
         self._error = np.empty(self._m)
         self._input_sizes = (self._nq, self._n, self._m)
+        self._input_shapes = ((self._nq,), (self._n,), (self._m,))
         self._guard_limited = False  # the last controlled tick's guard limited its torque
         self._checked_out: object = object()  # the last buffer step_into checked (none yet)
         self.steady: SteadyTick | None = None
@@ -635,19 +634,20 @@ class SafetySupervisor:
             )  # fmt: skip
 
     def _steady_step(
-        self, steady: SteadyTick, inputs: TickInputs, last_finite_q: np.ndarray,
+        self, steady: SteadyTick, t: float, q: np.ndarray, qdot: np.ndarray,
+        position: np.ndarray, messages: Sequence[object], last_finite_q: np.ndarray,
         out: SupervisedBuffer,
     ) -> bool:  # fmt: skip
         """A RUNNING tick on fresh data no guard stops, in one compiled call, its row
         (FRESH_SAMPLE), counters, projection and scalars; False (nothing changed but the
-        messages received) for any other tick, which the Python path then runs whole."""
-        t, status, messages = inputs.t, self.status, inputs.messages
+        messages received) for any other tick, which the Python path then runs whole. The
+        inputs are :func:`is_step_tick`'s."""
+        status = self.status
         result, age, newest, damping_squared, min_eigenvalue, stack_size = steady.run(
-            t, inputs.q, inputs.qdot, inputs.position, messages, status.last_used_stamp_s,
-            last_finite_q, out,
-        )  # fmt: skip
+            t, q, qdot, position, messages, status.last_used_stamp_s, last_finite_q, out
+        )
         if messages:
-            self._sync_gate_counters()
+            self.counters.take_gate_counts(self.gate, self._gate_counts)
         if result != STEADY:
             return False
         self._take_row(self._steady_row, t)
@@ -807,7 +807,7 @@ class SafetySupervisor:
         guarded = self.guard.apply_into(braked, out.guard)
         if braking:
             np.logical_or(guarded.saturated, braked != torque, out=guarded.saturated)
-        limited = self._guard_limited = self._count_guard(guarded)
+        limited = self._guard_limited = self.counters.count_guard(guarded)
         c = self.counters
         if buffer.damping_squared > 0.0:
             c.singular_steps += 1

@@ -25,7 +25,7 @@ from safesync.human.trajectory import HumanSample
 from safesync.records import FaultRecord
 from safesync.safety.sample_gate import GateReference, ReceiveReport
 from safesync.safety.supervisor_states import Mode, State, Transition
-from safesync.safety.torque_guard import GuardedTorque
+from safesync.safety.torque_guard import GuardedTorque, any_each
 
 
 class SupervisorFault(RuntimeFault):
@@ -98,6 +98,29 @@ class SupervisorCounters:
     frozen_adaptive_steps: int = 0
     singular_steps: int = 0
     projections: int = 0
+
+    def count_guard(self, guarded: GuardedTorque) -> bool:
+        """Counts the guard's interventions of one tick; returns ``guarded.limited`` (one
+        compiled call for the three masks)."""
+        saturated, rate_limited, non_finite = any_each(
+            guarded.saturated, guarded.rate_limited, guarded.non_finite
+        )
+        if saturated:
+            self.saturated_steps += 1
+        if rate_limited:
+            self.rate_limited_steps += 1
+        if non_finite:
+            self.non_finite_torques += 1
+        return saturated or rate_limited or non_finite
+
+    def take_gate_counts(self, gate: HumanSampleGate, counts: np.ndarray | None) -> None:
+        """The gate's counts of received messages: a SampleGate's ``memory.counts`` array
+        (``counts``, in the order of :data:`~safesync.safety.sample_gate.VERDICTS`), else the
+        gate's own attributes (``counts`` None)."""
+        (self.accepted, self.rejected_non_finite, self.rejected_shape, self.rejected_future,
+         self.rejected_stale) = counts.tolist() if counts is not None else (
+            int(gate.accepted), int(gate.rejected_non_finite), int(gate.rejected_shape),
+            int(gate.rejected_future), int(gate.rejected_stale))  # fmt: skip
 
     def as_dict(self) -> dict[str, int]:
         """The counters as a plain dict."""

@@ -29,7 +29,7 @@ STOPPED); each taken row is reported in ``SupervisedOutput.transitions``.
 from __future__ import annotations
 
 import enum
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from typing import NamedTuple
 
 from safesync.exceptions import SafesyncError
@@ -43,8 +43,23 @@ class Mode(enum.IntEnum):
     STOPPED = 2
 
 
+_MODE_OF_STATE_VALUE = {
+    "starting": Mode.RUNNING,
+    "running": Mode.RUNNING,
+    "holding": Mode.HOLDING,
+    "stopped": Mode.STOPPED,
+    "armed": Mode.STOPPED,
+}
+"""The mode each state reports, by the state's value (STARTING runs, ARMED is still stopped)."""
+
+
 class State(enum.Enum):
-    """A named state of the supervisor (its value is the lower-case name)."""
+    """A named state of the supervisor (its value is the lower-case name).
+
+    Attributes:
+        mode: The :class:`Mode` this state reports (STARTING runs, ARMED is still stopped).
+        stopped: Whether the controlled stop holds the arm (STOPPED or ARMED).
+    """
 
     __hash__ = object.__hash__  # (members compare by identity; Enum's hash is Python code)
 
@@ -54,24 +69,11 @@ class State(enum.Enum):
     STOPPED = "stopped"
     ARMED = "armed"
 
-    @property
-    def mode(self) -> Mode:
-        """The mode this state reports (STARTING runs, ARMED is still stopped)."""
-        return _MODE_OF_STATE[self]
-
-    @property
-    def stopped(self) -> bool:
-        """Whether the controlled stop holds the arm (STOPPED or ARMED)."""
-        return self in (State.STOPPED, State.ARMED)
-
-
-_MODE_OF_STATE: Mapping[State, Mode] = {
-    State.STARTING: Mode.RUNNING,
-    State.RUNNING: Mode.RUNNING,
-    State.HOLDING: Mode.HOLDING,
-    State.STOPPED: Mode.STOPPED,
-    State.ARMED: Mode.STOPPED,
-}
+    def __init__(self, value: str) -> None:
+        # plain attributes of each member, set once (a property per read costs ~0.1-0.2 us a
+        # tick in the supervisor's step: an Enum class attribute lookup is Python code)
+        self.mode: Mode = _MODE_OF_STATE_VALUE[value]
+        self.stopped: bool = self.mode is Mode.STOPPED
 
 
 class Event(enum.Enum):

@@ -26,6 +26,7 @@ __all__ = [
     "checked_tick_inputs",
     "finite_sample",
     "finite_time",
+    "is_step_tick",
     "is_step_vector",
     "with_finiteness",
 ]
@@ -38,11 +39,43 @@ _UNIT_STRIDE = (8,)
 def is_step_vector(value: object, size: int) -> TypeGuard[np.ndarray]:
     """Whether ``value`` is already what :func:`~safesync.control.validation.float_vector`
     returns for it (a 1-D float64 C array of ``size`` entries: it would return it unchanged)."""
+    return _is_step_array(value, (size,))
+
+
+def _is_step_array(value: object, shape: tuple[int]) -> TypeGuard[np.ndarray]:
+    """:func:`is_step_vector` of the size in ``shape`` = (size,) (the one body of the test)."""
     return (
         type(value) is np.ndarray
         and value.dtype is _FLOAT64
-        and value.shape == (size,)
+        and value.shape == shape
         and value.strides == _UNIT_STRIDE
+    )
+
+
+def is_step_tick(
+    t: object,
+    q: object,
+    qdot: object,
+    position: object,
+    messages: object,
+    last_step_time_s: float | None,
+    shapes: tuple[tuple[int], tuple[int], tuple[int]],
+) -> bool:
+    """Whether :func:`checked_tick_inputs` would take these inputs as they are, with nothing
+    to convert or refuse: ``t`` a float after ``last_step_time_s`` (not None) and finite, q,
+    qdot and p :func:`is_step_vector` of ``shapes`` = ((nq,), (n,), (m,)), ``messages`` a
+    list. The supervisor's steady tick takes such inputs without building :class:`TickInputs`
+    (their finiteness is the compiled call's first test); any other input goes through
+    :func:`checked_tick_inputs`, which converts it or raises."""
+    q_shape, qdot_shape, position_shape = shapes
+    return (
+        type(t) is float
+        and last_step_time_s is not None
+        and last_step_time_s < t < math.inf
+        and type(messages) is list
+        and _is_step_array(q, q_shape)
+        and _is_step_array(qdot, qdot_shape)
+        and _is_step_array(position, position_shape)
     )
 
 
@@ -104,12 +137,11 @@ def checked_tick_inputs(
     messages: object,
     last_step_time_s: float | None,
     sizes: tuple[int, int, int],
-    test_finite: bool = True,
 ) -> TickInputs:
     """The inputs of ``SafetySupervisor.step`` as floats and float vectors of the robot's
-    sizes (``sizes`` = (nq, n, m)), before anything (Pinocchio included) sees them; vectors
-    already of the step's type are taken as they are. Without ``test_finite`` their
-    finiteness is left untested (``finite`` None: the caller's compiled steady tick tests it).
+    sizes (``sizes`` = (nq, n, m)), before anything (Pinocchio included) sees them, their
+    finiteness tested; vectors already of the step's type are taken as they are
+    (:func:`is_step_tick`: inputs this would take unchanged).
 
     Raises:
         InputError: As ``SafetySupervisor.step`` (its name in the message).
@@ -134,7 +166,7 @@ def checked_tick_inputs(
             f"{name}: messages must be a sequence of HumanMessage (a list, possibly empty), "
             f"got {messages!r}"
         )
-    finite = bool(all_finite3(q_vector, qdot_vector, position_vector)) if test_finite else None
+    finite = bool(all_finite3(q_vector, qdot_vector, position_vector))
     return _new_tuple(  # TickInputs(...) of these fields (its __new__ is Python: 0.2 us)
         TickInputs, (time, q_vector, qdot_vector, position_vector, messages, finite)
     )
