@@ -52,6 +52,10 @@ RECORDED_COUNTERS = (
 )
 
 
+_COUNTER_KEYS = tuple((f"count_{name}", name) for name in RECORDED_COUNTERS)
+"""(series name, counter name) of :data:`RECORDED_COUNTERS` (the names formatted once)."""
+
+
 def supervisor_series(dof: int) -> tuple[tuple[str, int | None], ...]:
     """The series the supervised loop adds to the controller's (widths; None: a scalar)."""
     return (
@@ -62,7 +66,7 @@ def supervisor_series(dof: int) -> tuple[tuple[str, int | None], ...]:
         ("sample_age", None),
         ("used_stamp", None),
         ("messages", None),
-        *((f"count_{name}", None) for name in RECORDED_COUNTERS),
+        *((key, None) for key, _ in _COUNTER_KEYS),
     )
 
 
@@ -204,12 +208,13 @@ class SupervisedLoop(ControlLoop):
         if out.has_reference:
             reference = out.sample.position
             values["p_hT"] = reference
-            values["e_pT"] = reference - position
+            if not out.controlled:  # (else the controller's own e_pT, below)
+                values["e_pT"] = reference - position
         if out.controlled:
             values.update(diagnostics_values(out.control, out.min_eigenvalue, out.stack_size))
         counters = out.counters
-        for name in RECORDED_COUNTERS:
-            values[f"count_{name}"] = getattr(counters, name)
+        for key, name in _COUNTER_KEYS:
+            values[key] = getattr(counters, name)
         return out.torque, values
 
     def report(self) -> dict[str, object]:
