@@ -121,7 +121,7 @@ def test_is_step_tick_is_exactly_the_inputs_checked_tick_inputs_takes_as_they_ar
     )
     fast = is_step_tick(t, q, qdot, position, messages, last, SHAPES)  # type: ignore[arg-type]
     try:
-        inputs = checked_tick_inputs(t, q, qdot, position, messages, last, SIZES)  # type: ignore[arg-type]
+        inputs = checked_tick_inputs(t, q, qdot, position, messages, last, SHAPES)  # type: ignore[arg-type]
     except InputError:
         assert not fast
         return

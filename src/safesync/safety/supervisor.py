@@ -582,7 +582,7 @@ class SafetySupervisor:
         kept) and its messages received by the gate."""
         status = self.status
         inputs = checked_tick_inputs(
-            t, q, qdot, position, messages, status.last_step_time_s, self._input_sizes
+            t, q, qdot, position, messages, status.last_step_time_s, self._input_shapes
         )
         self._taken.clear()
         status.last_step_time_s = inputs.t
@@ -619,7 +619,6 @@ class SafetySupervisor:
         self._own_buffer: SupervisedBuffer | None = None
         self._braked_torque = np.empty(self._n)
         self._error = np.empty(self._m)
-        self._input_sizes = (self._nq, self._n, self._m)
         self._input_shapes = ((self._nq,), (self._n,), (self._m,))
         self._guard_limited = False  # the last controlled tick's guard limited its torque
         self._checked_out: object = object()  # the last buffer step_into checked (none yet)

@@ -136,29 +136,33 @@ def checked_tick_inputs(
     position: object,
     messages: object,
     last_step_time_s: float | None,
-    sizes: tuple[int, int, int],
+    shapes: tuple[tuple[int], tuple[int], tuple[int]],
 ) -> TickInputs:
     """The inputs of ``SafetySupervisor.step`` as floats and float vectors of the robot's
-    sizes (``sizes`` = (nq, n, m)), before anything (Pinocchio included) sees them, their
-    finiteness tested; vectors already of the step's type are taken as they are
-    (:func:`is_step_tick`: inputs this would take unchanged).
+    sizes (``shapes`` = ((nq,), (n,), (m,)), as :func:`is_step_tick`'s), before anything
+    (Pinocchio included) sees them, their finiteness tested; vectors already of the step's
+    type are taken as they are (:func:`is_step_tick`: inputs this would take unchanged).
 
     Raises:
         InputError: As ``SafetySupervisor.step`` (its name in the message).
     """
     name = "SafetySupervisor.step"
-    nq, n, m = sizes
+    q_shape, qdot_shape, position_shape = shapes
     time = finite_time(t, name)
     if last_step_time_s is not None and not time > last_step_time_s:
         raise InputError(
             f"{name}: t must increase from step to step, got t = {time!r} s after the step "
             f"at t = {last_step_time_s!r} s"
         )
-    q_vector = q if is_step_vector(q, nq) else float_vector(q, f"{name}: q", nq)
-    qdot_vector = qdot if is_step_vector(qdot, n) else float_vector(qdot, f"{name}: qdot", n)
+    q_vector = q if _is_step_array(q, q_shape) else float_vector(q, f"{name}: q", q_shape[0])
+    qdot_vector = (
+        qdot if _is_step_array(qdot, qdot_shape)
+        else float_vector(qdot, f"{name}: qdot", qdot_shape[0])
+    )  # fmt: skip
     position_vector = (
-        position if is_step_vector(position, m) else float_vector(position, f"{name}: position", m)
-    )
+        position if _is_step_array(position, position_shape)
+        else float_vector(position, f"{name}: position", position_shape[0])
+    )  # fmt: skip
     if type(messages) is not list and (
         isinstance(messages, (str, bytes)) or not isinstance(messages, Sequence)
     ):
